@@ -1,0 +1,299 @@
+"""Error metrics of recovered motion against ground truth (the protocol of DESIGN.md).
+
+All inputs are in code units (metres, radians, frames); the functions that report return the protocol's
+units, named in every key: millimetres for 3-D joint errors, centimetres for root positions on the
+ground, degrees for headings, seconds for time.
+
+- **MPJPE**: mean Euclidean distance over frames and the 15 markers, world coordinates (absolute), and
+  after subtracting the pelvis marker from both (relative).
+- **Root** (Table I of the paper): mean and standard deviation over frames of ``|ΔX|``, ``|ΔY|`` of the
+  root on the ground and of the absolute heading error (wrapped to [0°, 180°]).
+- **Key-pose detection**: precision and recall. A detection is correct when it lies within ±2 frames at
+  25 frames/s (the tolerance scales with the video's fps) of a true key pose and within 45° of that key
+  pose's heading. Matching is one to one (greedy on frame distance), so duplicate detections of the same
+  key pose count once as true and the others as false.
+- **Time**: seconds per stage, their total, and seconds per frame.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+
+__all__ = ["wrap_angle", "joint_errors", "mpjpe", "root_errors", "match_key_poses",
+           "KeyPoseScores", "detection_scores", "timing_metrics", "evaluate_poses",
+           "PELVIS"]
+
+#: index of the pelvis among the 15 HumanEva markers (HumanEva order starts with the pelvis)
+PELVIS = 0
+
+
+def wrap_angle(a: np.ndarray) -> np.ndarray:
+    """Wrap angles (radians) to (−π, π]."""
+    a = np.asarray(a, float)
+    w = np.mod(a + np.pi, 2.0 * np.pi) - np.pi
+    return np.where(w == -np.pi, np.pi, w)
+
+
+def _check_markers(pred: np.ndarray, gt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    pred = np.asarray(pred, float)
+    gt = np.asarray(gt, float)
+    if pred.shape != gt.shape or pred.ndim != 3 or pred.shape[-1] != 3:
+        raise ValueError(f"evaluation: predicted markers {pred.shape} and ground truth {gt.shape} must "
+                         "both have shape (T, J, 3); crop both to the same frames and markers first")
+    return pred, gt
+
+
+def _frame_mask(valid: np.ndarray | None, T: int) -> np.ndarray:
+    if valid is None:
+        return np.ones(T, bool)
+    valid = np.asarray(valid, bool)
+    if valid.shape != (T,):
+        raise ValueError(f"evaluation: valid mask has shape {valid.shape}, expected ({T},)")
+    return valid
+
+
+def joint_errors(pred: np.ndarray, gt: np.ndarray, relative: bool = False,
+                 root_index: int = PELVIS) -> np.ndarray:
+    """Per-frame, per-marker Euclidean errors.
+
+    Parameters
+    ----------
+    pred, gt : ndarray of shape (T, J, 3)
+        Predicted and true marker positions, world metres.
+    relative : bool
+        Subtract each frame's ``root_index`` marker from both before comparing (pelvis-relative).
+    root_index : int
+        Marker subtracted when ``relative``.
+
+    Returns
+    -------
+    ndarray of shape (T, J)
+        Errors in metres.
+    """
+    pred, gt = _check_markers(pred, gt)
+    if relative:
+        pred = pred - pred[:, root_index:root_index + 1]
+        gt = gt - gt[:, root_index:root_index + 1]
+    return np.linalg.norm(pred - gt, axis=-1)
+
+
+def mpjpe(pred: np.ndarray, gt: np.ndarray, valid: np.ndarray | None = None,
+          relative: bool = False) -> float:
+    """Mean per-joint position error over the valid frames.
+
+    Parameters
+    ----------
+    pred, gt : ndarray of shape (T, J, 3)
+        World metres.
+    valid : ndarray of shape (T,) bool, optional
+        Frames to include (default: all).
+    relative : bool
+        Pelvis-relative error instead of absolute.
+
+    Returns
+    -------
+    float
+        Metres; NaN when no frame is valid.
+    """
+    e = joint_errors(pred, gt, relative=relative)
+    m = _frame_mask(valid, e.shape[0])
+    return float(e[m].mean()) if m.any() else float("nan")
+
+
+def root_errors(pred_xy: np.ndarray, gt_xy: np.ndarray, pred_heading: np.ndarray,
+                gt_heading: np.ndarray, valid: np.ndarray | None = None) -> dict[str, float]:
+    """Table-I root errors: |ΔX|, |ΔY| on the ground and the heading error.
+
+    Parameters
+    ----------
+    pred_xy, gt_xy : ndarray of shape (T, 2) (or (T, 3); only X, Y are used)
+        Root positions, world metres.
+    pred_heading, gt_heading : ndarray of shape (T,)
+        Headings about +z, radians.
+    valid : ndarray of shape (T,) bool, optional
+
+    Returns
+    -------
+    dict
+        ``root_dx_cm_mean``, ``root_dx_cm_std``, ``root_dy_cm_mean``, ``root_dy_cm_std``,
+        ``heading_deg_mean``, ``heading_deg_std`` (population standard deviation over frames);
+        NaN when no frame is valid.
+    """
+    pred_xy = np.asarray(pred_xy, float)[..., :2]
+    gt_xy = np.asarray(gt_xy, float)[..., :2]
+    if pred_xy.shape != gt_xy.shape or pred_xy.ndim != 2:
+        raise ValueError(f"root_errors: positions {pred_xy.shape} vs {gt_xy.shape}; both must be (T, 2)")
+    ph = np.asarray(pred_heading, float)
+    gh = np.asarray(gt_heading, float)
+    if ph.shape != (len(pred_xy),) or gh.shape != ph.shape:
+        raise ValueError(f"root_errors: headings {ph.shape}, {gh.shape} must be ({len(pred_xy)},)")
+    m = _frame_mask(valid, len(pred_xy))
+    d = np.abs(pred_xy - gt_xy)[m] * 100.0
+    h = np.degrees(np.abs(wrap_angle(ph - gh)))[m]
+    out = {}
+    for key, x in (("root_dx_cm", d[:, 0]), ("root_dy_cm", d[:, 1]), ("heading_deg", h)):
+        out[key + "_mean"] = float(x.mean()) if len(x) else float("nan")
+        out[key + "_std"] = float(x.std()) if len(x) else float("nan")
+    return out
+
+
+def match_key_poses(det_frame: np.ndarray, det_heading: np.ndarray, true_frame: np.ndarray,
+                    true_heading: np.ndarray, fps: float, frame_tol_25fps: float = 2.0,
+                    heading_tol: float = np.radians(45.0), det_key: np.ndarray | None = None,
+                    true_key: np.ndarray | None = None) -> np.ndarray:
+    """One-to-one matching of detections to true key poses.
+
+    Parameters
+    ----------
+    det_frame : ndarray of shape (N,)
+        Frames of the detections.
+    det_heading : ndarray of shape (N,)
+        World headings of the detections, radians.
+    true_frame, true_heading : ndarray of shape (K,)
+        Frames and world headings (radians) of the true key poses.
+    fps : float
+        Frame rate of the video; the frame tolerance is ``frame_tol_25fps * fps / 25``.
+    frame_tol_25fps : float
+        Tolerance in frames at 25 frames/s (protocol: 2).
+    heading_tol : float
+        Heading tolerance, radians (protocol: 45°).
+    det_key, true_key : ndarray of shape (N,) and (K,), optional
+        Key-posture labels (e.g. names); when both are given a detection must also have the same label.
+
+    Returns
+    -------
+    ndarray of shape (N,) int
+        Index of the true key pose each detection is matched to, −1 when unmatched. Pairs are taken
+        greedily by increasing frame distance (ties by heading error).
+    """
+    df = np.asarray(det_frame, float).ravel()
+    dh = np.asarray(det_heading, float).ravel()
+    tf = np.asarray(true_frame, float).ravel()
+    th = np.asarray(true_heading, float).ravel()
+    if df.shape != dh.shape or tf.shape != th.shape:
+        raise ValueError("match_key_poses: frames and headings must have the same length "
+                         f"(detections {df.shape} vs {dh.shape}, truth {tf.shape} vs {th.shape})")
+    if fps <= 0:
+        raise ValueError(f"match_key_poses: fps must be positive, got {fps}")
+    match = np.full(len(df), -1, int)
+    if len(df) == 0 or len(tf) == 0:
+        return match
+    tol = frame_tol_25fps * fps / 25.0
+    dt = np.abs(df[:, None] - tf[None, :])
+    dang = np.abs(wrap_angle(dh[:, None] - th[None, :]))
+    ok = (dt <= tol + 1e-9) & (dang <= heading_tol + 1e-9)
+    if det_key is not None and true_key is not None:
+        dk = np.asarray(det_key).ravel()
+        tk = np.asarray(true_key).ravel()
+        ok &= dk[:, None] == tk[None, :]
+    ii, jj = np.nonzero(ok)
+    order = np.lexsort((dang[ii, jj], dt[ii, jj]))
+    used_d = np.zeros(len(df), bool)
+    used_t = np.zeros(len(tf), bool)
+    for i, j in zip(ii[order], jj[order]):  # at most N*K candidate pairs, small
+        if not used_d[i] and not used_t[j]:
+            used_d[i] = used_t[j] = True
+            match[i] = j
+    return match
+
+
+@dataclass(frozen=True)
+class KeyPoseScores:
+    """Key-pose detection scores.
+
+    Attributes
+    ----------
+    precision, recall : float
+        NaN when there is no detection (precision) or no true key pose (recall).
+    n_detections, n_true, n_matched : int
+    match : ndarray of shape (N,) int
+        Index of the matched true key pose per detection, −1 if none.
+    """
+
+    precision: float
+    recall: float
+    n_detections: int
+    n_true: int
+    n_matched: int
+    match: np.ndarray
+
+
+def detection_scores(det_frame, det_heading, true_frame, true_heading, fps: float,
+                     **kwargs) -> KeyPoseScores:
+    """Precision and recall of key-pose detections (arguments of :func:`match_key_poses`)."""
+    match = match_key_poses(det_frame, det_heading, true_frame, true_heading, fps, **kwargs)
+    n_det = len(match)
+    n_true = int(np.asarray(true_frame).size)
+    n_ok = int((match >= 0).sum())
+    return KeyPoseScores(precision=n_ok / n_det if n_det else float("nan"),
+                         recall=n_ok / n_true if n_true else float("nan"),
+                         n_detections=n_det, n_true=n_true, n_matched=n_ok, match=match)
+
+
+def timing_metrics(stage_seconds: Mapping[str, float], n_frames: int) -> dict[str, float]:
+    """Seconds per stage, their total and seconds per frame.
+
+    Parameters
+    ----------
+    stage_seconds : mapping of stage id -> seconds
+    n_frames : int
+
+    Returns
+    -------
+    dict
+        ``time_s_<stage id>`` for every stage (``/`` replaced by ``_``), ``time_s_total`` and
+        ``time_s_per_frame``.
+    """
+    out = {f"time_s_{k.replace('/', '_')}": float(v) for k, v in stage_seconds.items()}
+    total = float(sum(float(v) for v in stage_seconds.values()))
+    out["time_s_total"] = total
+    out["time_s_per_frame"] = total / n_frames if n_frames > 0 else float("nan")
+    return out
+
+
+def evaluate_poses(pred_markers: np.ndarray, gt_markers: np.ndarray, pred_root: np.ndarray,
+                   gt_root: np.ndarray, pred_heading: np.ndarray, gt_heading: np.ndarray,
+                   valid: np.ndarray | None = None) -> tuple[dict[str, float], dict[str, np.ndarray]]:
+    """All pose metrics at once.
+
+    Parameters
+    ----------
+    pred_markers, gt_markers : ndarray of shape (T, 15, 3)
+        World metres.
+    pred_root, gt_root : ndarray of shape (T, 3) or (T, 2)
+        Root positions, world metres.
+    pred_heading, gt_heading : ndarray of shape (T,)
+        Radians.
+    valid : ndarray of shape (T,) bool, optional
+        Frames with a prediction (the poses artefact's ``valid``).
+
+    Returns
+    -------
+    metrics : dict of float
+        ``mpjpe_mm``, ``mpjpe_rel_mm``, ``mpjpe_mm_median``, the six root keys of :func:`root_errors`,
+        ``n_frames_evaluated`` and ``coverage`` (fraction of frames evaluated).
+    per_frame : dict of ndarray of shape (T,)
+        ``mpjpe_mm``, ``mpjpe_rel_mm``, ``root_dx_cm``, ``root_dy_cm``, ``heading_deg`` (NaN on
+        frames that are not valid).
+    """
+    e_abs = joint_errors(pred_markers, gt_markers).mean(axis=1) * 1000.0
+    e_rel = joint_errors(pred_markers, gt_markers, relative=True).mean(axis=1) * 1000.0
+    T = len(e_abs)
+    m = _frame_mask(valid, T)
+    metrics = {
+        "mpjpe_mm": float(e_abs[m].mean()) if m.any() else float("nan"),
+        "mpjpe_rel_mm": float(e_rel[m].mean()) if m.any() else float("nan"),
+        "mpjpe_mm_median": float(np.median(e_abs[m])) if m.any() else float("nan"),
+    }
+    metrics.update(root_errors(pred_root, gt_root, pred_heading, gt_heading, m))
+    metrics["n_frames_evaluated"] = int(m.sum())
+    metrics["coverage"] = float(m.mean()) if T else float("nan")
+    d = np.abs(np.asarray(pred_root, float)[:, :2] - np.asarray(gt_root, float)[:, :2]) * 100.0
+    h = np.degrees(np.abs(wrap_angle(np.asarray(pred_heading, float) - np.asarray(gt_heading, float))))
+    nan = ~m
+    per_frame = {"mpjpe_mm": e_abs, "mpjpe_rel_mm": e_rel, "root_dx_cm": d[:, 0],
+                 "root_dy_cm": d[:, 1], "heading_deg": h}
+    per_frame = {k: np.where(nan, np.nan, v) for k, v in per_frame.items()}
+    return metrics, per_frame

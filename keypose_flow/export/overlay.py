@@ -1,0 +1,66 @@
+"""Overlay of the reprojected 3-D skeleton on the input frames."""
+from __future__ import annotations
+
+from typing import Sequence
+
+import cv2
+import numpy as np
+
+from .skeleton import draw_skeleton, marker_bones, marker_sides, project_points
+
+__all__ = ["overlay_frames", "GT_BGR"]
+
+GT_BGR = (200, 200, 200)
+
+
+def overlay_frames(frames: np.ndarray, markers: np.ndarray, K: np.ndarray, R: np.ndarray, t: np.ndarray,
+                   marker_names: Sequence[str], valid: np.ndarray | None = None,
+                   gt_markers: np.ndarray | None = None, thickness: int = 2,
+                   label: bool = True) -> np.ndarray:
+    """Draw the recovered skeleton (and optionally the true one) on every frame.
+
+    Parameters
+    ----------
+    frames : ndarray of shape (T, H, W, 3) uint8 BGR
+        Input video (not modified).
+    markers : ndarray of shape (T, J, 3)
+        Recovered markers, world metres.
+    K : ndarray of shape (3, 3) or (T, 3, 3)
+    R : ndarray of shape (T, 3, 3)
+    t : ndarray of shape (T, 3)
+        Per-frame camera (e.g. from :func:`~keypose_flow.export.skeleton.camera_from_ground_homography`).
+    marker_names : sequence of str, length J
+    valid : ndarray of shape (T,) bool, optional
+        Frames with a pose; others are drawn without a skeleton.
+    gt_markers : ndarray of shape (T, J, 3), optional
+        Ground truth drawn thin and grey under the estimate.
+    thickness : int
+        Line width of the estimate, pixels.
+    label : bool
+        Write the frame number in the top-left corner.
+
+    Returns
+    -------
+    ndarray of shape (T, H, W, 3) uint8 BGR
+    """
+    frames = np.asarray(frames)
+    T = len(frames)
+    if markers.shape[0] != T or R.shape[0] != T:
+        raise ValueError(f"overlay_frames: {T} frames but markers {markers.shape} and cameras {R.shape}; "
+                         "pass one pose and one camera per frame")
+    valid = np.ones(T, bool) if valid is None else np.asarray(valid, bool)
+    bones = marker_bones(marker_names)
+    sides = marker_sides(marker_names)
+    uv, _ = project_points(K, R, t, markers)
+    uv_gt = project_points(K, R, t, gt_markers)[0] if gt_markers is not None else None
+    out = frames.copy()
+    grey = (GT_BGR, GT_BGR, GT_BGR)
+    for i in range(T):
+        img = out[i]
+        if uv_gt is not None:
+            draw_skeleton(img, uv_gt[i], bones, sides, thickness=1, colors=grey, joint_radius=0)
+        if valid[i]:
+            draw_skeleton(img, uv[i], bones, sides, thickness=thickness)
+        if label:
+            cv2.putText(img, f"{i}", (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1, cv2.LINE_AA)
+    return out
