@@ -1,0 +1,145 @@
+"""Per-part colour histograms (step 8 of DESIGN.md) and integer colour quantisation.
+
+Colours are quantised once per frame to an integer bin index ``q = (c0 * b + c1) * b + c2`` over a
+``b x b x b`` grid in either ``"bgr"`` (each channel 0..255) or ``"hsv"`` (OpenCV: hue 0..179,
+saturation and value 0..255). The refiner then looks probabilities up by ``q`` without touching
+colours again.
+
+A part's histogram is learned from the pixels its (slightly shrunk) initial pose covers in the frames
+of the detections, smoothed with a Gaussian over the bins (hue wraps around) and mixed with a
+uniform floor so that no colour has zero probability.
+"""
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from scipy.ndimage import gaussian_filter
+
+__all__ = ["SPACES", "convert_colour", "channel_ranges", "quantise", "part_histograms",
+           "histogram_from_pixels"]
+
+SPACES = ("hsv", "bgr")
+
+
+def channel_ranges(space: str) -> np.ndarray:
+    """Number of levels per channel of a colour space, shape (3,): hsv (180, 256, 256), bgr 256s."""
+    if space == "hsv":
+        return np.array([180.0, 256.0, 256.0])
+    if space == "bgr":
+        return np.array([256.0, 256.0, 256.0])
+    raise ValueError(f"colour space {space!r} is not known; use one of {SPACES}")
+
+
+def convert_colour(images: np.ndarray, space: str) -> np.ndarray:
+    """Convert uint8 BGR images (..., H, W, 3) to ``space`` (uint8, same shape)."""
+    channel_ranges(space)
+    images = np.asarray(images)
+    if images.dtype != np.uint8 or images.shape[-1] != 3:
+        raise ValueError(f"convert_colour: images must be uint8 (..., H, W, 3) BGR, got "
+                         f"{images.dtype} {images.shape}")
+    if space == "bgr":
+        return images
+    flat = images.reshape((-1,) + images.shape[-3:])
+    out = np.stack([cv2.cvtColor(im, cv2.COLOR_BGR2HSV) for im in flat])
+    return out.reshape(images.shape)
+
+
+def quantise(images: np.ndarray, bins: int, space: str = "hsv") -> np.ndarray:
+    """Integer colour bin of every pixel.
+
+    Parameters
+    ----------
+    images : ndarray of shape (..., H, W, 3), uint8 BGR
+    bins : int
+        Bins per channel b (2..64).
+    space : {"hsv", "bgr"}
+
+    Returns
+    -------
+    q : ndarray of shape (..., H, W), int32
+        ``(i0 * b + i1) * b + i2`` with ``i_c = floor(c * b / levels_c)``, in [0, b**3).
+    """
+    if not 2 <= int(bins) <= 64:
+        raise ValueError(f"quantise: bins must lie in 2..64, got {bins}")
+    b = int(bins)
+    conv = convert_colour(images, space).astype(np.int32)
+    levels = channel_ranges(space).astype(np.int32)
+    idx = (conv * b) // levels
+    idx = np.minimum(idx, b - 1)
+    return (idx[..., 0] * b + idx[..., 1]) * b + idx[..., 2]
+
+
+def histogram_from_pixels(q: np.ndarray, bins: int, space: str = "hsv", smooth: float = 0.7,
+                          floor: float = 0.02) -> np.ndarray:
+    """Smoothed, floored colour histogram of quantised pixels.
+
+    Parameters
+    ----------
+    q : ndarray of shape (N,) int
+        Quantised colours (:func:`quantise`).
+    bins : int
+    space : {"hsv", "bgr"}
+        Hue (first channel of hsv) wraps around when smoothing.
+    smooth : float
+        Gaussian sigma over the bins (0: no smoothing).
+    floor : float
+        Mass of the uniform distribution mixed in, in (0, 1): every bin gets >= floor / b**3.
+
+    Returns
+    -------
+    hist : ndarray of shape (b, b, b) float64
+        Probabilities summing to 1 (uniform when ``q`` is empty).
+    """
+    if not 0.0 < floor < 1.0:
+        raise ValueError(f"histogram_from_pixels: floor must lie in (0, 1), got {floor}")
+    b = int(bins)
+    counts = np.bincount(np.asarray(q, np.int64).ravel(), minlength=b ** 3).astype(float)
+    h = counts.reshape(b, b, b)
+    if h.sum() == 0:
+        return np.full((b, b, b), 1.0 / b ** 3)
+    if smooth > 0:
+        mode = ["wrap" if space == "hsv" else "nearest", "nearest", "nearest"]
+        h = gaussian_filter(h, sigma=smooth, mode=mode)
+    h /= h.sum()
+    return (1.0 - floor) * h + floor / b ** 3
+
+
+def part_histograms(q: np.ndarray, labels: np.ndarray, n_parts: int, bins: int,
+                    space: str = "hsv", smooth: float = 0.7, floor: float = 0.02
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Colour histogram of every body part and of the background.
+
+    Parameters
+    ----------
+    q : ndarray of shape (n, H, W) int
+        Quantised frames (:func:`quantise`).
+    labels : ndarray of shape (n, H, W) uint8
+        Part labels of the same frames (0 = background, p + 1 = part p), e.g. rendered from the
+        initial poses at the frames of the detections.
+    n_parts : int
+        P.
+    bins, space, smooth, floor
+        See :func:`histogram_from_pixels`.
+
+    Returns
+    -------
+    hist : ndarray of shape (P, b, b, b) float64
+        Per-part probabilities. A part that covers no pixel (always hidden) gets the histogram of
+        all body pixels.
+    background_hist : ndarray of shape (b, b, b) float64
+        Histogram of the pixels outside the body.
+    """
+    q = np.asarray(q)
+    labels = np.asarray(labels)
+    if q.shape != labels.shape:
+        raise ValueError(f"part_histograms: q {q.shape} and labels {labels.shape} must have the same "
+                         "shape (one label map per quantised frame)")
+    lab = labels.ravel()
+    qq = q.ravel()
+    body_all = histogram_from_pixels(qq[lab > 0], bins, space, smooth, floor)
+    hist = np.empty((n_parts,) + (int(bins),) * 3)
+    for p in range(n_parts):
+        sel = qq[lab == p + 1]
+        hist[p] = histogram_from_pixels(sel, bins, space, smooth, floor) if len(sel) else body_all
+    background = histogram_from_pixels(qq[lab == 0], bins, space, smooth, floor)
+    return hist, background

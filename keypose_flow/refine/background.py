@@ -1,0 +1,176 @@
+"""Background synthesis for the refiner's likelihood (step 7 of DESIGN.md).
+
+* Static camera: the per-pixel median of the frames (:func:`static_median`).
+* Moving camera: for each frame, warp ``k`` frames before and after it into it with the ground-plane
+  (dominant-plane) homographies and take the per-pixel median in HSV (:func:`homography_mosaic`).
+
+A moving person lands at a different place in every warped neighbour while the background stays put,
+so the median keeps the background where the person moves by more than its width over the window.
+The median of hue is taken on OpenCV's 0..179 scale without wrap-around handling: the median always
+picks one of the samples, so it stays in the cluster of samples unless they split evenly across red.
+
+All images are uint8 BGR (H, W, 3), as OpenCV reads them.
+"""
+from __future__ import annotations
+
+import logging
+
+import cv2
+import numpy as np
+
+__all__ = ["static_median", "homography_mosaic", "relative_homographies", "masked_median"]
+
+log = logging.getLogger(__name__)
+
+
+def _check_frames(frames: np.ndarray, where: str) -> np.ndarray:
+    frames = np.asarray(frames)
+    if frames.ndim != 4 or frames.shape[-1] != 3 or frames.dtype != np.uint8:
+        raise ValueError(f"{where}: frames must be uint8 of shape (T, H, W, 3) BGR, got "
+                         f"{frames.dtype} {frames.shape}; convert with np.asarray(frames, np.uint8)")
+    if len(frames) == 0:
+        raise ValueError(f"{where}: no frames given; pass at least one frame")
+    return frames
+
+
+def static_median(frames: np.ndarray, max_frames: int = 101, step: int | None = None) -> np.ndarray:
+    """Per-pixel median background of a static camera.
+
+    Parameters
+    ----------
+    frames : ndarray of shape (T, H, W, 3), uint8 BGR
+    max_frames : int
+        At most this many frames enter the median (regularly spaced over the sequence) to bound the
+        memory and time; the median of a regular subsample is the same estimator.
+    step : int, optional
+        Explicit frame step (overrides ``max_frames``).
+
+    Returns
+    -------
+    background : ndarray of shape (H, W, 3), uint8 BGR
+        The same image is the background of every frame.
+    """
+    frames = _check_frames(frames, "static_median")
+    if step is None:
+        step = max(1, int(np.ceil(len(frames) / max(1, max_frames))))
+    sub = frames[::step]
+    # median of uint8 along axis 0; np.median returns the mean of the two middle values for even n
+    med = np.median(sub, axis=0)
+    return np.clip(np.round(med), 0, 255).astype(np.uint8)
+
+
+def relative_homographies(H_pair: np.ndarray, i: int, offsets: np.ndarray) -> np.ndarray:
+    """Homographies ``H[i <- i + o]`` by chaining frame-to-frame homographies.
+
+    Parameters
+    ----------
+    H_pair : ndarray of shape (T, 3, 3)
+        ``H_pair[t]`` maps pixels of frame t-1 to frame t (identity at t = 0).
+    i : int
+        Target frame.
+    offsets : ndarray of shape (n,) int
+        Source frame offsets (may be negative); ``i + o`` must lie in [0, T).
+
+    Returns
+    -------
+    ndarray of shape (n, 3, 3)
+        Pixels of frame ``i + o`` -> pixels of frame ``i``.
+    """
+    out = np.empty((len(offsets), 3, 3))
+    for n, o in enumerate(np.asarray(offsets, int)):
+        H = np.eye(3)
+        if o < 0:       # j = i + o < i: H[i<-j] = H_pair[i] ... H_pair[j+1]
+            for t in range(i + o + 1, i + 1):
+                H = H_pair[t] @ H
+        elif o > 0:     # j > i: H[i<-j] = inv(H[j<-i])
+            F = np.eye(3)
+            for t in range(i + 1, i + o + 1):
+                F = H_pair[t] @ F
+            H = np.linalg.inv(F)
+        out[n] = H / H[2, 2]
+    return out
+
+
+def masked_median(stack: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-pixel median of the valid samples of a stack.
+
+    Parameters
+    ----------
+    stack : ndarray of shape (n, H, W, C)
+        Samples (any real dtype).
+    valid : ndarray of shape (n, H, W) bool
+        Which samples count.
+
+    Returns
+    -------
+    median : ndarray of shape (H, W, C) float32
+        Lower median of the valid samples (NaN where none is valid).
+    count : ndarray of shape (H, W) int
+        Number of valid samples per pixel.
+    """
+    x = stack.astype(np.float32)
+    x[~valid] = np.inf                      # invalid samples sort to the end
+    x.sort(axis=0)
+    count = valid.sum(axis=0)
+    idx = np.maximum(count - 1, 0) // 2     # lower median
+    med = np.take_along_axis(x, idx[None, :, :, None].repeat(x.shape[-1], axis=-1), axis=0)[0]
+    med[count == 0] = np.nan
+    return med, count
+
+
+def homography_mosaic(frames: np.ndarray, H_pair: np.ndarray, k: int = 6, step: int = 3,
+                      min_samples: int = 3) -> np.ndarray:
+    """Background of every frame of a moving camera by warping neighbours into it.
+
+    Parameters
+    ----------
+    frames : ndarray of shape (T, H, W, 3), uint8 BGR
+    H_pair : ndarray of shape (T, 3, 3)
+        ``H_pair[t]``: pixels of frame t-1 -> frame t (registration artefact; identity at t = 0).
+    k : int
+        Number of neighbours taken on each side.
+    step : int
+        Frame distance between neighbours (the window spans ``k * step`` frames on each side), so
+        the person has moved away from the pixels it covers in frame t.
+    min_samples : int
+        Pixels seen by fewer warped neighbours than this keep the frame's own colour.
+
+    Returns
+    -------
+    backgrounds : ndarray of shape (T, H, W, 3), uint8 BGR
+        Median in HSV of the frame and its warped neighbours, converted back to BGR.
+    """
+    frames = _check_frames(frames, "homography_mosaic")
+    T, h, w, _ = frames.shape
+    H_pair = np.asarray(H_pair, float)
+    if H_pair.shape != (T, 3, 3):
+        raise ValueError(f"homography_mosaic: H_pair must have shape ({T}, 3, 3) like the frames, "
+                         f"got {H_pair.shape}; pass registration['H_pair']")
+    if k < 1 or step < 1:
+        raise ValueError(f"homography_mosaic: k and step must be >= 1, got k={k}, step={step}")
+    hsv = np.stack([cv2.cvtColor(f, cv2.COLOR_BGR2HSV) for f in frames])
+    ones = np.ones((h, w), np.uint8)
+    out = np.empty_like(frames)
+    base = np.arange(-k, k + 1) * step
+    for i in range(T):
+        offs = base[(i + base >= 0) & (i + base < T)]
+        Hs = relative_homographies(H_pair, i, offs)
+        stack = np.empty((len(offs), h, w, 3), np.uint8)
+        valid = np.empty((len(offs), h, w), bool)
+        for n, (o, H) in enumerate(zip(offs, Hs)):
+            if o == 0:
+                stack[n] = hsv[i]
+                valid[n] = True
+                continue
+            # warp BGR (interpolating hue across its wrap would be wrong), then convert
+            warped = cv2.warpPerspective(frames[i + o], H, (w, h), flags=cv2.INTER_LINEAR,
+                                         borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+            stack[n] = cv2.cvtColor(warped, cv2.COLOR_BGR2HSV)
+            m = cv2.warpPerspective(ones, H, (w, h), flags=cv2.INTER_NEAREST,
+                                    borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+            valid[n] = cv2.erode(m, np.ones((3, 3), np.uint8)) > 0
+        med, count = masked_median(stack, valid)
+        few = count < min_samples
+        med[few] = hsv[i][few]
+        out[i] = cv2.cvtColor(np.clip(np.round(med), 0, 255).astype(np.uint8), cv2.COLOR_HSV2BGR)
+    return out

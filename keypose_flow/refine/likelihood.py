@@ -1,0 +1,180 @@
+"""Pixel likelihood of Eq. 9-10: part histograms inside the body, a Gaussian around the synthesised
+background outside.
+
+For a frame with colours ``c(x)`` and part labels ``l(x)`` rendered from a pose,
+
+    log p(I | pose) = sum_{l(x) > 0} log h_{l(x)}(c(x)) + sum_{l(x) = 0} log g(c(x) | B(x))
+
+with ``h_p`` the part's colour density (histogram probability / bin volume) and ``g`` a Gaussian of
+standard deviation ``sigma`` (levels) around the background colour ``B(x)``, mixed with a uniform
+outlier density (weight ``outlier``) so that a wrong background pixel costs a bounded amount. Without a
+background model (``background/none``), ``g`` is the global background colour histogram.
+
+Both terms are densities over the same colour space (levels**-3), so they compare. Since the sum over
+all pixels of ``log g`` does not depend on the pose, we keep per frame only the *gain*
+
+    G(pose) = sum_{l(x) > 0} [log h_{l(x)}(c(x)) - log g(c(x) | B(x))],
+
+which needs the body pixels only: the refiner renders labels in the body's bounding box and gathers
+two precomputed per-frame tables (the integer colour bin ``q(x)`` and ``log g(x)``). ``stride`` s > 1
+keeps one pixel in s x s (label maps are then rendered at 1/s resolution) and weights it by s**2.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .appearance import channel_ranges, convert_colour, quantise
+
+__all__ = ["PixelLikelihood", "histogram_log_density", "background_log_density"]
+
+
+def histogram_log_density(hist: np.ndarray, space: str) -> np.ndarray:
+    """Log colour density of histograms, (..., b, b, b) -> (..., b**3) float32, log(levels**-3)."""
+    hist = np.asarray(hist, float)
+    b = hist.shape[-1]
+    bin_volume = np.prod(channel_ranges(space) / b)
+    flat = hist.reshape(hist.shape[:-3] + (b ** 3,))
+    return (np.log(np.maximum(flat, 1e-300)) - np.log(bin_volume)).astype(np.float32)
+
+
+def background_log_density(frames: np.ndarray, backgrounds: np.ndarray, space: str = "hsv",
+                           sigma: float = 12.0, outlier: float = 0.05) -> np.ndarray:
+    """Log density of every pixel under the Gaussian background model (Eq. 10).
+
+    Parameters
+    ----------
+    frames, backgrounds : ndarray of shape (n, H, W, 3), uint8 BGR
+    space : {"hsv", "bgr"}
+        Colour space of the comparison (hue differences wrap around).
+    sigma : float
+        Standard deviation per channel, levels.
+    outlier : float
+        Weight of the uniform density mixed in, in [0, 1).
+
+    Returns
+    -------
+    ndarray of shape (n, H, W) float32
+        ``log((1 - outlier) N(c; B, sigma^2 I) + outlier / prod(levels))``.
+    """
+    if sigma <= 0 or not 0.0 <= outlier < 1.0:
+        raise ValueError(f"background_log_density: need sigma > 0 and 0 <= outlier < 1, got "
+                         f"sigma={sigma}, outlier={outlier}")
+    a = convert_colour(frames, space).astype(np.float32)
+    bkg = convert_colour(backgrounds, space).astype(np.float32)
+    d = a - bkg
+    if space == "hsv":
+        d[..., 0] = (d[..., 0] + 90.0) % 180.0 - 90.0
+    d2 = (d * d).sum(axis=-1)
+    log_g = -0.5 * d2 / sigma ** 2 - 3.0 * np.log(sigma * np.sqrt(2.0 * np.pi))
+    log_u = -np.log(np.prod(channel_ranges(space)))
+    if outlier == 0.0:
+        return log_g.astype(np.float32)
+    return np.logaddexp(np.log1p(-outlier) + log_g, np.log(outlier) + log_u).astype(np.float32)
+
+
+class PixelLikelihood:
+    """Precomputed per-frame tables for Eq. 9-10 over a window of frames.
+
+    Parameters
+    ----------
+    frames : ndarray of shape (n, H, W, 3), uint8 BGR
+        The window's video frames.
+    hist : ndarray of shape (P, b, b, b)
+        Part colour probabilities (appearance artefact ``hist``).
+    space : {"hsv", "bgr"}
+        The histograms' colour space.
+    backgrounds : ndarray of shape (n, H, W, 3) uint8 BGR, optional
+        Synthesised background of every frame; None: no background model, the outside pixels take
+        ``background_hist``.
+    background_hist : ndarray of shape (b, b, b), optional
+        Required when ``backgrounds`` is None.
+    sigma, outlier : float
+        See :func:`background_log_density`.
+    stride : int
+        Keep one pixel in ``stride x stride`` (see module doc).
+
+    Attributes
+    ----------
+    q : ndarray of shape (n, h, w) int32
+        Colour bin of every kept pixel (h = ceil(H / stride)).
+    log_out : ndarray of shape (n, h, w) float32
+        Log density of every kept pixel if it is outside the body.
+    log_part : ndarray of shape (P, b**3) float32
+        Log density of every colour bin for every part.
+    weight : float
+        ``stride**2``: pixels represented by one kept pixel.
+    """
+
+    def __init__(self, frames: np.ndarray, hist: np.ndarray, space: str,
+                 backgrounds: np.ndarray | None = None, background_hist: np.ndarray | None = None,
+                 sigma: float = 12.0, outlier: float = 0.05, stride: int = 1):
+        frames = np.asarray(frames)
+        if frames.ndim != 4:
+            raise ValueError(f"PixelLikelihood: frames must be (n, H, W, 3) uint8 BGR, got {frames.shape}")
+        s = int(stride)
+        if s < 1:
+            raise ValueError(f"PixelLikelihood: stride must be >= 1, got {stride}")
+        hist = np.asarray(hist, float)
+        b = hist.shape[-1]
+        self.stride = s
+        self.weight = float(s * s)
+        self.space = space
+        self.full_shape = frames.shape[1:3]
+        sub = np.ascontiguousarray(frames[:, ::s, ::s])
+        self.q = quantise(sub, b, space).astype(np.int32)
+        self.log_part = histogram_log_density(hist, space)
+        if backgrounds is not None:
+            backgrounds = np.asarray(backgrounds)
+            if backgrounds.shape != frames.shape:
+                raise ValueError(f"PixelLikelihood: backgrounds {backgrounds.shape} must match frames "
+                                 f"{frames.shape}")
+            self.log_out = background_log_density(sub, np.ascontiguousarray(backgrounds[:, ::s, ::s]),
+                                                  space, sigma, outlier)
+        else:
+            if background_hist is None:
+                raise ValueError("PixelLikelihood: without backgrounds pass background_hist (the "
+                                 "appearance artefact's 'background_hist')")
+            log_bh = histogram_log_density(background_hist, space)
+            self.log_out = log_bh[self.q]
+        self.shape = self.q.shape[1:]
+
+    @property
+    def n_frames(self) -> int:
+        return self.q.shape[0]
+
+    def gain(self, t: int, labels: np.ndarray, offset: tuple[int, int] = (0, 0)) -> float:
+        """Log-likelihood gain of a label map over the all-background explanation.
+
+        Parameters
+        ----------
+        t : int
+            Frame index within the window.
+        labels : ndarray of shape (h', w') uint8
+            Part labels (0 background, p + 1 part p) at the kept-pixel resolution, covering
+            ``[v0, v0 + h') x [u0, u0 + w')`` of the kept-pixel grid.
+        offset : (u0, v0)
+            Position of ``labels[0, 0]`` on the kept-pixel grid.
+
+        Returns
+        -------
+        float
+            ``weight * sum_{labels > 0} (log_part[l - 1, q] - log_out)``.
+        """
+        u0, v0 = offset
+        hh, ww = labels.shape
+        vv, uu = np.nonzero(labels)
+        if len(vv) == 0:
+            return 0.0
+        lab = labels[vv, uu].astype(np.intp) - 1
+        vv = vv + v0
+        uu = uu + u0
+        q = self.q[t, vv, uu]
+        g = self.log_part[lab, q] - self.log_out[t, vv, uu]
+        return self.weight * float(g.sum(dtype=np.float64))
+
+    def log_likelihood(self, t: int, labels: np.ndarray) -> float:
+        """Full log-likelihood (Eq. 9-10) of a label map covering the whole kept-pixel grid."""
+        if labels.shape != self.shape:
+            raise ValueError(f"log_likelihood: labels must cover the kept grid {self.shape}, got "
+                             f"{labels.shape}")
+        return self.weight * float(self.log_out[t].sum(dtype=np.float64)) + self.gain(t, labels)

@@ -1,0 +1,144 @@
+"""Annealed particle search (after Deutscher et al., 2000) for the refiner.
+
+Particles are thrown around the initialisation with a Gaussian of standard deviation ``spread *
+scale``. At every annealing layer they are evaluated, weighted by ``exp(-beta (f - f_min))`` with
+``beta`` chosen so that the effective number of particles is ``survival * N`` (a sharper weighting at
+every layer, as the spread shrinks by ``decay``), re-sampled systematically, and diffused. The
+initialisation itself is always particle 0 of the first layer, so the result is never worse than it.
+
+Evaluation is parallel over particles with joblib when ``n_jobs != 1``: it pays only when one
+evaluation costs well above the cost of shipping the objective to the workers (tens of
+milliseconds); the refiner's default is one job (see docs/refine.md for the measurement).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .optimize import CountingObjective, RefineResult
+
+__all__ = ["annealed_particles", "beta_for_survival", "systematic_resample"]
+
+
+def beta_for_survival(f: np.ndarray, survival: float) -> float:
+    """Inverse temperature giving an effective sample size of ``survival * N``.
+
+    Parameters
+    ----------
+    f : ndarray of shape (N,)
+        Objective values (``+inf`` allowed: weight 0).
+    survival : float
+        Target ESS / N in (0, 1).
+
+    Returns
+    -------
+    float
+        ``beta >= 0`` such that ``(sum w)^2 / (N sum w^2) ~= survival``, ``w = exp(-beta (f - min f))``.
+    """
+    ok = np.isfinite(f)
+    if ok.sum() <= 1:
+        return 0.0
+    d = f[ok] - f[ok].min()
+    n = len(f)
+
+    def ess(beta):
+        w = np.exp(-beta * d)
+        return (w.sum() ** 2) / (n * (w * w).sum())
+
+    if ess(0.0) <= survival:
+        return 0.0
+    spread = np.median(d[d > 0]) if np.any(d > 0) else 1.0
+    lo, hi = 0.0, 1.0 / max(spread, 1e-12)
+    while ess(hi) > survival and hi < 1e12:
+        hi *= 4.0
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        if ess(mid) > survival:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def systematic_resample(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Indices (N,) drawn with probabilities ``weights / sum(weights)`` by systematic resampling."""
+    w = np.asarray(weights, float)
+    n = len(w)
+    c = np.cumsum(w / w.sum())
+    c[-1] = 1.0
+    u = (rng.random() + np.arange(n)) / n
+    return np.searchsorted(c, u, side="left")
+
+
+def _eval_chunk(fun, X):
+    return [float(fun(x)) for x in X]
+
+
+def annealed_particles(fun, x0: np.ndarray, scale: np.ndarray, seed=0, n_particles: int = 40,
+                       n_layers: int = 5, spread: float = 1.0, decay: float = 0.6,
+                       survival: float = 0.5, n_jobs: int = 1) -> RefineResult:
+    """Minimise ``fun`` by annealed particles.
+
+    Parameters
+    ----------
+    fun : callable
+        ``f(x (d,)) -> float``.
+    x0 : ndarray of shape (d,)
+        Initialisation (particle 0 of the first layer).
+    scale : ndarray of shape (d,)
+        Per-parameter step size.
+    seed : int or numpy.random.Generator
+    n_particles : int
+        Particles per layer (N >= 2).
+    n_layers : int
+        Annealing layers (>= 1); evaluations = N * n_layers.
+    spread : float
+        Initial diffusion, in units of ``scale``.
+    decay : float
+        Diffusion multiplier from one layer to the next, in (0, 1].
+    survival : float
+        Target fraction of effective particles after weighting, in (0, 1).
+    n_jobs : int
+        joblib workers evaluating the particles of a layer (1: in-process).
+
+    Returns
+    -------
+    RefineResult
+        Best particle ever evaluated; ``success`` is False when every value was non-finite.
+    """
+    if n_particles < 2 or n_layers < 1 or not 0 < decay <= 1 or not 0 < survival < 1 or spread <= 0:
+        raise ValueError("annealed_particles: need n_particles >= 2, n_layers >= 1, 0 < decay <= 1, "
+                         f"0 < survival < 1, spread > 0; got {n_particles}, {n_layers}, {decay}, "
+                         f"{survival}, {spread}")
+    rng = np.random.default_rng(seed)
+    counted = CountingObjective(fun)
+    x0 = np.asarray(x0, float)
+    d = len(x0)
+    X = x0 + rng.normal(size=(n_particles, d)) * (spread * scale)
+    X[0] = x0
+    parallel = None
+    if n_jobs != 1:
+        from joblib import Parallel
+        parallel = Parallel(n_jobs=n_jobs, backend="loky")
+    sigma = spread
+    for layer in range(n_layers):
+        if parallel is None:
+            F = np.array([counted(x) for x in X])
+        else:
+            from joblib import delayed
+            chunks = np.array_split(np.arange(n_particles), max(1, abs(int(n_jobs))))
+            vals = parallel(delayed(_eval_chunk)(fun, X[c]) for c in chunks if len(c))
+            F = np.array([counted.record(x, f) for x, f in zip(X, np.concatenate(vals))])
+        if layer == n_layers - 1:
+            break
+        beta = beta_for_survival(F, survival)
+        w = np.where(np.isfinite(F), np.exp(-beta * (F - np.min(F[np.isfinite(F)], initial=0.0))), 0.0) \
+            if np.isfinite(F).any() else np.ones(n_particles)
+        idx = systematic_resample(w, rng)
+        sigma *= decay
+        X = X[idx] + rng.normal(size=(n_particles, d)) * (sigma * scale)
+        X[0] = counted.best_x          # elitism: keep the best point in the population
+    ok = bool(np.isfinite(counted.best_f))
+    msg = (f"{n_layers} annealing layers of {n_particles} particles" if ok
+           else "every objective value was non-finite")
+    return RefineResult(x=np.array(counted.best_x), fun=float(counted.best_f), success=ok,
+                        message=msg, n_evals=len(counted.values), trace=counted.trace)

@@ -1,0 +1,84 @@
+import numpy as np
+import pytest
+
+from keypose_flow.refine.appearance import histogram_from_pixels, part_histograms, quantise
+from keypose_flow.refine.likelihood import (PixelLikelihood, background_log_density,
+                                            histogram_log_density)
+
+
+def scene(rng):
+    """One frame: textured background, two 'parts' (red box, blue box), and its true label map."""
+    bg = rng.integers(60, 200, (60, 80, 3)).astype(np.uint8)
+    img = bg.copy()
+    lab = np.zeros((60, 80), np.uint8)
+    img[10:30, 20:30] = (30, 30, 220); lab[10:30, 20:30] = 1
+    img[30:50, 20:30] = (220, 40, 30); lab[30:50, 20:30] = 2
+    img = np.clip(img.astype(int) + rng.integers(-5, 6, img.shape), 0, 255).astype(np.uint8)
+    return img, bg, lab
+
+
+@pytest.mark.parametrize("space", ["hsv", "bgr"])
+def test_quantise_range_and_histograms(space):
+    rng = np.random.default_rng(0)
+    img, bg, lab = scene(rng)
+    q = quantise(img, 8, space)
+    assert q.dtype == np.int32 and q.min() >= 0 and q.max() < 512
+    hist, bh = part_histograms(q[None], lab[None], 3, 8, space)
+    assert hist.shape == (3, 8, 8, 8) and bh.shape == (8, 8, 8)
+    np.testing.assert_allclose(hist.reshape(3, -1).sum(1), 1.0)
+    assert hist.min() > 0 and bh.min() > 0
+    # part 0 (red box) puts its mass on the red bin
+    red_bin = quantise(np.array([[[30, 30, 220]]], np.uint8), 8, space)[0, 0]
+    assert hist[0].ravel()[red_bin] > 20 * hist[1].ravel()[red_bin]
+    # part 2 covers no pixel: falls back to the body histogram
+    np.testing.assert_allclose(hist[2], histogram_from_pixels(q[lab > 0], 8, space))
+
+
+def test_histogram_floor():
+    h = histogram_from_pixels(np.array([0, 0, 0]), 4, "bgr", smooth=0, floor=0.1)
+    assert h.min() == pytest.approx(0.1 / 64) and h.sum() == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="floor"):
+        histogram_from_pixels(np.array([0]), 4, floor=0.0)
+
+
+@pytest.mark.parametrize("with_background", [True, False])
+def test_true_labels_score_best(with_background):
+    rng = np.random.default_rng(1)
+    img, bg, lab = scene(rng)
+    q = quantise(img, 8, "hsv")
+    hist, bh = part_histograms(q[None], lab[None], 2, 8, "hsv")
+    L = PixelLikelihood(img[None], hist, "hsv", backgrounds=bg[None] if with_background else None,
+                        background_hist=bh)
+    truth = L.log_likelihood(0, lab)
+    shifted = L.log_likelihood(0, np.roll(lab, 6, axis=1))
+    swapped = L.log_likelihood(0, np.where(lab > 0, 3 - lab, 0).astype(np.uint8))
+    empty = L.log_likelihood(0, np.zeros_like(lab))
+    assert truth > shifted and truth > swapped and truth > empty
+    # the gain over a region of interest equals the full computation
+    roi = lab[5:55, 15:40]
+    assert L.gain(0, roi, offset=(15, 5)) == pytest.approx(truth - empty, rel=1e-5)
+
+
+def test_stride_keeps_scale():
+    rng = np.random.default_rng(2)
+    img, bg, lab = scene(rng)
+    q = quantise(img, 8, "hsv")
+    hist, bh = part_histograms(q[None], lab[None], 2, 8, "hsv")
+    L1 = PixelLikelihood(img[None], hist, "hsv", backgrounds=bg[None])
+    L2 = PixelLikelihood(img[None], hist, "hsv", backgrounds=bg[None], stride=2)
+    assert L2.shape == (30, 40)
+    g1 = L1.gain(0, lab)
+    g2 = L2.gain(0, np.ascontiguousarray(lab[::2, ::2]))
+    assert g2 == pytest.approx(g1, rel=0.15)
+
+
+def test_background_density_peaks_at_background():
+    rng = np.random.default_rng(3)
+    _, bg, _ = scene(rng)
+    noisy = np.clip(bg.astype(int) + 80, 0, 255).astype(np.uint8)
+    same = background_log_density(bg[None], bg[None], "bgr", sigma=10)
+    off = background_log_density(noisy[None], bg[None], "bgr", sigma=10)
+    assert (same > off).mean() > 0.95
+    assert np.isfinite(off).all()       # the outlier floor bounds the cost
+    d = histogram_log_density(np.full((4, 4, 4), 1 / 64), "bgr")
+    np.testing.assert_allclose(d, -np.log(256.0 ** 3))
