@@ -1,0 +1,113 @@
+"""``evaluate/groundtruth``: the evaluation protocol of DESIGN.md against a scene's ``groundtruth`` group."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from keypose_flow.camera import apply_homography
+from keypose_flow.engine.stage import Context, Stage, param
+from keypose_flow.evaluation import detection_scores, evaluate_poses, timing_metrics
+
+
+@dataclass
+class Params:
+    frame_tol_25fps: float = param(2.0, "key-pose frame tolerance, frames at 25 frames/s (scaled to the video's fps)")
+    heading_tol_deg: float = param(45.0, "key-pose heading tolerance, degrees")
+    match_key_names: bool = param(False, "a detection must also carry the true key posture's name")
+    skip_frames: int = param(0, "frames at each end left out of the pose metrics (spline end effects)")
+
+
+def _provenance_seconds(art) -> float | None:
+    """Seconds a stage took, if the engine exposes its provenance in the loaded artefact."""
+    for key in ("_provenance", "provenance", "__provenance__"):
+        p = art.get(key) if isinstance(art, dict) else None
+        if isinstance(p, dict):
+            for k in ("seconds", "elapsed_s", "time_s", "duration_s"):
+                if k in p and p[k] is not None:
+                    return float(p[k])
+    return None
+
+
+class GroundTruthEvaluation(Stage):
+    """Errors of recovered poses (and key-pose detections) against ground truth."""
+
+    kind, name, version = "evaluate", "groundtruth", "1"
+    Params = Params
+    inputs = {"scene": "scene with a `groundtruth` group (markers, root_pos, heading, key_frames, R, t)",
+              "poses": "recovered poses (T frames, world metres)",
+              "track": "linker output: retained key-pose detections (frame, heading)",
+              "hypotheses": "detector output: all hypotheses (frame, u, v, view_angle)"}
+    optional_inputs = frozenset({"track", "hypotheses"})
+    outputs = {"evaluation": "group `metrics` of scalars (mm, cm, degrees, seconds, fractions) and "
+                             "group `per_frame` of (T,) arrays"}
+
+    def run(self, inputs, params, ctx: Context):
+        scene, poses = inputs["scene"], inputs["poses"]
+        gt = scene.get("groundtruth")
+        if not isinstance(gt, dict) or "markers" not in gt:
+            raise ValueError("evaluate/groundtruth: the scene has no `groundtruth` group with markers; use a "
+                             "synthetic scene (source/synthetic) or drop the evaluate stage for real video")
+        T = len(gt["markers"])
+        if len(poses["markers"]) != T:
+            raise ValueError(f"evaluate/groundtruth: poses cover {len(poses['markers'])} frames but the scene "
+                             f"has {T}; connect the poses recovered from this scene")
+        fps = float(scene["fps"])
+        valid = np.asarray(poses.get("valid", np.ones(T, bool)), bool).copy()
+        if params.skip_frames > 0:
+            valid[:params.skip_frames] = False
+            valid[T - params.skip_frames:] = False
+        metrics, per_frame = evaluate_poses(poses["markers"], gt["markers"], poses["root_pos"], gt["root_pos"],
+                                            poses["heading"], gt["heading"], valid)
+        if metrics["n_frames_evaluated"] == 0:
+            ctx.warn("no_valid_frames", "no frame has a recovered pose; the pose metrics are NaN",
+                     n_frames=T)
+        kf = np.asarray(gt.get("key_frames", np.zeros(0)), int)
+        kh = np.asarray(gt["heading"], float)[kf] if len(kf) else np.zeros(0)
+        knames = np.asarray(gt.get("key_names", np.zeros(0, str))).astype(str)
+        tol = dict(fps=fps, frame_tol_25fps=params.frame_tol_25fps, heading_tol=np.radians(params.heading_tol_deg))
+        out_det = {}
+        if "track" in inputs:
+            tr = inputs["track"]
+            kw = dict(tol)
+            if params.match_key_names and len(knames) == len(kf) and "key_names" in inputs.get("hypotheses", {}):
+                names = np.asarray(inputs["hypotheses"]["key_names"]).astype(str)
+                kw.update(det_key=names[np.asarray(tr["key"], int)], true_key=knames)
+            s = detection_scores(tr["frame"], tr["heading"], kf, kh, **kw)
+            metrics.update(track_precision=s.precision, track_recall=s.recall,
+                           track_n=s.n_detections, track_n_matched=s.n_matched)
+            out_det["track_match"] = s.match
+        if "hypotheses" in inputs and len(kf):
+            s = self._hypothesis_scores(inputs["hypotheses"], gt, kf, kh, knames, params, tol)
+            metrics.update(hyp_precision=s.precision, hyp_recall=s.recall, hyp_n=s.n_detections,
+                           hyp_n_matched=s.n_matched)
+            out_det["hyp_match"] = s.match
+        metrics["n_true_key_poses"] = int(len(kf))
+        metrics["n_frames"] = int(T)
+        secs = {k: _provenance_seconds(v) for k, v in inputs.items()}
+        secs = {k: v for k, v in secs.items() if v is not None}
+        if secs:
+            metrics.update(timing_metrics(secs, T))
+        metrics = {k: (float(v) if isinstance(v, (float, np.floating)) else int(v)) for k, v in metrics.items()}
+        return {"evaluation": {"metrics": metrics, "per_frame": per_frame, **out_det,
+                               "scene_name": str(scene.get("name", "")),
+                               "trial": str(gt.get("trial", ""))}}
+
+    @staticmethod
+    def _hypothesis_scores(hyp, gt, kf, kh, knames, params, tol):
+        """Raw detector hypotheses: view angle φ -> world heading with the true camera of their frame."""
+        f = np.asarray(hyp["frame"], int)
+        if len(f) == 0:
+            return detection_scores([], [], kf, kh, **tol)
+        R, t = np.asarray(gt["R"], float)[f], np.asarray(gt["t"], float)[f]
+        C = -np.einsum("nji,nj->ni", R, t)
+        Hg = np.asarray(gt["H_ground"], float)[f]
+        uv = np.stack([np.asarray(hyp["u"], float), np.asarray(hyp["v"], float)], 1)
+        P = apply_homography(np.linalg.inv(Hg), uv[:, None, :])[:, 0]
+        az = np.arctan2(P[:, 1] - C[:, 1], P[:, 0] - C[:, 0])
+        heading = np.asarray(hyp["view_angle"], float) + az
+        kw = dict(tol)
+        if params.match_key_names and len(knames) == len(kf) and "key_names" in hyp:
+            kw.update(det_key=np.asarray(hyp["key_names"]).astype(str)[np.asarray(hyp["key"], int)],
+                      true_key=knames)
+        return detection_scores(f, heading, kf, kh, **kw)

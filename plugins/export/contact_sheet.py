@@ -1,0 +1,64 @@
+"""``export/contact_sheet``: PNG grid of overlay frames (evenly spaced, or the retained key poses)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from keypose_flow.engine.stage import Stage, param
+from keypose_flow.export.contact import contact_sheet, pick_frames
+from keypose_flow.export.images import encode_png
+from keypose_flow.export.overlay import overlay_frames
+
+from ._common import file_artefact, frame_cameras, marker_names, write_file
+
+
+@dataclass
+class Params:
+    out_dir: str = param("", "folder the PNG is written to ('' = keep it only in the artefact)")
+    filename: str = param("contact_sheet.png", "file name inside out_dir")
+    n_frames: int = param(12, "thumbnails (evenly spaced over the valid frames) when frames='even'")
+    frames: str = param("even", "which frames: evenly spaced, or the linker's retained key poses",
+                        choices=("even", "track"))
+    cols: int = param(6, "thumbnails per row")
+    thumb_width: int = param(160, "thumbnail width, pixels")
+    camera: str = param("registration", "cameras used to reproject", choices=("registration", "groundtruth"))
+    draw_groundtruth: bool = param(False, "also draw the true skeleton (grey)")
+
+
+class ContactSheetExport(Stage):
+    """Thumbnails of the input with the reprojected skeleton, labelled with their frame numbers."""
+
+    kind, name, version = "export", "contact_sheet", "1"
+    Params = Params
+    inputs = {"scene": "scene", "poses": "recovered poses",
+              "registration": "ground homographies (moving camera)", "track": "retained key poses"}
+    optional_inputs = frozenset({"registration", "track"})
+    outputs = {"image": "PNG file artefact (`bytes`, `path`, `frames`)"}
+
+    def run(self, inputs, params, ctx):
+        scene, poses = inputs["scene"], inputs["poses"]
+        valid = np.asarray(poses["valid"], bool)
+        T = len(valid)
+        if params.frames == "track":
+            if "track" not in inputs:
+                raise ValueError("export/contact_sheet: frames='track' needs the track input connected")
+            idx = np.unique(np.asarray(inputs["track"]["frame"], int))
+            idx = idx[(idx >= 0) & (idx < T)]
+            if len(idx) == 0:
+                ctx.warn("empty_track", "the track has no key pose; showing evenly spaced frames")
+                idx = pick_frames(T, params.n_frames, valid)
+        else:
+            idx = pick_frames(T, params.n_frames, valid)
+        K, R, t = frame_cameras(scene, inputs.get("registration"), params.camera)
+        gt = scene.get("groundtruth") if params.draw_groundtruth else None
+        gtm = np.asarray(gt["markers"], float)[idx] if isinstance(gt, dict) and "markers" in gt else None
+        Ki = K[idx] if np.ndim(K) == 3 else K
+        ov = overlay_frames(np.asarray(scene["frames"])[idx], np.asarray(poses["markers"], float)[idx],
+                            Ki, R[idx], t[idx], marker_names(scene), valid=valid[idx], gt_markers=gtm,
+                            label=False)
+        sheet = contact_sheet(ov, np.arange(len(idx)), cols=params.cols, thumb_width=params.thumb_width,
+                              labels=[f"t={i}" for i in idx])
+        png = encode_png(sheet)
+        path = write_file(params.out_dir, params.filename, png, ctx.log)
+        return {"image": file_artefact(png, path, "image/png", frames=idx)}
