@@ -1,4 +1,9 @@
-"""``evaluate/groundtruth``: the evaluation protocol of DESIGN.md against a scene's ``groundtruth`` group."""
+"""``evaluate/groundtruth``: the evaluation protocol of DESIGN.md against a scene's ``groundtruth`` group.
+
+Seconds per stage are not known to a stage (stages are pure; the engine times them): they come from the
+run manifest (``cache/runs/*.json``), which ``tools/make_results.py`` reads with
+:func:`keypose_flow.evaluation.timing_metrics`.
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -7,7 +12,7 @@ import numpy as np
 
 from keypose_flow.camera import apply_homography
 from keypose_flow.engine.stage import Context, Stage, param
-from keypose_flow.evaluation import detection_scores, evaluate_poses, timing_metrics
+from keypose_flow.evaluation import detection_scores, evaluate_poses
 
 
 @dataclass
@@ -16,17 +21,6 @@ class Params:
     heading_tol_deg: float = param(45.0, "key-pose heading tolerance, degrees")
     match_key_names: bool = param(False, "a detection must also carry the true key posture's name")
     skip_frames: int = param(0, "frames at each end left out of the pose metrics (spline end effects)")
-
-
-def _provenance_seconds(art) -> float | None:
-    """Seconds a stage took, if the engine exposes its provenance in the loaded artefact."""
-    for key in ("_provenance", "provenance", "__provenance__"):
-        p = art.get(key) if isinstance(art, dict) else None
-        if isinstance(p, dict):
-            for k in ("seconds", "elapsed_s", "time_s", "duration_s"):
-                if k in p and p[k] is not None:
-                    return float(p[k])
-    return None
 
 
 class GroundTruthEvaluation(Stage):
@@ -84,10 +78,6 @@ class GroundTruthEvaluation(Stage):
             out_det["hyp_match"] = s.match
         metrics["n_true_key_poses"] = int(len(kf))
         metrics["n_frames"] = int(T)
-        secs = {k: _provenance_seconds(v) for k, v in inputs.items()}
-        secs = {k: v for k, v in secs.items() if v is not None}
-        if secs:
-            metrics.update(timing_metrics(secs, T))
         metrics = {k: (float(v) if isinstance(v, (float, np.floating)) else int(v)) for k, v in metrics.items()}
         return {"evaluation": {"metrics": metrics, "per_frame": per_frame, **out_det,
                                "scene_name": str(scene.get("name", "")),
