@@ -1,0 +1,401 @@
+"""Spatio-temporal templates: the body rendered at each key posture and one frame either side.
+
+For every key posture k, training sample j (an α of the model's ``train_coeffs``, with its own camera
+elevation spread over ``elevation_range``), view angle φ and scale s, the standard body is posed by
+the motion model at phases ``μ_k − δμ, μ_k, μ_k + δμ`` (δμ: one frame at ``fps`` frames/s over the
+activity's ``duration``), rendered with the part renderer from a virtual camera at that view angle and
+elevation, and reduced to oriented contour points (``points_per_silhouette`` per silhouette) whose
+offsets are relative to the *ground anchor*: the image of the ground point under the root at the key
+frame. A template of scale s is rendered so that a ``nominal_height`` person is ``64 · 1.1^s`` pixels
+tall (windows 52×64 … 92×113).
+
+View angle φ = heading − azimuth of the ray from the camera to the person (docs/ARCHITECTURE.md):
+φ = 0 sees the back, ±π the front; the default six views leave both out.
+
+The bank as an artefact (``TemplateBank.to_artefact``), arrays over N templates and P points:
+``point_start (N+1,)``, ``point_dx``, ``point_dy`` (P,) int pixels from the anchor,
+``point_channel (P,)`` = slot · n_bins + bin (slot 0, 1, 2 = frames t−1, t, t+1),
+``point_weight (P,)`` (sums to 1 per template; learned or uniform, ``weights`` attr),
+``point_weight_uniform (P,)``, ``point_coarse (P,)`` bool; per template ``key``, ``view``,
+``view_angle`` (rad), ``scale``, ``height_px``, ``window (N, 2)`` (w, h) pixels, ``anchor_px (N, 2)``
+(anchor inside the box of the template's points, pixels from its top-left corner), ``bbox (N, 4)``
+(dx_min, dy_min, dx_max, dy_max), ``alpha (N, m)``, ``phase (N,)``, ``elevation (N,)`` rad,
+``sample (N,)`` (row of ``train_coeffs``), ``joints (N, B, 3)`` (the key-frame pose, root over the
+origin, heading 0, metres); attributes ``n_bins``, ``activity``, ``weights``, ``key_names (K,)``,
+``view_angles (V,)``.
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..camera import Camera, look_at
+from ..render.parts import render_silhouette
+from .chamfer import PointSet, build_point_set
+from .contour import silhouette_contour
+from .distance import oriented_distance_transforms
+from .weights import (clutter_distance_stacks, likelihood_ratio_weights, point_distances,
+                      uniform_weights)
+
+__all__ = ["BankConfig", "TemplateBank", "build_bank", "six_views", "template_sizes",
+           "view_camera", "DEFAULT_DURATION"]
+
+log = logging.getLogger(__name__)
+
+#: seconds per phase unit when the model does not say (a walking cycle; a golf swing)
+DEFAULT_DURATION = {"walking": 1.1, "golf": 2.5}
+
+
+def six_views() -> tuple[float, ...]:
+    """View angles every 45° without front (±π) and back (0), radians."""
+    return tuple(np.deg2rad([-135.0, -90.0, -45.0, 45.0, 90.0, 135.0]).tolist())
+
+
+def template_sizes(n_scales: int = 7, base: tuple[int, int] = (52, 64), step: float = 1.1
+                   ) -> np.ndarray:
+    """Template windows (w, h), pixels, shape (n_scales, 2): 52×64 … 92×113 by default."""
+    f = step ** np.arange(n_scales)
+    return np.round(np.asarray(base, float)[None] * f[:, None]).astype(int)
+
+
+@dataclass(frozen=True)
+class BankConfig:
+    """How to sample the template bank.
+
+    Attributes
+    ----------
+    view_angles : tuple of float
+        φ of the virtual cameras, radians.
+    n_scales, base_size, scale_step
+        Template windows (:func:`template_sizes`).
+    n_samples : int
+        Training samples (rows of ``train_coeffs``) per key posture.
+    elevation_range : (float, float)
+        Camera elevations, radians, spread evenly over the samples.
+    fps : float
+        Frame rate of the temporal neighbours, frames/s.
+    duration : float or None
+        Seconds per unit of phase; None: the model's ``duration`` if it has one, else
+        :data:`DEFAULT_DURATION`.
+    n_bins : int
+        Orientation bins.
+    points_per_silhouette : int
+    n_coarse : int
+        Points per template of the coarse pass.
+    nominal_height : float
+        Metres that map to the window height.
+    camera_distance : float
+        Metres from the virtual camera to the person.
+    keys : tuple of str or None
+        Key postures to render (None: all of the model's).
+    weights : {"bayesian", "uniform"}
+    n_variations : int
+        Foreground variations per (key, sample, view) for the learned weights.
+    n_clutter : int
+        Clutter images for the learned weights.
+    jitter_view : float
+        Half-range of the view-angle jitter of the variations, radians.
+    """
+
+    view_angles: tuple[float, ...] = field(default_factory=six_views)
+    n_scales: int = 7
+    base_size: tuple[int, int] = (52, 64)
+    scale_step: float = 1.1
+    n_samples: int = 3
+    elevation_range: tuple[float, float] = (0.0, float(np.deg2rad(15.0)))
+    fps: float = 25.0
+    duration: float | None = None
+    n_bins: int = 8
+    points_per_silhouette: int = 40
+    n_coarse: int = 48
+    nominal_height: float = 1.75
+    camera_distance: float = 8.0
+    keys: tuple[str, ...] | None = None
+    weights: str = "bayesian"
+    n_variations: int = 6
+    n_clutter: int = 4
+    jitter_view: float = float(np.deg2rad(10.0))
+    tau: float = 12.0
+
+
+@dataclass
+class TemplateBank:
+    """A bank of spatio-temporal templates (see the module docstring for the fields)."""
+
+    points: PointSet
+    weight_uniform: np.ndarray
+    key: np.ndarray
+    view: np.ndarray
+    view_angle: np.ndarray
+    scale: np.ndarray
+    height_px: np.ndarray
+    window: np.ndarray
+    bbox: np.ndarray
+    alpha: np.ndarray
+    phase: np.ndarray
+    elevation: np.ndarray
+    sample: np.ndarray
+    joints: np.ndarray
+    n_bins: int
+    activity: str
+    weights: str
+    key_names: tuple[str, ...]
+    view_angles: tuple[float, ...]
+
+    def __len__(self) -> int:
+        return self.points.n_templates
+
+    @property
+    def anchor_px(self) -> np.ndarray:
+        """Anchor inside the box of each template's points, (N, 2) pixels from its top-left."""
+        return -self.bbox[:, :2]
+
+    def with_weights(self, kind: str) -> "TemplateBank":
+        """The same bank with ``"uniform"`` weights or its stored ones (``"template"``)."""
+        if kind == "template" or kind == self.weights:
+            return self
+        if kind != "uniform":
+            raise ValueError(f"TemplateBank.with_weights: unknown weights {kind!r}; "
+                             "use 'template' or 'uniform'")
+        p = self.points
+        pts = PointSet(p.start, p.dx, p.dy, p.channel, self.weight_uniform.astype(np.float32),
+                       p.coarse, p.n_channels)
+        return TemplateBank(**{**self.__dict__, "points": pts, "weights": "uniform"})
+
+    def subset(self, idx: np.ndarray) -> "TemplateBank":
+        """Templates ``idx`` only (e.g. some keys or scales), in that order."""
+        idx = np.asarray(idx, np.int64)
+        p = self.points
+        counts = np.diff(p.start)[idx]
+        q = np.concatenate([np.arange(p.start[i], p.start[i + 1]) for i in idx]) if len(idx) \
+            else np.zeros(0, np.int64)
+        pts = PointSet(np.concatenate([[0], np.cumsum(counts)]).astype(np.int64), p.dx[q], p.dy[q],
+                       p.channel[q], p.weight[q], p.coarse[q], p.n_channels)
+        per = {k: getattr(self, k)[idx] for k in
+               ("key", "view", "view_angle", "scale", "height_px", "window", "bbox", "alpha",
+                "phase", "elevation", "sample", "joints")}
+        return TemplateBank(points=pts, weight_uniform=self.weight_uniform[q], n_bins=self.n_bins,
+                            activity=self.activity, weights=self.weights,
+                            key_names=self.key_names, view_angles=self.view_angles, **per)
+
+    def to_artefact(self) -> dict:
+        """The bank as an artefact dict (module docstring)."""
+        p = self.points
+        return {
+            "point_start": p.start, "point_dx": p.dx, "point_dy": p.dy,
+            "point_channel": p.channel, "point_weight": p.weight,
+            "point_weight_uniform": self.weight_uniform.astype(np.float32),
+            "point_coarse": p.coarse, "key": self.key, "view": self.view,
+            "view_angle": self.view_angle, "scale": self.scale, "height_px": self.height_px,
+            "window": self.window, "anchor_px": self.anchor_px, "bbox": self.bbox,
+            "alpha": self.alpha, "phase": self.phase, "elevation": self.elevation,
+            "sample": self.sample, "joints": self.joints, "n_bins": int(self.n_bins),
+            "n_channels": int(p.n_channels), "activity": self.activity, "weights": self.weights,
+            "key_names": np.array(self.key_names, dtype=str),
+            "view_angles": np.asarray(self.view_angles, float),
+        }
+
+    @classmethod
+    def from_artefact(cls, a: dict) -> "TemplateBank":
+        """Inverse of :meth:`to_artefact`."""
+        need = ("point_start", "point_dx", "point_channel", "key", "view_angle", "n_bins")
+        missing = [k for k in need if k not in a]
+        if missing:
+            raise ValueError(f"TemplateBank.from_artefact: not a templates artefact, missing "
+                             f"{missing}; connect the output of templates/spatiotemporal")
+        pts = PointSet(np.asarray(a["point_start"], np.int64), np.asarray(a["point_dx"], np.int32),
+                       np.asarray(a["point_dy"], np.int32),
+                       np.asarray(a["point_channel"], np.int32),
+                       np.asarray(a["point_weight"], np.float32),
+                       np.asarray(a["point_coarse"], bool), int(a["n_channels"]))
+        return cls(points=pts, weight_uniform=np.asarray(a["point_weight_uniform"], np.float32),
+                   key=np.asarray(a["key"], np.int64), view=np.asarray(a["view"], np.int64),
+                   view_angle=np.asarray(a["view_angle"], float),
+                   scale=np.asarray(a["scale"], np.int64),
+                   height_px=np.asarray(a["height_px"], float),
+                   window=np.asarray(a["window"], np.int64), bbox=np.asarray(a["bbox"], np.int64),
+                   alpha=np.asarray(a["alpha"], float), phase=np.asarray(a["phase"], float),
+                   elevation=np.asarray(a["elevation"], float),
+                   sample=np.asarray(a["sample"], np.int64), joints=np.asarray(a["joints"], float),
+                   n_bins=int(a["n_bins"]), activity=str(a["activity"]), weights=str(a["weights"]),
+                   key_names=tuple(str(k) for k in np.asarray(a["key_names"]).tolist()),
+                   view_angles=tuple(np.asarray(a["view_angles"], float).tolist()))
+
+
+def view_camera(view_angle: float, elevation: float, px_per_m: float, distance: float,
+                target_z: float, origin: tuple[float, float] = (0.0, 0.0)) -> Camera:
+    """Virtual camera looking at a person of heading 0 over ``origin`` from view angle φ.
+
+    The ray from the camera to the person has azimuth ``0 − φ``; the camera is ``distance`` metres
+    away horizontally, raised by ``elevation`` radians above ``target_z``. The focal length gives
+    ``px_per_m`` pixels per metre at the person. The principal point is at (2000, 2000) of a
+    4000×4000 virtual image (render with an ``offset``).
+    """
+    az = -view_angle
+    d = np.array([np.cos(az), np.sin(az), 0.0])
+    target = np.array([origin[0], origin[1], target_z])
+    eye = target - distance * d + np.array([0.0, 0.0, distance * np.tan(elevation)])
+    R, t = look_at(eye, target)
+    f = px_per_m * float(np.linalg.norm(eye - target))
+    K = np.array([[f, 0.0, 2000.0], [0.0, f, 2000.0], [0.0, 0.0, 1.0]])
+    return Camera(K, R, t, 4000, 4000)
+
+
+def _render_slots(segments: np.ndarray, radii: np.ndarray, cam: Camera, ground: np.ndarray,
+                  margin: int = 4) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
+    """Render the slot silhouettes on one canvas; returns masks, canvas offset (u0, v0) and the
+    anchor pixel (x, y) of the ground point in canvas coordinates."""
+    uv, z = cam.project(segments.reshape(-1, 3))
+    u0, v0 = np.floor(uv.min(axis=0)).astype(int) - margin - 20
+    u1, v1 = np.ceil(uv.max(axis=0)).astype(int) + margin + 20
+    a_uv, _ = cam.project(ground)
+    masks = [render_silhouette(seg, radii, cam, shape=(v1 - v0, u1 - u0), offset=(u0, v0))
+             for seg in segments]
+    return masks, np.array([u0, v0]), a_uv - np.array([u0, v0])
+
+
+def _slot_stack(masks: list[np.ndarray], n_bins: int, tau: float) -> np.ndarray:
+    """Oriented distance stack (n_slots · n_bins, h, w) of the contours of slot silhouettes."""
+    out = []
+    for m in masks:
+        xy, b = silhouette_contour(m, n_bins)
+        e = np.zeros(m.shape, bool)
+        bins = np.full(m.shape, -1, np.int8)
+        e[xy[:, 1], xy[:, 0]] = True
+        bins[xy[:, 1], xy[:, 0]] = b
+        out.append(oriented_distance_transforms(e, bins, n_bins, tau))
+    return np.concatenate(out)
+
+
+def build_bank(model, body, config: BankConfig = BankConfig(),
+               rng: np.random.Generator | int = 0) -> TemplateBank:
+    """Render the template bank of a motion model.
+
+    Parameters
+    ----------
+    model : keypose_flow.motion_model.MotionModel
+        Needs ``key_names``, ``key_phases``, ``train_coeffs``, ``joints(mu, alpha, root_xy, heading)``.
+    body : keypose_flow.body.BodyModel
+        ``segments(joints) -> (n, P, 2, 3)`` and ``radii (P, 2)``.
+    config : BankConfig
+    rng : numpy.random.Generator or int
+        Chooses the training samples and the variations, and draws the clutter.
+
+    Returns
+    -------
+    TemplateBank
+    """
+    rng = np.random.default_rng(rng)
+    cfg = config
+    if cfg.weights not in ("bayesian", "uniform"):
+        raise ValueError(f"build_bank: weights must be 'bayesian' or 'uniform', got {cfg.weights!r}")
+    key_names = tuple(str(k) for k in model.key_names)
+    key_phases = np.asarray(model.key_phases, float)
+    keys = range(len(key_names)) if cfg.keys is None else [
+        _key_index(key_names, k) for k in cfg.keys]
+    activity = str(getattr(model, "activity", ""))
+    duration = cfg.duration or getattr(model, "duration", None) or DEFAULT_DURATION.get(activity)
+    if duration is None:
+        raise ValueError("build_bank: the model has no duration and the activity "
+                         f"{activity!r} has no default; set BankConfig.duration (seconds)")
+    dmu = 1.0 / (cfg.fps * float(duration))
+    coeffs = np.asarray(model.train_coeffs, float)
+    S, m = coeffs.shape
+    n_s = min(cfg.n_samples, S)
+    samples = np.sort(rng.choice(S, n_s, replace=False))
+    elevations = (np.linspace(*cfg.elevation_range, n_s) if n_s > 1
+                  else np.array([np.mean(cfg.elevation_range)]))
+    sizes = template_sizes(cfg.n_scales, cfg.base_size, cfg.scale_step)
+    periodic = bool(getattr(model, "periodic", False))
+    C = 3 * cfg.n_bins
+    radii = np.asarray(body.radii, float)
+    clutter = clutter_distance_stacks(rng, cfg.n_clutter, (200, 200), cfg.n_bins, cfg.tau) \
+        if cfg.weights == "bayesian" else []
+
+    def slot_phases(mu):
+        ph = mu + dmu * np.array([-1.0, 0.0, 1.0])
+        return np.mod(ph, 1.0) if periodic else np.clip(ph, 0.0, 1.0)
+
+    def pose(mu, alpha):
+        ph = slot_phases(mu)
+        J = np.asarray(model.joints(ph, np.broadcast_to(alpha, (3, m)), np.zeros((3, 2)),
+                                    np.zeros(3)), float)
+        return J, np.asarray(body.segments(J), float)
+
+    rows = {k: [] for k in ("key", "view", "view_angle", "scale", "height_px", "window", "bbox",
+                            "alpha", "phase", "elevation", "sample", "joints")}
+    DX, DY, CH, W, WU = [], [], [], [], []
+    ref = len(sizes) - 1
+    for k in keys:
+        mu = float(key_phases[k])
+        for j, (si, el) in enumerate(zip(samples, elevations)):
+            alpha = coeffs[si]
+            J, seg = pose(mu, alpha)
+            root = J[1, 0]
+            ground = np.array([root[0], root[1], 0.0])
+            # foreground variations for the learned weights: other training samples, jittered
+            var = []
+            if cfg.weights == "bayesian":
+                others = rng.choice(S, min(cfg.n_variations, S), replace=False)
+                for o in others:
+                    _, sv = pose(mu + dmu * rng.uniform(-0.5, 0.5), coeffs[o])
+                    var.append((sv, rng.uniform(-cfg.jitter_view, cfg.jitter_view),
+                                float(np.clip(el + rng.normal(0, np.deg2rad(3.0)), 0, None))))
+            for v, phi in enumerate(cfg.view_angles):
+                var_stacks = []
+                ppm_ref = sizes[ref][1] / cfg.nominal_height
+                for sv, dphi, elv in var:
+                    cam = view_camera(phi + dphi, elv, ppm_ref, cfg.camera_distance,
+                                      cfg.nominal_height / 2)
+                    masks, _, a = _render_slots(sv, radii, cam, ground)
+                    var_stacks.append((_slot_stack(masks, cfg.n_bins, cfg.tau), np.round(a)))
+                for s, (w_px, h_px) in enumerate(sizes):
+                    ppm = h_px / cfg.nominal_height
+                    cam = view_camera(phi, el, ppm, cfg.camera_distance, cfg.nominal_height / 2)
+                    masks, _, a = _render_slots(seg, radii, cam, ground)
+                    a = np.round(a).astype(int)
+                    dx, dy, ch = [], [], []
+                    for slot, msk in enumerate(masks):
+                        xy, b = silhouette_contour(msk, cfg.n_bins, cfg.points_per_silhouette)
+                        dx.append(xy[:, 0] - a[0])
+                        dy.append(xy[:, 1] - a[1])
+                        ch.append(slot * cfg.n_bins + b.astype(np.int32))
+                    dx, dy, ch = np.concatenate(dx), np.concatenate(dy), np.concatenate(ch)
+                    if len(dx) == 0:
+                        raise RuntimeError(f"build_bank: empty silhouette for key {key_names[k]} "
+                                           f"view {phi:.2f} scale {s}; check the body and model")
+                    wu = uniform_weights(len(dx))
+                    if cfg.weights == "bayesian":
+                        r = sizes[ref][1] / h_px
+                        d_fg = np.stack([point_distances(st, av, np.round(dx * r), np.round(dy * r),
+                                                         ch, cfg.tau) for st, av in var_stacks])
+                        d_fg = d_fg / r
+                        d_bg = np.concatenate([point_distances(
+                            st, rng.integers(40, 160, (24, 2)), dx, dy, ch, cfg.tau)
+                            for st in clutter])
+                        wt = likelihood_ratio_weights(d_fg, d_bg)
+                    else:
+                        wt = wu
+                    DX.append(dx); DY.append(dy); CH.append(ch); W.append(wt); WU.append(wu)
+                    rows["key"].append(k); rows["view"].append(v); rows["view_angle"].append(phi)
+                    rows["scale"].append(s); rows["height_px"].append(float(h_px))
+                    rows["window"].append((w_px, h_px))
+                    rows["bbox"].append((dx.min(), dy.min(), dx.max(), dy.max()))
+                    rows["alpha"].append(alpha); rows["phase"].append(mu)
+                    rows["elevation"].append(el); rows["sample"].append(si)
+                    rows["joints"].append(J[1])
+        log.info("templates: key %s done (%d templates so far)", key_names[k], len(DX))
+    pts = build_point_set(DX, DY, CH, W, C, cfg.n_coarse)
+    per = {k: np.asarray(v) for k, v in rows.items()}
+    per["alpha"] = per["alpha"].reshape(len(DX), m)
+    return TemplateBank(points=pts, weight_uniform=np.concatenate(WU).astype(np.float32),
+                        n_bins=cfg.n_bins, activity=activity, weights=cfg.weights,
+                        key_names=key_names, view_angles=tuple(cfg.view_angles), **per)
+
+
+def _key_index(names: tuple[str, ...], key: str) -> int:
+    if key not in names:
+        raise ValueError(f"build_bank: unknown key posture {key!r}; the model has {list(names)}")
+    return names.index(key)

@@ -1,0 +1,144 @@
+"""Edges, distance transforms, contours, chamfer matching and NMS on shapes with a known answer."""
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from keypose_flow.detect.chamfer import dense_distance, match_stack, refine_candidates, pad_stack
+from keypose_flow.detect.contour import silhouette_contour
+from keypose_flow.detect.detector import DetectorConfig, detect, frame_distances
+from keypose_flow.detect.distance import oriented_distance_transforms
+from keypose_flow.detect.edges import oriented_edges, orientation_bins
+from keypose_flow.detect.nms import spatial_nms, temporal_nms
+from keypose_flow.detect.weights import likelihood_ratio_weights
+
+from .detect_shapes import clutter_frame, paste, stick_figure, toy_bank
+
+
+def test_orientation_bins_wrap_modulo_pi():
+    a = np.array([0.0, np.pi, np.pi / 2, -np.pi / 2, np.pi / 8 + 1e-3, np.pi - 0.01])
+    assert orientation_bins(a, 8).tolist() == [0, 0, 4, 4, 1, 0]
+
+
+def test_edges_of_a_rectangle_have_the_right_orientations():
+    img = np.zeros((60, 80), np.uint8)
+    img[20:40, 20:60] = 200
+    e, b = oriented_edges(img, 8)
+    assert e[30, 18:23].any() and e[18:23, 40].any()
+    assert set(b[25:35, 17:23][e[25:35, 17:23]].tolist()) == {0}  # vertical side: gradient along x
+    assert set(b[17:23, 30:50][e[17:23, 30:50]].tolist()) == {4}  # horizontal side
+    assert (b[~e] == -1).all()
+
+
+def test_distance_transform_is_truncated_and_oriented():
+    e = np.zeros((50, 50), bool)
+    b = np.full((50, 50), -1, np.int8)
+    e[25, 25] = True
+    b[25, 25] = 2
+    D = oriented_distance_transforms(e, b, 8, tau=10.0, bin_penalty=3.0)
+    assert D.shape == (8, 50, 50)
+    assert D[2, 25, 30] == pytest.approx(5.0, abs=0.05)
+    assert D[3, 25, 30] == pytest.approx(8.0, abs=0.05)  # neighbour bin: + penalty
+    assert D[2, 0, 0] == 10.0 and D[6, 25, 25] == 10.0  # truncated / no edge of that bin
+
+
+def test_contour_orientations_are_normal_to_the_outline():
+    m = np.zeros((40, 40), bool)
+    m[10:30, 12:28] = True
+    xy, bins = silhouette_contour(m, 8)
+    left = xy[:, 0] == 12
+    mid = (xy[:, 1] > 13) & (xy[:, 1] < 27)
+    assert set(bins[left & mid].tolist()) == {0}
+    xy40, _ = silhouette_contour(m, 8, 40)
+    assert len(xy40) == 40
+
+
+@pytest.fixture(scope="module")
+def cluttered():
+    rng = np.random.default_rng(3)
+    bank = toy_bank()
+    frames = []
+    truth = (170, 205)
+    for sp in (0.05, 0.1, 0.15):
+        f = clutter_frame(rng)
+        m, a = stick_figure(80, sp)
+        paste(f, m, a, truth)
+        frames.append(f)
+    cfg = DetectorConfig()
+    stack = np.concatenate([frame_distances(f, 8, cfg) for f in frames])
+    return bank, stack, truth
+
+
+def test_coarse_to_fine_finds_the_shape_where_dense_does(cluttered):
+    bank, stack, truth = cluttered
+    m = match_stack(stack, bank.points, 12.0, stride=4)
+    i = np.argmin(m.distance)
+    assert bank.height_px[m.template[i]] == 80
+    assert abs(m.x[i] - truth[0]) <= 1 and abs(m.y[i] - truth[1]) <= 1
+    dense = dense_distance(stack, bank.points, 12.0)
+    t, y, x = np.unravel_index(np.argmin(dense), dense.shape)
+    assert (t, y, x) == (m.template[i], m.y[i], m.x[i])
+    assert dense[t, y, x] == pytest.approx(m.distance[i], rel=1e-5)
+
+
+def test_refine_matches_the_dense_map_at_every_candidate(cluttered):
+    bank, stack, _ = cluttered
+    dense = dense_distance(stack, bank.points, 12.0)
+    padded, origin = pad_stack(stack, bank.points, 12.0, 1)
+    rng = np.random.default_rng(0)
+    t = rng.integers(0, len(bank), 50)
+    x = rng.integers(0, 320, 50)
+    y = rng.integers(0, 240, 50)
+    r = refine_candidates(padded, origin, bank.points, t, x, y, 0, (240, 320))
+    np.testing.assert_allclose(r.distance, dense[t, y, x], rtol=1e-5, atol=1e-5)
+
+
+def test_temporal_template_prefers_the_key_frame():
+    """A figure opens and closes its legs; the template (open −, key, open +) peaks at the key."""
+    rng = np.random.default_rng(5)
+    spreads = [0.0, 0.03, 0.06, 0.09, 0.12, 0.15, 0.18, 0.21, 0.24]  # key (0.15 with ±0.05) at 5
+    bg = clutter_frame(rng, n_lines=8)
+    frames = []
+    for sp in spreads:
+        f = bg.copy()
+        m, a = stick_figure(80, sp)
+        paste(f, m, a, (150, 210))
+        frames.append(f)
+    bank = toy_bank(heights=(70, 80, 90), spreads=(0.06, 0.15, 0.24))
+    frames = np.stack(frames)
+    frames = frames[[0, 1, 2, 3, 4, 5, 6, 7, 8]]
+    # key frame: the frame with spread 0.15 whose neighbours are 0.12/0.18 -> roughly index 5;
+    # with a stride of 3 frames in the video the slots would match exactly; here we resample
+    video = np.stack([frames[2], frames[5], frames[8]] * 1)
+    hyp = detect(np.concatenate([video[:1], video, video[-1:]]), bank,
+                 DetectorConfig(temporal_window=2, top_k=1))
+    best = np.argmax(hyp["score"])
+    assert hyp["frame"][best] == 2
+    assert abs(hyp["u"][best] - 150) <= 1 and abs(hyp["v"][best] - 210) <= 1
+    assert hyp["height_px"][best] == 80
+
+
+def test_spatial_nms_groups_and_radius():
+    x = np.array([0, 3, 30, 0.0])
+    y = np.zeros(4)
+    s = np.array([1.0, 0.9, 0.8, 0.95])
+    g = np.array([0, 0, 0, 1])
+    assert spatial_nms(x, y, s, 5.0, g).tolist() == [0, 3, 2]
+    assert spatial_nms(x, y, s, 5.0).tolist() == [0, 2]
+
+
+def test_temporal_nms_keeps_local_maxima_in_time():
+    f = np.array([0, 1, 2, 10, 11])
+    s = np.array([0.5, 0.9, 0.4, 0.3, 0.2])
+    z = np.zeros(5)
+    assert temporal_nms(f, z, z, s, 3, 10.0).tolist() == [1, 3]
+
+
+def test_likelihood_ratio_weights_favour_stable_distinct_points():
+    rng = np.random.default_rng(0)
+    d_fg = np.stack([rng.uniform(0, 1, 20), rng.uniform(0, 1, 20), rng.uniform(5, 9, 20)], 1)
+    d_bg = np.stack([rng.uniform(4, 10, 50), rng.uniform(0, 1, 50), rng.uniform(4, 10, 50)], 1)
+    w = likelihood_ratio_weights(d_fg, d_bg)
+    assert w.sum() == pytest.approx(1.0)
+    assert w[0] > 3 * w[1] and w[0] > 3 * w[2] and (w > 0).all()
