@@ -115,7 +115,8 @@ def part_histograms(q: np.ndarray, labels: np.ndarray, n_parts: int, bins: int,
         Quantised frames (:func:`quantise`).
     labels : ndarray of shape (n, H, W) uint8
         Part labels of the same frames (0 = background, p + 1 = part p), e.g. rendered from the
-        initial poses at the frames of the detections.
+        initial poses at the frames of the detections. Other values (e.g. 255 on a band around
+        the body) count for neither.
     n_parts : int
         P.
     bins, space, smooth, floor

@@ -3,7 +3,9 @@
 Particles are thrown around the initialisation with a Gaussian of standard deviation ``spread *
 scale``. At every annealing layer they are evaluated, weighted by ``exp(-beta (f - f_min))`` with
 ``beta`` chosen so that the effective number of particles is ``survival * N`` (a sharper weighting at
-every layer, as the spread shrinks by ``decay``), re-sampled systematically, and diffused. The
+every layer), re-sampled systematically, and diffused with, per parameter, the weighted spread of the
+population, clipped to [0.1, 1] times a schedule that starts at ``spread * scale`` and shrinks by
+``decay`` per layer. The
 initialisation itself is always particle 0 of the first layer, so the result is never worse than it.
 
 Evaluation is parallel over particles with joblib when ``n_jobs != 1``: it pays only when one
@@ -135,7 +137,13 @@ def annealed_particles(fun, x0: np.ndarray, scale: np.ndarray, seed=0, n_particl
             if np.isfinite(F).any() else np.ones(n_particles)
         idx = systematic_resample(w, rng)
         sigma *= decay
-        X = X[idx] + rng.normal(size=(n_particles, d)) * (sigma * scale)
+        # diffusion: the weighted spread of the population (Deutscher's covariance-proportional
+        # noise), bounded between a tenth of and the scheduled step
+        wn = w / w.sum()
+        mean = wn @ X
+        pop = np.sqrt(np.maximum(wn @ (X - mean) ** 2, 0.0))
+        step = np.clip(pop, 0.1 * sigma * scale, sigma * scale)
+        X = X[idx] + rng.normal(size=(n_particles, d)) * step
         X[0] = counted.best_x          # elitism: keep the best point in the population
     ok = bool(np.isfinite(counted.best_f))
     msg = (f"{n_layers} annealing layers of {n_particles} particles" if ok

@@ -15,7 +15,8 @@ import numpy as np
 
 from ..camera import Camera
 
-__all__ = ["BACKGROUND", "project_parts", "render_labels", "render_silhouette", "parts_bbox"]
+__all__ = ["BACKGROUND", "project_parts", "render_labels", "render_silhouette", "parts_bbox",
+           "project_parts_many", "capsule_outlines", "render_labels_roi", "render_labels_many"]
 
 BACKGROUND = 0
 _SHIFT = 4
@@ -118,3 +119,173 @@ def parts_bbox(segments: np.ndarray, radii: np.ndarray, camera: Camera, margin: 
     u0, v0 = np.floor(pts.min(axis=0)).astype(int) - margin
     u1, v1 = np.ceil(pts.max(axis=0)).astype(int) + margin + 1
     return (max(u0, 0), max(v0, 0), min(u1, camera.width), min(v1, camera.height))
+
+
+# --- batched rendering for the refiner's inner loop -------------------------------------------------
+
+def project_parts_many(segments: np.ndarray, radii: np.ndarray, KR: np.ndarray, Kt: np.ndarray,
+                       focal: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Project the parts of many frames at once, each frame with its own camera.
+
+    Parameters
+    ----------
+    segments : ndarray of shape (T, P, 2, 3)
+        World end points, metres.
+    radii : ndarray of shape (P, 2)
+        Radii, metres.
+    KR : ndarray of shape (T, 3, 3)
+        ``K @ R`` per frame.
+    Kt : ndarray of shape (T, 3)
+        ``K @ t`` per frame.
+    focal : ndarray of shape (T,)
+        Focal length per frame, pixels (mean of fx, fy).
+
+    Returns
+    -------
+    uv : ndarray of shape (T, P, 2, 2)
+        Pixels; NaN behind the camera.
+    r_px : ndarray of shape (T, P, 2)
+        Radii in pixels.
+    depth : ndarray of shape (T, P)
+        Mean camera depth of each part, metres (<= 0: behind the camera).
+    """
+    T, P = segments.shape[:2]
+    X = segments.reshape(T, P * 2, 3)
+    h = np.einsum("tij,tnj->tni", KR, X) + Kt[:, None, :]
+    z = h[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uv = h[..., :2] / np.where(z > 1e-6, z, np.nan)[..., None]
+        r_px = focal[:, None, None] * np.asarray(radii, float)[None] / np.maximum(z, 1e-6).reshape(T, P, 2)
+    return uv.reshape(T, P, 2, 2), r_px, z.reshape(T, P, 2).mean(axis=-1)
+
+
+def capsule_outlines(uv: np.ndarray, r_px: np.ndarray, n_arc: int = 6) -> np.ndarray:
+    """Exact convex outlines (tangent hulls) of pairs of discs.
+
+    Parameters
+    ----------
+    uv : ndarray of shape (..., 2, 2)
+        Disc centres (end 0, end 1), pixels.
+    r_px : ndarray of shape (..., 2)
+        Disc radii, pixels.
+    n_arc : int
+        Points on each end's arc.
+
+    Returns
+    -------
+    ndarray of shape (..., 2 * n_arc, 2)
+        Convex polygon, vertices in angular order: the arc of end 1 between the two outer tangent
+        points, then the arc of end 0. A disc containing the other degenerates gracefully.
+    """
+    c0, c1 = uv[..., 0, :], uv[..., 1, :]
+    r0, r1 = r_px[..., 0], r_px[..., 1]
+    d = c1 - c0
+    L = np.hypot(d[..., 0], d[..., 1])
+    th = np.arctan2(d[..., 1], d[..., 0])
+    cg = np.clip((r0 - r1) / np.maximum(L, 1e-9), -1.0, 1.0)
+    g = np.arccos(cg)                                      # (...,) in [0, pi]
+    s = np.linspace(0.0, 1.0, n_arc)
+    a1 = th[..., None] + (-g[..., None] + 2.0 * g[..., None] * s)            # front arc, end 1
+    a0 = th[..., None] + (g[..., None] + (2.0 * np.pi - 2.0 * g[..., None]) * s)  # back arc, end 0
+    p1 = c1[..., None, :] + r1[..., None, None] * np.stack([np.cos(a1), np.sin(a1)], axis=-1)
+    p0 = c0[..., None, :] + r0[..., None, None] * np.stack([np.cos(a0), np.sin(a0)], axis=-1)
+    return np.concatenate([p1, p0], axis=-2)
+
+
+def render_labels_roi(outlines: np.ndarray, depth: np.ndarray, shape: tuple[int, int],
+                      roi: tuple[int, int, int, int] | None = None
+                      ) -> tuple[np.ndarray, tuple[int, int]]:
+    """Render one frame's part labels only inside the parts' bounding box (or a given box).
+
+    Parameters
+    ----------
+    outlines : ndarray of shape (P, n, 2)
+        Convex outline of every part (:func:`capsule_outlines`), pixels; non-finite rows skipped.
+    depth : ndarray of shape (P,)
+        Camera depth of every part (drawing order far to near; <= 0 skipped).
+    shape : (h, w)
+        Image size: the box is clipped to it.
+    roi : (u0, v0, u1, v1), optional
+        Box to render (exclusive end); default the parts' bounding box.
+
+    Returns
+    -------
+    labels : ndarray of shape (v1 - v0, u1 - u0) uint8
+        0 = background, ``p + 1`` = part p; shape (0, 0) when nothing is visible.
+    offset : (u0, v0)
+        Image pixel of ``labels[0, 0]``.
+    """
+    h, w = shape
+    ok = np.isfinite(outlines).all(axis=(1, 2)) & (depth > 1e-3)
+    if not ok.any():
+        return np.zeros((0, 0), np.uint8), (0, 0)
+    if roi is None:
+        pts = outlines[ok]
+        lo = np.floor(pts.reshape(-1, 2).min(axis=0)).astype(int)
+        hi = np.ceil(pts.reshape(-1, 2).max(axis=0)).astype(int) + 2
+        u0, v0 = max(lo[0], 0), max(lo[1], 0)
+        u1, v1 = min(hi[0], w), min(hi[1], h)
+    else:
+        u0, v0, u1, v1 = max(roi[0], 0), max(roi[1], 0), min(roi[2], w), min(roi[3], h)
+    if u1 <= u0 or v1 <= v0:
+        return np.zeros((0, 0), np.uint8), (0, 0)
+    out = np.zeros((v1 - v0, u1 - u0), np.uint8)
+    fixed = np.round((outlines - np.array([u0, v0], float)) * _SCALE)
+    fixed = np.clip(np.nan_to_num(fixed), -(1 << 26), 1 << 26).astype(np.int32)
+    for p in np.argsort(-depth):
+        if ok[p]:
+            cv2.fillConvexPoly(out, fixed[p], int(p + 1), lineType=cv2.LINE_8, shift=_SHIFT)
+    return out, (u0, v0)
+
+
+def render_labels_many(outlines: np.ndarray, depth: np.ndarray, shape: tuple[int, int]):
+    """Render the part labels of many frames, each only inside its parts' bounding box.
+
+    The per-frame work left in Python is one buffer and one ``cv2.fillConvexPoly`` per visible part;
+    boxes, drawing orders and fixed-point vertices are computed for all frames at once.
+
+    Parameters
+    ----------
+    outlines : ndarray of shape (T, P, n, 2)
+        Convex part outlines, pixels (:func:`capsule_outlines`).
+    depth : ndarray of shape (T, P)
+        Part depths, metres.
+    shape : (h, w)
+        Image size.
+
+    Yields
+    ------
+    labels : ndarray of shape (h', w') uint8
+        Frame t's labels in its box ((0, 0) when nothing is visible).
+    offset : (u0, v0)
+        Image pixel of ``labels[0, 0]``.
+    """
+    h, w = shape
+    T = outlines.shape[0]
+    ok = np.isfinite(outlines).all(axis=(2, 3)) & (depth > 1e-3)          # (T, P)
+    big = np.where(ok[..., None, None], outlines, np.nan)
+    with np.errstate(invalid="ignore"), __import__("warnings").catch_warnings():
+        __import__("warnings").simplefilter("ignore", RuntimeWarning)
+        lo = np.nanmin(big, axis=(1, 2))
+        hi = np.nanmax(big, axis=(1, 2))
+    lo = np.nan_to_num(np.floor(lo), nan=0.0)
+    hi = np.nan_to_num(np.ceil(hi) + 2, nan=0.0)
+    u0 = np.clip(lo[:, 0], 0, w).astype(int)
+    v0 = np.clip(lo[:, 1], 0, h).astype(int)
+    u1 = np.clip(hi[:, 0], 0, w).astype(int)
+    v1 = np.clip(hi[:, 1], 0, h).astype(int)
+    origin = np.stack([u0, v0], axis=-1).astype(float)[:, None, None, :]
+    fixed = np.round((np.nan_to_num(outlines) - origin) * _SCALE)
+    fixed = np.clip(fixed, -(1 << 26), 1 << 26).astype(np.int32)
+    order = np.argsort(-depth, axis=1)
+    okl = ok.tolist()
+    for t in range(T):
+        if u1[t] <= u0[t] or v1[t] <= v0[t]:
+            yield np.zeros((0, 0), np.uint8), (0, 0)
+            continue
+        out = np.zeros((v1[t] - v0[t], u1[t] - u0[t]), np.uint8)
+        ft, okt = fixed[t], okl[t]
+        for p in order[t].tolist():
+            if okt[p]:
+                cv2.fillConvexPoly(out, ft[p], p + 1, lineType=cv2.LINE_8, shift=_SHIFT)
+        yield out, (int(u0[t]), int(v0[t]))

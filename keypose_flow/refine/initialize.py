@@ -1,0 +1,197 @@
+"""Initial motion between retained detections (step 6 of DESIGN.md).
+
+Walking: between two consecutive detections ``a``, ``b`` (frames ``t_a < t_b``) the phase runs
+linearly from the key phase of ``a`` to that of ``b`` plus a whole number of extra cycles, α is the
+average of the two detections' α, and the root's ground position and heading are cubic splines through
+all detections. The phase advance is ``d0 = (phase_b - phase_a) mod 1`` (one full cycle when both are
+the same key posture); a gap much longer than the typical one means missed detections, and
+``n = round(gap / F - d0)`` extra cycles are concatenated (at most ``max_extra_cycles``), with ``F``
+the median number of frames per cycle over the gaps (``gap / d0``).
+
+Golf: the root stays where the detections put it (their mean ground position) and only turns about
+the vertical axis (heading interpolated linearly between detections); the phase runs linearly from
+one key posture to the next (never backwards: a new swing restarts from the key's phase).
+
+Frames before the first and after the last detection hold the nearest valid values and are marked
+``valid = False``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+__all__ = ["InitialMotion", "interpolate_track", "phase_advances", "wrap_angle", "circular_mean"]
+
+
+def wrap_angle(a: np.ndarray) -> np.ndarray:
+    """Wrap angles (radians) to (-pi, pi]."""
+    a = np.asarray(a, float)
+    return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
+
+
+def circular_mean(a: np.ndarray) -> float:
+    """Mean direction of angles (radians)."""
+    a = np.asarray(a, float)
+    return float(np.arctan2(np.sin(a).mean(), np.cos(a).mean()))
+
+
+@dataclass
+class InitialMotion:
+    """Per-frame motion parameters, T frames.
+
+    Attributes
+    ----------
+    phase : ndarray of shape (T,)
+        Phase μ in [0, 1].
+    alpha : ndarray of shape (T, m)
+    root_xy : ndarray of shape (T, 2)
+        Ground position of the root, metres.
+    heading : ndarray of shape (T,)
+        Radians (continuous, not wrapped).
+    valid : ndarray of shape (T,) bool
+        Inside [first detection, last detection].
+    window : ndarray of shape (T,) int
+        Index of the detection pair (walking) or swing (golf) a frame belongs to; -1 outside.
+    """
+
+    phase: np.ndarray
+    alpha: np.ndarray
+    root_xy: np.ndarray
+    heading: np.ndarray
+    valid: np.ndarray
+    window: np.ndarray
+
+
+def phase_advances(frames: np.ndarray, phases: np.ndarray, max_extra_cycles: int = 2) -> np.ndarray:
+    """Phase advance between consecutive detections of a periodic motion, in cycles.
+
+    Parameters
+    ----------
+    frames : ndarray of shape (K,) int
+        Detection frames, increasing.
+    phases : ndarray of shape (K,)
+        Key phase of each detection, in [0, 1).
+    max_extra_cycles : int
+        At most this many whole cycles are added to a long gap.
+
+    Returns
+    -------
+    ndarray of shape (K - 1,)
+        ``d0 + n`` per gap (see module doc).
+    """
+    gaps = np.diff(np.asarray(frames, float))
+    d0 = np.mod(np.diff(np.asarray(phases, float)), 1.0)
+    d0 = np.where(d0 < 1e-6, 1.0, d0)
+    if len(gaps) == 0:
+        return d0
+    F = np.median(gaps / d0)
+    n = np.clip(np.round(gaps / F - d0), 0, max_extra_cycles)
+    return d0 + n
+
+
+def _spline(frames: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
+    if len(frames) == 1:
+        return np.repeat(values[:1], len(t), axis=0)
+    if len(frames) == 2:
+        s = (t - frames[0]) / (frames[1] - frames[0])
+        return values[0] + s[:, None] * (values[1] - values[0]) if values.ndim == 2 else \
+            values[0] + s * (values[1] - values[0])
+    return CubicSpline(frames, values, axis=0, bc_type="natural")(t)
+
+
+def interpolate_track(frames: np.ndarray, ground_xy: np.ndarray, heading: np.ndarray,
+                      alpha: np.ndarray, key: np.ndarray, key_phases: np.ndarray, n_frames: int,
+                      periodic: bool = True, max_extra_cycles: int = 2) -> InitialMotion:
+    """Interpolate the retained detections of a track into per-frame motion parameters.
+
+    Parameters
+    ----------
+    frames : ndarray of shape (K,) int
+        Frames of the retained detections (any order; sorted here). K >= 1.
+    ground_xy : ndarray of shape (K, 2)
+        Ground positions, metres.
+    heading : ndarray of shape (K,)
+        Headings, radians.
+    alpha : ndarray of shape (K, m)
+        Motion-model coefficients of the detections.
+    key : ndarray of shape (K,) int
+        Key-posture index of each detection (into ``key_phases``).
+    key_phases : ndarray of shape (n_keys,)
+        Phase of every key posture (motion model ``key_phases``).
+    n_frames : int
+        T, frames of the video.
+    periodic : bool
+        True for walking (cycles), False for golf (root fixed, turning about z only).
+    max_extra_cycles : int
+        See :func:`phase_advances`.
+
+    Returns
+    -------
+    InitialMotion
+    """
+    frames = np.asarray(frames, int)
+    K = len(frames)
+    if K == 0:
+        raise ValueError("interpolate_track: the track has no retained detection; the linker must "
+                         "keep at least one")
+    order = np.argsort(frames, kind="stable")
+    frames = frames[order]
+    if np.any(np.diff(frames) == 0):
+        raise ValueError(f"interpolate_track: two detections share a frame ({frames}); the track must "
+                         "keep at most one detection per frame")
+    if frames[0] < 0 or frames[-1] >= n_frames:
+        raise ValueError(f"interpolate_track: detection frames {frames[[0, -1]]} outside [0, {n_frames})")
+    xy = np.asarray(ground_xy, float)[order]
+    th = np.unwrap(np.asarray(heading, float)[order])
+    al = np.asarray(alpha, float)[order]
+    ph = np.asarray(key_phases, float)[np.asarray(key, int)[order]]
+    m = al.shape[1]
+    t = np.arange(n_frames)
+    tc = np.clip(t, frames[0], frames[-1])
+    phase = np.full(n_frames, ph[0])
+    A = np.repeat(al[:1], n_frames, axis=0)
+    window = np.full(n_frames, -1)
+    if periodic:
+        adv = phase_advances(frames, ph, max_extra_cycles)
+        root_xy = _spline(frames, xy, tc.astype(float))
+        head = _spline(frames, th, tc.astype(float))
+        for i in range(K - 1):
+            ta, tb = frames[i], frames[i + 1]
+            sel = (t >= ta) & (t < tb) if i < K - 2 else (t >= ta) & (t <= tb)
+            s = (t[sel] - ta) / (tb - ta)
+            phase[sel] = np.mod(ph[i] + s * adv[i], 1.0)
+            A[sel] = 0.5 * (al[i] + al[i + 1])
+            window[sel] = i
+        phase[t > frames[-1]] = ph[-1]
+        A[t > frames[-1]] = A[frames[-1]] if K > 1 else al[-1]
+        A[t < frames[0]] = A[frames[0]]
+    else:
+        root_xy = np.repeat(xy.mean(axis=0, keepdims=True), n_frames, axis=0)
+        head = np.interp(tc, frames, th)
+        swing = 0
+        for i in range(K - 1):
+            ta, tb = frames[i], frames[i + 1]
+            sel = (t >= ta) & (t < tb) if i < K - 2 else (t >= ta) & (t <= tb)
+            if ph[i + 1] > ph[i]:
+                s = (t[sel] - ta) / (tb - ta)
+                phase[sel] = ph[i] + s * (ph[i + 1] - ph[i])
+            else:                         # a new swing starts at detection i + 1
+                phase[sel] = ph[i]
+                swing += 1
+            window[sel] = swing
+        # one α per swing: the mean of its detections
+        sw_of_det = np.concatenate([[0], np.cumsum(np.diff(ph) <= 0)]) if K > 1 else np.zeros(1, int)
+        for s_id in np.unique(sw_of_det):
+            a_mean = al[sw_of_det == s_id].mean(axis=0)
+            A[window == s_id] = a_mean
+        phase[t > frames[-1]] = ph[-1]
+        if K > 1:
+            A[t > frames[-1]] = A[frames[-1]]
+            A[t < frames[0]] = A[frames[0]]
+    if K == 1:
+        window[frames[0]] = 0
+    valid = (t >= frames[0]) & (t <= frames[-1])
+    return InitialMotion(phase=phase, alpha=A.reshape(n_frames, m), root_xy=root_xy, heading=head,
+                         valid=valid, window=window)

@@ -1,0 +1,159 @@
+"""Reduced parameters of one refinement window (the paper's state vectors).
+
+**Walking** — ``x = (μc, α_1..α_m, X_s, Y_s, θ_s, X_e, Y_e, θ_e)`` over frames ``t_0..t_1`` (two
+consecutive detections):
+
+* phase ``μ(t) = μc + r (t - t_c)`` (mod 1) with ``t_c`` the window's centre frame and the rate ``r``
+  (cycles per frame) fixed by the initialisation: μc moves the whole window along the cycle;
+* α constant over the window;
+* the root's ground position a cubic Hermite spline from ``(X_s, Y_s)`` to ``(X_e, Y_e)`` whose end
+  tangents (metres per window) are fixed by the initial trajectory, so the path is set by its end
+  states and keeps its shape;
+* the heading linear in time from ``θ_s`` to ``θ_e``, independent of the path: the term λ Σ φ² of
+  Eq. 16 (φ = heading − direction of the path's tangent) is what ties facing to moving.
+
+**Golf** — ``x = (α_1..α_m, δθ)``: phase and root position stay as initialised, α is constant over the
+swing and the whole swing turns about the vertical axis by δθ.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .initialize import wrap_angle
+
+__all__ = ["WindowMotion", "WalkingParametrisation", "GolfParametrisation"]
+
+
+@dataclass
+class WindowMotion:
+    """Decoded per-frame motion of a window of n frames.
+
+    Attributes
+    ----------
+    phase : ndarray of shape (n,)
+    alpha : ndarray of shape (n, m)
+    root_xy : ndarray of shape (n, 2)
+        Metres.
+    heading : ndarray of shape (n,)
+        Radians.
+    facing_error : ndarray of shape (n,)
+        φ, wrapped angle between heading and moving direction (zeros for golf), radians.
+    """
+
+    phase: np.ndarray
+    alpha: np.ndarray
+    root_xy: np.ndarray
+    heading: np.ndarray
+    facing_error: np.ndarray
+
+
+class WalkingParametrisation:
+    """Walking window parameters (see module doc).
+
+    Parameters
+    ----------
+    phase, alpha, root_xy, heading : ndarrays of shape (n,), (n, m), (n, 2), (n,)
+        The initial motion over the window's frames ``t_0..t_1`` (inclusive).
+    """
+
+    kind = "walking"
+
+    def __init__(self, phase: np.ndarray, alpha: np.ndarray, root_xy: np.ndarray, heading: np.ndarray):
+        phase = np.asarray(phase, float)
+        n = len(phase)
+        if n < 2:
+            raise ValueError("WalkingParametrisation: a window needs at least two frames")
+        self.n = n
+        self.m = np.asarray(alpha).shape[1]
+        s = np.arange(n) / (n - 1)
+        self.s = s
+        self.tc = 0.5 * (n - 1)
+        unwrapped = np.unwrap(2 * np.pi * phase) / (2 * np.pi)
+        self.rate = float((unwrapped[-1] - unwrapped[0]) / (n - 1))
+        mu_c = float(np.mod(unwrapped[0] + self.rate * self.tc, 1.0))
+        xy = np.asarray(root_xy, float)
+        head = np.unwrap(np.asarray(heading, float))
+        # end tangents of the initial path, metres per window (d xy / d s)
+        self.m_start = (xy[1] - xy[0]) * (n - 1) if n == 2 else \
+            (-3 * xy[0] + 4 * xy[1] - xy[2]) / 2 * (n - 1)
+        self.m_end = (xy[-1] - xy[-2]) * (n - 1) if n == 2 else \
+            (3 * xy[-1] - 4 * xy[-2] + xy[-3]) / 2 * (n - 1)
+        # Hermite basis and its derivative
+        h00, h10 = 2 * s ** 3 - 3 * s ** 2 + 1, s ** 3 - 2 * s ** 2 + s
+        h01, h11 = -2 * s ** 3 + 3 * s ** 2, s ** 3 - s ** 2
+        self._H = np.stack([h00, h10, h01, h11], axis=1)
+        d00, d10 = 6 * s ** 2 - 6 * s, 3 * s ** 2 - 4 * s + 1
+        d01, d11 = -6 * s ** 2 + 6 * s, 3 * s ** 2 - 2 * s
+        self._dH = np.stack([d00, d10, d01, d11], axis=1)
+        self.x0 = np.concatenate([[mu_c], np.asarray(alpha, float).mean(axis=0),
+                                  [xy[0, 0], xy[0, 1], head[0], xy[-1, 0], xy[-1, 1], head[-1]]])
+
+    @property
+    def size(self) -> int:
+        """Number of parameters, m + 7."""
+        return self.m + 7
+
+    def names(self) -> list[str]:
+        return (["mu_c"] + [f"alpha_{i + 1}" for i in range(self.m)]
+                + ["x_start", "y_start", "heading_start", "x_end", "y_end", "heading_end"])
+
+    def alpha_of(self, x: np.ndarray) -> np.ndarray:
+        """α (m,) of a parameter vector."""
+        return x[1:1 + self.m]
+
+    def scale(self, eigenvalues: np.ndarray, phase: float = 0.02, alpha: float = 0.5,
+              position: float = 0.08, heading: float = 0.15) -> np.ndarray:
+        """Typical step per parameter: phase (cycles), α in units of sqrt(eigenvalue), metres, radians."""
+        return np.concatenate([[phase], alpha * np.sqrt(np.asarray(eigenvalues, float)),
+                               [position, position, heading] * 2])
+
+    def decode(self, x: np.ndarray) -> WindowMotion:
+        """Per-frame motion of a parameter vector ``x (m + 7,)``."""
+        x = np.asarray(x, float)
+        m = self.m
+        mu = np.mod(x[0] + self.rate * (np.arange(self.n) - self.tc), 1.0)
+        alpha = np.broadcast_to(x[1:1 + m], (self.n, m))
+        ps, th_s, pe, th_e = x[1 + m:3 + m], x[3 + m], x[4 + m:6 + m], x[6 + m]
+        ctrl = np.stack([ps, self.m_start, pe, self.m_end])         # (4, 2)
+        xy = self._H @ ctrl
+        vel = self._dH @ ctrl
+        head = th_s + self.s * (th_e - th_s)
+        move = np.arctan2(vel[:, 1], vel[:, 0])
+        speed = np.hypot(vel[:, 0], vel[:, 1])
+        phi = np.where(speed > 1e-6, wrap_angle(head - move), 0.0)
+        return WindowMotion(phase=mu, alpha=alpha, root_xy=xy, heading=head, facing_error=phi)
+
+
+class GolfParametrisation:
+    """Golf swing parameters ``(α_1..α_m, δθ)`` (see module doc)."""
+
+    kind = "golf"
+
+    def __init__(self, phase: np.ndarray, alpha: np.ndarray, root_xy: np.ndarray, heading: np.ndarray):
+        self.phase = np.asarray(phase, float)
+        self.n = len(self.phase)
+        self.m = np.asarray(alpha).shape[1]
+        self.root_xy = np.asarray(root_xy, float)
+        self.heading = np.asarray(heading, float)
+        self.x0 = np.concatenate([np.asarray(alpha, float).mean(axis=0), [0.0]])
+
+    @property
+    def size(self) -> int:
+        return self.m + 1
+
+    def names(self) -> list[str]:
+        return [f"alpha_{i + 1}" for i in range(self.m)] + ["rotation_z"]
+
+    def alpha_of(self, x: np.ndarray) -> np.ndarray:
+        return x[:self.m]
+
+    def scale(self, eigenvalues: np.ndarray, alpha: float = 0.5, heading: float = 0.1, **_) -> np.ndarray:
+        return np.concatenate([alpha * np.sqrt(np.asarray(eigenvalues, float)), [heading]])
+
+    def decode(self, x: np.ndarray) -> WindowMotion:
+        x = np.asarray(x, float)
+        return WindowMotion(phase=self.phase, alpha=np.broadcast_to(x[:self.m], (self.n, self.m)),
+                            root_xy=self.root_xy, heading=self.heading + x[self.m],
+                            facing_error=np.zeros(self.n))

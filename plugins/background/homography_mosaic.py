@@ -1,0 +1,38 @@
+"""``background/homography_mosaic``: per-frame background of a moving camera, from neighbours warped
+into each frame by the registration's frame-to-frame homographies, median in HSV."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from keypose_flow.engine.stage import Context, Stage, param
+from keypose_flow.refine.background import homography_mosaic
+
+
+@dataclass
+class Params:
+    k: int = param(6, "neighbours warped into each frame on each side")
+    step: int = param(3, "frames between neighbours (the window spans k * step frames each side)")
+    min_samples: int = param(3, "pixels seen by fewer warped frames keep the frame's own colour")
+
+
+class HomographyMosaicBackground(Stage):
+    """Background of every frame by warping 2k neighbours into it and taking the HSV median."""
+
+    kind, name, version = "background", "homography_mosaic", "1"
+    Params = Params
+    inputs = {"scene": "scene bundle: frames (T, H, W, 3) uint8 BGR",
+              "registration": "H_pair (T, 3, 3): pixels of frame t-1 -> frame t"}
+    outputs = {"background": "frames (T, H, W, 3) uint8 BGR, enabled"}
+
+    def run(self, inputs, params, ctx: Context):
+        frames = np.asarray(inputs["scene"]["frames"])
+        H_pair = np.asarray(inputs["registration"]["H_pair"], float)
+        valid = np.asarray(inputs["registration"].get("valid", np.ones(len(H_pair), bool)), bool)
+        if not valid.all():
+            ctx.warn("registration_gaps", f"{int((~valid).sum())} frame-to-frame homographies are "
+                     "invalid; the mosaic is blurred around them", frames=np.flatnonzero(~valid).tolist())
+        bg = homography_mosaic(frames, H_pair, k=params.k, step=params.step,
+                               min_samples=params.min_samples)
+        return {"background": {"frames": bg, "enabled": True}}

@@ -1,0 +1,83 @@
+import numpy as np
+import pytest
+
+from keypose_flow.refine.initialize import interpolate_track, phase_advances, wrap_angle
+from keypose_flow.refine.parametrisation import GolfParametrisation, WalkingParametrisation
+from keypose_flow.refine.windows import track_windows
+
+
+def walking_track():
+    frames = np.array([5, 33, 61, 145, 173])          # 28 frames per cycle; one gap of 3 cycles
+    xy = np.stack([frames * 0.05, np.zeros(5)], -1)
+    head = np.array([0.1, 0.0, -0.1, 0.05, 0.0])
+    alpha = np.array([[1.0, 0], [3.0, 0], [1.0, 2], [1.0, 2], [1.0, 2]])
+    key = np.zeros(5, int)
+    return frames, xy, head, alpha, key
+
+
+def test_phase_advances_concatenate_cycles():
+    adv = phase_advances(np.array([0, 28, 56, 140]), np.zeros(4))
+    np.testing.assert_allclose(adv, [1, 1, 3])
+    adv = phase_advances(np.array([0, 14, 28]), np.array([0.0, 0.5, 0.0]))
+    np.testing.assert_allclose(adv, [0.5, 0.5])
+    # never more than 1 + max_extra_cycles
+    assert phase_advances(np.array([0, 28, 56, 560]), np.zeros(4), 2)[-1] == 3
+
+
+def test_walking_interpolation():
+    frames, xy, head, alpha, key = walking_track()
+    init = interpolate_track(frames, xy, head, alpha, key, np.array([0.25]), 200)
+    np.testing.assert_allclose(init.phase[frames], 0.25, atol=1e-9)
+    np.testing.assert_allclose(init.root_xy[frames], xy, atol=1e-9)
+    np.testing.assert_allclose(init.heading[frames], head, atol=1e-9)
+    np.testing.assert_allclose(init.alpha[10], [2.0, 0.0])            # average of the pair
+    # regular phase: constant increments inside a pair, three cycles over the long gap
+    d = np.diff(np.unwrap(2 * np.pi * init.phase[61:146]) / (2 * np.pi))
+    np.testing.assert_allclose(d, 3.0 / 84, atol=1e-9)
+    assert init.valid.sum() == 173 - 5 + 1 and not init.valid[4] and not init.valid[174]
+    assert init.window[6] == 0 and init.window[33] == 1 and init.window[0] == -1
+
+
+def test_golf_root_fixed_turns_about_z():
+    frames = np.array([10, 40, 70])
+    xy = np.array([[1.0, 2.0], [1.1, 2.1], [0.9, 1.9]])
+    head = np.array([0.2, 0.3, 0.4])
+    alpha = np.array([[0.0], [1.0], [2.0]])
+    key = np.array([0, 1, 2])
+    init = interpolate_track(frames, xy, head, alpha, key, np.array([0.0, 0.5, 1.0]), 90, periodic=False)
+    np.testing.assert_allclose(init.root_xy, np.tile([1.0, 2.0], (90, 1)))
+    np.testing.assert_allclose(init.phase[[10, 25, 40, 70]], [0, 0.25, 0.5, 1.0])
+    np.testing.assert_allclose(init.heading[55], 0.35)
+    np.testing.assert_allclose(init.alpha[50], [1.0])                 # one α per swing
+    assert track_windows(frames, np.array([0.0, 0.5, 1.0]), periodic=False) == [(10, 70)]
+
+
+def test_interpolation_misuse():
+    with pytest.raises(ValueError, match="no retained detection"):
+        interpolate_track(np.zeros(0, int), np.zeros((0, 2)), np.zeros(0), np.zeros((0, 2)),
+                          np.zeros(0, int), np.array([0.0]), 10)
+    with pytest.raises(ValueError, match="share a frame"):
+        interpolate_track(np.array([3, 3]), np.zeros((2, 2)), np.zeros(2), np.zeros((2, 2)),
+                          np.zeros(2, int), np.array([0.0]), 10)
+
+
+def test_walking_parametrisation_roundtrip_and_facing():
+    n = 29
+    t = np.arange(n)
+    xy = np.stack([0.05 * t, 0.0 * t], -1)               # straight along +x
+    head = np.full(n, 0.0)
+    phase = np.mod(0.9 + t / 28.0, 1.0)
+    par = WalkingParametrisation(phase, np.ones((n, 2)), xy, head)
+    mo = par.decode(par.x0)
+    np.testing.assert_allclose(mo.root_xy, xy, atol=1e-9)
+    np.testing.assert_allclose(np.unwrap(2 * np.pi * mo.phase), np.unwrap(2 * np.pi * phase), atol=1e-9)
+    np.testing.assert_allclose(mo.facing_error, 0.0, atol=1e-9)
+    x = par.x0.copy()
+    x[3 + 2] = x[6 + 2] = 0.3                            # face 0.3 rad off the path
+    np.testing.assert_allclose(par.decode(x).facing_error, 0.3, atol=1e-9)
+    assert par.size == len(par.x0) == 9 and len(par.names()) == 9
+    g = GolfParametrisation(phase, np.ones((n, 2)), xy, head)
+    x = g.x0.copy()
+    x[-1] = 0.2
+    np.testing.assert_allclose(g.decode(x).heading, 0.2)
+    assert wrap_angle(np.array([3 * np.pi]))[0] == pytest.approx(np.pi)
