@@ -1,0 +1,158 @@
+"""Code fingerprints: a digest per first-party module a stage's module imports, transitively.
+
+A module's digest is taken over its AST with docstrings removed (comments never reach the AST), so
+editing a comment or a docstring keeps the cache while changing a statement invalidates it. Imports
+are followed statically (``import a.b``, ``from a import b``, relative imports, imports inside
+functions) into the *first-party* packages only: ``keypose_flow``, ``keypose_flow_plugins``, the
+stage's own top-level package and those loaded through a pipeline's ``plugin_paths``.
+"""
+from __future__ import annotations
+
+import ast
+import importlib.util
+import os
+import sys
+from typing import Iterable
+
+from .hashing import digest_bytes
+
+__all__ = ["Fingerprinter", "strip_docstrings", "source_digest"]
+
+DEFAULT_FIRST_PARTY = ("keypose_flow", "keypose_flow_plugins")
+
+
+def strip_docstrings(tree: ast.AST) -> ast.AST:
+    """Remove module, class and function docstrings from a parsed tree (in place)."""
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
+            body = node.body
+            if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant) \
+                    and isinstance(body[0].value.value, str):
+                node.body = body[1:] or [ast.Pass()]
+    return tree
+
+
+def source_digest(source: bytes) -> tuple[str, ast.AST | None]:
+    """Digest of Python source without comments, docstrings or formatting; falls back to raw bytes."""
+    try:
+        tree = ast.parse(source)
+    except SyntaxError:
+        return "raw:" + digest_bytes(source), None
+    strip_docstrings(tree)
+    return digest_bytes(ast.dump(tree, include_attributes=False).encode("utf-8")), tree
+
+
+def _imported_names(tree: ast.AST, modname: str, is_package: bool) -> list[tuple[str, list[str]]]:
+    """``[(base module, [names imported from it])]`` with relative imports resolved."""
+    out: list[tuple[str, list[str]]] = []
+    pkg = modname if is_package else modname.rpartition(".")[0]
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                out.append((a.name, []))
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                parts = pkg.split(".") if pkg else []
+                if node.level - 1 > len(parts):
+                    continue
+                base_parts = parts[: len(parts) - (node.level - 1)]
+                base = ".".join(base_parts + ([node.module] if node.module else []))
+            else:
+                base = node.module or ""
+            if base:
+                out.append((base, [a.name for a in node.names if a.name != "*"]))
+    return out
+
+
+class Fingerprinter:
+    """Computes ``{module: digest}`` for a module and its first-party imports.
+
+    Parameters
+    ----------
+    first_party : iterable of str
+        Top-level package names counted as first party (besides :data:`DEFAULT_FIRST_PARTY`).
+    memo : dict, optional
+        On-disk memo ``{path: [size, mtime_ns, inode, digest, [imports]]}`` (shared with the cache).
+    """
+
+    def __init__(self, first_party: Iterable[str] = (), memo: dict | None = None):
+        self.first_party = set(DEFAULT_FIRST_PARTY) | set(first_party)
+        self.memo: dict = memo if memo is not None else {}
+        self.dirty = False
+        self._done: dict[str, dict[str, str]] = {}
+
+    def add_first_party(self, names: Iterable[str]) -> None:
+        """Count more top-level packages as first party."""
+        self.first_party |= set(names)
+        self._done.clear()
+
+    def _is_first_party(self, modname: str) -> bool:
+        return modname.split(".")[0] in self.first_party
+
+    def _locate(self, modname: str) -> tuple[str | None, bool]:
+        """(source file, is_package) of a module, without importing it when it is not loaded."""
+        mod = sys.modules.get(modname)
+        if mod is not None and getattr(mod, "__file__", None):
+            return mod.__file__, hasattr(mod, "__path__")
+        try:
+            spec = importlib.util.find_spec(modname)
+        except (ImportError, ValueError, AttributeError):
+            return None, False
+        if spec is None or not spec.origin or spec.origin in ("built-in", "frozen"):
+            return None, False
+        return spec.origin, spec.submodule_search_locations is not None
+
+    def _module(self, modname: str) -> tuple[str, list[str]] | None:
+        path, is_pkg = self._locate(modname)
+        if path is None:
+            return None
+        try:
+            st = os.stat(path)
+        except OSError:
+            return None
+        stamp = [st.st_size, st.st_mtime_ns, st.st_ino]
+        rec = self.memo.get(path)
+        if rec is not None and rec[:3] == stamp and rec[5:6] == [modname]:
+            return rec[3], rec[4]
+        with open(path, "rb") as f:
+            src = f.read()
+        if path.endswith(".py"):
+            digest, tree = source_digest(src)
+        else:
+            digest, tree = "bin:" + digest_bytes(src), None
+        deps: list[str] = []
+        if tree is not None:
+            for base, names in _imported_names(tree, modname, is_pkg):
+                if not self._is_first_party(base):
+                    continue
+                found_sub = False
+                for n in names:
+                    sub = f"{base}.{n}"
+                    if self._locate(sub)[0] is not None:
+                        deps.append(sub)
+                        found_sub = True
+                if not found_sub or not names:
+                    deps.append(base)
+        deps = sorted(set(d for d in deps if d != modname))
+        self.memo[path] = stamp + [digest, deps, modname]
+        self.dirty = True
+        return digest, deps
+
+    def fingerprint(self, modname: str) -> dict[str, str]:
+        """``{module name: digest}`` for ``modname`` and every first-party module reachable from it."""
+        if modname in self._done:
+            return self._done[modname]
+        out: dict[str, str] = {}
+        todo = [modname]
+        while todo:
+            m = todo.pop()
+            if m in out:
+                continue
+            r = self._module(m)
+            if r is None:
+                out[m] = "unlocatable"
+                continue
+            out[m] = r[0]
+            todo.extend(d for d in r[1] if d not in out)
+        self._done[modname] = dict(sorted(out.items()))
+        return self._done[modname]

@@ -1,0 +1,589 @@
+"""The runner: plan, execute (topological order, independent stages in parallel), record.
+
+Python API::
+
+    from keypose_flow.engine import run_pipeline
+    result = run_pipeline("pipelines/walking.yaml", sets=["refine.n_particles=50"], cache_dir="cache")
+    result.ok, result.records["refine"].status, result.artefact("evaluate")["metrics"]
+"""
+from __future__ import annotations
+
+import logging
+import os
+import shlex
+import threading
+import time
+import traceback
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping
+
+from .cache import Cache, Entry, provenance_for
+from .errors import CacheError, PipelineError, Problem
+from .fingerprint import Fingerprinter
+from .hashing import FileDigester, digest_artefact, normalize_artefact
+from .keys import KEY_SCHEMA, cache_key, diff_key_inputs, package_versions
+from .params import close_matches, params_to_dict
+from .progress import make_progress_factory
+from .registry import Registry
+from .spec import Pipeline, load_spec, resolve
+from .stage import Context
+
+__all__ = ["run_pipeline", "prepare", "Runner", "RunResult", "StageRecord", "Prepared", "default_cache_dir"]
+
+log = logging.getLogger(__name__)
+
+
+def default_cache_dir(spec_cache: str | None = None, base_dir: str | None = None) -> Path:
+    """``$KEYPOSE_FLOW_CACHE``, else the pipeline's ``cache:`` (relative to its file), else ``./cache``."""
+    if spec_cache:
+        return Path(base_dir or ".", spec_cache).resolve()
+    env = os.environ.get("KEYPOSE_FLOW_CACHE")
+    return Path(env).resolve() if env else Path("cache").resolve()
+
+
+@dataclass
+class StageRecord:
+    """What happened to one stage in a run (or would happen, in a dry run / status)."""
+
+    id: str
+    plugin: str
+    status: str = "pending"  # hit | ran | failed | skipped | would-run | cached | stale | never-run
+    key: str | None = None
+    seconds: float = 0.0
+    entry_dir: str | None = None
+    reason: str = ""
+    error: str | None = None
+    traceback: str | None = None
+    diagnostics: list[dict] = field(default_factory=list)
+    digests: dict[str, str] = field(default_factory=dict)
+    key_inputs: dict | None = None
+    notes: list[str] = field(default_factory=list)
+
+    def as_json(self) -> dict:
+        d = {"plugin": self.plugin, "status": self.status, "key": self.key, "seconds": round(self.seconds, 4),
+             "artefacts": {o: str(Path(self.entry_dir, f"{o}.h5")) for o in self.digests} if self.entry_dir
+             else {}, "digests": self.digests, "diagnostics": self.diagnostics, "key_inputs": self.key_inputs}
+        if self.reason:
+            d["reason"] = self.reason
+        if self.error:
+            d["error"] = self.error
+        if self.notes:
+            d["notes"] = self.notes
+        return d
+
+
+@dataclass
+class Prepared:
+    """A validated pipeline with its cache and registry, ready to plan or run."""
+
+    pipeline: Pipeline
+    cache: Cache
+    registry: Registry
+    fingerprinter: Fingerprinter
+    files: FileDigester
+    sets: list = field(default_factory=list)
+    swaps: list = field(default_factory=list)
+
+    def save_memos(self) -> None:
+        if self.fingerprinter.dirty:
+            self.cache.save_memo("code")
+        if self.files.dirty:
+            self.cache.save_memo("files")
+        if self.registry.index_dirty:
+            self.cache.save_memo("plugins")
+
+
+def _norm_overrides(x: Any) -> list:
+    if not x:
+        return []
+    if isinstance(x, Mapping):
+        return list(x.items())
+    return list(x)
+
+
+def prepare(pipeline: str | os.PathLike | Mapping[str, Any], *, sets: Any = None, swaps: Any = None,
+            cache_dir: str | os.PathLike | None = None, registry: Registry | None = None,
+            base_dir: str | os.PathLike | None = None) -> Prepared:
+    """Load, validate and resolve a pipeline (raises :class:`PipelineError`, nothing runs)."""
+    spec = load_spec(pipeline, base_dir)
+    cache = Cache(cache_dir) if cache_dir is not None else Cache(default_cache_dir(spec.cache, spec.base_dir))
+    if registry is None:
+        registry = Registry(index=cache.memo("plugins"))
+    resolved = resolve(spec, registry, sets, swaps)
+    fp = Fingerprinter(registry.first_party, memo=cache.memo("code"))
+    files = FileDigester(cache.memo("files"))
+    return Prepared(resolved, cache, registry, fp, files, _norm_overrides(sets), _norm_overrides(swaps))
+
+
+class _KeyChanged(Exception):
+    """An upstream artefact was repaired and its digest changed: recompute this stage's key."""
+
+
+class RunResult:
+    """The outcome of a run: per-stage records, and access to the artefacts."""
+
+    def __init__(self, prepared: Prepared, records: dict[str, StageRecord], *, ok: bool,
+                 failed: str | None = None, resume_command: str | None = None,
+                 manifest_path: Path | None = None, started: str = "", seconds: float = 0.0,
+                 memory: dict | None = None):
+        self.prepared = prepared
+        self.pipeline = prepared.pipeline
+        self.cache = prepared.cache
+        self.records = records
+        self.ok = ok
+        self.failed = failed
+        self.resume_command = resume_command
+        self.manifest_path = manifest_path
+        self.started = started
+        self.seconds = seconds
+        self._memory = memory or {}
+
+    def artefact(self, stage_id: str, output: str | None = None) -> dict:
+        """A stage's output artefact (from memory if it ran, else loaded and verified from the cache)."""
+        rec = self.records[stage_id]
+        st = self.pipeline.stages[stage_id]
+        if output is None:
+            if len(st.cls.outputs) != 1:
+                raise ValueError(f"stage {stage_id!r} has outputs {list(st.cls.outputs)}; name one")
+            output = next(iter(st.cls.outputs))
+        if (stage_id, output) in self._memory:
+            return self._memory[(stage_id, output)]
+        if rec.entry_dir is None:
+            raise KeyError(f"stage {stage_id!r} has no artefact in this run (status {rec.status})")
+        entry = self.cache.lookup(rec.plugin, rec.key, touch=False)
+        if entry is None:
+            raise KeyError(f"the cache entry of {stage_id!r} ({rec.key}) is gone")
+        return self.cache.load(entry, output)
+
+    def diagnostics(self) -> list[tuple[str, dict]]:
+        """(stage id, diagnostic dict) for every diagnostic raised by the stages (run or cached)."""
+        return [(sid, d) for sid in self.pipeline.order if sid in self.records
+                for d in self.records[sid].diagnostics]
+
+    def as_json(self) -> dict:
+        return {"pipeline": self.pipeline.path, "name": self.pipeline.name, "started": self.started,
+                "seconds": round(self.seconds, 3), "status": "ok" if self.ok else "failed",
+                "failed": self.failed, "resume": self.resume_command, "cache": str(self.cache.root),
+                "overrides": {"set": [_override_text(o) for o in self.prepared.sets],
+                              "swap": [_override_text(o) for o in self.prepared.swaps]},
+                "stages": {sid: self.records[sid].as_json() for sid in self.pipeline.order if sid in self.records}}
+
+
+def _override_text(o: Any) -> str:
+    if isinstance(o, tuple):
+        return f"{o[0]}={_yaml_scalar(o[1])}"
+    return str(o)
+
+
+class Runner:
+    """Executes a prepared pipeline.
+
+    Parameters
+    ----------
+    prepared : Prepared
+    jobs : int
+        Independent stages run in parallel in threads (joblib threading backend).
+    force : iterable of str
+        Stage ids to recompute even when cached.
+    from_ : str, optional
+        Recompute this stage and everything downstream.
+    until : str, optional
+        Run only this stage and its upstream.
+    dry_run : bool
+        Plan only: report what would run and why.
+    on_event : callable, optional
+        ``on_event(event, record)`` with event ``"start"`` / ``"done"`` / ``"wait"``.
+    progress_factory : callable, optional
+        Passed to each stage's :class:`Context`.
+    """
+
+    def __init__(self, prepared: Prepared, *, jobs: int = 1, force: Iterable[str] = (),
+                 from_: str | None = None, until: str | None = None, dry_run: bool = False,
+                 on_event: Callable[[str, StageRecord], None] | None = None,
+                 progress_factory: Callable[..., Any] | None = None):
+        self.p = prepared
+        self.pl = prepared.pipeline
+        self.cache = prepared.cache
+        self.jobs = max(1, int(jobs))
+        self.dry_run = dry_run
+        self.on_event = on_event or (lambda e, r: None)
+        self.progress_factory = progress_factory or make_progress_factory()
+        problems = []
+        for opt, sid in [("--from", from_), ("--until", until)] + [("--force", s) for s in force]:
+            if sid is not None and sid not in self.pl.stages:
+                near = close_matches(sid, list(self.pl.stages))
+                problems.append(Problem(opt, None, f"no stage {sid!r}", f"did you mean {near[0]!r}?" if near
+                                        else f"stages: {', '.join(self.pl.order)}"))
+        if problems:
+            raise PipelineError(problems)
+        self.forced: dict[str, str] = {s: "--force" for s in force}
+        if from_ is not None:
+            self.forced[from_] = "--from"
+            for s in self.pl.downstream(from_):
+                self.forced.setdefault(s, f"downstream of --from {from_}")
+        self.selected = [s for s in self.pl.order
+                         if until is None or s == until or s in self.pl.upstream(until)]
+        self.from_, self.until = from_, until
+        self.records = {s: StageRecord(s, self.pl.stages[s].plugin_id, notes=list(self.pl.stages[s].notes))
+                        for s in self.selected}
+        self._lock = threading.Lock()
+        self._memory: dict[tuple[str, str], dict] = {}
+        self._entries: dict[str, Entry] = {}
+        self._pending_consumers = {s: sum(1 for c in self.pl.consumers(s) if c in self.records)
+                                   for s in self.selected}
+
+    # ------------------------------------------------------------------ keys
+    def key_inputs(self, sid: str, partial: bool = False) -> dict | None:
+        """The key inputs of a stage, or None when an upstream digest is not known yet.
+
+        With ``partial``, unknown upstream digests are replaced by a note instead (for ``explain``).
+        """
+        st = self.pl.stages[sid]
+        inputs = {}
+        for port, (up, out) in sorted(st.inputs.items()):
+            d = self.records[up].digests.get(out) if up in self.records else None
+            if d is None:
+                if not partial:
+                    return None
+                d = f"unknown ({up} is not cached)"
+            inputs[port] = d
+        inst = st.cls()
+        try:
+            sources = [str(s) for s in (inst.source_files(st.params) or [])]
+        except Exception as e:  # noqa: BLE001 - a stage bug, reported as the stage's failure
+            raise RuntimeError(f"source_files() of {st.plugin_id} failed: {type(e).__name__}: {e}") from e
+        return {
+            "schema": KEY_SCHEMA,
+            "plugin": st.plugin_id,
+            "version": st.cls.version,
+            "code": self.p.fingerprinter.fingerprint(st.cls.__module__),
+            "params": params_to_dict(st.params),
+            "inputs": inputs,
+            "packages": package_versions(),
+            "sources": self.p.files.many(sources),
+        }
+
+    def previous(self, sid: str) -> dict | None:
+        """The newest run record of this stage id for this pipeline file (for status/explain)."""
+        path = self.pl.path and str(Path(self.pl.path).resolve())
+        for _, run in self.cache.runs():
+            rp = run.get("pipeline")
+            if (rp and path and str(Path(rp).resolve()) == path) or (not path and run.get("name") == self.pl.name):
+                rec = run.get("stages", {}).get(sid)
+                if rec and rec.get("key_inputs") and rec.get("plugin") == self.pl.stages[sid].plugin_id:
+                    return rec
+        return None
+
+    def why(self, sid: str, ki: dict) -> str:
+        """Why a stage is not cached: the differences against its previous run, or 'never run'."""
+        prev = self.previous(sid)
+        if prev is None:
+            return "never run"
+        ports = {p: f"{u}.{o}" for p, (u, o) in self.pl.stages[sid].inputs.items()}
+        diffs = diff_key_inputs(prev["key_inputs"], ki, ports)
+        if not diffs:
+            return "same key as the previous run, but its entry is gone (deleted, quarantined or gc'd)"
+        return "; ".join(diffs[:6]) + (f"; +{len(diffs) - 6} more" if len(diffs) > 6 else "")
+
+    # ------------------------------------------------------------------ artefacts
+    def _load_input(self, up: str, out: str) -> dict:
+        with self._lock:
+            art = self._memory.get((up, out))
+        if art is not None:
+            return art
+        rec = self.records[up]
+        entry = self._entries.get(up)
+        try:
+            if entry is None:
+                raise CacheError(f"no entry for {up}")
+            art = normalize_artefact(self.cache.load(entry, out), f"{up}.{out}")
+        except CacheError as e:
+            log.warning("input %s.%s is corrupt (%s); recomputing %s", up, out, e, up)
+            old = dict(rec.digests)
+            self._repair(up, str(e))
+            if self.records[up].digests != old:
+                raise _KeyChanged(up) from None
+            with self._lock:
+                art = self._memory.get((up, out))
+            if art is None:
+                art = normalize_artefact(self.cache.load(self._entries[up], out), f"{up}.{out}")
+        with self._lock:
+            self._memory[(up, out)] = art
+        return art
+
+    def _repair(self, sid: str, reason: str) -> None:
+        rec = self.records[sid]
+        lock = self.cache.lock(rec.key, lambda: None)
+        try:
+            try:
+                entry = self.cache.lookup(rec.plugin, rec.key, touch=False)
+                if entry is not None and not self.cache.verify(entry):
+                    self._entries[sid] = entry
+                    return
+            except CacheError:
+                pass
+            self.cache.quarantine(rec.plugin, rec.key, reason)
+            self._compute(sid, rec.key_inputs, rec.key, status="ran")
+        finally:
+            lock.release()
+
+    def _release_inputs(self, sid: str) -> None:
+        with self._lock:
+            for up, _ in self.pl.stages[sid].inputs.values():
+                if up in self._pending_consumers:
+                    self._pending_consumers[up] -= 1
+                    if self._pending_consumers[up] <= 0:
+                        for k in [k for k in self._memory if k[0] == up]:
+                            del self._memory[k]
+
+    # ------------------------------------------------------------------ one stage
+    def _hit(self, sid: str, entry: Entry, reason: str = "") -> None:
+        rec = self.records[sid]
+        rec.status, rec.entry_dir = "hit", str(entry.dir)
+        rec.digests = {o: v["digest"] for o, v in entry.manifest["outputs"].items()}
+        rec.diagnostics = list(entry.manifest.get("diagnostics", []))
+        rec.reason = reason
+        self._entries[sid] = entry
+
+    def _safe_lookup(self, plugin: str, key: str) -> Entry | None:
+        try:
+            return self.cache.lookup(plugin, key)
+        except CacheError:
+            return None
+
+    def _compute(self, sid: str, ki: dict, key: str, status: str = "ran") -> None:
+        st = self.pl.stages[sid]
+        rec = self.records[sid]
+        inputs = {port: self._load_input(up, out) for port, (up, out) in st.inputs.items()}
+        seed = getattr(st.params, "seed", 0)
+        ctx = Context(sid, seed if isinstance(seed, int) and not isinstance(seed, bool) else 0,
+                      progress_factory=self.progress_factory)
+        self.on_event("start", rec)
+        t0 = time.perf_counter()
+        outputs = st.cls().run(inputs, st.params, ctx)
+        seconds = time.perf_counter() - t0
+        if not isinstance(outputs, dict):
+            raise TypeError(f"{st.plugin_id}.run returned {type(outputs).__name__}; return a dict "
+                            f"{{output name: artefact}} with outputs {list(st.cls.outputs)}")
+        missing = set(st.cls.outputs) - set(outputs)
+        extra = set(outputs) - set(st.cls.outputs)
+        if missing or extra:
+            raise TypeError(f"{st.plugin_id}.run returned outputs {sorted(outputs)}; it declares "
+                            f"{sorted(st.cls.outputs)} (missing {sorted(missing)}, extra {sorted(extra)})")
+        norm = {o: normalize_artefact(outputs[o], f"{sid}.{o}") for o in st.cls.outputs}
+        digests = {o: digest_artefact(a) for o, a in norm.items()}
+        diags = [{"code": d.code, "message": d.message, "details": dict(d.details)} for d in ctx.diagnostics]
+        manifest = {"stage_id": sid, "key_inputs": ki, "diagnostics": diags, "seconds": seconds,
+                    "key": key}
+        entry = self.cache.write(st.plugin_id, key, norm, digests, manifest, provenance_for(manifest))
+        with self._lock:
+            for o, a in norm.items():
+                if self._pending_consumers.get(sid, 0) > 0:
+                    self._memory[(sid, o)] = a
+            self._entries[sid] = entry
+        rec.status, rec.seconds, rec.entry_dir = status, seconds, str(entry.dir)
+        rec.digests, rec.diagnostics = digests, diags
+
+    def _execute(self, sid: str) -> None:
+        rec = self.records[sid]
+        t0 = time.perf_counter()
+        try:
+            for _attempt in range(3):
+                try:
+                    self._execute_once(sid)
+                    break
+                except _KeyChanged as e:
+                    log.info("upstream %s was repaired with a new digest; recomputing the key of %s", e, sid)
+            if rec.status in ("hit",):
+                rec.seconds = time.perf_counter() - t0
+        except Exception as e:  # noqa: BLE001 - any stage failure is recorded and reported
+            rec.status, rec.error = "failed", f"{type(e).__name__}: {e}"
+            rec.traceback = traceback.format_exc()
+            rec.seconds = time.perf_counter() - t0
+        finally:
+            self._release_inputs(sid)
+        self.on_event("done", rec)
+
+    def _execute_once(self, sid: str) -> None:
+        st = self.pl.stages[sid]
+        rec = self.records[sid]
+        ki = self.key_inputs(sid)
+        assert ki is not None, f"upstream of {sid} not done"
+        key = cache_key(ki)
+        rec.key, rec.key_inputs = key, ki
+        forced = sid in self.forced
+        if not forced:
+            try:
+                entry = self.cache.lookup(st.plugin_id, key)
+                if entry is not None:
+                    self._hit(sid, entry)
+                    return
+            except CacheError as e:
+                rec.reason = f"repaired: {e}"
+        res = self.cache.lock(key, (lambda: None) if forced else (lambda: self._safe_lookup(st.plugin_id, key)),
+                              on_wait=lambda info: self.on_event("wait", rec))
+        if isinstance(res, Entry):
+            self._hit(sid, res, "computed by another run")
+            return
+        try:
+            if not forced:
+                try:
+                    entry = self.cache.lookup(st.plugin_id, key)
+                    if entry is not None:
+                        self._hit(sid, entry, "computed by another run")
+                        return
+                except CacheError as e:
+                    self.cache.quarantine(st.plugin_id, key, str(e))
+                    rec.reason = f"recomputed a corrupt entry: {e}"
+            else:
+                rec.reason = self.forced[sid]
+            self._compute(sid, ki, key)
+        finally:
+            res.release()
+
+    # ------------------------------------------------------------------ plan / run
+    def plan(self) -> dict[str, StageRecord]:
+        """What would happen, without running or locking anything (for --dry-run and status)."""
+        will_run: set[str] = set()
+        for sid in self.selected:
+            st = self.pl.stages[sid]
+            rec = self.records[sid]
+            ups = [u for u, _ in st.inputs.values() if u in will_run]
+            if ups:
+                rec.status, rec.reason = "would-run", f"upstream {', '.join(sorted(set(ups)))} will run"
+                will_run.add(sid)
+                continue
+            ki = self.key_inputs(sid)
+            key = cache_key(ki)
+            rec.key, rec.key_inputs = key, ki
+            if sid in self.forced:
+                rec.status, rec.reason = "would-run", f"forced ({self.forced[sid]})"
+                will_run.add(sid)
+                continue
+            try:
+                entry = self.cache.lookup(st.plugin_id, key, touch=False)
+            except CacheError as e:
+                entry, rec.reason = None, f"corrupt entry will be quarantined: {e}"
+            if entry is not None:
+                self._hit(sid, entry)
+                rec.status = "cached"
+            else:
+                rec.status = "would-run"
+                rec.reason = rec.reason or self.why(sid, ki)
+                will_run.add(sid)
+        return self.records
+
+    def run(self, argv_hint: dict | None = None) -> RunResult:
+        """Execute (or plan, when ``dry_run``) and write the run manifest."""
+        started = datetime.now(timezone.utc).isoformat(timespec="seconds")
+        t0 = time.perf_counter()
+        if self.dry_run:
+            self.plan()
+            self.p.save_memos()
+            return RunResult(self.p, self.records, ok=True, started=started,
+                             seconds=time.perf_counter() - t0)
+        import graphlib
+        ts = graphlib.TopologicalSorter({s: [u for u, _ in self.pl.stages[s].inputs.values() if u in self.records]
+                                         for s in self.selected})
+        ts.prepare()
+        pos = {s: i for i, s in enumerate(self.pl.order)}
+        failed: str | None = None
+        parallel = None
+        if self.jobs > 1:
+            from joblib import Parallel, delayed
+            parallel = Parallel(n_jobs=self.jobs, backend="threading")
+            parallel.__enter__()
+        try:
+            while ts.is_active() and failed is None:
+                ready = sorted(ts.get_ready(), key=pos.__getitem__)
+                if not ready:
+                    break
+                if parallel is not None and len(ready) > 1:
+                    parallel(delayed(self._execute)(s) for s in ready)
+                else:
+                    for s in ready:
+                        self._execute(s)
+                        if self.records[s].status == "failed":
+                            break
+                for s in ready:
+                    if self.records[s].status == "failed":
+                        failed = failed or s
+                    elif self.records[s].status in ("hit", "ran"):
+                        ts.done(s)
+        finally:
+            if parallel is not None:
+                parallel.__exit__(None, None, None)
+        for s in self.selected:
+            if self.records[s].status == "pending":
+                self.records[s].status = "skipped"
+                self.records[s].reason = f"not run: {failed} failed" if failed else "not run"
+        resume = self.resume_command(failed, argv_hint) if failed else None
+        result = RunResult(self.p, self.records, ok=failed is None, failed=failed, resume_command=resume,
+                           started=started, seconds=time.perf_counter() - t0, memory=dict(self._memory))
+        try:
+            result.manifest_path = self.cache.write_run(result.as_json(), self.pl.name)
+        except OSError as e:
+            log.warning("cannot write the run manifest under %s: %s", self.cache.runs_dir, e)
+        self.p.save_memos()
+        return result
+
+    def resume_command(self, failed: str, hint: dict | None = None) -> str:
+        """The command line that resumes the run from the failed stage."""
+        parts = ["keypose-flow", "run", self.pl.path or "PIPELINE.yaml", "--from", failed]
+        for o in self.p.sets:
+            parts += ["--set", _override_text(o)]
+        for o in self.p.swaps:
+            parts += ["--swap", _override_text(o)]
+        if self.until:
+            parts += ["--until", self.until]
+        parts += ["--cache", str(self.cache.root)]
+        return " ".join(shlex.quote(str(p)) for p in parts)
+
+
+def _yaml_scalar(v: Any) -> str:
+    import json
+    return json.dumps(v) if not isinstance(v, str) else v
+
+
+def run_pipeline(pipeline: str | os.PathLike | Mapping[str, Any], *, sets: Any = None, swaps: Any = None,
+                 cache_dir: str | os.PathLike | None = None, jobs: int = 1, force: Iterable[str] = (),
+                 from_: str | None = None, until: str | None = None, dry_run: bool = False,
+                 registry: Registry | None = None, base_dir: str | os.PathLike | None = None,
+                 on_event: Callable[[str, StageRecord], None] | None = None,
+                 progress_factory: Callable[..., Any] | None = None,
+                 manifest: str | os.PathLike | None = None) -> RunResult:
+    """Validate and run a pipeline; the Python twin of ``keypose-flow run``.
+
+    Parameters
+    ----------
+    pipeline : path or mapping
+        A YAML file, or an already-loaded mapping (``base_dir`` then resolves relative paths).
+    sets : list of "STAGE.PARAM=VALUE" or {"STAGE.PARAM": value}
+    swaps : list of "STAGE=KIND/NAME" or {STAGE: "KIND/NAME"}
+    cache_dir : path, optional
+        Default: the pipeline's ``cache:``, ``$KEYPOSE_FLOW_CACHE``, or ``./cache``.
+    manifest : path, optional
+        Also write the run manifest JSON here.
+
+    Returns
+    -------
+    RunResult
+
+    Raises
+    ------
+    PipelineError
+        When the pipeline or the overrides are invalid (nothing has run).
+    """
+    prepared = prepare(pipeline, sets=sets, swaps=swaps, cache_dir=cache_dir, registry=registry,
+                       base_dir=base_dir)
+    runner = Runner(prepared, jobs=jobs, force=force, from_=from_, until=until, dry_run=dry_run,
+                    on_event=on_event, progress_factory=progress_factory)
+    result = runner.run()
+    if manifest is not None and not dry_run:
+        from .cache import atomic_write_text
+        import json
+        Path(manifest).parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(Path(manifest), json.dumps(result.as_json(), indent=1, sort_keys=True, default=str))
+    return result

@@ -1,0 +1,504 @@
+"""Pipeline specs: YAML (safe loader, with line numbers) -> validated, resolved DAG.
+
+Format::
+
+    name: walking                  # optional
+    cache: ../cache                # optional, relative to this file
+    plugin_paths: [my_stages/]     # optional, relative to this file
+    stages:
+      STAGE_ID:
+        uses: KIND/NAME
+        inputs: {PORT: STAGE_ID, OTHER: STAGE_ID.OUTPUT}
+        params: {NAME: VALUE}
+
+Everything is checked before anything runs, and every problem is reported with its file and line
+and a fix (:class:`~keypose_flow.engine.errors.PipelineError`).
+"""
+from __future__ import annotations
+
+import dataclasses
+import graphlib
+import os
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import yaml
+
+from .errors import PipelineError, PluginValidationError, Problem
+from .params import build_params, close_matches
+from .registry import Registry
+
+__all__ = ["PipelineSpec", "StageSpec", "Pipeline", "ResolvedStage", "load_spec", "resolve",
+           "parse_set", "parse_swap", "STAGE_ID_RE"]
+
+STAGE_ID_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_-]*$")
+TOP_KEYS = ("name", "cache", "plugin_paths", "stages", "description")
+STAGE_KEYS = ("uses", "inputs", "params", "doc")
+
+
+@dataclass
+class StageSpec:
+    """One stage as written (before plugin resolution)."""
+
+    id: str
+    uses: Any
+    inputs: Any
+    params: Any
+    line: int | None = None
+    key_lines: dict[str, int] = field(default_factory=dict)
+    input_lines: dict[str, int] = field(default_factory=dict)
+    param_lines: dict[str, int] = field(default_factory=dict)
+    extra_keys: dict[str, int | None] = field(default_factory=dict)
+
+
+@dataclass
+class PipelineSpec:
+    """A parsed pipeline file (structure only; plugins not yet resolved)."""
+
+    path: str | None
+    base_dir: str
+    name: str
+    cache: str | None
+    plugin_paths: list[str]
+    stages: dict[str, StageSpec]
+    lines: dict[str, int] = field(default_factory=dict)
+    problems: list[Problem] = field(default_factory=list)
+
+
+@dataclass
+class ResolvedStage:
+    """A validated stage: plugin class, parameters, and its upstream connections."""
+
+    id: str
+    plugin_id: str
+    cls: type
+    params: Any
+    inputs: dict[str, tuple[str, str]]
+    line: int | None = None
+    notes: list[str] = field(default_factory=list)
+
+
+@dataclass
+class Pipeline:
+    """A validated DAG in topological order."""
+
+    name: str
+    path: str | None
+    base_dir: str
+    cache: str | None
+    plugin_paths: list[str]
+    stages: dict[str, ResolvedStage]
+    order: list[str]
+
+    def upstream(self, stage_id: str) -> set[str]:
+        """Every stage ``stage_id`` depends on, transitively (excluding itself)."""
+        out: set[str] = set()
+        todo = [s for s, _ in self.stages[stage_id].inputs.values()]
+        while todo:
+            s = todo.pop()
+            if s not in out:
+                out.add(s)
+                todo.extend(u for u, _ in self.stages[s].inputs.values())
+        return out
+
+    def downstream(self, stage_id: str) -> set[str]:
+        """Every stage that depends on ``stage_id``, transitively (excluding itself)."""
+        return {s for s in self.order if stage_id in self.upstream(s)}
+
+    def consumers(self, stage_id: str) -> list[str]:
+        """Stages reading an output of ``stage_id`` directly."""
+        return [s for s in self.order if any(u == stage_id for u, _ in self.stages[s].inputs.values())]
+
+
+# ---------------------------------------------------------------------------- YAML with lines
+def _line(node: yaml.Node | None) -> int | None:
+    return node.start_mark.line + 1 if node is not None and node.start_mark is not None else None
+
+
+def _mapping_items(node: yaml.Node, file: str | None, problems: list[Problem], what: str
+                   ) -> dict[str, tuple[int | None, yaml.Node]]:
+    """Keys of a mapping node with their lines; duplicate keys become problems."""
+    out: dict[str, tuple[int | None, yaml.Node]] = {}
+    if not isinstance(node, yaml.MappingNode):
+        return out
+    for knode, vnode in node.value:
+        if knode.tag == "tag:yaml.org,2002:merge":
+            continue
+        key = knode.value if isinstance(knode, yaml.ScalarNode) else str(knode.value)
+        if key in out:
+            first = out[key][0]
+            problems.append(Problem(file, _line(knode), f"duplicate {what} {key!r} (first defined on line "
+                                    f"{first})", f"rename one of them; keys in a mapping must be unique"))
+            continue
+        out[key] = (_line(knode), vnode)
+    return out
+
+
+def _check_duplicates(node: yaml.Node, file: str | None, problems: list[Problem], seen: set[int]) -> None:
+    if id(node) in seen:
+        return
+    seen.add(id(node))
+    if isinstance(node, yaml.MappingNode):
+        _mapping_items(node, file, problems, "key")
+        for k, v in node.value:
+            _check_duplicates(v, file, problems, seen)
+    elif isinstance(node, yaml.SequenceNode):
+        for v in node.value:
+            _check_duplicates(v, file, problems, seen)
+
+
+def load_spec(source: str | os.PathLike | Mapping[str, Any], base_dir: str | os.PathLike | None = None
+              ) -> PipelineSpec:
+    """Parse a pipeline file (or an already-loaded mapping) into a :class:`PipelineSpec`.
+
+    Raises
+    ------
+    PipelineError
+        For YAML syntax errors and structural problems (each with file and line).
+    """
+    problems: list[Problem] = []
+    if isinstance(source, Mapping):
+        path = None
+        base = str(Path(base_dir or ".").resolve())
+        data: Any = dict(source)
+        root = None
+    else:
+        path = str(source)
+        base = str(Path(base_dir).resolve()) if base_dir else str(Path(path).resolve().parent)
+        try:
+            text = Path(path).read_text(encoding="utf-8")
+        except OSError as e:
+            raise PipelineError([Problem(path, None, f"cannot read the pipeline file: {e.strerror or e}",
+                                         "check the path")]) from None
+        try:
+            docs = list(yaml.compose_all(text, Loader=yaml.SafeLoader))
+        except yaml.MarkedYAMLError as e:
+            mark = e.problem_mark or e.context_mark
+            line = mark.line + 1 if mark is not None else None
+            msg = " ".join(str(x) for x in (e.context, e.problem) if x)
+            raise PipelineError([Problem(path, line, f"YAML syntax error: {msg}",
+                                         "fix the indentation/quoting near this line "
+                                         "(YAML needs spaces, not tabs, and 'key: value' pairs)")]) from None
+        except yaml.YAMLError as e:
+            raise PipelineError([Problem(path, None, f"YAML error: {e}", "fix the YAML")]) from None
+        if not docs or docs[0] is None:
+            raise PipelineError([Problem(path, 1, "the pipeline file is empty",
+                                         "write a mapping with a 'stages:' key")])
+        if len(docs) > 1:
+            raise PipelineError([Problem(path, _line(docs[1]), "more than one YAML document ('---')",
+                                         "keep one pipeline per file")])
+        root = docs[0]
+        _check_duplicates(root, path, problems, set())
+        try:
+            loader = yaml.SafeLoader("")
+            data = loader.construct_document(root)
+        except yaml.YAMLError as e:
+            raise PipelineError([Problem(path, _line(root), f"YAML error: {e}", "fix the YAML")]) from None
+
+    def line_of(*keys: str) -> int | None:
+        node = root
+        ln = None
+        for k in keys:
+            if node is None:
+                return ln
+            items = _mapping_items(node, None, [], "key")
+            if k not in items:
+                return ln
+            ln, node = items[k]
+        return ln
+
+    if not isinstance(data, dict):
+        raise PipelineError(problems + [Problem(path, _line(root), "a pipeline must be a mapping with a "
+                                                "'stages:' key", "start the file with 'stages:'")])
+    lines = {}
+    for k in data:
+        lines[str(k)] = line_of(str(k))
+        if k not in TOP_KEYS:
+            near = close_matches(str(k), TOP_KEYS)
+            problems.append(Problem(path, line_of(str(k)), f"unknown top-level key {k!r}",
+                                    f"did you mean {near[0]!r}?" if near else
+                                    f"allowed keys: {', '.join(TOP_KEYS)}"))
+    name = data.get("name")
+    if name is None:
+        name = Path(path).stem if path else "pipeline"
+    elif not isinstance(name, str):
+        problems.append(Problem(path, line_of("name"), "'name' must be a string", "quote the name"))
+        name = str(name)
+    cache = data.get("cache")
+    if cache is not None and not isinstance(cache, str):
+        problems.append(Problem(path, line_of("cache"), "'cache' must be a folder path (string)",
+                                "write e.g. 'cache: ../cache'"))
+        cache = None
+    pp = data.get("plugin_paths", [])
+    if isinstance(pp, str):
+        pp = [pp]
+    if not isinstance(pp, list) or not all(isinstance(p, str) for p in pp):
+        problems.append(Problem(path, line_of("plugin_paths"), "'plugin_paths' must be a list of paths",
+                                "write e.g. 'plugin_paths: [my_stages/]'"))
+        pp = []
+    stages_raw = data.get("stages")
+    stages: dict[str, StageSpec] = {}
+    if stages_raw is None:
+        problems.append(Problem(path, None if root is None else _line(root), "no 'stages:' mapping",
+                                "add 'stages:' with one entry per stage: 'ID: {uses: KIND/NAME}'"))
+    elif not isinstance(stages_raw, dict) or not stages_raw:
+        problems.append(Problem(path, line_of("stages"), "'stages' must be a non-empty mapping of stage id "
+                                "-> {uses, inputs, params}", "indent the stages under 'stages:'"))
+    else:
+        for sid, body in stages_raw.items():
+            sline = line_of("stages", str(sid))
+            sid_s = str(sid)
+            if not isinstance(sid, str) or not STAGE_ID_RE.match(sid):
+                problems.append(Problem(path, sline, f"stage id {sid_s!r} is not allowed",
+                                        f"use letters, digits, '_' and '-', starting with a letter or '_' "
+                                        f"({STAGE_ID_RE.pattern})"))
+                continue
+            if body is None:
+                body = {}
+            if not isinstance(body, dict):
+                problems.append(Problem(path, sline, f"stage {sid!r} must be a mapping with 'uses:'",
+                                        f"write '{sid}: {{uses: KIND/NAME}}'"))
+                continue
+            st = StageSpec(sid, body.get("uses"), body.get("inputs", {}), body.get("params", {}), sline)
+            for k in body:
+                st.key_lines[str(k)] = line_of("stages", sid, str(k)) or sline
+                if k not in STAGE_KEYS:
+                    st.extra_keys[str(k)] = st.key_lines[str(k)]
+            if isinstance(st.inputs, dict):
+                st.input_lines = {str(k): line_of("stages", sid, "inputs", str(k)) or sline for k in st.inputs}
+            if isinstance(st.params, dict):
+                st.param_lines = {str(k): line_of("stages", sid, "params", str(k)) or sline for k in st.params}
+            stages[sid] = st
+    return PipelineSpec(path, base, name, cache, list(pp), stages, lines, problems)
+
+
+# ---------------------------------------------------------------------------- overrides
+def parse_set(text: str) -> tuple[str, str, Any]:
+    """``"STAGE.PARAM=VALUE"`` -> (stage, param, YAML-typed value).
+
+    Raises
+    ------
+    ValueError
+        When the text is not of that form.
+    """
+    if "=" not in text:
+        raise ValueError(f"--set {text!r}: expected STAGE.PARAM=VALUE, e.g. --set refine.n_particles=200")
+    lhs, _, rhs = text.partition("=")
+    stage, dot, p = lhs.strip().partition(".")
+    if not dot or not stage or not p:
+        raise ValueError(f"--set {text!r}: expected STAGE.PARAM=VALUE, e.g. --set refine.n_particles=200")
+    try:
+        value = yaml.safe_load(rhs) if rhs.strip() else ""
+    except yaml.YAMLError as e:
+        raise ValueError(f"--set {text!r}: VALUE is not valid YAML ({e}); quote strings") from None
+    return stage, p, value
+
+
+def parse_swap(text: str) -> tuple[str, str]:
+    """``"STAGE=KIND/NAME"`` -> (stage, plugin id)."""
+    stage, eq, plugin = text.partition("=")
+    if not eq or not stage.strip() or "/" not in plugin:
+        raise ValueError(f"--swap {text!r}: expected STAGE=KIND/NAME, e.g. --swap refine=refiner/none")
+    return stage.strip(), plugin.strip()
+
+
+def _as_pairs(overrides: Iterable[Any] | Mapping[str, Any] | None, kind: str) -> list[tuple[str, Any]]:
+    if not overrides:
+        return []
+    if isinstance(overrides, Mapping):
+        return list(overrides.items())
+    out = []
+    for o in overrides:
+        if isinstance(o, tuple):
+            out.append(o)
+        elif kind == "set":
+            s, p, v = parse_set(o)
+            out.append((f"{s}.{p}", v))
+        else:
+            out.append(parse_swap(o))
+    return out
+
+
+# ---------------------------------------------------------------------------- resolution
+def resolve(spec: PipelineSpec, registry: Registry, sets: Any = None, swaps: Any = None) -> Pipeline:
+    """Validate a spec completely against the registry and apply ``--set`` / ``--swap`` overrides.
+
+    Parameters
+    ----------
+    sets : list of "STAGE.PARAM=VALUE" or mapping {"STAGE.PARAM": value}, optional
+    swaps : list of "STAGE=KIND/NAME" or mapping {STAGE: "KIND/NAME"}, optional
+
+    Raises
+    ------
+    PipelineError
+        Listing every problem (file, line, fix).
+    """
+    f = spec.path
+    problems = list(spec.problems)
+    for msg in registry.load_paths(spec.plugin_paths, spec.base_dir):
+        problems.append(Problem(f, spec.lines.get("plugin_paths"), msg, "fix the path (relative to the "
+                                "pipeline file)"))
+    registry.discover()
+    ids = list(spec.stages)
+    try:
+        set_pairs = _as_pairs(sets, "set")
+        swap_pairs = _as_pairs(swaps, "swap")
+    except ValueError as e:
+        raise PipelineError(problems + [Problem("command line", None, str(e))]) from None
+
+    uses = {sid: st.uses for sid, st in spec.stages.items()}
+    swapped: set[str] = set()
+    for sid, plugin in swap_pairs:
+        if sid not in spec.stages:
+            near = close_matches(sid, ids)
+            problems.append(Problem("--swap", None, f"no stage {sid!r} to swap",
+                                    f"did you mean {near[0]!r}?" if near else f"stages: {', '.join(ids)}"))
+            continue
+        uses[sid] = plugin
+        swapped.add(sid)
+    extra_params: dict[str, dict[str, Any]] = {}
+    for lhs, value in set_pairs:
+        sid, dot, p = str(lhs).partition(".")
+        if sid not in spec.stages or not dot:
+            near = close_matches(sid, ids)
+            problems.append(Problem("--set", None, f"no stage {sid!r} for {lhs}={value!r}",
+                                    f"did you mean {near[0]!r}?" if near else f"stages: {', '.join(ids)}"))
+            continue
+        extra_params.setdefault(sid, {})[p] = value
+
+    classes: dict[str, type] = {}
+    for sid, st in spec.stages.items():
+        for k, ln in st.extra_keys.items():
+            near = close_matches(k, STAGE_KEYS)
+            problems.append(Problem(f, ln, f"stage {sid!r}: unknown key {k!r}",
+                                    f"did you mean {near[0]!r}?" if near else f"allowed: {', '.join(STAGE_KEYS)}"))
+        u = uses[sid]
+        where = "--swap" if sid in swapped else f
+        uline = None if sid in swapped else st.key_lines.get("uses", st.line)
+        if u is None:
+            problems.append(Problem(f, st.line, f"stage {sid!r} has no 'uses:'",
+                                    "add 'uses: KIND/NAME' (see `keypose-flow plugins`)"))
+            continue
+        if not isinstance(u, str) or u.count("/") != 1:
+            problems.append(Problem(where, uline, f"stage {sid!r}: 'uses: {u}' is not KIND/NAME",
+                                    "write e.g. 'uses: detector/chamfer'"))
+            continue
+        try:
+            classes[sid] = registry.get(u)
+        except KeyError:
+            near = registry.suggest(u)
+            problems.append(Problem(where, uline, f"stage {sid!r}: unknown plugin {u!r}",
+                                    f"did you mean {', '.join(near)}?" if near else
+                                    "list the plugins with `keypose-flow plugins`"))
+        except PluginValidationError as e:
+            problems.append(Problem(where, uline, f"stage {sid!r}: {e}", "fix the plugin"))
+
+    resolved: dict[str, ResolvedStage] = {}
+    for sid, st in spec.stages.items():
+        cls = classes.get(sid)
+        notes: list[str] = []
+        raw_params = st.params if st.params is not None else {}
+        if not isinstance(raw_params, dict):
+            problems.append(Problem(f, st.key_lines.get("params", st.line), f"stage {sid!r}: 'params' must be a "
+                                    "mapping", "write 'params: {NAME: VALUE}'"))
+            raw_params = {}
+        raw_inputs = st.inputs if st.inputs is not None else {}
+        if not isinstance(raw_inputs, dict):
+            problems.append(Problem(f, st.key_lines.get("inputs", st.line), f"stage {sid!r}: 'inputs' must be a "
+                                    "mapping PORT: STAGE_ID[.OUTPUT]", "write 'inputs: {scene: source}'"))
+            raw_inputs = {}
+        if cls is None:
+            continue
+        names = {fl.name for fl in dataclasses.fields(cls.Params)}
+        raw = dict(raw_params)
+        if sid in swapped:
+            for k in list(raw):
+                if k not in names:
+                    notes.append(f"parameter {k!r} dropped by --swap ({cls.plugin_id()} has no such parameter)")
+                    del raw[k]
+        set_here = extra_params.get(sid, {})
+        raw.update(set_here)
+        params, perr = build_params(cls.Params, raw)
+        for pname, msg, fix in perr:
+            bad = pname
+            if bad is None:
+                m = re.search(r"unknown parameter '([^']*)'", msg)
+                bad = m.group(1) if m else None
+            if bad in set_here:
+                problems.append(Problem("--set", None, f"stage {sid!r} ({cls.plugin_id()}): {msg}", fix))
+            else:
+                problems.append(Problem(f, st.param_lines.get(bad or "", st.key_lines.get("params", st.line)),
+                                        f"stage {sid!r} ({cls.plugin_id()}): {msg}", fix))
+        inputs: dict[str, tuple[str, str]] = {}
+        for port, ref in raw_inputs.items():
+            ln = st.input_lines.get(str(port), st.line)
+            if port not in cls.inputs:
+                if sid in swapped:
+                    notes.append(f"input {port!r} dropped by --swap ({cls.plugin_id()} has no such port)")
+                    continue
+                near = close_matches(str(port), list(cls.inputs))
+                problems.append(Problem(f, ln, f"stage {sid!r} ({cls.plugin_id()}): unknown input port {port!r}",
+                                        f"did you mean {near[0]!r}?" if near else
+                                        f"its ports: {', '.join(cls.inputs) or '(none)'}"))
+                continue
+            if not isinstance(ref, str) or not ref:
+                problems.append(Problem(f, ln, f"stage {sid!r}: input {port!r} must name a stage "
+                                        f"(STAGE_ID or STAGE_ID.OUTPUT), got {ref!r}", "write e.g. 'scene: source'"))
+                continue
+            up, dot, out = ref.partition(".")
+            if up not in spec.stages:
+                near = close_matches(up, ids)
+                problems.append(Problem(f, ln, f"stage {sid!r}: input {port!r} refers to unknown stage {up!r}",
+                                        f"did you mean {near[0]!r}?" if near else
+                                        f"define a stage {up!r} or use one of: {', '.join(ids)}"))
+                continue
+            ucls = classes.get(up)
+            if ucls is None:
+                continue  # its own problem was reported
+            if dot:
+                if out not in ucls.outputs:
+                    near = close_matches(out, list(ucls.outputs))
+                    problems.append(Problem(f, ln, f"stage {sid!r}: input {port!r}: stage {up!r} "
+                                            f"({ucls.plugin_id()}) has no output {out!r}",
+                                            f"did you mean {up}.{near[0]}?" if near else
+                                            f"its outputs: {', '.join(ucls.outputs)}"))
+                    continue
+            else:
+                if len(ucls.outputs) != 1:
+                    problems.append(Problem(f, ln, f"stage {sid!r}: input {port!r}: stage {up!r} "
+                                            f"({ucls.plugin_id()}) has several outputs",
+                                            "name one: " + ", ".join(f"{up}.{o}" for o in ucls.outputs)))
+                    continue
+                out = next(iter(ucls.outputs))
+            inputs[str(port)] = (up, out)
+        for port in cls.inputs:
+            if port not in inputs and port not in cls.optional_inputs:
+                problems.append(Problem(f, st.key_lines.get("inputs", st.line),
+                                        f"stage {sid!r} ({cls.plugin_id()}): required input {port!r} is not "
+                                        f"connected", f"add '{port}: STAGE_ID' under inputs "
+                                        f"({cls.inputs[port]})"))
+        resolved[sid] = ResolvedStage(sid, cls.plugin_id(), cls, params, inputs, st.line, notes)
+
+    order: list[str] = []
+    if not problems:
+        ts = graphlib.TopologicalSorter({sid: [u for u, _ in r.inputs.values()] for sid, r in resolved.items()})
+        try:
+            order = list(ts.static_order())
+        except graphlib.CycleError as e:
+            cycle = list(e.args[1])
+            problems.append(Problem(f, spec.stages[cycle[0]].line, "the stages form a cycle: " +
+                                    " -> ".join(cycle), "remove one of these inputs so data flows one way"))
+    if problems:
+        raise PipelineError(problems)
+    # stable order: topological, ties broken by position in the file
+    pos = {s: i for i, s in enumerate(spec.stages)}
+    ts = graphlib.TopologicalSorter({sid: [u for u, _ in r.inputs.values()] for sid, r in resolved.items()})
+    ts.prepare()
+    order = []
+    while ts.is_active():
+        ready = sorted(ts.get_ready(), key=pos.__getitem__)
+        order.extend(ready)
+        ts.done(*ready)
+    return Pipeline(spec.name, spec.path, spec.base_dir, spec.cache, spec.plugin_paths, resolved, order)
