@@ -21,11 +21,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
-from scipy import ndimage
 
-__all__ = ["PointSet", "build_point_set", "pad_stack", "coarse_distance", "refine_candidates", "match_stack",
-           "dense_distance", "Matches"]
+__all__ = ["PointSet", "build_point_set", "Matches", "FramePlanes", "padding_for", "prepare_frame",
+           "split_stack", "coarse_distance", "refine_candidates", "match_frames", "match_stack",
+           "dense_distance"]
 
 
 @dataclass(frozen=True)
@@ -133,50 +134,89 @@ class Matches:
     distance: np.ndarray
 
 
-def pad_stack(stack: np.ndarray, points: PointSet, tau: float, stride: int
-              ) -> tuple[np.ndarray, tuple[int, int]]:
-    """Pad the channel stack with ``tau`` so that every anchor of the image can be looked up.
+@dataclass(frozen=True)
+class FramePlanes:
+    """One frame's distance images, padded and decimated for the coarse pass.
+
+    A frame is prepared once and then serves as slot t−1, t and t+1 of its neighbours' matches.
+
+    Attributes
+    ----------
+    padded : ndarray of shape (n_bins, Hp, Wp), float32
+        Distance images padded with ``tau``; image pixel (0, 0) is at ``origin``.
+    planes : list of ndarray
+        ``planes[(b * s + py) * s + px] = padded[b, py::s, px::s]`` (contiguous), s = stride.
+    origin : (oy, ox)
+    image_shape : (H, W)
+    stride : int
+    """
+
+    padded: np.ndarray
+    planes: list
+    origin: tuple[int, int]
+    image_shape: tuple[int, int]
+    stride: int
+
+
+def padding_for(points: PointSet, stride: int) -> tuple[int, int, int, int]:
+    """Padding (top, bottom, left, right) in pixels that lets every anchor look every point up."""
+    dx0, dx1, dy0, dy1 = points.extent()
+    r = stride // 2 + 1
+    return max(0, -dy0) + r, max(0, dy1) + r + stride, max(0, -dx0) + r, max(0, dx1) + r + stride
+
+
+def prepare_frame(D: np.ndarray, padding: tuple[int, int, int, int], tau: float, stride: int
+                  ) -> FramePlanes:
+    """Pad one frame's distance images with ``tau`` and decimate them by ``stride``.
 
     Parameters
     ----------
-    stack : ndarray of shape (C, H, W)
-        Distance images of the channels, pixels.
-    points : PointSet
+    D : ndarray of shape (n_bins, H, W)
+        Truncated oriented distance images, pixels.
+    padding : from :func:`padding_for`
     tau : float
-        Value outside the image (the truncation distance).
     stride : int
-        Coarse stride; the padded size is rounded up to a multiple of it.
 
     Returns
     -------
-    padded : ndarray of shape (C, Hp, Wp), float32
-    origin : (oy, ox)
-        Index in ``padded`` of image pixel (0, 0).
+    FramePlanes
     """
-    C, H, W = stack.shape
-    dx0, dx1, dy0, dy1 = points.extent()
-    r = stride // 2 + 1
-    oy, ox = max(0, -dy0) + r, max(0, -dx0) + r
-    Hp = oy + H + max(0, dy1) + r + stride
-    Wp = ox + W + max(0, dx1) + r + stride
-    Hp += (-Hp) % stride
-    Wp += (-Wp) % stride
-    padded = np.full((C, Hp, Wp), tau, np.float32)
-    padded[:, oy:oy + H, ox:ox + W] = stack
-    return padded, (oy, ox)
+    nb, H, W = D.shape
+    top, bottom, left, right = padding
+    s = int(stride)
+    Hp = top + H + bottom
+    Wp = left + W + right
+    Hp += (-Hp) % s
+    Wp += (-Wp) % s
+    padded = np.full((nb, Hp, Wp), tau, np.float32)
+    padded[:, top:top + H, left:left + W] = D
+    if s == 1:
+        planes = [padded[b] for b in range(nb)]
+    else:
+        dec = np.ascontiguousarray(
+            padded.reshape(nb, Hp // s, s, Wp // s, s).transpose(0, 2, 4, 1, 3))
+        planes = [dec[b, py, px] for b in range(nb) for py in range(s) for px in range(s)]
+    return FramePlanes(padded, planes, (top, left), (H, W), s)
 
 
-def coarse_distance(padded: np.ndarray, origin: tuple[int, int], image_shape: tuple[int, int],
-                    points: PointSet, stride: int, templates: np.ndarray | None = None
-                    ) -> np.ndarray:
+def split_stack(stack: np.ndarray, points: PointSet, tau: float, stride: int
+                ) -> list[FramePlanes]:
+    """Prepare a (3 · n_bins, H, W) channel stack as three :class:`FramePlanes` (slots)."""
+    n_slots = 3
+    nb = points.n_channels // n_slots
+    pad = padding_for(points, stride)
+    return [prepare_frame(stack[k * nb:(k + 1) * nb], pad, tau, stride) for k in range(n_slots)]
+
+
+def coarse_distance(frames: list[FramePlanes], points: PointSet,
+                    templates: np.ndarray | None = None) -> np.ndarray:
     """Coarse distance maps of templates on the anchor grid ``(stride * iy, stride * ix)``.
 
     Parameters
     ----------
-    padded, origin : from :func:`pad_stack`
-    image_shape : (H, W)
+    frames : list of 3 FramePlanes
+        Slots t−1, t, t+1 (same stride and padding).
     points : PointSet
-    stride : int
     templates : ndarray of int, optional
         Subset of templates (default all).
 
@@ -185,31 +225,30 @@ def coarse_distance(padded: np.ndarray, origin: tuple[int, int], image_shape: tu
     ndarray of shape (n, ceil(H / stride), ceil(W / stride)), float32
         Weighted mean distance of the coarse points, pixels.
     """
-    C, Hp, Wp = padded.shape
-    s = int(stride)
-    # planes[c, py, px] = padded[c, py::s, px::s], contiguous
-    planes = np.ascontiguousarray(
-        padded.reshape(C, Hp // s, s, Wp // s, s).transpose(0, 2, 4, 1, 3))
-    H, W = image_shape
+    f0 = frames[0]
+    s = f0.stride
+    H, W = f0.image_shape
     ny, nx = -(-H // s), -(-W // s)
-    oy, ox = origin
+    oy, ox = f0.origin
+    nb = len(f0.padded)
+    allp = [p for f in frames for p in f.planes]
     if templates is None:
         templates = np.arange(points.n_templates)
     wc = points.coarse_weights()
+    sel = points.coarse
+    r = oy + points.dy
+    c = ox + points.dx
+    slot, b = np.divmod(points.channel, nb)
+    plane = ((slot * nb + b) * s + r % s) * s + c % s
     out = np.zeros((len(templates), ny, nx), np.float32)
-    tmp = np.empty((ny, nx), np.float32)
     for i, t in enumerate(templates):
         acc = out[i]
-        sl = slice(points.start[t], points.start[t + 1])
-        sel = points.coarse[sl]
-        r = (oy + points.dy[sl][sel]).tolist()
-        c = (ox + points.dx[sl][sel]).tolist()
-        ch = points.channel[sl][sel].tolist()
-        w = wc[sl][sel].tolist()
-        for rk, ck, chk, wk in zip(r, c, ch, w):  # over template points only
-            r0, c0 = rk // s, ck // s
-            np.multiply(planes[chk, rk % s, ck % s, r0:r0 + ny, c0:c0 + nx], wk, out=tmp)
-            acc += tmp
+        lo, hi = points.start[t], points.start[t + 1]
+        m = sel[lo:hi]
+        for pk, r0, c0, wk in zip(plane[lo:hi][m].tolist(), (r[lo:hi][m] // s).tolist(),
+                                  (c[lo:hi][m] // s).tolist(), wc[lo:hi][m].tolist()):
+            # over template points only: one whole-grid multiply-add each
+            cv2.scaleAdd(allp[pk][r0:r0 + ny, c0:c0 + nx], wk, acc, dst=acc)
     return out
 
 
@@ -220,82 +259,109 @@ def _ragged_index(starts: np.ndarray, counts: np.ndarray) -> tuple[np.ndarray, n
     return np.repeat(starts, counts) + np.arange(int(counts.sum())) - first, owner
 
 
-def refine_candidates(padded: np.ndarray, origin: tuple[int, int], points: PointSet,
-                      template: np.ndarray, x: np.ndarray, y: np.ndarray, radius: int,
-                      image_shape: tuple[int, int]) -> Matches:
+def _distances_at(frames: list[FramePlanes], points: PointSet, template: np.ndarray,
+                  x: np.ndarray, y: np.ndarray, oyy: np.ndarray, oxx: np.ndarray) -> np.ndarray:
+    """Full-point distance of candidate i at anchor (x_i + oxx_j, y_i + oyy_j), shape (M, J)."""
+    counts = np.diff(points.start)[template]
+    q, owner = _ragged_index(points.start[template], counts)
+    f0 = frames[0]
+    nb, Hp, Wp = f0.padded.shape
+    slot, b = np.divmod(points.channel[q].astype(np.int64), nb)
+    M, J = len(template), len(oyy)
+    d = np.zeros(M * J)
+    jj = np.arange(J)
+    for k, f in enumerate(frames):  # over the three slots
+        sel = np.flatnonzero(slot == k)
+        if len(sel) == 0:
+            continue
+        qs, os_ = q[sel], owner[sel]
+        rows = (f0.origin[0] + y[os_] + points.dy[qs])[:, None] + oyy[None, :]
+        cols = (f0.origin[1] + x[os_] + points.dx[qs])[:, None] + oxx[None, :]
+        vals = f.padded.reshape(-1)[(b[sel][:, None] * Hp + rows) * Wp + cols]
+        vals *= points.weight[qs][:, None]
+        d += np.bincount((os_[:, None] * J + jj[None, :]).ravel(), weights=vals.ravel(),
+                         minlength=M * J)
+    return d.reshape(M, J)
+
+
+def refine_candidates(frames: list[FramePlanes], points: PointSet, template: np.ndarray,
+                      x: np.ndarray, y: np.ndarray, radius: int) -> Matches:
     """Full-point distance of candidates, minimised over anchors within ``radius`` pixels.
+
+    The search is a (2r+1)² grid for ``radius <= 1``; for larger radii, a coarse 3×3 grid of step
+    ``radius − 1`` pixels and then the 3×3 pixels around its best point.
+    Refined anchors stay inside the image.
 
     Parameters
     ----------
-    padded, origin : from :func:`pad_stack`
+    frames : list of 3 FramePlanes
     points : PointSet
     template, x, y : ndarray of shape (M,), int
         Candidate templates and anchor pixels.
     radius : int
-        Search half-width, pixels (a (2r+1)² neighbourhood).
-    image_shape : (H, W)
-        Refined anchors are kept inside the image.
+        Search half-width, pixels.
 
     Returns
     -------
     Matches
     """
     template = np.asarray(template, np.int64)
+    x = np.asarray(x, np.int64)
+    y = np.asarray(y, np.int64)
     if len(template) == 0:
         e = np.zeros(0, np.int64)
         return Matches(e, e, e, np.zeros(0))
-    off = np.arange(-radius, radius + 1)
-    oyy, oxx = np.meshgrid(off, off, indexing="ij")
-    oyy, oxx = oyy.ravel(), oxx.ravel()
-    counts = np.diff(points.start)[template]
-    q, owner = _ragged_index(points.start[template], counts)
-    rows = (origin[0] + y[owner] + points.dy[q])[:, None] + oyy[None, :]
-    cols = (origin[1] + x[owner] + points.dx[q])[:, None] + oxx[None, :]
-    C, Hp, Wp = padded.shape
-    flat = padded.reshape(-1)
-    idx = (points.channel[q].astype(np.int64)[:, None] * Hp + rows) * Wp + cols
-    vals = flat[idx] * points.weight[q][:, None]
-    first = np.cumsum(counts) - counts
-    d = np.add.reduceat(vals, first, axis=0)  # (M, n_off)
-    H, W = image_shape
-    yy = y[:, None] + oyy[None, :]
-    xx = x[:, None] + oxx[None, :]
-    d = np.where((yy >= 0) & (yy < H) & (xx >= 0) & (xx < W), d, np.inf)
-    best = np.argmin(d, axis=1)
+    H, W = frames[0].image_shape
     m = np.arange(len(template))
-    return Matches(template, xx[m, best], yy[m, best], d[m, best].astype(np.float64))
+    steps = [radius] if radius <= 1 else [max(radius - 1, 1), 1]
+    if radius <= 0:
+        steps = [0]
+    for st in steps:
+        off = np.array([-st, 0, st]) if st > 0 else np.array([0])
+        oyy, oxx = np.meshgrid(off, off, indexing="ij")
+        oyy, oxx = oyy.ravel(), oxx.ravel()
+        d = _distances_at(frames, points, template, x, y, oyy, oxx)
+        yy = y[:, None] + oyy[None, :]
+        xx = x[:, None] + oxx[None, :]
+        d = np.where((yy >= 0) & (yy < H) & (xx >= 0) & (xx < W), d, np.inf)
+        best = np.argmin(d, axis=1)
+        x, y, dist = xx[m, best], yy[m, best], d[m, best]
+    return Matches(template, x, y, dist.astype(np.float64))
 
 
 def _local_minima(maps: np.ndarray, per_template: int, max_distance: float
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The ``per_template`` best 3×3 local minima of each map below ``max_distance``."""
-    mn = ndimage.minimum_filter(maps, size=(1, 3, 3), mode="nearest")
-    is_min = (maps <= mn) & (maps < max_distance)
+    """The ``per_template`` best 3×3 local minima of each map below ``max_distance``.
+
+    Returns template, row, column and value of each kept minimum.
+    """
     n, ny, nx = maps.shape
-    val = np.where(is_min, maps, np.inf).reshape(n, -1)
-    k = min(per_template, val.shape[1])
-    part = np.argpartition(val, k - 1, axis=1)[:, :k]
-    pv = np.take_along_axis(val, part, axis=1)
-    keep = np.isfinite(pv)
-    t = np.repeat(np.arange(n), k).reshape(n, k)[keep]
-    flat = part[keep]
-    return t, flat // nx, flat % nx, pv[keep]
+    big = np.float32(np.inf)
+    p = np.full((n, ny + 2, nx + 2), big, np.float32)
+    p[:, 1:-1, 1:-1] = maps
+    row = np.minimum(np.minimum(p[:, :, :-2], p[:, :, 1:-1]), p[:, :, 2:])  # (n, ny+2, nx)
+    mn = np.minimum(np.minimum(row[:, :-2], row[:, 1:-1]), row[:, 2:])
+    t, iy, ix = np.nonzero((maps <= mn) & (maps < max_distance))
+    v = maps[t, iy, ix]
+    order = np.lexsort((v, t))
+    t, iy, ix, v = t[order], iy[order], ix[order], v[order]
+    rank = np.arange(len(t)) - np.searchsorted(t, t, side="left")
+    keep = rank < per_template
+    return t[keep], iy[keep], ix[keep], v[keep]
 
 
-def match_stack(stack: np.ndarray, points: PointSet, tau: float, stride: int = 4,
-                per_template: int = 2, max_candidates: int = 400,
-                coarse_max_distance: float | None = None) -> Matches:
-    """Match every template against one frame's channel stack, coarse to fine.
+def match_frames(frames: list[FramePlanes], points: PointSet, tau: float,
+                 per_template: int = 2, max_candidates: int = 400,
+                 coarse_max_distance: float | None = None) -> Matches:
+    """Match every template against prepared frames t−1, t, t+1, coarse to fine.
 
     Parameters
     ----------
-    stack : ndarray of shape (C, H, W)
-        Truncated oriented distance images of frames t−1, t, t+1 (C = 3 × n_bins), pixels.
+    frames : list of 3 FramePlanes
+        From :func:`prepare_frame` with the same padding and stride.
     points : PointSet
     tau : float
         Truncation distance, pixels.
-    stride : int
-        Coarse anchor stride, pixels (1 = exhaustive).
     per_template : int
         Coarse local minima kept per template.
     max_candidates : int
@@ -308,19 +374,29 @@ def match_stack(stack: np.ndarray, points: PointSet, tau: float, stride: int = 4
     Matches
         One refined match per candidate (not yet suppressed).
     """
-    if stack.shape[0] != points.n_channels:
-        raise ValueError(f"match_stack: stack has {stack.shape[0]} channels, the templates need "
-                         f"{points.n_channels} (3 frames × n_bins); build both with the same n_bins")
-    H, W = stack.shape[1:]
-    padded, origin = pad_stack(stack, points, tau, stride)
-    maps = coarse_distance(padded, origin, (H, W), points, stride)
+    if len(frames) * len(frames[0].padded) != points.n_channels:
+        raise ValueError(f"match_frames: {len(frames)} frames × {len(frames[0].padded)} bins do "
+                         f"not make the {points.n_channels} channels of the templates; build "
+                         "both with the same n_bins")
+    stride = frames[0].stride
+    maps = coarse_distance(frames, points)
     thr = 0.9 * tau if coarse_max_distance is None else coarse_max_distance
     t, iy, ix, val = _local_minima(maps, per_template, thr)
     if len(t) > max_candidates:
         keep = np.argpartition(val, max_candidates - 1)[:max_candidates]
         t, iy, ix = t[keep], iy[keep], ix[keep]
-    return refine_candidates(padded, origin, points, t, ix * stride, iy * stride,
-                             stride // 2, (H, W))
+    return refine_candidates(frames, points, t, ix * stride, iy * stride, stride // 2)
+
+
+def match_stack(stack: np.ndarray, points: PointSet, tau: float, stride: int = 4,
+                per_template: int = 2, max_candidates: int = 400,
+                coarse_max_distance: float | None = None) -> Matches:
+    """:func:`match_frames` on a (3 · n_bins, H, W) channel stack (frames t−1, t, t+1)."""
+    if stack.shape[0] != points.n_channels:
+        raise ValueError(f"match_stack: stack has {stack.shape[0]} channels, the templates need "
+                         f"{points.n_channels} (3 frames × n_bins); build both with the same n_bins")
+    return match_frames(split_stack(stack, points, tau, stride), points, tau, per_template,
+                        max_candidates, coarse_max_distance)
 
 
 def dense_distance(stack: np.ndarray, points: PointSet, tau: float,
@@ -338,8 +414,6 @@ def dense_distance(stack: np.ndarray, points: PointSet, tau: float,
     -------
     ndarray of shape (n, H, W), float32
     """
-    H, W = stack.shape[1:]
-    padded, origin = pad_stack(stack, points, tau, 1)
     full = PointSet(points.start, points.dx, points.dy, points.channel, points.weight,
                     np.ones_like(points.coarse), points.n_channels)
-    return coarse_distance(padded, origin, (H, W), full, 1, templates)
+    return coarse_distance(split_stack(stack, points, tau, 1), full, templates)

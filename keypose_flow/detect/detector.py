@@ -17,7 +17,7 @@ from typing import Callable, Iterable
 import cv2
 import numpy as np
 
-from .chamfer import match_stack
+from .chamfer import match_frames, padding_for, prepare_frame
 from .distance import oriented_distance_transforms
 from .edges import oriented_edges
 from .nms import spatial_nms, temporal_nms
@@ -122,11 +122,13 @@ def detect(frames: np.ndarray, bank: TemplateBank, cfg: DetectorConfig = Detecto
     if bank.points.n_channels != 3 * nb:
         raise ValueError("detect: the bank's channels are not 3 slots × n_bins; rebuild it")
 
+    pad = padding_for(bank.points, cfg.stride)
+
     def prep(i):
         f = frames[i]
         if cfg.resize != 1.0:
             f = cv2.resize(f, None, fx=cfg.resize, fy=cfg.resize, interpolation=cv2.INTER_AREA)
-        return frame_distances(f, nb, cfg)
+        return prepare_frame(frame_distances(f, nb, cfg), pad, cfg.tau, cfg.stride)
 
     cache: dict[int, np.ndarray] = {}
     group = bank.key * len(bank.view_angles) + bank.view
@@ -139,9 +141,8 @@ def detect(frames: np.ndarray, bank: TemplateBank, cfg: DetectorConfig = Detecto
                 cache[j] = prep(j)
         for old in [k for k in cache if k < t - 1]:
             del cache[old]
-        stack = np.concatenate([cache[max(t - 1, 0)], cache[t], cache[min(t + 1, T - 1)]])
-        mt = match_stack(stack, bank.points, cfg.tau, cfg.stride, cfg.per_template,
-                         cfg.max_candidates)
+        slots = [cache[max(t - 1, 0)], cache[t], cache[min(t + 1, T - 1)]]
+        mt = match_frames(slots, bank.points, cfg.tau, cfg.per_template, cfg.max_candidates)
         ok = mt.distance < cfg.max_distance
         tid, x, y, d = mt.template[ok], mt.x[ok], mt.y[ok], mt.distance[ok]
         keep = spatial_nms(x, y, -d, cfg.nms_radius * bank.height_px[tid], group[tid],

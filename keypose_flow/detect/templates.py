@@ -12,6 +12,9 @@ tall (windows 52×64 … 92×113).
 View angle φ = heading − azimuth of the ray from the camera to the person (docs/ARCHITECTURE.md):
 φ = 0 sees the back, ±π the front; the default six views leave both out.
 
+φ is measured from the key posture's own heading (its hip line, as the scenes' ground truth is), so a
+golf finish, whose hips have turned towards the target, keeps its views on the 45° grid.
+
 The bank as an artefact (``TemplateBank.to_artefact``), arrays over N templates and P points:
 ``point_start (N+1,)``, ``point_dx``, ``point_dy`` (P,) int pixels from the anchor,
 ``point_channel (P,)`` = slot · n_bins + bin (slot 0, 1, 2 = frames t−1, t, t+1),
@@ -32,6 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..camera import Camera, look_at
+from ..mocap.markers import heading_from_joints
 from ..render.parts import render_silhouette
 from .chamfer import PointSet, build_point_set
 from .contour import silhouette_contour
@@ -181,7 +185,10 @@ class TemplateBank:
                             key_names=self.key_names, view_angles=self.view_angles, **per)
 
     def to_artefact(self) -> dict:
-        """The bank as an artefact dict (module docstring)."""
+        """φ is measured from the key posture's own heading (its hip line, as the scenes' ground truth is), so a
+golf finish, whose hips have turned towards the target, keeps its views on the 45° grid.
+
+The bank as an artefact dict (module docstring)."""
         p = self.points
         return {
             "point_start": p.start, "point_dx": p.dx, "point_dy": p.dy,
@@ -225,15 +232,16 @@ class TemplateBank:
 
 
 def view_camera(view_angle: float, elevation: float, px_per_m: float, distance: float,
-                target_z: float, origin: tuple[float, float] = (0.0, 0.0)) -> Camera:
-    """Virtual camera looking at a person of heading 0 over ``origin`` from view angle φ.
+                target_z: float, origin: tuple[float, float] = (0.0, 0.0),
+                heading: float = 0.0) -> Camera:
+    """Virtual camera looking at a person of heading ``heading`` over ``origin`` from view angle φ.
 
-    The ray from the camera to the person has azimuth ``0 − φ``; the camera is ``distance`` metres
+    The ray from the camera to the person has azimuth ``heading − φ``; the camera is ``distance`` metres
     away horizontally, raised by ``elevation`` radians above ``target_z``. The focal length gives
     ``px_per_m`` pixels per metre at the person. The principal point is at (2000, 2000) of a
     4000×4000 virtual image (render with an ``offset``).
     """
-    az = -view_angle
+    az = heading - view_angle
     d = np.array([np.cos(az), np.sin(az), 0.0])
     target = np.array([origin[0], origin[1], target_z])
     eye = target - distance * d + np.array([0.0, 0.0, distance * np.tan(elevation)])
@@ -334,6 +342,9 @@ def build_bank(model, body, config: BankConfig = BankConfig(),
             alpha = coeffs[si]
             J, seg = pose(mu, alpha)
             root = J[1, 0]
+            # the posture's own heading (hip line): φ is measured from it (golf turns a lot)
+            head = float(heading_from_joints(model.skeleton, J[1:2])[0]) \
+                if hasattr(model, "skeleton") else 0.0
             ground = np.array([root[0], root[1], 0.0])
             # foreground variations for the learned weights: other training samples, jittered
             var = []
@@ -348,12 +359,13 @@ def build_bank(model, body, config: BankConfig = BankConfig(),
                 ppm_ref = sizes[ref][1] / cfg.nominal_height
                 for sv, dphi, elv in var:
                     cam = view_camera(phi + dphi, elv, ppm_ref, cfg.camera_distance,
-                                      cfg.nominal_height / 2)
+                                      cfg.nominal_height / 2, (root[0], root[1]), head)
                     masks, _, a = _render_slots(sv, radii, cam, ground)
                     var_stacks.append((_slot_stack(masks, cfg.n_bins, cfg.tau), np.round(a)))
                 for s, (w_px, h_px) in enumerate(sizes):
                     ppm = h_px / cfg.nominal_height
-                    cam = view_camera(phi, el, ppm, cfg.camera_distance, cfg.nominal_height / 2)
+                    cam = view_camera(phi, el, ppm, cfg.camera_distance, cfg.nominal_height / 2,
+                                      (root[0], root[1]), head)
                     masks, _, a = _render_slots(seg, radii, cam, ground)
                     a = np.round(a).astype(int)
                     dx, dy, ch = [], [], []

@@ -5,7 +5,7 @@ import cv2
 import numpy as np
 import pytest
 
-from keypose_flow.detect.chamfer import dense_distance, match_stack, refine_candidates, pad_stack
+from keypose_flow.detect.chamfer import dense_distance, match_stack, refine_candidates, split_stack
 from keypose_flow.detect.contour import silhouette_contour
 from keypose_flow.detect.detector import DetectorConfig, detect, frame_distances
 from keypose_flow.detect.distance import oriented_distance_transforms
@@ -85,12 +85,12 @@ def test_coarse_to_fine_finds_the_shape_where_dense_does(cluttered):
 def test_refine_matches_the_dense_map_at_every_candidate(cluttered):
     bank, stack, _ = cluttered
     dense = dense_distance(stack, bank.points, 12.0)
-    padded, origin = pad_stack(stack, bank.points, 12.0, 1)
+    frames = split_stack(stack, bank.points, 12.0, 1)
     rng = np.random.default_rng(0)
     t = rng.integers(0, len(bank), 50)
     x = rng.integers(0, 320, 50)
     y = rng.integers(0, 240, 50)
-    r = refine_candidates(padded, origin, bank.points, t, x, y, 0, (240, 320))
+    r = refine_candidates(frames, bank.points, t, x, y, 0)
     np.testing.assert_allclose(r.distance, dense[t, y, x], rtol=1e-5, atol=1e-5)
 
 

@@ -1,0 +1,1 @@
+"""Key-pose detectors (``detector/*``): hypotheses of (frame, position, scale, view, key, α)."""

@@ -1,0 +1,59 @@
+"""Parameters and the run shared by the ``detector/*`` stages."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from keypose_flow.detect.detector import DetectorConfig, detect
+from keypose_flow.detect.templates import TemplateBank
+from keypose_flow.engine.stage import Context, param
+
+
+@dataclass
+class DetectorParams:
+    weights: str = param("template", "contour weights: the bank's ('template') or 'uniform'",
+                         choices=("template", "uniform"))
+    keys: list[str] = param(factory=list, doc="key postures to detect (empty: all of the bank's)")
+    resize: float = param(1.0, "scale applied to the frames first (people should be 60–120 px)")
+    tau: float = param(12.0, "distance truncation, pixels")
+    bin_penalty: float = param(3.0, "cost of a neighbouring orientation bin, pixels")
+    canny_low: float = param(40.0, "Canny low threshold")
+    canny_high: float = param(100.0, "Canny high threshold")
+    stride: int = param(4, "coarse anchor stride, pixels (1: exhaustive)")
+    per_template: int = param(2, "coarse minima refined per template and frame")
+    max_candidates: int = param(400, "candidates refined per frame")
+    nms_radius: float = param(0.3, "spatial suppression radius, fraction of the template height")
+    temporal_window: int = param(3, "temporal suppression half-width, frames")
+    top_k: int = param(5, "hypotheses kept per frame")
+    max_distance: float = param(8.0, "hypotheses at or above this chamfer distance are dropped, px")
+
+
+def detector_config(p) -> DetectorConfig:
+    return DetectorConfig(tau=p.tau, bin_penalty=p.bin_penalty, canny_low=p.canny_low,
+                          canny_high=p.canny_high, stride=p.stride, per_template=p.per_template,
+                          max_candidates=p.max_candidates, nms_radius=p.nms_radius,
+                          temporal_window=p.temporal_window, top_k=p.top_k,
+                          max_distance=p.max_distance, resize=p.resize)
+
+
+def run_detector(scene: dict, bank: TemplateBank, p, ctx: Context) -> dict:
+    """Select keys and weights, detect, and warn when nothing was found."""
+    original = np.arange(len(bank))
+    if p.keys:
+        unknown = [k for k in p.keys if k not in bank.key_names]
+        if unknown:
+            raise ValueError(f"detector: unknown keys {unknown}; the bank has {list(bank.key_names)}")
+        ids = [bank.key_names.index(k) for k in p.keys]
+        original = np.flatnonzero(np.isin(bank.key, ids))
+        bank = bank.subset(original)
+    bank = bank.with_weights(getattr(p, "weights", "template") if
+                             getattr(p, "weights", "template") == "uniform" else "template")
+    frames = scene["frames"]
+    hyp = detect(frames, bank, detector_config(p), progress=lambda it: ctx.progress(it, len(frames)))
+    if len(hyp["frame"]) == 0:
+        ctx.warn("no_detections", "no hypothesis below max_distance; check resize (people should "
+                 "be 60–120 px tall) and the Canny thresholds", n_frames=len(frames))
+    hyp["template"] = original[hyp["template"]]  # indices into the templates artefact
+    hyp["weights"] = bank.weights
+    return hyp

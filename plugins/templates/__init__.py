@@ -1,0 +1,1 @@
+"""Template-bank builders (``templates/*``)."""
