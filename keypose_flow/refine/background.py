@@ -9,6 +9,11 @@ so the median keeps the background where the person moves by more than its width
 The median of hue is taken on OpenCV's 0..179 scale without wrap-around handling: the median always
 picks one of the samples, so it stays in the cluster of samples unless they split evenly across red.
 
+Lighting drifts over a sequence (auto-exposure, clouds): a median mixes several exposures. Both
+builders can therefore rescale the median to every frame with per-channel gains, the median ratio of
+frame to background over the pixels (robust to the person and to shadows, which are a minority), see
+:func:`match_gain`.
+
 All images are uint8 BGR (H, W, 3), as OpenCV reads them.
 """
 from __future__ import annotations
@@ -18,7 +23,8 @@ import logging
 import cv2
 import numpy as np
 
-__all__ = ["static_median", "homography_mosaic", "relative_homographies", "masked_median"]
+__all__ = ["static_median", "static_backgrounds", "homography_mosaic", "relative_homographies",
+           "masked_median", "match_gain"]
 
 log = logging.getLogger(__name__)
 
@@ -57,6 +63,57 @@ def static_median(frames: np.ndarray, max_frames: int = 101, step: int | None = 
     # median of uint8 along axis 0; np.median returns the mean of the two middle values for even n
     med = np.median(sub, axis=0)
     return np.clip(np.round(med), 0, 255).astype(np.uint8)
+
+
+def match_gain(background: np.ndarray, frame: np.ndarray, valid: np.ndarray | None = None,
+               min_level: float = 20.0) -> np.ndarray:
+    """Rescale a background's channels to a frame's exposure.
+
+    Parameters
+    ----------
+    background, frame : ndarray of shape (H, W, 3), uint8 BGR
+    valid : ndarray of shape (H, W) bool, optional
+        Pixels allowed in the estimate.
+    min_level : float
+        Background levels below this are too dark for a ratio and are left out.
+
+    Returns
+    -------
+    ndarray of shape (H, W, 3), uint8
+        ``background * g`` with ``g_c = median(frame_c / background_c)`` (clipped to [0.5, 2]).
+    """
+    b = background.astype(np.float32)
+    f = frame.astype(np.float32)
+    ok = (b > min_level).all(axis=-1)
+    if valid is not None:
+        ok &= valid
+    if ok.sum() < 100:
+        return background.copy()
+    g = np.median(f[ok] / b[ok], axis=0)
+    g = np.clip(g, 0.5, 2.0)
+    return cv2.transform(background, np.diag(g.astype(np.float32)))
+
+
+def static_backgrounds(frames: np.ndarray, max_frames: int = 101, gain: bool = True) -> np.ndarray:
+    """Per-frame backgrounds of a static camera: the median image, gain-matched to every frame.
+
+    Parameters
+    ----------
+    frames : ndarray of shape (T, H, W, 3), uint8 BGR
+    max_frames : int
+        See :func:`static_median`.
+    gain : bool
+        Rescale the median to each frame's exposure (:func:`match_gain`); False repeats the median.
+
+    Returns
+    -------
+    ndarray of shape (T, H, W, 3), uint8 BGR
+    """
+    frames = _check_frames(frames, "static_backgrounds")
+    med = static_median(frames, max_frames=max_frames)
+    if not gain:
+        return np.broadcast_to(med, frames.shape).copy()
+    return np.stack([match_gain(med, f) for f in frames])
 
 
 def relative_homographies(H_pair: np.ndarray, i: int, offsets: np.ndarray) -> np.ndarray:
@@ -119,7 +176,7 @@ def masked_median(stack: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.
 
 
 def homography_mosaic(frames: np.ndarray, H_pair: np.ndarray, k: int = 6, step: int = 3,
-                      min_samples: int = 3) -> np.ndarray:
+                      min_samples: int = 3, gain: bool = True) -> np.ndarray:
     """Background of every frame of a moving camera by warping neighbours into it.
 
     Parameters
@@ -134,6 +191,8 @@ def homography_mosaic(frames: np.ndarray, H_pair: np.ndarray, k: int = 6, step: 
         the person has moved away from the pixels it covers in frame t.
     min_samples : int
         Pixels seen by fewer warped neighbours than this keep the frame's own colour.
+    gain : bool
+        Rescale each median to its frame's exposure (:func:`match_gain`).
 
     Returns
     -------
@@ -172,5 +231,6 @@ def homography_mosaic(frames: np.ndarray, H_pair: np.ndarray, k: int = 6, step: 
         med, count = masked_median(stack, valid)
         few = count < min_samples
         med[few] = hsv[i][few]
-        out[i] = cv2.cvtColor(np.clip(np.round(med), 0, 255).astype(np.uint8), cv2.COLOR_HSV2BGR)
+        bgr = cv2.cvtColor(np.clip(np.round(med), 0, 255).astype(np.uint8), cv2.COLOR_HSV2BGR)
+        out[i] = match_gain(bgr, frames[i], valid=~few) if gain else bgr
     return out

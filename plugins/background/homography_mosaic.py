@@ -15,6 +15,7 @@ class Params:
     k: int = param(6, "neighbours warped into each frame on each side")
     step: int = param(3, "frames between neighbours (the window spans k * step frames each side)")
     min_samples: int = param(3, "pixels seen by fewer warped frames keep the frame's own colour")
+    gain: bool = param(True, "rescale each median to its frame's exposure (per-channel median ratio)")
 
 
 class HomographyMosaicBackground(Stage):
@@ -34,5 +35,5 @@ class HomographyMosaicBackground(Stage):
             ctx.warn("registration_gaps", f"{int((~valid).sum())} frame-to-frame homographies are "
                      "invalid; the mosaic is blurred around them", frames=np.flatnonzero(~valid).tolist())
         bg = homography_mosaic(frames, H_pair, k=params.k, step=params.step,
-                               min_samples=params.min_samples)
+                               min_samples=params.min_samples, gain=params.gain)
         return {"background": {"frames": bg, "enabled": True}}
