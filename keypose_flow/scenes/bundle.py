@@ -1,0 +1,659 @@
+"""Scene bundles: read and write ``camera.yaml``, the video (file or frames folder) and
+``groundtruth.h5``, and turn a bundle into the ``scene`` artefact of docs/ARCHITECTURE.md.
+
+A bundle is a folder::
+
+    scene/
+      camera.yaml        see CAMERA_KEYS and docs/scenes.md
+      video.mp4 | video.avi | frames/000000.png ...   (or any path named by ``video:``)
+      groundtruth.h5     optional
+
+``camera.yaml`` (all lengths in metres, pixels for image quantities)::
+
+    name: my_clip                 # optional, default: the folder name
+    video: ../clips/swing.mp4     # optional, relative to this file; default: video.mp4, video.avi or frames/
+    fps: 29.97                    # optional for a video file (read from it); required for frames/
+    width: 354                    # optional, checked against the video
+    height: 492
+    focal_px: 700                 # or K: [[fx, 0, cx], [0, fy, cy], [0, 0, 1]]; omit both for a guess
+    distortion: [k1, k2, p1, p2, k3]   # optional; undone at load (OpenCV model)
+    static_camera: true           # optional, default true unless per-frame extrinsics vary
+    ground:                       # required unless extrinsics are given
+      ref_frame: 0
+      points:                     # four or more, not three on a line
+        - {image: [u, v], ground: [X, Y]}
+    extrinsics:                   # optional (synthetic scenes): per frame R (row-major, 9) then t (3)
+      - [r00, r01, r02, r10, r11, r12, r20, r21, r22, t0, t1, t2]
+
+Errors in the bundle raise :class:`BundleError` naming the file and the fix; nothing is returned.
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import h5py
+import numpy as np
+import yaml
+
+from ..camera import ground_homography, intrinsics, normalize_homography
+
+__all__ = ["BundleError", "CameraSpec", "CAMERA_KEYS", "read_camera_yaml", "write_camera_yaml",
+           "read_video", "write_frames", "ground_homography_from_points", "read_groundtruth",
+           "write_groundtruth", "read_bundle", "write_bundle", "guess_focal", "find_video",
+           "GROUNDTRUTH_KEYS"]
+
+log = logging.getLogger(__name__)
+
+CAMERA_KEYS = ("name", "video", "fps", "width", "height", "focal_px", "K", "distortion",
+               "static_camera", "ground", "extrinsics")
+GROUND_KEYS = ("ref_frame", "points")
+GROUNDTRUTH_KEYS = ("markers", "marker_names", "root_pos", "heading", "root", "key_frames",
+                    "key_names", "R", "t", "K", "H_ground", "background", "person_mask",
+                    "activity", "trial")
+_PER_FRAME = ("markers", "root_pos", "heading", "root", "R", "t", "K", "H_ground", "background",
+              "person_mask", "person_box", "joints")
+_IMAGE_EXT = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+
+
+class BundleError(ValueError):
+    """A scene bundle is missing, unreadable or inconsistent (the message says where and how to fix)."""
+
+
+@dataclass
+class CameraSpec:
+    """Parsed ``camera.yaml``.
+
+    Attributes
+    ----------
+    path : Path
+        The yaml file.
+    name : str
+    video : Path or None
+        Resolved video path (file or frames folder), None when not named and not found.
+    fps : float or None
+    width, height : int or None
+    K : ndarray of shape (3, 3) or None
+        Given intrinsics (None: built from ``focal_px`` or a guess, once the image size is known).
+    focal_px : float or None
+    focal_guessed : bool
+        Neither K nor focal_px was given (:func:`guess_focal`).
+    distortion : ndarray of shape (k,) or None
+    static_camera : bool or None
+    ref_frame : int
+    image_points : ndarray of shape (N, 2) or None
+    ground_points : ndarray of shape (N, 2) or None
+    extrinsics_R : ndarray of shape (T, 3, 3) or None
+    extrinsics_t : ndarray of shape (T, 3) or None
+    """
+
+    path: Path
+    name: str
+    video: Path | None
+    fps: float | None
+    width: int | None
+    height: int | None
+    K: np.ndarray | None
+    focal_px: float | None
+    focal_guessed: bool
+    distortion: np.ndarray | None
+    static_camera: bool | None
+    ref_frame: int
+    image_points: np.ndarray | None
+    ground_points: np.ndarray | None
+    extrinsics_R: np.ndarray | None
+    extrinsics_t: np.ndarray | None
+
+
+def guess_focal(width: int, height: int) -> float:
+    """Focal-length guess when none is given: the longer image side in pixels (a 53 degree field of
+    view across it, typical of phone and consumer cameras)."""
+    return float(max(width, height))
+
+
+def find_video(folder: Path) -> Path | None:
+    """The default video of a bundle folder: ``video.mp4``, ``video.avi``, ``video.mov`` or ``frames/``."""
+    for name in ("video.mp4", "video.avi", "video.mov", "video.mkv"):
+        if (folder / name).is_file():
+            return folder / name
+    if (folder / "frames").is_dir():
+        return folder / "frames"
+    return None
+
+
+def _bundle_paths(path: str | Path) -> tuple[Path, Path]:
+    p = Path(path)
+    if p.is_dir():
+        y = p / "camera.yaml"
+    else:
+        y = p
+    if not y.is_file():
+        raise BundleError(f"scene bundle: {y} not found; a bundle is a folder with camera.yaml "
+                          f"(see docs/scenes.md), or pass the camera.yaml path itself")
+    return y.parent, y
+
+
+def _floats(x: Any, shape: tuple, what: str, where: Path) -> np.ndarray:
+    try:
+        a = np.asarray(x, float)
+    except (TypeError, ValueError):
+        raise BundleError(f"{where}: {what} must be numbers, got {x!r}") from None
+    if shape and (a.ndim != len(shape) or any(s not in (-1, d) for s, d in zip(shape, a.shape))):
+        raise BundleError(f"{where}: {what} must have shape {shape} (-1 = any), got {a.shape}")
+    if not np.isfinite(a).all():
+        raise BundleError(f"{where}: {what} contains NaN or infinity")
+    return a
+
+
+def read_camera_yaml(path: str | Path) -> CameraSpec:
+    """Parse and validate a ``camera.yaml`` (the bundle folder or the file itself).
+
+    Raises
+    ------
+    BundleError
+        Unknown keys, missing ground and extrinsics, malformed numbers, degenerate ground points.
+    """
+    folder, y = _bundle_paths(path)
+    try:
+        doc = yaml.safe_load(y.read_text())
+    except yaml.YAMLError as e:
+        raise BundleError(f"{y}: not valid YAML ({e})") from None
+    if not isinstance(doc, dict):
+        raise BundleError(f"{y}: expected a mapping of keys {CAMERA_KEYS}")
+    unknown = sorted(set(doc) - set(CAMERA_KEYS))
+    if unknown:
+        raise BundleError(f"{y}: unknown key(s) {unknown}; allowed keys are {list(CAMERA_KEYS)}")
+    name = str(doc.get("name", folder.name))
+    video = None
+    if doc.get("video") is not None:
+        video = Path(str(doc["video"]))
+        if not video.is_absolute():
+            video = (folder / video)
+    else:
+        video = find_video(folder)
+    fps = None if doc.get("fps") is None else float(_floats(doc["fps"], (), "fps", y))
+    if fps is not None and fps <= 0:
+        raise BundleError(f"{y}: fps must be positive, got {fps}")
+    width = None if doc.get("width") is None else int(doc["width"])
+    height = None if doc.get("height") is None else int(doc["height"])
+    if "K" in doc and "focal_px" in doc:
+        raise BundleError(f"{y}: give either K or focal_px, not both")
+    K = None
+    if doc.get("K") is not None:
+        K = _floats(doc["K"], (3, 3), "K", y)
+        if K[0, 0] <= 0 or K[1, 1] <= 0 or abs(K[2, 2] - 1) > 1e-9 or np.any(K[2, :2] != 0):
+            raise BundleError(f"{y}: K must be [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0")
+    focal = None
+    if doc.get("focal_px") is not None:
+        focal = float(_floats(doc["focal_px"], (), "focal_px", y))
+        if focal <= 0:
+            raise BundleError(f"{y}: focal_px must be positive, got {focal}")
+    dist = None if doc.get("distortion") is None else _floats(doc["distortion"], (-1,), "distortion", y)
+    if dist is not None and len(dist) not in (4, 5, 8, 12, 14):
+        raise BundleError(f"{y}: distortion needs 4, 5, 8, 12 or 14 OpenCV coefficients, got {len(dist)}")
+    static = None if doc.get("static_camera") is None else bool(doc["static_camera"])
+
+    ref_frame, ipts, gpts = 0, None, None
+    g = doc.get("ground")
+    if g is not None:
+        if not isinstance(g, dict):
+            raise BundleError(f"{y}: 'ground' must be a mapping with keys {GROUND_KEYS}")
+        bad = sorted(set(g) - set(GROUND_KEYS))
+        if bad:
+            raise BundleError(f"{y}: unknown key(s) {bad} under 'ground'; allowed: {list(GROUND_KEYS)}")
+        ref_frame = int(g.get("ref_frame", 0))
+        pts = g.get("points")
+        if not isinstance(pts, list) or not all(isinstance(p, dict) and set(p) == {"image", "ground"}
+                                                 for p in pts):
+            raise BundleError(f"{y}: ground.points must be a list of {{image: [u, v], ground: [X, Y]}}")
+        ipts = _floats([p["image"] for p in pts], (-1, 2), "ground.points image", y)
+        gpts = _floats([p["ground"] for p in pts], (-1, 2), "ground.points ground", y)
+    eR = et = None
+    if doc.get("extrinsics") is not None:
+        e = _floats(doc["extrinsics"], (-1, 12), "extrinsics", y)
+        eR, et = e[:, :9].reshape(-1, 3, 3), e[:, 9:]
+        orth = np.abs(np.einsum("tij,tkj->tik", eR, eR) - np.eye(3)).max()
+        if orth > 1e-5:
+            raise BundleError(f"{y}: extrinsics rotations are not orthonormal (error {orth:.2g})")
+    if ipts is None and eR is None:
+        raise BundleError(f"{y}: needs 'ground' (four or more image points with their ground X, Y in "
+                          f"metres in one reference frame) or per-frame 'extrinsics'")
+    if ipts is not None:
+        ground_homography_from_points(ipts, gpts, where=str(y))  # validates now
+    return CameraSpec(y, name, video, fps, width, height, K, focal, K is None and focal is None, dist,
+                      static, ref_frame, ipts, gpts, eR, et)
+
+
+def _resolve_K(spec: CameraSpec, width: int, height: int) -> np.ndarray:
+    if spec.K is not None:
+        return np.array(spec.K, float)
+    f = spec.focal_px if spec.focal_px is not None else guess_focal(width, height)
+    if spec.focal_px is None:
+        log.warning("%s: no K or focal_px; guessing a focal length of %.0f px from the image size",
+                    spec.path, f)
+    return intrinsics(f, width, height)
+
+
+def _collinear(pts: np.ndarray, tol: float) -> bool:
+    """True when some three of four points (or all of more) lie on a line, relative tolerance tol."""
+    c = pts - pts.mean(axis=0)
+    scale = np.sqrt((c ** 2).sum(axis=1).mean()) + 1e-12
+    c = c / scale
+    sv = np.linalg.svd(c, compute_uv=False)
+    if len(sv) < 2 or sv[1] < tol * np.sqrt(len(pts)):
+        return True
+    if len(pts) == 4:
+        for i in range(4):
+            q = np.delete(c, i, axis=0)
+            area = 0.5 * abs(np.cross(q[1] - q[0], q[2] - q[0]))
+            if area < tol:
+                return True
+    return False
+
+
+def ground_homography_from_points(image_points: np.ndarray, ground_points: np.ndarray,
+                                  where: str = "ground points", max_rms_px: float = 4.0
+                                  ) -> np.ndarray:
+    """Ground (X, Y, 1) -> pixels homography from point pairs (``cv2.findHomography``).
+
+    Parameters
+    ----------
+    image_points : ndarray of shape (N, 2)
+        Pixels (u, v) in the reference frame.
+    ground_points : ndarray of shape (N, 2)
+        Ground coordinates, metres.
+    where : str
+        Named in error messages.
+    max_rms_px : float
+        With more than four points, the largest accepted RMS residual, pixels.
+
+    Returns
+    -------
+    H : ndarray of shape (3, 3)
+        ``H[2, 2] == 1``.
+
+    Raises
+    ------
+    BundleError
+        Fewer than four points, duplicates, three points on a line (four-point case) or all on a
+        line, points that no camera can see consistently, or a residual above ``max_rms_px``.
+    """
+    ip = np.asarray(image_points, float)
+    gp = np.asarray(ground_points, float)
+    if ip.ndim != 2 or ip.shape[1] != 2 or gp.shape != ip.shape:
+        raise BundleError(f"{where}: need matching (N, 2) image and ground points, got {ip.shape} "
+                          f"and {gp.shape}")
+    if len(ip) < 4:
+        raise BundleError(f"{where}: need at least four ground points, got {len(ip)}")
+    for pts, what in ((gp, "ground"), (ip, "image")):
+        d = np.linalg.norm(pts[:, None] - pts[None], axis=-1) + np.eye(len(pts)) * 1e9
+        if d.min() < 1e-6:
+            raise BundleError(f"{where}: two {what} points coincide; give four or more distinct points")
+        if _collinear(pts, 1e-3):
+            raise BundleError(f"{where}: the {what} points are degenerate (three of four, or all, on "
+                              f"a line); spread them over a quadrilateral on the ground")
+    H, _ = cv2.findHomography(gp, ip, 0)
+    if H is None or not np.isfinite(H).all() or abs(np.linalg.det(H)) < 1e-12 * np.abs(H).max() ** 3:
+        raise BundleError(f"{where}: no homography fits these points; check their order and values")
+    w = np.c_[gp, np.ones(len(gp))] @ H[2]
+    if not (np.all(w > 0) or np.all(w < 0)):
+        raise BundleError(f"{where}: the points straddle the horizon (no camera sees them all in "
+                          f"front); check that image and ground points are listed in the same order")
+    if abs(H[2, 2]) > 1e-12:
+        H = normalize_homography(H)
+    from ..camera import apply_homography
+    res = np.sqrt(np.mean(np.sum((apply_homography(H, gp) - ip) ** 2, axis=1)))
+    if len(ip) > 4 and res > max_rms_px:
+        raise BundleError(f"{where}: the ground points disagree with any homography (RMS residual "
+                          f"{res:.1f} px > {max_rms_px} px); check for a mistyped point")
+    return H
+
+
+def write_camera_yaml(path: str | Path, *, fps: float, width: int, height: int, K: np.ndarray,
+                      name: str, video: str | None = None, static_camera: bool | None = None,
+                      ref_frame: int = 0, image_points: np.ndarray | None = None,
+                      ground_points: np.ndarray | None = None, R: np.ndarray | None = None,
+                      t: np.ndarray | None = None, distortion: np.ndarray | None = None) -> None:
+    """Write a ``camera.yaml`` (deterministic text: same inputs, same bytes)."""
+    doc: dict[str, Any] = {"name": name}
+    if video is not None:
+        doc["video"] = video
+    doc.update({"fps": float(fps), "width": int(width), "height": int(height),
+                "K": [[float(v) for v in row] for row in np.asarray(K, float)]})
+    if distortion is not None:
+        doc["distortion"] = [float(v) for v in distortion]
+    if static_camera is not None:
+        doc["static_camera"] = bool(static_camera)
+    if image_points is not None:
+        doc["ground"] = {"ref_frame": int(ref_frame), "points": [
+            {"image": [round(float(a), 4), round(float(b), 4)],
+             "ground": [round(float(c), 4), round(float(d), 4)]}
+            for (a, b), (c, d) in zip(np.asarray(image_points), np.asarray(ground_points))]}
+    if R is not None:
+        rows = np.concatenate([np.asarray(R).reshape(-1, 9), np.asarray(t).reshape(-1, 3)], axis=1)
+        doc["extrinsics"] = [[float(f"{v:.10g}") for v in r] for r in rows]
+    text = yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=200)
+    Path(path).write_text(text)
+
+
+def read_video(path: str | Path, start: int = 0, stop: int | None = None, step: int = 1
+               ) -> tuple[np.ndarray, float | None]:
+    """Frames of a video file or a frames folder.
+
+    Parameters
+    ----------
+    path : path
+        A video file OpenCV can decode, or a folder of images (sorted by name).
+    start, stop, step : int
+        Frame selection (``stop`` exclusive, None for the end).
+
+    Returns
+    -------
+    frames : ndarray of shape (T, H, W, 3), uint8 BGR
+    fps : float or None
+        From the container (None for a frames folder or when the container has none).
+
+    Raises
+    ------
+    BundleError
+        Missing, unreadable or empty video, frames of different sizes, an empty selection.
+    """
+    p = Path(path)
+    if step < 1 or start < 0:
+        raise BundleError(f"read_video: need start >= 0 and step >= 1, got start={start}, step={step}")
+    if p.is_dir():
+        files = sorted(f for f in p.iterdir() if f.suffix.lower() in _IMAGE_EXT)
+        if not files:
+            raise BundleError(f"{p}: the frames folder holds no images ({', '.join(_IMAGE_EXT)})")
+        sel = files[start:stop:step]
+        if not sel:
+            raise BundleError(f"{p}: frame selection start={start} stop={stop} step={step} is empty "
+                              f"({len(files)} frames)")
+        frames = []
+        for f in sel:
+            img = cv2.imread(str(f), cv2.IMREAD_COLOR)
+            if img is None:
+                raise BundleError(f"{f}: unreadable image")
+            if frames and img.shape != frames[0].shape:
+                raise BundleError(f"{f}: size {img.shape[:2]} differs from the first frame's "
+                                  f"{frames[0].shape[:2]}")
+            frames.append(img)
+        return np.stack(frames), None
+    if not p.is_file():
+        raise BundleError(f"{p}: video not found; set 'video:' in camera.yaml (relative to it) or the "
+                          f"stage's 'video' parameter")
+    cap = cv2.VideoCapture(str(p))
+    try:
+        if not cap.isOpened():
+            raise BundleError(f"{p}: OpenCV cannot open this video (unknown codec or not a video)")
+        fps = cap.get(cv2.CAP_PROP_FPS)
+        frames = []
+        i = 0
+        while stop is None or i < stop:
+            ok, img = cap.read()
+            if not ok:
+                break
+            if i >= start and (i - start) % step == 0:
+                frames.append(img)
+            i += 1
+    finally:
+        cap.release()
+    if i == 0:
+        raise BundleError(f"{p}: the video is empty or unreadable (no frame decoded)")
+    if not frames:
+        raise BundleError(f"{p}: frame selection start={start} stop={stop} step={step} is empty "
+                          f"({i} frames read)")
+    return np.stack(frames), (float(fps) if fps and np.isfinite(fps) and fps > 0 else None)
+
+
+def write_frames(folder: str | Path, frames: np.ndarray) -> None:
+    """Write frames as ``000000.png`` ... (lossless, deterministic bytes)."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    for i, f in enumerate(frames):
+        if not cv2.imwrite(str(folder / f"{i:06d}.png"), f, [cv2.IMWRITE_PNG_COMPRESSION, 3]):
+            raise OSError(f"write_frames: could not write {folder / f'{i:06d}.png'}")
+
+
+def _write_video(path: Path, frames: np.ndarray, fps: float) -> None:
+    fourcc = {".avi": "FFV1", ".mp4": "mp4v"}[path.suffix.lower()]
+    h, w = frames.shape[1:3]
+    vw = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*fourcc), float(fps), (w, h))
+    if not vw.isOpened():
+        raise OSError(f"_write_video: OpenCV cannot write {path} with codec {fourcc}; use frames/")
+    for f in frames:
+        vw.write(f)
+    vw.release()
+
+
+def write_groundtruth(path: str | Path, gt: dict[str, Any]) -> None:
+    """Write ``groundtruth.h5``: arrays as datasets (images gzip-compressed), strings as attributes.
+
+    No timestamps are stored, so the same content gives the same bytes.
+    """
+    with h5py.File(path, "w", track_order=False) as f:
+        for k in sorted(gt):
+            v = gt[k]
+            if v is None:
+                continue
+            if isinstance(v, str):
+                f.attrs[k] = v
+                continue
+            a = np.asarray(v)
+            if a.dtype.kind in "US":
+                f.create_dataset(k, data=np.char.encode(a.astype(str), "utf-8"), track_times=False)
+                f[k].attrs["kind"] = "str"
+            elif a.ndim >= 3 and a.dtype == np.uint8 or a.dtype == bool and a.ndim == 3:
+                chunks = (1,) + a.shape[1:]
+                f.create_dataset(k, data=a, compression="gzip", compression_opts=4, chunks=chunks,
+                                 shuffle=False, track_times=False)
+            else:
+                f.create_dataset(k, data=a, track_times=False)
+
+
+def read_groundtruth(path: str | Path) -> dict[str, Any]:
+    """Read ``groundtruth.h5`` back into a dict (strings as numpy ``str_`` arrays / python str)."""
+    out: dict[str, Any] = {}
+    try:
+        f = h5py.File(path, "r")
+    except OSError as e:
+        raise BundleError(f"{path}: not a readable HDF5 file ({e})") from None
+    with f:
+        for k, v in f.attrs.items():
+            out[k] = v.decode() if isinstance(v, bytes) else str(v) if isinstance(v, np.str_) else v
+        for k in f:
+            d = f[k]
+            if d.attrs.get("kind") == "str":
+                out[k] = np.char.decode(d[()], "utf-8").astype(str)
+            else:
+                out[k] = d[()]
+    return out
+
+
+def write_bundle(folder: str | Path, frames: np.ndarray, fps: float, K: np.ndarray, *, name: str,
+                 static_camera: bool, ref_frame: int = 0, image_points: np.ndarray | None = None,
+                 ground_points: np.ndarray | None = None, R: np.ndarray | None = None,
+                 t: np.ndarray | None = None, groundtruth: dict[str, Any] | None = None,
+                 video_format: str = "png") -> Path:
+    """Write a scene bundle.
+
+    Parameters
+    ----------
+    folder : path
+        Created if needed.
+    frames : ndarray of shape (T, H, W, 3), uint8 BGR
+    fps : float
+    K : ndarray of shape (3, 3)
+    name : str
+    static_camera : bool
+    ref_frame : int
+    image_points, ground_points : ndarray of shape (N, 2), optional
+        The ground plane in ``ref_frame`` (pixels, metres).
+    R, t : ndarray of shape (T, 3, 3), (T, 3), optional
+        Per-frame extrinsics.
+    groundtruth : dict, optional
+        Written to ``groundtruth.h5`` (keys of GROUNDTRUTH_KEYS and extras).
+    video_format : {"png", "avi", "mp4"}
+        ``png``: a ``frames/`` folder (lossless, byte-deterministic); ``avi``: FFV1 (lossless);
+        ``mp4``: mp4v (lossy).
+
+    Returns
+    -------
+    Path of the folder.
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    frames = np.asarray(frames)
+    if frames.ndim != 4 or frames.shape[3] != 3 or frames.dtype != np.uint8:
+        raise ValueError(f"write_bundle: frames must be (T, H, W, 3) uint8, got {frames.shape} {frames.dtype}")
+    if video_format == "png":
+        write_frames(folder / "frames", frames)
+        video = "frames"
+    elif video_format in ("avi", "mp4"):
+        video = f"video.{video_format}"
+        _write_video(folder / video, frames, fps)
+    else:
+        raise ValueError(f"write_bundle: video_format must be png, avi or mp4, got {video_format!r}")
+    write_camera_yaml(folder / "camera.yaml", fps=fps, width=frames.shape[2], height=frames.shape[1],
+                      K=K, name=name, video=video, static_camera=static_camera, ref_frame=ref_frame,
+                      image_points=image_points, ground_points=ground_points, R=R, t=t)
+    if groundtruth is not None:
+        write_groundtruth(folder / "groundtruth.h5", groundtruth)
+    return folder
+
+
+def _scale_matrix(s: float) -> np.ndarray:
+    """Pixel -> pixel map of a resize by s (pixel centres: u' = s (u + 0.5) - 0.5)."""
+    return np.array([[s, 0, 0.5 * s - 0.5], [0, s, 0.5 * s - 0.5], [0, 0, 1.0]])
+
+
+def read_bundle(path: str | Path, video: str | Path | None = None, start: int = 0,
+                stop: int | None = None, step: int = 1, scale: float = 1.0,
+                groundtruth: bool = True) -> dict[str, Any]:
+    """Load a bundle as the ``scene`` artefact (docs/ARCHITECTURE.md).
+
+    Parameters
+    ----------
+    path : path
+        Bundle folder or its ``camera.yaml``.
+    video : path, optional
+        Overrides the video named in ``camera.yaml``.
+    start, stop, step : int
+        Frame selection; fps becomes ``fps / step`` and the ground truth is sliced alike.
+    scale : float
+        Resize factor of the frames (K, homographies and ground truth follow).
+    groundtruth : bool
+        Load ``groundtruth.h5`` when present.
+
+    Returns
+    -------
+    dict
+        ``frames, fps, width, height, K, ref_frame, H_ground_ref, static_camera, name`` and, when
+        present, ``groundtruth``.
+    """
+    spec = read_camera_yaml(path)
+    vpath = Path(video) if video else spec.video
+    if vpath is None:
+        raise BundleError(f"{spec.path}: no video: name one with 'video:' or put video.mp4 / frames/ "
+                          f"beside camera.yaml")
+    frames, vfps = read_video(vpath, start, stop, step)
+    H0, W0 = frames.shape[1:3]
+    if (spec.width is not None and spec.width != W0) or (spec.height is not None and spec.height != H0):
+        raise BundleError(f"{spec.path}: width/height {spec.width}x{spec.height} disagree with the "
+                          f"video's {W0}x{H0}")
+    fps = spec.fps if spec.fps is not None else vfps
+    if fps is None:
+        raise BundleError(f"{spec.path}: fps is required for a frames folder (the container has none)")
+    K = _resolve_K(spec, W0, H0)
+    sel_stop = stop
+    T = len(frames)
+    index = start + step * np.arange(T)          # original frame numbers
+    if spec.distortion is not None:
+        newK = K.copy()
+        frames = np.stack([cv2.undistort(f, K, spec.distortion, None, newK) for f in frames])
+    # reference homography
+    if spec.image_points is not None:
+        ip = spec.image_points
+        if spec.distortion is not None:
+            ip = cv2.undistortPoints(ip.reshape(-1, 1, 2), K, spec.distortion, P=K).reshape(-1, 2)
+        Hg = ground_homography_from_points(ip, spec.ground_points, where=str(spec.path))
+        src_ref = spec.ref_frame
+    else:
+        src_ref = spec.ref_frame
+        if src_ref >= len(spec.extrinsics_R):
+            raise BundleError(f"{spec.path}: ref_frame {src_ref} beyond the {len(spec.extrinsics_R)} extrinsics")
+        Hg = normalize_homography(ground_homography(K, spec.extrinsics_R[src_ref], spec.extrinsics_t[src_ref]))
+    static = spec.static_camera
+    if static is None:
+        static = True
+        if spec.extrinsics_R is not None:
+            static = bool(np.allclose(spec.extrinsics_R, spec.extrinsics_R[0]) and
+                          np.allclose(spec.extrinsics_t, spec.extrinsics_t[0]))
+    hit = np.nonzero(index == src_ref)[0]
+    if len(hit):
+        ref = int(hit[0])
+    elif spec.extrinsics_R is not None and index[0] < len(spec.extrinsics_R):
+        ref = 0
+        Hg = normalize_homography(ground_homography(K, spec.extrinsics_R[index[0]], spec.extrinsics_t[index[0]]))
+    elif static:
+        ref = 0
+    else:
+        raise BundleError(f"{spec.path}: the ground is given in frame {src_ref}, which the frame "
+                          f"selection (start={start}, stop={sel_stop}, step={step}) leaves out; "
+                          f"include it or mark new ground points")
+    if scale != 1.0:
+        if scale <= 0:
+            raise BundleError(f"read_bundle: scale must be positive, got {scale}")
+        S = _scale_matrix(scale)
+        w, h = int(round(W0 * scale)), int(round(H0 * scale))
+        interp = cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR
+        frames = np.stack([cv2.resize(f, (w, h), interpolation=interp) for f in frames])
+        K = S @ K
+        Hg = normalize_homography(S @ Hg)
+    out: dict[str, Any] = {
+        "frames": np.ascontiguousarray(frames), "fps": float(fps / step),
+        "width": int(frames.shape[2]), "height": int(frames.shape[1]), "K": K,
+        "ref_frame": ref, "H_ground_ref": Hg, "static_camera": bool(static), "name": spec.name,
+    }
+    gpath = spec.path.parent / "groundtruth.h5"
+    if groundtruth and gpath.is_file():
+        gt = read_groundtruth(gpath)
+        n_total = None
+        for k in _PER_FRAME:
+            if k in gt:
+                n_total = len(gt[k]) if n_total is None else n_total
+                if len(gt[k]) != n_total:
+                    raise BundleError(f"{gpath}: '{k}' has {len(gt[k])} frames, others {n_total}")
+        if n_total is not None and index[-1] >= n_total:
+            raise BundleError(f"{gpath}: ground truth covers {n_total} frames, the video has more")
+        for k in _PER_FRAME:
+            if k in gt:
+                gt[k] = gt[k][index]
+        if "key_frames" in gt:
+            kf = np.asarray(gt["key_frames"], int)
+            rel = (kf - start) / step
+            keep = (rel >= -0.5) & (rel < T - 0.5)      # to the nearest kept frame
+            gt["key_frames"] = np.round(rel[keep]).astype(int)
+            if "key_names" in gt:
+                gt["key_names"] = np.asarray(gt["key_names"])[keep]
+        if scale != 1.0:
+            S = _scale_matrix(scale)
+            w, h = out["width"], out["height"]
+            if "K" in gt:
+                gt["K"] = S @ gt["K"]
+            if "H_ground" in gt:
+                gt["H_ground"] = normalize_homography(S @ gt["H_ground"])
+            if "background" in gt:
+                gt["background"] = np.stack([cv2.resize(f, (w, h), interpolation=cv2.INTER_AREA)
+                                             for f in gt["background"]])
+            if "person_mask" in gt:
+                gt["person_mask"] = np.stack([cv2.resize(m.astype(np.uint8), (w, h),
+                                              interpolation=cv2.INTER_NEAREST) > 0
+                                              for m in gt["person_mask"]])
+            if "person_box" in gt:
+                gt["person_box"] = gt["person_box"] * scale
+        out["groundtruth"] = gt
+    return out

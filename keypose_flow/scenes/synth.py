@@ -1,0 +1,528 @@
+"""The synthetic scene generator: motion -> placement on a ground path -> cameras -> world -> frames.
+
+``synthesize(SynthConfig(...))`` returns a :class:`SynthScene` whose ``artefact()`` is the ``scene``
+artefact (docs/ARCHITECTURE.md) with its ``groundtruth`` group, and ``write(dir)`` a scene bundle.
+
+Drivers
+-------
+``trial``
+    A CMU trial (ASF + AMC from the mocap folder), levelled, resampled from 120 frames/s to the video's
+    fps by slerp; a walk is lengthened by looping its gait cycles (cut at matching phases, blended) and
+    bent along the ground path; the body has the subject's own bone lengths.
+``model``
+    The shipped PCA motion model (``keypose_flow.motion_model.load_shipped``) with the coefficients of
+    one training sample, on the model's skeleton with proportions changed (legs, arms and torso scaled
+    by different factors). Needs no ``../shared``.
+
+Randomness: one ``numpy.random.SeedSequence(seed)`` is split into independent streams (world,
+clothes, camera, lighting, noise, motion), so the same configuration and seed give the same bytes.
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import yaml
+
+from ..camera import Camera, apply_homography, ground_homography, normalize_homography
+from ..mocap import (MARKER_NAMES, forward_kinematics, heading_from_joints, level_trial, load_trial,
+                     markers_from_joints)
+from ..mocap.keyposes import find_keyposes
+from ..mocap.rotations import rot_z, rotvec_to_matrix
+from ..mocap.skeleton import Skeleton
+from ..render.zbuffer import Primitives, render_primitives
+from .bundle import write_bundle
+from .camera_paths import CAMERA_MODES, camera_track
+from .effects import Effects, apply_effects, blur
+from .paths import (PATH_KINDS, bend_to_path, find_loop, loop_motion, make_path, resample_motion,
+                    rigid_place, root_rotvec)
+from .synth_body import SynthBody, synth_body
+from .world import apply_gain, box_faces, build_world, lighting_drift, place_clutter, render_world
+
+__all__ = ["SynthConfig", "SynthScene", "Motion", "synthesize", "default_mocap_dir", "trial_paths",
+           "TRAINING_DISTRACTORS"]
+
+log = logging.getLogger(__name__)
+
+#: training trials whose poses dress the static distractor people (never the test trials)
+TRAINING_DISTRACTORS = {"walking": ("07_01", "16_15", "35_01"), "golf": ("64_01", "64_02")}
+DEFAULT_TRIAL = {"walking": "07_03", "golf": "64_08"}
+
+
+def default_mocap_dir() -> Path:
+    """``../shared/mocap/cmu`` relative to the repository root."""
+    return Path(__file__).resolve().parents[2].parent / "shared" / "mocap" / "cmu"
+
+
+def trial_paths(mocap_dir: str | Path, trial: str) -> tuple[Path, Path, str]:
+    """AMC and ASF paths and the activity folder of a CMU trial name such as ``"07_03"``.
+
+    Raises
+    ------
+    FileNotFoundError
+        Naming the folders searched.
+    """
+    root = Path(mocap_dir)
+    subject = trial.split("_")[0]
+    for act in ("walking", "golf"):
+        amc = root / act / f"{trial}.amc"
+        asf = root / act / f"{subject}.asf"
+        if amc.is_file() and asf.is_file():
+            return amc, asf, act
+    raise FileNotFoundError(f"trial {trial!r}: no {trial}.amc with {subject}.asf under {root}/walking "
+                            f"or {root}/golf; pass the CMU folder (mocap parameter / --mocap)")
+
+
+@dataclass
+class SynthConfig:
+    """Everything that defines a synthetic scene (see docs/scenes.md for the defaults' rationale).
+
+    Lengths in metres, angles in radians, times in seconds; severities in [0, 1].
+    """
+
+    activity: str = "walking"
+    driver: str = "trial"            # "trial" | "model"
+    trial: str = ""                  # default: 07_03 (walking), 64_08 (golf)
+    mocap_dir: str = ""              # default: ../shared/mocap/cmu
+    model_sample: int = 0            # training sample of the motion model (driver "model")
+    n_frames: int = 0                # 0: 250 for walking, the whole swing for golf
+    fps: float = 25.0
+    width: int = 320
+    height: int = 240
+    path: str = "circle"             # straight | circle | s_curve
+    radius: float = 5.0
+    amplitude: float = 1.5
+    wavelength: float = 12.0
+    camera: str = ""                 # static | pan | follow | handheld; default follow / static (golf)
+    distance: float = 0.0            # 0: 7 m (walking), 5 m (golf)
+    cam_height: float = 2.0
+    azimuth: float = float("nan")    # nan: -pi/2 (walker's right) / 0 (golf, face-on)
+    wobble: float = -1.0             # -1: mode default
+    person_px: float = 90.0
+    n_boxes: int = 6
+    n_walls: int = 3
+    n_distractors: int = 3
+    lighting: float = 0.5
+    shadow: float = 0.35
+    noise: float = 0.25
+    blur: float = 0.3
+    jpeg: float = 0.25
+    seed: int = 0
+    name: str = ""
+
+    def resolved(self) -> "SynthConfig":
+        """A copy with the activity-dependent defaults filled in (and validated)."""
+        c = SynthConfig(**asdict(self))
+        if c.activity not in ("walking", "golf"):
+            raise ValueError(f"SynthConfig.activity must be 'walking' or 'golf', got {c.activity!r}")
+        if c.driver not in ("trial", "model"):
+            raise ValueError(f"SynthConfig.driver must be 'trial' or 'model', got {c.driver!r}")
+        if c.path not in PATH_KINDS:
+            raise ValueError(f"SynthConfig.path must be one of {PATH_KINDS}, got {c.path!r}")
+        golf = c.activity == "golf"
+        c.trial = c.trial or DEFAULT_TRIAL[c.activity]
+        c.mocap_dir = c.mocap_dir or str(default_mocap_dir())
+        c.camera = c.camera or ("static" if golf else "follow")
+        if c.camera not in CAMERA_MODES:
+            raise ValueError(f"SynthConfig.camera must be one of {CAMERA_MODES}, got {c.camera!r}")
+        c.distance = c.distance or (5.0 if golf else 7.0)
+        if np.isnan(c.azimuth):
+            c.azimuth = 0.0 if golf else -np.pi / 2
+        if c.n_frames <= 0:
+            c.n_frames = 0 if golf else 250
+        c.name = c.name or f"synth_{c.activity}_{c.driver}_{c.trial if c.driver == 'trial' else 'model'}_s{c.seed}"
+        for k in ("lighting", "shadow", "noise", "blur", "jpeg"):
+            v = getattr(c, k)
+            if not 0 <= v <= 1:
+                raise ValueError(f"SynthConfig.{k} must lie in [0, 1], got {v}")
+        if c.wobble > 1:
+            raise ValueError(f"SynthConfig.wobble must lie in [0, 1] (or -1 for the default), got {c.wobble}")
+        if c.width < 64 or c.height < 48:
+            raise ValueError(f"SynthConfig: image {c.width}x{c.height} is too small (>= 64x48)")
+        return c
+
+
+@dataclass
+class Motion:
+    """A placed motion at the video's frame rate.
+
+    Attributes
+    ----------
+    skeleton : Skeleton
+    joints : ndarray of shape (T, B, 3)
+        World metres, z up, feet on z = 0.
+    root_rot : ndarray of shape (T, 3, 3)
+        World rotation of the root.
+    source : str
+        Trial name, or ``"model:<activity>:<sample>"``.
+    key_frames : ndarray of shape (K,), int
+    key_names : tuple of str
+    """
+
+    skeleton: Skeleton
+    joints: np.ndarray
+    root_rot: np.ndarray
+    source: str
+    key_frames: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    key_names: tuple = ()
+
+
+# --------------------------------------------------------------------------------------------- motion
+
+def _trial_motion(cfg: SynthConfig, path) -> Motion:
+    amc, asf, act = trial_paths(cfg.mocap_dir, cfg.trial)
+    trial, _ = level_trial(load_trial(amc, asf))
+    sk = trial.skeleton
+    rp, rot = resample_motion(trial.root_pos, trial.rotations, trial.fps, cfg.fps)
+    J, W = forward_kinematics(sk, rp, rot)
+    Rr = W[:, 0]
+    if cfg.activity == "walking":
+        head = heading_from_joints(sk, J)
+        blend = max(2, int(round(0.12 * cfg.fps)))
+        a, b, cost = find_loop(J, np.unwrap(head), int(0.8 * cfg.fps), blend)
+        kp = find_keyposes("walking", sk, J, cfg.fps)
+        cyc = float(np.median(np.diff(kp.frames))) if len(kp.frames) >= 2 else float(b - a)
+        log.info("trial %s: loop frames %d-%d (pose distance %.3f), gait cycle %.1f frames",
+                 cfg.trial, a, b, cost, cyc)
+        lm = loop_motion(J, Rr, np.unwrap(head), cfg.n_frames, (a, b), blend)
+        J, Rr, _ = bend_to_path(lm.joints, lm.root_rot, path, cyc)
+    else:
+        T = len(J) if cfg.n_frames <= 0 else min(cfg.n_frames, len(J))
+        J, Rr = J[:T], Rr[:T]
+        head = heading_from_joints(sk, J)
+        J, Rr = rigid_place(J, Rr, float(np.median(head[: max(1, int(cfg.fps))])), 0.0, np.zeros(2))
+    return Motion(sk, J, Rr, cfg.trial)
+
+
+def _scaled_skeleton(sk: Skeleton, rng: np.random.Generator) -> tuple[Skeleton, dict]:
+    """Proportions unlike the standard skeleton: legs, arms, torso and neck scaled independently."""
+    f = {"legs": rng.uniform(1.04, 1.10), "arms": rng.uniform(0.90, 0.96),
+         "torso": rng.uniform(0.94, 1.0), "neck": rng.uniform(1.05, 1.15)}
+    groups = {"legs": ("lhipjoint", "lfemur", "ltibia", "lfoot", "ltoes", "rhipjoint", "rfemur",
+                       "rtibia", "rfoot", "rtoes"),
+              "arms": ("lhumerus", "lradius", "lwrist", "lhand", "lfingers", "lthumb", "rhumerus",
+                       "rradius", "rwrist", "rhand", "rfingers", "rthumb"),
+              "torso": ("lowerback", "upperback", "thorax", "lclavicle", "rclavicle"),
+              "neck": ("lowerneck", "upperneck", "head")}
+    off = sk.offsets.copy()
+    for g, names in groups.items():
+        for n in names:
+            off[sk.index(n)] *= f[g]
+    return Skeleton(sk.bone_names, sk.parents, off, sk.axis_frame, sk.dofs, sk.limits,
+                    sk.name + "_synth"), f
+
+
+def _model_motion(cfg: SynthConfig, path, rng: np.random.Generator) -> Motion:
+    from .. import motion_model as mm  # the shipped motion model (optional at import time)
+    model = mm.load_shipped(cfg.activity)
+    coeffs = np.asarray(model.train_coeffs)
+    if not 0 <= cfg.model_sample < len(coeffs):
+        raise ValueError(f"model_sample {cfg.model_sample} out of range: the {cfg.activity} model "
+                         f"has {len(coeffs)} training samples")
+    alpha = coeffs[cfg.model_sample]
+    sk, _ = _scaled_skeleton(model.skeleton, rng)
+    leg = float(np.mean([f for f in [1.0]]))
+
+    def fk(mu: np.ndarray, xy: np.ndarray, heading: np.ndarray):
+        mp = model.pose(mu, np.broadcast_to(alpha, (len(mu), len(alpha))))
+        rot = np.array(mp.rotations, float)
+        off = np.asarray(mp.root_offset, float)
+        Rz = rot_z(heading)
+        rot_root = Rz @ rotvec_to_matrix(rot[:, 0])
+        from ..mocap.rotations import matrix_to_rotvec
+        rot[:, 0] = matrix_to_rotvec(rot_root)
+        root = np.concatenate([xy + np.einsum("tij,tj->ti", Rz[:, :2, :2], off[:, :2]), off[:, 2:3]], axis=1)
+        return forward_kinematics(sk, root, rot)
+
+    if cfg.activity == "walking":
+        n = 200
+        mu = np.arange(n) / n
+        J0, _ = fk(mu, np.zeros((n, 2)), np.zeros(n))
+        # forward distance per cycle from the stance foot sliding backwards (heading 0 = +x)
+        ank = np.stack([J0[:, sk.index("ltibia")], J0[:, sk.index("rtibia")]], axis=1)  # (n, 2, 3)
+        lowest = np.argmin(ank[:, :, 2], axis=1)
+        x = ank[np.arange(n), lowest, 0]
+        dx = np.diff(x)
+        same = lowest[1:] == lowest[:-1]
+        step = -np.median(dx[same]) if same.any() else 0.0
+        dist_cycle = max(step * n, 0.3)
+        cycle_s = 1.1
+        T = cfg.n_frames
+        t = np.arange(T) / cfg.fps
+        mu = (t / cycle_s) % 1.0
+        s = dist_cycle * t / cycle_s
+        xy = path.point(s)
+        hd = path.heading(s)
+        J, W = fk(mu, xy, hd)
+        key_frames = []
+        key_names = []
+        for kname, kph in zip(np.asarray(model.key_names).tolist(), np.asarray(model.key_phases).tolist()):
+            cyc = np.floor(t / cycle_s)
+            f = np.nonzero(np.diff(((t / cycle_s - kph) // 1.0)) > 0)[0] + 1
+            key_frames += f.tolist()
+            key_names += [str(kname)] * len(f)
+        del cyc, leg
+    else:
+        T = cfg.n_frames if cfg.n_frames > 0 else int(4.0 * cfg.fps)
+        hold = int(0.6 * cfg.fps)
+        mu = np.clip((np.arange(T) - hold) / max(T - 2 * hold - 1, 1), 0, 1)
+        J, W = fk(mu, np.zeros((T, 2)), np.zeros(T))
+        key_frames, key_names = [], []
+        for kname, kph in zip(np.asarray(model.key_names).tolist(), np.asarray(model.key_phases).tolist()):
+            key_frames.append(int(np.argmin(np.abs(mu - kph) + (mu < kph) * 1e-6)))
+            key_names.append(str(kname))
+    order = np.argsort(key_frames, kind="stable")
+    return Motion(sk, J, W[:, 0], f"model:{cfg.activity}:{cfg.model_sample}",
+                  np.asarray(key_frames, int)[order], tuple(np.asarray(key_names)[order].tolist()))
+
+
+def _ground_feet(body: SynthBody, motion: Motion) -> None:
+    """Shift the motion vertically so that the soles touch z = 0 (5th percentile of the lowest point)."""
+    low = body.foot_clearance(motion.joints)
+    dz = float(np.percentile(low, 5))
+    motion.joints = motion.joints - np.array([0.0, 0.0, dz])
+
+
+def _distractor_poses(cfg: SynthConfig, rng: np.random.Generator, n: int
+                      ) -> list[tuple[Skeleton, np.ndarray]]:
+    """n static poses (skeleton, joints (B, 3) at the origin, heading 0) from training trials."""
+    out = []
+    if n <= 0:
+        return out
+    names = TRAINING_DISTRACTORS[cfg.activity]
+    for i in range(n):
+        name = names[i % len(names)]
+        try:
+            amc, asf, _ = trial_paths(cfg.mocap_dir, name)
+        except FileNotFoundError:
+            out.append(None)
+            continue
+        tr = load_trial(amc, asf)
+        f = int(rng.integers(0, tr.n_frames))
+        J, _ = forward_kinematics(tr.skeleton, tr.root_pos[f:f + 1], tr.rotations[f:f + 1])
+        h = heading_from_joints(tr.skeleton, J)[0]
+        J = (J[0] - np.array([J[0, 0, 0], J[0, 0, 1], 0.0])) @ rot_z(np.asarray(-h)).T
+        out.append((tr.skeleton, J))
+    if any(o is None for o in out):
+        # no mocap: copy the scene's own motion at random frames (handled by the caller)
+        return [o for o in out if o is not None]
+    return out
+
+
+# ---------------------------------------------------------------------------------------------- scene
+
+@dataclass
+class SynthScene:
+    """A rendered synthetic scene (see :func:`synthesize`)."""
+
+    config: SynthConfig
+    frames: np.ndarray
+    K: np.ndarray
+    R: np.ndarray
+    t: np.ndarray
+    static_camera: bool
+    groundtruth: dict[str, Any]
+    ground_image_points: np.ndarray
+    ground_points: np.ndarray
+
+    def artefact(self) -> dict[str, Any]:
+        """The ``scene`` artefact (docs/ARCHITECTURE.md), ground truth included."""
+        H = self.groundtruth["H_ground"][0]
+        return {"frames": self.frames, "fps": float(self.config.fps), "width": int(self.frames.shape[2]),
+                "height": int(self.frames.shape[1]), "K": self.K.copy(), "ref_frame": 0,
+                "H_ground_ref": H.copy(), "static_camera": bool(self.static_camera),
+                "name": self.config.name, "groundtruth": dict(self.groundtruth)}
+
+    def write(self, folder: str | Path, video_format: str = "png") -> Path:
+        """Write the scene as a bundle (frames/, camera.yaml, groundtruth.h5, synth.yaml)."""
+        folder = Path(folder)
+        write_bundle(folder, self.frames, self.config.fps, self.K, name=self.config.name,
+                     static_camera=self.static_camera, ref_frame=0,
+                     image_points=self.ground_image_points, ground_points=self.ground_points,
+                     R=self.R, t=self.t, groundtruth=self.groundtruth, video_format=video_format)
+        cfg = asdict(self.config)
+        cfg["mocap_dir"] = "<mocap>"  # keep the bytes independent of where the data lives
+        (folder / "synth.yaml").write_text(yaml.safe_dump(cfg, sort_keys=True))
+        return folder
+
+
+def _ground_reference_points(cam: Camera, centre_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Nine ground points in view of the reference frame, on a grid around the person."""
+    best = None
+    for half in (3.0, 2.0, 1.5, 1.0, 0.6):
+        g = np.array([[i, j] for j in (-half, 0, half) for i in (-half, 0, half)]) + centre_xy
+        uv, z = cam.project(np.c_[g, np.zeros(len(g))])
+        ok = (z > 0.1) & (uv[:, 0] > 4) & (uv[:, 0] < cam.width - 5) & (uv[:, 1] > 4) & (uv[:, 1] < cam.height - 5)
+        if ok.sum() >= 6:
+            best = (uv[ok], g[ok])
+            break
+    if best is None:
+        raise RuntimeError("synth: the ground around the person is not visible in frame 0; "
+                           "lower the camera's look-at height or move it closer")
+    return best
+
+
+def synthesize(config: SynthConfig, motion: Motion | None = None, progress=None) -> SynthScene:
+    """Generate a synthetic scene.
+
+    Parameters
+    ----------
+    config : SynthConfig
+    motion : Motion, optional
+        A ready motion (tests); default: from ``config.driver``.
+    progress : callable, optional
+        ``progress(iterable, total=..., desc=...)`` wrapper for the frame loop.
+
+    Returns
+    -------
+    SynthScene
+    """
+    cfg = config.resolved()
+    ss = np.random.SeedSequence(cfg.seed)
+    r_world, r_body, r_cam, r_light, r_noise, r_motion, r_distr = (np.random.default_rng(s) for s in ss.spawn(7))
+    golf = cfg.activity == "golf"
+    if motion is None:
+        if golf:
+            path = make_path("straight", 1.0)
+        else:
+            est = 1.6 * cfg.n_frames / cfg.fps + 10.0
+            path = make_path(cfg.path, est, radius=cfg.radius, amplitude=cfg.amplitude,
+                             wavelength=cfg.wavelength, start=(-cfg.radius, 0.0) if cfg.path == "circle" else (0.0, 0.0),
+                             heading=-np.pi / 2 if cfg.path == "circle" else 0.0)
+        motion = _model_motion(cfg, path, r_motion) if cfg.driver == "model" else _trial_motion(cfg, path)
+    body = synth_body(r_body)
+    _ground_feet(body, motion)
+    sk, J = motion.skeleton, motion.joints
+    T = len(J)
+    heading = heading_from_joints(sk, J)
+    markers = markers_from_joints(sk, J)
+    if len(motion.key_frames) == 0 and motion.source.startswith("model:") is False:
+        try:
+            kp = find_keyposes(cfg.activity, sk, J, cfg.fps)
+            key_frames, key_names = kp.frames.astype(int), tuple(kp.names)
+        except ValueError as e:
+            log.warning("key postures not found in %s: %s", motion.source, e)
+            key_frames, key_names = np.zeros(0, int), ()
+    else:
+        key_frames, key_names = motion.key_frames, motion.key_names
+    body_height = float(np.percentile(J[:, sk.index("head"), 2], 50))
+
+    wob = None if cfg.wobble < 0 else cfg.wobble
+    track = camera_track(J[:, 0], cfg.camera, cfg.width, cfg.height, cfg.person_px, body_height,
+                         cfg.distance, cfg.cam_height, cfg.azimuth, wob, cfg.fps, r_cam,
+                         look_height=0.55 * body_height)
+    centers = track.centers
+
+    # world: ground extent covering the walk and the cameras
+    xy = np.concatenate([J[:, 0, :2], centers[:, :2]])
+    lo, hi = xy.min(axis=0) - 15.0, xy.max(axis=0) + 15.0
+    world = build_world(r_world, (lo[0], hi[0], lo[1], hi[1]), res=0.025)
+    track_xy = J[:, 0, :2]
+    centre = 0.5 * (track_xy.min(axis=0) + track_xy.max(axis=0))
+    reach = float(np.max(np.linalg.norm(track_xy - centre, axis=1)))
+    sample = np.linspace(0, T - 1, min(T, 60)).astype(int)
+    sizes_w = r_world.uniform(3.0, 6.0, cfg.n_walls)
+    wall_pos = place_clutter(r_world, track_xy[::2], centers[sample, :2], track_xy[sample], cfg.n_walls,
+                             (reach + 3.0, reach + 10.0), centre, clearance=1.5, sizes=sizes_w / 2,
+                             min_sep=1.0)
+    for p, L in zip(wall_pos, sizes_w):
+        yaw = np.arctan2(*(p - centre)[::-1]) + np.pi / 2 + r_world.uniform(-0.4, 0.4)
+        style = ("brick", "poster", "plaster")[int(r_world.integers(0, 3))]
+        world.faces += box_faces(p, (L, 0.3, r_world.uniform(2.0, 3.2)), yaw, style, r_world, 40.0)
+    sizes_b = r_world.uniform(0.5, 1.5, cfg.n_boxes)
+    box_pos = place_clutter(r_world, track_xy[::2], centers[sample, :2], track_xy[sample], cfg.n_boxes,
+                            (0.0, reach + 7.0), centre, clearance=1.2, sizes=sizes_b * 0.75, min_sep=1.0)
+    for p, s in zip(box_pos, sizes_b):
+        style = ("crate", "poster", "brick", "plaster")[int(r_world.integers(0, 4))]
+        dims = (s * r_world.uniform(0.8, 1.3), s * r_world.uniform(0.8, 1.3), s * r_world.uniform(0.7, 1.4))
+        world.faces += box_faces(p, dims, r_world.uniform(0, np.pi), style, r_world, 50.0)
+
+    # distractors: posed people from training trials (or from this motion without mocap)
+    poses = _distractor_poses(cfg, r_distr, cfg.n_distractors) if cfg.driver == "trial" else []
+    while len(poses) < cfg.n_distractors:
+        f = int(r_distr.integers(0, T))
+        Jd = (J[f] - np.array([J[f, 0, 0], J[f, 0, 1], 0.0])) @ rot_z(np.asarray(-heading[f])).T
+        poses.append((sk, Jd))
+    d_pos = place_clutter(r_distr, track_xy[::2], centers[sample, :2], track_xy[sample], len(poses),
+                          (1.0, reach + 6.0), centre, clearance=1.3, min_sep=1.0)
+    prims = []
+    for k, (p, (skd, Jd)) in enumerate(zip(d_pos, poses)):
+        bd = synth_body(r_distr, label_offset=100 * (k + 1))
+        yaw = r_distr.uniform(-np.pi, np.pi)
+        Jw = Jd @ rot_z(np.asarray(yaw)).T + np.array([p[0], p[1], 0.0])
+        Jw[:, 2] -= bd.foot_clearance(Jw[None])[0]
+        prims.append(bd.primitives(Jw, yaw))
+    world.distractors = Primitives.concatenate(prims) if prims else None
+
+    gains = lighting_drift(T, cfg.lighting, r_light)
+    eff = Effects(cfg.noise, cfg.blur, cfg.jpeg)
+    H_ground = normalize_homography(ground_homography(track.K, track.R, track.t))
+    frames = np.empty((T, cfg.height, cfg.width, 3), np.uint8)
+    background = np.empty_like(frames)
+    mask = np.zeros((T, cfg.height, cfg.width), bool)
+    boxes = np.zeros((T, 4), np.int32)
+    static_cache = None
+    it = range(T) if progress is None else progress(range(T), total=T, desc="synth")
+    for i in it:
+        cam = Camera(track.K, track.R[i], track.t[i], cfg.width, cfg.height)
+        if track.static and static_cache is not None:
+            wcol, wdep, wground = static_cache
+        else:
+            wcol, wdep, wground = render_world(world, cam)
+            if track.static:
+                static_cache = (wcol, wdep, wground)
+        img = wcol.copy()
+        bg = wcol
+        if cfg.shadow > 0:
+            _cast_shadow(img, wground, cam, J[i], cfg.shadow)
+        pr = render_primitives(body.primitives(J[i], heading[i]), cam, light_dir=world.light_dir)
+        u0, v0, u1, v1 = pr.box
+        if u1 > u0 and v1 > v0:
+            m = (pr.label > 0) & (pr.depth < wdep[v0:v1, u0:u1])
+            img[v0:v1, u0:u1][m] = pr.color[m]
+            mask[i, v0:v1, u0:u1] = m
+        ys, xs = np.nonzero(mask[i])
+        if len(xs):
+            boxes[i] = (xs.min(), ys.min(), xs.max() + 1, ys.max() + 1)
+        img = apply_gain(img, gains[i])
+        bg = apply_gain(bg, gains[i])
+        frames[i] = apply_effects(img, eff, r_noise)
+        background[i] = blur(bg, eff.blur)
+    root = np.concatenate([J[:, 0], root_rotvec(motion.root_rot)], axis=1)
+    gt = {"markers": markers, "marker_names": np.array(MARKER_NAMES, dtype=str), "root_pos": J[:, 0].copy(),
+          "heading": heading, "root": root, "key_frames": np.asarray(key_frames, int),
+          "key_names": np.array(key_names, dtype=str).reshape(-1), "R": track.R, "t": track.t,
+          "K": np.repeat(track.K[None], T, axis=0), "H_ground": H_ground, "background": background,
+          "person_mask": mask, "person_box": boxes, "activity": cfg.activity, "trial": motion.source,
+          "joints": J}
+    cam0 = Camera(track.K, track.R[0], track.t[0], cfg.width, cfg.height)
+    ip, gp = _ground_reference_points(cam0, J[0, 0, :2])
+    return SynthScene(cfg, frames, track.K, track.R, track.t, track.static, gt, ip, gp)
+
+
+def _cast_shadow(img: np.ndarray, ground: np.ndarray, cam: Camera, joints: np.ndarray, strength: float
+                 ) -> None:
+    """Darken the ground under the person: a soft blob around the feet and the root (in place)."""
+    c = joints[:, :2].mean(axis=0)
+    spread = np.ptp(joints[:, :2], axis=0) / 2 + 0.25
+    corners = np.array([[c[0] - 2 * spread[0], c[1] - 2 * spread[1]], [c[0] + 2 * spread[0], c[1] - 2 * spread[1]],
+                        [c[0] + 2 * spread[0], c[1] + 2 * spread[1]], [c[0] - 2 * spread[0], c[1] + 2 * spread[1]]])
+    Hg = cam.ground_homography()
+    uv = apply_homography(Hg, corners)
+    if not np.isfinite(uv).all():
+        return
+    H, W = ground.shape
+    u0, v0 = np.maximum(np.floor(uv.min(axis=0)).astype(int), 0)
+    u1, v1 = np.minimum(np.ceil(uv.max(axis=0)).astype(int) + 1, [W, H])
+    if u1 <= u0 or v1 <= v0:
+        return
+    uu, vv = np.meshgrid(np.arange(u0, u1), np.arange(v0, v1))
+    g = apply_homography(np.linalg.inv(Hg), np.stack([uu, vv], axis=-1).reshape(-1, 2)).reshape(v1 - v0, u1 - u0, 2)
+    d2 = (((g - c) / spread) ** 2).sum(axis=-1)
+    att = 1.0 - strength * np.exp(-d2) * ground[v0:v1, u0:u1]
+    reg = img[v0:v1, u0:u1]
+    reg[:] = np.clip(reg * att[..., None], 0, 255).astype(np.uint8)
