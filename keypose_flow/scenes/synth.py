@@ -216,68 +216,52 @@ def _scaled_skeleton(sk: Skeleton, rng: np.random.Generator) -> tuple[Skeleton, 
                     sk.name + "_synth"), f
 
 
-def _model_motion(cfg: SynthConfig, path, rng: np.random.Generator) -> Motion:
-    from .. import motion_model as mm  # the shipped motion model (optional at import time)
-    model = mm.load_shipped(cfg.activity)
+def _model_motion(cfg: SynthConfig, path, rng: np.random.Generator, model=None) -> Motion:
+    """Motion from the PCA model with one training sample's coefficients on a re-proportioned
+    skeleton; walking advances by the model's stride per cycle along the ground path."""
+    if model is None:
+        from ..motion_model import load_shipped  # the shipped model (keypose_flow/data/models)
+        model = load_shipped(cfg.activity)
     coeffs = np.asarray(model.train_coeffs)
     if not 0 <= cfg.model_sample < len(coeffs):
         raise ValueError(f"model_sample {cfg.model_sample} out of range: the {cfg.activity} model "
                          f"has {len(coeffs)} training samples")
     alpha = coeffs[cfg.model_sample]
-    sk, _ = _scaled_skeleton(model.skeleton, rng)
-    leg = float(np.mean([f for f in [1.0]]))
-
-    def fk(mu: np.ndarray, xy: np.ndarray, heading: np.ndarray):
-        mp = model.pose(mu, np.broadcast_to(alpha, (len(mu), len(alpha))))
-        rot = np.array(mp.rotations, float)
-        off = np.asarray(mp.root_offset, float)
-        Rz = rot_z(heading)
-        rot_root = Rz @ rotvec_to_matrix(rot[:, 0])
-        from ..mocap.rotations import matrix_to_rotvec
-        rot[:, 0] = matrix_to_rotvec(rot_root)
-        root = np.concatenate([xy + np.einsum("tij,tj->ti", Rz[:, :2, :2], off[:, :2]), off[:, 2:3]], axis=1)
-        return forward_kinematics(sk, root, rot)
-
+    sk, factors = _scaled_skeleton(model.skeleton, rng)
+    leg = factors["legs"]
+    dur = float(np.asarray(model.cycle_duration(alpha)).reshape(-1)[0])
     if cfg.activity == "walking":
-        n = 200
-        mu = np.arange(n) / n
-        J0, _ = fk(mu, np.zeros((n, 2)), np.zeros(n))
-        # forward distance per cycle from the stance foot sliding backwards (heading 0 = +x)
-        ank = np.stack([J0[:, sk.index("ltibia")], J0[:, sk.index("rtibia")]], axis=1)  # (n, 2, 3)
-        lowest = np.argmin(ank[:, :, 2], axis=1)
-        x = ank[np.arange(n), lowest, 0]
-        dx = np.diff(x)
-        same = lowest[1:] == lowest[:-1]
-        step = -np.median(dx[same]) if same.any() else 0.0
-        dist_cycle = max(step * n, 0.3)
-        cycle_s = 1.1
         T = cfg.n_frames
         t = np.arange(T) / cfg.fps
-        mu = (t / cycle_s) % 1.0
-        s = dist_cycle * t / cycle_s
-        xy = path.point(s)
-        hd = path.heading(s)
-        J, W = fk(mu, xy, hd)
-        key_frames = []
-        key_names = []
-        for kname, kph in zip(np.asarray(model.key_names).tolist(), np.asarray(model.key_phases).tolist()):
-            cyc = np.floor(t / cycle_s)
-            f = np.nonzero(np.diff(((t / cycle_s - kph) // 1.0)) > 0)[0] + 1
-            key_frames += f.tolist()
-            key_names += [str(kname)] * len(f)
-        del cyc, leg
+        cyc = t / dur
+        mu = cyc % 1.0
+        stride = float(np.asarray(model.stride_length(alpha)).reshape(-1)[0]) * leg
+        s = stride * cyc
+        xy, hd = path.point(s), path.heading(s)
+        # key postures: every crossing of a key phase
+        frames, names = [], []
+        for kname, kph in zip(model.key_names, np.asarray(model.key_phases, float)):
+            n_cross = np.floor(cyc - kph)
+            f = np.nonzero(np.diff(n_cross) > 0)[0] + 1
+            frames += f.tolist()
+            names += [str(kname)] * len(f)
     else:
-        T = cfg.n_frames if cfg.n_frames > 0 else int(4.0 * cfg.fps)
-        hold = int(0.6 * cfg.fps)
-        mu = np.clip((np.arange(T) - hold) / max(T - 2 * hold - 1, 1), 0, 1)
-        J, W = fk(mu, np.zeros((T, 2)), np.zeros(T))
-        key_frames, key_names = [], []
-        for kname, kph in zip(np.asarray(model.key_names).tolist(), np.asarray(model.key_phases).tolist()):
-            key_frames.append(int(np.argmin(np.abs(mu - kph) + (mu < kph) * 1e-6)))
-            key_names.append(str(kname))
-    order = np.argsort(key_frames, kind="stable")
+        hold = int(round(0.6 * cfg.fps))
+        n_swing = max(int(round(dur * cfg.fps)), 10)
+        T = cfg.n_frames if cfg.n_frames > 0 else n_swing + 2 * hold
+        mu = np.clip((np.arange(T) - hold) / max(n_swing - 1, 1), 0.0, 1.0)
+        xy, hd = np.zeros((T, 2)), np.zeros(T)
+        frames, names = [], []
+        for kname, kph in zip(model.key_names, np.asarray(model.key_phases, float)):
+            frames.append(int(np.clip(hold + round(kph * (n_swing - 1)), 0, T - 1)))
+            names.append(str(kname))
+    pose = model.pose(mu, alpha)
+    pose.root_offset[:, 2] *= leg          # longer legs lift the root
+    root, rot = model.place(pose, xy, hd)
+    J, W = forward_kinematics(sk, root, rot)
+    order = np.argsort(frames, kind="stable")
     return Motion(sk, J, W[:, 0], f"model:{cfg.activity}:{cfg.model_sample}",
-                  np.asarray(key_frames, int)[order], tuple(np.asarray(key_names)[order].tolist()))
+                  np.asarray(frames, int)[order], tuple(np.asarray(names, dtype=str)[order].tolist()))
 
 
 def _ground_feet(body: SynthBody, motion: Motion) -> None:
@@ -400,7 +384,7 @@ def synthesize(config: SynthConfig, motion: Motion | None = None, progress=None)
     T = len(J)
     heading = heading_from_joints(sk, J)
     markers = markers_from_joints(sk, J)
-    if len(motion.key_frames) == 0 and motion.source.startswith("model:") is False:
+    if not motion.source.startswith("model:"):
         try:
             kp = find_keyposes(cfg.activity, sk, J, cfg.fps)
             key_frames, key_names = kp.frames.astype(int), tuple(kp.names)
