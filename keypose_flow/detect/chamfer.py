@@ -240,7 +240,10 @@ def coarse_distance(frames: list[FramePlanes], points: PointSet,
     c = ox + points.dx
     slot, b = np.divmod(points.channel, nb)
     plane = ((slot * nb + b) * s + r % s) * s + c % s
-    out = np.zeros((len(templates), ny, nx), np.float32)
+    # one spare row of +inf under each map lets _local_minima erode all maps in one call
+    buf = np.zeros((len(templates), ny + 1, nx), np.float32)
+    buf[:, ny] = np.inf
+    out = buf[:, :ny]
     for i, t in enumerate(templates):
         acc = out[i]
         lo, hi = points.start[t], points.start[t + 1]
@@ -336,12 +339,15 @@ def _local_minima(maps: np.ndarray, per_template: int, max_distance: float
     Returns template, row, column and value of each kept minimum.
     """
     n, ny, nx = maps.shape
-    big = np.float32(np.inf)
-    p = np.full((n, ny + 2, nx + 2), big, np.float32)
-    p[:, 1:-1, 1:-1] = maps
-    row = np.minimum(np.minimum(p[:, :, :-2], p[:, :, 1:-1]), p[:, :, 2:])  # (n, ny+2, nx)
-    mn = np.minimum(np.minimum(row[:, :-2], row[:, 1:-1]), row[:, 2:])
-    t, iy, ix = np.nonzero((maps <= mn) & (maps < max_distance))
+    # one 3×3 erosion over the maps tiled vertically, separated by rows of +inf
+    base = maps.base if (maps.base is not None and maps.base.shape == (n, ny + 1, nx)) else None
+    if base is None:
+        base = np.full((n, ny + 1, nx), np.inf, np.float32)
+        base[:, :ny] = maps
+    mn = cv2.erode(base.reshape(n * (ny + 1), nx), np.ones((3, 3), np.uint8),
+                   borderType=cv2.BORDER_CONSTANT, borderValue=float(np.inf))
+    mn = mn.reshape(n, ny + 1, nx)[:, :ny]
+    t, iy, ix = np.nonzero((maps < max_distance) & (maps <= mn))
     v = maps[t, iy, ix]
     order = np.lexsort((v, t))
     t, iy, ix, v = t[order], iy[order], ix[order], v[order]

@@ -81,7 +81,7 @@ class BankConfig:
     fps : float
         Frame rate of the temporal neighbours, frames/s.
     duration : float or None
-        Seconds per unit of phase; None: the model's ``duration`` if it has one, else
+        Seconds per unit of phase; None: the model's ``cycle_duration(α)`` of each sample, else
         :data:`DEFAULT_DURATION`.
     n_bins : int
         Orientation bins.
@@ -304,11 +304,20 @@ def build_bank(model, body, config: BankConfig = BankConfig(),
     keys = range(len(key_names)) if cfg.keys is None else [
         _key_index(key_names, k) for k in cfg.keys]
     activity = str(getattr(model, "activity", ""))
-    duration = cfg.duration or getattr(model, "duration", None) or DEFAULT_DURATION.get(activity)
-    if duration is None:
-        raise ValueError("build_bank: the model has no duration and the activity "
-                         f"{activity!r} has no default; set BankConfig.duration (seconds)")
-    dmu = 1.0 / (cfg.fps * float(duration))
+
+    def duration_of(alpha) -> float:
+        if cfg.duration:
+            return float(cfg.duration)
+        if hasattr(model, "cycle_duration"):
+            d = float(np.asarray(model.cycle_duration(alpha)).ravel()[0])
+            if np.isfinite(d) and d > 0:
+                return d
+        d = getattr(model, "duration", None) or DEFAULT_DURATION.get(activity)
+        if d is None:
+            raise ValueError("build_bank: the model has no duration and the activity "
+                             f"{activity!r} has no default; set BankConfig.duration (seconds)")
+        return float(d)
+
     coeffs = np.asarray(model.train_coeffs, float)
     S, m = coeffs.shape
     n_s = min(cfg.n_samples, S)
@@ -322,12 +331,13 @@ def build_bank(model, body, config: BankConfig = BankConfig(),
     clutter = clutter_distance_stacks(rng, cfg.n_clutter, (200, 200), cfg.n_bins, cfg.tau) \
         if cfg.weights == "bayesian" else []
 
-    def slot_phases(mu):
+    def slot_phases(mu, alpha):
+        dmu = 1.0 / (cfg.fps * duration_of(alpha))
         ph = mu + dmu * np.array([-1.0, 0.0, 1.0])
         return np.mod(ph, 1.0) if periodic else np.clip(ph, 0.0, 1.0)
 
     def pose(mu, alpha):
-        ph = slot_phases(mu)
+        ph = slot_phases(mu, alpha)
         J = np.asarray(model.joints(ph, np.broadcast_to(alpha, (3, m)), np.zeros((3, 2)),
                                     np.zeros(3)), float)
         return J, np.asarray(body.segments(J), float)
@@ -351,6 +361,7 @@ def build_bank(model, body, config: BankConfig = BankConfig(),
             if cfg.weights == "bayesian":
                 others = rng.choice(S, min(cfg.n_variations, S), replace=False)
                 for o in others:
+                    dmu = 1.0 / (cfg.fps * duration_of(coeffs[o]))
                     _, sv = pose(mu + dmu * rng.uniform(-0.5, 0.5), coeffs[o])
                     var.append((sv, rng.uniform(-cfg.jitter_view, cfg.jitter_view),
                                 float(np.clip(el + rng.normal(0, np.deg2rad(3.0)), 0, None))))

@@ -1,0 +1,183 @@
+"""Benchmark of the key-pose detector: speed, and recall on synthetic scenes.
+
+    python benchmarks/detect.py                  # speed (one core): fps at 320x240, scaling, baselines
+    python benchmarks/detect.py --recall         # recall / false positives on synthetic test scenes
+    python benchmarks/detect.py --real           # the real golf clip (../shared/videos/golfdb_swing.mp4)
+    python benchmarks/detect.py --figures        # docs/figures/detect_*.png
+
+Speed: frames per second of the whole detector (edges, distance transforms, matching, suppression)
+on 320x240 frames of a synthetic scene, with the full bank (6 views x 7 scales per key posture, and
+its training samples), how it scales with the number of templates and the resolution, and in the
+same run two exact baselines: the exhaustive stride-1 look-up (every template point at every pixel)
+and FFT correlation of the distance images with the template point masks.
+
+Everything runs on one core (OpenCV and BLAS threads set to 1). Times are process CPU seconds (the
+machine is shared; wall-clock seconds are printed beside them).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+from scipy import fft as sfft  # noqa: E402
+
+cv2.setNumThreads(1)
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = Path(os.environ.get("KEYPOSE_FLOW_SHARED", ROOT.parent / "shared"))
+
+from keypose_flow.body import standard_body  # noqa: E402
+from keypose_flow.detect.chamfer import dense_distance, split_stack  # noqa: E402
+from keypose_flow.detect.detector import DetectorConfig, detect, frame_distances  # noqa: E402
+from keypose_flow.detect.templates import BankConfig, build_bank  # noqa: E402
+
+
+def clock():
+    return time.process_time(), time.perf_counter()
+
+
+def since(t0):
+    c, w = clock()
+    return c - t0[0], w - t0[1]
+
+
+def load_model(activity: str):
+    from keypose_flow.motion_model import MotionModel
+    return MotionModel.load_shipped(activity)
+
+
+def scene(activity: str, n_frames: int, seed: int = 0, width: int = 320, height: int = 240,
+          trial: str = "", camera: str = "", person_px: float = 90.0):
+    from keypose_flow.scenes.synth import SynthConfig, synthesize
+    cfg = SynthConfig(activity=activity, n_frames=n_frames, seed=seed, width=width, height=height,
+                      trial=trial, camera=camera, person_px=person_px)
+    return synthesize(cfg)
+
+
+def fft_distance(stack: np.ndarray, points, templates) -> np.ndarray:
+    """Exact dense distance maps by FFT correlation (baseline)."""
+    C, H, W = stack.shape
+    dx0, dx1, dy0, dy1 = points.extent()
+    Hf = sfft.next_fast_len(H + dy1 - dy0 + 1)
+    Wf = sfft.next_fast_len(W + dx1 - dx0 + 1, real=True)
+    tau = float(stack.max())
+    padded = np.full((C, Hf, Wf), tau, np.float32)
+    padded[:, :H, :W] = stack
+    F = sfft.rfft2(padded, axes=(1, 2))
+    out = []
+    for t in templates:
+        lo, hi = points.start[t], points.start[t + 1]
+        k = np.zeros((C, Hf, Wf), np.float32)
+        # correlation: d(p) = sum_k w_k D[c_k](p + o_k) -> kernel at -o_k (mod size)
+        np.add.at(k, (points.channel[lo:hi], (-points.dy[lo:hi]) % Hf, (-points.dx[lo:hi]) % Wf),
+                  points.weight[lo:hi])
+        d = sfft.irfft2((F * sfft.rfft2(k, axes=(1, 2))).sum(axis=0), s=(Hf, Wf))
+        out.append(d[:H, :W])
+    return np.stack(out)
+
+
+def speed(args) -> None:
+    body = standard_body()
+    model = load_model("walking")
+    t0 = clock()
+    bank = build_bank(model, body, BankConfig(n_samples=args.samples), 0)
+    c, w = since(t0)
+    print(f"walking bank: {len(bank)} templates ({len(bank) // max(args.samples, 1)} per sample = "
+          f"6 views x 7 scales x {len(bank.key_names)} key), {len(bank.points.dx)} points, built in "
+          f"{c:.1f} s CPU ({w:.1f} s wall)")
+    sc = scene("walking", args.frames + 2, seed=1)
+    frames = sc.frames
+    cfg = DetectorConfig()
+
+    def run(b, fr, cfg=cfg):
+        t0 = clock()
+        detect(fr, b, cfg)
+        c, w = since(t0)
+        return len(fr) / c, len(fr) / w
+
+    one = bank.subset(np.flatnonzero(bank.sample == bank.sample[0]))
+    print("\n== frames/s at 320x240, one core (CPU time; wall in brackets) ==")
+    for label, b in (("full bank, 1 sample (42 templates)", one),
+                     (f"full bank, {args.samples} samples ({len(bank)} templates)", bank)):
+        f_cpu, f_wall = run(b, frames)
+        print(f"  {label:45s} {f_cpu:6.1f} fps  ({f_wall:.1f})")
+    print("\n== scaling with the number of templates (320x240) ==")
+    golf = build_bank(load_model("golf"), body, BankConfig(n_samples=args.samples,
+                                                          weights="uniform"), 0)
+    big = golf
+    for n in (10, 21, 42, 84, 168, 336, len(big)):
+        if n > len(big):
+            continue
+        b = big.subset(np.linspace(0, len(big) - 1, n).round().astype(int))
+        f_cpu, f_wall = run(b, frames[:max(8, args.frames // 2)])
+        print(f"  {n:4d} templates  {f_cpu:6.1f} fps  ({f_wall:.1f})  "
+              f"{1000 / f_cpu:6.1f} ms/frame")
+    print("\n== scaling with resolution (42 templates; people scaled with the frame) ==")
+    for (W, H) in ((160, 120), (320, 240), (640, 480)):
+        fr = np.stack([cv2.resize(f, (W, H), interpolation=cv2.INTER_AREA) for f in
+                       frames[:max(6, args.frames // 3)]])
+        # keep the people inside the bank's scales: at 640x480 look for 2x larger people
+        c = DetectorConfig(resize=320.0 / W) if W > 320 else cfg
+        f_cpu, f_wall = run(one, fr, c)
+        f_raw, _ = run(one, fr) if W > 320 else (f_cpu, f_wall)
+        extra = f"; without resizing {f_raw:.1f} fps" if W > 320 else ""
+        print(f"  {W}x{H}  {f_cpu:6.1f} fps  ({f_wall:.1f}){extra}")
+    print("\n== baselines on the same frame (42 templates, exact dense maps) ==")
+    st = np.concatenate([frame_distances(f, bank.n_bins, cfg) for f in frames[:3]])
+    t0 = clock()
+    stack_planes = split_stack(st, one.points, cfg.tau, cfg.stride)
+    from keypose_flow.detect.chamfer import match_frames
+    m = match_frames(stack_planes, one.points, cfg.tau)
+    c_ours, _ = since(t0)
+    t0 = clock()
+    dense = dense_distance(st, one.points, cfg.tau)
+    c_dense, _ = since(t0)
+    sub = np.arange(0, len(one), 6)
+    t0 = clock()
+    fd = fft_distance(st, one.points, sub)
+    c_fft = since(t0)[0] * len(one) / len(sub)
+    err = np.abs(fd - dense[sub]).max()
+    best_d = dense.reshape(len(one), -1).min(axis=1)
+    best_m = np.full(len(one), np.inf)
+    np.minimum.at(best_m, m.template, m.distance)
+    found = np.isfinite(best_m)
+    print(f"  coarse-to-fine (ours)        {1000 * c_ours:8.1f} ms/frame (matching only)")
+    print(f"  exhaustive stride-1 look-up  {1000 * c_dense:8.1f} ms/frame")
+    print(f"  FFT correlation              {1000 * c_fft:8.1f} ms/frame (extrapolated from "
+          f"{len(sub)} templates; max |FFT - look-up| = {err:.2e} px)")
+    print(f"  best distance per template, ours - exhaustive: median "
+          f"{np.median(best_m[found] - best_d[found]):.3f} px, max "
+          f"{np.max(best_m[found] - best_d[found]):.3f} px "
+          f"({found.sum()}/{len(one)} templates had a candidate)")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--recall", action="store_true")
+    ap.add_argument("--real", action="store_true")
+    ap.add_argument("--figures", action="store_true")
+    ap.add_argument("--frames", type=int, default=24, help="frames per speed measurement")
+    ap.add_argument("--samples", type=int, default=3, help="training samples per key posture")
+    args = ap.parse_args(argv)
+    if not (args.recall or args.real or args.figures):
+        speed(args)
+    if args.recall:
+        recall_report(args)
+    if args.real:
+        real_report(args)
+    if args.figures:
+        figures(args)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
