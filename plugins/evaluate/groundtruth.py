@@ -20,6 +20,8 @@ class Params:
     frame_tol_25fps: float = param(2.0, "key-pose frame tolerance, frames at 25 frames/s (scaled to the video's fps)")
     heading_tol_deg: float = param(45.0, "key-pose heading tolerance, degrees")
     match_key_names: bool = param(False, "a detection must also carry the true key posture's name")
+    detected_keys_only: bool = param(True, "count only true key poses whose posture the detector looks for "
+                                     "(the hypotheses' key_names)")
     skip_frames: int = param(0, "frames at each end left out of the pose metrics (spline end effects)")
 
 
@@ -57,8 +59,13 @@ class GroundTruthEvaluation(Stage):
             ctx.warn("no_valid_frames", "no frame has a recovered pose; the pose metrics are NaN",
                      n_frames=T)
         kf = np.asarray(gt.get("key_frames", np.zeros(0)), int)
-        kh = np.asarray(gt["heading"], float)[kf] if len(kf) else np.zeros(0)
         knames = np.asarray(gt.get("key_names", np.zeros(0, str))).astype(str)
+        if params.detected_keys_only and "hypotheses" in inputs and "key_names" in inputs["hypotheses"] \
+                and len(knames) == len(kf):
+            # only the key postures the detector looks for can be found (e.g. walking: left_front)
+            keep = np.isin(knames, np.asarray(inputs["hypotheses"]["key_names"]).astype(str))
+            kf, knames = kf[keep], knames[keep]
+        kh = np.asarray(gt["heading"], float)[kf] if len(kf) else np.zeros(0)
         tol = dict(fps=fps, frame_tol_25fps=params.frame_tol_25fps, heading_tol=np.radians(params.heading_tol_deg))
         out_det = {}
         if "track" in inputs:
