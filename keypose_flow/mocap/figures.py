@@ -14,7 +14,7 @@ from ..body import BodyModel, standard_body
 from ..camera import Camera, intrinsics, look_at
 from ..render.parts import render_labels
 
-__all__ = ["part_palette", "render_pose_tile", "contact_sheet"]
+__all__ = ["part_palette", "render_pose_tile", "contact_sheet", "motion_sheet", "keypose_sheet"]
 
 
 def part_palette(n_parts: int) -> np.ndarray:
@@ -89,3 +89,78 @@ def contact_sheet(tiles: Sequence[np.ndarray], columns: int, title: str | None =
         cv2.putText(bar, title, (4, 13), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 0, 0), 1, cv2.LINE_AA)
         sheet = np.concatenate([bar, sheet], axis=0)
     return sheet
+
+
+def _view_azimuth(activity: str, heading: float) -> float:
+    """Walking: from the walker's left side; golf: face-on."""
+    return heading + np.pi / 2 if activity == "walking" else heading
+
+
+def motion_sheet(model, n_phases: int = 8, tile: tuple[int, int] = (80, 110), sigmas: float = 2.0,
+                 body: BodyModel | None = None) -> np.ndarray:
+    """Poses of a motion model along the phase, and along ±``sigmas`` σ of each component.
+
+    Row 0 is the mean motion (α = 0) at ``n_phases`` phases; then two rows per component i, at
+    α_i = −2σᵢ and +2σᵢ (other coefficients 0), at the same phases. Walking is seen from the walker's
+    left, golf face-on. Returns a BGR uint8 image.
+
+    Parameters
+    ----------
+    model : keypose_flow.motion_model.MotionModel
+    """
+    body = body or standard_body(hands=True)
+    mus = np.arange(n_phases) / n_phases if model.periodic else np.linspace(0, 1, n_phases)
+    az = _view_azimuth(model.activity, 0.0)
+    rows = []
+    alphas = [("mean", np.zeros(model.n_components))]
+    for i in range(model.n_components):
+        for s in (-sigmas, sigmas):
+            a = np.zeros(model.n_components)
+            a[i] = s * np.sqrt(model.eigenvalues[i])
+            alphas.append((f"a{i + 1} {s:+g}s", a))
+    for name, a in alphas:
+        J = model.joints(mus, a, np.zeros((n_phases, 2)), np.zeros(n_phases))
+        tiles = [render_pose_tile(J[k], az, body, tile, 2.0, f"{name} mu={mus[k]:.2f}" if k == 0
+                                  else f"mu={mus[k]:.2f}", centre=np.array([0.0, 0.0, 1.0]))
+                 for k in range(n_phases)]
+        rows.append(np.concatenate(tiles, axis=1))
+    ve = model.variance_explained
+    title = (f"{model.activity}: m={model.n_components}, variance explained "
+             + " ".join(f"{v:.2f}" for v in ve))
+    return contact_sheet([np.concatenate(rows, axis=0)], 1, title)
+
+
+def keypose_sheet(trials, activity: str, offsets: Sequence[int] = (-6, 0, 6),
+                  tile: tuple[int, int] = (64, 96), per_row: int = 3,
+                  body: BodyModel | None = None) -> np.ndarray:
+    """Contact sheet of the detected key postures of ``trials`` (each with neighbouring frames).
+
+    Every key posture gets ``len(offsets)`` tiles (frames key + offset, the key itself framed in
+    red), ``per_row`` key postures per row; walking is seen from the walker's left, golf face-on.
+    """
+    from .kinematics import forward_kinematics
+    from .keyposes import find_keyposes
+    from .markers import heading_from_joints
+
+    body = body or standard_body(hands=True)
+    groups = []
+    for tr in trials:
+        J, _ = forward_kinematics(tr.skeleton, tr.root_pos, tr.rotations)
+        k = find_keyposes(activity, tr.skeleton, J, tr.fps)
+        if activity == "walking":
+            d = J[-1, 0, :2] - J[0, 0, :2]
+            heading = float(np.arctan2(d[1], d[0]))
+        else:
+            heading = float(heading_from_joints(tr.skeleton, J[k.frames[0]][None])[0])
+        az = _view_azimuth(activity, heading)
+        for name, f in zip(k.names, k.frames):
+            tiles, hl = [], []
+            for o in offsets:
+                g = int(np.clip(f + o, 0, tr.n_frames - 1))
+                lab = f"{tr.name} {name[:4]} {g}" if o == 0 else f"{g}"
+                tiles.append(render_pose_tile(J[g], az, body, tile, 2.0, lab,
+                                              centre=np.r_[J[f, 0, :2], 1.0]))
+                hl.append(o == 0)
+            groups.append(contact_sheet(tiles, len(tiles), highlight=hl))
+    return contact_sheet(groups, per_row, f"{activity}: automatic key postures (red) and "
+                         f"frames {', '.join(f'{o:+d}' for o in offsets if o)} around them")

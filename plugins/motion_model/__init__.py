@@ -1,0 +1,1 @@
+"""Motion-model builders (``motion_model/*``)."""
