@@ -102,7 +102,11 @@ def digest_array(a: np.ndarray) -> str:
 
 def _to_leaf(value: Any, where: str) -> Any:
     """Normalise one artefact leaf to what the HDF5 store gives back."""
-    if value is None or isinstance(value, (bool, str)):
+    if isinstance(value, str):
+        if "\x00" in value:
+            raise ArtefactError(f"{where}: strings may not contain NUL characters (HDF5 cannot store them)")
+        return str(value)
+    if value is None or isinstance(value, bool):
         return value
     if isinstance(value, (int, np.integer)) and not isinstance(value, np.bool_):
         v = int(value)
@@ -113,8 +117,6 @@ def _to_leaf(value: Any, where: str) -> Any:
         return bool(value)
     if isinstance(value, (float, np.floating)):
         return float(value)
-    if isinstance(value, np.str_):
-        return str(value)
     if isinstance(value, (list, tuple)):
         arr = np.asarray(value)
         if arr.dtype.hasobject:
@@ -129,8 +131,11 @@ def _to_leaf(value: Any, where: str) -> Any:
         if value.dtype.kind not in "biufcU":
             raise ArtefactError(f"{where}: dtype {value.dtype} is not storable; use numeric, bool or str")
         if value.dtype.kind == "U":
+            items = value.reshape(-1).tolist()
+            if any("\x00" in x for x in items):
+                raise ArtefactError(f"{where}: strings may not contain NUL characters (HDF5 cannot store them)")
             # canonical item width: what an HDF5 round trip yields
-            value = np.array(value.tolist(), dtype=str).reshape(value.shape) if value.size else \
+            value = np.array(items, dtype=str).reshape(value.shape) if value.size else \
                 np.zeros(value.shape, dtype="<U1")
         return value
     raise ArtefactError(f"{where}: {type(value).__name__} is not storable; an artefact holds numpy arrays, "
@@ -152,8 +157,9 @@ def normalize_artefact(art: Any, where: str = "artefact", *, readonly: bool = Tr
         raise ArtefactError(f"{where}: an artefact must be a dict, got {type(art).__name__}")
     out: dict = {}
     for k, v in art.items():
-        if not isinstance(k, str) or not k or "/" in k or k in (".", "..") or k.startswith("kf:"):
-            raise ArtefactError(f"{where}: key {k!r} is not allowed (non-empty str without '/', "
+        if not isinstance(k, str) or not k or "/" in k or "\x00" in k or k in (".", "..") \
+                or k.startswith("kf:"):
+            raise ArtefactError(f"{where}: key {k!r} is not allowed (non-empty str without '/' or NUL, "
                                 f"not '.', '..' or starting with 'kf:')")
         sub = f"{where}/{k}"
         if isinstance(v, dict):

@@ -117,13 +117,16 @@ class Registry:
 
     Parameters
     ----------
-    entry_points : bool
-        Discover the ``keypose_flow.stages`` entry points (turn off for isolated tests).
+    entry_points : bool, optional
+        Discover the ``keypose_flow.stages`` entry points. Default: yes, unless the environment variable
+        ``KEYPOSE_FLOW_ENTRY_POINTS=0`` asks to use only ``plugin_paths`` (isolated tests).
     index : dict, optional
         Module index for lazy import (see module docstring); updated in place.
     """
 
-    def __init__(self, entry_points: bool = True, index: dict | None = None):
+    def __init__(self, entry_points: bool | None = None, index: dict | None = None):
+        if entry_points is None:
+            entry_points = os.environ.get("KEYPOSE_FLOW_ENTRY_POINTS", "1").strip().lower() not in ("0", "no", "false")
         self.records: dict[str, PluginRecord] = {}
         self.broken: list[BrokenPlugin] = []
         self.first_party: set[str] = set()

@@ -432,8 +432,10 @@ def resolve(spec: PipelineSpec, registry: Registry, sets: Any = None, swaps: Any
                 problems.append(Problem(f, st.param_lines.get(bad or "", st.key_lines.get("params", st.line)),
                                         f"stage {sid!r} ({cls.plugin_id()}): {msg}", fix))
         inputs: dict[str, tuple[str, str]] = {}
+        reported: set[str] = set()
         for port, ref in raw_inputs.items():
             ln = st.input_lines.get(str(port), st.line)
+            reported.add(str(port))
             if port not in cls.inputs:
                 if sid in swapped:
                     notes.append(f"input {port!r} dropped by --swap ({cls.plugin_id()} has no such port)")
@@ -474,7 +476,7 @@ def resolve(spec: PipelineSpec, registry: Registry, sets: Any = None, swaps: Any
                 out = next(iter(ucls.outputs))
             inputs[str(port)] = (up, out)
         for port in cls.inputs:
-            if port not in inputs and port not in cls.optional_inputs:
+            if port not in inputs and port not in cls.optional_inputs and port not in reported:
                 problems.append(Problem(f, st.key_lines.get("inputs", st.line),
                                         f"stage {sid!r} ({cls.plugin_id()}): required input {port!r} is not "
                                         f"connected", f"add '{port}: STAGE_ID' under inputs "
@@ -491,7 +493,7 @@ def resolve(spec: PipelineSpec, registry: Registry, sets: Any = None, swaps: Any
             problems.append(Problem(f, spec.stages[cycle[0]].line, "the stages form a cycle: " +
                                     " -> ".join(cycle), "remove one of these inputs so data flows one way"))
     if problems:
-        raise PipelineError(problems)
+        raise PipelineError(sorted(problems, key=lambda q: (q.file != f, q.line is None, q.line or 0)))
     # stable order: topological, ties broken by position in the file
     pos = {s: i for i, s in enumerate(spec.stages)}
     ts = graphlib.TopologicalSorter({sid: [u for u, _ in r.inputs.values()] for sid, r in resolved.items()})

@@ -1,0 +1,1 @@
+# expect: the pipeline file is empty

@@ -1,0 +1,6 @@
+# expect: stage 'src' has no 'uses:'
+# line: 5
+plugin_paths: [../toys/kf_toys]
+stages:
+  src:
+    params: {n: 3}

@@ -1,0 +1,2 @@
+# expect: no 'stages:' mapping
+name: nothing here

@@ -1,0 +1,106 @@
+"""Pipeline validation: a corpus of bad YAML files, each with the message (and line) it must produce."""
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from keypose_flow.engine.errors import PipelineError
+from keypose_flow.engine.registry import Registry
+from keypose_flow.engine.spec import load_spec, parse_set, resolve
+
+BAD = Path(__file__).resolve().parent / "bad_yaml"
+CASES = sorted(BAD.glob("*.yaml"))
+
+
+def expectations(path: Path) -> tuple[list[str], int | None]:
+    text = path.read_text()
+    frags = re.findall(r"^# expect: (.*)$", text, flags=re.M)
+    line = re.search(r"^# line: (\d+)$", text, flags=re.M)
+    return frags, int(line.group(1)) if line else None
+
+
+def validate(path: Path):
+    return resolve(load_spec(path), Registry(entry_points=False))
+
+
+def test_corpus_is_not_empty():
+    assert len(CASES) >= 25
+    for p in CASES:
+        assert expectations(p)[0], f"{p.name} has no '# expect:' line"
+
+
+@pytest.mark.parametrize("path", CASES, ids=[p.stem for p in CASES])
+def test_bad_yaml_is_rejected_with_its_message_and_line(path):
+    frags, line = expectations(path)
+    with pytest.raises(PipelineError) as ei:
+        validate(path)
+    msg = str(ei.value)
+    for frag in frags:
+        assert frag in msg, f"{path.name}: expected {frag!r} in:\n{msg}"
+    if line is not None:
+        assert f"{path.name}:{line}:" in msg, f"{path.name}: expected line {line} in:\n{msg}"
+    assert all(p.fix or "syntax" in p.message for p in ei.value.problems), "every problem says how to fix it"
+
+
+def test_cycle_lists_the_loop():
+    with pytest.raises(PipelineError) as ei:
+        validate(BAD / "cycle.yaml")
+    m = re.search(r"cycle: ([a-c](?: -> [a-c])+)", str(ei.value))
+    loop = m.group(1).split(" -> ")
+    assert loop[0] == loop[-1] and set(loop) == {"a", "b", "c"}
+
+
+def test_python_tags_are_never_constructed(tmp_path):
+    marker = tmp_path / "pwned"
+    p = tmp_path / "evil.yaml"
+    p.write_text(f"stages:\n  a: !!python/object/apply:os.system ['touch {marker}']\n")
+    with pytest.raises(PipelineError):
+        load_spec(p)
+    assert not marker.exists()
+
+
+def test_cli_exit_code_2_and_message_on_stderr(tmp_path):
+    env = {**os.environ, "KEYPOSE_FLOW_ENTRY_POINTS": "0"}
+    r = subprocess.run([sys.executable, "-m", "keypose_flow.cli", "run", str(BAD / "unknown_plugin.yaml"),
+                        "--cache", str(tmp_path / "c")], capture_output=True, text=True, env=env)
+    assert r.returncode == 2
+    assert "unknown_plugin.yaml:6:" in r.stderr and "did you mean toy/source" in r.stderr
+    assert not (tmp_path / "c" / "toy__source").exists()  # nothing ran
+
+
+@pytest.mark.parametrize("text,expected", [
+    ("refine.n_particles=200", ("refine", "n_particles", 200)),
+    ("a.x=0.5", ("a", "x", 0.5)), ("a.flag=true", ("a", "flag", True)), ("a.s=text", ("a", "s", "text")),
+    ("a.l=[1, 2]", ("a", "l", [1, 2])), ("a.n=null", ("a", "n", None)), ("a.s='3'", ("a", "s", "3")),
+    ("a.s=k=v", ("a", "s", "k=v")),
+])
+def test_set_values_are_yaml_typed(text, expected):
+    assert parse_set(text) == expected
+
+
+@pytest.mark.parametrize("text", ["noequals", "nodot=3", ".p=3", "a.=3"])
+def test_malformed_set_is_explained(text):
+    with pytest.raises(ValueError, match="STAGE.PARAM=VALUE"):
+        parse_set(text)
+
+
+def test_valid_pipeline_resolves_in_topological_order(tmp_path):
+    p = tmp_path / "ok.yaml"
+    toys = Path(__file__).resolve().parent / "toys" / "kf_toys"
+    p.write_text(f"""
+plugin_paths: [{toys}]
+stages:
+  ev: {{uses: toy/evaluate, inputs: {{x: scale}}}}
+  scale: {{uses: toy/scale, inputs: {{x: src.data}}, params: {{gain: 2}}}}
+  src: {{uses: toy/source}}
+""")
+    pl = validate(p)
+    assert pl.order == ["src", "scale", "ev"]
+    assert pl.stages["scale"].params.gain == 2.0 and isinstance(pl.stages["scale"].params.gain, float)
+    assert pl.stages["scale"].inputs == {"x": ("src", "data")}
+    assert pl.upstream("ev") == {"src", "scale"} and pl.downstream("src") == {"scale", "ev"}
