@@ -123,6 +123,8 @@ class PixelLikelihood:
         sub = np.ascontiguousarray(frames[:, ::s, ::s])
         self.q = quantise(sub, b, space).astype(np.int32)
         self.log_part = histogram_log_density(hist, space)
+        self._log_part_flat = np.ascontiguousarray(self.log_part.ravel())
+        self._n_bins = self.log_part.shape[1]
         if backgrounds is not None:
             backgrounds = np.asarray(backgrounds)
             if backgrounds.shape != frames.shape:
@@ -162,15 +164,14 @@ class PixelLikelihood:
         """
         u0, v0 = offset
         hh, ww = labels.shape
-        vv, uu = np.nonzero(labels)
-        if len(vv) == 0:
+        body = labels > 0
+        lab = labels[body].astype(np.intp)
+        if lab.size == 0:
             return 0.0
-        lab = labels[vv, uu].astype(np.intp) - 1
-        vv = vv + v0
-        uu = uu + u0
-        q = self.q[t, vv, uu]
-        g = self.log_part[lab, q] - self.log_out[t, vv, uu]
-        return self.weight * float(g.sum(dtype=np.float64))
+        q = self.q[t, v0:v0 + hh, u0:u0 + ww][body]
+        part = self._log_part_flat[(lab - 1) * self._n_bins + q].sum(dtype=np.float64)
+        out = self.log_out[t, v0:v0 + hh, u0:u0 + ww][body].sum(dtype=np.float64)
+        return self.weight * float(part - out)
 
     def log_likelihood(self, t: int, labels: np.ndarray) -> float:
         """Full log-likelihood (Eq. 9-10) of a label map covering the whole kept-pixel grid."""

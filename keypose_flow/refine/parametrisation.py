@@ -7,8 +7,9 @@ consecutive detections):
   (cycles per frame) fixed by the initialisation: μc moves the whole window along the cycle;
 * α constant over the window;
 * the root's ground position a cubic Hermite spline from ``(X_s, Y_s)`` to ``(X_e, Y_e)`` whose end
-  tangents (metres per window) are fixed by the initial trajectory, so the path is set by its end
-  states and keeps its shape;
+  tangents are those of the initial trajectory expressed in the frame of the chord (start -> end):
+  moving the end points moves, turns and stretches the path but keeps its bend, so the path is set
+  by its end states;
 * the heading linear in time from ``θ_s`` to ``θ_e``, independent of the path: the term λ Σ φ² of
   Eq. 16 (φ = heading − direction of the path's tangent) is what ties facing to moving.
 
@@ -80,6 +81,14 @@ class WalkingParametrisation:
             (-3 * xy[0] + 4 * xy[1] - xy[2]) / 2 * (n - 1)
         self.m_end = (xy[-1] - xy[-2]) * (n - 1) if n == 2 else \
             (3 * xy[-1] - 4 * xy[-2] + xy[-3]) / 2 * (n - 1)
+        # the tangents in the chord's frame: m = a * chord + b * perp(chord)
+        chord = xy[-1] - xy[0]
+        c2 = float(chord @ chord)
+        self._chord_frame = c2 > 1e-6
+        if self._chord_frame:
+            perp = np.array([-chord[1], chord[0]])
+            self._t_start = np.array([self.m_start @ chord, self.m_start @ perp]) / c2
+            self._t_end = np.array([self.m_end @ chord, self.m_end @ perp]) / c2
         # Hermite basis and its derivative
         h00, h10 = 2 * s ** 3 - 3 * s ** 2 + 1, s ** 3 - 2 * s ** 2 + s
         h01, h11 = -2 * s ** 3 + 3 * s ** 2, s ** 3 - s ** 2
@@ -116,7 +125,14 @@ class WalkingParametrisation:
         mu = np.mod(x[0] + self.rate * (np.arange(self.n) - self.tc), 1.0)
         alpha = np.broadcast_to(x[1:1 + m], (self.n, m))
         ps, th_s, pe, th_e = x[1 + m:3 + m], x[3 + m], x[4 + m:6 + m], x[6 + m]
-        ctrl = np.stack([ps, self.m_start, pe, self.m_end])         # (4, 2)
+        if self._chord_frame:
+            c = pe - ps
+            cp = np.array([-c[1], c[0]])
+            m_s = self._t_start[0] * c + self._t_start[1] * cp
+            m_e = self._t_end[0] * c + self._t_end[1] * cp
+        else:
+            m_s, m_e = self.m_start, self.m_end
+        ctrl = np.stack([ps, m_s, pe, m_e])                          # (4, 2)
         xy = self._H @ ctrl
         vel = self._dH @ ctrl
         head = th_s + self.s * (th_e - th_s)

@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..mocap.kinematics import forward_kinematics
 from ..mocap.markers import markers_from_joints
-from ..mocap.rotations import matrix_to_rotvec, rot_z, rotvec_to_matrix
 
 __all__ = ["poses_artefact"]
 
@@ -19,7 +19,7 @@ def poses_artefact(model, phase: np.ndarray, alpha: np.ndarray, root_xy: np.ndar
     phase : ndarray of shape (T,)
     alpha : ndarray of shape (T, m)
     root_xy : ndarray of shape (T, 2)
-        Metres.
+        Ground reference point of the motion model (``MotionModel.joints``), metres.
     heading : ndarray of shape (T,)
         Radians.
     valid : ndarray of shape (T,) bool
@@ -35,10 +35,8 @@ def poses_artefact(model, phase: np.ndarray, alpha: np.ndarray, root_xy: np.ndar
     alpha = np.asarray(alpha, float)
     root_xy = np.asarray(root_xy, float)
     heading = np.asarray(heading, float)
-    joints = model.joints(phase, alpha, root_xy, heading)
-    pose = model.pose(phase, alpha)
-    rot = np.array(pose.rotations, float, copy=True)
-    rot[:, 0] = matrix_to_rotvec(rot_z(heading) @ rotvec_to_matrix(rot[:, 0]))
+    root, rot = model.place(model.pose(phase, alpha), root_xy, heading)
+    joints = forward_kinematics(model.skeleton, root, rot)[0]
     markers = markers_from_joints(model.skeleton, joints)
     return {"phase": phase, "alpha": alpha, "root_pos": joints[:, 0].copy(),
             "heading": np.pi - np.mod(np.pi - heading, 2 * np.pi), "rotations": rot,
