@@ -248,7 +248,8 @@ def _collinear(pts: np.ndarray, tol: float) -> bool:
     if len(pts) == 4:
         for i in range(4):
             q = np.delete(c, i, axis=0)
-            area = 0.5 * abs(np.cross(q[1] - q[0], q[2] - q[0]))
+            e1, e2 = q[1] - q[0], q[2] - q[0]
+            area = 0.5 * abs(e1[0] * e2[1] - e1[1] * e2[0])
             if area < tol:
                 return True
     return False
@@ -574,18 +575,23 @@ def read_bundle(path: str | Path, video: str | Path | None = None, start: int = 
     if spec.distortion is not None:
         newK = K.copy()
         frames = np.stack([cv2.undistort(f, K, spec.distortion, None, newK) for f in frames])
-    # reference homography
-    if spec.image_points is not None:
-        ip = spec.image_points
-        if spec.distortion is not None:
-            ip = cv2.undistortPoints(ip.reshape(-1, 1, 2), K, spec.distortion, P=K).reshape(-1, 2)
-        Hg = ground_homography_from_points(ip, spec.ground_points, where=str(spec.path))
-        src_ref = spec.ref_frame
-    else:
-        src_ref = spec.ref_frame
+    # reference homography: from the extrinsics when given (exact), else from the ground points
+    src_ref = spec.ref_frame
+    ip = spec.image_points
+    if ip is not None and spec.distortion is not None:
+        ip = cv2.undistortPoints(ip.reshape(-1, 1, 2), K, spec.distortion, P=K).reshape(-1, 2)
+    if spec.extrinsics_R is not None:
         if src_ref >= len(spec.extrinsics_R):
             raise BundleError(f"{spec.path}: ref_frame {src_ref} beyond the {len(spec.extrinsics_R)} extrinsics")
         Hg = normalize_homography(ground_homography(K, spec.extrinsics_R[src_ref], spec.extrinsics_t[src_ref]))
+        if ip is not None:
+            from ..camera import apply_homography
+            err = np.abs(apply_homography(Hg, spec.ground_points) - ip).max()
+            if not err < 1.0:
+                raise BundleError(f"{spec.path}: the ground points disagree with the extrinsics of frame "
+                                  f"{src_ref} by {err:.1f} px; fix one or drop the other")
+    else:
+        Hg = ground_homography_from_points(ip, spec.ground_points, where=str(spec.path))
     static = spec.static_camera
     if static is None:
         static = True

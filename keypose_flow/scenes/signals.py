@@ -37,9 +37,10 @@ def smooth_noise(n: int, dims: int, correlation: float, rng: np.random.Generator
     w = rng.standard_normal((n + 2 * pad, dims))
     if correlation > 0:
         w = gaussian_filter1d(w, correlation, axis=0, mode="wrap")
-    w = w[pad:pad + n]
-    sd = w.std(axis=0, keepdims=True) if n > 1 else np.ones((1, dims))
-    return w / np.where(sd > 1e-12, sd, 1.0)
+    # normalise by the spread of the whole filtered sequence (a short slice of a slow signal has a
+    # tiny sample spread; dividing by it would blow the slice up)
+    sd = w.std(axis=0, keepdims=True)
+    return w[pad:pad + n] / np.where(sd > 1e-12, sd, 1.0)
 
 
 def smooth(x: np.ndarray, sigma: float, axis: int = 0) -> np.ndarray:
