@@ -100,7 +100,8 @@ def motion_sheet(model, n_phases: int = 8, tile: tuple[int, int] = (80, 110), si
                  body: BodyModel | None = None) -> np.ndarray:
     """Poses of a motion model along the phase, and along ±``sigmas`` σ of each component.
 
-    Row 0 is the mean motion (α = 0) at ``n_phases`` phases; then two rows per component i, at
+    Row 0 is the mean motion (α = 0) at ``n_phases`` phases (labelled with μ); then two rows per
+    component i (labelled ``a<i> ±2sd``), at
     α_i = −2σᵢ and +2σᵢ (other coefficients 0), at the same phases. Walking is seen from the walker's
     left, golf face-on. Returns a BGR uint8 image.
 
@@ -117,11 +118,13 @@ def motion_sheet(model, n_phases: int = 8, tile: tuple[int, int] = (80, 110), si
         for s in (-sigmas, sigmas):
             a = np.zeros(model.n_components)
             a[i] = s * np.sqrt(model.eigenvalues[i])
-            alphas.append((f"a{i + 1} {s:+g}s", a))
+            alphas.append((f"a{i + 1} {s:+g}sd", a))
     for name, a in alphas:
         J = model.joints(mus, a, np.zeros((n_phases, 2)), np.zeros(n_phases))
-        tiles = [render_pose_tile(J[k], az, body, tile, 2.0, f"{name} mu={mus[k]:.2f}" if k == 0
-                                  else f"mu={mus[k]:.2f}", centre=np.array([0.0, 0.0, 1.0]))
+        first = name == "mean"
+        tiles = [render_pose_tile(J[k], az, body, tile, 2.0,
+                                  (f"mu {mus[k]:.2f}" if first else (name if k == 0 else None)),
+                                  centre=np.array([0.0, 0.0, 1.0]))
                  for k in range(n_phases)]
         rows.append(np.concatenate(tiles, axis=1))
     ve = model.variance_explained
@@ -131,7 +134,7 @@ def motion_sheet(model, n_phases: int = 8, tile: tuple[int, int] = (80, 110), si
 
 
 def keypose_sheet(trials, activity: str, offsets: Sequence[int] = (-6, 0, 6),
-                  tile: tuple[int, int] = (64, 96), per_row: int = 3,
+                  tile: tuple[int, int] = (76, 100), per_row: int = 3,
                   body: BodyModel | None = None) -> np.ndarray:
     """Contact sheet of the detected key postures of ``trials`` (each with neighbouring frames).
 
@@ -139,7 +142,7 @@ def keypose_sheet(trials, activity: str, offsets: Sequence[int] = (-6, 0, 6),
     red), ``per_row`` key postures per row; walking is seen from the walker's left, golf face-on.
     """
     from .kinematics import forward_kinematics
-    from .keyposes import find_keyposes
+    from .keyposes import KEY_NAMES, find_keyposes
     from .markers import heading_from_joints
 
     body = body or standard_body(hands=True)
@@ -157,10 +160,11 @@ def keypose_sheet(trials, activity: str, offsets: Sequence[int] = (-6, 0, 6),
             tiles, hl = [], []
             for o in offsets:
                 g = int(np.clip(f + o, 0, tr.n_frames - 1))
-                lab = f"{tr.name} {name[:4]} {g}" if o == 0 else f"{g}"
+                lab = f"{tr.name} {g}" if o == 0 else f"{g}"
                 tiles.append(render_pose_tile(J[g], az, body, tile, 2.0, lab,
                                               centre=np.r_[J[f, 0, :2], 1.0]))
                 hl.append(o == 0)
             groups.append(contact_sheet(tiles, len(tiles), highlight=hl))
-    return contact_sheet(groups, per_row, f"{activity}: automatic key postures (red) and "
-                         f"frames {', '.join(f'{o:+d}' for o in offsets if o)} around them")
+    keys = "/".join(dict.fromkeys(n for n in KEY_NAMES[activity]))
+    return contact_sheet(groups, per_row, f"{activity} ({keys}): automatic key postures (red) and "
+                         f"frames {', '.join(f'{o:+d}' for o in offsets if o)}")
