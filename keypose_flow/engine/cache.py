@@ -329,7 +329,8 @@ class Cache:
         """Write a run manifest under ``runs/`` and return its path."""
         self.runs_dir.mkdir(parents=True, exist_ok=True)
         safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in name)[:60] or "pipeline"
-        p = self.runs_dir / f"{time.strftime('%Y%m%dT%H%M%S')}-{safe}-{os.getpid()}-{uuid.uuid4().hex[:4]}.json"
+        stamp = time.strftime("%Y%m%dT%H%M%S") + f".{time.time_ns() % 10**9:09d}"
+        p = self.runs_dir / f"{stamp}-{safe}-{os.getpid()}-{uuid.uuid4().hex[:4]}.json"
         atomic_write_text(p, json.dumps(record, indent=1, sort_keys=True, default=str))
         return p
 

@@ -477,7 +477,7 @@ class Runner:
 
     def run(self, argv_hint: dict | None = None) -> RunResult:
         """Execute (or plan, when ``dry_run``) and write the run manifest."""
-        started = datetime.now(timezone.utc).isoformat(timespec="seconds")
+        started = datetime.now(timezone.utc).isoformat(timespec="microseconds")
         t0 = time.perf_counter()
         if self.dry_run:
             self.plan()

@@ -418,7 +418,12 @@ def resolve(spec: PipelineSpec, registry: Registry, sets: Any = None, swaps: Any
                 if k not in names:
                     notes.append(f"parameter {k!r} dropped by --swap ({cls.plugin_id()} has no such parameter)")
                     del raw[k]
-        set_here = extra_params.get(sid, {})
+        set_here = dict(extra_params.get(sid, {}))
+        if sid in swapped:
+            for k in list(set_here):
+                if k not in names:
+                    notes.append(f"--set {sid}.{k} dropped: the swapped-in {cls.plugin_id()} has no such parameter")
+                    del set_here[k]
         raw.update(set_here)
         params, perr = build_params(cls.Params, raw)
         for pname, msg, fix in perr:
