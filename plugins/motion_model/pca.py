@@ -4,6 +4,13 @@ Reads the ``split`` trials that ``<mocap_dir>/splits.yaml`` lists for ``activity
 ``keypose_flow.motion_model.MotionModel.to_artefact()`` (fields documented in
 :mod:`keypose_flow.motion_model`). The relative default ``mocap_dir`` is resolved against the repository
 root (the folder holding ``keypose_flow/``), so ``../shared/mocap/cmu`` works from anywhere.
+
+``shipped`` decides when the committed model (``keypose_flow/data/models/<activity>.h5``, rebuilt by
+``keypose-flow train-motion``) is used instead of training: ``"auto"`` (default) trains when the mocap
+folder exists and otherwise uses the shipped model with a ``shipped_model`` diagnostic — this is what
+lets the default pipelines run without the CMU files; ``"never"`` always trains (an absent folder is an
+error); ``"always"`` never reads the mocap folder. The shipped model has m = 5 components and N = 100
+poses from the ``train`` split; asking it for more components or other samples is an error.
 """
 from __future__ import annotations
 
@@ -24,6 +31,8 @@ class Params:
     split: str = param("train", "split of splits.yaml to fit on (never 'test')")
     components: int = param(5, "number of PCA components m")
     samples_per_cycle: int = param(100, "poses N per gait cycle or per golf swing")
+    shipped: str = param("auto", "use the committed model: 'auto' when mocap_dir is absent (warns), "
+                         "'never', or 'always'", choices=("auto", "never", "always"))
 
 
 def resolve_mocap_dir(mocap_dir: str) -> Path:
@@ -41,7 +50,18 @@ class PCAMotionModel(Stage):
     outputs = {"motion_model": "MotionModel.to_artefact(): mean motion, eigen-motions, eigenvalues, "
                                "train_coeffs, key_names/key_phases, skeleton"}
 
+    @staticmethod
+    def _use_shipped(params) -> bool:
+        if params.shipped == "always":
+            return True
+        if params.shipped == "never":
+            return False
+        return not (resolve_mocap_dir(params.mocap_dir) / "splits.yaml").is_file()
+
     def source_files(self, params) -> list[str]:
+        if self._use_shipped(params):
+            from keypose_flow.motion_model import SHIPPED_DIR
+            return [str(SHIPPED_DIR / f"{params.activity}.h5")]
         from keypose_flow.mocap.dataset import split_files
 
         root = resolve_mocap_dir(params.mocap_dir)
@@ -53,6 +73,22 @@ class PCAMotionModel(Stage):
                     out.append(str(p))
         return out
 
+    def _shipped(self, params, ctx: Context):
+        from keypose_flow.motion_model import load_shipped
+
+        model = load_shipped(params.activity)
+        if (params.split != "train" or params.samples_per_cycle != model.n_samples
+                or params.components > model.n_components):
+            raise ValueError(
+                f"motion_model/pca: the shipped {params.activity} model has split 'train', "
+                f"{model.n_samples} samples per cycle and {model.n_components} components; asked "
+                f"split {params.split!r}, {params.samples_per_cycle}, {params.components}. Point "
+                f"mocap_dir to the CMU data (now {params.mocap_dir!r}) to train that model")
+        if params.shipped == "auto":
+            ctx.warn("shipped_model", f"no CMU data at {resolve_mocap_dir(params.mocap_dir)}: using the "
+                     f"shipped {params.activity} model (set mocap_dir to retrain)")
+        return model.truncated(params.components)
+
     def run(self, inputs, params, ctx: Context):
         from keypose_flow.motion_model import train_motion_model
 
@@ -62,6 +98,8 @@ class PCAMotionModel(Stage):
         if params.components < 1 or params.samples_per_cycle < 8:
             raise ValueError("motion_model/pca: components must be >= 1 and samples_per_cycle >= 8, "
                              f"got {params.components} and {params.samples_per_cycle}")
+        if self._use_shipped(params):
+            return {"motion_model": self._shipped(params, ctx).to_artefact()}
         model = train_motion_model(resolve_mocap_dir(params.mocap_dir), params.activity, params.split,
                                    params.components, params.samples_per_cycle)
         if model.n_components < params.components:

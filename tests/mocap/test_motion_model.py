@@ -136,3 +136,19 @@ def test_stage_reads_the_split_and_returns_a_model(cmu_dir):
     m = MotionModel.from_artefact(out)
     assert m.n_components == 3 and m.n_samples == 40 and m.key_names == ("address", "top", "finish")
     assert 0.3 < m.key_phases[1] < 0.6
+
+
+def test_stage_uses_the_shipped_model_without_mocap(tmp_path):
+    from keypose_flow.engine.stage import Context
+    from keypose_flow_plugins.motion_model.pca import Params, PCAMotionModel
+    st = PCAMotionModel()
+    p = Params(activity="walking", mocap_dir=str(tmp_path / "nothing"), components=3)
+    assert st.source_files(p)[0].endswith("walking.h5")
+    ctx = Context("mm")
+    m = MotionModel.from_artefact(st.run({}, p, ctx)["motion_model"])
+    assert m.n_components == 3 and [d.code for d in ctx.diagnostics] == ["shipped_model"]
+    np.testing.assert_allclose(m.components, load_shipped("walking").components[:3])
+    with pytest.raises(ValueError, match="shipped walking model"):
+        st.run({}, Params(activity="walking", mocap_dir=str(tmp_path), components=8), Context("x"))
+    with pytest.raises(FileNotFoundError, match="splits.yaml"):
+        st.source_files(Params(mocap_dir=str(tmp_path), shipped="never"))
