@@ -59,6 +59,8 @@ class World:
         Ground coordinates of texture pixel (0, 0), metres.
     res : float
         Metres per texture pixel.
+    far_tex, far_origin, far_res : ndarray, ndarray, float
+        A coarse ground texture over a much larger extent, shown where the fine one ends.
     faces : list of Face
     distractors : Primitives or None
         Static bodies standing in the scene.
@@ -88,6 +90,9 @@ class World:
     skyline_top: np.ndarray | None = None
     skyline_elev: float = 0.12
     light_dir: np.ndarray = field(default_factory=lambda: np.array([0.4, -0.3, 0.85]))
+    far_tex: np.ndarray | None = None
+    far_origin: np.ndarray | None = None
+    far_res: float = 0.2
 
 
 def box_faces(center_xy: np.ndarray, size: np.ndarray, yaw: float, style: str,
@@ -199,8 +204,15 @@ def build_world(rng: np.random.Generator, extent: tuple[float, float, float, flo
     sun_az = rng.uniform(0, 2 * np.pi)
     sun_el = rng.uniform(0.6, 1.1)
     light = np.array([np.cos(sun_az) * np.cos(sun_el), np.sin(sun_az) * np.cos(sun_el), np.sin(sun_el)])
+    far_res = 0.2
+    far_half = 120.0
+    cx, cy = 0.5 * (xmin + xmax), 0.5 * (ymin + ymax)
+    n_far = int(2 * far_half / far_res)
+    far = textures.paving(n_far, n_far, far_res, rng)
+    far = cv2.GaussianBlur(far, (0, 0), 1.0)
     return World(tex, np.array([xmin, ymin], float), float(res), light_dir=light,
-                 skyline=sky, skyline_top=top)
+                 skyline=sky, skyline_top=top, far_tex=far,
+                 far_origin=np.array([cx - far_half, cy - far_half]), far_res=far_res)
 
 
 def _ray_planes(camera: Camera) -> np.ndarray:
@@ -238,6 +250,16 @@ def _sky(world: World, M: np.ndarray, H: int, W: int, step: int = 4) -> np.ndarr
     return cv2.resize(col, (W, H), interpolation=cv2.INTER_LINEAR)[:H, :W]
 
 
+def _haze_image(world: World, H: int, W: int) -> np.ndarray:
+    """A constant (H, W, 3) uint8 image of the haze colour (cached on the world)."""
+    cache = world.__dict__.setdefault("_haze_cache", {})
+    if (H, W) not in cache:
+        img = np.empty((H, W, 3), np.uint8)
+        img[:] = np.clip(world.haze, 0, 255).astype(np.uint8)
+        cache[(H, W)] = img
+    return cache[(H, W)]
+
+
 def render_world(world: World, camera: Camera, with_distractors: bool = True
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Render the static world.
@@ -262,15 +284,22 @@ def render_world(world: World, camera: Camera, with_distractors: bool = True
 
     color = _sky(world, M, H, W)
     # ground: one perspective warp of the texture, hazed with distance
+    # (the coarse far texture first, then the fine one over it where it exists: BORDER_TRANSPARENT)
+    Hc = camera.ground_homography()
     S = np.array([[world.res, 0, world.origin[0]], [0, world.res, world.origin[1]], [0, 0, 1.0]])
-    Hg = camera.ground_homography() @ S
-    g = cv2.warpPerspective(world.ground_tex, Hg, (W, H), flags=cv2.INTER_LINEAR,
-                            borderMode=cv2.BORDER_REFLECT)
-    fw = 1.0 - np.exp(-np.minimum(depth, 1e4) * np.float32(1.0 / world.fog))
-    haze = np.empty_like(g)
-    haze[:] = np.clip(world.haze, 0, 255).astype(np.uint8)
-    g = cv2.blendLinear(g, haze, (1.0 - fw).astype(np.float32), fw.astype(np.float32))
-    np.copyto(color, g, where=down[..., None])
+    if world.far_tex is not None:
+        Sf = np.array([[world.far_res, 0, world.far_origin[0]], [0, world.far_res, world.far_origin[1]],
+                       [0, 0, 1.0]])
+        g = cv2.warpPerspective(world.far_tex, Hc @ Sf, (W, H), flags=cv2.INTER_LINEAR,
+                                borderMode=cv2.BORDER_REPLICATE)
+        cv2.warpPerspective(world.ground_tex, Hc @ S, (W, H), dst=g, flags=cv2.INTER_LINEAR,
+                            borderMode=cv2.BORDER_TRANSPARENT)
+    else:
+        g = cv2.warpPerspective(world.ground_tex, Hc @ S, (W, H), flags=cv2.INTER_LINEAR,
+                                borderMode=cv2.BORDER_REFLECT)
+    near_w = np.exp(-np.minimum(depth, 1e4) * np.float32(1.0 / world.fog))
+    g = cv2.blendLinear(g, _haze_image(world, H, W), near_w, 1.0 - near_w)
+    cv2.copyTo(g, down.view(np.uint8), color)
 
     ground = down.copy()
     for i in _visible_faces(world, camera):
@@ -353,9 +382,12 @@ def _draw_face(f: Face, camera: Camera, color: np.ndarray, depth: np.ndarray, gr
                     borderMode=cv2.BORDER_REFLECT)
     shade = 0.55 + 0.5 * max(0.0, float(np.dot(f.normal, light)))
     pix = cv2.convertScaleAbs(pix, alpha=shade)
-    np.copyto(color[v0:v1, u0:u1], pix, where=m[..., None])
-    dreg[m] = zf[m]
-    ground[v0:v1, u0:u1][m] = False
+    mu8 = m.view(np.uint8)
+    creg = color[v0:v1, u0:u1]
+    cv2.copyTo(pix, mu8, creg)
+    cv2.copyTo(zf, mu8, dreg)
+    greg = ground[v0:v1, u0:u1]
+    np.logical_and(greg, ~m, out=greg)
 
 
 def lighting_drift(n: int, strength: float, rng: np.random.Generator, correlation: float = 25.0
