@@ -6,7 +6,7 @@ from typing import Sequence
 import cv2
 import numpy as np
 
-__all__ = ["pick_frames", "contact_sheet"]
+__all__ = ["pick_frames", "contact_sheet", "person_crops"]
 
 
 def pick_frames(n_frames: int, n: int, valid: np.ndarray | None = None) -> np.ndarray:
@@ -60,3 +60,42 @@ def contact_sheet(images: np.ndarray, indices: Sequence[int], cols: int = 6, thu
         y, x = r * (th + gap), c * (tw + gap)
         sheet[y:y + th, x:x + tw] = thumb
     return sheet
+
+
+def person_crops(images: np.ndarray, uv: np.ndarray, size: tuple[int, int] = (160, 120),
+                 margin: float = 0.25) -> np.ndarray:
+    """Crop each image around a projected person and resize the crops to one size.
+
+    Parameters
+    ----------
+    images : ndarray of shape (N, H, W, 3) uint8
+    uv : ndarray of shape (N, J, 2)
+        Projected markers (pixels) of the person in each image; non-finite ones are ignored.
+    size : (height, width)
+        Size of every crop, pixels; the crop box has this aspect ratio.
+    margin : float
+        Extra height added above and below the person, fraction of the person's height.
+
+    Returns
+    -------
+    ndarray of shape (N, height, width, 3) uint8
+        Crops (areas outside the image are black). An image without any finite marker is resized whole.
+    """
+    h_out, w_out = size
+    N, H, W = images.shape[:3]
+    out = np.zeros((N, h_out, w_out, 3), np.uint8)
+    for i in range(N):
+        p = uv[i][np.isfinite(uv[i]).all(axis=1)]
+        if len(p) == 0:
+            out[i] = cv2.resize(images[i], (w_out, h_out), interpolation=cv2.INTER_AREA)
+            continue
+        (u0, v0), (u1, v1) = p.min(0), p.max(0)
+        bh = max(v1 - v0, 8.0) * (1 + 2 * margin)
+        bw = max(bh * w_out / h_out, (u1 - u0) * 1.2)
+        bh = bw * h_out / w_out
+        cu, cv = 0.5 * (u0 + u1), 0.5 * (v0 + v1)
+        s = w_out / bw
+        A = np.array([[s, 0, w_out / 2 - s * cu], [0, s, h_out / 2 - s * cv]])
+        out[i] = cv2.warpAffine(images[i], A, (w_out, h_out), flags=cv2.INTER_AREA,
+                                borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0))
+    return out

@@ -6,9 +6,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from keypose_flow.engine.stage import Stage, param
-from keypose_flow.export.contact import contact_sheet, pick_frames
+from keypose_flow.export.contact import contact_sheet, person_crops, pick_frames
 from keypose_flow.export.images import encode_png
 from keypose_flow.export.overlay import overlay_frames
+from keypose_flow.export.skeleton import project_points
 
 from ._common import file_artefact, frame_cameras, marker_names, write_file
 
@@ -24,6 +25,7 @@ class Params:
     thumb_width: int = param(160, "thumbnail width, pixels")
     camera: str = param("registration", "cameras used to reproject", choices=("registration", "groundtruth"))
     draw_groundtruth: bool = param(False, "also draw the true skeleton (grey)")
+    crop: bool = param(False, "crop every thumbnail around the reprojected person (same size for all)")
 
 
 class ContactSheetExport(Stage):
@@ -57,6 +59,10 @@ class ContactSheetExport(Stage):
         ov = overlay_frames(np.asarray(scene["frames"])[idx], np.asarray(poses["markers"], float)[idx],
                             Ki, R[idx], t[idx], marker_names(scene), valid=valid[idx], gt_markers=gtm,
                             label=False)
+        if params.crop:
+            uv = project_points(Ki, R[idx], t[idx], np.asarray(poses["markers"], float)[idx])[0]
+            tw = params.thumb_width
+            ov = person_crops(ov, uv, size=(int(round(tw * 4 / 3)), tw))
         sheet = contact_sheet(ov, np.arange(len(idx)), cols=params.cols, thumb_width=params.thumb_width,
                               labels=[f"t={i}" for i in idx])
         png = encode_png(sheet)

@@ -112,3 +112,15 @@ def test_pose_table_csv_json_roundtrip():
     assert cols2 == cols and np.allclose(rows2, rows, atol=1e-6)
     j = json.loads(to_json(cols, rows, {"fps": 25.0}))
     assert j["frames"][0]["valid"] is False and j["frames"][2]["lankle_z_m"] == pytest.approx(0.08)
+
+
+def test_person_crops_centre_the_person():
+    from keypose_flow.export.contact import person_crops
+    img = np.zeros((2, 100, 200, 3), np.uint8)
+    img[:, 40:60, 150:160] = 255  # a white "person" 20 px tall at u 150-160
+    uv = np.array([[[150, 40], [160, 60]], [[np.nan, np.nan], [np.nan, np.nan]]], float)
+    c = person_crops(img, uv, size=(40, 30), margin=0.25)
+    assert c.shape == (2, 40, 30, 3)
+    ink = np.nonzero(c[0, :, :, 0] > 128)
+    assert abs(ink[0].mean() - 19.5) < 2 and abs(ink[1].mean() - 14.5) < 2
+    assert c[1].shape == (40, 30, 3)  # no marker: the whole image, resized

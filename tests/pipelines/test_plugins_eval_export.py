@@ -84,6 +84,9 @@ def test_export_stages_write_and_keep_bytes(scene, poses, tmp_path):
     assert decode_mp4(v["bytes"]).shape == (T, H, W, 3)
     s = ContactSheetExport().run({"scene": scene, "poses": poses, "registration": reg},
                                  ContactSheetExport.Params(n_frames=4, cols=2, thumb_width=80), ctx)["image"]
+    c = ContactSheetExport().run({"scene": scene, "poses": poses, "registration": reg},
+                                 ContactSheetExport.Params(n_frames=3, cols=3, thumb_width=30, crop=True), ctx)["image"]
+    assert decode_png(c["bytes"]).shape == (40, 3 * 30 + 4, 3)
     assert s["path"] == "" and decode_png(s["bytes"]).shape == (2 * 60 + 2, 2 * 80 + 2, 3)
     sv = SideViewExport().run({"scene": scene, "poses": poses},
                               SideViewExport.Params(out_dir=str(tmp_path), size=64, strip_frames=3), ctx)

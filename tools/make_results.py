@@ -1,0 +1,474 @@
+"""Regenerate docs/results.md (tables and pictures) by one command.
+
+    python tools/make_results.py                  # everything (about an hour on 2 cores, cold cache)
+    python tools/make_results.py --only accuracy timing   # some sections; the others keep their numbers
+    python tools/make_results.py --quick          # short scenes, one seed: a smoke run of the tool
+
+Sections (each stores its numbers in ``<cache>/results/<section>.json``, so a section can be rerun
+alone and the page is always composed from the latest numbers of every section):
+
+- ``accuracy``: walking_eval.yaml on 07_03 (circle) and 05_01 (straight), golf_eval.yaml on 64_08-64_10,
+  seeds 0, 1, 2: mean and standard deviation over seeds of the evaluate stage's metrics; pictures of
+  the first seed (trajectory, contact sheet, side view).
+- ``experiments``: every ``pipelines/experiments/*.yaml`` through ``keypose-flow sweep``'s engine
+  (tables as the sweep prints them, plus a mean over seeds per variant).
+- ``timing``: walking.yaml (200 frames, 320x240) cold in a fresh cache, rerun from the cache, and
+  ``--from refine``, each timed as a ``keypose-flow run`` subprocess; per-stage seconds.
+- ``real``: golf_real.yaml on the real clip; its contact sheet and overlay video go to docs/figures/.
+
+The hand-written "Status" of docs/results.md (between ``<!-- status:begin -->`` and
+``<!-- status:end -->``) is kept as it is.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+FIG = DOCS / "figures"
+PIPES = ROOT / "pipelines"  # --pipelines changes it (e.g. to try the tool on stand-in pipelines)
+SECTIONS = ("accuracy", "experiments", "timing", "real")
+
+WALK_SCENES = [("07_03 circle", {"scene.trial": "07_03", "scene.path": "circle"}),
+               ("05_01 straight", {"scene.trial": "05_01", "scene.path": "straight"})]
+GOLF_SCENES = [(t, {"scene.trial": t}) for t in ("64_08", "64_09", "64_10")]
+SEEDS = (0, 1, 2)
+TARGETS = {"walking": {"mpjpe_mm": 120.0, "root_dx_cm_mean": 10.0, "root_dy_cm_mean": 10.0,
+                       "heading_deg_mean": 5.0},
+           "golf": {"mpjpe_mm": 100.0}}
+SHOWN = ["mpjpe_mm", "mpjpe_rel_mm", "root_dx_cm_mean", "root_dx_cm_std", "root_dy_cm_mean", "root_dy_cm_std",
+         "heading_deg_mean", "heading_deg_std", "track_precision", "track_recall", "hyp_recall", "coverage"]
+
+log = logging.getLogger("make_results")
+
+
+# ----------------------------------------------------------------------------------------------- helpers
+def _json_default(o):
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    return str(o)
+
+
+def save_section(cache: Path, name: str, data: dict) -> None:
+    d = cache / "results"
+    d.mkdir(parents=True, exist_ok=True)
+    (d / f"{name}.json").write_text(json.dumps(data, indent=1, default=_json_default))
+
+
+def load_section(cache: Path, name: str) -> dict | None:
+    p = cache / "results" / f"{name}.json"
+    return json.loads(p.read_text()) if p.is_file() else None
+
+
+def _stage_seconds(res) -> dict[str, float]:
+    return {sid: float(r.seconds) for sid, r in res.records.items()}
+
+
+def _run(pipeline: Path, sets: dict, cache: Path):
+    from keypose_flow.engine.runner import run_pipeline
+    t0 = time.perf_counter()
+    res = run_pipeline(str(pipeline), sets=sets, cache_dir=cache)
+    wall = time.perf_counter() - t0
+    if not res.ok:
+        rec = res.records[res.failed]
+        log.error("%s %s: stage %s (%s) failed: %s", pipeline.name, sets, rec.id, rec.plugin, rec.error)
+    return res, wall
+
+
+def _fmt(x, nd=1):
+    if x is None:
+        return "—"
+    if isinstance(x, float):
+        if not np.isfinite(x):
+            return "nan"
+        return f"{x:.{nd}f}"
+    return str(x)
+
+
+def _mean_std(vals):
+    v = np.array([x for x in vals if x is not None and np.isfinite(x)], float)
+    if len(v) == 0:
+        return None, None
+    return float(v.mean()), float(v.std())
+
+
+def _bytes(art: dict) -> bytes:
+    return np.asarray(art["bytes"], np.uint8).tobytes()
+
+
+# ------------------------------------------------------------------------------------------ accuracy
+def _pictures(res, tag: str) -> dict[str, str]:
+    """Contact sheet, side view and trajectory of one run into docs/figures/results_<tag>_*.png."""
+    from keypose_flow.export.contact import contact_sheet, person_crops, pick_frames
+    from keypose_flow.export.images import encode_png
+    from keypose_flow.export.overlay import overlay_frames
+    from keypose_flow.export.sideview import filmstrip, sideview_frames
+    from keypose_flow.export.skeleton import camera_from_ground_homography, project_points
+
+    out = {}
+    FIG.mkdir(parents=True, exist_ok=True)
+    scene = res.artefact("scene")
+    poses = res.artefact("refine")
+    reg = res.artefact("registration")
+    gt = scene.get("groundtruth") or {}
+    names = [str(n) for n in np.asarray(gt["marker_names"]).astype(str)]
+    valid = np.asarray(poses["valid"], bool)
+    idx = pick_frames(len(valid), 8, valid)
+    R, t = camera_from_ground_homography(np.asarray(scene["K"], float), np.asarray(reg["H_ground"], float)[idx])
+    ov = overlay_frames(np.asarray(scene["frames"])[idx], np.asarray(poses["markers"])[idx], scene["K"], R, t,
+                        names, valid=valid[idx], gt_markers=np.asarray(gt["markers"])[idx], label=False)
+    uv = project_points(scene["K"], R, t, np.asarray(gt["markers"])[idx])[0]
+    crops = person_crops(ov, uv, size=(160, 120))
+    p = FIG / f"results_{tag}_contact.png"
+    p.write_bytes(encode_png(contact_sheet(crops, range(len(idx)), cols=8, thumb_width=120,
+                                           labels=[f"t={i}" for i in idx])))
+    out["contact"] = p.name
+    sv = sideview_frames(np.asarray(poses["markers"]), names, np.asarray(poses["root_pos"])[:, :2], valid=valid,
+                         heading=np.asarray(poses["heading"]), gt_markers=np.asarray(gt["markers"]),
+                         size=(160, 120))
+    p = FIG / f"results_{tag}_sideview.png"
+    p.write_bytes(encode_png(filmstrip(sv, idx)))
+    out["sideview"] = p.name
+    if "trajectory" in res.records:
+        p = FIG / f"results_{tag}_trajectory.png"
+        p.write_bytes(_bytes(res.artefact("trajectory", "image")))
+        out["trajectory"] = p.name
+    return out
+
+
+def section_accuracy(cache: Path, quick: bool) -> dict:
+    seeds = SEEDS[:1] if quick else SEEDS
+    extra = {"scene.n_frames": 80} if quick else {}
+    rows = []
+    for activity, pipe, scenes in (("walking", PIPES / "walking_eval.yaml", WALK_SCENES),
+                                   ("golf", PIPES / "golf_eval.yaml", GOLF_SCENES)):
+        for label, sets in scenes:
+            for seed in seeds:
+                s = {**sets, **extra, "scene.seed": seed}
+                res, wall = _run(pipe, s, cache)
+                row = {"activity": activity, "scene": label, "seed": seed, "ok": bool(res.ok), "wall_s": wall,
+                       "stage_seconds": _stage_seconds(res)}
+                if res.ok:
+                    row["metrics"] = res.artefact("evaluate")["metrics"]
+                    if seed == seeds[0]:
+                        tag = f"{activity}_{label.replace(' ', '_')}"
+                        try:
+                            row["figures"] = _pictures(res, tag)
+                        except Exception as e:  # a picture must not lose the numbers
+                            log.exception("pictures of %s failed: %s", tag, e)
+                else:
+                    rec = res.records[res.failed]
+                    row["error"] = f"{rec.id} ({rec.plugin}): {rec.error}"
+                rows.append(row)
+                log.info("%s %s seed %d: %s", activity, label, seed,
+                         {k: round(v, 1) for k, v in row.get("metrics", {}).items() if k in SHOWN[:7]})
+    return {"rows": rows, "quick": quick}
+
+
+def _accuracy_md(data: dict) -> list[str]:
+    rows = data["rows"]
+    L = []
+    groups: dict[tuple, list] = {}
+    for r in rows:
+        groups.setdefault((r["activity"], r["scene"]), []).append(r)
+    cols = ["mpjpe_mm", "mpjpe_rel_mm", "root_dx_cm_mean", "root_dy_cm_mean", "heading_deg_mean",
+            "track_precision", "track_recall", "coverage"]
+    head = ["activity", "scene", "seeds ok", "MPJPE mm", "rel. MPJPE mm", "|ΔX| cm", "|ΔY| cm", "heading °",
+            "track P", "track R", "coverage"]
+    L += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    per_act: dict[str, dict[str, list]] = {}
+    for (act, scene), rs in groups.items():
+        ok = [r for r in rs if r.get("metrics")]
+        cells = [act, scene, f"{len(ok)}/{len(rs)}"]
+        for c in cols:
+            m, s = _mean_std([r["metrics"].get(c) for r in ok])
+            nd = 2 if c in ("track_precision", "track_recall", "coverage") else 1
+            cells.append("—" if m is None else f"{m:.{nd}f} ± {s:.{nd}f}")
+            per_act.setdefault(act, {}).setdefault(c, []).extend(r["metrics"].get(c) for r in ok)
+        L.append("| " + " | ".join(cells) + " |")
+    L.append("")
+    L.append("Mean ± standard deviation over seeds (the std inside each run, over frames, is in the per-run "
+             "table below). Pose metrics cover the frames between the first and last retained detection "
+             "(`coverage`).")
+    L.append("")
+    L.append("**Against the targets** (mean over every scene and seed of the activity):")
+    L.append("")
+    for act, tg in TARGETS.items():
+        for k, lim in tg.items():
+            m, _ = _mean_std(per_act.get(act, {}).get(k, []))
+            verdict = "not measured" if m is None else ("met" if m <= lim else "**not met**")
+            L.append(f"- {act} {k}: {_fmt(m)} (target ≤ {lim:g}) — {verdict}")
+    L.append("")
+    fails = [r for r in rows if not r.get("metrics")]
+    if fails:
+        L.append("Failed runs:")
+        L.append("")
+        for r in fails:
+            L.append(f"- {r['activity']} {r['scene']} seed {r['seed']}: {r.get('error', '')[:300]}")
+        L.append("")
+    L.append("<details><summary>Per run</summary>")
+    L.append("")
+    h = ["activity", "scene", "seed"] + SHOWN + ["wall s"]
+    L += ["| " + " | ".join(h) + " |", "|" + "---|" * len(h)]
+    for r in rows:
+        m = r.get("metrics", {})
+        L.append("| " + " | ".join([r["activity"], r["scene"], str(r["seed"])]
+                                   + [_fmt(m.get(k), 2 if "precision" in k or "recall" in k or k == "coverage"
+                                           else 1) for k in SHOWN] + [_fmt(r["wall_s"])]) + " |")
+    L += ["", "</details>", ""]
+    figs = [(r["activity"], r["scene"], r["figures"]) for r in rows if r.get("figures")]
+    for act, scene, f in figs:
+        L.append(f"**{act} {scene}, seed 0**: reprojected estimate (colour: left green, right red) and "
+                 "ground truth (grey); side view; ground-plane trajectory with headings and speed (Fig. 18).")
+        L.append("")
+        for k in ("contact", "sideview", "trajectory"):
+            if k in f:
+                L.append(f"![{act} {scene} {k}](figures/{f[k]})")
+        L.append("")
+    return L
+
+
+# --------------------------------------------------------------------------------------- experiments
+def section_experiments(cache: Path, quick: bool, names: list[str] | None = None) -> dict:
+    from keypose_flow.engine.sweep import load_experiment, markdown_table, run_sweep
+
+    out = {}
+    for p in sorted((PIPES / "experiments").glob("*.yaml")):
+        if names and p.stem not in names:
+            continue
+        exp = load_experiment(p)
+        if quick:
+            exp.variants = [v for v in exp.variants if v.settings.get("scene.seed", 0) == 0]
+            for v in exp.variants:
+                v.sets = {**dict(v.sets), "scene.n_frames": 80} if isinstance(v.sets, dict) else \
+                    list(v.sets) + ["scene.n_frames=80"]
+        t0 = time.perf_counter()
+        res = run_sweep(exp, cache_dir=cache, jobs=1)
+        out[p.stem] = {"table": markdown_table(res), "rows": res.rows, "metrics": res.metric_columns,
+                       "settings": res.setting_columns, "seconds": time.perf_counter() - t0}
+        log.info("experiment %s: %d variants in %.0f s", p.stem, len(res.rows), out[p.stem]["seconds"])
+    return out
+
+
+def _strip_seed(label: str) -> str:
+    """``"lam_on[scene.seed=1]"`` -> ``"lam_on"``; other grid settings stay in the label."""
+    base, _, rest = label.partition("[")
+    parts = [p for p in rest.rstrip("]").split(", ") if p and not p.startswith("scene.seed=")]
+    return base + (f"[{', '.join(parts)}]" if parts else "")
+
+
+def _variant_means(e: dict) -> dict[str, dict[str, float]]:
+    """Mean of every metric per variant (over the seeds of the grid)."""
+    by: dict[str, dict[str, list]] = {}
+    for r in e["rows"]:
+        if r.get("status") != "ok":
+            continue
+        for k in e["metrics"]:
+            if isinstance(r.get(k), (int, float)):
+                by.setdefault(_strip_seed(r["variant"]), {}).setdefault(k, []).append(r[k])
+    return {v: {k: float(np.mean(x)) for k, x in d.items()} for v, d in by.items()}
+
+
+def _experiments_md(data: dict) -> list[str]:
+    L = []
+    for name, e in data.items():
+        L += [f"### {name}", "", f"`keypose-flow sweep pipelines/experiments/{name}.yaml` "
+              f"({e['seconds']:.0f} s)", ""]
+        L += e["table"]
+        means = _variant_means(e)
+        if means and any(r.get("scene.seed") is not None for r in e["rows"]):
+            L += ["", "Mean over seeds:", ""]
+            ks = e["metrics"]
+            L += ["| variant | " + " | ".join(k.split("/")[-1] for k in ks) + " |", "|" + "---|" * (len(ks) + 1)]
+            for v, d in means.items():
+                L.append(f"| {v} | " + " | ".join(_fmt(d.get(k), 2) for k in ks) + " |")
+        L.append("")
+    return L
+
+
+# -------------------------------------------------------------------------------------------- timing
+def _cli_run(args: list[str], cwd: Path) -> tuple[float, str, int]:
+    t0 = time.perf_counter()
+    p = subprocess.run([sys.executable, "-m", "keypose_flow.cli", "run", *args], cwd=cwd, capture_output=True,
+                       text=True)
+    return time.perf_counter() - t0, p.stdout + p.stderr, p.returncode
+
+
+def _manifest_seconds(path: Path) -> dict[str, dict]:
+    m = json.loads(path.read_text())
+    return {sid: {"plugin": s["plugin"], "status": s["status"], "seconds": s["seconds"]}
+            for sid, s in m["stages"].items()}
+
+
+def section_timing(cache: Path, quick: bool) -> dict:
+    pipe = PIPES / "walking.yaml"
+    extra = ["--set", "scene.n_frames=60"] if quick else []
+    import yaml
+    order = list((yaml.safe_load(pipe.read_text()) or {}).get("stages", {}))
+    out = {"pipeline": os.path.relpath(pipe, ROOT), "frames": 60 if quick else 200, "cpus": os.cpu_count(),
+           "order": order}
+    with tempfile.TemporaryDirectory(prefix="kf-timing-") as tmp:
+        c = Path(tmp) / "cache"
+        for label, more in (("cold", []), ("cached", []), ("from_refine", ["--from", "refine"])):
+            man = Path(tmp) / f"{label}.json"
+            wall, text, rc = _cli_run([str(pipe), "--cache", str(c), "--manifest", str(man), *extra, *more], ROOT)
+            out[label] = {"wall_s": wall, "rc": rc}
+            if man.is_file():
+                out[label]["stages"] = _manifest_seconds(man)
+            if rc != 0:
+                out[label]["error"] = text[-2000:]
+            log.info("timing %s: %.1f s (rc %d)", label, wall, rc)
+    return out
+
+
+def _timing_md(d: dict) -> list[str]:
+    L = [f"`{d['pipeline']}`, {d['frames']} frames at 320×240, {d['cpus']} CPUs visible (shared with other "
+         "jobs while measured), each a `keypose-flow run` subprocess (interpreter start-up included):", ""]
+    targets = {"cold": 120.0, "cached": 2.0, "from_refine": 60.0}
+    L += ["| run | wall s | target s | |", "|---|---|---|---|"]
+    for k, lim in targets.items():
+        if k in d:
+            w = d[k]["wall_s"]
+            ok = d[k]["rc"] == 0 and w <= lim
+            L.append(f"| {k} | {w:.1f} | ≤ {lim:g} | {'met' if ok else '**not met**'}"
+                     f"{'' if d[k]['rc'] == 0 else ' (failed)'} |")
+    L.append("")
+    if "cold" in d and "stages" in d["cold"]:
+        L += ["Per stage (cold run):", "", "| stage | plugin | seconds | s/frame |", "|---|---|---|---|"]
+        stages = d["cold"]["stages"]
+        order = [s for s in d.get("order", []) if s in stages] + [s for s in stages if s not in d.get("order", [])]
+        for sid in order:
+            s = stages[sid]
+            L.append(f"| {sid} | {s['plugin']} | {s['seconds']:.2f} | {s['seconds'] / d['frames']:.3f} |")
+        tot = sum(s["seconds"] for s in stages.values())
+        L.append(f"| **total** | | {tot:.2f} | {tot / d['frames']:.3f} |")
+        L.append("")
+    for k in ("cold", "cached", "from_refine"):
+        if k in d and d[k].get("error"):
+            L += [f"{k} failed:", "", "```", d[k]["error"][-1200:], "```", ""]
+    return L
+
+
+# ---------------------------------------------------------------------------------------------- real
+def section_real(cache: Path, quick: bool) -> dict:
+    from keypose_flow.export.images import decode_mp4, encode_mp4
+
+    pipe = PIPES / "golf_real.yaml"
+    res, wall = _run(pipe, {}, cache)
+    out = {"ok": bool(res.ok), "wall_s": wall, "stage_seconds": _stage_seconds(res)}
+    if not res.ok:
+        rec = res.records[res.failed]
+        out["error"] = f"{rec.id} ({rec.plugin}): {rec.error}"
+        return out
+    FIG.mkdir(parents=True, exist_ok=True)
+    (FIG / "results_golf_real_contact.png").write_bytes(_bytes(res.artefact("contact_sheet")))
+    # the overlay at half size keeps docs/ small (the full-size one is in out/golf_real/)
+    frames = decode_mp4(_bytes(res.artefact("overlay")))
+    import cv2
+    small = np.stack([cv2.resize(f, (f.shape[1] // 2, f.shape[0] // 2), interpolation=cv2.INTER_AREA)
+                      for f in frames]) if frames.shape[1] > 300 else frames
+    (FIG / "results_golf_real_overlay.mp4").write_bytes(encode_mp4(small, float(res.artefact("scene")["fps"])))
+    tr = res.artefact("link")
+    out["track_frames"] = np.asarray(tr["frame"]).tolist()
+    hyp = res.artefact("detect")
+    out["key_names"] = np.asarray(hyp["key_names"]).astype(str).tolist()
+    out["track_keys"] = np.asarray(tr["key"]).tolist()
+    return out
+
+
+def _real_md(d: dict) -> list[str]:
+    L = ["`keypose-flow run pipelines/golf_real.yaml` on ../shared/videos/golfdb_swing.mp4 (GolfDB "
+         "test_video.mp4, McNally et al. 2019, CC BY-NC 4.0), camera from examples/golfdb_swing/camera.yaml.", ""]
+    if not d.get("ok"):
+        return L + [f"**Failed**: {d.get('error', '')[:600]}", ""]
+    names = d.get("key_names", [])
+    keys = [names[k] if 0 <= k < len(names) else str(k) for k in d.get("track_keys", [])]
+    L += [f"Run time {d['wall_s']:.0f} s. Retained key poses: "
+          + ", ".join(f"{k} at frame {f}" for k, f in zip(keys, d.get("track_frames", []))), "",
+          "![golf real contact sheet](figures/results_golf_real_contact.png)", "",
+          "Overlay video: [figures/results_golf_real_overlay.mp4](figures/results_golf_real_overlay.mp4)", ""]
+    return L
+
+
+# --------------------------------------------------------------------------------------------- page
+def compose(cache: Path) -> str:
+    old = (DOCS / "results.md").read_text() if (DOCS / "results.md").is_file() else ""
+    status = ""
+    if "<!-- status:begin -->" in old and "<!-- status:end -->" in old:
+        status = old.split("<!-- status:begin -->", 1)[1].split("<!-- status:end -->", 1)[0].strip("\n")
+    L = ["# Results", "",
+         "Regenerated by `python tools/make_results.py` (sections: `--only accuracy experiments timing real`).",
+         "Every number below comes from the pipelines in `pipelines/`; the scenes are synthetic (DESIGN.md's",
+         "\"no inverse crime\" world: other body proportions, textured clothing, clutter, distractors, noise,",
+         "blur, JPEG, a moving camera) and driven by the held-out CMU `test` trials, except the real golf clip.",
+         "", "## Status", "", "<!-- status:begin -->", status, "<!-- status:end -->", ""]
+    paper = ["The paper's anchors: 158 mm mean 3-D joint error on HumanEva-II S4 (real video, monocular); "
+             "Table I (circle walk, moving camera) X 11.8 cm, Y 14.9 cm, heading 6.2° with orientation linked "
+             "to motion, 12.0 cm / 16.8 cm / 11.7° without. Ours are on synthetic scenes, so they are not a like-"
+             "for-like comparison: the detector and refiner see cleaner silhouettes and exact intrinsics.", ""]
+    for name, title, fn in (("accuracy", "Accuracy on the evaluation scenes", _accuracy_md),
+                            ("experiments", "Experiments (the paper's ablations)", _experiments_md),
+                            ("timing", "Time", _timing_md),
+                            ("real", "The real golf clip", _real_md)):
+        d = load_section(cache, name)
+        L += [f"## {title}", ""]
+        if name == "accuracy":
+            L += paper
+        if d is None:
+            L += ["*(not run yet: `python tools/make_results.py --only " + name + "`)*", ""]
+            continue
+        if d.get("quick"):
+            L += ["*(quick mode: short scenes, one seed — not the reported protocol)*", ""]
+        L += fn(d)
+    return "\n".join(L) + "\n"
+
+
+def main(argv=None) -> int:
+    global PIPES, DOCS, FIG
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--only", nargs="*", choices=SECTIONS, default=list(SECTIONS))
+    ap.add_argument("--experiments", nargs="*", help="only these experiment names (file stems)")
+    ap.add_argument("--cache", default=str(ROOT / "cache"), help="engine cache (shared by every run)")
+    ap.add_argument("--quick", action="store_true", help="short scenes and one seed (smoke run)")
+    ap.add_argument("--pipelines", default=str(PIPES), help="folder of the pipelines and experiments/")
+    ap.add_argument("--docs", default=str(DOCS), help="where results.md and figures/ are written")
+    ap.add_argument("--compose-only", action="store_true", help="rewrite docs/results.md from stored numbers")
+    a = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    cache = Path(a.cache).resolve()
+    PIPES, DOCS = Path(a.pipelines).resolve(), Path(a.docs).resolve()
+    FIG = DOCS / "figures"
+    os.chdir(ROOT)  # pipelines resolve out/ and ../shared from the repository root
+    if not a.compose_only:
+        for s in a.only:
+            t0 = time.perf_counter()
+            if s == "experiments":
+                data = section_experiments(cache, a.quick, a.experiments)
+                old = load_section(cache, s) or {}
+                data = {**old, **data} if a.experiments else data
+            else:
+                data = {"accuracy": section_accuracy, "timing": section_timing, "real": section_real}[s](cache, a.quick)
+            if isinstance(data, dict):
+                data.setdefault("quick", a.quick) if s != "experiments" else None
+            save_section(cache, s, data)
+            log.info("section %s done in %.0f s", s, time.perf_counter() - t0)
+    (DOCS / "results.md").write_text(compose(cache))
+    log.info("wrote %s", DOCS / "results.md")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
