@@ -1,6 +1,8 @@
 """Content digests: canonical JSON, arrays, whole artefacts, and user files (memoised on stat).
 
-Every digest is a hex BLAKE2b (32 bytes). Array digests see the dtype, the shape and the C-order bytes
+Every digest is a hex SHA-256 (hardware-accelerated on CPUs with SHA extensions, where it is about
+twice as fast as BLAKE2b; see ``benchmarks/engine.py``). Array digests see the dtype, the shape and
+the C-order bytes
 (so a transposed copy or a Fortran-ordered array with equal values gets the same digest, while a change
 of dtype, shape or any bit of any value gives a different one). String arrays are digested by their
 UTF-8 elements (not numpy's fixed item width), so they keep their digest through an HDF5 round trip.
@@ -27,7 +29,7 @@ class ArtefactError(TypeError):
 
 
 def _new() -> "hashlib._Hash":
-    return hashlib.blake2b(digest_size=32)
+    return hashlib.sha256()
 
 
 def _json_default(obj: Any) -> Any:
@@ -53,7 +55,7 @@ def canonical_json(obj: Any) -> str:
 
 
 def digest_bytes(data: bytes | memoryview) -> str:
-    """BLAKE2b-256 of a byte buffer, hex."""
+    """SHA-256 of a byte buffer, hex."""
     h = _new()
     h.update(data)
     return h.hexdigest()

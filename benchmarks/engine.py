@@ -1,0 +1,164 @@
+"""Engine overhead and array-digest throughput, with baselines in the same run.
+
+Usage: ``python benchmarks/engine.py [--repeats N] [--mb MB]``
+
+1. A 12-stage toy pipeline is run once (cold), then fully cached: the wall time of
+   ``keypose-flow run`` minus that of ``python -c pass`` (interpreter start-up) and minus
+   ``python -c "import numpy"`` (the numeric stack every stage module imports), plus the in-process
+   time of ``run_pipeline`` on a warm interpreter. Target: < 0.3 s beyond interpreter start-up.
+2. Array digest throughput on one core for a float64 array of ``--mb`` megabytes: the engine's
+   ``digest_array`` (SHA-256 over the buffer), ``hashlib.blake2b`` and ``md5`` over the buffer, and the naive
+   ``np.save`` to memory + sha256. Target: >= 0.5 GB/s.
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import io
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+PLUGIN = textwrap.dedent('''
+    """Benchmark stages: a source and a chain of scalers (tiny arrays: the run is all overhead)."""
+    from dataclasses import dataclass
+
+    import numpy as np
+
+    from keypose_flow.engine.stage import Stage, param
+
+
+    @dataclass
+    class SrcParams:
+        n: int = param(1000, "values")
+
+
+    class Src(Stage):
+        kind, name, version = "bench", "source", "1"
+        Params = SrcParams
+        outputs = {"data": "values (n,)"}
+
+        def run(self, inputs, params, ctx):
+            return {"data": {"values": np.arange(params.n, dtype=float)}}
+
+
+    @dataclass
+    class StepParams:
+        gain: float = param(1.0, "multiplier")
+
+
+    class Step(Stage):
+        kind, name, version = "bench", "step", "1"
+        Params = StepParams
+        inputs = {"x": "values"}
+        outputs = {"y": "values"}
+
+        def run(self, inputs, params, ctx):
+            return {"y": {"values": inputs["x"]["values"] * params.gain}}
+''')
+
+
+def _wall(cmd: list[str], repeats: int, env: dict) -> list[float]:
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def overhead(repeats: int) -> None:
+    from keypose_flow.engine.runner import run_pipeline
+
+    tmp = Path(tempfile.mkdtemp(prefix="kf-bench-"))
+    (tmp / "bench_stages.py").write_text(PLUGIN)
+    stages = {"s0": {"uses": "bench/source"}}
+    for i in range(1, 12):
+        stages[f"s{i}"] = {"uses": "bench/step", "inputs": {"x": f"s{i - 1}"}, "params": {"gain": 1.0 + i}}
+    p = tmp / "bench12.yaml"
+    p.write_text(yaml.safe_dump({"name": "bench12", "plugin_paths": ["bench_stages.py"], "stages": stages}))
+    cache = tmp / "cache"
+    env = dict(os.environ)
+    exe = str(Path(sys.executable).with_name("keypose-flow"))
+    cmd = [exe] if Path(exe).exists() else [sys.executable, "-m", "keypose_flow.cli"]
+    cold = _wall(cmd + ["run", str(p), "--cache", str(cache)], 1, env)[0]
+    cached = _wall(cmd + ["run", str(p), "--cache", str(cache)], repeats, env)
+    bare = _wall([sys.executable, "-c", "pass"], repeats, env)
+    npy = _wall([sys.executable, "-c", "import numpy, yaml"], repeats, env)
+    t_in = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        r = run_pipeline(p, cache_dir=cache)
+        t_in.append(time.perf_counter() - t0)
+        assert r.ok and all(rec.status == "hit" for rec in r.records.values())
+    med = statistics.median
+    print("== fully cached 12-stage pipeline (median of %d) ==" % repeats)
+    print(f"cold run (computes and writes 12 entries)     {cold:7.3f} s")
+    print(f"`keypose-flow run` fully cached               {med(cached):7.3f} s")
+    print(f"`python -c pass` (interpreter start-up)        {med(bare):7.3f} s")
+    print(f"`python -c 'import numpy, yaml'`               {med(npy):7.3f} s")
+    print(f"overhead beyond interpreter start-up           {med(cached) - med(bare):7.3f} s   (target < 0.3 s)")
+    print(f"  of which beyond importing numpy + yaml       {med(cached) - med(npy):7.3f} s")
+    print(f"in-process run_pipeline, warm interpreter      {med(t_in):7.3f} s")
+    try:
+        load = os.getloadavg()[0]
+        print(f"(load average {load:.1f} on {os.cpu_count()} cores while measuring)")
+    except OSError:
+        pass
+
+
+def throughput(mb: int, repeats: int) -> None:
+    from keypose_flow.engine.hashing import digest_array
+
+    a = np.random.default_rng(0).standard_normal(mb * 2**20 // 8)
+    gb = a.nbytes / 1e9
+
+    def best(f) -> float:
+        ts = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            f()
+            ts.append(time.perf_counter() - t0)
+        return min(ts)
+
+    rows = [
+        ("keypose_flow digest_array (sha256, buffer)", lambda: digest_array(a)),
+        ("baseline hashlib.blake2b over the buffer",
+         lambda: hashlib.blake2b(memoryview(a).cast("B"), digest_size=32).hexdigest()),
+        ("baseline hashlib.md5 over the buffer", lambda: hashlib.md5(memoryview(a).cast("B")).hexdigest()),
+        ("baseline np.save to BytesIO + sha256", lambda: hashlib.sha256(_npsave(a)).hexdigest()),
+        ("baseline a.tobytes() + blake2b", lambda: hashlib.blake2b(a.tobytes(), digest_size=32).hexdigest()),
+    ]
+    print(f"== array digest throughput, {a.nbytes / 2**20:.0f} MiB float64, one core (best of {repeats}) ==")
+    for name, f in rows:
+        t = best(f)
+        print(f"{name:<48} {gb / t:6.2f} GB/s  ({t * 1e3:6.1f} ms)")
+    print("target: >= 0.5 GB/s")
+
+
+def _npsave(a: np.ndarray) -> bytes:
+    buf = io.BytesIO()
+    np.save(buf, a)
+    return buf.getvalue()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--mb", type=int, default=256)
+    args = ap.parse_args()
+    overhead(args.repeats)
+    print()
+    throughput(args.mb, max(2, args.repeats // 2))
+
+
+if __name__ == "__main__":
+    main()
