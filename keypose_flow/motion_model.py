@@ -38,6 +38,7 @@ import numpy as np
 
 from .mocap.cycles import MotionSample, cut_samples, trial_keyframes
 from .mocap.dataset import load_split
+from .mocap.h5dict import read_group, write_group
 from .mocap.kinematics import forward_kinematics
 from .mocap.keyposes import KEY_NAMES
 from .mocap.markers import markers_from_joints
@@ -47,6 +48,7 @@ from .mocap.skeleton import Skeleton
 from .mocap.standard import standard_skeleton
 
 __all__ = ["MotionModel", "ModelPose", "fit_motion_model", "train_motion_model", "load_shipped", "lever_arms",
+           "collect_samples",
            "save_model", "load_model", "SHIPPED_DIR", "DEFAULT_SAMPLES", "DEFAULT_ROOT_WEIGHT"]
 
 log = logging.getLogger(__name__)
@@ -437,38 +439,6 @@ def train_motion_model(cmu_dir: str | Path, activity: str, split: str = "train",
 
 
 # -------------------------------------------------------------------- files
-def _write_group(g, d: dict) -> None:
-    for k, v in d.items():
-        if isinstance(v, dict):
-            _write_group(g.create_group(k), v)
-        elif isinstance(v, np.ndarray):
-            if v.dtype.kind == "U":
-                g.create_dataset(k, data=v.astype(object), dtype=__import__("h5py").string_dtype())
-            else:
-                g.create_dataset(k, data=v, compression="gzip", shuffle=True) if v.size > 64 \
-                    else g.create_dataset(k, data=v)
-        else:
-            g.attrs[k] = v
-
-
-def _read_group(g) -> dict:
-    import h5py
-    out = {k: v for k, v in g.attrs.items()}
-    for k, v in g.items():
-        if isinstance(v, h5py.Group):
-            out[k] = _read_group(v)
-        elif v.dtype.kind == "O":
-            out[k] = np.array([s.decode() if isinstance(s, bytes) else s for s in v[()]], dtype=str)
-        else:
-            out[k] = v[()]
-    for k, v in list(out.items()):
-        if isinstance(v, np.generic):
-            out[k] = v.item()
-        elif isinstance(v, bytes):
-            out[k] = v.decode()
-    return out
-
-
 def save_model(model: MotionModel, path: str | Path, provenance: dict | None = None) -> None:
     """Write ``model.to_artefact()`` to an HDF5 file (atomically: temp file, then rename)."""
     import os
@@ -477,7 +447,7 @@ def save_model(model: MotionModel, path: str | Path, provenance: dict | None = N
     path = Path(path)
     tmp = path.with_suffix(path.suffix + ".tmp")
     with h5py.File(tmp, "w") as f:
-        _write_group(f, model.to_artefact())
+        write_group(f, model.to_artefact())
         if provenance:
             f.attrs["provenance"] = json.dumps(provenance, sort_keys=True)
     os.replace(tmp, path)
@@ -491,7 +461,7 @@ def load_model(path: str | Path) -> MotionModel:
         raise FileNotFoundError(f"load_model: no motion model at {path}; train one with "
                                 "`keypose-flow train-motion`")
     with h5py.File(path, "r") as f:
-        return MotionModel.from_artefact(_read_group(f))
+        return MotionModel.from_artefact(read_group(f))
 
 
 def load_shipped(activity: str) -> MotionModel:

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from keypose_flow.mocap.cycles import sample_phases, warp_times
-from keypose_flow.motion_model import (MotionModel, collect_samples, fit_motion_model, load_model,
+from keypose_flow.motion_model import (MotionModel, fit_motion_model, load_model,
                                        load_shipped, save_model, train_motion_model)
 
 
