@@ -65,7 +65,11 @@ def cmd_show_scene(args: argparse.Namespace) -> int:
     sheet = contact_sheet(scene, n=args.n, columns=args.columns, scale=args.scale, frames=frames,
                           ground_points=spec.ground_points)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(args.out), sheet, [cv2.IMWRITE_PNG_COMPRESSION, 9]):
+    if args.colors:
+        from PIL import Image  # matplotlib's dependency; only for palette PNGs (small figures)
+        im = Image.fromarray(sheet[..., ::-1].copy()).quantize(colors=args.colors, method=Image.Quantize.MEDIANCUT)
+        im.save(str(args.out), optimize=True)
+    elif not cv2.imwrite(str(args.out), sheet, [cv2.IMWRITE_PNG_COMPRESSION, 9]):
         sys.stderr.write(f"show-scene: could not write {args.out}\n")
         return 1
     sys.stdout.write(f"wrote {args.out} ({sheet.shape[1]}x{sheet.shape[0]})\n")
@@ -122,6 +126,7 @@ def register(subparsers) -> None:
     q.add_argument("--frames", help="comma-separated frame numbers instead of --n")
     q.add_argument("--video", help="override the video path of camera.yaml")
     q.add_argument("--stop", type=int, default=None, help="read only the first STOP frames")
+    q.add_argument("--colors", type=int, default=0, help="palette PNG with this many colours (small files)")
     q.set_defaults(func=cmd_show_scene)
 
 

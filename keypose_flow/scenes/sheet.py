@@ -62,7 +62,8 @@ def contact_sheet(scene: dict[str, Any], n: int = 8, columns: int = 4, scale: fl
     scale : float
         Tile size relative to the frames.
     frames : ndarray of shape (k,), int, optional
-        Frames to show (default: n evenly spaced).
+        Frames to show (default: n evenly spaced, including every key posture when there are at
+        most n / 2 of them).
     ground_points : ndarray of shape (N, 2), optional
         Ground points (metres) drawn on the reference frame through ``H_ground_ref`` (when shown).
 
@@ -72,9 +73,17 @@ def contact_sheet(scene: dict[str, Any], n: int = 8, columns: int = 4, scale: fl
     """
     F = scene["frames"]
     T = len(F)
-    idx = pick_frames(T, n) if frames is None else np.asarray(frames, int)
     gt = scene.get("groundtruth") or {}
     keys = set(np.asarray(gt.get("key_frames", []), int).tolist())
+    if frames is not None:
+        idx = np.asarray(frames, int)
+    elif 0 < len(keys) <= n // 2:
+        # show every key posture, and fill the rest evenly
+        rest = [i for i in pick_frames(T, n + len(keys)) if all(abs(i - k) > 2 for k in keys)]
+        pick = np.linspace(0, len(rest) - 1, n - len(keys)).round().astype(int) if rest else []
+        idx = np.unique(np.concatenate([np.asarray(sorted(keys), int), np.asarray(rest, int)[pick]]))
+    else:
+        idx = pick_frames(T, n)
     H, W = F.shape[1:3]
     th, tw = int(round(H * scale)), int(round(W * scale))
     tiles = []
