@@ -1,14 +1,10 @@
-"""Ground-plane trajectory with headings and instantaneous speed (the paper's Fig. 18), via matplotlib Agg."""
+"""Ground-plane trajectory with headings and instantaneous speed (the paper's Fig. 18), via matplotlib's Agg
+canvas (a bare ``Figure``: no pyplot, no global backend change)."""
 from __future__ import annotations
 
 import io
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.collections import LineCollection  # noqa: E402
-import numpy as np  # noqa: E402
+import numpy as np
 
 __all__ = ["instantaneous_speed", "trajectory_figure"]
 
@@ -78,6 +74,11 @@ def trajectory_figure(root_xy: np.ndarray, heading: np.ndarray, fps: float,
         PNG of a two-panel figure: left, the ground plane (path coloured by speed, arrows for the
         heading); right, the instantaneous speed in m/s against time in seconds.
     """
+    # matplotlib is imported here, not at module level (plugin discovery imports this module on every
+    # run); a bare Figure renders with Agg and leaves the user's pyplot backend alone
+    from matplotlib.collections import LineCollection
+    from matplotlib.figure import Figure
+
     xy = np.asarray(root_xy, float)[:, :2].copy()
     T = len(xy)
     valid = np.ones(T, bool) if valid is None else np.asarray(valid, bool)
@@ -85,7 +86,8 @@ def trajectory_figure(root_xy: np.ndarray, heading: np.ndarray, fps: float,
     hd = np.asarray(heading, float)
     speed = instantaneous_speed(xy, fps)
     time = np.arange(T) / fps
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(9.0, 4.0), gridspec_kw={"width_ratios": [1.2, 1]})
+    fig = Figure(figsize=(9.0, 4.0))
+    ax, ax2 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.2, 1]})
     if gt_xy is not None:
         g = np.asarray(gt_xy, float)[:, :2]
         ax.plot(g[:, 0], g[:, 1], color="0.7", lw=3, label="ground truth", zorder=1)
@@ -131,5 +133,4 @@ def trajectory_figure(root_xy: np.ndarray, heading: np.ndarray, fps: float,
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi)
-    plt.close(fig)
     return buf.getvalue()

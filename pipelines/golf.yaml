@@ -1,0 +1,62 @@
+# The full method on golf, out of the box: an embedded synthetic swing driven by the shipped golf model
+# (no ../shared needed), static camera in front of the golfer. Run from the repository root:
+#     keypose-flow run pipelines/golf.yaml
+# Files go to out/golf/. Golf links the detected address/top/finish key poses of a swing
+# (linker/golf_pair) and refines (α, rotation about z) with the root fixed.
+name: golf
+stages:
+  scene:
+    uses: source/synthetic
+    params: {activity: golf, driver: model, width: 320, height: 240, seed: 0}
+  motion_model:
+    uses: motion_model/pca
+    params: {activity: golf, components: 5, shipped: always}
+  templates:
+    uses: templates/spatiotemporal
+    inputs: {motion_model: motion_model}
+    params: {keys: [address, top, finish], views: eight}
+  detect:
+    uses: detector/chamfer
+    inputs: {scene: scene, templates: templates}
+  registration:
+    uses: registration/static
+    inputs: {scene: scene}
+  link:
+    uses: linker/golf_pair
+    inputs: {hypotheses: detect, registration: registration, scene: scene}
+  init:
+    uses: initializer/interpolate
+    inputs: {track: link, motion_model: motion_model, registration: registration}
+  background:
+    uses: background/static_median
+    inputs: {scene: scene}
+  appearance:
+    uses: appearance/part_histograms
+    inputs: {scene: scene, registration: registration, poses: init, track: link}
+  refine:
+    uses: refiner/particle
+    inputs: {scene: scene, registration: registration, track: link, motion_model: motion_model,
+             poses: init, background: background, appearance: appearance}
+  evaluate:
+    uses: evaluate/groundtruth
+    inputs: {scene: scene, poses: refine, track: link, hypotheses: detect}
+  overlay:
+    uses: export/overlay
+    inputs: {scene: scene, poses: refine, registration: registration}
+    params: {out_dir: out/golf}
+  contact_sheet:
+    uses: export/contact_sheet
+    inputs: {scene: scene, poses: refine, registration: registration, track: link}
+    params: {out_dir: out/golf}
+  trajectory:
+    uses: export/trajectory
+    inputs: {poses: refine, scene: scene, track: link}
+    params: {out_dir: out/golf}
+  sideview:
+    uses: export/sideview
+    inputs: {poses: refine, scene: scene}
+    params: {out_dir: out/golf}
+  table:
+    uses: export/table
+    inputs: {poses: refine, scene: scene}
+    params: {out_dir: out/golf}

@@ -1,0 +1,61 @@
+# The golf method on the real clip ../shared/videos/golfdb_swing.mp4 (GolfDB test_video.mp4, McNally et
+# al. 2019, CC BY-NC 4.0; not copied into the repository) with the estimated camera of
+# examples/golfdb_swing/camera.yaml. No ground truth: judge the overlay and the contact sheet by eye.
+# The frames are halved (golfer ~160 px tall) and the detector sees them at 0.6 of that (~95 px, inside
+# the templates' 64-113 px range).
+#     keypose-flow run pipelines/golf_real.yaml
+name: golf_real
+stages:
+  scene:
+    uses: source/video
+    params: {bundle: examples/golfdb_swing, scale: 0.5}
+  motion_model:
+    uses: motion_model/pca
+    params: {activity: golf, components: 5, shipped: never}
+  templates:
+    uses: templates/spatiotemporal
+    inputs: {motion_model: motion_model}
+    params: {keys: [address, top, finish], views: eight}
+  detect:
+    uses: detector/chamfer
+    inputs: {scene: scene, templates: templates}
+    params: {resize: 0.6}
+  registration:
+    uses: registration/static
+    inputs: {scene: scene}
+  link:
+    uses: linker/golf_pair
+    inputs: {hypotheses: detect, registration: registration, scene: scene}
+  init:
+    uses: initializer/interpolate
+    inputs: {track: link, motion_model: motion_model, registration: registration}
+  background:
+    uses: background/static_median
+    inputs: {scene: scene}
+  appearance:
+    uses: appearance/part_histograms
+    inputs: {scene: scene, registration: registration, poses: init, track: link}
+  refine:
+    uses: refiner/particle
+    inputs: {scene: scene, registration: registration, track: link, motion_model: motion_model,
+             poses: init, background: background, appearance: appearance}
+  overlay:
+    uses: export/overlay
+    inputs: {scene: scene, poses: refine, registration: registration}
+    params: {out_dir: out/golf_real, draw_groundtruth: false}
+  contact_sheet:
+    uses: export/contact_sheet
+    inputs: {scene: scene, poses: refine, registration: registration, track: link}
+    params: {out_dir: out/golf_real}
+  trajectory:
+    uses: export/trajectory
+    inputs: {poses: refine, scene: scene, track: link}
+    params: {out_dir: out/golf_real}
+  sideview:
+    uses: export/sideview
+    inputs: {poses: refine, scene: scene}
+    params: {out_dir: out/golf_real}
+  table:
+    uses: export/table
+    inputs: {poses: refine, scene: scene}
+    params: {out_dir: out/golf_real}

@@ -1,0 +1,65 @@
+# The full method on walking (DESIGN.md steps 1-10), out of the box: an embedded synthetic scene driven
+# by the shipped walking model (no ../shared needed), 200 frames at 320x240, a camera that follows the
+# walker around a circle. Run from the repository root:
+#     keypose-flow run pipelines/walking.yaml
+# Files (overlay.mp4, contact_sheet.png, trajectory.png, sideview.*, poses.csv/json, poses.bvh) go to
+# out/walking/; every artefact is in the cache. Swap any stage, e.g.
+#     keypose-flow run pipelines/walking.yaml --swap refine=refiner/nelder_mead
+name: walking
+stages:
+  scene:
+    uses: source/synthetic
+    params: {activity: walking, driver: model, n_frames: 200, width: 320, height: 240, path: circle,
+             radius: 5.0, seed: 0}
+  motion_model:
+    uses: motion_model/pca
+    params: {activity: walking, components: 5, shipped: always}
+  templates:
+    uses: templates/spatiotemporal
+    inputs: {motion_model: motion_model}
+    params: {keys: [left_front], views: six}
+  detect:
+    uses: detector/chamfer
+    inputs: {scene: scene, templates: templates}
+  registration:
+    uses: registration/homography_chain
+    inputs: {scene: scene}
+  link:
+    uses: linker/viterbi
+    inputs: {hypotheses: detect, registration: registration, scene: scene}
+  init:
+    uses: initializer/interpolate
+    inputs: {track: link, motion_model: motion_model, registration: registration}
+  background:
+    uses: background/homography_mosaic
+    inputs: {scene: scene, registration: registration}
+  appearance:
+    uses: appearance/part_histograms
+    inputs: {scene: scene, registration: registration, poses: init, track: link}
+  refine:
+    uses: refiner/particle
+    inputs: {scene: scene, registration: registration, track: link, motion_model: motion_model,
+             poses: init, background: background, appearance: appearance}
+  evaluate:
+    uses: evaluate/groundtruth
+    inputs: {scene: scene, poses: refine, track: link, hypotheses: detect}
+  overlay:
+    uses: export/overlay
+    inputs: {scene: scene, poses: refine, registration: registration}
+    params: {out_dir: out/walking}
+  contact_sheet:
+    uses: export/contact_sheet
+    inputs: {scene: scene, poses: refine, registration: registration, track: link}
+    params: {out_dir: out/walking}
+  trajectory:
+    uses: export/trajectory
+    inputs: {poses: refine, scene: scene, track: link}
+    params: {out_dir: out/walking}
+  sideview:
+    uses: export/sideview
+    inputs: {poses: refine, scene: scene}
+    params: {out_dir: out/walking}
+  table:
+    uses: export/table
+    inputs: {poses: refine, scene: scene}
+    params: {out_dir: out/walking}
