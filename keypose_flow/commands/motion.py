@@ -127,6 +127,18 @@ def cmd_figures(args: argparse.Namespace) -> int:
     return 0
 
 
+def _guard(fn):
+    """Report a user error (missing file, bad argument) as one line on stderr, exit code 2."""
+    def run(args: argparse.Namespace) -> int:
+        try:
+            return fn(args)
+        except (FileNotFoundError, ValueError, KeyError) as e:
+            sys.stderr.write(f"{fn.__name__.replace('cmd_', '')}: {e}\n")
+            return 2
+    run.__name__ = fn.__name__
+    return run
+
+
 def _add_train(sub, name: str) -> None:
     p = sub.add_parser(name, help="train the PCA motion models from CMU mocap (rebuilds the shipped ones)")
     p.add_argument("--activity", default="all", choices=("walking", "golf", "all"))
@@ -135,7 +147,7 @@ def _add_train(sub, name: str) -> None:
     p.add_argument("--components", type=int, default=5)
     p.add_argument("--samples", type=int, default=100, help="poses per cycle / swing")
     p.add_argument("--out", default="", help="output folder (default: keypose_flow/data/models)")
-    p.set_defaults(func=cmd_train)
+    p.set_defaults(func=_guard(cmd_train))
 
 
 def _add_plot(sub, name: str) -> None:
@@ -145,14 +157,14 @@ def _add_plot(sub, name: str) -> None:
     p.add_argument("--phases", type=int, default=8)
     p.add_argument("--sigmas", type=float, default=2.0)
     p.add_argument("--components", type=int, default=0, help="show only the first m (0: all)")
-    p.set_defaults(func=cmd_plot)
+    p.set_defaults(func=_guard(cmd_plot))
 
 
 def _add_figures(sub, name: str) -> None:
     p = sub.add_parser(name, help="regenerate docs/figures/mocap_*.png")
     p.add_argument("--mocap", default=DEFAULT_MOCAP)
     p.add_argument("--out", default=str(_REPO / "docs" / "figures"))
-    p.set_defaults(func=cmd_figures)
+    p.set_defaults(func=_guard(cmd_figures))
 
 
 def register(subparsers) -> None:
