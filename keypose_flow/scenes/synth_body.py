@@ -13,7 +13,7 @@ abdomen        hip centre -> lowerback                        0.118, 0.122      
 chest          lowerback -> thorax                            0.128, 0.118      shirt
 shoulders      lclavicle -> rclavicle (across)                0.062, 0.062      shirt
 neck           thorax -> upperneck                            0.050, 0.048      skin
-head           2.3 upperneck - 1.3 head -> head (spheroid)   0.088                     skin/hair
+head           2.3 upperneck - 1.3 head -> head (spheroid)   0.088             skin/hair
 l/r_upper_arm  l/rclavicle -> l/rhumerus                      0.054, 0.044      shirt
 l/r_lower_arm  l/rhumerus -> l/rradius                        0.042, 0.030      sleeve/skin
 l/r_hand       l/rradius -> l/rhand                           0.031, 0.026      skin
