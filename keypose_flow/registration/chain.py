@@ -1,0 +1,415 @@
+"""Chained ground-plane registration of a moving camera, and the static case.
+
+Every frame t gets ``H_ground[t]`` (ground -> pixels of t). Starting from the reference frame, whose
+ground homography is given, the chain runs forwards to the last frame and backwards to the first.
+Frame t is registered by pooling ground-point <-> pixel correspondences from
+
+* the most recent keyframes (their ground features carry fixed ground coordinates, so matching against
+  them does not accumulate drift), and
+* the previous registered frame (which keeps the chain alive when the keyframes drift out of view),
+
+and fitting, with RANSAC, the homography that corrects the prediction ``H_ground[prev]``. A frame with
+too few inliers is refused (``valid[t] = False``) and later bridged by interpolating its neighbours;
+the chain continues from the last valid frame. When the newest keyframe's overlap with the current frame
+falls below a fraction of what it was, the current frame becomes a keyframe.
+
+Only features on the ground are used for ``H_ground``: below the horizon implied by the predicted
+``H_ground`` (with a margin) and outside person boxes. ``H_pair[t]`` (pixels of t-1 -> t) is the
+dominant homography of all background features (outside person boxes), for the background builder.
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from keypose_flow.camera import apply_homography, normalize_homography
+from keypose_flow.registration.features import FeatureExtractor, FeatureSet, person_boxes_mask
+from keypose_flow.registration.geometry import below_horizon_px, interpolate_homographies
+
+__all__ = ["ChainParams", "RegistrationResult", "register_sequence", "static_registration"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class ChainParams:
+    """Constants of the homography chain (all exposed as stage parameters).
+
+    Attributes
+    ----------
+    detector : str
+        ``"orb"``, ``"sift"`` or ``"akaze"`` (see docs/link.md for the comparison).
+    n_features : int
+        Interest points per frame.
+    ratio : float
+        Lowe ratio test.
+    ransac_px : float
+        RANSAC inlier threshold, pixels.
+    min_inliers : int
+        A frame with fewer pooled inliers is refused and bridged.
+    n_keyframes : int
+        Keyframes matched besides the previous frame.
+    keyframe_overlap : float
+        A new keyframe is made when the newest one's inliers fall below this fraction of its first count.
+    horizon_margin_px : float
+        Ground features must lie at least this far below the predicted horizon, pixels.
+    person_margin : float
+        Person boxes are grown by this fraction of their size before masking.
+    max_prediction_px : float
+        Matches whose pixel lies farther than this from its predicted position are dropped before
+        RANSAC (0 disables the gate).
+    matching : {"guided", "descriptor"}
+        ``"guided"``: warp each reference into the predicted view and track its ground features with
+        pyramidal Lucas-Kanade (sub-pixel; descriptors only as a fallback for large motion).
+        ``"descriptor"``: nearest-neighbour descriptor matching with the ratio test.
+    fb_px : float
+        Forward-backward tracking tolerance, pixels.
+    max_strikes : int
+        A keyframe point that was a RANSAC outlier more often than this is dropped (off the plane).
+    """
+
+    detector: str = "orb"
+    n_features: int = 1000
+    ratio: float = 0.8
+    ransac_px: float = 0.7
+    min_inliers: int = 20
+    n_keyframes: int = 3
+    keyframe_overlap: float = 0.5
+    horizon_margin_px: float = 15.0
+    person_margin: float = 0.15
+    max_prediction_px: float = 150.0
+    matching: str = "guided"
+    max_strikes: int = 2
+    fb_px: float = 0.5
+
+
+@dataclass
+class RegistrationResult:
+    """Output of a registration (the ``registration`` artefact plus diagnostics).
+
+    Attributes
+    ----------
+    H_ground : ndarray of shape (T, 3, 3)
+        Ground (X, Y, 1) -> pixels of frame t, ``H[2, 2] = 1``.
+    H_pair : ndarray of shape (T, 3, 3)
+        Pixels of frame t-1 -> pixels of frame t (identity at t = 0).
+    inliers : ndarray of shape (T,), int
+        Pooled ground inliers of frame t (number of ground features at the reference frame).
+    valid : ndarray of shape (T,), bool
+        False where the estimate was refused and bridged by interpolation.
+    pair_inliers : ndarray of shape (T,), int
+        Inliers of ``H_pair[t]``.
+    pair_valid : ndarray of shape (T,), bool
+        False where ``H_pair[t]`` fell back to the ground-induced homography.
+    keyframes : ndarray of shape (n,), int
+        Frames used as keyframes.
+    static : bool
+    success : bool
+        True when every frame was registered without bridging.
+    message : str
+    """
+
+    H_ground: np.ndarray
+    H_pair: np.ndarray
+    inliers: np.ndarray
+    valid: np.ndarray
+    pair_inliers: np.ndarray
+    pair_valid: np.ndarray
+    keyframes: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    static: bool = False
+    success: bool = True
+    message: str = ""
+
+    def to_artefact(self) -> dict:
+        """The ``registration`` artefact of docs/ARCHITECTURE.md (plus diagnostics arrays)."""
+        return {"H_ground": self.H_ground, "H_pair": self.H_pair,
+                "inliers": self.inliers.astype(np.int64), "valid": self.valid.astype(bool),
+                "static": bool(self.static), "pair_inliers": self.pair_inliers.astype(np.int64),
+                "pair_valid": self.pair_valid.astype(bool), "keyframes": self.keyframes.astype(np.int64),
+                "success": bool(self.success), "message": self.message}
+
+
+def static_registration(n_frames: int, H_ground_ref: np.ndarray) -> RegistrationResult:
+    """One ground homography for every frame of a static camera; ``H_pair`` is the identity."""
+    if n_frames < 1:
+        raise ValueError("static_registration: n_frames must be >= 1")
+    H = normalize_homography(np.asarray(H_ground_ref, float))
+    T = int(n_frames)
+    return RegistrationResult(H_ground=np.repeat(H[None], T, 0), H_pair=np.repeat(np.eye(3)[None], T, 0),
+                              inliers=np.zeros(T, int), valid=np.ones(T, bool),
+                              pair_inliers=np.zeros(T, int), pair_valid=np.ones(T, bool),
+                              keyframes=np.zeros(0, int), static=True, success=True,
+                              message="static camera: one homography for all frames")
+
+
+@dataclass
+class _Keyframe:
+    frame: int
+    grey: np.ndarray       # (H, W) uint8
+    pts: np.ndarray        # (N, 2) pixels of the keyframe's ground features
+    ground_xy: np.ndarray  # (N, 2) metres
+    feats: FeatureSet      # the same features with descriptors (for the fallback matcher)
+    n_first: int = -1      # inliers with the first frame registered against it
+    strikes: np.ndarray | None = None  # (N,) times a tracked point was a RANSAC outlier
+
+    def prune(self, max_strikes: int) -> None:
+        """Drop points that were outliers too often (off the ground plane: walls, people, clutter)."""
+        if self.strikes is None:
+            return
+        keep = self.strikes <= max_strikes
+        if not keep.all():
+            self.pts, self.ground_xy = self.pts[keep], self.ground_xy[keep]
+            self.feats, self.strikes = self.feats.subset(keep), self.strikes[keep]
+
+
+def _homography(src: np.ndarray, dst: np.ndarray, thr: float) -> tuple[np.ndarray | None, np.ndarray]:
+    """RANSAC homography src -> dst; (None, all-False) when it fails."""
+    n = len(src)
+    if n < 4:
+        return None, np.zeros(n, bool)
+    H, mask = cv2.findHomography(src.astype(np.float64), dst.astype(np.float64), cv2.RANSAC, thr,
+                                 maxIters=2000, confidence=0.995)
+    if H is None or mask is None or not np.all(np.isfinite(H)):
+        return None, np.zeros(n, bool)
+    return H, mask.ravel().astype(bool)
+
+
+_LK = dict(winSize=(21, 21), maxLevel=3,
+           criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01))
+
+
+def _track(src_grey: np.ndarray, dst_grey: np.ndarray, pts: np.ndarray, M: np.ndarray,
+           fb_px: float, border: int = 12) -> tuple[np.ndarray, np.ndarray]:
+    """Track points of ``src_grey`` into ``dst_grey`` after warping the source by ``M`` (src -> dst).
+
+    The source is first warped into the predicted view, so Lucas-Kanade only corrects a small residual
+    and the appearance change of the ground (perspective) is undone; a forward-backward check rejects
+    unreliable tracks.
+
+    Returns
+    -------
+    uv : ndarray of shape (N, 2)
+        Tracked pixels in ``dst_grey`` (NaN where the track failed).
+    ok : ndarray of shape (N,), bool
+    """
+    H, W = dst_grey.shape
+    p0 = apply_homography(M, pts.astype(float))
+    ok = np.all(np.isfinite(p0), 1)
+    ok &= (p0[:, 0] > border) & (p0[:, 0] < W - 1 - border) & (p0[:, 1] > border) & (p0[:, 1] < H - 1 - border)
+    uv = np.full((len(pts), 2), np.nan)
+    if ok.sum() < 4:
+        return uv, np.zeros(len(pts), bool)
+    warped = cv2.warpPerspective(src_grey, M, (W, H), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+    a = p0[ok].astype(np.float32).reshape(-1, 1, 2)
+    b, st, _ = cv2.calcOpticalFlowPyrLK(warped, dst_grey, a, a.copy(), flags=cv2.OPTFLOW_USE_INITIAL_FLOW, **_LK)
+    back, st2, _ = cv2.calcOpticalFlowPyrLK(dst_grey, warped, b, a.copy(), flags=cv2.OPTFLOW_USE_INITIAL_FLOW, **_LK)
+    good = (st.ravel() == 1) & (st2.ravel() == 1) & (np.linalg.norm((back - a).reshape(-1, 2), axis=1) < fb_px)
+    idx = np.flatnonzero(ok)
+    uv[idx[good]] = b.reshape(-1, 2)[good]
+    ok[idx[~good]] = False
+    return uv, ok
+
+
+def _in_boxes(uv: np.ndarray, boxes: np.ndarray, margin: float) -> np.ndarray:
+    """True for points (N, 2) inside any of the boxes (n, 4), grown by ``margin``."""
+    inside = np.zeros(len(uv), bool)
+    for u0, v0, u1, v1 in np.asarray(boxes, float).reshape(-1, 4):
+        du, dv = margin * (u1 - u0), margin * (v1 - v0)
+        inside |= (uv[:, 0] >= u0 - du) & (uv[:, 0] <= u1 + du) & (uv[:, 1] >= v0 - dv) & (uv[:, 1] <= v1 + dv)
+    return inside
+
+
+def register_sequence(frames, K: np.ndarray, H_ground_ref: np.ndarray, ref_frame: int = 0,
+                      boxes: list | None = None, params: ChainParams | None = None) -> RegistrationResult:
+    """Register every frame's ground plane by a keyframe-anchored homography chain.
+
+    Parameters
+    ----------
+    frames : ndarray of shape (T, H, W, 3) uint8 BGR, or a sequence of such images
+    K : ndarray of shape (3, 3)
+        Intrinsics, pixels.
+    H_ground_ref : ndarray of shape (3, 3)
+        Ground -> pixels of ``ref_frame``.
+    ref_frame : int
+        The frame whose ground homography is known; the chain runs both ways from it.
+    boxes : list of length T of ndarray (n, 4), optional
+        Person boxes ``(u0, v0, u1, v1)`` per frame, pixels; features inside are ignored.
+    params : ChainParams, optional
+
+    Returns
+    -------
+    RegistrationResult
+        Failure is a value: refused frames have ``valid = False`` and ``success`` is False.
+    """
+    p = params or ChainParams()
+    T = len(frames)
+    if T == 0:
+        raise ValueError("register_sequence: no frames")
+    if not 0 <= ref_frame < T:
+        raise ValueError(f"register_sequence: ref_frame {ref_frame} outside 0..{T - 1}")
+    if boxes is not None and len(boxes) != T:
+        raise ValueError(f"register_sequence: boxes must have one entry per frame ({T}); got {len(boxes)}")
+    if p.matching not in ("guided", "descriptor"):
+        raise ValueError(f"register_sequence: matching must be 'guided' or 'descriptor', got {p.matching!r}")
+    K = np.asarray(K, float)
+    ext = FeatureExtractor(p.detector, p.n_features, p.ratio)
+    shape = np.asarray(frames[0]).shape[:2]
+    no_boxes = np.zeros((0, 4))
+
+    def box(t: int) -> np.ndarray:
+        return no_boxes if boxes is None else np.asarray(boxes[t], float).reshape(-1, 4)
+
+    H_g = np.repeat(np.eye(3)[None], T, 0)
+    H_pair = np.repeat(np.eye(3)[None], T, 0)
+    pair_inl = np.zeros(T, int)
+    pair_ok = np.ones(T, bool)
+    pair_ok[1:] = False
+    valid = np.zeros(T, bool)
+    inl = np.zeros(T, int)
+    H_g[ref_frame] = normalize_homography(np.asarray(H_ground_ref, float))
+    valid[ref_frame] = True
+    cache: dict[int, tuple[np.ndarray, FeatureSet]] = {}
+    keyframe_frames: list[int] = [ref_frame]
+
+    def frame(t: int) -> tuple[np.ndarray, FeatureSet]:
+        """Grey image and background features of frame t (cached)."""
+        if t not in cache:
+            img = np.asarray(frames[t])
+            grey = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY) if img.ndim == 3 else img
+            mask = person_boxes_mask(shape, box(t), p.person_margin) if len(box(t)) else None
+            cache[t] = (grey, ext.detect(grey, mask))
+        return cache[t]
+
+    def ground_subset(fs: FeatureSet, H: np.ndarray) -> np.ndarray:
+        if len(fs) == 0:
+            return np.zeros(0, bool)
+        return below_horizon_px(H, K, fs.pts) > p.horizon_margin_px
+
+    def make_keyframe(t: int) -> _Keyframe:
+        grey, fs = frame(t)
+        sub = fs.subset(ground_subset(fs, H_g[t]))
+        xy = apply_homography(np.linalg.inv(H_g[t]), sub.pts.astype(float))
+        ok = np.all(np.isfinite(xy), axis=1)
+        sub = sub.subset(ok)
+        return _Keyframe(t, grey, sub.pts.astype(float), xy[ok], sub)
+
+    inl[ref_frame] = int(ground_subset(frame(ref_frame)[1], H_g[ref_frame]).sum())
+
+    def correspondences(refs: list, grey_t: np.ndarray, fs_t: FeatureSet, H_pred: np.ndarray, t: int):
+        """Ground (X, Y) <-> pixel of t pairs from every reference, with the reference index."""
+        xy, uv, sid, pid = [], [], [], []
+        for k, kf in enumerate(refs):
+            if len(kf.pts) == 0:
+                continue
+            if p.matching == "guided":
+                M = H_pred @ np.linalg.inv(H_g[kf.frame])
+                q, ok = _track(kf.grey, grey_t, kf.pts, M, p.fb_px)
+                ja = np.flatnonzero(ok)
+                q = q[ok]
+            else:
+                sub = fs_t.subset(ground_subset(fs_t, H_pred))
+                ja, jb = ext.match(kf.feats, sub)
+                q = sub.pts[jb].astype(float)
+            keep = ~_in_boxes(q, box(t), p.person_margin) if len(box(t)) else np.ones(len(q), bool)
+            xy.append(kf.ground_xy[ja[keep]]); uv.append(q[keep])
+            sid.append(np.full(int(keep.sum()), k)); pid.append(ja[keep])
+        if not xy:
+            return np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0, int), np.zeros(0, int)
+        return np.concatenate(xy), np.concatenate(uv), np.concatenate(sid), np.concatenate(pid)
+
+    def estimate(refs: list, grey_t, fs_t, H_pred, t):
+        xy, uv, sid, pid = correspondences(refs, grey_t, fs_t, H_pred, t)
+        pred = apply_homography(H_pred, xy)
+        ok = np.all(np.isfinite(pred), axis=1)
+        if p.max_prediction_px > 0:
+            ok &= np.linalg.norm(pred - uv, axis=1) < p.max_prediction_px
+        C, m = _homography(pred[ok], uv[ok], p.ransac_px)
+        return C, m, sid[ok], pid[ok]
+
+    def run_pass(order: range, step: int) -> None:
+        prev, prev2 = ref_frame, None
+        kfs = [make_keyframe(ref_frame)]
+        for t in order:
+            grey_t, fs_t = frame(t)
+            nb = t - step
+            grey_n, fs_n = frame(nb)
+            # --- background pair homography (all features outside person boxes), frame b-1 -> b
+            b = max(t, nb)
+            M0 = H_g[prev] @ np.linalg.inv(H_g[nb]) if valid[nb] else np.eye(3)
+            q, ok = _track(grey_n, grey_t, fs_n.pts, M0 if p.matching == "guided" else np.eye(3), p.fb_px)
+            src, dst = fs_n.pts[ok].astype(float), q[ok]
+            Hp, m = _homography(src, dst, p.ransac_px) if step == 1 else _homography(dst, src, p.ransac_px)
+            pair_inl[b] = int(m.sum())
+            if Hp is not None and m.sum() >= p.min_inliers:
+                H_pair[b] = normalize_homography(Hp)
+                pair_ok[b] = True
+            # --- ground chain: predict with constant velocity, correct against keyframes + previous
+            H_pred = H_g[prev]
+            if prev2 is not None and abs(prev - prev2) == 1 and abs(t - prev) == 1:
+                H_pred = normalize_homography(H_g[prev] @ np.linalg.inv(H_g[prev2]) @ H_g[prev])
+            refs = list(kfs)
+            C, m, sid, pid = estimate(refs, grey_t, fs_t, H_pred, t)
+            if (C is None or m.sum() < p.min_inliers) and prev not in {k.frame for k in kfs}:
+                # the keyframes are out of view: the previous frame keeps the chain alive
+                refs.append(make_keyframe(prev))
+                C, m, sid, pid = estimate(refs, grey_t, fs_t, H_pred, t)
+            if (C is None or m.sum() < p.min_inliers) and p.matching == "guided":
+                # large unpredicted motion: coarse estimate by descriptors, then guided again
+                sub = fs_t.subset(ground_subset(fs_t, H_g[prev]))
+                ja, jb = ext.match(refs[-1].feats, sub)
+                G, mm = _homography(apply_homography(H_g[prev], refs[-1].ground_xy[ja]),
+                                    sub.pts[jb].astype(float), 3 * p.ransac_px)
+                if G is not None and mm.sum() >= p.min_inliers:
+                    H_pred = normalize_homography(G @ H_g[prev])
+                    C, m, sid, pid = estimate(refs, grey_t, fs_t, H_pred, t)
+            n_in = int(m.sum())
+            inl[t] = n_in
+            if C is None or n_in < p.min_inliers:
+                valid[t] = False
+                H_g[t] = H_pred
+                log.info("registration: frame %d refused (%d ground inliers < %d); bridged", t, n_in,
+                         p.min_inliers)
+                continue
+            H_g[t] = normalize_homography(C @ H_pred)
+            valid[t] = True
+            prev2, prev = prev, t
+            # --- keyframe management: strike and prune off-plane points, then maybe add a keyframe
+            for k, kf in enumerate(kfs):
+                if kf.strikes is None:
+                    kf.strikes = np.zeros(len(kf.pts), int)
+                sel = sid == k
+                kf.strikes[pid[sel & ~m]] += 1
+                kf.prune(p.max_strikes)
+            counts = np.bincount(sid[m], minlength=len(refs))[: len(kfs)]
+            for k, kf in enumerate(kfs):
+                if kf.n_first < 0:
+                    kf.n_first = int(counts[k])
+            if counts[-1] < p.keyframe_overlap * max(kfs[-1].n_first, 1):
+                kfs = [k for i, k in enumerate(kfs) if counts[i] >= p.min_inliers] + [make_keyframe(t)]
+                kfs = kfs[-p.n_keyframes:]
+                keyframe_frames.append(t)
+            keep_frames = {t, prev, nb}
+            for f in list(cache):
+                if f not in keep_frames:
+                    del cache[f]
+
+    run_pass(range(ref_frame + 1, T), +1)
+    cache.clear()
+    run_pass(range(ref_frame - 1, -1, -1), -1)
+
+    n_bad = int((~valid).sum())
+    if n_bad:
+        H_g = interpolate_homographies(H_g, valid)
+    # pair homographies that failed: fall back to the ground-induced homography
+    for b in np.flatnonzero(~pair_ok):
+        if b > 0:
+            H_pair[b] = normalize_homography(H_g[b] @ np.linalg.inv(H_g[b - 1]))
+    msg = (f"registered {T - n_bad}/{T} frames ({p.detector}, {p.matching}); "
+           f"{n_bad} bridged; {len(keyframe_frames)} keyframes")
+    log.info("registration: %s", msg)
+    return RegistrationResult(H_ground=H_g, H_pair=H_pair, inliers=inl, valid=valid, pair_inliers=pair_inl,
+                              pair_valid=pair_ok, keyframes=np.array(sorted(keyframe_frames), int),
+                              static=False, success=n_bad == 0, message=msg)
