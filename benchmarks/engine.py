@@ -66,12 +66,17 @@ PLUGIN = textwrap.dedent('''
 ''')
 
 
-def _wall(cmd: list[str], repeats: int, env: dict) -> list[float]:
+def _wall(cmd: list[str], repeats: int, env: dict) -> list[tuple[float, float]]:
+    """(wall seconds, CPU seconds user+sys) of each run of ``cmd``."""
+    import resource
     out = []
     for _ in range(repeats):
+        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
-        out.append(time.perf_counter() - t0)
+        wall = time.perf_counter() - t0
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        out.append((wall, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)))
     return out
 
 
@@ -89,7 +94,7 @@ def overhead(repeats: int) -> None:
     env = dict(os.environ)
     exe = str(Path(sys.executable).with_name("keypose-flow"))
     cmd = [exe] if Path(exe).exists() else [sys.executable, "-m", "keypose_flow.cli"]
-    cold = _wall(cmd + ["run", str(p), "--cache", str(cache)], 1, env)[0]
+    cold = _wall(cmd + ["run", str(p), "--cache", str(cache)], 1, env)[0][0]
     cached = _wall(cmd + ["run", str(p), "--cache", str(cache)], repeats, env)
     bare = _wall([sys.executable, "-c", "pass"], repeats, env)
     npy = _wall([sys.executable, "-c", "import numpy, yaml"], repeats, env)
@@ -99,15 +104,20 @@ def overhead(repeats: int) -> None:
         r = run_pipeline(p, cache_dir=cache)
         t_in.append(time.perf_counter() - t0)
         assert r.ok and all(rec.status == "hit" for rec in r.records.values())
-    med = statistics.median
-    print("== fully cached 12-stage pipeline (median of %d) ==" % repeats)
-    print(f"cold run (computes and writes 12 entries)     {cold:7.3f} s")
-    print(f"`keypose-flow run` fully cached               {med(cached):7.3f} s")
-    print(f"`python -c pass` (interpreter start-up)        {med(bare):7.3f} s")
-    print(f"`python -c 'import numpy, yaml'`               {med(npy):7.3f} s")
-    print(f"overhead beyond interpreter start-up           {med(cached) - med(bare):7.3f} s   (target < 0.3 s)")
-    print(f"  of which beyond importing numpy + yaml       {med(cached) - med(npy):7.3f} s")
-    print(f"in-process run_pipeline, warm interpreter      {med(t_in):7.3f} s")
+
+    def med(xs, i):
+        return statistics.median(x[i] for x in xs)
+
+    print("== fully cached 12-stage pipeline (median of %d; wall and CPU seconds) ==" % repeats)
+    print(f"cold run (computes and writes 12 entries)      {cold:7.3f} s wall")
+    print(f"{'':47}{'wall':>8}{'CPU':>8}")
+    for label, xs in (("`keypose-flow run` fully cached", cached), ("`python -c pass` (interpreter start-up)", bare),
+                      ("`python -c 'import numpy, yaml'`", npy)):
+        print(f"{label:<47}{med(xs, 0):8.3f}{med(xs, 1):8.3f}")
+    for label, ref in (("overhead beyond interpreter start-up", bare), ("  of which beyond importing numpy + yaml", npy)):
+        print(f"{label:<47}{med(cached, 0) - med(ref, 0):8.3f}{med(cached, 1) - med(ref, 1):8.3f}"
+              + ("   (target < 0.3 s)" if ref is bare else ""))
+    print(f"{'in-process run_pipeline, warm interpreter':<47}{statistics.median(t_in):8.3f}")
     try:
         load = os.getloadavg()[0]
         print(f"(load average {load:.1f} on {os.cpu_count()} cores while measuring)")

@@ -7,13 +7,14 @@ content digests of the stage's ``source_files``. The key is the digest of its ca
 """
 from __future__ import annotations
 
-import importlib.metadata
+import os
 import platform
+import sys
 from typing import Any
 
 from .hashing import digest_json
 
-__all__ = ["KEY_SCHEMA", "package_versions", "cache_key", "diff_key_inputs"]
+__all__ = ["KEY_SCHEMA", "package_versions", "cache_key", "diff_key_inputs", "environment_stamp"]
 
 KEY_SCHEMA = 1
 _PACKAGES = {
@@ -26,21 +27,52 @@ _PACKAGES = {
 _versions: dict[str, str] | None = None
 
 
-def package_versions() -> dict[str, str]:
-    """Versions of python and the numerical packages (``"absent"`` when not installed)."""
+def environment_stamp() -> list:
+    """What changes when packages are installed or upgraded: the interpreter and the mtime of every
+    ``site-packages`` folder on ``sys.path`` (installing or removing a distribution, editable or not,
+    touches it). Script and plugin folders are left out: they vary per invocation."""
+    stamp: list = [sys.version, sys.prefix]
+    for p in sys.path:
+        if os.path.basename(os.path.normpath(p)) in ("site-packages", "dist-packages"):
+            try:
+                stamp.append([p, os.stat(p).st_mtime_ns])
+            except OSError:
+                stamp.append([p, None])
+    return stamp
+
+
+def package_versions(memo: dict | None = None) -> dict[str, str]:
+    """Versions of python and the numerical packages (``"absent"`` when not installed).
+
+    Parameters
+    ----------
+    memo : dict, optional
+        Persistent memo (the cache's ``.memo/env.json``): reused while :func:`environment_stamp` is
+        unchanged, which spares importing ``importlib.metadata`` on every run.
+    """
     global _versions
-    if _versions is None:
-        v = {"python": platform.python_version()}
-        for label, dists in _PACKAGES.items():
-            v[label] = "absent"
-            for d in dists:
-                try:
-                    v[label] = importlib.metadata.version(d)
-                    break
-                except importlib.metadata.PackageNotFoundError:
-                    continue
-        _versions = v
-    return dict(_versions)
+    if _versions is not None:
+        return dict(_versions)
+    if memo is not None:
+        rec = memo.get("packages")
+        if rec and rec.get("stamp") == environment_stamp() and set(rec.get("versions", {})) >= set(_PACKAGES):
+            _versions = dict(rec["versions"])
+            return dict(_versions)
+    import importlib.metadata
+    v = {"python": platform.python_version()}
+    for label, dists in _PACKAGES.items():
+        v[label] = "absent"
+        for d in dists:
+            try:
+                v[label] = importlib.metadata.version(d)
+                break
+            except importlib.metadata.PackageNotFoundError:
+                continue
+    _versions = v
+    if memo is not None:
+        memo["packages"] = {"stamp": environment_stamp(), "versions": dict(v)}
+        memo["_dirty"] = True
+    return dict(v)
 
 
 def cache_key(key_inputs: dict[str, Any]) -> str:

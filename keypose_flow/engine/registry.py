@@ -13,7 +13,6 @@ importing it; the module is imported when the stage is first needed.
 from __future__ import annotations
 
 import importlib
-import importlib.metadata
 import importlib.util
 import logging
 import os
@@ -86,6 +85,23 @@ def validate_stage_class(cls: Any) -> None:
         raise PluginValidationError(cls, "; ".join(problems))
 
 
+class _MemoEntryPoint:
+    """An entry point recalled from the index (same attributes as importlib.metadata.EntryPoint)."""
+
+    def __init__(self, name: str, value: str):
+        self.name, self.value = name, value
+        self.module, _, attr = value.partition(":")
+        self.module = self.module.strip()
+        self.attr = attr.strip() or None
+
+    def load(self) -> Any:
+        obj: Any = importlib.import_module(self.module)
+        for part in (self.attr or "").split("."):
+            if part:
+                obj = getattr(obj, part)
+        return obj
+
+
 @dataclass
 class PluginRecord:
     """One registered stage: where it lives and (once imported) its class."""
@@ -152,7 +168,7 @@ class Registry:
             return self
         self._discovered = True
         try:
-            eps = importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)
+            eps = self._entry_points()
         except Exception as e:  # noqa: BLE001 - a broken environment must not kill the CLI
             self._broken(ENTRY_POINT_GROUP, "entry points", f"{type(e).__name__}: {e}")
             return self
@@ -167,6 +183,19 @@ class Registry:
             log.warning("%d broken plugin module(s) skipped: %s (first error: %s); details: "
                         "`keypose-flow plugins`", len(new), ", ".join(b.what for b in new), new[0].error)
         return self
+
+    def _entry_points(self) -> list:
+        """The group's entry points, memoised in the index while the environment is unchanged."""
+        from .keys import environment_stamp
+        stamp = environment_stamp()
+        rec = self._index.data.get("__entry_points__")
+        if rec is not None and rec.get("stamp") == stamp:
+            return [_MemoEntryPoint(n, v) for n, v in rec["eps"]]
+        import importlib.metadata
+        eps = list(importlib.metadata.entry_points(group=ENTRY_POINT_GROUP))
+        self._index.data["__entry_points__"] = {"stamp": stamp, "eps": [[e.name, e.value] for e in eps]}
+        self._index.dirty = True
+        return eps
 
     def _discover_eps(self, eps: Any) -> None:
         for ep in sorted(eps, key=lambda e: e.name):

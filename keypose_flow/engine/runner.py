@@ -93,6 +93,9 @@ class Prepared:
             self.cache.save_memo("files")
         if self.registry.index_dirty:
             self.cache.save_memo("plugins")
+        env = self.cache.memo("env")
+        if env.pop("_dirty", False):
+            self.cache.save_memo("env")
 
 
 def _norm_overrides(x: Any) -> list:
@@ -261,7 +264,7 @@ class Runner:
             "code": self.p.fingerprinter.fingerprint(st.cls.__module__),
             "params": params_to_dict(st.params),
             "inputs": inputs,
-            "packages": package_versions(),
+            "packages": package_versions(self.p.cache.memo("env")),
             "sources": self.p.files.many(sources),
         }
 
