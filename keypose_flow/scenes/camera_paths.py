@@ -79,7 +79,8 @@ def camera_track(target: np.ndarray, mode: str, width: int = 320, height: int = 
     distance : float
         Horizontal distance from the camera to the person (follow, handheld) or to the centre of
         the track (static, pan), metres. Static and pan cameras move back if needed so that the
-        person never comes closer than ``0.7 * distance``.
+        person never comes closer than ``0.7 * distance`` and the farthest point of the track is at
+        most 1.7 times as far as the nearest.
     cam_height : float
         Camera height above the ground, metres.
     azimuth : float
@@ -112,11 +113,13 @@ def camera_track(target: np.ndarray, mode: str, width: int = 320, height: int = 
     if mode in ("static", "pan"):
         centre = 0.5 * (xy.min(axis=0) + xy.max(axis=0))
         dirv = np.array([np.cos(azimuth), np.sin(azimuth)])
-        # move back until the track keeps at least 0.7 * distance from the camera
+        # move back until the track keeps at least 0.7 * distance from the camera and the person's
+        # size varies by at most 1.7 : 1 (so 90 px at the mean distance stays within 60-120 px)
         dist = distance
-        for _ in range(200):
+        for _ in range(400):
             eye_xy = centre + dist * dirv
-            if np.min(np.linalg.norm(xy - eye_xy, axis=1)) >= 0.7 * distance:
+            d = np.linalg.norm(xy - eye_xy, axis=1)
+            if d.min() >= 0.7 * distance and d.max() <= 1.7 * d.min():
                 break
             dist += 0.25
         eye = np.array([eye_xy[0], eye_xy[1], cam_height])

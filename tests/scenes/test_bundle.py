@@ -144,3 +144,20 @@ def test_inconsistent_points_are_refused():
         ground_homography_from_points(ip, gp)
     H = ground_homography_from_points(ip[:4], gp[:4])
     np.testing.assert_allclose(apply_homography(H, gp[:4]), ip[:4], atol=1e-6)
+
+
+def test_lens_distortion_is_undone_at_load(tmp_path):
+    quad = [{"image": [10, 40], "ground": [-1, 0]}, {"image": [54, 40], "ground": [1, 0]},
+            {"image": [40, 25], "ground": [1, 3]}, {"image": [24, 25], "ground": [-1, 3]}]
+    plain = read_bundle(_yaml(tmp_path, {"fps": 25, "focal_px": 60, "ground": {"points": quad}}))
+    zero = read_bundle(_yaml(tmp_path, {"fps": 25, "focal_px": 60, "distortion": [0, 0, 0, 0, 0],
+                                        "ground": {"points": quad}}))
+    np.testing.assert_array_equal(zero["frames"], plain["frames"])
+    np.testing.assert_allclose(zero["H_ground_ref"], plain["H_ground_ref"], atol=1e-9)
+    bent = read_bundle(_yaml(tmp_path, {"fps": 25, "focal_px": 60, "distortion": [-0.3, 0.05, 0, 0, 0],
+                                        "ground": {"points": quad}}))
+    assert (bent["frames"] != plain["frames"]).any()
+    # the ground points are undistorted too: the homography maps the ground to undistorted pixels
+    K = bent["K"]
+    und = cv2.undistortPoints(np.array([[[10.0, 40.0]]]), K, np.array([-0.3, 0.05, 0, 0, 0]), P=K)[0, 0]
+    np.testing.assert_allclose(apply_homography(bent["H_ground_ref"], np.array([[-1.0, 0.0]]))[0], und, atol=1e-6)
