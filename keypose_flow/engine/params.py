@@ -18,9 +18,10 @@ __all__ = ["param_types", "check_value", "build_params", "params_to_dict", "type
 _MISSING = dataclasses.MISSING
 
 
-def close_matches(word: str, candidates: list[str] | tuple[str, ...], n: int = 3) -> list[str]:
+def close_matches(word: str, candidates: list[str] | tuple[str, ...], n: int = 3, cutoff: float = 0.5
+                  ) -> list[str]:
     """Closest names (difflib), for "did you mean" hints."""
-    return difflib.get_close_matches(word, list(candidates), n=n, cutoff=0.5)
+    return difflib.get_close_matches(word, list(candidates), n=n, cutoff=cutoff)
 
 
 def param_types(params_cls: type) -> dict[str, Any]:

@@ -353,13 +353,31 @@ class Registry:
         return sorted(self.records)
 
     def suggest(self, plugin_id: str) -> list[str]:
-        """Closest registered ids to a misspelt one."""
+        """Closest registered ids to a misspelt one: in the same kind, else in kinds spelt alike."""
         ids = self.ids()
-        near = close_matches(plugin_id, ids)
-        if not near and "/" in plugin_id:
-            kind = plugin_id.split("/")[0]
-            near = [i for i in ids if i.startswith(kind + "/")][:5]
-        return near
+        kind, _, name = plugin_id.partition("/")
+        same_kind = [i for i in ids if i.startswith(kind + "/")]
+        if same_kind:
+            return close_matches(plugin_id, same_kind) or same_kind[:5]
+        kinds = close_matches(kind, list(self.by_kind()), cutoff=0.75)
+        pool = [i for i in ids if i.split("/")[0] in kinds]
+        return close_matches(plugin_id, pool) or pool[:5]
+
+    def explain_unknown(self, plugin_id: str) -> str:
+        """A fix for an unknown ``KIND/NAME``: close ids, or the broken module that should define it."""
+        kind, _, name = plugin_id.partition("/")
+        related = [b for b in self.broken if kind in b.what.split(".") or name in b.what.split(".")]
+        parts = []
+        if related:
+            b = related[0]
+            parts.append(f"module {b.what} should define it but is broken: {b.error}")
+        kinds = self.by_kind()
+        if kind not in kinds:
+            parts.append(f"no plugin of kind {kind!r} is registered (kinds: {', '.join(kinds) or 'none'})")
+        near = self.suggest(plugin_id)
+        if near:
+            parts.append(f"did you mean {', '.join(near)}?")
+        return "; ".join(parts) or "list the plugins with `keypose-flow plugins`"
 
     def get(self, plugin_id: str) -> type:
         """The stage class for ``KIND/NAME`` (importing its module if needed).

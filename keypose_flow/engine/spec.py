@@ -241,6 +241,11 @@ def load_spec(source: str | os.PathLike | Mapping[str, Any], base_dir: str | os.
     stages_raw = data.get("stages")
     stages: dict[str, StageSpec] = {}
     if stages_raw is None:
+        if "base" in data or "variants" in data:
+            problems.append(Problem(path, None if root is None else _line(root), "this is an experiment "
+                                    "(it has 'base:'/'variants:'), not a pipeline",
+                                    f"run it with `keypose-flow sweep {path}`"))
+            raise PipelineError(problems[-1:])
         problems.append(Problem(path, None if root is None else _line(root), "no 'stages:' mapping",
                                 "add 'stages:' with one entry per stage: 'ID: {uses: KIND/NAME}'"))
     elif not isinstance(stages_raw, dict) or not stages_raw:
@@ -388,10 +393,8 @@ def resolve(spec: PipelineSpec, registry: Registry, sets: Any = None, swaps: Any
         try:
             classes[sid] = registry.get(u)
         except KeyError:
-            near = registry.suggest(u)
             problems.append(Problem(where, uline, f"stage {sid!r}: unknown plugin {u!r}",
-                                    f"did you mean {', '.join(near)}?" if near else
-                                    "list the plugins with `keypose-flow plugins`"))
+                                    registry.explain_unknown(u)))
         except PluginValidationError as e:
             problems.append(Problem(where, uline, f"stage {sid!r}: {e}", "fix the plugin"))
 
