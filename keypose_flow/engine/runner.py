@@ -329,6 +329,7 @@ class Runner:
                 pass
             self.cache.quarantine(rec.plugin, rec.key, reason)
             self._compute(sid, rec.key_inputs, rec.key, status="ran")
+            rec.reason = f"recomputed a corrupt entry found while loading it: {reason}"
         finally:
             lock.release()
 
@@ -458,7 +459,12 @@ class Runner:
                 rec.status, rec.reason = "would-run", f"upstream {', '.join(sorted(set(ups)))} will run"
                 will_run.add(sid)
                 continue
-            ki = self.key_inputs(sid)
+            try:
+                ki = self.key_inputs(sid)
+            except Exception as e:  # noqa: BLE001 - e.g. source_files() failing: it would fail the run
+                rec.status, rec.reason = "would-run", f"cannot compute its key: {e}"
+                will_run.add(sid)
+                continue
             key = cache_key(ki)
             rec.key, rec.key_inputs = key, ki
             if sid in self.forced:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 from pathlib import Path
 
@@ -277,3 +278,53 @@ def test_bad_override_is_a_pipeline_error(run, chain):
         run(chain, swaps=["scale=toy/negat"])
     with pytest.raises(PipelineError, match="--from"):
         run(chain, from_="nope")
+
+
+def test_corruption_invisible_to_stat_is_caught_when_loading_and_repaired(run, chain, toys):
+    """Same size, mtime and inode (the cheap check passes): the content digest on load catches it."""
+    r1 = run(chain)
+    f = Path(r1.records["src"].entry_dir) / "data.h5"
+    st = f.stat()
+    data = bytearray(f.read_bytes())
+    at = bytes(data).index(np.ones(4).tobytes())
+    data[at + 6] ^= 0x01
+    with open(f, "r+b") as fh:  # in place: same inode
+        fh.write(bytes(data))
+    os.utime(f, ns=(st.st_atime_ns, st.st_mtime_ns))
+    toys.CALLS.clear()
+    r2 = run(chain, sets=["scale.gain=5"])  # scale must load src
+    assert r2.ok
+    assert toys.CALLS["src"] == 1 and toys.CALLS["scale"] == 1
+    np.testing.assert_allclose(r2.artefact("scale")["values"], 5.0)
+    assert len(list((run.cache / "quarantine").iterdir())) == 1
+
+
+def test_status_survives_a_failing_source_files(run, toys, tmp_path):
+    from dataclasses import dataclass
+    from keypose_flow.engine.registry import Registry
+    from keypose_flow.engine.runner import Runner, prepare
+    from keypose_flow.engine.stage import Stage, param
+
+    @dataclass
+    class P:
+        k: int = param(0, "unused")
+
+    class BadSources(Stage):
+        kind, name, version = "toy", "badsources", "1"
+        Params = P
+        outputs = {"y": "nothing"}
+
+        def source_files(self, params):
+            raise OSError("cannot list the folder")
+
+        def run(self, inputs, params, ctx):
+            return {"y": {}}
+
+    reg = Registry(entry_points=False)
+    reg.register(BadSources)
+    stages = {"b": {"uses": "toy/badsources"}}
+    r = run(stages, registry=reg)
+    assert not r.ok and "cannot list the folder" in r.records["b"].error
+    prep = prepare({"stages": stages}, cache_dir=tmp_path / "c", registry=reg)
+    recs = Runner(prep).plan()
+    assert recs["b"].status == "would-run" and "cannot list the folder" in recs["b"].reason
