@@ -1,0 +1,239 @@
+"""The paper's dynamic programme linking sparse key-posture detections (Section IV-A, Eq. 11–15, Fig. 6).
+
+State (X, Y, O): a cell of a ground grid and one of eight headings. A key posture recurs once per walking
+cycle, so a transition skips Nc ± Δt frames (scaled with the fps) and the predecessor lies on a ring of
+radius dc = v Nc / 25 *behind* the heading, for the same heading and its two neighbours (±45°): a
+Gaussian of the radial deviation (σ = Δdc) times a Gaussian of the angle between the displacement and the
+heading (σ = Δφ), times the heading-change probability. The emission is the detector's b ∝ 1/d.
+
+Only states that carry a detection hypothesis need to be represented: a path through a cycle without a
+detection is the same as a transition that skips two or three cycles (ring of radius 2 dc or 3 dc,
+window 2 Nc or 3 Nc), which we allow with a miss penalty per skipped cycle. Every hypothesis is expanded
+into several heading hypotheses (its own, and optional offsets such as the mirrored direction, with a
+prior penalty). The programme is vectorised over states: for each frame with hypotheses, the scores of
+all its states are computed at once from all states of the frames that may precede it.
+
+Objective of a path s_1 … s_n (log units, maximised)::
+
+    Σ_i [reward + w log(b_i / b_med) + log p(offset_i)] + Σ_i log T(s_i -> s_{i+1})
+
+with log T = −½((|d| − c dc)/(c Δdc))² − ½(angle/Δφ)² + log p(ΔO) − (c − 1) miss_penalty, c the number
+of cycles the transition spans (1 … max_cycles).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from keypose_flow.linking.common import Track, wrap_angle
+
+__all__ = ["ViterbiParams", "link_viterbi", "transition_logp"]
+
+
+@dataclass
+class ViterbiParams:
+    """Constants of the linking programme (each is a stage parameter).
+
+    Attributes
+    ----------
+    cycle_frames : float
+        Nc, frames between two occurrences of a key posture at ``reference_fps``.
+    cycle_tolerance : float
+        Δt, frames at ``reference_fps``.
+    reference_fps : float
+        The fps at which ``cycle_frames`` and ``cycle_tolerance`` are given (25 in the paper).
+    speed : float
+        v, walking speed, m/s (dc = v Nc / reference_fps).
+    ring_sigma : float
+        Δdc, allowed radial deviation from the ring for one cycle, metres.
+    angle_sigma : float
+        Δφ, angular tolerance between the displacement and the heading, radians.
+    heading_bins : int
+        Number of discrete headings O (eight in the paper).
+    p_same_heading : float
+        Probability of keeping the heading bin over one cycle (the two neighbours share the rest).
+    max_cycles : int
+        Longest transition, in cycles (missed detections bridged).
+    miss_penalty : float
+        Log penalty per skipped cycle.
+    reward : float
+        Log reward of every retained detection (a path prefers linking a consistent detection to
+        skipping it).
+    score_weight : float
+        w, weight of log(b / median b).
+    heading_offsets : list of float
+        Heading hypotheses per detection, radians relative to the detector's heading.
+    heading_offset_logp : list of float
+        Log prior of each offset.
+    grid_cell : float
+        Ground grid cell, metres (state positions are cell centres).
+    key_phases : list of float
+        Phase in the cycle of each key posture (index = hypothesis ``key``); empty: evenly spaced.
+    max_per_frame : int
+        Hypotheses kept per frame (the strongest), 0 for all.
+    """
+
+    cycle_frames: float = 30.0
+    cycle_tolerance: float = 10.0
+    reference_fps: float = 25.0
+    speed: float = 5.0 / 3.6
+    ring_sigma: float = 0.4
+    angle_sigma: float = np.deg2rad(20.0)
+    heading_bins: int = 8
+    p_same_heading: float = 0.6
+    max_cycles: int = 3
+    miss_penalty: float = 1.0
+    reward: float = 4.0
+    score_weight: float = 1.0
+    heading_offsets: list = field(default_factory=lambda: [0.0, np.pi])
+    heading_offset_logp: list = field(default_factory=lambda: [0.0, -3.0])
+    grid_cell: float = 0.1
+    key_phases: list = field(default_factory=list)
+    max_per_frame: int = 20
+
+
+def _cycles_between(dframe: np.ndarray, kphase_a: np.ndarray, kphase_b: np.ndarray, Nc: float, Dt: float,
+                    max_cycles: int) -> np.ndarray:
+    """Cycles c spanned by a transition (NaN when the frame gap fits no window).
+
+    The windows are c Nc ± Δt √c around the expected gap, c = k + ((φ_b − φ_a) mod 1).
+    """
+    frac = np.mod(kphase_b - kphase_a, 1.0)
+    best = np.full(np.broadcast(dframe, frac).shape, np.nan)
+    for k in range(max_cycles + 1):
+        c = k + frac
+        ok = (c > 1e-6) & (c <= max_cycles + 1e-6) & (np.abs(dframe - c * Nc) <= Dt * np.sqrt(np.maximum(c, 1)))
+        best = np.where(ok & np.isnan(best), c, best)
+    return best
+
+
+def transition_logp(xy_a, h_a, o_a, xy_b, h_b, o_b, c, p: ViterbiParams, dc: float) -> np.ndarray:
+    """log T from states a (P, ...) to states b (..., C) spanning c cycles (broadcast arrays).
+
+    Parameters
+    ----------
+    xy_a, xy_b : ndarray (..., 2)
+        Ground positions, metres (grid cell centres).
+    h_a, h_b : ndarray
+        Continuous headings, radians (for the direction of the displacement).
+    o_a, o_b : ndarray, int
+        Heading bins.
+    c : ndarray
+        Cycles spanned (NaN: not allowed).
+    """
+    d = xy_b - xy_a
+    dist = np.hypot(d[..., 0], d[..., 1])
+    cc = np.where(np.isnan(c), 1.0, c)
+    radial = (dist - cc * dc) / (np.maximum(cc, 1.0) * p.ring_sigma)
+    mean_h = np.arctan2(np.sin(h_a) + np.sin(h_b), np.cos(h_a) + np.cos(h_b))
+    ang = wrap_angle(np.arctan2(d[..., 1], d[..., 0]) - mean_h)
+    nb = p.heading_bins
+    do = np.abs(wrap_angle((o_b - o_a) * 2 * np.pi / nb)) / (2 * np.pi / nb)
+    do = np.rint(do)
+    max_do = np.where(cc <= 1.5, 1, 2)
+    log_nb = np.log((1 - p.p_same_heading) / 2)
+    lp_o = np.where(do == 0, np.log(p.p_same_heading), do * log_nb)
+    lp = (-0.5 * radial**2 - 0.5 * (ang / p.angle_sigma) ** 2 + lp_o
+          - np.maximum(np.ceil(cc - 1e-6) - 1, 0) * p.miss_penalty)
+    return np.where(np.isnan(c) | (do > max_do), -np.inf, lp)
+
+
+def link_viterbi(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: float,
+                 params: ViterbiParams | None = None) -> Track:
+    """Best path through the detection hypotheses.
+
+    Parameters
+    ----------
+    hyp : dict
+        Hypotheses artefact (``frame``, ``score``, optional ``key``, ``alpha``), length N.
+    ground_xy : ndarray of shape (N, 2)
+        Ground positions, metres.
+    heading : ndarray of shape (N,)
+        World headings from the detector, radians.
+    fps : float
+        Frames per second of the video.
+    params : ViterbiParams, optional
+
+    Returns
+    -------
+    Track
+        ``success`` is False when fewer than two detections could be linked.
+    """
+    p = params or ViterbiParams()
+    if len(p.heading_offsets) != len(p.heading_offset_logp):
+        raise ValueError("link_viterbi: heading_offsets and heading_offset_logp must have the same length")
+    if fps <= 0:
+        raise ValueError(f"link_viterbi: fps must be > 0, got {fps}")
+    frame = np.asarray(hyp["frame"], int)
+    N = len(frame)
+    score = np.asarray(hyp["score"], float)
+    key = np.asarray(hyp.get("key", np.zeros(N, int)), int)
+    n_keys = int(key.max()) + 1 if N else 1
+    phases = np.asarray(p.key_phases, float) if len(p.key_phases) else np.arange(n_keys) / n_keys
+    if len(phases) < n_keys:
+        raise ValueError(f"link_viterbi: key_phases has {len(phases)} entries but hypotheses use {n_keys} keys")
+    if N == 0:
+        return Track.from_selection(np.zeros(0, int), np.zeros(0), hyp, np.zeros((0, 2)), 0.0,
+                                    "no hypotheses")
+    Nc = p.cycle_frames * fps / p.reference_fps
+    Dt = p.cycle_tolerance * fps / p.reference_fps
+    dc = p.speed * p.cycle_frames / p.reference_fps
+
+    # candidate hypotheses: the strongest max_per_frame of each frame, finite positions
+    cand = np.flatnonzero(np.all(np.isfinite(ground_xy), 1) & np.isfinite(heading) & (score > 0))
+    if p.max_per_frame > 0 and len(cand):
+        order = cand[np.lexsort((-score[cand], frame[cand]))]
+        fo = frame[order]
+        rank = np.arange(len(order)) - np.searchsorted(fo, fo, side="left")
+        cand = np.sort(order[rank < p.max_per_frame])
+    b_med = np.median(score[cand]) if len(cand) else 1.0
+
+    # states: candidate x heading offset
+    n_off = len(p.heading_offsets)
+    hi = np.repeat(cand, n_off)
+    off = np.tile(np.arange(n_off), len(cand))
+    s_h = wrap_angle(heading[hi] + np.asarray(p.heading_offsets, float)[off])
+    s_o = np.mod(np.rint(s_h / (2 * np.pi / p.heading_bins)), p.heading_bins).astype(int)
+    s_xy = np.rint(ground_xy[hi] / p.grid_cell) * p.grid_cell
+    s_f = frame[hi]
+    s_ph = phases[key[hi]]
+    s_e = (p.reward + p.score_weight * np.log(score[hi] / b_med)
+           + np.asarray(p.heading_offset_logp, float)[off])
+    order = np.argsort(s_f, kind="stable")
+    hi, off, s_h, s_o, s_xy, s_f, s_ph, s_e = (a[order] for a in (hi, off, s_h, s_o, s_xy, s_f, s_ph, s_e))
+    S = len(s_f)
+    delta = np.full(S, -np.inf)
+    back = np.full(S, -1)
+    max_gap = (p.max_cycles + 1) * Nc + Dt * np.sqrt(p.max_cycles + 1)
+    frames_u, starts = np.unique(s_f, return_index=True)
+    ends = np.append(starts[1:], S)
+    for f, a, b in zip(frames_u, starts, ends):
+        lo = np.searchsorted(s_f, f - max_gap, side="left")
+        hi_p = np.searchsorted(s_f, f - max(Nc * 0.1, 1.0), side="right")  # strictly earlier, minimal gap
+        cur = slice(a, b)
+        best = s_e[cur].copy()          # a path may start here
+        arg = np.full(b - a, -1)
+        if hi_p > lo:
+            prv = slice(lo, hi_p)
+            c = _cycles_between((f - s_f[prv])[:, None], s_ph[prv][:, None], s_ph[cur][None, :], Nc, Dt,
+                                p.max_cycles)
+            lt = transition_logp(s_xy[prv][:, None, :], s_h[prv][:, None], s_o[prv][:, None],
+                                 s_xy[cur][None, :, :], s_h[cur][None, :], s_o[cur][None, :], c, p, dc)
+            tot = delta[prv][:, None] + lt
+            j = np.argmax(tot, axis=0)
+            v = tot[j, np.arange(b - a)]
+            better = v + s_e[cur] > best
+            best = np.where(better, v + s_e[cur], best)
+            arg = np.where(better, lo + j, -1)
+        delta[cur] = best
+        back[cur] = arg
+    end = int(np.argmax(delta))
+    path = []
+    k = end
+    while k >= 0:
+        path.append(k)
+        k = back[k]
+    path = np.array(path[::-1], int)
+    msg = f"viterbi: {len(path)} of {N} hypotheses retained (score {delta[end]:.1f})"
+    return Track.from_selection(hi[path], s_h[path], hyp, ground_xy, float(delta[end]), msg)

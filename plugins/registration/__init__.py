@@ -1,0 +1,1 @@
+"""Ground-plane registration stages: ``registration/static`` and ``registration/homography_chain``."""
