@@ -114,26 +114,27 @@ def test_code_change_in_first_party_helper_invalidates_its_users(tmp_path, toys)
     pkg = tmp_path / "kf_toys_codechange"
     shutil.copytree(Path(toys.__file__).parent, pkg, ignore=shutil.ignore_patterns("__pycache__"))
     stages = {"src": {"uses": "toy/source"}, "scale": {"uses": "toy/scale", "inputs": {"x": "src"}},
-              "neg": {"uses": "toy/negate", "inputs": {"x": "src"}}}
+              "const": {"uses": "toy/constant"}}
     p = tmp_path / "p.yaml"
     import yaml
     p.write_text(yaml.safe_dump({"plugin_paths": [str(pkg)], "stages": stages}))
     kw = dict(cache_dir=tmp_path / "cache")
     r1 = run_pipeline(p, registry=Registry(entry_points=False), **kw)
     assert r1.ok
+    assert "kf_toys_codechange.helper" in r1.records["scale"].key_inputs["code"]
+    assert "kf_toys_codechange.helper" not in r1.records["const"].key_inputs["code"]
     helper = pkg / "helper.py"
     # comment and docstring edits keep the cache
     helper.write_text(helper.read_text().replace('"""Multiply by ``gain``."""', '"""Multiply (edited doc)."""')
                       + "\n# a comment\n")
     r2 = run_pipeline(p, registry=Registry(entry_points=False), **kw)
     assert set(statuses(r2).values()) == {"hit"}
-    # a real code change invalidates the stage importing the helper, and only its key
+    # a real code change invalidates the stages whose module imports the helper (stages.py), only them
     helper.write_text(helper.read_text().replace("* gain", "* gain + 0.0"))
     r3 = run_pipeline(p, registry=Registry(entry_points=False), **kw)
-    assert r3.records["scale"].key != r2.records["scale"].key
-    assert r3.records["scale"].status == "ran"
-    # toy/negate lives in the same module, which imports the helper too: also invalidated
-    assert r3.records["src"].status == "ran" or r3.records["src"].key != r2.records["src"].key
+    assert r3.records["scale"].key != r2.records["scale"].key and r3.records["scale"].status == "ran"
+    assert r3.records["src"].status == "ran"  # toy/source lives in stages.py too (module granularity)
+    assert r3.records["const"].status == "hit"
     from keypose_flow.engine.keys import diff_key_inputs
     diffs = diff_key_inputs(r2.records["scale"].key_inputs, r3.records["scale"].key_inputs)
     assert any("kf_toys_codechange.helper" in d for d in diffs)
