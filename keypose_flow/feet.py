@@ -1,0 +1,425 @@
+"""Foot contact: stance labels, foot-sliding and foot-height metrics, and contact penalty terms.
+
+Foot points. Each foot is tracked at two points of the CMU skeleton (``joints[:, b]`` is the end of
+bone b): the **ankle** (end of ``l/rtibia``) and the **ball** (end of ``l/rfoot``). The toe tips (ends
+of ``l/rtoes``) are left out: they are noisy in the CMU data (see :mod:`keypose_flow.mocap.floor`) and
+the motion models weight them down. Points are ordered ``(foot, point)`` with foot 0 = left, 1 = right
+and point 0 = ankle, 1 = ball (:data:`FOOT_BONES`).
+
+Ground. The world frame is z up with the ground plane at z = 0 (metres). A joint centre never touches
+the ground: a planted ankle sits about 7 cm above it and a planted ball about 3 cm. These *clearances*
+(:data:`CLEARANCE`) are the median heights of the planted points over the CMU walking training trials
+(:func:`measure_clearance` recomputes them); the height of a foot point "above the ground" is
+``z - clearance``.
+
+Stance. A point is planted where it is low (height above the ground below ``height_on``) and slow
+(horizontal speed below ``speed_on``); it stays planted until it rises above ``height_off`` or moves
+faster than ``speed_off`` (hysteresis), and planted runs shorter than ``min_duration`` are dropped. A
+foot is in stance when either of its points is planted. A heel strike plants the ankle first, the ball
+follows, and at heel-off only the ball stays planted: metrics and penalties therefore use the planted
+*points*, not the whole foot.
+
+Metrics (:func:`foot_metrics`): foot sliding = mean horizontal speed of a foot's planted points between
+consecutive planted frames (cm/s); foot height error = mean ``|z - clearance|`` of the planted points
+(cm); the duty factor (fraction of frames in stance) and the number of stance phases per foot.
+
+Penalties for a refinement objective: :class:`FootContactTerm` (walking: planted points stay on the
+ground and do not slide) and :class:`PlantedFeetTerm` (golf: both feet planted throughout). Both are
+built once from the stance labels and then called on the candidate joints of every objective
+evaluation (a few vectorised numpy operations on the 4 foot points).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable
+
+import numpy as np
+
+from .mocap.skeleton import Skeleton
+
+__all__ = ["FOOT_BONES", "FOOT_NAMES", "POINT_NAMES", "CLEARANCE", "Contacts", "foot_points",
+           "detect_contacts", "hysteresis", "drop_short_runs", "run_starts", "foot_metrics",
+           "FootContactTerm", "PlantedFeetTerm", "foot_contact_penalty", "planted_feet_penalty",
+           "measure_clearance"]
+
+#: bones whose ends are the foot points: per foot (left, right), the ankle and the ball
+FOOT_BONES: tuple[tuple[str, str], ...] = (("ltibia", "lfoot"), ("rtibia", "rfoot"))
+FOOT_NAMES = ("left", "right")
+POINT_NAMES = ("ankle", "ball")
+
+#: height above the ground (metres) of the ankle and the ball joint centres of a planted foot: median
+#: over the planted frames of the CMU walking training trials (:func:`measure_clearance`, 1 mm)
+CLEARANCE = np.array([0.071, 0.034])
+
+#: frame rate the penalty sums are expressed at (see :class:`FootContactTerm`)
+REFERENCE_FPS = 25.0
+
+
+def foot_points(skeleton: Skeleton, joints: np.ndarray) -> np.ndarray:
+    """The four foot points.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+        CMU topology.
+    joints : ndarray of shape (T, B, 3)
+        World joint positions, metres, z up.
+
+    Returns
+    -------
+    ndarray of shape (T, 2, 2, 3)
+        ``[t, foot, point]`` with foot (left, right) and point (ankle, ball), metres.
+    """
+    joints = np.asarray(joints, float)
+    if joints.ndim != 3 or joints.shape[1:] != (skeleton.n_bones, 3):
+        raise ValueError(f"foot_points: joints must be (T, {skeleton.n_bones}, 3) for skeleton "
+                         f"{skeleton.name!r}, got {joints.shape}")
+    idx = np.array([[skeleton.index(b) for b in pair] for pair in FOOT_BONES])
+    return joints[:, idx]
+
+
+def hysteresis(on: np.ndarray, off: np.ndarray) -> np.ndarray:
+    """Two-threshold switch along axis 0: True from a frame where ``on`` until the next ``off``.
+
+    Parameters
+    ----------
+    on, off : ndarray of shape (T, ...) bool
+        Must not both be True at a frame (a frame that is neither keeps the previous state; the state
+        before the first event is False).
+
+    Returns
+    -------
+    ndarray of shape (T, ...) bool
+    """
+    on = np.asarray(on, bool)
+    off = np.asarray(off, bool)
+    if on.shape != off.shape:
+        raise ValueError(f"hysteresis: on {on.shape} and off {off.shape} must have the same shape")
+    if np.any(on & off):
+        raise ValueError("hysteresis: 'on' and 'off' are both True at some frame; choose the 'on' "
+                         "thresholds inside the 'off' ones")
+    T = on.shape[0]
+    t = np.arange(T).reshape((T,) + (1,) * (on.ndim - 1))
+    last = np.maximum.accumulate(np.where(on | off, t, -1), axis=0)
+    state = np.take_along_axis(on, np.maximum(last, 0), axis=0)
+    return state & (last >= 0)
+
+
+def _runs(mask: np.ndarray):
+    """Runs of True per column of a (T, K) mask: (column, start, stop) arrays (stop exclusive)."""
+    m = np.asarray(mask, bool).reshape(mask.shape[0], -1).T
+    d = np.diff(np.pad(m, ((0, 0), (1, 1))).astype(np.int8), axis=1)
+    k, starts = np.nonzero(d == 1)
+    _, stops = np.nonzero(d == -1)
+    return k, starts, stops
+
+
+def drop_short_runs(mask: np.ndarray, min_length: int) -> np.ndarray:
+    """``mask`` (T, ...) bool with every run of True shorter than ``min_length`` frames set False."""
+    mask = np.asarray(mask, bool)
+    if min_length <= 1 or mask.size == 0:
+        return mask.copy()
+    T = mask.shape[0]
+    flat = mask.reshape(T, -1)
+    k, starts, stops = _runs(flat)
+    short = (stops - starts) < min_length
+    delta = np.zeros((flat.shape[1], T + 1), np.int64)
+    np.add.at(delta, (k[short], starts[short]), 1)
+    np.add.at(delta, (k[short], stops[short]), -1)
+    cut = np.cumsum(delta, axis=1)[:, :T].T > 0
+    return (flat & ~cut).reshape(mask.shape)
+
+
+def run_starts(mask: np.ndarray) -> np.ndarray:
+    """Number of runs of True per column of ``mask`` (T, ...) -> (...) int."""
+    mask = np.asarray(mask, bool)
+    k, _, _ = _runs(mask.reshape(mask.shape[0], -1))
+    return np.bincount(k, minlength=int(np.prod(mask.shape[1:], dtype=int))).reshape(mask.shape[1:])
+
+
+@dataclass(frozen=True)
+class Contacts:
+    """Stance labels of a motion.
+
+    Attributes
+    ----------
+    points : ndarray of shape (T, 2, 2) bool
+        Planted, per frame, foot (left, right) and point (ankle, ball).
+    fps : float
+        Frames per second of the motion.
+    clearance : ndarray of shape (2,)
+        Heights (metres) of the planted ankle and ball above the ground used for the labels.
+    """
+
+    points: np.ndarray
+    fps: float
+    clearance: np.ndarray
+
+    @property
+    def stance(self) -> np.ndarray:
+        """(T, 2) bool: a foot is in stance when either of its points is planted."""
+        return self.points.any(axis=2)
+
+    def duty_factor(self) -> np.ndarray:
+        """(2,) fraction of frames each foot is in stance."""
+        return self.stance.mean(axis=0)
+
+    def n_phases(self) -> np.ndarray:
+        """(2,) number of stance phases (runs of stance frames) per foot."""
+        return run_starts(self.stance)
+
+    def window(self, start: int, stop: int) -> "Contacts":
+        """The labels of frames ``start:stop`` (e.g. one refinement window)."""
+        return Contacts(self.points[start:stop], self.fps, self.clearance)
+
+    def to_artefact(self) -> dict:
+        return {"points": self.points.copy(), "stance": self.stance, "fps": float(self.fps),
+                "clearance": np.asarray(self.clearance, float).copy(),
+                "foot_names": np.array(FOOT_NAMES), "point_names": np.array(POINT_NAMES)}
+
+
+def detect_contacts(skeleton: Skeleton, joints: np.ndarray, fps: float, *,
+                    clearance: Iterable[float] = CLEARANCE, ground: str = "absolute",
+                    height_on: float = 0.03, height_off: float = 0.05, speed_on: float = 0.50,
+                    speed_off: float = 1.00, min_duration: float = 0.10, min_gap: float = 0.10
+                    ) -> Contacts:
+    """Stance labels from low height and low horizontal speed, with hysteresis.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+        CMU topology.
+    joints : ndarray of shape (T, B, 3)
+        World joint positions, metres, z up, ground at z = 0.
+    fps : float
+        Frames per second.
+    clearance : (ankle, ball) metres
+        Heights of the planted points above the ground (``ground="absolute"``).
+    ground : {"absolute", "lowest"}
+        ``"absolute"``: height above the ground is ``z - clearance`` (world frame with the ground at
+        z = 0, as every recovered motion is). ``"lowest"``: each point's height is measured from its
+        own 5th-percentile height over the motion (for mocap whose floor is not exactly z = 0).
+    height_on, height_off : float
+        A point becomes planted below ``height_on`` and stops being planted above ``height_off``
+        (metres above the ground; ``height_on <= height_off``).
+    speed_on, speed_off : float
+        The same for the horizontal speed, m/s (``speed_on <= speed_off``).
+    min_duration : float
+        Planted runs shorter than this (seconds) are dropped.
+    min_gap : float
+        Breaks in a planted run shorter than this (seconds) are filled first (a hiccup of the mocap
+        or of the estimate does not split a stance).
+
+    Returns
+    -------
+    Contacts
+    """
+    if not fps > 0:
+        raise ValueError(f"detect_contacts: fps must be positive, got {fps}")
+    if not (height_on <= height_off and speed_on <= speed_off):
+        raise ValueError(f"detect_contacts: need height_on <= height_off and speed_on <= speed_off, got "
+                         f"{height_on}/{height_off} m and {speed_on}/{speed_off} m/s")
+    clearance = np.asarray(list(clearance), float)
+    P = foot_points(skeleton, joints)  # (T, 2, 2, 3)
+    T = P.shape[0]
+    if ground == "absolute":
+        h = P[..., 2] - clearance
+    elif ground == "lowest":
+        h = P[..., 2] - np.percentile(P[..., 2], 5, axis=0) if T else P[..., 2]
+    else:
+        raise ValueError(f"detect_contacts: ground must be 'absolute' or 'lowest', got {ground!r}")
+    if T < 2:
+        return Contacts(np.zeros((T, 2, 2), bool), float(fps), clearance)
+    v = np.linalg.norm(np.gradient(P[..., :2], axis=0), axis=-1) * fps  # (T, 2, 2) m/s
+    on = (h < height_on) & (v < speed_on)
+    off = (h > height_off) | (v > speed_off)
+    planted = hysteresis(on, off)
+    planted = ~drop_short_runs(~planted, int(round(min_gap * fps)))
+    planted = drop_short_runs(planted, int(round(min_duration * fps)))
+    return Contacts(planted, float(fps), clearance)
+
+
+def _as_points_mask(stance: np.ndarray | Contacts, T: int) -> np.ndarray:
+    if isinstance(stance, Contacts):
+        m = stance.points
+    else:
+        m = np.asarray(stance, bool)
+        if m.ndim == 2:  # (T, 2) per foot: both points of a foot in stance
+            m = np.repeat(m[:, :, None], 2, axis=2)
+    if m.shape != (T, 2, 2):
+        raise ValueError(f"foot contact: stance labels must be (T, 2) per foot or (T, 2, 2) per foot "
+                         f"point (or a Contacts) for T = {T} frames, got {m.shape}")
+    return m
+
+
+def foot_metrics(skeleton: Skeleton, joints: np.ndarray, fps: float,
+                 contacts: Contacts | np.ndarray | None = None, clearance: Iterable[float] = CLEARANCE,
+                 **detect_kw) -> dict:
+    """Foot sliding and foot height error in stance.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    joints : ndarray of shape (T, B, 3)
+        World metres, ground at z = 0.
+    fps : float
+    contacts : Contacts or ndarray of shape (T, 2, 2) / (T, 2) bool, optional
+        Stance labels (e.g. of the ground truth, or of the initialisation, to compare motions on the
+        same frames); default: :func:`detect_contacts` on ``joints`` (with ``detect_kw``).
+    clearance : (ankle, ball) metres
+
+    Returns
+    -------
+    dict
+        ``sliding_cm_s (2,)`` mean horizontal speed of the planted points per foot (cm/s, over pairs of
+        consecutive planted frames), ``height_cm (2,)`` mean ``|z - clearance|`` of the planted points
+        (cm), ``duty_factor (2,)``, ``n_phases (2,)``, and the means over both feet ``sliding_cm_s_mean``,
+        ``height_cm_mean`` (NaN where a foot is never in stance).
+    """
+    clearance = np.asarray(list(clearance), float)
+    P = foot_points(skeleton, joints)
+    T = P.shape[0]
+    if contacts is None:
+        contacts = detect_contacts(skeleton, joints, fps, clearance=clearance, **detect_kw)
+    m = _as_points_mask(contacts, T)
+    pair = m[1:] & m[:-1]                                         # (T-1, 2, 2)
+    speed = np.linalg.norm(np.diff(P[..., :2], axis=0), axis=-1) * fps
+    with np.errstate(invalid="ignore", divide="ignore"):
+        sliding = (speed * pair).sum(axis=(0, 2)) / pair.sum(axis=(0, 2))
+        height = (np.abs(P[..., 2] - clearance) * m).sum(axis=(0, 2)) / m.sum(axis=(0, 2))
+    stance = m.any(axis=2)
+    n_pair = pair.sum(axis=(0, 2))
+    n_pts = m.sum(axis=(0, 2))
+    return {"sliding_cm_s": 100.0 * sliding, "height_cm": 100.0 * height,
+            "duty_factor": stance.mean(axis=0) if T else np.zeros(2), "n_phases": run_starts(stance),
+            "sliding_cm_s_mean": float(100.0 * (speed * pair).sum() / n_pair.sum()) if n_pair.sum() else float("nan"),
+            "height_cm_mean": float(100.0 * (np.abs(P[..., 2] - clearance) * m).sum() / n_pts.sum())
+            if n_pts.sum() else float("nan")}
+
+
+class FootContactTerm:
+    """Walking penalty: planted foot points stay on the ground and do not slide.
+
+    ``cost(joints) = s · [w_height Σ_{(t,p) planted} (z − c_p)² +
+    w_slide Σ_{(t,p), (t+1,p) planted} |xy(t+1) − xy(t)|²]`` in metres², with ``s = 25 / fps`` for the
+    height sum and ``s = fps / 25`` for the sliding sum, so that both have the same size at any frame
+    rate for the same heights and sliding *speeds* (at 25 frames/s: plain sums).
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+        The skeleton the candidate joints are posed on (CMU topology).
+    stance : Contacts or ndarray of shape (T, 2, 2) or (T, 2) bool
+        Stance labels of the T frames the candidate covers (e.g. ``detect_contacts`` on the
+        initialisation, ``.window(t0, t1)`` for one refinement window). Per-foot labels (T, 2) apply to
+        both points of the foot (per-point labels are better: the ankle rises at heel-off).
+    fps : float
+    clearance : (ankle, ball) metres
+    w_height, w_slide : float
+        Weights of the two sums.
+    """
+
+    def __init__(self, skeleton: Skeleton, stance, fps: float, clearance: Iterable[float] = CLEARANCE,
+                 w_height: float = 1.0, w_slide: float = 1.0):
+        if not fps > 0:
+            raise ValueError(f"FootContactTerm: fps must be positive, got {fps}")
+        T = (stance.points if isinstance(stance, Contacts) else np.asarray(stance)).shape[0]
+        m = _as_points_mask(stance, T)
+        self.n_frames = T
+        self.bones = np.array([[skeleton.index(b) for b in pair] for pair in FOOT_BONES]).ravel()  # (4,)
+        self.n_bones = skeleton.n_bones
+        mf = m.reshape(T, 4)
+        self._t, self._p = np.nonzero(mf)                         # planted (frame, point)
+        self._c = np.tile(np.asarray(list(clearance), float), 2)[self._p]
+        pair = mf[1:] & mf[:-1]
+        self._pt, self._pp = np.nonzero(pair)                     # pairs (t, t+1) planted
+        self.wh = float(w_height) * REFERENCE_FPS / fps
+        self.ws = float(w_slide) * fps / REFERENCE_FPS
+
+    def __call__(self, joints: np.ndarray) -> float:
+        """The penalty of candidate joints (T, B, 3) (metres², see the class docstring)."""
+        if joints.shape[:2] != (self.n_frames, self.n_bones):
+            raise ValueError(f"FootContactTerm: built for ({self.n_frames}, {self.n_bones}, 3) joints, "
+                             f"called with {joints.shape}")
+        F = joints[:, self.bones]                                  # (T, 4, 3)
+        z = F[self._t, self._p, 2] - self._c
+        d = F[self._pt + 1, self._pp, :2] - F[self._pt, self._pp, :2]
+        return self.wh * float(z @ z) + self.ws * float((d * d).sum())
+
+    def terms(self, joints: np.ndarray) -> dict[str, float]:
+        """The two weighted sums separately: ``height`` and ``slide`` (metres²)."""
+        F = joints[:, self.bones]
+        z = F[self._t, self._p, 2] - self._c
+        d = F[self._pt + 1, self._pp, :2] - F[self._pt, self._pp, :2]
+        return {"height": self.wh * float(z @ z), "slide": self.ws * float((d * d).sum())}
+
+
+class PlantedFeetTerm:
+    """Golf penalty: both feet planted throughout.
+
+    ``cost(joints) = (25 / fps) Σ_t Σ_p [w_height (z − c_p)² + w_drift |xy_p(t) − a_p|²]`` (metres²)
+    over the four foot points, where ``a_p`` is the anchor of point p: given, or the point's mean
+    position over the candidate (then only drift, not the stance location, is penalised).
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    fps : float
+    clearance : (ankle, ball) metres
+    w_height, w_drift : float
+    anchor : ndarray of shape (2, 2, 2), optional
+        Ground positions (foot, point, xy) the feet must stay at, metres.
+    """
+
+    def __init__(self, skeleton: Skeleton, fps: float, clearance: Iterable[float] = CLEARANCE,
+                 w_height: float = 1.0, w_drift: float = 1.0, anchor: np.ndarray | None = None):
+        if not fps > 0:
+            raise ValueError(f"PlantedFeetTerm: fps must be positive, got {fps}")
+        self.bones = np.array([[skeleton.index(b) for b in pair] for pair in FOOT_BONES]).ravel()
+        self.n_bones = skeleton.n_bones
+        self._c = np.tile(np.asarray(list(clearance), float), 2)
+        self.anchor = None if anchor is None else np.asarray(anchor, float).reshape(4, 2)
+        s = REFERENCE_FPS / fps
+        self.wh, self.wd = float(w_height) * s, float(w_drift) * s
+
+    def __call__(self, joints: np.ndarray) -> float:
+        """The penalty of candidate joints (T, B, 3), metres²."""
+        if joints.ndim != 3 or joints.shape[1] != self.n_bones:
+            raise ValueError(f"PlantedFeetTerm: joints must be (T, {self.n_bones}, 3), got {joints.shape}")
+        F = joints[:, self.bones]
+        z = F[..., 2] - self._c
+        a = F[..., :2].mean(axis=0) if self.anchor is None else self.anchor
+        d = F[..., :2] - a
+        return self.wh * float((z * z).sum()) + self.wd * float((d * d).sum())
+
+
+def foot_contact_penalty(joints: np.ndarray, stance, fps: float, skeleton: Skeleton | None = None,
+                         **kw) -> float:
+    """One-off :class:`FootContactTerm` (build the class once inside an objective instead)."""
+    from .mocap.standard import standard_skeleton
+    return FootContactTerm(skeleton or standard_skeleton(), stance, fps, **kw)(np.asarray(joints, float))
+
+
+def planted_feet_penalty(joints: np.ndarray, fps: float, skeleton: Skeleton | None = None, **kw) -> float:
+    """One-off :class:`PlantedFeetTerm`."""
+    from .mocap.standard import standard_skeleton
+    return PlantedFeetTerm(skeleton or standard_skeleton(), fps, **kw)(np.asarray(joints, float))
+
+
+def measure_clearance(cmu_dir: str | Path, activity: str = "walking", split: str = "train",
+                      **detect_kw) -> np.ndarray:
+    """Median height (ankle, ball) of the planted points over a CMU split, metres (:data:`CLEARANCE`).
+
+    The trials are levelled (:func:`keypose_flow.mocap.load_split`); labels use ``ground="lowest"``.
+    """
+    from .mocap.dataset import load_split
+    from .mocap.kinematics import forward_kinematics
+    zs = [[], []]
+    for tr in load_split(cmu_dir, activity, split):
+        J, _ = forward_kinematics(tr.skeleton, tr.root_pos, tr.rotations)
+        c = detect_contacts(tr.skeleton, J, tr.fps, ground="lowest", **detect_kw)
+        P = foot_points(tr.skeleton, J)
+        for p in range(2):
+            zs[p].append(P[:, :, p, 2][c.points[:, :, p]])
+    return np.array([np.median(np.concatenate(z)) for z in zs])
