@@ -111,6 +111,7 @@ class SynthConfig:
     noise: float = 0.25
     blur: float = 0.3
     jpeg: float = 0.25
+    club: bool = True                # golf: the golfer holds a club (drawn and in the mask, not in the box)
     seed: int = 0
     name: str = ""
 
@@ -442,6 +443,7 @@ def synthesize(config: SynthConfig, motion: Motion | None = None, progress=None)
         prims.append(bd.primitives(Jw, yaw))
     world.distractors = Primitives.concatenate(prims) if prims else None
 
+    club = _club(sk, body) if golf and cfg.club else None
     gains = lighting_drift(T, cfg.lighting, r_light)
     eff = Effects(cfg.noise, cfg.blur, cfg.jpeg)
     H_ground = normalize_homography(ground_homography(track.K, track.R, track.t))
@@ -463,15 +465,18 @@ def synthesize(config: SynthConfig, motion: Motion | None = None, progress=None)
         bg = wcol
         if cfg.shadow > 0:
             _cast_shadow(img, wground, cam, J[i], cfg.shadow)
-        pr = render_primitives(body.primitives(J[i], heading[i]), cam, light_dir=world.light_dir)
+        prims = body.primitives(J[i], heading[i])
+        if club is not None:
+            prims = Primitives.concatenate([prims, club(J[i])])
+        pr = render_primitives(prims, cam, light_dir=world.light_dir)
         u0, v0, u1, v1 = pr.box
         if u1 > u0 and v1 > v0:
             m = (pr.label > 0) & (pr.depth < wdep[v0:v1, u0:u1])
             img[v0:v1, u0:u1][m] = pr.color[m]
             mask[i, v0:v1, u0:u1] = m
-        ys, xs = np.nonzero(mask[i])
-        if len(xs):
-            boxes[i] = (xs.min(), ys.min(), xs.max() + 1, ys.max() + 1)
+            ys, xs = np.nonzero(m & (pr.label <= body.n_parts))
+            if len(xs):
+                boxes[i] = (u0 + xs.min(), v0 + ys.min(), u0 + xs.max() + 1, v0 + ys.max() + 1)
         img = apply_gain(img, gains[i])
         bg = apply_gain(bg, gains[i])
         frames[i] = apply_effects(img, eff, r_noise)
@@ -486,6 +491,31 @@ def synthesize(config: SynthConfig, motion: Motion | None = None, progress=None)
     cam0 = Camera(track.K, track.R[0], track.t[0], cfg.width, cfg.height)
     ip, gp = _ground_reference_points(cam0, J[0, 0, :2])
     return SynthScene(cfg, frames, track.K, track.R, track.t, track.static, gt, ip, gp)
+
+
+def _club(sk: Skeleton, body: SynthBody):
+    """A golf club held in both hands: a 1 m steel shaft (radius 1.2 cm) continuing the line from the
+    elbows to the hands, and a head (3 cm) at its end. Returns a function joints (B, 3) -> Primitives
+    labelled after the body's parts."""
+    il, ir = sk.index("lhand"), sk.index("rhand")
+    el, er = sk.index("lhumerus"), sk.index("rhumerus")
+    th, tw = body.texture.shape[1:3]
+    tex = np.empty((2, th, tw, 3), np.uint8)
+    tex[0] = (170, 170, 165)
+    tex[0, :, ::6] = (120, 120, 118)
+    tex[1] = (40, 40, 45)
+    lab = body.label_offset + body.n_parts + np.array([1, 2])
+
+    def prims(J: np.ndarray) -> Primitives:
+        hands = 0.5 * (J[il] + J[ir])
+        d = hands - 0.5 * (J[el] + J[er])
+        d = d / max(np.linalg.norm(d), 1e-6)
+        a = np.stack([hands - 0.06 * d, hands + 0.92 * d])
+        b = np.stack([hands + 0.95 * d, hands + 1.02 * d])
+        ref = np.tile(np.cross(d, [0.0, 0.0, 1.0]) + [1e-3, 0, 0], (2, 1))
+        return Primitives(a, b, np.array([0.012, 0.03]), np.array([0.010, 0.028]),
+                          np.zeros(2, int), lab, tex, ref)
+    return prims
 
 
 def _cast_shadow(img: np.ndarray, ground: np.ndarray, cam: Camera, joints: np.ndarray, strength: float

@@ -92,6 +92,14 @@ def test_golf_is_static_and_faces_the_camera(golf):
     assert list(gt["key_names"]) == ["address", "top", "finish"]
     assert np.all(np.diff(gt["key_frames"]) > 0)
     np.testing.assert_allclose(gt["R"], np.broadcast_to(gt["R"][0], gt["R"].shape))
+    # the club is drawn and masked, but the person box is the body's alone
+    grew = 0
+    for i in range(0, len(golf.frames), 10):
+        ys, xs = np.nonzero(gt["person_mask"][i])
+        u0, v0, u1, v1 = gt["person_box"][i]
+        assert xs.min() <= u0 and ys.min() <= v0 and xs.max() + 1 >= u1 and ys.max() + 1 >= v1
+        grew += (xs.min() < u0) or (xs.max() + 1 > u1) or (ys.min() < v0) or (ys.max() + 1 > v1)
+    assert grew >= 3
     C = -gt["R"][0].T @ gt["t"][0]
     to_cam = np.arctan2(C[1] - gt["root_pos"][0, 1], C[0] - gt["root_pos"][0, 0])
     assert abs(np.angle(np.exp(1j * (np.median(gt["heading"][:10]) - to_cam)))) < np.deg2rad(30)
