@@ -60,9 +60,12 @@ class StageRecord:
     digests: dict[str, str] = field(default_factory=dict)
     key_inputs: dict | None = None
     notes: list[str] = field(default_factory=list)
+    #: seconds ``run`` took when the entry was computed (this run or an earlier one)
+    compute_seconds: float | None = None
 
     def as_json(self) -> dict:
         d = {"plugin": self.plugin, "status": self.status, "key": self.key, "seconds": round(self.seconds, 4),
+             "compute_seconds": None if self.compute_seconds is None else round(self.compute_seconds, 4),
              "artefacts": {o: str(Path(self.entry_dir, f"{o}.h5")) for o in self.digests} if self.entry_dir
              else {}, "digests": self.digests, "diagnostics": self.diagnostics, "key_inputs": self.key_inputs}
         if self.reason:
@@ -348,6 +351,7 @@ class Runner:
         rec.status, rec.entry_dir = "hit", str(entry.dir)
         rec.digests = {o: v["digest"] for o, v in entry.manifest["outputs"].items()}
         rec.diagnostics = list(entry.manifest.get("diagnostics", []))
+        rec.compute_seconds = entry.manifest.get("seconds")
         rec.reason = reason
         self._entries[sid] = entry
 
@@ -388,6 +392,7 @@ class Runner:
                     self._memory[(sid, o)] = a
             self._entries[sid] = entry
         rec.status, rec.seconds, rec.entry_dir = status, seconds, str(entry.dir)
+        rec.compute_seconds = seconds
         rec.digests, rec.diagnostics = digests, diags
 
     def _execute(self, sid: str) -> None:

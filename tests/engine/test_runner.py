@@ -329,3 +329,13 @@ def test_status_survives_a_failing_source_files(run, toys, tmp_path):
     prep = prepare({"stages": stages}, cache_dir=tmp_path / "c", registry=reg)
     recs = Runner(prep).plan()
     assert recs["b"].status == "would-run" and "cannot list the folder" in recs["b"].reason
+
+
+def test_hits_report_the_seconds_the_stage_took_when_computed(run, toys):
+    stages = {"src": {"uses": "toy/source", "params": {"sleep": 0.2}}}
+    r1 = run(stages)
+    r2 = run(stages)
+    assert r1.records["src"].compute_seconds >= 0.2 and r2.records["src"].status == "hit"
+    assert r2.records["src"].compute_seconds == pytest.approx(r1.records["src"].compute_seconds)
+    assert r2.records["src"].seconds < 0.2
+    assert r2.as_json()["stages"]["src"]["compute_seconds"] >= 0.2
