@@ -76,6 +76,8 @@ def cmd_run(args: argparse.Namespace) -> int:
                 _out(f"  {rec.id:<22} {rec.plugin:<30} FAILED {rec.seconds:8.2f} s")
             else:
                 _out(_status_line(rec))
+            for note in rec.notes:
+                _out(f"      note: {note}")
 
     runner = Runner(prepared, jobs=args.jobs, force=args.force or (), from_=args.from_, until=args.until,
                     dry_run=args.dry_run, on_event=on_event)
@@ -86,6 +88,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             r = runner.records[sid]
             verb = "hit " if r.status == "cached" else "RUN "
             _out(f"  {verb} {sid:<22} {r.plugin:<30} {r.reason if r.status != 'cached' else 'cached'}")
+            for note in r.notes:
+                _out(f"        note: {note}")
         n = sum(1 for r in runner.records.values() if r.status == "would-run")
         _out(f"{n} of {len(runner.selected)} stages would run")
         return 0
