@@ -57,13 +57,16 @@ def cmd_synth(args: argparse.Namespace) -> int:
 
 def cmd_show_scene(args: argparse.Namespace) -> int:
     from ..scenes.bundle import read_bundle, read_camera_yaml
-    from ..scenes.sheet import contact_sheet
+    from ..scenes.sheet import contact_sheet, groundtruth_panel
 
     scene = read_bundle(args.dir, video=args.video, stop=args.stop)
     spec = read_camera_yaml(args.dir)
-    frames = None if not args.frames else np.array([int(x) for x in args.frames.split(",")])
-    sheet = contact_sheet(scene, n=args.n, columns=args.columns, scale=args.scale, frames=frames,
-                          ground_points=spec.ground_points)
+    if args.panel is not None:
+        sheet = groundtruth_panel(scene, args.panel)
+    else:
+        frames = None if not args.frames else np.array([int(x) for x in args.frames.split(",")])
+        sheet = contact_sheet(scene, n=args.n, columns=args.columns, scale=args.scale, frames=frames,
+                              ground_points=spec.ground_points)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     if args.colors:
         from PIL import Image  # matplotlib's dependency; only for palette PNGs (small figures)
@@ -127,6 +130,8 @@ def register(subparsers) -> None:
     q.add_argument("--frames", help="comma-separated frame numbers instead of --n")
     q.add_argument("--video", help="override the video path of camera.yaml")
     q.add_argument("--stop", type=int, default=None, help="read only the first STOP frames")
+    q.add_argument("--panel", type=int, help="instead of a sheet: frame PANEL's ground truth (frame with "
+                   "markers and a 1 m grid via H_ground, background, mask, difference)")
     q.add_argument("--colors", type=int, default=0, help="palette PNG with this many colours (small files)")
     q.set_defaults(func=cmd_show_scene)
 

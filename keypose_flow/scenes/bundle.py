@@ -447,7 +447,7 @@ def write_groundtruth(path: str | Path, gt: dict[str, Any]) -> None:
             if a.dtype.kind in "US":
                 f.create_dataset(k, data=np.char.encode(a.astype(str), "utf-8"), track_times=False)
                 f[k].attrs["kind"] = "str"
-            elif a.ndim >= 3 and a.dtype == np.uint8 or a.dtype == bool and a.ndim == 3:
+            elif (a.dtype == np.uint8 and a.ndim >= 3) or (a.dtype == bool and a.ndim == 3):   # images, masks
                 chunks = (1,) + a.shape[1:]
                 f.create_dataset(k, data=a, compression="gzip", compression_opts=4, chunks=chunks,
                                  shuffle=False, track_times=False)

@@ -18,7 +18,7 @@ from ..mocap.rotations import (matrix_to_quat, quat_slerp, quat_to_matrix, quat_
 from .signals import smooth
 
 __all__ = ["GroundPath", "make_path", "resample_motion", "find_loop", "loop_motion", "LoopedMotion",
-           "bend_to_path", "rigid_place", "PATH_KINDS"]
+           "bend_to_path", "rigid_place", "root_rotvec", "PATH_KINDS"]
 
 PATH_KINDS = ("straight", "circle", "s_curve")
 
@@ -220,10 +220,6 @@ class LoopedMotion:
     root_rot: np.ndarray
     source_frame: np.ndarray
     loop: tuple[int, int]
-
-
-def _planar(yaw: float, shift: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    return rot_z(np.asarray(yaw)), np.array([shift[0], shift[1], 0.0])
 
 
 def loop_motion(joints: np.ndarray, root_rot: np.ndarray, heading: np.ndarray, n_frames: int,

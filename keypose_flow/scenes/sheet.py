@@ -11,7 +11,7 @@ import numpy as np
 from ..camera import Camera, apply_homography
 from ..mocap.markers import MARKER_NAMES
 
-__all__ = ["MARKER_EDGES", "draw_markers", "contact_sheet", "pick_frames"]
+__all__ = ["MARKER_EDGES", "draw_markers", "contact_sheet", "pick_frames", "groundtruth_panel"]
 
 _EDGE_NAMES = (("pelvis", "thorax"), ("thorax", "head"),
                ("thorax", "l_shoulder"), ("l_shoulder", "l_elbow"), ("l_elbow", "l_wrist"),
@@ -113,3 +113,58 @@ def contact_sheet(scene: dict[str, Any], n: int = 8, columns: int = 4, scale: fl
     bar = np.full((20, sheet.shape[1], 3), 255, np.uint8)
     cv2.putText(bar, title, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
     return np.concatenate([bar, sheet], axis=0)
+
+
+def _ground_grid(img: np.ndarray, H: np.ndarray, centre: np.ndarray, half: float = 5.0,
+                 step: float = 1.0) -> np.ndarray:
+    """Draw a metric ground grid (lines every ``step`` m within ``half`` m of ``centre``) through the
+    ground -> pixel homography H (3, 3)."""
+    out = img.copy()
+    c = np.round(np.asarray(centre, float) / step) * step
+    ticks = np.arange(-half, half + 1e-9, step)
+    s = np.linspace(-half, half, 60)
+    for k in ticks:
+        for line in (np.c_[np.full_like(s, k), s], np.c_[s, np.full_like(s, k)]):
+            q = apply_homography(H, line + c)
+            w = np.c_[line + c, np.ones(len(s))] @ np.asarray(H)[2]
+            q = q[(w > 0) & np.isfinite(q).all(axis=1)]
+            if len(q) >= 2:
+                cv2.polylines(out, [np.round(q * 16).astype(np.int32)], False, (0, 220, 255), 1,
+                              cv2.LINE_AA, shift=4)
+    return out
+
+
+def groundtruth_panel(scene: dict[str, Any], i: int) -> np.ndarray:
+    """One frame's ground truth side by side: the frame with the markers and a 1 m ground grid drawn
+    through the true ``H_ground``, the background-only render, the person mask over the frame, and
+    ``|frame - background|`` (x4).
+
+    Returns
+    -------
+    ndarray of shape (20 + H, 4 W, 3), uint8 BGR
+    """
+    gt = scene.get("groundtruth")
+    if not gt:
+        raise ValueError("groundtruth_panel: the scene has no ground truth (a synthetic scene has)")
+    F = scene["frames"][i]
+    H, W = F.shape[:2]
+    cam = Camera(gt["K"][i], gt["R"][i], gt["t"][i], W, H)
+    uv, _ = cam.project(gt["markers"][i])
+    a = _ground_grid(F, gt["H_ground"][i], gt["root_pos"][i, :2])
+    a = draw_markers(a, uv)
+    bg = gt["background"][i]
+    m = gt["person_mask"][i]
+    c = (F * 0.5).astype(np.uint8)
+    c[m] = (0.4 * F[m] + 0.6 * np.array([60, 230, 60])).astype(np.uint8)
+    d = np.clip(np.abs(F.astype(int) - bg.astype(int)).max(axis=2) * 4, 0, 255).astype(np.uint8)
+    d = cv2.applyColorMap(d, cv2.COLORMAP_INFERNO)
+    tiles = [a, bg.copy(), c, d]
+    for t, name in zip(tiles, ("frame, markers, 1 m grid via H_ground", "background (no person)",
+                               "person mask", "|frame - background| x4")):
+        cv2.putText(t, name, (4, H - 6), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (0, 0, 0), 3, cv2.LINE_AA)
+        cv2.putText(t, name, (4, H - 6), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (255, 255, 255), 1, cv2.LINE_AA)
+    row = np.concatenate(tiles, axis=1)
+    bar = np.full((20, row.shape[1], 3), 255, np.uint8)
+    cv2.putText(bar, f"{scene.get('name', '')}  frame {i}", (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
+                (0, 0, 0), 1, cv2.LINE_AA)
+    return np.concatenate([bar, row], axis=0)

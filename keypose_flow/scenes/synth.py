@@ -24,7 +24,6 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 import yaml
 
@@ -32,7 +31,7 @@ from ..camera import Camera, apply_homography, ground_homography, normalize_homo
 from ..mocap import (MARKER_NAMES, forward_kinematics, heading_from_joints, level_trial, load_trial,
                      markers_from_joints)
 from ..mocap.keyposes import find_keyposes
-from ..mocap.rotations import rot_z, rotvec_to_matrix
+from ..mocap.rotations import rot_z
 from ..mocap.skeleton import Skeleton
 from ..render.zbuffer import Primitives, render_primitives
 from .bundle import write_bundle
@@ -274,17 +273,15 @@ def _ground_feet(body: SynthBody, motion: Motion) -> None:
 
 def _distractor_poses(cfg: SynthConfig, rng: np.random.Generator, n: int
                       ) -> list[tuple[Skeleton, np.ndarray]]:
-    """n static poses (skeleton, joints (B, 3) at the origin, heading 0) from training trials."""
+    """Up to n static poses (skeleton, joints (B, 3) at the origin, heading 0) at random frames of the
+    activity's training trials; trials missing from the mocap folder are skipped (the caller fills
+    the rest from the scene's own motion)."""
     out = []
-    if n <= 0:
-        return out
     names = TRAINING_DISTRACTORS[cfg.activity]
-    for i in range(n):
-        name = names[i % len(names)]
+    for i in range(max(n, 0)):
         try:
-            amc, asf, _ = trial_paths(cfg.mocap_dir, name)
+            amc, asf, _ = trial_paths(cfg.mocap_dir, names[i % len(names)])
         except FileNotFoundError:
-            out.append(None)
             continue
         tr = load_trial(amc, asf)
         f = int(rng.integers(0, tr.n_frames))
@@ -292,9 +289,6 @@ def _distractor_poses(cfg: SynthConfig, rng: np.random.Generator, n: int
         h = heading_from_joints(tr.skeleton, J)[0]
         J = (J[0] - np.array([J[0, 0, 0], J[0, 0, 1], 0.0])) @ rot_z(np.asarray(-h)).T
         out.append((tr.skeleton, J))
-    if any(o is None for o in out):
-        # no mocap: copy the scene's own motion at random frames (handled by the caller)
-        return [o for o in out if o is not None]
     return out
 
 

@@ -20,3 +20,12 @@ def test_synth_then_show_scene(cmu_dir, tmp_path, capsys):
 def test_show_scene_reports_a_missing_bundle(tmp_path, capsys):
     assert main(["show-scene", str(tmp_path / "none"), "--out", str(tmp_path / "x.png")]) == 2
     assert "camera.yaml" in capsys.readouterr().err
+
+
+def test_groundtruth_panel(cmu_dir, tmp_path):
+    out = tmp_path / "walk"
+    assert main(["synth", "walking", "--out", str(out), "--frames", "8", "--mocap", str(cmu_dir),
+                 "--distractors", "0", "--boxes", "1", "--walls", "1"]) == 0
+    panel = tmp_path / "panel.png"
+    assert main(["show-scene", str(out), "--out", str(panel), "--panel", "3"]) == 0
+    assert cv2.imread(str(panel)).shape == (20 + 240, 4 * 320, 3)
