@@ -191,8 +191,12 @@ def _trial_motion(cfg: SynthConfig, path) -> Motion:
         lm = loop_motion(J, Rr, np.unwrap(head), cfg.n_frames, (a, b), blend)
         J, Rr, _ = bend_to_path(lm.joints, lm.root_rot, path, cyc)
     else:
-        T = len(J) if cfg.n_frames <= 0 else min(cfg.n_frames, len(J))
-        J, Rr = J[:T], Rr[:T]
+        if cfg.n_frames > len(J):   # a longer scene: the golfer stands still at address first
+            pad = cfg.n_frames - len(J)
+            J = np.concatenate([np.repeat(J[:1], pad, axis=0), J])
+            Rr = np.concatenate([np.repeat(Rr[:1], pad, axis=0), Rr])
+        elif cfg.n_frames > 0:
+            J, Rr = J[:cfg.n_frames], Rr[:cfg.n_frames]
         head = heading_from_joints(sk, J)
         J, Rr = rigid_place(J, Rr, float(np.median(head[: max(1, int(cfg.fps))])), 0.0, np.zeros(2))
     return Motion(sk, J, Rr, cfg.trial)

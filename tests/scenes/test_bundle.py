@@ -161,3 +161,12 @@ def test_lens_distortion_is_undone_at_load(tmp_path):
     K = bent["K"]
     und = cv2.undistortPoints(np.array([[[10.0, 40.0]]]), K, np.array([-0.3, 0.05, 0, 0, 0]), P=K)[0, 0]
     np.testing.assert_allclose(apply_homography(bent["H_ground_ref"], np.array([[-1.0, 0.0]]))[0], und, atol=1e-6)
+
+
+def test_lossless_avi_bundle(tmp_path):
+    K, R, t = _camera()
+    F = _frames()
+    write_bundle(tmp_path / "v", F, 25.0, K, name="avi", static_camera=False, R=R, t=t, video_format="avi")
+    s = read_bundle(tmp_path / "v")
+    np.testing.assert_array_equal(s["frames"], F)
+    assert (tmp_path / "v" / "video.avi").is_file() and s["fps"] == 25.0
