@@ -30,7 +30,7 @@ from typing import Any, Callable, Iterator
 from . import h5store
 from .errors import CacheError
 from .hashing import canonical_json, digest_artefact
-from .locks import KeyLock, acquire
+from .locks import acquire
 
 __all__ = ["Cache", "Entry", "MANIFEST", "ENTRY_SCHEMA"]
 

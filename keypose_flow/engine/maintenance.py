@@ -10,7 +10,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .cache import MANIFEST, Cache, Entry
+from .cache import MANIFEST, Cache
 from .errors import CacheError
 from .locks import HOST
 
