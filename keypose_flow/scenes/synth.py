@@ -296,6 +296,25 @@ def _distractor_poses(cfg: SynthConfig, rng: np.random.Generator, n: int
     return out
 
 
+def _model_distractor_poses(cfg: SynthConfig, rng: np.random.Generator, n: int
+                            ) -> list[tuple[Skeleton, np.ndarray]]:
+    """n static poses from the shipped model: random training samples at random phases, each on its
+    own re-proportioned skeleton (joints (B, 3) at the origin, heading 0)."""
+    if n <= 0:
+        return []
+    from ..motion_model import load_shipped
+    model = load_shipped(cfg.activity)
+    coeffs = np.asarray(model.train_coeffs)
+    out = []
+    for _ in range(n):
+        sk, _ = _scaled_skeleton(model.skeleton, rng)
+        alpha = coeffs[int(rng.integers(0, len(coeffs)))]
+        J = model.joints(np.array([rng.uniform()]), alpha, np.zeros(2), 0.0, skeleton=sk)[0]
+        h = heading_from_joints(sk, J[None])[0]
+        out.append((sk, (J - np.array([J[0, 0], J[0, 1], 0.0])) @ rot_z(np.asarray(-h)).T))
+    return out
+
+
 # ---------------------------------------------------------------------------------------------- scene
 
 @dataclass
@@ -425,7 +444,8 @@ def synthesize(config: SynthConfig, motion: Motion | None = None, progress=None)
         world.faces += box_faces(p, dims, r_world.uniform(0, np.pi), style, r_world, 50.0)
 
     # distractors: posed people from training trials (or from this motion without mocap)
-    poses = _distractor_poses(cfg, r_distr, cfg.n_distractors) if cfg.driver == "trial" else []
+    poses = (_distractor_poses(cfg, r_distr, cfg.n_distractors) if cfg.driver == "trial"
+             else _model_distractor_poses(cfg, r_distr, cfg.n_distractors))
     while len(poses) < cfg.n_distractors:
         f = int(r_distr.integers(0, T))
         Jd = (J[f] - np.array([J[f, 0, 0], J[f, 0, 1], 0.0])) @ rot_z(np.asarray(-heading[f])).T
