@@ -90,17 +90,37 @@ class KeyLock:
 
 
 def _try_create(path: Path, heartbeat: float) -> KeyLock | None:
+    """Create the lock complete or not at all: content goes to a temporary file that is hard-linked
+    into place (``link`` fails when the lock exists, like ``O_EXCL``), so a ``kill -9`` never leaves an
+    empty lock behind."""
     nonce = uuid.uuid4().hex
+    content = json.dumps({"pid": os.getpid(), "host": HOST, "time": time.time(), "nonce": nonce}).encode()
+    tmp = path.with_name(f".{path.name}.{nonce}.tmp")
+    fd = os.open(tmp, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
     try:
-        fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-    except FileExistsError:
-        return None
-    try:
-        os.write(fd, json.dumps({"pid": os.getpid(), "host": HOST, "time": time.time(),
-                                 "nonce": nonce}).encode())
+        os.write(fd, content)
         os.fsync(fd)
     finally:
         os.close(fd)
+    try:
+        os.link(tmp, path)
+    except FileExistsError:
+        return None
+    except OSError:  # a filesystem without hard links: fall back to O_EXCL creation
+        try:
+            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            return None
+        try:
+            os.write(fd, content)
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+    finally:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
     return KeyLock(path, nonce, heartbeat)
 
 

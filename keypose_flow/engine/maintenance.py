@@ -210,6 +210,9 @@ def gc(cache: Cache, *, max_size: int | None = None, older_than: float | None = 
                 qdel += 1
                 if not dry_run:
                     shutil.rmtree(q, ignore_errors=True)
+    for junk in (cache.root / "locks").glob(".*.tmp"):  # lock content files of killed processes
+        if now - junk.stat().st_mtime > 3600 and not dry_run:
+            junk.unlink(missing_ok=True)
     for pdir in cache.root.glob("*__*/*/.tmp-*"):
         if now - pdir.stat().st_mtime > 3600 and not dry_run:
             shutil.rmtree(pdir, ignore_errors=True)
