@@ -1,0 +1,1 @@
+"""Toy stages for the batch tests (loaded through a pipeline's ``plugin_paths``)."""
