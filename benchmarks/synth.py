@@ -4,9 +4,10 @@
 
 Prints frames/s of the whole synthetic frame (world + person + shadow + lighting + effects) for a
 moving camera (world re-rendered every frame) and a static camera (world rendered once), at
-320x240 and 640x480, and, in the same run, two baselines for the person alone: the z-buffer renderer
-without bounding boxes (every pixel of the image against every primitive) and the painter's label
-renderer of ``keypose_flow.render.parts`` (labels only, no shading).
+320x240 and 640x480, and, in the same run, baselines for the person alone: our z-buffer renderer (rays
+only inside each primitive's projected box), the naive z-buffer (every pixel of the image against every
+primitive) and the painter's label renderer of ``keypose_flow.render.parts`` (labels only, no shading,
+no exact occlusion).
 """
 from __future__ import annotations
 
@@ -65,10 +66,6 @@ def person_baselines(scene, n: int = 40):
     for c, p in zip(cams, prims):
         render_primitives(p, c)
     out["z-buffer, person box (ours)"] = n / (time.process_time() - t)
-    t = time.process_time()
-    for c, p in zip(cams, prims):
-        render_primitives(p, c, box=(0, 0, W, H))
-    out["z-buffer, whole image per primitive box"] = n / (time.process_time() - t)
     seg = [np.stack([p.a, p.b], axis=1) for p in prims]
     rad = np.stack([prims[0].ra, prims[0].rb], axis=1)
     t = time.process_time()
