@@ -57,6 +57,7 @@ def person_baselines(scene, n: int = 40):
     """Frames/s of the person alone: z-buffer in its box, z-buffer over the whole image, painter's labels."""
     gt = scene.groundtruth
     J = gt["joints"]
+    n = min(n, len(J))
     body = synth_body(np.random.default_rng(0))
     W, H = scene.frames.shape[2], scene.frames.shape[1]
     cams = [Camera(gt["K"][i], gt["R"][i], gt["t"][i], W, H) for i in range(n)]
