@@ -498,37 +498,7 @@ class Runner:
             self.p.save_memos()
             return RunResult(self.p, self.records, ok=True, started=started,
                              seconds=time.perf_counter() - t0)
-        import graphlib
-        ts = graphlib.TopologicalSorter({s: [u for u, _ in self.pl.stages[s].inputs.values() if u in self.records]
-                                         for s in self.selected})
-        ts.prepare()
-        pos = {s: i for i, s in enumerate(self.pl.order)}
-        failed: str | None = None
-        parallel = None
-        if self.jobs > 1:
-            from joblib import Parallel, delayed
-            parallel = Parallel(n_jobs=self.jobs, backend="threading")
-            parallel.__enter__()
-        try:
-            while ts.is_active() and failed is None:
-                ready = sorted(ts.get_ready(), key=pos.__getitem__)
-                if not ready:
-                    break
-                if parallel is not None and len(ready) > 1:
-                    parallel(delayed(self._execute)(s) for s in ready)
-                else:
-                    for s in ready:
-                        self._execute(s)
-                        if self.records[s].status == "failed":
-                            break
-                for s in ready:
-                    if self.records[s].status == "failed":
-                        failed = failed or s
-                    elif self.records[s].status in ("hit", "ran"):
-                        ts.done(s)
-        finally:
-            if parallel is not None:
-                parallel.__exit__(None, None, None)
+        failed = self._schedule()
         for s in self.selected:
             if self.records[s].status == "pending":
                 self.records[s].status = "skipped"
@@ -542,6 +512,43 @@ class Runner:
             log.warning("cannot write the run manifest under %s: %s", self.cache.runs_dir, e)
         self.p.save_memos()
         return result
+
+    def _schedule(self) -> str | None:
+        """Execute the selected stages; returns the first failed stage id (or None).
+
+        With ``jobs > 1`` every stage is one joblib task (threading backend, dispatched in topological
+        order, one task per batch) that first waits for its upstream stages: a stage starts as soon as
+        its own inputs are ready, not when a whole "wave" is done. No deadlock is possible: a task only
+        waits for tasks dispatched before it, and the earliest unfinished task never waits.
+        """
+        deps = {s: sorted({u for u, _ in self.pl.stages[s].inputs.values() if u in self.records})
+                for s in self.selected}
+        failed: list[str] = []
+        if self.jobs <= 1:
+            for s in self.selected:
+                self._execute(s)
+                if self.records[s].status == "failed":
+                    return s
+            return None
+        from joblib import Parallel, delayed
+        done = {s: threading.Event() for s in self.selected}
+
+        def task(s: str) -> None:
+            try:
+                for u in deps[s]:
+                    done[u].wait()
+                if failed or any(self.records[u].status not in ("hit", "ran") for u in deps[s]):
+                    return  # left "pending": reported as skipped
+                self._execute(s)
+                if self.records[s].status == "failed":
+                    with self._lock:
+                        failed.append(s)
+            finally:
+                done[s].set()
+
+        Parallel(n_jobs=self.jobs, backend="threading", batch_size=1, pre_dispatch="all")(
+            delayed(task)(s) for s in self.selected)
+        return failed[0] if failed else None
 
     def resume_command(self, failed: str, hint: dict | None = None) -> str:
         """The command line that resumes the run from the failed stage."""

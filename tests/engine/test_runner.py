@@ -339,3 +339,29 @@ def test_hits_report_the_seconds_the_stage_took_when_computed(run, toys):
     assert r2.records["src"].compute_seconds == pytest.approx(r1.records["src"].compute_seconds)
     assert r2.records["src"].seconds < 0.2
     assert r2.as_json()["stages"]["src"]["compute_seconds"] >= 0.2
+
+
+def test_jobs_start_a_stage_as_soon_as_its_own_inputs_are_ready(run, toys):
+    """fast -> after_fast must not wait for the slow, independent branch (no waves)."""
+    import time as _time
+    stages = {"slow": {"uses": "toy/source", "params": {"sleep": 1.0}},
+              "fast": {"uses": "toy/source", "params": {"n": 3}},
+              "after_fast": {"uses": "toy/scale", "inputs": {"x": "fast"}, "params": {"sleep": 0.3}},
+              "join": {"uses": "toy/add", "inputs": {"a": "slow", "b": "slow"}}}
+    finished = {}
+    t0 = _time.perf_counter()
+    r = run(stages, jobs=2, on_event=lambda e, rec: finished.__setitem__(rec.id, _time.perf_counter() - t0)
+            if e == "done" else None)
+    assert r.ok
+    assert finished["after_fast"] < finished["slow"]  # ran alongside the slow stage
+    assert finished["join"] >= finished["slow"]
+
+
+def test_jobs_stop_after_a_failure_and_skip_dependents(run, toys):
+    stages = {"src": {"uses": "toy/source"},
+              "boom": {"uses": "toy/fail", "inputs": {"x": "src"}},
+              "after": {"uses": "toy/evaluate", "inputs": {"x": "boom"}},
+              "other": {"uses": "toy/source", "params": {"n": 2, "sleep": 0.2}}}
+    r = run(stages, jobs=2)
+    assert not r.ok and r.failed == "boom"
+    assert r.records["after"].status == "skipped" and "boom failed" in r.records["after"].reason
