@@ -10,6 +10,7 @@ from keypose_flow.engine.stage import Stage, param
 class ConstantParams:
     value: float = param(7.0, "the constant")
     n: int = param(3, "length")
+    shape: str = param("flat", "profile of the values", choices=["flat", "ramp"])
 
 
 class Constant(Stage):
@@ -20,4 +21,7 @@ class Constant(Stage):
     outputs = {"data": "values"}
 
     def run(self, inputs, params, ctx):
-        return {"data": {"values": np.full(params.n, params.value)}}
+        values = np.full(params.n, params.value)
+        if params.shape == "ramp":
+            values = values * np.arange(params.n)
+        return {"data": {"values": values}}
