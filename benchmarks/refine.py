@@ -72,7 +72,8 @@ def make_case(activity: str, seed: int, n_frames: int = 0, every: int = 1, noise
     reg = registration_from_groundtruth(gt, static=cam == "static")
     track = track_from_groundtruth(gt, model.key_names, model.train_coeffs, rng=seed,
                                    position_noise=noise[0], heading_noise=noise[1], alpha_noise=0.5,
-                                   eigenvalues=model.eigenvalues, every=every)
+                                   eigenvalues=model.eigenvalues, every=every,
+                                   periodic=bool(model.periodic))
     mm = model.to_artefact()
     init = InterpolateInitializer().run({"track": track, "motion_model": mm, "registration": reg},
                                         InterpolateInitializer.Params(), Context("init"))["poses"]

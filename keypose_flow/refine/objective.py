@@ -3,13 +3,22 @@
     L(x) = w_p * 0.5 * sum_i (α_i - α_i^0)^2 / σ_i            (Eq. 7: prior, α in units of sqrt(σ))
            - (1 / N) * sum_t G_t(pose_t(x))                   (Eq. 9-10: pixel log-likelihood gain)
            + λ * sum_t φ_t(x)^2                               (Eq. 16: facing vs moving, walking)
+           + w_s * 0.5 * n * sum_j ((g_j - g_j^0) / s_j)^2     (root states near the detections)
 
 ``G_t`` is the log-likelihood of frame t's pixels given the rendered body minus that of the
 all-background explanation (a constant), see :mod:`.likelihood`. ``N`` is the mean number of body
 pixels per frame at the initialisation: neighbouring pixels are far from independent, and dividing
 by ``N`` makes the likelihood a per-frame quantity (a perfect fit gains a few nats per frame) whose
-balance with the prior and with λ does not depend on how large the person appears. One evaluation decodes the reduced
-parameters, runs the motion model and forward kinematics for the window's frames at once, projects
+balance with the prior and with λ does not depend on how large the person appears.
+
+The last term is our addition: the root states ``g`` (walking end positions and headings, golf
+rotation and shift) are treated as what the detections measured, with standard deviations ``s``
+(default 0.1 m, 0.35 rad), counted once per frame of the window (``n``) so that it scales like the
+likelihood. Without it a single camera lets a body that is smaller than the person slide towards
+the camera and turn (depth-scale ambiguity), which fits the silhouettes and ruins the 3-D error; see
+docs/refine.md for the measurements. ``state_weight = 0`` gives the paper's objective.
+
+One evaluation decodes the reduced parameters, runs the motion model and forward kinematics for the window's frames at once, projects
 every part with every frame's camera at once, and renders each frame's part labels only inside the
 bounding box the body covers, on the likelihood's kept-pixel grid (``stride``).
 """
@@ -54,11 +63,15 @@ class Objective:
         Multiplies the Eq. 7 term.
     n_arc : int
         Outline points per part end (accuracy of the rendered caps).
+    state_weight : float
+        ``w_s`` of the root-state term (0: off).
+    state_sigma : dict, optional
+        Keyword arguments of the parametrisation's ``state_sigma`` (``position``, ``heading``).
     """
 
     def __init__(self, model, body, parametrisation, cameras, likelihood: PixelLikelihood,
                  alpha_prior: np.ndarray | None = None, lam: float = 0.0, prior_weight: float = 1.0,
-                 n_arc: int = 5):
+                 n_arc: int = 5, state_weight: float = 1.0, state_sigma: dict | None = None):
         n = parametrisation.n
         if len(cameras) != n or likelihood.n_frames != n:
             raise ValueError(f"Objective: the window has {n} frames but {len(cameras)} cameras and "
@@ -71,6 +84,9 @@ class Objective:
         self.lam = float(lam)
         self.prior_weight = float(prior_weight)
         self.n_arc = int(n_arc)
+        self.state_weight = float(state_weight)
+        self.x_init = np.array(parametrisation.x0, float)
+        self._inv_sigma = 1.0 / parametrisation.state_sigma(**(state_sigma or {}))
         self.eigenvalues = np.maximum(np.asarray(model.eigenvalues, float), 1e-12)
         self.alpha_prior = (parametrisation.alpha_of(parametrisation.x0) if alpha_prior is None
                             else np.asarray(alpha_prior, float))
@@ -111,7 +127,7 @@ class Objective:
                                       self.likelihood.shape)
 
     def terms(self, x: np.ndarray) -> dict[str, float]:
-        """The three terms of L at ``x``: ``prior``, ``likelihood`` (−Σ G_t) and ``heading`` (λΣφ²)."""
+        """The terms of L at ``x``: ``prior``, ``likelihood`` (−Σ G_t / N), ``heading`` (λΣφ²), ``state``."""
         x = np.asarray(x, float)
         mo = self.param.decode(x)
         d = self.param.alpha_of(x) - self.alpha_prior
@@ -126,9 +142,12 @@ class Objective:
             if lab.size:
                 gain += L.gain(t, lab, off)
         heading = self.lam * float((mo.facing_error ** 2).sum()) if self.param.kind == "walking" else 0.0
-        return {"prior": prior, "likelihood": -gain / self.body_pixels, "heading": heading}
+        z = (x - self.x_init) * self._inv_sigma
+        state = self.state_weight * 0.5 * self.param.n * float((z * z).sum())
+        return {"prior": prior, "likelihood": -gain / self.body_pixels, "heading": heading,
+                "state": state}
 
     def __call__(self, x: np.ndarray) -> float:
         self.n_evals += 1
         t = self.terms(x)
-        return t["prior"] + t["likelihood"] + t["heading"]
+        return t["prior"] + t["likelihood"] + t["heading"] + t["state"]

@@ -4,6 +4,12 @@ the refiner from the detector, the linker and the registration (never used by a 
 A ground-truth track keeps the scene's true key-posture frames, with the true root ground position
 and heading perturbed by Gaussian noise, and α the mean of the motion model's training coefficients
 plus noise (what a template of an average training subject would carry).
+
+Headings and positions follow the motion model's conventions, which are what a detection (a template
+of the model) reports: walking — the heading is the direction of travel (the mean root velocity over
+about a cycle around the key frame; the hip line swings a few degrees around it); golf — the heading
+and ground position are those at the address of the swing (the hips then turn by ±90° within the
+swing while the model's heading stays put).
 """
 from __future__ import annotations
 
@@ -17,7 +23,8 @@ __all__ = ["track_from_groundtruth", "registration_from_groundtruth"]
 def track_from_groundtruth(gt: dict, key_names, train_coeffs: np.ndarray,
                            rng: np.random.Generator | int = 0, position_noise: float = 0.1,
                            heading_noise: float = 0.2, alpha_noise: float = 0.5,
-                           eigenvalues: np.ndarray | None = None, every: int = 1) -> dict:
+                           eigenvalues: np.ndarray | None = None, every: int = 1,
+                           periodic: bool = True, half_cycle: int = 15) -> dict:
     """A ``track`` artefact from a scene's ground truth.
 
     Parameters
@@ -39,6 +46,10 @@ def track_from_groundtruth(gt: dict, key_names, train_coeffs: np.ndarray,
         Needed when ``alpha_noise > 0``.
     every : int
         Keep every n-th key posture (simulates missed detections).
+    periodic : bool
+        True for walking, False for golf (see the module doc).
+    half_cycle : int
+        Walking: frames each side over which the travel direction is measured.
 
     Returns
     -------
@@ -54,8 +65,22 @@ def track_from_groundtruth(gt: dict, key_names, train_coeffs: np.ndarray,
     key = np.array([known.get(str(n), 0) for n in names], int) if len(names) == len(frames) \
         else np.zeros(len(frames), int)
     K = len(frames)
-    xy = np.asarray(gt["root_pos"], float)[frames, :2] + rng.normal(0, position_noise, (K, 2))
-    head = np.asarray(gt["heading"], float)[frames] + rng.normal(0, heading_noise, K)
+    root = np.asarray(gt["root_pos"], float)[:, :2]
+    T = len(root)
+    if periodic:
+        lo = np.clip(frames - half_cycle, 0, T - 1)
+        hi = np.clip(frames + half_cycle, 0, T - 1)
+        d = root[hi] - root[lo]
+        true_head = np.arctan2(d[:, 1], d[:, 0])
+        true_xy = root[frames]
+    else:
+        ph = np.array([known.get(str(n), 0) for n in names]) if len(names) == len(frames) else np.zeros(K)
+        start = np.concatenate([[True], np.diff(ph) <= 0]) if K else np.zeros(0, bool)
+        first = frames[np.maximum.accumulate(np.where(start, np.arange(K), 0))] if K else frames
+        true_head = np.asarray(gt["heading"], float)[first]
+        true_xy = root[first]
+    xy = true_xy + rng.normal(0, position_noise, (K, 2))
+    head = true_head + rng.normal(0, heading_noise, K)
     tc = np.asarray(train_coeffs, float)
     alpha = np.repeat(tc.mean(axis=0, keepdims=True), K, axis=0)
     if alpha_noise > 0:

@@ -13,8 +13,12 @@ consecutive detections):
 * the heading linear in time from ``θ_s`` to ``θ_e``, independent of the path: the term λ Σ φ² of
   Eq. 16 (φ = heading − direction of the path's tangent) is what ties facing to moving.
 
-**Golf** — ``x = (α_1..α_m, δθ)``: phase and root position stay as initialised, α is constant over the
-swing and the whole swing turns about the vertical axis by δθ.
+**Golf** — ``x = (α_1..α_m, δθ, δX, δY)``: the phase stays as initialised, α is constant over the
+swing, the whole swing turns about the vertical axis by δθ, and the root — fixed over the swing —
+may shift on the ground by (δX, δY). The paper's golf state is (α, δθ); the shift is our addition:
+detections place the golfer only to about 10 cm, and with the root pinned there the image term
+pulls α and δθ into compensating the position, which raised the marker error in our measurements
+(docs/refine.md). ``GolfParametrisation(..., shift=False)`` gives the paper's state.
 """
 from __future__ import annotations
 
@@ -118,6 +122,11 @@ class WalkingParametrisation:
         return np.concatenate([[phase], alpha * np.sqrt(np.asarray(eigenvalues, float)),
                                [position, position, heading] * 2])
 
+    def state_sigma(self, position: float = 0.1, heading: float = 0.35) -> np.ndarray:
+        """Standard deviation (m + 7,) of the detections' root states (inf: unconstrained): the
+        end states are measurements of the detector, metres and radians."""
+        return np.concatenate([[np.inf], np.full(self.m, np.inf), [position, position, heading] * 2])
+
     def decode(self, x: np.ndarray) -> WindowMotion:
         """Per-frame motion of a parameter vector ``x (m + 7,)``."""
         x = np.asarray(x, float)
@@ -147,29 +156,42 @@ class GolfParametrisation:
 
     kind = "golf"
 
-    def __init__(self, phase: np.ndarray, alpha: np.ndarray, root_xy: np.ndarray, heading: np.ndarray):
+    def __init__(self, phase: np.ndarray, alpha: np.ndarray, root_xy: np.ndarray, heading: np.ndarray,
+                 shift: bool = True):
         self.phase = np.asarray(phase, float)
         self.n = len(self.phase)
         self.m = np.asarray(alpha).shape[1]
         self.root_xy = np.asarray(root_xy, float)
         self.heading = np.asarray(heading, float)
-        self.x0 = np.concatenate([np.asarray(alpha, float).mean(axis=0), [0.0]])
+        self.shift = bool(shift)
+        self.x0 = np.concatenate([np.asarray(alpha, float).mean(axis=0), [0.0] * (3 if shift else 1)])
 
     @property
     def size(self) -> int:
-        return self.m + 1
+        return self.m + (3 if self.shift else 1)
 
     def names(self) -> list[str]:
-        return [f"alpha_{i + 1}" for i in range(self.m)] + ["rotation_z"]
+        return ([f"alpha_{i + 1}" for i in range(self.m)] + ["rotation_z"]
+                + (["shift_x", "shift_y"] if self.shift else []))
 
     def alpha_of(self, x: np.ndarray) -> np.ndarray:
         return x[:self.m]
 
-    def scale(self, eigenvalues: np.ndarray, alpha: float = 0.5, heading: float = 0.1, **_) -> np.ndarray:
-        return np.concatenate([alpha * np.sqrt(np.asarray(eigenvalues, float)), [heading]])
+    def scale(self, eigenvalues: np.ndarray, alpha: float = 0.5, heading: float = 0.1,
+              position: float = 0.05, **_) -> np.ndarray:
+        """Typical step per parameter: α in units of sqrt(eigenvalue), radians, metres."""
+        return np.concatenate([alpha * np.sqrt(np.asarray(eigenvalues, float)), [heading]]
+                              + ([[position, position]] if self.shift else []))
+
+    def state_sigma(self, position: float = 0.1, heading: float = 0.35) -> np.ndarray:
+        """Standard deviation of the root state parameters (inf for α): metres and radians."""
+        return np.concatenate([np.full(self.m, np.inf), [heading]]
+                              + ([[position, position]] if self.shift else []))
 
     def decode(self, x: np.ndarray) -> WindowMotion:
+        """Per-frame motion of a parameter vector."""
         x = np.asarray(x, float)
+        xy = self.root_xy + x[self.m + 1:self.m + 3] if self.shift else self.root_xy
         return WindowMotion(phase=self.phase, alpha=np.broadcast_to(x[:self.m], (self.n, self.m)),
-                            root_xy=self.root_xy, heading=self.heading + x[self.m],
+                            root_xy=xy, heading=self.heading + x[self.m],
                             facing_error=np.zeros(self.n))

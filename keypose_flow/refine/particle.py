@@ -3,9 +3,9 @@
 Particles are thrown around the initialisation with a Gaussian of standard deviation ``spread *
 scale``. At every annealing layer they are evaluated, weighted by ``exp(-beta (f - f_min))`` with
 ``beta`` chosen so that the effective number of particles is ``survival * N`` (a sharper weighting at
-every layer), re-sampled systematically, and diffused with, per parameter, the weighted spread of the
-population, clipped to [0.1, 1] times a schedule that starts at ``spread * scale`` and shrinks by
-``decay`` per layer. The
+every layer), re-sampled systematically, and diffused with a Gaussian shaped like the weighted
+population (its correlations, shrunk half-way to independence, and per parameter its spread clipped
+to [0.1, 1] times a schedule that starts at ``spread * scale`` and shrinks by ``decay`` per layer). The
 initialisation itself is always particle 0 of the first layer, so the result is never worse than it.
 
 Evaluation is parallel over particles with joblib when ``n_jobs != 1``: it pays only when one
@@ -137,13 +137,22 @@ def annealed_particles(fun, x0: np.ndarray, scale: np.ndarray, seed=0, n_particl
             if np.isfinite(F).any() else np.ones(n_particles)
         idx = systematic_resample(w, rng)
         sigma *= decay
-        # diffusion: the weighted spread of the population (Deutscher's covariance-proportional
-        # noise), bounded between a tenth of and the scheduled step
+        # diffusion: Gaussian with the weighted covariance of the population (Deutscher's
+        # covariance-proportional noise: follows correlated valleys), its per-parameter standard
+        # deviations bounded between a tenth of and the scheduled step
         wn = w / w.sum()
         mean = wn @ X
-        pop = np.sqrt(np.maximum(wn @ (X - mean) ** 2, 0.0))
-        step = np.clip(pop, 0.1 * sigma * scale, sigma * scale)
-        X = X[idx] + rng.normal(size=(n_particles, d)) * step
+        D = X - mean
+        C = (D * wn[:, None]).T @ D
+        sd = np.sqrt(np.maximum(np.diag(C), 1e-300))
+        target = np.clip(sd, 0.1 * sigma * scale, sigma * scale)
+        corr = C / np.outer(sd, sd)
+        corr = 0.5 * corr + 0.5 * np.eye(d)           # shrink towards independence
+        try:
+            L = np.linalg.cholesky(corr)
+        except np.linalg.LinAlgError:
+            L = np.eye(d)
+        X = X[idx] + (rng.normal(size=(n_particles, d)) @ L.T) * target
         X[0] = counted.best_x          # elitism: keep the best point in the population
     ok = bool(np.isfinite(counted.best_f))
     msg = (f"{n_layers} annealing layers of {n_particles} particles" if ok

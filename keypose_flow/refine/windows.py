@@ -28,8 +28,9 @@ class RefineSettings:
     """Settings shared by the refiners (see docs/refine.md for the defaults' reasons)."""
 
     method: str = "particle"
-    lam: float = 200.0              # λ of Eq. 16, per frame per rad^2
+    lam: float = 10.0               # λ of Eq. 16, per frame per rad^2
     prior_weight: float = 1.0       # weight of Eq. 7
+    state_weight: float = -1.0      # root-state term; < 0: 0 for walking, 1 for golf (docs/refine.md)
     stride: int = 2                 # keep one pixel in stride x stride
     sigma: float = 12.0             # background Gaussian, levels
     outlier: float = 0.05           # uniform outlier weight of the background model
@@ -81,8 +82,9 @@ def build_objective(model, body, phase, alpha, root_xy, heading, cameras, frames
     par = P(phase, alpha, root_xy, heading)
     lik = PixelLikelihood(frames, hist, space, backgrounds=backgrounds, background_hist=background_hist,
                           sigma=settings.sigma, outlier=settings.outlier, stride=settings.stride)
+    sw = settings.state_weight if settings.state_weight >= 0 else (0.0 if periodic else 1.0)
     return Objective(model, body, par, cameras, lik, lam=settings.lam if periodic else 0.0,
-                     prior_weight=settings.prior_weight)
+                     prior_weight=settings.prior_weight, state_weight=sw)
 
 
 def refine_track(model, body, init: InitialMotion, windows: list[tuple[int, int]], cameras, frames,

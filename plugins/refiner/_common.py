@@ -28,8 +28,10 @@ OUTPUTS = {"poses": "refined poses (the initializer's fields) plus trace (E,) an
 def common_params():
     """Fields shared by both refiners' Params (name -> param)."""
     return dict(
-        lam=param(200.0, "λ of Eq. 16: weight of the squared facing-vs-moving angle, per frame per rad^2"),
+        lam=param(10.0, "λ of Eq. 16: weight of the squared facing-vs-moving angle, per frame per rad^2"),
         prior_weight=param(1.0, "weight of the α prior of Eq. 7"),
+        state_weight=param(-1.0, "weight of the root states' pull towards the detections; -1: 0 for walking, "
+                                 "1 for golf (a static single view leaves depth and turn to the detections)"),
         stride=param(2, "keep one pixel in stride x stride in the likelihood (labels rendered at 1/stride)"),
         sigma=param(12.0, "background Gaussian standard deviation, grey levels"),
         outlier=param(0.05, "weight of the uniform outlier density in the background model"),
@@ -74,6 +76,7 @@ class RefinerBase(Stage):
                              heading=np.unwrap(np.asarray(init_poses["heading"], float)),
                              valid=np.asarray(init_poses["valid"], bool), window=np.full(T, -1))
         settings = RefineSettings(method=self.method, lam=params.lam, prior_weight=params.prior_weight,
+                                  state_weight=params.state_weight,
                                   stride=params.stride, sigma=params.sigma, outlier=params.outlier,
                                   seed=params.seed, options=self.method_options(params))
         t0 = time.perf_counter()

@@ -8,10 +8,10 @@ from keypose_flow.engine.stage import param
 from ._common import RefinerBase, common_params
 
 _fields = dict(
-    n_particles=param(40, "particles per annealing layer"),
-    n_layers=param(5, "annealing layers (evaluations per window = particles x layers)"),
-    spread=param(1.0, "initial diffusion in units of the parameters' typical steps"),
-    decay=param(0.6, "diffusion multiplier from one layer to the next"),
+    n_particles=param(60, "particles per annealing layer"),
+    n_layers=param(10, "annealing layers (evaluations per window = particles x layers)"),
+    spread=param(2.0, "initial diffusion in units of the parameters' typical steps"),
+    decay=param(0.7, "diffusion multiplier from one layer to the next"),
     survival=param(0.5, "target fraction of effective particles after each re-weighting"),
     n_jobs=param(1, "joblib workers over particles (pays only for slow evaluations; see docs/refine.md)"),
     **common_params())

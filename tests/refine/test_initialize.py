@@ -78,6 +78,13 @@ def test_walking_parametrisation_roundtrip_and_facing():
     assert par.size == len(par.x0) == 9 and len(par.names()) == 9
     g = GolfParametrisation(phase, np.ones((n, 2)), xy, head)
     x = g.x0.copy()
-    x[-1] = 0.2
-    np.testing.assert_allclose(g.decode(x).heading, 0.2)
+    x[g.m] = 0.2
+    x[g.m + 1:] = [0.05, -0.02]
+    mo = g.decode(x)
+    np.testing.assert_allclose(mo.heading, 0.2)
+    np.testing.assert_allclose(mo.root_xy, xy + [0.05, -0.02])
+    np.testing.assert_allclose(mo.phase, phase)
+    assert g.size == 5 and GolfParametrisation(phase, np.ones((n, 2)), xy, head, shift=False).size == 3
+    sig = g.state_sigma()
+    assert np.isinf(sig[:2]).all() and np.isfinite(sig[2:]).all()
     assert wrap_angle(np.array([3 * np.pi]))[0] == pytest.approx(np.pi)

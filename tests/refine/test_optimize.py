@@ -14,7 +14,7 @@ def quad(x):
 
 @pytest.mark.parametrize("method,opts,tol", [
     ("nelder_mead", {}, 1e-3),
-    ("particle", {"n_particles": 60, "n_layers": 8}, 0.12),
+    ("particle", {}, 0.1),
 ])
 def test_finds_shifted_quadratic_minimum(method, opts, tol):
     r = refine(quad, np.zeros(4), method=method, scale=0.5, seed=3, **opts)
