@@ -265,5 +265,5 @@ class FileDigester:
         return "dir:" + h.hexdigest()
 
     def many(self, paths: Iterable[str]) -> dict[str, str]:
-        """``{path as given: digest}`` for each path."""
+        """``{path as given: digest}`` for each path (in the order given, duplicates once)."""
         return {str(p): self.path(str(p)) for p in paths}

@@ -268,7 +268,9 @@ class Runner:
             "params": params_to_dict(st.params),
             "inputs": inputs,
             "packages": package_versions(self.p.cache.memo("env")),
-            "sources": self.p.files.many(sources),
+            # by position and file name, not by absolute path: moving the data keeps the cache valid
+            "sources": {f"{i}:{Path(src).name}": d
+                        for i, (src, d) in enumerate(self.p.files.many(sources).items())},
         }
 
     def previous(self, sid: str) -> dict | None:

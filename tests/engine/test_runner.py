@@ -365,3 +365,16 @@ def test_jobs_stop_after_a_failure_and_skip_dependents(run, toys):
     r = run(stages, jobs=2)
     assert not r.ok and r.failed == "boom"
     assert r.records["after"].status == "skipped" and "boom failed" in r.records["after"].reason
+
+
+def test_source_files_are_keyed_by_content_not_location(run, tmp_path, toys):
+    a, b = tmp_path / "a", tmp_path / "b"
+    a.mkdir()
+    b.mkdir()
+    (a / "numbers.txt").write_text("1 2 3")
+    (b / "numbers.txt").write_text("1 2 3")
+    r1 = run({"read": {"uses": "toy/reader", "params": {"path": str(a / "numbers.txt")}}}, dry_run=True)
+    r2 = run({"read": {"uses": "toy/reader", "params": {"path": str(b / "numbers.txt")}}}, dry_run=True)
+    assert r1.records["read"].key_inputs["sources"] == r2.records["read"].key_inputs["sources"]
+    assert list(r1.records["read"].key_inputs["sources"]) == ["0:numbers.txt"]
+    # (the keys differ only because the path is also a parameter)
