@@ -34,6 +34,8 @@ __all__ = ["PipelineSpec", "StageSpec", "Pipeline", "ResolvedStage", "load_spec"
            "parse_set", "parse_swap", "STAGE_ID_RE"]
 
 STAGE_ID_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_-]*$")
+#: libyaml's parser when available (same safe constructor, same line marks, several times faster)
+_Loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 TOP_KEYS = ("name", "cache", "plugin_paths", "stages", "description")
 STAGE_KEYS = ("uses", "inputs", "params", "doc")
 
@@ -173,7 +175,7 @@ def load_spec(source: str | os.PathLike | Mapping[str, Any], base_dir: str | os.
             raise PipelineError([Problem(path, None, f"cannot read the pipeline file: {e.strerror or e}",
                                          "check the path")]) from None
         try:
-            docs = list(yaml.compose_all(text, Loader=yaml.SafeLoader))
+            docs = list(yaml.compose_all(text, Loader=_Loader))
         except yaml.MarkedYAMLError as e:
             mark = e.problem_mark or e.context_mark
             line = mark.line + 1 if mark is not None else None
@@ -192,7 +194,7 @@ def load_spec(source: str | os.PathLike | Mapping[str, Any], base_dir: str | os.
         root = docs[0]
         _check_duplicates(root, path, problems, set())
         try:
-            loader = yaml.SafeLoader("")
+            loader = _Loader("")
             data = loader.construct_document(root)
         except yaml.YAMLError as e:
             raise PipelineError([Problem(path, _line(root), f"YAML error: {e}", "fix the YAML")]) from None
