@@ -158,3 +158,26 @@ def test_contacts_window_and_artefact():
     assert isinstance(w, Contacts) and w.points.shape == (10, 2, 2)
     a = c.to_artefact()
     assert a["stance"].shape == (30, 2) and list(a["point_names"]) == ["ankle", "ball"]
+
+
+def test_minimising_the_term_recovers_the_stride_of_the_model():
+    """A walk whose root advances 30 % too fast slides; minimising the foot term over the stride factor
+    (labels of the sliding motion) brings it back near the model's own stride and cuts the sliding."""
+    from scipy.optimize import minimize_scalar
+
+    from keypose_flow.motion_model import load_shipped
+    m = load_shipped("walking")
+    a = m.train_coeffs[2]
+    L, D, fps = m.stride_length(a)[0], m.cycle_duration(a)[0], 25.0
+    t = np.arange(int(2 * D * fps)) / fps
+
+    def joints(k):
+        return m.joints((t / D) % 1.0, a, np.stack([k * L * t / D, np.zeros_like(t)], 1), np.zeros_like(t))
+
+    c = detect_contacts(m.skeleton, joints(1.3), fps)
+    term = FootContactTerm(m.skeleton, c, fps, w_height=0.0)
+    best = minimize_scalar(lambda k: term(joints(k)), bounds=(0.5, 1.5), method="bounded").x
+    assert 0.9 < best < 1.05
+    before = foot_metrics(m.skeleton, joints(1.3), fps, c)["sliding_cm_s_mean"]
+    after = foot_metrics(m.skeleton, joints(best), fps, c)["sliding_cm_s_mean"]
+    assert before > 25 and after < 0.4 * before
