@@ -42,7 +42,7 @@ def cmd_synth(args: argparse.Namespace) -> int:
                       wobble=-1.0 if args.wobble is None else args.wobble, person_px=args.person_px,
                       n_boxes=args.boxes, n_walls=args.walls, n_distractors=args.distractors,
                       lighting=args.lighting, shadow=args.shadow, noise=args.noise, blur=args.blur,
-                      jpeg=args.jpeg, club=not args.no_club, seed=args.seed, name=args.name or "")
+                      jpeg=args.jpeg, motion_blur=args.motion_blur, club=not args.no_club, seed=args.seed, name=args.name or "")
     t0 = time.perf_counter()
     scene = synthesize(cfg)
     dt = time.perf_counter() - t0
@@ -115,6 +115,8 @@ def register(subparsers) -> None:
     p.add_argument("--jpeg", type=float, default=0.25, help="JPEG compression 0..1")
     p.add_argument("--format", choices=("png", "avi", "mp4"), default="png",
                    help="frames/ PNGs (lossless, deterministic), FFV1 avi or mp4v mp4")
+    p.add_argument("--motion-blur", type=float, default=0.5,
+                   help="exposure / frame time for the camera-motion streak (0: off)")
     p.add_argument("--no-club", action="store_true", help="golf: no club in the golfer's hands")
     p.add_argument("--name")
     p.set_defaults(func=cmd_synth)

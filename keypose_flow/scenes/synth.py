@@ -110,6 +110,7 @@ class SynthConfig:
     noise: float = 0.25
     blur: float = 0.3
     jpeg: float = 0.25
+    motion_blur: float = 0.5         # exposure / frame time: the world is streaked by the camera's motion
     club: bool = True                # golf: the golfer holds a club (drawn and in the mask, not in the box)
     seed: int = 0
     name: str = ""
@@ -479,6 +480,10 @@ def synthesize(config: SynthConfig, motion: Motion | None = None, progress=None)
             wcol, wdep, wground = render_world(world, cam)
             if track.static:
                 static_cache = (wcol, wdep, wground)
+            elif cfg.motion_blur > 0:
+                L, ang = _image_motion(H_ground, i, cfg.width, cfg.height)
+                if cfg.motion_blur * L >= 1.5:
+                    wcol = blur(wcol, 0.0, cfg.motion_blur * L, ang)
         img = wcol.copy()
         bg = wcol
         if cfg.shadow > 0:
@@ -509,6 +514,20 @@ def synthesize(config: SynthConfig, motion: Motion | None = None, progress=None)
     cam0 = Camera(track.K, track.R[0], track.t[0], cfg.width, cfg.height)
     ip, gp = _ground_reference_points(cam0, J[0, 0, :2])
     return SynthScene(cfg, frames, track.K, track.R, track.t, track.static, gt, ip, gp)
+
+
+def _image_motion(H_ground: np.ndarray, i: int, width: int, height: int) -> tuple[float, float]:
+    """Image displacement (pixels per frame, direction in radians) of the ground point seen at the
+    image centre in frame i, from frame i to i + 1 (i - 1 to i for the last frame)."""
+    a, b = (i, i + 1) if i + 1 < len(H_ground) else (i - 1, i)
+    if a < 0:
+        return 0.0, 0.0
+    c = np.array([[(width - 1) / 2.0, (height - 1) / 2.0]])
+    g = apply_homography(np.linalg.inv(H_ground[a]), c)
+    d = apply_homography(H_ground[b], g)[0] - apply_homography(H_ground[a], g)[0]
+    if not np.isfinite(d).all():
+        return 0.0, 0.0
+    return float(np.hypot(*d)), float(np.arctan2(d[1], d[0]))
 
 
 def _club(sk: Skeleton, body: SynthBody):

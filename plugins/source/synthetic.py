@@ -50,6 +50,8 @@ class Params:
     noise: float = param(0.25, "sensor noise severity 0..1")
     blur: float = param(0.3, "blur severity 0..1")
     jpeg: float = param(0.25, "JPEG compression severity 0..1")
+    motion_blur: float = param(0.5, "exposure as a fraction of the frame time: moving cameras streak the "
+                                    "world by their image motion (0: off)")
     club: bool = param(True, "golf: the golfer holds a club (drawn and in the mask, not in person_box)")
     seed: int = param(0, "seed of every random choice (same seed, same frames)")
     name: str = param("", "scene name (default from the settings)")
