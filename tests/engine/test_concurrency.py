@@ -112,7 +112,9 @@ def test_two_concurrent_overlapping_runs_compute_each_key_once(tmp_path):
     assert n["scale"] + n["scaled"] == 1, n
     assert n["ev_a"] == 1 and n["diag_b"] == 1
     joined = outs[0][0] + outs[1][0]
-    assert "computed by another run" in joined
+    # the second run used the first one's work: waited for it ("computed by another run") or, if it
+    # started late on a loaded machine, found it cached
+    assert "computed by another run" in joined or " hit " in joined
     assert not list((cache / "locks").glob("*.lock"))
 
 
