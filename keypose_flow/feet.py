@@ -318,10 +318,14 @@ class FootContactTerm:
     clearance : (ankle, ball) metres
     w_height, w_slide : float
         Weights of the two sums.
+    previous : (joints (B, 3), planted (2, 2) bool), optional
+        The fixed frame just before the candidate's first frame (e.g. the last frame of the previous,
+        already refined window) and its labels: a point planted there and in the first frame also pays
+        for its displacement across the join, so consecutive windows do not jump apart.
     """
 
     def __init__(self, skeleton: Skeleton, stance, fps: float, clearance: Iterable[float] = CLEARANCE,
-                 w_height: float = 1.0, w_slide: float = 1.0):
+                 w_height: float = 1.0, w_slide: float = 1.0, previous: tuple | None = None):
         if not fps > 0:
             raise ValueError(f"FootContactTerm: fps must be positive, got {fps}")
         T = (stance.points if isinstance(stance, Contacts) else np.asarray(stance)).shape[0]
@@ -336,23 +340,47 @@ class FootContactTerm:
         self._pt, self._pp = np.nonzero(pair)                     # pairs (t, t+1) planted
         self.wh = float(w_height) * REFERENCE_FPS / fps
         self.ws = float(w_slide) * fps / REFERENCE_FPS
+        self._prev_p = np.zeros(0, np.int64)
+        self._prev_xy = np.zeros((0, 2))
+        if previous is not None:
+            pj, pm = previous
+            pj = np.asarray(pj, float)
+            pm = np.asarray(pm, bool).reshape(-1)
+            if pj.shape != (self.n_bones, 3) or pm.shape != (4,):
+                raise ValueError(f"FootContactTerm: previous must be (joints ({self.n_bones}, 3), planted "
+                                 f"(2, 2)), got {pj.shape} and {np.shape(previous[1])}")
+            if T:
+                self._prev_p = np.flatnonzero(pm & mf[0])
+                self._prev_xy = pj[self.bones][self._prev_p, :2]
+
+    @classmethod
+    def from_sigmas(cls, skeleton: Skeleton, stance, fps: float, sigma_height: float = 0.02,
+                    sigma_speed: float = 0.05, clearance: Iterable[float] = CLEARANCE,
+                    previous: tuple | None = None) -> "FootContactTerm":
+        """The term as a Gaussian negative log-likelihood: planted heights ~ N(0, sigma_height²)
+        (metres) and sliding speeds ~ N(0, sigma_speed²) (m/s), i.e. ``w_height = 1 / (2 σ_h²)`` and
+        ``w_slide = 1 / (2 (σ_v / 25)²)`` (the displacement per frame at 25 frames/s)."""
+        return cls(skeleton, stance, fps, clearance, w_height=0.5 / sigma_height ** 2,
+                   w_slide=0.5 / (sigma_speed / REFERENCE_FPS) ** 2, previous=previous)
 
     def __call__(self, joints: np.ndarray) -> float:
         """The penalty of candidate joints (T, B, 3) (metres², see the class docstring)."""
         if joints.shape[:2] != (self.n_frames, self.n_bones):
             raise ValueError(f"FootContactTerm: built for ({self.n_frames}, {self.n_bones}, 3) joints, "
                              f"called with {joints.shape}")
-        F = joints[:, self.bones]                                  # (T, 4, 3)
-        z = F[self._t, self._p, 2] - self._c
-        d = F[self._pt + 1, self._pp, :2] - F[self._pt, self._pp, :2]
-        return self.wh * float(z @ z) + self.ws * float((d * d).sum())
+        t = self.terms(joints)
+        return t["height"] + t["slide"]
 
     def terms(self, joints: np.ndarray) -> dict[str, float]:
         """The two weighted sums separately: ``height`` and ``slide`` (metres²)."""
-        F = joints[:, self.bones]
+        F = joints[:, self.bones]                                  # (T, 4, 3)
         z = F[self._t, self._p, 2] - self._c
         d = F[self._pt + 1, self._pp, :2] - F[self._pt, self._pp, :2]
-        return {"height": self.wh * float(z @ z), "slide": self.ws * float((d * d).sum())}
+        slide = float((d * d).sum())
+        if self._prev_p.size:
+            e = F[0, self._prev_p, :2] - self._prev_xy
+            slide += float((e * e).sum())
+        return {"height": self.wh * float(z @ z), "slide": self.ws * slide}
 
 
 class PlantedFeetTerm:
@@ -382,6 +410,14 @@ class PlantedFeetTerm:
         self.anchor = None if anchor is None else np.asarray(anchor, float).reshape(4, 2)
         s = REFERENCE_FPS / fps
         self.wh, self.wd = float(w_height) * s, float(w_drift) * s
+
+    @classmethod
+    def from_sigmas(cls, skeleton: Skeleton, fps: float, sigma_height: float = 0.02,
+                    sigma_drift: float = 0.03, clearance: Iterable[float] = CLEARANCE,
+                    anchor: np.ndarray | None = None) -> "PlantedFeetTerm":
+        """Gaussian negative log-likelihood form: ``w = 1 / (2 σ²)`` with σ in metres."""
+        return cls(skeleton, fps, clearance, w_height=0.5 / sigma_height ** 2,
+                   w_drift=0.5 / sigma_drift ** 2, anchor=anchor)
 
     def __call__(self, joints: np.ndarray) -> float:
         """The penalty of candidate joints (T, B, 3), metres²."""

@@ -88,8 +88,30 @@ def test_penalty_grows_with_drift_and_height():
     # swing frames are free
     free = FootContactTerm(SK, np.zeros((75, 2), bool), 25.0)
     assert free(_feet_motion(left_v=(1.0, 0.0), lift=0.3)) == 0.0
+    # Gaussian form: 1 sigma of height on every planted (frame, point) at 25 fps costs 1/2 per term
+    g = FootContactTerm.from_sigmas(SK, stance, 25.0, sigma_height=0.01, sigma_speed=0.05)
+    assert g(_feet_motion(lift=0.01)) == pytest.approx(0.5 * 75 * 4)
+    assert g(_feet_motion(left_v=(0.05, 0.0))) == pytest.approx(0.5 * 74 * 2)
+    assert PlantedFeetTerm.from_sigmas(SK, 25.0, sigma_height=0.01)(_feet_motion(lift=0.01)) == \
+        pytest.approx(0.5 * 75 * 4)
     with pytest.raises(ValueError, match=r"\(T, 2\)"):
         FootContactTerm(SK, np.ones((75, 3), bool), 25.0)
+
+
+def test_previous_frame_ties_consecutive_windows():
+    J = _feet_motion(T=40, left_v=(0.0, 0.0))
+    stance = np.ones((40, 2, 2), bool)
+    first, second = J[:20], J[20:]
+    prev = (first[-1], stance[19])
+    tied = FootContactTerm(SK, stance[20:], 25.0, previous=prev)
+    assert tied(second) == pytest.approx(0.0, abs=1e-20)
+    jumped = second + np.array([0.1, 0.0, 0.0])                    # the second window starts 10 cm away
+    assert FootContactTerm(SK, stance[20:], 25.0)(jumped) == pytest.approx(0.0, abs=1e-18)
+    assert tied(jumped) == pytest.approx(4 * 0.01)                 # four planted points, (0.1 m)²
+    free = FootContactTerm(SK, stance[20:], 25.0, previous=(first[-1], np.zeros((2, 2), bool)))
+    assert free(jumped) == pytest.approx(0.0, abs=1e-18)
+    with pytest.raises(ValueError, match="previous"):
+        FootContactTerm(SK, stance[20:], 25.0, previous=(first[-1][:5], stance[19]))
 
 
 def test_golf_term_penalises_drift_not_location():
