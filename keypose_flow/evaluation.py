@@ -21,7 +21,7 @@ from typing import Mapping
 
 import numpy as np
 
-__all__ = ["wrap_angle", "joint_errors", "mpjpe", "root_errors", "match_key_poses",
+__all__ = ["wrap_angle", "heading_from_markers", "joint_errors", "mpjpe", "root_errors", "match_key_poses",
            "KeyPoseScores", "detection_scores", "timing_metrics", "evaluate_poses",
            "PELVIS"]
 
@@ -34,6 +34,39 @@ def wrap_angle(a: np.ndarray) -> np.ndarray:
     a = np.asarray(a, float)
     w = np.mod(a + np.pi, 2.0 * np.pi) - np.pi
     return np.where(w == -np.pi, np.pi, w)
+
+
+def heading_from_markers(markers: np.ndarray, names) -> np.ndarray:
+    """Heading of the hip line, from the left and right hip markers.
+
+    The body's left is the horizontal part of (left hip − right hip) and the body faces
+    ``(cos θ, sin θ)`` with ``left = (−sin θ, cos θ)`` (the convention of ``heading_from_joints``).
+    Computing the heading of the estimate and of the truth by this one function makes the heading
+    error independent of how a stage splits the body's yaw between its ``heading`` field and the
+    root rotation of its pose (walking: the pelvis swings ±5–10° about the direction of travel;
+    golf: the hips turn by 90° and more within the swing).
+
+    Parameters
+    ----------
+    markers : ndarray of shape (T, J, 3)
+        World metres.
+    names : sequence of str, length J
+        Marker names; the hips are found by name (``l_hip``/``lhip``/``left_hip`` …).
+
+    Returns
+    -------
+    ndarray of shape (T,)
+        Radians in (−π, π].
+    """
+    norm = [str(n).lower().replace("_", "").replace("left", "l").replace("right", "r") for n in names]
+    try:
+        li, ri = norm.index("lhip"), norm.index("rhip")
+    except ValueError:
+        raise ValueError(f"heading_from_markers: no left/right hip marker among {list(names)}; "
+                         "pass the 15 HumanEva marker names") from None
+    m = np.asarray(markers, float)
+    left = m[:, li] - m[:, ri]
+    return np.arctan2(-left[:, 0], left[:, 1])
 
 
 def _check_markers(pred: np.ndarray, gt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -42,7 +42,7 @@ stages:
              poses: init, background: background, appearance: appearance}
   evaluate:
     uses: evaluate/groundtruth
-    inputs: {scene: scene, poses: refine, track: link, hypotheses: detect}
+    inputs: {scene: scene, poses: refine, track: link, hypotheses: detect, motion_model: motion_model}
   trajectory:
     uses: export/trajectory
     inputs: {poses: refine, scene: scene, track: link}

@@ -10,6 +10,8 @@ alone and the page is always composed from the latest numbers of every section):
 - ``accuracy``: walking_eval.yaml on 07_03 (circle) and 05_01 (straight), golf_eval.yaml on 64_08-64_10,
   seeds 0, 1, 2: mean and standard deviation over seeds of the evaluate stage's metrics; pictures of
   the first seed (trajectory, contact sheet, side view).
+- ``oracle``: the eval pipelines with detection, linking and registration replaced by the ground truth
+  (diagnostic: how far the initialiser and refiner get from near-perfect key poses).
 - ``experiments``: every ``pipelines/experiments/*.yaml`` through ``keypose-flow sweep``'s engine
   (tables as the sweep prints them, plus a mean over seeds per variant).
 - ``timing``: walking.yaml (200 frames, 320x240) cold in a fresh cache, rerun from the cache, and
@@ -38,7 +40,8 @@ ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 FIG = DOCS / "figures"
 PIPES = ROOT / "pipelines"  # --pipelines changes it (e.g. to try the tool on stand-in pipelines)
-SECTIONS = ("accuracy", "experiments", "timing", "real")
+SECTIONS = ("accuracy", "oracle", "experiments", "timing", "real")
+ORACLE_STAGES = ROOT / "tests" / "pipelines" / "stages"
 
 WALK_SCENES = [("07_03 circle", {"scene.trial": "07_03", "scene.path": "circle"}),
                ("05_01 straight", {"scene.trial": "05_01", "scene.path": "straight"})]
@@ -241,6 +244,73 @@ def _accuracy_md(data: dict) -> list[str]:
     return L
 
 
+# -------------------------------------------------------------------------------------------- oracle
+def oracle_spec(pipeline: Path, every: int = 1) -> dict:
+    """The eval pipeline with detection, linking and registration replaced by the ground truth
+    (``tests/pipelines/stages/oracle.py``: true key-pose frames with 10 cm / 0.2 rad / 0.5σ noise), plus
+    an evaluation of the initialisation: isolates the initialiser, background, appearance and refiner."""
+    import yaml
+    d = yaml.safe_load(pipeline.read_text())
+    d["name"] = d.get("name", pipeline.stem) + "_oracle"
+    d["plugin_paths"] = [str(ORACLE_STAGES)]
+    st = d["stages"]
+    for k in ("templates", "detect"):
+        st.pop(k, None)
+    st["registration"] = {"uses": "oracle/registration", "inputs": {"scene": "scene"}}
+    st["link"] = {"uses": "oracle/track", "inputs": {"scene": "scene", "motion_model": "motion_model"},
+                  "params": {"every": every}}
+    st["evaluate"]["inputs"].pop("hypotheses", None)
+    st["evaluate_init"] = {"uses": "evaluate/groundtruth", "inputs": {"scene": "scene", "poses": "init",
+                                                                       "track": "link",
+                                                                       "motion_model": "motion_model"}}
+    return d
+
+
+def section_oracle(cache: Path, quick: bool) -> dict:
+    from keypose_flow.engine.runner import run_pipeline
+    extra = {"scene.n_frames": 80} if quick else {}
+    rows = []
+    for activity, pipe, scenes in (("walking", PIPES / "walking_eval.yaml", WALK_SCENES),
+                                   ("golf", PIPES / "golf_eval.yaml", GOLF_SCENES)):
+        for label, sets in scenes:
+            t0 = time.perf_counter()
+            res = run_pipeline(oracle_spec(pipe), sets={**sets, **extra, "scene.seed": 0}, cache_dir=cache,
+                               base_dir=pipe.parent)
+            row = {"activity": activity, "scene": label, "ok": bool(res.ok), "wall_s": time.perf_counter() - t0,
+                   "stage_seconds": _stage_seconds(res)}
+            if res.ok:
+                row["init"] = res.artefact("evaluate_init")["metrics"]
+                row["refine"] = res.artefact("evaluate")["metrics"]
+            else:
+                rec = res.records[res.failed]
+                row["error"] = f"{rec.id} ({rec.plugin}): {rec.error}"
+            rows.append(row)
+            log.info("oracle %s %s: init %s refine %s", activity, label,
+                     round(row.get("init", {}).get("mpjpe_mm", float("nan")), 1),
+                     round(row.get("refine", {}).get("mpjpe_mm", float("nan")), 1))
+    return {"rows": rows, "quick": quick}
+
+
+def _oracle_md(d: dict) -> list[str]:
+    L = ["The eval pipelines with the detector, linker and registration replaced by the ground truth (true "
+         "key-pose frames and cameras; key-pose ground position, model-frame heading and α perturbed by 10 cm, 0.2 rad and "
+         "0.5σ): what the initialiser and the refiner achieve from near-perfect detections. Seed 0.", "",
+         "| activity | scene | stage | MPJPE mm | rel. MPJPE mm | |ΔX| cm | |ΔY| cm | heading ° | coverage |",
+         "|---|---|---|---|---|---|---|---|---|"]
+    for r in d["rows"]:
+        if not r.get("ok"):
+            L.append(f"| {r['activity']} | {r['scene']} | failed | {r.get('error', '')[:200]} | | | | | |")
+            continue
+        for stage in ("init", "refine"):
+            m = r[stage]
+            L.append(f"| {r['activity']} | {r['scene']} | {stage} | " + " | ".join(
+                _fmt(m.get(k), 2 if k == "coverage" else 1) for k in
+                ("mpjpe_mm", "mpjpe_rel_mm", "root_dx_cm_mean", "root_dy_cm_mean", "heading_deg_mean",
+                 "coverage")) + " |")
+    L.append("")
+    return L
+
+
 # --------------------------------------------------------------------------------------- experiments
 def section_experiments(cache: Path, quick: bool, names: list[str] | None = None) -> dict:
     from keypose_flow.engine.sweep import load_experiment, markdown_table, run_sweep
@@ -420,6 +490,7 @@ def compose(cache: Path) -> str:
              "to motion, 12.0 cm / 16.8 cm / 11.7° without. Ours are on synthetic scenes, so they are not a like-"
              "for-like comparison: the detector and refiner see cleaner silhouettes and exact intrinsics.", ""]
     for name, title, fn in (("accuracy", "Accuracy on the evaluation scenes", _accuracy_md),
+                            ("oracle", "Diagnostic: the method downstream of perfect detections", _oracle_md),
                             ("experiments", "Experiments (the paper's ablations)", _experiments_md),
                             ("timing", "Time", _timing_md),
                             ("real", "The real golf clip", _real_md)):
@@ -460,7 +531,8 @@ def main(argv=None) -> int:
                 old = load_section(cache, s) or {}
                 data = {**old, **data} if a.experiments else data
             else:
-                data = {"accuracy": section_accuracy, "timing": section_timing, "real": section_real}[s](cache, a.quick)
+                data = {"accuracy": section_accuracy, "oracle": section_oracle, "timing": section_timing,
+                        "real": section_real}[s](cache, a.quick)
             if isinstance(data, dict):
                 data.setdefault("quick", a.quick) if s != "experiments" else None
             save_section(cache, s, data)

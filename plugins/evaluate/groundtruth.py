@@ -12,7 +12,8 @@ import numpy as np
 
 from keypose_flow.camera import apply_homography
 from keypose_flow.engine.stage import Context, Stage, param
-from keypose_flow.evaluation import detection_scores, evaluate_poses
+from keypose_flow.evaluation import detection_scores, evaluate_poses, heading_from_markers
+from keypose_flow.mocap import MARKER_NAMES
 
 
 @dataclass
@@ -22,7 +23,26 @@ class Params:
     match_key_names: bool = param(False, "a detection must also carry the true key posture's name")
     detected_keys_only: bool = param(True, "count only true key poses whose posture the detector looks for "
                                      "(the hypotheses' key_names)")
+    heading_from: str = param("markers", "heading compared: the hip line of the estimated and true markers "
+                              "(one definition for both), or the poses' `heading` field against the truth's",
+                              choices=("markers", "poses"))
     skip_frames: int = param(0, "frames at each end left out of the pose metrics (spline end effects)")
+
+
+def key_heading_offsets(motion_model: dict) -> dict[str, float]:
+    """Hip-line heading of each key posture of the model, relative to the model's heading frame (rad).
+
+    A detection's heading is that of the model frame of its template (for golf, the stance at address);
+    the scene's ground truth gives the hip line. At the key postures they differ by these offsets
+    (walking left_front about −6°; golf top about −46°, finish about +95°).
+    """
+    from keypose_flow.motion_model import MotionModel
+
+    model = MotionModel.from_artefact(motion_model)
+    mu = np.asarray(model.key_phases, float)
+    alpha = np.repeat(np.asarray(model.train_coeffs, float).mean(axis=0, keepdims=True), len(mu), axis=0)
+    mk = model.markers(mu, alpha, np.zeros((len(mu), 2)), np.zeros(len(mu)))
+    return dict(zip([str(n) for n in model.key_names], heading_from_markers(mk, MARKER_NAMES).tolist()))
 
 
 class GroundTruthEvaluation(Stage):
@@ -33,8 +53,10 @@ class GroundTruthEvaluation(Stage):
     inputs = {"scene": "scene with a `groundtruth` group (markers, root_pos, heading, key_frames, R, t)",
               "poses": "recovered poses (T frames, world metres)",
               "track": "linker output: retained key-pose detections (frame, heading)",
-              "hypotheses": "detector output: all hypotheses (frame, u, v, view_angle)"}
-    optional_inputs = frozenset({"track", "hypotheses"})
+              "hypotheses": "detector output: all hypotheses (frame, u, v, view_angle)",
+              "motion_model": "the motion model: turns the true hip-line heading at a key pose into the "
+                              "heading of the model frame, which is what a detection estimates"}
+    optional_inputs = frozenset({"track", "hypotheses", "motion_model"})
     outputs = {"evaluation": "group `metrics` of scalars (mm, cm, degrees, seconds, fractions) and "
                              "group `per_frame` of (T,) arrays"}
 
@@ -53,8 +75,14 @@ class GroundTruthEvaluation(Stage):
         if params.skip_frames > 0:
             valid[:params.skip_frames] = False
             valid[T - params.skip_frames:] = False
+        if params.heading_from == "markers":
+            names = [str(n) for n in np.asarray(gt.get("marker_names", MARKER_NAMES)).astype(str)]
+            ph = heading_from_markers(poses["markers"], names)
+            gh = heading_from_markers(gt["markers"], names)
+        else:
+            ph, gh = np.asarray(poses["heading"], float), np.asarray(gt["heading"], float)
         metrics, per_frame = evaluate_poses(poses["markers"], gt["markers"], poses["root_pos"], gt["root_pos"],
-                                            poses["heading"], gt["heading"], valid)
+                                            ph, gh, valid)
         if metrics["n_frames_evaluated"] == 0:
             ctx.warn("no_valid_frames", "no frame has a recovered pose; the pose metrics are NaN",
                      n_frames=T)
@@ -65,7 +93,15 @@ class GroundTruthEvaluation(Stage):
             # only the key postures the detector looks for can be found (e.g. walking: left_front)
             keep = np.isin(knames, np.asarray(inputs["hypotheses"]["key_names"]).astype(str))
             kf, knames = kf[keep], knames[keep]
-        kh = np.asarray(gt["heading"], float)[kf] if len(kf) else np.zeros(0)
+        names15 = [str(n) for n in np.asarray(gt.get("marker_names", MARKER_NAMES)).astype(str)]
+        hip = heading_from_markers(gt["markers"], names15)
+        kh = hip[kf] if len(kf) else np.zeros(0)
+        if "motion_model" in inputs and len(knames) == len(kf) and len(kf):
+            off = key_heading_offsets(inputs["motion_model"])
+            kh = kh - np.array([off.get(n, 0.0) for n in knames])
+        elif len(kf) and str(gt.get("activity", "")) == "golf":
+            ctx.warn("key_heading_convention", "golf key poses are matched to the hip-line heading; "
+                     "connect `motion_model` to compare with the model-frame heading detections carry")
         tol = dict(fps=fps, frame_tol_25fps=params.frame_tol_25fps, heading_tol=np.radians(params.heading_tol_deg))
         out_det = {}
         if "track" in inputs:

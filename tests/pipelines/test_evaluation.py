@@ -52,6 +52,17 @@ def test_root_errors_mean_std_and_heading_wrap():
     assert r["heading_deg_mean"] == pytest.approx((np.degrees(0.1) + 10 + 10 + 20) / 4)
 
 
+def test_heading_from_markers_hip_line():
+    from keypose_flow.evaluation import heading_from_markers
+    names = ["pelvis", "l_hip", "r_hip"]
+    th = np.radians([0.0, 90.0, -135.0])
+    left = np.stack([-np.sin(th), np.cos(th), np.zeros(3)], 1) * 0.1
+    m = np.stack([np.zeros((3, 3)), left, -left], 1)
+    assert np.allclose(heading_from_markers(m, names), th)
+    with pytest.raises(ValueError, match="hip"):
+        heading_from_markers(m, ["a", "b", "c"])
+
+
 def test_wrap_angle_range():
     a = np.linspace(-10, 10, 1001)
     w = wrap_angle(a)

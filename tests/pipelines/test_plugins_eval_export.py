@@ -65,7 +65,12 @@ def test_evaluate_groundtruth_metrics(scene, poses):
     m = out["evaluation"]["metrics"]
     assert m["mpjpe_mm"] == pytest.approx(50.0) and m["mpjpe_rel_mm"] == pytest.approx(0.0, abs=1e-9)
     assert m["root_dy_cm_mean"] == pytest.approx(5.0) and m["root_dx_cm_mean"] == pytest.approx(0.0)
-    assert m["heading_deg_mean"] == pytest.approx(4.0)
+    # the hip lines of estimate and truth agree (the estimate is a translated copy)...
+    assert m["heading_deg_mean"] == pytest.approx(0.0, abs=1e-9)
+    # ...while the poses' `heading` field is 4° off
+    m2 = GroundTruthEvaluation().run({"scene": scene, "poses": poses}, GroundTruthEvaluation.Params(
+        heading_from="poses"), Context("eval"))["evaluation"]["metrics"]
+    assert m2["heading_deg_mean"] == pytest.approx(4.0)
     assert m["n_frames_evaluated"] == T - 1
     assert m["track_precision"] == pytest.approx(2 / 3) and m["track_recall"] == pytest.approx(2 / 3)
     assert m["hyp_n_matched"] == 2 and m["hyp_recall"] == pytest.approx(2 / 3)
@@ -73,6 +78,16 @@ def test_evaluate_groundtruth_metrics(scene, poses):
     with pytest.raises(ValueError, match="groundtruth"):
         GroundTruthEvaluation().run({"scene": {**scene, "groundtruth": None}, "poses": poses},
                                     GroundTruthEvaluation.Params(), Context("eval"))
+
+
+def test_key_heading_offsets_of_the_shipped_models():
+    from keypose_flow.motion_model import load_shipped
+    from keypose_flow_plugins.evaluate.groundtruth import key_heading_offsets
+    golf = key_heading_offsets(load_shipped("golf").to_artefact())
+    assert abs(golf["address"]) < np.radians(10)
+    assert golf["finish"] > np.radians(45)  # the hips have turned towards the target
+    walk = key_heading_offsets(load_shipped("walking").to_artefact())
+    assert abs(walk["left_front"]) < np.radians(15)
 
 
 def test_export_stages_write_and_keep_bytes(scene, poses, tmp_path):

@@ -29,10 +29,14 @@ class OracleTrack(Stage):
 
     def run(self, inputs, params, ctx):
         mm = inputs["motion_model"]
-        return {"track": track_from_groundtruth(inputs["scene"]["groundtruth"], mm["key_names"],
-                                                mm["train_coeffs"], ctx.rng, params.position_noise,
-                                                params.heading_noise, params.alpha_noise,
-                                                mm["eigenvalues"], params.every)}
+        # headings are those of the model frame: walking, the direction of travel; golf, the stance
+        # at address (keypose_flow.refine.oracle)
+        tr = track_from_groundtruth(inputs["scene"]["groundtruth"], mm["key_names"], mm["train_coeffs"],
+                                    rng=ctx.rng, position_noise=params.position_noise,
+                                    heading_noise=params.heading_noise, alpha_noise=params.alpha_noise,
+                                    eigenvalues=mm["eigenvalues"], every=params.every,
+                                    periodic=bool(mm["periodic"]))
+        return {"track": tr}
 
 
 @dataclass
