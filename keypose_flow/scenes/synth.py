@@ -14,6 +14,11 @@ Drivers
     one training sample, on the model's skeleton with proportions changed (legs, arms and torso scaled
     by different factors). Needs no ``../shared``.
 
+Per frame: the world (rendered once for a static camera; streaked by the camera's image motion for a
+moving one), the person's shadow, the person (and a golf club) with a depth test, the lighting gain,
+then blur, noise and JPEG; the background-only ground truth is the same frame without the person and
+its shadow, with the lighting and the blur but without noise and JPEG.
+
 Randomness: one ``numpy.random.SeedSequence(seed)`` is split into independent streams (world,
 clothes, camera, lighting, noise, motion), so the same configuration and seed give the same bytes.
 """

@@ -3,8 +3,9 @@ and the lighting drift; rendered per camera into colour and depth.
 
 Rendering cost is kept low so that a whole frame takes a few milliseconds at 320 x 240:
 
-- the ground is one ``cv2.warpPerspective`` of a pre-rendered texture through the ground homography,
-  masked to the pixels whose ray points down, with distance haze;
+- the ground is a ``cv2.warpPerspective`` of a coarse, wide texture and one of the fine texture over it
+  (``BORDER_TRANSPARENT``) through the ground homography, masked to the pixels whose ray points down,
+  with distance haze;
 - every box face is a textured rectangle: its pixels come from one ``cv2.remap`` inside the face's
   projected bounding box, with depth ``1 / q_3`` from the inverse face homography (exact plane depth);
 - distractor bodies use :func:`keypose_flow.render.zbuffer.render_primitives` in their bounding box.
