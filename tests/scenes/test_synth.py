@@ -157,3 +157,30 @@ def test_model_driver_needs_no_mocap(tmp_path):
     assert len(gt["key_frames"]) >= 1
     h = gt["person_box"][:, 3] - gt["person_box"][:, 1]
     assert 60 <= h.min() and h.max() <= 120
+
+
+def test_true_homographies_align_the_rendered_ground(cmu_dir):
+    import cv2
+    s = synthesize(SynthConfig(activity="walking", trial="07_03", mocap_dir=str(cmu_dir), n_frames=12,
+                               camera="handheld", noise=0, jpeg=0, blur=0, shadow=0, lighting=0,
+                               motion_blur=0, seed=8))
+    gt = s.groundtruth
+    H, W = s.frames.shape[1:3]
+    errs, base = [], []
+    for t in range(0, 10, 3):
+        Ht = gt["H_ground"][t + 2] @ np.linalg.inv(gt["H_ground"][t])     # frame t -> frame t + 2
+        warped = cv2.warpPerspective(gt["background"][t], Ht, (W, H), flags=cv2.INTER_LINEAR)
+        ref = gt["background"][t + 2]
+        roi = (slice(2 * H // 3, H - 4), slice(4, W - 4))                  # near ground
+        errs.append(np.median(np.abs(warped[roi].astype(float) - ref[roi])))
+        base.append(np.median(np.abs(gt["background"][t][roi].astype(float) - ref[roi])))
+    assert max(errs) < 6 and np.mean(errs) < 0.5 * np.mean(base)
+
+
+def test_walking_key_postures_have_the_left_foot_in_front(walk):
+    gt = walk.groundtruth
+    m = gt["markers"]
+    fwd = np.stack([np.cos(gt["heading"]), np.sin(gt["heading"])], axis=1)
+    stride = np.sum((m[:, 11, :2] - m[:, 14, :2]) * fwd, axis=1)          # left ankle - right ankle
+    kf = gt["key_frames"]
+    assert len(kf) >= 1 and np.all(stride[kf] > 0.5 * stride.max())
