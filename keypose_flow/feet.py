@@ -41,7 +41,7 @@ from .mocap.skeleton import Skeleton
 __all__ = ["FOOT_BONES", "FOOT_NAMES", "POINT_NAMES", "CLEARANCE", "Contacts", "foot_points",
            "detect_contacts", "hysteresis", "drop_short_runs", "run_starts", "foot_metrics",
            "FootContactTerm", "PlantedFeetTerm", "foot_contact_penalty", "planted_feet_penalty",
-           "measure_clearance"]
+           "measure_clearance", "foot_drift_cm", "evaluate_feet"]
 
 #: bones whose ends are the foot points: per foot (left, right), the ankle and the ball
 FOOT_BONES: tuple[tuple[str, str], ...] = (("ltibia", "lfoot"), ("rtibia", "rfoot"))
@@ -459,3 +459,63 @@ def measure_clearance(cmu_dir: str | Path, activity: str = "walking", split: str
         for p in range(2):
             zs[p].append(P[:, :, p, 2][c.points[:, :, p]])
     return np.array([np.median(np.concatenate(z)) for z in zs])
+
+
+def foot_drift_cm(skeleton: Skeleton, joints: np.ndarray) -> np.ndarray:
+    """RMS horizontal distance (2, 2) of each foot point from its mean position over the frames, cm
+    (golf: the feet should not move at all)."""
+    P = foot_points(skeleton, joints)[..., :2]
+    if P.shape[0] == 0:
+        return np.full((2, 2), np.nan)
+    return 100.0 * np.sqrt(((P - P.mean(axis=0)) ** 2).sum(axis=-1).mean(axis=0))
+
+
+def evaluate_feet(poses: dict, scene: dict, skeleton: Skeleton | None = None, labels: str = "auto",
+                  **detect_kw) -> dict:
+    """Foot metrics of a ``poses`` artefact on its scene, as flat scalars for an evaluation artefact.
+
+    Parameters
+    ----------
+    poses : dict
+        ``joints (T, B, 3)`` world metres, optional ``valid (T,)``.
+    scene : dict
+        ``fps`` and optional ``groundtruth`` with ``joints (T, B, 3)`` (CMU topology).
+    skeleton : Skeleton, optional
+        The CMU-topology skeleton (default: the standard one; only bone names are used).
+    labels : {"auto", "groundtruth", "self"}
+        Stance labels: those of the ground-truth joints (``"auto"`` when present), or of the poses.
+
+    Returns
+    -------
+    dict
+        ``foot_sliding_cm_s``, ``foot_height_cm``, ``foot_drift_cm`` (mean RMS drift of the four points,
+        cm) and ``foot_duty`` of the poses over their valid frames; with ground truth also
+        ``gt_foot_sliding_cm_s``, ``gt_foot_height_cm``, ``gt_foot_drift_cm`` (same labels);
+        ``foot_labels`` names the labels used.
+    """
+    from .mocap.standard import standard_skeleton
+
+    skeleton = skeleton or standard_skeleton()
+    fps = float(scene["fps"])
+    J = np.asarray(poses["joints"], float)
+    valid = np.asarray(poses.get("valid", np.ones(len(J), bool)), bool)
+    gt = scene.get("groundtruth") if isinstance(scene.get("groundtruth"), dict) else None
+    G = np.asarray(gt["joints"], float) if gt is not None and "joints" in gt else None
+    if labels not in ("auto", "groundtruth", "self"):
+        raise ValueError(f"evaluate_feet: labels must be 'auto', 'groundtruth' or 'self', got {labels!r}")
+    if labels == "groundtruth" and G is None:
+        raise ValueError("evaluate_feet: labels='groundtruth' but the scene has no groundtruth/joints")
+    if G is not None and G.shape[:2] != J.shape[:2]:
+        raise ValueError(f"evaluate_feet: poses {J.shape} and ground-truth joints {G.shape} differ")
+    use_gt = G is not None and labels != "self"
+    src = G[valid] if use_gt else J[valid]
+    c = detect_contacts(skeleton, src, fps, **detect_kw)
+    m = foot_metrics(skeleton, J[valid], fps, c)
+    out = {"foot_sliding_cm_s": m["sliding_cm_s_mean"], "foot_height_cm": m["height_cm_mean"],
+           "foot_drift_cm": float(np.nanmean(foot_drift_cm(skeleton, J[valid]))),
+           "foot_duty": float(np.mean(m["duty_factor"])), "foot_labels": "groundtruth" if use_gt else "self"}
+    if G is not None:
+        g = foot_metrics(skeleton, G[valid], fps, c)
+        out.update(gt_foot_sliding_cm_s=g["sliding_cm_s_mean"], gt_foot_height_cm=g["height_cm_mean"],
+                   gt_foot_drift_cm=float(np.nanmean(foot_drift_cm(skeleton, G[valid]))))
+    return out

@@ -203,3 +203,21 @@ def test_minimising_the_term_recovers_the_stride_of_the_model():
     before = foot_metrics(m.skeleton, joints(1.3), fps, c)["sliding_cm_s_mean"]
     after = foot_metrics(m.skeleton, joints(best), fps, c)["sliding_cm_s_mean"]
     assert before > 25 and after < 0.4 * before
+
+
+def test_evaluate_feet_uses_ground_truth_labels():
+    from keypose_flow.feet import evaluate_feet
+    gt = _feet_motion(T=50)
+    slid = _feet_motion(T=50, left_v=(0.2, 0.0))
+    valid = np.ones(50, bool)
+    valid[:5] = False
+    scene = {"fps": 25.0, "groundtruth": {"joints": gt}}
+    e = evaluate_feet({"joints": slid, "valid": valid}, scene, SK)
+    assert e["foot_labels"] == "groundtruth" and e["foot_duty"] == 1.0
+    assert e["foot_sliding_cm_s"] == pytest.approx(10.0)                 # left 20 cm/s, right 0
+    assert e["gt_foot_sliding_cm_s"] == pytest.approx(0.0, abs=1e-9)
+    assert e["foot_drift_cm"] > e["gt_foot_drift_cm"] == pytest.approx(0.0, abs=1e-9)
+    own = evaluate_feet({"joints": slid}, {"fps": 25.0}, SK)
+    assert own["foot_labels"] == "self" and "gt_foot_sliding_cm_s" not in own
+    with pytest.raises(ValueError, match="no groundtruth"):
+        evaluate_feet({"joints": slid}, {"fps": 25.0}, SK, labels="groundtruth")
