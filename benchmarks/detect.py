@@ -51,8 +51,8 @@ def since(t0):
 
 
 def load_model(activity: str):
-    from keypose_flow.motion_model import MotionModel
-    return MotionModel.load_shipped(activity)
+    from keypose_flow.motion_model import load_shipped
+    return load_shipped(activity)
 
 
 def scene(activity: str, n_frames: int, seed: int = 0, width: int = 320, height: int = 240,
@@ -160,6 +160,155 @@ def speed(args) -> None:
           f"({found.sum()}/{len(one)} templates had a candidate)")
 
 
+EIGHT = tuple(np.deg2rad([-135.0, -90.0, -45.0, 0.0, 45.0, 90.0, 135.0, 180.0]).tolist())
+
+#: the synthetic test scenes: held-out CMU trials, moving or static cameras, clutter, distractors
+SCENES = {
+    "walking": [dict(trial=t, camera=c, seed=i) for i, (t, c) in enumerate(
+        [("07_03", "follow"), ("07_03", "pan"), ("07_03", "handheld"),
+         ("05_01", "follow"), ("05_01", "pan"), ("05_01", "handheld")])],
+    "golf": [dict(trial=t, camera=c, azimuth=az, seed=i) for i, (t, c, az) in enumerate(
+        [("64_08", "static", 0.0), ("64_09", "handheld", 0.0), ("64_10", "static", np.pi / 2),
+         ("64_08", "handheld", -np.pi / 2), ("64_09", "static", np.pi / 4),
+         ("64_10", "handheld", 0.0)])],
+}
+
+
+def synth_scene(activity: str, spec: dict, n_frames: int):
+    """A synthetic test scene (cached under /tmp between runs of this script)."""
+    import pickle
+    from keypose_flow.scenes.synth import SynthConfig, synthesize
+    key = "_".join(f"{k}{v}" for k, v in sorted(spec.items()))
+    path = Path(os.environ.get("TMPDIR", "/tmp")) / f"kpf_detect_{activity}_{key}_{n_frames}.pkl"
+    if path.is_file():
+        with open(path, "rb") as f:
+            return pickle.load(f)
+    sc = synthesize(SynthConfig(activity=activity, n_frames=n_frames, **spec))
+    out = (sc.frames, sc.groundtruth, sc.config.fps)
+    with open(path, "wb") as f:
+        pickle.dump(out, f)
+    return out
+
+
+def activity_bank(activity: str, samples: int):
+    views = EIGHT if activity == "golf" else BankConfig().view_angles
+    return build_bank(load_model(activity), standard_body(),
+                      BankConfig(n_samples=samples, view_angles=views), 0)
+
+
+def recall_report(args) -> dict:
+    """Recall of the true key postures among the top 5 hypotheses per frame, both weightings."""
+    from keypose_flow.detect.scoring import keypose_recall
+    results = {}
+    for activity in args.activities:
+        t0 = clock()
+        bank = activity_bank(activity, args.samples)
+        print(f"\n== {activity}: {len(bank)} templates (built in {since(t0)[0]:.1f} s CPU) ==")
+        print(f"  {'scene':28s} {'weights':8s} {'true':>4s} {'top5':>5s} {'top1':>5s} "
+              f"{'FP/true':>8s} {'fps':>6s}")
+        for weights in ("bayesian", "uniform"):
+            b = bank.with_weights("template" if weights == "bayesian" else "uniform")
+            tot = {"n_true": 0, "found5": 0, "found1": 0, "false": 0, "frames": 0, "cpu": 0.0}
+            for spec in SCENES[activity][:args.scenes]:
+                frames, gt, fps = synth_scene(activity, spec, 100 if activity == "walking" else 0)
+                t0 = clock()
+                hyp = detect(frames, b, DetectorConfig())
+                c, _ = since(t0)
+                r5 = keypose_recall(hyp, gt, fps, top_k=5)
+                r1 = keypose_recall(hyp, gt, fps, top_k=1)
+                name = f"{spec['trial']} {spec['camera']}" + (
+                    f" az{np.rad2deg(spec['azimuth']):.0f}" if "azimuth" in spec else "")
+                print(f"  {name:28s} {weights:8s} {r5.n_true:4d} {r5.n_found:5d} {r1.n_found:5d} "
+                      f"{r5.fp_per_true:8.1f} {len(frames) / c:6.1f}")
+                tot["n_true"] += r5.n_true
+                tot["found5"] += r5.n_found
+                tot["found1"] += r1.n_found
+                tot["false"] += r5.n_false
+                tot["frames"] += len(frames)
+                tot["cpu"] += c
+            rec = tot["found5"] / max(tot["n_true"], 1)
+            print(f"  {'ALL':28s} {weights:8s} {tot['n_true']:4d} {tot['found5']:5d} "
+                  f"{tot['found1']:5d} {tot['false'] / max(tot['n_true'], 1):8.1f} "
+                  f"{tot['frames'] / tot['cpu']:6.1f}   recall@5 = {100 * rec:.1f} %")
+            results[(activity, weights)] = tot
+    return results
+
+
+#: hand-marked frames of ../shared/videos/golfdb_swing.mp4 (29.97 frames/s), see docs/detect.md
+GOLF_CLIP_MARKS = {"address_hold": (0, 70), "top": 118, "finish_hold": (194, 244)}
+GOLF_CLIP_RESIZE = 0.2
+
+
+def read_clip(path: Path) -> np.ndarray:
+    cap = cv2.VideoCapture(str(path))
+    frames = []
+    while True:
+        ok, f = cap.read()
+        if not ok:
+            break
+        frames.append(f)
+    cap.release()
+    return np.stack(frames)
+
+
+def real_report(args) -> dict:
+    """Key postures on the real golf clip against the hand-marked frames."""
+    from keypose_flow.detect.events import golf_events, score_curves
+    clip = SHARED / "videos" / "golfdb_swing.mp4"
+    if not clip.is_file():
+        print(f"(no {clip}: skipped)")
+        return {}
+    frames = read_clip(clip)
+    model = load_model("golf")
+    bank = activity_bank("golf", args.samples)
+    t0 = clock()
+    hyp = detect(frames, bank, DetectorConfig(resize=GOLF_CLIP_RESIZE, temporal_window=0))
+    c, _ = since(t0)
+    s = score_curves(hyp)
+    best = {k: int(np.argmax(s[i])) for i, k in enumerate(bank.key_names)}
+    psi = hyp["view_angle"] - bank.posture_heading[hyp["template"]]
+    ev = golf_events(hyp, 29.97, (model.train_durations.min(), model.train_durations.max()),
+                     tuple(model.key_phases), orientation=psi)
+    print(f"\n== real golf clip: {len(frames)} frames at resize {GOLF_CLIP_RESIZE}, "
+          f"{len(bank)} templates, {len(frames) / c:.1f} fps ==")
+    print(f"  hand marks: {GOLF_CLIP_MARKS}")
+    print(f"  best frame per key posture: {best}")
+    print(f"  swing decoder (order, timing, orientation): {ev}")
+    return {"best": best, "events": ev, "hyp": hyp, "frames": frames, "bank": bank}
+
+
+def figures(args) -> None:
+    """docs/figures/detect_*.png: hypotheses over frames of a synthetic scene and the real clip."""
+    from keypose_flow.detect.drawing import hypotheses_sheet
+    out = ROOT / "docs" / "figures"
+    out.mkdir(parents=True, exist_ok=True)
+    for activity in ("walking", "golf"):
+        bank = activity_bank(activity, args.samples)
+        frames, gt, fps = synth_scene(activity, SCENES[activity][1 if activity == "walking"
+                                                                  else 0],
+                                      100 if activity == "walking" else 0)
+        hyp = detect(frames, bank, DetectorConfig())
+        kf = {int(f): str(n) for f, n in zip(gt["key_frames"], gt["key_names"])}
+        ids = sorted(set(range(0, len(frames), max(1, len(frames) // 12))) |
+                     {f for f in kf if f < len(frames)})[:18]
+        img = hypotheses_sheet(frames, hyp, bank, ids, top=3, columns=6, tile_width=220,
+                               truth=kf)
+        cv2.imwrite(str(out / f"detect_{activity}_hypotheses.png"), img,
+                    [cv2.IMWRITE_PNG_COMPRESSION, 9])
+        print("wrote", out / f"detect_{activity}_hypotheses.png")
+    r = real_report(args)
+    if r:
+        ids = [10, 40, 70, 90, 118, 140, 170, 194, 220, 250]
+        hyp = r["hyp"]
+        # the best hypothesis of each key posture per frame
+        img = hypotheses_sheet(r["frames"], hyp, r["bank"], ids, top=3, columns=5,
+                               tile_width=180, resize=GOLF_CLIP_RESIZE,
+                               truth={70: "address end", 118: "top", 194: "finish start"})
+        cv2.imwrite(str(out / "detect_golf_clip_hypotheses.png"), img,
+                    [cv2.IMWRITE_PNG_COMPRESSION, 9])
+        print("wrote", out / "detect_golf_clip_hypotheses.png")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--recall", action="store_true")
@@ -167,6 +316,8 @@ def main(argv=None) -> int:
     ap.add_argument("--figures", action="store_true")
     ap.add_argument("--frames", type=int, default=24, help="frames per speed measurement")
     ap.add_argument("--samples", type=int, default=3, help="training samples per key posture")
+    ap.add_argument("--scenes", type=int, default=6, help="synthetic scenes per activity")
+    ap.add_argument("--activities", nargs="+", default=["walking", "golf"])
     args = ap.parse_args(argv)
     if not (args.recall or args.real or args.figures):
         speed(args)

@@ -42,6 +42,8 @@ class DetectorConfig:
         Canny thresholds.
     blur_sigma : float
         Pre-smoothing, pixels.
+    min_edge_length : int
+        Edge fragments shorter than this many pixels are dropped (ground texture, noise).
     stride : int
         Coarse anchor stride, pixels.
     per_template : int
@@ -64,9 +66,10 @@ class DetectorConfig:
 
     tau: float = 12.0
     bin_penalty: float = 3.0
-    canny_low: float = 40.0
-    canny_high: float = 100.0
+    canny_low: float = 20.0
+    canny_high: float = 50.0
     blur_sigma: float = 1.0
+    min_edge_length: int = 0
     stride: int = 4
     per_template: int = 2
     max_candidates: int = 400
@@ -80,7 +83,8 @@ class DetectorConfig:
 
 def frame_distances(frame: np.ndarray, n_bins: int, cfg: DetectorConfig) -> np.ndarray:
     """Oriented truncated distance transforms of one frame, (n_bins, H, W) float32 pixels."""
-    e, b = oriented_edges(frame, n_bins, cfg.canny_low, cfg.canny_high, cfg.blur_sigma)
+    e, b = oriented_edges(frame, n_bins, cfg.canny_low, cfg.canny_high, cfg.blur_sigma,
+                          cfg.min_edge_length)
     return oriented_distance_transforms(e, b, n_bins, cfg.tau, cfg.bin_penalty)
 
 

@@ -12,7 +12,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-__all__ = ["to_gray", "gradient_orientation", "orientation_bins", "oriented_edges"]
+__all__ = ["to_gray", "gradient_orientation", "orientation_bins", "remove_short_edges",
+           "oriented_edges"]
 
 
 def to_gray(image: np.ndarray) -> np.ndarray:
@@ -65,8 +66,29 @@ def orientation_bins(angle: np.ndarray, n_bins: int) -> np.ndarray:
     return (np.floor(a / (np.pi / n_bins) + 0.5).astype(np.int64) % n_bins).astype(np.int8)
 
 
+def remove_short_edges(edges: np.ndarray, min_length: int) -> np.ndarray:
+    """Drop 8-connected edge fragments of fewer than ``min_length`` pixels (texture, noise).
+
+    Parameters
+    ----------
+    edges : ndarray of shape (H, W), bool
+    min_length : int
+        Pixels; 0 or 1 keeps everything.
+
+    Returns
+    -------
+    ndarray of shape (H, W), bool
+    """
+    if min_length <= 1:
+        return edges
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(edges.astype(np.uint8), connectivity=8)
+    keep = stats[:, cv2.CC_STAT_AREA] >= min_length
+    keep[0] = False
+    return keep[lab]
+
+
 def oriented_edges(image: np.ndarray, n_bins: int = 8, low: float = 40.0, high: float = 100.0,
-                   blur_sigma: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+                   blur_sigma: float = 1.0, min_length: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """Canny edges of an image and their quantised orientations.
 
     Parameters
@@ -79,6 +101,8 @@ def oriented_edges(image: np.ndarray, n_bins: int = 8, low: float = 40.0, high: 
         blurred grey image.
     blur_sigma : float
         Gaussian pre-smoothing, pixels (0 disables).
+    min_length : int
+        Edge fragments shorter than this (pixels) are dropped (:func:`remove_short_edges`).
 
     Returns
     -------
@@ -89,7 +113,7 @@ def oriented_edges(image: np.ndarray, n_bins: int = 8, low: float = 40.0, high: 
     gray = to_gray(image)
     if blur_sigma > 0:
         gray = cv2.GaussianBlur(gray, (0, 0), blur_sigma, borderType=cv2.BORDER_REPLICATE)
-    edges = cv2.Canny(gray, low, high, L2gradient=False) > 0
+    edges = remove_short_edges(cv2.Canny(gray, low, high, L2gradient=False) > 0, min_length)
     _, ang = gradient_orientation(gray)
     bins = orientation_bins(ang, n_bins)
     bins[~edges] = -1

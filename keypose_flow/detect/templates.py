@@ -23,8 +23,9 @@ The bank as an artefact (``TemplateBank.to_artefact``), arrays over N templates 
 ``view_angle`` (rad), ``scale``, ``height_px``, ``window (N, 2)`` (w, h) pixels, ``anchor_px (N, 2)``
 (anchor inside the box of the template's points, pixels from its top-left corner), ``bbox (N, 4)``
 (dx_min, dy_min, dx_max, dy_max), ``alpha (N, m)``, ``phase (N,)``, ``elevation (N,)`` rad,
-``sample (N,)`` (row of ``train_coeffs``), ``joints (N, B, 3)`` (the key-frame pose, root over the
-origin, heading 0, metres); attributes ``n_bins``, ``activity``, ``weights``, ``key_names (K,)``,
+``sample (N,)`` (row of ``train_coeffs``), ``joints (N, B, 3)`` (the key-frame pose in the model's
+frame, root over the origin, metres), ``posture_heading (N,)`` (that pose's hip-line heading in the
+model's frame, rad: the model's frame faces ``view_angle − posture_heading`` from the camera); attributes ``n_bins``, ``activity``, ``weights``, ``key_names (K,)``,
 ``view_angles (V,)``.
 """
 from __future__ import annotations
@@ -142,6 +143,7 @@ class TemplateBank:
     elevation: np.ndarray
     sample: np.ndarray
     joints: np.ndarray
+    posture_heading: np.ndarray
     n_bins: int
     activity: str
     weights: str
@@ -179,7 +181,7 @@ class TemplateBank:
                        p.channel[q], p.weight[q], p.coarse[q], p.n_channels)
         per = {k: getattr(self, k)[idx] for k in
                ("key", "view", "view_angle", "scale", "height_px", "window", "bbox", "alpha",
-                "phase", "elevation", "sample", "joints")}
+                "phase", "elevation", "sample", "joints", "posture_heading")}
         return TemplateBank(points=pts, weight_uniform=self.weight_uniform[q], n_bins=self.n_bins,
                             activity=self.activity, weights=self.weights,
                             key_names=self.key_names, view_angles=self.view_angles, **per)
@@ -198,7 +200,8 @@ The bank as an artefact dict (module docstring)."""
             "view_angle": self.view_angle, "scale": self.scale, "height_px": self.height_px,
             "window": self.window, "anchor_px": self.anchor_px, "bbox": self.bbox,
             "alpha": self.alpha, "phase": self.phase, "elevation": self.elevation,
-            "sample": self.sample, "joints": self.joints, "n_bins": int(self.n_bins),
+            "sample": self.sample, "joints": self.joints,
+            "posture_heading": self.posture_heading, "n_bins": int(self.n_bins),
             "n_channels": int(p.n_channels), "activity": self.activity, "weights": self.weights,
             "key_names": np.array(self.key_names, dtype=str),
             "view_angles": np.asarray(self.view_angles, float),
@@ -226,6 +229,7 @@ The bank as an artefact dict (module docstring)."""
                    alpha=np.asarray(a["alpha"], float), phase=np.asarray(a["phase"], float),
                    elevation=np.asarray(a["elevation"], float),
                    sample=np.asarray(a["sample"], np.int64), joints=np.asarray(a["joints"], float),
+                   posture_heading=np.asarray(a["posture_heading"], float),
                    n_bins=int(a["n_bins"]), activity=str(a["activity"]), weights=str(a["weights"]),
                    key_names=tuple(str(k) for k in np.asarray(a["key_names"]).tolist()),
                    view_angles=tuple(np.asarray(a["view_angles"], float).tolist()))
@@ -343,7 +347,7 @@ def build_bank(model, body, config: BankConfig = BankConfig(),
         return J, np.asarray(body.segments(J), float)
 
     rows = {k: [] for k in ("key", "view", "view_angle", "scale", "height_px", "window", "bbox",
-                            "alpha", "phase", "elevation", "sample", "joints")}
+                            "alpha", "phase", "elevation", "sample", "joints", "posture_heading")}
     DX, DY, CH, W, WU = [], [], [], [], []
     ref = len(sizes) - 1
     for k in keys:
@@ -409,6 +413,7 @@ def build_bank(model, body, config: BankConfig = BankConfig(),
                     rows["alpha"].append(alpha); rows["phase"].append(mu)
                     rows["elevation"].append(el); rows["sample"].append(si)
                     rows["joints"].append(J[1])
+                    rows["posture_heading"].append(head)
         log.info("templates: key %s done (%d templates so far)", key_names[k], len(DX))
     pts = build_point_set(DX, DY, CH, W, C, cfg.n_coarse)
     per = {k: np.asarray(v) for k, v in rows.items()}

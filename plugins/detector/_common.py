@@ -18,8 +18,10 @@ class DetectorParams:
     resize: float = param(1.0, "scale applied to the frames first (people should be 60–120 px)")
     tau: float = param(12.0, "distance truncation, pixels")
     bin_penalty: float = param(3.0, "cost of a neighbouring orientation bin, pixels")
-    canny_low: float = param(40.0, "Canny low threshold")
-    canny_high: float = param(100.0, "Canny high threshold")
+    canny_low: float = param(20.0, "Canny low threshold (grey levels per pixel, Sobel L1)")
+    canny_high: float = param(50.0, "Canny high threshold")
+    blur_sigma: float = param(1.0, "Gaussian smoothing before Canny, pixels")
+    min_edge_length: int = param(0, "edge fragments shorter than this are dropped, pixels")
     stride: int = param(4, "coarse anchor stride, pixels (1: exhaustive)")
     per_template: int = param(2, "coarse minima refined per template and frame")
     max_candidates: int = param(400, "candidates refined per frame")
@@ -31,7 +33,8 @@ class DetectorParams:
 
 def detector_config(p) -> DetectorConfig:
     return DetectorConfig(tau=p.tau, bin_penalty=p.bin_penalty, canny_low=p.canny_low,
-                          canny_high=p.canny_high, stride=p.stride, per_template=p.per_template,
+                          canny_high=p.canny_high, blur_sigma=p.blur_sigma,
+                          min_edge_length=p.min_edge_length, stride=p.stride, per_template=p.per_template,
                           max_candidates=p.max_candidates, nms_radius=p.nms_radius,
                           temporal_window=p.temporal_window, top_k=p.top_k,
                           max_distance=p.max_distance, resize=p.resize)

@@ -62,5 +62,5 @@ def toy_bank(heights=(60, 70, 80, 90, 100), spreads=(0.05, 0.1, 0.15), n_bins=8,
                         window=np.stack([np.asarray(heights) * 0.8, heights], 1).astype(int),
                         bbox=np.array([[d.min(), e.min(), d.max(), e.max()] for d, e in zip(DX, DY)]),
                         alpha=np.zeros((N, 2)), phase=z, elevation=z, sample=np.zeros(N, int),
-                        joints=np.zeros((N, 2, 3)), n_bins=n_bins, activity="toy",
+                        joints=np.zeros((N, 2, 3)), posture_heading=z, n_bins=n_bins, activity="toy",
                         weights="uniform", key_names=("open",), view_angles=(np.pi / 2,))
