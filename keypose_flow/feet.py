@@ -115,8 +115,9 @@ def _runs(mask: np.ndarray):
     return k, starts, stops
 
 
-def drop_short_runs(mask: np.ndarray, min_length: int) -> np.ndarray:
-    """``mask`` (T, ...) bool with every run of True shorter than ``min_length`` frames set False."""
+def drop_short_runs(mask: np.ndarray, min_length: int, interior_only: bool = False) -> np.ndarray:
+    """``mask`` (T, ...) bool with every run of True shorter than ``min_length`` frames set False
+    (with ``interior_only``, runs touching the first or the last frame are kept)."""
     mask = np.asarray(mask, bool)
     if min_length <= 1 or mask.size == 0:
         return mask.copy()
@@ -124,6 +125,8 @@ def drop_short_runs(mask: np.ndarray, min_length: int) -> np.ndarray:
     flat = mask.reshape(T, -1)
     k, starts, stops = _runs(flat)
     short = (stops - starts) < min_length
+    if interior_only:
+        short &= (starts > 0) & (stops < T)
     delta = np.zeros((flat.shape[1], T + 1), np.int64)
     np.add.at(delta, (k[short], starts[short]), 1)
     np.add.at(delta, (k[short], stops[short]), -1)
@@ -208,8 +211,8 @@ def detect_contacts(skeleton: Skeleton, joints: np.ndarray, fps: float, *,
     min_duration : float
         Planted runs shorter than this (seconds) are dropped.
     min_gap : float
-        Breaks in a planted run shorter than this (seconds) are filled first (a hiccup of the mocap
-        or of the estimate does not split a stance).
+        Breaks inside a planted run shorter than this (seconds) are filled first (a hiccup of the
+        mocap or of the estimate does not split a stance).
 
     Returns
     -------
@@ -235,7 +238,7 @@ def detect_contacts(skeleton: Skeleton, joints: np.ndarray, fps: float, *,
     on = (h < height_on) & (v < speed_on)
     off = (h > height_off) | (v > speed_off)
     planted = hysteresis(on, off)
-    planted = ~drop_short_runs(~planted, int(round(min_gap * fps)))
+    planted = ~drop_short_runs(~planted, int(round(min_gap * fps)), interior_only=True)
     planted = drop_short_runs(planted, int(round(min_duration * fps)))
     return Contacts(planted, float(fps), clearance)
 

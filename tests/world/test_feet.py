@@ -43,6 +43,9 @@ def test_hysteresis_and_short_runs():
     out = drop_short_runs(m, 2)
     np.testing.assert_array_equal(out[:, 0], [1, 1, 0, 0, 0, 0, 1, 1, 1, 0])
     np.testing.assert_array_equal(out[:, 1], [0, 0, 0, 0, 1, 1, 0, 0, 0, 0])
+    edge = drop_short_runs(m, 2, interior_only=True)
+    np.testing.assert_array_equal(edge[:, 0], [1, 1, 0, 0, 0, 0, 1, 1, 1, 0])
+    np.testing.assert_array_equal(edge[:, 1], [0, 0, 0, 0, 1, 1, 0, 0, 0, 1])
 
 
 def test_planted_feet_do_not_slide_and_penalty_is_zero():
