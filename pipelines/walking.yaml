@@ -23,7 +23,7 @@ stages:
     inputs: {scene: scene, templates: templates}
   registration:
     uses: registration/homography_chain
-    inputs: {scene: scene}
+    inputs: {scene: scene, hypotheses: detect}
   link:
     uses: linker/viterbi
     inputs: {hypotheses: detect, registration: registration, scene: scene}
