@@ -69,6 +69,11 @@ class ChainParams:
         Forward-backward tracking tolerance, pixels.
     max_strikes : int
         A keyframe point that was a RANSAC outlier more often than this is dropped (off the plane).
+    lk_window : int
+        Lucas-Kanade window, pixels.
+    lk_levels : int
+        Pyramid levels above the full resolution for the guided tracking (the prediction is close, so
+        coarse levels only add failures).
     """
 
     detector: str = "orb"
@@ -83,6 +88,8 @@ class ChainParams:
     max_prediction_px: float = 150.0
     matching: str = "guided"
     max_strikes: int = 2
+    lk_window: int = 15
+    lk_levels: int = 1
     fb_px: float = 0.5
 
 
@@ -177,12 +184,11 @@ def _homography(src: np.ndarray, dst: np.ndarray, thr: float) -> tuple[np.ndarra
     return H, mask.ravel().astype(bool)
 
 
-_LK = dict(winSize=(21, 21), maxLevel=3,
-           criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01))
+_LK_CRITERIA = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01)
 
 
 def _track(src_grey: np.ndarray, dst_grey: np.ndarray, pts: np.ndarray, M: np.ndarray,
-           fb_px: float, border: int = 12) -> tuple[np.ndarray, np.ndarray]:
+           fb_px: float, border: int = 12, window: int = 15, levels: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """Track points of ``src_grey`` into ``dst_grey`` after warping the source by ``M`` (src -> dst).
 
     The source is first warped into the predicted view, so Lucas-Kanade only corrects a small residual
@@ -204,8 +210,10 @@ def _track(src_grey: np.ndarray, dst_grey: np.ndarray, pts: np.ndarray, M: np.nd
         return uv, np.zeros(len(pts), bool)
     warped = cv2.warpPerspective(src_grey, M, (W, H), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
     a = p0[ok].astype(np.float32).reshape(-1, 1, 2)
-    b, st, _ = cv2.calcOpticalFlowPyrLK(warped, dst_grey, a, a.copy(), flags=cv2.OPTFLOW_USE_INITIAL_FLOW, **_LK)
-    back, st2, _ = cv2.calcOpticalFlowPyrLK(dst_grey, warped, b, a.copy(), flags=cv2.OPTFLOW_USE_INITIAL_FLOW, **_LK)
+    lk = dict(winSize=(window, window), maxLevel=levels, criteria=_LK_CRITERIA,
+              flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
+    b, st, _ = cv2.calcOpticalFlowPyrLK(warped, dst_grey, a, a.copy(), **lk)
+    back, st2, _ = cv2.calcOpticalFlowPyrLK(dst_grey, warped, b, a.copy(), **lk)
     good = (st.ravel() == 1) & (st2.ravel() == 1) & (np.linalg.norm((back - a).reshape(-1, 2), axis=1) < fb_px)
     idx = np.flatnonzero(ok)
     uv[idx[good]] = b.reshape(-1, 2)[good]
@@ -306,7 +314,7 @@ def register_sequence(frames, K: np.ndarray, H_ground_ref: np.ndarray, ref_frame
                 continue
             if p.matching == "guided":
                 M = H_pred @ np.linalg.inv(H_g[kf.frame])
-                q, ok = _track(kf.grey, grey_t, kf.pts, M, p.fb_px)
+                q, ok = _track(kf.grey, grey_t, kf.pts, M, p.fb_px, window=p.lk_window, levels=p.lk_levels)
                 ja = np.flatnonzero(ok)
                 q = q[ok]
             else:
@@ -339,7 +347,9 @@ def register_sequence(frames, K: np.ndarray, H_ground_ref: np.ndarray, ref_frame
             # --- background pair homography (all features outside person boxes), frame b-1 -> b
             b = max(t, nb)
             M0 = H_g[prev] @ np.linalg.inv(H_g[nb]) if valid[nb] else np.eye(3)
-            q, ok = _track(grey_n, grey_t, fs_n.pts, M0 if p.matching == "guided" else np.eye(3), p.fb_px)
+            guided = p.matching == "guided"
+            q, ok = _track(grey_n, grey_t, fs_n.pts, M0 if guided else np.eye(3), p.fb_px, window=p.lk_window,
+                           levels=p.lk_levels + 1 if guided else 3)
             src, dst = fs_n.pts[ok].astype(float), q[ok]
             Hp, m = _homography(src, dst, p.ransac_px) if step == 1 else _homography(dst, src, p.ransac_px)
             pair_inl[b] = int(m.sum())

@@ -113,8 +113,9 @@ def _unit(H: np.ndarray) -> np.ndarray:
 def interpolate_homographies(H: np.ndarray, valid: np.ndarray) -> np.ndarray:
     """Fill the homographies of invalid frames from their valid neighbours.
 
-    Each matrix is scaled to unit Frobenius norm with the sign of its valid neighbour, then invalid
-    frames between two valid ones are linearly interpolated in time; invalid frames before the first
+    Each matrix is scaled to ``H[2, 2] = 1`` (or, when some ``H[2, 2]`` is close to 0, to unit Frobenius
+    norm with the sign of its valid neighbour), then invalid frames between two valid ones are linearly
+    interpolated in time; invalid frames before the first
     (after the last) valid frame copy it. The result is normalised to ``H[2, 2] = 1`` where possible.
 
     Parameters
@@ -134,6 +135,8 @@ def interpolate_homographies(H: np.ndarray, valid: np.ndarray) -> np.ndarray:
         return H.copy()
     idx = np.flatnonzero(valid)
     U = _unit(H[idx])
+    if np.all(np.abs(U[:, 2, 2]) > 1e-3):
+        U = U / U[:, 2:3, 2:3]
     # consistent signs along the valid frames
     for k in range(1, len(U)):
         if np.sum(U[k] * U[k - 1]) < 0:

@@ -106,7 +106,7 @@ def _warp_mipmapped(pyramid: list, M: np.ndarray, size: tuple[int, int], C: np.n
 def planar_sequence(n_frames: int = 300, kind: str = "straight", size: tuple[int, int] = (640, 480),
                     focal_px: float = 700.0, fps: float = 25.0, rng: np.random.Generator | int = 0,
                     noise: float = 3.0, wall_y: float = 14.0, cam_height: float = 2.0,
-                    cam_distance: float = 7.0) -> PlanarSequence:
+                    cam_distance: float = 7.0, texture_res: float = 0.02) -> PlanarSequence:
     """Render a panning and translating camera following a walker over a textured ground.
 
     Parameters
@@ -124,12 +124,14 @@ def planar_sequence(n_frames: int = 300, kind: str = "straight", size: tuple[int
         The wall plane Y = wall_y, metres (features there are off the ground plane).
     cam_height, cam_distance : float
         Camera height above the ground and its lateral distance from the walker's path, metres.
+    texture_res : float
+        Ground and wall texture resolution, metres per texel (coarser renders faster).
     """
     rng = np.random.default_rng(rng)
     W, Hh = size
     K = intrinsics(focal_px, W, Hh)
     xy, _ = walker_path(kind, n_frames, fps)
-    res = 0.02  # metres per texture pixel
+    res = float(texture_res)  # metres per texture pixel
     x0, y0 = xy[:, 0].min() - 25.0, -25.0
     x1, y1 = xy[:, 0].max() + 25.0, wall_y + 1.0
     gtex = _texture(rng, int((y1 - y0) / res), int((x1 - x0) / res))

@@ -1,0 +1,64 @@
+"""Registration on planar sequences with known homographies (panning and translating camera)."""
+import numpy as np
+import pytest
+
+from keypose_flow.registration import (ChainParams, ground_to_image_error, register_sequence,
+                                       static_registration)
+from keypose_flow.registration.synthetic import planar_sequence
+
+
+@pytest.fixture(scope="module")
+def seq():
+    return planar_sequence(120, "straight", size=(320, 240), focal_px=350.0, rng=5, texture_res=0.04)
+
+
+def _walker_error(res, s):
+    ring = 0.5 * np.stack([np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4)], 1)
+    pts = s.walker_xy[:, None, :] + np.concatenate([np.zeros((1, 2)), ring])[None]
+    return ground_to_image_error(res.H_ground, s.H_ground, pts).mean(1)
+
+
+def test_chain_from_middle_reference_both_ways(seq):
+    ref = 60
+    res = register_sequence(seq.frames, seq.K, seq.H_ground[ref], ref, boxes=seq.boxes)
+    err = _walker_error(res, seq)
+    assert res.success and res.valid.all()
+    assert err[ref] < 1e-6
+    assert err[0] < 2.0 and err[-1] < 2.0, (err[0], err[-1])
+    assert err.mean() < 1.0
+    assert res.H_ground.shape == (120, 3, 3) and res.inliers.min() >= 20
+    # the pair homographies of the background follow the true ground-induced ones within a few pixels
+    G = seq.H_ground[1:] @ np.linalg.inv(seq.H_ground[:-1])
+    from keypose_flow.camera import apply_homography
+    pts = np.array([[60.0, 200.0], [260.0, 200.0], [160.0, 230.0]])
+    d = np.linalg.norm(apply_homography(res.H_pair[1:], pts) - apply_homography(G, pts), axis=-1)
+    assert np.median(d) < 1.0
+
+
+def test_refused_frames_are_bridged_not_raised(seq):
+    frames = seq.frames[:40].copy()
+    frames[20:23] = 128  # three blank frames: nothing to match
+    res = register_sequence(frames, seq.K, seq.H_ground[0], 0, boxes=seq.boxes[:40])
+    assert not res.success
+    np.testing.assert_array_equal(np.flatnonzero(~res.valid), [20, 21, 22])
+    err = _walker_error(res, type(seq)(**{**seq.__dict__, "H_ground": seq.H_ground[:40],
+                                          "walker_xy": seq.walker_xy[:40]}))
+    assert err[23:].max() < 2.0          # the chain recovers from the keyframes after the gap
+    assert err[20:23].max() < 10.0       # bridged by interpolation
+
+
+def test_static_registration_contract():
+    H = np.array([[500.0, 10, 300], [0, -20, 400], [0, 0.05, 1]])
+    art = static_registration(7, 2 * H).to_artefact()
+    assert art["H_ground"].shape == (7, 3, 3) and art["static"] is True
+    np.testing.assert_allclose(art["H_ground"][3], H)
+    np.testing.assert_allclose(art["H_pair"], np.repeat(np.eye(3)[None], 7, 0))
+    assert art["valid"].all() and art["inliers"].dtype == np.int64
+
+
+def test_misuse_raises():
+    f = np.zeros((3, 20, 20, 3), np.uint8)
+    with pytest.raises(ValueError, match="ref_frame"):
+        register_sequence(f, np.eye(3), np.eye(3), ref_frame=5)
+    with pytest.raises(ValueError, match="detector"):
+        register_sequence(f, np.eye(3), np.eye(3), params=ChainParams(detector="surf"))
