@@ -59,3 +59,7 @@ stages:
     uses: export/table
     inputs: {poses: refine, scene: scene}
     params: {out_dir: out/golf_real}
+  bvh:
+    uses: export/bvh
+    inputs: {poses: refine, scene: scene, motion_model: motion_model}
+    params: {out_dir: out/golf_real}

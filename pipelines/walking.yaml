@@ -63,3 +63,7 @@ stages:
     uses: export/table
     inputs: {poses: refine, scene: scene}
     params: {out_dir: out/walking}
+  bvh:
+    uses: export/bvh
+    inputs: {poses: refine, scene: scene, motion_model: motion_model}
+    params: {out_dir: out/walking}

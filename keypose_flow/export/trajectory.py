@@ -125,6 +125,8 @@ def trajectory_figure(root_xy: np.ndarray, heading: np.ndarray, fps: float,
     ax.legend(loc="best", fontsize=7)
     ax.set_title(title or "ground-plane trajectory", fontsize=9)
     ax2.plot(time, speed, color="C0", lw=1.5, label="recovered")
+    top = np.nanmax(np.concatenate([speed[np.isfinite(speed)], [1.0]]))
+    ax2.set_ylim(0.0, 1.15 * top)
     ax2.set_xlabel("time (s)")
     ax2.set_ylabel("speed (m/s)")
     ax2.set_title("instantaneous speed", fontsize=9)

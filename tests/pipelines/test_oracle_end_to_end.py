@@ -81,3 +81,25 @@ def test_oracle_pipeline_rerun_hits_from_cache(run):
     dt = time.perf_counter() - t0
     assert again.ok and all(r.status == "hit" for r in again.records.values())
     assert dt < 5.0
+
+
+def test_bvh_export_round_trip(run, tmp_path):
+    """The exported BVH re-reads (keypose_flow.mocap's reader) to the same joints within 1 mm."""
+    from keypose_flow.mocap import forward_kinematics
+    from keypose_flow.mocap.bvh_export import read_bvh_world
+    from keypose_flow.motion_model import MotionModel
+    from keypose_flow_plugins.export.bvh import BvhExportStage
+    from keypose_flow.engine.stage import Context
+
+    spec, res, tmp, out = run
+    poses, mm = res.artefact("refine"), res.artefact("motion_model")
+    art = BvhExportStage().run({"poses": poses, "scene": res.artefact("scene"), "motion_model": mm},
+                               BvhExportStage.Params(out_dir=str(tmp_path)), Context("bvh"))
+    path = tmp_path / "poses.bvh"
+    assert path.read_bytes() == array_to_bytes(art["bvh"]["bytes"])
+    trial = read_bvh_world(path)
+    J, _ = forward_kinematics(trial.skeleton, trial.root_pos, trial.rotations)
+    valid = np.flatnonzero(poses["valid"])
+    ref = np.asarray(poses["joints"])[valid[0]:valid[-1] + 1]
+    assert J.shape == ref.shape and np.abs(J - ref).max() < 1e-3
+    assert MotionModel.from_artefact(mm).skeleton.n_bones == J.shape[1]

@@ -1,0 +1,38 @@
+"""``export/bvh``: the recovered motion as a BVH file (and its JSON sidecar) that BVH readers load."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from keypose_flow.engine.stage import Stage, param
+from keypose_flow.export.bvh import poses_to_bvh
+
+from ._common import file_artefact, write_file
+
+
+@dataclass
+class Params:
+    out_dir: str = param("", "folder the .bvh is written to ('' = keep it only in the artefact)")
+    filename: str = param("poses.bvh", "file name inside out_dir (the sidecar is <filename>.json)")
+    units: str = param("m", "length unit of the file", choices=("m", "cm"))
+    frames: str = param("valid", "frames written: the valid span, or all", choices=("valid", "all"))
+
+
+class BvhExportStage(Stage):
+    """Write the poses on the motion model's skeleton as a y-up BVH in world coordinates."""
+
+    kind, name, version = "export", "bvh", "1"
+    Params = Params
+    inputs = {"poses": "recovered poses (root_pos, rotations, joints, valid)", "scene": "scene (fps)",
+              "motion_model": "the motion model (its skeleton is the one the poses are posed on)"}
+    outputs = {"bvh": "BVH file artefact (`bytes`, `path`, `first_frame`)", "sidecar": "JSON file artefact"}
+
+    def run(self, inputs, params, ctx):
+        from keypose_flow.motion_model import MotionModel
+
+        skel = MotionModel.from_artefact(inputs["motion_model"]).skeleton
+        bvh, side, first = poses_to_bvh(inputs["poses"], float(inputs["scene"]["fps"]), skel,
+                                        units=params.units, frames=params.frames)
+        p1 = write_file(params.out_dir, params.filename, bvh, ctx.log)
+        p2 = write_file(params.out_dir, params.filename + ".json", side, ctx.log)
+        return {"bvh": file_artefact(bvh, p1, "application/x-bvh", first_frame=first),
+                "sidecar": file_artefact(side, p2, "application/json")}
