@@ -275,9 +275,14 @@ def _model_motion(cfg: SynthConfig, path, rng: np.random.Generator, model=None) 
 
 
 def _ground_feet(body: SynthBody, motion: Motion) -> None:
-    """Shift the motion vertically so that the soles touch z = 0 (5th percentile of the lowest point)."""
+    """Shift the motion vertically so that the soles touch z = 0.
+
+    The reference is the median over frames of the per-frame lowest surface point: in a walk that is
+    the planted foot in every frame, and in a golf swing the planted feet. A low percentile would follow
+    outliers instead: CMU golf toes dip 8 cm below the floor as the front foot rolls at the finish
+    (64_08), which lifted the whole golfer about 8 cm off the ground."""
     low = body.foot_clearance(motion.joints)
-    dz = float(np.percentile(low, 5))
+    dz = float(np.median(low))
     motion.joints = motion.joints - np.array([0.0, 0.0, dz])
 
 
