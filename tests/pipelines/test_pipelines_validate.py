@@ -45,3 +45,15 @@ def test_thin_track_keeps_every_other_detection():
     assert all(np.array_equal(same[k], tr[k]) for k in tr)
     with pytest.raises(ValueError, match="offset"):
         mod.ThinTrack().run({"track": tr}, mod.Params(every=2, offset=2), Context("thin"))
+
+
+@pytest.mark.parametrize("swap", ["refine=refiner/nelder_mead", "link=linker/greedy", "background=background/none",
+                                  "background=background/static_median", "registration=registration/static"])
+def test_walking_stages_swap(swap, tmp_path):
+    """The alternative implementations drop into walking.yaml by --swap (ports and parameters fit)."""
+    from keypose_flow.engine.errors import PipelineError
+    from keypose_flow.engine.runner import prepare
+    try:
+        prepare(str(ROOT / "pipelines/walking.yaml"), swaps=[swap], cache_dir=tmp_path)
+    except PipelineError as e:
+        pytest.fail(f"--swap {swap}: {e}")
