@@ -38,7 +38,8 @@ stages:
              poses: init, background: background, appearance: appearance}
   evaluate:
     uses: evaluate/groundtruth
-    inputs: {scene: scene, poses: refine, track: link, hypotheses: detect, motion_model: motion_model}
+    inputs: {scene: scene, poses: refine, track: link, hypotheses: detect, motion_model: motion_model,
+             registration: registration}
   trajectory:
     uses: export/trajectory
     inputs: {poses: refine, scene: scene, track: link}

@@ -42,7 +42,8 @@ stages:
              poses: init, background: background, appearance: appearance}
   evaluate:
     uses: evaluate/groundtruth
-    inputs: {scene: scene, poses: refine, track: link, hypotheses: detect, motion_model: motion_model}
+    inputs: {scene: scene, poses: refine, track: link, hypotheses: detect, motion_model: motion_model,
+             registration: registration}
   overlay:
     uses: export/overlay
     inputs: {scene: scene, poses: refine, registration: registration}

@@ -51,7 +51,8 @@ TARGETS = {"walking": {"mpjpe_mm": 120.0, "root_dx_cm_mean": 10.0, "root_dy_cm_m
                        "heading_deg_mean": 5.0},
            "golf": {"mpjpe_mm": 100.0}}
 SHOWN = ["mpjpe_mm", "mpjpe_rel_mm", "root_dx_cm_mean", "root_dx_cm_std", "root_dy_cm_mean", "root_dy_cm_std",
-         "heading_deg_mean", "heading_deg_std", "track_precision", "track_recall", "hyp_recall", "coverage"]
+         "heading_deg_mean", "heading_deg_std", "track_precision", "track_recall", "hyp_recall", "coverage",
+         "registration_err_m_mean", "registration_err_m_max", "track_ground_err_m_mean", "track_ground_err_m_max"]
 
 log = logging.getLogger("make_results")
 
@@ -229,7 +230,7 @@ def _accuracy_md(data: dict) -> list[str]:
     for r in rows:
         m = r.get("metrics", {})
         L.append("| " + " | ".join([r["activity"], r["scene"], str(r["seed"])]
-                                   + [_fmt(m.get(k), 2 if "precision" in k or "recall" in k or k == "coverage"
+                                   + [_fmt(m.get(k), 2 if "precision" in k or "recall" in k or k == "coverage" or "_m_" in k
                                            else 1) for k in SHOWN] + [_fmt(r["wall_s"])]) + " |")
     L += ["", "</details>", ""]
     figs = [(r["activity"], r["scene"], r["figures"]) for r in rows if r.get("figures")]

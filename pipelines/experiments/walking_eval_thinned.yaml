@@ -43,7 +43,8 @@ stages:
              poses: init, background: background, appearance: appearance}
   evaluate:
     uses: evaluate/groundtruth
-    inputs: {scene: scene, poses: refine, track: thin, hypotheses: detect, motion_model: motion_model}
+    inputs: {scene: scene, poses: refine, track: thin, hypotheses: detect, motion_model: motion_model,
+             registration: registration}
   trajectory:
     uses: export/trajectory
     inputs: {poses: refine, scene: scene, track: thin}

@@ -45,6 +45,19 @@ def key_heading_offsets(motion_model: dict) -> dict[str, float]:
     return dict(zip([str(n) for n in model.key_names], heading_from_markers(mk, MARKER_NAMES).tolist()))
 
 
+def registration_ground_error(H_est: np.ndarray, H_true: np.ndarray, root_pos: np.ndarray) -> np.ndarray:
+    """Ground error of an estimated registration where it matters, at the person (metres per frame).
+
+    The true ground point under the root is projected into each frame with the true homography and
+    mapped back to the ground with the estimated one; the error is the distance between the two ground
+    points (what a detection at the right pixel would be placed off by).
+    """
+    X = np.asarray(root_pos, float)[:, None, :2]
+    uv = apply_homography(np.asarray(H_true, float), X)
+    back = apply_homography(np.linalg.inv(np.asarray(H_est, float)), uv)
+    return np.linalg.norm(back - X, axis=-1)[:, 0]
+
+
 class GroundTruthEvaluation(Stage):
     """Errors of recovered poses (and key-pose detections) against ground truth."""
 
@@ -54,9 +67,10 @@ class GroundTruthEvaluation(Stage):
               "poses": "recovered poses (T frames, world metres)",
               "track": "linker output: retained key-pose detections (frame, heading)",
               "hypotheses": "detector output: all hypotheses (frame, u, v, view_angle)",
+              "registration": "estimated ground homographies: their error at the person is reported",
               "motion_model": "the motion model: turns the true hip-line heading at a key pose into the "
                               "heading of the model frame, which is what a detection estimates"}
-    optional_inputs = frozenset({"track", "hypotheses", "motion_model"})
+    optional_inputs = frozenset({"track", "hypotheses", "motion_model", "registration"})
     outputs = {"evaluation": "group `metrics` of scalars (mm, cm, degrees, seconds, fractions) and "
                              "group `per_frame` of (T,) arrays"}
 
@@ -119,6 +133,16 @@ class GroundTruthEvaluation(Stage):
             metrics.update(hyp_precision=s.precision, hyp_recall=s.recall, hyp_n=s.n_detections,
                            hyp_n_matched=s.n_matched)
             out_det["hyp_match"] = s.match
+        if "registration" in inputs and "H_ground" in gt:
+            e = registration_ground_error(inputs["registration"]["H_ground"], gt["H_ground"], gt["root_pos"])
+            per_frame["registration_err_m"] = e
+            metrics.update(registration_err_m_mean=float(np.nanmean(e)), registration_err_m_max=float(np.nanmax(e)))
+        if "track" in inputs and len(inputs["track"]["frame"]):
+            tr = inputs["track"]
+            f = np.asarray(tr["frame"], int)
+            d = np.linalg.norm(np.asarray(tr["ground_xy"], float) - np.asarray(gt["root_pos"], float)[f, :2], axis=1)
+            metrics.update(track_ground_err_m_mean=float(d.mean()), track_ground_err_m_max=float(d.max()))
+            out_det["track_ground_err_m"] = d
         metrics["n_true_key_poses"] = int(len(kf))
         metrics["n_frames"] = int(T)
         metrics = {k: (float(v) if isinstance(v, (float, np.floating)) else int(v)) for k, v in metrics.items()}

@@ -60,7 +60,11 @@ def test_evaluate_groundtruth_metrics(scene, poses):
     C = -np.einsum("nji,nj->ni", gt["R"][f], gt["t"][f])
     az = np.arctan2(gt["root_pos"][f, 1] - C[:, 1], gt["root_pos"][f, 0] - C[:, 0])
     hyp = {"frame": f, "u": uv[:, 0], "v": uv[:, 1], "view_angle": 0.0 - az, "key": np.array([0, 1, 0])}
-    out = GroundTruthEvaluation().run({"scene": scene, "poses": poses, "track": track, "hypotheses": hyp},
+    Hs = gt["H_ground"].copy()
+    Hs[:, :, 2] += Hs[:, :, 0] * 0.3  # the estimate maps ground (X, Y) where the truth maps (X + 0.3, Y)
+    reg = {"H_ground": Hs}
+    out = GroundTruthEvaluation().run({"scene": scene, "poses": poses, "track": track, "hypotheses": hyp,
+                                       "registration": reg},
                                       GroundTruthEvaluation.Params(), Context("eval"))
     m = out["evaluation"]["metrics"]
     assert m["mpjpe_mm"] == pytest.approx(50.0) and m["mpjpe_rel_mm"] == pytest.approx(0.0, abs=1e-9)
@@ -73,6 +77,8 @@ def test_evaluate_groundtruth_metrics(scene, poses):
     assert m2["heading_deg_mean"] == pytest.approx(4.0)
     assert m["n_frames_evaluated"] == T - 1
     assert m["track_precision"] == pytest.approx(2 / 3) and m["track_recall"] == pytest.approx(2 / 3)
+    assert m["registration_err_m_mean"] == pytest.approx(0.3) and m["registration_err_m_max"] == pytest.approx(0.3)
+    assert m["track_ground_err_m_mean"] == pytest.approx(0.0)
     assert m["hyp_n_matched"] == 2 and m["hyp_recall"] == pytest.approx(2 / 3)
     assert all(isinstance(v, (int, float)) for v in m.values())
     with pytest.raises(ValueError, match="groundtruth"):
