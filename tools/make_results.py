@@ -77,19 +77,47 @@ def load_section(cache: Path, name: str) -> dict | None:
     return json.loads(p.read_text()) if p.is_file() else None
 
 
-def _stage_seconds(res) -> dict[str, float]:
-    return {sid: float(r.seconds) for sid, r in res.records.items()}
+class CliRun:
+    """One ``keypose-flow run`` in a fresh subprocess, read back from its run manifest.
+
+    A subprocess per run (not the engine's Python API in this long-lived process) so that a module edited
+    while the tool runs is never executed stale under the new code's cache key.
+    """
+
+    def __init__(self, pipeline: Path, sets: dict, cache: Path, extra: list[str] = ()):
+        from keypose_flow.engine.h5store import read_artefact
+        self._read = read_artefact
+        args = [str(pipeline), "--cache", str(cache)]
+        for k, v in sets.items():
+            args += ["--set", f"{k}={v}"]
+        with tempfile.TemporaryDirectory(prefix="kf-run-") as tmp:
+            man = Path(tmp) / "manifest.json"
+            self.wall_s, self.output, self.rc = _cli_run(args + ["--manifest", str(man), *extra], ROOT)
+            self.manifest = json.loads(man.read_text()) if man.is_file() else {"stages": {}}
+        self.stages = self.manifest.get("stages", {})
+        self.ok = self.rc == 0
+        self.failed = next((sid for sid, r in self.stages.items() if r.get("status") == "failed"), None)
+        if self.failed:
+            r = self.stages[self.failed]
+            self.error = f"{self.failed} ({r.get('plugin')}): {str(r.get('error', ''))[:400]}"
+        elif not self.ok:
+            self.error = self.output[-600:]
+        else:
+            self.error = ""
+
+    def seconds(self) -> dict[str, float]:
+        return {sid: float(r.get("seconds", 0.0)) for sid, r in self.stages.items()}
+
+    def artefact(self, stage_id: str, output: str | None = None) -> dict:
+        arts = self.stages[stage_id]["artefacts"]
+        return self._read(arts[output] if output else next(iter(arts.values())))
 
 
-def _run(pipeline: Path, sets: dict, cache: Path):
-    from keypose_flow.engine.runner import run_pipeline
-    t0 = time.perf_counter()
-    res = run_pipeline(str(pipeline), sets=sets, cache_dir=cache)
-    wall = time.perf_counter() - t0
+def _run(pipeline: Path, sets: dict, cache: Path) -> CliRun:
+    res = CliRun(pipeline, sets, cache)
     if not res.ok:
-        rec = res.records[res.failed]
-        log.error("%s %s: stage %s (%s) failed: %s", pipeline.name, sets, rec.id, rec.plugin, rec.error)
-    return res, wall
+        log.error("%s %s failed: %s", pipeline.name, sets, res.error)
+    return res
 
 
 def _fmt(x, nd=1):
@@ -146,7 +174,7 @@ def _pictures(res, tag: str) -> dict[str, str]:
     p = FIG / f"results_{tag}_sideview.png"
     p.write_bytes(encode_png(filmstrip(sv, idx)))
     out["sideview"] = p.name
-    if "trajectory" in res.records:
+    if "trajectory" in res.stages:
         p = FIG / f"results_{tag}_trajectory.png"
         p.write_bytes(_bytes(res.artefact("trajectory", "image")))
         out["trajectory"] = p.name
@@ -162,9 +190,9 @@ def section_accuracy(cache: Path, quick: bool) -> dict:
         for label, sets in scenes:
             for seed in seeds:
                 s = {**sets, **extra, "scene.seed": seed}
-                res, wall = _run(pipe, s, cache)
-                row = {"activity": activity, "scene": label, "seed": seed, "ok": bool(res.ok), "wall_s": wall,
-                       "stage_seconds": _stage_seconds(res)}
+                res = _run(pipe, s, cache)
+                row = {"activity": activity, "scene": label, "seed": seed, "ok": bool(res.ok),
+                       "wall_s": res.wall_s, "stage_seconds": res.seconds()}
                 if res.ok:
                     row["metrics"] = res.artefact("evaluate")["metrics"]
                     if seed == seeds[0]:
@@ -174,8 +202,7 @@ def section_accuracy(cache: Path, quick: bool) -> dict:
                         except Exception as e:  # a picture must not lose the numbers
                             log.exception("pictures of %s failed: %s", tag, e)
                 else:
-                    rec = res.records[res.failed]
-                    row["error"] = f"{rec.id} ({rec.plugin}): {rec.error}"
+                    row["error"] = res.error
                 rows.append(row)
                 log.info("%s %s seed %d: %s", activity, label, seed,
                          {k: round(v, 1) for k, v in row.get("metrics", {}).items() if k in SHOWN[:7]})
@@ -268,23 +295,23 @@ def oracle_spec(pipeline: Path, every: int = 1) -> dict:
 
 
 def section_oracle(cache: Path, quick: bool) -> dict:
-    from keypose_flow.engine.runner import run_pipeline
+    import yaml
     extra = {"scene.n_frames": 80} if quick else {}
     rows = []
     for activity, pipe, scenes in (("walking", PIPES / "walking_eval.yaml", WALK_SCENES),
                                    ("golf", PIPES / "golf_eval.yaml", GOLF_SCENES)):
         for label, sets in scenes:
-            t0 = time.perf_counter()
-            res = run_pipeline(oracle_spec(pipe), sets={**sets, **extra, "scene.seed": 0}, cache_dir=cache,
-                               base_dir=pipe.parent)
-            row = {"activity": activity, "scene": label, "ok": bool(res.ok), "wall_s": time.perf_counter() - t0,
-                   "stage_seconds": _stage_seconds(res)}
+            with tempfile.TemporaryDirectory(prefix="kf-oracle-") as tmp:
+                spec = Path(tmp) / f"{pipe.stem}_oracle.yaml"
+                spec.write_text(yaml.safe_dump(oracle_spec(pipe), sort_keys=False))
+                res = _run(spec, {**sets, **extra, "scene.seed": 0}, cache)
+            row = {"activity": activity, "scene": label, "ok": bool(res.ok), "wall_s": res.wall_s,
+                   "stage_seconds": res.seconds()}
             if res.ok:
                 row["init"] = res.artefact("evaluate_init")["metrics"]
                 row["refine"] = res.artefact("evaluate")["metrics"]
             else:
-                rec = res.records[res.failed]
-                row["error"] = f"{rec.id} ({rec.plugin}): {rec.error}"
+                row["error"] = res.error
             rows.append(row)
             log.info("oracle %s %s: init %s refine %s", activity, label,
                      round(row.get("init", {}).get("mpjpe_mm", float("nan")), 1),
@@ -313,24 +340,51 @@ def _oracle_md(d: dict) -> list[str]:
 
 
 # --------------------------------------------------------------------------------------- experiments
+def _num(v: str):
+    try:
+        return int(v)
+    except ValueError:
+        try:
+            return float(v)
+        except ValueError:
+            return v
+
+
 def section_experiments(cache: Path, quick: bool, names: list[str] | None = None) -> dict:
-    from keypose_flow.engine.sweep import load_experiment, markdown_table, run_sweep
+    """Every experiment through ``keypose-flow sweep`` in a subprocess; rows read from its CSV."""
+    import csv
+
+    import yaml
+    from keypose_flow.engine.sweep import load_experiment
 
     out = {}
     for p in sorted((PIPES / "experiments").glob("*.yaml")):
-        if names and p.stem not in names:
-            continue
+        if p.stem.startswith("walking_eval") or (names and p.stem not in names):
+            continue  # walking_eval_*.yaml are base pipelines, not experiments
         exp = load_experiment(p)
-        if quick:
-            exp.variants = [v for v in exp.variants if v.settings.get("scene.seed", 0) == 0]
-            for v in exp.variants:
-                v.sets = {**dict(v.sets), "scene.n_frames": 80} if isinstance(v.sets, dict) else \
-                    list(v.sets) + ["scene.n_frames=80"]
-        t0 = time.perf_counter()
-        res = run_sweep(exp, cache_dir=cache, jobs=1)
-        out[p.stem] = {"table": markdown_table(res), "rows": res.rows, "metrics": res.metric_columns,
-                       "settings": res.setting_columns, "seconds": time.perf_counter() - t0}
-        log.info("experiment %s: %d variants in %.0f s", p.stem, len(res.rows), out[p.stem]["seconds"])
+        with tempfile.TemporaryDirectory(prefix="kf-sweep-") as tmp:
+            path = p
+            if quick:  # one seed, short scenes: a copy of the experiment next to its base pipeline
+                d = yaml.safe_load(p.read_text())
+                d["base"] = str((p.parent / d["base"]).resolve())
+                d.setdefault("set", {})["scene.n_frames"] = 80
+                if "scene.seed" in (d.get("grid") or {}):
+                    d["grid"]["scene.seed"] = [0]
+                path = Path(tmp) / p.name
+                path.write_text(yaml.safe_dump(d, sort_keys=False))
+            csv_path = Path(tmp) / "table.csv"
+            t0 = time.perf_counter()
+            proc = subprocess.run([sys.executable, "-m", "keypose_flow.cli", "sweep", str(path), "--cache", str(cache),
+                                   "--csv", str(csv_path)], cwd=ROOT, capture_output=True, text=True)
+            seconds = time.perf_counter() - t0
+            rows = []
+            if csv_path.is_file():
+                with open(csv_path, newline="", encoding="utf-8") as f:
+                    rows = [{k: _num(v) if v != "" else None for k, v in r.items()} for r in csv.DictReader(f)]
+        table = [ln for ln in proc.stdout.splitlines() if ln.startswith("|")]
+        out[p.stem] = {"table": table, "rows": rows, "metrics": list(exp.metrics_keys), "seconds": seconds,
+                       "rc": proc.returncode, "stderr": proc.stderr[-1500:] if proc.returncode else ""}
+        log.info("experiment %s: %d variants in %.0f s (rc %d)", p.stem, len(rows), seconds, proc.returncode)
     return out
 
 
@@ -358,9 +412,9 @@ def _experiments_md(data: dict) -> list[str]:
     for name, e in data.items():
         L += [f"### {name}", "", f"`keypose-flow sweep pipelines/experiments/{name}.yaml` "
               f"({e['seconds']:.0f} s)", ""]
-        L += e["table"]
+        L += e["table"] or ["*(no table: the sweep failed)*", "", "```", e.get("stderr", "")[-800:], "```"]
         means = _variant_means(e)
-        if means and any(r.get("scene.seed") is not None for r in e["rows"]):
+        if means and any(r.get("scene.seed") is not None for r in e["rows"]) and len(e["rows"]) > len(means):
             L += ["", "Mean over seeds:", ""]
             ks = e["metrics"]
             L += ["| variant | " + " | ".join(k.split("/")[-1] for k in ks) + " |", "|" + "---|" * (len(ks) + 1)]
@@ -438,11 +492,10 @@ def section_real(cache: Path, quick: bool) -> dict:
     from keypose_flow.export.images import decode_mp4, encode_mp4
 
     pipe = PIPES / "golf_real.yaml"
-    res, wall = _run(pipe, {}, cache)
-    out = {"ok": bool(res.ok), "wall_s": wall, "stage_seconds": _stage_seconds(res)}
+    res = _run(pipe, {}, cache)
+    out = {"ok": bool(res.ok), "wall_s": res.wall_s, "stage_seconds": res.seconds()}
     if not res.ok:
-        rec = res.records[res.failed]
-        out["error"] = f"{rec.id} ({rec.plugin}): {rec.error}"
+        out["error"] = res.error
         return out
     FIG.mkdir(parents=True, exist_ok=True)
     (FIG / "results_golf_real_contact.png").write_bytes(_bytes(res.artefact("contact_sheet")))
