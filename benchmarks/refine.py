@@ -23,6 +23,7 @@ from keypose_flow.refine.cameras import cameras_from_registration
 from keypose_flow.refine.initialize import InitialMotion
 from keypose_flow.refine.likelihood import PixelLikelihood
 from keypose_flow.refine.objective import Objective
+from keypose_flow.refine.poses import reference_root_xy
 from keypose_flow.refine.oracle import registration_from_groundtruth, track_from_groundtruth
 from keypose_flow.refine.windows import RefineSettings, build_objective, track_windows
 from keypose_flow.render.parts import render_labels
@@ -44,16 +45,15 @@ class FullFrameObjective(Objective):
 
     def terms(self, x):
         mo = self.param.decode(x)
-        d = self.param.alpha_of(x) - self.alpha_prior
-        prior = self.prior_weight * 0.5 * float((d * d / self.eigenvalues).sum())
         joints = self.model.joints(mo.phase, mo.alpha, mo.root_xy, mo.heading)
         seg = self.body.segments(joints)
         ll = 0.0
         for t, cam in enumerate(self.cameras):
             lab = render_labels(seg[t], self.body.radii, cam)
             ll += self.likelihood.log_likelihood(t, lab)
-        return {"prior": prior, "likelihood": -ll / self.body_pixels,
-                "heading": self.lam * float((mo.facing_error ** 2).sum())}
+        out = self.prior_terms(np.asarray(x, float), mo)
+        out["likelihood"] = -(ll - self.background_ll) / self.body_pixels
+        return out
 
 
 def _model(activity: str) -> MotionModel:
@@ -81,7 +81,7 @@ def make_case(activity: str, seed: int, n_frames: int = 0, every: int = 1, noise
         bg = StaticMedianBackground().run({"scene": scene}, StaticMedianBackground.Params(),
                                           Context("bg"))["background"]
     else:
-        bg = HomographyMosaicBackground().run({"scene": scene, "registration": reg},
+        bg = HomographyMosaicBackground().run({"scene": scene, "registration": reg, "poses": init},
                                               HomographyMosaicBackground.Params(), Context("bg"))["background"]
     app = PartHistograms().run({"scene": scene, "registration": reg, "poses": init, "track": track},
                                PartHistograms.Params(), Context("app"))["appearance"]
@@ -98,8 +98,10 @@ def window_objective(case, window, stride=2, lam=None, with_bg=True):
     if lam is not None:
         st.lam = lam
     bgf = case["bg"]["frames"][sl] if with_bg else None
+    head = np.unwrap(init["heading"])
+    root_xy = reference_root_xy(model, init["phase"], init["alpha"], init["root_pos"], head)
     return build_objective(model, standard_body(), init["phase"][sl], init["alpha"][sl],
-                           init["root_pos"][sl, :2], np.unwrap(init["heading"][sl]), cams[sl],
+                           root_xy[sl], head[sl], cams[sl],
                            scene["frames"][sl], case["app"]["hist"], str(case["app"]["space"]), bgf,
                            case["app"]["background_hist"], st, bool(model.periodic)), cams[sl]
 
@@ -109,10 +111,10 @@ def evals_per_second(obj, n=60):
     rng = np.random.default_rng(0)
     xs = x + rng.normal(size=(n, len(x))) * obj.param.scale(obj.model.eigenvalues) * 0.3
     obj(x)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for y in xs:
         obj(y)
-    return n / (time.perf_counter() - t0)
+    return n / (time.process_time() - c0), n / (time.perf_counter() - t0)
 
 
 def marker_error(poses, scene, frames=None):
@@ -133,24 +135,31 @@ def run_refiner(case, cls, with_bg=True, **kw):
     inputs = {"scene": case["scene"], "registration": case["reg"], "track": case["track"],
               "motion_model": case["mm"], "poses": case["init"], "background": bg,
               "appearance": case["app"]}
-    t0 = time.perf_counter()
+    c0 = time.process_time()
     out = cls().run(inputs, cls.Params(**kw), Context("refine"))["poses"]
-    return out, time.perf_counter() - t0
+    return out, time.process_time() - c0
 
 
 def speed(walk, golf):
-    print("== objective speed (one core) ==")
+    print("== objective speed (one core; CPU seconds of this process, the machine is shared) ==")
     win = track_windows(walk["track"]["frame"], walk["model"].key_phases[walk["track"]["key"]], True)[0]
     print(f"walking window frames {win[0]}..{win[1]} ({win[1] - win[0] + 1} frames) at 320x240")
     for stride in (2, 1):
         obj, _ = window_objective(walk, win, stride=stride)
-        print(f"  ROI renderer, stride {stride}: {evals_per_second(obj):7.1f} evals/s")
+        cpu, wall = evals_per_second(obj)
+        print(f"  ROI renderer, stride {stride}: {cpu:7.1f} evals per CPU second ({wall:6.1f}/s wall)")
     obj, cams = window_objective(walk, win, stride=1)
-    base = FullFrameObjective(obj.model, obj.body, obj.param, cams, obj.likelihood, lam=obj.lam)
+    base = FullFrameObjective(obj.model, obj.body, obj.param, cams, obj.likelihood, lam=obj.lam,
+                              state_weight=obj.state_weight)
     base.cameras = cams
-    print(f"  baseline full-frame render + full-image likelihood: {evals_per_second(base, 20):7.1f} evals/s")
-    ok = np.isclose(base(obj.param.x0), obj(obj.param.x0), rtol=0.05, atol=1.0)
-    print(f"  baseline and ROI objective agree at x0 (within 5 %): {ok}")
+    L = obj.likelihood
+    base.background_ll = sum(L.weight * float(L.log_out[t].sum(dtype=np.float64)) for t in range(L.n_frames))
+    cpu, wall = evals_per_second(base, 20)
+    print(f"  baseline full-frame render + full-image likelihood, stride 1: {cpu:7.1f} evals per CPU second "
+          f"({wall:6.1f}/s wall)")
+    fb, fr = base(obj.param.x0), obj(obj.param.x0)
+    print(f"  objective at x0: baseline {fb:.3f}, ROI renderer {fr:.3f} (same terms; outlines differ "
+          f"slightly: the reference renderer hulls 12-gon discs, the fast one draws exact tangents)")
     print("== time to refine ==")
     for name, case in (("walking cycle", walk), ("golf swing", golf)):
         for cls in (ParticleRefiner, NelderMeadRefiner):
@@ -164,7 +173,7 @@ def speed(walk, golf):
                 tr[k] = np.asarray(tr[k])[keep]
             sub["track"] = tr
             out, dt = run_refiner(sub, cls)
-            print(f"  {name:13s} {cls.name:11s}: {dt:6.1f} s, {out['n_evals']} evaluations, "
+            print(f"  {name:13s} {cls.name:11s}: {dt:6.1f} CPU s, {out['n_evals']} evaluations, "
                   f"frames {w[0][0]}..{w[0][1]}")
 
 
@@ -243,6 +252,8 @@ def main(argv=None):
     ap.add_argument("--accuracy", action="store_true")
     ap.add_argument("--figures", action="store_true")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--more-seeds", type=int, nargs="*", default=[],
+                    help="extra scene seeds for the accuracy table (averaged with --seed)")
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
     walk = make_case("walking", a.seed, n_frames=100)
@@ -250,7 +261,19 @@ def main(argv=None):
     print(f"scenes and builders: {time.perf_counter() - t0:.1f} s")
     speed(walk, golf)
     if a.accuracy:
-        accuracy([("walking (follow cam)", walk), ("golf (static cam)", golf)])
+        rows = accuracy([("walking (follow cam)", walk), ("golf (static cam)", golf)])
+        for sd in a.more_seeds:
+            rows += accuracy([(f"walking s{sd}", make_case("walking", sd, n_frames=100)),
+                              (f"golf s{sd}", make_case("golf", sd))])
+        if a.more_seeds:
+            print("== mean over seeds ==")
+            for act in ("walking", "golf"):
+                sel = [r for r in rows if r[0].startswith(act)]
+                line = f"  {act:8s} init {np.mean([r[1] for r in sel]):6.1f} mm"
+                for k in sel[0][2]:
+                    line += (f" | {k}: {np.mean([r[2][k][0] for r in sel]):6.1f} mm, none "
+                             f"{np.mean([r[2][k][1] for r in sel]):6.1f} mm")
+                print(line)
     if a.figures:
         for name, case in (("walking", walk), ("golf", golf)):
             p = ROOT / "docs" / "figures" / f"refine_fig3_{name}.png"

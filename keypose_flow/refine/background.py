@@ -94,7 +94,8 @@ def match_gain(background: np.ndarray, frame: np.ndarray, valid: np.ndarray | No
     return cv2.transform(background, np.diag(g.astype(np.float32)))
 
 
-def static_backgrounds(frames: np.ndarray, max_frames: int = 101, gain: bool = True) -> np.ndarray:
+def static_backgrounds(frames: np.ndarray, max_frames: int = 101, gain: bool = True,
+                       person_masks: np.ndarray | None = None, min_samples: int = 3) -> np.ndarray:
     """Per-frame backgrounds of a static camera: the median image, gain-matched to every frame.
 
     Parameters
@@ -104,6 +105,11 @@ def static_backgrounds(frames: np.ndarray, max_frames: int = 101, gain: bool = T
         See :func:`static_median`.
     gain : bool
         Rescale the median to each frame's exposure (:func:`match_gain`); False repeats the median.
+    person_masks : ndarray of shape (T, H, W) bool, optional
+        Where the person may be in every frame (e.g. the initial poses rendered with a margin): those
+        samples are left out of the median. Pixels with fewer than ``min_samples`` samples left (the
+        golfer who never moves away) fall back to the plain median.
+    min_samples : int
 
     Returns
     -------
@@ -111,6 +117,12 @@ def static_backgrounds(frames: np.ndarray, max_frames: int = 101, gain: bool = T
     """
     frames = _check_frames(frames, "static_backgrounds")
     med = static_median(frames, max_frames=max_frames)
+    if person_masks is not None:
+        step = max(1, int(np.ceil(len(frames) / max(1, max_frames))))
+        mm, count = masked_median(frames[::step], ~np.asarray(person_masks, bool)[::step])
+        ok = count >= min_samples
+        med = med.copy()
+        med[ok] = np.clip(np.round(mm[ok]), 0, 255).astype(np.uint8)
     if not gain:
         return np.broadcast_to(med, frames.shape).copy()
     return np.stack([match_gain(med, f) for f in frames])
@@ -176,7 +188,8 @@ def masked_median(stack: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.
 
 
 def homography_mosaic(frames: np.ndarray, H_pair: np.ndarray, k: int = 6, step: int = 3,
-                      min_samples: int = 3, gain: bool = True) -> np.ndarray:
+                      min_samples: int = 3, gain: bool = True,
+                      person_masks: np.ndarray | None = None) -> np.ndarray:
     """Background of every frame of a moving camera by warping neighbours into it.
 
     Parameters
@@ -193,6 +206,9 @@ def homography_mosaic(frames: np.ndarray, H_pair: np.ndarray, k: int = 6, step: 
         Pixels seen by fewer warped neighbours than this keep the frame's own colour.
     gain : bool
         Rescale each median to its frame's exposure (:func:`match_gain`).
+    person_masks : ndarray of shape (T, H, W) bool, optional
+        Where the person may be in every frame (the initial poses with a margin): those samples are
+        warped along and left out; where fewer than ``min_samples`` remain, all samples are used.
 
     Returns
     -------
@@ -216,10 +232,13 @@ def homography_mosaic(frames: np.ndarray, H_pair: np.ndarray, k: int = 6, step: 
         Hs = relative_homographies(H_pair, i, offs)
         stack = np.empty((len(offs), h, w, 3), np.uint8)
         valid = np.empty((len(offs), h, w), bool)
+        free = np.ones((len(offs), h, w), bool) if person_masks is not None else None
         for n, (o, H) in enumerate(zip(offs, Hs)):
             if o == 0:
                 stack[n] = hsv[i]
                 valid[n] = True
+                if free is not None:
+                    free[n] = ~person_masks[i]
                 continue
             # warp BGR (interpolating hue across its wrap would be wrong), then convert
             warped = cv2.warpPerspective(frames[i + o], H, (w, h), flags=cv2.INTER_LINEAR,
@@ -228,9 +247,18 @@ def homography_mosaic(frames: np.ndarray, H_pair: np.ndarray, k: int = 6, step: 
             m = cv2.warpPerspective(ones, H, (w, h), flags=cv2.INTER_NEAREST,
                                     borderMode=cv2.BORDER_CONSTANT, borderValue=0)
             valid[n] = cv2.erode(m, np.ones((3, 3), np.uint8)) > 0
+            if free is not None:
+                pm = cv2.warpPerspective(person_masks[i + o].astype(np.uint8), H, (w, h),
+                                         flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT,
+                                         borderValue=0)
+                free[n] = pm == 0
         med, count = masked_median(stack, valid)
         few = count < min_samples
         med[few] = hsv[i][few]
+        if free is not None:
+            med_f, count_f = masked_median(stack, valid & free)
+            ok = count_f >= min_samples
+            med[ok] = med_f[ok]
         bgr = cv2.cvtColor(np.clip(np.round(med), 0, 255).astype(np.uint8), cv2.COLOR_HSV2BGR)
         out[i] = match_gain(bgr, frames[i], valid=~few) if gain else bgr
     return out

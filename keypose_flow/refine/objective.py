@@ -126,12 +126,20 @@ class Objective:
         yield from render_labels_many(capsule_outlines(uv, r, self.n_arc), depth,
                                       self.likelihood.shape)
 
+    def prior_terms(self, x: np.ndarray, motion) -> dict[str, float]:
+        """The terms that need no image: ``prior`` (Eq. 7), ``heading`` (λΣφ²), ``state``."""
+        d = self.param.alpha_of(x) - self.alpha_prior
+        prior = self.prior_weight * 0.5 * float((d * d / self.eigenvalues).sum())
+        heading = (self.lam * float((motion.facing_error ** 2).sum())
+                   if self.param.kind == "walking" else 0.0)
+        z = (x - self.x_init) * self._inv_sigma
+        state = self.state_weight * 0.5 * self.param.n * float((z * z).sum())
+        return {"prior": prior, "heading": heading, "state": state}
+
     def terms(self, x: np.ndarray) -> dict[str, float]:
         """The terms of L at ``x``: ``prior``, ``likelihood`` (−Σ G_t / N), ``heading`` (λΣφ²), ``state``."""
         x = np.asarray(x, float)
         mo = self.param.decode(x)
-        d = self.param.alpha_of(x) - self.alpha_prior
-        prior = self.prior_weight * 0.5 * float((d * d / self.eigenvalues).sum())
         joints = model_joints(self.model, mo.phase, mo.alpha, mo.root_xy, mo.heading)
         seg = self.segments(joints)
         uv, r, depth = project_parts_many(seg, self.radii, self.KR, self.Kt, self.focal)
@@ -141,11 +149,9 @@ class Objective:
         for t, (lab, off) in enumerate(render_labels_many(outlines, depth, L.shape)):
             if lab.size:
                 gain += L.gain(t, lab, off)
-        heading = self.lam * float((mo.facing_error ** 2).sum()) if self.param.kind == "walking" else 0.0
-        z = (x - self.x_init) * self._inv_sigma
-        state = self.state_weight * 0.5 * self.param.n * float((z * z).sum())
-        return {"prior": prior, "likelihood": -gain / self.body_pixels, "heading": heading,
-                "state": state}
+        out = self.prior_terms(x, mo)
+        out["likelihood"] = -gain / self.body_pixels
+        return out
 
     def __call__(self, x: np.ndarray) -> float:
         self.n_evals += 1

@@ -8,8 +8,8 @@ import numpy as np
 from keypose_flow.body import standard_body
 from keypose_flow.engine.stage import Context, Stage, param
 from keypose_flow.refine.appearance import SPACES, part_histograms, quantise
-from keypose_flow.refine.cameras import cameras_from_registration, stack_projections
-from keypose_flow.render.parts import capsule_outlines, project_parts_many, render_labels_many
+from keypose_flow.refine.cameras import cameras_from_registration
+from keypose_flow.refine.labels import label_frames
 
 
 @dataclass
@@ -20,18 +20,6 @@ class Params:
     floor: float = param(0.02, "mass of the uniform distribution mixed in (no colour has zero probability)")
     shrink: float = param(0.8, "part radii multiplier when labelling pixels (keeps edges out)")
     around: int = param(1, "also use frames up to this far from each detection")
-
-
-def label_frames(joints: np.ndarray, body, cameras, shape, radius_scale: float = 1.0) -> np.ndarray:
-    """Full-resolution part labels (n, H, W) uint8 of poses ``joints (n, B, 3)`` seen by ``cameras``."""
-    seg = body.segments(joints)
-    KR, Kt, _ = stack_projections(cameras)
-    f = np.array([0.5 * (c.K[0, 0] + c.K[1, 1]) for c in cameras])
-    uv, r, d = project_parts_many(seg, body.radii * radius_scale, KR, Kt, f)
-    out = np.zeros((len(joints),) + tuple(shape), np.uint8)
-    for t, (lab, (u0, v0)) in enumerate(render_labels_many(capsule_outlines(uv, r), d, shape)):
-        out[t, v0:v0 + lab.shape[0], u0:u0 + lab.shape[1]] = lab
-    return out
 
 
 class PartHistograms(Stage):

@@ -6,8 +6,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from keypose_flow.body import standard_body
 from keypose_flow.engine.stage import Context, Stage, param
 from keypose_flow.refine.background import homography_mosaic
+from keypose_flow.refine.cameras import cameras_from_registration
+from keypose_flow.refine.labels import person_masks
 
 
 @dataclass
@@ -16,6 +19,8 @@ class Params:
     step: int = param(3, "frames between neighbours (the window spans k * step frames each side)")
     min_samples: int = param(3, "pixels seen by fewer warped frames keep the frame's own colour")
     gain: bool = param(True, "rescale each median to its frame's exposure (per-channel median ratio)")
+    mask_scale: float = param(1.5, "with poses connected: radii multiplier of the person mask")
+    mask_margin: int = param(6, "with poses connected: dilation of the person mask, pixels")
 
 
 class HomographyMosaicBackground(Stage):
@@ -24,7 +29,9 @@ class HomographyMosaicBackground(Stage):
     kind, name, version = "background", "homography_mosaic", "1"
     Params = Params
     inputs = {"scene": "scene bundle: frames (T, H, W, 3) uint8 BGR",
-              "registration": "H_pair (T, 3, 3): pixels of frame t-1 -> frame t"}
+              "registration": "H_pair (T, 3, 3): pixels of frame t-1 -> frame t; H_ground for the mask",
+              "poses": "optional initial poses: the person's pixels are left out of the medians"}
+    optional_inputs = frozenset({"poses"})
     outputs = {"background": "frames (T, H, W, 3) uint8 BGR, enabled"}
 
     def run(self, inputs, params, ctx: Context):
@@ -34,6 +41,12 @@ class HomographyMosaicBackground(Stage):
         if not valid.all():
             ctx.warn("registration_gaps", f"{int((~valid).sum())} frame-to-frame homographies are "
                      "invalid; the mosaic is blurred around them", frames=np.flatnonzero(~valid).tolist())
+        masks = None
+        if "poses" in inputs:
+            T, H, W = frames.shape[:3]
+            cams = cameras_from_registration(inputs["scene"]["K"], inputs["registration"]["H_ground"], W, H)
+            masks = person_masks(inputs["poses"]["joints"], inputs["poses"]["valid"], standard_body(), cams,
+                                 (H, W), params.mask_scale, params.mask_margin)
         bg = homography_mosaic(frames, H_pair, k=params.k, step=params.step,
-                               min_samples=params.min_samples, gain=params.gain)
+                               min_samples=params.min_samples, gain=params.gain, person_masks=masks)
         return {"background": {"frames": bg, "enabled": True}}

@@ -10,7 +10,7 @@ from keypose_flow.engine.stage import Context, Stage, param
 
 from keypose_flow.refine.cameras import cameras_from_registration
 from keypose_flow.refine.initialize import InitialMotion
-from keypose_flow.refine.poses import poses_artefact
+from keypose_flow.refine.poses import poses_artefact, reference_root_xy
 from keypose_flow.refine.windows import RefineSettings, refine_track, track_windows
 
 INPUTS = {
@@ -70,10 +70,11 @@ class RefinerBase(Stage):
         if not windows:
             ctx.warn("no_window", "fewer than two retained detections: nothing to refine, the initial "
                      "poses are returned", n_detections=int(len(det)))
-        init = InitialMotion(phase=np.asarray(init_poses["phase"], float),
-                             alpha=np.asarray(init_poses["alpha"], float),
-                             root_xy=np.asarray(init_poses["root_pos"], float)[:, :2],
-                             heading=np.unwrap(np.asarray(init_poses["heading"], float)),
+        phase = np.asarray(init_poses["phase"], float)
+        alpha = np.asarray(init_poses["alpha"], float)
+        heading = np.unwrap(np.asarray(init_poses["heading"], float))
+        init = InitialMotion(phase=phase, alpha=alpha, heading=heading,
+                             root_xy=reference_root_xy(model, phase, alpha, init_poses["root_pos"], heading),
                              valid=np.asarray(init_poses["valid"], bool), window=np.full(T, -1))
         settings = RefineSettings(method=self.method, lam=params.lam, prior_weight=params.prior_weight,
                                   state_weight=params.state_weight,
@@ -92,5 +93,4 @@ class RefinerBase(Stage):
         poses = poses_artefact(model, res.phase, res.alpha, res.root_xy, res.heading, init.valid)
         poses["trace"] = res.trace
         poses["n_evals"] = int(res.n_evals)
-        poses["windows"] = np.array(res.windows, int).reshape(-1, 2)
         return {"poses": poses}

@@ -1,0 +1,50 @@
+"""Full-resolution part-label maps and person masks of whole sequences (appearance learning and
+background masking; the refiner's inner loop renders regions of interest instead)."""
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from ..render.parts import capsule_outlines, project_parts_many, render_labels_many
+from .cameras import stack_projections
+
+__all__ = ["label_frames", "person_masks"]
+
+
+def label_frames(joints: np.ndarray, body, cameras, shape: tuple[int, int],
+                 radius_scale: float = 1.0) -> np.ndarray:
+    """Part labels (n, H, W) uint8 of poses ``joints (n, B, 3)`` seen by ``cameras`` (length n).
+
+    ``radius_scale`` multiplies the body's radii (< 1 keeps part edges out, > 1 adds a margin).
+    """
+    seg = body.segments(np.asarray(joints, float))
+    KR, Kt, _ = stack_projections(cameras)
+    f = np.array([0.5 * (c.K[0, 0] + c.K[1, 1]) for c in cameras])
+    uv, r, d = project_parts_many(seg, np.asarray(body.radii) * radius_scale, KR, Kt, f)
+    out = np.zeros((len(seg),) + tuple(shape), np.uint8)
+    for t, (lab, (u0, v0)) in enumerate(render_labels_many(capsule_outlines(uv, r), d, shape)):
+        out[t, v0:v0 + lab.shape[0], u0:u0 + lab.shape[1]] = lab
+    return out
+
+
+def person_masks(joints: np.ndarray, valid: np.ndarray, body, cameras, shape: tuple[int, int],
+                 radius_scale: float = 1.5, margin_px: int = 6) -> np.ndarray:
+    """Where the person may be: the body of the poses with enlarged radii, dilated by ``margin_px``.
+
+    Frames with ``valid = False`` (no pose known) are masked nowhere: their samples all count.
+
+    Returns
+    -------
+    ndarray of shape (T, H, W) bool
+    """
+    valid = np.asarray(valid, bool)
+    out = np.zeros((len(valid),) + tuple(shape), bool)
+    idx = np.flatnonzero(valid)
+    if len(idx) == 0:
+        return out
+    lab = label_frames(np.asarray(joints)[idx], body, [cameras[i] for i in idx], shape, radius_scale) > 0
+    if margin_px > 0:
+        k = np.ones((2 * margin_px + 1, 2 * margin_px + 1), np.uint8)
+        lab = np.stack([cv2.dilate(m.astype(np.uint8), k) > 0 for m in lab])
+    out[idx] = lab
+    return out

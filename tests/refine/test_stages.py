@@ -1,0 +1,120 @@
+"""The refine stages end to end on synthetic scenes from the held-out `test` trials, with tracks made
+from the true key-posture frames (noisy positions and headings), using the shipped motion models."""
+import numpy as np
+import pytest
+
+from keypose_flow.engine.stage import Context
+from keypose_flow.motion_model import load_shipped
+from keypose_flow.refine.oracle import registration_from_groundtruth, track_from_groundtruth
+from keypose_flow_plugins.appearance.part_histograms import PartHistograms
+from keypose_flow_plugins.background.homography_mosaic import HomographyMosaicBackground
+from keypose_flow_plugins.background.static_median import StaticMedianBackground
+from keypose_flow_plugins.initializer.interpolate import InterpolateInitializer
+from keypose_flow_plugins.refiner.nelder_mead import NelderMeadRefiner
+from keypose_flow_plugins.refiner.particle import ParticleRefiner
+
+POSE_FIELDS = {"phase", "alpha", "root_pos", "heading", "rotations", "joints", "markers", "valid"}
+
+
+def prepare(scene, activity, seed=0, keep=None):
+    model = load_shipped(activity)
+    gt = scene["groundtruth"]
+    static = activity == "golf"
+    reg = registration_from_groundtruth(gt, static=static)
+    track = track_from_groundtruth(gt, model.key_names, model.train_coeffs, rng=seed,
+                                   position_noise=0.1, heading_noise=0.3, alpha_noise=0.5,
+                                   eigenvalues=model.eigenvalues, periodic=model.periodic)
+    if keep is not None:
+        for k in ("frame", "ground_xy", "heading", "alpha", "key"):
+            track[k] = np.asarray(track[k])[keep]
+    mm = model.to_artefact()
+    init = InterpolateInitializer().run({"track": track, "motion_model": mm, "registration": reg},
+                                        InterpolateInitializer.Params(), Context("init"))["poses"]
+    if static:
+        bg = StaticMedianBackground().run({"scene": scene}, StaticMedianBackground.Params(), Context("b"))
+    else:
+        bg = HomographyMosaicBackground().run({"scene": scene, "registration": reg},
+                                              HomographyMosaicBackground.Params(), Context("b"))
+    app = PartHistograms().run({"scene": scene, "registration": reg, "poses": init, "track": track},
+                               PartHistograms.Params(), Context("a"))["appearance"]
+    return dict(scene=scene, registration=reg, track=track, motion_model=mm, poses=init,
+                background=bg["background"], appearance=app)
+
+
+def marker_error(poses, scene):
+    v = np.asarray(poses["valid"], bool)
+    return float(np.linalg.norm(poses["markers"][v] - scene["groundtruth"]["markers"][v], axis=-1).mean())
+
+
+@pytest.fixture(scope="module")
+def walking_inputs(walking_scene):
+    gt = walking_scene["groundtruth"]
+    return prepare(walking_scene, "walking")          # 70 frames: three key postures, two cycles
+
+
+@pytest.fixture(scope="module")
+def golf_inputs(golf_scene):
+    return prepare(golf_scene, "golf")
+
+
+def test_initializer_contract(walking_inputs, walking_scene):
+    p = walking_inputs["poses"]
+    T = len(walking_scene["frames"])
+    assert set(p) == POSE_FIELDS
+    assert p["markers"].shape == (T, 15, 3) and p["joints"].shape[0] == T
+    assert p["valid"].sum() == np.ptp(walking_inputs["track"]["frame"]) + 1
+    # the root follows the detections
+    f = walking_inputs["track"]["frame"]
+    np.testing.assert_allclose(p["root_pos"][f, :2], walking_inputs["track"]["ground_xy"], atol=0.06)
+
+
+def test_appearance_contract(walking_inputs):
+    a = walking_inputs["appearance"]
+    assert a["hist"].shape == (13, 8, 8, 8) and a["background_hist"].shape == (8, 8, 8)
+    np.testing.assert_allclose(a["hist"].reshape(13, -1).sum(1), 1.0)
+    assert a["hist"].min() > 0 and a["space"] == "hsv" and a["bins"] == 8
+
+
+def test_particle_refiner_runs_and_is_seeded(walking_inputs):
+    inp = dict(walking_inputs)
+    tr = dict(inp["track"])
+    for k in ("frame", "ground_xy", "heading", "alpha", "key"):
+        tr[k] = np.asarray(tr[k])[:2]                    # one window
+    inp["track"] = tr
+    P = ParticleRefiner.Params(n_particles=12, n_layers=3, seed=5)
+    a = ParticleRefiner().run(inp, P, Context("r"))["poses"]
+    b = ParticleRefiner().run(inp, P, Context("r"))["poses"]
+    assert a["n_evals"] == 36 and a["trace"].min() <= a["trace"][0]
+    np.testing.assert_array_equal(a["markers"], b["markers"])
+
+
+def test_walking_refinement_lowers_marker_error(walking_inputs, walking_scene):
+    out = NelderMeadRefiner().run(walking_inputs, NelderMeadRefiner.Params(maxfev=250), Context("r"))["poses"]
+    assert set(out) == POSE_FIELDS | {"trace", "n_evals"}
+    assert out["n_evals"] == len(out["trace"]) > 0
+    e0, e1 = marker_error(walking_inputs["poses"], walking_scene), marker_error(out, walking_scene)
+    assert e1 < 0.85 * e0, (e0, e1)
+
+
+def test_golf_refinement_lowers_marker_error(golf_inputs, golf_scene):
+    out = NelderMeadRefiner().run(golf_inputs, NelderMeadRefiner.Params(maxfev=250), Context("r"))["poses"]
+    e0, e1 = marker_error(golf_inputs["poses"], golf_scene), marker_error(out, golf_scene)
+    assert e1 < e0, (e0, e1)
+    # golf: the model's ground reference point never moves during the swing (the root itself shifts
+    # with the golfer's weight, as the motion model says)
+    from keypose_flow.motion_model import MotionModel
+    from keypose_flow.refine.poses import reference_root_xy
+    model = MotionModel.from_artefact(golf_inputs["motion_model"])
+    v = out["valid"]
+    xy = reference_root_xy(model, out["phase"], out["alpha"], out["root_pos"], out["heading"])[v]
+    assert np.ptp(xy, axis=0).max() < 1e-6
+
+
+def test_reference_root_roundtrip(golf_inputs):
+    from keypose_flow.motion_model import MotionModel
+    from keypose_flow.refine.poses import poses_artefact, reference_root_xy
+    model = MotionModel.from_artefact(golf_inputs["motion_model"])
+    p = golf_inputs["poses"]
+    xy = reference_root_xy(model, p["phase"], p["alpha"], p["root_pos"], p["heading"])
+    again = poses_artefact(model, p["phase"], p["alpha"], xy, p["heading"], p["valid"])
+    np.testing.assert_allclose(again["markers"], p["markers"], atol=1e-9)
