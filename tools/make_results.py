@@ -66,6 +66,25 @@ def _json_default(o):
     return str(o)
 
 
+def _provenance() -> dict:
+    """When and on which code a section was measured (the other stages change while we measure)."""
+    def git(*args):
+        try:
+            return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, timeout=20).stdout.strip()
+        except (OSError, subprocess.TimeoutExpired):
+            return ""
+    dirty = [ln[3:] for ln in git("status", "--porcelain", "--untracked-files=no").splitlines()]
+    return {"utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime()), "commit": git("rev-parse", "--short", "HEAD"),
+            "dirty": [d for d in dirty if d.endswith(".py") or d.endswith(".yaml")][:20]}
+
+
+def _provenance_md(p: dict | None) -> list[str]:
+    if not p:
+        return []
+    dirty = f"; uncommitted changes in {', '.join(p['dirty'])}" if p.get("dirty") else ""
+    return [f"*Measured {p['utc']} UTC on commit {p['commit']}{dirty}.*", ""]
+
+
 def save_section(cache: Path, name: str, data: dict) -> None:
     d = cache / "results"
     d.mkdir(parents=True, exist_ok=True)
@@ -88,8 +107,8 @@ class CliRun:
         from keypose_flow.engine.h5store import read_artefact
         self._read = read_artefact
         args = [str(pipeline), "--cache", str(cache)]
-        for k, v in sets.items():
-            args += ["--set", f"{k}={v}"]
+        for k, v in sets.items():  # values are YAML: quote strings ("07_03" is a base-60 int in YAML 1.1)
+            args += ["--set", f"{k}={json.dumps(v)}"]
         with tempfile.TemporaryDirectory(prefix="kf-run-") as tmp:
             man = Path(tmp) / "manifest.json"
             self.wall_s, self.output, self.rc = _cli_run(args + ["--manifest", str(man), *extra], ROOT)
@@ -410,6 +429,8 @@ def _variant_means(e: dict) -> dict[str, dict[str, float]]:
 def _experiments_md(data: dict) -> list[str]:
     L = []
     for name, e in data.items():
+        if name.startswith("_"):
+            continue
         L += [f"### {name}", "", f"`keypose-flow sweep pipelines/experiments/{name}.yaml` "
               f"({e['seconds']:.0f} s)", ""]
         L += e["table"] or ["*(no table: the sweep failed)*", "", "```", e.get("stderr", "")[-800:], "```"]
@@ -555,6 +576,7 @@ def compose(cache: Path) -> str:
         if d is None:
             L += ["*(not run yet: `python tools/make_results.py --only " + name + "`)*", ""]
             continue
+        L += _provenance_md(d.get("_provenance"))
         if d.get("quick"):
             L += ["*(quick mode: short scenes, one seed — not the reported protocol)*", ""]
         L += fn(d)
@@ -584,11 +606,13 @@ def main(argv=None) -> int:
                 data = section_experiments(cache, a.quick, a.experiments)
                 old = load_section(cache, s) or {}
                 data = {**old, **data} if a.experiments else data
+                data.pop("quick", None)
             else:
                 data = {"accuracy": section_accuracy, "oracle": section_oracle, "timing": section_timing,
                         "real": section_real}[s](cache, a.quick)
-            if isinstance(data, dict):
-                data.setdefault("quick", a.quick) if s != "experiments" else None
+            if s != "experiments":
+                data.setdefault("quick", a.quick)
+            data["_provenance"] = _provenance()
             save_section(cache, s, data)
             log.info("section %s done in %.0f s", s, time.perf_counter() - t0)
     (DOCS / "results.md").write_text(compose(cache))
