@@ -35,7 +35,8 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
-import yaml
+
+from keypose_flow.engine import yamlio
 
 __all__ = ["register", "find_bundles", "run_batch", "run_bundle", "BatchResult", "BatchError",
            "markdown_table", "write_csv"]
@@ -213,7 +214,7 @@ def run_batch(pipeline: str | os.PathLike, scenes: str | os.PathLike, *, jobs: i
         default_cache_dir(pl.cache, pl.base_dir)
     prepare(pipeline, sets=sets + [(f"{source_stage}.bundle", str(bundles[0]))], swaps=swaps,
             cache_dir=cache_root)
-    data = yaml.safe_load(Path(pipeline).read_text(encoding="utf-8"))
+    data = yamlio.safe_load(Path(pipeline).read_text(encoding="utf-8"))
     data.setdefault("name", pl.name)
     no_gt = _without(data, drop)
     no_gt_sets = [o for o in sets if _stage_of(o, "=") not in drop]

@@ -27,6 +27,7 @@ from typing import Any, Iterable, Mapping
 import yaml
 
 from .errors import PipelineError, PluginValidationError, Problem
+from . import yamlio
 from .params import build_params, close_matches
 from .registry import Registry
 
@@ -34,8 +35,9 @@ __all__ = ["PipelineSpec", "StageSpec", "Pipeline", "ResolvedStage", "load_spec"
            "parse_set", "parse_swap", "STAGE_ID_RE"]
 
 STAGE_ID_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_-]*$")
-#: libyaml's parser when available (same safe constructor, same line marks, several times faster)
-_Loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+#: libyaml's parser when available (same safe constructor, same line marks, several times faster),
+#: with YAML 1.2 core scalars (``07_03`` stays a string; see yamlio)
+_Loader = yamlio.Loader
 TOP_KEYS = ("name", "cache", "plugin_paths", "stages", "description")
 STAGE_KEYS = ("uses", "inputs", "params", "doc")
 
@@ -297,7 +299,7 @@ def parse_set(text: str) -> tuple[str, str, Any]:
     if not dot or not stage or not p:
         raise ValueError(f"--set {text!r}: expected STAGE.PARAM=VALUE, e.g. --set refine.n_particles=200")
     try:
-        value = yaml.safe_load(rhs) if rhs.strip() else ""
+        value = yamlio.safe_load(rhs) if rhs.strip() else ""
     except yaml.YAMLError as e:
         raise ValueError(f"--set {text!r}: VALUE is not valid YAML ({e}); quote strings") from None
     return stage, p, value

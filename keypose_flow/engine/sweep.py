@@ -34,6 +34,7 @@ from typing import Any, Callable
 import numpy as np
 import yaml
 
+from . import yamlio
 from .errors import PipelineError, Problem
 
 __all__ = ["Experiment", "Variant", "SweepResult", "SweepError", "load_experiment", "run_sweep",
@@ -106,7 +107,7 @@ def load_experiment(path: str | os.PathLike) -> Experiment:
     p = str(path)
     problems: list[Problem] = []
     try:
-        data = yaml.safe_load(Path(p).read_text(encoding="utf-8"))
+        data = yamlio.safe_load(Path(p).read_text(encoding="utf-8"))
     except OSError as e:
         raise PipelineError([Problem(p, None, f"cannot read the experiment: {e.strerror or e}")]) from None
     except yaml.MarkedYAMLError as e:

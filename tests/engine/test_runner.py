@@ -344,7 +344,7 @@ def test_hits_report_the_seconds_the_stage_took_when_computed(run, toys):
 def test_jobs_start_a_stage_as_soon_as_its_own_inputs_are_ready(run, toys):
     """fast -> after_fast must not wait for the slow, independent branch (no waves)."""
     import time as _time
-    stages = {"slow": {"uses": "toy/source", "params": {"sleep": 1.5}},
+    stages = {"slow": {"uses": "toy/source", "params": {"sleep": 3.0}},  # margin for loaded CI
               "fast": {"uses": "toy/source", "params": {"n": 3}},
               "after_fast": {"uses": "toy/scale", "inputs": {"x": "fast"}, "params": {"sleep": 0.3}},
               "join": {"uses": "toy/add", "inputs": {"a": "slow", "b": "slow"}}}
