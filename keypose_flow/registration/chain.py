@@ -27,7 +27,8 @@ import numpy as np
 
 from keypose_flow.camera import apply_homography, normalize_homography
 from keypose_flow.registration.features import FeatureExtractor, FeatureSet, person_boxes_mask
-from keypose_flow.registration.geometry import below_horizon_px, interpolate_homographies
+from keypose_flow.registration.geometry import (below_horizon_px, camera_from_ground_homography,
+                                                interpolate_homographies)
 
 __all__ = ["ChainParams", "RegistrationResult", "register_sequence", "static_registration"]
 
@@ -71,6 +72,10 @@ class ChainParams:
         A keyframe point that was a RANSAC outlier more often than this is dropped (off the plane).
     lk_window : int
         Lucas-Kanade window, pixels.
+    model : {"pose", "homography"}
+        ``"pose"``: every ``H_ground[t]`` is refitted as ``K [r1 r2 t]`` of a camera with the scene's
+        intrinsics (6 degrees of freedom; much less noise than a free homography when the ground is
+        seen in a narrow band); ``"homography"``: a free 8-degree-of-freedom homography (zoom lenses).
     lk_levels : int
         Pyramid levels above the full resolution for the guided tracking (the prediction is close, so
         coarse levels only add failures).
@@ -79,7 +84,7 @@ class ChainParams:
     detector: str = "orb"
     n_features: int = 1000
     ratio: float = 0.8
-    ransac_px: float = 0.7
+    ransac_px: float = 1.0
     min_inliers: int = 20
     n_keyframes: int = 3
     keyframe_overlap: float = 0.5
@@ -89,6 +94,7 @@ class ChainParams:
     matching: str = "guided"
     max_strikes: int = 2
     lk_window: int = 15
+    model: str = "pose"
     lk_levels: int = 1
     fb_px: float = 0.5
 
@@ -221,6 +227,29 @@ def _track(src_grey: np.ndarray, dst_grey: np.ndarray, pts: np.ndarray, M: np.nd
     return uv, ok
 
 
+def _refine_pose(H0: np.ndarray, xy: np.ndarray, uv: np.ndarray, mask: np.ndarray, K: np.ndarray,
+                 thr: float, iterations: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """Refit a ground homography as a calibrated camera pose, ``H = K [r1 r2 t]`` (6 degrees of freedom
+    instead of 8), by Levenberg-Marquardt on the inliers, re-selecting inliers once.
+
+    Returns the refined homography (3, 3) and the inlier mask (N,).
+    """
+    R, t, _, _ = camera_from_ground_homography(H0, K)
+    rv, _ = cv2.Rodrigues(R)
+    tv = t.reshape(3, 1).astype(np.float64)
+    obj = np.concatenate([xy, np.zeros((len(xy), 1))], 1).astype(np.float64)
+    img = uv.astype(np.float64)
+    H = H0
+    for _ in range(iterations):
+        if mask.sum() < 6:
+            break
+        rv, tv = cv2.solvePnPRefineLM(obj[mask], img[mask], K, None, rv, tv)
+        Rm, _ = cv2.Rodrigues(rv)
+        H = normalize_homography(K @ np.stack([Rm[:, 0], Rm[:, 1], tv.ravel()], 1))
+        mask = np.linalg.norm(apply_homography(H, xy) - uv, axis=1) < thr
+    return H, mask
+
+
 def _in_boxes(uv: np.ndarray, boxes: np.ndarray, margin: float) -> np.ndarray:
     """True for points (N, 2) inside any of the boxes (n, 4), grown by ``margin``."""
     inside = np.zeros(len(uv), bool)
@@ -260,6 +289,8 @@ def register_sequence(frames, K: np.ndarray, H_ground_ref: np.ndarray, ref_frame
         raise ValueError(f"register_sequence: ref_frame {ref_frame} outside 0..{T - 1}")
     if boxes is not None and len(boxes) != T:
         raise ValueError(f"register_sequence: boxes must have one entry per frame ({T}); got {len(boxes)}")
+    if p.model not in ("pose", "homography"):
+        raise ValueError(f"register_sequence: model must be 'pose' or 'homography', got {p.model!r}")
     if p.matching not in ("guided", "descriptor"):
         raise ValueError(f"register_sequence: matching must be 'guided' or 'descriptor', got {p.matching!r}")
     K = np.asarray(K, float)
@@ -296,11 +327,22 @@ def register_sequence(frames, K: np.ndarray, H_ground_ref: np.ndarray, ref_frame
             return np.zeros(0, bool)
         return below_horizon_px(H, K, fs.pts) > p.horizon_margin_px
 
-    def make_keyframe(t: int) -> _Keyframe:
+    def make_keyframe(t: int, check: list | None = None) -> _Keyframe:
+        """Keyframe of frame t; ``check``: older keyframes against which its points are validated."""
         grey, fs = frame(t)
         sub = fs.subset(ground_subset(fs, H_g[t]))
         xy = apply_homography(np.linalg.inv(H_g[t]), sub.pts.astype(float))
         ok = np.all(np.isfinite(xy), axis=1)
+        if len(box(t)):
+            ok &= ~_in_boxes(sub.pts.astype(float), box(t), p.person_margin)
+        # parallax test over the longest baseline available: a point that does not move with the
+        # ground homography between an older keyframe and t is off the plane (box, wall, person)
+        for old in (check or [])[:1]:
+            M = H_g[old.frame] @ np.linalg.inv(H_g[t])
+            q, tr = _track(grey, old.grey, sub.pts.astype(float), M, p.fb_px, window=p.lk_window,
+                           levels=p.lk_levels)
+            moved = np.linalg.norm(q - apply_homography(M, sub.pts.astype(float)), axis=1)
+            ok &= ~(tr & (moved > p.ransac_px))
         sub = sub.subset(ok)
         return _Keyframe(t, grey, sub.pts.astype(float), xy[ok], sub)
 
@@ -335,6 +377,9 @@ def register_sequence(frames, K: np.ndarray, H_ground_ref: np.ndarray, ref_frame
         if p.max_prediction_px > 0:
             ok &= np.linalg.norm(pred - uv, axis=1) < p.max_prediction_px
         C, m = _homography(pred[ok], uv[ok], p.ransac_px)
+        if C is not None and p.model == "pose" and m.sum() >= 6:
+            H, m = _refine_pose(C @ H_pred, xy[ok], uv[ok], m, K, p.ransac_px)
+            C = H @ np.linalg.inv(H_pred)
         return C, m, sid[ok], pid[ok]
 
     def run_pass(order: range, step: int) -> None:
@@ -398,7 +443,8 @@ def register_sequence(frames, K: np.ndarray, H_ground_ref: np.ndarray, ref_frame
                 if kf.n_first < 0:
                     kf.n_first = int(counts[k])
             if counts[-1] < p.keyframe_overlap * max(kfs[-1].n_first, 1):
-                kfs = [k for i, k in enumerate(kfs) if counts[i] >= p.min_inliers] + [make_keyframe(t)]
+                kfs = [k for i, k in enumerate(kfs) if counts[i] >= p.min_inliers]
+                kfs = kfs + [make_keyframe(t, check=kfs)]
                 kfs = kfs[-p.n_keyframes:]
                 keyframe_frames.append(t)
             keep_frames = {t, prev, nb}

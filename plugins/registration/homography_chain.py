@@ -22,7 +22,7 @@ class Params:
                           choices=("guided", "descriptor"))
     n_features: int = param(1000, "interest points per frame")
     ratio: float = param(0.8, "descriptor ratio test")
-    ransac_px: float = param(0.7, "RANSAC inlier threshold, pixels")
+    ransac_px: float = param(1.0, "RANSAC inlier threshold, pixels")
     min_inliers: int = param(20, "fewer ground inliers: the frame is refused and bridged")
     n_keyframes: int = param(3, "keyframes matched besides the previous frame")
     keyframe_overlap: float = param(0.5, "new keyframe when the newest keeps less than this share of inliers")
