@@ -18,10 +18,8 @@ import numpy as np
 
 from keypose_flow.body import standard_body
 from keypose_flow.engine.stage import Context
-from keypose_flow.motion_model import MotionModel, load_model, load_shipped
+from keypose_flow.motion_model import load_shipped
 from keypose_flow.refine.cameras import cameras_from_registration
-from keypose_flow.refine.initialize import InitialMotion
-from keypose_flow.refine.likelihood import PixelLikelihood
 from keypose_flow.refine.objective import Objective
 from keypose_flow.refine.poses import reference_root_xy
 from keypose_flow.refine.oracle import registration_from_groundtruth, track_from_groundtruth
@@ -56,18 +54,11 @@ class FullFrameObjective(Objective):
         return out
 
 
-def _model(activity: str) -> MotionModel:
-    try:
-        return load_shipped(activity)
-    except (FileNotFoundError, OSError):          # before the models are committed: a local copy
-        return load_model(f"/tmp/{activity}.h5")
-
-
 def make_case(activity: str, seed: int, n_frames: int = 0, every: int = 1, noise=(0.1, 0.25)):
     """Scene, model, registration, track, initial poses and the builders' outputs of one case."""
     cam = "follow" if activity == "walking" else "static"
     scene = synthesize(SynthConfig(activity=activity, camera=cam, n_frames=n_frames, seed=seed)).artefact()
-    model = _model(activity)
+    model = load_shipped(activity)
     gt = scene["groundtruth"]
     reg = registration_from_groundtruth(gt, static=cam == "static")
     track = track_from_groundtruth(gt, model.key_names, model.train_coeffs, rng=seed,

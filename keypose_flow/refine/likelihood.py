@@ -25,7 +25,7 @@ import numpy as np
 
 from .appearance import channel_ranges, convert_colour, quantise
 
-__all__ = ["PixelLikelihood", "histogram_log_density", "background_log_density"]
+__all__ = ["PixelLikelihood", "histogram_log_density", "background_log_density", "estimate_sigma"]
 
 
 def histogram_log_density(hist: np.ndarray, space: str) -> np.ndarray:
@@ -72,6 +72,23 @@ def background_log_density(frames: np.ndarray, backgrounds: np.ndarray, space: s
     return np.logaddexp(np.log1p(-outlier) + log_g, np.log(outlier) + log_u).astype(np.float32)
 
 
+def estimate_sigma(frames: np.ndarray, backgrounds: np.ndarray, space: str = "hsv",
+                   lo: float = 6.0, hi: float = 30.0) -> float:
+    """Robust per-channel spread of frame − background differences, levels.
+
+    ``1.4826 * median(|d - median(d)|)`` over all pixels and channels (the person is a small
+    minority of the pixels and barely moves the median), clipped to [lo, hi]. Hue differences wrap.
+    """
+    a = convert_colour(frames, space).astype(np.float32)
+    b = convert_colour(backgrounds, space).astype(np.float32)
+    d = a - b
+    if space == "hsv":
+        d[..., 0] = (d[..., 0] + 90.0) % 180.0 - 90.0
+    d = d.reshape(-1, 3)
+    mad = np.median(np.abs(d - np.median(d, axis=0)), axis=0)
+    return float(np.clip(1.4826 * mad.mean(), lo, hi))
+
+
 class PixelLikelihood:
     """Precomputed per-frame tables for Eq. 9-10 over a window of frames.
 
@@ -89,7 +106,8 @@ class PixelLikelihood:
     background_hist : ndarray of shape (b, b, b), optional
         Required when ``backgrounds`` is None.
     sigma, outlier : float
-        See :func:`background_log_density`.
+        See :func:`background_log_density`; ``sigma <= 0`` estimates it from the window
+        (:func:`estimate_sigma`, stored as ``self.sigma``).
     stride : int
         Keep one pixel in ``stride x stride`` (see module doc).
 
@@ -130,12 +148,16 @@ class PixelLikelihood:
             if backgrounds.shape != frames.shape:
                 raise ValueError(f"PixelLikelihood: backgrounds {backgrounds.shape} must match frames "
                                  f"{frames.shape}")
-            self.log_out = background_log_density(sub, np.ascontiguousarray(backgrounds[:, ::s, ::s]),
-                                                  space, sigma, outlier)
+            bsub = np.ascontiguousarray(backgrounds[:, ::s, ::s])
+            if sigma <= 0:
+                sigma = estimate_sigma(sub, bsub, space)
+            self.sigma = float(sigma)
+            self.log_out = background_log_density(sub, bsub, space, sigma, outlier)
         else:
             if background_hist is None:
                 raise ValueError("PixelLikelihood: without backgrounds pass background_hist (the "
                                  "appearance artefact's 'background_hist')")
+            self.sigma = float("nan")
             log_bh = histogram_log_density(background_hist, space)
             self.log_out = log_bh[self.q]
         self.shape = self.q.shape[1:]

@@ -33,7 +33,7 @@ def common_params():
         state_weight=param(-1.0, "weight of the root states' pull towards the detections; -1: 0 for walking, "
                                  "1 for golf (a static single view leaves depth and turn to the detections)"),
         stride=param(2, "keep one pixel in stride x stride in the likelihood (labels rendered at 1/stride)"),
-        sigma=param(12.0, "background Gaussian standard deviation, grey levels"),
+        sigma=param(12.0, "background Gaussian standard deviation, levels (<= 0: estimated robustly from the window)"),
         outlier=param(0.05, "weight of the uniform outlier density in the background model"),
         seed=param(0, "seed of the stage's random generator"),
     )

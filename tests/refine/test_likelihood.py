@@ -82,3 +82,18 @@ def test_background_density_peaks_at_background():
     assert np.isfinite(off).all()       # the outlier floor bounds the cost
     d = histogram_log_density(np.full((4, 4, 4), 1 / 64), "bgr")
     np.testing.assert_allclose(d, -np.log(256.0 ** 3))
+
+
+def test_estimate_sigma_tracks_noise():
+    from keypose_flow.refine.likelihood import estimate_sigma
+    rng = np.random.default_rng(4)
+    bg = rng.integers(40, 200, (2, 40, 50, 3)).astype(np.uint8)
+    noisy = np.clip(bg + rng.normal(0, 15, bg.shape), 0, 255).astype(np.uint8)
+    s = estimate_sigma(noisy, bg, "bgr")
+    assert 12 < s < 18
+    assert estimate_sigma(bg, bg, "bgr") == 6.0          # clipped below
+    img, b, lab = scene(rng)
+    q = quantise(img, 8, "bgr")
+    hist, _ = part_histograms(q[None], lab[None], 2, 8, "bgr")
+    L = PixelLikelihood(img[None], hist, "bgr", backgrounds=b[None], sigma=0.0)
+    assert 6.0 <= L.sigma <= 30.0
