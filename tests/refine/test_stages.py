@@ -118,3 +118,24 @@ def test_reference_root_roundtrip(golf_inputs):
     xy = reference_root_xy(model, p["phase"], p["alpha"], p["root_pos"], p["heading"])
     again = poses_artefact(model, p["phase"], p["alpha"], xy, p["heading"], p["valid"])
     np.testing.assert_allclose(again["markers"], p["markers"], atol=1e-9)
+
+
+def test_artefacts_survive_the_hdf5_store(golf_inputs, golf_scene, tmp_path):
+    """Every refine artefact goes through the engine's store and back into the next stage."""
+    from keypose_flow.engine.h5store import read_artefact, write_artefact
+    from keypose_flow_plugins.background.none import NoBackground
+
+    def roundtrip(name, art):
+        p = str(tmp_path / f"{name}.h5")
+        write_artefact(p, art, {"plugin": name})
+        return read_artefact(p)
+
+    none = NoBackground().run({"scene": golf_scene}, NoBackground.Params(), Context("n"))["background"]
+    inputs = dict(golf_inputs)
+    for k in ("poses", "appearance", "track", "registration", "motion_model"):
+        inputs[k] = roundtrip(k, golf_inputs[k])
+    inputs["background"] = roundtrip("none", none)
+    assert inputs["background"]["enabled"] is False or inputs["background"]["enabled"] == False  # noqa: E712
+    out = NelderMeadRefiner().run(inputs, NelderMeadRefiner.Params(maxfev=20), Context("r"))["poses"]
+    back = roundtrip("refined", out)
+    assert set(back) == POSE_FIELDS | {"trace", "n_evals"} and back["n_evals"] == out["n_evals"]
