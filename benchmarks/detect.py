@@ -190,10 +190,10 @@ def synth_scene(activity: str, spec: dict, n_frames: int):
     return out
 
 
-def activity_bank(activity: str, samples: int):
+def activity_bank(activity: str, samples: int, n_bins: int = 8):
     views = EIGHT if activity == "golf" else BankConfig().view_angles
     return build_bank(load_model(activity), standard_body(),
-                      BankConfig(n_samples=samples, view_angles=views), 0)
+                      BankConfig(n_samples=samples, view_angles=views, n_bins=n_bins), 0)
 
 
 def recall_report(args) -> dict:
@@ -202,17 +202,19 @@ def recall_report(args) -> dict:
     results = {}
     for activity in args.activities:
         t0 = clock()
-        bank = activity_bank(activity, args.samples)
+        bank = activity_bank(activity, args.samples, args.bins)
         print(f"\n== {activity}: {len(bank)} templates (built in {since(t0)[0]:.1f} s CPU) ==")
         print(f"  {'scene':28s} {'weights':8s} {'true':>4s} {'top5':>5s} {'top1':>5s} "
               f"{'FP/true':>8s} {'fps':>6s}")
-        for weights in ("bayesian", "uniform"):
-            b = bank.with_weights("template" if weights == "bayesian" else "uniform")
+        for weights in args.weights:
+            b = bank.with_weights("uniform" if weights == "uniform" else "template")
+            dcfg = DetectorConfig(scene_background=weights == "scene",
+                                  per_location=args.per_location)
             tot = {"n_true": 0, "found5": 0, "found1": 0, "false": 0, "frames": 0, "cpu": 0.0}
             for spec in SCENES[activity][:args.scenes]:
                 frames, gt, fps = synth_scene(activity, spec, 100 if activity == "walking" else 0)
                 t0 = clock()
-                hyp = detect(frames, b, DetectorConfig())
+                hyp = detect(frames, b, dcfg)
                 c, _ = since(t0)
                 r5 = keypose_recall(hyp, gt, fps, top_k=5)
                 r1 = keypose_recall(hyp, gt, fps, top_k=1)
@@ -318,6 +320,10 @@ def main(argv=None) -> int:
     ap.add_argument("--samples", type=int, default=3, help="training samples per key posture")
     ap.add_argument("--scenes", type=int, default=6, help="synthetic scenes per activity")
     ap.add_argument("--activities", nargs="+", default=["walking", "golf"])
+    ap.add_argument("--per-location", type=int, default=0, dest="per_location")
+    ap.add_argument("--bins", type=int, default=8)
+    ap.add_argument("--weights", nargs="+", default=["bayesian", "uniform"],
+                    choices=["bayesian", "uniform", "scene"])
     args = ap.parse_args(argv)
     if not (args.recall or args.real or args.figures):
         speed(args)

@@ -22,6 +22,7 @@ from .distance import oriented_distance_transforms
 from .edges import oriented_edges
 from .nms import spatial_nms, temporal_nms
 from .templates import TemplateBank
+from .weights import scene_background_rates
 
 __all__ = ["DetectorConfig", "frame_distances", "detect", "empty_hypotheses"]
 
@@ -58,10 +59,23 @@ class DetectorConfig:
         Temporal suppression half-width, frames (0 disables).
     top_k : int
         Hypotheses kept per frame at the end.
+    per_location : int
+        At most this many of a frame's ``top_k`` lie within ``nms_radius`` of one another
+        (0: no limit), so that one place (a person-like distractor) cannot fill the list.
     max_distance : float
         Hypotheses at or above this distance (pixels) are dropped.
     resize : float
         Scale applied to the frames before detection (1 = none).
+    scale_exponent : float
+        γ of the scale normalisation: hypotheses are ranked, suppressed and scored by
+        ``d · (h_min / h)^γ`` with h the template height (0: raw distances).
+    scene_background : bool
+        Re-weight the contour points against this video's own background: the bank's foreground
+        hit rates against background hit rates measured at random anchors of
+        ``n_background_frames`` frames (:func:`.weights.scene_background_rates`).
+    n_background_frames : int
+    seed : int
+        Seed of the random anchors.
     """
 
     tau: float = 12.0
@@ -77,8 +91,13 @@ class DetectorConfig:
     per_frame: int = 30
     temporal_window: int = 3
     top_k: int = 5
+    per_location: int = 0
     max_distance: float = 8.0
     resize: float = 1.0
+    scale_exponent: float = 0.5
+    scene_background: bool = False
+    n_background_frames: int = 8
+    seed: int = 0
 
 
 def frame_distances(frame: np.ndarray, n_bins: int, cfg: DetectorConfig) -> np.ndarray:
@@ -86,6 +105,26 @@ def frame_distances(frame: np.ndarray, n_bins: int, cfg: DetectorConfig) -> np.n
     e, b = oriented_edges(frame, n_bins, cfg.canny_low, cfg.canny_high, cfg.blur_sigma,
                           cfg.min_edge_length)
     return oriented_distance_transforms(e, b, n_bins, cfg.tau, cfg.bin_penalty)
+
+
+def scene_weighted(frames: np.ndarray, bank: TemplateBank, cfg: DetectorConfig) -> TemplateBank:
+    """The bank re-weighted against the background of ``frames`` (see ``scene_background``)."""
+    T = len(frames)
+    ids = np.unique(np.linspace(0, T - 1, min(cfg.n_background_frames, T)).round().astype(int))
+    stacks = []
+    for i in ids:
+        f = frames[i]
+        if cfg.resize != 1.0:
+            f = cv2.resize(f, None, fx=cfg.resize, fy=cfg.resize, interpolation=cv2.INTER_AREA)
+        stacks.append(frame_distances(f, bank.n_bins, cfg))
+    p = bank.points
+    p_bg = scene_background_rates(stacks, p.dx, p.dy, p.channel, bank.n_bins, cfg.tau,
+                                  np.random.default_rng(cfg.seed))
+    pf = np.clip(bank.p_fg.astype(float), 1e-3, 1 - 1e-3)
+    llr = np.log(pf * (1.0 - p_bg)) - np.log(p_bg * (1.0 - pf))
+    top = np.maximum.reduceat(llr, p.start[:-1])
+    top = np.repeat(np.where(top > 0, top, 1.0), np.diff(p.start))
+    return bank.with_point_weights(np.maximum(llr, 0.1 * top), "scene")
 
 
 def empty_hypotheses(n_frames: int, key_names: Iterable[str], m: int) -> dict:
@@ -115,8 +154,8 @@ def detect(frames: np.ndarray, bank: TemplateBank, cfg: DetectorConfig = Detecto
     dict
         The hypotheses artefact (docs/ARCHITECTURE.md): arrays of length N ``frame``, ``u``, ``v``
         (ground anchor, original pixels), ``scale``, ``height_px`` (original pixels), ``view``,
-        ``view_angle`` (rad), ``key``, ``score`` (1 / max(d, 0.5)), ``distance`` (d, pixels of the
-        resized frames), ``alpha (N, m)``, ``template``; ``n_frames``, ``key_names``.
+        ``view_angle`` (rad), ``key``, ``score`` (1 / max(d · (h_min / h)^γ, 0.5)), ``distance``
+        (d, pixels of the resized frames), ``alpha (N, m)``, ``template``; ``n_frames``, ``key_names``.
     """
     T = len(frames)
     m = bank.alpha.shape[1] if bank.alpha.ndim == 2 else 0
@@ -134,8 +173,13 @@ def detect(frames: np.ndarray, bank: TemplateBank, cfg: DetectorConfig = Detecto
             f = cv2.resize(f, None, fx=cfg.resize, fy=cfg.resize, interpolation=cv2.INTER_AREA)
         return prepare_frame(frame_distances(f, nb, cfg), pad, cfg.tau, cfg.stride)
 
+    if cfg.scene_background:
+        bank = scene_weighted(frames, bank, cfg)
     cache: dict[int, np.ndarray] = {}
     group = bank.key * len(bank.view_angles) + bank.view
+    # distances of larger templates are larger for the same relative misfit: rank by
+    # d · (h_min / h)^γ (γ = scale_exponent; measured on the synthetic scenes, docs/detect.md)
+    norm = (bank.height_px.min() / bank.height_px) ** cfg.scale_exponent
     out = {k: [] for k in ("frame", "x", "y", "template", "distance")}
     it = range(T) if progress is None else progress(range(T))
     for t in it:
@@ -149,8 +193,8 @@ def detect(frames: np.ndarray, bank: TemplateBank, cfg: DetectorConfig = Detecto
         mt = match_frames(slots, bank.points, cfg.tau, cfg.per_template, cfg.max_candidates)
         ok = mt.distance < cfg.max_distance
         tid, x, y, d = mt.template[ok], mt.x[ok], mt.y[ok], mt.distance[ok]
-        keep = spatial_nms(x, y, -d, cfg.nms_radius * bank.height_px[tid], group[tid],
-                           max_keep=cfg.per_frame)
+        keep = spatial_nms(x, y, -d * norm[tid], cfg.nms_radius * bank.height_px[tid],
+                           group[tid], max_keep=cfg.per_frame)
         out["frame"].append(np.full(len(keep), t))
         for k, a in (("x", x), ("y", y), ("template", tid), ("distance", d)):
             out[k].append(a[keep])
@@ -159,21 +203,39 @@ def detect(frames: np.ndarray, bank: TemplateBank, cfg: DetectorConfig = Detecto
     tid = cat["template"].astype(np.int64)
     d = cat["distance"].astype(float)
     x, y = cat["x"].astype(float), cat["y"].astype(float)
+    dn = d * norm[tid]
     if cfg.temporal_window > 0 and len(d):
-        keep = temporal_nms(frame, x, y, -d, cfg.temporal_window,
+        keep = temporal_nms(frame, x, y, -dn, cfg.temporal_window,
                             cfg.nms_radius * bank.height_px[tid], group[tid])
-        frame, tid, d, x, y = frame[keep], tid[keep], d[keep], x[keep], y[keep]
-    # top_k per frame
-    order = np.lexsort((d, frame))
-    frame, tid, d, x, y = frame[order], tid[order], d[order], x[order], y[order]
-    rank = np.arange(len(frame)) - np.searchsorted(frame, frame, side="left")
-    sel = rank < cfg.top_k
-    frame, tid, d, x, y = frame[sel], tid[sel], d[sel], x[sel], y[sel]
+        frame, tid, d, dn, x, y = frame[keep], tid[keep], d[keep], dn[keep], x[keep], y[keep]
+    # top_k per frame (at most per_location of them around one place)
+    order = np.lexsort((dn, frame))
+    frame, tid, d, dn, x, y = (a[order] for a in (frame, tid, d, dn, x, y))
+    if cfg.per_location > 0 and len(frame):
+        sel = np.zeros(len(frame), bool)
+        bounds = np.flatnonzero(np.diff(frame)) + 1
+        for lo, hi in zip(np.r_[0, bounds], np.r_[bounds, len(frame)]):  # over frames
+            crowd = np.zeros(hi - lo, np.int64)
+            taken = 0
+            for i in range(lo, hi):  # over the frame's hypotheses, best first
+                near = np.hypot(x[lo:hi] - x[i], y[lo:hi] - y[i]) <= \
+                    cfg.nms_radius * bank.height_px[tid[i]]
+                if crowd[i - lo] >= cfg.per_location:
+                    continue
+                sel[i] = True
+                crowd[near] += 1
+                taken += 1
+                if taken >= cfg.top_k:
+                    break
+    else:
+        rank = np.arange(len(frame)) - np.searchsorted(frame, frame, side="left")
+        sel = rank < cfg.top_k
+    frame, tid, d, dn, x, y = (a[sel] for a in (frame, tid, d, dn, x, y))
     inv = 1.0 / cfg.resize
     return {
         "frame": frame, "u": (x + 0.5) * inv - 0.5, "v": (y + 0.5) * inv - 0.5, "scale": bank.scale[tid].astype(np.int64),
         "height_px": bank.height_px[tid] * inv, "view": bank.view[tid].astype(np.int64),
         "view_angle": bank.view_angle[tid].astype(float), "key": bank.key[tid].astype(np.int64),
-        "score": 1.0 / np.maximum(d, 0.5), "distance": d, "alpha": bank.alpha[tid].astype(float),
+        "score": 1.0 / np.maximum(dn, 0.5), "distance": d, "alpha": bank.alpha[tid].astype(float),
         "template": tid, "n_frames": int(T), "key_names": np.array(bank.key_names, dtype=str),
     }

@@ -19,7 +19,8 @@ The bank as an artefact (``TemplateBank.to_artefact``), arrays over N templates 
 ``point_start (N+1,)``, ``point_dx``, ``point_dy`` (P,) int pixels from the anchor,
 ``point_channel (P,)`` = slot · n_bins + bin (slot 0, 1, 2 = frames t−1, t, t+1),
 ``point_weight (P,)`` (sums to 1 per template; learned or uniform, ``weights`` attr),
-``point_weight_uniform (P,)``, ``point_coarse (P,)`` bool; per template ``key``, ``view``,
+``point_weight_uniform (P,)``, ``point_p_fg (P,)`` (hit rate on the foreground variations, for
+weights re-estimated against a scene's background), ``point_coarse (P,)`` bool; per template ``key``, ``view``,
 ``view_angle`` (rad), ``scale``, ``height_px``, ``window (N, 2)`` (w, h) pixels, ``anchor_px (N, 2)``
 (anchor inside the box of the template's points, pixels from its top-left corner), ``bbox (N, 4)``
 (dx_min, dy_min, dx_max, dy_max), ``alpha (N, m)``, ``phase (N,)``, ``elevation (N,)`` rad,
@@ -41,7 +42,7 @@ from ..render.parts import render_silhouette
 from .chamfer import PointSet, build_point_set
 from .contour import silhouette_contour
 from .distance import oriented_distance_transforms
-from .weights import (clutter_distance_stacks, likelihood_ratio_weights, point_distances,
+from .weights import (clutter_distance_stacks, hit_rates, llr_from_rates, point_distances,
                       uniform_weights)
 
 __all__ = ["BankConfig", "TemplateBank", "build_bank", "six_views", "template_sizes",
@@ -131,6 +132,7 @@ class TemplateBank:
 
     points: PointSet
     weight_uniform: np.ndarray
+    p_fg: np.ndarray
     key: np.ndarray
     view: np.ndarray
     view_angle: np.ndarray
@@ -170,6 +172,16 @@ class TemplateBank:
                        p.coarse, p.n_channels)
         return TemplateBank(**{**self.__dict__, "points": pts, "weights": "uniform"})
 
+    def with_point_weights(self, weight: np.ndarray, kind: str) -> "TemplateBank":
+        """The same bank with new point weights (P,), renormalised per template."""
+        p = self.points
+        w = np.asarray(weight, np.float64)
+        tot = np.add.reduceat(w, p.start[:-1])
+        w = w / np.repeat(np.where(tot > 0, tot, 1.0), np.diff(p.start))
+        pts = PointSet(p.start, p.dx, p.dy, p.channel, w.astype(np.float32), p.coarse,
+                       p.n_channels)
+        return TemplateBank(**{**self.__dict__, "points": pts, "weights": kind})
+
     def subset(self, idx: np.ndarray) -> "TemplateBank":
         """Templates ``idx`` only (e.g. some keys or scales), in that order."""
         idx = np.asarray(idx, np.int64)
@@ -182,7 +194,8 @@ class TemplateBank:
         per = {k: getattr(self, k)[idx] for k in
                ("key", "view", "view_angle", "scale", "height_px", "window", "bbox", "alpha",
                 "phase", "elevation", "sample", "joints", "posture_heading")}
-        return TemplateBank(points=pts, weight_uniform=self.weight_uniform[q], n_bins=self.n_bins,
+        return TemplateBank(points=pts, weight_uniform=self.weight_uniform[q], p_fg=self.p_fg[q],
+                            n_bins=self.n_bins,
                             activity=self.activity, weights=self.weights,
                             key_names=self.key_names, view_angles=self.view_angles, **per)
 
@@ -196,6 +209,7 @@ The bank as an artefact dict (module docstring)."""
             "point_start": p.start, "point_dx": p.dx, "point_dy": p.dy,
             "point_channel": p.channel, "point_weight": p.weight,
             "point_weight_uniform": self.weight_uniform.astype(np.float32),
+            "point_p_fg": self.p_fg.astype(np.float32),
             "point_coarse": p.coarse, "key": self.key, "view": self.view,
             "view_angle": self.view_angle, "scale": self.scale, "height_px": self.height_px,
             "window": self.window, "anchor_px": self.anchor_px, "bbox": self.bbox,
@@ -221,6 +235,7 @@ The bank as an artefact dict (module docstring)."""
                        np.asarray(a["point_weight"], np.float32),
                        np.asarray(a["point_coarse"], bool), int(a["n_channels"]))
         return cls(points=pts, weight_uniform=np.asarray(a["point_weight_uniform"], np.float32),
+                   p_fg=np.asarray(a["point_p_fg"], np.float32),
                    key=np.asarray(a["key"], np.int64), view=np.asarray(a["view"], np.int64),
                    view_angle=np.asarray(a["view_angle"], float),
                    scale=np.asarray(a["scale"], np.int64),
@@ -348,7 +363,7 @@ def build_bank(model, body, config: BankConfig = BankConfig(),
 
     rows = {k: [] for k in ("key", "view", "view_angle", "scale", "height_px", "window", "bbox",
                             "alpha", "phase", "elevation", "sample", "joints", "posture_heading")}
-    DX, DY, CH, W, WU = [], [], [], [], []
+    DX, DY, CH, W, WU, PF = [], [], [], [], [], []
     ref = len(sizes) - 1
     for k in keys:
         mu = float(key_phases[k])
@@ -402,10 +417,13 @@ def build_bank(model, body, config: BankConfig = BankConfig(),
                         d_bg = np.concatenate([point_distances(
                             st, rng.integers(40, 160, (24, 2)), dx, dy, ch, cfg.tau)
                             for st in clutter])
-                        wt = likelihood_ratio_weights(d_fg, d_bg)
+                        pf = hit_rates(d_fg)
+                        wt = llr_from_rates(pf, hit_rates(d_bg))
                     else:
+                        pf = np.full(len(dx), 0.5)
                         wt = wu
                     DX.append(dx); DY.append(dy); CH.append(ch); W.append(wt); WU.append(wu)
+                    PF.append(pf)
                     rows["key"].append(k); rows["view"].append(v); rows["view_angle"].append(phi)
                     rows["scale"].append(s); rows["height_px"].append(float(h_px))
                     rows["window"].append((w_px, h_px))
@@ -419,6 +437,7 @@ def build_bank(model, body, config: BankConfig = BankConfig(),
     per = {k: np.asarray(v) for k, v in rows.items()}
     per["alpha"] = per["alpha"].reshape(len(DX), m)
     return TemplateBank(points=pts, weight_uniform=np.concatenate(WU).astype(np.float32),
+                        p_fg=np.concatenate(PF).astype(np.float32),
                         n_bins=cfg.n_bins, activity=activity, weights=cfg.weights,
                         key_names=key_names, view_angles=tuple(cfg.view_angles), **per)
 

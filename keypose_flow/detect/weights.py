@@ -19,7 +19,8 @@ import numpy as np
 from .distance import oriented_distance_transforms
 from .edges import oriented_edges
 
-__all__ = ["point_distances", "likelihood_ratio_weights", "uniform_weights", "clutter_image",
+__all__ = ["point_distances", "hit_rates", "llr_from_rates", "likelihood_ratio_weights",
+           "scene_background_rates", "uniform_weights", "clutter_image",
            "clutter_distance_stacks"]
 
 
@@ -55,6 +56,21 @@ def point_distances(stack: np.ndarray, anchor: np.ndarray, dx: np.ndarray, dy: n
     return out[0] if single else out
 
 
+def hit_rates(d: np.ndarray, delta: float = 2.5) -> np.ndarray:
+    """Laplace-smoothed fraction of samples (rows) in which each point (column) lies within
+    ``delta`` pixels of a like-oriented edge, shape (P,)."""
+    d = np.atleast_2d(d)
+    return ((d <= delta).sum(axis=0) + 1.0) / (len(d) + 2.0)
+
+
+def llr_from_rates(p_fg: np.ndarray, p_bg: np.ndarray, floor: float = 0.1) -> np.ndarray:
+    """Log-likelihood-ratio weights (summing to 1) from foreground and background hit rates."""
+    llr = np.log(p_fg * (1.0 - p_bg)) - np.log(p_bg * (1.0 - p_fg))
+    top = llr.max() if len(llr) and llr.max() > 0 else 1.0
+    w = np.maximum(llr, floor * top)
+    return w / w.sum()
+
+
 def likelihood_ratio_weights(d_fg: np.ndarray, d_bg: np.ndarray, delta: float = 2.5,
                              floor: float = 0.1) -> np.ndarray:
     """Log-likelihood-ratio weights of template points.
@@ -75,14 +91,7 @@ def likelihood_ratio_weights(d_fg: np.ndarray, d_bg: np.ndarray, delta: float = 
     ndarray of shape (P,)
         Positive weights summing to 1.
     """
-    d_fg = np.atleast_2d(d_fg)
-    d_bg = np.atleast_2d(d_bg)
-    p_fg = ((d_fg <= delta).sum(axis=0) + 1.0) / (len(d_fg) + 2.0)
-    p_bg = ((d_bg <= delta).sum(axis=0) + 1.0) / (len(d_bg) + 2.0)
-    llr = np.log(p_fg * (1.0 - p_bg)) - np.log(p_bg * (1.0 - p_fg))
-    top = llr.max() if len(llr) and llr.max() > 0 else 1.0
-    w = np.maximum(llr, floor * top)
-    return w / w.sum()
+    return llr_from_rates(hit_rates(d_fg, delta), hit_rates(d_bg, delta), floor)
 
 
 def uniform_weights(n: int) -> np.ndarray:
@@ -137,3 +146,49 @@ def clutter_distance_stacks(rng: np.random.Generator, n_images: int, shape: tupl
         D = oriented_distance_transforms(e, b, n_bins, tau)
         out.append(np.concatenate([D] * n_slots))
     return out
+
+
+def scene_background_rates(stacks: list[np.ndarray], dx: np.ndarray, dy: np.ndarray,
+                           channel: np.ndarray, n_bins: int, tau: float,
+                           rng: np.random.Generator, n_anchors: int = 64,
+                           delta: float = 2.5, chunk: int = 20000) -> np.ndarray:
+    """Background hit rates of template points measured on the video itself.
+
+    The person covers a small part of a frame, so template points looked up at random anchors of
+    a few frames see mostly the scene's own clutter (tiles, boxes, distractors): a point whose
+    orientation the background is full of gets a high rate and, through :func:`llr_from_rates`, a
+    low weight.
+
+    Parameters
+    ----------
+    stacks : list of ndarray of shape (n_bins, H, W)
+        Oriented distance images of some frames.
+    dx, dy, channel : ndarray of shape (P,)
+        All template points (channel = slot · n_bins + bin; the slot is ignored: the background
+        is taken as static over three frames).
+    n_bins : int
+    tau : float
+    rng : numpy.random.Generator
+    n_anchors : int
+        Random anchors per frame.
+    delta : float
+        Hit distance, pixels.
+    chunk : int
+        Points per vectorised batch (memory).
+
+    Returns
+    -------
+    ndarray of shape (P,)
+    """
+    hits = np.zeros(len(dx))
+    n = 0
+    b = np.asarray(channel) % n_bins
+    for D in stacks:  # a few frames
+        _, H, W = D.shape
+        anchors = np.stack([rng.integers(0, W, n_anchors), rng.integers(H // 4, H, n_anchors)], 1)
+        for s in range(0, len(dx), chunk):  # batches of points
+            sl = slice(s, s + chunk)
+            d = point_distances(D, anchors, dx[sl], dy[sl], b[sl], tau)
+            hits[sl] += (d <= delta).sum(axis=0)
+        n += n_anchors
+    return (hits + 1.0) / (n + 2.0)

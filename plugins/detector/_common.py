@@ -29,6 +29,9 @@ class DetectorParams:
     temporal_window: int = param(3, "temporal suppression half-width, frames")
     top_k: int = param(5, "hypotheses kept per frame")
     max_distance: float = param(8.0, "hypotheses at or above this chamfer distance are dropped, px")
+    scale_exponent: float = param(0.5, "rank by d·(h_min/h)^γ: γ, the scale normalisation (0: raw d)")
+    scene_background: bool = param(False, "re-weight contour points against this video's own "
+                                   "background (bank foreground rates vs. random anchors)")
 
 
 def detector_config(p) -> DetectorConfig:
@@ -37,7 +40,8 @@ def detector_config(p) -> DetectorConfig:
                           min_edge_length=p.min_edge_length, stride=p.stride, per_template=p.per_template,
                           max_candidates=p.max_candidates, nms_radius=p.nms_radius,
                           temporal_window=p.temporal_window, top_k=p.top_k,
-                          max_distance=p.max_distance, resize=p.resize)
+                          max_distance=p.max_distance, resize=p.resize,
+                          scale_exponent=p.scale_exponent, scene_background=p.scene_background)
 
 
 def run_detector(scene: dict, bank: TemplateBank, p, ctx: Context) -> dict:

@@ -56,7 +56,7 @@ def toy_bank(heights=(60, 70, 80, 90, 100), spreads=(0.05, 0.1, 0.15), n_bins=8,
     pts = build_point_set(DX, DY, CH, W, 3 * n_bins, 48)
     N = len(heights)
     z = np.zeros(N)
-    return TemplateBank(points=pts, weight_uniform=pts.weight.copy(), key=np.zeros(N, int),
+    return TemplateBank(points=pts, weight_uniform=pts.weight.copy(), p_fg=np.full(len(pts.dx), 0.5), key=np.zeros(N, int),
                         view=np.zeros(N, int), view_angle=np.full(N, np.pi / 2),
                         scale=np.arange(N), height_px=np.asarray(heights, float),
                         window=np.stack([np.asarray(heights) * 0.8, heights], 1).astype(int),

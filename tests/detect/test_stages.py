@@ -48,7 +48,8 @@ def test_chamfer_stage_returns_the_hypotheses_contract(toy_scene):
     best = np.argmax(out["score"])
     assert out["frame"][best] == 1 and abs(out["u"][best] - 120) <= 1
     assert abs(out["v"][best] - 200) <= 1 and out["height_px"][best] == 80
-    np.testing.assert_allclose(out["score"], 1.0 / np.maximum(out["distance"], 0.5))
+    norm = np.sqrt(70.0 / out["height_px"])
+    np.testing.assert_allclose(out["score"], 1.0 / np.maximum(out["distance"] * norm, 0.5))
 
 
 def test_resize_reports_original_pixels(toy_scene):
