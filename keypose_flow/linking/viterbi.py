@@ -17,8 +17,8 @@ Objective of a path s_1 … s_n (log units, maximised)::
 
     Σ_i [reward + w log(b_i / b_med) + log p(offset_i)] + Σ_i log T(s_i -> s_{i+1})
 
-with log T = −½((|d| − c dc)/(c Δdc))² − ½(angle/Δφ)² + log p(ΔO) − (c − 1) miss_penalty, c the number
-of cycles the transition spans (1 … max_cycles).
+with log T = −½((|d| − c dc)/(c Δdc))² − ½(angle/Δφ)² − ½((Δf − c Nc)/(σ_f √c))² + log p(ΔO)
+− (c − 1) miss_penalty, c the number of cycles the transition spans (1 … max_cycles), Δf the frame gap.
 """
 from __future__ import annotations
 
@@ -72,6 +72,10 @@ class ViterbiParams:
         Phase in the cycle of each key posture (index = hypothesis ``key``); empty: evenly spaced.
     max_per_frame : int
         Hypotheses kept per frame (the strongest), 0 for all.
+    gap_sigma : float
+        Within the window Nc ± Δt, a Gaussian of the frame gap around c Nc with this deviation (frames
+        at ``reference_fps``; 0: flat window). Without it the per-detection reward favours paths that
+        hop at the shortest allowed gap through postures that merely look like the key posture.
     """
 
     cycle_frames: float = 30.0
@@ -91,6 +95,7 @@ class ViterbiParams:
     grid_cell: float = 0.1
     key_phases: list = field(default_factory=list)
     max_per_frame: int = 20
+    gap_sigma: float = 5.0
 
 
 def _cycles_between(dframe: np.ndarray, kphase_a: np.ndarray, kphase_b: np.ndarray, Nc: float, Dt: float,
@@ -108,7 +113,8 @@ def _cycles_between(dframe: np.ndarray, kphase_a: np.ndarray, kphase_b: np.ndarr
     return best
 
 
-def transition_logp(xy_a, h_a, o_a, xy_b, h_b, o_b, c, p: ViterbiParams, dc: float) -> np.ndarray:
+def transition_logp(xy_a, h_a, o_a, xy_b, h_b, o_b, c, p: ViterbiParams, dc: float,
+                    dframe=None, Nc: float = 30.0, gap_sigma: float = np.inf) -> np.ndarray:
     """log T from states a (P, ...) to states b (..., C) spanning c cycles (broadcast arrays).
 
     Parameters
@@ -121,6 +127,8 @@ def transition_logp(xy_a, h_a, o_a, xy_b, h_b, o_b, c, p: ViterbiParams, dc: flo
         Heading bins.
     c : ndarray
         Cycles spanned (NaN: not allowed).
+    dframe : ndarray, optional
+        Frame gaps; with ``Nc`` and ``gap_sigma`` (frames) they add −½((Δf − c Nc)/(σ √c))².
     """
     d = xy_b - xy_a
     dist = np.hypot(d[..., 0], d[..., 1])
@@ -136,6 +144,8 @@ def transition_logp(xy_a, h_a, o_a, xy_b, h_b, o_b, c, p: ViterbiParams, dc: flo
     lp_o = np.where(do == 0, np.log(p.p_same_heading), do * log_nb)
     lp = (-0.5 * radial**2 - 0.5 * (ang / p.angle_sigma) ** 2 + lp_o
           - np.maximum(np.ceil(cc - 1e-6) - 1, 0) * p.miss_penalty)
+    if dframe is not None and np.isfinite(gap_sigma):
+        lp = lp - 0.5 * ((dframe - cc * Nc) / (gap_sigma * np.sqrt(np.maximum(cc, 1.0)))) ** 2
     return np.where(np.isnan(c) | (do > max_do), -np.inf, lp)
 
 
@@ -179,6 +189,7 @@ def link_viterbi(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: flo
     Nc = p.cycle_frames * fps / p.reference_fps
     Dt = p.cycle_tolerance * fps / p.reference_fps
     dc = p.speed * p.cycle_frames / p.reference_fps
+    Gs = p.gap_sigma * fps / p.reference_fps if p.gap_sigma > 0 else np.inf
 
     # candidate hypotheses: the strongest max_per_frame of each frame, finite positions
     cand = np.flatnonzero(np.all(np.isfinite(ground_xy), 1) & np.isfinite(heading) & (score > 0))
@@ -219,7 +230,8 @@ def link_viterbi(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: flo
             c = _cycles_between((f - s_f[prv])[:, None], s_ph[prv][:, None], s_ph[cur][None, :], Nc, Dt,
                                 p.max_cycles)
             lt = transition_logp(s_xy[prv][:, None, :], s_h[prv][:, None], s_o[prv][:, None],
-                                 s_xy[cur][None, :, :], s_h[cur][None, :], s_o[cur][None, :], c, p, dc)
+                                 s_xy[cur][None, :, :], s_h[cur][None, :], s_o[cur][None, :], c, p, dc,
+                                 dframe=(f - s_f[prv])[:, None], Nc=Nc, gap_sigma=Gs)
             tot = delta[prv][:, None] + lt
             j = np.argmax(tot, axis=0)
             v = tot[j, np.arange(b - a)]

@@ -72,6 +72,10 @@ class ChainParams:
         A keyframe point that was a RANSAC outlier more often than this is dropped (off the plane).
     lk_window : int
         Lucas-Kanade window, pixels.
+    mask_tracks : bool
+        Also drop tracked points that land in a person box of the current frame (by default boxes
+        only keep person features out of keyframes: a wrong detection box then costs a few keyframe
+        points, not a frame's correspondences; points on a person that moves are struck anyway).
     model : {"pose", "homography"}
         ``"pose"``: every ``H_ground[t]`` is refitted as ``K [r1 r2 t]`` of a camera with the scene's
         intrinsics (6 degrees of freedom; much less noise than a free homography when the ground is
@@ -95,6 +99,7 @@ class ChainParams:
     max_strikes: int = 2
     lk_window: int = 15
     model: str = "pose"
+    mask_tracks: bool = False
     lk_levels: int = 1
     fb_px: float = 0.5
 
@@ -363,7 +368,8 @@ def register_sequence(frames, K: np.ndarray, H_ground_ref: np.ndarray, ref_frame
                 sub = fs_t.subset(ground_subset(fs_t, H_pred))
                 ja, jb = ext.match(kf.feats, sub)
                 q = sub.pts[jb].astype(float)
-            keep = ~_in_boxes(q, box(t), p.person_margin) if len(box(t)) else np.ones(len(q), bool)
+            keep = (~_in_boxes(q, box(t), p.person_margin) if (len(box(t)) and p.mask_tracks)
+                    else np.ones(len(q), bool))
             xy.append(kf.ground_xy[ja[keep]]); uv.append(q[keep])
             sid.append(np.full(int(keep.sum()), k)); pid.append(ja[keep])
         if not xy:

@@ -28,7 +28,7 @@ class Params:
     keyframe_overlap: float = param(0.5, "new keyframe when the newest keeps less than this share of inliers")
     horizon_margin_px: float = param(15.0, "ground features lie this far below the horizon, pixels")
     person_margin: float = param(0.15, "person boxes grown by this fraction")
-    boxes_per_frame: int = param(5, "strongest hypotheses per frame masked as person boxes")
+    boxes_per_frame: int = param(1, "strongest hypotheses per frame kept out of keyframes as person boxes")
     max_prediction_px: float = param(150.0, "matches farther from their prediction are dropped, pixels")
     fb_px: float = param(0.5, "forward-backward tracking tolerance, pixels")
     max_strikes: int = param(2, "keyframe points that were outliers more often are dropped")
