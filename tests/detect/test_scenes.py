@@ -1,0 +1,42 @@
+"""Key postures on short synthetic scenes driven by held-out trials (moving camera, clutter,
+distractors, noise): recall among the top 5 per frame. The full evaluation (12 scenes, both
+weightings) is ``python benchmarks/detect.py --recall``; docs/detect.md has its numbers."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from keypose_flow.body import standard_body
+from keypose_flow.detect.detector import DetectorConfig, detect
+from keypose_flow.detect.scoring import keypose_recall
+from keypose_flow.detect.templates import BankConfig, build_bank
+from keypose_flow.motion_model import load_shipped
+
+EIGHT = tuple(np.deg2rad([-135.0, -90.0, -45.0, 0.0, 45.0, 90.0, 135.0, 180.0]).tolist())
+
+
+def _scene(activity, **kw):
+    from keypose_flow.scenes.synth import SynthConfig, synthesize
+    return synthesize(SynthConfig(activity=activity, **kw))
+
+
+@pytest.mark.parametrize("weights", ["template", "uniform"])
+def test_walking_key_postures_found_with_a_following_camera(cmu_dir, weights):
+    sc = _scene("walking", trial="07_03", camera="follow", n_frames=70, seed=0,
+                mocap_dir=str(cmu_dir))
+    bank = build_bank(load_shipped("walking"), standard_body(),
+                      BankConfig(n_samples=2, n_variations=3), 0).with_weights(weights)
+    hyp = detect(sc.frames, bank, DetectorConfig())
+    r = keypose_recall(hyp, sc.groundtruth, sc.config.fps, top_k=5)
+    assert r.n_true >= 2
+    assert r.recall == 1.0, r.as_dict()
+
+
+def test_golf_key_postures_found_face_on(cmu_dir):
+    sc = _scene("golf", trial="64_08", camera="static", seed=0, mocap_dir=str(cmu_dir))
+    bank = build_bank(load_shipped("golf"), standard_body(),
+                      BankConfig(n_samples=2, n_variations=3, view_angles=EIGHT), 0)
+    hyp = detect(sc.frames, bank, DetectorConfig())
+    r = keypose_recall(hyp, sc.groundtruth, sc.config.fps, top_k=5)
+    assert r.n_true == 3
+    assert r.recall == 1.0, r.as_dict()
