@@ -23,6 +23,10 @@ class Params:
     match_key_names: bool = param(False, "a detection must also carry the true key posture's name")
     detected_keys_only: bool = param(True, "count only true key poses whose posture the detector looks for "
                                      "(the hypotheses' key_names)")
+    key_heading: str = param("hip", "true heading a key-pose detection is compared with: the hip line at its "
+                             "frame (docs/ARCHITECTURE.md's heading, what the detector's view angle measures), "
+                             "or the motion model's frame (hip line minus the key posture's own hip turn; "
+                             "needs motion_model)", choices=("hip", "model"))
     heading_from: str = param("markers", "heading compared: the hip line of the estimated and true markers "
                               "(one definition for both), or the poses' `heading` field against the truth's",
                               choices=("markers", "poses"))
@@ -68,8 +72,7 @@ class GroundTruthEvaluation(Stage):
               "track": "linker output: retained key-pose detections (frame, heading)",
               "hypotheses": "detector output: all hypotheses (frame, u, v, view_angle)",
               "registration": "estimated ground homographies: their error at the person is reported",
-              "motion_model": "the motion model: turns the true hip-line heading at a key pose into the "
-                              "heading of the model frame, which is what a detection estimates"}
+              "motion_model": "the motion model (only for key_heading='model')"}
     optional_inputs = frozenset({"track", "hypotheses", "motion_model", "registration"})
     outputs = {"evaluation": "group `metrics` of scalars (mm, cm, degrees, seconds, fractions) and "
                              "group `per_frame` of (T,) arrays"}
@@ -110,12 +113,12 @@ class GroundTruthEvaluation(Stage):
         names15 = [str(n) for n in np.asarray(gt.get("marker_names", MARKER_NAMES)).astype(str)]
         hip = heading_from_markers(gt["markers"], names15)
         kh = hip[kf] if len(kf) else np.zeros(0)
-        if "motion_model" in inputs and len(knames) == len(kf) and len(kf):
+        if params.key_heading == "model" and len(kf):
+            if "motion_model" not in inputs or len(knames) != len(kf):
+                raise ValueError("evaluate/groundtruth: key_heading='model' needs the motion_model input and "
+                                 "the scene's key_names; connect motion_model or use key_heading='hip'")
             off = key_heading_offsets(inputs["motion_model"])
             kh = kh - np.array([off.get(n, 0.0) for n in knames])
-        elif len(kf) and str(gt.get("activity", "")) == "golf":
-            ctx.warn("key_heading_convention", "golf key poses are matched to the hip-line heading; "
-                     "connect `motion_model` to compare with the model-frame heading detections carry")
         tol = dict(fps=fps, frame_tol_25fps=params.frame_tol_25fps, heading_tol=np.radians(params.heading_tol_deg))
         out_det = {}
         if "track" in inputs:
