@@ -63,3 +63,20 @@ def test_templates_stage_round_trips():
     bank = TemplateBank.from_artefact(out["templates"])
     assert bank.key_names == ("address", "top", "finish") and len(bank) == 3 * 6 * 2
     assert out["templates"]["weights"] == "bayesian"
+
+
+def test_activity_detectors_check_the_model_and_run():
+    from keypose_flow_plugins.detector.golf_chamfer import GolfChamfer
+    from keypose_flow_plugins.detector.walking_chamfer import WalkingChamfer
+    rng = np.random.default_rng(0)
+    scene = {"frames": rng.integers(0, 255, (3, 120, 160, 3)).astype(np.uint8)}
+    walk = WalkingChamfer()
+    p = walk.Params(n_scales=1, n_samples=1, n_variations=2)
+    with pytest.raises(ValueError, match="detector/golf_chamfer"):
+        walk.run({"scene": scene, "motion_model": load_shipped("golf").to_artefact()}, p,
+                 Context("w"))
+    out = walk.run({"scene": scene, "motion_model": load_shipped("walking").to_artefact()}, p,
+                   Context("w"))["hypotheses"]
+    assert list(out["key_names"]) == ["left_front"] and out["n_frames"] == 3
+    g = GolfChamfer()
+    assert g.Params().views == "eight" and g.Params().keys == ["address", "top", "finish"]
