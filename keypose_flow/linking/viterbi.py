@@ -216,12 +216,14 @@ def link_viterbi(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: flo
     S = len(s_f)
     delta = np.full(S, -np.inf)
     back = np.full(S, -1)
-    max_gap = (p.max_cycles + 1) * Nc + Dt * np.sqrt(p.max_cycles + 1)
+    max_gap = p.max_cycles * Nc + Dt * np.sqrt(p.max_cycles)
+    # shortest gap a transition can span: one cycle for a single key posture, else the smallest phase step
+    min_gap = Nc - Dt if n_keys == 1 and len(phases) <= 1 else max(Nc * 0.1, 1.0)
     frames_u, starts = np.unique(s_f, return_index=True)
     ends = np.append(starts[1:], S)
     for f, a, b in zip(frames_u, starts, ends):
         lo = np.searchsorted(s_f, f - max_gap, side="left")
-        hi_p = np.searchsorted(s_f, f - max(Nc * 0.1, 1.0), side="right")  # strictly earlier, minimal gap
+        hi_p = np.searchsorted(s_f, f - max(min_gap, 1.0), side="right")  # strictly earlier, minimal gap
         cur = slice(a, b)
         best = s_e[cur].copy()          # a path may start here
         arg = np.full(b - a, -1)

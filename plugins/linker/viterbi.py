@@ -31,6 +31,8 @@ class Params:
     grid_cell: float = param(0.1, "ground grid cell, m")
     key_phases: list = param(factory=list, doc="cycle phase of each key posture (empty: evenly spaced)")
     max_per_frame: int = param(20, "strongest hypotheses per frame considered (0: all)")
+    gap_sigma: float = param(5.0, "Gaussian on the frame gap around c Nc inside the window, frames at "
+                                  "reference_fps (0: flat window)")
 
 
 class ViterbiLinker(Stage):
@@ -51,7 +53,8 @@ class ViterbiLinker(Stage):
                            score_weight=params.score_weight,
                            heading_offsets=list(np.deg2rad(np.asarray(params.heading_offsets_deg, float))),
                            heading_offset_logp=list(params.heading_offset_logp), grid_cell=params.grid_cell,
-                           key_phases=list(params.key_phases), max_per_frame=params.max_per_frame)
+                           key_phases=list(params.key_phases), max_per_frame=params.max_per_frame,
+                           gap_sigma=params.gap_sigma)
         track = link_viterbi(hyp, xy, hd, fps, vp)
         if not track.success:
             ctx.warn("few_detections", f"only {len(track.frame)} detection(s) could be linked; the initialiser "
