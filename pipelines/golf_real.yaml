@@ -46,7 +46,7 @@ stages:
   contact_sheet:
     uses: export/contact_sheet
     inputs: {scene: scene, poses: refine, registration: registration, track: link}
-    params: {out_dir: out/golf_real}
+    params: {out_dir: out/golf_real, n_frames: 10, cols: 5, thumb_width: 120}
   trajectory:
     uses: export/trajectory
     inputs: {poses: refine, scene: scene, track: link}

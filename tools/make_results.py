@@ -182,9 +182,9 @@ def _pictures(res, tag: str) -> dict[str, str]:
     ov = overlay_frames(np.asarray(scene["frames"])[idx], np.asarray(poses["markers"])[idx], scene["K"], R, t,
                         names, valid=valid[idx], gt_markers=np.asarray(gt["markers"])[idx], label=False)
     uv = project_points(scene["K"], R, t, np.asarray(gt["markers"])[idx])[0]
-    crops = person_crops(ov, uv, size=(160, 120))
+    crops = person_crops(ov, uv, size=(136, 102))
     p = FIG / f"results_{tag}_contact.png"
-    p.write_bytes(encode_png(contact_sheet(crops, range(len(idx)), cols=8, thumb_width=120,
+    p.write_bytes(encode_png(contact_sheet(crops, range(len(idx)), cols=8, thumb_width=102,
                                            labels=[f"t={i}" for i in idx])))
     out["contact"] = p.name
     sv = sideview_frames(np.asarray(poses["markers"]), names, np.asarray(poses["root_pos"])[:, :2], valid=valid,
@@ -214,7 +214,7 @@ def section_accuracy(cache: Path, quick: bool) -> dict:
                        "wall_s": res.wall_s, "stage_seconds": res.seconds()}
                 if res.ok:
                     row["metrics"] = res.artefact("evaluate")["metrics"]
-                    if seed == seeds[0]:
+                    if seed == seeds[0] and label == scenes[0][0]:  # pictures of one scene per activity
                         tag = f"{activity}_{label.replace(' ', '_')}"
                         try:
                             row["figures"] = _pictures(res, tag)
