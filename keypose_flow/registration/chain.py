@@ -72,6 +72,8 @@ class ChainParams:
         A keyframe point that was a RANSAC outlier more often than this is dropped (off the plane).
     lk_window : int
         Lucas-Kanade window, pixels.
+    seed : int
+        Seed of OpenCV's RANSAC generator (set at the start of every registration).
     mask_tracks : bool
         Also drop tracked points that land in a person box of the current frame (by default boxes
         only keep person features out of keyframes: a wrong detection box then costs a few keyframe
@@ -100,6 +102,7 @@ class ChainParams:
     lk_window: int = 15
     model: str = "pose"
     mask_tracks: bool = False
+    seed: int = 0
     lk_levels: int = 1
     fb_px: float = 0.5
 
@@ -233,9 +236,10 @@ def _track(src_grey: np.ndarray, dst_grey: np.ndarray, pts: np.ndarray, M: np.nd
 
 
 def _refine_pose(H0: np.ndarray, xy: np.ndarray, uv: np.ndarray, mask: np.ndarray, K: np.ndarray,
-                 thr: float, iterations: int = 2) -> tuple[np.ndarray, np.ndarray]:
+                 thr: float, schedule: tuple = (1.0, 1.0)) -> tuple[np.ndarray, np.ndarray]:
     """Refit a ground homography as a calibrated camera pose, ``H = K [r1 r2 t]`` (6 degrees of freedom
-    instead of 8), by Levenberg-Marquardt on the inliers, re-selecting inliers once.
+    instead of 8), by Levenberg-Marquardt on the inliers, re-selecting inliers after each fit with the
+    thresholds ``schedule * thr``.
 
     Returns the refined homography (3, 3) and the inlier mask (N,).
     """
@@ -245,13 +249,13 @@ def _refine_pose(H0: np.ndarray, xy: np.ndarray, uv: np.ndarray, mask: np.ndarra
     obj = np.concatenate([xy, np.zeros((len(xy), 1))], 1).astype(np.float64)
     img = uv.astype(np.float64)
     H = H0
-    for _ in range(iterations):
+    for f in schedule:
         if mask.sum() < 6:
             break
         rv, tv = cv2.solvePnPRefineLM(obj[mask], img[mask], K, None, rv, tv)
         Rm, _ = cv2.Rodrigues(rv)
         H = normalize_homography(K @ np.stack([Rm[:, 0], Rm[:, 1], tv.ravel()], 1))
-        mask = np.linalg.norm(apply_homography(H, xy) - uv, axis=1) < thr
+        mask = np.linalg.norm(apply_homography(H, xy) - uv, axis=1) < f * thr
     return H, mask
 
 
@@ -299,6 +303,7 @@ def register_sequence(frames, K: np.ndarray, H_ground_ref: np.ndarray, ref_frame
     if p.matching not in ("guided", "descriptor"):
         raise ValueError(f"register_sequence: matching must be 'guided' or 'descriptor', got {p.matching!r}")
     K = np.asarray(K, float)
+    cv2.setRNGSeed(int(p.seed))  # RANSAC: same inputs, same result
     ext = FeatureExtractor(p.detector, p.n_features, p.ratio)
     shape = np.asarray(frames[0]).shape[:2]
     no_boxes = np.zeros((0, 4))
@@ -383,9 +388,19 @@ def register_sequence(frames, K: np.ndarray, H_ground_ref: np.ndarray, ref_frame
         if p.max_prediction_px > 0:
             ok &= np.linalg.norm(pred - uv, axis=1) < p.max_prediction_px
         C, m = _homography(pred[ok], uv[ok], p.ransac_px)
-        if C is not None and p.model == "pose" and m.sum() >= 6:
-            H, m = _refine_pose(C @ H_pred, xy[ok], uv[ok], m, K, p.ransac_px)
-            C = H @ np.linalg.inv(H_pred)
+        if p.model == "pose":
+            cands = []
+            if C is not None and m.sum() >= 6:
+                cands.append(_refine_pose(C @ H_pred, xy[ok], uv[ok], m, K, p.ransac_px))
+            # a second hypothesis: the inliers of the prediction, refined with a shrinking threshold;
+            # the one with the larger consensus at the final threshold wins
+            m0 = np.linalg.norm(pred[ok] - uv[ok], axis=1) < 3 * p.ransac_px
+            if m0.sum() >= 6:
+                cands.append(_refine_pose(H_pred, xy[ok], uv[ok], m0, K, p.ransac_px,
+                                          schedule=(3.0, 2.0, 1.5, 1.0)))
+            if cands:
+                H, m = max(cands, key=lambda c: int(c[1].sum()))
+                C = H @ np.linalg.inv(H_pred)
         return C, m, sid[ok], pid[ok]
 
     def run_pass(order: range, step: int) -> None:

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
 from keypose_flow.engine.stage import Context, Stage, param
@@ -58,8 +57,7 @@ class HomographyChain(Stage):
                          n_keyframes=params.n_keyframes, keyframe_overlap=params.keyframe_overlap,
                          horizon_margin_px=params.horizon_margin_px, person_margin=params.person_margin,
                          max_prediction_px=params.max_prediction_px, matching=params.matching,
-                         fb_px=params.fb_px, max_strikes=params.max_strikes)
-        cv2.setRNGSeed(int(params.seed))
+                         fb_px=params.fb_px, max_strikes=params.max_strikes, seed=params.seed)
         res = register_sequence(frames, scene["K"], scene["H_ground_ref"], int(scene.get("ref_frame", 0)),
                                 boxes=boxes, params=cp)
         if not res.success:
