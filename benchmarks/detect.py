@@ -170,7 +170,10 @@ SCENES = {
     "golf": [dict(trial=t, camera=c, azimuth=az, seed=i) for i, (t, c, az) in enumerate(
         [("64_08", "static", 0.0), ("64_09", "handheld", 0.0), ("64_10", "static", np.pi / 2),
          ("64_08", "handheld", -np.pi / 2), ("64_09", "static", np.pi / 4),
-         ("64_10", "handheld", 0.0)])],
+         ("64_10", "handheld", 0.0), ("64_08", "static", -np.pi / 4),
+         ("64_09", "handheld", np.pi / 2), ("64_10", "static", -3 * np.pi / 4),
+         ("64_08", "handheld", 3 * np.pi / 4), ("64_09", "static", 0.0),
+         ("64_10", "handheld", -np.pi / 2)])],
 }
 
 
@@ -205,13 +208,13 @@ def recall_report(args) -> dict:
         bank = activity_bank(activity, args.samples, args.bins)
         print(f"\n== {activity}: {len(bank)} templates (built in {since(t0)[0]:.1f} s CPU) ==")
         print(f"  {'scene':28s} {'weights':8s} {'true':>4s} {'top5':>5s} {'top1':>5s} "
-              f"{'FP/true':>8s} {'fps':>6s}")
+              f"{'FP/true':>8s} {'fps':>6s} {'FP/true@1':>9s}")
         for weights in args.weights:
             b = bank.with_weights("uniform" if weights == "uniform" else "template")
             dcfg = DetectorConfig(scene_background=weights == "scene",
                                   per_location=args.per_location)
             tot = {"n_true": 0, "found5": 0, "found1": 0, "false": 0, "frames": 0, "cpu": 0.0}
-            for spec in SCENES[activity][:args.scenes]:
+            for spec in SCENES[activity][args.first:args.first + args.scenes]:
                 frames, gt, fps = synth_scene(activity, spec, 100 if activity == "walking" else 0)
                 t0 = clock()
                 hyp = detect(frames, b, dcfg)
@@ -221,7 +224,7 @@ def recall_report(args) -> dict:
                 name = f"{spec['trial']} {spec['camera']}" + (
                     f" az{np.rad2deg(spec['azimuth']):.0f}" if "azimuth" in spec else "")
                 print(f"  {name:28s} {weights:8s} {r5.n_true:4d} {r5.n_found:5d} {r1.n_found:5d} "
-                      f"{r5.fp_per_true:8.1f} {len(frames) / c:6.1f}")
+                      f"{r5.fp_per_true:8.1f} {len(frames) / c:6.1f} {r1.fp_per_true:9.1f}")
                 tot["n_true"] += r5.n_true
                 tot["found5"] += r5.n_found
                 tot["found1"] += r1.n_found
@@ -279,6 +282,14 @@ def real_report(args) -> dict:
     return {"best": best, "events": ev, "hyp": hyp, "frames": frames, "bank": bank}
 
 
+def save_small_png(path: Path, img: np.ndarray, scale: float = 0.7, colours: int = 128) -> None:
+    """Write a BGR picture as a small palette PNG (docs/figures stay a few hundred KB)."""
+    from PIL import Image
+    rgb = cv2.cvtColor(cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA),
+                       cv2.COLOR_BGR2RGB)
+    Image.fromarray(rgb).quantize(colours).save(str(path), optimize=True)
+
+
 def figures(args) -> None:
     """docs/figures/detect_*.png: hypotheses over frames of a synthetic scene and the real clip."""
     from keypose_flow.detect.drawing import hypotheses_sheet
@@ -295,8 +306,7 @@ def figures(args) -> None:
                      {f for f in kf if f < len(frames)})[:18]
         img = hypotheses_sheet(frames, hyp, bank, ids, top=3, columns=6, tile_width=220,
                                truth=kf)
-        cv2.imwrite(str(out / f"detect_{activity}_hypotheses.png"), img,
-                    [cv2.IMWRITE_PNG_COMPRESSION, 9])
+        save_small_png(out / f"detect_{activity}_hypotheses.png", img)
         print("wrote", out / f"detect_{activity}_hypotheses.png")
     r = real_report(args)
     if r:
@@ -306,8 +316,7 @@ def figures(args) -> None:
         img = hypotheses_sheet(r["frames"], hyp, r["bank"], ids, top=3, columns=5,
                                tile_width=180, resize=GOLF_CLIP_RESIZE,
                                truth={70: "address end", 118: "top", 194: "finish start"})
-        cv2.imwrite(str(out / "detect_golf_clip_hypotheses.png"), img,
-                    [cv2.IMWRITE_PNG_COMPRESSION, 9])
+        save_small_png(out / "detect_golf_clip_hypotheses.png", img)
         print("wrote", out / "detect_golf_clip_hypotheses.png")
 
 
@@ -318,9 +327,10 @@ def main(argv=None) -> int:
     ap.add_argument("--figures", action="store_true")
     ap.add_argument("--frames", type=int, default=24, help="frames per speed measurement")
     ap.add_argument("--samples", type=int, default=3, help="training samples per key posture")
-    ap.add_argument("--scenes", type=int, default=6, help="synthetic scenes per activity")
+    ap.add_argument("--scenes", type=int, default=12, help="synthetic scenes per activity")
+    ap.add_argument("--first", type=int, default=0, help="first synthetic scene")
     ap.add_argument("--activities", nargs="+", default=["walking", "golf"])
-    ap.add_argument("--per-location", type=int, default=0, dest="per_location")
+    ap.add_argument("--per-location", type=int, default=2, dest="per_location")
     ap.add_argument("--bins", type=int, default=8)
     ap.add_argument("--weights", nargs="+", default=["bayesian", "uniform"],
                     choices=["bayesian", "uniform", "scene"])

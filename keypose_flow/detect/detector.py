@@ -91,7 +91,7 @@ class DetectorConfig:
     per_frame: int = 30
     temporal_window: int = 3
     top_k: int = 5
-    per_location: int = 0
+    per_location: int = 2
     max_distance: float = 8.0
     resize: float = 1.0
     scale_exponent: float = 0.5

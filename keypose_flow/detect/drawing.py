@@ -70,10 +70,12 @@ def hypotheses_sheet(frames: np.ndarray, hyp: dict, bank: TemplateBank, frame_id
                               f" d={hyp['distance'][i]:.1f}" for i in sel]
         if truth and f in truth:
             lines[0] += f" [{truth[f]}]"
+        band = np.zeros((13 * (top + 1) + 3, img.shape[1], 3), np.uint8)
         for k, txt in enumerate(lines):
             col = (255, 255, 255) if k == 0 else _COLOURS[(k - 1) % len(_COLOURS)]
-            cv2.putText(img, txt, (3, 12 + 12 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (0, 0, 0), 3)
-            cv2.putText(img, txt, (3, 12 + 12 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.38, col, 1)
+            cv2.putText(band, txt, (3, 12 + 13 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.38, col, 1,
+                        cv2.LINE_AA)
+        img = np.vstack([band, img])
         tiles.append(img)
     if not tiles:
         raise ValueError("hypotheses_sheet: no frames given")
