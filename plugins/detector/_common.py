@@ -28,6 +28,7 @@ class DetectorParams:
     nms_radius: float = param(0.3, "spatial suppression radius, fraction of the template height")
     temporal_window: int = param(3, "temporal suppression half-width, frames")
     top_k: int = param(5, "hypotheses kept per frame")
+    per_location: int = param(2, "at most this many of a frame's top_k around one place (0: no cap)")
     max_distance: float = param(8.0, "hypotheses at or above this chamfer distance are dropped, px")
     scale_exponent: float = param(0.5, "rank by d·(h_min/h)^γ: γ, the scale normalisation (0: raw d)")
     scene_background: bool = param(False, "re-weight contour points against this video's own "
@@ -40,6 +41,7 @@ def detector_config(p) -> DetectorConfig:
                           min_edge_length=p.min_edge_length, stride=p.stride, per_template=p.per_template,
                           max_candidates=p.max_candidates, nms_radius=p.nms_radius,
                           temporal_window=p.temporal_window, top_k=p.top_k,
+                          per_location=p.per_location,
                           max_distance=p.max_distance, resize=p.resize,
                           scale_exponent=p.scale_exponent, scene_background=p.scene_background)
 
