@@ -49,6 +49,7 @@ def detector_config(p) -> DetectorConfig:
 def run_detector(scene: dict, bank: TemplateBank, p, ctx: Context) -> dict:
     """Select keys and weights, detect, and warn when nothing was found."""
     original = np.arange(len(bank))
+    key_offsets = key_heading_offsets(bank)
     if p.keys:
         unknown = [k for k in p.keys if k not in bank.key_names]
         if unknown:
@@ -65,4 +66,23 @@ def run_detector(scene: dict, bank: TemplateBank, p, ctx: Context) -> dict:
                  "be 60–120 px tall) and the Canny thresholds", n_frames=len(frames))
     hyp["template"] = original[hyp["template"]]  # indices into the templates artefact
     hyp["weights"] = bank.weights
+    hyp["key_heading_offset"] = key_offsets
     return hyp
+
+
+def key_heading_offsets(bank: TemplateBank) -> np.ndarray:
+    """Hip-line heading of each key posture in its motion model's frame, (K,) radians.
+
+    A detection's view angle is measured from the posture's hip line (what the silhouette shows and what
+    ground truth records); the motion model is placed by its *frame* heading. They differ by the model's
+    own hip turn at the key posture (walking left_front about −6°, golf top about −46°, finish +95°):
+    ``frame heading = hip-line heading − key_heading_offset[key]``. Circular mean over the bank's
+    templates of each key; NaN for a key without templates.
+    """
+    K = len(bank.key_names)
+    key = np.asarray(bank.key)
+    ph = np.asarray(bank.posture_heading, float)
+    c = np.bincount(key, weights=np.cos(ph), minlength=K)
+    s = np.bincount(key, weights=np.sin(ph), minlength=K)
+    n = np.bincount(key, minlength=K)
+    return np.where(n > 0, np.arctan2(s, c), np.nan)

@@ -70,3 +70,27 @@ def test_unknown_key_names_the_fix(toy_scene):
     with pytest.raises(ValueError, match="the bank has"):
         st.run({"scene": toy_scene, "templates": toy_bank().to_artefact()},
                st.Params(keys=["nope"]), Context("det"))
+
+
+def test_key_heading_offsets_are_the_circular_mean_posture_heading():
+    """frame heading = hip-line heading − offset[key]; offsets average the bank's posture headings."""
+    import dataclasses
+    from keypose_flow_plugins.detector._common import key_heading_offsets
+    bank = toy_bank()
+    K = len(bank.key_names)
+    ph = np.full(len(bank), np.nan)
+    for k in range(K):
+        idx = np.flatnonzero(np.asarray(bank.key) == k)
+        # headings straddling ±π must average to π, not 0
+        if k == 0:
+            vals = np.where(np.arange(len(idx)) % 2 == 0, np.pi - 0.1, -np.pi + 0.1)
+            if len(idx) % 2:
+                vals[-1] = np.pi
+            ph[idx] = vals
+        else:
+            ph[idx] = 0.3
+    off = key_heading_offsets(dataclasses.replace(bank, posture_heading=ph))
+    assert off.shape == (K,)
+    assert abs(abs(off[0]) - np.pi) < 1e-9
+    if K > 1:
+        np.testing.assert_allclose(off[1:], 0.3)
