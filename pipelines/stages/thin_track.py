@@ -35,8 +35,10 @@ class ThinTrack(Stage):
         keep = np.zeros(K, bool)
         keep[params.offset::params.every] = True
         out = {k: v for k, v in tr.items()}
-        for k in ("frame", "ground_xy", "heading", "alpha", "key", "hypothesis"):
-            out[k] = np.asarray(tr[k])[keep]
+        for k, v in tr.items():  # every per-detection array (frame, heading, frame_heading, alpha, ...)
+            if k != "rejected" and not k.startswith("traj_") and isinstance(v, np.ndarray) and v.ndim \
+                    and len(v) == K:
+                out[k] = v[keep]
         rejected = np.asarray(tr.get("rejected", np.zeros(0, bool)), bool).copy()
         hyp = np.asarray(tr["hypothesis"], int)[~keep]
         hyp = hyp[(hyp >= 0) & (hyp < len(rejected))]
