@@ -369,8 +369,9 @@ def _num(v: str):
             return v
 
 
-def section_experiments(cache: Path, quick: bool, names: list[str] | None = None) -> dict:
-    """Every experiment through ``keypose-flow sweep`` in a subprocess; rows read from its CSV."""
+def section_experiments(cache: Path, quick: bool, names: list[str] | None = None, on_done=None) -> dict:
+    """Every experiment through ``keypose-flow sweep`` in a subprocess; rows read from its CSV.
+    ``on_done(partial)`` is called after each experiment (the tool stores the numbers so far)."""
     import csv
 
     import yaml
@@ -404,6 +405,8 @@ def section_experiments(cache: Path, quick: bool, names: list[str] | None = None
         out[p.stem] = {"table": table, "rows": rows, "metrics": list(exp.metrics_keys), "seconds": seconds,
                        "rc": proc.returncode, "stderr": proc.stderr[-1500:] if proc.returncode else ""}
         log.info("experiment %s: %d variants in %.0f s (rc %d)", p.stem, len(rows), seconds, proc.returncode)
+        if on_done is not None:
+            on_done(out)
     return out
 
 
@@ -603,10 +606,17 @@ def main(argv=None) -> int:
         for s in a.only:
             t0 = time.perf_counter()
             if s == "experiments":
-                data = section_experiments(cache, a.quick, a.experiments)
-                old = load_section(cache, s) or {}
-                data = {**old, **data} if a.experiments else data
-                data.pop("quick", None)
+                old = load_section(cache, s) or {} if a.experiments else {}
+
+                def merged(partial, old=old):
+                    d = {**old, **partial}
+                    d.pop("quick", None)
+                    d["_provenance"] = _provenance()
+                    return d
+
+                data = section_experiments(cache, a.quick, a.experiments,
+                                           on_done=lambda part: save_section(cache, "experiments", merged(part)))
+                data = merged(data)
             else:
                 data = {"accuracy": section_accuracy, "oracle": section_oracle, "timing": section_timing,
                         "real": section_real}[s](cache, a.quick)
