@@ -403,7 +403,8 @@ def section_experiments(cache: Path, quick: bool, names: list[str] | None = None
                     rows = [{k: _num(v) if v != "" else None for k, v in r.items()} for r in csv.DictReader(f)]
         table = [ln for ln in proc.stdout.splitlines() if ln.startswith("|")]
         out[p.stem] = {"table": table, "rows": rows, "metrics": list(exp.metrics_keys), "seconds": seconds,
-                       "rc": proc.returncode, "stderr": proc.stderr[-1500:] if proc.returncode else ""}
+                       "rc": proc.returncode, "stderr": proc.stderr[-1500:] if proc.returncode else "",
+                       "measured": _provenance()}
         log.info("experiment %s: %d variants in %.0f s (rc %d)", p.stem, len(rows), seconds, proc.returncode)
         if on_done is not None:
             on_done(out)
@@ -435,7 +436,7 @@ def _experiments_md(data: dict) -> list[str]:
         if name.startswith("_"):
             continue
         L += [f"### {name}", "", f"`keypose-flow sweep pipelines/experiments/{name}.yaml` "
-              f"({e['seconds']:.0f} s)", ""]
+              f"({e['seconds']:.0f} s)", ""] + _provenance_md(e.get("measured"))
         L += e["table"] or ["*(no table: the sweep failed)*", "", "```", e.get("stderr", "")[-800:], "```"]
         means = _variant_means(e)
         if means and any(r.get("scene.seed") is not None for r in e["rows"]) and len(e["rows"]) > len(means):
@@ -606,7 +607,7 @@ def main(argv=None) -> int:
         for s in a.only:
             t0 = time.perf_counter()
             if s == "experiments":
-                old = load_section(cache, s) or {} if a.experiments else {}
+                old = (load_section(cache, s) or {}) if a.experiments else {}
 
                 def merged(partial, old=old):
                     d = {**old, **partial}
