@@ -4,6 +4,11 @@
            - (1 / N) * sum_t G_t(pose_t(x))                   (Eq. 9-10: pixel log-likelihood gain)
            + λ * sum_t φ_t(x)^2                               (Eq. 16: facing vs moving, walking)
            + w_s * 0.5 * n * sum_j ((g_j - g_j^0) / s_j)^2     (root states near the detections)
+           + F(joints(x))                                     (feet on the ground, optional)
+
+``F`` is a foot term of :mod:`keypose_flow.feet` (``FootContactTerm`` for walking: planted points at
+their clearance above z = 0 and not sliding, labels from the initialisation; ``PlantedFeetTerm`` for
+golf: both feet planted throughout), a Gaussian negative log-likelihood in nats like the other terms.
 
 ``G_t`` is the log-likelihood of frame t's pixels given the rendered body minus that of the
 all-background explanation (a constant), see :mod:`.likelihood`. ``N`` is the mean number of body
@@ -67,11 +72,15 @@ class Objective:
         ``w_s`` of the root-state term (0: off).
     state_sigma : dict, optional
         Keyword arguments of the parametrisation's ``state_sigma`` (``position``, ``heading``).
+    feet : callable, optional
+        ``feet(joints (n, B, 3)) -> float``, the foot-contact term (``None``: off); a term with a true
+        ``uses_phase`` attribute is called ``feet(joints, phase (n,))`` (labels that follow the phase).
     """
 
     def __init__(self, model, body, parametrisation, cameras, likelihood: PixelLikelihood,
                  alpha_prior: np.ndarray | None = None, lam: float = 0.0, prior_weight: float = 1.0,
-                 n_arc: int = 5, state_weight: float = 1.0, state_sigma: dict | None = None):
+                 n_arc: int = 5, state_weight: float = 1.0, state_sigma: dict | None = None,
+                 feet=None):
         n = parametrisation.n
         if len(cameras) != n or likelihood.n_frames != n:
             raise ValueError(f"Objective: the window has {n} frames but {len(cameras)} cameras and "
@@ -85,6 +94,7 @@ class Objective:
         self.prior_weight = float(prior_weight)
         self.n_arc = int(n_arc)
         self.state_weight = float(state_weight)
+        self.feet = feet
         self.x_init = np.array(parametrisation.x0, float)
         self._inv_sigma = 1.0 / parametrisation.state_sigma(**(state_sigma or {}))
         self.eigenvalues = np.maximum(np.asarray(model.eigenvalues, float), 1e-12)
@@ -137,7 +147,8 @@ class Objective:
         return {"prior": prior, "heading": heading, "state": state}
 
     def terms(self, x: np.ndarray) -> dict[str, float]:
-        """The terms of L at ``x``: ``prior``, ``likelihood`` (−Σ G_t / N), ``heading`` (λΣφ²), ``state``."""
+        """The terms of L at ``x``: ``prior``, ``likelihood`` (−Σ G_t / N), ``heading`` (λΣφ²), ``state``,
+        ``feet`` (0 without a foot term)."""
         x = np.asarray(x, float)
         mo = self.param.decode(x)
         joints = model_joints(self.model, mo.phase, mo.alpha, mo.root_xy, mo.heading)
@@ -151,9 +162,15 @@ class Objective:
                 gain += L.gain(t, lab, off)
         out = self.prior_terms(x, mo)
         out["likelihood"] = -gain / self.body_pixels
+        if self.feet is None:
+            out["feet"] = 0.0
+        elif getattr(self.feet, "uses_phase", False):
+            out["feet"] = float(self.feet(joints, mo.phase))
+        else:
+            out["feet"] = float(self.feet(joints))
         return out
 
     def __call__(self, x: np.ndarray) -> float:
         self.n_evals += 1
         t = self.terms(x)
-        return t["prior"] + t["likelihood"] + t["heading"] + t["state"]
+        return t["prior"] + t["likelihood"] + t["heading"] + t["state"] + t.get("feet", 0.0)

@@ -1,12 +1,29 @@
 """Refine a whole track window by window (step 9 of DESIGN.md).
 
 Walking: one window per pair of consecutive retained detections, frames ``t_a..t_b`` inclusive,
-refined in time order; window k+1 starts from the refined end state of window k, and a frame shared
-by two windows keeps the later window's value. Golf: one window per swing (consecutive detections
+refined in time order; window k+1 starts from the refined end state of window k. Independently
+refined windows jumped 17-24 cm in the one frame across each join (docs/world.md); ``continuity``
+makes the root path continuous across the shared frame:
+
+* ``"average"`` (default): after all windows are refined, the two estimates of each shared state —
+  window k's ``g_end`` and window k+1's ``g_start``, ``(X, Y, θ)`` — are replaced by their mean in both
+  windows, which are decoded again (their paths bend to meet; nothing is re-optimised);
+* ``"fixed"``: window k+1's ``g_start`` is held at window k's refined ``g_end`` during its refinement
+  (an error at the end of window k then propagates; worse MPJPE in our measurements);
+* ``"none"``: the windows' own estimates.
+
+A frame shared by two windows keeps the later window's value.
+
+With ``foot_contact`` (default) each window's objective gets a foot term (:mod:`keypose_flow.feet`):
+walking — the stance labels detected on the initial motion of the whole track; planted points stay at
+their clearance above z = 0 and do not slide, and a point planted at the shared frame pays for its
+displacement from the previous window's refined pose there; golf — both feet planted throughout
+(height at the clearance, no drift from their mean position over the swing). Golf: one window per swing (consecutive detections
 with increasing key phase), from its first to its last detection.
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 from dataclasses import dataclass, field
 
@@ -14,11 +31,12 @@ import numpy as np
 
 from .initialize import InitialMotion
 from .likelihood import PixelLikelihood
-from .objective import Objective
+from .objective import Objective, model_joints
 from .optimize import RefineResult, refine
 from .parametrisation import GolfParametrisation, WalkingParametrisation
 
-__all__ = ["RefineSettings", "TrackRefinement", "track_windows", "refine_track", "build_objective"]
+__all__ = ["RefineSettings", "TrackRefinement", "track_windows", "refine_track", "build_objective",
+           "FixedParameters", "foot_terms"]
 
 log = logging.getLogger(__name__)
 
@@ -37,6 +55,12 @@ class RefineSettings:
     seed: int = 0
     scale: dict = field(default_factory=dict)     # per-group steps for Parametrisation.scale
     options: dict = field(default_factory=dict)   # method options (refine(**options))
+    foot_contact: bool = True       # foot term in the objective (keypose_flow.feet)
+    foot_sigma_height: float = 0.06  # planted height about the clearance, metres
+    foot_sigma_speed: float = 1.5   # walking: sliding speed of a planted point, m/s
+    foot_sigma_drift: float = 0.05  # golf: drift of a foot point from its mean position, metres
+    foot_labels: str = "phase"      # walking stance labels: "phase" (follow μ) | "init" (fixed frames)
+    continuity: str = "average"     # walking joins: "average" | "fixed" | "none" (see refine_track)
 
 
 @dataclass
@@ -51,6 +75,108 @@ class TrackRefinement:
     n_evals: int
     results: list[RefineResult]
     windows: list[tuple[int, int]]
+    #: per window: the objective's terms at the start point and at the result (dicts)
+    terms_start: list[dict] = field(default_factory=list)
+    terms_end: list[dict] = field(default_factory=list)
+
+
+class FixedParameters:
+    """The objective over a subset of the parameters, the others held at fixed values.
+
+    Parameters
+    ----------
+    fun : callable
+        ``fun(x (d,)) -> float``.
+    x_full : ndarray of shape (d,)
+        Values of the fixed parameters (the free ones are overwritten).
+    free : ndarray of shape (d,) bool
+    """
+
+    def __init__(self, fun, x_full: np.ndarray, free: np.ndarray):
+        self.fun = fun
+        self.x_full = np.array(x_full, float)
+        self.free = np.asarray(free, bool)
+
+    def expand(self, z: np.ndarray) -> np.ndarray:
+        """Full parameters (d,) from the free ones (n_free,)."""
+        x = self.x_full.copy()
+        x[self.free] = z
+        return x
+
+    def __call__(self, z: np.ndarray) -> float:
+        return self.fun(self.expand(z))
+
+
+class PhaseFootTerm:
+    """Walking foot term whose stance labels follow the candidate's phase.
+
+    The labels of frame t are those of the motion model at the candidate's phase μ(t) (a table over
+    phase bins, learnt from the initial motion), so a refinement that shifts the phase moves the
+    stances with it instead of being pinned to the initialisation's phase error.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    table : ndarray of shape (n_bins, 2, 2) bool
+        Planted (foot, point) per phase bin.
+    fps : float
+    sigma_height, sigma_speed : float
+        Metres, m/s (:meth:`keypose_flow.feet.FootContactTerm.from_sigmas`).
+    previous : (joints (B, 3), phase float), optional
+        The previous window's refined pose at the shared frame and its phase.
+    """
+
+    uses_phase = True
+
+    def __init__(self, skeleton, table: np.ndarray, fps: float, sigma_height: float, sigma_speed: float,
+                 previous: tuple | None = None):
+        self.skeleton = skeleton
+        self.table = np.asarray(table, bool)
+        self.fps = float(fps)
+        self.sigma_height, self.sigma_speed = float(sigma_height), float(sigma_speed)
+        self.previous = None if previous is None else (np.asarray(previous[0], float),
+                                                       self.labels(np.array([previous[1]]))[0])
+
+    def labels(self, phase: np.ndarray) -> np.ndarray:
+        """(n, 2, 2) planted labels at phases (n,)."""
+        nb = len(self.table)
+        return self.table[np.clip((np.mod(phase, 1.0) * nb).astype(int), 0, nb - 1)]
+
+    def __call__(self, joints: np.ndarray, phase: np.ndarray) -> float:
+        from ..feet import FootContactTerm
+        return FootContactTerm.from_sigmas(self.skeleton, self.labels(phase), self.fps,
+                                           sigma_height=self.sigma_height, sigma_speed=self.sigma_speed,
+                                           previous=self.previous)(joints)
+
+
+def phase_stance_table(contacts, phase: np.ndarray, valid: np.ndarray, n_bins: int = 50) -> np.ndarray:
+    """Majority stance labels (n_bins, 2, 2) per phase bin from labelled frames."""
+    pts = np.asarray(contacts.points, float)[valid]
+    b = np.clip((np.mod(np.asarray(phase)[valid], 1.0) * n_bins).astype(int), 0, n_bins - 1)
+    cnt = np.bincount(b, minlength=n_bins).astype(float)
+    s = np.stack([np.bincount(b, weights=pts[:, i, j], minlength=n_bins) for i in range(2)
+                  for j in range(2)], -1).reshape(n_bins, 2, 2)
+    frac = s / np.maximum(cnt, 1)[:, None, None]
+    empty = cnt == 0
+    if empty.any() and (~empty).any():            # fill empty bins from the nearest filled one
+        idx = np.flatnonzero(~empty)
+        near = idx[np.argmin(np.abs(((np.arange(n_bins)[:, None] - idx[None]) + n_bins / 2) % n_bins
+                                    - n_bins / 2), axis=1)]
+        frac = frac[near]
+    return frac > 0.5
+
+
+def foot_terms(model, init: InitialMotion, fps: float, settings: RefineSettings):
+    """Per-track foot labels for the walking term (``Contacts`` of the initial motion), or None.
+
+    Returns ``(contacts, J0)``: the stance labels detected on the initial motion and its joints
+    (T, B, 3), or ``(None, None)`` for golf or when the foot term is off.
+    """
+    if not settings.foot_contact or not model.periodic:
+        return None, None
+    from ..feet import detect_contacts
+    J0 = model_joints(model, init.phase, init.alpha, init.root_xy, init.heading)
+    return detect_contacts(model.skeleton, J0, fps), J0
 
 
 def track_windows(frames: np.ndarray, key_phases_of_dets: np.ndarray, periodic: bool
@@ -75,21 +201,22 @@ def track_windows(frames: np.ndarray, key_phases_of_dets: np.ndarray, periodic: 
 
 
 def build_objective(model, body, phase, alpha, root_xy, heading, cameras, frames, hist, space,
-                    backgrounds, background_hist, settings: RefineSettings, periodic: bool
-                    ) -> Objective:
-    """Objective of one window from its frames' initial motion (arrays of length n)."""
+                    backgrounds, background_hist, settings: RefineSettings, periodic: bool,
+                    feet=None) -> Objective:
+    """Objective of one window from its frames' initial motion (arrays of length n); ``feet`` the
+    window's foot term (callable on joints (n, B, 3)) or None."""
     P = WalkingParametrisation if periodic else GolfParametrisation
     par = P(phase, alpha, root_xy, heading)
     lik = PixelLikelihood(frames, hist, space, backgrounds=backgrounds, background_hist=background_hist,
                           sigma=settings.sigma, outlier=settings.outlier, stride=settings.stride)
     sw = settings.state_weight if settings.state_weight >= 0 else (0.0 if periodic else 1.0)
     return Objective(model, body, par, cameras, lik, lam=settings.lam if periodic else 0.0,
-                     prior_weight=settings.prior_weight, state_weight=sw)
+                     prior_weight=settings.prior_weight, state_weight=sw, feet=feet)
 
 
 def refine_track(model, body, init: InitialMotion, windows: list[tuple[int, int]], cameras, frames,
                  hist, space, backgrounds, background_hist, settings: RefineSettings,
-                 progress=None) -> TrackRefinement:
+                 progress=None, fps: float | None = None) -> TrackRefinement:
     """Refine every window of a track.
 
     Parameters
@@ -108,40 +235,99 @@ def refine_track(model, body, init: InitialMotion, windows: list[tuple[int, int]
     settings : RefineSettings
     progress : callable, optional
         Wraps the window iterable (e.g. ``ctx.progress``).
+    fps : float, optional
+        Frames per second of the video; needed when ``settings.foot_contact``.
 
     Returns
     -------
     TrackRefinement
     """
     periodic = bool(model.periodic)
+    if settings.continuity not in ("average", "fixed", "none"):
+        raise ValueError(f"refine_track: continuity must be 'average', 'fixed' or 'none', got "
+                         f"{settings.continuity!r}")
+    if settings.foot_contact and not (fps and fps > 0):
+        raise ValueError("refine_track: the foot term needs the video's fps (pass fps=scene['fps'] or "
+                         "settings.foot_contact=False)")
+    from ..feet import FootContactTerm, PlantedFeetTerm
+    contacts, _ = foot_terms(model, init, fps, settings)
+    if settings.foot_labels not in ("phase", "init"):
+        raise ValueError(f"refine_track: foot_labels must be 'phase' or 'init', got {settings.foot_labels!r}")
+    table = (phase_stance_table(contacts, init.phase, init.valid if init.valid.any() else
+                                np.ones(len(init.phase), bool))
+             if contacts is not None and settings.foot_labels == "phase" else None)
     phase, alpha = init.phase.copy(), init.alpha.copy()
     root_xy, heading = init.root_xy.copy(), init.heading.copy()
-    traces, results, n_evals = [], [], 0
+    traces, results, n_evals, t_start, t_end, objs, joins = [], [], 0, [], [], [], []
     rng = np.random.default_rng(settings.seed)
     it = windows if progress is None else progress(windows, total=len(windows), desc="refine")
-    prev_end, prev_tb = None, None
+    prev_end, prev_tb, prev_joints, prev_phase = None, None, None, None
     for k, (ta, tb) in enumerate(it):
         sl = slice(ta, tb + 1)
+        joined = periodic and prev_end is not None and prev_tb == ta
+        joins.append(joined)
+        feet = None
+        if settings.foot_contact:
+            if periodic and table is not None:
+                feet = PhaseFootTerm(model.skeleton, table, fps, settings.foot_sigma_height,
+                                     settings.foot_sigma_speed,
+                                     previous=(prev_joints, prev_phase) if joined else None)
+            elif periodic:
+                feet = FootContactTerm.from_sigmas(
+                    model.skeleton, contacts.window(ta, tb + 1), fps,
+                    sigma_height=settings.foot_sigma_height, sigma_speed=settings.foot_sigma_speed,
+                    previous=(prev_joints, contacts.points[ta]) if joined else None)
+            else:
+                feet = PlantedFeetTerm.from_sigmas(model.skeleton, fps,
+                                                   sigma_height=settings.foot_sigma_height,
+                                                   sigma_drift=settings.foot_sigma_drift)
         obj = build_objective(model, body, init.phase[sl], init.alpha[sl], init.root_xy[sl],
                               init.heading[sl], cameras[sl], frames[sl], hist, space,
                               None if backgrounds is None else backgrounds[sl], background_hist,
-                              settings, periodic)
+                              settings, periodic, feet=feet)
         x0 = obj.param.x0.copy()
         m = obj.param.m
-        if periodic and prev_end is not None and prev_tb == ta:
+        free = np.ones(len(x0), bool)
+        if joined:
             x0[1 + m:4 + m] = prev_end          # start where the previous window ended
+            if settings.continuity == "fixed":
+                free[1 + m:4 + m] = False       # ... and stay there: a continuous root path
         scale = obj.param.scale(model.eigenvalues, **settings.scale)
         seed = int(rng.integers(2 ** 31))
-        res = refine(obj, x0, method=settings.method, scale=scale, seed=seed, **settings.options)
+        fun = FixedParameters(obj, x0, free)
+        res = refine(fun, x0[free], method=settings.method, scale=scale[free], seed=seed,
+                     **settings.options)
+        res = dataclasses.replace(res, x=fun.expand(res.x))
+        t_start.append(obj.terms(x0))
+        t_end.append(obj.terms(res.x))
         mo = obj.param.decode(res.x)
         phase[sl], alpha[sl], root_xy[sl], heading[sl] = mo.phase, mo.alpha, mo.root_xy, mo.heading
         if periodic:
             prev_end, prev_tb = res.x[4 + m:7 + m].copy(), tb
+            prev_phase = float(mo.phase[-1])
+            prev_joints = model_joints(model, mo.phase[-1:], mo.alpha[-1:], mo.root_xy[-1:],
+                                       mo.heading[-1:])[0]
         traces.append(res.trace)
         results.append(res)
+        objs.append(obj)
         n_evals += res.n_evals
         log.info("window %d (%d..%d): L %.1f -> %.1f in %d evaluations", k, ta, tb, res.trace[0],
                  res.fun, res.n_evals)
+    if periodic and settings.continuity == "average" and any(joins):
+        xs = [r.x.copy() for r in results]
+        for k in range(1, len(xs)):
+            if joins[k]:
+                m = objs[k].param.m
+                mean = 0.5 * (xs[k - 1][4 + m:7 + m] + xs[k][1 + m:4 + m])
+                xs[k - 1][4 + m:7 + m] = mean
+                xs[k][1 + m:4 + m] = mean
+        for k, ((ta, tb), obj) in enumerate(zip(windows, objs)):
+            sl = slice(ta, tb + 1)
+            mo = obj.param.decode(xs[k])
+            phase[sl], alpha[sl], root_xy[sl], heading[sl] = mo.phase, mo.alpha, mo.root_xy, mo.heading
+            t_end[k] = obj.terms(xs[k])
+            results[k] = dataclasses.replace(results[k], x=xs[k], fun=float(sum(t_end[k].values())))
     trace = np.concatenate(traces) if traces else np.zeros(0)
     return TrackRefinement(phase=phase, alpha=alpha, root_xy=root_xy, heading=heading, trace=trace,
-                           n_evals=n_evals, results=results, windows=list(windows))
+                           n_evals=n_evals, results=results, windows=list(windows),
+                           terms_start=t_start, terms_end=t_end)

@@ -7,7 +7,7 @@ import numpy as np
 
 from keypose_flow.engine.stage import Context, Stage, param
 
-from keypose_flow.refine.initialize import interpolate_track
+from keypose_flow.refine.initialize import interpolate_track, phase_advances
 from keypose_flow.refine.poses import poses_artefact
 
 
@@ -19,7 +19,7 @@ class Params:
 class InterpolateInitializer(Stage):
     """Average α, regular phase, spline root between detections; golf: root fixed, turning about z."""
 
-    kind, name, version = "initializer", "interpolate", "1"
+    kind, name, version = "initializer", "interpolate", "2"
     Params = Params
     inputs = {"track": "retained detections: frame, ground_xy, heading, alpha, key",
               "motion_model": "MotionModel.to_artefact() (key_phases, periodic, skeleton)",
@@ -32,11 +32,38 @@ class InterpolateInitializer(Stage):
         tr = inputs["track"]
         T = len(inputs["registration"]["H_ground"])
         frames = np.asarray(tr["frame"], int)
+        if len(frames) == 0:
+            raise ValueError(f"{self.plugin_id()}: the track retains no detection, nothing to initialise "
+                             "from; check the detector's threshold and the linker (its diagnostics)")
         if len(frames) < 2:
             ctx.warn("few_detections", f"the track retains {len(frames)} detection(s); poses are held "
                      "constant and only that frame is valid", n_detections=int(len(frames)))
+        if model.periodic and len(frames) >= 3:
+            self._cycle_diagnostics(ctx, frames, np.asarray(tr["key"], int), model, params)
         init = interpolate_track(frames, tr["ground_xy"], tr["heading"], tr["alpha"], tr["key"],
                                  model.key_phases, T, periodic=bool(model.periodic),
                                  max_extra_cycles=params.max_extra_cycles)
         poses = poses_artefact(model, init.phase, init.alpha, init.root_xy, init.heading, init.valid)
         return {"poses": poses}
+
+    @staticmethod
+    def _cycle_diagnostics(ctx: Context, frames, key, model, params) -> None:
+        """One ``cycle_concatenation`` diagnostic for the gaps that get whole extra cycles."""
+        order = np.argsort(frames)
+        f = frames[order]
+        ph = np.asarray(model.key_phases, float)[key[order]]
+        adv = phase_advances(f, ph, params.max_extra_cycles)
+        d0 = np.mod(np.diff(ph), 1.0)
+        d0 = np.where(d0 < 1e-6, 1.0, d0)
+        extra = np.round(adv - d0).astype(int)
+        gaps = np.diff(f)
+        long = np.flatnonzero(extra > 0)
+        if long.size:
+            med = float(np.median(gaps))
+            ctx.warn("cycle_concatenation",
+                     f"{long.size} gap(s) between retained detections are far longer than the median gap "
+                     f"({med:g} frames) and are filled by concatenating whole gait cycles (missed "
+                     "detections?): frames " + ", ".join(f"{f[i]}..{f[i + 1]} ({gaps[i]} frames, "
+                                                         f"+{extra[i]} cycle(s))" for i in long),
+                     frames=[[int(f[i]), int(f[i + 1])] for i in long], gaps=[int(gaps[i]) for i in long],
+                     median_gap=med, extra_cycles=[int(extra[i]) for i in long])

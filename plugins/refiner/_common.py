@@ -36,7 +36,94 @@ def common_params():
         sigma=param(12.0, "background Gaussian standard deviation, levels (<= 0: estimated robustly from the window)"),
         outlier=param(0.05, "weight of the uniform outlier density in the background model"),
         seed=param(0, "seed of the stage's random generator"),
+        foot_contact=param(True, "foot-contact term (keypose_flow.feet): walking — stance feet (labels of the "
+                                 "initialisation) stay at their clearance above z = 0 and do not slide; golf — "
+                                 "both feet planted throughout; false: the ablation"),
+        foot_labels=param("phase", "foot term, walking: stance labels 'phase' — the model's stances at the "
+                                   "candidate's phase (learnt on the initialisation), so they move with a phase "
+                                   "correction; 'init' — the initialisation's labelled frames, fixed"),
+        foot_sigma_height=param(0.06, "foot term: standard deviation of a planted point's height, metres"),
+        foot_sigma_speed=param(1.5, "foot term, walking: standard deviation of a planted point's sliding speed, m/s"),
+        foot_sigma_drift=param(0.05, "foot term, golf: standard deviation of a foot point's drift, metres"),
+        continuity=param("average", "walking joins (a continuous root path): 'average' — the shared state "
+                                    "of consecutive windows becomes the mean of their two estimates; 'fixed' — "
+                                    "window k+1 keeps window k's refined end state; 'none'"),
+        min_improvement=param(0.01, "diagnostic: a window whose objective improved by less than this fraction "
+                                    "of |L(start)| counts as ending near its start"),
     )
+
+
+#: α further than this many sqrt(eigenvalue) from its prior counts as on the model's plausible bound
+ALPHA_BOUND = 3.0
+
+
+def refinement_diagnostics(ctx: Context, res, windows, model, init_alpha_of, method: str,
+                           maxfev: int | None, min_improvement: float) -> dict:
+    """Aggregate the windows' outcomes into at most one diagnostic per kind (one per stage run).
+
+    Parameters
+    ----------
+    ctx : Context
+    res : TrackRefinement
+    windows : list of (t_a, t_b)
+    model : MotionModel
+    init_alpha_of : callable
+        ``k -> α prior (m,)`` of window k.
+    method : str
+    maxfev : int or None
+        Nelder-Mead's evaluation cap (None for the particle refiner, whose budget is fixed).
+    min_improvement : float
+
+    Returns
+    -------
+    dict
+        Per-window summary arrays: ``improvement`` (relative), ``at_cap``, ``still_improving``,
+        ``on_bound`` (bool), for the artefact.
+    """
+    n = len(res.results)
+    rel = np.zeros(n)
+    at_cap = np.zeros(n, bool)
+    still = np.zeros(n, bool)
+    bound = np.zeros(n, bool)
+    failed = np.zeros(n, bool)
+    sd = np.sqrt(np.maximum(np.asarray(model.eigenvalues, float), 1e-12))
+    for k, r in enumerate(res.results):
+        tr = np.asarray(r.trace, float)
+        f0 = float(tr[0]) if len(tr) else np.nan
+        rel[k] = (f0 - r.fun) / max(abs(f0), 1.0) if np.isfinite(f0) and np.isfinite(r.fun) else 0.0
+        failed[k] = not np.isfinite(r.fun)
+        if maxfev is not None and r.n_evals >= maxfev and len(tr) >= 8:
+            at_cap[k] = True
+            best = np.minimum.accumulate(np.where(np.isfinite(tr), tr, np.inf))
+            gain_total = best[0] - best[-1]
+            gain_last = best[int(0.75 * len(best))] - best[-1]
+            # still improving: the last quarter of the budget brought > 10 % of the window's gain
+            still[k] = gain_total > 0 and gain_last > 0.1 * gain_total
+        mo_alpha = res.alpha[windows[k][0]]
+        bound[k] = bool(np.any(np.abs(mo_alpha - init_alpha_of(k)) > ALPHA_BOUND * sd))
+    def ws(mask):
+        return [f"{windows[k][0]}..{windows[k][1]}" for k in np.flatnonzero(mask)]
+    if failed.any():
+        ctx.warn("refine_failed", f"{int(failed.sum())} of {n} windows: no finite objective value; the "
+                 "initial motion is kept there", windows=ws(failed))
+    near = (rel < min_improvement) & ~failed
+    if near.any():
+        ctx.warn("refine_near_start", f"{int(near.sum())} of {n} windows improved the objective by less than "
+                 f"{100 * min_improvement:g} % of its start value: the refinement stayed at the "
+                 "initialisation (weak image evidence, or already at a minimum)", windows=ws(near),
+                 improvement=[float(v) for v in rel[near]])
+    if still.any():
+        ctx.warn("refine_budget_exhausted", f"{int(still.sum())} of {n} windows stopped at the {method} "
+                 f"evaluation cap ({maxfev}) while still improving (the last quarter of the evaluations "
+                 "brought > 10 % of the gain): raise maxfev", windows=ws(still))
+    if bound.any():
+        ctx.warn("refine_on_bound", f"{int(bound.sum())} of {n} windows ended with α more than "
+                 f"{ALPHA_BOUND:g} sqrt(eigenvalue) from its prior (outside the motion model's plausible "
+                 "range)", windows=ws(bound))
+    if at_cap.any() and not still.any():
+        ctx.log.info("%d of %d windows stopped at the evaluation cap, with the objective flat over the "
+                     "last quarter of the budget (no diagnostic)", int(at_cap.sum()), n)
+    return {"improvement": rel, "at_cap": at_cap, "still_improving": still, "on_bound": bound}
 
 
 class RefinerBase(Stage):
@@ -79,18 +166,28 @@ class RefinerBase(Stage):
         settings = RefineSettings(method=self.method, lam=params.lam, prior_weight=params.prior_weight,
                                   state_weight=params.state_weight,
                                   stride=params.stride, sigma=params.sigma, outlier=params.outlier,
-                                  seed=params.seed, options=self.method_options(params))
+                                  seed=params.seed, options=self.method_options(params),
+                                  foot_contact=bool(params.foot_contact),
+                                  foot_sigma_height=params.foot_sigma_height,
+                                  foot_sigma_speed=params.foot_sigma_speed,
+                                  foot_sigma_drift=params.foot_sigma_drift,
+                                  foot_labels=str(params.foot_labels),
+                                  continuity=str(params.continuity))
         t0 = time.perf_counter()
         res = refine_track(model, standard_body(), init, windows, cams, frames, app["hist"],
                            str(app["space"]), backgrounds, app["background_hist"], settings,
-                           progress=ctx.progress)
-        failed = [k for k, r in enumerate(res.results) if not r.success]
-        if failed:
-            ctx.warn("refine_not_converged", f"{len(failed)} of {len(res.results)} windows did not "
-                     "converge; their best point is kept", windows=failed)
-        ctx.log.info("%s: %d windows, %d evaluations, %.1f s", self.plugin_id(), len(windows),
-                     res.n_evals, time.perf_counter() - t0)
+                           progress=ctx.progress, fps=float(scene["fps"]) if "fps" in scene else None)
+        opts = settings.options
+        summary = refinement_diagnostics(
+            ctx, res, windows, model, lambda k: init.alpha[windows[k][0]], self.method,
+            opts.get("maxfev") if self.method == "nelder_mead" else None, params.min_improvement)
+        ctx.log.info("%s: %d windows, %d evaluations, %.1f s; relative improvement per window %s; foot "
+                     "term start -> end %s", self.plugin_id(), len(windows), res.n_evals,
+                     time.perf_counter() - t0, np.round(summary["improvement"], 3).tolist(),
+                     [(round(a["feet"], 1), round(b["feet"], 1))
+                      for a, b in zip(res.terms_start, res.terms_end)])
         poses = poses_artefact(model, res.phase, res.alpha, res.root_xy, res.heading, init.valid)
         poses["trace"] = res.trace
         poses["n_evals"] = int(res.n_evals)
+
         return {"poses": poses}

@@ -19,7 +19,7 @@ Params.__module__ = __name__
 class NelderMeadRefiner(RefinerBase):
     """Deterministic refinement by the Nelder-Mead simplex started at the initialisation."""
 
-    kind, name, version = "refiner", "nelder_mead", "1"
+    kind, name, version = "refiner", "nelder_mead", "2"
     Params = Params
     method = "nelder_mead"
 

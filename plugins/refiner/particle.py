@@ -22,7 +22,7 @@ Params.__module__ = __name__
 class ParticleRefiner(RefinerBase):
     """Stochastic refinement: particles re-weighted and re-sampled over annealing layers."""
 
-    kind, name, version = "refiner", "particle", "1"
+    kind, name, version = "refiner", "particle", "2"
     Params = Params
     method = "particle"
 

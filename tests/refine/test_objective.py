@@ -41,7 +41,7 @@ def test_truth_scores_better_than_perturbations(toy):
         y[i] += d
         assert obj(y) > base, f"parameter {i} moved by {d} should cost"
     assert obj.n_evals == 5
-    assert set(obj.terms(x)) == {"prior", "likelihood", "heading", "state"}
+    assert set(obj.terms(x)) == {"prior", "likelihood", "heading", "state", "feet"}
 
 
 def test_nelder_mead_refinement_lowers_joint_error(toy):
@@ -60,3 +60,20 @@ def test_objective_misuse(toy):
     par = WalkingParametrisation(truth["phase"], truth["alpha"], truth["root_xy"], truth["heading"])
     with pytest.raises(ValueError, match="same frames"):
         Objective(model, standard_body(), par, cams, L)
+
+
+def test_foot_term_is_added(toy):
+    truth = toy[4]
+    obj = make(toy, truth)
+    x = obj.param.x0
+    base = obj(x)
+    seen = []
+
+    def feet(joints):
+        seen.append(joints.shape)
+        return 7.5 + float(joints[:, 0, 2].sum()) * 0.0
+
+    obj.feet = feet
+    t = obj.terms(x)
+    assert t["feet"] == 7.5 and seen[-1] == (obj.param.n,) + truth["joints"].shape[1:]
+    assert obj(x) == pytest.approx(base + 7.5)
