@@ -64,6 +64,8 @@ def registration_section(n, compare):
                          len(res.keyframes), int((~res.valid).sum())))
             curves[f"planar {kind}, {label}"] = e
         if compare and kind == "straight":
+            nc = min(n, 150)
+            seq = planar_sequence(nc, kind, rng=0)
             dets = ["orb", "sift", "gftt", "akaze"]
             for det in dets:
                 for matching in ("guided", "descriptor"):
@@ -72,12 +74,12 @@ def registration_section(n, compare):
                         res, e, dt = run_registration(seq.frames, seq.K, seq.H_ground, seq.walker_xy, seq.boxes,
                                                       0, cp)
                     except ValueError as exc:
-                        rows.append((f"planar {kind} 640x480", f"{det} {matching}: unavailable ({exc})"[:90],
+                        rows.append((f"planar {kind} 640x480 ({nc} fr)", f"{det}: unavailable in this OpenCV",
                                      np.nan, np.nan, np.nan, np.nan, 0, 0))
                         break
-                    rows.append((f"planar {kind} 640x480", f"{det} {matching}", e[-1], e.mean(), e.max(),
-                                 1000 * dt / n, len(res.keyframes), int((~res.valid).sum())))
-    for path, camera in (("circle", "follow"), ("straight", "pan")):
+                    rows.append((f"planar {kind} 640x480 ({nc} fr)", f"{det} {matching}", e[-1], e.mean(), e.max(),
+                                 1000 * dt / nc, len(res.keyframes), int((~res.valid).sum())))
+    for path, camera in (("circle", "follow"), ("straight", "pan"), ("s_curve", "handheld")):
         sc = synthetic_scene(n, path, camera)
         if sc is None:
             break
@@ -89,9 +91,9 @@ def registration_section(n, compare):
                      1000 * dt / n, len(res.keyframes), int((~res.valid).sum())))
         curves[f"scene {path}/{camera}, orb guided"] = e
     print(f"\nRegistration ({n} frames): error of the ground->image mapping at the walker, pixels")
-    print(f"{'sequence':26s} {'method':40s} {'end':>6s} {'mean':>6s} {'max':>6s} {'ms/frame':>9s} {'keyfr':>6s} {'bridged':>7s}")
+    print(f"{'sequence':32s} {'method':40s} {'end':>6s} {'mean':>6s} {'max':>6s} {'ms/frame':>9s} {'keyfr':>6s} {'bridged':>7s}")
     for r in rows:
-        print(f"{r[0]:26s} {r[1]:40s} {r[2]:6.2f} {r[3]:6.2f} {r[4]:6.2f} {r[5]:9.1f} {r[6]:6d} {r[7]:7d}")
+        print(f"{r[0]:32s} {r[1]:40s} {r[2]:6.2f} {r[3]:6.2f} {r[4]:6.2f} {r[5]:9.1f} {r[6]:6d} {r[7]:7d}")
     return curves
 
 
@@ -105,6 +107,7 @@ def plot_registration(curves, path):
         ax.plot(e, label=label, lw=1.2, ls="--" if "baseline" in label else "-")
     ax.axhline(2.0, color="k", lw=0.6, ls=":")
     ax.set_yscale("symlog", linthresh=1.0)
+    ax.set_ylim(0, None)
     ax.set_xlabel("frame")
     ax.set_ylabel("error at the walker (px)")
     ax.set_title("Ground-plane registration along 300 frames (reference frame 0)")
