@@ -39,6 +39,10 @@ def setup(tmp_path, monkeypatch):
     monkeypatch.setenv("KEYPOSE_FLOW_ENTRY_POINTS", "0")
     log = tmp_path / "calls.log"
     monkeypatch.setenv("KFW_TOY_LOG", str(log))
+    # loky reuses worker processes across the session; workers started by earlier tests (the particle
+    # refiner's) carry the environment of their start and would compute without the call log
+    from joblib.externals.loky import get_reusable_executor
+    get_reusable_executor().shutdown(wait=True)
     scenes = tmp_path / "scenes"
     _bundle(scenes, "b0", 5, 1.0, gt_error=0.001)
     _bundle(scenes, "b1", 6, 2.0, gt_error=0.002, warn=True)
