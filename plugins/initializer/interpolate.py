@@ -40,7 +40,8 @@ class InterpolateInitializer(Stage):
                      "constant and only that frame is valid", n_detections=int(len(frames)))
         if model.periodic and len(frames) >= 3:
             self._cycle_diagnostics(ctx, frames, np.asarray(tr["key"], int), model, params)
-        init = interpolate_track(frames, tr["ground_xy"], tr["heading"], tr["alpha"], tr["key"],
+        init = interpolate_track(frames, tr["ground_xy"], tr.get("frame_heading", tr["heading"]), tr["alpha"],
+                                 tr["key"],
                                  model.key_phases, T, periodic=bool(model.periodic),
                                  max_extra_cycles=params.max_extra_cycles)
         poses = poses_artefact(model, init.phase, init.alpha, init.root_xy, init.heading, init.valid)

@@ -8,7 +8,7 @@ import numpy as np
 from keypose_flow.engine.stage import Context, Stage, param
 from keypose_flow.linking import GolfParams, golf_trajectory, link_golf
 
-from ._common import INPUTS, OUTPUTS, prepare
+from ._common import INPUTS, OUTPUTS, finish, prepare
 
 
 @dataclass
@@ -18,7 +18,8 @@ class Params:
     min_gap: float = param(0.2, "shortest time between consecutive keys, s")
     max_gap: float = param(4.0, "longest time between consecutive keys, s")
     max_distance: float = param(0.5, "ground distance allowed between a swing's keys, m")
-    max_heading_change_deg: float = param(50.0, "heading change allowed between keys, degrees")
+    max_heading_change_deg: float = param(50.0, "change of the model frame heading allowed between keys "
+                                          "(the hips turn ~140° from top to finish; the frame does not), degrees")
     skip_penalty: float = param(3.0, "log penalty for a missing middle key")
     reward: float = param(4.0, "log reward per key")
     score_weight: float = param(1.0, "weight of log(b / median b)")
@@ -29,9 +30,10 @@ class Params:
 class GolfPairLinker(Stage):
     """Golf: one chain of address, top, finish per swing; the root stays put and turns."""
 
-    kind, name, version = "linker", "golf_pair", "1"
+    kind, name, version = "linker", "golf_pair", "2"
     Params = Params
     inputs = INPUTS
+    optional_inputs = frozenset({"motion_model"})
     outputs = OUTPUTS
 
     def run(self, inputs, params: Params, ctx: Context):
@@ -46,4 +48,4 @@ class GolfPairLinker(Stage):
         if not track.success:
             ctx.warn("no_swing", "no ordered address -> finish pair was found; check the detector's golf "
                      "hypotheses or widen min_gap/max_gap/max_distance")
-        return {"track": track.to_artefact(golf_trajectory(track))}
+        return {"track": finish(track.to_artefact(golf_trajectory(track)), hyp)}

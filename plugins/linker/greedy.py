@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from keypose_flow.engine.stage import Context, Stage, param
 from keypose_flow.linking import GreedyParams, link_greedy
 
-from ._common import INPUTS, OUTPUTS, prepare
+from ._common import INPUTS, OUTPUTS, finish, model_cycle, prepare
 
 
 @dataclass
@@ -14,20 +14,25 @@ class Params:
     cycle_frames: float = param(30.0, "Nc: frames per key-posture cycle at reference_fps")
     reference_fps: float = param(25.0, "fps at which cycle_frames is given")
     min_score: float = param(0.0, "windows whose best score is lower keep nothing")
+    cycle_from_model: bool = param(False, "with a motion_model input, take Nc from the model's cycle duration")
 
 
 class GreedyLinker(Stage):
     """No consistency: the best hypothesis in each window of one cycle."""
 
-    kind, name, version = "linker", "greedy", "1"
+    kind, name, version = "linker", "greedy", "2"
     Params = Params
     inputs = INPUTS
+    optional_inputs = frozenset({"motion_model"})
     outputs = OUTPUTS
 
     def run(self, inputs, params: Params, ctx: Context):
         hyp, xy, hd, fps = prepare(inputs, "linker/greedy")
-        track = link_greedy(hyp, xy, hd, fps, GreedyParams(params.cycle_frames, params.reference_fps,
+        pred = model_cycle(inputs.get("motion_model"), hyp, params.reference_fps) \
+            if params.cycle_from_model else None
+        cycle_frames = pred[0] if pred is not None else params.cycle_frames
+        track = link_greedy(hyp, xy, hd, fps, GreedyParams(cycle_frames, params.reference_fps,
                                                            params.min_score))
         if not track.success:
             ctx.warn("few_detections", f"only {len(track.frame)} detection(s) retained")
-        return {"track": track.to_artefact()}
+        return {"track": finish(track.to_artefact(), hyp)}

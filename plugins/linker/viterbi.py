@@ -8,7 +8,7 @@ import numpy as np
 from keypose_flow.engine.stage import Context, Stage, param
 from keypose_flow.linking import ViterbiParams, link_viterbi
 
-from ._common import INPUTS, OUTPUTS, prepare
+from ._common import INPUTS, OUTPUTS, finish, model_cycle, prepare
 
 
 @dataclass
@@ -33,20 +33,33 @@ class Params:
     max_per_frame: int = param(20, "strongest hypotheses per frame considered (0: all)")
     gap_sigma: float = param(5.0, "Gaussian on the frame gap around c Nc inside the window, frames at "
                                   "reference_fps (0: flat window)")
+    cycle_from_model: bool = param(False, "with a motion_model input, take Nc and v from the model's cycle "
+                                         "duration and stride for the hypotheses' α (the paper's Nc = 30 "
+                                         "is for 5 km/h adults; CMU subjects of 1.5 m cycle in ~26 frames). Off by default: "
+                                         "on the default walking scene Nc = 27 kept 3/9 true keys and Nc = 28 "
+                                         "7/8, so the DP is too sensitive to Nc for this to help yet")
 
 
 class ViterbiLinker(Stage):
     """Link walking key-posture detections into one consistent track."""
 
-    kind, name, version = "linker", "viterbi", "1"
+    kind, name, version = "linker", "viterbi", "2"
     Params = Params
     inputs = INPUTS
+    optional_inputs = frozenset({"motion_model"})
     outputs = OUTPUTS
 
     def run(self, inputs, params: Params, ctx: Context):
         hyp, xy, hd, fps = prepare(inputs, "linker/viterbi")
-        vp = ViterbiParams(cycle_frames=params.cycle_frames, cycle_tolerance=params.cycle_tolerance,
-                           reference_fps=params.reference_fps, speed=params.speed, ring_sigma=params.ring_sigma,
+        cycle_frames, speed = params.cycle_frames, params.speed
+        pred = model_cycle(inputs.get("motion_model"), hyp, params.reference_fps) \
+            if params.cycle_from_model else None
+        if pred is not None:
+            cycle_frames, speed = pred
+            ctx.log.info("cycle from the motion model: Nc = %.1f frames at %g fps, v = %.2f m/s",
+                         cycle_frames, params.reference_fps, speed)
+        vp = ViterbiParams(cycle_frames=cycle_frames, cycle_tolerance=params.cycle_tolerance,
+                           reference_fps=params.reference_fps, speed=speed, ring_sigma=params.ring_sigma,
                            angle_sigma=np.deg2rad(params.angle_sigma_deg), heading_bins=params.heading_bins,
                            p_same_heading=params.p_same_heading, max_cycles=params.max_cycles,
                            miss_penalty=params.miss_penalty, reward=params.reward,
@@ -61,4 +74,4 @@ class ViterbiLinker(Stage):
                      "needs two or more (check the detector's output or loosen the linker)",
                      n_hypotheses=int(len(xy)))
         ctx.log.info("%s", track.message)
-        return {"track": track.to_artefact()}
+        return {"track": finish(track.to_artefact(), hyp)}
