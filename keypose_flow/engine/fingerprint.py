@@ -11,14 +11,23 @@ from __future__ import annotations
 import ast
 import importlib.util
 import os
+import logging
 import sys
 from typing import Iterable
 
 from .hashing import digest_bytes
 
+log = logging.getLogger(__name__)
+
 __all__ = ["Fingerprinter", "strip_docstrings", "source_digest"]
 
 DEFAULT_FIRST_PARTY = ("keypose_flow", "keypose_flow_plugins")
+
+
+#: per process: {module: (stat stamp, digest, deps, module object)} of modules fingerprinted once they
+#: were imported; valid while that same module object is the one in ``sys.modules``
+_IMPORTED: dict[str, tuple[list, str, list[str], object]] = {}
+_WARNED: set[str] = set()
 
 
 def strip_docstrings(tree: ast.AST) -> ast.AST:
@@ -111,6 +120,22 @@ class Fingerprinter:
         except OSError:
             return None
         stamp = [st.st_size, st.st_mtime_ns, st.st_ino]
+        snap = _IMPORTED.get(modname)
+        if snap is not None and sys.modules.get(modname) is snap[3]:
+            # the code running in this process is what was fingerprinted first: a file edited after
+            # the import must not give the old code's results the new code's key
+            if snap[0] != stamp and modname not in _WARNED:
+                _WARNED.add(modname)
+                log.warning("module %s changed on disk after this process imported it; its cache keys "
+                            "keep the imported version — restart to run the new code", modname)
+            return snap[1], snap[2]
+        r = self._module_from_disk(modname, path, is_pkg, stamp)
+        if modname in sys.modules:
+            _IMPORTED[modname] = (stamp, r[0], r[1], sys.modules[modname])
+        return r
+
+    def _module_from_disk(self, modname: str, path: str, is_pkg: bool, stamp: list
+                          ) -> tuple[str, list[str]]:
         rec = self.memo.get(path)
         if rec is not None and rec[:3] == stamp and rec[5:6] == [modname]:
             return rec[3], rec[4]

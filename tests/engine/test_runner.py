@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -131,6 +132,12 @@ def test_code_change_in_first_party_helper_invalidates_its_users(tmp_path, toys)
     assert set(statuses(r2).values()) == {"hit"}
     # a real code change invalidates the stages whose module imports the helper (stages.py), only them
     helper.write_text(helper.read_text().replace("* gain", "* gain + 0.0"))
+    # ... but not inside this process, which still runs the imported code: its results must not be
+    # stored under the new code's key (a long-lived process would poison the cache)
+    r_same = run_pipeline(p, registry=Registry(entry_points=False), **kw)
+    assert r_same.records["scale"].key == r2.records["scale"].key
+    for m in [m for m in sys.modules if m.startswith("kf_toys_codechange")]:
+        del sys.modules[m]  # what a new process sees
     r3 = run_pipeline(p, registry=Registry(entry_points=False), **kw)
     assert r3.records["scale"].key != r2.records["scale"].key and r3.records["scale"].status == "ran"
     assert r3.records["src"].status == "ran"  # toy/source lives in stages.py too (module granularity)
