@@ -36,7 +36,7 @@ stages:
     uses: appearance/part_histograms
     inputs: {scene: scene, registration: registration, poses: init, track: link}
   refine:
-    uses: refiner/particle
+    uses: refiner/nelder_mead
     inputs: {scene: scene, registration: registration, track: link, motion_model: motion_model,
              poses: init, background: background, appearance: appearance}
   overlay:

@@ -4,7 +4,7 @@
 #     keypose-flow run pipelines/walking.yaml
 # Files (overlay.mp4, contact_sheet.png, trajectory.png, sideview.*, poses.csv/json, poses.bvh) go to
 # out/walking/; every artefact is in the cache. Swap any stage, e.g.
-#     keypose-flow run pipelines/walking.yaml --swap refine=refiner/nelder_mead
+#     keypose-flow run pipelines/walking.yaml --swap refine=refiner/particle
 name: walking
 stages:
   scene:
@@ -37,7 +37,7 @@ stages:
     uses: appearance/part_histograms
     inputs: {scene: scene, registration: registration, poses: init, track: link}
   refine:
-    uses: refiner/particle
+    uses: refiner/nelder_mead
     inputs: {scene: scene, registration: registration, track: link, motion_model: motion_model,
              poses: init, background: background, appearance: appearance}
   evaluate:

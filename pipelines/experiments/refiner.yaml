@@ -4,8 +4,8 @@
 name: refiner
 base: ../walking_eval.yaml
 variants:
-  particle: {}
-  nelder_mead: {swap: {refine: refiner/nelder_mead}}
+  nelder_mead: {}                                   # the pipelines' default refiner
+  particle: {swap: {refine: refiner/particle}}
 grid:
   scene.seed: [0, 1, 2]
 metrics:

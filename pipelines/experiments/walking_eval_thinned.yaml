@@ -38,7 +38,7 @@ stages:
     uses: appearance/part_histograms
     inputs: {scene: scene, registration: registration, poses: init, track: thin}
   refine:
-    uses: refiner/particle
+    uses: refiner/nelder_mead
     inputs: {scene: scene, registration: registration, track: thin, motion_model: motion_model,
              poses: init, background: background, appearance: appearance}
   evaluate:

@@ -1,6 +1,6 @@
 """The shipped walking pipeline (every real stage: synthetic scene, templates, chamfer detection,
-homography chain, Viterbi linking, initialisation, mosaic background, appearance, particle refinement,
-evaluation and every export) end to end on a short scene, through the engine, then rerun from the cache.
+homography chain, Viterbi linking, initialisation, mosaic background, appearance, refinement,
+evaluation and every export; Nelder–Mead refinement by default) end to end on a short scene, through the engine, then rerun from the cache.
 Needs no ../shared (the shipped motion model drives the scene)."""
 import time
 from pathlib import Path
@@ -11,7 +11,7 @@ import pytest
 from keypose_flow.engine.runner import run_pipeline
 
 ROOT = Path(__file__).resolve().parents[2]
-SHORT = {"scene.n_frames": 70, "refine.n_particles": 10, "refine.n_layers": 2}
+SHORT = {"scene.n_frames": 70, "refine.maxfev": 60}
 
 
 @pytest.fixture(scope="module")
