@@ -13,6 +13,7 @@ import numpy as np
 from keypose_flow.camera import apply_homography
 from keypose_flow.engine.stage import Context, Stage, param
 from keypose_flow.evaluation import detection_scores, evaluate_poses, heading_from_markers
+from keypose_flow.feet import evaluate_feet
 from keypose_flow.mocap import MARKER_NAMES
 
 
@@ -65,7 +66,7 @@ def registration_ground_error(H_est: np.ndarray, H_true: np.ndarray, root_pos: n
 class GroundTruthEvaluation(Stage):
     """Errors of recovered poses (and key-pose detections) against ground truth."""
 
-    kind, name, version = "evaluate", "groundtruth", "1"
+    kind, name, version = "evaluate", "groundtruth", "2"
     Params = Params
     inputs = {"scene": "scene with a `groundtruth` group (markers, root_pos, heading, key_frames, R, t)",
               "poses": "recovered poses (T frames, world metres)",
@@ -146,6 +147,12 @@ class GroundTruthEvaluation(Stage):
             d = np.linalg.norm(np.asarray(tr["ground_xy"], float) - np.asarray(gt["root_pos"], float)[f, :2], axis=1)
             metrics.update(track_ground_err_m_mean=float(d.mean()), track_ground_err_m_max=float(d.max()))
             out_det["track_ground_err_m"] = d
+        if "joints" in poses and "joints" in gt:
+            # foot sliding (cm/s) and stance height (cm) of the recovered feet, with the ground truth's
+            # stance labels, beside the ground truth's own values (keypose_flow.feet, issue 9)
+            feet = evaluate_feet(poses, scene)
+            metrics.update({k: v for k, v in feet.items()
+                            if isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)})
         metrics["n_true_key_poses"] = int(len(kf))
         metrics["n_frames"] = int(T)
         metrics = {k: (float(v) if isinstance(v, (float, np.floating)) else int(v)) for k, v in metrics.items()}

@@ -121,3 +121,26 @@ def test_export_stages_write_and_keep_bytes(scene, poses, tmp_path):
     # a moving camera without registration is a wiring mistake, named as such
     with pytest.raises(ValueError, match="registration"):
         OverlayExport().run({"scene": scene, "poses": poses}, OverlayExport.Params(), ctx)
+
+
+def test_evaluate_reports_foot_sliding_against_the_truth():
+    """Feet planted in the truth, dragged at 10 cm/s in the estimate: the metrics say so (issue 9)."""
+    from keypose_flow.mocap import forward_kinematics, markers_from_joints
+    from keypose_flow.mocap.standard import standard_skeleton
+
+    sk = standard_skeleton()
+    n = 50
+    J, _ = forward_kinematics(sk, np.tile([0.0, 0.0, 1.0], (n, 1)), np.zeros((n, len(sk.bone_names), 3)))
+    ball = J[0, [sk.bone_names.index("lfoot"), sk.bone_names.index("rfoot")], 2].min()
+    J = J - [0.0, 0.0, ball - 0.034]                      # the balls of the feet at their planted height
+    drag = J + np.stack([0.1 * np.arange(n) / FPS, np.zeros(n), np.zeros(n)], 1)[:, None]
+    mk = markers_from_joints(sk, J)
+    scene = {"fps": FPS, "groundtruth": {"markers": mk, "joints": J, "root_pos": J[:, 0],
+                                          "heading": np.zeros(n), "key_frames": np.zeros(0, int),
+                                          "key_names": np.zeros(0, str)}}
+    poses = {"markers": markers_from_joints(sk, drag), "joints": drag, "root_pos": drag[:, 0],
+             "heading": np.zeros(n), "valid": np.ones(n, bool)}
+    m = GroundTruthEvaluation().run({"scene": scene, "poses": poses}, GroundTruthEvaluation.Params(),
+                                    Context("eval"))["evaluation"]["metrics"]
+    assert m["gt_foot_sliding_cm_s"] == pytest.approx(0.0, abs=0.1)
+    assert m["foot_sliding_cm_s"] == pytest.approx(10.0, abs=0.5)
