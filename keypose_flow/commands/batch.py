@@ -37,6 +37,7 @@ from typing import Any, Callable
 import numpy as np
 
 from keypose_flow.engine import yamlio
+from keypose_flow.engine.tables import markdown_lines
 
 __all__ = ["register", "find_bundles", "run_batch", "run_bundle", "BatchResult", "BatchError",
            "markdown_table", "write_csv"]
@@ -241,20 +242,9 @@ def run_batch(pipeline: str | os.PathLike, scenes: str | os.PathLike, *, jobs: i
     return BatchResult(rows, BASE_COLUMNS + metric_cols + TAIL_COLUMNS, cache_root, source_stage, evaluate)
 
 
-def _fmt(v: Any) -> str:
-    if v is None:
-        return ""
-    if isinstance(v, float):
-        return f"{v:.4g}"
-    return str(v)
-
-
 def markdown_table(res: BatchResult) -> list[str]:
     """The summary as markdown lines."""
-    lines = ["| " + " | ".join(res.columns) + " |", "|" + "|".join("---" for _ in res.columns) + "|"]
-    for r in res.rows:
-        lines.append("| " + " | ".join(_fmt(r.get(c)) for c in res.columns) + " |")
-    return lines
+    return markdown_lines(res.columns, res.rows)
 
 
 def write_csv(res: BatchResult, path: str | os.PathLike) -> Path:

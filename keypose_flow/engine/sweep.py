@@ -35,6 +35,7 @@ import numpy as np
 import yaml
 
 from . import yamlio
+from .tables import markdown_lines
 from .errors import PipelineError, Problem
 
 __all__ = ["Experiment", "Variant", "SweepResult", "SweepError", "load_experiment", "run_sweep",
@@ -308,21 +309,10 @@ def run_sweep(exp: Experiment, *, cache_dir: str | os.PathLike | None = None, jo
     return SweepResult(exp, out, setting_cols, list(exp.metrics_keys), cache_root)
 
 
-def _fmt(v: Any) -> str:
-    if v is None:
-        return ""
-    if isinstance(v, float):
-        return f"{v:.4g}"
-    return str(v)
-
-
 def markdown_table(res: SweepResult) -> list[str]:
     """The comparison table as markdown lines."""
     cols = ["variant"] + res.setting_columns + res.metric_columns + ["status", "ran", "hit", "seconds"]
-    lines = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
-    for r in res.rows:
-        lines.append("| " + " | ".join(_fmt(r.get(c, "")) for c in cols) + " |")
-    return lines
+    return markdown_lines(cols, res.rows)
 
 
 def write_csv(res: SweepResult, path: str | os.PathLike) -> Path:
