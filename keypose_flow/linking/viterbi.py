@@ -15,10 +15,24 @@ all its states are computed at once from all states of the frames that may prece
 
 Objective of a path s_1 … s_n (log units, maximised)::
 
-    Σ_i [reward + w log(b_i / b_med) + log p(offset_i)] + Σ_i log T(s_i -> s_{i+1})
+    Σ_i [w log(b_i / b_ref) + log p(offset_i)] + Σ_i log T(s_i -> s_{i+1})
+        − miss_penalty [⌊(f_1 − e) / Nc⌋ + ⌊(T − 1 − e − f_n) / Nc⌋]
 
 with log T = −½((|d| − c dc)/(c Δdc))² − ½(angle/Δφ)² − ½((Δf − c Nc)/(σ_f √c))² + log p(ΔO)
-− (c − 1) miss_penalty, c the number of cycles the transition spans (1 … max_cycles), Δf the frame gap.
+− (c − 1) miss_penalty, c the number of cycles the transition spans (1 … max_cycles), Δf the frame gap,
+T the number of frames and e = 1 the first frame a spatio-temporal template can fire on.
+
+Every path is charged for the key postures it does not explain — the cycles a transition skips and
+the whole cycles before its first and after its last detection — and nothing is paid per retained
+detection (``reward_per="cycle"``). The first version paid a ``reward`` per retained detection
+(``reward_per="detection"``, kept as an ablation): a path that fitted one more detection into the video
+won by that reward alone. On a side view, where the left-leg-forward and right-leg-forward silhouettes
+are mirror images, the chain half a cycle off (the mirror posture) won whenever its phase let it fit one
+more detection between the first and last frames (05_01, every seed), and a shorter Nc let a path hop
+through look-alike frames (default walking scene: precision 0.62 at Nc = 30, 0.33 at Nc = 27). What
+decides between paths now is the evidence: the scores relative to ``b_ref`` (``score_reference``: the
+``score_quantile`` of the per-frame best scores, a typical *good* detection, weighted by w, so a weak
+look-alike costs more than the miss it would avoid) and the transitions.
 """
 from __future__ import annotations
 
@@ -58,8 +72,8 @@ class ViterbiParams:
     miss_penalty : float
         Log penalty per skipped cycle.
     reward : float
-        Log reward of every retained detection (a path prefers linking a consistent detection to
-        skipping it).
+        Log reward of every retained detection, only with ``reward_per="detection"`` (per cycle, every
+        path is charged ``miss_penalty`` for each key posture it leaves unexplained instead).
     score_weight : float
         w, weight of log(b / median b).
     heading_offsets : list of float
@@ -76,6 +90,22 @@ class ViterbiParams:
         Within the window Nc ± Δt, a Gaussian of the frame gap around c Nc with this deviation (frames
         at ``reference_fps``; 0: flat window). Without it the per-detection reward favours paths that
         hop at the shortest allowed gap through postures that merely look like the key posture.
+    reward_per : {'cycle', 'detection'}
+        'cycle': charge ``miss_penalty`` for every cycle the path leaves unexplained (skipped by a
+        transition, or whole cycles before the first / after the last detection); 'detection': pay
+        ``reward`` per retained detection (the first version, kept as an ablation).
+    score_reference : {'quantile', 'median'}
+        b_ref of the emission: the ``score_quantile`` of the per-frame best scores, or the median of
+        all candidate scores (the first version).
+    score_quantile : float
+        Quantile of the per-frame best scores used as b_ref (0–1).
+    n_frames : int
+        Frames of the video (0: the hypotheses' ``n_frames``, else the last hypothesis' frame + 1); sets
+        the key postures a path is charged for missing after its last detection.
+    edge_frames : int
+        Hypotheses this close to the first or last frame are ignored (the spatio-temporal templates'
+        t−1 / t+1 slots fall outside the video there); also the frames at each end where a path is not
+        charged for a missed key posture.
     """
 
     cycle_frames: float = 30.0
@@ -87,15 +117,20 @@ class ViterbiParams:
     heading_bins: int = 8
     p_same_heading: float = 0.6
     max_cycles: int = 3
-    miss_penalty: float = 1.0
+    miss_penalty: float = 6.0
     reward: float = 4.0
-    score_weight: float = 1.0
+    score_weight: float = 5.0
     heading_offsets: list = field(default_factory=lambda: [0.0, np.pi])
     heading_offset_logp: list = field(default_factory=lambda: [0.0, -3.0])
     grid_cell: float = 0.1
     key_phases: list = field(default_factory=list)
     max_per_frame: int = 20
     gap_sigma: float = 5.0
+    reward_per: str = "cycle"
+    score_reference: str = "quantile"
+    score_quantile: float = 0.5
+    n_frames: int = 0
+    edge_frames: int = 1
 
 
 def _cycles_between(dframe: np.ndarray, kphase_a: np.ndarray, kphase_b: np.ndarray, Nc: float, Dt: float,
@@ -111,6 +146,12 @@ def _cycles_between(dframe: np.ndarray, kphase_a: np.ndarray, kphase_b: np.ndarr
         ok = (c > 1e-6) & (c <= max_cycles + 1e-6) & (np.abs(dframe - c * Nc) <= Dt * np.sqrt(np.maximum(c, 1)))
         best = np.where(ok & np.isnan(best), c, best)
     return best
+
+
+def _edge_misses(gap: np.ndarray, Nc: float, edge: int = 1) -> np.ndarray:
+    """Whole cycles that fit in ``gap`` frames at an end of the video (key postures a path missed
+    there): ⌊(gap − edge) / Nc⌋, ``edge`` the frames at the border no spatio-temporal template covers."""
+    return np.floor(np.maximum(np.asarray(gap, float) - edge, 0.0) / Nc)
 
 
 def transition_logp(xy_a, h_a, o_a, xy_b, h_b, o_b, c, p: ViterbiParams, dc: float,
@@ -192,13 +233,35 @@ def link_viterbi(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: flo
     Gs = p.gap_sigma * fps / p.reference_fps if p.gap_sigma > 0 else np.inf
 
     # candidate hypotheses: the strongest max_per_frame of each frame, finite positions
-    cand = np.flatnonzero(np.all(np.isfinite(ground_xy), 1) & np.isfinite(heading) & (score > 0))
+    n_frames = int(p.n_frames) if p.n_frames > 0 else int(np.asarray(hyp.get("n_frames", 0)).reshape(-1)[0])
+    if n_frames <= 0:   # unknown: nothing is known to lie beyond the last hypothesis
+        n_frames = int(frame.max()) + 1 + max(int(p.edge_frames), 0)
+    # a spatio-temporal template at the first or last frame sees a repeated frame in place of t-1 or t+1:
+    # its score is not evidence (default walking scene: 0.87 at frame 0, the best of the sequence)
+    inside = (frame >= p.edge_frames) & (frame <= n_frames - 1 - p.edge_frames)
+    cand = np.flatnonzero(np.all(np.isfinite(ground_xy), 1) & np.isfinite(heading) & (score > 0) & inside)
     if p.max_per_frame > 0 and len(cand):
         order = cand[np.lexsort((-score[cand], frame[cand]))]
         fo = frame[order]
         rank = np.arange(len(order)) - np.searchsorted(fo, fo, side="left")
         cand = np.sort(order[rank < p.max_per_frame])
-    b_med = np.median(score[cand]) if len(cand) else 1.0
+    if p.reward_per not in ("cycle", "detection"):
+        raise ValueError(f"link_viterbi: reward_per must be 'cycle' or 'detection', got {p.reward_per!r}")
+    if p.score_reference not in ("quantile", "median"):
+        raise ValueError("link_viterbi: score_reference must be 'quantile' or 'median', "
+                         f"got {p.score_reference!r}")
+    if not 0.0 <= p.score_quantile <= 1.0:
+        raise ValueError(f"link_viterbi: score_quantile must be in [0, 1], got {p.score_quantile}")
+    per_cycle = p.reward_per == "cycle"
+    if not len(cand):
+        b_ref = 1.0
+    elif p.score_reference == "median":
+        b_ref = float(np.median(score[cand]))
+    else:
+        fu, inv = np.unique(frame[cand], return_inverse=True)
+        best_f = np.zeros(len(fu))
+        np.maximum.at(best_f, inv, score[cand])
+        b_ref = float(np.quantile(best_f, p.score_quantile))
 
     # states: candidate x heading offset
     n_off = len(p.heading_offsets)
@@ -209,11 +272,17 @@ def link_viterbi(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: flo
     s_xy = np.rint(ground_xy[hi] / p.grid_cell) * p.grid_cell
     s_f = frame[hi]
     s_ph = phases[key[hi]]
-    s_e = (p.reward + p.score_weight * np.log(score[hi] / b_med)
-           + np.asarray(p.heading_offset_logp, float)[off])
+    s_e = (p.score_weight * np.log(score[hi] / b_ref) + np.asarray(p.heading_offset_logp, float)[off]
+           + (0.0 if per_cycle else p.reward))
     order = np.argsort(s_f, kind="stable")
     hi, off, s_h, s_o, s_xy, s_f, s_ph, s_e = (a[order] for a in (hi, off, s_h, s_o, s_xy, s_f, s_ph, s_e))
+    # per cycle: the whole cycles before a path's first detection are key postures it missed
+    s_start = -p.miss_penalty * _edge_misses(s_f, Nc, p.edge_frames) if per_cycle else np.zeros(len(s_f))
     S = len(s_f)
+    if S == 0:
+        return Track.from_selection(np.zeros(0, int), np.zeros(0), hyp, ground_xy, 0.0,
+                                    f"viterbi: none of {N} hypotheses is usable (finite, positive score, "
+                                    f"{p.edge_frames} or more frames from either end)")
     delta = np.full(S, -np.inf)
     back = np.full(S, -1)
     max_gap = p.max_cycles * Nc + Dt * np.sqrt(p.max_cycles)
@@ -225,7 +294,7 @@ def link_viterbi(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: flo
         lo = np.searchsorted(s_f, f - max_gap, side="left")
         hi_p = np.searchsorted(s_f, f - max(min_gap, 1.0), side="right")  # strictly earlier, minimal gap
         cur = slice(a, b)
-        best = s_e[cur].copy()          # a path may start here
+        best = s_e[cur] + s_start[cur]  # a path may start here
         arg = np.full(b - a, -1)
         if hi_p > lo:
             prv = slice(lo, hi_p)
@@ -242,12 +311,14 @@ def link_viterbi(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: flo
             arg = np.where(better, lo + j, -1)
         delta[cur] = best
         back[cur] = arg
-    end = int(np.argmax(delta))
+    s_end = -p.miss_penalty * _edge_misses(n_frames - 1 - s_f, Nc, p.edge_frames) if per_cycle else 0.0
+    total = delta + s_end
+    end = int(np.argmax(total))
     path = []
     k = end
     while k >= 0:
         path.append(k)
         k = back[k]
     path = np.array(path[::-1], int)
-    msg = f"viterbi: {len(path)} of {N} hypotheses retained (score {delta[end]:.1f})"
-    return Track.from_selection(hi[path], s_h[path], hyp, ground_xy, float(delta[end]), msg)
+    msg = f"viterbi: {len(path)} of {N} hypotheses retained (score {total[end]:.1f})"
+    return Track.from_selection(hi[path], s_h[path], hyp, ground_xy, float(total[end]), msg)

@@ -22,9 +22,21 @@ class Params:
     heading_bins: int = param(8, "discrete headings O")
     p_same_heading: float = param(0.6, "probability of keeping the heading bin over a cycle")
     max_cycles: int = param(3, "longest transition in cycles (bridges missed detections)")
-    miss_penalty: float = param(1.0, "log penalty per skipped cycle")
-    reward: float = param(4.0, "log reward per retained detection")
-    score_weight: float = param(1.0, "weight of log(b / median b)")
+    miss_penalty: float = param(6.0, "log penalty per key posture a path leaves unexplained (a skipped cycle, "
+                                     "or a whole cycle before its first / after its last detection)")
+    reward: float = param(4.0, "log reward per retained detection (only with reward_per: detection)")
+    score_weight: float = param(5.0, "w, weight of log(b / b_ref)")
+    reward_per: str = param("cycle", "'cycle': charge miss_penalty per unexplained key posture and nothing per "
+                                     "detection; 'detection': the first version's reward per retained "
+                                     "detection (a path fitting one more detection won by it: the mirror "
+                                     "posture on side views), kept as an ablation",
+                            choices=("cycle", "detection"))
+    score_reference: str = param("quantile", "b_ref: the score_quantile of the per-frame best scores, or "
+                                             "the median candidate score (first version)",
+                                 choices=("quantile", "median"))
+    score_quantile: float = param(0.5, "quantile of the per-frame best scores used as b_ref")
+    edge_frames: int = param(1, "hypotheses this close to either end are ignored (the templates' t-1 / t+1 "
+                                "slots fall outside the video)")
     heading_offsets_deg: list = param(factory=lambda: [0.0, 180.0],
                                       doc="heading hypotheses per detection, degrees from the detector's")
     heading_offset_logp: list = param(factory=lambda: [0.0, -3.0], doc="log prior of each heading offset")
@@ -35,15 +47,15 @@ class Params:
                                   "reference_fps (0: flat window)")
     cycle_from_model: bool = param(False, "with a motion_model input, take Nc and v from the model's cycle "
                                          "duration and stride for the hypotheses' α (the paper's Nc = 30 "
-                                         "is for 5 km/h adults; CMU subjects of 1.5 m cycle in ~26 frames). Off by default: "
-                                         "on the default walking scene Nc = 27 kept 3/9 true keys and Nc = 28 "
-                                         "7/8, so the DP is too sensitive to Nc for this to help yet")
+                                         "is for 5 km/h adults). Off by default: the templates' α are the "
+                                         "training samples', so the prediction is the same 26.9 frames for "
+                                         "every scene (the eval subjects cycle in 30-31 frames)")
 
 
 class ViterbiLinker(Stage):
     """Link walking key-posture detections into one consistent track."""
 
-    kind, name, version = "linker", "viterbi", "2"
+    kind, name, version = "linker", "viterbi", "3"
     Params = Params
     inputs = INPUTS
     optional_inputs = frozenset({"motion_model"})
@@ -67,7 +79,10 @@ class ViterbiLinker(Stage):
                            heading_offsets=list(np.deg2rad(np.asarray(params.heading_offsets_deg, float))),
                            heading_offset_logp=list(params.heading_offset_logp), grid_cell=params.grid_cell,
                            key_phases=list(params.key_phases), max_per_frame=params.max_per_frame,
-                           gap_sigma=params.gap_sigma)
+                           gap_sigma=params.gap_sigma, reward_per=params.reward_per,
+                           score_reference=params.score_reference, score_quantile=params.score_quantile,
+                           n_frames=int(np.asarray(inputs["registration"]["H_ground"]).shape[0]),
+                           edge_frames=params.edge_frames)
         track = link_viterbi(hyp, xy, hd, fps, vp)
         if not track.success:
             ctx.warn("few_detections", f"only {len(track.frame)} detection(s) could be linked; the initialiser "

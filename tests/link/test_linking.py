@@ -61,7 +61,7 @@ def test_fps_scaling_same_result_at_50fps():
     ds = synthetic_detections("straight", rng=2)
     h, xy, hd = _prepare(ds)
     a = link_viterbi(h, xy, hd, 25.0)
-    h2 = dict(h, frame=2 * h["frame"])
+    h2 = dict(h, frame=2 * h["frame"], n_frames=2 * (h["n_frames"] - 1) + 1)
     b = link_viterbi(h2, xy, hd, 50.0)
     np.testing.assert_array_equal(a.hypothesis, b.hypothesis)
 
