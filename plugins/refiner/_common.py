@@ -10,6 +10,8 @@ from keypose_flow.engine.stage import Context, Stage, param
 
 from keypose_flow.refine.cameras import cameras_from_registration
 from keypose_flow.refine.initialize import InitialMotion
+from keypose_flow.refine.labels import person_masks
+from keypose_flow.refine.visibility import foreground_support, low_support_runs
 from keypose_flow.refine.poses import poses_artefact, reference_root_xy
 from keypose_flow.refine.windows import RefineSettings, refine_track, track_windows
 
@@ -22,7 +24,8 @@ INPUTS = {
     "background": "frames (T, H, W, 3) + enabled (background/*; none: no background model)",
     "appearance": "hist (P, b, b, b), space, background_hist",
 }
-OUTPUTS = {"poses": "refined poses (the initializer's fields) plus trace (E,) and n_evals"}
+OUTPUTS = {"poses": "refined poses (the initializer's fields) plus trace (E,), n_evals and image_support (T,) "
+                   "(fraction of the body's pixels that differ from the background; NaN without one)"}
 
 
 def common_params():
@@ -50,6 +53,12 @@ def common_params():
                                     "window k+1 keeps window k's refined end state; 'none'"),
         min_improvement=param(0.01, "diagnostic: a window whose objective improved by less than this fraction "
                                     "of |L(start)| counts as ending near its start"),
+        support_threshold=param(30.0, "diagnostic: a pixel differs from the background when its largest "
+                                      "channel difference exceeds this (grey levels); a frame's support is the "
+                                      "fraction of differing body pixels minus that in a ring around the body"),
+        support_ratio=param(0.55, "diagnostic: frames whose support is below this times the "
+                                  "median are reported (person occluded or out of view, or pose off the person)"),
+        support_min_frames=param(3, "diagnostic: shortest run of unsupported frames reported"),
     )
 
 
@@ -189,5 +198,29 @@ class RefinerBase(Stage):
         poses = poses_artefact(model, res.phase, res.alpha, res.root_xy, res.heading, init.valid)
         poses["trace"] = res.trace
         poses["n_evals"] = int(res.n_evals)
+        poses["image_support"] = image_support_diagnostics(ctx, poses, frames, backgrounds, cams, params)
 
         return {"poses": poses}
+
+
+def image_support_diagnostics(ctx: Context, poses: dict, frames: np.ndarray, backgrounds, cams, params
+                              ) -> np.ndarray:
+    """Foreground support (T,) of the refined body; warns ``weak_image_support`` for runs of frames
+    where the body covers mostly background (keypose_flow.refine.visibility). NaN without a background."""
+    T, H, W = frames.shape[:3]
+    if backgrounds is None or len(backgrounds) != T:
+        return np.full(T, np.nan)
+    valid = np.asarray(poses["valid"], bool)
+    masks = person_masks(poses["joints"], valid, standard_body(), cams, (H, W), radius_scale=1.0, margin_px=0)
+    support = foreground_support(frames, backgrounds, masks, params.support_threshold, ring=(4, 14))
+    runs, med = low_support_runs(support, params.support_ratio, params.support_min_frames)
+    if runs:
+        where = ", ".join(f"{a}-{b}" if b > a else f"{a}" for a, b in runs)
+        low = np.nanmean(np.concatenate([support[a:b + 1] for a, b in runs]))
+        ctx.warn("weak_image_support",
+                 f"in frames {where} the recovered body stands out from the background by {100 * low:.0f}% "
+                 f"(median over the video {100 * med:.0f}%): the person is occluded or out of view there, or the "
+                 "poses do not sit on the person; poses in those frames rest on the motion model alone",
+                 frames=[[int(a), int(b)] for a, b in runs], support=round(float(low), 3),
+                 median_support=round(med, 3))
+    return support

@@ -1,0 +1,107 @@
+"""Is the person where the poses say, in every frame? Foreground support of the recovered body.
+
+The synthesised background (static median or homography mosaic) says what each frame looks like
+without the person. Where the rendered body of the recovered pose covers pixels that look like that
+background, nothing in the image supports the pose there: the person is occluded or out of view (the
+poses of those frames are only interpolated between detections), or the estimate has left the person.
+This is the check that turns "half the key postures hidden" into a warning instead of silence: the
+linker can bridge a hidden key posture with a look-alike one (for a walker seen from the side, the
+mirror posture half a cycle away looks the same), but the frames where the person is hidden still show
+only background under the body.
+"""
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+__all__ = ["foreground_support", "low_support_runs"]
+
+
+def foreground_support(frames: np.ndarray, backgrounds: np.ndarray, masks: np.ndarray,
+                       threshold: float = 30.0, ring: tuple[int, int] = (4, 14)) -> np.ndarray:
+    """How much more the body's pixels differ from the background than the pixels around it do.
+
+    The background of a moving camera is a mosaic of warped frames: on a textured ground a good share of
+    the pixels differ from it by more than ``threshold`` with nobody there. So the fraction of differing
+    pixels under the body is compared with the same fraction in a ring around the body (from ``ring[0]``
+    to ``ring[1]`` pixels out): near 0 (or below) when the body covers background only.
+
+    Parameters
+    ----------
+    frames, backgrounds : ndarray of shape (T, H, W, 3), uint8
+        Video frames and the synthesised background of each frame.
+    masks : ndarray of shape (T, H, W), bool
+        Pixels of the rendered body of the recovered poses.
+    threshold : float
+        A pixel differs when its largest channel difference exceeds this (grey levels).
+    ring : (int, int)
+        Inner and outer distance of the comparison ring from the body, pixels (inner 0: no ring, the
+        plain fraction under the body).
+
+    Returns
+    -------
+    ndarray of shape (T,)
+        Fraction under the body minus fraction in the ring, in [-1, 1]; NaN where the mask is empty (no
+        pose, or the body outside the image).
+    """
+    frames, backgrounds, masks = np.asarray(frames), np.asarray(backgrounds), np.asarray(masks, bool)
+    if frames.shape != backgrounds.shape or frames.shape[:3] != masks.shape:
+        raise ValueError(f"foreground_support: frames {frames.shape}, backgrounds {backgrounds.shape} and masks "
+                         f"{masks.shape} must cover the same (T, H, W)")
+    r0, r1 = int(ring[0]), int(ring[1])
+    k0 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r0 + 1, 2 * r0 + 1)) if r0 > 0 else None
+    k1 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r1 + 1, 2 * r1 + 1)) if r0 > 0 else None
+    out = np.full(len(frames), np.nan)
+    for t in range(len(frames)):       # one frame at a time keeps the int16 difference small
+        m = masks[t]
+        if not m.any():
+            continue
+        diff = np.abs(frames[t].astype(np.int16) - backgrounds[t].astype(np.int16)).max(axis=2) > threshold
+        inside = float(diff[m].mean())
+        if k0 is None:
+            out[t] = inside
+            continue
+        m8 = m.astype(np.uint8)
+        band = (cv2.dilate(m8, k1) > 0) & ~(cv2.dilate(m8, k0) > 0)
+        out[t] = inside - (float(diff[band].mean()) if band.any() else 0.0)
+    return out
+
+
+def low_support_runs(support: np.ndarray, ratio: float = 0.55, min_frames: int = 3
+                     ) -> tuple[list[tuple[int, int]], float]:
+    """Runs of frames whose support falls below ``ratio`` × the median support.
+
+    Parameters
+    ----------
+    support : ndarray of shape (T,)
+        :func:`foreground_support` (NaN frames are neither low nor break a run's count).
+    ratio : float
+        A frame is low when its support is below ``ratio`` times the median over the finite frames.
+    min_frames : int
+        Shortest run reported.
+
+    Returns
+    -------
+    runs : list of (first, last) frame indices, inclusive
+    median : float
+        The median support (NaN when no frame is finite).
+    """
+    s = np.asarray(support, float)
+    fin = np.isfinite(s)
+    if not fin.any():
+        return [], float("nan")
+    med = float(np.median(s[fin]))
+    low = fin & (s < ratio * med)
+    runs = []
+    t = 0
+    while t < len(s):
+        if low[t]:
+            u = t
+            while u + 1 < len(s) and low[u + 1]:
+                u += 1
+            if u - t + 1 >= min_frames:
+                runs.append((t, u))
+            t = u + 1
+        else:
+            t += 1
+    return runs, med
