@@ -42,7 +42,7 @@ import numpy as np
 
 from keypose_flow.linking.common import Track, wrap_angle
 
-__all__ = ["ViterbiParams", "link_viterbi", "transition_logp"]
+__all__ = ["ViterbiParams", "link_viterbi", "rival_chain", "transition_logp"]
 
 
 @dataclass
@@ -322,3 +322,35 @@ def link_viterbi(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: flo
     path = np.array(path[::-1], int)
     msg = f"viterbi: {len(path)} of {N} hypotheses retained (score {total[end]:.1f})"
     return Track.from_selection(hi[path], s_h[path], hyp, ground_xy, float(total[end]), msg)
+
+
+def rival_chain(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: float, track: Track,
+                params: ViterbiParams | None = None, keep_away: float = 0.25) -> Track:
+    """The best path that keeps ``keep_away`` cycles away from every detection of ``track``.
+
+    For a walker seen from the side the left-leg-forward key posture and its mirror (right leg forward)
+    have the same silhouette, so a second chain half a cycle off is always there; how close its
+    objective comes to the retained one's says how sure the linker is of the legs.
+
+    Parameters
+    ----------
+    hyp, ground_xy, heading, fps, params
+        As for :func:`link_viterbi`.
+    track : Track
+        The retained path.
+    keep_away : float
+        Hypotheses closer than this many cycles (Nc) to a retained frame are left out.
+
+    Returns
+    -------
+    Track
+        The rival path (``success`` False when none of two or more detections exists).
+    """
+    p = params or ViterbiParams()
+    frame = np.asarray(hyp["frame"], int)
+    if len(track.frame) == 0 or len(frame) == 0:
+        return Track.from_selection(np.zeros(0, int), np.zeros(0), hyp, ground_xy, -np.inf, "no rival")
+    Nc = p.cycle_frames * fps / p.reference_fps
+    near = np.min(np.abs(frame[:, None] - np.asarray(track.frame)[None, :]), axis=1) < keep_away * Nc
+    masked = dict(hyp, score=np.where(near, 0.0, np.asarray(hyp["score"], float)))
+    return link_viterbi(masked, ground_xy, heading, fps, p)

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from keypose_flow.engine.stage import Context, Stage, param
-from keypose_flow.linking import ViterbiParams, link_viterbi
+from keypose_flow.linking import ViterbiParams, link_viterbi, rival_chain
 
 from ._common import INPUTS, OUTPUTS, finish, model_cycle, prepare
 
@@ -45,6 +45,9 @@ class Params:
     max_per_frame: int = param(20, "strongest hypotheses per frame considered (0: all)")
     gap_sigma: float = param(5.0, "Gaussian on the frame gap around c Nc inside the window, frames at "
                                   "reference_fps (0: flat window)")
+    ambiguity_margin: float = param(1.0, "warn left_right_ambiguous when the best chain half a cycle away from "
+                                         "the retained one scores within this many log units (measured gaps "
+                                         "on correct tracks of the eval scenes: 1.5-4.2)")
     cycle_from_model: bool = param(False, "with a motion_model input, take Nc and v from the model's cycle "
                                          "duration and stride for the hypotheses' α (the paper's Nc = 30 "
                                          "is for 5 km/h adults). Off by default: the templates' α are the "
@@ -59,7 +62,8 @@ class ViterbiLinker(Stage):
     Params = Params
     inputs = INPUTS
     optional_inputs = frozenset({"motion_model"})
-    outputs = OUTPUTS
+    outputs = {"track": OUTPUTS["track"] + "; rival_frame (R,), rival_score_gap: the best chain away from the "
+                                           "retained detections and how far below the retained one it scores"}
 
     def run(self, inputs, params: Params, ctx: Context):
         hyp, xy, hd, fps = prepare(inputs, "linker/viterbi")
@@ -89,4 +93,17 @@ class ViterbiLinker(Stage):
                      "needs two or more (check the detector's output or loosen the linker)",
                      n_hypotheses=int(len(xy)))
         ctx.log.info("%s", track.message)
-        return {"track": finish(track.to_artefact(), hyp)}
+        out = finish(track.to_artefact(), hyp)
+        rival = rival_chain(hyp, xy, hd, fps, track, vp)
+        gap = float(track.score - rival.score) if rival.success and track.success else float("inf")
+        out["rival_frame"] = rival.frame.astype(np.int64)
+        out["rival_score_gap"] = gap
+        if gap < params.ambiguity_margin:
+            ctx.warn("left_right_ambiguous",
+                     f"a chain of detections away from the retained ones (frames {rival.frame.tolist()}) scores "
+                     f"within {gap:.2f} of it: seen from the side, the key posture and its mirror (the other "
+                     "leg in front) look alike, so the legs of the recovered motion may be swapped",
+                     rival_frames=rival.frame.tolist(), score_gap=round(gap, 3))
+        else:
+            ctx.log.info("rival chain (frames %s) scores %.2f below the retained one", rival.frame.tolist(), gap)
+        return {"track": out}

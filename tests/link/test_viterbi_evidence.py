@@ -101,3 +101,23 @@ def test_bad_objective_options_raise():
     for bad in (dict(reward_per="frame"), dict(score_reference="mean"), dict(score_quantile=1.5)):
         with pytest.raises(ValueError, match="link_viterbi"):
             link_viterbi(h, xy, hd, ds.fps, ViterbiParams(**bad))
+
+
+def test_stage_reports_the_rival_chain_and_warns_on_a_near_tie():
+    from keypose_flow.engine.stage import Context
+    from keypose_flow_plugins.linker.viterbi import ViterbiLinker
+
+    ds, h, xy, hd, extra = _mirror_set(LONGER[0], mirror_ratio=1.0)   # the mirror as strong as the truth
+    T = ds.H_ground.shape[0]
+    inputs = {"hypotheses": h, "registration": {"H_ground": ds.H_ground},
+              "scene": {"K": ds.K, "fps": ds.fps, "frames": np.zeros((T, 1, 1, 3), np.uint8)}}
+    st = ViterbiLinker()
+    ctx = Context("link")
+    art = st.run(inputs, st.Params(ambiguity_margin=50.0), ctx)["track"]
+    offs = np.min(np.abs(art["rival_frame"][:, None] - art["frame"][None, :]), axis=1)
+    assert len(art["rival_frame"]) >= 6 and np.all(np.abs(offs - 15) <= 3)    # half a cycle away
+    assert np.isfinite(art["rival_score_gap"])
+    assert [d.code for d in ctx.diagnostics] == ["left_right_ambiguous"]
+    quiet = Context("link")
+    st.run(inputs, st.Params(ambiguity_margin=-1e9), quiet)
+    assert quiet.diagnostics == []

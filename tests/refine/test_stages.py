@@ -90,7 +90,7 @@ def test_particle_refiner_runs_and_is_seeded(walking_inputs):
 
 def test_walking_refinement_lowers_marker_error(walking_inputs, walking_scene):
     out = NelderMeadRefiner().run(walking_inputs, NelderMeadRefiner.Params(maxfev=250), Context("r"))["poses"]
-    assert set(out) == POSE_FIELDS | {"trace", "n_evals"}
+    assert set(out) == POSE_FIELDS | {"trace", "n_evals", "image_support"}
     assert out["n_evals"] == len(out["trace"]) > 0
     e0, e1 = marker_error(walking_inputs["poses"], walking_scene), marker_error(out, walking_scene)
     assert e1 < 0.9 * e0, (e0, e1)        # 82 -> 70 mm (foot term on, joins averaged)
