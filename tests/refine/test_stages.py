@@ -142,7 +142,8 @@ def test_artefacts_survive_the_hdf5_store(golf_inputs, golf_scene, tmp_path):
     assert inputs["background"]["enabled"] is False or inputs["background"]["enabled"] == False  # noqa: E712
     out = NelderMeadRefiner().run(inputs, NelderMeadRefiner.Params(maxfev=20), Context("r"))["poses"]
     back = roundtrip("refined", out)
-    assert set(back) == POSE_FIELDS | {"trace", "n_evals"} and back["n_evals"] == out["n_evals"]
+    assert set(back) == POSE_FIELDS | {"trace", "n_evals", "image_support"} and back["n_evals"] == out["n_evals"]
+    assert np.isnan(back["image_support"]).all()      # no background model: no support measured
 
 
 def test_windows_join_continuously_and_foot_term_is_used(walking_inputs):
