@@ -13,7 +13,11 @@ stages:
   templates:
     uses: templates/spatiotemporal
     inputs: {motion_model: motion_model}
-    params: {keys: [address, top, finish], views: eight}
+    # the scenes' camera stands 2 m high, 5 m in front: the feet are seen from ~22° above, so the virtual
+    # cameras look down 15-28° (the default 0-15° puts the anchor ~2 px = 10 cm of depth too low); scales
+    # 5 % apart (10 % apart leaves the anchor up to 10 px off when the golfer falls between two scales)
+    params: {keys: [address, top, finish], views: eight, elevation_min_deg: 15, elevation_max_deg: 28,
+             base_height: 70, scale_step: 1.05, n_scales: 11}
   detect:
     uses: detector/chamfer
     inputs: {scene: scene, templates: templates}
@@ -22,7 +26,7 @@ stages:
     inputs: {scene: scene}
   link:
     uses: linker/golf_pair
-    inputs: {hypotheses: detect, registration: registration, scene: scene}
+    inputs: {hypotheses: detect, registration: registration, scene: scene, motion_model: motion_model}
   init:
     uses: initializer/interpolate
     inputs: {track: link, motion_model: motion_model, registration: registration}

@@ -25,7 +25,7 @@ stages:
     inputs: {scene: scene}
   link:
     uses: linker/golf_pair
-    inputs: {hypotheses: detect, registration: registration, scene: scene}
+    inputs: {hypotheses: detect, registration: registration, scene: scene, motion_model: motion_model}
   init:
     uses: initializer/interpolate
     inputs: {track: link, motion_model: motion_model, registration: registration}

@@ -5,6 +5,20 @@ frames, gaps within [min, max] seconds, the same place on the ground (within ``m
 heading (within ``max_heading_change``). The middle keys are optional at a penalty. The chain maximising
 Σ [reward + w log(b / b_med)] is found by a small dynamic programme over the ordered keys (vectorised over
 hypothesis pairs); further swings are extracted from the frames the earlier ones do not cover.
+
+Timing. Given the keys' phases in the motion model (``key_phases``: address 0, top ≈ 0.45, finish 1), the gap
+between keys i and j should be ``(φ_j − φ_i) · D`` for the swing's duration D. D is unknown (golfers and
+slow-motion clips differ several-fold), so the DP is run for every D of a geometric grid and the best swing
+over D is kept; each gap pays ``(log(gap / ((φ_j − φ_i) D)))² / (2 σ²)`` (σ = ``timing_sigma``). This only
+constrains the *relative* timing of three keys: an address → top → finish whose top lands in the address hold
+is penalised, an address → finish pair is free.
+
+Held keys. The address (first key) is a held pose: the frames of the hold look alike, and its key frame is
+the hold's *end* (the last frame before the takeaway); the finish (last key) is held too, from its key frame
+on. Before linking, an address hypothesis is dropped when a later one at the same place within ``hold_gap``
+seconds scores at least ``hold_ratio`` × the best of the hold so far, and it hands that best score on; the
+finish symmetrically keeps the hold's first frame. So every hold is one candidate, at its end (address) or
+start (finish), with the hold's best score.
 """
 from __future__ import annotations
 
@@ -36,6 +50,23 @@ class GolfParams:
     max_swings : int
     min_swing_score : float
         A further swing is kept only if its objective exceeds this.
+    key_phases : list of float or None
+        Phase of each key of ``order`` in the motion model (increasing); None: no timing term.
+    timing_sigma : float
+        σ of log(gap / expected gap) (see the module docstring); <= 0: no timing term.
+    tempo_range : (float, float)
+        Swing durations D searched, seconds per unit of phase.
+    tempo_step : float
+        Ratio of consecutive D of the grid.
+    hold_ratio : float
+        A later (address) or earlier (finish) hypothesis at the same place takes over a held key when it
+        scores at least this fraction of the hold's best; <= 0 or > 1 keeps every hypothesis.
+    hold_gap : float
+        Longest time between consecutive hypotheses of one hold, seconds.
+    hold_radius : float
+        Hypotheses of one hold lie within this fraction of their template height of each other across
+        the image and twice that up and down (the anchor's height moves with the template's scale), from
+        ``u``, ``v``, ``height_px``; without them: within ``max_distance`` on the ground.
     """
 
     order: list = field(default_factory=lambda: ["address", "top", "finish"])
@@ -43,15 +74,41 @@ class GolfParams:
     max_gap: float = 4.0
     max_distance: float = 0.5
     max_heading_change: float = np.deg2rad(50.0)
-    skip_penalty: float = 3.0
-    reward: float = 4.0
-    score_weight: float = 1.0
+    skip_penalty: float = 1.0
+    reward: float = 1.0
+    score_weight: float = 5.0
     max_swings: int = 1
     min_swing_score: float = 0.0
+    key_phases: list | None = None
+    timing_sigma: float = 0.3
+    tempo_range: tuple = (0.5, 16.0)
+    tempo_step: float = 1.04
+    hold_ratio: float = 0.85
+    hold_gap: float = 0.3
+    hold_radius: float = 0.08
 
 
 def _best_chain(cands: list[np.ndarray], frame, xy, heading, e, fps, p: GolfParams):
-    """DP over the ordered keys; returns (score, list of hypothesis indices) or (-inf, [])."""
+    """Best chain over the tempo grid (timing term) or the plain DP; (score, hypothesis indices)."""
+    phases = None if p.key_phases is None else np.asarray(p.key_phases, float)
+    if phases is None or p.timing_sigma <= 0:
+        return _best_chain_at(cands, frame, xy, heading, e, fps, p, None)
+    if len(phases) != len(cands) or np.any(np.diff(phases) <= 0):
+        raise ValueError(f"link_golf: key_phases {phases.tolist()} must give one increasing phase per key "
+                         f"of 'order' ({len(cands)} keys); take them from the motion model's key_phases")
+    lo, hi = p.tempo_range
+    n = int(np.floor(np.log(hi / lo) / np.log(p.tempo_step))) + 1
+    best, chain = -np.inf, []
+    for D in lo * p.tempo_step ** np.arange(n):
+        b, c = _best_chain_at(cands, frame, xy, heading, e, fps, p, phases * D * fps)
+        if b > best:
+            best, chain = b, c
+    return best, chain
+
+
+def _best_chain_at(cands: list[np.ndarray], frame, xy, heading, e, fps, p: GolfParams, expected):
+    """DP over the ordered keys; ``expected (K,)``: frames of the keys after the first for one tempo
+    (None: no timing term). Returns (score, list of hypothesis indices) or (-inf, [])."""
     K = len(cands)
     delta = [np.full(len(c), -np.inf) for c in cands]
     back = [np.full((len(c), 2), -1) for c in cands]  # (key level, index within level)
@@ -71,6 +128,9 @@ def _best_chain(cands: list[np.ndarray], frame, xy, heading, e, fps, p: GolfPara
             dh = np.abs(wrap_angle(heading[cur][None, :] - heading[prv][:, None]))
             ok &= (dist <= p.max_distance) & (dh <= p.max_heading_change)
             tot = np.where(ok, delta[j][:, None] - skipped * p.skip_penalty, -np.inf)
+            if expected is not None:
+                r = np.log(np.maximum(gap, 1e-9) * fps / (expected[k] - expected[j]))
+                tot = tot - 0.5 * (r / p.timing_sigma) ** 2
             i = np.argmax(tot, axis=0)
             v = tot[i, np.arange(len(cur))] + e[cur]
             better = v > delta[k]
@@ -85,6 +145,68 @@ def _best_chain(cands: list[np.ndarray], frame, xy, heading, e, fps, p: GolfPara
         chain.append(int(cands[k][i]))
         k, i = back[k][i]
     return best, chain[::-1]
+
+
+def _merge_holds(frame, xy, heading, key, score, available, k, fps, p: GolfParams, forward: bool, img=None):
+    """Collapse the holds of key ``k`` (module docstring).
+
+    Hypotheses of key ``k`` are visited in time order (backwards for ``forward=False``); a hypothesis is
+    taken over by the next one within ``hold_gap`` that lies near the hold's best hypothesis so far (not
+    near the previous one, so a hold cannot drift), faces the same way (heading within half of
+    ``max_heading_change``) and scores at least ``hold_ratio`` × that best.
+
+    Returns
+    -------
+    available : ndarray of shape (N,) bool
+        Without the taken-over hypotheses.
+    score : ndarray of shape (N,)
+        The hold's best score at the hypothesis that ends (``forward``) or starts it.
+    xy : ndarray of shape (N, 2)
+        The median ground position of the hold's strong members (score >= ``hold_ratio`` × the hold's
+        best) there: the golfer stands still.
+    """
+    xy = np.asarray(xy, float).copy()
+    score = np.asarray(score, float).copy()
+    if not (0 < p.hold_ratio <= 1) or p.hold_gap <= 0:
+        return available, score, xy
+    idx = np.flatnonzero(available & (key == k))
+    if len(idx) < 2:
+        return available, score, xy
+    idx = idx[np.argsort(frame[idx] if forward else -frame[idx], kind="stable")]
+    available = available.copy()
+    gap = p.hold_gap * fps
+    raw = score.copy()
+    best = {int(i): int(i) for i in idx}          # hypothesis -> the best member of its hold
+    members = {int(i): [int(i)] for i in idx}
+    for a in range(len(idx)):                     # O(n²) over one key's hypotheses (n ~ 100s)
+        i = int(idx[a])
+        if not available[i]:
+            continue
+        r = best[i]
+        later = idx[a + 1:]
+        dt = np.abs(frame[later] - frame[i])
+        if img is None:
+            close = np.linalg.norm(xy[later] - xy[r], axis=1) <= p.max_distance
+        else:
+            u, v, h = img
+            tol = p.hold_radius * np.minimum(h[later], h[r])
+            close = (np.abs(u[later] - u[r]) <= tol) & (np.abs(v[later] - v[r]) <= 2 * tol)
+        same_way = np.abs(wrap_angle(heading[later] - heading[r])) <= 0.5 * p.max_heading_change
+        near = (dt > 0) & (dt <= gap) & close & same_way & (raw[later] >= p.hold_ratio * raw[r])
+        if near.any():
+            c = int(later[np.flatnonzero(near)[0]])   # the next strong one of the hold takes over
+            if raw[r] > raw[best[c]]:
+                best[c] = r
+            members[c] = members[c] + members[i]
+            available[i] = False
+    for i in idx[available[idx]]:
+        m = np.asarray(members[int(i)])
+        if len(m) > 1:
+            b = raw[best[int(i)]]
+            score[i] = b
+            strong = m[raw[m] >= p.hold_ratio * b]
+            xy[i] = np.median(xy[strong], axis=0)
+    return available, score, xy
 
 
 def link_golf(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: float,
@@ -102,13 +224,23 @@ def link_golf(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: float,
     key = np.asarray(hyp.get("key", np.zeros(len(frame), int)), int)
     ok = np.all(np.isfinite(ground_xy), 1) & np.isfinite(heading) & (score > 0)
     b_med = np.median(score[ok]) if ok.any() else 1.0
-    e = np.where(ok, p.reward + p.score_weight * np.log(np.maximum(score, 1e-300) / b_med), -np.inf)
     order = [names.index(k) for k in p.order if k in names]
+    if p.key_phases is not None and len(order) != len(p.order):
+        raise ValueError(f"link_golf: order {p.order} has keys the detector lacks ({names}); drop them "
+                         "from 'order' or from key_phases")
     available = ok.copy()
+    img = None
+    if all(k in hyp for k in ("u", "v", "height_px")):
+        img = tuple(np.asarray(hyp[k], float) for k in ("u", "v", "height_px"))
+    xy0 = np.asarray(ground_xy, float)
+    hd = np.asarray(heading, float)
+    available, held, xy = _merge_holds(frame, xy0, hd, key, score, available, order[0], fps, p, True, img)
+    available, held, xy = _merge_holds(frame, xy, hd, key, held, available, order[-1], fps, p, False, img)
+    e = np.where(ok, p.reward + p.score_weight * np.log(np.maximum(held, 1e-300) / b_med), -np.inf)
     chosen, total = [], 0.0
     for s in range(max(p.max_swings, 1)):
         cands = [np.flatnonzero(available & (key == k)) for k in order]
-        best, chain = _best_chain(cands, frame, ground_xy, heading, e, fps, p)
+        best, chain = _best_chain(cands, frame, xy, heading, e, fps, p)
         if not chain or (s > 0 and best < p.min_swing_score):
             break
         chosen.extend(chain)
@@ -116,7 +248,7 @@ def link_golf(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: float,
         span = (frame >= frame[chain[0]]) & (frame <= frame[chain[-1]])
         available &= ~span
     sel = np.array(sorted(chosen, key=lambda i: frame[i]), int)
-    tr = Track.from_selection(sel, heading[sel] if len(sel) else np.zeros(0), hyp, ground_xy, total,
+    tr = Track.from_selection(sel, heading[sel] if len(sel) else np.zeros(0), hyp, xy, total,
                               f"golf_pair: {len(sel)} key postures retained")
     return tr
 

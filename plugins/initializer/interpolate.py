@@ -8,7 +8,7 @@ import numpy as np
 from keypose_flow.engine.stage import Context, Stage, param
 
 from keypose_flow.refine.initialize import interpolate_track, phase_advances
-from keypose_flow.refine.poses import poses_artefact
+from keypose_flow.refine.poses import poses_artefact, reference_root_xy
 
 
 @dataclass
@@ -19,7 +19,7 @@ class Params:
 class InterpolateInitializer(Stage):
     """Average α, regular phase, spline root between detections; golf: root fixed, turning about z."""
 
-    kind, name, version = "initializer", "interpolate", "2"
+    kind, name, version = "initializer", "interpolate", "3"
     Params = Params
     inputs = {"track": "retained detections: frame, ground_xy, heading, alpha, key",
               "motion_model": "MotionModel.to_artefact() (key_phases, periodic, skeleton)",
@@ -44,8 +44,22 @@ class InterpolateInitializer(Stage):
                                  tr["key"],
                                  model.key_phases, T, periodic=bool(model.periodic),
                                  max_extra_cycles=params.max_extra_cycles)
-        poses = poses_artefact(model, init.phase, init.alpha, init.root_xy, init.heading, init.valid)
+        root_xy = init.root_xy
+        if not model.periodic:
+            root_xy = self._golf_reference(model, init, frames, np.asarray(tr["ground_xy"], float))
+        poses = poses_artefact(model, init.phase, init.alpha, root_xy, init.heading, init.valid)
         return {"poses": poses}
+
+    @staticmethod
+    def _golf_reference(model, init, frames: np.ndarray, ground_xy: np.ndarray) -> np.ndarray:
+        """(T, 2) the model's ground reference point of a golf swing: the mean over the detections of
+        their ground point (under the root) minus the model's horizontal root offset at that frame's
+        phase, α and heading (the weight shift: top ≈ (0.02, −0.16) m, finish ≈ (0.05, 0.24) m in the
+        model frame), so the placed model's root passes over every detection."""
+        ref = reference_root_xy(model, init.phase[frames], init.alpha[frames],
+                                np.concatenate([ground_xy, np.zeros((len(frames), 1))], axis=1),
+                                init.heading[frames])
+        return np.repeat(ref.mean(axis=0, keepdims=True), len(init.phase), axis=0)
 
     @staticmethod
     def _cycle_diagnostics(ctx: Context, frames, key, model, params) -> None:

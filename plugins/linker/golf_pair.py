@@ -20,17 +20,26 @@ class Params:
     max_distance: float = param(0.5, "ground distance allowed between a swing's keys, m")
     max_heading_change_deg: float = param(50.0, "change of the model frame heading allowed between keys "
                                           "(the hips turn ~140° from top to finish; the frame does not), degrees")
-    skip_penalty: float = param(3.0, "log penalty for a missing middle key")
-    reward: float = param(4.0, "log reward per key")
-    score_weight: float = param(1.0, "weight of log(b / median b)")
+    skip_penalty: float = param(1.0, "log penalty for a missing middle key")
+    reward: float = param(1.0, "log reward per key")
+    score_weight: float = param(5.0, "weight of log(b / median b): a chain of strong detections beats a "
+                                "longer chain of clutter")
     max_swings: int = param(1, "swings to extract")
     min_swing_score: float = param(0.0, "objective a further swing must exceed")
+    timing_sigma: float = param(0.3, "σ of log(gap / expected gap) for the keys' phases in the motion model "
+                                "at the best swing duration (needs the motion_model input; 0: off)")
+    tempo_min: float = param(0.5, "shortest swing duration searched, seconds per unit of phase")
+    tempo_max: float = param(16.0, "longest swing duration searched (slow-motion clips), s")
+    hold_ratio: float = param(0.85, "a held key (address: its last frame, finish: its first) moves to the "
+                              "next hypothesis at the same place scoring this fraction of the hold's best "
+                              "(0: off)")
+    hold_gap: float = param(0.3, "longest time between two hypotheses of one hold, s")
 
 
 class GolfPairLinker(Stage):
     """Golf: one chain of address, top, finish per swing; the root stays put and turns."""
 
-    kind, name, version = "linker", "golf_pair", "2"
+    kind, name, version = "linker", "golf_pair", "3"
     Params = Params
     inputs = INPUTS
     optional_inputs = frozenset({"motion_model"})
@@ -38,12 +47,28 @@ class GolfPairLinker(Stage):
 
     def run(self, inputs, params: Params, ctx: Context):
         hyp, xy, hd, fps = prepare(inputs, "linker/golf_pair")
+        key_phases = None
+        if inputs.get("motion_model") is not None and params.timing_sigma > 0:
+            from keypose_flow.motion_model import MotionModel
+
+            model = MotionModel.from_artefact(inputs["motion_model"])
+            names = [str(k) for k in model.key_names]
+            lacking = [k for k in params.order if k not in names]
+            if lacking:
+                raise ValueError(f"{self.plugin_id()}: the motion model's key postures {names} lack "
+                                 f"{lacking}; set 'order' to golf keys or connect the golf motion model")
+            key_phases = [float(model.key_phases[names.index(k)]) for k in params.order]
+        elif params.timing_sigma > 0:
+            ctx.warn("no_timing", "no motion_model connected: the keys are linked without the timing term "
+                     "(connect motion_model for the keys' phases)")
         gp = GolfParams(order=list(params.order), min_gap=params.min_gap, max_gap=params.max_gap,
                         max_distance=params.max_distance,
                         max_heading_change=float(np.deg2rad(params.max_heading_change_deg)),
                         skip_penalty=params.skip_penalty, reward=params.reward,
                         score_weight=params.score_weight, max_swings=params.max_swings,
-                        min_swing_score=params.min_swing_score)
+                        min_swing_score=params.min_swing_score, key_phases=key_phases,
+                        timing_sigma=params.timing_sigma, tempo_range=(params.tempo_min, params.tempo_max),
+                        hold_ratio=params.hold_ratio, hold_gap=params.hold_gap)
         track = link_golf(hyp, xy, hd, fps, [str(k) for k in np.asarray(hyp["key_names"]).tolist()], gp)
         if not track.success:
             ctx.warn("no_swing", "no ordered address -> finish pair was found; check the detector's golf "

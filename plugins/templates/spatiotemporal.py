@@ -25,10 +25,13 @@ VIEW_SETS = {
 class Params:
     views: str = param("six", "virtual cameras every 45°: 'six' leaves out front and back, "
                        "'eight' keeps them", choices=tuple(VIEW_SETS))
-    n_scales: int = param(7, "scales from 52×64 px up, each 10 % larger")
+    n_scales: int = param(7, "scales from base_height up, each scale_step larger")
+    scale_step: float = param(1.1, "ratio of consecutive template heights (1.1: 64, 70, 77 … 113 px)")
+    base_height: int = param(64, "height of the smallest template window, pixels (width 52/64 of it)")
     n_samples: int = param(3, "training samples (α of train_coeffs) per key posture")
     elevation_min_deg: float = param(0.0, "lowest virtual camera elevation, degrees")
     elevation_max_deg: float = param(15.0, "highest virtual camera elevation, degrees")
+    camera_distance: float = param(8.0, "metres from the virtual cameras to the person (perspective)")
     fps: float = param(25.0, "frame rate of the neighbouring silhouettes, frames/s")
     duration: float = param(0.0, "seconds per unit of phase (0: the model's, or the activity "
                             "default: walking 1.1 s, golf 2.5 s)")
@@ -45,8 +48,11 @@ def bank_config(params, activity: str, keys=None) -> BankConfig:
     return BankConfig(
         view_angles=tuple(np.deg2rad(VIEW_SETS[params.views]).tolist()),
         n_scales=params.n_scales, n_samples=params.n_samples,
+        base_size=(int(round(params.base_height * 52 / 64)), int(params.base_height)),
+        scale_step=float(params.scale_step),
         elevation_range=(float(np.deg2rad(params.elevation_min_deg)),
                          float(np.deg2rad(params.elevation_max_deg))),
+        camera_distance=float(params.camera_distance),
         fps=params.fps, duration=params.duration or None, n_bins=params.n_bins,
         points_per_silhouette=params.points_per_silhouette,
         keys=tuple(keys if keys is not None else params.keys) or None,
