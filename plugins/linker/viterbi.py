@@ -45,6 +45,9 @@ class Params:
     max_per_frame: int = param(20, "strongest hypotheses per frame considered (0: all)")
     gap_sigma: float = param(5.0, "Gaussian on the frame gap around c Nc inside the window, frames at "
                                   "reference_fps (0: flat window)")
+    motion_heading_weight: float = param(0.6, "retained headings move this fraction of the way from the "
+                                              "detector's (45° template views) to the direction of travel "
+                                              "between neighbouring detections (0: the detector's)")
     ambiguity_margin: float = param(1.0, "warn left_right_ambiguous when the best chain half a cycle away from "
                                          "the retained one scores within this many log units (measured gaps "
                                          "on correct tracks of the eval scenes: 1.5-4.2)")
@@ -86,7 +89,8 @@ class ViterbiLinker(Stage):
                            gap_sigma=params.gap_sigma, reward_per=params.reward_per,
                            score_reference=params.score_reference, score_quantile=params.score_quantile,
                            n_frames=int(np.asarray(inputs["registration"]["H_ground"]).shape[0]),
-                           edge_frames=params.edge_frames)
+                           edge_frames=params.edge_frames,
+                           motion_heading_weight=params.motion_heading_weight)
         track = link_viterbi(hyp, xy, hd, fps, vp)
         if not track.success:
             ctx.warn("few_detections", f"only {len(track.frame)} detection(s) could be linked; the initialiser "
