@@ -39,6 +39,9 @@ stages:
     inputs: {scene: scene, registration: registration, poses: init, track: link}
   refine:
     uses: refiner/nelder_mead
+    # no foot term on golf: its planted feet keep both heels down, but the trailing heel rises ~15 cm at
+    # the finish; measured with it on/off: eval 64_08-10 x 3 seeds 97.5 / 83.0 mm, train 64_03/05/07 55 / 42 mm
+    params: {foot_contact: false}
     inputs: {scene: scene, registration: registration, track: link, motion_model: motion_model,
              poses: init, background: background, appearance: appearance}
   evaluate:
