@@ -1,4 +1,8 @@
-"""``initializer/interpolate``: initial per-frame poses between the retained detections (step 6)."""
+"""``initializer/interpolate``: initial per-frame poses between the retained detections (step 6).
+
+Golf: the detections give the ground point under the root, which moves with the golfer's weight shift
+(the model's ``root_offset``); the model is placed at the mean of the detections' *reference points*
+(:func:`keypose_flow.refine.poses.reference_root_xy`), so its root passes over every detection."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -17,7 +21,8 @@ class Params:
 
 
 class InterpolateInitializer(Stage):
-    """Average α, regular phase, spline root between detections; golf: root fixed, turning about z."""
+    """Average α, regular phase, spline root between detections; golf: reference point fixed, turning
+    about z."""
 
     kind, name, version = "initializer", "interpolate", "3"
     Params = Params
