@@ -6,7 +6,10 @@ average of the two detections' α, and the root's ground position and heading ar
 all detections. The phase advance is ``d0 = (phase_b - phase_a) mod 1`` (one full cycle when both are
 the same key posture); a gap much longer than the typical one means missed detections, and
 ``n = round(gap / F - d0)`` extra cycles are concatenated (at most ``max_extra_cycles``), with ``F``
-the median number of frames per cycle over the gaps (``gap / d0``).
+the median number of frames per cycle over the gaps (``gap / d0``). When every gap is long (every other
+detection missed) that median is two cycles; an independent count of the cycles in each gap — the
+distance walked divided by the model's stride length (``cycles_hint``) — then sets ``F`` instead:
+``F = median(gap / (d0 + round(hint - d0)))``.
 
 Golf: the root stays where the detections put it (their mean ground position) and only turns about
 the vertical axis (heading interpolated linearly between detections); the phase runs linearly from
@@ -22,7 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-__all__ = ["InitialMotion", "interpolate_track", "phase_advances", "wrap_angle", "circular_mean"]
+__all__ = ["InitialMotion", "interpolate_track", "phase_advances", "stride_cycles", "wrap_angle",
+           "circular_mean"]
 
 
 def wrap_angle(a: np.ndarray) -> np.ndarray:
@@ -64,7 +68,8 @@ class InitialMotion:
     window: np.ndarray
 
 
-def phase_advances(frames: np.ndarray, phases: np.ndarray, max_extra_cycles: int = 2) -> np.ndarray:
+def phase_advances(frames: np.ndarray, phases: np.ndarray, max_extra_cycles: int = 2,
+                   cycles_hint: np.ndarray | None = None) -> np.ndarray:
     """Phase advance between consecutive detections of a periodic motion, in cycles.
 
     Parameters
@@ -75,6 +80,9 @@ def phase_advances(frames: np.ndarray, phases: np.ndarray, max_extra_cycles: int
         Key phase of each detection, in [0, 1).
     max_extra_cycles : int
         At most this many whole cycles are added to a long gap.
+    cycles_hint : ndarray of shape (K - 1,), optional
+        An independent estimate of the cycles in each gap (e.g. distance / stride length); non-finite
+        entries are ignored. Sets the frames per cycle when given (see module doc).
 
     Returns
     -------
@@ -87,6 +95,14 @@ def phase_advances(frames: np.ndarray, phases: np.ndarray, max_extra_cycles: int
     if len(gaps) == 0:
         return d0
     F = np.median(gaps / d0)
+    if cycles_hint is not None:
+        hint = np.asarray(cycles_hint, float).reshape(-1)
+        if hint.shape != gaps.shape:
+            raise ValueError(f"phase_advances: cycles_hint has {hint.size} entries for {gaps.size} gaps")
+        ok = np.isfinite(hint) & (hint > 0)
+        if ok.any():
+            whole = d0[ok] + np.clip(np.round(hint[ok] - d0[ok]), 0, max_extra_cycles)
+            F = np.median(gaps[ok] / whole)
     n = np.clip(np.round(gaps / F - d0), 0, max_extra_cycles)
     return d0 + n
 
@@ -103,7 +119,8 @@ def _spline(frames: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray
 
 def interpolate_track(frames: np.ndarray, ground_xy: np.ndarray, heading: np.ndarray,
                       alpha: np.ndarray, key: np.ndarray, key_phases: np.ndarray, n_frames: int,
-                      periodic: bool = True, max_extra_cycles: int = 2) -> InitialMotion:
+                      periodic: bool = True, max_extra_cycles: int = 2,
+                      cycles_hint: np.ndarray | None = None) -> InitialMotion:
     """Interpolate the retained detections of a track into per-frame motion parameters.
 
     Parameters
@@ -126,6 +143,8 @@ def interpolate_track(frames: np.ndarray, ground_xy: np.ndarray, heading: np.nda
         True for walking (cycles), False for golf (root fixed, turning about z only).
     max_extra_cycles : int
         See :func:`phase_advances`.
+    cycles_hint : ndarray of shape (K - 1,), optional
+        Cycles in each gap between the (frame-sorted) detections, see :func:`phase_advances`.
 
     Returns
     -------
@@ -154,7 +173,7 @@ def interpolate_track(frames: np.ndarray, ground_xy: np.ndarray, heading: np.nda
     A = np.repeat(al[:1], n_frames, axis=0)
     window = np.full(n_frames, -1)
     if periodic:
-        adv = phase_advances(frames, ph, max_extra_cycles)
+        adv = phase_advances(frames, ph, max_extra_cycles, cycles_hint)
         root_xy = _spline(frames, xy, tc.astype(float))
         head = _spline(frames, th, tc.astype(float))
         for i in range(K - 1):
@@ -195,3 +214,29 @@ def interpolate_track(frames: np.ndarray, ground_xy: np.ndarray, heading: np.nda
     valid = (t >= frames[0]) & (t <= frames[-1])
     return InitialMotion(phase=phase, alpha=A.reshape(n_frames, m), root_xy=root_xy, heading=head,
                          valid=valid, window=window)
+
+
+def stride_cycles(frames: np.ndarray, ground_xy: np.ndarray, stride: np.ndarray,
+                  min_stride: float = 0.2) -> np.ndarray:
+    """Cycles walked between consecutive detections: ground distance / stride length.
+
+    Parameters
+    ----------
+    frames : ndarray of shape (K,) int
+        Detection frames (any order; the gaps are those of the frame-sorted detections).
+    ground_xy : ndarray of shape (K, 2)
+        Their ground positions, metres.
+    stride : ndarray of shape (K - 1,)
+        The motion model's stride length for each gap (e.g. at the mean α of its two ends), metres.
+    min_stride : float
+        Strides shorter than this (standing, turning on the spot) give NaN: no hint.
+
+    Returns
+    -------
+    ndarray of shape (K - 1,)
+    """
+    order = np.argsort(np.asarray(frames), kind="stable")
+    xy = np.asarray(ground_xy, float)[order]
+    d = np.linalg.norm(np.diff(xy, axis=0), axis=1)
+    stride = np.asarray(stride, float).reshape(-1)
+    return np.where(stride >= min_stride, d / np.maximum(stride, 1e-9), np.nan)

@@ -11,20 +11,24 @@ import numpy as np
 
 from keypose_flow.engine.stage import Context, Stage, param
 
-from keypose_flow.refine.initialize import interpolate_track, phase_advances
+from keypose_flow.refine.initialize import interpolate_track, phase_advances, stride_cycles
 from keypose_flow.refine.poses import poses_artefact, reference_root_xy
 
 
 @dataclass
 class Params:
     max_extra_cycles: int = param(2, "at most this many whole cycles added to a long gap (walking)")
+    cycles_from_stride: bool = param(True, "walking: count the cycles in each gap from the distance walked / "
+                                           "the model's stride length as well as from the frames (without it "
+                                           "a track that lost every other detection has two-cycle gaps "
+                                           "everywhere and each is taken for one cycle)")
 
 
 class InterpolateInitializer(Stage):
     """Average α, regular phase, spline root between detections; golf: reference point fixed, turning
     about z."""
 
-    kind, name, version = "initializer", "interpolate", "3"
+    kind, name, version = "initializer", "interpolate", "4"
     Params = Params
     inputs = {"track": "retained detections: frame, ground_xy, heading, alpha, key",
               "motion_model": "MotionModel.to_artefact() (key_phases, periodic, skeleton)",
@@ -43,12 +47,13 @@ class InterpolateInitializer(Stage):
         if len(frames) < 2:
             ctx.warn("few_detections", f"the track retains {len(frames)} detection(s); poses are held "
                      "constant and only that frame is valid", n_detections=int(len(frames)))
+        hint = self._cycles_hint(model, tr, frames) if params.cycles_from_stride else None
         if model.periodic and len(frames) >= 3:
-            self._cycle_diagnostics(ctx, frames, np.asarray(tr["key"], int), model, params)
+            self._cycle_diagnostics(ctx, frames, np.asarray(tr["key"], int), model, params, hint)
         init = interpolate_track(frames, tr["ground_xy"], tr.get("frame_heading", tr["heading"]), tr["alpha"],
                                  tr["key"],
                                  model.key_phases, T, periodic=bool(model.periodic),
-                                 max_extra_cycles=params.max_extra_cycles)
+                                 max_extra_cycles=params.max_extra_cycles, cycles_hint=hint)
         root_xy = init.root_xy
         if not model.periodic:
             root_xy = self._golf_reference(model, init, frames, np.asarray(tr["ground_xy"], float))
@@ -67,12 +72,23 @@ class InterpolateInitializer(Stage):
         return np.repeat(ref.mean(axis=0, keepdims=True), len(init.phase), axis=0)
 
     @staticmethod
-    def _cycle_diagnostics(ctx: Context, frames, key, model, params) -> None:
+    def _cycles_hint(model, tr, frames: np.ndarray) -> np.ndarray | None:
+        """(K-1,) cycles walked in each gap (distance / the model's stride at the gap's mean α), or None
+        for golf or a single detection."""
+        if not model.periodic or len(frames) < 2:
+            return None
+        order = np.argsort(frames, kind="stable")
+        al = np.asarray(tr["alpha"], float).reshape(len(frames), -1)[order]
+        stride = np.asarray(model.stride_length(0.5 * (al[1:] + al[:-1])), float).reshape(-1)
+        return stride_cycles(frames, np.asarray(tr["ground_xy"], float), stride)
+
+    @staticmethod
+    def _cycle_diagnostics(ctx: Context, frames, key, model, params, hint=None) -> None:
         """One ``cycle_concatenation`` diagnostic for the gaps that get whole extra cycles."""
         order = np.argsort(frames)
         f = frames[order]
         ph = np.asarray(model.key_phases, float)[key[order]]
-        adv = phase_advances(f, ph, params.max_extra_cycles)
+        adv = phase_advances(f, ph, params.max_extra_cycles, hint)
         d0 = np.mod(np.diff(ph), 1.0)
         d0 = np.where(d0 < 1e-6, 1.0, d0)
         extra = np.round(adv - d0).astype(int)
@@ -80,10 +96,12 @@ class InterpolateInitializer(Stage):
         long = np.flatnonzero(extra > 0)
         if long.size:
             med = float(np.median(gaps))
+            per_cycle = float(np.median(gaps / adv))
             ctx.warn("cycle_concatenation",
-                     f"{long.size} gap(s) between retained detections are far longer than the median gap "
-                     f"({med:g} frames) and are filled by concatenating whole gait cycles (missed "
+                     f"{long.size} of {len(gaps)} gap(s) between retained detections span more than one cycle "
+                     f"(~{per_cycle:.0f} frames) and are filled by concatenating whole gait cycles (missed "
                      "detections?): frames " + ", ".join(f"{f[i]}..{f[i + 1]} ({gaps[i]} frames, "
                                                          f"+{extra[i]} cycle(s))" for i in long),
                      frames=[[int(f[i]), int(f[i + 1])] for i in long], gaps=[int(gaps[i]) for i in long],
-                     median_gap=med, extra_cycles=[int(extra[i]) for i in long])
+                     median_gap=med, frames_per_cycle=round(per_cycle, 2),
+                     extra_cycles=[int(extra[i]) for i in long])

@@ -91,3 +91,23 @@ def test_fixed_parameters():
                         np.array([True, False, True, False]))
     np.testing.assert_array_equal(f.expand(np.array([10.0, 30])), [10, 2, 30, 4])
     assert f(np.array([0.0, 0])) == 2 + 12
+
+
+def test_every_other_detection_missing_is_two_cycles_per_gap(walking_model):
+    """All gaps two cycles long (56 frames, 2.8 m walked, stride ~1.5 m): the frames alone cannot tell,
+    the distance walked can."""
+    frames = np.array([5, 61, 117, 173])
+    d = run_init(walking_model, frames)
+    assert [x.code for x in d] == ["cycle_concatenation"]
+    assert d[0].details["extra_cycles"] == [1, 1, 1] and abs(d[0].details["frames_per_cycle"] - 28) < 1e-6
+    K = len(frames)
+    track = {"frame": frames, "ground_xy": np.stack([frames * 0.05, np.zeros(K)], -1), "heading": np.zeros(K),
+             "alpha": np.zeros((K, len(walking_model.eigenvalues))), "key": np.zeros(K, int)}
+    inputs = {"track": track, "motion_model": walking_model.to_artefact(),
+              "registration": {"H_ground": np.tile(np.eye(3), (200, 1, 1))}}
+    on = InterpolateInitializer().run(inputs, InterpolateInitializer.Params(), Context("i"))["poses"]
+    off = InterpolateInitializer().run(inputs, InterpolateInitializer.Params(cycles_from_stride=False),
+                                       Context("i"))["poses"]
+    # two cycles between detections: the phase wraps twice per gap with the hint, once without
+    wraps = lambda p: int(np.sum(np.diff(p["phase"][5:62]) < -0.5))  # noqa: E731
+    assert wraps(on) == 2 and wraps(off) == 1

@@ -88,3 +88,17 @@ def test_walking_parametrisation_roundtrip_and_facing():
     sig = g.state_sigma()
     assert np.isinf(sig[:2]).all() and np.isfinite(sig[2:]).all()
     assert wrap_angle(np.array([3 * np.pi]))[0] == pytest.approx(np.pi)
+
+
+def test_phase_advances_cycles_hint():
+    from keypose_flow.refine.initialize import phase_advances, stride_cycles
+    f = np.array([0, 60, 120, 150])
+    ph = np.zeros(4)
+    np.testing.assert_allclose(phase_advances(f, ph), [1, 1, 1])   # the 60-frame median taken for one cycle
+    hint = stride_cycles(f, np.stack([f * 0.05, 0 * f], 1), np.full(3, 1.5))
+    np.testing.assert_allclose(hint, [2, 2, 1])
+    np.testing.assert_allclose(phase_advances(f, ph, cycles_hint=hint), [2, 2, 1])
+    np.testing.assert_allclose(phase_advances(f, ph, cycles_hint=np.full(3, np.nan)), [1, 1, 1])
+    assert np.isnan(stride_cycles(f, np.zeros((4, 2)), np.full(3, 0.05))).all()   # standing: no hint
+    with pytest.raises(ValueError, match="cycles_hint"):
+        phase_advances(f, ph, cycles_hint=np.ones(2))
