@@ -24,8 +24,9 @@ consecutive planted frames (cm/s); foot height error = mean ``|z - clearance|`` 
 (cm); the duty factor (fraction of frames in stance) and the number of stance phases per foot.
 
 Penalties for a refinement objective: :class:`FootContactTerm` (walking: planted points stay on the
-ground and do not slide) and :class:`PlantedFeetTerm` (golf: both feet planted throughout). Both are
-built once from the stance labels and then called on the candidate joints of every objective
+ground and do not slide) and :class:`PlantedFeetTerm` (golf: the foot points planted in the motion
+model's own swing, :func:`swing_stance`, stay on the ground and do not drift; or both feet planted
+throughout). Both are built once from the stance labels and then called on the candidate joints of every objective
 evaluation (a few vectorised numpy operations on the 4 foot points).
 """
 from __future__ import annotations
@@ -40,7 +41,7 @@ from .mocap.skeleton import Skeleton
 
 __all__ = ["FOOT_BONES", "FOOT_NAMES", "POINT_NAMES", "CLEARANCE", "Contacts", "foot_points",
            "detect_contacts", "hysteresis", "drop_short_runs", "run_starts", "foot_metrics",
-           "FootContactTerm", "PlantedFeetTerm", "foot_contact_penalty", "planted_feet_penalty",
+           "FootContactTerm", "PlantedFeetTerm", "swing_stance", "foot_contact_penalty", "planted_feet_penalty",
            "measure_clearance", "foot_drift_cm", "evaluate_feet"]
 
 #: bones whose ends are the foot points: per foot (left, right), the ankle and the ball
@@ -387,11 +388,17 @@ class FootContactTerm:
 
 
 class PlantedFeetTerm:
-    """Golf penalty: both feet planted throughout.
+    """Golf penalty: the planted foot points stay on the ground and do not drift.
 
-    ``cost(joints) = (25 / fps) Σ_t Σ_p [w_height (z − c_p)² + w_drift |xy_p(t) − a_p|²]`` (metres²)
-    over the four foot points, where ``a_p`` is the anchor of point p: given, or the point's mean
-    position over the candidate (then only drift, not the stance location, is penalised).
+    ``cost(joints) = (25 / fps) Σ_{(t,p) planted} [w_height (z − c_p)² + w_drift |xy_p(t) − a_p|²]``
+    (metres²), where ``a_p`` is the anchor of point p: given, or the mean position of the point over
+    its planted frames of the candidate (then only drift, not the stance location, is penalised).
+
+    Which points are planted when comes from ``planted``: by default every foot point at every frame
+    (both feet planted throughout); :func:`swing_stance` gives the labels of the motion model's own
+    swing, in which the lead heel lifts at the top and the trailing foot rolls onto its toes after
+    impact (the CMU golfers' trailing ankle rises ~15 cm at the finish, and a term that holds it down
+    pulls the whole swing off the truth).
 
     Parameters
     ----------
@@ -401,10 +408,14 @@ class PlantedFeetTerm:
     w_height, w_drift : float
     anchor : ndarray of shape (2, 2, 2), optional
         Ground positions (foot, point, xy) the feet must stay at, metres.
+    planted : ndarray of shape (T, 2, 2) or (T, 2) bool, optional
+        Stance labels of the T frames the candidate covers (per foot point, or per foot); default all
+        planted (then any T).
     """
 
     def __init__(self, skeleton: Skeleton, fps: float, clearance: Iterable[float] = CLEARANCE,
-                 w_height: float = 1.0, w_drift: float = 1.0, anchor: np.ndarray | None = None):
+                 w_height: float = 1.0, w_drift: float = 1.0, anchor: np.ndarray | None = None,
+                 planted: np.ndarray | None = None):
         if not fps > 0:
             raise ValueError(f"PlantedFeetTerm: fps must be positive, got {fps}")
         self.bones = np.array([[skeleton.index(b) for b in pair] for pair in FOOT_BONES]).ravel()
@@ -413,24 +424,84 @@ class PlantedFeetTerm:
         self.anchor = None if anchor is None else np.asarray(anchor, float).reshape(4, 2)
         s = REFERENCE_FPS / fps
         self.wh, self.wd = float(w_height) * s, float(w_drift) * s
+        self.planted = None
+        if planted is not None:
+            m = np.asarray(planted, bool)
+            m = _as_points_mask(m, m.shape[0] if m.ndim else 0).reshape(-1, 4)
+            self.planted = m
+            self._w = m.astype(float)                               # (T, 4)
+            self._n = np.maximum(self._w.sum(axis=0), 1.0)          # planted frames per point
 
     @classmethod
     def from_sigmas(cls, skeleton: Skeleton, fps: float, sigma_height: float = 0.02,
                     sigma_drift: float = 0.03, clearance: Iterable[float] = CLEARANCE,
-                    anchor: np.ndarray | None = None) -> "PlantedFeetTerm":
+                    anchor: np.ndarray | None = None, planted: np.ndarray | None = None
+                    ) -> "PlantedFeetTerm":
         """Gaussian negative log-likelihood form: ``w = 1 / (2 σ²)`` with σ in metres."""
         return cls(skeleton, fps, clearance, w_height=0.5 / sigma_height ** 2,
-                   w_drift=0.5 / sigma_drift ** 2, anchor=anchor)
+                   w_drift=0.5 / sigma_drift ** 2, anchor=anchor, planted=planted)
 
     def __call__(self, joints: np.ndarray) -> float:
         """The penalty of candidate joints (T, B, 3), metres²."""
+        t = self.terms(joints)
+        return t["height"] + t["drift"]
+
+    def terms(self, joints: np.ndarray) -> dict[str, float]:
+        """The two weighted sums separately: ``height`` and ``drift`` (metres²)."""
         if joints.ndim != 3 or joints.shape[1] != self.n_bones:
             raise ValueError(f"PlantedFeetTerm: joints must be (T, {self.n_bones}, 3), got {joints.shape}")
         F = joints[:, self.bones]
+        if self.planted is not None and len(F) != len(self.planted):
+            raise ValueError(f"PlantedFeetTerm: built for {len(self.planted)} frames of stance labels, "
+                             f"called with {len(F)}")
         z = F[..., 2] - self._c
-        a = F[..., :2].mean(axis=0) if self.anchor is None else self.anchor
+        if self.planted is None:
+            a = F[..., :2].mean(axis=0) if self.anchor is None else self.anchor
+            d = F[..., :2] - a
+            return {"height": self.wh * float((z * z).sum()), "drift": self.wd * float((d * d).sum())}
+        w = self._w
+        a = ((F[..., :2] * w[..., None]).sum(axis=0) / self._n[:, None] if self.anchor is None
+             else self.anchor)
         d = F[..., :2] - a
-        return self.wh * float((z * z).sum()) + self.wd * float((d * d).sum())
+        return {"height": self.wh * float((w * z * z).sum()),
+                "drift": self.wd * float((w * (d * d).sum(axis=-1)).sum())}
+
+
+def swing_stance(skeleton: Skeleton, joints: np.ndarray, rise: float = 0.03, shift: float = 0.05,
+                 reference: int = 0) -> np.ndarray:
+    """Stance labels of a golf swing: the foot points that stay where they were at address.
+
+    A point is planted at a frame where it is at most ``rise`` above and at most ``shift`` away
+    (horizontally) from where it was at the ``reference`` frame (the address). Applied to the motion
+    model's own swing this keeps the lead foot planted except while its heel lifts at the top, and
+    releases the trailing foot once it rolls onto its toes after impact; heights are relative to the
+    swing's own address so the labels do not depend on how high the model stands.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+        CMU topology.
+    joints : ndarray of shape (T, B, 3)
+        A swing's joints, metres, z up (e.g. the motion model on a dense phase grid).
+    rise, shift : float
+        Metres.
+    reference : int
+        Frame of the address pose.
+
+    Returns
+    -------
+    ndarray of shape (T, 2, 2) bool
+        Planted per frame, foot (left, right) and point (ankle, ball).
+    """
+    if not (rise > 0 and shift > 0):
+        raise ValueError(f"swing_stance: rise and shift must be positive, got {rise} and {shift} m")
+    P = foot_points(skeleton, joints)
+    if P.shape[0] == 0:
+        return np.zeros((0, 2, 2), bool)
+    P0 = P[reference]
+    up = P[..., 2] - P0[..., 2]
+    away = np.linalg.norm(P[..., :2] - P0[..., :2], axis=-1)
+    return (up <= rise) & (away <= shift)
 
 
 def foot_contact_penalty(joints: np.ndarray, stance, fps: float, skeleton: Skeleton | None = None,

@@ -37,9 +37,10 @@ stages:
     inputs: {scene: scene, registration: registration, poses: init, track: link}
   refine:
     uses: refiner/nelder_mead
-    # no foot term on golf: its planted feet keep both heels down, but the trailing heel rises ~15 cm at
-    # the finish; measured with it on/off: eval 64_08-10 x 3 seeds 97.5 / 83.0 mm, train 64_03/05/07 55 / 42 mm
-    params: {foot_contact: false}
+    # foot term on (keypose_flow/feet.py): the points the golf model's own swing keeps planted do not
+    # drift; the trailing heel may lift at the finish. Eval 64_08-10 x 3 seeds, off -> on: MPJPE 83.0 ->
+    # 86.2 mm (+3.8 %), sliding 7.61 -> 7.27 cm/s, drift 3.28 -> 3.18 cm (docs/world.md); false: ablation
+    params: {foot_contact: true}
     inputs: {scene: scene, registration: registration, track: link, motion_model: motion_model,
              poses: init, background: background, appearance: appearance}
   overlay:

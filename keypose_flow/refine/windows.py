@@ -17,8 +17,12 @@ A frame shared by two windows keeps the later window's value.
 With ``foot_contact`` (default) each window's objective gets a foot term (:mod:`keypose_flow.feet`):
 walking — the stance labels detected on the initial motion of the whole track; planted points stay at
 their clearance above z = 0 and do not slide, and a point planted at the shared frame pays for its
-displacement from the previous window's refined pose there; golf — both feet planted throughout
-(height at the clearance, no drift from their mean position over the swing). Golf: one window per swing (consecutive detections
+displacement from the previous window's refined pose there; golf — the foot points the motion model's
+own swing keeps planted (:func:`golf_stance`: at the window's initial α, a point is planted where it
+stays within 3 cm above and 5 cm beside its address position, so the lead heel may lift at the top and
+the trailing foot roll onto its toes after impact) do not drift from their mean planted position
+(:func:`golf_foot_term`; ``foot_labels: all`` — every point planted throughout, heights at the
+clearance — is the earlier term, which holds the trailing heel down at the finish). Golf: one window per swing (consecutive detections
 with increasing key phase), from its first to its last detection.
 """
 from __future__ import annotations
@@ -36,7 +40,7 @@ from .optimize import RefineResult, refine
 from .parametrisation import GolfParametrisation, WalkingParametrisation
 
 __all__ = ["RefineSettings", "TrackRefinement", "track_windows", "refine_track", "build_objective",
-           "FixedParameters", "foot_terms"]
+           "FixedParameters", "foot_terms", "golf_stance", "golf_foot_term"]
 
 log = logging.getLogger(__name__)
 
@@ -59,7 +63,8 @@ class RefineSettings:
     foot_sigma_height: float = 0.06  # planted height about the clearance, metres
     foot_sigma_speed: float = 1.5   # walking: sliding speed of a planted point, m/s
     foot_sigma_drift: float = 0.05  # golf: drift of a foot point from its mean position, metres
-    foot_labels: str = "phase"      # walking stance labels: "phase" (follow μ) | "init" (fixed frames)
+    foot_labels: str = "phase"      # walking: "phase" (follow μ) | "init" (fixed frames); golf: "phase" |
+    #                                 "init" (the model's swing at the initial α), "mean" (at α = 0), "all"
     continuity: str = "average"     # walking joins: "average" | "fixed" | "none" (see refine_track)
 
 
@@ -179,6 +184,42 @@ def foot_terms(model, init: InitialMotion, fps: float, settings: RefineSettings)
     return detect_contacts(model.skeleton, J0, fps), J0
 
 
+def golf_stance(model, alpha: np.ndarray, phase: np.ndarray, **swing_kw) -> np.ndarray:
+    """Stance labels (n, 2, 2) of golf frames at phases ``phase`` (n,): those of the motion model's own
+    swing at coefficients ``alpha`` (m,), sampled on the model's phase grid and labelled by
+    :func:`keypose_flow.feet.swing_stance` (address = phase 0), looked up at the nearest grid phase."""
+    from ..feet import swing_stance
+    grid = np.asarray(model.phases, float)
+    J = model_joints(model, grid, np.broadcast_to(np.asarray(alpha, float), (len(grid), model.n_components)),
+                     np.zeros((len(grid), 2)), np.zeros(len(grid)))
+    table = swing_stance(model.skeleton, J, reference=int(np.argmin(grid)), **swing_kw)
+    ph = np.clip(np.asarray(phase, float), grid.min(), grid.max())
+    k = np.clip(np.searchsorted(grid, ph), 1, len(grid) - 1)
+    k = np.where(np.abs(grid[k - 1] - ph) <= np.abs(grid[k] - ph), k - 1, k)
+    return table[k]
+
+
+def golf_foot_term(model, alpha: np.ndarray, phase: np.ndarray, fps: float, settings: RefineSettings):
+    """The foot term of one golf window (frames with initial ``alpha`` (n, m) and ``phase`` (n,)).
+
+    ``foot_labels`` ``"phase"``/``"init"`` (the model's swing at the window's mean initial α) or
+    ``"mean"`` (at α = 0): :func:`golf_stance` labels, and the planted points pay for their drift from
+    their mean planted position only (σ ``foot_sigma_drift``). There is no height term: the golf
+    parameters (α, a rotation and a shift of the whole swing) cannot move the feet up or down except by
+    bending the pose, and measured on the 9 eval runs a height term at the clearance (σ 0.06 m) cost
+    3 mm more MPJPE for 0.06 cm less height error (docs/world.md). ``"all"``: the earlier term, every
+    point planted throughout with heights at the clearance (σ ``foot_sigma_height``).
+    """
+    from ..feet import PlantedFeetTerm
+    if settings.foot_labels == "all":
+        return PlantedFeetTerm.from_sigmas(model.skeleton, fps, sigma_height=settings.foot_sigma_height,
+                                           sigma_drift=settings.foot_sigma_drift)
+    a = np.zeros(model.n_components) if settings.foot_labels == "mean" else np.asarray(alpha).mean(axis=0)
+    planted = golf_stance(model, a, phase)
+    return PlantedFeetTerm(model.skeleton, fps, w_height=0.0,
+                           w_drift=0.5 / settings.foot_sigma_drift ** 2, planted=planted)
+
+
 def track_windows(frames: np.ndarray, key_phases_of_dets: np.ndarray, periodic: bool
                   ) -> list[tuple[int, int]]:
     """Inclusive frame ranges ``(t_a, t_b)`` of the refinement windows (sorted detections)."""
@@ -249,10 +290,12 @@ def refine_track(model, body, init: InitialMotion, windows: list[tuple[int, int]
     if settings.foot_contact and not (fps and fps > 0):
         raise ValueError("refine_track: the foot term needs the video's fps (pass fps=scene['fps'] or "
                          "settings.foot_contact=False)")
-    from ..feet import FootContactTerm, PlantedFeetTerm
+    from ..feet import FootContactTerm
     contacts, _ = foot_terms(model, init, fps, settings)
-    if settings.foot_labels not in ("phase", "init"):
-        raise ValueError(f"refine_track: foot_labels must be 'phase' or 'init', got {settings.foot_labels!r}")
+    allowed = ("phase", "init") if periodic else ("phase", "init", "mean", "all")
+    if settings.foot_labels not in allowed:
+        raise ValueError(f"refine_track: foot_labels must be one of {allowed} for "
+                         f"{'walking' if periodic else 'golf'}, got {settings.foot_labels!r}")
     table = (phase_stance_table(contacts, init.phase, init.valid if init.valid.any() else
                                 np.ones(len(init.phase), bool))
              if contacts is not None and settings.foot_labels == "phase" else None)
@@ -278,9 +321,7 @@ def refine_track(model, body, init: InitialMotion, windows: list[tuple[int, int]
                     sigma_height=settings.foot_sigma_height, sigma_speed=settings.foot_sigma_speed,
                     previous=(prev_joints, contacts.points[ta]) if joined else None)
             else:
-                feet = PlantedFeetTerm.from_sigmas(model.skeleton, fps,
-                                                   sigma_height=settings.foot_sigma_height,
-                                                   sigma_drift=settings.foot_sigma_drift)
+                feet = golf_foot_term(model, init.alpha[sl], init.phase[sl], fps, settings)
         obj = build_objective(model, body, init.phase[sl], init.alpha[sl], init.root_xy[sl],
                               init.heading[sl], cameras[sl], frames[sl], hist, space,
                               None if backgrounds is None else backgrounds[sl], background_hist,

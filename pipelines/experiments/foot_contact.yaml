@@ -4,8 +4,10 @@
 # circle walk of 07_03 and the straight walk of 05_01 (moving camera). Only refine and evaluate differ
 # between on and off; everything upstream is computed once per scene.
 #     keypose-flow sweep pipelines/experiments/foot_contact.yaml
-# Golf (both feet planted throughout), per held-out swing 64_08, 64_09, 64_10:
-#     keypose-flow run pipelines/golf_eval.yaml --set scene.trial=64_09 --set refine.foot_contact=false
+# Golf (the points the model's own swing keeps planted do not drift; on in the golf pipelines), ablation
+# per held-out swing 64_08, 64_09, 64_10 and scene seed 0-2:
+#     keypose-flow run pipelines/golf_eval.yaml --set scene.trial=64_09 --set scene.seed=1 --set refine.foot_contact=false
+# and the earlier golf term (every foot point planted throughout): --set refine.foot_labels=all
 # Foot sliding and height: keypose_flow.feet.evaluate_feet on the refine output (docs/world.md).
 name: foot_contact
 base: ../walking_eval.yaml

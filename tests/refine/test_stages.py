@@ -97,13 +97,15 @@ def test_walking_refinement_lowers_marker_error(walking_inputs, walking_scene):
 
 
 def test_golf_refinement_lowers_marker_error(golf_inputs, golf_scene):
-    # the paper's objective (no foot term) lowers the error; the foot term costs at most 5 %
+    # the paper's objective (no foot term) lowers the error (70.1 -> 65.1 mm); the foot term (the model's
+    # own stance labels, planted points do not drift) costs at most 5 % of that (63.3 mm; the earlier
+    # term with every point planted throughout: 78.0 mm)
     out = NelderMeadRefiner().run(golf_inputs, NelderMeadRefiner.Params(maxfev=250, foot_contact=False),
                                   Context("r"))["poses"]
     e0, e1 = marker_error(golf_inputs["poses"], golf_scene), marker_error(out, golf_scene)
     assert e1 < e0, (e0, e1)
     feet = NelderMeadRefiner().run(golf_inputs, NelderMeadRefiner.Params(maxfev=250), Context("r"))["poses"]
-    assert marker_error(feet, golf_scene) < 1.05 * e0
+    assert marker_error(feet, golf_scene) < 1.05 * e1, (e1, marker_error(feet, golf_scene))
     # golf: the model's ground reference point never moves during the swing (the root itself shifts
     # with the golfer's weight, as the motion model says)
     from keypose_flow.motion_model import MotionModel

@@ -9,7 +9,7 @@ import pytest
 from keypose_flow.feet import (CLEARANCE, FOOT_BONES, Contacts, FootContactTerm, PlantedFeetTerm,
                                _runs, detect_contacts, drop_short_runs, foot_contact_penalty,
                                foot_metrics, foot_points, hysteresis, measure_clearance,
-                               planted_feet_penalty)
+                               planted_feet_penalty, swing_stance)
 from keypose_flow.mocap import forward_kinematics
 from keypose_flow.mocap.dataset import load_split
 from keypose_flow.mocap.standard import standard_skeleton
@@ -125,6 +125,61 @@ def test_golf_term_penalises_drift_not_location():
     anchored = PlantedFeetTerm(SK, 25.0, anchor=foot_points(SK, still)[0, :, :, :2])
     assert anchored(still) == pytest.approx(0.0, abs=1e-18)
     assert anchored(_feet_motion()) > 1.0                          # 3.6 m away from its anchor
+
+
+def test_swing_stance_releases_a_rising_or_pivoting_point():
+    T = 50
+    J = _feet_motion(T=T)
+    ra, rb = SK.index("rtibia"), SK.index("rfoot")
+    J[30:, ra, 2] += np.linspace(0.0, 0.15, T - 30)                  # trailing heel rises to 15 cm
+    J[30:, rb, 0] += np.linspace(0.0, 0.10, T - 30)                  # ... its ball swivels 10 cm
+    J[:, SK.index("lfoot"), 2] -= 0.04                               # lead ball rolls down: still planted
+    m = swing_stance(SK, J)
+    assert m[:, 0].all()                                             # lead foot planted throughout
+    heel, ball = m[:, 1, 0], m[:, 1, 1]
+    assert heel[:30].all() and not heel[-5:].any()
+    assert ball[:30].all() and not ball[-5:].any()
+    first_up = 30 + int(np.argmax(np.linspace(0.0, 0.15, T - 30) > 0.03))
+    assert heel[first_up - 1] and not heel[first_up]                 # rise limit 3 cm
+    with pytest.raises(ValueError, match="positive"):
+        swing_stance(SK, J, rise=0.0)
+
+
+def test_golf_term_with_stance_labels_ignores_the_unplanted_points():
+    T = 50
+    J = _feet_motion(T=T)
+    ra = SK.index("rtibia")
+    lifted = J.copy()
+    lifted[30:, ra, 2] += 0.15
+    lifted[30:, ra, 0] += 0.10
+    planted = np.ones((T, 2, 2), bool)
+    planted[30:, 1, 0] = False
+    term = PlantedFeetTerm(SK, 25.0, planted=planted)
+    assert term(J) == pytest.approx(0.0, abs=1e-18)
+    assert term(lifted) == pytest.approx(0.0, abs=1e-18)             # the released heel is free
+    assert PlantedFeetTerm(SK, 25.0)(lifted) > 0.1                   # all planted: it pays
+    slid = lifted.copy()
+    slid[:30, ra, 0] += np.linspace(0.0, 0.05, 30)                  # drift while planted
+    t = term.terms(slid)
+    assert t["drift"] > 0 and t["height"] == pytest.approx(0.0, abs=1e-18)
+    # drift is measured from the point's mean planted position: 0.05 m linear ramp over 30 frames
+    ramp = np.linspace(0.0, 0.05, 30)
+    assert t["drift"] == pytest.approx(((ramp - ramp.mean()) ** 2).sum(), rel=1e-9)
+    with pytest.raises(ValueError, match="frames of stance labels"):
+        term(J[:40])
+
+
+def test_golf_model_stance_keeps_the_lead_foot_and_releases_the_trailing_heel():
+    from keypose_flow.motion_model import load_shipped
+    from keypose_flow.refine.windows import golf_stance
+    model = load_shipped("golf")
+    phase = np.linspace(0.0, 1.0, 41)
+    m = golf_stance(model, np.zeros(model.n_components), phase)
+    assert m.shape == (41, 2, 2)
+    assert m[0].all()                                                # address: both feet planted
+    assert m[:, 0, 1].mean() > 0.8 and m[-1, 0].all()                # lead foot: planted at the finish
+    assert not m[-1, 1, 0]                                           # trailing heel up at the finish
+    assert 0.5 < m[:, 1, 0].mean() < 0.9
 
 
 def test_penalty_is_cheap():
