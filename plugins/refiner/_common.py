@@ -41,10 +41,15 @@ def common_params():
         seed=param(0, "seed of the stage's random generator"),
         foot_contact=param(True, "foot-contact term (keypose_flow.feet): walking — stance feet (labels of the "
                                  "initialisation) stay at their clearance above z = 0 and do not slide; golf — "
-                                 "both feet planted throughout; false: the ablation"),
-        foot_labels=param("phase", "foot term, walking: stance labels 'phase' — the model's stances at the "
+                                 "the foot points the motion model's own swing keeps planted do not drift "
+                                 "(the lead heel may lift at the top, the trailing foot roll onto its toes); "
+                                 "false: the ablation"),
+        foot_labels=param("phase", "foot term stance labels. Walking: 'phase' — the model's stances at the "
                                    "candidate's phase (learnt on the initialisation), so they move with a phase "
-                                   "correction; 'init' — the initialisation's labelled frames, fixed"),
+                                   "correction; 'init' — the initialisation's labelled frames, fixed. Golf: "
+                                   "'phase'/'init' — the model's swing at the window's initial α; 'mean' — at "
+                                   "α = 0; 'all' — every foot point planted throughout (the first version)",
+                          choices=("phase", "init", "mean", "all")),
         foot_sigma_height=param(0.06, "foot term: standard deviation of a planted point's height, metres"),
         foot_sigma_speed=param(1.5, "foot term, walking: standard deviation of a planted point's sliding speed, m/s"),
         foot_sigma_drift=param(0.05, "foot term, golf: standard deviation of a foot point's drift, metres"),
