@@ -61,7 +61,7 @@ class RefineSettings:
     options: dict = field(default_factory=dict)   # method options (refine(**options))
     foot_contact: bool = True       # foot term in the objective (keypose_flow.feet)
     foot_sigma_height: float = 0.06  # planted height about the clearance, metres
-    foot_sigma_speed: float = 1.5   # walking: sliding speed of a planted point, m/s
+    foot_sigma_speed: float = 5.0   # walking: sliding speed of a planted point, m/s (see the refiners)
     foot_sigma_drift: float = 0.05  # golf: drift of a foot point from its mean position, metres
     foot_labels: str = "phase"      # walking: "phase" (follow μ) | "init" (fixed frames); golf: "phase" |
     #                                 "init" (the model's swing at the initial α), "mean" (at α = 0), "all"

@@ -51,7 +51,8 @@ def common_params():
                                    "α = 0; 'all' — every foot point planted throughout (the first version)",
                           choices=("phase", "init", "mean", "all")),
         foot_sigma_height=param(0.06, "foot term: standard deviation of a planted point's height, metres"),
-        foot_sigma_speed=param(1.5, "foot term, walking: standard deviation of a planted point's sliding speed, m/s"),
+        foot_sigma_speed=param(5.0, "foot term, walking: standard deviation of a planted point's sliding speed, m/s "
+                                    "(1.5 cost 5.7-7.1 % MPJPE on the eval scenes, 5.0 none; docs/world.md)"),
         foot_sigma_drift=param(0.05, "foot term, golf: standard deviation of a foot point's drift, metres"),
         continuity=param("average", "walking joins (a continuous root path): 'average' — the shared state "
                                     "of consecutive windows becomes the mean of their two estimates; 'fixed' — "
