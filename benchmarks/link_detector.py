@@ -13,6 +13,7 @@ hypothesis within the same tolerances. Prints one markdown table.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import time
 from pathlib import Path
@@ -21,6 +22,7 @@ import numpy as np
 
 from keypose_flow.engine.runner import run_pipeline
 from keypose_flow.linking import ViterbiParams, link_greedy, link_viterbi, wrap_angle
+from keypose_flow.linking.synthetic import score_track
 from keypose_flow_plugins.linker._common import key_offsets, prepare
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -41,16 +43,11 @@ VARIANTS = {
 }
 
 
-def match(frames, headings, key_frames, key_heading, tol_f, tol_h=np.pi / 4):
-    """(correct (K,) bool, matched true keys (M,) bool): each true key posture matched at most once."""
-    used = np.zeros(len(key_frames), bool)
-    ok = np.zeros(len(frames), bool)
-    for i, (f, h) in enumerate(zip(frames, headings)):
-        d = np.where(used, 10**9, np.abs(key_frames - f))
-        j = int(np.argmin(d)) if len(d) else -1
-        if j >= 0 and d[j] <= tol_f and abs(wrap_angle(h - key_heading[j])) <= tol_h:
-            used[j] = ok[i] = True
-    return ok, used
+def scores(tr, off, key_frames, key_heading, detected, tol):
+    """(precision, detected key postures retained) of a track, headings compared on the hip line."""
+    hip = dataclasses.replace(tr, heading=wrap_angle(tr.heading + off[tr.key]))
+    r = score_track(hip, key_frames, key_heading, detected, tol_frames=int(round(tol)))
+    return r["precision"], r["recall_detected"]
 
 
 def main() -> None:
@@ -80,13 +77,9 @@ def main() -> None:
         T = int(np.asarray(reg["H_ground"]).shape[0])
         for name, kw in VARIANTS.items():
             tr = link_viterbi(hyp, xy, hd, fps, ViterbiParams(n_frames=T, **kw))
-            ok, used = match(tr.frame, wrap_angle(tr.heading + off[tr.key]), kf, kh, tol)
-            rows[name].append((label, tr.frame, ok.mean() if len(ok) else 0.0,
-                               (used & detected).sum() / max(detected.sum(), 1)))
+            rows[name].append((label, tr.frame, *scores(tr, off, kf, kh, detected, tol)))
         tr = link_greedy(hyp, xy, hd, fps)
-        ok, used = match(tr.frame, wrap_angle(tr.heading + off[tr.key]), kf, kh, tol)
-        rows["greedy"].append((label, tr.frame, ok.mean() if len(ok) else 0.0,
-                               (used & detected).sum() / max(detected.sum(), 1)))
+        rows["greedy"].append((label, tr.frame, *scores(tr, off, kf, kh, detected, tol)))
         print(f"{label}: true key postures {kf.tolist()}, detected {int(detected.sum())}/{len(kf)} "
               f"({time.perf_counter() - t0:.1f} s)", flush=True)
     print("\n| linker | " + " | ".join(r[0] for r in rows["greedy"]) + " | precision | detected retained |")
