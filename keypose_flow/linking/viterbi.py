@@ -225,6 +225,13 @@ def link_viterbi(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: flo
         raise ValueError("link_viterbi: heading_offsets and heading_offset_logp must have the same length")
     if fps <= 0:
         raise ValueError(f"link_viterbi: fps must be > 0, got {fps}")
+    if p.reward_per not in ("cycle", "detection"):
+        raise ValueError(f"link_viterbi: reward_per must be 'cycle' or 'detection', got {p.reward_per!r}")
+    if p.score_reference not in ("quantile", "median"):
+        raise ValueError("link_viterbi: score_reference must be 'quantile' or 'median', "
+                         f"got {p.score_reference!r}")
+    if not 0.0 <= p.score_quantile <= 1.0:
+        raise ValueError(f"link_viterbi: score_quantile must be in [0, 1], got {p.score_quantile}")
     frame = np.asarray(hyp["frame"], int)
     N = len(frame)
     score = np.asarray(hyp["score"], float)
@@ -254,13 +261,6 @@ def link_viterbi(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: flo
         fo = frame[order]
         rank = np.arange(len(order)) - np.searchsorted(fo, fo, side="left")
         cand = np.sort(order[rank < p.max_per_frame])
-    if p.reward_per not in ("cycle", "detection"):
-        raise ValueError(f"link_viterbi: reward_per must be 'cycle' or 'detection', got {p.reward_per!r}")
-    if p.score_reference not in ("quantile", "median"):
-        raise ValueError("link_viterbi: score_reference must be 'quantile' or 'median', "
-                         f"got {p.score_reference!r}")
-    if not 0.0 <= p.score_quantile <= 1.0:
-        raise ValueError(f"link_viterbi: score_quantile must be in [0, 1], got {p.score_quantile}")
     per_cycle = p.reward_per == "cycle"
     if not len(cand):
         b_ref = 1.0
