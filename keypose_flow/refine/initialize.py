@@ -23,7 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import CubicHermiteSpline, CubicSpline
 
 __all__ = ["InitialMotion", "interpolate_track", "phase_advances", "stride_cycles", "wrap_angle",
            "circular_mean"]
@@ -107,6 +107,24 @@ def phase_advances(frames: np.ndarray, phases: np.ndarray, max_extra_cycles: int
     return d0 + n
 
 
+def _hermite_path(frames: np.ndarray, xy: np.ndarray, heading: np.ndarray | None, t: np.ndarray) -> np.ndarray:
+    """Ground path (len(t), 2) through ``xy (K, 2)`` at ``frames (K,)``: a cubic Hermite curve whose
+    tangent at each detection points along ``heading`` (radians), or, with ``heading`` None, along the
+    chord between its neighbours (Catmull–Rom; one-sided at the ends); speeds from the neighbouring
+    chords (metres per frame)."""
+    f = frames.astype(float)
+    v = np.linalg.norm(np.diff(xy, axis=0), axis=1) / np.diff(f)
+    speed = np.concatenate([v[:1], 0.5 * (v[1:] + v[:-1]), v[-1:]])
+    if heading is None:
+        i = np.arange(len(f))
+        d = xy[np.minimum(i + 1, len(f) - 1)] - xy[np.maximum(i - 1, 0)]
+        direction = np.arctan2(d[:, 1], d[:, 0])
+    else:
+        direction = heading
+    tangent = speed[:, None] * np.stack([np.cos(direction), np.sin(direction)], axis=1)
+    return CubicHermiteSpline(f, xy, tangent, axis=0)(t)
+
+
 def _spline(frames: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
     if len(frames) == 1:
         return np.repeat(values[:1], len(t), axis=0)
@@ -120,7 +138,7 @@ def _spline(frames: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray
 def interpolate_track(frames: np.ndarray, ground_xy: np.ndarray, heading: np.ndarray,
                       alpha: np.ndarray, key: np.ndarray, key_phases: np.ndarray, n_frames: int,
                       periodic: bool = True, max_extra_cycles: int = 2,
-                      cycles_hint: np.ndarray | None = None) -> InitialMotion:
+                      cycles_hint: np.ndarray | None = None, root_path: str = "natural") -> InitialMotion:
     """Interpolate the retained detections of a track into per-frame motion parameters.
 
     Parameters
@@ -145,6 +163,10 @@ def interpolate_track(frames: np.ndarray, ground_xy: np.ndarray, heading: np.nda
         See :func:`phase_advances`.
     cycles_hint : ndarray of shape (K - 1,), optional
         Cycles in each gap between the (frame-sorted) detections, see :func:`phase_advances`.
+    root_path : {'natural', 'hermite'}
+        Walking root path through the detections: a natural cubic spline of the positions, or a cubic
+        Hermite curve whose tangent at each detection points along its heading (speed: the mean of the
+        neighbouring chords), which follows a curved walk between sparse detections.
 
     Returns
     -------
@@ -174,7 +196,13 @@ def interpolate_track(frames: np.ndarray, ground_xy: np.ndarray, heading: np.nda
     window = np.full(n_frames, -1)
     if periodic:
         adv = phase_advances(frames, ph, max_extra_cycles, cycles_hint)
-        root_xy = _spline(frames, xy, tc.astype(float))
+        if root_path not in ("natural", "hermite", "chord"):
+            raise ValueError(f"interpolate_track: root_path must be 'natural', 'hermite' or 'chord', got "
+                             f"{root_path!r}")
+        if root_path != "natural" and K >= 2:
+            root_xy = _hermite_path(frames, xy, th if root_path == "hermite" else None, tc.astype(float))
+        else:
+            root_xy = _spline(frames, xy, tc.astype(float))
         head = _spline(frames, th, tc.astype(float))
         for i in range(K - 1):
             ta, tb = frames[i], frames[i + 1]

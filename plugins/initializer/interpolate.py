@@ -18,6 +18,10 @@ from keypose_flow.refine.poses import poses_artefact, reference_root_xy
 @dataclass
 class Params:
     max_extra_cycles: int = param(2, "at most this many whole cycles added to a long gap (walking)")
+    root_path: str = param("natural", "walking root path through the detections: 'natural' cubic spline of "
+                                   "the positions; cubic Hermite with tangents along the chord between "
+                                   "the neighbouring detections ('chord', Catmull-Rom) or along the "
+                                   "detections' headings ('hermite')", choices=("natural", "chord", "hermite"))
     cycles_from_stride: bool = param(True, "walking: count the cycles in each gap from the distance walked / "
                                            "the model's stride length as well as from the frames (without it "
                                            "a track that lost every other detection has two-cycle gaps "
@@ -53,7 +57,8 @@ class InterpolateInitializer(Stage):
         init = interpolate_track(frames, tr["ground_xy"], tr.get("frame_heading", tr["heading"]), tr["alpha"],
                                  tr["key"],
                                  model.key_phases, T, periodic=bool(model.periodic),
-                                 max_extra_cycles=params.max_extra_cycles, cycles_hint=hint)
+                                 max_extra_cycles=params.max_extra_cycles, cycles_hint=hint,
+                                 root_path=params.root_path)
         root_xy = init.root_xy
         if not model.periodic:
             root_xy = self._golf_reference(model, init, frames, np.asarray(tr["ground_xy"], float))

@@ -102,3 +102,23 @@ def test_phase_advances_cycles_hint():
     assert np.isnan(stride_cycles(f, np.zeros((4, 2)), np.full(3, 0.05))).all()   # standing: no hint
     with pytest.raises(ValueError, match="cycles_hint"):
         phase_advances(f, ph, cycles_hint=np.ones(2))
+
+
+def test_hermite_root_path_follows_a_circle_between_sparse_detections():
+    """Detections every 90° of a 5 m circle: the path with heading tangents stays near the circle,
+    the natural spline of the positions cuts inside."""
+    ang = np.deg2rad([0, 90, 180, 270])
+    frames = np.array([0, 50, 100, 150])
+    xy = 5 * np.stack([np.cos(ang), np.sin(ang)], 1)
+    heading = ang + np.pi / 2
+    common = (xy, heading, np.zeros((4, 2)), np.zeros(4, int), np.zeros(1), 151)
+    err = {}
+    for path in ("natural", "hermite"):
+        init = interpolate_track(frames, *common, root_path=path)
+        r = np.linalg.norm(init.root_xy[:151], axis=1)
+        err[path] = np.abs(r - 5).max()
+    assert err["hermite"] < 0.5 * err["natural"] and err["hermite"] < 0.4, err
+    init = interpolate_track(frames, *common, root_path="chord")
+    assert np.abs(np.linalg.norm(init.root_xy[:151], axis=1) - 5).max() < err["natural"]
+    with pytest.raises(ValueError, match="root_path"):
+        interpolate_track(frames, *common, root_path="bezier")
