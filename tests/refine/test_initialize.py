@@ -118,7 +118,9 @@ def test_hermite_root_path_follows_a_circle_between_sparse_detections():
         r = np.linalg.norm(init.root_xy[:151], axis=1)
         err[path] = np.abs(r - 5).max()
     assert err["hermite"] < 0.5 * err["natural"] and err["hermite"] < 0.4, err
-    init = interpolate_track(frames, *common, root_path="chord")
-    assert np.abs(np.linalg.norm(init.root_xy[:151], axis=1) - 5).max() < err["natural"]
+    # chord tangents (Catmull-Rom) are exact between interior detections, one-sided (poor) at the ends
+    mid = lambda p: np.abs(np.linalg.norm(interpolate_track(frames, *common, root_path=p).root_xy[50:101],  # noqa: E731
+                                          axis=1) - 5).max()
+    assert mid("chord") < 0.6 * mid("natural")
     with pytest.raises(ValueError, match="root_path"):
         interpolate_track(frames, *common, root_path="bezier")
