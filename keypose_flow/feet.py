@@ -40,7 +40,7 @@ import numpy as np
 from .mocap.skeleton import Skeleton
 
 __all__ = ["FOOT_BONES", "FOOT_NAMES", "POINT_NAMES", "CLEARANCE", "Contacts", "foot_points",
-           "detect_contacts", "hysteresis", "drop_short_runs", "run_starts", "foot_metrics",
+           "detect_contacts", "hysteresis", "mask_runs", "drop_short_runs", "run_starts", "foot_metrics",
            "FootContactTerm", "PlantedFeetTerm", "swing_stance", "foot_contact_penalty", "planted_feet_penalty",
            "measure_clearance", "foot_drift_cm", "evaluate_feet"]
 
@@ -107,7 +107,7 @@ def hysteresis(on: np.ndarray, off: np.ndarray) -> np.ndarray:
     return state & (last >= 0)
 
 
-def _runs(mask: np.ndarray):
+def mask_runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Runs of True per column of a (T, K) mask: (column, start, stop) arrays (stop exclusive)."""
     m = np.asarray(mask, bool).reshape(mask.shape[0], -1).T
     d = np.diff(np.pad(m, ((0, 0), (1, 1))).astype(np.int8), axis=1)
@@ -124,7 +124,7 @@ def drop_short_runs(mask: np.ndarray, min_length: int, interior_only: bool = Fal
         return mask.copy()
     T = mask.shape[0]
     flat = mask.reshape(T, -1)
-    k, starts, stops = _runs(flat)
+    k, starts, stops = mask_runs(flat)
     short = (stops - starts) < min_length
     if interior_only:
         short &= (starts > 0) & (stops < T)
@@ -138,7 +138,7 @@ def drop_short_runs(mask: np.ndarray, min_length: int, interior_only: bool = Fal
 def run_starts(mask: np.ndarray) -> np.ndarray:
     """Number of runs of True per column of ``mask`` (T, ...) -> (...) int."""
     mask = np.asarray(mask, bool)
-    k, _, _ = _runs(mask.reshape(mask.shape[0], -1))
+    k, _, _ = mask_runs(mask.reshape(mask.shape[0], -1))
     return np.bincount(k, minlength=int(np.prod(mask.shape[1:], dtype=int))).reshape(mask.shape[1:])
 
 

@@ -14,6 +14,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from ..feet import mask_runs
+
 __all__ = ["foreground_support", "low_support_runs"]
 
 
@@ -92,16 +94,6 @@ def low_support_runs(support: np.ndarray, ratio: float = 0.55, min_frames: int =
         return [], float("nan")
     med = float(np.median(s[fin]))
     low = fin & (s < ratio * med)
-    runs = []
-    t = 0
-    while t < len(s):
-        if low[t]:
-            u = t
-            while u + 1 < len(s) and low[u + 1]:
-                u += 1
-            if u - t + 1 >= min_frames:
-                runs.append((t, u))
-            t = u + 1
-        else:
-            t += 1
-    return runs, med
+    _, starts, stops = mask_runs(low[:, None])
+    keep = (stops - starts) >= min_frames
+    return [(int(a), int(b) - 1) for a, b in zip(starts[keep], stops[keep])], med

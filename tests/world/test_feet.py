@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from keypose_flow.feet import (CLEARANCE, FOOT_BONES, Contacts, FootContactTerm, PlantedFeetTerm,
-                               _runs, detect_contacts, drop_short_runs, foot_contact_penalty,
+                               mask_runs, detect_contacts, drop_short_runs, foot_contact_penalty,
                                foot_metrics, foot_points, hysteresis, measure_clearance,
                                planted_feet_penalty, swing_stance)
 from keypose_flow.mocap import forward_kinematics
@@ -214,8 +214,8 @@ def test_cmu_stance_phases_follow_foot_height(walking_trials):
         z = P[..., 2] - CLEARANCE
         assert np.percentile(z[c.points], 95) < 0.04 and np.median(np.abs(z[c.points])) < 0.02, tr.name
         for f in range(2):
-            k, s, e = _runs(st[:, f:f + 1])
-            other = _runs(st[:, 1 - f:2 - f])[1]
+            k, s, e = mask_runs(st[:, f:f + 1])
+            other = mask_runs(st[:, 1 - f:2 - f])[1]
             assert len(s) >= 2, tr.name
             for i in range(len(s) - 1):
                 assert e[i] < s[i + 1]
