@@ -2,6 +2,8 @@
 
     python benchmarks/link_detector.py            # default walking scene + 07_03 circle, 05_01 straight x seeds 0-2
     python benchmarks/link_detector.py --quick    # the default walking scene only (no ../shared needed)
+    python benchmarks/link_detector.py --train    # also three training-trial scenes (a check on scenes
+                                                  # no linker setting was chosen on)
 
 Runs the walking pipelines up to ``link`` through the engine (cached in ``--cache``, so a second run only
 re-links), then links the same hypotheses with ``linker/viterbi`` variants and ``linker/greedy``:
@@ -31,11 +33,17 @@ SCENES = [("default (model, circle)", "walking.yaml", {})] + [
     (f"{trial} {path} s{seed}", "walking_eval.yaml",
      {"scene.trial": trial, "scene.path": path, "scene.seed": seed})
     for trial, path in (("07_03", "circle"), ("05_01", "straight")) for seed in (0, 1, 2)]
+# training trials (--train): scenes no linker setting was chosen on
+TRAIN_SCENES = [(f"{trial} {path} s0 (train)", "walking_eval.yaml",
+                 {"scene.trial": trial, "scene.path": path, "scene.seed": 0})
+                for trial, path in (("16_15", "circle"), ("35_01", "straight"), ("07_01", "straight"))]
 
 VARIANTS = {
     "viterbi (defaults)": {},
     "viterbi, reward per detection (first version)": dict(reward_per="detection", score_reference="median",
                                                           miss_penalty=1.0, score_weight=1.0, edge_frames=0),
+    "viterbi, no timing refinement": dict(timing_window=0.0),
+    "viterbi, no second pass": dict(cycle_from_path=False),
     "viterbi, Nc 28": dict(cycle_frames=28.0),
     "viterbi, Nc 27": dict(cycle_frames=27.0),
     "viterbi, Nc 27, first version": dict(cycle_frames=27.0, reward_per="detection", score_reference="median",
@@ -54,9 +62,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--cache", default=str(ROOT / "cache"))
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--train", action="store_true", help="also the training-trial scenes 16_15 circle, "
+                                                         "35_01 and 07_01 straight (seed 0)")
     args = ap.parse_args()
     logging.basicConfig(level=logging.WARNING)
-    scenes = SCENES[:1] if args.quick else SCENES
+    scenes = (SCENES[:1] if args.quick else SCENES) + (TRAIN_SCENES if args.train else [])
     rows = {v: [] for v in list(VARIANTS) + ["greedy"]}
     for label, pipe, sets in scenes:
         t0 = time.perf_counter()

@@ -5,7 +5,8 @@ frame has its own ground homography. True key postures recur every ``period`` fr
 missed; the detected ones get position noise, a 45°-quantised view angle (templates come in 45° views)
 and an extra heading hypothesis (the neighbouring view) with a lower score; false positives are added
 (anywhere in view, on the path at the wrong phase, or at the right place a few frames off) so that they
-make up ``fp_fraction`` of the detections.
+make up ``fp_fraction`` of the detections. As with the chamfer detector, nothing is detected on the first or
+last frame (a spatio-temporal template needs frames t − 1 and t + 1): a key posture there counts as missed.
 """
 from __future__ import annotations
 
@@ -110,7 +111,10 @@ def synthetic_detections(kind: str = "straight", n_frames: int = 300, fps: float
         return wrap_angle(np.rint(wrap_angle(h - az) / (np.pi / 4)) * (np.pi / 4))
 
     for m in np.flatnonzero(detected):
-        f = int(np.clip(kf[m] + rng.integers(-1, 2), 0, n_frames - 1))
+        f = int(kf[m] + rng.integers(-1, 2))
+        if f < 1 or f > n_frames - 2:   # a spatio-temporal template needs frames t - 1 and t + 1
+            detected[m] = False
+            continue
         g = kxy[m] + rng.normal(0, pos_sigma, 2)
         phi = view_angle(f, g[0], g[1], khd[m])
         s = rng.uniform(0.6, 1.0)

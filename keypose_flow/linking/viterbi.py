@@ -36,11 +36,12 @@ look-alike costs more than the miss it would avoid) and the transitions.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from keypose_flow.linking.common import Track, wrap_angle
+from keypose_flow.linking.timing import refine_key_times
 
 __all__ = ["ViterbiParams", "link_viterbi", "rival_chain", "transition_logp"]
 
@@ -111,6 +112,23 @@ class ViterbiParams:
         template view, quantised to 45° — towards the direction of travel between the neighbouring retained
         detections (0: the detector's heading). On the walking eval scenes 0.6 took the mean heading error
         of the retained detections from 5.3° to 4.0° and the largest from 50° to 18°.
+    cycle_from_path : bool
+        After a first pass, measure the path's own period and distance per cycle (Σ gaps / Σ cycles and
+        Σ distances / Σ cycles) and, when the period is ``cycle_refit_min`` frames or more (at
+        ``reference_fps``) from Nc, link once more with those as Nc and dc. The paper's Nc = 30 is for
+        5 km/h adults; the synthetic detection sets cycle in 28 frames, the eval subjects in 30–31 and the
+        default scene in 26, and the edge counts ⌊(gap − e) / Nc⌋ depend on it.
+    cycle_refit_min : float
+        See ``cycle_from_path``.
+    edge_count : {'floor', 'soft'}
+        How the key postures before the first / after the last detection are counted
+        (:func:`_edge_misses`): 'floor' ⌊(gap − e) / Nc⌋, 'soft' their expected number under the gap
+        model. 'soft' retained more true detections at the ends of the synthetic detection sets and
+        also look-alikes at the ends of the chamfer detector's output (docs/link.md).
+    timing_window : float
+        Half-width, frames at ``reference_fps``, of the response peak whose centroid gives each retained
+        detection's frame and position (:func:`keypose_flow.linking.timing.refine_key_times`; 0: the
+        retained hypothesis' own frame).
     """
 
     cycle_frames: float = 30.0
@@ -137,6 +155,10 @@ class ViterbiParams:
     n_frames: int = 0
     edge_frames: int = 1
     motion_heading_weight: float = 0.6
+    timing_window: float = 5.0
+    cycle_from_path: bool = True
+    edge_count: str = "floor"
+    cycle_refit_min: float = 1.0
 
 
 def _cycles_between(dframe: np.ndarray, kphase_a: np.ndarray, kphase_b: np.ndarray, Nc: float, Dt: float,
@@ -154,13 +176,26 @@ def _cycles_between(dframe: np.ndarray, kphase_a: np.ndarray, kphase_b: np.ndarr
     return best
 
 
-def _edge_misses(gap: np.ndarray, Nc: float, edge: int = 1) -> np.ndarray:
-    """Key postures a path missed at an end of the video: ⌊(gap − edge) / Nc⌋ for ``gap`` frames between
-    the path's end detection and the border, ``edge`` the frames at the border no spatio-temporal
-    template covers. (Counting a cycle as soon as Nc − Δt/2 frames fit made the mirror chain win on
-    three of the seven walking scenes: a chain that starts late is then charged for a key posture the
-    video may never have shown.)"""
-    return np.floor(np.maximum(np.asarray(gap, float) - edge, 0.0) / Nc)
+def _edge_misses(gap: np.ndarray, Nc: float, edge: int = 1, sigma: float = 0.0, max_cycles: int = 50
+                 ) -> np.ndarray:
+    """Key postures a path missed at an end of the video, for ``gap`` frames between the path's end
+    detection and the border and ``edge`` frames at the border that no spatio-temporal template covers.
+
+    With ``sigma`` = 0 the count is ⌊(gap − edge) / Nc⌋: a key posture recurs exactly every Nc frames.
+    With ``sigma`` > 0 it is the expected count under the programme's own gap model (the c-th key posture
+    after the end detection falls at c Nc ± sigma √c frames): Σ_c Φ((gap − edge − c Nc) / (sigma √c)).
+    The hard count is brittle when Nc is a frame or two off the walker's period: 84 frames after the last
+    detection at a period of 28 hold three key postures, but ⌊84 / 28.3⌋ = 2, so a path was not charged
+    for leaving out a true detection near the end (synthetic detection sets, seeds 62, 68). (Counting a
+    cycle as soon as Nc − Δt/2 frames fit made the mirror chain win on three of the seven walking scenes:
+    a chain that starts late is then charged for a key posture the video may never have shown.)
+    """
+    g = np.maximum(np.asarray(gap, float) - edge, 0.0)
+    if sigma <= 0:
+        return np.floor(g / Nc)
+    from scipy.special import ndtr
+    c = np.arange(1, max_cycles + 1, dtype=float)
+    return ndtr((g[..., None] - c * Nc) / (sigma * np.sqrt(c))).sum(-1)
 
 
 def transition_logp(xy_a, h_a, o_a, xy_b, h_b, o_b, c, p: ViterbiParams, dc: float,
@@ -218,9 +253,41 @@ def link_viterbi(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: flo
     Returns
     -------
     Track
-        ``success`` is False when fewer than two detections could be linked.
+        ``success`` is False when fewer than two detections could be linked. ``frame`` and
+        ``ground_xy`` are the centroids of the retained responses (``timing_window``); ``hypothesis``
+        indexes the hypothesis the programme chose.
+
+    Notes
+    -----
+    With ``cycle_from_path`` (default) the programme runs a second time with Nc and dc measured on the
+    first pass's path when they differ from the given ones by ``cycle_refit_min`` frames or more.
     """
     p = params or ViterbiParams()
+    tr = _link_once(hyp, ground_xy, heading, fps, p)
+    if not p.cycle_from_path or len(tr.frame) < 3:
+        return tr
+    Nc = p.cycle_frames * fps / p.reference_fps
+    Dt = p.cycle_tolerance * fps / p.reference_fps
+    key = np.asarray(hyp.get("key", np.zeros(len(np.asarray(hyp["frame"])), int)), int)[tr.hypothesis]
+    n_keys = int(np.asarray(hyp.get("key", np.zeros(1, int))).max()) + 1
+    phases = np.asarray(p.key_phases, float) if len(p.key_phases) else np.arange(n_keys) / n_keys
+    c = _cycles_between(np.diff(tr.frame).astype(float), phases[key[:-1]], phases[key[1:]], Nc, Dt,
+                        p.max_cycles)
+    if not np.all(np.isfinite(c)) or c.sum() < 2:
+        return tr
+    nc_hat = float(np.diff(tr.frame).sum() / c.sum())            # frames per cycle at fps
+    dc_hat = float(np.hypot(*np.diff(tr.ground_xy, axis=0).T).sum() / c.sum())   # metres per cycle
+    if abs(nc_hat - Nc) < p.cycle_refit_min * fps / p.reference_fps:
+        return tr
+    cycle = nc_hat * p.reference_fps / fps
+    p2 = replace(p, cycle_frames=cycle, speed=dc_hat * p.reference_fps / cycle, cycle_from_path=False)
+    tr2 = _link_once(hyp, ground_xy, heading, fps, p2)
+    tr2.message += f" (second pass: Nc {cycle:.1f} frames at {p.reference_fps:g} fps from the first pass)"
+    return tr2
+
+
+def _link_once(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: float, p: ViterbiParams) -> Track:
+    """One run of the programme with the constants ``p`` (see :func:`link_viterbi`)."""
     if len(p.heading_offsets) != len(p.heading_offset_logp):
         raise ValueError("link_viterbi: heading_offsets and heading_offset_logp must have the same length")
     if fps <= 0:
@@ -230,6 +297,8 @@ def link_viterbi(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: flo
     if p.score_reference not in ("quantile", "median"):
         raise ValueError("link_viterbi: score_reference must be 'quantile' or 'median', "
                          f"got {p.score_reference!r}")
+    if p.edge_count not in ("floor", "soft"):
+        raise ValueError(f"link_viterbi: edge_count must be 'floor' or 'soft', got {p.edge_count!r}")
     if not 0.0 <= p.score_quantile <= 1.0:
         raise ValueError(f"link_viterbi: score_quantile must be in [0, 1], got {p.score_quantile}")
     frame = np.asarray(hyp["frame"], int)
@@ -286,7 +355,8 @@ def link_viterbi(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: flo
     order = np.argsort(s_f, kind="stable")
     hi, off, s_h, s_o, s_xy, s_f, s_ph, s_e = (a[order] for a in (hi, off, s_h, s_o, s_xy, s_f, s_ph, s_e))
     # per cycle: the whole cycles before a path's first detection are key postures it missed
-    s_start = -p.miss_penalty * _edge_misses(s_f, Nc, p.edge_frames) if per_cycle else np.zeros(len(s_f))
+    Es = Gs if (p.edge_count == "soft" and np.isfinite(Gs)) else 0.0
+    s_start = -p.miss_penalty * _edge_misses(s_f, Nc, p.edge_frames, Es) if per_cycle else np.zeros(len(s_f))
     S = len(s_f)
     if S == 0:
         return Track.from_selection(np.zeros(0, int), np.zeros(0), hyp, ground_xy, 0.0,
@@ -320,7 +390,7 @@ def link_viterbi(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: flo
             arg = np.where(better, lo + j, -1)
         delta[cur] = best
         back[cur] = arg
-    s_end = -p.miss_penalty * _edge_misses(n_frames - 1 - s_f, Nc, p.edge_frames) if per_cycle else 0.0
+    s_end = -p.miss_penalty * _edge_misses(n_frames - 1 - s_f, Nc, p.edge_frames, Es) if per_cycle else 0.0
     total = delta + s_end
     end = int(np.argmax(total))
     path = []
@@ -330,8 +400,16 @@ def link_viterbi(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: flo
         k = back[k]
     path = np.array(path[::-1], int)
     msg = f"viterbi: {len(path)} of {N} hypotheses retained (score {total[end]:.1f})"
-    head = blend_motion_headings(ground_xy[hi[path]], s_h[path], p.motion_heading_weight)
-    return Track.from_selection(hi[path], head, hyp, ground_xy, float(total[end]), msg)
+    sel = hi[path]
+    _, r_frame, r_xy = refine_key_times(frame[sel], ground_xy[sel], heading[sel], key[sel], frame[cand],
+                                        ground_xy[cand], heading[cand], key[cand], score[cand], b_ref,
+                                        p.timing_window * fps / p.reference_fps)
+    if len(r_frame) > 1 and np.any(np.diff(r_frame) <= 0):   # closer keys than the window: keep the frames
+        r_frame, r_xy = frame[sel], ground_xy[sel]
+    head = blend_motion_headings(r_xy, s_h[path], p.motion_heading_weight)
+    tr = Track.from_selection(sel, head, hyp, ground_xy, float(total[end]), msg)
+    tr.frame, tr.ground_xy = r_frame.astype(int), r_xy   # path order = frame order (sel sorted by frame)
+    return tr
 
 
 def blend_motion_headings(xy: np.ndarray, heading: np.ndarray, weight: float, min_chord: float = 0.3

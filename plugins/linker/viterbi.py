@@ -48,6 +48,17 @@ class Params:
     motion_heading_weight: float = param(0.6, "retained headings move this fraction of the way from the "
                                               "detector's (45° template views) to the direction of travel "
                                               "between neighbouring detections (0: the detector's)")
+    timing_window: float = param(5.0, "half-width (frames at reference_fps) of the response peak whose centroid "
+                                      "gives a retained detection's frame and position (0: the retained "
+                                      "hypothesis' frame; keypose_flow/linking/timing.py)")
+    cycle_from_path: bool = param(True, "re-link once with Nc and dc measured on the first pass's path (frames "
+                                        "and metres per cycle) when Nc is off by cycle_refit_min or more")
+    cycle_refit_min: float = param(1.0, "smallest Nc correction (frames at reference_fps) that triggers the "
+                                        "second pass")
+    edge_count: str = param("floor", "key postures a path is charged for before its first / after its last "
+                                     "detection: 'floor' ⌊(gap − e) / Nc⌋, or 'soft', the expected count under "
+                                     "the gap model (c Nc ± gap_sigma √c; docs/link.md for the trade-off)",
+                            choices=("floor", "soft"))
     ambiguity_margin: float = param(1.0, "warn left_right_ambiguous when the best chain half a cycle away from "
                                          "the retained one scores within this many log units (measured gaps "
                                          "on correct tracks of the eval scenes: 1.5-4.2)")
@@ -61,7 +72,7 @@ class Params:
 class ViterbiLinker(Stage):
     """Link walking key-posture detections into one consistent track."""
 
-    kind, name, version = "linker", "viterbi", "3"
+    kind, name, version = "linker", "viterbi", "4"
     Params = Params
     inputs = INPUTS
     optional_inputs = frozenset({"motion_model"})
@@ -90,7 +101,9 @@ class ViterbiLinker(Stage):
                            score_reference=params.score_reference, score_quantile=params.score_quantile,
                            n_frames=int(np.asarray(inputs["registration"]["H_ground"]).shape[0]),
                            edge_frames=params.edge_frames,
-                           motion_heading_weight=params.motion_heading_weight)
+                           motion_heading_weight=params.motion_heading_weight,
+                           timing_window=params.timing_window, cycle_from_path=params.cycle_from_path,
+                           cycle_refit_min=params.cycle_refit_min, edge_count=params.edge_count)
         track = link_viterbi(hyp, xy, hd, fps, vp)
         if not track.success:
             ctx.warn("few_detections", f"only {len(track.frame)} detection(s) could be linked; the initialiser "
