@@ -19,6 +19,14 @@ on. Before linking, an address hypothesis is dropped when a later one at the sam
 seconds scores at least ``hold_ratio`` × the best of the hold so far, and it hands that best score on; the
 finish symmetrically keeps the hold's first frame. So every hold is one candidate, at its end (address) or
 start (finish), with the hold's best score.
+
+Still holds. On real video the scores alone do not show a hold (the GolfDB clip: address templates 0.50–0.53
+in the hold, 0.54–0.56 at the impact, and the score-based hold ran on into the takeaway). With a static camera
+the linker stage passes the golfer's frame-difference motion (:mod:`keypose_flow.linking.stillness`): each
+address / finish inside a still run collapses to one candidate at the run's last / first frame with a bonus
+``hold_weight · log(1 + duration / hold_scale)``, and every address / finish pays ``hold_weight`` × the
+normalised motion just before / after it. On the synthetic eval swings this moved the address 1 frame
+closer to the truth (14, 30, 37 vs 13, 30, 37), on the real clip from the impact (148) to the hold's end (64).
 """
 from __future__ import annotations
 
@@ -63,6 +71,15 @@ class GolfParams:
         scores at least this fraction of the hold's best; <= 0 or > 1 keeps every hypothesis.
     hold_gap : float
         Longest time between consecutive hypotheses of one hold, seconds.
+    hold_weight, hold_scale : float
+        With the person's frame-difference ``motion`` given, a held key (address, finish) inside a still
+        run of the video gains ``hold_weight · log(1 + duration / hold_scale)`` for the run's duration
+        (seconds) and moves to the run's last (address) or first (finish) frame; every held key pays
+        ``hold_weight`` × the normalised motion (0–1) in the ``min_hold`` seconds before (address) or
+        after (finish) it (0: off).
+    still_fraction, min_hold : float
+        Still runs (:func:`keypose_flow.linking.stillness.still_runs`): the threshold between the 5th
+        and 90th percentiles of the motion, and the shortest run, seconds.
     hold_radius : float
         Hypotheses of one hold lie within this fraction of their template height of each other across
         the image and twice that up and down (the anchor's height moves with the template's scale), from
@@ -86,6 +103,10 @@ class GolfParams:
     hold_ratio: float = 0.85
     hold_gap: float = 0.3
     hold_radius: float = 0.08
+    hold_weight: float = 1.0
+    hold_scale: float = 0.5
+    still_fraction: float = 0.25
+    min_hold: float = 0.25
 
 
 def _best_chain(cands: list[np.ndarray], frame, xy, heading, e, fps, p: GolfParams):
@@ -209,10 +230,45 @@ def _merge_holds(frame, xy, heading, key, score, available, k, fps, p: GolfParam
     return available, score, xy
 
 
+def _still_holds(frame, xy, heading, key, score, available, keys_fw, motion, fps, p: GolfParams):
+    """Collapse each held key inside a still run of ``motion`` into one hypothesis (module docstring).
+
+    Returns (available, score, xy, frame, bonus, rep): the run's representative has the run's best score
+    of that key and facing, the median position of its strong members, the run's last (address) or first
+    (finish) frame and the hold bonus; ``rep`` marks the representatives.
+    """
+    from keypose_flow.linking.stillness import still_runs
+
+    available, score, xy = available.copy(), score.copy(), xy.copy()
+    frame = frame.copy()
+    bonus, rep = np.zeros(len(score)), np.zeros(len(score), bool)
+    for a, b in still_runs(motion, fps, p.still_fraction, p.min_hold):
+        dur = (b - a + 1) / fps
+        for k, forward in keys_fw:
+            idx = np.flatnonzero(available & (key == k) & (frame >= a) & (frame <= b))
+            if not len(idx):
+                continue
+            best = idx[np.argmax(score[idx])]
+            same = idx[np.abs(wrap_angle(heading[idx] - heading[best])) <= 0.5 * p.max_heading_change]
+            strong = same[score[same] >= p.hold_ratio * score[best]]
+            r = int(strong[np.argmax(frame[strong])] if forward else strong[np.argmin(frame[strong])])
+            available[same] = False
+            available[r] = True
+            score[r] = score[best]
+            xy[r] = np.median(xy[strong], axis=0)
+            frame[r] = b if forward else a
+            bonus[r] = p.hold_weight * np.log1p(dur / p.hold_scale)
+            rep[r] = True
+    return available, score, xy, frame, bonus, rep
+
+
 def link_golf(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: float,
-              key_names: list, params: GolfParams | None = None) -> Track:
+              key_names: list, params: GolfParams | None = None, motion: np.ndarray | None = None) -> Track:
     """Pair the start and end key postures of each swing (arguments as
-    :func:`keypose_flow.linking.viterbi.link_viterbi`, plus the detector's ``key_names``)."""
+    :func:`keypose_flow.linking.viterbi.link_viterbi`, plus the detector's ``key_names``).
+
+    ``motion (T,)``, optional: the person's frame-difference motion
+    (:func:`keypose_flow.linking.stillness.box_motion`) for the still holds (``hold_weight``)."""
     p = params or GolfParams()
     names = [str(k) for k in key_names]
     missing = [k for k in (p.order[0], p.order[-1]) if k not in names]
@@ -234,9 +290,32 @@ def link_golf(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: float,
         img = tuple(np.asarray(hyp[k], float) for k in ("u", "v", "height_px"))
     xy0 = np.asarray(ground_xy, float)
     hd = np.asarray(heading, float)
-    available, held, xy = _merge_holds(frame, xy0, hd, key, score, available, order[0], fps, p, True, img)
-    available, held, xy = _merge_holds(frame, xy, hd, key, held, available, order[-1], fps, p, False, img)
-    e = np.where(ok, p.reward + p.score_weight * np.log(np.maximum(held, 1e-300) / b_med), -np.inf)
+    frame_k, bonus, rep = frame, np.zeros(len(frame)), np.zeros(len(frame), bool)
+    score_k = score
+    if motion is not None and p.hold_weight > 0 and p.hold_scale > 0 and len(frame):
+        motion = np.asarray(motion, float)
+        if motion.ndim != 1 or len(motion) <= frame.max():
+            raise ValueError(f"link_golf: motion must be one value per frame of the video (>= {frame.max() + 1}),"
+                             f" got shape {motion.shape}")
+        available, score_k, xy0, frame_k, bonus, rep = _still_holds(
+            frame, xy0, hd, key, score, available, [(order[0], True), (order[-1], False)], motion, fps, p)
+        # a held key where the golfer moves (the address templates also fit the impact) pays up to
+        # hold_weight: the address for the motion just before it, the finish for the motion just after
+        from keypose_flow.linking.stillness import moving_before_after
+
+        before, after = moving_before_after(motion, fps, p.min_hold)
+        fk = np.clip(frame_k, 0, len(motion) - 1)
+        bonus = bonus - p.hold_weight * np.where(key == order[0], before[fk],
+                                                 np.where(key == order[-1], after[fk], 0.0))
+    # the score-based holds for everything outside the still runs
+    avail_h, held, xy = _merge_holds(frame, xy0, hd, key, score_k, available & ~rep, order[0], fps, p, True,
+                                     img)
+    avail_h, held, xy = _merge_holds(frame, xy, hd, key, held, avail_h, order[-1], fps, p, False, img)
+    available = avail_h | rep
+    held = np.where(rep, score_k, held)
+    xy = np.where(rep[:, None], xy0, xy)
+    frame = frame_k
+    e = np.where(ok, p.reward + p.score_weight * np.log(np.maximum(held, 1e-300) / b_med) + bonus, -np.inf)
     chosen, total = [], 0.0
     for s in range(max(p.max_swings, 1)):
         cands = [np.flatnonzero(available & (key == k)) for k in order]
@@ -250,6 +329,7 @@ def link_golf(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: float,
     sel = np.array(sorted(chosen, key=lambda i: frame[i]), int)
     tr = Track.from_selection(sel, heading[sel] if len(sel) else np.zeros(0), hyp, xy, total,
                               f"golf_pair: {len(sel)} key postures retained")
+    tr.frame = frame[tr.hypothesis].astype(int)   # a still hold's key frame is the run's end / start
     return tr
 
 

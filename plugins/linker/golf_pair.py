@@ -34,16 +34,24 @@ class Params:
                               "next hypothesis at the same place scoring this fraction of the hold's best "
                               "(0: off)")
     hold_gap: float = param(0.3, "longest time between two hypotheses of one hold, s")
+    hold_weight: float = param(1.0, "static camera: an address / finish inside a still run of the golfer's "
+                               "box (frame differences) gains hold_weight · log(1 + seconds / hold_scale) "
+                               "and takes the run's last / first frame (0: scores alone, as in version 3)")
+    hold_scale: float = param(0.5, "seconds of still hold worth log 2 of evidence")
+    still_fraction: float = param(0.25, "a frame is still below m5 + still_fraction · (m90 − m5) of the "
+                                  "video's motion percentiles")
+    min_hold: float = param(0.25, "shortest still run, s")
 
 
 class GolfPairLinker(Stage):
     """Golf: one chain of address, top, finish per swing; the root stays put and turns."""
 
-    kind, name, version = "linker", "golf_pair", "3"
+    kind, name, version = "linker", "golf_pair", "4"
     Params = Params
     inputs = INPUTS
     optional_inputs = frozenset({"motion_model"})
-    outputs = OUTPUTS
+    outputs = {"track": OUTPUTS["track"] + "; motion (T,): the golfer's frame-difference motion (static "
+                                           "camera, hold_weight > 0)"}
 
     def run(self, inputs, params: Params, ctx: Context):
         hyp, xy, hd, fps = prepare(inputs, "linker/golf_pair")
@@ -68,9 +76,29 @@ class GolfPairLinker(Stage):
                         score_weight=params.score_weight, max_swings=params.max_swings,
                         min_swing_score=params.min_swing_score, key_phases=key_phases,
                         timing_sigma=params.timing_sigma, tempo_range=(params.tempo_min, params.tempo_max),
-                        hold_ratio=params.hold_ratio, hold_gap=params.hold_gap)
-        track = link_golf(hyp, xy, hd, fps, [str(k) for k in np.asarray(hyp["key_names"]).tolist()], gp)
+                        hold_ratio=params.hold_ratio, hold_gap=params.hold_gap,
+                        hold_weight=params.hold_weight, hold_scale=params.hold_scale,
+                        still_fraction=params.still_fraction, min_hold=params.min_hold)
+        motion = self._motion(inputs["scene"], hyp, params, ctx)
+        track = link_golf(hyp, xy, hd, fps, [str(k) for k in np.asarray(hyp["key_names"]).tolist()], gp,
+                          motion=motion)
         if not track.success:
             ctx.warn("no_swing", "no ordered address -> finish pair was found; check the detector's golf "
                      "hypotheses or widen min_gap/max_gap/max_distance")
-        return {"track": finish(track.to_artefact(golf_trajectory(track)), hyp)}
+        out = finish(track.to_artefact(golf_trajectory(track)), hyp)
+        if motion is not None:
+            out["motion"] = motion
+        return {"track": out}
+
+    @staticmethod
+    def _motion(scene: dict, hyp: dict, params: Params, ctx: Context):
+        """The golfer's frame-difference motion (T,), or None (moving camera, no frames, holds off)."""
+        if params.hold_weight <= 0 or len(np.asarray(hyp["frame"])) == 0:
+            return None
+        if not bool(scene.get("static_camera", False)) or "frames" not in scene:
+            ctx.log.info("no still holds: the camera moves (or the scene has no frames)")
+            return None
+        from keypose_flow.linking.stillness import box_motion
+
+        u, v, h = (float(np.median(np.asarray(hyp[k], float))) for k in ("u", "v", "height_px"))
+        return box_motion(scene["frames"], (u - 0.6 * h, v - 1.2 * h, u + 0.6 * h, v + 0.1 * h))
