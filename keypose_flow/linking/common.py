@@ -127,6 +127,9 @@ class Track:
     success : bool
         False when nothing could be linked (fewer than two detections).
     message : str
+    params : object, optional
+        The constants the linker's final pass used (``ViterbiParams`` for ``link_viterbi``), so that a
+        rival path can be scored on the same scale; not part of the artefact.
     """
 
     hypothesis: np.ndarray
@@ -139,6 +142,7 @@ class Track:
     score: float = 0.0
     success: bool = True
     message: str = ""
+    params: object = None
 
     @classmethod
     def from_selection(cls, sel: np.ndarray, heading: np.ndarray, hyp: dict, ground_xy: np.ndarray,

@@ -125,6 +125,9 @@ class ViterbiParams:
         (:func:`_edge_misses`): 'floor' ⌊(gap − e) / Nc⌋, 'soft' their expected number under the gap
         model. 'soft' retained more true detections at the ends of the synthetic detection sets and
         also look-alikes at the ends of the chamfer detector's output (docs/link.md).
+    b_ref : float
+        The emission's reference score; 0 (default): from ``score_reference``. :func:`rival_chain` passes
+        the retained path's, so that both objectives are on the same scale.
     timing_window : float
         Half-width, frames at ``reference_fps``, of the response peak whose centroid gives each retained
         detection's frame and position (:func:`keypose_flow.linking.timing.refine_key_times`; 0: the
@@ -158,6 +161,7 @@ class ViterbiParams:
     timing_window: float = 5.0
     cycle_from_path: bool = True
     edge_count: str = "floor"
+    b_ref: float = 0.0
     cycle_refit_min: float = 1.0
 
 
@@ -331,7 +335,9 @@ def _link_once(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: float
         rank = np.arange(len(order)) - np.searchsorted(fo, fo, side="left")
         cand = np.sort(order[rank < p.max_per_frame])
     per_cycle = p.reward_per == "cycle"
-    if not len(cand):
+    if p.b_ref > 0:
+        b_ref = float(p.b_ref)
+    elif not len(cand):
         b_ref = 1.0
     elif p.score_reference == "median":
         b_ref = float(np.median(score[cand]))
@@ -409,6 +415,7 @@ def _link_once(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: float
     head = blend_motion_headings(r_xy, s_h[path], p.motion_heading_weight)
     tr = Track.from_selection(sel, head, hyp, ground_xy, float(total[end]), msg)
     tr.frame, tr.ground_xy = r_frame.astype(int), r_xy   # path order = frame order (sel sorted by frame)
+    tr.params = replace(p, b_ref=b_ref, cycle_from_path=False)   # what this path's objective used
     return tr
 
 
@@ -464,6 +471,9 @@ def rival_chain(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: floa
         The rival path (``success`` False when none of two or more detections exists).
     """
     p = params or ViterbiParams()
+    # score the rival with the retained path's constants (its pass's Nc and dc, its b_ref): masking the
+    # retained detections changes the per-frame best scores, and a second pass would re-estimate Nc
+    p = getattr(track, "params", None) or p
     frame = np.asarray(hyp["frame"], int)
     if len(track.frame) == 0 or len(frame) == 0:
         return Track.from_selection(np.zeros(0, int), np.zeros(0), hyp, ground_xy, -np.inf, "no rival")

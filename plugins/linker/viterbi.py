@@ -60,8 +60,9 @@ class Params:
                                      "the gap model (c Nc ± gap_sigma √c; docs/link.md for the trade-off)",
                             choices=("floor", "soft"))
     ambiguity_margin: float = param(1.0, "warn left_right_ambiguous when the best chain half a cycle away from "
-                                         "the retained one scores within this many log units (measured gaps "
-                                         "on correct tracks of the eval scenes: 1.5-4.2)")
+                                         "the retained one scores within this many log units (scored with the "
+                                         "retained pass's constants; on the walking eval scenes the gaps of "
+                                         "correct tracks were 0.73-3.21, the mirror track of 16_15 circle 0.27)")
     cycle_from_model: bool = param(False, "with a motion_model input, take Nc and v from the model's cycle "
                                          "duration and stride for the hypotheses' α (the paper's Nc = 30 "
                                          "is for 5 km/h adults). Off by default: the templates' α are the "

@@ -70,3 +70,19 @@ def test_edge_count_is_validated():
     with pytest.raises(ValueError, match="edge_count"):
         link_viterbi(ds.hypotheses, np.zeros((len(ds.hypotheses["frame"]), 2)),
                      np.zeros(len(ds.hypotheses["frame"])), 25.0, ViterbiParams(edge_count="ceil"))
+
+
+def test_rival_chain_is_scored_on_the_retained_paths_scale():
+    # the retained path is the optimum of its own objective, so a rival scored with the same constants
+    # (Nc, dc and b_ref of the retained pass) can never score higher
+    from keypose_flow.linking import ground_positions, rival_chain, world_headings
+    for seed in range(8):
+        ds = synthetic_detections("circle", n_frames=300, period=27.0, speed=1.35, rng=seed)
+        h = ds.hypotheses
+        xy = ground_positions(h["frame"], np.stack([h["u"], h["v"]], 1), ds.H_ground)
+        hd = world_headings(h["frame"], xy, h["view_angle"], ds.H_ground, ds.K)
+        tr = link_viterbi(h, xy, hd, ds.fps, ViterbiParams())
+        assert tr.params is not None and tr.params.b_ref > 0 and not tr.params.cycle_from_path
+        rv = rival_chain(h, xy, hd, ds.fps, tr, ViterbiParams())
+        if rv.success:
+            assert rv.score <= tr.score + 1e-9
