@@ -73,7 +73,7 @@ class Params:
 class ViterbiLinker(Stage):
     """Link walking key-posture detections into one consistent track."""
 
-    kind, name, version = "linker", "viterbi", "4"
+    kind, name, version = "linker", "viterbi", "5"
     Params = Params
     inputs = INPUTS
     optional_inputs = frozenset({"motion_model"})
