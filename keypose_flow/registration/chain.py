@@ -28,7 +28,7 @@ import numpy as np
 from keypose_flow.camera import apply_homography, normalize_homography
 from keypose_flow.registration.features import FeatureExtractor, FeatureSet, person_boxes_mask
 from keypose_flow.registration.geometry import (below_horizon_px, camera_from_ground_homography,
-                                                interpolate_homographies)
+                                                height_parallax_px, interpolate_homographies)
 
 __all__ = ["ChainParams", "RegistrationResult", "register_sequence", "static_registration"]
 
@@ -85,6 +85,16 @@ class ChainParams:
     lk_levels : int
         Pyramid levels above the full resolution for the guided tracking (the prediction is close, so
         coarse levels only add failures).
+    verify_height_m : float
+        Parallax test over the keyframe baseline, metres: a keyframe point is *verified* once it fitted
+        the ground at a frame (or an older keyframe) from which a point this high above the ground on
+        the same keyframe ray would have been seen at least ``2 * ransac_px`` away (see
+        :func:`~keypose_flow.registration.geometry.height_parallax_px`). Near the horizon an off-plane
+        object (the lower band of a wall) moves with the ground homography to within a pixel between
+        neighbouring frames; only verified points carry the fit (0 disables the test).
+    min_verified : int
+        Fewer verified correspondences in a frame: every correspondence carries the fit (just after a
+        new keyframe, before the baseline has grown).
     """
 
     detector: str = "orb"
@@ -105,6 +115,8 @@ class ChainParams:
     seed: int = 0
     lk_levels: int = 1
     fb_px: float = 0.5
+    verify_height_m: float = 0.1
+    min_verified: int = 40
 
 
 @dataclass
@@ -175,6 +187,7 @@ class _Keyframe:
     feats: FeatureSet      # the same features with descriptors (for the fallback matcher)
     n_first: int = -1      # inliers with the first frame registered against it
     strikes: np.ndarray | None = None  # (N,) times a tracked point was a RANSAC outlier
+    verified: np.ndarray | None = None  # (N,) fitted the ground over a baseline that shows off-plane points
 
     def prune(self, max_strikes: int) -> None:
         """Drop points that were outliers too often (off the ground plane: walls, people, clutter)."""
@@ -184,6 +197,8 @@ class _Keyframe:
         if not keep.all():
             self.pts, self.ground_xy = self.pts[keep], self.ground_xy[keep]
             self.feats, self.strikes = self.feats.subset(keep), self.strikes[keep]
+            if self.verified is not None:
+                self.verified = self.verified[keep]
 
 
 def _homography(src: np.ndarray, dst: np.ndarray, thr: float) -> tuple[np.ndarray | None, np.ndarray]:
@@ -236,10 +251,13 @@ def _track(src_grey: np.ndarray, dst_grey: np.ndarray, pts: np.ndarray, M: np.nd
 
 
 def _refine_pose(H0: np.ndarray, xy: np.ndarray, uv: np.ndarray, mask: np.ndarray, K: np.ndarray,
-                 thr: float, schedule: tuple = (1.0, 1.0)) -> tuple[np.ndarray, np.ndarray]:
+                 thr: float, schedule: tuple = (1.0, 1.0), use: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
     """Refit a ground homography as a calibrated camera pose, ``H = K [r1 r2 t]`` (6 degrees of freedom
     instead of 8), by Levenberg-Marquardt on the inliers, re-selecting inliers after each fit with the
     thresholds ``schedule * thr``.
+
+    ``use`` (N,) bool restricts the fit (not the inlier selection) to those correspondences.
 
     Returns the refined homography (3, 3) and the inlier mask (N,).
     """
@@ -250,9 +268,10 @@ def _refine_pose(H0: np.ndarray, xy: np.ndarray, uv: np.ndarray, mask: np.ndarra
     img = uv.astype(np.float64)
     H = H0
     for f in schedule:
-        if mask.sum() < 6:
+        fit = mask if use is None else mask & use
+        if fit.sum() < 6:
             break
-        rv, tv = cv2.solvePnPRefineLM(obj[mask], img[mask], K, None, rv, tv)
+        rv, tv = cv2.solvePnPRefineLM(obj[fit], img[fit], K, None, rv, tv)
         Rm, _ = cv2.Rodrigues(rv)
         H = normalize_homography(K @ np.stack([Rm[:, 0], Rm[:, 1], tv.ravel()], 1))
         mask = np.linalg.norm(apply_homography(H, xy) - uv, axis=1) < f * thr
@@ -347,14 +366,18 @@ def register_sequence(frames, K: np.ndarray, H_ground_ref: np.ndarray, ref_frame
             ok &= ~_in_boxes(sub.pts.astype(float), box(t), p.person_margin)
         # parallax test over the longest baseline available: a point that does not move with the
         # ground homography between an older keyframe and t is off the plane (box, wall, person)
+        ver = np.zeros(len(sub), bool)
         for old in (check or [])[:1]:
             M = H_g[old.frame] @ np.linalg.inv(H_g[t])
             q, tr = _track(grey, old.grey, sub.pts.astype(float), M, p.fb_px, window=p.lk_window,
                            levels=p.lk_levels)
             moved = np.linalg.norm(q - apply_homography(M, sub.pts.astype(float)), axis=1)
             ok &= ~(tr & (moved > p.ransac_px))
+            if p.verify_height_m > 0:
+                ver = tr & (moved <= p.ransac_px) & (height_parallax_px(
+                    H_g[t], H_g[old.frame], K, xy, p.verify_height_m) >= 2 * p.ransac_px)
         sub = sub.subset(ok)
-        return _Keyframe(t, grey, sub.pts.astype(float), xy[ok], sub)
+        return _Keyframe(t, grey, sub.pts.astype(float), xy[ok], sub, verified=ver[ok])
 
     inl[ref_frame] = int(ground_subset(frame(ref_frame)[1], H_g[ref_frame]).sum())
 
@@ -387,19 +410,31 @@ def register_sequence(frames, K: np.ndarray, H_ground_ref: np.ndarray, ref_frame
         ok = np.all(np.isfinite(pred), axis=1)
         if p.max_prediction_px > 0:
             ok &= np.linalg.norm(pred - uv, axis=1) < p.max_prediction_px
-        C, m = _homography(pred[ok], uv[ok], p.ransac_px)
+        # verified points (seen to follow the ground over a baseline that shows off-plane points)
+        # carry the fit when there are enough of them; the others still count as inliers
+        ver = np.zeros(len(xy), bool)
+        for k, kf in enumerate(refs):
+            if kf.verified is not None:
+                sel = sid == k
+                ver[sel] = kf.verified[pid[sel]]
+        ver = ver[ok]
+        use = ver if (p.verify_height_m > 0 and ver.sum() >= p.min_verified) else None
+        fit = np.ones(int(ok.sum()), bool) if use is None else use
+        C, m = _homography(pred[ok][fit], uv[ok][fit], p.ransac_px)
+        if C is not None and use is not None:
+            m = np.linalg.norm(apply_homography(C, pred[ok]) - uv[ok], axis=1) < p.ransac_px
         if p.model == "pose":
             cands = []
             if C is not None and m.sum() >= 6:
-                cands.append(_refine_pose(C @ H_pred, xy[ok], uv[ok], m, K, p.ransac_px))
+                cands.append(_refine_pose(C @ H_pred, xy[ok], uv[ok], m, K, p.ransac_px, use=use))
             # a second hypothesis: the inliers of the prediction, refined with a shrinking threshold;
             # the one with the larger consensus at the final threshold wins
             m0 = np.linalg.norm(pred[ok] - uv[ok], axis=1) < 3 * p.ransac_px
             if m0.sum() >= 6:
                 cands.append(_refine_pose(H_pred, xy[ok], uv[ok], m0, K, p.ransac_px,
-                                          schedule=(3.0, 2.0, 1.5, 1.0)))
+                                          schedule=(3.0, 2.0, 1.5, 1.0), use=use))
             if cands:
-                H, m = max(cands, key=lambda c: int(c[1].sum()))
+                H, m = max(cands, key=lambda c: int((c[1] & fit).sum()))
                 C = H @ np.linalg.inv(H_pred)
         return C, m, sid[ok], pid[ok]
 
@@ -456,8 +491,14 @@ def register_sequence(frames, K: np.ndarray, H_ground_ref: np.ndarray, ref_frame
             for k, kf in enumerate(kfs):
                 if kf.strikes is None:
                     kf.strikes = np.zeros(len(kf.pts), int)
+                if kf.verified is None:
+                    kf.verified = np.zeros(len(kf.pts), bool)
                 sel = sid == k
                 kf.strikes[pid[sel & ~m]] += 1
+                if p.verify_height_m > 0 and np.any(sel & m):
+                    j = pid[sel & m]
+                    d = height_parallax_px(H_g[kf.frame], H_g[t], K, kf.ground_xy[j], p.verify_height_m)
+                    kf.verified[j[d >= 2 * p.ransac_px]] = True
                 kf.prune(p.max_strikes)
             counts = np.bincount(sid[m], minlength=len(refs))[: len(kfs)]
             for k, kf in enumerate(kfs):

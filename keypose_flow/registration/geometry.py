@@ -7,7 +7,8 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["camera_from_ground_homography", "camera_center_from_ground_homography",
-           "horizon_line", "below_horizon_px", "interpolate_homographies", "ground_to_image_error"]
+           "horizon_line", "below_horizon_px", "interpolate_homographies", "ground_to_image_error",
+           "height_parallax_px"]
 
 
 def camera_from_ground_homography(H: np.ndarray, K: np.ndarray
@@ -170,3 +171,43 @@ def ground_to_image_error(H_est: np.ndarray, H_true: np.ndarray, ground_xy: np.n
     if g.ndim == 2:
         g = np.broadcast_to(g, (np.asarray(H_est).shape[0],) + g.shape)
     return np.linalg.norm(apply_homography(H_est, g) - apply_homography(H_true, g), axis=-1)
+
+
+def height_parallax_px(H_a: np.ndarray, H_b: np.ndarray, K: np.ndarray, ground_xy: np.ndarray,
+                       height: float) -> np.ndarray:
+    """Parallax in view b of a point ``height`` above the ground that view a sees at ``ground_xy``.
+
+    A point at height ``h`` on the ray of view a through the ground point X images in view a exactly
+    where X does, so the ground homography cannot tell them apart there; in view b the two project
+    ``d`` pixels apart. ``d`` (about proportional to the baseline and inversely to the distance) says
+    whether a correspondence that fits the ground homography between a and b really is on the ground:
+    only when ``d`` exceeds the fit's threshold would an object of that height have been rejected.
+
+    Parameters
+    ----------
+    H_a, H_b : ndarray of shape (3, 3)
+        Ground -> pixels of views a and b.
+    K : ndarray of shape (3, 3)
+    ground_xy : ndarray of shape (N, 2)
+        Ground points, metres.
+    height : float
+        Height of the hypothetical off-plane point, metres (below the camera of view a).
+
+    Returns
+    -------
+    d : ndarray of shape (N,)
+        Pixels (NaN where a point is behind either camera).
+    """
+    Ra, ta, Ca, _ = camera_from_ground_homography(H_a, K)
+    Rb, tb, _, _ = camera_from_ground_homography(H_b, K)
+    xy = np.asarray(ground_xy, float).reshape(-1, 2)
+    X = np.concatenate([xy, np.zeros((len(xy), 1))], 1)
+    lam = 1.0 - float(height) / max(Ca[2], 1e-9)
+    P = Ca + lam * (X - Ca)
+    def proj(Y):
+        c = Y @ Rb.T + tb
+        with np.errstate(divide="ignore", invalid="ignore"):
+            uv = (c @ np.asarray(K, float).T)[:, :2] / c[:, 2:3]
+        uv[c[:, 2] <= 0] = np.nan
+        return uv
+    return np.linalg.norm(proj(P) - proj(X), axis=1)

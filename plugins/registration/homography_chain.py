@@ -32,12 +32,16 @@ class Params:
     fb_px: float = param(0.5, "forward-backward tracking tolerance, pixels")
     max_strikes: int = param(2, "keyframe points that were outliers more often are dropped")
     seed: int = param(0, "seed of OpenCV's RANSAC generator")
+    verify_height_m: float = param(0.1, "only keyframe points seen to follow the ground over a baseline where "
+                                        "a point this high (metres) would move 2*ransac_px carry the fit "
+                                        "(0: all points)")
+    min_verified: int = param(40, "fewer verified correspondences: all carry the fit")
 
 
 class HomographyChain(Stage):
     """Per-frame ground -> image homographies of a moving camera."""
 
-    kind, name, version = "registration", "homography_chain", "1"
+    kind, name, version = "registration", "homography_chain", "2"
     Params = Params
     inputs = {"scene": "frames, K, ref_frame, H_ground_ref",
               "hypotheses": "optional: detector hypotheses, whose boxes are masked"}
@@ -57,7 +61,8 @@ class HomographyChain(Stage):
                          n_keyframes=params.n_keyframes, keyframe_overlap=params.keyframe_overlap,
                          horizon_margin_px=params.horizon_margin_px, person_margin=params.person_margin,
                          max_prediction_px=params.max_prediction_px, matching=params.matching,
-                         fb_px=params.fb_px, max_strikes=params.max_strikes, seed=params.seed)
+                         fb_px=params.fb_px, max_strikes=params.max_strikes, seed=params.seed,
+                         verify_height_m=params.verify_height_m, min_verified=params.min_verified)
         res = register_sequence(frames, scene["K"], scene["H_ground_ref"], int(scene.get("ref_frame", 0)),
                                 boxes=boxes, params=cp)
         if not res.success:

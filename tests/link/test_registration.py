@@ -62,3 +62,13 @@ def test_misuse_raises():
         register_sequence(f, np.eye(3), np.eye(3), ref_frame=5)
     with pytest.raises(ValueError, match="detector"):
         register_sequence(f, np.eye(3), np.eye(3), params=ChainParams(detector="surf"))
+
+
+def test_parallax_test_keeps_the_wall_band_out_of_the_fit(seq):
+    """The wall's lower band lies below the horizon and follows the ground homography to within a pixel
+    between neighbouring frames; without the parallax test over the keyframe baseline the chain drifts."""
+    on = _walker_error(register_sequence(seq.frames, seq.K, seq.H_ground[0], 0, boxes=seq.boxes), seq)
+    off = _walker_error(register_sequence(seq.frames, seq.K, seq.H_ground[0], 0, boxes=seq.boxes,
+                                          params=ChainParams(verify_height_m=0.0)), seq)
+    assert on[-1] < 1.0 and on.max() < 1.5, (on[-1], on.max())
+    assert off[-1] > 2 * on[-1], (off[-1], on[-1])
