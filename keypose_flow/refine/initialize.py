@@ -16,7 +16,10 @@ the vertical axis (heading interpolated linearly between detections); the phase 
 one key posture to the next (never backwards: a new swing restarts from the key's phase).
 
 Frames before the first and after the last detection hold the nearest valid values and are marked
-``valid = False``.
+``valid = False`` — except, for walking, up to ``extrapolate`` cycles beyond either end: there the phase
+runs on at the track's mean rate (frames per cycle over the whole track), the root continues along the
+path's end velocity, heading and α stay at their end values, and the frames are valid (the refiner fits
+them to the video like any other).
 """
 from __future__ import annotations
 
@@ -138,7 +141,8 @@ def _spline(frames: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray
 def interpolate_track(frames: np.ndarray, ground_xy: np.ndarray, heading: np.ndarray,
                       alpha: np.ndarray, key: np.ndarray, key_phases: np.ndarray, n_frames: int,
                       periodic: bool = True, max_extra_cycles: int = 2,
-                      cycles_hint: np.ndarray | None = None, root_path: str = "natural") -> InitialMotion:
+                      cycles_hint: np.ndarray | None = None, root_path: str = "natural",
+                      extrapolate: float = 0.0) -> InitialMotion:
     """Interpolate the retained detections of a track into per-frame motion parameters.
 
     Parameters
@@ -167,6 +171,9 @@ def interpolate_track(frames: np.ndarray, ground_xy: np.ndarray, heading: np.nda
         Walking root path through the detections: a natural cubic spline of the positions, or a cubic
         Hermite curve whose tangent at each detection points along its heading (speed: the mean of the
         neighbouring chords), which follows a curved walk between sparse detections.
+    extrapolate : float
+        Walking, two or more detections: cycles beyond the first and last detection that are
+        extrapolated and valid (0: none).
 
     Returns
     -------
@@ -214,6 +221,20 @@ def interpolate_track(frames: np.ndarray, ground_xy: np.ndarray, heading: np.nda
         phase[t > frames[-1]] = ph[-1]
         A[t > frames[-1]] = A[frames[-1]] if K > 1 else al[-1]
         A[t < frames[0]] = A[frames[0]]
+        if extrapolate > 0 and K >= 2:
+            F = (frames[-1] - frames[0]) / float(np.sum(adv))      # frames per cycle over the track
+            n = int(round(extrapolate * F))
+            head = head.copy()
+            for end, sgn, sel in ((frames[0], -1, (t < frames[0]) & (t >= frames[0] - n)),
+                                  (frames[-1], 1, (t > frames[-1]) & (t <= frames[-1] + n))):
+                if not sel.any():
+                    continue
+                d = (t[sel] - end).astype(float)                  # signed frames from the end detection
+                nb = end - sgn                                      # the neighbouring frame inside the track
+                v = (root_xy[end] - root_xy[nb]) * sgn              # m per frame, pointing forward in time
+                root_xy[sel] = root_xy[end] + d[:, None] * v[None, :]
+                phase[sel] = np.mod(phase[end] + d / F, 1.0)
+                head[sel] = head[end]
     else:
         root_xy = np.repeat(xy.mean(axis=0, keepdims=True), n_frames, axis=0)
         head = np.interp(tc, frames, th)
@@ -240,6 +261,9 @@ def interpolate_track(frames: np.ndarray, ground_xy: np.ndarray, heading: np.nda
     if K == 1:
         window[frames[0]] = 0
     valid = (t >= frames[0]) & (t <= frames[-1])
+    if periodic and extrapolate > 0 and K >= 2:
+        n = int(round(extrapolate * (frames[-1] - frames[0]) / float(np.sum(adv))))
+        valid = (t >= frames[0] - n) & (t <= frames[-1] + n)
     return InitialMotion(phase=phase, alpha=A.reshape(n_frames, m), root_xy=root_xy, heading=head,
                          valid=valid, window=window)
 

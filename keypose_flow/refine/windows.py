@@ -241,6 +241,22 @@ def track_windows(frames: np.ndarray, key_phases_of_dets: np.ndarray, periodic: 
     return out
 
 
+def end_windows(frames: np.ndarray, valid: np.ndarray, min_frames: int = 5
+                ) -> tuple[tuple[int, int] | None, tuple[int, int] | None]:
+    """The extrapolated stretches before the first and after the last detection (walking).
+
+    Returns ``(lead, trail)``: ``(first valid frame, first detection)`` and ``(last detection, last valid
+    frame)``, each None when ``valid (T,)`` does not extend at least ``min_frames − 1`` frames past it.
+    """
+    frames = np.sort(np.asarray(frames, int))
+    v = np.flatnonzero(np.asarray(valid, bool))
+    if len(frames) < 2 or not len(v):
+        return None, None
+    lead = (int(v[0]), int(frames[0])) if frames[0] - v[0] + 1 >= min_frames else None
+    trail = (int(frames[-1]), int(v[-1])) if v[-1] - frames[-1] + 1 >= min_frames else None
+    return lead, trail
+
+
 def build_objective(model, body, phase, alpha, root_xy, heading, cameras, frames, hist, space,
                     backgrounds, background_hist, settings: RefineSettings, periodic: bool,
                     feet=None) -> Objective:
@@ -257,7 +273,8 @@ def build_objective(model, body, phase, alpha, root_xy, heading, cameras, frames
 
 def refine_track(model, body, init: InitialMotion, windows: list[tuple[int, int]], cameras, frames,
                  hist, space, backgrounds, background_hist, settings: RefineSettings,
-                 progress=None, fps: float | None = None) -> TrackRefinement:
+                 progress=None, fps: float | None = None,
+                 ends: tuple | None = None) -> TrackRefinement:
     """Refine every window of a track.
 
     Parameters
@@ -278,6 +295,12 @@ def refine_track(model, body, init: InitialMotion, windows: list[tuple[int, int]
         Wraps the window iterable (e.g. ``ctx.progress``).
     fps : float, optional
         Frames per second of the video; needed when ``settings.foot_contact``.
+    ends : (lead, trail), optional
+        Walking: the extrapolated windows before the first and after the last detection
+        (:func:`end_windows`; None entries skipped). They are refined after the windows between the
+        detections, with the state they share with them held at its refined value, so that a few
+        frames of extrapolated motion cannot pull the detections' windows; they come last in
+        ``TrackRefinement.windows`` / ``results``.
 
     Returns
     -------
@@ -368,7 +391,50 @@ def refine_track(model, body, init: InitialMotion, windows: list[tuple[int, int]
             phase[sl], alpha[sl], root_xy[sl], heading[sl] = mo.phase, mo.alpha, mo.root_xy, mo.heading
             t_end[k] = obj.terms(xs[k])
             results[k] = dataclasses.replace(results[k], x=xs[k], fun=float(sum(t_end[k].values())))
+    windows = list(windows)
+    if periodic and ends is not None and results:
+        first_x, last_x = results[0].x.copy(), results[len(windows) - 1].x.copy()
+        for lead, win in ((True, ends[0]), (False, ends[1])):
+            if win is None:
+                continue
+            ta, tb = win
+            sl = slice(ta, tb + 1)
+            feet = None
+            if settings.foot_contact and table is not None:
+                feet = PhaseFootTerm(model.skeleton, table, fps, settings.foot_sigma_height,
+                                     settings.foot_sigma_speed, previous=None)
+            obj = build_objective(model, body, init.phase[sl], init.alpha[sl], init.root_xy[sl],
+                                  init.heading[sl], cameras[sl], frames[sl], hist, space,
+                                  None if backgrounds is None else backgrounds[sl], background_hist,
+                                  settings, periodic, feet=feet)
+            x0 = obj.param.x0.copy()
+            m = obj.param.m
+            free = np.ones(len(x0), bool)
+            shared = slice(4 + m, 7 + m) if lead else slice(1 + m, 4 + m)
+            x0[shared] = first_x[1 + m:4 + m] if lead else last_x[4 + m:7 + m]
+            free[shared] = False
+            scale = obj.param.scale(model.eigenvalues, **settings.scale)
+            fun = FixedParameters(obj, x0, free)
+            res = refine(fun, x0[free], method=settings.method, scale=scale[free],
+                         seed=int(rng.integers(2 ** 31)), **settings.options)
+            res = dataclasses.replace(res, x=fun.expand(res.x))
+            t_start.append(obj.terms(x0))
+            t_end.append(obj.terms(res.x))
+            mo = obj.param.decode(res.x)
+            inner = slice(ta, tb) if lead else slice(ta + 1, tb + 1)    # the detection's frame stays
+            k0 = 0 if lead else 1
+            n_in = inner.stop - inner.start
+            phase[inner] = mo.phase[k0:k0 + n_in]
+            alpha[inner] = mo.alpha[k0:k0 + n_in]
+            root_xy[inner] = mo.root_xy[k0:k0 + n_in]
+            heading[inner] = mo.heading[k0:k0 + n_in]
+            traces.append(res.trace)
+            results.append(res)
+            n_evals += res.n_evals
+            windows.append((int(ta), int(tb)))
+            log.info("end window (%d..%d): L %.1f -> %.1f in %d evaluations", ta, tb, res.trace[0], res.fun,
+                     res.n_evals)
     trace = np.concatenate(traces) if traces else np.zeros(0)
     return TrackRefinement(phase=phase, alpha=alpha, root_xy=root_xy, heading=heading, trace=trace,
-                           n_evals=n_evals, results=results, windows=list(windows),
+                           n_evals=n_evals, results=results, windows=windows,
                            terms_start=t_start, terms_end=t_end)

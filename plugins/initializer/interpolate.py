@@ -22,6 +22,9 @@ class Params:
                                    "the positions; cubic Hermite with tangents along the chord between "
                                    "the neighbouring detections ('chord', Catmull-Rom) or along the "
                                    "detections' headings ('hermite')", choices=("natural", "chord", "hermite"))
+    extrapolate_cycles: float = param(1.0, "walking: cycles before the first and after the last detection that "
+                                           "are extrapolated (phase at the track's rate, root along its end "
+                                           "velocity) and refined like the rest (0: poses only between them)")
     cycles_from_stride: bool = param(True, "walking: count the cycles in each gap from the distance walked / "
                                            "the model's stride length as well as from the frames (without it "
                                            "a track that lost every other detection has two-cycle gaps "
@@ -32,7 +35,7 @@ class InterpolateInitializer(Stage):
     """Average α, regular phase, spline root between detections; golf: reference point fixed, turning
     about z."""
 
-    kind, name, version = "initializer", "interpolate", "4"
+    kind, name, version = "initializer", "interpolate", "5"
     Params = Params
     inputs = {"track": "retained detections: frame, ground_xy, heading, alpha, key",
               "motion_model": "MotionModel.to_artefact() (key_phases, periodic, skeleton)",
@@ -58,7 +61,7 @@ class InterpolateInitializer(Stage):
                                  tr["key"],
                                  model.key_phases, T, periodic=bool(model.periodic),
                                  max_extra_cycles=params.max_extra_cycles, cycles_hint=hint,
-                                 root_path=params.root_path)
+                                 root_path=params.root_path, extrapolate=params.extrapolate_cycles)
         root_xy = init.root_xy
         if not model.periodic:
             root_xy = self._golf_reference(model, init, frames, np.asarray(tr["ground_xy"], float))

@@ -13,7 +13,7 @@ from keypose_flow.refine.initialize import InitialMotion
 from keypose_flow.refine.labels import person_masks
 from keypose_flow.refine.visibility import foreground_support, low_support_runs
 from keypose_flow.refine.poses import poses_artefact, reference_root_xy
-from keypose_flow.refine.windows import RefineSettings, refine_track, track_windows
+from keypose_flow.refine.windows import RefineSettings, end_windows, refine_track, track_windows
 
 INPUTS = {
     "scene": "frames (T, H, W, 3) uint8 BGR, K, width, height",
@@ -169,6 +169,7 @@ class RefinerBase(Stage):
         order = np.argsort(det)
         key_ph = np.asarray(model.key_phases, float)[np.asarray(tr["key"], int)]
         windows = track_windows(det[order], key_ph[order], bool(model.periodic))
+        ends = end_windows(det, np.asarray(init_poses["valid"], bool)) if model.periodic else None
         if not windows:
             ctx.warn("no_window", "fewer than two retained detections: nothing to refine, the initial "
                      "poses are returned", n_detections=int(len(det)))
@@ -191,7 +192,9 @@ class RefinerBase(Stage):
         t0 = time.perf_counter()
         res = refine_track(model, standard_body(), init, windows, cams, frames, app["hist"],
                            str(app["space"]), backgrounds, app["background_hist"], settings,
-                           progress=ctx.progress, fps=float(scene["fps"]) if "fps" in scene else None)
+                           progress=ctx.progress, fps=float(scene["fps"]) if "fps" in scene else None,
+                           ends=ends)
+        windows = res.windows                  # the end windows (extrapolated motion) come last
         opts = settings.options
         summary = refinement_diagnostics(
             ctx, res, windows, model, lambda k: init.alpha[windows[k][0]], self.method,

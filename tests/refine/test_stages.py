@@ -62,7 +62,9 @@ def test_initializer_contract(walking_inputs, walking_scene):
     T = len(walking_scene["frames"])
     assert set(p) == POSE_FIELDS
     assert p["markers"].shape == (T, 15, 3) and p["joints"].shape[0] == T
-    assert p["valid"].sum() == np.ptp(walking_inputs["track"]["frame"]) + 1
+    # one cycle (31 frames) is extrapolated past the first and last detection (3, 65): all 70 frames
+    f = np.asarray(walking_inputs["track"]["frame"])
+    assert p["valid"].sum() == min(f.max() + 31, T - 1) - max(f.min() - 31, 0) + 1
     # the root follows the detections
     f = walking_inputs["track"]["frame"]
     np.testing.assert_allclose(p["root_pos"][f, :2], walking_inputs["track"]["ground_xy"], atol=0.06)
@@ -81,6 +83,10 @@ def test_particle_refiner_runs_and_is_seeded(walking_inputs):
     for k in ("frame", "ground_xy", "heading", "alpha", "key"):
         tr[k] = np.asarray(tr[k])[:2]                    # one window
     inp["track"] = tr
+    poses = dict(inp["poses"])                               # ... and no extrapolated end windows
+    t = np.arange(len(poses["valid"]))
+    poses["valid"] = (t >= tr["frame"][0]) & (t <= tr["frame"][1])
+    inp["poses"] = poses
     P = ParticleRefiner.Params(n_particles=12, n_layers=3, seed=5)
     a = ParticleRefiner().run(inp, P, Context("r"))["poses"]
     b = ParticleRefiner().run(inp, P, Context("r"))["poses"]
