@@ -115,8 +115,8 @@ class ChainParams:
     seed: int = 0
     lk_levels: int = 1
     fb_px: float = 0.5
-    verify_height_m: float = 0.1
-    min_verified: int = 40
+    verify_height_m: float = 0.2
+    min_verified: int = 80
 
 
 @dataclass

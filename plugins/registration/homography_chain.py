@@ -32,10 +32,10 @@ class Params:
     fb_px: float = param(0.5, "forward-backward tracking tolerance, pixels")
     max_strikes: int = param(2, "keyframe points that were outliers more often are dropped")
     seed: int = param(0, "seed of OpenCV's RANSAC generator")
-    verify_height_m: float = param(0.1, "only keyframe points seen to follow the ground over a baseline where "
+    verify_height_m: float = param(0.2, "only keyframe points seen to follow the ground over a baseline where "
                                         "a point this high (metres) would move 2*ransac_px carry the fit "
                                         "(0: all points)")
-    min_verified: int = param(40, "fewer verified correspondences: all carry the fit")
+    min_verified: int = param(80, "fewer verified correspondences: all carry the fit")
 
 
 class HomographyChain(Stage):
