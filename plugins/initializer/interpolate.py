@@ -18,7 +18,7 @@ from keypose_flow.refine.poses import poses_artefact, reference_root_xy
 @dataclass
 class Params:
     max_extra_cycles: int = param(2, "at most this many whole cycles added to a long gap (walking)")
-    root_path: str = param("natural", "walking root path through the detections: 'natural' cubic spline of "
+    root_path: str = param("hermite", "walking root path through the detections: 'natural' cubic spline of "
                                    "the positions; cubic Hermite with tangents along the chord between "
                                    "the neighbouring detections ('chord', Catmull-Rom) or along the "
                                    "detections' headings ('hermite')", choices=("natural", "chord", "hermite"))
@@ -35,7 +35,7 @@ class InterpolateInitializer(Stage):
     """Average α, regular phase, spline root between detections; golf: reference point fixed, turning
     about z."""
 
-    kind, name, version = "initializer", "interpolate", "5"
+    kind, name, version = "initializer", "interpolate", "6"
     Params = Params
     inputs = {"track": "retained detections: frame, ground_xy, heading, alpha, key",
               "motion_model": "MotionModel.to_artefact() (key_phases, periodic, skeleton)",

@@ -28,8 +28,12 @@ def prepare(scene, activity, seed=0, keep=None):
         for k in ("frame", "ground_xy", "heading", "alpha", "key"):
             track[k] = np.asarray(track[k])[keep]
     mm = model.to_artefact()
+    # headings perturbed by 0.3 rad (17°, four times the detected tracks' mean error): the natural spline,
+    # which does not use them; the default Hermite path steers along them (initial / refined error 96 / 96
+    # mm against 84 / 58 mm with the natural spline; docs/refine.md)
     init = InterpolateInitializer().run({"track": track, "motion_model": mm, "registration": reg},
-                                        InterpolateInitializer.Params(), Context("init"))["poses"]
+                                        InterpolateInitializer.Params(root_path="natural"),
+                                        Context("init"))["poses"]
     if static:
         bg = StaticMedianBackground().run({"scene": scene}, StaticMedianBackground.Params(), Context("b"))
     else:
