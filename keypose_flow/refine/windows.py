@@ -324,6 +324,14 @@ def refine_track(model, body, init: InitialMotion, windows: list[tuple[int, int]
              if contacts is not None and settings.foot_labels == "phase" else None)
     phase, alpha = init.phase.copy(), init.alpha.copy()
     root_xy, heading = init.root_xy.copy(), init.heading.copy()
+
+    def window_objective(sl: slice, feet) -> Objective:
+        """The objective of the frames ``sl`` from their initial motion."""
+        return build_objective(model, body, init.phase[sl], init.alpha[sl], init.root_xy[sl],
+                               init.heading[sl], cameras[sl], frames[sl], hist, space,
+                               None if backgrounds is None else backgrounds[sl], background_hist,
+                               settings, periodic, feet=feet)
+
     traces, results, n_evals, t_start, t_end, objs, joins = [], [], 0, [], [], [], []
     rng = np.random.default_rng(settings.seed)
     it = windows if progress is None else progress(windows, total=len(windows), desc="refine")
@@ -345,10 +353,7 @@ def refine_track(model, body, init: InitialMotion, windows: list[tuple[int, int]
                     previous=(prev_joints, contacts.points[ta]) if joined else None)
             else:
                 feet = golf_foot_term(model, init.alpha[sl], init.phase[sl], fps, settings)
-        obj = build_objective(model, body, init.phase[sl], init.alpha[sl], init.root_xy[sl],
-                              init.heading[sl], cameras[sl], frames[sl], hist, space,
-                              None if backgrounds is None else backgrounds[sl], background_hist,
-                              settings, periodic, feet=feet)
+        obj = window_objective(sl, feet)
         x0 = obj.param.x0.copy()
         m = obj.param.m
         free = np.ones(len(x0), bool)
@@ -403,10 +408,7 @@ def refine_track(model, body, init: InitialMotion, windows: list[tuple[int, int]
             if settings.foot_contact and table is not None:
                 feet = PhaseFootTerm(model.skeleton, table, fps, settings.foot_sigma_height,
                                      settings.foot_sigma_speed, previous=None)
-            obj = build_objective(model, body, init.phase[sl], init.alpha[sl], init.root_xy[sl],
-                                  init.heading[sl], cameras[sl], frames[sl], hist, space,
-                                  None if backgrounds is None else backgrounds[sl], background_hist,
-                                  settings, periodic, feet=feet)
+            obj = window_objective(sl, feet)
             x0 = obj.param.x0.copy()
             m = obj.param.m
             free = np.ones(len(x0), bool)
