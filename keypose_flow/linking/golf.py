@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from keypose_flow.linking.common import Track, wrap_angle
+from keypose_flow.linking.stillness import moving_before_after, still_runs
 
 __all__ = ["GolfParams", "link_golf"]
 
@@ -237,8 +238,6 @@ def _still_holds(frame, xy, heading, key, score, available, keys_fw, motion, fps
     of that key and facing, the median position of its strong members, the run's last (address) or first
     (finish) frame and the hold bonus; ``rep`` marks the representatives.
     """
-    from keypose_flow.linking.stillness import still_runs
-
     available, score, xy = available.copy(), score.copy(), xy.copy()
     frame = frame.copy()
     bonus, rep = np.zeros(len(score)), np.zeros(len(score), bool)
@@ -301,8 +300,6 @@ def link_golf(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: float,
             frame, xy0, hd, key, score, available, [(order[0], True), (order[-1], False)], motion, fps, p)
         # a held key where the golfer moves (the address templates also fit the impact) pays up to
         # hold_weight: the address for the motion just before it, the finish for the motion just after
-        from keypose_flow.linking.stillness import moving_before_after
-
         before, after = moving_before_after(motion, fps, p.min_hold)
         fk = np.clip(frame_k, 0, len(motion) - 1)
         bonus = bonus - p.hold_weight * np.where(key == order[0], before[fk],

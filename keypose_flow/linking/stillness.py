@@ -69,9 +69,9 @@ def still_runs(motion: np.ndarray, fps: float, fraction: float = 0.25, min_durat
     if m.ndim != 1 or len(m) == 0 or not np.all(np.isfinite(m)):
         raise ValueError("still_runs: motion must be a finite 1-D array")
     lo, hi = np.percentile(m, [5, 90])
-    still = m < lo + fraction * (hi - lo)
-    if hi - lo <= 1e-9:
+    if hi - lo <= 1e-9:          # no motion contrast: nothing tells a hold from the rest
         return []
+    still = m < lo + fraction * (hi - lo)
     edges = np.diff(np.r_[0, still.astype(int), 0])
     starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
     keep = (ends - starts + 1) >= max(min_duration * fps, 1.0)

@@ -180,6 +180,12 @@ def _cycles_between(dframe: np.ndarray, kphase_a: np.ndarray, kphase_b: np.ndarr
     return best
 
 
+def _key_phases(key: np.ndarray, p: ViterbiParams) -> np.ndarray:
+    """Cycle phase of every key posture: ``p.key_phases``, or evenly spaced over the keys in ``key``."""
+    n_keys = int(key.max()) + 1 if len(key) else 1
+    return np.asarray(p.key_phases, float) if len(p.key_phases) else np.arange(n_keys) / n_keys
+
+
 def _edge_misses(gap: np.ndarray, Nc: float, edge: int = 1, sigma: float = 0.0, max_cycles: int = 50
                  ) -> np.ndarray:
     """Key postures a path missed at an end of the video, for ``gap`` frames between the path's end
@@ -272,9 +278,8 @@ def link_viterbi(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: flo
         return tr
     Nc = p.cycle_frames * fps / p.reference_fps
     Dt = p.cycle_tolerance * fps / p.reference_fps
-    key = np.asarray(hyp.get("key", np.zeros(len(np.asarray(hyp["frame"])), int)), int)[tr.hypothesis]
-    n_keys = int(np.asarray(hyp.get("key", np.zeros(1, int))).max()) + 1
-    phases = np.asarray(p.key_phases, float) if len(p.key_phases) else np.arange(n_keys) / n_keys
+    key_all = np.asarray(hyp.get("key", np.zeros(len(np.asarray(hyp["frame"])), int)), int)
+    key, phases = key_all[tr.hypothesis], _key_phases(key_all, p)
     c = _cycles_between(np.diff(tr.frame).astype(float), phases[key[:-1]], phases[key[1:]], Nc, Dt,
                         p.max_cycles)
     if not np.all(np.isfinite(c)) or c.sum() < 2:
@@ -310,7 +315,7 @@ def _link_once(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: float
     score = np.asarray(hyp["score"], float)
     key = np.asarray(hyp.get("key", np.zeros(N, int)), int)
     n_keys = int(key.max()) + 1 if N else 1
-    phases = np.asarray(p.key_phases, float) if len(p.key_phases) else np.arange(n_keys) / n_keys
+    phases = _key_phases(key, p)
     if len(phases) < n_keys:
         raise ValueError(f"link_viterbi: key_phases has {len(phases)} entries but hypotheses use {n_keys} keys")
     if N == 0:

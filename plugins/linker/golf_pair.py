@@ -7,6 +7,7 @@ import numpy as np
 
 from keypose_flow.engine.stage import Context, Stage, param
 from keypose_flow.linking import GolfParams, golf_trajectory, link_golf
+from keypose_flow.linking.stillness import box_motion
 
 from ._common import INPUTS, OUTPUTS, finish, prepare
 
@@ -98,7 +99,5 @@ class GolfPairLinker(Stage):
         if not bool(scene.get("static_camera", False)) or "frames" not in scene:
             ctx.log.info("no still holds: the camera moves (or the scene has no frames)")
             return None
-        from keypose_flow.linking.stillness import box_motion
-
         u, v, h = (float(np.median(np.asarray(hyp[k], float))) for k in ("u", "v", "height_px"))
         return box_motion(scene["frames"], (u - 0.6 * h, v - 1.2 * h, u + 0.6 * h, v + 0.1 * h))
