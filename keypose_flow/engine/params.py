@@ -2,7 +2,7 @@
 
 Supported annotations: ``int``, ``float``, ``bool``, ``str``, ``list[X]``, ``tuple[X, ...]``,
 ``dict[str, X]``, ``Optional[X]`` / ``X | None``, ``Literal[...]``, ``Any``; plus ``choices`` in the
-field metadata (see :func:`keypose_flow.engine.stage.param`).
+field metadata (see :func:`keypose_flow.params.param`).
 """
 from __future__ import annotations
 

@@ -29,37 +29,16 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-from dataclasses import MISSING, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any, Callable, ClassVar, Iterable, Mapping
 
 import numpy as np
 
+from keypose_flow.params import param  # re-exported: the one way to declare a parameter
+
 __all__ = ["Stage", "Context", "Diagnostic", "param", "Artefact"]
 
 Artefact = dict[str, Any]
-
-
-def param(default: Any = MISSING, doc: str = "", *, choices: Iterable[Any] | None = None,
-          factory: Callable[[], Any] | None = None) -> Any:
-    """Declare one parameter of a stage's ``Params`` dataclass.
-
-    Parameters
-    ----------
-    default : any
-        Default value (immutable). Use ``factory`` for lists and dicts.
-    doc : str
-        One-line description shown by ``keypose-flow plugins``; say the unit.
-    choices : iterable, optional
-        Allowed values; the engine rejects others when it validates the pipeline.
-    factory : callable, optional
-        Builds a mutable default.
-    """
-    meta = {"doc": doc}
-    if choices is not None:
-        meta["choices"] = tuple(choices)
-    if factory is not None:
-        return field(default_factory=factory, metadata=meta)
-    return field(default=default, metadata=meta)
 
 
 @dataclass(frozen=True)
