@@ -16,14 +16,18 @@ ground, degrees for headings, seconds for time.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Mapping
 
 import numpy as np
 
+from .camera import apply_homography
+from .params import param
+
 __all__ = ["wrap_angle", "heading_from_markers", "joint_errors", "mpjpe", "root_errors", "match_key_poses",
            "KeyPoseScores", "detection_scores", "timing_metrics", "evaluate_poses",
-           "PELVIS"]
+           "PELVIS", "EvalConfig", "SceneEvaluation", "has_groundtruth", "evaluate_scene",
+           "key_heading_offsets", "registration_ground_error", "hypothesis_headings", "headline"]
 
 #: index of the pelvis among the 15 HumanEva markers (HumanEva order starts with the pelvis)
 PELVIS = 0
@@ -330,3 +334,256 @@ def evaluate_poses(pred_markers: np.ndarray, gt_markers: np.ndarray, pred_root: 
                  "root_dy_cm": d[:, 1], "heading_deg": h}
     per_frame = {k: np.where(nan, np.nan, v) for k, v in per_frame.items()}
     return metrics, per_frame
+
+
+# ----------------------------------------------------------------------------- a whole scene
+@dataclass
+class EvalConfig:
+    """Settings of :func:`evaluate_scene` (the ``evaluate/groundtruth`` stage's parameters)."""
+
+    frame_tol_25fps: float = param(2.0, "key-pose frame tolerance, frames at 25 frames/s (scaled to the video's fps)")
+    heading_tol_deg: float = param(45.0, "key-pose heading tolerance, degrees")
+    match_key_names: bool = param(False, "a detection must also carry the true key posture's name")
+    detected_keys_only: bool = param(True, "count only true key poses whose posture the detector looks for "
+                                     "(the hypotheses' key_names)")
+    key_heading: str = param("hip", "true heading a key-pose detection is compared with: the hip line at its "
+                             "frame (docs/ARCHITECTURE.md's heading, what the detector's view angle measures), "
+                             "or the motion model's frame (hip line minus the key posture's own hip turn; "
+                             "needs motion_model)", choices=("hip", "model"))
+    heading_from: str = param("markers", "heading compared: the hip line of the estimated and true markers "
+                              "(one definition for both), or the poses' `heading` field against the truth's",
+                              choices=("markers", "poses"))
+    skip_frames: int = param(0, "frames at each end left out of the pose metrics (spline end effects)")
+
+
+@dataclass
+class SceneEvaluation:
+    """What :func:`evaluate_scene` found.
+
+    Attributes
+    ----------
+    has_groundtruth : bool
+        False when the scene carries no ``groundtruth`` group with markers (a real video): ``metrics``
+        and ``per_frame`` are then empty; this is the normal case, not an error.
+    metrics : dict of float or int
+        Scalars in the protocol's units (mm, cm, degrees, fractions, counts).
+    per_frame : dict of ndarray of shape (T,)
+    detections : dict of ndarray
+        ``track_match``, ``hyp_match`` (index of the matched true key pose or −1),
+        ``track_ground_err_m``, where computed.
+    notes : list of (code, message)
+        Conditions a caller should report (``no_valid_frames``).
+    """
+
+    has_groundtruth: bool
+    metrics: dict = field(default_factory=dict)
+    per_frame: dict = field(default_factory=dict)
+    detections: dict = field(default_factory=dict)
+    notes: list = field(default_factory=list)
+
+
+def has_groundtruth(scene: Mapping) -> bool:
+    """True when ``scene`` has a ``groundtruth`` group with ``markers`` (synthetic scenes)."""
+    gt = scene.get("groundtruth")
+    return isinstance(gt, Mapping) and "markers" in gt
+
+
+def key_heading_offsets(motion_model: Mapping) -> dict[str, float]:
+    """Hip-line heading of each key posture of the model, relative to the model's heading frame (rad).
+
+    A detection's heading is that of the model frame of its template (for golf, the stance at address);
+    the scene's ground truth gives the hip line. At the key postures they differ by these offsets
+    (walking left_front about −6°; golf top about −46°, finish about +95°).
+
+    Parameters
+    ----------
+    motion_model : mapping
+        ``MotionModel.to_artefact()``.
+
+    Returns
+    -------
+    dict of str -> float
+        Key-posture name -> radians.
+    """
+    from .mocap import MARKER_NAMES
+    from .motion_model import MotionModel
+
+    model = MotionModel.from_artefact(dict(motion_model))
+    mu = np.asarray(model.key_phases, float)
+    alpha = np.repeat(np.asarray(model.train_coeffs, float).mean(axis=0, keepdims=True), len(mu), axis=0)
+    mk = model.markers(mu, alpha, np.zeros((len(mu), 2)), np.zeros(len(mu)))
+    return dict(zip([str(n) for n in model.key_names], heading_from_markers(mk, MARKER_NAMES).tolist()))
+
+
+def registration_ground_error(H_est: np.ndarray, H_true: np.ndarray, root_pos: np.ndarray) -> np.ndarray:
+    """Ground error of an estimated registration where it matters, at the person (metres per frame).
+
+    The true ground point under the root is projected into each frame with the true homography and
+    mapped back to the ground with the estimated one; the error is the distance between the two ground
+    points (what a detection at the right pixel would be placed off by).
+
+    Parameters
+    ----------
+    H_est, H_true : ndarray of shape (T, 3, 3)
+        Ground -> pixels of frame t.
+    root_pos : ndarray of shape (T, 3)
+        True root, world metres.
+
+    Returns
+    -------
+    ndarray of shape (T,)
+        Metres.
+    """
+    X = np.asarray(root_pos, float)[:, None, :2]
+    uv = apply_homography(np.asarray(H_true, float), X)
+    back = apply_homography(np.linalg.inv(np.asarray(H_est, float)), uv)
+    return np.linalg.norm(back - X, axis=-1)[:, 0]
+
+
+def hypothesis_headings(hyp: Mapping, gt: Mapping) -> np.ndarray:
+    """World heading of raw detector hypotheses: view angle φ plus the azimuth of the ray from the true
+    camera of their frame to their ground point (radians, (N,))."""
+    f = np.asarray(hyp["frame"], int)
+    if len(f) == 0:
+        return np.zeros(0)
+    R, t = np.asarray(gt["R"], float)[f], np.asarray(gt["t"], float)[f]
+    C = -np.einsum("nji,nj->ni", R, t)
+    Hg = np.asarray(gt["H_ground"], float)[f]
+    uv = np.stack([np.asarray(hyp["u"], float), np.asarray(hyp["v"], float)], 1)
+    P = apply_homography(np.linalg.inv(Hg), uv[:, None, :])[:, 0]
+    az = np.arctan2(P[:, 1] - C[:, 1], P[:, 0] - C[:, 0])
+    return np.asarray(hyp["view_angle"], float) + az
+
+
+def evaluate_scene(scene: Mapping, poses: Mapping, track: Mapping | None = None,
+                   hypotheses: Mapping | None = None, registration: Mapping | None = None,
+                   motion_model: Mapping | None = None, config: EvalConfig | None = None) -> SceneEvaluation:
+    """The evaluation protocol of DESIGN.md on one scene.
+
+    Parameters
+    ----------
+    scene : mapping
+        The scene artefact; its ``groundtruth`` group (markers, marker_names, root_pos, heading,
+        key_frames, key_names, R, t, H_ground, joints) is what is compared with. Without one the result
+        says so (``has_groundtruth=False``) and carries no metrics.
+    poses : mapping
+        ``markers (T, 15, 3)``, ``root_pos (T, 3)``, ``heading (T,)``, ``valid (T,)``, optional
+        ``joints`` (world metres, radians).
+    track, hypotheses, registration, motion_model : mapping, optional
+        Linker output (key-pose precision/recall of the retained detections, their ground error),
+        detector output (precision/recall of the raw hypotheses), ground homographies (their error at
+        the person), the motion model (only for ``key_heading="model"``).
+    config : EvalConfig, optional
+
+    Returns
+    -------
+    SceneEvaluation
+
+    Raises
+    ------
+    ValueError
+        When the poses do not cover the scene's frames, or ``key_heading="model"`` lacks what it needs.
+    """
+    cfg = config or EvalConfig()
+    if not has_groundtruth(scene):
+        return SceneEvaluation(has_groundtruth=False)
+    gt = scene["groundtruth"]
+    T = len(gt["markers"])
+    if len(poses["markers"]) != T:
+        raise ValueError(f"evaluate: poses cover {len(poses['markers'])} frames but the scene "
+                         f"has {T}; connect the poses recovered from this scene")
+    fps = float(scene["fps"])
+    notes: list = []
+    valid = np.asarray(poses.get("valid", np.ones(T, bool)), bool).copy()
+    if cfg.skip_frames > 0:
+        valid[:cfg.skip_frames] = False
+        valid[T - cfg.skip_frames:] = False
+    names15 = [str(n) for n in np.asarray(gt.get("marker_names", _marker_names())).astype(str)]
+    if cfg.heading_from == "markers":
+        ph = heading_from_markers(poses["markers"], names15)
+        gh = heading_from_markers(gt["markers"], names15)
+    else:
+        ph, gh = np.asarray(poses["heading"], float), np.asarray(gt["heading"], float)
+    metrics, per_frame = evaluate_poses(poses["markers"], gt["markers"], poses["root_pos"], gt["root_pos"],
+                                        ph, gh, valid)
+    if metrics["n_frames_evaluated"] == 0:
+        notes.append(("no_valid_frames", "no frame has a recovered pose; the pose metrics are NaN"))
+    kf = np.asarray(gt.get("key_frames", np.zeros(0)), int)
+    knames = np.asarray(gt.get("key_names", np.zeros(0, str))).astype(str)
+    if cfg.detected_keys_only and hypotheses is not None and "key_names" in hypotheses \
+            and len(knames) == len(kf):
+        # only the key postures the detector looks for can be found (e.g. walking: left_front)
+        keep = np.isin(knames, np.asarray(hypotheses["key_names"]).astype(str))
+        kf, knames = kf[keep], knames[keep]
+    hip = heading_from_markers(gt["markers"], names15)
+    kh = hip[kf] if len(kf) else np.zeros(0)
+    if cfg.key_heading == "model" and len(kf):
+        if motion_model is None or len(knames) != len(kf):
+            raise ValueError("evaluate: key_heading='model' needs the motion_model input and "
+                             "the scene's key_names; connect motion_model or use key_heading='hip'")
+        off = key_heading_offsets(motion_model)
+        kh = kh - np.array([off.get(n, 0.0) for n in knames])
+    tol = dict(fps=fps, frame_tol_25fps=cfg.frame_tol_25fps, heading_tol=np.radians(cfg.heading_tol_deg))
+    det: dict = {}
+    hyp_names = (np.asarray(hypotheses["key_names"]).astype(str)
+                 if hypotheses is not None and "key_names" in hypotheses else None)
+    if track is not None:
+        kw = dict(tol)
+        if cfg.match_key_names and len(knames) == len(kf) and hyp_names is not None:
+            kw.update(det_key=hyp_names[np.asarray(track["key"], int)], true_key=knames)
+        s = detection_scores(track["frame"], track["heading"], kf, kh, **kw)
+        metrics.update(track_precision=s.precision, track_recall=s.recall,
+                       track_n=s.n_detections, track_n_matched=s.n_matched)
+        det["track_match"] = s.match
+    if hypotheses is not None and len(kf):
+        f = np.asarray(hypotheses["frame"], int)
+        kw = dict(tol)
+        if cfg.match_key_names and len(knames) == len(kf) and hyp_names is not None:
+            kw.update(det_key=hyp_names[np.asarray(hypotheses["key"], int)], true_key=knames)
+        s = detection_scores(f, hypothesis_headings(hypotheses, gt), kf, kh, **kw)
+        metrics.update(hyp_precision=s.precision, hyp_recall=s.recall, hyp_n=s.n_detections,
+                       hyp_n_matched=s.n_matched)
+        det["hyp_match"] = s.match
+    if registration is not None and "H_ground" in gt:
+        e = registration_ground_error(registration["H_ground"], gt["H_ground"], gt["root_pos"])
+        per_frame["registration_err_m"] = e
+        metrics.update(registration_err_m_mean=float(np.nanmean(e)), registration_err_m_max=float(np.nanmax(e)))
+    if track is not None and len(track["frame"]):
+        f = np.asarray(track["frame"], int)
+        d = np.linalg.norm(np.asarray(track["ground_xy"], float) - np.asarray(gt["root_pos"], float)[f, :2], axis=1)
+        metrics.update(track_ground_err_m_mean=float(d.mean()), track_ground_err_m_max=float(d.max()))
+        det["track_ground_err_m"] = d
+    if "joints" in poses and "joints" in gt:
+        # foot sliding (cm/s) and stance height (cm) of the recovered feet, with the ground truth's
+        # stance labels, beside the ground truth's own values (keypose_flow.feet, issue 9)
+        from .feet import evaluate_feet
+        feet = evaluate_feet(dict(poses), dict(scene))
+        metrics.update({k: v for k, v in feet.items()
+                        if isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)})
+    metrics["n_true_key_poses"] = int(len(kf))
+    metrics["n_frames"] = int(T)
+    metrics = {k: (float(v) if isinstance(v, (float, np.floating)) else int(v)) for k, v in metrics.items()}
+    return SceneEvaluation(has_groundtruth=True, metrics=metrics, per_frame=per_frame, detections=det,
+                           notes=notes)
+
+
+def headline(metrics: Mapping) -> str:
+    """One line of the headline figures: MPJPE absolute and pelvis-relative (mm), root |ΔX|, |ΔY| (cm),
+    heading (degrees), coverage; keys that are absent are left out ('' when none is present)."""
+    parts = []
+    if "mpjpe_mm" in metrics:
+        parts.append(f"MPJPE {metrics['mpjpe_mm']:.1f} mm")
+    if "mpjpe_rel_mm" in metrics:
+        parts.append(f"pelvis-relative {metrics['mpjpe_rel_mm']:.1f} mm")
+    if "root_dx_cm_mean" in metrics and "root_dy_cm_mean" in metrics:
+        parts.append(f"root |dX| {metrics['root_dx_cm_mean']:.1f} cm |dY| {metrics['root_dy_cm_mean']:.1f} cm")
+    if "heading_deg_mean" in metrics:
+        parts.append(f"heading {metrics['heading_deg_mean']:.1f} deg")
+    if "coverage" in metrics:
+        parts.append(f"coverage {metrics['coverage']:.2f}")
+    return ", ".join(parts)
+
+
+def _marker_names() -> list[str]:
+    from .mocap import MARKER_NAMES
+    return list(MARKER_NAMES)

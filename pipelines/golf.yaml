@@ -51,25 +51,23 @@ stages:
              registration: registration}
   overlay:
     uses: export/overlay
-    inputs: {scene: scene, poses: refine, registration: registration}
-    params: {out_dir: out/golf}
+    inputs: {scene: scene, poses: refine, registration: registration, folder: out}
   contact_sheet:
     uses: export/contact_sheet
-    inputs: {scene: scene, poses: refine, registration: registration, track: link}
-    params: {out_dir: out/golf}
+    inputs: {scene: scene, poses: refine, registration: registration, track: link, folder: out}
   trajectory:
     uses: export/trajectory
-    inputs: {poses: refine, scene: scene, track: link}
-    params: {out_dir: out/golf}
+    inputs: {poses: refine, scene: scene, track: link, folder: out}
   sideview:
     uses: export/sideview
-    inputs: {poses: refine, scene: scene}
-    params: {out_dir: out/golf}
+    inputs: {poses: refine, scene: scene, folder: out}
   table:
     uses: export/table
-    inputs: {poses: refine, scene: scene}
-    params: {out_dir: out/golf}
+    inputs: {poses: refine, scene: scene, folder: out}
   bvh:
     uses: export/bvh
-    inputs: {poses: refine, scene: scene, motion_model: motion_model}
-    params: {out_dir: out/golf}
+    inputs: {poses: refine, scene: scene, motion_model: motion_model, folder: out}
+  out:
+    uses: export/folder
+    inputs: {scene: scene}
+    params: {path: out/golf}

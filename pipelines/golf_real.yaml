@@ -45,25 +45,25 @@ stages:
              poses: init, background: background, appearance: appearance}
   overlay:
     uses: export/overlay
-    inputs: {scene: scene, poses: refine, registration: registration}
-    params: {out_dir: out/golf_real, draw_groundtruth: false}
+    inputs: {scene: scene, poses: refine, registration: registration, folder: out}
+    params: {draw_groundtruth: false}
   contact_sheet:
     uses: export/contact_sheet
-    inputs: {scene: scene, poses: refine, registration: registration, track: link}
-    params: {out_dir: out/golf_real, n_frames: 10, cols: 5, thumb_width: 120}
+    inputs: {scene: scene, poses: refine, registration: registration, track: link, folder: out}
+    params: {n_frames: 10, cols: 5, thumb_width: 120}
   trajectory:
     uses: export/trajectory
-    inputs: {poses: refine, scene: scene, track: link}
-    params: {out_dir: out/golf_real}
+    inputs: {poses: refine, scene: scene, track: link, folder: out}
   sideview:
     uses: export/sideview
-    inputs: {poses: refine, scene: scene}
-    params: {out_dir: out/golf_real}
+    inputs: {poses: refine, scene: scene, folder: out}
   table:
     uses: export/table
-    inputs: {poses: refine, scene: scene}
-    params: {out_dir: out/golf_real}
+    inputs: {poses: refine, scene: scene, folder: out}
   bvh:
     uses: export/bvh
-    inputs: {poses: refine, scene: scene, motion_model: motion_model}
-    params: {out_dir: out/golf_real}
+    inputs: {poses: refine, scene: scene, motion_model: motion_model, folder: out}
+  out:
+    uses: export/folder
+    inputs: {scene: scene}
+    # every export writes to out/<scene name>/ (golfdb_swing); --set out.path=DIR moves them all

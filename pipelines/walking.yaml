@@ -3,7 +3,7 @@
 # walker around a circle. Run from the repository root:
 #     keypose-flow run pipelines/walking.yaml
 # Files (overlay.mp4, contact_sheet.png, trajectory.png, sideview.*, poses.csv/json, poses.bvh) go to
-# out/walking/; every artefact is in the cache. Swap any stage, e.g.
+# out/walking/ (--set out.path=DIR moves them all); every artefact is in the cache. Swap any stage, e.g.
 #     keypose-flow run pipelines/walking.yaml --swap refine=refiner/particle
 name: walking
 stages:
@@ -46,25 +46,23 @@ stages:
              registration: registration}
   overlay:
     uses: export/overlay
-    inputs: {scene: scene, poses: refine, registration: registration}
-    params: {out_dir: out/walking}
+    inputs: {scene: scene, poses: refine, registration: registration, folder: out}
   contact_sheet:
     uses: export/contact_sheet
-    inputs: {scene: scene, poses: refine, registration: registration, track: link}
-    params: {out_dir: out/walking}
+    inputs: {scene: scene, poses: refine, registration: registration, track: link, folder: out}
   trajectory:
     uses: export/trajectory
-    inputs: {poses: refine, scene: scene, track: link}
-    params: {out_dir: out/walking}
+    inputs: {poses: refine, scene: scene, track: link, folder: out}
   sideview:
     uses: export/sideview
-    inputs: {poses: refine, scene: scene}
-    params: {out_dir: out/walking}
+    inputs: {poses: refine, scene: scene, folder: out}
   table:
     uses: export/table
-    inputs: {poses: refine, scene: scene}
-    params: {out_dir: out/walking}
+    inputs: {poses: refine, scene: scene, folder: out}
   bvh:
     uses: export/bvh
-    inputs: {poses: refine, scene: scene, motion_model: motion_model}
-    params: {out_dir: out/walking}
+    inputs: {poses: refine, scene: scene, motion_model: motion_model, folder: out}
+  out:
+    uses: export/folder
+    inputs: {scene: scene}
+    params: {path: out/walking}

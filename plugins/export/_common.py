@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -48,6 +49,26 @@ def frame_cameras(scene: dict, registration: dict | None, source: str) -> tuple[
                          "connected, or camera='groundtruth' on a synthetic scene")
     R, t = camera_from_ground_homography(K, H)
     return K, R, t
+
+
+def scene_slug(scene: dict | None) -> str:
+    """The scene's name as a folder name: characters other than letters, digits, ``.``, ``_`` and ``-``
+    become ``_``; ``"scene"`` when the scene has no name."""
+    name = str((scene or {}).get("name", "") or "")
+    slug = re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._")
+    return slug or "scene"
+
+
+def out_folder(out_dir: str, inputs: dict) -> str:
+    """Where an export writes: its own ``out_dir`` when set (``{scene}`` there is replaced by the scene's
+    name), else the path of the ``folder`` input (``export/folder``: one parameter moves every export of
+    a pipeline), else ``''`` (keep the file only in the artefact)."""
+    if out_dir:
+        return out_dir.replace("{scene}", scene_slug(inputs.get("scene")))
+    folder = inputs.get("folder")
+    if isinstance(folder, dict) and folder.get("path"):
+        return str(folder["path"])
+    return ""
 
 
 def write_file(out_dir: str, filename: str, data: bytes, log) -> str:

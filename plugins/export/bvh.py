@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from keypose_flow.engine.stage import Stage, param
 from keypose_flow.export.bvh import poses_to_bvh
 
-from ._common import file_artefact, write_file
+from ._common import file_artefact, out_folder, write_file
 
 
 @dataclass
@@ -23,7 +23,9 @@ class BvhExportStage(Stage):
     kind, name, version = "export", "bvh", "1"
     Params = Params
     inputs = {"poses": "recovered poses (root_pos, rotations, joints, valid)", "scene": "scene (fps)",
-              "motion_model": "the motion model (its skeleton is the one the poses are posed on)"}
+              "motion_model": "the motion model (its skeleton is the one the poses are posed on)",
+              "folder": "export/folder output: where to write when out_dir is ''"}
+    optional_inputs = frozenset({"folder"})
     outputs = {"bvh": "BVH file artefact (`bytes`, `path`, `first_frame`)", "sidecar": "JSON file artefact"}
 
     def run(self, inputs, params, ctx):
@@ -32,7 +34,7 @@ class BvhExportStage(Stage):
         skel = MotionModel.from_artefact(inputs["motion_model"]).skeleton
         bvh, side, first = poses_to_bvh(inputs["poses"], float(inputs["scene"]["fps"]), skel,
                                         units=params.units, frames=params.frames)
-        p1 = write_file(params.out_dir, params.filename, bvh, ctx.log)
-        p2 = write_file(params.out_dir, params.filename + ".json", side, ctx.log)
+        p1 = write_file(out_folder(params.out_dir, inputs), params.filename, bvh, ctx.log)
+        p2 = write_file(out_folder(params.out_dir, inputs), params.filename + ".json", side, ctx.log)
         return {"bvh": file_artefact(bvh, p1, "application/x-bvh", first_frame=first),
                 "sidecar": file_artefact(side, p2, "application/json")}

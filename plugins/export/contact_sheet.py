@@ -11,12 +11,12 @@ from keypose_flow.export.images import encode_png
 from keypose_flow.export.overlay import overlay_frames
 from keypose_flow.export.skeleton import project_points
 
-from ._common import file_artefact, frame_cameras, marker_names, write_file
+from ._common import file_artefact, frame_cameras, marker_names, out_folder, write_file
 
 
 @dataclass
 class Params:
-    out_dir: str = param("", "folder the PNG is written to ('' = keep it only in the artefact)")
+    out_dir: str = param("", "folder the PNG is written to ('': the `folder` input's path when connected, else keep it only in the artefact; '{scene}': the scene's name)")
     filename: str = param("contact_sheet.png", "file name inside out_dir")
     n_frames: int = param(12, "thumbnails (evenly spaced over the valid frames) when frames='even'")
     frames: str = param("even", "which frames: evenly spaced, or the linker's retained key poses",
@@ -34,8 +34,9 @@ class ContactSheetExport(Stage):
     kind, name, version = "export", "contact_sheet", "1"
     Params = Params
     inputs = {"scene": "scene", "poses": "recovered poses",
-              "registration": "ground homographies (moving camera)", "track": "retained key poses"}
-    optional_inputs = frozenset({"registration", "track"})
+              "registration": "ground homographies (moving camera)", "track": "retained key poses",
+              "folder": "export/folder output: where to write when out_dir is ''"}
+    optional_inputs = frozenset({"registration", "track", "folder"})
     outputs = {"image": "PNG file artefact (`bytes`, `path`, `frames`)"}
 
     def run(self, inputs, params, ctx):
@@ -66,5 +67,5 @@ class ContactSheetExport(Stage):
         sheet = contact_sheet(ov, np.arange(len(idx)), cols=params.cols, thumb_width=params.thumb_width,
                               labels=[f"t={i}" for i in idx])
         png = encode_png(sheet)
-        path = write_file(params.out_dir, params.filename, png, ctx.log)
+        path = write_file(out_folder(params.out_dir, inputs), params.filename, png, ctx.log)
         return {"image": file_artefact(png, path, "image/png", frames=idx)}

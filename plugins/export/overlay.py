@@ -9,12 +9,12 @@ from keypose_flow.engine.stage import Stage, param
 from keypose_flow.export.images import encode_mp4
 from keypose_flow.export.overlay import overlay_frames
 
-from ._common import file_artefact, frame_cameras, marker_names, write_file
+from ._common import file_artefact, frame_cameras, marker_names, out_folder, write_file
 
 
 @dataclass
 class Params:
-    out_dir: str = param("", "folder the .mp4 is written to ('' = keep it only in the artefact)")
+    out_dir: str = param("", "folder the .mp4 is written to ('': the `folder` input's path when connected, else keep it only in the artefact; '{scene}': the scene's name)")
     filename: str = param("overlay.mp4", "file name inside out_dir")
     camera: str = param("registration", "cameras used to reproject: the method's own or the true ones",
                         choices=("registration", "groundtruth"))
@@ -28,8 +28,9 @@ class OverlayExport(Stage):
     kind, name, version = "export", "overlay", "1"
     Params = Params
     inputs = {"scene": "scene (frames, K, fps)", "poses": "recovered poses",
-              "registration": "ground homographies per frame (needed for a moving camera)"}
-    optional_inputs = frozenset({"registration"})
+              "registration": "ground homographies per frame (needed for a moving camera)",
+              "folder": "export/folder output: where to write when out_dir is ''"}
+    optional_inputs = frozenset({"registration", "folder"})
     outputs = {"video": "`bytes` uint8 (the mp4 file), `path`, `mime`, `n_frames`, `width`, `height`"}
 
     def run(self, inputs, params, ctx):
@@ -41,6 +42,6 @@ class OverlayExport(Stage):
                                 marker_names(scene), valid=poses.get("valid"), gt_markers=gtm,
                                 thickness=params.thickness)
         data = encode_mp4(frames, float(scene["fps"]))
-        path = write_file(params.out_dir, params.filename, data, ctx.log)
+        path = write_file(out_folder(params.out_dir, inputs), params.filename, data, ctx.log)
         return {"video": file_artefact(data, path, "video/mp4", n_frames=len(frames),
                                        width=int(frames.shape[2]), height=int(frames.shape[1]))}

@@ -10,12 +10,12 @@ from keypose_flow.export.contact import pick_frames
 from keypose_flow.export.images import encode_mp4, encode_png
 from keypose_flow.export.sideview import filmstrip, sideview_frames
 
-from ._common import file_artefact, marker_names, write_file
+from ._common import file_artefact, marker_names, out_folder, write_file
 
 
 @dataclass
 class Params:
-    out_dir: str = param("", "folder the files are written to ('' = keep them only in the artefact)")
+    out_dir: str = param("", "folder the files are written to ('': the `folder` input's path when connected, else keep them only in the artefact; '{scene}': the scene's name)")
     basename: str = param("sideview", "file stem: <basename>.mp4 and <basename>.png")
     size: int = param(240, "height and width of each side-view image, pixels")
     strip_frames: int = param(8, "poses in the PNG film strip (evenly spaced over the valid frames)")
@@ -28,7 +28,9 @@ class SideViewExport(Stage):
 
     kind, name, version = "export", "sideview", "1"
     Params = Params
-    inputs = {"poses": "recovered poses", "scene": "scene (fps; ground truth drawn when present)"}
+    inputs = {"poses": "recovered poses", "scene": "scene (fps; ground truth drawn when present)",
+              "folder": "export/folder output: where to write when out_dir is ''"}
+    optional_inputs = frozenset({"folder"})
     outputs = {"video": "mp4 file artefact (`bytes`, `path`)", "strip": "PNG film strip file artefact"}
 
     def run(self, inputs, params, ctx):
@@ -43,7 +45,7 @@ class SideViewExport(Stage):
         mp4 = encode_mp4(imgs, float(scene["fps"]))
         idx = pick_frames(len(imgs), params.strip_frames, valid)
         png = encode_png(filmstrip(imgs, idx))
-        p1 = write_file(params.out_dir, params.basename + ".mp4", mp4, ctx.log)
-        p2 = write_file(params.out_dir, params.basename + ".png", png, ctx.log)
+        p1 = write_file(out_folder(params.out_dir, inputs), params.basename + ".mp4", mp4, ctx.log)
+        p2 = write_file(out_folder(params.out_dir, inputs), params.basename + ".png", png, ctx.log)
         return {"video": file_artefact(mp4, p1, "video/mp4", n_frames=len(imgs)),
                 "strip": file_artefact(png, p2, "image/png", frames=idx)}

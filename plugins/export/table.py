@@ -8,12 +8,12 @@ import numpy as np
 from keypose_flow.engine.stage import Stage, param
 from keypose_flow.export.tables import pose_table, to_csv, to_json
 
-from ._common import file_artefact, marker_names, write_file
+from ._common import file_artefact, marker_names, out_folder, write_file
 
 
 @dataclass
 class Params:
-    out_dir: str = param("", "folder the files are written to ('' = keep them only in the artefact)")
+    out_dir: str = param("", "folder the files are written to ('': the `folder` input's path when connected, else keep them only in the artefact; '{scene}': the scene's name)")
     basename: str = param("poses", "file stem: <basename>.csv and <basename>.json")
 
 
@@ -22,7 +22,9 @@ class TableExport(Stage):
 
     kind, name, version = "export", "table", "1"
     Params = Params
-    inputs = {"poses": "recovered poses", "scene": "scene (fps, marker names)"}
+    inputs = {"poses": "recovered poses", "scene": "scene (fps, marker names)",
+              "folder": "export/folder output: where to write when out_dir is ''"}
+    optional_inputs = frozenset({"folder"})
     outputs = {"csv": "CSV file artefact (`bytes`, `path`, `columns`)", "json": "JSON file artefact"}
 
     def run(self, inputs, params, ctx):
@@ -33,7 +35,7 @@ class TableExport(Stage):
         csv = to_csv(cols, rows).encode()
         js = to_json(cols, rows, {"fps": fps, "scene": str(scene.get("name", "")),
                                   "units": "metres, seconds, radians"}).encode()
-        p1 = write_file(params.out_dir, params.basename + ".csv", csv, ctx.log)
-        p2 = write_file(params.out_dir, params.basename + ".json", js, ctx.log)
+        p1 = write_file(out_folder(params.out_dir, inputs), params.basename + ".csv", csv, ctx.log)
+        p2 = write_file(out_folder(params.out_dir, inputs), params.basename + ".json", js, ctx.log)
         return {"csv": file_artefact(csv, p1, "text/csv", columns=np.array(cols)),
                 "json": file_artefact(js, p2, "application/json")}

@@ -8,12 +8,12 @@ import numpy as np
 from keypose_flow.engine.stage import Stage, param
 from keypose_flow.export.trajectory import instantaneous_speed, trajectory_figure
 
-from ._common import file_artefact, write_file
+from ._common import file_artefact, out_folder, write_file
 
 
 @dataclass
 class Params:
-    out_dir: str = param("", "folder the PNG is written to ('' = keep it only in the artefact)")
+    out_dir: str = param("", "folder the PNG is written to ('': the `folder` input's path when connected, else keep it only in the artefact; '{scene}': the scene's name)")
     filename: str = param("trajectory.png", "file name inside out_dir")
     arrow_every_s: float = param(0.5, "seconds between heading arrows")
     speed_window_s: float = param(0.4, "moving-average window of the speed, seconds")
@@ -26,8 +26,9 @@ class TrajectoryExport(Stage):
     kind, name, version = "export", "trajectory", "1"
     Params = Params
     inputs = {"poses": "recovered poses", "scene": "scene (fps, ground truth)",
-              "track": "retained key poses (drawn as crosses)"}
-    optional_inputs = frozenset({"track"})
+              "track": "retained key poses (drawn as crosses)",
+              "folder": "export/folder output: where to write when out_dir is ''"}
+    optional_inputs = frozenset({"track", "folder"})
     outputs = {"image": "PNG file artefact", "speed": "`speed_mps (T,)` instantaneous speed, `time_s (T,)`"}
 
     def run(self, inputs, params, ctx):
@@ -44,7 +45,7 @@ class TrajectoryExport(Stage):
                                 gt_heading=np.asarray(gt["heading"], float) if has_gt else None,
                                 detections_xy=det, arrow_every_s=params.arrow_every_s,
                                 title=str(scene.get("name", "")))
-        path = write_file(params.out_dir, params.filename, png, ctx.log)
+        path = write_file(out_folder(params.out_dir, inputs), params.filename, png, ctx.log)
         speed = instantaneous_speed(xy, fps, params.speed_window_s)
         return {"image": file_artefact(png, path, "image/png"),
                 "speed": {"speed_mps": speed, "time_s": np.arange(len(xy)) / fps,

@@ -81,9 +81,26 @@ def test_evaluate_groundtruth_metrics(scene, poses):
     assert m["track_ground_err_m_mean"] == pytest.approx(0.0)
     assert m["hyp_n_matched"] == 2 and m["hyp_recall"] == pytest.approx(2 / 3)
     assert all(isinstance(v, (int, float)) for v in m.values())
-    with pytest.raises(ValueError, match="groundtruth"):
-        GroundTruthEvaluation().run({"scene": {**scene, "groundtruth": None}, "poses": poses},
-                                    GroundTruthEvaluation.Params(), Context("eval"))
+    # the headline figures are one information record, printed in the run summary
+    ctx = Context("eval")
+    GroundTruthEvaluation().run({"scene": scene, "poses": poses}, GroundTruthEvaluation.Params(), ctx)
+    (d,) = [d for d in ctx.diagnostics if d.code == "metrics"]
+    assert "MPJPE 50.0 mm" in d.message and "pelvis-relative 0.0 mm" in d.message
+    assert "|dY| 5.0 cm" in d.message and d.details["mpjpe_mm"] == pytest.approx(50.0)
+
+
+def test_evaluate_without_groundtruth_is_not_an_error(scene, poses):
+    """A real video has no ground truth: a named diagnostic, no metrics, no exception."""
+    for gt in (None, {}, {"key_frames": np.array([3])}):
+        ctx = Context("eval")
+        out = GroundTruthEvaluation().run({"scene": {**scene, "groundtruth": gt, "name": "clip"},
+                                           "poses": poses}, GroundTruthEvaluation.Params(), ctx)["evaluation"]
+        assert out["has_groundtruth"] is False and "metrics" not in out and out["scene_name"] == "clip"
+        assert [d.code for d in ctx.diagnostics] == ["no_ground_truth"]
+    sc = {k: v for k, v in scene.items() if k != "groundtruth"}
+    ctx = Context("eval")
+    out = GroundTruthEvaluation().run({"scene": sc, "poses": poses}, GroundTruthEvaluation.Params(), ctx)
+    assert out["evaluation"]["has_groundtruth"] is False and ctx.diagnostics[0].code == "no_ground_truth"
 
 
 def test_key_heading_offsets_of_the_shipped_models():

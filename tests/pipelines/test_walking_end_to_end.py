@@ -19,8 +19,7 @@ def run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("walking")
     out = tmp / "out"
     sets = dict(SHORT)
-    for sid in ("overlay", "contact_sheet", "trajectory", "sideview", "table", "bvh"):
-        sets[f"{sid}.out_dir"] = str(out)
+    sets["out.path"] = str(out)  # export/folder: one parameter moves every export
     res = run_pipeline(str(ROOT / "pipelines/walking.yaml"), sets=sets, cache_dir=tmp / "cache")
     return res, sets, tmp, out
 
