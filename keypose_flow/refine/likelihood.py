@@ -195,6 +195,42 @@ class PixelLikelihood:
         out = self.log_out[t, v0:v0 + hh, u0:u0 + ww][body].sum(dtype=np.float64)
         return self.weight * float(part - out)
 
+    def gains(self, packed, frame: np.ndarray) -> np.ndarray:
+        """Gains of many label maps at once (one gather for all of them).
+
+        Parameters
+        ----------
+        packed : PackedLabels
+            Label maps of R items on the kept-pixel grid (:func:`keypose_flow.render.parts.render_labels_packed`;
+            its ``body_pixels()``, ``item_of_row``, ``v_of_row`` and ``n_items`` are used).
+        frame : ndarray of shape (R,) int
+            Frame of the window each item shows (e.g. ``np.tile(np.arange(n), N)`` for N pose sets of
+            the window's n frames).
+
+        Returns
+        -------
+        ndarray of shape (R,) float64
+            ``gain(frame[r], labels_r, offset_r)`` for every item (equal up to float summation order).
+        """
+        frame = np.asarray(frame, np.intp)
+        R = packed.n_items
+        if frame.shape != (R,):
+            raise ValueError(f"PixelLikelihood.gains: frame must have one entry per item ({R},), got "
+                             f"{frame.shape}")
+        if R and (frame.min() < 0 or frame.max() >= self.n_frames):
+            raise ValueError(f"PixelLikelihood.gains: frame indices must lie in [0, {self.n_frames})")
+        row, u, lab = packed.body_pixels()
+        if row.size == 0:
+            return np.zeros(R)
+        h, w = self.shape
+        item_of_row = packed.item_of_row
+        base = (frame[item_of_row] * h + packed.v_of_row) * w          # per canvas row
+        idx = base[row] + u
+        q = self.q.ravel()[idx]
+        part = self._log_part_flat[(lab.astype(np.intp) - 1) * self._n_bins + q]
+        d = part.astype(np.float64) - self.log_out.ravel()[idx]
+        return self.weight * np.bincount(item_of_row[row], weights=d, minlength=R)
+
     def log_likelihood(self, t: int, labels: np.ndarray) -> float:
         """Full log-likelihood (Eq. 9-10) of a label map covering the whole kept-pixel grid."""
         if labels.shape != self.shape:

@@ -10,13 +10,16 @@ Label maps are ``uint8`` with ``BACKGROUND = 0``; part ``p`` is drawn with value
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import cv2
 import numpy as np
 
 from ..camera import Camera
 
 __all__ = ["BACKGROUND", "project_parts", "render_labels", "render_silhouette", "parts_bbox",
-           "project_parts_many", "capsule_outlines", "render_labels_roi", "render_labels_many"]
+           "project_parts_many", "capsule_outlines", "render_labels_roi", "render_labels_many",
+           "PackedLabels", "render_labels_packed", "project_parts_population"]
 
 BACKGROUND = 0
 _SHIFT = 4
@@ -289,3 +292,169 @@ def render_labels_many(outlines: np.ndarray, depth: np.ndarray, shape: tuple[int
             if okt[p]:
                 cv2.fillConvexPoly(out, ft[p], p + 1, lineType=cv2.LINE_8, shift=_SHIFT)
         yield out, (int(u0[t]), int(v0[t]))
+
+
+# --- packed rendering: many frames (a window, or a population of windows) in one canvas ---------------
+
+@dataclass
+class PackedLabels:
+    """Part labels of R items (frames, or frames of many pose sets) packed into one canvas.
+
+    Item r owns the canvas block ``canvas[row0[r]:row0[r] + (v1 - v0), :u1 - u0]`` where
+    ``(u0, v0, u1, v1) = box[r]`` is its parts' bounding box clipped to the image (the box
+    :func:`render_labels_many` renders; empty items own no rows). Canvas values are part labels
+    (0 = background, ``p + 1`` = part p).
+
+    Attributes
+    ----------
+    canvas : ndarray of shape (Hc, Wc) uint8
+        Labels; Hc is the sum of the blocks' heights, Wc the widest block.
+    box : ndarray of shape (R, 4) int64
+        ``(u0, v0, u1, v1)`` per item, image pixels, exclusive end.
+    row0 : ndarray of shape (R,) int64
+        Canvas row of each block's first row.
+    item_of_row, v_of_row, u0_of_row : ndarray of shape (Hc,) int64
+        Item owning each canvas row, the image row it shows, and the image column of its first pixel.
+    """
+
+    canvas: np.ndarray
+    box: np.ndarray
+    row0: np.ndarray
+    item_of_row: np.ndarray
+    v_of_row: np.ndarray
+    u0_of_row: np.ndarray
+
+    @property
+    def n_items(self) -> int:
+        return int(self.box.shape[0])
+
+    def body_pixels(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Canvas row, image column and part label (K,) of every body pixel, in canvas order."""
+        Wc = self.canvas.shape[1]
+        flat = self.canvas.ravel()
+        nz = np.flatnonzero(flat)
+        row = nz // Wc
+        u = self.u0_of_row[row] + (nz - row * Wc)
+        return row, u, flat[nz]
+
+    def pixels(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Every body pixel of every item: ``item, u, v, label`` (K,) (image column and row, part
+        label ``p + 1``)."""
+        row, u, lab = self.body_pixels()
+        return self.item_of_row[row], u, self.v_of_row[row], lab
+
+    def areas(self) -> np.ndarray:
+        """Body pixels per item, (R,) int64 (at the canvas resolution)."""
+        nz = np.flatnonzero(self.canvas.ravel())
+        return np.bincount(self.item_of_row[nz // self.canvas.shape[1]], minlength=self.n_items)
+
+    def labels(self, r: int) -> tuple[np.ndarray, tuple[int, int]]:
+        """Item r's label map and offset, as :func:`render_labels_many` yields them."""
+        u0, v0, u1, v1 = (int(a) for a in self.box[r])
+        if u1 <= u0 or v1 <= v0:
+            return np.zeros((0, 0), np.uint8), (0, 0)
+        r0 = int(self.row0[r])
+        block = self.canvas[r0:r0 + v1 - v0, :u1 - u0]
+        return block.copy(), (u0, v0)
+
+
+def render_labels_packed(outlines: np.ndarray, depth: np.ndarray, shape: tuple[int, int]
+                         ) -> PackedLabels:
+    """Render the part labels of many items (frames) into one packed canvas.
+
+    The painter's order is kept per item: parts are drawn far to near, a nearer part covers a
+    farther one. Blocks are the boxes of :func:`render_labels_many` and every part is one
+    ``cv2.fillConvexPoly`` into a view of its item's block (so the image border clips as the item's own
+    buffer would), hence the labels are identical to :func:`render_labels_many`'s. What is saved is
+    the per-frame work around the fills: one canvas, the fixed-point vertices and boxes of all items
+    computed at once, and one gather for the likelihood (:meth:`PixelLikelihood.gains
+    <keypose_flow.refine.likelihood.PixelLikelihood.gains>`). One ``cv2.fillPoly`` per depth rank for
+    all items is not faster (OpenCV's fill costs about 1 µs per small polygon either way) and
+    rasterises edges differently (8 % of the body pixels of a stride-2 window), see
+    benchmarks/objective.py.
+
+    Parameters
+    ----------
+    outlines : ndarray of shape (R, P, n, 2)
+        Convex part outlines, pixels (:func:`capsule_outlines`); non-finite rows are skipped.
+    depth : ndarray of shape (R, P)
+        Part depths, metres (<= 1e-3 skipped; drawing order far to near).
+    shape : (h, w)
+        Image size (boxes are clipped to it).
+
+    Returns
+    -------
+    PackedLabels
+    """
+    outlines = np.asarray(outlines, float)
+    depth = np.asarray(depth, float)
+    if outlines.ndim != 4 or depth.shape != outlines.shape[:2]:
+        raise ValueError(f"render_labels_packed: need outlines (R, P, n, 2) and depth (R, P), got "
+                         f"{outlines.shape} and {depth.shape}")
+    h, w = shape
+    R, P = depth.shape
+    fin = np.isfinite(outlines)
+    ok = fin.all(axis=(2, 3)) & (depth > 1e-3)                               # (R, P)
+    okp = ok[..., None, None]
+    lo = np.floor(np.where(okp, outlines, np.inf).min(axis=(1, 2)))          # (R, 2)
+    hi = np.ceil(np.where(okp, outlines, -np.inf).max(axis=(1, 2))) + 2
+    any_ok = ok.any(axis=1)
+    lo[~any_ok] = 0.0
+    hi[~any_ok] = 0.0
+    u0 = np.clip(lo[:, 0], 0, w).astype(np.int64)
+    v0 = np.clip(lo[:, 1], 0, h).astype(np.int64)
+    u1 = np.clip(hi[:, 0], 0, w).astype(np.int64)
+    v1 = np.clip(hi[:, 1], 0, h).astype(np.int64)
+    empty = (u1 <= u0) | (v1 <= v0)
+    bh = np.where(empty, 0, v1 - v0)
+    bw = np.where(empty, 0, u1 - u0)
+    ends = np.cumsum(bh)
+    row0 = ends - bh
+    Hc, Wc = int(ends[-1]) if R else 0, int(max(bw.max(initial=0), 1))
+    canvas = np.zeros((Hc, Wc), np.uint8)
+    item_of_row = np.repeat(np.arange(R), bh)
+    v_of_row = np.arange(Hc) - row0[item_of_row] + v0[item_of_row]
+    u0_of_row = u0[item_of_row]
+    box = np.stack([u0, v0, u1, v1], axis=-1)
+    order = np.argsort(-depth, axis=1)                                        # far to near
+    clean = np.where(fin, outlines, 0.0)
+    # each item through a view of its block: the image border clips exactly as its own buffer
+    origin = np.stack([u0, v0], axis=-1).astype(float)[:, None, None, :]
+    fixed = np.clip(np.round((clean - origin) * _SCALE), -(1 << 26), 1 << 26).astype(np.int32)
+    okl, r0l, bhl, bwl, orderl = ok.tolist(), row0.tolist(), bh.tolist(), bw.tolist(), order.tolist()
+    fill, line8 = cv2.fillConvexPoly, cv2.LINE_8
+    for r in np.flatnonzero(~empty).tolist():
+        view = canvas[r0l[r]:r0l[r] + bhl[r], :bwl[r]]
+        fr, okr = fixed[r], okl[r]
+        for p in orderl[r]:
+            if okr[p]:
+                fill(view, fr[p], p + 1, line8, _SHIFT)
+    return PackedLabels(canvas, box, row0, item_of_row, v_of_row, u0_of_row)
+
+
+def project_parts_population(segments: np.ndarray, radii: np.ndarray, KR: np.ndarray, Kt: np.ndarray,
+                             focal: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`project_parts_many` for N pose sets of the same T frames (a population).
+
+    Parameters
+    ----------
+    segments : ndarray of shape (N, T, P, 2, 3)
+        World end points of every member's frames, metres.
+    radii : ndarray of shape (P, 2)
+    KR, Kt, focal : ndarray of shape (T, 3, 3), (T, 3), (T,)
+        The frames' cameras (shared by the members).
+
+    Returns
+    -------
+    uv (N, T, P, 2, 2), r_px (N, T, P, 2), depth (N, T, P)
+        As :func:`project_parts_many`, per member.
+    """
+    N, T, P = segments.shape[:3]
+    X = segments.reshape(N, T, P * 2, 3)
+    hom = np.einsum("tij,ntkj->ntki", KR, X) + Kt[None, :, None, :]
+    z = hom[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uv = hom[..., :2] / np.where(z > 1e-6, z, np.nan)[..., None]
+        r_px = (focal[None, :, None, None] * np.asarray(radii, float)[None, None]
+                / np.maximum(z, 1e-6).reshape(N, T, P, 2))
+    return uv.reshape(N, T, P, 2, 2), r_px, z.reshape(N, T, P, 2).mean(axis=-1)

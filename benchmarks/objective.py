@@ -1,0 +1,281 @@
+"""Benchmark of the refiner's objective kernels: one window's objective, today's path vs packed kernels.
+
+    python benchmarks/objective.py                 # 32-frame walking window, stride 2 (the default)
+    python benchmarks/objective.py --repeats 5 --population 64 --stride 1
+
+Builds a synthetic walking scene (held-out CMU trial, follow camera, 320x240), the oracle track and
+registration, the interpolated initialisation, the homography-mosaic background and the part
+histograms through the public functions and plugins, then one window's ``Objective``
+(``keypose_flow.refine.windows.build_objective``). Prints, in the same run:
+
+* the kernels alone: rendering the window's label maps (``render_labels_many``: one buffer and one
+  ``fillConvexPoly`` per part and frame) vs ``render_labels_packed`` (the same fills into one canvas)
+  vs a layered ``cv2.fillPoly`` renderer (one call per depth rank for all frames, defined here: it is
+  not faster and rasterises edges differently, so the package does not use it), and the likelihood
+  gather (32 ``PixelLikelihood.gain`` calls vs one ``PixelLikelihood.gains``);
+* whole evaluations per second: ``Objective.__call__`` (today) vs the same terms with the packed
+  kernels, and a population of N parameter vectors evaluated in one call (decode per member, one
+  motion-model/FK call for all N x n frames, one projection, one render, one gather);
+* the objective values of both paths at the same points (equal up to float summation order), and
+  how far the layered ``fillPoly`` rasterisation would move them.
+
+Times: process CPU seconds (``time.process_time``) beside wall seconds, best of ``--repeats`` short
+runs; the load average is printed (2 cores shared by several agents).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+cv2.setNumThreads(1)
+
+from keypose_flow.body import standard_body  # noqa: E402
+from keypose_flow.engine.stage import Context  # noqa: E402
+from keypose_flow.motion_model import load_shipped  # noqa: E402
+from keypose_flow.refine.cameras import cameras_from_registration  # noqa: E402
+from keypose_flow.refine.objective import model_joints  # noqa: E402
+from keypose_flow.refine.oracle import registration_from_groundtruth, track_from_groundtruth  # noqa: E402
+from keypose_flow.refine.poses import reference_root_xy  # noqa: E402
+from keypose_flow.refine.windows import RefineSettings, build_objective, track_windows  # noqa: E402
+from keypose_flow.render.parts import (PackedLabels, capsule_outlines, project_parts_many,  # noqa: E402
+                                       project_parts_population, render_labels_many,
+                                       render_labels_packed)
+from keypose_flow.scenes.synth import SynthConfig, synthesize  # noqa: E402
+from keypose_flow_plugins.appearance.part_histograms import PartHistograms  # noqa: E402
+from keypose_flow_plugins.background.homography_mosaic import HomographyMosaicBackground  # noqa: E402
+from keypose_flow_plugins.initializer.interpolate import InterpolateInitializer  # noqa: E402
+
+
+def load():
+    return os.getloadavg()
+
+
+def make_window(seed: int, n_frames: int, stride: int, window_len: int):
+    """A walking window's Objective, built through the public functions (see the module doc)."""
+    scene = synthesize(SynthConfig(activity="walking", camera="follow", n_frames=n_frames,
+                                   seed=seed)).artefact()
+    model = load_shipped("walking")
+    gt = scene["groundtruth"]
+    reg = registration_from_groundtruth(gt, static=False)
+    track = track_from_groundtruth(gt, model.key_names, model.train_coeffs, rng=seed,
+                                   position_noise=0.1, heading_noise=0.25, alpha_noise=0.5,
+                                   eigenvalues=model.eigenvalues, every=1, periodic=True)
+    mm = model.to_artefact()
+    init = InterpolateInitializer().run({"track": track, "motion_model": mm, "registration": reg},
+                                        InterpolateInitializer.Params(), Context("init"))["poses"]
+    bg = HomographyMosaicBackground().run({"scene": scene, "registration": reg, "poses": init},
+                                          HomographyMosaicBackground.Params(), Context("bg"))["background"]
+    app = PartHistograms().run({"scene": scene, "registration": reg, "poses": init, "track": track},
+                               PartHistograms.Params(), Context("app"))["appearance"]
+    H, W = scene["frames"].shape[1:3]
+    cams = cameras_from_registration(scene["K"], reg["H_ground"], W, H)
+    wins = track_windows(track["frame"], model.key_phases[track["key"]], True)
+    # the window closest to the requested length
+    ta, tb = min(wins, key=lambda w: abs((w[1] - w[0] + 1) - window_len))
+    sl = slice(ta, tb + 1)
+    head = np.unwrap(init["heading"])
+    root_xy = reference_root_xy(model, init["phase"], init["alpha"], init["root_pos"], head)
+    obj = build_objective(model, standard_body(), init["phase"][sl], init["alpha"][sl], root_xy[sl],
+                          head[sl], cams[sl], scene["frames"][sl], app["hist"], str(app["space"]),
+                          bg["frames"][sl], app["background_hist"], RefineSettings(stride=stride), True)
+    return obj, (ta, tb)
+
+
+# --- baseline: one cv2.fillPoly per depth rank for all frames ---------------------------------------
+
+def render_layered_fillpoly(outlines, depth, shape):
+    """PackedLabels drawn with one ``cv2.fillPoly`` per depth rank over all frames (rank k + 1 codes
+    the k-th farthest part; blocks are disjoint, so nearer ranks cover farther ones), converted to
+    part labels; frames cut by the image border are drawn part by part through a view of their block."""
+    R, P = depth.shape
+    h, w = shape
+    ok = np.isfinite(outlines).all(axis=(2, 3)) & (depth > 1e-3)
+    okp = ok[..., None, None]
+    lo = np.floor(np.where(okp, outlines, np.inf).min(axis=(1, 2)))
+    hi = np.ceil(np.where(okp, outlines, -np.inf).max(axis=(1, 2))) + 2
+    u0, v0 = np.clip(lo[:, 0], 0, w).astype(int), np.clip(lo[:, 1], 0, h).astype(int)
+    u1, v1 = np.clip(hi[:, 0], 0, w).astype(int), np.clip(hi[:, 1], 0, h).astype(int)
+    bh = np.where((u1 > u0) & (v1 > v0) & ok.any(axis=1), v1 - v0, 0)
+    bw = np.where(bh > 0, u1 - u0, 0)
+    row0 = np.cumsum(bh) - bh
+    canvas = np.zeros((int(bh.sum()), int(max(bw.max(), 1))), np.uint8)
+    order = np.argsort(-depth, axis=1)
+    origin = np.stack([u0, v0 - row0], axis=-1).astype(float)[:, None, None, :]
+    fixed = np.round((np.where(np.isfinite(outlines), outlines, 0.0) - origin) * 16).astype(np.int32)
+    ranked = np.take_along_axis(fixed, order[:, :, None, None], axis=1)
+    ok_r = np.take_along_axis(ok, order, axis=1)
+    inside = (bh > 0) & (lo[:, 0] >= 0) & (lo[:, 1] >= 0) & (hi[:, 0] <= w) & (hi[:, 1] <= h)
+    for k in range(P):
+        sel = inside & ok_r[:, k]
+        if sel.any():
+            cv2.fillPoly(canvas, ranked[sel, k], k + 1, cv2.LINE_8, 4)
+    for r in np.flatnonzero((bh > 0) & ~inside):
+        view = canvas[row0[r]:row0[r] + bh[r], :bw[r]]
+        for k in range(P):
+            if ok_r[r, k]:
+                cv2.fillPoly(view, [ranked[r, k] - np.array([0, row0[r] * 16], np.int32)], k + 1,
+                             cv2.LINE_8, 4)
+    lut = np.zeros((R, P + 1), np.uint8)
+    lut[:, 1:] = order + 1
+    item = np.repeat(np.arange(R), bh)
+    canvas = lut[item[:, None], canvas]
+    return PackedLabels(canvas, np.stack([u0, v0, u1, v1], -1), row0, item,
+                        np.arange(len(item)) - row0[item] + v0[item], u0[item])
+
+
+# --- the objective with the packed kernels (what Objective.terms would call) -----------------------
+
+def packed_terms(obj, x, render=render_labels_packed):
+    """``obj.terms(x)`` with one packed render and one gather."""
+    x = np.asarray(x, float)
+    mo = obj.param.decode(x)
+    joints = model_joints(obj.model, mo.phase, mo.alpha, mo.root_xy, mo.heading)
+    uv, r, depth = project_parts_many(obj.segments(joints), obj.radii, obj.KR, obj.Kt, obj.focal)
+    L = obj.likelihood
+    packed = render(capsule_outlines(uv, r, obj.n_arc), depth, L.shape)
+    gain = float(L.gains(packed, np.arange(L.n_frames)).sum())
+    out = obj.prior_terms(x, mo)
+    out["likelihood"] = -gain / obj.body_pixels
+    out["feet"] = 0.0 if obj.feet is None else float(obj.feet(joints))
+    return out
+
+
+def population_values(obj, X, render=render_labels_packed):
+    """Objective values (N,) of N parameter vectors X (N, d) in one call.
+
+    Decoding and the image-free terms stay per member (cheap); the motion model + forward kinematics
+    run once for all N x n frames, then one projection, one packed render and one gather."""
+    X = np.asarray(X, float)
+    N, n = len(X), obj.param.n
+    mos = [obj.param.decode(x) for x in X]
+    cat = lambda k: np.concatenate([getattr(m, k) for m in mos])  # noqa: E731
+    joints = model_joints(obj.model, cat("phase"), cat("alpha"), cat("root_xy"), cat("heading"))
+    seg = obj.segments(joints).reshape((N, n) + obj.radii.shape[:1] + (2, 3))
+    uv, r, depth = project_parts_population(seg, obj.radii, obj.KR, obj.Kt, obj.focal)
+    P = obj.radii.shape[0]
+    outl = capsule_outlines(uv, r, obj.n_arc).reshape(N * n, P, -1, 2)
+    L = obj.likelihood
+    packed = render(outl, depth.reshape(N * n, P), L.shape)
+    gains = L.gains(packed, np.tile(np.arange(n), N)).reshape(N, n).sum(axis=1)
+    vals = np.empty(N)
+    J = joints.reshape(N, n, -1, 3)
+    for i, (x, mo) in enumerate(zip(X, mos)):
+        t = obj.prior_terms(x, mo)
+        feet = 0.0 if obj.feet is None else float(obj.feet(J[i]))
+        vals[i] = t["prior"] + t["heading"] + t["state"] + feet - gains[i] / obj.body_pixels
+    return vals
+
+
+def value(terms):
+    return terms["prior"] + terms["likelihood"] + terms["heading"] + terms["state"] + terms.get("feet", 0.0)
+
+
+def rate(fn, n_calls, repeats):
+    """Best (calls per CPU second, calls per wall second) over ``repeats`` runs of ``fn``."""
+    best_c = best_w = 0.0
+    for _ in range(repeats):
+        c0, w0 = time.process_time(), time.perf_counter()
+        fn()
+        c, w = time.process_time() - c0, time.perf_counter() - w0
+        best_c, best_w = max(best_c, n_calls / max(c, 1e-9)), max(best_w, n_calls / max(w, 1e-9))
+    return best_c, best_w
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--frames", type=int, default=80, help="frames of the synthetic scene")
+    ap.add_argument("--window", type=int, default=32, help="wanted window length (closest is used)")
+    ap.add_argument("--stride", type=int, default=2)
+    ap.add_argument("--evals", type=int, default=40, help="evaluations per timed run")
+    ap.add_argument("--repeats", type=int, default=3, help="timed runs (best is printed)")
+    ap.add_argument("--population", type=int, default=32, help="members per population call")
+    a = ap.parse_args(argv)
+
+    print(f"load average before: {load()[0]:.2f} {load()[1]:.2f} {load()[2]:.2f} (2 cores shared)")
+    t0 = time.perf_counter()
+    obj, (ta, tb) = make_window(a.seed, a.frames, a.stride, a.window)
+    L = obj.likelihood
+    n = obj.param.n
+    print(f"walking window frames {ta}..{tb} ({n} frames), stride {a.stride}, kept grid {L.shape}, "
+          f"{obj.radii.shape[0]} parts (built in {time.perf_counter() - t0:.1f} s)")
+
+    rng = np.random.default_rng(a.seed)
+    x0 = obj.param.x0
+    step = obj.param.scale(obj.model.eigenvalues) * 0.3
+    X = x0 + rng.normal(size=(a.evals, len(x0))) * step
+
+    # -- kernels alone, at x0 -------------------------------------------------------------------
+    mo = obj.param.decode(x0)
+    joints = model_joints(obj.model, mo.phase, mo.alpha, mo.root_xy, mo.heading)
+    uv, r, depth = project_parts_many(obj.segments(joints), obj.radii, obj.KR, obj.Kt, obj.focal)
+    outl = capsule_outlines(uv, r, obj.n_arc)
+    reps = 50
+    print("== kernels (one window at x0; calls per CPU second, wall in brackets) ==")
+    old_maps = lambda: [m for m in render_labels_many(outl, depth, L.shape)]  # noqa: E731
+    c, w = rate(lambda: [old_maps() for _ in range(reps)], reps, a.repeats)
+    base_render = c
+    print(f"  render, render_labels_many ({n} buffers, {n * obj.radii.shape[0]} fillConvexPoly): "
+          f"{c:8.0f} /s ({w:8.0f})  {1e3 / c:.3f} ms")
+    for name, fn in (("render_labels_packed (416 fillConvexPoly, one canvas)", render_labels_packed),
+                     ("layered fillPoly (13 calls)", render_layered_fillpoly)):
+        c, w = rate(lambda: [fn(outl, depth, L.shape) for _ in range(reps)], reps, a.repeats)
+        print(f"  render, {name:52s}: {c:8.0f} /s ({w:8.0f})  {1e3 / c:.3f} ms  x{c / base_render:.2f}")
+    maps = old_maps()
+    packed = render_labels_packed(outl, depth, L.shape)
+    frames = np.arange(n)
+
+    def per_frame_gather():
+        return sum(L.gain(t, lab, off) for t, (lab, off) in enumerate(maps) if lab.size)
+    c_old, w_old = rate(lambda: [per_frame_gather() for _ in range(reps)], reps, a.repeats)
+    c_new, w_new = rate(lambda: [L.gains(packed, frames) for _ in range(reps)], reps, a.repeats)
+    print(f"  gather, {n} x PixelLikelihood.gain: {c_old:8.0f} /s ({w_old:8.0f})  {1e3 / c_old:.3f} ms")
+    print(f"  gather, one PixelLikelihood.gains: {c_new:8.0f} /s ({w_new:8.0f})  {1e3 / c_new:.3f} ms  "
+          f"x{c_new / c_old:.2f}")
+    g_old, g_new = per_frame_gather(), float(L.gains(packed, frames).sum())
+    same = all(np.array_equal(m, packed.labels(t)[0]) and off == packed.labels(t)[1]
+               for t, (m, off) in enumerate(maps))
+    print(f"  packed labels identical to render_labels_many: {same}; window gain {g_old:.6f} vs "
+          f"{g_new:.6f} (rel. diff {abs(g_new - g_old) / abs(g_old):.1e})")
+    lay = render_layered_fillpoly(outl, depth, L.shape)
+    diff = sum(int((packed.labels(t)[0] != lay.labels(t)[0]).sum()) for t in range(n))
+    body = int((packed.canvas > 0).sum())
+    print(f"  layered fillPoly vs fillConvexPoly: {diff} of {body} body pixels differ ({100 * diff / max(body, 1):.1f} %; "
+          f"areas {int((lay.canvas > 0).sum())} vs {body} px)")
+
+    # -- whole evaluations ----------------------------------------------------------------------
+    print(f"== evaluations per second ({a.evals} perturbed points; CPU, wall in brackets) ==")
+    obj(x0)
+    c_base, w_base = rate(lambda: [obj(x) for x in X], len(X), a.repeats)
+    print(f"  Objective.__call__ (today):            {c_base:7.1f} /s ({w_base:7.1f})")
+    c, w = rate(lambda: [value(packed_terms(obj, x)) for x in X], len(X), a.repeats)
+    print(f"  packed kernels, one point:             {c:7.1f} /s ({w:7.1f})  x{c / c_base:.2f}")
+    Np = a.population
+    XP = x0 + rng.normal(size=(Np, len(x0))) * step
+    c, w = rate(lambda: population_values(obj, XP), Np, a.repeats)
+    print(f"  population of {Np}, one call:          {c:7.1f} /s ({w:7.1f})  x{c / c_base:.2f}")
+
+    # -- values -----------------------------------------------------------------------------------
+    ref = np.array([obj(x) for x in XP])
+    conv = population_values(obj, XP)
+    layv = population_values(obj, XP, render_layered_fillpoly)
+    one = np.array([value(packed_terms(obj, x)) for x in XP])
+    print("== objective values at the population's points ==")
+    print(f"  max |packed (one point) - today| = {np.abs(one - ref).max():.2e} "
+          f"(values {ref.min():.3f}..{ref.max():.3f})")
+    print(f"  max |population - today|        = {np.abs(conv - ref).max():.2e}")
+    print(f"  layered fillPoly - today: mean {np.mean(layv - ref):+.4f}, max |.| {np.abs(layv - ref).max():.4f}; "
+          f"rank correlation {np.corrcoef(np.argsort(np.argsort(ref)), np.argsort(np.argsort(layv)))[0, 1]:.4f}; "
+          f"same best point: {int(np.argmin(ref)) == int(np.argmin(layv))}")
+    print(f"load average after: {load()[0]:.2f} {load()[1]:.2f} {load()[2]:.2f}")
+
+
+if __name__ == "__main__":
+    main()
