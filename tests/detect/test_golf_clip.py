@@ -22,6 +22,8 @@ from keypose_flow.detect.events import score_curves
 from keypose_flow.detect.templates import BankConfig, build_bank
 from keypose_flow.motion_model import load_shipped
 
+pytestmark = pytest.mark.slow  # ~20 s: templates and detection on the real golf clip
+
 ADDRESS_HOLD = (0, 70)
 TOP = 118
 FINISH_HOLD = (194, 244)

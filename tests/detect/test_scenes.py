@@ -20,6 +20,7 @@ def _scene(activity, **kw):
     return synthesize(SynthConfig(activity=activity, **kw))
 
 
+@pytest.mark.slow  # detection on rendered scenes (~25 s together)
 @pytest.mark.parametrize("weights", ["template", "uniform"])
 def test_walking_key_postures_found_with_a_following_camera(cmu_dir, weights):
     sc = _scene("walking", trial="07_03", camera="follow", n_frames=70, seed=0,
@@ -32,6 +33,7 @@ def test_walking_key_postures_found_with_a_following_camera(cmu_dir, weights):
     assert r.recall == 1.0, r.as_dict()
 
 
+@pytest.mark.slow  # detection on rendered scenes (~25 s together)
 def test_golf_key_postures_found_face_on(cmu_dir):
     sc = _scene("golf", trial="64_08", camera="static", seed=0, mocap_dir=str(cmu_dir))
     bank = build_bank(load_shipped("golf"), standard_body(),

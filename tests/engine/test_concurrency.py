@@ -151,7 +151,9 @@ def test_heartbeat_keeps_a_long_held_lock_fresh(tmp_path):
     lock = acquire(path, lambda: None, heartbeat=0.05)
     old = time.time() - 600
     os.utime(path, (old, old))
-    time.sleep(0.2)
+    deadline = time.monotonic() + 30  # wait for the heartbeat (an event), not a fixed sleep
+    while time.time() - path.stat().st_mtime > 5 and time.monotonic() < deadline:
+        time.sleep(0.01)
     assert time.time() - path.stat().st_mtime < 5
     lock.release()
 

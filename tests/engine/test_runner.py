@@ -344,24 +344,22 @@ def test_hits_report_the_seconds_the_stage_took_when_computed(run, toys):
     r2 = run(stages)
     assert r1.records["src"].compute_seconds >= 0.2 and r2.records["src"].status == "hit"
     assert r2.records["src"].compute_seconds == pytest.approx(r1.records["src"].compute_seconds)
-    assert r2.records["src"].seconds < 0.2
+    assert r2.records["src"].seconds < r2.records["src"].compute_seconds  # the hit's own time, not the stored one
     assert r2.as_json()["stages"]["src"]["compute_seconds"] >= 0.2
 
 
-def test_jobs_start_a_stage_as_soon_as_its_own_inputs_are_ready(run, toys):
-    """fast -> after_fast must not wait for the slow, independent branch (no waves)."""
-    import time as _time
-    stages = {"slow": {"uses": "toy/source", "params": {"sleep": 3.0}},  # margin for loaded CI
+def test_jobs_start_a_stage_as_soon_as_its_own_inputs_are_ready(run, toys, tmp_path):
+    """fast -> after_fast must not wait for the slow, independent branch (no waves): 'slow' cannot finish
+    before after_fast has created its file, so a runner in waves fails here with a timeout."""
+    done = tmp_path / "after_fast.done"
+    stages = {"slow": {"uses": "toy/gate", "params": {"wait_for": str(done), "timeout": 60.0}},
               "fast": {"uses": "toy/source", "params": {"n": 3}},
-              "after_fast": {"uses": "toy/scale", "inputs": {"x": "fast"}, "params": {"sleep": 0.3}},
+              "after_fast": {"uses": "toy/gate", "inputs": {"x": "fast"}, "params": {"touch": str(done)}},
               "join": {"uses": "toy/add", "inputs": {"a": "slow", "b": "slow"}}}
-    finished = {}
-    t0 = _time.perf_counter()
-    r = run(stages, jobs=2, on_event=lambda e, rec: finished.__setitem__(rec.id, _time.perf_counter() - t0)
-            if e == "done" else None)
-    assert r.ok
-    assert finished["after_fast"] < finished["slow"]  # ran alongside the slow stage
-    assert finished["join"] >= finished["slow"]
+    events = []
+    r = run(stages, jobs=2, on_event=lambda e, rec: events.append((e, rec.id)))
+    assert r.ok, r.records[r.failed].error if r.failed else ""
+    assert events.index(("start", "after_fast")) < events.index(("done", "slow")) < events.index(("start", "join"))
 
 
 def test_jobs_stop_after_a_failure_and_skip_dependents(run, toys):

@@ -18,6 +18,7 @@ def _walker_error(res, s):
     return ground_to_image_error(res.H_ground, s.H_ground, pts).mean(1)
 
 
+@pytest.mark.slow  # the 300-frame planar sequences (~35 s together)
 def test_chain_from_middle_reference_both_ways(seq):
     ref = 60
     res = register_sequence(seq.frames, seq.K, seq.H_ground[ref], ref, boxes=seq.boxes)
@@ -35,6 +36,7 @@ def test_chain_from_middle_reference_both_ways(seq):
     assert np.median(d) < 1.0
 
 
+@pytest.mark.slow  # the 300-frame planar sequences (~35 s together)
 def test_refused_frames_are_bridged_not_raised(seq):
     frames = seq.frames[:40].copy()
     frames[20:23] = 128  # three blank frames: nothing to match
@@ -64,6 +66,7 @@ def test_misuse_raises():
         register_sequence(f, np.eye(3), np.eye(3), params=ChainParams(detector="surf"))
 
 
+@pytest.mark.slow  # the 300-frame planar sequences (~35 s together)
 def test_parallax_test_keeps_the_wall_band_out_of_the_fit(seq):
     """The wall's lower band lies below the horizon and follows the ground homography to within a pixel
     between neighbouring frames; without the parallax test over the keyframe baseline the chain drifts."""

@@ -5,6 +5,8 @@ import pytest
 
 from keypose_flow.engine.stage import Context
 
+pytestmark = pytest.mark.slow  # ~15 s: a rendered scene and the homography chain on it
+
 synth = pytest.importorskip("keypose_flow.scenes.synth")
 
 

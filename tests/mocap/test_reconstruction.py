@@ -14,6 +14,7 @@ TARGET = {"walking": 60.0, "golf": 80.0}
 
 
 @pytest.mark.shared
+@pytest.mark.slow  # ~10 s: reads and reconstructs the held-out CMU trials
 @pytest.mark.parametrize("activity", ["walking", "golf"])
 def test_held_out_reconstruction(cmu_dir, activity):
     model = train_motion_model(cmu_dir, activity, "train", n_components=8)

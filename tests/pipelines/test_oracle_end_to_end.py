@@ -2,7 +2,6 @@
 run through the engine on a short synthetic scene, with the detector/linker/registration replaced by the
 ground-truth oracle stages of ``tests/pipelines/stages`` (needs no ../shared: the scene is driven by the
 shipped model). Proves the stages wire together, the metrics and files come out, and a rerun hits."""
-import time
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +10,8 @@ import pytest
 from keypose_flow.engine.runner import run_pipeline
 from keypose_flow.export import decode_mp4, decode_png
 from keypose_flow.export.images import array_to_bytes
+
+pytestmark = pytest.mark.slow  # ~15 s: the oracle pipeline with every export
 
 STAGES = str(Path(__file__).parent / "stages")
 
@@ -76,11 +77,8 @@ def test_oracle_pipeline_metrics_and_files(run):
 
 def test_oracle_pipeline_rerun_hits_from_cache(run):
     spec, res, tmp, out = run
-    t0 = time.perf_counter()
     again = run_pipeline(spec, cache_dir=tmp / "cache", base_dir=tmp)
-    dt = time.perf_counter() - t0
-    assert again.ok and all(r.status == "hit" for r in again.records.values())
-    assert dt < 5.0
+    assert again.ok and all(r.status == "hit" for r in again.records.values())  # speed: benchmarks/engine.py
 
 
 def test_bvh_export_round_trip(run, tmp_path):

@@ -2,13 +2,14 @@
 homography chain, Viterbi linking, initialisation, mosaic background, appearance, refinement,
 evaluation and every export; Nelder–Mead refinement by default) end to end on a short scene, through the engine, then rerun from the cache.
 Needs no ../shared (the shipped motion model drives the scene)."""
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from keypose_flow.engine.runner import run_pipeline
+
+pytestmark = pytest.mark.slow  # ~20 s: every real stage of walking.yaml
 
 ROOT = Path(__file__).resolve().parents[2]
 SHORT = {"scene.n_frames": 70, "refine.maxfev": 60}
@@ -39,7 +40,5 @@ def test_walking_pipeline_runs_and_exports(run):
 
 def test_walking_pipeline_rerun_is_all_hits(run):
     res, sets, tmp, out = run
-    t0 = time.perf_counter()
     again = run_pipeline(str(ROOT / "pipelines/walking.yaml"), sets=sets, cache_dir=tmp / "cache")
-    assert all(r.status == "hit" for r in again.records.values())
-    assert time.perf_counter() - t0 < 10.0
+    assert all(r.status == "hit" for r in again.records.values())  # speed: benchmarks/engine.py, docs/results.md

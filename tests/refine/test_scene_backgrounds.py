@@ -1,5 +1,6 @@
 """Background builders against the synthetic scenes' ground-truth backgrounds (issue 7, Must show)."""
 import numpy as np
+import pytest
 
 from keypose_flow.engine.stage import Context
 from keypose_flow.refine.oracle import registration_from_groundtruth
@@ -25,6 +26,7 @@ def test_static_median_against_groundtruth(golf_scene):
     assert err <= grey_error(no_gain["frames"], golf_scene)
 
 
+@pytest.mark.slow  # ~6 s
 def test_mosaic_against_groundtruth(walking_scene):
     S = HomographyMosaicBackground
     reg = registration_from_groundtruth(walking_scene["groundtruth"], static=False)

@@ -98,6 +98,7 @@ def test_particle_refiner_runs_and_is_seeded(walking_inputs):
     np.testing.assert_array_equal(a["markers"], b["markers"])
 
 
+@pytest.mark.slow  # ~5 s each
 def test_walking_refinement_lowers_marker_error(walking_inputs, walking_scene):
     out = NelderMeadRefiner().run(walking_inputs, NelderMeadRefiner.Params(maxfev=250), Context("r"))["poses"]
     assert set(out) == POSE_FIELDS | {"trace", "n_evals", "image_support"}
@@ -106,6 +107,7 @@ def test_walking_refinement_lowers_marker_error(walking_inputs, walking_scene):
     assert e1 < 0.9 * e0, (e0, e1)        # 82 -> 70 mm (foot term on, joins averaged)
 
 
+@pytest.mark.slow  # ~5 s each
 def test_golf_refinement_lowers_marker_error(golf_inputs, golf_scene):
     # the paper's objective (no foot term) lowers the error (70.1 -> 65.1 mm); the foot term (the model's
     # own stance labels, planted points do not drift) costs at most 5 % of that (63.3 mm; the earlier

@@ -12,6 +12,7 @@ from keypose_flow_plugins.source.video import VideoSource
 ROOT = Path(__file__).resolve().parents[2]
 
 
+@pytest.mark.slow  # ~7 s
 def test_synthetic_then_video_source(cmu_dir, tmp_path):
     S = SyntheticSource
     p = S.Params(activity="walking", driver="trial", trial="07_03", mocap=str(cmu_dir), n_frames=8,

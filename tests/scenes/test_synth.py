@@ -120,6 +120,7 @@ def _digest(folder: Path) -> dict:
             for p in sorted(folder.rglob("*")) if p.is_file()}
 
 
+@pytest.mark.slow  # ~5 s: two scenes rendered
 def test_same_seed_same_bytes(cmu_dir, tmp_path):
     cfg = SynthConfig(activity="walking", trial="05_01", mocap_dir=str(cmu_dir), n_frames=10, path="s_curve",
                       camera="pan", seed=11)

@@ -1,8 +1,6 @@
 """Foot contact: stance labels, sliding and height metrics, penalty terms."""
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 
@@ -182,16 +180,15 @@ def test_golf_model_stance_keeps_the_lead_foot_and_releases_the_trailing_heel():
     assert 0.5 < m[:, 1, 0].mean() < 0.9
 
 
-def test_penalty_is_cheap():
+def test_prebuilt_term_equals_the_one_off_penalty():
+    """The term built once (what the refiner calls per evaluation; its speed: benchmarks/foot_term.py)
+    gives the one-off function's value."""
     rng = np.random.default_rng(0)
     J = rng.normal(size=(120, SK.n_bones, 3))
-    term = FootContactTerm(SK, rng.random((120, 2, 2)) < 0.6, 25.0)
-    term(J)
-    t0 = time.perf_counter()
-    for _ in range(200):
-        term(J)
-    per_call = (time.perf_counter() - t0) / 200
-    assert per_call < 5e-4, f"{per_call * 1e6:.0f} us per call"
+    stance = rng.random((120, 2, 2)) < 0.6
+    term = FootContactTerm(SK, stance, 25.0)
+    assert term(J) == pytest.approx(foot_contact_penalty(J, stance, 25.0, SK))
+    assert term(J) == term(J.copy())
 
 
 @pytest.fixture(scope="module")

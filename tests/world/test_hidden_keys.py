@@ -14,6 +14,8 @@ import yaml
 from keypose_flow.engine.runner import run_pipeline
 from keypose_flow.scenes.synth import SynthConfig, synthesize
 
+pytestmark = pytest.mark.slow  # ~60 s: a full walking pipeline on a scene with erased key postures
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
