@@ -14,11 +14,26 @@ milliseconds); the refiner's default is one job (see docs/refine.md for the meas
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from .optimize import CountingObjective, RefineResult
+from ..params import param
+from .result import CountingObjective, RefineResult
 
-__all__ = ["annealed_particles", "beta_for_survival", "systematic_resample"]
+__all__ = ["ParticleOptions", "annealed_particles", "beta_for_survival", "systematic_resample"]
+
+
+@dataclass
+class ParticleOptions:
+    """Options of :func:`annealed_particles` (the ``refiner/particle`` stage's own parameters)."""
+
+    n_particles: int = param(60, "particles per annealing layer")
+    n_layers: int = param(10, "annealing layers (evaluations per window = particles x layers)")
+    spread: float = param(2.0, "initial diffusion in units of the parameters' typical steps")
+    decay: float = param(0.7, "diffusion multiplier from one layer to the next")
+    survival: float = param(0.5, "target fraction of effective particles after each re-weighting")
+    n_jobs: int = param(1, "joblib workers over particles (pays only for slow evaluations)")
 
 
 def beta_for_survival(f: np.ndarray, survival: float) -> float:
@@ -75,9 +90,8 @@ def _eval_chunk(fun, X):
     return [float(fun(x)) for x in X]
 
 
-def annealed_particles(fun, x0: np.ndarray, scale: np.ndarray, seed=0, n_particles: int = 40,
-                       n_layers: int = 5, spread: float = 1.0, decay: float = 0.6,
-                       survival: float = 0.5, n_jobs: int = 1) -> RefineResult:
+def annealed_particles(fun, x0: np.ndarray, scale: np.ndarray, options: ParticleOptions | None = None,
+                       seed=0) -> RefineResult:
     """Minimise ``fun`` by annealed particles.
 
     Parameters
@@ -88,25 +102,20 @@ def annealed_particles(fun, x0: np.ndarray, scale: np.ndarray, seed=0, n_particl
         Initialisation (particle 0 of the first layer).
     scale : ndarray of shape (d,)
         Per-parameter step size.
+    options : ParticleOptions, optional
+        Any object with its fields (a stage's ``Params`` that subclasses it): ``n_particles`` N >= 2,
+        ``n_layers`` >= 1 (evaluations = N * n_layers), ``spread`` > 0 in units of ``scale``, ``decay``
+        in (0, 1], ``survival`` in (0, 1), ``n_jobs`` joblib workers (1: in-process).
     seed : int or numpy.random.Generator
-    n_particles : int
-        Particles per layer (N >= 2).
-    n_layers : int
-        Annealing layers (>= 1); evaluations = N * n_layers.
-    spread : float
-        Initial diffusion, in units of ``scale``.
-    decay : float
-        Diffusion multiplier from one layer to the next, in (0, 1].
-    survival : float
-        Target fraction of effective particles after weighting, in (0, 1).
-    n_jobs : int
-        joblib workers evaluating the particles of a layer (1: in-process).
 
     Returns
     -------
     RefineResult
         Best particle ever evaluated; ``success`` is False when every value was non-finite.
     """
+    o = options if options is not None else ParticleOptions()
+    n_particles, n_layers, spread, decay = int(o.n_particles), int(o.n_layers), float(o.spread), float(o.decay)
+    survival, n_jobs = float(o.survival), int(o.n_jobs)
     if n_particles < 2 or n_layers < 1 or not 0 < decay <= 1 or not 0 < survival < 1 or spread <= 0:
         raise ValueError("annealed_particles: need n_particles >= 2, n_layers >= 1, 0 < decay <= 1, "
                          f"0 < survival < 1, spread > 0; got {n_particles}, {n_layers}, {decay}, "

@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..params import param
 from .initialize import InitialMotion
 from .likelihood import PixelLikelihood
 from .objective import Objective, model_joints
@@ -47,25 +48,32 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class RefineSettings:
-    """Settings shared by the refiners (see docs/refine.md for the defaults' reasons)."""
+    """The objective's and the windows' settings, shared by the refiners (their stages' parameters;
+    docs/refine.md gives the reasons for the defaults)."""
 
-    method: str = "particle"
-    lam: float = 10.0               # λ of Eq. 16, per frame per rad^2
-    prior_weight: float = 1.0       # weight of Eq. 7
-    state_weight: float = -1.0      # root-state term; < 0: 0 for walking, 1 for golf (docs/refine.md)
-    stride: int = 2                 # keep one pixel in stride x stride
-    sigma: float = 12.0             # background Gaussian, levels
-    outlier: float = 0.05           # uniform outlier weight of the background model
-    seed: int = 0
-    scale: dict = field(default_factory=dict)     # per-group steps for Parametrisation.scale
-    options: dict = field(default_factory=dict)   # method options (refine(**options))
-    foot_contact: bool = True       # foot term in the objective (keypose_flow.feet)
-    foot_sigma_height: float = 0.06  # planted height about the clearance, metres
-    foot_sigma_speed: float = 5.0   # walking: sliding speed of a planted point, m/s (see the refiners)
-    foot_sigma_drift: float = 0.05  # golf: drift of a foot point from its mean position, metres
-    foot_labels: str = "phase"      # walking: "phase" (follow μ) | "init" (fixed frames); golf: "phase" |
-    #                                 "init" (the model's swing at the initial α), "mean" (at α = 0), "all"
-    continuity: str = "average"     # walking joins: "average" | "fixed" | "none" (see refine_track)
+    lam: float = param(10.0, "λ of Eq. 16: weight of the squared facing-vs-moving angle, per frame per rad^2")
+    prior_weight: float = param(1.0, "weight of the α prior of Eq. 7")
+    state_weight: float = param(-1.0, "weight of the root states' pull towards the detections; -1: 0 for "
+                                      "walking, 1 for golf")
+    stride: int = param(2, "keep one pixel in stride x stride in the likelihood (labels rendered at 1/stride)")
+    sigma: float = param(12.0, "background Gaussian standard deviation, levels (<= 0: estimated robustly "
+                               "from the window)")
+    outlier: float = param(0.05, "weight of the uniform outlier density in the background model")
+    seed: int = param(0, "seed of the stage's random generator")
+    foot_contact: bool = param(True, "foot-contact term in the objective (keypose_flow.feet); false: the "
+                                     "ablation")
+    foot_labels: str = param("phase", "stance labels of the foot term. Walking: 'phase' (the model's stances "
+                                      "at the candidate's phase) or 'init' (the initialisation's frames); "
+                                      "golf: 'phase'/'init' (the model's swing at the initial α), 'mean' "
+                                      "(at α = 0) or 'all' (every foot point planted)",
+                             choices=("phase", "init", "mean", "all"))
+    foot_sigma_height: float = param(0.06, "foot term: standard deviation of a planted point's height, metres")
+    foot_sigma_speed: float = param(5.0, "foot term, walking: standard deviation of a planted point's sliding "
+                                         "speed, m/s")
+    foot_sigma_drift: float = param(0.05, "foot term, golf: standard deviation of a foot point's drift, metres")
+    continuity: str = param("average", "walking joins: the shared state of consecutive windows becomes the "
+                                       "mean of their two estimates ('average'), window k's end ('fixed'), "
+                                       "or stays as refined ('none')", choices=("average", "fixed", "none"))
 
 
 @dataclass
@@ -272,7 +280,7 @@ def build_objective(model, body, phase, alpha, root_xy, heading, cameras, frames
 
 
 def refine_track(model, body, init: InitialMotion, windows: list[tuple[int, int]], cameras, frames,
-                 hist, space, backgrounds, background_hist, settings: RefineSettings,
+                 hist, space, backgrounds, background_hist, settings: RefineSettings, options,
                  progress=None, fps: float | None = None,
                  ends: tuple | None = None) -> TrackRefinement:
     """Refine every window of a track.
@@ -291,6 +299,8 @@ def refine_track(model, body, init: InitialMotion, windows: list[tuple[int, int]
         Appearance artefact fields.
     backgrounds : ndarray of shape (T, H, W, 3) uint8, or None (no background model)
     settings : RefineSettings
+    options : NelderMeadOptions or ParticleOptions
+        The optimiser and its options (:func:`~.optimize.refine`); a refiner stage's Params is both.
     progress : callable, optional
         Wraps the window iterable (e.g. ``ctx.progress``).
     fps : float, optional
@@ -361,11 +371,10 @@ def refine_track(model, body, init: InitialMotion, windows: list[tuple[int, int]
             x0[1 + m:4 + m] = prev_end          # start where the previous window ended
             if settings.continuity == "fixed":
                 free[1 + m:4 + m] = False       # ... and stay there: a continuous root path
-        scale = obj.param.scale(model.eigenvalues, **settings.scale)
+        scale = obj.param.scale(model.eigenvalues)
         seed = int(rng.integers(2 ** 31))
         fun = FixedParameters(obj, x0, free)
-        res = refine(fun, x0[free], method=settings.method, scale=scale[free], seed=seed,
-                     **settings.options)
+        res = refine(fun, x0[free], scale=scale[free], seed=seed, options=options)
         res = dataclasses.replace(res, x=fun.expand(res.x))
         t_start.append(obj.terms(x0))
         t_end.append(obj.terms(res.x))
@@ -415,10 +424,10 @@ def refine_track(model, body, init: InitialMotion, windows: list[tuple[int, int]
             shared = slice(4 + m, 7 + m) if lead else slice(1 + m, 4 + m)
             x0[shared] = first_x[1 + m:4 + m] if lead else last_x[4 + m:7 + m]
             free[shared] = False
-            scale = obj.param.scale(model.eigenvalues, **settings.scale)
+            scale = obj.param.scale(model.eigenvalues)
             fun = FixedParameters(obj, x0, free)
-            res = refine(fun, x0[free], method=settings.method, scale=scale[free],
-                         seed=int(rng.integers(2 ** 31)), **settings.options)
+            res = refine(fun, x0[free], scale=scale[free], seed=int(rng.integers(2 ** 31)),
+                         options=options)
             res = dataclasses.replace(res, x=fun.expand(res.x))
             t_start.append(obj.terms(x0))
             t_end.append(obj.terms(res.x))

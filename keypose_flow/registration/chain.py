@@ -26,7 +26,8 @@ import cv2
 import numpy as np
 
 from keypose_flow.camera import apply_homography, normalize_homography
-from keypose_flow.registration.features import FeatureExtractor, FeatureSet, person_boxes_mask
+from keypose_flow.params import param
+from keypose_flow.registration.features import DETECTORS, FeatureExtractor, FeatureSet, person_boxes_mask
 from keypose_flow.registration.geometry import (below_horizon_px, camera_from_ground_homography,
                                                 height_parallax_px, interpolate_homographies)
 
@@ -37,86 +38,49 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class ChainParams:
-    """Constants of the homography chain (all exposed as stage parameters).
+    """Constants of the homography chain; the ``registration/homography_chain`` stage's parameters.
 
-    Attributes
-    ----------
-    detector : str
-        ``"orb"``, ``"sift"`` or ``"akaze"`` (see docs/link.md for the comparison).
-    n_features : int
-        Interest points per frame.
-    ratio : float
-        Lowe ratio test.
-    ransac_px : float
-        RANSAC inlier threshold, pixels.
-    min_inliers : int
-        A frame with fewer pooled inliers is refused and bridged.
-    n_keyframes : int
-        Keyframes matched besides the previous frame.
-    keyframe_overlap : float
-        A new keyframe is made when the newest one's inliers fall below this fraction of its first count.
-    horizon_margin_px : float
-        Ground features must lie at least this far below the predicted horizon, pixels.
-    person_margin : float
-        Person boxes are grown by this fraction of their size before masking.
-    max_prediction_px : float
-        Matches whose pixel lies farther than this from its predicted position are dropped before
-        RANSAC (0 disables the gate).
-    matching : {"guided", "descriptor"}
-        ``"guided"``: warp each reference into the predicted view and track its ground features with
-        pyramidal Lucas-Kanade (sub-pixel; descriptors only as a fallback for large motion).
-        ``"descriptor"``: nearest-neighbour descriptor matching with the ratio test.
-    fb_px : float
-        Forward-backward tracking tolerance, pixels.
-    max_strikes : int
-        A keyframe point that was a RANSAC outlier more often than this is dropped (off the plane).
-    lk_window : int
-        Lucas-Kanade window, pixels.
-    seed : int
-        Seed of OpenCV's RANSAC generator (set at the start of every registration).
-    mask_tracks : bool
-        Also drop tracked points that land in a person box of the current frame (by default boxes
-        only keep person features out of keyframes: a wrong detection box then costs a few keyframe
-        points, not a frame's correspondences; points on a person that moves are struck anyway).
-    model : {"pose", "homography"}
-        ``"pose"``: every ``H_ground[t]`` is refitted as ``K [r1 r2 t]`` of a camera with the scene's
-        intrinsics (6 degrees of freedom; much less noise than a free homography when the ground is
-        seen in a narrow band); ``"homography"``: a free 8-degree-of-freedom homography (zoom lenses).
-    lk_levels : int
-        Pyramid levels above the full resolution for the guided tracking (the prediction is close, so
-        coarse levels only add failures).
-    verify_height_m : float
-        Parallax test over the keyframe baseline, metres: a keyframe point is *verified* once it fitted
-        the ground at a frame (or an older keyframe) from which a point this high above the ground on
-        the same keyframe ray would have been seen at least ``2 * ransac_px`` away (see
-        :func:`~keypose_flow.registration.geometry.height_parallax_px`). Near the horizon an off-plane
-        object (the lower band of a wall) moves with the ground homography to within a pixel between
-        neighbouring frames; only verified points carry the fit (0 disables the test).
-    min_verified : int
-        Fewer verified correspondences in a frame: every correspondence carries the fit (just after a
-        new keyframe, before the baseline has grown).
+    ``model``: ``"pose"`` refits every ``H_ground[t]`` as ``K [r1 r2 t]`` of a camera with the scene's
+    intrinsics (6 degrees of freedom: much less noise than a free homography when the ground is seen in
+    a narrow band); ``"homography"`` keeps the free 8-degree-of-freedom fit (zoom lenses).
+    ``matching``: ``"guided"`` warps each reference into the predicted view and tracks its ground
+    features with pyramidal Lucas-Kanade (sub-pixel; descriptors only as a fallback for large motion);
+    ``"descriptor"`` is nearest-neighbour descriptor matching with the ratio test.
+    ``verify_height_m`` is a parallax test over the keyframe baseline: a keyframe point is *verified*
+    once it fitted the ground at a frame (or an older keyframe) from which a point this high above the
+    ground on the same keyframe ray would have been seen at least ``2 * ransac_px`` away
+    (:func:`~keypose_flow.registration.geometry.height_parallax_px`). Near the horizon an off-plane
+    object (the lower band of a wall) moves with the ground homography to within a pixel between
+    neighbouring frames; only verified points carry the fit. By default person boxes only keep person
+    features out of keyframes (``mask_tracks`` false): a wrong detection box then costs a few keyframe
+    points, not a frame's correspondences, and points on a moving person are struck anyway.
     """
 
-    detector: str = "orb"
-    n_features: int = 1000
-    ratio: float = 0.8
-    ransac_px: float = 1.0
-    min_inliers: int = 20
-    n_keyframes: int = 3
-    keyframe_overlap: float = 0.5
-    horizon_margin_px: float = 15.0
-    person_margin: float = 0.15
-    max_prediction_px: float = 150.0
-    matching: str = "guided"
-    max_strikes: int = 2
-    lk_window: int = 15
-    model: str = "pose"
-    mask_tracks: bool = False
-    seed: int = 0
-    lk_levels: int = 1
-    fb_px: float = 0.5
-    verify_height_m: float = 0.2
-    min_verified: int = 80
+    detector: str = param("orb", "interest points", choices=DETECTORS)
+    matching: str = param("guided", "guided (warp + Lucas-Kanade) or descriptor matching",
+                          choices=("guided", "descriptor"))
+    n_features: int = param(1000, "interest points per frame")
+    ratio: float = param(0.8, "descriptor ratio test")
+    ransac_px: float = param(1.0, "RANSAC inlier threshold, pixels")
+    min_inliers: int = param(20, "fewer ground inliers: the frame is refused and bridged")
+    n_keyframes: int = param(3, "keyframes matched besides the previous frame")
+    keyframe_overlap: float = param(0.5, "new keyframe when the newest keeps less than this share of inliers")
+    horizon_margin_px: float = param(15.0, "ground features lie this far below the horizon, pixels")
+    person_margin: float = param(0.15, "person boxes grown by this fraction")
+    max_prediction_px: float = param(150.0, "matches farther from their prediction are dropped, pixels "
+                                            "(0: no gate)")
+    fb_px: float = param(0.5, "forward-backward tracking tolerance, pixels")
+    max_strikes: int = param(2, "keyframe points that were outliers more often are dropped")
+    lk_window: int = param(15, "Lucas-Kanade window, pixels")
+    lk_levels: int = param(1, "pyramid levels above full resolution for the guided tracking")
+    model: str = param("pose", "H_ground per frame: calibrated camera pose or free homography",
+                       choices=("pose", "homography"))
+    mask_tracks: bool = param(False, "also drop tracked points inside a person box of the current frame")
+    seed: int = param(0, "seed of OpenCV's RANSAC generator")
+    verify_height_m: float = param(0.2, "parallax test: only keyframe points seen to follow the ground where "
+                                        "a point this high (metres) would move 2*ransac_px carry the fit "
+                                        "(0: all points)")
+    min_verified: int = param(80, "fewer verified correspondences: all carry the fit")
 
 
 @dataclass

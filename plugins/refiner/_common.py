@@ -6,14 +6,14 @@ import time
 import numpy as np
 
 from keypose_flow.body import standard_body
-from keypose_flow.engine.stage import Context, Stage, param
+from keypose_flow.engine.stage import Context, Stage
 
 from keypose_flow.refine.cameras import cameras_from_registration
 from keypose_flow.refine.initialize import InitialMotion
 from keypose_flow.refine.labels import person_masks
 from keypose_flow.refine.visibility import foreground_support, low_support_runs
 from keypose_flow.refine.poses import poses_artefact, reference_root_xy
-from keypose_flow.refine.windows import RefineSettings, end_windows, refine_track, track_windows
+from keypose_flow.refine.windows import end_windows, refine_track, track_windows
 
 INPUTS = {
     "scene": "frames (T, H, W, 3) uint8 BGR, K, width, height",
@@ -26,46 +26,6 @@ INPUTS = {
 }
 OUTPUTS = {"poses": "refined poses (the initializer's fields) plus trace (E,), n_evals and image_support (T,) "
                    "(fraction of the body's pixels that differ from the background; NaN without one)"}
-
-
-def common_params():
-    """Fields shared by both refiners' Params (name -> param)."""
-    return dict(
-        lam=param(10.0, "λ of Eq. 16: weight of the squared facing-vs-moving angle, per frame per rad^2"),
-        prior_weight=param(1.0, "weight of the α prior of Eq. 7"),
-        state_weight=param(-1.0, "weight of the root states' pull towards the detections; -1: 0 for walking, "
-                                 "1 for golf (a static single view leaves depth and turn to the detections)"),
-        stride=param(2, "keep one pixel in stride x stride in the likelihood (labels rendered at 1/stride)"),
-        sigma=param(12.0, "background Gaussian standard deviation, levels (<= 0: estimated robustly from the window)"),
-        outlier=param(0.05, "weight of the uniform outlier density in the background model"),
-        seed=param(0, "seed of the stage's random generator"),
-        foot_contact=param(True, "foot-contact term (keypose_flow.feet): walking — stance feet (labels of the "
-                                 "initialisation) stay at their clearance above z = 0 and do not slide; golf — "
-                                 "the foot points the motion model's own swing keeps planted do not drift "
-                                 "(the lead heel may lift at the top, the trailing foot roll onto its toes); "
-                                 "false: the ablation"),
-        foot_labels=param("phase", "foot term stance labels. Walking: 'phase' — the model's stances at the "
-                                   "candidate's phase (learnt on the initialisation), so they move with a phase "
-                                   "correction; 'init' — the initialisation's labelled frames, fixed. Golf: "
-                                   "'phase'/'init' — the model's swing at the window's initial α; 'mean' — at "
-                                   "α = 0; 'all' — every foot point planted throughout (the first version)",
-                          choices=("phase", "init", "mean", "all")),
-        foot_sigma_height=param(0.06, "foot term: standard deviation of a planted point's height, metres"),
-        foot_sigma_speed=param(5.0, "foot term, walking: standard deviation of a planted point's sliding speed, m/s "
-                                    "(1.5 cost 5.7-7.1 % MPJPE on the eval scenes, 5.0 none; docs/world.md)"),
-        foot_sigma_drift=param(0.05, "foot term, golf: standard deviation of a foot point's drift, metres"),
-        continuity=param("average", "walking joins (a continuous root path): 'average' — the shared state "
-                                    "of consecutive windows becomes the mean of their two estimates; 'fixed' — "
-                                    "window k+1 keeps window k's refined end state; 'none'"),
-        min_improvement=param(0.01, "diagnostic: a window whose objective improved by less than this fraction "
-                                    "of |L(start)| counts as ending near its start"),
-        support_threshold=param(30.0, "diagnostic: a pixel differs from the background when its largest "
-                                      "channel difference exceeds this (grey levels); a frame's support is the "
-                                      "fraction of differing body pixels minus that in a ring around the body"),
-        support_ratio=param(0.55, "diagnostic: frames whose support is below this times the "
-                                  "median are reported (person occluded or out of view, or pose off the person)"),
-        support_min_frames=param(3, "diagnostic: shortest run of unsupported frames reported"),
-    )
 
 
 #: α further than this many sqrt(eigenvalue) from its prior counts as on the model's plausible bound
@@ -142,14 +102,12 @@ def refinement_diagnostics(ctx: Context, res, windows, model, init_alpha_of, met
 
 
 class RefinerBase(Stage):
-    """Shared run(); subclasses set kind/name/Params and ``method_options(params)``."""
+    """Shared run(); subclasses set kind/name/method and a Params that subclasses
+    ``keypose_flow.refine`` `RefineSettings`, `DiagnosticSettings` and the method's options."""
 
     inputs = INPUTS
     outputs = OUTPUTS
     method = ""
-
-    def method_options(self, params) -> dict:
-        raise NotImplementedError
 
     def run(self, inputs, params, ctx: Context):
         scene, init_poses = inputs["scene"], inputs["poses"]
@@ -179,26 +137,15 @@ class RefinerBase(Stage):
         init = InitialMotion(phase=phase, alpha=alpha, heading=heading,
                              root_xy=reference_root_xy(model, phase, alpha, init_poses["root_pos"], heading),
                              valid=np.asarray(init_poses["valid"], bool), window=np.full(T, -1))
-        settings = RefineSettings(method=self.method, lam=params.lam, prior_weight=params.prior_weight,
-                                  state_weight=params.state_weight,
-                                  stride=params.stride, sigma=params.sigma, outlier=params.outlier,
-                                  seed=params.seed, options=self.method_options(params),
-                                  foot_contact=bool(params.foot_contact),
-                                  foot_sigma_height=params.foot_sigma_height,
-                                  foot_sigma_speed=params.foot_sigma_speed,
-                                  foot_sigma_drift=params.foot_sigma_drift,
-                                  foot_labels=str(params.foot_labels),
-                                  continuity=str(params.continuity))
         t0 = time.perf_counter()
         res = refine_track(model, standard_body(), init, windows, cams, frames, app["hist"],
-                           str(app["space"]), backgrounds, app["background_hist"], settings,
+                           str(app["space"]), backgrounds, app["background_hist"], params, params,
                            progress=ctx.progress, fps=float(scene["fps"]) if "fps" in scene else None,
                            ends=ends)
         windows = res.windows                  # the end windows (extrapolated motion) come last
-        opts = settings.options
         summary = refinement_diagnostics(
             ctx, res, windows, model, lambda k: init.alpha[windows[k][0]], self.method,
-            opts.get("maxfev") if self.method == "nelder_mead" else None, params.min_improvement)
+            params.maxfev if self.method == "nelder_mead" else None, params.min_improvement)
         ctx.log.info("%s: %d windows, %d evaluations, %.1f s; relative improvement per window %s; foot "
                      "term start -> end %s", self.plugin_id(), len(windows), res.n_evals,
                      time.perf_counter() - t0, np.round(summary["improvement"], 3).tolist(),

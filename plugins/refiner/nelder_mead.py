@@ -1,19 +1,18 @@
 """``refiner/nelder_mead``: scipy's Nelder-Mead simplex over the same reduced parameters."""
 from __future__ import annotations
 
-from dataclasses import make_dataclass
+from dataclasses import dataclass
 
-from keypose_flow.engine.stage import param
+from keypose_flow.refine.diagnostics import DiagnosticSettings
+from keypose_flow.refine.nelder_mead import NelderMeadOptions
+from keypose_flow.refine.windows import RefineSettings
 
-from ._common import RefinerBase, common_params
+from ._common import RefinerBase
 
-_fields = dict(
-    maxfev=param(300, "objective evaluations per window at most"),
-    xatol=param(1e-3, "simplex size at convergence (parameter units)"),
-    fatol=param(0.5, "objective spread at convergence"),
-    **common_params())
-Params = make_dataclass("Params", [(k, type(v.default), v) for k, v in _fields.items()])
-Params.__module__ = __name__
+
+@dataclass
+class Params(DiagnosticSettings, RefineSettings, NelderMeadOptions):
+    """The simplex's options, the objective's settings and the diagnostics' thresholds (all core)."""
 
 
 class NelderMeadRefiner(RefinerBase):
@@ -22,6 +21,3 @@ class NelderMeadRefiner(RefinerBase):
     kind, name, version = "refiner", "nelder_mead", "2"
     Params = Params
     method = "nelder_mead"
-
-    def method_options(self, params) -> dict:
-        return dict(maxfev=params.maxfev, xatol=params.xatol, fatol=params.fatol)

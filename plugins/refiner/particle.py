@@ -1,22 +1,18 @@
 """``refiner/particle``: annealed particles around the initialisation, window by window."""
 from __future__ import annotations
 
-from dataclasses import make_dataclass
+from dataclasses import dataclass
 
-from keypose_flow.engine.stage import param
+from keypose_flow.refine.diagnostics import DiagnosticSettings
+from keypose_flow.refine.particle import ParticleOptions
+from keypose_flow.refine.windows import RefineSettings
 
-from ._common import RefinerBase, common_params
+from ._common import RefinerBase
 
-_fields = dict(
-    n_particles=param(60, "particles per annealing layer"),
-    n_layers=param(10, "annealing layers (evaluations per window = particles x layers)"),
-    spread=param(2.0, "initial diffusion in units of the parameters' typical steps"),
-    decay=param(0.7, "diffusion multiplier from one layer to the next"),
-    survival=param(0.5, "target fraction of effective particles after each re-weighting"),
-    n_jobs=param(1, "joblib workers over particles (pays only for slow evaluations; see docs/refine.md)"),
-    **common_params())
-Params = make_dataclass("Params", [(k, type(v.default), v) for k, v in _fields.items()])
-Params.__module__ = __name__
+
+@dataclass
+class Params(DiagnosticSettings, RefineSettings, ParticleOptions):
+    """The particles' options, the objective's settings and the diagnostics' thresholds (all core)."""
 
 
 class ParticleRefiner(RefinerBase):
@@ -25,7 +21,3 @@ class ParticleRefiner(RefinerBase):
     kind, name, version = "refiner", "particle", "2"
     Params = Params
     method = "particle"
-
-    def method_options(self, params) -> dict:
-        return dict(n_particles=params.n_particles, n_layers=params.n_layers, spread=params.spread,
-                    decay=params.decay, survival=params.survival, n_jobs=params.n_jobs)

@@ -15,27 +15,8 @@ from keypose_flow.registration import ChainParams, boxes_from_hypotheses, regist
 
 
 @dataclass
-class Params:
-    detector: str = param("orb", "interest points", choices=("orb", "sift", "gftt", "akaze"))
-    matching: str = param("guided", "guided (warp + Lucas-Kanade) or descriptor matching",
-                          choices=("guided", "descriptor"))
-    n_features: int = param(1000, "interest points per frame")
-    ratio: float = param(0.8, "descriptor ratio test")
-    ransac_px: float = param(1.0, "RANSAC inlier threshold, pixels")
-    min_inliers: int = param(20, "fewer ground inliers: the frame is refused and bridged")
-    n_keyframes: int = param(3, "keyframes matched besides the previous frame")
-    keyframe_overlap: float = param(0.5, "new keyframe when the newest keeps less than this share of inliers")
-    horizon_margin_px: float = param(15.0, "ground features lie this far below the horizon, pixels")
-    person_margin: float = param(0.15, "person boxes grown by this fraction")
+class Params(ChainParams):
     boxes_per_frame: int = param(1, "strongest hypotheses per frame kept out of keyframes as person boxes")
-    max_prediction_px: float = param(150.0, "matches farther from their prediction are dropped, pixels")
-    fb_px: float = param(0.5, "forward-backward tracking tolerance, pixels")
-    max_strikes: int = param(2, "keyframe points that were outliers more often are dropped")
-    seed: int = param(0, "seed of OpenCV's RANSAC generator")
-    verify_height_m: float = param(0.2, "only keyframe points seen to follow the ground over a baseline where "
-                                        "a point this high (metres) would move 2*ransac_px carry the fit "
-                                        "(0: all points)")
-    min_verified: int = param(80, "fewer verified correspondences: all carry the fit")
 
 
 class HomographyChain(Stage):
@@ -56,15 +37,8 @@ class HomographyChain(Stage):
         boxes = None
         if "hypotheses" in inputs and inputs["hypotheses"] is not None:
             boxes = boxes_from_hypotheses(inputs["hypotheses"], T, params.boxes_per_frame)
-        cp = ChainParams(detector=params.detector, n_features=params.n_features, ratio=params.ratio,
-                         ransac_px=params.ransac_px, min_inliers=params.min_inliers,
-                         n_keyframes=params.n_keyframes, keyframe_overlap=params.keyframe_overlap,
-                         horizon_margin_px=params.horizon_margin_px, person_margin=params.person_margin,
-                         max_prediction_px=params.max_prediction_px, matching=params.matching,
-                         fb_px=params.fb_px, max_strikes=params.max_strikes, seed=params.seed,
-                         verify_height_m=params.verify_height_m, min_verified=params.min_verified)
         res = register_sequence(frames, scene["K"], scene["H_ground_ref"], int(scene.get("ref_frame", 0)),
-                                boxes=boxes, params=cp)
+                                boxes=boxes, params=params)
         if not res.success:
             bad = np.flatnonzero(~res.valid)
             ctx.warn("chain_inliers_low", f"{len(bad)} frames had fewer than {params.min_inliers} ground "

@@ -1,0 +1,37 @@
+"""The refine / registration stages' parameters are their core configs: one declaration, one default."""
+import dataclasses
+
+import pytest
+
+from keypose_flow.refine.diagnostics import DiagnosticSettings
+from keypose_flow.refine.nelder_mead import NelderMeadOptions
+from keypose_flow.refine.particle import ParticleOptions
+from keypose_flow.refine.windows import RefineSettings
+from keypose_flow.registration import ChainParams
+from keypose_flow_plugins.refiner.nelder_mead import NelderMeadRefiner
+from keypose_flow_plugins.refiner.particle import ParticleRefiner
+from keypose_flow_plugins.registration.homography_chain import HomographyChain
+
+
+def own_fields(cls):
+    """Fields whose declaration is in ``cls`` itself (not inherited)."""
+    return set(cls.__dict__.get("__annotations__", {}))
+
+
+@pytest.mark.parametrize("stage,options", [(NelderMeadRefiner, NelderMeadOptions),
+                                           (ParticleRefiner, ParticleOptions)])
+def test_refiner_params_are_the_core_configs(stage, options):
+    P = stage.Params
+    assert not own_fields(P)
+    core = [f for c in (options, RefineSettings, DiagnosticSettings) for f in dataclasses.fields(c)]
+    assert [f.name for f in dataclasses.fields(P)] == [f.name for f in core]
+    assert dataclasses.asdict(P()) == {f.name: f.default for f in core}
+    assert issubclass(P, options) and issubclass(P, RefineSettings)
+
+
+def test_registration_params_add_only_the_boxes():
+    P = HomographyChain.Params
+    assert own_fields(P) == {"boxes_per_frame"}
+    assert issubclass(P, ChainParams)
+    assert {k: v for k, v in dataclasses.asdict(P()).items() if k != "boxes_per_frame"} == \
+        dataclasses.asdict(ChainParams())
