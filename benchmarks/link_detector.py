@@ -25,7 +25,7 @@ import numpy as np
 from keypose_flow.engine.runner import run_pipeline
 from keypose_flow.linking import ViterbiParams, link_greedy, link_viterbi, wrap_angle
 from keypose_flow.linking.synthetic import score_track
-from keypose_flow_plugins.linker._common import key_offsets, prepare
+from keypose_flow_plugins.linker.ports import key_offsets, prepare
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -33,18 +33,20 @@ import json
 import logging
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .mocap.cycles import MotionSample, cut_samples, trial_keyframes
-from .mocap.dataset import load_split
+from .artefacts.schema import ArtefactError
 from .mocap.h5dict import read_group, write_group
 from .mocap.kinematics import forward_kinematics
-from .mocap.keyposes import KEY_NAMES
 from .mocap.markers import markers_from_joints
 from .mocap.rotations import (quat_conjugate, quat_mean, quat_multiply, quat_slerp, quat_to_rotvec,
                               rot_z, rotvec_to_matrix, rotvec_to_quat, matrix_to_rotvec)
 from .mocap.skeleton import Skeleton
+
+if TYPE_CHECKING:  # fitting imports scipy.signal; keep importing the model cheap for stage discovery
+    from .mocap.cycles import MotionSample
 from .mocap.standard import standard_skeleton
 
 __all__ = ["MotionModel", "ModelPose", "fit_motion_model", "train_motion_model", "load_shipped", "lever_arms",
@@ -332,8 +334,21 @@ class MotionModel:
         }
 
     @classmethod
-    def from_artefact(cls, d: dict) -> "MotionModel":
-        """Inverse of :meth:`to_artefact`."""
+    def from_artefact(cls, d: dict, where: str = "") -> "MotionModel":
+        """Inverse of :meth:`to_artefact`.
+
+        Raises
+        ------
+        keypose_flow.artefacts.ArtefactError
+            Naming the missing field (``where``, e.g. the reading stage and port, prefixes the message).
+        """
+        if isinstance(d, MotionModel):
+            return d
+        missing = [k for k in _ARTEFACT_KEYS if k not in d] if isinstance(d, dict) else ["(not a mapping)"]
+        if missing:
+            raise ArtefactError("motion_model", missing[0], f"missing (a motion model has "
+                                f"{', '.join(_ARTEFACT_KEYS)})", "connect the output of motion_model/pca",
+                                where)
         f = lambda k: np.asarray(d[k], dtype=np.float64)  # noqa: E731
         strs = lambda k: tuple(str(s) for s in np.atleast_1d(np.asarray(d[k])).tolist())  # noqa: E731
         mq = f("mean_quats")
@@ -343,6 +358,12 @@ class MotionModel:
                    np.atleast_2d(f("train_coeffs")), strs("train_names"), f("train_strides"),
                    f("train_durations"), strs("key_names"), f("key_phases"), f("bone_weights"),
                    float(d["root_weight"]), float(d["total_variance"]))
+
+
+#: the fields of the ``motion_model`` artefact that :meth:`MotionModel.from_artefact` reads
+_ARTEFACT_KEYS = ("activity", "periodic", "skeleton", "phases", "mean_quats", "mean_vector", "components",
+                  "eigenvalues", "train_coeffs", "train_names", "train_strides", "train_durations",
+                  "key_names", "key_phases", "bone_weights", "root_weight", "total_variance")
 
 
 # -------------------------------------------------------------------- fitting
@@ -385,6 +406,8 @@ def fit_motion_model(samples: list[MotionSample], activity: str, n_components: i
     Q = np.stack([s.quats for s in samples])  # (S, N, B, 4)
     qbar = quat_mean(Q, axis=0)
     skeleton = skeleton or standard_skeleton()
+    from .mocap.keyposes import KEY_NAMES  # lazy: scipy.signal
+
     model = MotionModel(activity, periodic, skeleton, samples[0].phases.copy(),
                         qbar, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0), (), np.zeros(0),
                         np.zeros(0), KEY_NAMES[activity],
@@ -416,6 +439,8 @@ def collect_samples(trials, activity: str, n: int) -> tuple[list[MotionSample], 
     key_phases : ndarray of shape (K,)
         Phases of ``KEY_NAMES[activity]``.
     """
+    from .mocap.cycles import cut_samples, trial_keyframes  # lazy: scipy.signal (fitting only)
+
     keys = [trial_keyframes(t, activity) for t in trials]
     if activity == "walking":
         bound, key_phases = np.array([0.0, 1.0]), np.array([0.0])
@@ -432,6 +457,8 @@ def collect_samples(trials, activity: str, n: int) -> tuple[list[MotionSample], 
 def train_motion_model(cmu_dir: str | Path, activity: str, split: str = "train", n_components: int = 5,
                        samples_per_cycle: int = DEFAULT_SAMPLES) -> MotionModel:
     """Train a model from the CMU folder's ``splits.yaml`` trials (see :func:`fit_motion_model`)."""
+    from .mocap.dataset import load_split  # lazy (fitting only)
+
     trials = load_split(cmu_dir, activity, split)
     samples, key_phases = collect_samples(trials, activity, samples_per_cycle)
     log.info("%s: %d trials -> %d samples", activity, len(trials), len(samples))
@@ -466,6 +493,6 @@ def load_model(path: str | Path) -> MotionModel:
 
 def load_shipped(activity: str) -> MotionModel:
     """The committed model ``keypose_flow/data/models/<activity>.h5`` (walking or golf)."""
-    if activity not in KEY_NAMES:
-        raise ValueError(f"load_shipped: unknown activity {activity!r}; known: {', '.join(KEY_NAMES)}")
+    if activity not in ("walking", "golf"):
+        raise ValueError(f"load_shipped: unknown activity {activity!r}; known: walking, golf")
     return load_model(SHIPPED_DIR / f"{activity}.h5")

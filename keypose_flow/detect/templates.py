@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..artefacts.schema import ArtefactError
 from ..camera import Camera, look_at
 from ..mocap.markers import heading_from_joints
 from ..render.parts import render_silhouette
@@ -222,13 +223,21 @@ The bank as an artefact dict (module docstring)."""
         }
 
     @classmethod
-    def from_artefact(cls, a: dict) -> "TemplateBank":
-        """Inverse of :meth:`to_artefact`."""
-        need = ("point_start", "point_dx", "point_channel", "key", "view_angle", "n_bins")
-        missing = [k for k in need if k not in a]
+    def from_artefact(cls, a: dict, where: str = "") -> "TemplateBank":
+        """Inverse of :meth:`to_artefact`.
+
+        Raises
+        ------
+        keypose_flow.artefacts.ArtefactError
+            Naming the first missing field (``where`` prefixes the message).
+        """
+        if isinstance(a, TemplateBank):
+            return a
+        missing = [k for k in _ARTEFACT_KEYS if k not in a] if isinstance(a, dict) else ["(not a mapping)"]
         if missing:
-            raise ValueError(f"TemplateBank.from_artefact: not a templates artefact, missing "
-                             f"{missing}; connect the output of templates/spatiotemporal")
+            raise ArtefactError("templates", missing[0], f"missing ({len(missing)} of the bank's fields "
+                                f"are: {', '.join(missing[:6])}{' ...' if len(missing) > 6 else ''})",
+                                "connect the output of templates/spatiotemporal", where)
         pts = PointSet(np.asarray(a["point_start"], np.int64), np.asarray(a["point_dx"], np.int32),
                        np.asarray(a["point_dy"], np.int32),
                        np.asarray(a["point_channel"], np.int32),
@@ -440,6 +449,13 @@ def build_bank(model, body, config: BankConfig = BankConfig(),
                         p_fg=np.concatenate(PF).astype(np.float32),
                         n_bins=cfg.n_bins, activity=activity, weights=cfg.weights,
                         key_names=key_names, view_angles=tuple(cfg.view_angles), **per)
+
+
+#: the fields of the ``templates`` artefact that :meth:`TemplateBank.from_artefact` reads
+_ARTEFACT_KEYS = ("point_start", "point_dx", "point_dy", "point_channel", "point_weight", "point_coarse",
+                  "n_channels", "point_weight_uniform", "point_p_fg", "key", "view", "view_angle", "scale",
+                  "height_px", "window", "bbox", "alpha", "phase", "elevation", "sample", "joints",
+                  "posture_heading", "n_bins", "activity", "weights", "key_names", "view_angles")
 
 
 def _key_index(names: tuple[str, ...], key: str) -> int:

@@ -30,6 +30,7 @@ from .errors import PipelineError, PluginValidationError, Problem
 from . import yamlio
 from .params import build_params, close_matches
 from .registry import Registry
+from .stage import port_view
 
 __all__ = ["PipelineSpec", "StageSpec", "Pipeline", "ResolvedStage", "load_spec", "resolve",
            "parse_set", "parse_swap", "STAGE_ID_RE"]
@@ -331,6 +332,29 @@ def _as_pairs(overrides: Iterable[Any] | Mapping[str, Any] | None, kind: str) ->
 
 
 # ---------------------------------------------------------------------------- resolution
+def resolved_uses(spec: PipelineSpec, classes: Mapping[str, type]) -> dict[str, type]:
+    """The plugin class of every stage that resolved, in file order."""
+    return {sid: classes[sid] for sid in spec.stages if sid in classes}
+
+
+def _view_mismatch(sid: str, cls: type, port: str, up: str, ucls: type, out: str,
+                   classes: Mapping[str, type]) -> tuple[str, str] | None:
+    """(message, fix) when input ``port`` of ``sid`` and output ``up.out`` declare different views.
+
+    A port declares its view with :class:`~keypose_flow.engine.stage.Port`; a producer whose view is a
+    subclass of the consumer's is accepted, and so is a side that declares none.
+    """
+    want, have = port_view(cls.inputs[port]), port_view(ucls.outputs[out])
+    if want is None or have is None or issubclass(have, want):
+        return None
+    offer = [f"{s}.{o}" if len(c.outputs) > 1 else s for s, c in classes.items() if s != sid
+             for o, d in c.outputs.items() if port_view(d) is not None and issubclass(port_view(d), want)]
+    fix = (f"connect a stage that produces a {want.__name__}: {', '.join(offer)}" if offer else
+           f"add a stage that produces a {want.__name__} (see `keypose-flow plugins`) and connect it")
+    return (f"stage {sid!r} ({cls.plugin_id()}): input {port!r} takes a {want.__name__} artefact, but "
+            f"stage {up!r} ({ucls.plugin_id()}) output {out!r} is a {have.__name__}", fix)
+
+
 def resolve(spec: PipelineSpec, registry: Registry, sets: Any = None, swaps: Any = None) -> Pipeline:
     """Validate a spec completely against the registry and apply ``--set`` / ``--swap`` overrides.
 
@@ -486,6 +510,10 @@ def resolve(spec: PipelineSpec, registry: Registry, sets: Any = None, swaps: Any
                                             "name one: " + ", ".join(f"{up}.{o}" for o in ucls.outputs)))
                     continue
                 out = next(iter(ucls.outputs))
+            mismatch = _view_mismatch(sid, cls, str(port), up, ucls, out, resolved_uses(spec, classes))
+            if mismatch:
+                problems.append(Problem(f, ln, *mismatch))
+                continue
             inputs[str(port)] = (up, out)
         for port in cls.inputs:
             if port not in inputs and port not in cls.optional_inputs and port not in reported:

@@ -11,6 +11,11 @@ lists them in ``source_files(params)`` so the engine digests their content into 
 An *artefact* is a nested ``dict`` whose leaves are numpy arrays (numeric, bool, or str dtype), python
 scalars (int, float, bool), strings, or ``None``; nested dicts become HDF5 groups.
 
+A port's doc may be a :class:`Port`, which also names the artefact *view* flowing through it (a class
+with ``from_artefact(dict)``, e.g. ``keypose_flow.artefacts.Scene``): ``resolve`` then rejects a pipeline
+whose producer and consumer declare different views, before anything runs, and
+:meth:`Stage.input_view` hands ``run`` the validated view. Plain-string ports stay untyped.
+
 Example
 -------
 >>> from dataclasses import dataclass
@@ -36,7 +41,7 @@ import numpy as np
 
 from keypose_flow.params import param  # re-exported: the one way to declare a parameter
 
-__all__ = ["Stage", "Context", "Diagnostic", "param", "Artefact"]
+__all__ = ["Stage", "Context", "Diagnostic", "param", "Artefact", "Port", "port_view"]
 
 Artefact = dict[str, Any]
 
@@ -58,6 +63,55 @@ class Diagnostic:
     code: str
     message: str
     details: Mapping[str, Any] = field(default_factory=dict)
+
+
+class Port(str):
+    """A port's doc that also declares the artefact view of the port.
+
+    A ``str`` (so the registry, ``keypose-flow plugins`` and third-party code treat it as the doc it
+    always was) with a ``view`` attribute.
+
+    Parameters
+    ----------
+    view : type
+        A class with a ``from_artefact(artefact, where=...)`` classmethod (the views of
+        ``keypose_flow.artefacts``, ``MotionModel``, ``TemplateBank``).
+    doc : str, optional
+        What the stage reads from / writes to the port (default: the view's first docstring line).
+
+    Examples
+    --------
+    >>> class Values:
+    ...     @classmethod
+    ...     def from_artefact(cls, art, where=""):
+    ...         return cls()
+    >>> p = Port(Values, "values (n,)")
+    >>> p, p.view.__name__
+    ('values (n,)', 'Values')
+    """
+
+    view: type
+
+    def __new__(cls, view: type, doc: str = "") -> "Port":
+        if not (isinstance(view, type) and callable(getattr(view, "from_artefact", None))):
+            raise TypeError(f"Port(view, doc): view must be a class with a from_artefact classmethod "
+                            f"(e.g. keypose_flow.artefacts.Scene), got {view!r}")
+        if not doc:
+            doc = (view.__doc__ or view.__name__).strip().splitlines()[0]
+        obj = super().__new__(cls, doc)
+        obj.view = view
+        return obj
+
+    def __getnewargs__(self) -> tuple:
+        return (self.view, str(self))
+
+    def __repr__(self) -> str:
+        return f"Port({self.view.__name__}, {str(self)!r})"
+
+
+def port_view(doc: Any) -> type | None:
+    """The view a port declares (``Port.view``), or None for a plain-string port."""
+    return getattr(doc, "view", None) if isinstance(doc, Port) else None
 
 
 class Context:
@@ -123,6 +177,28 @@ class Stage:
 
     def run(self, inputs: dict[str, Artefact], params: Any, ctx: Context) -> dict[str, Artefact]:
         raise NotImplementedError
+
+    @classmethod
+    def input_view(cls, inputs: Mapping[str, Any], port: str) -> Any:
+        """The artefact on input ``port`` as the view its :class:`Port` declares (validated).
+
+        Returns the plain artefact for an untyped port, and None for an optional port left unconnected.
+
+        Raises
+        ------
+        ValueError
+            (the view's error, e.g. ``keypose_flow.artefacts.ArtefactError``) naming this stage, the
+            port and the offending field when the artefact does not match the view.
+        KeyError
+            When ``port`` is not one of the stage's inputs.
+        """
+        if port not in cls.inputs:
+            raise KeyError(f"{cls.plugin_id()}: no input port {port!r} (its ports: {', '.join(cls.inputs)})")
+        art = inputs.get(port)
+        view = port_view(cls.inputs[port])
+        if art is None or view is None:
+            return art
+        return view.from_artefact(art, where=f"{cls.plugin_id()}: input {port!r}")
 
 
 def param_fields(params_cls: type) -> list[dataclasses.Field]:

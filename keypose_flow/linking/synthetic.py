@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from keypose_flow.artefacts import Registration, Scene
 from keypose_flow.camera import apply_homography, ground_homography, intrinsics, look_at
 from keypose_flow.linking.common import Track, wrap_angle
 from keypose_flow.registration.synthetic import walker_path
@@ -55,6 +56,17 @@ class DetectionSet:
     truth: np.ndarray
     walker_xy: np.ndarray
     walker_heading: np.ndarray
+
+    def stage_inputs(self) -> dict:
+        """The inputs of a ``linker/*`` stage: ``hypotheses``, ``registration`` (the known homographies)
+        and a ``scene`` with this set's K and fps (and black 1×1 frames: the set has no images)."""
+        T = int(self.H_ground.shape[0])
+        scene = Scene(frames=np.zeros((T, 1, 1, 3), np.uint8), fps=float(self.fps), width=1, height=1,
+                      K=np.asarray(self.K, float), ref_frame=0, H_ground_ref=np.asarray(self.H_ground[0], float),
+                      static_camera=False, name="synthetic detections")
+        return {"hypotheses": self.hypotheses,
+                "registration": Registration.from_ground_homographies(self.H_ground).to_artefact(),
+                "scene": scene.to_artefact()}
 
 
 def synthetic_detections(kind: str = "straight", n_frames: int = 300, fps: float = 25.0, speed: float = 1.4,

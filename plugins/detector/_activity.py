@@ -5,8 +5,9 @@ import dataclasses
 
 from keypose_flow.body import standard_body
 from keypose_flow.detect.templates import build_bank
-from keypose_flow.engine.stage import Context, Stage, param
-from keypose_flow_plugins.detector._common import DetectorParams, run_detector
+from keypose_flow.engine.stage import Context, Port, Stage, param
+from keypose_flow.motion_model import MotionModel
+from keypose_flow_plugins.detector._common import HYPOTHESES_PORT, SCENE_PORT, DetectorParams, run_detector
 from keypose_flow_plugins.templates.spatiotemporal import Params as TemplateParams
 from keypose_flow_plugins.templates.spatiotemporal import bank_config
 
@@ -39,22 +40,19 @@ class ActivityChamfer(Stage):
     """Base of ``detector/walking_chamfer`` and ``detector/golf_chamfer``."""
 
     activity: str = ""
-    inputs = {"scene": "frames (T, H, W, 3) uint8 BGR",
-              "motion_model": "MotionModel.to_artefact() of the activity"}
-    outputs = {"hypotheses": "frame, u, v (ground anchor, px), scale, height_px, view, view_angle, "
-                             "key, score, distance, alpha, template; n_frames, key_names"}
+    inputs = {"scene": SCENE_PORT,
+              "motion_model": Port(MotionModel, "MotionModel.to_artefact() of the activity")}
+    outputs = {"hypotheses": HYPOTHESES_PORT}
 
     def run(self, inputs, params, ctx: Context):
-        from keypose_flow.motion_model import MotionModel
-
-        model = MotionModel.from_artefact(inputs["motion_model"])
+        model = self.input_view(inputs, "motion_model")
         if model.activity != self.activity:
             raise ValueError(f"{self.plugin_id()}: the motion model is for {model.activity!r}, "
                              f"not {self.activity!r}; connect the {self.activity} model or use "
                              f"detector/{model.activity}_chamfer")
         bank = build_bank(model, standard_body(), bank_config(params, model.activity), ctx.rng)
         p = dataclasses.replace(params, keys=[])
-        hyp = run_detector(inputs["scene"], bank, _as_detector(p), ctx)
+        hyp = run_detector(self.input_view(inputs, "scene"), bank, _as_detector(p), ctx)
         hyp["weights"] = params.weights
         return {"hypotheses": hyp}
 

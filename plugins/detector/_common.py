@@ -6,8 +6,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from keypose_flow.detect.detector import DetectorConfig, detect
+from keypose_flow.artefacts import Hypotheses, Scene
 from keypose_flow.detect.templates import TemplateBank
-from keypose_flow.engine.stage import Context, param
+from keypose_flow.engine.stage import Context, Port, param
 
 
 @dataclass
@@ -46,7 +47,7 @@ def detector_config(p) -> DetectorConfig:
                           scale_exponent=p.scale_exponent, scene_background=p.scene_background)
 
 
-def run_detector(scene: dict, bank: TemplateBank, p, ctx: Context) -> dict:
+def run_detector(scene: Scene, bank: TemplateBank, p, ctx: Context) -> dict:
     """Select keys and weights, detect, and warn when nothing was found."""
     original = np.arange(len(bank))
     key_offsets = key_heading_offsets(bank)
@@ -59,7 +60,7 @@ def run_detector(scene: dict, bank: TemplateBank, p, ctx: Context) -> dict:
         bank = bank.subset(original)
     bank = bank.with_weights(getattr(p, "weights", "template") if
                              getattr(p, "weights", "template") == "uniform" else "template")
-    frames = scene["frames"]
+    frames = scene.frames
     hyp = detect(frames, bank, detector_config(p), progress=lambda it: ctx.progress(it, len(frames)))
     if len(hyp["frame"]) == 0:
         ctx.warn("no_detections", "no hypothesis below max_distance; check resize (people should "
@@ -86,3 +87,8 @@ def key_heading_offsets(bank: TemplateBank) -> np.ndarray:
     s = np.bincount(key, weights=np.sin(ph), minlength=K)
     n = np.bincount(key, minlength=K)
     return np.where(n > 0, np.arctan2(s, c), np.nan)
+
+
+SCENE_PORT = Port(Scene, "frames (T, H, W, 3) uint8 BGR")
+HYPOTHESES_PORT = Port(Hypotheses, "frame, u, v (ground anchor, px), scale, height_px, view, view_angle, key, "
+                                   "score, distance, alpha, template; n_frames, key_names, key_heading_offset")

@@ -7,8 +7,9 @@ docs/ARCHITECTURE.md (plus ``weights``: which contour weights were used).
 from __future__ import annotations
 
 from keypose_flow.detect.templates import TemplateBank
-from keypose_flow.engine.stage import Context, Stage
-from keypose_flow_plugins.detector._common import DetectorParams, run_detector
+from keypose_flow.engine.stage import Context, Port, Stage
+from keypose_flow_plugins.detector._common import (HYPOTHESES_PORT, SCENE_PORT, DetectorParams,
+                                                   run_detector)
 
 
 class ChamferDetector(Stage):
@@ -16,11 +17,10 @@ class ChamferDetector(Stage):
 
     kind, name, version = "detector", "chamfer", "1"
     Params = DetectorParams
-    inputs = {"scene": "frames (T, H, W, 3) uint8 BGR",
-              "templates": "TemplateBank.to_artefact() (templates/spatiotemporal)"}
-    outputs = {"hypotheses": "frame, u, v (ground anchor, px), scale, height_px, view, view_angle, "
-                             "key, score, distance, alpha, template; n_frames, key_names"}
+    inputs = {"scene": SCENE_PORT,
+              "templates": Port(TemplateBank, "TemplateBank.to_artefact() (templates/spatiotemporal)")}
+    outputs = {"hypotheses": HYPOTHESES_PORT}
 
     def run(self, inputs, params, ctx: Context):
-        bank = TemplateBank.from_artefact(inputs["templates"])
-        return {"hypotheses": run_detector(inputs["scene"], bank, params, ctx)}
+        bank = self.input_view(inputs, "templates")
+        return {"hypotheses": run_detector(self.input_view(inputs, "scene"), bank, params, ctx)}

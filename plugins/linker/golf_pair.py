@@ -5,11 +5,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from keypose_flow.engine.stage import Context, Stage, param
+from keypose_flow.artefacts import Scene, Track
+from keypose_flow.engine.stage import Context, Port, Stage, param
 from keypose_flow.linking import GolfParams, golf_trajectory, link_golf
 from keypose_flow.linking.stillness import box_motion
+from keypose_flow.motion_model import MotionModel
 
-from ._common import INPUTS, OUTPUTS, finish, prepare
+from .ports import INPUTS, TRACK_DOC, finish, prepare
 
 
 @dataclass
@@ -51,16 +53,14 @@ class GolfPairLinker(Stage):
     Params = Params
     inputs = INPUTS
     optional_inputs = frozenset({"motion_model"})
-    outputs = {"track": OUTPUTS["track"] + "; motion (T,): the golfer's frame-difference motion (static "
-                                           "camera, hold_weight > 0)"}
+    outputs = {"track": Port(Track, TRACK_DOC + "; motion (T,): the golfer's frame-difference motion (static "
+                                           "camera, hold_weight > 0)")}
 
     def run(self, inputs, params: Params, ctx: Context):
         hyp, xy, hd, fps = prepare(inputs, "linker/golf_pair")
         key_phases = None
         if inputs.get("motion_model") is not None and params.timing_sigma > 0:
-            from keypose_flow.motion_model import MotionModel
-
-            model = MotionModel.from_artefact(inputs["motion_model"])
+            model = self.input_view(inputs, "motion_model")
             names = [str(k) for k in model.key_names]
             lacking = [k for k in params.order if k not in names]
             if lacking:
@@ -80,7 +80,7 @@ class GolfPairLinker(Stage):
                         hold_ratio=params.hold_ratio, hold_gap=params.hold_gap,
                         hold_weight=params.hold_weight, hold_scale=params.hold_scale,
                         still_fraction=params.still_fraction, min_hold=params.min_hold)
-        motion = self._motion(inputs["scene"], hyp, params, ctx)
+        motion = self._motion(self.input_view(inputs, "scene"), hyp, params, ctx)
         track = link_golf(hyp, xy, hd, fps, [str(k) for k in np.asarray(hyp["key_names"]).tolist()], gp,
                           motion=motion)
         if not track.success:
@@ -92,12 +92,12 @@ class GolfPairLinker(Stage):
         return {"track": out}
 
     @staticmethod
-    def _motion(scene: dict, hyp: dict, params: Params, ctx: Context):
+    def _motion(scene: Scene, hyp: dict, params: Params, ctx: Context):
         """The golfer's frame-difference motion (T,), or None (moving camera, no frames, holds off)."""
-        if params.hold_weight <= 0 or len(np.asarray(hyp["frame"])) == 0:
+        if params.hold_weight <= 0 or len(hyp["frame"]) == 0:
             return None
-        if not bool(scene.get("static_camera", False)) or "frames" not in scene:
+        if not scene.static_camera or scene.n_frames == 0:
             ctx.log.info("no still holds: the camera moves (or the scene has no frames)")
             return None
-        u, v, h = (float(np.median(np.asarray(hyp[k], float))) for k in ("u", "v", "height_px"))
-        return box_motion(scene["frames"], (u - 0.6 * h, v - 1.2 * h, u + 0.6 * h, v + 0.1 * h))
+        u, v, h = (float(np.median(hyp[k])) for k in ("u", "v", "height_px"))
+        return box_motion(scene.frames, (u - 0.6 * h, v - 1.2 * h, u + 0.6 * h, v + 0.1 * h))

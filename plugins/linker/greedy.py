@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from keypose_flow.engine.stage import Context, Stage, param
 from keypose_flow.linking import GreedyParams, link_greedy
 
-from ._common import INPUTS, OUTPUTS, finish, model_cycle, prepare
+from .ports import INPUTS, OUTPUTS, finish, model_cycle, prepare
 
 
 @dataclass

@@ -5,10 +5,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from keypose_flow.engine.stage import Context, Stage, param
+from keypose_flow.artefacts import Track
+from keypose_flow.engine.stage import Context, Port, Stage, param
 from keypose_flow.linking import ViterbiParams, link_viterbi, rival_chain
 
-from ._common import INPUTS, OUTPUTS, finish, model_cycle, prepare
+from .ports import INPUTS, TRACK_DOC, finish, model_cycle, prepare
 
 
 @dataclass
@@ -77,8 +78,8 @@ class ViterbiLinker(Stage):
     Params = Params
     inputs = INPUTS
     optional_inputs = frozenset({"motion_model"})
-    outputs = {"track": OUTPUTS["track"] + "; rival_frame (R,), rival_score_gap: the best chain away from the "
-                                           "retained detections and how far below the retained one it scores"}
+    outputs = {"track": Port(Track, TRACK_DOC + "; rival_frame (R,), rival_score_gap: the best chain away from the "
+                                           "retained detections and how far below the retained one it scores")}
 
     def run(self, inputs, params: Params, ctx: Context):
         hyp, xy, hd, fps = prepare(inputs, "linker/viterbi")
@@ -100,7 +101,7 @@ class ViterbiLinker(Stage):
                            key_phases=list(params.key_phases), max_per_frame=params.max_per_frame,
                            gap_sigma=params.gap_sigma, reward_per=params.reward_per,
                            score_reference=params.score_reference, score_quantile=params.score_quantile,
-                           n_frames=int(np.asarray(inputs["registration"]["H_ground"]).shape[0]),
+                           n_frames=self.input_view(inputs, "registration").n_frames,
                            edge_frames=params.edge_frames,
                            motion_heading_weight=params.motion_heading_weight,
                            timing_window=params.timing_window, cycle_from_path=params.cycle_from_path,

@@ -18,7 +18,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import keypose_flow
-from keypose_flow.engine.stage import Context, Stage, param
+from keypose_flow.engine.stage import Context, Port, Stage, param
+from keypose_flow.motion_model import SHIPPED_DIR, MotionModel, train_motion_model
 
 _REPO = Path(keypose_flow.__file__).resolve().parents[1]
 
@@ -47,8 +48,8 @@ class PCAMotionModel(Stage):
     kind, name, version = "motion_model", "pca", "1"
     Params = Params
     inputs: dict = {}
-    outputs = {"motion_model": "MotionModel.to_artefact(): mean motion, eigen-motions, eigenvalues, "
-                               "train_coeffs, key_names/key_phases, skeleton"}
+    outputs = {"motion_model": Port(MotionModel, "MotionModel.to_artefact(): mean motion, eigen-motions, "
+                                                 "eigenvalues, train_coeffs, key_names/key_phases, skeleton")}
 
     @staticmethod
     def _use_shipped(params) -> bool:
@@ -60,7 +61,6 @@ class PCAMotionModel(Stage):
 
     def source_files(self, params) -> list[str]:
         if self._use_shipped(params):
-            from keypose_flow.motion_model import SHIPPED_DIR
             return [str(SHIPPED_DIR / f"{params.activity}.h5")]
         from keypose_flow.mocap.dataset import split_files
 
@@ -90,7 +90,6 @@ class PCAMotionModel(Stage):
         return model.truncated(params.components)
 
     def run(self, inputs, params, ctx: Context):
-        from keypose_flow.motion_model import train_motion_model
 
         if params.split == "test":
             ctx.warn("fit_on_test", "motion_model/pca is fitting on the 'test' split; evaluation "

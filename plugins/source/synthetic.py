@@ -11,7 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
-from keypose_flow.engine.stage import Context, Stage, param
+from keypose_flow.artefacts import Scene
+from keypose_flow.engine.stage import Context, Port, Stage, param
+from keypose_flow.motion_model import SHIPPED_DIR
 from keypose_flow.scenes.synth import (DEFAULT_TRIAL, TRAINING_DISTRACTORS, SynthConfig, synthesize,
                                        trial_paths)
 
@@ -70,14 +72,13 @@ class SyntheticSource(Stage):
     kind, name, version = "source", "synthetic", "1"
     Params = Params
     inputs: dict = {}
-    outputs = {"scene": "frames, fps, width, height, K, ref_frame, H_ground_ref, static_camera, name, "
-                        "groundtruth (markers, root, heading, cameras, H_ground, key frames, "
-                        "background, person_mask, ...)"}
+    outputs = {"scene": Port(Scene, "frames, fps, width, height, K, ref_frame, H_ground_ref, static_camera, "
+                                    "name, groundtruth (markers, root, heading, cameras, H_ground, key "
+                                    "frames, background, person_mask, ...)")}
 
     def source_files(self, params: Params) -> list[str]:
         cfg = _config(params).resolved()
         if cfg.driver == "model":
-            from keypose_flow.motion_model import SHIPPED_DIR
             return [str(Path(SHIPPED_DIR) / f"{cfg.activity}.h5")]
         files = []
         for t in (cfg.trial,) + TRAINING_DISTRACTORS[cfg.activity][: cfg.n_distractors]:

@@ -12,8 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from keypose_flow.body import standard_body
-from keypose_flow.detect.templates import BankConfig, build_bank
-from keypose_flow.engine.stage import Context, Stage, param
+from keypose_flow.detect.templates import BankConfig, TemplateBank, build_bank
+from keypose_flow.engine.stage import Context, Port, Stage, param
+from keypose_flow.motion_model import MotionModel
 
 VIEW_SETS = {
     "six": (-135.0, -90.0, -45.0, 45.0, 90.0, 135.0),
@@ -64,14 +65,12 @@ class SpatioTemporalTemplates(Stage):
 
     kind, name, version = "templates", "spatiotemporal", "1"
     Params = Params
-    inputs = {"motion_model": "MotionModel.to_artefact() (key postures, train_coeffs)"}
-    outputs = {"templates": "TemplateBank.to_artefact(): contour points, weights, pose, view, "
-                            "scale, α, anchor of every template"}
+    inputs = {"motion_model": Port(MotionModel, "MotionModel.to_artefact() (key postures, train_coeffs)")}
+    outputs = {"templates": Port(TemplateBank, "TemplateBank.to_artefact(): contour points, weights, pose, "
+                                               "view, scale, α, anchor of every template")}
 
     def run(self, inputs, params, ctx: Context):
-        from keypose_flow.motion_model import MotionModel
-
-        model = MotionModel.from_artefact(inputs["motion_model"])
+        model = self.input_view(inputs, "motion_model")
         bank = build_bank(model, standard_body(), bank_config(params, model.activity), ctx.rng)
         ctx.log.info("templates: %d templates, %d contour points", len(bank),
                      len(bank.points.dx))

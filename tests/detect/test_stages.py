@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from keypose_flow.artefacts import Scene
 from keypose_flow.detect.templates import TemplateBank
 from keypose_flow.engine.stage import Context
 from keypose_flow_plugins.detector.chamfer import ChamferDetector
@@ -24,7 +25,7 @@ def toy_scene():
         m, a = stick_figure(80, sp)
         paste(f, m, a, (120, 200))
         frames.append(f)
-    return {"frames": np.stack(frames), "fps": 25.0, "width": 320, "height": 240}
+    return Scene.of_frames(np.stack(frames), fps=25.0).to_artefact()
 
 
 def test_bank_artefact_round_trip():
@@ -54,8 +55,8 @@ def test_chamfer_stage_returns_the_hypotheses_contract(toy_scene):
 
 def test_resize_reports_original_pixels(toy_scene):
     import cv2
-    big = {**toy_scene, "frames": np.stack([cv2.resize(f, None, fx=2, fy=2) for f in
-                                            toy_scene["frames"]])}
+    big = Scene.of_frames(np.stack([cv2.resize(f, None, fx=2, fy=2) for f in toy_scene["frames"]])
+                          ).to_artefact()
     bank = toy_bank(heights=(70, 80, 90), spreads=(0.06, 0.15, 0.24))
     st = ChamferDetector()
     out = st.run({"scene": big, "templates": bank.to_artefact()},

@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from keypose_flow.artefacts import Scene
 from keypose_flow.body import standard_body
 from keypose_flow.detect.templates import BankConfig, TemplateBank, build_bank, template_sizes
 from keypose_flow.engine.stage import Context
@@ -69,7 +70,7 @@ def test_activity_detectors_check_the_model_and_run():
     from keypose_flow_plugins.detector.golf_chamfer import GolfChamfer
     from keypose_flow_plugins.detector.walking_chamfer import WalkingChamfer
     rng = np.random.default_rng(0)
-    scene = {"frames": rng.integers(0, 255, (3, 120, 160, 3)).astype(np.uint8)}
+    scene = Scene.of_frames(rng.integers(0, 255, (3, 120, 160, 3)).astype(np.uint8)).to_artefact()
     walk = WalkingChamfer()
     p = walk.Params(n_scales=1, n_samples=1, n_variations=2)
     with pytest.raises(ValueError, match="detector/golf_chamfer"):

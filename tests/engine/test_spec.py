@@ -104,3 +104,61 @@ stages:
     assert pl.stages["scale"].params.gain == 2.0 and isinstance(pl.stages["scale"].params.gain, float)
     assert pl.stages["scale"].inputs == {"x": ("src", "data")}
     assert pl.upstream("ev") == {"src", "scale"} and pl.downstream("src") == {"scale", "ev"}
+
+
+# ---------------------------------------------------------------------------- artefact views on ports
+TYPED = Path(__file__).resolve().parent / "toys" / "kf_typed"
+
+
+def _typed(tmp_path, stages: str):
+    p = tmp_path / "p.yaml"
+    p.write_text(f"plugin_paths: [{TYPED}]\nstages:\n{stages}")
+    return resolve(load_spec(p), Registry(entry_points=False))
+
+
+def test_matching_views_subclass_views_and_untyped_ports_resolve(tmp_path):
+    pl = _typed(tmp_path, "  a: {uses: typed/make}\n  b: {uses: typed/make_counted}\n"
+                          "  c: {uses: typed/double, inputs: {x: a}}\n"
+                          "  d: {uses: typed/double, inputs: {x: b}}\n"      # CountedValues is a Values
+                          "  e: {uses: typed/untyped, inputs: {x: a}}\n"     # untyped consumer
+                          "  f: {uses: typed/double, inputs: {x: e}}\n")     # untyped producer
+    assert pl.order == ["a", "b", "c", "d", "e", "f"]
+
+
+def test_view_mismatch_is_reported_before_anything_runs(tmp_path):
+    with pytest.raises(PipelineError) as ei:
+        _typed(tmp_path, "  n: {uses: typed/labels}\n  c: {uses: typed/double, inputs: {x: n}}\n")
+    (prob,) = ei.value.problems
+    assert prob.line == 4 and "takes a Values artefact" in prob.message and "is a Labels" in prob.message
+    assert "add a stage that produces a Values" in prob.fix
+
+
+def test_bundled_stages_declare_their_views_and_resolve_rejects_a_miswired_linker(tmp_path):
+    p = tmp_path / "p.yaml"
+    p.write_text("stages:\n  scene: {uses: source/synthetic}\n"
+                 "  reg: {uses: registration/static, inputs: {scene: scene}}\n"
+                 "  model: {uses: motion_model/pca}\n"
+                 "  det: {uses: detector/walking_chamfer, inputs: {scene: scene, motion_model: model}}\n"
+                 "  link:\n    uses: linker/viterbi\n"
+                 "    inputs: {hypotheses: scene, registration: reg, scene: scene}\n")
+    with pytest.raises(PipelineError) as ei:
+        resolve(load_spec(p), Registry(entry_points=True))
+    msg = str(ei.value)
+    assert "p.yaml:8:" in msg
+    assert ("input 'hypotheses' takes a Hypotheses artefact, but stage 'scene' (source/synthetic) output "
+            "'scene' is a Scene") in msg
+    assert "connect a stage that produces a Hypotheses: det" in msg
+
+
+def test_input_view_validates_and_names_stage_port_and_field():
+    import numpy as np
+    import sys as _sys
+    _sys.path.insert(0, str(TYPED.parent))
+    try:
+        from kf_typed.stages import Double
+    finally:
+        _sys.path.pop(0)
+    assert Double().run({"x": {"values": np.arange(3)}}, None, None)["y"]["values"].tolist() == [0, 2, 4]
+    with pytest.raises(ValueError, match=r"typed/double: input 'x': values artefact, field 'values': "
+                                         r"expected ndarray \(n,\) float, got str"):
+        Double().run({"x": {"values": np.array(["a"])}}, None, None)

@@ -1,7 +1,7 @@
 """Linkers work in the model frame heading and hand both headings on (docs/ARCHITECTURE.md, track)."""
 import numpy as np
 
-from keypose_flow_plugins.linker._common import finish, key_offsets
+from keypose_flow_plugins.linker.ports import finish, key_offsets
 
 
 def test_track_keeps_hip_heading_and_frame_heading():

@@ -11,9 +11,7 @@ TRACK_KEYS = {"frame", "ground_xy", "heading", "alpha", "key", "hypothesis", "re
 
 
 def _inputs(ds):
-    T = ds.H_ground.shape[0]
-    scene = {"K": ds.K, "fps": ds.fps, "frames": np.zeros((T, 1, 1, 3), np.uint8)}
-    return {"hypotheses": ds.hypotheses, "registration": {"H_ground": ds.H_ground}, "scene": scene}
+    return ds.stage_inputs()
 
 
 def test_viterbi_and_greedy_stages_contract():

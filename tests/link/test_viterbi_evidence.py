@@ -108,9 +108,7 @@ def test_stage_reports_the_rival_chain_and_warns_on_a_near_tie():
     from keypose_flow_plugins.linker.viterbi import ViterbiLinker
 
     ds, h, xy, hd, extra = _mirror_set(LONGER[0], mirror_ratio=1.0)   # the mirror as strong as the truth
-    T = ds.H_ground.shape[0]
-    inputs = {"hypotheses": h, "registration": {"H_ground": ds.H_ground},
-              "scene": {"K": ds.K, "fps": ds.fps, "frames": np.zeros((T, 1, 1, 3), np.uint8)}}
+    inputs = {**ds.stage_inputs(), "hypotheses": h}
     st = ViterbiLinker()
     ctx = Context("link")
     art = st.run(inputs, st.Params(ambiguity_margin=50.0), ctx)["track"]

@@ -1,9 +1,14 @@
-"""What every linker stage does first: hypotheses -> ground positions and world headings."""
+"""The linker stages' ports, and what every linker does with them: hypotheses -> ground positions and
+frame headings (:func:`prepare`), the core track -> the ``track`` artefact with hip-line headings
+(:func:`finish`)."""
 from __future__ import annotations
 
 import numpy as np
 
+from keypose_flow.artefacts import Hypotheses, Registration, Scene, Track
+from keypose_flow.engine.stage import Port
 from keypose_flow.linking import check_hypotheses, ground_positions, world_headings
+from keypose_flow.motion_model import MotionModel
 
 
 def prepare(inputs: dict, where: str) -> tuple[dict, np.ndarray, np.ndarray, float]:
@@ -13,21 +18,37 @@ def prepare(inputs: dict, where: str) -> tuple[dict, np.ndarray, np.ndarray, flo
     heading (hip-line heading − the key posture's ``key_heading_offset``, docs/ARCHITECTURE.md), which
     is the direction of travel of a walk and stays constant over a golf swing. :func:`finish` puts the
     hip-line heading back into the track beside ``frame_heading``.
+
+    Parameters
+    ----------
+    inputs : dict
+        ``hypotheses``, ``registration`` and ``scene`` artefacts (checked against their views).
+    where : str
+        The stage (``"linker/viterbi"``), for error messages.
+
+    Returns
+    -------
+    hyp : dict
+        The hypotheses artefact with canonical dtypes (int64 indices, float64 values).
     """
-    hyp, reg, scene = inputs["hypotheses"], inputs["registration"], inputs["scene"]
-    H = np.asarray(reg["H_ground"], float)
-    check_hypotheses(hyp, H.shape[0], where)
-    f = np.asarray(hyp["frame"], int)
-    uv = np.stack([np.asarray(hyp["u"], float), np.asarray(hyp["v"], float)], 1).reshape(-1, 2)
-    xy = ground_positions(f, uv, H) if len(f) else np.zeros((0, 2))
-    hd = world_headings(f, xy, hyp["view_angle"], H, scene["K"]) if len(f) else np.zeros(0)
+    hyp = Hypotheses.from_artefact(inputs["hypotheses"], f"{where}: input 'hypotheses'")
+    reg = Registration.from_artefact(inputs["registration"], f"{where}: input 'registration'")
+    scene = Scene.from_artefact(inputs["scene"], f"{where}: input 'scene'")
+    art = hyp.to_artefact()
+    check_hypotheses(art, reg.n_frames, where)
+    f = hyp.frame
+    uv = np.stack([hyp.u, hyp.v], 1)
+    xy = ground_positions(f, uv, reg.H_ground) if len(f) else np.zeros((0, 2))
+    hd = world_headings(f, xy, hyp.view_angle, reg.H_ground, scene.K) if len(f) else np.zeros(0)
     if len(f):
-        hd = _wrap(hd - key_offsets(hyp)[np.asarray(hyp["key"], int)])
-    return hyp, xy, hd, float(scene["fps"])
+        hd = _wrap(hd - hyp.key_offsets()[hyp.key])
+    return art, xy, hd, scene.fps
 
 
 def key_offsets(hyp: dict) -> np.ndarray:
-    """``key_heading_offset (K,)`` of the hypotheses (zeros for detectors that do not give it)."""
+    """``key_heading_offset (K,)`` of a hypotheses artefact (zeros for detectors that do not give it).
+
+    Reads only ``key_names`` and ``key_heading_offset`` (see :meth:`Hypotheses.key_offsets`)."""
     K = len(np.asarray(hyp.get("key_names", [])).reshape(-1))
     off = np.asarray(hyp.get("key_heading_offset", np.zeros(K)), float).reshape(-1)
     return np.nan_to_num(off, nan=0.0) if off.size else np.zeros(max(K, 1))
@@ -49,8 +70,6 @@ def model_cycle(motion_model: dict | None, hyp: dict, fps: float) -> tuple[float
     the hypotheses (median over them), or None without a model or hypotheses."""
     if motion_model is None or len(np.asarray(hyp["frame"])) == 0:
         return None
-    from keypose_flow.motion_model import MotionModel
-
     model = MotionModel.from_artefact(motion_model)
     alpha = np.asarray(hyp["alpha"], float).reshape(len(np.asarray(hyp["frame"])), -1)
     dur = np.asarray(model.cycle_duration(alpha), float).reshape(-1)
@@ -62,10 +81,11 @@ def _wrap(a: np.ndarray) -> np.ndarray:
     return (np.asarray(a, float) + np.pi) % (2 * np.pi) - np.pi
 
 
-INPUTS = {"hypotheses": "detector hypotheses (frame, u, v, view_angle, score, key, alpha)",
-          "registration": "H_ground (T, 3, 3)",
-          "scene": "K, fps",
-          "motion_model": "optional: predicts the cycle length and speed from the hypotheses' α"}
-OUTPUTS = {"track": "retained detections (frame, ground_xy, heading (hip line), frame_heading (model frame), "
-                    "alpha, key, hypothesis), rejected (N,), "
-                    "traj_frame, traj_xy, traj_heading"}
+INPUTS = {"hypotheses": Port(Hypotheses, "detector hypotheses (frame, u, v, view_angle, score, key, alpha)"),
+          "registration": Port(Registration, "H_ground (T, 3, 3)"),
+          "scene": Port(Scene, "K, fps"),
+          "motion_model": Port(MotionModel, "optional: predicts the cycle length and speed from the "
+                                            "hypotheses' α")}
+TRACK_DOC = ("retained detections (frame, ground_xy, heading (hip line), frame_heading (model frame), alpha, key, "
+             "hypothesis), rejected (N,), traj_frame, traj_xy, traj_heading")
+OUTPUTS = {"track": Port(Track, TRACK_DOC)}
