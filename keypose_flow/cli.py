@@ -54,6 +54,36 @@ def _cache(args: argparse.Namespace):
     return Cache(args.cache) if args.cache else Cache(default_cache_dir())
 
 
+def _count(minimum: int, what: str):
+    """An argparse type: an integer >= ``minimum``."""
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{what} must be an integer, got {text[:40]!r}") from None
+        if v < minimum:
+            raise argparse.ArgumentTypeError(f"{what} must be >= {minimum}, got {v}")
+        return v
+    return parse
+
+
+def _check_output_file(path: str | None, option: str) -> None:
+    """Refuse an output path that cannot be written, before anything runs (exit 2)."""
+    if not path:
+        return
+    from .textio import InputError
+    p = Path(path)
+    if p.is_dir():
+        raise InputError(f"{option} {path}: is a folder; give a file name, e.g. {Path(path) / 'run.json'}")
+    if p.exists() and not p.is_file():
+        raise InputError(f"{option} {path}: exists and is not a regular file; give a file name")
+    parent = p.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK):
+        raise InputError(f"{option} {path}: cannot create it under {parent} (not a writable folder)")
+
+
 def _status_line(rec: Any) -> str:
     """``  id  plugin  hit|ran  seconds  (reason)``."""
     line = f"  {rec.id:<22} {rec.plugin:<30} {rec.status:<6} {rec.seconds:8.2f} s"
@@ -64,6 +94,7 @@ def _status_line(rec: Any) -> str:
 def cmd_run(args: argparse.Namespace) -> int:
     from .engine.runner import Runner
 
+    _check_output_file(args.manifest, "--manifest")
     prepared = _prepare(args)
     lines_printed: set[str] = set()
 
@@ -112,18 +143,45 @@ def cmd_run(args: argparse.Namespace) -> int:
             cached = " (cached)" if result.records[sid].status == "hit" else ""
             _out(f"  {sid}: {d.get('code')}: {d.get('message')}{cached}")
     if not result.ok:
-        rec = result.records[result.failed]
-        _err("")
-        _err(f"stage {rec.id!r} ({rec.plugin}) failed: {rec.error}")
-        if rec.traceback and args.verbose:
-            _err(rec.traceback)
-        elif rec.traceback:
-            tb = [ln for ln in rec.traceback.strip().splitlines() if ln.strip()]
-            _err("  " + "\n  ".join(tb[-6:]))
-            _err("  (add -v for the full traceback)")
-        _err(f"after fixing it, resume with:\n  {result.resume_command}")
-        return 1
+        return _report_failures(result, args.verbose)
     return 0
+
+
+def _report_failures(result: Any, verbose: int) -> int:
+    """Every failed stage (an input error in one line; a stage bug with its traceback tail and the
+    command that resumes from it) and what was skipped because of each; the exit code."""
+    _err("")
+    skipped = result.skipped_because()
+    for sid in result.failures:
+        rec = result.records[sid]
+        if rec.input_error:
+            _err(f"error: stage {rec.id!r} ({rec.plugin}): {_one_line(rec.message or rec.error)}")
+            if rec.traceback and verbose:
+                _err(rec.traceback)
+        else:
+            _err(f"stage {rec.id!r} ({rec.plugin}) failed: {_one_line(rec.error)}")
+            if rec.traceback and verbose:
+                _err(rec.traceback)
+            elif rec.traceback:
+                tb = [ln for ln in rec.traceback.strip().splitlines() if ln.strip()]
+                _err("  " + "\n  ".join(tb[-6:]))
+                _err("  (add -v for the full traceback)")
+        if skipped.get(sid):
+            _err(f"  skipped because {sid} failed: {', '.join(skipped[sid])}")
+    others = [s for s in result.pipeline.order if s in result.records and result.records[s].status in
+              ("ran", "hit")]
+    if others:
+        _err(f"still done: {len(others)} stages that do not depend on a failed one")
+    if result.input_errors_only:
+        _err("fix the input named above and run again (exit code 2: invalid input)")
+        return 2
+    _err(f"after fixing it, resume with:\n  {result.resume_command}")
+    return 1
+
+
+def _one_line(text: str | None, limit: int = 600) -> str:
+    s = " ".join(str(text or "").split())
+    return s if len(s) <= limit else s[: limit - 30] + f"... [{len(s) - limit + 30} more characters]"
 
 
 # ---------------------------------------------------------------------------- status / explain
@@ -202,6 +260,10 @@ def cmd_show(args: argparse.Namespace) -> int:
 
     target = Path(args.target)
     files: list[Path] = []
+    if target.exists() and not target.is_file() and not target.is_dir():
+        _err(f"show {args.target}: not a regular file or folder (a FIFO or device?); give an .h5 file, an "
+             f"entry folder, a key prefix or PIPELINE.yaml STAGE")
+        return 2
     if target.suffix in (".yaml", ".yml") and target.is_file():
         if not args.stage:
             _err("show PIPELINE.yaml STAGE[.OUTPUT]: name the stage")
@@ -233,8 +295,14 @@ def cmd_show(args: argparse.Namespace) -> int:
             return 2
         files = sorted(matches[0].dir.glob("*.h5"))
     for f in files:
+        try:
+            lines = h5store.describe(str(f))
+        except OSError as e:
+            _err(f"show {f}: not a readable HDF5 file ({_one_line(str(e), 200)}); give an .h5 artefact, an "
+                 f"entry folder, a key prefix or PIPELINE.yaml STAGE")
+            return 2
         _out(f"{f}")
-        for line in h5store.describe(str(f)):
+        for line in lines:
             _out("  " + line)
     return 0
 
@@ -245,6 +313,9 @@ def cmd_cache(args: argparse.Namespace) -> int:
     from .engine.report import table
 
     cache = _cache(args)
+    if cache.root.exists() and not cache.root.is_dir():
+        _err(f"cache {args.cache_cmd}: {cache.root} is not a folder; give the cache root with --cache DIR")
+        return 2
     if args.cache_cmd == "ls":
         infos = mt.list_entries(cache)
         rows = [[i.plugin, i.key[:16], mt.format_size(i.size),
@@ -286,6 +357,7 @@ def cmd_cache(args: argparse.Namespace) -> int:
 def cmd_sweep(args: argparse.Namespace) -> int:
     from .engine.sweep import SweepError, load_experiment, run_sweep, write_csv, markdown_table
 
+    _check_output_file(args.csv, "--csv")
     exp = load_experiment(args.experiment)
     try:
         result = run_sweep(exp, cache_dir=args.cache, jobs=args.jobs, backend=args.backend,
@@ -333,7 +405,8 @@ def build_parser(extra_commands: bool = True) -> argparse.ArgumentParser:
 
     p = sub.add_parser("run", help="run a pipeline (cached stages are reused)")
     _add_pipeline_opts(p)
-    p.add_argument("--jobs", "-j", type=int, default=1, help="independent stages run in parallel (threads)")
+    p.add_argument("--jobs", "-j", type=_count(1, "--jobs"), default=1,
+                   help="independent stages run in parallel (threads)")
     p.add_argument("--from", dest="from_", metavar="STAGE", help="recompute STAGE and everything downstream")
     p.add_argument("--until", metavar="STAGE", help="run only STAGE and what it needs")
     p.add_argument("--force", action="append", metavar="STAGE", help="recompute STAGE even if cached")
@@ -378,14 +451,15 @@ def build_parser(extra_commands: bool = True) -> argparse.ArgumentParser:
     c.add_argument("--cache", metavar="DIR", default=argparse.SUPPRESS, help="cache root")
     c.add_argument("--max-size", metavar="SIZE", help="e.g. 20G")
     c.add_argument("--older-than", metavar="AGE", help="e.g. 30d, 12h")
-    c.add_argument("--keep-runs", type=int, default=1, help="run manifests kept per pipeline (default 1)")
+    c.add_argument("--keep-runs", type=_count(0, "--keep-runs"), default=1,
+                   help="run manifests kept per pipeline (default 1)")
     c.add_argument("--dry-run", action="store_true")
     p.set_defaults(func=cmd_cache)
 
     p = sub.add_parser("sweep", help="run an experiment: variants and grids of a base pipeline")
     p.add_argument("experiment", help="experiment YAML")
     p.add_argument("--cache", metavar="DIR", help="cache root")
-    p.add_argument("--jobs", "-j", type=int, default=1, help="variants run in parallel")
+    p.add_argument("--jobs", "-j", type=_count(1, "--jobs"), default=1, help="variants run in parallel")
     p.add_argument("--backend", default="loky", help="joblib backend: loky (default), threading, "
                    "multiprocessing, dask or ray (the last two when installed)")
     p.add_argument("--csv", metavar="FILE", help="write the comparison table here (default under cache/runs/)")
@@ -425,6 +499,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     _setup_logging(args.verbose)
     from .engine.errors import PipelineError
+    from .engine.runner import is_input_error
     try:
         return int(args.func(args) or 0)
     except PipelineError as e:
@@ -437,6 +512,18 @@ def main(argv: list[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0
+    except Exception as e:  # noqa: BLE001 - input errors in one line; anything else is a bug, said so
+        if is_input_error(e):
+            _err(f"error: {_one_line(str(e))}")
+            if args.verbose:
+                import traceback
+                _err(traceback.format_exc())
+            return 2
+        if args.verbose:
+            raise
+        _err(f"keypose-flow {args.command}: internal error: {type(e).__name__}: {_one_line(str(e), 300)}")
+        _err("  this is a bug; rerun with -v for the traceback and report it")
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -30,16 +30,66 @@ def _digest(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+def check_splits(mocap: Path, activities: tuple[str, ...], split: str) -> None:
+    """Validate ``<mocap>/splits.yaml`` for the activities and split asked for, before anything is
+    trained or written: a mapping ``ACTIVITY: {skeletons: {SUBJECT: file.asf}, SPLIT: [trial.amc or
+    {trial: file.amc, subject: S}, ...]}`` whose files exist.
+
+    Raises
+    ------
+    keypose_flow.textio.InputError
+        Naming ``splits.yaml`` (and the key) and the fix.
+    """
+    from ..textio import InputError, load_yaml_file
+    spec = mocap / "splits.yaml"
+    if not mocap.is_dir():
+        raise InputError(f"--mocap {mocap}: not a folder; point it to the CMU data (ASF/AMC files and "
+                         "splits.yaml), e.g. ../shared/mocap/cmu")
+    cfg = load_yaml_file(spec, "splits file", max_bytes=1 << 20)
+    if not isinstance(cfg, dict):
+        raise InputError(f"{spec}: expected a mapping ACTIVITY: {{skeletons: ..., {split}: [...]}}, got "
+                         f"{type(cfg).__name__}")
+    for act in activities:
+        a = cfg.get(act)
+        if not isinstance(a, dict):
+            raise InputError(f"{spec}: no mapping for activity {act!r}; add '{act}: {{skeletons: {{SUBJECT: "
+                             f"file.asf}}, {split}: [trial.amc, ...]}}'")
+        sk = a.get("skeletons")
+        if not isinstance(sk, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in sk.items()):
+            raise InputError(f"{spec}: {act}.skeletons must map subject (a quoted string, e.g. \"07\") -> "
+                             ".asf file")
+        items = a.get(split)
+        if not isinstance(items, list) or not items:
+            raise InputError(f"{spec}: {act}.{split} must be a non-empty list of trials (e.g. 07_01.amc)")
+        for i, item in enumerate(items):
+            rel = item.get("trial") if isinstance(item, dict) else item
+            if not isinstance(rel, str) or not rel:
+                raise InputError(f"{spec}: {act}.{split}[{i}] must be a trial file name or {{trial: FILE}}")
+            subject = str(item.get("subject", Path(rel).stem.split("_")[0])) if isinstance(item, dict) \
+                else Path(rel).stem.split("_")[0]
+            if subject not in sk:
+                raise InputError(f"{spec}: {act}.{split}[{i}] ({rel}) names subject {subject!r} without a "
+                                 f"skeleton in {act}.skeletons")
+            for f in (mocap / rel, mocap / sk[subject]):
+                if not f.is_file():
+                    raise InputError(f"{spec}: {act}.{split}[{i}]: {f} is missing or not a file")
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     from .. import motion_model as mm
     from ..mocap.dataset import split_files
 
     mocap = _mocap_dir(args.mocap)
     out_dir = Path(args.out) if args.out else mm.SHIPPED_DIR
-    out_dir.mkdir(parents=True, exist_ok=True)
     acts = ("walking", "golf") if args.activity == "all" else (args.activity,)
+    check_splits(mocap, acts, args.split)  # everything is checked before anything is written
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ValueError(f"--out {out_dir}: not a folder")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    models = []
     for act in acts:
-        model = mm.train_motion_model(mocap, act, args.split, args.components, args.samples)
+        models.append(mm.train_motion_model(mocap, act, args.split, args.components, args.samples))
+    for act, model in zip(acts, models):
         files = split_files(mocap, act, args.split)
         prov = {"command": "keypose-flow train-motion", "activity": act, "split": args.split,
                 "components": args.components, "samples_per_cycle": args.samples,
@@ -132,11 +182,24 @@ def _guard(fn):
     def run(args: argparse.Namespace) -> int:
         try:
             return fn(args)
-        except (FileNotFoundError, ValueError, KeyError) as e:
-            sys.stderr.write(f"{fn.__name__.replace('cmd_', '')}: {e}\n")
+        except (FileNotFoundError, ValueError, KeyError) as e:  # incl. InputError, MocapFormatError
+            msg = " ".join(str(e).split())
+            sys.stderr.write(f"{fn.__name__.replace('cmd_', '')}: {msg[:600]}\n")
             return 2
     run.__name__ = fn.__name__
     return run
+
+
+def _at_least(minimum: int):
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text[:40]!r}") from None
+        if v < minimum:
+            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {v}")
+        return v
+    return parse
 
 
 def _add_train(sub, name: str) -> None:
@@ -144,8 +207,8 @@ def _add_train(sub, name: str) -> None:
     p.add_argument("--activity", default="all", choices=("walking", "golf", "all"))
     p.add_argument("--mocap", default=DEFAULT_MOCAP, help="CMU folder with splits.yaml")
     p.add_argument("--split", default="train")
-    p.add_argument("--components", type=int, default=5)
-    p.add_argument("--samples", type=int, default=100, help="poses per cycle / swing")
+    p.add_argument("--components", type=_at_least(1), default=5)
+    p.add_argument("--samples", type=_at_least(2), default=100, help="poses per cycle / swing")
     p.add_argument("--out", default="", help="output folder (default: keypose_flow/data/models)")
     p.set_defaults(func=_guard(cmd_train))
 
@@ -154,7 +217,7 @@ def _add_plot(sub, name: str) -> None:
     p = sub.add_parser(name, help="draw a motion model: poses along the phase and ±2σ per component")
     p.add_argument("model", help="'walking', 'golf' (the shipped models) or a model .h5 file")
     p.add_argument("--out", required=True, help="PNG to write")
-    p.add_argument("--phases", type=int, default=8)
+    p.add_argument("--phases", type=_at_least(1), default=8)
     p.add_argument("--sigmas", type=float, default=2.0)
     p.add_argument("--components", type=int, default=0, help="show only the first m (0: all)")
     p.set_defaults(func=_guard(cmd_plot))

@@ -8,18 +8,28 @@ Layout under the cache root::
     quarantine/                                   corrupt or partial entries, moved aside
     runs/                                         run manifests
     .memo/                                        stat-keyed memos (file digests, code, plugin index)
+    tmp/                                          entries and files being written (name: ...-PID@HOST)
 
 An entry is written into a temporary sibling directory (files fsynced, manifest last) and renamed
 into place, so a reader sees a complete entry or none. Reading checks the manifest and each file's
 (size, mtime, inode) against what was recorded; when they differ the artefacts are loaded and their
 content digests compared. A mismatch quarantines the entry.
+
+Everything read back from the cache folder is untrusted: a manifest is validated against its schema
+(types, a 64-hex digest per output, an artefact file named ``<output>.h5`` inside the entry folder) and
+a bad one makes the entry corrupt (quarantined, recomputed); memos that do not match their schema are
+dropped and rebuilt (they are caches); run manifests that do not match theirs are ignored (and moved
+to ``quarantine/`` by ``gc``). Files are read only when they are regular files (no FIFO, device or
+symbolic link) of bounded size, and no path from a file is followed out of the cache root.
 """
 from __future__ import annotations
 
 import json
 import logging
 import os
+import re
 import shutil
+import stat as _stat
 import time
 import uuid
 from dataclasses import dataclass
@@ -30,13 +40,154 @@ from typing import Any, Callable, Iterator
 from . import h5store
 from .errors import CacheError
 from .hashing import canonical_json, digest_artefact
-from .locks import acquire
+from .locks import HOST, acquire, clean_lock_dir, debris_name, debris_owner, pid_alive
 
-__all__ = ["Cache", "Entry", "MANIFEST", "ENTRY_SCHEMA"]
+__all__ = ["Cache", "Entry", "MANIFEST", "ENTRY_SCHEMA", "validate_manifest", "validate_run", "read_json",
+           "debris_name", "debris_owner"]
 
 log = logging.getLogger(__name__)
 MANIFEST = "manifest.json"
 ENTRY_SCHEMA = 1
+#: bookkeeping JSON files larger than this are refused (bytes)
+MAX_JSON_BYTES = 64 << 20
+_HEX64 = re.compile(r"^[0-9a-f]{64}$")
+_KEY = re.compile(r"^[0-9a-f]{16,128}$")
+_OUTPUT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+def read_json(path: Path, max_bytes: int = MAX_JSON_BYTES) -> Any:
+    """Parse a bookkeeping JSON file of the cache, trusting nothing.
+
+    Raises
+    ------
+    FileNotFoundError
+        The file does not exist.
+    ValueError
+        Not a regular file (FIFO, device, symbolic link, folder), too large, not UTF-8 or not JSON,
+        nested too deep.
+    """
+    st = os.lstat(path)
+    if not _stat.S_ISREG(st.st_mode):
+        raise ValueError(f"{path.name} is not a regular file")
+    if st.st_size > max_bytes:
+        raise ValueError(f"{path.name} is {st.st_size} bytes (limit {max_bytes})")
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0))
+    try:
+        data = os.read(fd, max_bytes + 1)
+    finally:
+        os.close(fd)
+    try:
+        return json.loads(data.decode("utf-8"))
+    except RecursionError:
+        raise ValueError(f"{path.name} is nested too deep") from None
+    except UnicodeDecodeError as e:
+        raise ValueError(f"{path.name} is not UTF-8 ({e.reason})") from None
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _is_stamp(v: Any) -> bool:
+    return isinstance(v, list) and len(v) == 3 and all(_is_int(x) for x in v)
+
+
+def validate_manifest(m: Any, key: str | None = None) -> str | None:
+    """The first problem of an entry manifest (None when it matches the schema).
+
+    The schema: a JSON object with ``schema`` == ENTRY_SCHEMA, ``key`` (the entry's key), ``plugin`` str,
+    ``outputs`` a non-empty object ``{output: {file: "<output>.h5", digest: 64 hex, size: int >= 0,
+    stat: [size, mtime_ns, inode]}}``, and, when present, ``diagnostics`` a list of objects with str
+    ``code`` and ``message``, ``seconds`` a number or null, ``key_inputs`` and ``stage_id`` an object and
+    a str.
+    """
+    if not isinstance(m, dict):
+        return f"the manifest is a JSON {type(m).__name__}, not an object"
+    if m.get("schema") != ENTRY_SCHEMA:
+        return f"manifest schema {str(m.get('schema'))[:20]!r} is not {ENTRY_SCHEMA}"
+    if not isinstance(m.get("key"), str) or not _KEY.match(m["key"]) or (key is not None and m["key"] != key):
+        return f"the manifest does not describe key {str(key)[:12]}"
+    if not isinstance(m.get("plugin", ""), str):
+        return "manifest 'plugin' is not a string"
+    outs = m.get("outputs")
+    if not isinstance(outs, dict) or not outs:
+        return "manifest 'outputs' is not a non-empty object"
+    for out, rec in outs.items():
+        if not _OUTPUT.match(out):
+            return f"manifest output name {out[:40]!r} is not an identifier"
+        if not isinstance(rec, dict):
+            return f"manifest output {out!r} is not an object"
+        if rec.get("file") != f"{out}.h5":
+            return f"manifest output {out!r} names file {str(rec.get('file'))[:60]!r}, not {out}.h5"
+        if not isinstance(rec.get("digest"), str) or not _HEX64.match(rec["digest"]):
+            return f"manifest output {out!r} has no valid digest"
+        if not _is_int(rec.get("size")) or rec["size"] < 0:
+            return f"manifest output {out!r} has no valid size"
+        if not _is_stamp(rec.get("stat")):
+            return f"manifest output {out!r} has no valid stat"
+    diags = m.get("diagnostics", [])
+    if not isinstance(diags, list) or not all(isinstance(d, dict) and isinstance(d.get("code"), str)
+                                              and isinstance(d.get("message"), str) for d in diags):
+        return "manifest 'diagnostics' is not a list of {code, message, details}"
+    sec = m.get("seconds")
+    if sec is not None and (not isinstance(sec, (int, float)) or isinstance(sec, bool)):
+        return "manifest 'seconds' is not a number"
+    if not isinstance(m.get("key_inputs", {}), dict) or not isinstance(m.get("stage_id", ""), str):
+        return "manifest 'key_inputs'/'stage_id' have the wrong type"
+    if not isinstance(m.get("written", ""), str):
+        return "manifest 'written' is not a string"
+    return None
+
+
+def validate_run(run: Any) -> str | None:
+    """The first problem of a run manifest (``runs/*.json``), None when it matches the schema: an object
+    with ``stages`` an object of objects (``key`` a str or null, ``key_inputs`` an object or null,
+    ``plugin`` str), ``started``/``name`` strings, ``pipeline`` a string or null."""
+    if not isinstance(run, dict):
+        return f"a JSON {type(run).__name__}, not an object"
+    for k in ("started", "name"):
+        if not isinstance(run.get(k, ""), str):
+            return f"'{k}' is not a string"
+    if run.get("pipeline") is not None and not isinstance(run["pipeline"], str):
+        return "'pipeline' is not a string"
+    stages = run.get("stages", {})
+    if not isinstance(stages, dict):
+        return "'stages' is not an object"
+    for sid, rec in stages.items():
+        if not isinstance(rec, dict):
+            return f"stage {sid[:40]!r} is not an object"
+        if rec.get("key") is not None and not isinstance(rec["key"], str):
+            return f"stage {sid[:40]!r}: 'key' is not a string"
+        if rec.get("key_inputs") is not None and not isinstance(rec["key_inputs"], dict):
+            return f"stage {sid[:40]!r}: 'key_inputs' is not an object"
+        if not isinstance(rec.get("plugin", ""), str):
+            return f"stage {sid[:40]!r}: 'plugin' is not a string"
+    return None
+
+
+def _list_of(v: Any, n: int, types: tuple) -> bool:
+    return isinstance(v, list) and len(v) == n and all(
+        (_is_int(x) if t is int else isinstance(x, t)) for x, t in zip(v, types))
+
+
+def _valid_memo_entry(name: str, k: str, v: Any) -> bool:
+    """Schema of one entry of ``.memo/<name>.json`` (see :meth:`Cache.memo`)."""
+    if name == "files":
+        return _list_of(v, 4, (int, int, int, str))
+    if name == "code":
+        return _list_of(v, 6, (int, int, int, str, list, str)) and all(isinstance(d, str) for d in v[4])
+    if name == "env":
+        return k == "packages" and isinstance(v, dict) and isinstance(v.get("stamp"), list) and \
+            isinstance(v.get("versions"), dict) and all(isinstance(x, str) for x in v["versions"].values())
+    if name == "plugins":
+        if not isinstance(v, dict):
+            return False
+        if k == "__entry_points__":
+            return isinstance(v.get("stamp"), list) and isinstance(v.get("eps"), list) and all(
+                _list_of(e, 3, (str, str, str)) for e in v["eps"])
+        return _list_of(v.get("stamp"), 4, (str, int, int, int)) and isinstance(v.get("stages"), list) and \
+            all(_list_of(t, 3, (str, str, str)) for t in v["stages"])
+    return True
 
 
 def _fsync_dir(path: Path) -> None:
@@ -52,18 +203,37 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` via a temporary file, fsync and ``os.replace``."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
-    with open(tmp, "w", encoding="utf-8") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+def atomic_write_text(path: Path, text: str, tmp_dir: Path | None = None) -> None:
+    """Write ``text`` to ``path`` via a temporary file, fsync and ``os.replace``.
+
+    Parameters
+    ----------
+    tmp_dir : Path, optional
+        Folder of the temporary file (same filesystem; default beside ``path``). The cache passes its
+        ``tmp/`` so that a writer killed mid-write leaves its debris where the next run looks for it.
+    """
+    folder = tmp_dir if tmp_dir is not None else path.parent
+    tmp = folder / (debris_name("", path.name.lstrip(".")).lstrip("-") + ".tmp")
+    if tmp_dir is None:
+        tmp = tmp.with_name("." + tmp.name)
+    try:
+        with open(tmp, "w", encoding="utf-8") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
 
 
 def _stamp(path: Path) -> list[int]:
-    st = os.stat(path)
+    st = os.lstat(path)
+    if not _stat.S_ISREG(st.st_mode):
+        raise CacheError(f"{path}: not a regular file")
     return [st.st_size, st.st_mtime_ns, st.st_ino]
 
 
@@ -82,7 +252,10 @@ class Entry:
         return self.manifest["outputs"][output]["digest"]
 
     def path(self, output: str) -> Path:
-        return self.dir / self.manifest["outputs"][output]["file"]
+        name = self.manifest["outputs"][output]["file"]
+        if name != f"{output}.h5":  # validate_manifest guarantees it; never follow another name
+            raise CacheError(f"{self.dir}: manifest names file {name!r} for output {output!r}")
+        return self.dir / name
 
     @property
     def size(self) -> int:
@@ -124,15 +297,86 @@ class Cache:
     def quarantine_dir(self) -> Path:
         return self.root / "quarantine"
 
+    @property
+    def tmp_dir(self) -> Path:
+        """Where entries and bookkeeping files are written before they are renamed into place."""
+        return self.root / "tmp"
+
+    def _tmp(self) -> Path:
+        d = self.tmp_dir
+        d.mkdir(parents=True, exist_ok=True)
+        return d
+
+    def clean_debris(self, min_age: float = 0.0) -> dict[str, int]:
+        """Remove what killed processes left behind: stale locks, lock temp files, and temporary
+        entries/files of dead writers (named ``...-PID@HOST``). A file of a live process, or of another
+        host younger than a day, is left alone.
+
+        Returns
+        -------
+        dict
+            Counts: ``locks``, ``tmp``.
+        """
+        n_locks = clean_lock_dir(self.root / "locks", self.stale_lock_after)
+        n_tmp = 0
+        now = time.time()
+        dirs = [self.tmp_dir, self.root / ".memo", self.runs_dir]
+        for d in dirs:
+            try:
+                it = list(os.scandir(d))
+            except OSError:
+                continue
+            for e in it:
+                owner = debris_owner(e.name)
+                legacy = d != self.tmp_dir and e.name.startswith(".") and e.name.endswith(".tmp")
+                if owner is None and not legacy and d != self.tmp_dir:
+                    continue
+                try:
+                    age = now - e.stat(follow_symlinks=False).st_mtime
+                except OSError:
+                    continue
+                if age < min_age:
+                    continue
+                if owner is not None:
+                    pid, host = owner
+                    dead = (host == HOST and not pid_alive(pid)) or (host != HOST and age > 86400)
+                else:
+                    dead = age > 3600  # an old-style name without its owner
+                if not dead:
+                    continue
+                try:
+                    if e.is_dir(follow_symlinks=False):
+                        shutil.rmtree(e.path, ignore_errors=True)
+                    else:
+                        os.unlink(e.path)
+                    n_tmp += 1
+                except OSError:
+                    pass
+        return {"locks": n_locks, "tmp": n_tmp}
+
     # ------------------------------------------------------------------ memos
     def memo(self, name: str) -> dict:
-        """A stat-keyed memo loaded from ``.memo/<name>.json`` (empty when absent or unreadable)."""
+        """A stat-keyed memo loaded from ``.memo/<name>.json``: empty when absent or unreadable, and
+        without the entries that do not match the memo's schema (a memo is a cache: what is dropped is
+        recomputed, and the memo is rewritten at the end of the run)."""
         if name not in self._memos:
             p = self.root / ".memo" / f"{name}.json"
             try:
-                self._memos[name] = json.loads(p.read_text())
-            except (OSError, ValueError):
-                self._memos[name] = {}
+                data = read_json(p)
+            except FileNotFoundError:
+                data = {}
+            except (OSError, ValueError) as e:
+                log.info("memo %s is unreadable (%s); rebuilding it", p, e)
+                data = {}
+            if not isinstance(data, dict):
+                log.info("memo %s is a JSON %s, not an object; rebuilding it", p, type(data).__name__)
+                data = {}
+            bad = [k for k, v in data.items() if not _valid_memo_entry(name, k, v)]
+            for k in bad:
+                del data[k]
+            if bad:
+                log.info("memo %s: %d entries do not match its schema; recomputing them", p, len(bad))
+            self._memos[name] = data
         return self._memos[name]
 
     def save_memo(self, name: str) -> None:
@@ -142,16 +386,24 @@ class Cache:
         d = self.root / ".memo"
         try:
             d.mkdir(parents=True, exist_ok=True)
-            atomic_write_text(d / f"{name}.json", json.dumps(self._memos[name]))
+            atomic_write_text(d / f"{name}.json", json.dumps(self._memos[name]), self._tmp())
         except OSError as e:
             log.debug("cannot save memo %s: %s", name, e)
 
     # ------------------------------------------------------------------ reading
-    def _manifest(self, d: Path) -> dict | None:
+    def _manifest(self, d: Path) -> Any:
         try:
-            return json.loads((d / MANIFEST).read_text(encoding="utf-8"))
+            return read_json(d / MANIFEST)
         except FileNotFoundError:
             return None
+
+    def valid_manifest(self, d: Path, key: str | None = None) -> dict | None:
+        """The manifest of entry folder ``d`` when it is readable and valid, else None."""
+        try:
+            m = self._manifest(d)
+        except (OSError, ValueError):
+            return None
+        return m if m is not None and validate_manifest(m, key) is None else None
 
     def lookup(self, plugin_id: str, key: str, *, touch: bool = True) -> Entry | None:
         """The entry for ``key`` if it is complete and intact, else None.
@@ -162,6 +414,8 @@ class Cache:
             When an entry exists but is partial or corrupt (the caller quarantines it under the lock).
         """
         d = self.entry_dir(plugin_id, key)
+        if d.is_symlink():
+            raise CacheError(f"{d}: the entry folder is a symbolic link (not followed)")
         try:
             m = self._manifest(d)
         except (OSError, ValueError) as e:
@@ -170,12 +424,13 @@ class Cache:
             if d.exists():
                 raise CacheError(f"{d}: entry without manifest (partial write)")
             return None
-        if m.get("schema") != ENTRY_SCHEMA or m.get("key") != key or not isinstance(m.get("outputs"), dict):
-            raise CacheError(f"{d}: manifest does not describe key {key[:12]} (schema {m.get('schema')})")
+        problem = validate_manifest(m, key)
+        if problem:
+            raise CacheError(f"{d}: {problem}")
         entry = Entry(d, m)
         verified = None
         for out, rec in m["outputs"].items():
-            p = d / rec["file"]
+            p = entry.path(out)
             try:
                 st = _stamp(p)
             except FileNotFoundError:
@@ -184,15 +439,18 @@ class Cache:
                 continue
             if verified is None:
                 try:
-                    verified = json.loads((d / "verified.json").read_text())
+                    verified = read_json(d / "verified.json", 1 << 20)
                 except (OSError, ValueError):
+                    verified = {}
+                if not isinstance(verified, dict):
                     verified = {}
             if verified.get(out) == st:
                 continue
             self.verify_output(entry, out)  # raises CacheError
+            verified = {k: v for k, v in verified.items() if k in m["outputs"] and _is_stamp(v)}
             verified[out] = st
             try:
-                atomic_write_text(d / "verified.json", json.dumps(verified))
+                atomic_write_text(d / "verified.json", json.dumps(verified), self._tmp())
             except OSError:
                 pass
         if touch:
@@ -205,6 +463,10 @@ class Cache:
     def verify_output(self, entry: Entry, output: str) -> dict:
         """Load one output and check its content digest; returns the artefact."""
         p = entry.path(output)
+        try:
+            _stamp(p)  # a regular file, not a link or a FIFO
+        except FileNotFoundError:
+            raise CacheError(f"{p}: artefact file missing") from None
         try:
             art = h5store.read_artefact(str(p))
         except Exception as e:  # noqa: BLE001 - h5py raises many kinds on a damaged file
@@ -252,9 +514,8 @@ class Cache:
         parent = final.parent
         parent.mkdir(parents=True, exist_ok=True)
         for junk in list(parent.glob(f".tmp-{key}-*")) + list(parent.glob(f".old-{key}-*")):
-            shutil.rmtree(junk, ignore_errors=True)  # left by a killed writer (we hold the lock)
-        nonce = f"{os.getpid()}-{uuid.uuid4().hex[:8]}"
-        tmp = parent / f".tmp-{key}-{nonce}"
+            shutil.rmtree(junk, ignore_errors=True)  # left by a killed writer of an older version
+        tmp = self._tmp() / debris_name("entry", key)
         tmp.mkdir()
         outputs = {}
         for out, art in artefacts.items():
@@ -268,8 +529,8 @@ class Cache:
         atomic_write_text(tmp / MANIFEST, json.dumps(m, indent=1, sort_keys=True, default=str))
         _fsync_dir(tmp)
         old = None
-        if final.exists():
-            old = parent / f".old-{key}-{nonce}"
+        if final.exists() or final.is_symlink():
+            old = self.tmp_dir / debris_name("old", key)
             os.rename(final, old)
         os.rename(tmp, final)
         _fsync_dir(parent)
@@ -280,6 +541,10 @@ class Cache:
     def quarantine(self, plugin_id: str, key: str, reason: str) -> Path | None:
         """Move a bad entry aside into ``quarantine/`` (call with the key's lock held)."""
         d = self.entry_dir(plugin_id, key)
+        if d.is_symlink():  # not made by the cache: drop the link, never follow it
+            log.warning("removed cache entry %s %s: a symbolic link (%s)", plugin_id, key[:12], reason)
+            os.unlink(d)
+            return None
         if not d.exists():
             return None
         self.quarantine_dir.mkdir(parents=True, exist_ok=True)
@@ -295,18 +560,23 @@ class Cache:
 
     # ------------------------------------------------------------------ listing
     def entries(self) -> Iterator[tuple[str, str, Path]]:
-        """(plugin dir name, key, entry dir) of every entry directory (complete or not)."""
+        """(plugin dir name, key, entry dir) of every entry directory (complete or not).
+
+        Only real folders named like entries (``KIND__NAME/kk/<hex key starting with kk>``) are listed;
+        symbolic links and other names are skipped (never followed).
+        """
         if not self.root.is_dir():
             return
         for pdir in sorted(self.root.iterdir()):
-            if not pdir.is_dir() or "__" not in pdir.name or pdir.name.startswith("."):
+            if pdir.is_symlink() or not pdir.is_dir() or "__" not in pdir.name or pdir.name.startswith("."):
                 continue
             for sub in sorted(pdir.iterdir()):
-                if not sub.is_dir() or len(sub.name) != 2:
+                if sub.is_symlink() or not sub.is_dir() or len(sub.name) != 2:
                     continue
                 for d in sorted(sub.iterdir()):
-                    if d.is_dir() and not d.name.startswith("."):
-                        yield pdir.name, d.name, d
+                    if d.is_symlink() or not d.is_dir() or not _KEY.match(d.name) or d.name[:2] != sub.name:
+                        continue
+                    yield pdir.name, d.name, d
 
     def plugin_id_of(self, dir_name: str) -> str:
         kind, _, name = dir_name.partition("__")
@@ -317,10 +587,7 @@ class Cache:
         out = []
         for pname, key, d in self.entries():
             if key.startswith(prefix):
-                try:
-                    m = self._manifest(d)
-                except (OSError, ValueError):
-                    m = None
+                m = self.valid_manifest(d, key)
                 if m:
                     out.append(Entry(d, m))
         return out
@@ -331,19 +598,37 @@ class Cache:
         safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in name)[:60] or "pipeline"
         stamp = time.strftime("%Y%m%dT%H%M%S") + f".{time.time_ns() % 10**9:09d}"
         p = self.runs_dir / f"{stamp}-{safe}-{os.getpid()}-{uuid.uuid4().hex[:4]}.json"
-        atomic_write_text(p, json.dumps(record, indent=1, sort_keys=True, default=str))
+        atomic_write_text(p, json.dumps(record, indent=1, sort_keys=True, default=str), self._tmp())
         return p
 
-    def runs(self) -> list[tuple[Path, dict]]:
-        """Run manifests, newest first."""
+    def runs(self, bad: list[tuple[Path, str]] | None = None) -> list[tuple[Path, dict]]:
+        """Valid run manifests, newest first.
+
+        Parameters
+        ----------
+        bad : list, optional
+            Receives ``(path, problem)`` of every run manifest that is unreadable or does not match
+            :func:`validate_run` (those are left out).
+        """
         if not self.runs_dir.is_dir():
             return []
         out = []
         for p in self.runs_dir.glob("*.json"):
-            try:
-                out.append((p, json.loads(p.read_text())))
-            except (OSError, ValueError):
+            if p.name.startswith("."):
                 continue
+            try:
+                run = read_json(p)
+                problem = validate_run(run)
+            except FileNotFoundError:
+                continue
+            except (OSError, ValueError) as e:
+                problem = str(e)
+            if problem:
+                log.debug("ignoring run manifest %s: %s", p, problem)
+                if bad is not None:
+                    bad.append((p, problem))
+                continue
+            out.append((p, run))
         out.sort(key=lambda t: (t[1].get("started", ""), t[0].name), reverse=True)
         return out
 

@@ -27,6 +27,17 @@ class PluginValidationError(Exception):
         super().__init__(f"plugin {label}: {msg}")
 
 
+#: characters of a problem's message (and of its fix) shown; the rest is cut
+MAX_MESSAGE = 400
+#: problems listed by a PipelineError (the rest are counted)
+MAX_PROBLEMS = 40
+
+
+def _cut(text: str, n: int) -> str:
+    text = str(text)
+    return text if len(text) <= n else text[: n - 30] + f"... [{len(text) - n + 30} more characters]"
+
+
 @dataclass
 class Problem:
     """One validation problem in a pipeline: where, what, how to fix."""
@@ -37,12 +48,12 @@ class Problem:
     fix: str = ""
 
     def __str__(self) -> str:
-        where = self.file or "<pipeline>"
+        where = _cut(self.file or "<pipeline>", 300)
         if self.line is not None:
             where += f":{self.line}"
-        s = f"{where}: {self.message}"
+        s = f"{where}: {_cut(self.message, MAX_MESSAGE)}"
         if self.fix:
-            s += f"\n    fix: {self.fix}"
+            s += f"\n    fix: {_cut(self.fix, MAX_MESSAGE)}"
         return s
 
 
@@ -53,7 +64,10 @@ class PipelineError(Exception):
         self.problems = list(problems)
         n = len(self.problems)
         head = f"{n} problem{'s' if n != 1 else ''} in the pipeline:"
-        super().__init__("\n".join([head] + ["  " + str(p).replace("\n", "\n  ") for p in self.problems]))
+        lines = [head] + ["  " + str(p).replace("\n", "\n  ") for p in self.problems[:MAX_PROBLEMS]]
+        if n > MAX_PROBLEMS:
+            lines.append(f"  ... and {n - MAX_PROBLEMS} more problems")
+        super().__init__("\n".join(lines))
 
 
 class StageFailed(Exception):

@@ -19,6 +19,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping
 
+from ..textio import InputError
 from .cache import Cache, Entry, provenance_for
 from .errors import CacheError, PipelineError, Problem
 from .fingerprint import Fingerprinter
@@ -33,6 +34,12 @@ from .stage import Context
 __all__ = ["run_pipeline", "prepare", "Runner", "RunResult", "StageRecord", "Prepared", "default_cache_dir"]
 
 log = logging.getLogger(__name__)
+
+
+def is_input_error(e: BaseException) -> bool:
+    """True for bad user input (:class:`keypose_flow.textio.InputError` and errors marked
+    ``input_error = True``, e.g. a bundle or mocap file): exit code 2, no traceback, no resume hint."""
+    return isinstance(e, InputError) or bool(getattr(type(e), "input_error", False))
 
 
 def default_cache_dir(spec_cache: str | None = None, base_dir: str | None = None) -> Path:
@@ -62,6 +69,12 @@ class StageRecord:
     notes: list[str] = field(default_factory=list)
     #: seconds ``run`` took when the entry was computed (this run or an earlier one)
     compute_seconds: float | None = None
+    #: the failure is bad user input (a bundle, a file a parameter names), not a bug of the stage
+    input_error: bool = False
+    #: the error message alone (without the exception type)
+    message: str | None = None
+    #: for a stage skipped because an upstream stage failed: the failed stage(s)
+    blocked_by: list[str] = field(default_factory=list)
 
     def as_json(self) -> dict:
         d = {"plugin": self.plugin, "status": self.status, "key": self.key, "seconds": round(self.seconds, 4),
@@ -72,6 +85,9 @@ class StageRecord:
             d["reason"] = self.reason
         if self.error:
             d["error"] = self.error
+            d["input_error"] = self.input_error
+        if self.blocked_by:
+            d["blocked_by"] = self.blocked_by
         if self.notes:
             d["notes"] = self.notes
         return d
@@ -133,8 +149,10 @@ class RunResult:
     def __init__(self, prepared: Prepared, records: dict[str, StageRecord], *, ok: bool,
                  failed: str | None = None, resume_command: str | None = None,
                  manifest_path: Path | None = None, started: str = "", seconds: float = 0.0,
-                 memory: dict | None = None):
+                 memory: dict | None = None, failures: list[str] | None = None):
         self.prepared = prepared
+        #: every failed stage id, in topological order (``failed`` is the first)
+        self.failures = list(failures if failures is not None else ([failed] if failed else []))
         self.pipeline = prepared.pipeline
         self.cache = prepared.cache
         self.records = records
@@ -163,6 +181,21 @@ class RunResult:
             raise KeyError(f"the cache entry of {stage_id!r} ({rec.key}) is gone")
         return self.cache.load(entry, output)
 
+    @property
+    def input_errors_only(self) -> bool:
+        """The run failed, and only because of bad input (no stage bug): the CLI's exit code 2."""
+        return bool(self.failures) and all(self.records[s].input_error for s in self.failures)
+
+    def skipped_because(self) -> dict[str, list[str]]:
+        """``{failed stage: [stages skipped because of it]}``."""
+        out: dict[str, list[str]] = {s: [] for s in self.failures}
+        for sid in self.pipeline.order:
+            rec = self.records.get(sid)
+            if rec is not None and rec.status == "skipped":
+                for b in rec.blocked_by:
+                    out.setdefault(b, []).append(sid)
+        return out
+
     def diagnostics(self) -> list[tuple[str, dict]]:
         """(stage id, diagnostic dict) for every diagnostic raised by the stages (run or cached)."""
         return [(sid, d) for sid in self.pipeline.order if sid in self.records
@@ -171,7 +204,8 @@ class RunResult:
     def as_json(self) -> dict:
         return {"pipeline": self.pipeline.path, "name": self.pipeline.name, "started": self.started,
                 "seconds": round(self.seconds, 3), "status": "ok" if self.ok else "failed",
-                "failed": self.failed, "resume": self.resume_command, "cache": str(self.cache.root),
+                "failed": self.failed, "failures": self.failures, "resume": self.resume_command,
+                "cache": str(self.cache.root),
                 "overrides": {"set": [_override_text(o) for o in self.prepared.sets],
                               "swap": [_override_text(o) for o in self.prepared.swaps]},
                 "stages": {sid: self.records[sid].as_json() for sid in self.pipeline.order if sid in self.records}}
@@ -259,6 +293,8 @@ class Runner:
         try:
             sources = [str(s) for s in (inst.source_files(st.params) or [])]
         except Exception as e:  # noqa: BLE001 - a stage bug, reported as the stage's failure
+            if is_input_error(e) or isinstance(e, FileNotFoundError):
+                raise  # the files its parameters name are missing or bad: an input error
             raise RuntimeError(f"source_files() of {st.plugin_id} failed: {type(e).__name__}: {e}") from e
         return {
             "schema": KEY_SCHEMA,
@@ -272,6 +308,10 @@ class Runner:
             "sources": {f"{i}:{Path(src).name}": d
                         for i, (src, d) in enumerate(self.p.files.many(sources).items())},
         }
+
+    def _sources(self, sid: str) -> list[str]:
+        st = self.pl.stages[sid]
+        return list(dict.fromkeys(str(x) for x in (st.cls().source_files(st.params) or [])))
 
     def previous(self, sid: str) -> dict | None:
         """The newest run record of this stage id for this pipeline file (for status/explain)."""
@@ -411,6 +451,8 @@ class Runner:
                 rec.seconds = time.perf_counter() - t0
         except Exception as e:  # noqa: BLE001 - any stage failure is recorded and reported
             rec.status, rec.error = "failed", f"{type(e).__name__}: {e}"
+            rec.message = str(e)
+            rec.input_error = is_input_error(e) or (isinstance(e, FileNotFoundError) and rec.key is None)
             rec.traceback = traceback.format_exc()
             rec.seconds = time.perf_counter() - t0
         finally:
@@ -422,6 +464,11 @@ class Runner:
         rec = self.records[sid]
         ki = self.key_inputs(sid)
         assert ki is not None, f"upstream of {sid} not done"
+        missing = [src for src, d in zip(self._sources(sid), ki["sources"].values()) if d == "missing"]
+        if missing:
+            raise InputError(f"{missing[0]} does not exist (a file that the parameters of stage {sid!r} name"
+                             f"{f', and {len(missing) - 1} more' if len(missing) > 1 else ''}); fix the path "
+                             f"(--set {sid}.PARAM=PATH)")
         key = cache_key(ki)
         rec.key, rec.key_inputs = key, ki
         forced = sid in self.forced
@@ -500,14 +547,18 @@ class Runner:
             self.p.save_memos()
             return RunResult(self.p, self.records, ok=True, started=started,
                              seconds=time.perf_counter() - t0)
-        failed = self._schedule()
+        self._sweep_debris()
+        failures = self._schedule()
+        failed = failures[0] if failures else None
         for s in self.selected:
             if self.records[s].status == "pending":
                 self.records[s].status = "skipped"
                 self.records[s].reason = f"not run: {failed} failed" if failed else "not run"
-        resume = self.resume_command(failed, argv_hint) if failed else None
+        bugs = [s for s in failures if not self.records[s].input_error]
+        resume = self.resume_command(bugs[0] if bugs else failed, argv_hint) if failed else None
         result = RunResult(self.p, self.records, ok=failed is None, failed=failed, resume_command=resume,
-                           started=started, seconds=time.perf_counter() - t0, memory=dict(self._memory))
+                           started=started, seconds=time.perf_counter() - t0, memory=dict(self._memory),
+                           failures=failures)
         try:
             result.manifest_path = self.cache.write_run(result.as_json(), self.pl.name)
         except OSError as e:
@@ -515,8 +566,34 @@ class Runner:
         self.p.save_memos()
         return result
 
-    def _schedule(self) -> str | None:
-        """Execute the selected stages; returns the first failed stage id (or None).
+    def _sweep_debris(self) -> None:
+        """Remove what killed processes left: stale locks and temporary files (cheap: two folders)."""
+        try:
+            self.cache.clean_debris()
+        except OSError as e:  # a read-only cache still serves hits
+            log.debug("cannot clean lock/temp debris under %s: %s", self.cache.root, e)
+
+    def _blocked(self, s: str, deps: dict[str, list[str]]) -> list[str]:
+        """The failed stages upstream of ``s`` that keep it from running (empty: it can run)."""
+        causes: list[str] = []
+        for u in deps[s]:
+            r = self.records[u]
+            if r.status == "failed":
+                causes.append(u)
+            elif r.status not in ("hit", "ran"):
+                causes.extend(r.blocked_by or [u])
+        return sorted(set(causes), key=self.selected.index)
+
+    def _skip(self, s: str, causes: list[str]) -> None:
+        rec = self.records[s]
+        rec.status, rec.blocked_by = "skipped", causes
+        rec.reason = f"not run: {', '.join(causes)} failed"
+
+    def _schedule(self) -> list[str]:
+        """Execute the selected stages; returns the failed stage ids (topological order).
+
+        A failed stage does not stop the others: every stage that does not depend on it still runs;
+        those that do are skipped (``blocked_by`` names the failed stage).
 
         With ``jobs > 1`` every stage is one joblib task (threading backend, dispatched in topological
         order, one task per batch) that first waits for its upstream stages: a stage starts as soon as
@@ -528,10 +605,14 @@ class Runner:
         failed: list[str] = []
         if self.jobs <= 1:
             for s in self.selected:
+                causes = self._blocked(s, deps)
+                if causes:
+                    self._skip(s, causes)
+                    continue
                 self._execute(s)
                 if self.records[s].status == "failed":
-                    return s
-            return None
+                    failed.append(s)
+            return failed
         from joblib import Parallel, delayed
         done = {s: threading.Event() for s in self.selected}
 
@@ -539,18 +620,17 @@ class Runner:
             try:
                 for u in deps[s]:
                     done[u].wait()
-                if failed or any(self.records[u].status not in ("hit", "ran") for u in deps[s]):
-                    return  # left "pending": reported as skipped
+                causes = self._blocked(s, deps)
+                if causes:
+                    self._skip(s, causes)
+                    return
                 self._execute(s)
-                if self.records[s].status == "failed":
-                    with self._lock:
-                        failed.append(s)
             finally:
                 done[s].set()
 
         Parallel(n_jobs=self.jobs, backend="threading", batch_size=1, pre_dispatch="all")(
             delayed(task)(s) for s in self.selected)
-        return failed[0] if failed else None
+        return [s for s in self.selected if self.records[s].status == "failed"]
 
     def resume_command(self, failed: str, hint: dict | None = None) -> str:
         """The command line that resumes the run from the failed stage."""

@@ -26,6 +26,7 @@ from typing import Any, Iterable, Mapping
 
 import yaml
 
+from .. import textio
 from .errors import PipelineError, PluginValidationError, Problem
 from . import yamlio
 from .params import build_params, close_matches
@@ -41,6 +42,14 @@ STAGE_ID_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_-]*$")
 _Loader = yamlio.Loader
 TOP_KEYS = ("name", "cache", "plugin_paths", "stages", "description")
 STAGE_KEYS = ("uses", "inputs", "params", "doc")
+#: a pipeline file larger than this is refused (bytes)
+MAX_PIPELINE_BYTES = 4 << 20
+#: expanded YAML nodes (aliases counted at every use) above which a pipeline is refused
+MAX_PIPELINE_NODES = 100_000
+#: expanded YAML scalar characters above which a pipeline is refused
+MAX_PIPELINE_CHARS = 2_000_000
+#: a --set VALUE longer than this is refused (characters)
+MAX_SET_CHARS = 1 << 16
 
 
 @dataclass
@@ -131,7 +140,7 @@ def _mapping_items(node: yaml.Node, file: str | None, problems: list[Problem], w
     for knode, vnode in node.value:
         if knode.tag == "tag:yaml.org,2002:merge":
             continue
-        key = knode.value if isinstance(knode, yaml.ScalarNode) else str(knode.value)
+        key = knode.value if isinstance(knode, yaml.ScalarNode) else f"<{knode.id} key>"
         if key in out:
             first = out[key][0]
             problems.append(Problem(file, _line(knode), f"duplicate {what} {key!r} (first defined on line "
@@ -173,22 +182,13 @@ def load_spec(source: str | os.PathLike | Mapping[str, Any], base_dir: str | os.
         path = str(source)
         base = str(Path(base_dir).resolve()) if base_dir else str(Path(path).resolve().parent)
         try:
-            text = Path(path).read_text(encoding="utf-8")
-        except OSError as e:
-            raise PipelineError([Problem(path, None, f"cannot read the pipeline file: {e.strerror or e}",
-                                         "check the path")]) from None
-        try:
-            docs = list(yaml.compose_all(text, Loader=_Loader))
-        except yaml.MarkedYAMLError as e:
-            mark = e.problem_mark or e.context_mark
-            line = mark.line + 1 if mark is not None else None
-            msg = " ".join(str(x) for x in (e.context, e.problem) if x)
-            raise PipelineError([Problem(path, line, f"YAML syntax error: {msg}",
-                                         "fix the indentation/quoting near this line "
-                                         "(YAML needs spaces, not tabs, and 'key: value' pairs)")]) from None
-        except yaml.YAMLError as e:
-            raise PipelineError([Problem(path, None, f"YAML error: {e}", "fix the YAML")]) from None
-        if not docs or docs[0] is None:
+            text = textio.read_text(path, "pipeline file", MAX_PIPELINE_BYTES)
+            docs = textio.compose_yaml(text, path, _Loader, max_nodes=MAX_PIPELINE_NODES,
+                                      max_chars=MAX_PIPELINE_CHARS)
+        except textio.TextInputError as e:
+            raise PipelineError([Problem(path, e.line, e.message, e.fix)]) from None
+        docs = [d for d in docs if d is not None]
+        if not docs:
             raise PipelineError([Problem(path, 1, "the pipeline file is empty",
                                          "write a mapping with a 'stages:' key")])
         if len(docs) > 1:
@@ -197,10 +197,9 @@ def load_spec(source: str | os.PathLike | Mapping[str, Any], base_dir: str | os.
         root = docs[0]
         _check_duplicates(root, path, problems, set())
         try:
-            loader = _Loader("")
-            data = loader.construct_document(root)
-        except yaml.YAMLError as e:
-            raise PipelineError([Problem(path, _line(root), f"YAML error: {e}", "fix the YAML")]) from None
+            data = textio.construct_yaml(root, path, _Loader)
+        except textio.TextInputError as e:
+            raise PipelineError(problems + [Problem(path, e.line, e.message, e.fix)]) from None
 
     def line_of(*keys: str) -> int | None:
         node = root
@@ -299,10 +298,13 @@ def parse_set(text: str) -> tuple[str, str, Any]:
     stage, dot, p = lhs.strip().partition(".")
     if not dot or not stage or not p:
         raise ValueError(f"--set {text!r}: expected STAGE.PARAM=VALUE, e.g. --set refine.n_particles=200")
+    if len(rhs) > MAX_SET_CHARS:
+        raise ValueError(f"--set {textio.short(text, 60)}: VALUE is {len(rhs)} characters, more than the limit "
+                         f"of {MAX_SET_CHARS}")
     try:
-        value = yamlio.safe_load(rhs) if rhs.strip() else ""
-    except yaml.YAMLError as e:
-        raise ValueError(f"--set {text!r}: VALUE is not valid YAML ({e}); quote strings") from None
+        value = yamlio.safe_load(rhs, max_nodes=MAX_PIPELINE_NODES, max_chars=MAX_PIPELINE_CHARS) if rhs.strip() else ""
+    except textio.TextInputError as e:
+        raise ValueError(f"--set {textio.short(text, 60)}: VALUE is not valid: {e.message}; quote strings") from None
     return stage, p, value
 
 

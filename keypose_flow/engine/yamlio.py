@@ -12,6 +12,8 @@ import re
 
 import yaml
 
+from .. import textio
+
 __all__ = ["Loader", "safe_load"]
 
 _INT = re.compile(r"^(?:[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+)$")
@@ -49,6 +51,13 @@ Loader.add_constructor("tag:yaml.org,2002:int", _construct_int)
 Loader.add_constructor("tag:yaml.org,2002:bool", _construct_bool)
 
 
-def safe_load(text: str):
-    """``yaml.safe_load`` with :class:`Loader` (YAML 1.2 core scalars)."""
-    return yaml.load(text, Loader=Loader)  # noqa: S506 - Loader is a SafeLoader subclass
+def safe_load(text: str, path: str | None = None, **bounds: int):
+    """``yaml.safe_load`` with :class:`Loader` (YAML 1.2 core scalars), bounded: alias expansion, nesting
+    and document count are limited (:func:`keypose_flow.textio.load_yaml`).
+
+    Raises
+    ------
+    keypose_flow.textio.InputError
+        Syntax errors (a ``yaml.YAMLError`` is not raised), YAML bombs, several documents.
+    """
+    return textio.load_yaml(text, path, Loader, **bounds)

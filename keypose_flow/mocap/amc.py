@@ -15,7 +15,12 @@ from .asf import MocapFormatError, read_asf
 from .rotations import euler_to_matrix, matrix_to_rotvec
 from .skeleton import CMU_LENGTH_TO_M, Y_UP_TO_Z_UP, Skeleton
 
-__all__ = ["Trial", "read_amc", "load_trial", "decode_dofs"]
+__all__ = ["Trial", "read_amc", "load_trial", "decode_dofs", "MAX_VALUE"]
+
+#: largest accepted AMC value: degrees (a few turns at most) or ASF length units (CMU: ~1/0.45 inch)
+MAX_VALUE = 1e6
+#: an AMC file larger than this is refused (bytes; a 10-minute 120 fps CMU trial is ~40 MB)
+MAX_AMC_BYTES = 512 << 20
 
 
 @dataclass(frozen=True, eq=False)
@@ -72,14 +77,17 @@ def read_amc(path: str | Path, skeleton: Skeleton) -> tuple[dict[str, np.ndarray
     Raises
     ------
     MocapFormatError
-        A bone the skeleton lacks, a line with the wrong number of values or a non-number, a frame
-        missing some bones (truncated), or no frames at all; the message gives ``file:line``.
+        A bone the skeleton lacks, a line with the wrong number of values or a non-number, a value
+        that is not finite or beyond :data:`MAX_VALUE` (degrees or ASF length units), frame numbers
+        that do not count up by one, a frame missing some bones (truncated), no frames at all, a file
+        that is not UTF-8 text or not a regular file; the message gives ``file:line``.
     """
+    from ..textio import TextInputError, read_text
     path = Path(path)
     try:
-        lines = path.read_text(errors="replace").splitlines()
-    except OSError as e:
-        raise MocapFormatError(f"{path}: cannot read AMC file ({e})") from e
+        lines = read_text(path, "AMC file", MAX_AMC_BYTES).splitlines()
+    except TextInputError as e:
+        raise MocapFormatError(str(e)) from None
     ndof = {n: len(d) for n, d in zip(skeleton.bone_names, skeleton.dofs) if len(d) > 0}
     rows: dict[str, list[list[float]]] = {n: [] for n in ndof}
     frames: list[int] = []
@@ -101,7 +109,11 @@ def read_amc(path: str | Path, skeleton: Skeleton) -> tuple[dict[str, np.ndarray
         if len(tok) == 1 and tok[0].isdigit():
             if frames:
                 close_frame()
-            frames.append(int(tok[0]))
+            num = int(tok[0])
+            if frames and num != frames[-1] + 1:
+                raise MocapFormatError(f"{path}:{no}: frame {num} follows frame {frames[-1]}; AMC frame numbers "
+                                       f"must count up by one (out of order, repeated or missing frames)")
+            frames.append(num)
             seen = set()
             frame_line = no
             continue
@@ -119,9 +131,13 @@ def read_amc(path: str | Path, skeleton: Skeleton) -> tuple[dict[str, np.ndarray
             raise MocapFormatError(f"{path}:{no}: bone {name!r} has {len(tok) - 1} values, its ASF dof "
                                    f"line declares {ndof[name]}")
         try:
-            rows[name].append([float(v) for v in tok[1:]])
+            vals = [float(v) for v in tok[1:]]
         except ValueError:
-            raise MocapFormatError(f"{path}:{no}: non-numeric value in {line!r}") from None
+            raise MocapFormatError(f"{path}:{no}: non-numeric value in {line[:120]!r}") from None
+        if not all(abs(v) <= MAX_VALUE for v in vals):  # also NaN and inf
+            raise MocapFormatError(f"{path}:{no}: bone {name!r} has a value that is not finite or beyond "
+                                   f"{MAX_VALUE:g} ({line[:120]!r}); the file is damaged")
+        rows[name].append(vals)
         seen.add(name)
     if not frames:
         raise MocapFormatError(f"{path}:{len(lines)}: no frames")

@@ -8,13 +8,14 @@ from pathlib import Path
 
 import numpy as np
 
+from ..textio import InputError  # a ValueError: bad input, reported in one line with exit code 2
 from .rotations import euler_to_matrix
 from .skeleton import CMU_LENGTH_TO_M, Y_UP_TO_Z_UP, Skeleton
 
 __all__ = ["read_asf", "MocapFormatError"]
 
 
-class MocapFormatError(ValueError):
+class MocapFormatError(InputError):
     """A motion-capture file is unreadable or inconsistent; the message names the file and line."""
 
 

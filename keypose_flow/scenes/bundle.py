@@ -39,10 +39,11 @@ import h5py
 import numpy as np
 import yaml
 
+from .. import textio
 from ..camera import ground_homography, intrinsics, normalize_homography
 
 __all__ = ["BundleError", "CameraSpec", "CAMERA_KEYS", "read_camera_yaml", "write_camera_yaml",
-           "read_video", "write_frames", "ground_homography_from_points", "read_groundtruth",
+           "read_video", "frame_files", "count_frames", "write_frames", "ground_homography_from_points", "read_groundtruth",
            "write_groundtruth", "read_bundle", "write_bundle", "guess_focal", "find_video",
            "GROUNDTRUTH_KEYS"]
 
@@ -59,8 +60,17 @@ _PER_FRAME = ("markers", "root_pos", "heading", "root", "R", "t", "K", "H_ground
 _IMAGE_EXT = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 
 
-class BundleError(ValueError):
-    """A scene bundle is missing, unreadable or inconsistent (the message says where and how to fix)."""
+class BundleError(textio.InputError):
+    """A scene bundle is missing, unreadable or inconsistent (the message says where and how to fix).
+
+    An input error (:class:`keypose_flow.textio.InputError`, a ``ValueError``): the engine reports it
+    in one line with exit code 2."""
+
+
+#: a camera.yaml larger than this is refused (bytes; per-frame extrinsics of a long video fit)
+MAX_CAMERA_YAML_BYTES = 64 << 20
+#: keys of camera.yaml that must be plain numbers when present (checked before parsing)
+_NUMBER_KEYS = ("fps", "width", "height", "focal_px")
 
 
 @dataclass
@@ -130,10 +140,42 @@ def _bundle_paths(path: str | Path) -> tuple[Path, Path]:
         y = p / "camera.yaml"
     else:
         y = p
-    if not y.is_file():
+    if not y.exists():
         raise BundleError(f"scene bundle: {y} not found; a bundle is a folder with camera.yaml "
                           f"(see docs/scenes.md), or pass the camera.yaml path itself")
+    _precheck_camera_yaml(y)
     return y.parent, y
+
+
+def _precheck_camera_yaml(y: Path) -> None:
+    """Refuse a camera.yaml that cannot be parsed safely, before it is parsed: not a regular file,
+    too large, not UTF-8, a YAML syntax error, a YAML bomb, not a mapping, or a number key holding
+    something else (``width: [1, 2]``)."""
+    try:
+        text = textio.read_text(y, "camera.yaml", MAX_CAMERA_YAML_BYTES)
+        doc = textio.load_yaml(text, y, yaml.SafeLoader, max_nodes=20_000_000, max_chars=200_000_000,
+                               max_depth=20)
+    except textio.TextInputError as e:
+        raise BundleError(str(e)) from None
+    if not isinstance(doc, dict):
+        raise BundleError(f"{y}: expected a mapping of keys {', '.join(CAMERA_KEYS)}, got "
+                          f"{type(doc).__name__}; see docs/scenes.md")
+    for k in _NUMBER_KEYS:
+        v = doc.get(k)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
+            raise BundleError(f"{y}: '{k}' must be a number, got {textio.short(v, 60)}; write e.g. '{k}: 25'")
+        if isinstance(v, float) and not np.isfinite(v):
+            raise BundleError(f"{y}: '{k}' must be finite, got {v}")
+        if k in ("width", "height") and v is not None and (v != int(v) or v <= 0):
+            raise BundleError(f"{y}: '{k}' must be a positive whole number of pixels, got {v}")
+    g = doc.get("ground")
+    if isinstance(g, dict) and g.get("ref_frame") is not None:
+        r = g["ref_frame"]
+        if isinstance(r, bool) or not isinstance(r, int):
+            raise BundleError(f"{y}: ground.ref_frame must be a frame number (an integer), got "
+                              f"{textio.short(r, 60)}")
+        if r < 0:
+            raise BundleError(f"{y}: ground.ref_frame is {r}; frame numbers start at 0")
 
 
 def _floats(x: Any, shape: tuple, what: str, where: Path) -> np.ndarray:
@@ -340,6 +382,75 @@ def write_camera_yaml(path: str | Path, *, fps: float, width: int, height: int, 
     Path(path).write_text(text)
 
 
+_MAGIC = ((b"\x89PNG\r\n\x1a\n", "a PNG image"), (b"\xff\xd8\xff", "a JPEG image"), (b"GIF8", "a GIF image"),
+          (b"BM", "a BMP image"), (b"II*\x00", "a TIFF image"), (b"MM\x00*", "a TIFF image"))
+
+
+def _natural_key(p: Path) -> tuple:
+    """Sort key: numbers in a name compare as numbers (``2.png`` before ``10.png``)."""
+    import re
+    return tuple((0, int(t), t) if t.isdigit() else (1, 0, t) for t in re.split(r"(\d+)", p.name))
+
+
+def frame_files(folder: str | Path) -> list[Path]:
+    """The image files of a frames folder in natural numeric order (``1, 2, 10``, not ``1, 10, 2``).
+
+    When every name ends in a number, the numbers must run without gaps or repeats: a gap would
+    silently close up and shift every later frame in time. This is an error, not a warning.
+
+    Raises
+    ------
+    BundleError
+        No images; a number missing (named, with how many are missing) or repeated (``1.png`` and
+        ``01.png``).
+    """
+    import re
+    p = Path(folder)
+    files = sorted((f for f in p.iterdir() if f.suffix.lower() in _IMAGE_EXT and not f.name.startswith(".")),
+                   key=_natural_key)
+    if not files:
+        raise BundleError(f"{p}: the frames folder holds no images ({', '.join(_IMAGE_EXT)})")
+    nums = [re.search(r"(\d+)$", f.stem) for f in files]
+    if all(nums):
+        n = [int(m.group(1)) for m in nums]
+        for a, b, fa, fb in zip(n, n[1:], files, files[1:]):
+            if b == a:
+                raise BundleError(f"{p}: {fa.name} and {fb.name} have the same frame number {a}; keep one")
+            if b != a + 1:
+                raise BundleError(f"{p}: frame numbering has a gap: {fa.name} is followed by {fb.name} "
+                                  f"({b - a - 1} frame(s) missing from {a + 1}); renumber the frames or add "
+                                  f"the missing ones (a gap would shift every later frame in time)")
+    return files
+
+
+def _sniff_image(p: Path) -> str | None:
+    """What image format a file named like a video really is (None when it is not an image)."""
+    try:
+        with open(p, "rb") as f:
+            head = f.read(16)
+    except OSError:
+        return None
+    if head[:4] == b"RIFF" and head[8:12] == b"WEBP":
+        return "a WebP image"
+    for magic, what in _MAGIC:
+        if head.startswith(magic):
+            return what
+    return None
+
+
+def count_frames(path: str | Path) -> int | None:
+    """Frames in a video file or frames folder without decoding them (None when unknown)."""
+    p = Path(path)
+    if p.is_dir():
+        return len(frame_files(p))
+    cap = cv2.VideoCapture(str(p))
+    try:
+        n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) if cap.isOpened() else 0
+    finally:
+        cap.release()
+    return n if n > 0 else None
+
+
 def read_video(path: str | Path, start: int = 0, stop: int | None = None, step: int = 1
                ) -> tuple[np.ndarray, float | None]:
     """Frames of a video file or a frames folder.
@@ -347,7 +458,8 @@ def read_video(path: str | Path, start: int = 0, stop: int | None = None, step: 
     Parameters
     ----------
     path : path
-        A video file OpenCV can decode, or a folder of images (sorted by name).
+        A video file OpenCV can decode, or a folder of images in natural numeric order
+        (:func:`frame_files`: numbered names must not have gaps).
     start, stop, step : int
         Frame selection (``stop`` exclusive, None for the end).
 
@@ -360,36 +472,53 @@ def read_video(path: str | Path, start: int = 0, stop: int | None = None, step: 
     Raises
     ------
     BundleError
-        Missing, unreadable or empty video, frames of different sizes, an empty selection.
+        Missing, unreadable or empty video, an image named like a video, frames of different sizes,
+        a gap in the numbering of a frames folder, an empty selection.
     """
     p = Path(path)
     if step < 1 or start < 0:
         raise BundleError(f"read_video: need start >= 0 and step >= 1, got start={start}, step={step}")
+    if stop is not None and stop <= start:
+        raise BundleError(f"{p}: frame selection start={start} stop={stop} selects no frame (stop is the "
+                          f"frame after the last one; -1 or none: to the end)")
     if p.is_dir():
-        files = sorted(f for f in p.iterdir() if f.suffix.lower() in _IMAGE_EXT)
-        if not files:
-            raise BundleError(f"{p}: the frames folder holds no images ({', '.join(_IMAGE_EXT)})")
+        files = frame_files(p)
         sel = files[start:stop:step]
         if not sel:
             raise BundleError(f"{p}: frame selection start={start} stop={stop} step={step} is empty "
                               f"({len(files)} frames)")
         frames = []
         for f in sel:
+            if not f.is_file():
+                raise BundleError(f"{f}: not a regular file")
             img = cv2.imread(str(f), cv2.IMREAD_COLOR)
             if img is None:
-                raise BundleError(f"{f}: unreadable image")
+                raise BundleError(f"{f}: unreadable image (damaged, or not the format its name says)")
             if frames and img.shape != frames[0].shape:
                 raise BundleError(f"{f}: size {img.shape[:2]} differs from the first frame's "
                                   f"{frames[0].shape[:2]}")
             frames.append(img)
         return np.stack(frames), None
+    if p.exists() and not p.is_file():
+        raise BundleError(f"{p}: the video is not a regular file (a FIFO or device?); give a video file or "
+                          f"a frames folder")
     if not p.is_file():
         raise BundleError(f"{p}: video not found; set 'video:' in camera.yaml (relative to it) or the "
                           f"stage's 'video' parameter")
+    if p.stat().st_size == 0:
+        raise BundleError(f"{p}: the video file is empty (0 bytes)")
+    img_kind = _sniff_image(p)
+    if img_kind is not None:
+        raise BundleError(f"{p}: is {img_kind}, not a video; put the frames as images in a folder "
+                          f"(frames/000000.png, ...) and name that folder as the video")
     cap = cv2.VideoCapture(str(p))
     try:
         if not cap.isOpened():
             raise BundleError(f"{p}: OpenCV cannot open this video (unknown codec or not a video)")
+        backend = cap.getBackendName() if hasattr(cap, "getBackendName") else ""
+        if backend == "CV_IMAGES":
+            raise BundleError(f"{p}: OpenCV reads this file as an image sequence ({backend}), not a video; "
+                              f"put image frames in a folder instead")
         fps = cap.get(cv2.CAP_PROP_FPS)
         frames = []
         i = 0
@@ -526,6 +655,21 @@ def write_bundle(folder: str | Path, frames: np.ndarray, fps: float, K: np.ndarr
     return folder
 
 
+def _check_ref_frame(spec: CameraSpec, vpath: Path, start: int, n_read: int, step: int) -> None:
+    """ground.ref_frame must be a frame of the video (0 <= ref_frame < its number of frames)."""
+    if spec.image_points is None:
+        return
+    r = spec.ref_frame
+    if r < 0:
+        raise BundleError(f"{spec.path}: ground.ref_frame is {r}; frame numbers start at 0")
+    total = count_frames(vpath)
+    if total is None:
+        return
+    if r >= total:
+        raise BundleError(f"{spec.path}: ground.ref_frame {r} is beyond the video, which has {total} frames "
+                          f"(0..{total - 1}); give the frame in which the ground points were marked")
+
+
 def _scale_matrix(s: float) -> np.ndarray:
     """Pixel -> pixel map of a resize by s (pixel centres: u' = s (u + 0.5) - 0.5)."""
     return np.array([[s, 0, 0.5 * s - 0.5], [0, s, 0.5 * s - 0.5], [0, 0, 1.0]])
@@ -561,6 +705,7 @@ def read_bundle(path: str | Path, video: str | Path | None = None, start: int = 
         raise BundleError(f"{spec.path}: no video: name one with 'video:' or put video.mp4 / frames/ "
                           f"beside camera.yaml")
     frames, vfps = read_video(vpath, start, stop, step)
+    _check_ref_frame(spec, vpath, start, len(frames), step)
     H0, W0 = frames.shape[1:3]
     if (spec.width is not None and spec.width != W0) or (spec.height is not None and spec.height != H0):
         raise BundleError(f"{spec.path}: width/height {spec.width}x{spec.height} disagree with the "

@@ -54,7 +54,7 @@ def test_kill_9_mid_write_then_the_next_run_succeeds(tmp_path):
     deadline = time.monotonic() + 60
     tmp_seen = False
     while time.monotonic() < deadline and proc.poll() is None:
-        if list(cache.glob("toy__source/*/.tmp-*")):
+        if list(cache.glob("tmp/entry-*")):
             tmp_seen = True
             time.sleep(0.02)  # inside the HDF5 write
             break
@@ -66,8 +66,8 @@ def test_kill_9_mid_write_then_the_next_run_succeeds(tmp_path):
     assert list((cache / "locks").glob("*.lock")), "the killed run left its lock behind"
     r = subprocess.run(cli("run", p, "--cache", cache), capture_output=True, text=True, timeout=120, env=ENV)
     assert r.returncode == 0, r.stderr
-    assert not list(cache.glob("toy__source/*/.tmp-*")), "the killed writer's temporary files are cleaned"
-    assert not list((cache / "locks").glob("*.lock"))
+    assert not list(cache.glob("tmp/*")), "the killed writer's temporary files are cleaned"
+    assert not list((cache / "locks").glob("*.lock")) and not list((cache / "locks").glob(".*.tmp"))
     c = Cache(cache)
     from keypose_flow.engine.maintenance import verify_all
     n, bad = verify_all(c, quarantine=False)
