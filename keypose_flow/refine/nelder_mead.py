@@ -9,7 +9,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from ..params import param
-from .result import CountingObjective, RefineResult
+from .result import BUDGET_EXHAUSTED, CONVERGED, NONFINITE, CountingObjective, RefineResult
 
 __all__ = ["NelderMeadOptions", "nelder_mead"]
 
@@ -53,6 +53,10 @@ def nelder_mead(fun, x0: np.ndarray, scale: np.ndarray, options: NelderMeadOptio
         res = minimize(counted, x0, method="Nelder-Mead",
                        options=dict(maxfev=int(o.maxfev), xatol=o.xatol, fatol=o.fatol,
                                     initial_simplex=simplex, adaptive=d > 6))
-    ok = bool(res.success) and np.isfinite(counted.best_f)
-    return RefineResult(x=np.array(counted.best_x), fun=float(counted.best_f), success=ok,
-                        message=str(res.message), n_evals=len(counted.values), trace=counted.trace)
+    if not np.isfinite(counted.best_f):
+        status, message = NONFINITE, "every objective value was non-finite"
+    else:
+        status, message = (CONVERGED if res.status == 0 else BUDGET_EXHAUSTED), str(res.message)
+    return RefineResult(x=np.array(counted.best_x), fun=float(counted.best_f), success=status == CONVERGED,
+                        status=status, message=message, nfev=len(counted.values), nit=int(res.nit),
+                        budget=int(o.maxfev), method="nelder_mead", trace=counted.trace)

@@ -3,7 +3,7 @@
 >>> import numpy as np
 >>> f = lambda x: float(((x - 3.0) ** 2).sum())
 >>> r = refine(f, np.zeros(2), method="nelder_mead", scale=np.ones(2), xatol=1e-4, fatol=1e-6)
->>> bool(np.allclose(r.x, 3.0, atol=1e-3)), r.n_evals == len(r.trace)
+>>> bool(np.allclose(r.x, 3.0, atol=1e-3)), r.nfev == len(r.trace)
 (True, True)
 
 ``method="particle"``: annealed particles thrown around the initialisation (:mod:`.particle`);
@@ -104,5 +104,5 @@ def refine(objective: Callable[[np.ndarray], float], x0: np.ndarray, method: str
         raise ValueError(f"refine: scale must be positive and finite, got {scale}")
     res = minimise(objective, x0, scale, options, seed=seed)
     log.debug("refine[%s]: f %.4g -> %.4g in %d evaluations (%s)", method,
-              res.trace[0] if len(res.trace) else np.nan, res.fun, res.n_evals, res.message)
+              res.trace[0] if len(res.trace) else np.nan, res.fun, res.nfev, res.message)
     return res

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..params import param
-from .result import CountingObjective, RefineResult
+from .result import CONVERGED, NONFINITE, CountingObjective, RefineResult
 
 __all__ = ["ParticleOptions", "annealed_particles", "beta_for_survival", "systematic_resample"]
 
@@ -111,7 +111,9 @@ def annealed_particles(fun, x0: np.ndarray, scale: np.ndarray, options: Particle
     Returns
     -------
     RefineResult
-        Best particle ever evaluated; ``success`` is False when every value was non-finite.
+        Best particle ever evaluated; ``status`` :data:`~.result.CONVERGED` after the fixed budget
+        (particles x layers), :data:`~.result.NONFINITE` (``success`` False) when every value was
+        non-finite.
     """
     o = options if options is not None else ParticleOptions()
     n_particles, n_layers, spread, decay = int(o.n_particles), int(o.n_layers), float(o.spread), float(o.decay)
@@ -167,4 +169,5 @@ def annealed_particles(fun, x0: np.ndarray, scale: np.ndarray, options: Particle
     msg = (f"{n_layers} annealing layers of {n_particles} particles" if ok
            else "every objective value was non-finite")
     return RefineResult(x=np.array(counted.best_x), fun=float(counted.best_f), success=ok,
-                        message=msg, n_evals=len(counted.values), trace=counted.trace)
+                        status=CONVERGED if ok else NONFINITE, message=msg, nfev=len(counted.values),
+                        nit=n_layers, budget=n_particles * n_layers, method="particle", trace=counted.trace)

@@ -6,38 +6,64 @@ from typing import Callable
 
 import numpy as np
 
-__all__ = ["RefineResult", "CountingObjective"]
+__all__ = ["RefineResult", "CountingObjective", "CONVERGED", "BUDGET_EXHAUSTED", "NONFINITE"]
+
+
+#: ``RefineResult.status``: converged (Nelder-Mead) or spent its fixed budget (particles)
+CONVERGED = 0
+#: the evaluation budget ran out before the method's convergence test passed (Nelder-Mead's ``maxfev``)
+BUDGET_EXHAUSTED = 1
+#: every objective value was non-finite
+NONFINITE = 3
+
+STATUS_NAMES = {CONVERGED: "converged", BUDGET_EXHAUSTED: "budget exhausted", NONFINITE: "non-finite"}
 
 
 @dataclass
 class RefineResult:
-    """Outcome of :func:`refine`.
+    """Outcome of :func:`~.optimize.refine`, in the manner of ``scipy.optimize.OptimizeResult``.
 
     Attributes
     ----------
     x : ndarray of shape (d,)
-        Best parameters found.
+        Best parameters found (also when ``success`` is False).
     fun : float
         Objective at ``x``.
     success : bool
-        False when the method failed numerically (every value non-finite, or the simplex did not
-        converge within its budget); ``x`` is then still the best point seen.
+        True when ``status`` is :data:`CONVERGED`.
+    status : int
+        :data:`CONVERGED` (0), :data:`BUDGET_EXHAUSTED` (1) or :data:`NONFINITE` (3).
     message : str
-    n_evals : int
+    nfev : int
         Objective evaluations spent.
-    trace : ndarray of shape (n_evals,)
+    nit : int
+        Iterations (simplex steps; annealing layers).
+    budget : int
+        Evaluations the method was allowed (``maxfev``; particles x layers).
+    method : str
+        ``"nelder_mead"`` or ``"particle"``.
+    trace : ndarray of shape (nfev,)
         Objective value of every evaluation, in order.
     """
 
     x: np.ndarray
     fun: float
     success: bool
+    status: int
     message: str
-    n_evals: int
+    nfev: int
+    nit: int
+    budget: int
+    method: str
     trace: np.ndarray = field(repr=False)
 
     def __bool__(self) -> bool:
         return bool(self.success)
+
+    @property
+    def budget_exhausted(self) -> bool:
+        """The method stopped because its evaluation budget ran out (not by its convergence test)."""
+        return self.status == BUDGET_EXHAUSTED
 
 
 class CountingObjective:

@@ -388,9 +388,9 @@ def refine_track(model, body, init: InitialMotion, windows: list[tuple[int, int]
         traces.append(res.trace)
         results.append(res)
         objs.append(obj)
-        n_evals += res.n_evals
+        n_evals += res.nfev
         log.info("window %d (%d..%d): L %.1f -> %.1f in %d evaluations", k, ta, tb, res.trace[0],
-                 res.fun, res.n_evals)
+                 res.fun, res.nfev)
     if periodic and settings.continuity == "average" and any(joins):
         xs = [r.x.copy() for r in results]
         for k in range(1, len(xs)):
@@ -441,10 +441,10 @@ def refine_track(model, body, init: InitialMotion, windows: list[tuple[int, int]
             heading[inner] = mo.heading[k0:k0 + n_in]
             traces.append(res.trace)
             results.append(res)
-            n_evals += res.n_evals
+            n_evals += res.nfev
             windows.append((int(ta), int(tb)))
             log.info("end window (%d..%d): L %.1f -> %.1f in %d evaluations", ta, tb, res.trace[0], res.fun,
-                     res.n_evals)
+                     res.nfev)
     trace = np.concatenate(traces) if traces else np.zeros(0)
     return TrackRefinement(phase=phase, alpha=alpha, root_xy=root_xy, heading=heading, trace=trace,
                            n_evals=n_evals, results=results, windows=windows,

@@ -7,7 +7,7 @@ from keypose_flow.refine.diagnostics import DiagnosticSettings
 from keypose_flow.refine.nelder_mead import NelderMeadOptions
 from keypose_flow.refine.windows import RefineSettings
 
-from ._common import RefinerBase
+from .base import RefinerBase
 
 
 @dataclass
@@ -20,4 +20,3 @@ class NelderMeadRefiner(RefinerBase):
 
     kind, name, version = "refiner", "nelder_mead", "2"
     Params = Params
-    method = "nelder_mead"

@@ -7,7 +7,7 @@ from keypose_flow.refine.diagnostics import DiagnosticSettings
 from keypose_flow.refine.particle import ParticleOptions
 from keypose_flow.refine.windows import RefineSettings
 
-from ._common import RefinerBase
+from .base import RefinerBase
 
 
 @dataclass
@@ -20,4 +20,3 @@ class ParticleRefiner(RefinerBase):
 
     kind, name, version = "refiner", "particle", "2"
     Params = Params
-    method = "particle"

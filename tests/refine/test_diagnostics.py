@@ -3,10 +3,10 @@ import numpy as np
 import pytest
 
 from keypose_flow.engine.stage import Context
-from keypose_flow.refine.optimize import RefineResult
+from keypose_flow.refine.diagnostics import window_outcomes
+from keypose_flow.refine.result import BUDGET_EXHAUSTED, CONVERGED, RefineResult
 from keypose_flow.refine.windows import FixedParameters, TrackRefinement
 from keypose_flow_plugins.initializer.interpolate import InterpolateInitializer
-from keypose_flow_plugins.refiner._common import refinement_diagnostics
 
 
 @pytest.fixture(scope="module")
@@ -44,8 +44,10 @@ def test_too_few_detections(walking_model):
         run_init(walking_model, np.zeros(0, int))
 
 
-def fake_refinement(traces, n_evals, alphas):
-    res = [RefineResult(x=np.zeros(1), fun=float(np.min(t)), success=True, message="", n_evals=n,
+def fake_refinement(traces, n_evals, alphas, method="nelder_mead", budget=300):
+    res = [RefineResult(x=np.zeros(1), fun=float(np.min(t)), success=n < budget,
+                        status=CONVERGED if n < budget or method == "particle" else BUDGET_EXHAUSTED,
+                        message="", nfev=n, nit=n // 2, budget=budget, method=method,
                         trace=np.asarray(t, float)) for t, n in zip(traces, n_evals)]
     T = 10 * len(traces) + 1
     alpha = np.repeat(np.asarray(alphas, float), 10, axis=0)
@@ -55,8 +57,12 @@ def fake_refinement(traces, n_evals, alphas):
                            windows=[(10 * k, 10 * k + 10) for k in range(len(traces))])
 
 
-class Model:
-    eigenvalues = np.array([1.0, 1.0])
+EIGENVALUES = np.array([1.0, 1.0])
+
+
+def findings(res):
+    out = window_outcomes(res.results, res.windows, res.alpha, np.zeros_like(res.alpha), EIGENVALUES, 0.01)
+    return out, out.findings()
 
 
 def test_refiner_diagnostics_are_aggregated():
@@ -65,25 +71,21 @@ def test_refiner_diagnostics_are_aggregated():
     near = np.r_[100.0, np.full(299, 99.9)]                                # barely moved
     res = fake_refinement([flat_cap, improving, improving, near], [300] * 4,
                           [[0, 0], [0, 0], [0, 0], [5.0, 0]])
-    ctx = Context("r")
-    s = refinement_diagnostics(ctx, res, res.windows, Model(), lambda k: np.zeros(2), "nelder_mead",
-                               300, 0.01)
-    by = {d.code: d for d in ctx.diagnostics}
+    s, found = findings(res)
+    by = {d.code: d for d in found}
     assert sorted(by) == ["refine_budget_exhausted", "refine_near_start", "refine_on_bound"]
-    assert len(ctx.diagnostics) == 3                                      # one per kind, not per window
+    assert len(found) == 3                                                # one per kind, not per window
     assert by["refine_budget_exhausted"].details["windows"] == ["10..20", "20..30"]
+    assert "nelder_mead evaluation cap (300)" in by["refine_budget_exhausted"].message
     assert by["refine_near_start"].details["windows"] == ["30..40"]
     assert by["refine_on_bound"].details["windows"] == ["30..40"]
-    assert s["at_cap"].all()
-    # a converged run at the cap is not worth a warning; the particle refiner has no cap
-    ctx = Context("r")
-    refinement_diagnostics(ctx, fake_refinement([flat_cap], [300], [[0, 0]]), [(0, 10)], Model(),
-                           lambda k: np.zeros(2), "nelder_mead", 300, 0.01)
-    assert ctx.diagnostics == []
-    ctx = Context("r")
-    refinement_diagnostics(ctx, fake_refinement([improving], [300], [[0, 0]]), [(0, 10)], Model(),
-                           lambda k: np.zeros(2), "particle", None, 0.01)
-    assert ctx.diagnostics == []
+    assert s.at_cap.all()
+    # a converged run at the cap is not worth a warning; the particle refiner's budget is fixed, so
+    # spending it is no exhaustion; a simplex that converged before its cap is not at the cap
+    assert findings(fake_refinement([flat_cap], [300], [[0, 0]]))[1] == []
+    assert findings(fake_refinement([improving], [300], [[0, 0]], method="particle"))[1] == []
+    s, found = findings(fake_refinement([improving], [300], [[0, 0]], budget=400))
+    assert found == [] and not s.at_cap.any()
 
 
 def test_fixed_parameters():

@@ -21,7 +21,7 @@ def test_finds_shifted_quadratic_minimum(method, opts, tol):
     assert r.success
     np.testing.assert_allclose(r.x, TARGET, atol=tol)
     assert r.fun == pytest.approx(quad(r.x))
-    assert r.n_evals == len(r.trace) > 10
+    assert r.nfev == len(r.trace) > 10
     assert r.trace[0] == pytest.approx(quad(np.zeros(4)))      # the initialisation is evaluated first
     assert r.fun == pytest.approx(r.trace.min())
     assert r.fun < r.trace[0]
@@ -46,7 +46,7 @@ def test_particle_parallel_matches_serial():
 
 def test_failure_is_a_value():
     r = refine(lambda x: np.nan, np.zeros(2), method="particle", n_particles=4, n_layers=2)
-    assert not r.success and r.n_evals == 8
+    assert not r.success and r.nfev == 8
     assert not r
 
 
@@ -67,3 +67,27 @@ def test_beta_and_resampling():
     assert ess == pytest.approx(0.5, abs=0.02)
     idx = systematic_resample(np.array([0.0, 1.0, 0.0, 3.0]), np.random.default_rng(0))
     assert set(idx) <= {1, 3} and (idx == 3).sum() == 3
+
+
+def test_status_says_why_the_optimiser_stopped():
+    from keypose_flow.refine.result import BUDGET_EXHAUSTED, CONVERGED, NONFINITE
+    short = refine(quad, np.zeros(4), method="nelder_mead", scale=0.5, maxfev=20)
+    assert short.status == BUDGET_EXHAUSTED and short.budget_exhausted and not short.success
+    assert short.nfev >= 20 == short.budget and short.nit > 0 and short.method == "nelder_mead"
+    done = refine(quad, np.zeros(4), method="nelder_mead", scale=0.5, maxfev=5000, xatol=1e-6, fatol=1e-9)
+    assert done.status == CONVERGED and done.success and done.nfev < 5000
+    pf = refine(quad, np.zeros(4), method="particle", n_particles=5, n_layers=3)
+    assert pf.status == CONVERGED and pf.nit == 3 and pf.nfev == pf.budget == 15
+    bad = refine(lambda x: np.inf, np.zeros(2), method="nelder_mead", maxfev=30)
+    assert bad.status == NONFINITE and not bad.success
+
+
+def test_options_object_sets_the_method():
+    from keypose_flow.refine.nelder_mead import NelderMeadOptions
+    a = refine(quad, np.zeros(4), scale=0.5, options=NelderMeadOptions(maxfev=40))
+    b = refine(quad, np.zeros(4), method="nelder_mead", scale=0.5, maxfev=40)
+    assert a.method == "nelder_mead" and np.array_equal(a.trace, b.trace)
+    with pytest.raises(ValueError, match="options of 'nelder_mead'"):
+        refine(quad, np.zeros(4), method="particle", options=NelderMeadOptions())
+    with pytest.raises(TypeError, match="not both"):
+        refine(quad, np.zeros(4), options=NelderMeadOptions(), maxfev=3)

@@ -1,0 +1,91 @@
+"""The refiner stages' shared ports and run: the track's windows refined by :mod:`keypose_flow.refine`,
+and its findings (:mod:`keypose_flow.refine.diagnostics`) raised as diagnostics."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from keypose_flow.body import standard_body
+from keypose_flow.engine.stage import Context, Stage
+
+from keypose_flow.refine.cameras import cameras_from_registration
+from keypose_flow.refine.initialize import InitialMotion
+from keypose_flow.refine.diagnostics import image_support, window_outcomes
+from keypose_flow.refine.poses import poses_artefact, reference_root_xy
+from keypose_flow.refine.windows import end_windows, refine_track, track_windows
+
+INPUTS = {
+    "scene": "frames (T, H, W, 3) uint8 BGR, K, width, height",
+    "registration": "H_ground (T, 3, 3) ground -> pixels of every frame",
+    "track": "retained detections (frame, key): the windows",
+    "motion_model": "MotionModel.to_artefact()",
+    "poses": "initial poses (initializer/*)",
+    "background": "frames (T, H, W, 3) + enabled (background/*; none: no background model)",
+    "appearance": "hist (P, b, b, b), space, background_hist",
+}
+OUTPUTS = {"poses": "refined poses (the initializer's fields) plus trace (E,), n_evals and image_support (T,) "
+                   "(fraction of the body's pixels that differ from the background; NaN without one)"}
+
+
+class RefinerBase(Stage):
+    """Shared run(); subclasses set kind/name/version and a Params that subclasses
+    ``keypose_flow.refine`` `RefineSettings`, `DiagnosticSettings` and the method's options."""
+
+    inputs = INPUTS
+    outputs = OUTPUTS
+
+    def run(self, inputs, params, ctx: Context):
+        scene, init_poses = inputs["scene"], inputs["poses"]
+        from keypose_flow.motion_model import MotionModel  # lazy: the core module is optional at discovery
+        model = MotionModel.from_artefact(inputs["motion_model"])
+        frames = np.asarray(scene["frames"])
+        T, H, W = frames.shape[:3]
+        if len(init_poses["phase"]) != T:
+            raise ValueError(f"{self.plugin_id()}: the initial poses cover {len(init_poses['phase'])} "
+                             f"frames, the scene {T}; connect the initializer run on this scene")
+        bg = inputs["background"]
+        backgrounds = np.asarray(bg["frames"]) if bool(bg.get("enabled", True)) else None
+        app = inputs["appearance"]
+        cams = cameras_from_registration(scene["K"], inputs["registration"]["H_ground"], W, H)
+        tr = inputs["track"]
+        det = np.asarray(tr["frame"], int)
+        order = np.argsort(det)
+        key_ph = np.asarray(model.key_phases, float)[np.asarray(tr["key"], int)]
+        windows = track_windows(det[order], key_ph[order], bool(model.periodic))
+        ends = end_windows(det, np.asarray(init_poses["valid"], bool)) if model.periodic else None
+        if not windows:
+            ctx.warn("no_window", "fewer than two retained detections: nothing to refine, the initial "
+                     "poses are returned", n_detections=int(len(det)))
+        phase = np.asarray(init_poses["phase"], float)
+        alpha = np.asarray(init_poses["alpha"], float)
+        heading = np.unwrap(np.asarray(init_poses["heading"], float))
+        init = InitialMotion(phase=phase, alpha=alpha, heading=heading,
+                             root_xy=reference_root_xy(model, phase, alpha, init_poses["root_pos"], heading),
+                             valid=np.asarray(init_poses["valid"], bool), window=np.full(T, -1))
+        t0 = time.perf_counter()
+        res = refine_track(model, standard_body(), init, windows, cams, frames, app["hist"],
+                           str(app["space"]), backgrounds, app["background_hist"], params, params,
+                           progress=ctx.progress, fps=float(scene["fps"]) if "fps" in scene else None,
+                           ends=ends)
+        windows = res.windows                  # the end windows (extrapolated motion) come last
+        outcomes = window_outcomes(res.results, windows, res.alpha, init.alpha, model.eigenvalues,
+                                   params.min_improvement)
+        for f in outcomes.findings():
+            ctx.warn(f.code, f.message, **f.details)
+        if outcomes.at_cap.any() and not outcomes.still_improving.any():
+            ctx.log.info("%d of %d windows stopped at the evaluation cap, with the objective flat over the "
+                         "last quarter of the budget (no diagnostic)", int(outcomes.at_cap.sum()), len(windows))
+        ctx.log.info("%s: %d windows, %d evaluations, %.1f s; relative improvement per window %s; foot "
+                     "term start -> end %s", self.plugin_id(), len(windows), res.n_evals,
+                     time.perf_counter() - t0, np.round(outcomes.improvement, 3).tolist(),
+                     [(round(a["feet"], 1), round(b["feet"], 1))
+                      for a, b in zip(res.terms_start, res.terms_end)])
+        poses = poses_artefact(model, res.phase, res.alpha, res.root_xy, res.heading, init.valid)
+        poses["trace"] = res.trace
+        poses["n_evals"] = int(res.n_evals)
+        poses["image_support"], findings = image_support(frames, backgrounds, poses["joints"], poses["valid"],
+                                                         standard_body(), cams, params)
+        for f in findings:
+            ctx.warn(f.code, f.message, **f.details)
+        return {"poses": poses}
