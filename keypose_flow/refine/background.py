@@ -82,14 +82,15 @@ def match_gain(background: np.ndarray, frame: np.ndarray, valid: np.ndarray | No
     ndarray of shape (H, W, 3), uint8
         ``background * g`` with ``g_c = median(frame_c / background_c)`` (clipped to [0.5, 2]).
     """
-    b = background.astype(np.float32)
-    f = frame.astype(np.float32)
-    ok = (b > min_level).all(axis=-1)
+    bs, fs = cv2.split(np.ascontiguousarray(background)), cv2.split(np.ascontiguousarray(frame))
+    ok = np.minimum.reduce(bs) > min_level
     if valid is not None:
         ok &= valid
     if ok.sum() < 100:
         return background.copy()
-    g = np.median(f[ok] / b[ok], axis=0)
+    # one contiguous channel at a time (the same values as the median along axis 0 of f / b)
+    g = np.array([np.median(fc[ok].astype(np.float32) / bc[ok].astype(np.float32))
+                  for fc, bc in zip(fs, bs)], np.float32)
     g = np.clip(g, 0.5, 2.0)
     return cv2.transform(background, np.diag(g.astype(np.float32)))
 
@@ -160,6 +161,36 @@ def relative_homographies(H_pair: np.ndarray, i: int, offsets: np.ndarray) -> np
     return out
 
 
+def _merge_exchange_pairs(n: int) -> list[tuple[int, int]]:
+    """Comparators (i, j), i < j, of Batcher's merge-exchange sorting network for n inputs
+    (Knuth, TAOCP vol. 3, algorithm 5.2.2 M): applying ``min -> i, max -> j`` in order sorts."""
+    pairs: list[tuple[int, int]] = []
+    if n < 2:
+        return pairs
+    t = int(np.ceil(np.log2(n)))
+    p = 1 << (t - 1)
+    while p > 0:
+        q, r, d = 1 << (t - 1), 0, p
+        while True:
+            pairs.extend((i, i + d) for i in range(n - d) if i & p == r)
+            if q == p:
+                break
+            d, q, r = q - p, q >> 1, p
+        p >>= 1
+    return pairs
+
+
+def _sorted_planes(planes: list[np.ndarray]) -> list[np.ndarray]:
+    """Element-wise sort of n equally shaped arrays (a sorting network of np.minimum/np.maximum)."""
+    s = list(planes)
+    spare = np.empty_like(s[0]) if s else None
+    for i, j in _merge_exchange_pairs(len(s)):
+        np.minimum(s[i], s[j], out=spare)
+        np.maximum(s[i], s[j], out=s[j])
+        s[i], spare = spare, s[i]
+    return s
+
+
 def masked_median(stack: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per-pixel median of the valid samples of a stack.
 
@@ -176,13 +207,37 @@ def masked_median(stack: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.
         Lower median of the valid samples (NaN where none is valid).
     count : ndarray of shape (H, W) int
         Number of valid samples per pixel.
+
+    Notes
+    -----
+    uint8 stacks are sorted by a sorting network of element-wise minima and maxima on the samples
+    (invalid ones set to 255, which sorts them after every valid sample without changing the value
+    at any rank below the count): exact, and several times faster than ``np.sort`` along the sample
+    axis. Other dtypes are sorted with ``np.sort`` (invalid samples as +inf).
     """
-    x = stack.astype(np.float32)
-    x[~valid] = np.inf                      # invalid samples sort to the end
-    x.sort(axis=0)
+    stack = np.asarray(stack)
+    valid = np.asarray(valid, bool)
     count = valid.sum(axis=0)
     idx = np.maximum(count - 1, 0) // 2     # lower median
-    med = np.take_along_axis(x, idx[None, :, :, None].repeat(x.shape[-1], axis=-1), axis=0)[0]
+    n = len(stack)
+    if stack.dtype == np.uint8 and n > 0:
+        inv = (~valid).view(np.uint8) * np.uint8(255)
+        planes = [stack[m].copy() if valid[m].all() else
+                  np.maximum(stack[m], inv[m][..., None]) for m in range(n)]
+        s = _sorted_planes(planes)
+        med = s[(n - 1) // 2].astype(np.float32)
+        odd = idx != (n - 1) // 2               # pixels missing samples (image borders)
+        if odd.any():
+            where = np.flatnonzero(odd)
+            C = stack.shape[-1]
+            sel = np.stack([a.reshape(-1, C)[where] for a in s])      # (n, K, C)
+            pick = np.take_along_axis(sel, idx.ravel()[where][None, :, None].repeat(C, -1), axis=0)[0]
+            med.reshape(-1, C)[where] = pick
+    else:
+        x = stack.astype(np.float32)
+        x[~valid] = np.inf                      # invalid samples sort to the end
+        x.sort(axis=0)
+        med = np.take_along_axis(x, idx[None, :, :, None].repeat(x.shape[-1], axis=-1), axis=0)[0]
     med[count == 0] = np.nan
     return med, count
 
@@ -252,13 +307,21 @@ def homography_mosaic(frames: np.ndarray, H_pair: np.ndarray, k: int = 6, step: 
                                          flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT,
                                          borderValue=0)
                 free[n] = pm == 0
-        med, count = masked_median(stack, valid)
+        if free is None:
+            med, count = masked_median(stack, valid)
+        else:
+            # the person-free median where it has enough samples; elsewhere the median of all the
+            # valid samples, computed on those pixels only
+            med, count_f = masked_median(stack, valid & free)
+            rest = np.flatnonzero(count_f < min_samples)
+            count = count_f.copy()
+            if len(rest):
+                sub = stack.reshape(len(offs), h * w, 3)[:, rest]
+                med_r, count_r = masked_median(sub[:, :, None], valid.reshape(len(offs), -1)[:, rest, None])
+                med.reshape(-1, 3)[rest] = med_r[:, 0]
+                count.reshape(-1)[rest] = count_r[:, 0]
         few = count < min_samples
         med[few] = hsv[i][few]
-        if free is not None:
-            med_f, count_f = masked_median(stack, valid & free)
-            ok = count_f >= min_samples
-            med[ok] = med_f[ok]
         bgr = cv2.cvtColor(np.clip(np.round(med), 0, 255).astype(np.uint8), cv2.COLOR_HSV2BGR)
         out[i] = match_gain(bgr, frames[i], valid=~few) if gain else bgr
     return out
