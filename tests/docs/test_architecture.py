@@ -3,9 +3,10 @@
 - every repository path the page names (in backticks) exists;
 - every top-level module and package of ``keypose_flow/``, every engine module and every plugin kind
   folder is named on the page (a new module must be placed in a layer);
-- core modules import neither the engine nor the plugins nor the CLI; the engine imports no other
-  ``keypose_flow`` module than itself and ``keypose_flow.params``, and no plugin; plugins use only the
-  stage API of the engine; the CLI imports no plugin by name.
+- base modules (``keypose_flow.params``, ``keypose_flow.textio``) import no other first-party module;
+  core modules import neither the engine nor the plugins nor the CLI; the engine imports no other
+  ``keypose_flow`` module than itself and the base, and no plugin; plugins use only the stage API of the
+  engine; the CLI imports no plugin by name.
 """
 from __future__ import annotations
 
@@ -62,7 +63,12 @@ def test_the_layout_covers_the_tree():
                          f"(add a row to its Layout tables): {missing}")
 
 
+BASE = ("keypose_flow.params", "keypose_flow.textio")  # stdlib + PyYAML, shared by the core and the engine
+
+
 def _layer(mod: str) -> str:
+    if mod in BASE or mod.startswith(tuple(b + "." for b in BASE)):
+        return "base"
     if mod.startswith("keypose_flow_plugins"):
         return "plugins"
     if mod == "keypose_flow.engine" or mod.startswith("keypose_flow.engine."):
@@ -82,13 +88,16 @@ def _violations() -> list[str]:
                 continue
             target = _layer(name)
             where = f"{path.relative_to(ROOT)}:{line} imports {name}"
-            if layer == "core" and target != "core":
+            if name == "keypose_flow":
+                continue  # the package itself (__version__)
+            if layer == "base" and target != "base":
+                bad.append(f"{where} (base modules import only the stdlib and PyYAML)")
+            elif layer == "core" and target not in ("core", "base"):
                 bad.append(f"{where} (core must not import the {target})")
             elif layer == "engine" and target == "plugins":
                 bad.append(f"{where} (the engine imports no plugin by name)")
-            elif layer == "engine" and target == "core" and name != "keypose_flow" \
-                    and not name.startswith("keypose_flow.params"):
-                bad.append(f"{where} (the engine is domain-free: only keypose_flow.params of the core)")
+            elif layer == "engine" and target == "core":
+                bad.append(f"{where} (the engine is domain-free: of the rest it imports only {', '.join(BASE)})")
             elif layer == "plugins" and target == "engine" and not name.startswith("keypose_flow.engine.stage") \
                     and name != "keypose_flow.engine":
                 bad.append(f"{where} (plugins use the stage API, keypose_flow.engine.stage)")
