@@ -11,6 +11,9 @@ static     fixed camera looking at the centre of the person's track
 pan        fixed position, turns to keep the (smoothed) person in view
 follow     travels beside the person at ``distance`` (a tracking shot), looking at the person
 handheld   ``follow`` plus a hand-held wobble (``wobble`` defaults to 0.6 in this mode)
+orbit      ``follow`` whose azimuth turns at ``orbit_rate`` (default 0.35 rad/s, 20 deg/s): the camera
+           circles the walker while travelling with it, so the view of the body sweeps through the
+           clip (starting at ``azimuth``)
 =========  ============================================================================================
 
 Any mode takes ``wobble`` in [0, 1]: small band-limited rotations (1.5 deg at 1) and translations
@@ -26,9 +29,12 @@ from ..camera import intrinsics, look_at
 from ..mocap.rotations import rotvec_to_matrix
 from .signals import smooth, smooth_noise
 
-__all__ = ["CameraTrack", "camera_track", "CAMERA_MODES"]
+__all__ = ["CameraTrack", "camera_track", "CAMERA_MODES", "ORBIT_RATE"]
 
-CAMERA_MODES = ("static", "pan", "follow", "handheld")
+CAMERA_MODES = ("static", "pan", "follow", "handheld", "orbit")
+
+#: azimuth rate of the ``orbit`` mode when none is given, rad/s
+ORBIT_RATE = 0.35
 
 
 @dataclass
@@ -62,14 +68,14 @@ def camera_track(target: np.ndarray, mode: str, width: int = 320, height: int = 
                  person_px: float = 90.0, body_height: float = 1.75, distance: float = 8.0,
                  cam_height: float = 2.2, azimuth: float = -np.pi / 2, wobble: float | None = None,
                  fps: float = 25.0, rng: np.random.Generator | None = None,
-                 look_height: float = 0.9) -> CameraTrack:
+                 look_height: float = 0.9, orbit_rate: float | None = None) -> CameraTrack:
     """Cameras for every frame.
 
     Parameters
     ----------
     target : ndarray of shape (T, 3)
         The person's root position per frame, world metres.
-    mode : {"static", "pan", "follow", "handheld"}
+    mode : {"static", "pan", "follow", "handheld", "orbit"}
     width, height : int
         Image size, pixels.
     person_px : float
@@ -85,7 +91,8 @@ def camera_track(target: np.ndarray, mode: str, width: int = 320, height: int = 
         Camera height above the ground, metres.
     azimuth : float
         Direction, from the person (or the track centre), in which the camera stands. For ``follow``
-        it is relative to the direction of travel (``-pi/2``: on the walker's right).
+        it is relative to the direction of travel (``-pi/2``: on the walker's right); ``0`` puts a
+        moving camera ahead of the walker (walking towards it), ``pi`` behind.
     wobble : float, optional
         Hand-held wobble severity in [0, 1]; default 0.6 for ``handheld``, else 0.
     fps : float
@@ -94,6 +101,9 @@ def camera_track(target: np.ndarray, mode: str, width: int = 320, height: int = 
         Needed when ``wobble > 0``.
     look_height : float
         Height of the point looked at, metres.
+    orbit_rate : float, optional
+        ``orbit`` only: azimuth change per second, rad/s (positive: counter-clockwise seen from
+        above); default :data:`ORBIT_RATE`. Other modes ignore it.
 
     Returns
     -------
@@ -134,6 +144,9 @@ def camera_track(target: np.ndarray, mode: str, width: int = 320, height: int = 
             heading = np.zeros(T)
         heading = smooth(heading, fps * 1.0)
         a = heading + azimuth
+        if mode == "orbit":
+            rate = ORBIT_RATE if orbit_rate is None or not np.isfinite(orbit_rate) else float(orbit_rate)
+            a = a + rate * np.arange(T) / fps
         eyes = np.stack([sm[:, 0] + distance * np.cos(a), sm[:, 1] + distance * np.sin(a),
                          np.full(T, cam_height)], axis=1)
     dists = np.linalg.norm(eyes[:, :2] - xy, axis=1)

@@ -21,6 +21,16 @@ l/r_thigh      l/rhipjoint -> l/rfemur                        0.086, 0.058      
 l/r_shin       l/rfemur -> l/rtibia                           0.056, 0.041      trousers
 l/r_foot       l/rtibia -> 1.2 l/rfoot - 0.2 l/rtibia         0.045, 0.034      shoes
 =============  ============================================  ================  ==========
+
+Left and right wear the same garments (``lr_clothing="same"``, the default): one texture per garment
+for both sides, so colour alone cannot tell the legs or the arms apart. ``lr_clothing="distinct"``
+dresses the left limbs (upper and lower arm, thigh, shin, foot) in garments of their own colours, an
+ablation of how much a colour cue would help.
+
+Body proportions other than the subject's (:func:`scale_body_motion`): the stature, the legs and the
+arms are scaled by factors of their own, applied to the bone vectors of a placed motion (exact for
+forward kinematics: the rotations are unchanged); the root's track scales with stature × legs so that
+the feet do not slide.
 """
 from __future__ import annotations
 
@@ -28,11 +38,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..mocap.skeleton import CMU_BONES
+from ..mocap.skeleton import CMU_BONES, Skeleton
 from ..render.zbuffer import ROUND_CONE, SPHEROID, Primitives
 from . import textures
 
-__all__ = ["SynthBody", "synth_body", "SYNTH_PARTS"]
+__all__ = ["SynthBody", "synth_body", "SYNTH_PARTS", "LR_CLOTHING", "LEFT_PARTS", "LEG_BONES", "ARM_BONES",
+           "scale_body_motion"]
 
 # name -> (start combination, end combination, (ra, rb), kind, garment)
 SYNTH_PARTS: dict[str, tuple[dict, dict, tuple[float, float], int, str]] = {
@@ -55,6 +66,16 @@ SYNTH_PARTS: dict[str, tuple[dict, dict, tuple[float, float], int, str]] = {
     "r_shin": ({"rfemur": 1.0}, {"rtibia": 1.0}, (0.056, 0.041), ROUND_CONE, "trousers"),
     "r_foot": ({"rtibia": 1.0}, {"rfoot": 1.2, "rtibia": -0.2}, (0.045, 0.034), ROUND_CONE, "shoes"),
 }
+
+#: left/right clothing options of :func:`synth_body`
+LR_CLOTHING = ("same", "distinct")
+#: parts dressed in their own garments when ``lr_clothing="distinct"``
+LEFT_PARTS = ("l_upper_arm", "l_lower_arm", "l_thigh", "l_shin", "l_foot")
+#: bones scaled by ``legs`` / ``arms`` in :func:`scale_body_motion` (CMU names)
+LEG_BONES = ("lhipjoint", "lfemur", "ltibia", "lfoot", "ltoes", "rhipjoint", "rfemur", "rtibia", "rfoot",
+             "rtoes")
+ARM_BONES = ("lhumerus", "lradius", "lwrist", "lhand", "lfingers", "lthumb", "rhumerus", "rradius",
+             "rwrist", "rhand", "rfingers", "rthumb")
 
 _TEX = (32, 48)   # texture rows (along the limb), columns (around it)
 _SKIN = np.array([[90, 130, 190], [70, 110, 170], [60, 90, 140], [40, 60, 100], [110, 150, 210]], float)
@@ -135,7 +156,8 @@ def _garment(rng: np.random.Generator) -> tuple[np.ndarray, str]:
 
 
 def synth_body(rng: np.random.Generator, girth: float | None = None, long_sleeves: bool | None = None,
-               bone_names: tuple[str, ...] = CMU_BONES, label_offset: int = 0) -> SynthBody:
+               bone_names: tuple[str, ...] = CMU_BONES, label_offset: int = 0,
+               lr_clothing: str = "same") -> SynthBody:
     """A synthetic person with random clothes and girth.
 
     Parameters
@@ -149,7 +171,13 @@ def synth_body(rng: np.random.Generator, girth: float | None = None, long_sleeve
         Bone order of the joints (CMU topology).
     label_offset : int
         Added to labels (distinguish people in one render).
+    lr_clothing : {"same", "distinct"}
+        ``"same"``: one texture per garment on both sides; ``"distinct"``: the parts of
+        :data:`LEFT_PARTS` wear garments of their own colours (drawn after every other choice, so the
+        rest of the person is the one ``"same"`` gives).
     """
+    if lr_clothing not in LR_CLOTHING:
+        raise ValueError(f"synth_body: lr_clothing must be one of {LR_CLOTHING}, got {lr_clothing!r}")
     if girth is None:
         girth = float(rng.uniform(0.92, 1.12))
     if long_sleeves is None:
@@ -200,4 +228,69 @@ def synth_body(rng: np.random.Generator, girth: float | None = None, long_sleeve
         radii[p] = np.asarray(r) * girth
         kind[p] = k
         texs.append(tex(garment))
+    if lr_clothing == "distinct":
+        # the left limbs' own garments: other hues than the right ones' (drawn last)
+        own = {"shirt": _garment(rng), "trousers": _garment(rng), "shoes": np.array(rng.uniform(10, 90, 3))}
+        left_cache: dict[str, np.ndarray] = {}
+        for p, name in enumerate(SYNTH_PARTS):
+            g = SYNTH_PARTS[name][4]
+            if name not in LEFT_PARTS or g in ("skin",) or (g == "sleeve" and not long_sleeves):
+                continue
+            key = "shirt" if g == "sleeve" else g
+            if key not in left_cache:
+                if key == "shoes":
+                    left_cache[key] = textures.clothing(th, tw, own["shoes"], "plain", rng)
+                else:
+                    bgr, pat = own[key]
+                    left_cache[key] = textures.clothing(th, tw, bgr * (0.6 if key == "trousers" else 1.0),
+                                                        pat, rng)
+            texs[p] = left_cache[key]
     return SynthBody(tuple(SYNTH_PARTS), W, radii, kind, np.stack(texs), label_offset)
+
+
+def scale_body_motion(skeleton: Skeleton, joints: np.ndarray, stature: float = 1.0, legs: float = 1.0,
+                      arms: float = 1.0) -> tuple[Skeleton, np.ndarray]:
+    """Other body proportions for a placed motion: every bone vector scaled, the rotations kept.
+
+    A bone's vector ``joints[b] - joints[parent[b]]`` is ``R_parent @ offset_b`` in forward kinematics,
+    so scaling it by ``f_b`` is exactly the motion of a skeleton whose offsets are scaled by ``f_b``.
+    ``f_b`` is ``stature`` times ``legs`` for :data:`LEG_BONES`, times ``arms`` for :data:`ARM_BONES`.
+    The root's position is scaled by ``stature * legs`` (stride and hip height follow the legs), about
+    the root's first ground point, so a walk keeps its start and its path's shape.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+        CMU topology; parents come before their children.
+    joints : ndarray of shape (T, B, 3)
+        Bone end positions, world metres.
+    stature, legs, arms : float
+        Positive factors (1: unchanged).
+
+    Returns
+    -------
+    skeleton : Skeleton
+        The same tree with scaled offsets (name suffixed ``"_scaled"``).
+    joints : ndarray of shape (T, B, 3)
+        The scaled motion (a copy; the input when every factor is 1).
+    """
+    for nm, v in (("stature", stature), ("legs", legs), ("arms", arms)):
+        if not (np.isfinite(v) and v > 0):
+            raise ValueError(f"scale_body_motion: {nm} must be a positive factor, got {v}")
+    if stature == 1.0 and legs == 1.0 and arms == 1.0:
+        return skeleton, joints
+    J = np.asarray(joints, float)
+    f = np.full(len(skeleton.bone_names), float(stature))
+    for names, g in ((LEG_BONES, legs), (ARM_BONES, arms)):
+        for n in names:
+            if n in skeleton.bone_names:
+                f[skeleton.index(n)] *= g
+    out = np.empty_like(J)
+    origin = np.array([J[0, 0, 0], J[0, 0, 1], 0.0])
+    out[:, 0] = origin + (J[:, 0] - origin) * (stature * legs)
+    par = np.asarray(skeleton.parents, int)
+    for b in range(1, len(par)):
+        out[:, b] = out[:, par[b]] + f[b] * (J[:, b] - J[:, par[b]])
+    sk = Skeleton(skeleton.bone_names, skeleton.parents, skeleton.offsets * f[:, None], skeleton.axis_frame,
+                  skeleton.dofs, skeleton.limits, skeleton.name + "_scaled")
+    return sk, out
