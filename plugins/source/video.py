@@ -1,11 +1,27 @@
-"""``source/video``: load a scene bundle (a user's video with its camera.yaml, or a written synthetic
-scene) as the ``scene`` artefact."""
+"""``source/video``: a user's video (with or without ``camera.yaml``), or a written synthetic scene, as the
+``scene`` artefact.
+
+- **A bundle** (``bundle``: folder or its camera.yaml): read as documented in docs/scenes.md.
+- **A video alone** (``video`` set, ``bundle`` empty): no ground points, no hand calibration. The
+  person is tracked (:func:`keypose_flow.persons.track_person`) and the camera estimated from the
+  person's boxes (:func:`keypose_flow.calibration.estimate_camera`, an assumed stature
+  ``stature_m``); for a moving camera with the background homographies between frames.
+- **Fit the person** (``fit_person_px`` > 0): the frames are resized so the person's median height is
+  that many pixels (the templates span 64–113 px), K and the homographies follow, and the scene records
+  ``scale`` (scene pixels ``u' = s (u + ½) − ½`` of the original) so every 2-D output can be mapped back.
+  The track computed for this is passed on as ``scene["persons"]`` (boxes in original pixels).
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
 
 from keypose_flow.engine.stage import Context, Stage, param
-from keypose_flow.scenes.bundle import read_bundle, read_camera_yaml
+from keypose_flow.persons import PersonConfig, pair_homographies, resize_for_person, track_person
+from keypose_flow.persons.fit import boxes_to_scene, persons_artefact, rescale_scene
+from keypose_flow.scenes.bundle import read_bundle, read_camera_yaml, read_video
 
 from ._paths import resolve
 
@@ -13,34 +29,53 @@ from ._paths import resolve
 @dataclass
 class Params:
     bundle: str = param("", "scene bundle folder or its camera.yaml (relative: to the current folder, "
-                            "else to the repository root)")
+                            "else to the repository root); empty: the video alone, camera estimated")
     video: str = param("", "video file or frames folder; overrides camera.yaml's 'video' when set")
     start: int = param(0, "first frame")
     stop: int = param(-1, "frame after the last one (-1: to the end)")
     step: int = param(1, "keep every step-th frame (fps becomes fps / step)")
-    scale: float = param(1.0, "resize factor of the frames (K and homographies follow)")
+    scale: float = param(1.0, "resize factor of the frames (K and homographies follow); with "
+                              "fit_person_px > 0 leave it at 1")
     groundtruth: bool = param(True, "load groundtruth.h5 when the bundle has one")
+    fit_person_px: float = param(0.0, "resize the frames so the person's median height is this many pixels "
+                                      "(0: no automatic resize; the templates span 64-113 px)")
+    max_scale: float = param(3.0, "largest automatic enlargement (a person smaller than fit_person_px / "
+                                  "max_scale stays small, with a warning)")
+    stature_m: float = param(1.70, "the person's assumed height, metres (no camera.yaml: the metric scale)")
+    fps: float = param(0.0, "frame rate of a frames folder without camera.yaml (0: from the container)")
+    person_hold: bool = param(False, "the person stays in place (golf): one box for the whole clip")
+    person_width_factor: float = param(0.5, "person width / HOG window width (golf: 0.7, arms and club)")
+
+
+def _clip_name(video: Path) -> str:
+    return video.stem if video.is_file() else video.name
 
 
 class VideoSource(Stage):
-    """Frames, fps, intrinsics and the reference ground homography of a bundle (plus ground truth)."""
+    """Frames, fps, intrinsics and the reference ground homography of a bundle or of a video alone."""
 
-    kind, name, version = "source", "video", "1"
+    kind, name, version = "source", "video", "2"
     Params = Params
     inputs: dict = {}
     outputs = {"scene": "frames (T, H, W, 3) uint8 BGR, fps, width, height, K, ref_frame, "
-                        "H_ground_ref, static_camera, name, optional groundtruth"}
+                        "H_ground_ref, static_camera, name, scale (from the original video), "
+                        "original_width, original_height; optional groundtruth, persons, camera_estimate"}
 
     def _paths(self, params: Params):
-        if not params.bundle:
-            raise ValueError("source/video: set the 'bundle' parameter to a folder with camera.yaml "
-                             "(see docs/scenes.md for how to write one)")
-        bundle = resolve(params.bundle)
+        if not params.bundle and not params.video:
+            raise ValueError("source/video: set 'bundle' to a folder with camera.yaml, or 'video' to a clip "
+                             "(e.g. --set scene.video=clip.mp4; see docs/video.md)")
+        bundle = resolve(params.bundle) if params.bundle else None
         video = resolve(params.video) if params.video else None
+        if bundle is None and video is not None and not Path(video).exists():
+            raise ValueError(f"source/video: video {params.video!r} not found (looked for {video}); give "
+                             "a path relative to the current folder")
         return bundle, video
 
     def source_files(self, params: Params) -> list[str]:
         bundle, video = self._paths(params)
+        if bundle is None:
+            return [str(video)]
         spec = read_camera_yaml(bundle)
         files = [str(spec.path)]
         v = video or spec.video
@@ -52,14 +87,114 @@ class VideoSource(Stage):
         return files
 
     def run(self, inputs, params: Params, ctx: Context):
+        if params.fit_person_px > 0 and params.scale != 1.0:
+            raise ValueError("source/video: give either scale or fit_person_px, not both "
+                             f"(scale={params.scale}, fit_person_px={params.fit_person_px})")
         bundle, video = self._paths(params)
-        spec = read_camera_yaml(bundle)
-        if spec.focal_guessed:
-            ctx.warn("focal_guessed", f"{spec.path} gives neither K nor focal_px; the focal length is "
-                     "guessed from the image size (max(width, height) pixels)")
-        scene = read_bundle(bundle, video=video, start=params.start,
-                            stop=None if params.stop < 0 else params.stop, step=params.step,
-                            scale=params.scale, groundtruth=params.groundtruth)
-        ctx.log.info("%s: %d frames %dx%d @ %.3g fps", scene["name"], len(scene["frames"]),
-                     scene["width"], scene["height"], scene["fps"])
+        stop = None if params.stop < 0 else params.stop
+        hint = None
+        if bundle is not None:
+            spec = read_camera_yaml(bundle)
+            if spec.focal_guessed:
+                ctx.warn("focal_guessed", f"{spec.path} gives neither K nor focal_px; the focal length is "
+                         "guessed from the image size (max(width, height) pixels)")
+            person = getattr(spec, "person", None)
+            if person:
+                hint = (int(person["frame"]), np.asarray(person["box"], float))
+            scene = read_bundle(bundle, video=video, start=params.start, stop=stop, step=params.step,
+                                scale=1.0 if params.fit_person_px > 0 else params.scale,
+                                groundtruth=params.groundtruth)
+            scene["scale"] = float(params.scale if params.fit_person_px <= 0 else 1.0)
+            if hint is not None:
+                scene["person_hint"] = {"frame": hint[0], "box": hint[1]}
+        else:
+            frames, vfps = read_video(video, params.start, stop, params.step)
+            fps = params.fps if params.fps > 0 else vfps
+            if not fps:
+                raise ValueError(f"source/video: {video} has no frame rate; set fps (e.g. --set scene.fps=25)")
+            scene = {"frames": frames, "fps": float(fps) / params.step,
+                     "width": int(frames.shape[2]), "height": int(frames.shape[1]),
+                     "name": _clip_name(Path(video)), "scale": 1.0}
+        frames = scene["frames"]
+        T, H, W = frames.shape[:3]
+        scene["original_width"] = int(round((W + 0.5) / scene["scale"] - 0.5)) if scene["scale"] != 1 else W
+        scene["original_height"] = int(round((H + 0.5) / scene["scale"] - 0.5)) if scene["scale"] != 1 else H
+        track = None
+        if bundle is None or params.fit_person_px > 0:
+            cfg = PersonConfig(hold=params.person_hold, width_factor=params.person_width_factor,
+                               prefer_moving=not params.person_hold)
+            track = track_person(frames, cfg, hint=hint, progress=lambda it: ctx.progress(it, desc="persons"))
+            ctx.log.info("persons: %s", track.message)
+            if not track.success:
+                ctx.warn("no_person", "no person found in the video (HOG fired on no frame): the scale and "
+                         "the camera cannot come from the person", n_frames=T)
+        if bundle is None:
+            self._estimate_camera(scene, track, params, ctx)
+        if params.fit_person_px > 0 and track is not None and track.success:
+            s = resize_for_person(track.boxes, params.fit_person_px, lo=0.1, hi=params.max_scale)
+            h = np.nanmedian(track.boxes[:, 3] - track.boxes[:, 1])
+            if h * s < 0.75 * params.fit_person_px:
+                ctx.warn("person_small", f"the person is {h:.0f} px tall; enlarged by the most allowed "
+                         f"({params.max_scale}x) she is {h * s:.0f} px, under the templates' range",
+                         height_px=float(h), scale=float(s))
+            if abs(s - 1.0) > 0.02:
+                scene = rescale_scene(scene, s)
+                ctx.log.info("resized by %.3f: person %.0f px -> %.0f px", s, h, h * s)
+        if track is not None:
+            art = persons_artefact(track, 1.0)      # computed on the original frames
+            art["boxes_scene"] = boxes_to_scene(art["boxes"], float(scene["scale"]))
+            art["scale"] = float(scene["scale"])
+            scene["persons"] = art
+        ctx.log.info("%s: %d frames %dx%d @ %.3g fps (scale %.3f)", scene["name"], T,
+                     scene["width"], scene["height"], scene["fps"], scene["scale"])
         return {"scene": scene}
+
+    @staticmethod
+    def _estimate_camera(scene: dict, track, params: Params, ctx: Context) -> None:
+        """K, ref_frame, H_ground_ref and static_camera of a video without camera.yaml (in place)."""
+        try:
+            from keypose_flow.calibration import estimate_camera
+        except ImportError as exc:  # pragma: no cover - calibration ships with the package
+            raise RuntimeError("source/video: keypose_flow.calibration is missing; give a camera.yaml "
+                               "(docs/scenes.md)") from exc
+        frames = scene["frames"]
+        T, H, W = frames.shape[:3]
+        static = bool(track.static) if track is not None else True
+        boxes = track.boxes if track is not None else np.full((T, 4), np.nan)
+        H_pair = None if static else pair_homographies(frames, boxes)
+        f_guess = float(max(W, H))
+        est = estimate_camera(boxes, W, H, stature_m=params.stature_m, static=static, H_pair=H_pair,
+                              assume_focal_px=f_guess)
+        assumed = [str(k) for k in getattr(est, "assumed", ())]
+        ok = np.isfinite(boxes).all(axis=1)
+        if not est.success and ok.any():
+            # the clip does not determine the horizon: a hand-held or tripod camera at eye height sees the
+            # horizon through the person's eyes (~6 % of her height below the top of the head)
+            eye = float(np.median(boxes[ok, 1] + 0.06 * (boxes[ok, 3] - boxes[ok, 1])))
+            first = est.message
+            for partial in ({"horizon_v": eye}, {"horizon_v": eye, "focal_px": f_guess},
+                            {"horizon_v": eye, "focal_px": f_guess, "camera_height_m": 0.94 * params.stature_m}):
+                est = estimate_camera(boxes, W, H, stature_m=params.stature_m, static=static, H_pair=H_pair,
+                                      partial=partial, assume_focal_px=f_guess)
+                if est.success:
+                    assumed = sorted(set(partial) | set(getattr(est, "assumed", ())))
+                    ctx.warn("camera_assumed", f"the person's motion does not determine the camera ({first}); "
+                             f"assumed {', '.join(assumed)} (a camera at eye height: horizon through her "
+                             f"eyes at v = {eye:.0f} px): positions and stature scale with these guesses; "
+                             "give focal_px / horizon / camera height in camera.yaml to replace them",
+                             assumed=assumed, horizon_v=eye, f_px=float(est.f_px))
+                    break
+        elif assumed:
+            ctx.warn("camera_assumed", f"the clip does not determine {', '.join(assumed)}; assumed "
+                     f"f = {est.f_px:.0f} px (max(width, height)): positions scale with this guess",
+                     assumed=assumed, f_px=float(est.f_px))
+        if not est.success or not np.isfinite(np.asarray(est.H_ground_ref, float)).all():
+            raise ValueError(f"source/video: the camera could not be estimated from the person in "
+                             f"{scene['name']}: {est.message}. Write a camera.yaml with focal_px, the "
+                             "horizon row and the camera height, or ground points (docs/scenes.md)")
+        scene.update({"K": np.asarray(est.K, float), "ref_frame": int(est.ref_frame),
+                      "H_ground_ref": np.asarray(est.H_ground_ref, float), "static_camera": static,
+                      "camera_estimate": {"f_px": float(est.f_px), "horizon_v": float(est.horizon_v),
+                                          "camera_height_m": float(est.camera_height_m),
+                                          "stature_m": float(params.stature_m), "message": str(est.message)}})
+        ctx.log.info("camera estimated: %s", est.message)

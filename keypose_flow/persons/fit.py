@@ -1,0 +1,89 @@
+"""Between the original video and a resized scene: box conversions, the resize that puts the person in
+the templates' height range, and the resize of an in-memory scene.
+
+A resize by s maps pixel centres ``u' = s (u + ½) − ½`` (docs/scenes.md); boxes and points are mapped
+with the same rule.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import cv2
+import numpy as np
+
+from ..camera import normalize_homography
+
+__all__ = ["scale_matrix", "boxes_to_scene", "boxes_to_original", "points_to_original", "rescale_scene",
+           "persons_artefact"]
+
+
+def scale_matrix(s: float) -> np.ndarray:
+    """Pixel -> pixel map (3, 3) of a resize by s."""
+    return np.array([[s, 0, 0.5 * s - 0.5], [0, s, 0.5 * s - 0.5], [0, 0, 1.0]])
+
+
+def boxes_to_scene(boxes: np.ndarray, s: float) -> np.ndarray:
+    """Boxes (..., 4) in original pixels -> pixels of a scene resized by s (NaN stays NaN)."""
+    b = np.asarray(boxes, float)
+    return s * (b + 0.5) - 0.5
+
+
+def boxes_to_original(boxes: np.ndarray, s: float) -> np.ndarray:
+    """Boxes (..., 4) in pixels of a scene resized by s -> original pixels."""
+    b = np.asarray(boxes, float)
+    return (b + 0.5) / s - 0.5
+
+
+def points_to_original(uv: np.ndarray, s: float) -> np.ndarray:
+    """Points (..., 2) in pixels of a scene resized by s -> original pixels."""
+    return (np.asarray(uv, float) + 0.5) / s - 0.5
+
+
+def rescale_scene(scene: dict[str, Any], s: float) -> dict[str, Any]:
+    """A scene artefact resized by s: frames, K, H_ground_ref and the ground truth's K, H_ground,
+    background, person_mask and person_box follow (the same rules as ``read_bundle(scale=s)``);
+    ``scale`` multiplies."""
+    if s <= 0:
+        raise ValueError(f"rescale_scene: scale must be positive, got {s}")
+    if s == 1.0:
+        return scene
+    out = dict(scene)
+    frames = np.asarray(scene["frames"])
+    H0, W0 = frames.shape[1:3]
+    w, h = int(round(W0 * s)), int(round(H0 * s))
+    interp = cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR
+    out["frames"] = np.ascontiguousarray(np.stack([cv2.resize(f, (w, h), interpolation=interp) for f in frames]))
+    S = scale_matrix(s)
+    out["K"] = S @ np.asarray(scene["K"], float)
+    out["H_ground_ref"] = normalize_homography(S @ np.asarray(scene["H_ground_ref"], float))
+    out["width"], out["height"] = w, h
+    out["scale"] = float(scene.get("scale", 1.0)) * s
+    gt = scene.get("groundtruth")
+    if isinstance(gt, dict):
+        gt = dict(gt)
+        if "K" in gt:
+            gt["K"] = S @ np.asarray(gt["K"], float)
+        if "H_ground" in gt:
+            gt["H_ground"] = normalize_homography(S @ np.asarray(gt["H_ground"], float))
+        if "background" in gt:
+            gt["background"] = np.stack([cv2.resize(f, (w, h), interpolation=interp) for f in gt["background"]])
+        if "person_mask" in gt:
+            gt["person_mask"] = np.stack([cv2.resize(np.asarray(m, np.uint8), (w, h),
+                                                     interpolation=cv2.INTER_NEAREST) > 0
+                                          for m in gt["person_mask"]])
+        if "person_box" in gt:
+            gt["person_box"] = np.asarray(gt["person_box"]) * s
+        out["groundtruth"] = gt
+    return out
+
+
+def persons_artefact(track, s: float = 1.0) -> dict[str, Any]:
+    """The ``persons`` artefact of a :class:`~keypose_flow.persons.PersonTrack` computed on frames
+    resized by s from the original video: ``boxes`` and ``tracks`` in original pixels, ``boxes_scene`` as
+    computed."""
+    a = track.to_artefact()
+    a["boxes_scene"] = a["boxes"]
+    a["boxes"] = boxes_to_original(a["boxes"], s)
+    a["tracks"] = boxes_to_original(a["tracks"], s)
+    a["scale"] = float(s)
+    return a

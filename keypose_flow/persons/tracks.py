@@ -1,0 +1,497 @@
+"""Person tracks of a video: HOG detections (and, for a static camera, background subtraction) linked
+over time, and the target person's box in every frame.
+
+The contract (consumed by ``keypose_flow.calibration.estimate_camera`` and the ``filter/person_track``
+stage): ``boxes (T, 4)`` float (u0, v0, u1, v1) in pixels of the frames given, NaN rows where the target
+is not found (hidden, out of view, or before/after it is seen).
+
+Steps (:func:`track_person`):
+
+1. **Camera motion** (:func:`camera_motion`): the background's image motion (median Lucas–Kanade flow
+   of corners over 10-frame hops); the camera is static when the median per-frame motion is under
+   ``static_shift_px`` and the accumulated motion under ``static_drift_px``.
+2. **Whole-frame search** every ``full_every`` frames: :func:`keypose_flow.persons.hog.detect_people`
+   on a copy ``full_height`` pixels high.
+3. **Tracks**: the whole-frame detections linked greedily in time (centre distance against the box
+   height, height ratio, up to ``max_skip`` missed searches). The **target** is the most persistent
+   track (most detections; then the highest summed score), or the track nearest ``hint`` (a box in one
+   frame, e.g. ``person: {frame, box}`` of camera.yaml).
+4. **Around the target**: every ``roi_every`` frames between its first and last sighting, a search in a
+   window around the box interpolated from the track, at its scale.
+5. For a static camera, foreground blobs of ``cv2.createBackgroundSubtractorMOG2`` that overlap the
+   track fill frames where HOG missed.
+6. The detected boxes, shrunk from HOG's window to the person (``height_factor``, ``width_factor``), are
+   median-filtered over time and interpolated across gaps of at most ``max_gap`` frames; longer gaps
+   and frames beyond the first/last sighting stay NaN and are reported as hidden.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Iterable, Sequence
+
+import cv2
+import numpy as np
+
+from ..params import param
+from .hog import WIN_H, detect_people
+
+__all__ = ["PersonConfig", "PersonTrack", "camera_motion", "pair_homographies", "track_person", "box_iou", "hidden_runs",
+           "resize_for_person"]
+
+
+@dataclass
+class PersonConfig:
+    """Settings of :func:`track_person`."""
+
+    full_every: int = param(10, "frames between whole-frame person searches (more for long clips: at most "
+                                "max_full_searches)")
+    max_full_searches: int = param(16, "at most this many whole-frame searches per clip")
+    full_height: int = param(320, "height of the copy searched over the whole frame, pixels (people "
+                                  "shorter than ~0.23 of it are missed there but found around the track)")
+    roi_every: int = param(3, "frames between searches around the target track")
+    scale_step: float = param(1.1, "HOG pyramid factor between levels")
+    hit_threshold: float = param(0.0, "SVM score a HOG window must exceed")
+    max_skip: int = param(2, "whole-frame searches a track may miss and still continue")
+    max_gap: int = param(12, "frames without a detection bridged by interpolation; longer gaps are hidden")
+    median_window: int = param(5, "temporal median filter of the detected boxes, detections")
+    height_factor: float = param(0.8, "person height / HOG window height")
+    centre_offset: float = param(0.02, "person centre below the HOG window centre, fraction of its height")
+    width_factor: float = param(0.5, "person width / HOG window width (walking; golf is wider)")
+    static: str = param("auto", "static camera: from the image motion ('auto'), or say so",
+                        choices=("auto", "yes", "no"))
+    static_shift_px: float = param(0.15, "median frame-to-frame background motion under which the camera "
+                                         "is static, pixels at 320 px width (walking_park pans 0.43, the "
+                                         "golf clip 0.04)")
+    static_drift_px: float = param(10.0, "largest accumulated image shift of a static camera over the clip, "
+                                        "pixels at 320 px width (a slow pan exceeds it)")
+    hold: bool = param(False, "the person stays in place (golf): the median detected box holds in every "
+                              "frame")
+    foreground: bool = param(True, "static camera: background subtraction (MOG2) fills frames HOG missed")
+    min_track_detections: int = param(2, "a track needs this many whole-frame detections to be a candidate")
+    prefer_moving: bool = param(True, "the target walks: a track that moves against the background (or "
+                                      "grows/shrinks) beats a standing person seen as often")
+
+
+@dataclass
+class PersonTrack:
+    """The target person over a clip.
+
+    Attributes
+    ----------
+    boxes : ndarray of shape (T, 4)
+        (u0, v0, u1, v1) of the person, pixels of the frames given; NaN where not found.
+    found : ndarray of shape (T,) bool
+        A detection (HOG or foreground) at this frame; False where the box is interpolated or NaN.
+    source : ndarray of shape (T,) int
+        0 none / interpolated, 1 HOG, 2 foreground.
+    score : ndarray of shape (T,)
+        HOG score at detected frames (NaN elsewhere).
+    static : bool
+        The camera was judged (or said to be) static.
+    shift_px : ndarray of shape (T, 2)
+        Image shift (du, dv) from the previous frame, pixels of the frames given (0 at t = 0).
+    tracks : ndarray of shape (N, T, 4)
+        Every candidate track's raw detections at the whole-frame searches (NaN elsewhere), pixels; the
+        target is ``tracks[target]``.
+    target : int
+        Index of the target in ``tracks`` (−1 when there is none).
+    success : bool
+        False when no person was found at all.
+    message : str
+    """
+
+    boxes: np.ndarray
+    found: np.ndarray
+    source: np.ndarray
+    score: np.ndarray
+    static: bool
+    shift_px: np.ndarray
+    tracks: np.ndarray
+    target: int
+    success: bool
+    message: str
+    full_frames: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+
+    def to_artefact(self) -> dict:
+        """Plain dict of arrays and scalars (the ``persons`` artefact)."""
+        return {"boxes": self.boxes, "found": self.found, "source": self.source, "score": self.score,
+                "static": bool(self.static), "shift_px": self.shift_px, "tracks": self.tracks,
+                "target": int(self.target), "success": bool(self.success), "message": self.message,
+                "full_frames": self.full_frames}
+
+
+def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Intersection over union of boxes ``a (..., 4)`` and ``b (..., 4)`` (broadcast); NaN boxes give 0."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    lt = np.maximum(a[..., :2], b[..., :2])
+    rb = np.minimum(a[..., 2:], b[..., 2:])
+    inter = np.prod(np.clip(rb - lt, 0, None), axis=-1)
+    area = lambda x: np.prod(np.clip(x[..., 2:] - x[..., :2], 0, None), axis=-1)  # noqa: E731
+    union = area(a) + area(b) - inter
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = np.where(union > 0, inter / union, 0.0)
+    return np.nan_to_num(out)
+
+
+def hidden_runs(boxes: np.ndarray, found: np.ndarray | None = None) -> list[tuple[int, int]]:
+    """Runs ``[start, stop)`` of frames where the box is NaN (and, if ``found`` is given, inside the span
+    between the first and last detection where the box is only interpolated are *not* counted)."""
+    miss = ~np.isfinite(np.asarray(boxes, float)).all(axis=1)
+    runs, t, T = [], 0, len(miss)
+    while t < T:
+        if miss[t]:
+            s = t
+            while t < T and miss[t]:
+                t += 1
+            runs.append((s, t))
+        else:
+            t += 1
+    return runs
+
+
+def camera_motion(frames: np.ndarray, width: int = 320, gap: int = 10) -> np.ndarray:
+    """Image motion of the background (pixels of the frames given per frame), (T, 2) (du, dv).
+
+    Corners of frame t (``cv2.goodFeaturesToTrack`` on a grey copy ``width`` pixels wide) are followed to
+    frame t + ``gap`` with pyramidal Lucas–Kanade; the median displacement (robust to a person covering
+    less than half the corners) divided by ``gap`` is the motion of the frames in between. 0 at t = 0.
+    """
+    T, H, W = frames.shape[:3]
+    s = min(1.0, width / W)
+    size = (max(int(W * s), 16), max(int(H * s), 16))
+    grey = lambda f: cv2.cvtColor(cv2.resize(f, size, interpolation=cv2.INTER_AREA), cv2.COLOR_BGR2GRAY)  # noqa: E731
+    out = np.zeros((T, 2))
+    gap = max(1, min(gap, T - 1)) if T > 1 else 1
+    t = 0
+    while t + 1 < T:
+        t2 = min(t + gap, T - 1)
+        g0, g1 = grey(frames[t]), grey(frames[t2])
+        pts = cv2.goodFeaturesToTrack(g0, maxCorners=300, qualityLevel=0.01, minDistance=5)
+        d = np.zeros(2)
+        if pts is not None and len(pts) >= 8:
+            nxt, st, _ = cv2.calcOpticalFlowPyrLK(g0, g1, pts, None, winSize=(21, 21), maxLevel=3)
+            ok = st.ravel() == 1
+            if ok.sum() >= 8:
+                d = np.median((nxt - pts).reshape(-1, 2)[ok], axis=0)
+        out[t + 1:t2 + 1] = d / s / (t2 - t)
+        t = t2
+    return out
+
+
+def pair_homographies(frames: np.ndarray, boxes: np.ndarray | None = None, width: int = 320) -> np.ndarray:
+    """Background homographies between consecutive frames, pixels of frame t−1 -> frame t, (T, 3, 3)
+    (identity at t = 0 and where too few corners are followed).
+
+    Corners (``goodFeaturesToTrack`` on grey copies ``width`` pixels wide, outside the person's box
+    when ``boxes`` is given) followed by pyramidal Lucas–Kanade; ``cv2.findHomography`` with RANSAC.
+    For a panning camera every scene point moves by the same homography; for a travelling one this is
+    the dominant plane's.
+    """
+    T, H, W = frames.shape[:3]
+    s = min(1.0, width / W)
+    size = (max(int(W * s), 16), max(int(H * s), 16))
+    S = np.array([[s, 0, 0.5 * s - 0.5], [0, s, 0.5 * s - 0.5], [0, 0, 1.0]])
+    Si = np.linalg.inv(S)
+    out = np.repeat(np.eye(3)[None], T, axis=0)
+    prev = None
+    for t in range(T):
+        g = cv2.cvtColor(cv2.resize(frames[t], size, interpolation=cv2.INTER_AREA), cv2.COLOR_BGR2GRAY)
+        if prev is not None:
+            mask = np.full(prev.shape, 255, np.uint8)
+            if boxes is not None and np.isfinite(boxes[t - 1]).all():
+                b = np.asarray(boxes[t - 1], float) * s
+                mask[max(int(b[1]) - 4, 0):int(b[3]) + 4, max(int(b[0]) - 4, 0):int(b[2]) + 4] = 0
+            pts = cv2.goodFeaturesToTrack(prev, maxCorners=400, qualityLevel=0.01, minDistance=5, mask=mask)
+            if pts is not None and len(pts) >= 12:
+                nxt, st, _ = cv2.calcOpticalFlowPyrLK(prev, g, pts, None, winSize=(21, 21), maxLevel=3)
+                ok = st.ravel() == 1
+                if ok.sum() >= 12:
+                    Hs, inl = cv2.findHomography(pts.reshape(-1, 2)[ok], nxt.reshape(-1, 2)[ok], cv2.RANSAC, 1.0)
+                    if Hs is not None and inl is not None and inl.sum() >= 10:
+                        Ho = Si @ Hs @ S
+                        out[t] = Ho / Ho[2, 2]
+        prev = g
+    return out
+
+
+def _shrink(box: np.ndarray, hf: float, wf: float, off: float = 0.02) -> np.ndarray:
+    """HOG window -> person box (centred, ``off`` of the window height lower)."""
+    b = np.asarray(box, float)
+    cu, cv = (b[..., 0] + b[..., 2]) / 2, (b[..., 1] + b[..., 3]) / 2 + off * (b[..., 3] - b[..., 1])
+    w, h = (b[..., 2] - b[..., 0]) * wf, (b[..., 3] - b[..., 1]) * hf
+    return np.stack([cu - w / 2, cv - h / 2, cu + w / 2, cv + h / 2], axis=-1)
+
+
+def _detect_scaled(img: np.ndarray, s: float, cfg: PersonConfig, min_h: float = 0.0,
+                   max_h: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
+    """HOG on ``img`` resized by ``s``; boxes back in ``img`` pixels; window heights in img pixels."""
+    if s != 1.0:
+        H, W = img.shape[:2]
+        img = cv2.resize(img, (max(int(round(W * s)), 8), max(int(round(H * s)), 8)),
+                         interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR)
+    b, sc = detect_people(img, scale_step=cfg.scale_step, hit_threshold=cfg.hit_threshold,
+                          min_height=min_h * s, max_height=max_h * s)
+    return b / s, sc
+
+
+def _link(dets: list[tuple[np.ndarray, np.ndarray]], frames_idx: np.ndarray, max_skip: int) -> list[dict]:
+    """Greedy linking of per-search detections (boxes are HOG windows) into tracks."""
+    tracks: list[dict] = []
+    for k, (boxes, scores) in enumerate(dets):
+        order = np.argsort(-scores)
+        used_tracks: set[int] = set()
+        for i in order:
+            b = boxes[i]
+            c = np.array([(b[0] + b[2]) / 2, (b[1] + b[3]) / 2])
+            h = b[3] - b[1]
+            best, best_d = -1, np.inf
+            for j, tr in enumerate(tracks):
+                if j in used_tracks or k - tr["last"] > max_skip + 1:
+                    continue
+                lb = tr["boxes"][-1]
+                lc = np.array([(lb[0] + lb[2]) / 2, (lb[1] + lb[3]) / 2])
+                lh = lb[3] - lb[1]
+                ratio = h / max(lh, 1e-9)
+                d = np.linalg.norm(c - lc) / max(lh, h)
+                if 0.67 <= ratio <= 1.5 and d < 0.6 * (k - tr["last"]) + 0.3 and d < best_d:
+                    best, best_d = j, d
+            if best < 0:
+                tracks.append({"k": [k], "boxes": [b], "scores": [float(scores[i])], "last": k})
+                used_tracks.add(len(tracks) - 1)
+            else:
+                tr = tracks[best]
+                tr["k"].append(k)
+                tr["boxes"].append(b)
+                tr["scores"].append(float(scores[i]))
+                tr["last"] = k
+                used_tracks.add(best)
+    for tr in tracks:
+        tr["frames"] = frames_idx[np.asarray(tr["k"], int)]
+        tr["boxes"] = np.asarray(tr["boxes"], float)
+        tr["scores"] = np.asarray(tr["scores"], float)
+    return tracks
+
+
+def _interp_boxes(frames: np.ndarray, boxes: np.ndarray, T: int, max_gap: int,
+                  extend: int = 0) -> np.ndarray:
+    """(T, 4): linear interpolation between known frames across gaps ≤ max_gap, constant for ``extend``
+    frames past the ends, NaN elsewhere."""
+    out = np.full((T, 4), np.nan)
+    if len(frames) == 0:
+        return out
+    order = np.argsort(frames)
+    f, b = np.asarray(frames)[order], np.asarray(boxes, float)[order]
+    t = np.arange(T)
+    for c in range(4):
+        out[:, c] = np.interp(t, f, b[:, c])
+    nxt = np.searchsorted(f, t, side="left")
+    prv = np.clip(nxt - 1, 0, len(f) - 1)
+    nx = np.clip(nxt, 0, len(f) - 1)
+    inside = (t >= f[0]) & (t <= f[-1])
+    gap = f[nx] - f[prv]
+    exact = np.isin(t, f)
+    ok = exact | (inside & (gap <= max_gap))
+    ok |= (t < f[0]) & (f[0] - t <= extend)
+    ok |= (t > f[-1]) & (t - f[-1] <= extend)
+    out[~ok] = np.nan
+    return out
+
+
+def _median_filter(frames: np.ndarray, boxes: np.ndarray, window: int) -> np.ndarray:
+    """Running median of the boxes over ``window`` neighbouring detections (centre, height, width)."""
+    if window <= 1 or len(frames) < 3:
+        return boxes
+    c = np.c_[(boxes[:, 0] + boxes[:, 2]) / 2, (boxes[:, 1] + boxes[:, 3]) / 2,
+              boxes[:, 2] - boxes[:, 0], boxes[:, 3] - boxes[:, 1]]
+    r = window // 2
+    out = np.empty_like(c)
+    for i in range(len(c)):
+        lo, hi = max(0, i - r), min(len(c), i + r + 1)
+        out[i] = np.median(c[lo:hi], axis=0)
+    # keep the centre responsive (median of width/height only, centre: median of 3)
+    for i in range(len(c)):
+        lo, hi = max(0, i - 1), min(len(c), i + 2)
+        out[i, :2] = np.median(c[lo:hi, :2], axis=0)
+    return np.c_[out[:, 0] - out[:, 2] / 2, out[:, 1] - out[:, 3] / 2,
+                 out[:, 0] + out[:, 2] / 2, out[:, 1] + out[:, 3] / 2]
+
+
+def _foreground_boxes(frames: np.ndarray, work_w: int = 320) -> list[np.ndarray]:
+    """Per frame, boxes (n, 4) of the foreground blobs of MOG2 (static camera), frame pixels."""
+    T, H, W = frames.shape[:3]
+    s = min(1.0, work_w / W)
+    size = (max(int(W * s), 16), max(int(H * s), 16))
+    mog = cv2.createBackgroundSubtractorMOG2(history=max(T, 50), varThreshold=25, detectShadows=True)
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
+    out = []
+    min_area = 0.002 * size[0] * size[1]
+    for t in range(T):
+        g = cv2.resize(frames[t], size, interpolation=cv2.INTER_AREA)
+        m = mog.apply(g)
+        m = (m == 255).astype(np.uint8)  # shadows (127) are not the person
+        m = cv2.morphologyEx(m, cv2.MORPH_OPEN, kernel)
+        m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, kernel, iterations=2)
+        n, _, stats, _ = cv2.connectedComponentsWithStats(m)
+        bx = [np.array([x, y, x + w, y + h], float) / s for x, y, w, h, a in stats[1:] if a >= min_area]
+        out.append(np.asarray(bx).reshape(-1, 4))
+    return out
+
+
+def resize_for_person(boxes: np.ndarray, target_px: float, lo: float = 0.2, hi: float = 3.0) -> float:
+    """Scale that makes the median finite box height ``target_px`` (clipped to [lo, hi]; 1 without boxes)."""
+    b = np.asarray(boxes, float)
+    h = (b[:, 3] - b[:, 1])[np.isfinite(b).all(axis=1)]
+    if len(h) == 0 or target_px <= 0:
+        return 1.0
+    return float(np.clip(target_px / np.median(h), lo, hi))
+
+
+def track_person(frames: np.ndarray, config: PersonConfig | None = None,
+                 hint: tuple[int, Sequence[float]] | None = None,
+                 progress: Callable[[Iterable], Iterable] | None = None) -> PersonTrack:
+    """The target person's box in every frame (see the module docstring for the steps).
+
+    Parameters
+    ----------
+    frames : ndarray of shape (T, H, W, 3) uint8 BGR
+    config : PersonConfig, optional
+    hint : (frame, (u0, v0, u1, v1)), optional
+        The person to follow: the track whose box is nearest this box around this frame.
+    progress : callable, optional
+        Wraps an iterable (progress reporting).
+
+    Returns
+    -------
+    PersonTrack
+        ``success`` False (all-NaN boxes) when no person was found.
+    """
+    cfg = config or PersonConfig()
+    frames = np.asarray(frames)
+    if frames.ndim != 4 or frames.shape[-1] != 3:
+        raise ValueError(f"track_person: frames must be (T, H, W, 3) uint8 BGR, got {frames.shape}")
+    T, H, W = frames.shape[:3]
+    wrap = progress or (lambda it: it)
+    shift = camera_motion(frames)
+    s320 = min(1.0, 320 / W)
+    if cfg.static == "auto":
+        step = np.hypot(shift[1:, 0], shift[1:, 1]) * s320
+        drift = np.linalg.norm(np.cumsum(shift, axis=0), axis=1).max() * s320 if T > 1 else 0.0
+        static = bool(T < 3 or (np.median(step) < cfg.static_shift_px and drift < cfg.static_drift_px))
+    else:
+        static = cfg.static == "yes"
+    # 2. whole-frame searches
+    every = max(cfg.full_every, int(np.ceil(T / max(cfg.max_full_searches, 1))))
+    full_idx = np.unique(np.r_[np.arange(0, T, every), T - 1]).astype(int)
+    s_full = cfg.full_height / H
+    dets = []
+    for t in wrap(full_idx):
+        dets.append(_detect_scaled(frames[t], s_full, cfg))
+    tracks = _link(dets, full_idx, cfg.max_skip)
+    cand = [tr for tr in tracks if len(tr["frames"]) >= min(cfg.min_track_detections, len(full_idx))]
+    if not cand:
+        cand = tracks
+    N = len(cand)
+    track_arr = np.full((N, T, 4), np.nan)
+    for i, tr in enumerate(cand):
+        track_arr[i, tr["frames"]] = _shrink(tr["boxes"], cfg.height_factor, cfg.width_factor, cfg.centre_offset)
+    nan = np.full((T, 4), np.nan)
+    if N == 0:
+        return PersonTrack(nan, np.zeros(T, bool), np.zeros(T, int), np.full(T, np.nan), static, shift,
+                           track_arr, -1, False, "no person found by the HOG detector in any searched frame",
+                           full_idx)
+    # 3. the target
+    if hint is not None:
+        hf, hb = int(hint[0]), np.asarray(hint[1], float)
+        if hb.shape != (4,):
+            raise ValueError(f"track_person: hint box must be (u0, v0, u1, v1), got {hint[1]!r}")
+        best, best_cost = 0, np.inf
+        for i, tr in enumerate(cand):
+            k = int(np.argmin(np.abs(tr["frames"] - hf)))
+            pb = _shrink(tr["boxes"][k], cfg.height_factor, cfg.width_factor, cfg.centre_offset)
+            cost = np.linalg.norm((pb[:2] + pb[2:]) / 2 - (hb[:2] + hb[2:]) / 2) / max(hb[3] - hb[1], 1.0) \
+                + abs(tr["frames"][k] - hf) / max(every, 1) * 0.5 - box_iou(pb, hb)
+            if cost < best_cost:
+                best, best_cost = i, cost
+        target = best
+    else:
+        bg = np.cumsum(shift, axis=0)          # background position in the image
+
+        def rank(i: int) -> tuple:
+            tr_ = cand[i]
+            n = len(tr_["frames"])
+            if not cfg.prefer_moving or n < 2:
+                return (n, tr_["scores"].sum())
+            b = tr_["boxes"]
+            c = (b[:, :2] + b[:, 2:]) / 2 - bg[tr_["frames"]]
+            h = b[:, 3] - b[:, 1]
+            move = np.linalg.norm(c[-1] - c[0]) / np.median(h) + abs(np.log(h[-1] / h[0]))
+            return (n * (0.25 + min(move, 1.0)), tr_["scores"].sum())
+        target = int(max(range(N), key=rank))
+    tr = cand[target]
+    # 4. around the target, at its scale
+    prior = _interp_boxes(tr["frames"], tr["boxes"], T, max_gap=T, extend=every)
+    det_f, det_b, det_s = list(tr["frames"]), list(tr["boxes"]), list(tr["scores"])
+    known = set(int(f) for f in tr["frames"])
+    roi_frames = [t for t in range(0, T, max(cfg.roi_every, 1)) if np.isfinite(prior[t]).all() and t not in known]
+    for t in wrap(roi_frames):
+        pb = prior[t]
+        h, w = pb[3] - pb[1], pb[2] - pb[0]
+        cu, cv = (pb[0] + pb[2]) / 2, (pb[1] + pb[3]) / 2
+        u0, u1 = int(max(0, cu - 1.1 * w - 8)), int(min(W, cu + 1.1 * w + 8))
+        v0, v1 = int(max(0, cv - 0.75 * h - 8)), int(min(H, cv + 0.75 * h + 8))
+        if u1 - u0 < 16 or v1 - v0 < 16:
+            continue
+        crop = frames[t, v0:v1, u0:u1]
+        # the window at the prior's height should be ~1.6 x WIN_H in the searched copy
+        s = min(3.0, 1.6 * WIN_H / max(h, 1.0))
+        b, sc = _detect_scaled(crop, s, cfg, min_h=0.8 * h, max_h=1.25 * h)
+        if len(b) == 0:
+            continue
+        b = b + [u0, v0, u0, v0]
+        c = np.c_[(b[:, 0] + b[:, 2]) / 2, (b[:, 1] + b[:, 3]) / 2]
+        d = np.hypot(c[:, 0] - cu, c[:, 1] - cv) / h
+        ok = d < 0.5
+        if not ok.any():
+            continue
+        i = int(np.argmax(np.where(ok, sc - d, -np.inf)))
+        det_f.append(t)
+        det_b.append(b[i])
+        det_s.append(float(sc[i]))
+    order = np.argsort(det_f)
+    det_f = np.asarray(det_f, int)[order]
+    det_b = _shrink(np.asarray(det_b, float)[order], cfg.height_factor, cfg.width_factor, cfg.centre_offset)
+    det_s = np.asarray(det_s, float)[order]
+    source = np.zeros(T, int)
+    source[det_f] = 1
+    score = np.full(T, np.nan)
+    score[det_f] = det_s
+    # 5. foreground blobs fill a static camera's misses
+    if static and cfg.foreground:
+        fg = _foreground_boxes(frames)
+        near = _interp_boxes(det_f, det_b, T, max_gap=T, extend=T)
+        extra_f, extra_b = [], []
+        for t in range(T):
+            if source[t] or len(fg[t]) == 0 or not np.isfinite(near[t]).all():
+                continue
+            io = box_iou(fg[t], near[t][None])
+            j = int(np.argmax(io))
+            hb = fg[t][j]
+            if io[j] > 0.3 and 0.6 < (hb[3] - hb[1]) / (near[t][3] - near[t][1]) < 1.4:
+                extra_f.append(t)
+                extra_b.append(hb)
+        if extra_f:
+            source[extra_f] = 2
+            det_f = np.r_[det_f, extra_f]
+            det_b = np.r_[det_b, np.asarray(extra_b)]
+            order = np.argsort(det_f)
+            det_f, det_b = det_f[order], det_b[order]
+    det_b = _median_filter(det_f, det_b, cfg.median_window)
+    if cfg.hold:
+        boxes = np.broadcast_to(np.median(det_b, axis=0), (T, 4)).copy()
+    else:
+        boxes = _interp_boxes(det_f, det_b, T, max_gap=cfg.max_gap, extend=0)
+    found = source > 0
+    n_found = int(found.sum())
+    msg = (f"target track {target} of {N}: detected in {n_found} of {T} frames "
+           f"({'static' if static else 'moving'} camera), box on {int(np.isfinite(boxes).all(1).sum())}")
+    return PersonTrack(boxes, found, source, score, static, shift, track_arr, target, True, msg, full_idx)

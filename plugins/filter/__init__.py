@@ -1,0 +1,1 @@
+"""Filters of intermediate artefacts (``filter/*``), e.g. key-pose hypotheses near the person track."""

@@ -1,0 +1,1 @@
+"""Person tracks (``persons/*``): the target person's box in every frame."""
