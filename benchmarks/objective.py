@@ -43,7 +43,8 @@ from keypose_flow.refine.cameras import cameras_from_registration  # noqa: E402
 from keypose_flow.refine.objective import model_joints  # noqa: E402
 from keypose_flow.refine.oracle import registration_from_groundtruth, track_from_groundtruth  # noqa: E402
 from keypose_flow.refine.poses import reference_root_xy  # noqa: E402
-from keypose_flow.refine.windows import RefineSettings, build_objective, track_windows  # noqa: E402
+from keypose_flow.refine.initialize import InitialMotion  # noqa: E402
+from keypose_flow.refine.windows import RefineSettings, TrackData, build_objective, track_windows  # noqa: E402
 from keypose_flow.render.parts import (PackedLabels, capsule_outlines, project_parts_many,  # noqa: E402
                                        project_parts_population, render_labels_many,
                                        render_labels_packed)
@@ -82,9 +83,10 @@ def make_window(seed: int, n_frames: int, stride: int, window_len: int):
     sl = slice(ta, tb + 1)
     head = np.unwrap(init["heading"])
     root_xy = reference_root_xy(model, init["phase"], init["alpha"], init["root_pos"], head)
-    obj = build_objective(model, standard_body(), init["phase"][sl], init["alpha"][sl], root_xy[sl],
-                          head[sl], cams[sl], scene["frames"][sl], app["hist"], str(app["space"]),
-                          bg["frames"][sl], app["background_hist"], RefineSettings(stride=stride), True)
+    obj = build_objective(TrackData(model, standard_body(), cams, scene["frames"], app["hist"], str(app["space"]),
+                                    bg["frames"], app["background_hist"]),
+                          InitialMotion(init["phase"], init["alpha"], root_xy, head, init["valid"], None),
+                          (ta, tb), RefineSettings(stride=stride))
     return obj, (ta, tb)
 
 

@@ -23,7 +23,8 @@ from keypose_flow.refine.cameras import cameras_from_registration
 from keypose_flow.refine.objective import Objective
 from keypose_flow.refine.poses import reference_root_xy
 from keypose_flow.refine.oracle import registration_from_groundtruth, track_from_groundtruth
-from keypose_flow.refine.windows import RefineSettings, build_objective, track_windows
+from keypose_flow.refine.initialize import InitialMotion
+from keypose_flow.refine.windows import RefineSettings, TrackData, build_objective, track_windows
 from keypose_flow.render.parts import render_labels
 from keypose_flow.scenes.synth import SynthConfig, synthesize
 from keypose_flow_plugins.appearance.part_histograms import PartHistograms
@@ -88,13 +89,15 @@ def window_objective(case, window, stride=2, lam=None, with_bg=True):
     st = RefineSettings(stride=stride)
     if lam is not None:
         st.lam = lam
-    bgf = case["bg"]["frames"][sl] if with_bg else None
     head = np.unwrap(init["heading"])
     root_xy = reference_root_xy(model, init["phase"], init["alpha"], init["root_pos"], head)
-    return build_objective(model, standard_body(), init["phase"][sl], init["alpha"][sl],
-                           root_xy[sl], head[sl], cams[sl],
-                           scene["frames"][sl], case["app"]["hist"], str(case["app"]["space"]), bgf,
-                           case["app"]["background_hist"], st, bool(model.periodic)), cams[sl]
+    data = TrackData(model=model, body=standard_body(), cameras=cams, frames=scene["frames"],
+                     hist=case["app"]["hist"], space=str(case["app"]["space"]),
+                     backgrounds=case["bg"]["frames"] if with_bg else None,
+                     background_hist=case["app"]["background_hist"])
+    motion = InitialMotion(phase=init["phase"], alpha=init["alpha"], root_xy=root_xy, heading=head,
+                           valid=np.asarray(init["valid"], bool), window=np.full(len(head), -1))
+    return build_objective(data, motion, window, st), cams[sl]
 
 
 def evals_per_second(obj, n=60):

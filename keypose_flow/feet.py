@@ -28,6 +28,17 @@ ground and do not slide) and :class:`PlantedFeetTerm` (golf: the foot points pla
 model's own swing, :func:`swing_stance`, stay on the ground and do not drift; or both feet planted
 throughout). Both are built once from the stance labels and then called on the candidate joints of every objective
 evaluation (a few vectorised numpy operations on the 4 foot points).
+
+The refiner's foot term of each window (:class:`WindowFootTerms`): walking — the stance labels detected
+on the initial motion of the whole track, either following the candidate's phase (:class:`PhaseFootTerm`,
+``foot_labels: phase``) or fixed at the initialisation's frames (``init``); a point planted at the frame a
+window shares with the previous one pays for its displacement from the previous window's refined pose
+there. Golf — the foot points the motion model's own swing keeps planted (:func:`golf_stance`: at the
+window's initial α, a point is planted where it stays within 3 cm above and 5 cm beside its address
+position, so the lead heel may lift at the top and the trailing foot roll onto its toes after impact) do
+not drift from their mean planted position (:func:`golf_foot_term`; ``foot_labels: all`` — every point
+planted throughout, heights at the clearance — is the earlier term, which holds the trailing heel down at
+the finish).
 """
 from __future__ import annotations
 
@@ -42,7 +53,8 @@ from .mocap.skeleton import Skeleton
 __all__ = ["FOOT_BONES", "FOOT_NAMES", "POINT_NAMES", "CLEARANCE", "Contacts", "foot_points",
            "detect_contacts", "hysteresis", "mask_runs", "drop_short_runs", "run_starts", "foot_metrics",
            "FootContactTerm", "PlantedFeetTerm", "swing_stance", "foot_contact_penalty", "planted_feet_penalty",
-           "measure_clearance", "foot_drift_cm", "evaluate_feet"]
+           "measure_clearance", "foot_drift_cm", "evaluate_feet", "PhaseFootTerm", "phase_stance_table",
+           "golf_stance", "golf_foot_term", "WindowFootTerms"]
 
 #: bones whose ends are the foot points: per foot (left, right), the ankle and the ball
 FOOT_BONES: tuple[tuple[str, str], ...] = (("ltibia", "lfoot"), ("rtibia", "rfoot"))
@@ -593,3 +605,164 @@ def evaluate_feet(poses: dict, scene: dict, skeleton: Skeleton | None = None, la
         out.update(gt_foot_sliding_cm_s=g["sliding_cm_s_mean"], gt_foot_height_cm=g["height_cm_mean"],
                    gt_foot_drift_cm=float(np.nanmean(foot_drift_cm(skeleton, G[valid]))))
     return out
+
+
+# --- the refiner's foot term of each window ---------------------------------------------------------
+
+class PhaseFootTerm:
+    """Walking foot term whose stance labels follow the candidate's phase.
+
+    The labels of frame t are those of the motion model at the candidate's phase μ(t) (a table over
+    phase bins, learnt from the initial motion), so a refinement that shifts the phase moves the
+    stances with it instead of being pinned to the initialisation's phase error.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    table : ndarray of shape (n_bins, 2, 2) bool
+        Planted (foot, point) per phase bin.
+    fps : float
+    sigma_height, sigma_speed : float
+        Metres, m/s (:meth:`FootContactTerm.from_sigmas`).
+    previous : (joints (B, 3), phase float), optional
+        The previous window's refined pose at the shared frame and its phase.
+    """
+
+    uses_phase = True
+
+    def __init__(self, skeleton: Skeleton, table: np.ndarray, fps: float, sigma_height: float,
+                 sigma_speed: float, previous: tuple | None = None):
+        self.skeleton = skeleton
+        self.table = np.asarray(table, bool)
+        self.fps = float(fps)
+        self.sigma_height, self.sigma_speed = float(sigma_height), float(sigma_speed)
+        self.previous = None if previous is None else (np.asarray(previous[0], float),
+                                                       self.labels(np.array([previous[1]]))[0])
+
+    def labels(self, phase: np.ndarray) -> np.ndarray:
+        """(n, 2, 2) planted labels at phases (n,)."""
+        nb = len(self.table)
+        return self.table[np.clip((np.mod(phase, 1.0) * nb).astype(int), 0, nb - 1)]
+
+    def __call__(self, joints: np.ndarray, phase: np.ndarray) -> float:
+        return FootContactTerm.from_sigmas(self.skeleton, self.labels(phase), self.fps,
+                                           sigma_height=self.sigma_height, sigma_speed=self.sigma_speed,
+                                           previous=self.previous)(joints)
+
+
+def phase_stance_table(contacts: Contacts, phase: np.ndarray, valid: np.ndarray, n_bins: int = 50) -> np.ndarray:
+    """Majority stance labels (n_bins, 2, 2) per phase bin from labelled frames (``valid`` (T,) bool)."""
+    pts = np.asarray(contacts.points, float)[valid]
+    b = np.clip((np.mod(np.asarray(phase)[valid], 1.0) * n_bins).astype(int), 0, n_bins - 1)
+    cnt = np.bincount(b, minlength=n_bins).astype(float)
+    s = np.stack([np.bincount(b, weights=pts[:, i, j], minlength=n_bins) for i in range(2)
+                  for j in range(2)], -1).reshape(n_bins, 2, 2)
+    frac = s / np.maximum(cnt, 1)[:, None, None]
+    empty = cnt == 0
+    if empty.any() and (~empty).any():            # fill empty bins from the nearest filled one
+        idx = np.flatnonzero(~empty)
+        near = idx[np.argmin(np.abs(((np.arange(n_bins)[:, None] - idx[None]) + n_bins / 2) % n_bins
+                                    - n_bins / 2), axis=1)]
+        frac = frac[near]
+    return frac > 0.5
+
+
+def _model_joints(model, phase, alpha, root_xy, heading) -> np.ndarray:
+    return model.joints(np.asarray(phase, float), np.asarray(alpha, float), np.asarray(root_xy, float),
+                        np.asarray(heading, float))
+
+
+def golf_stance(model, alpha: np.ndarray, phase: np.ndarray, **swing_kw) -> np.ndarray:
+    """Stance labels (n, 2, 2) of golf frames at phases ``phase`` (n,): those of the motion model's own
+    swing at coefficients ``alpha`` (m,), sampled on the model's phase grid and labelled by
+    :func:`swing_stance` (address = phase 0), looked up at the nearest grid phase."""
+    grid = np.asarray(model.phases, float)
+    J = _model_joints(model, grid, np.broadcast_to(np.asarray(alpha, float), (len(grid), model.n_components)),
+                      np.zeros((len(grid), 2)), np.zeros(len(grid)))
+    table = swing_stance(model.skeleton, J, reference=int(np.argmin(grid)), **swing_kw)
+    ph = np.clip(np.asarray(phase, float), grid.min(), grid.max())
+    k = np.clip(np.searchsorted(grid, ph), 1, len(grid) - 1)
+    k = np.where(np.abs(grid[k - 1] - ph) <= np.abs(grid[k] - ph), k - 1, k)
+    return table[k]
+
+
+def golf_foot_term(model, alpha: np.ndarray, phase: np.ndarray, fps: float, settings) -> "PlantedFeetTerm":
+    """The foot term of one golf window (frames with initial ``alpha`` (n, m) and ``phase`` (n,)).
+
+    ``settings.foot_labels`` ``"phase"``/``"init"`` (the model's swing at the window's mean initial α)
+    or ``"mean"`` (at α = 0): :func:`golf_stance` labels, and the planted points pay for their drift from
+    their mean planted position only (σ ``foot_sigma_drift``). There is no height term: the golf
+    parameters (α, a rotation and a shift of the whole swing) cannot move the feet up or down except by
+    bending the pose (docs/world.md). ``"all"``: the earlier term, every point planted throughout with
+    heights at the clearance (σ ``foot_sigma_height``).
+    """
+    if settings.foot_labels == "all":
+        return PlantedFeetTerm.from_sigmas(model.skeleton, fps, sigma_height=settings.foot_sigma_height,
+                                           sigma_drift=settings.foot_sigma_drift)
+    a = np.zeros(model.n_components) if settings.foot_labels == "mean" else np.asarray(alpha).mean(axis=0)
+    planted = golf_stance(model, a, phase)
+    return PlantedFeetTerm(model.skeleton, fps, w_height=0.0,
+                           w_drift=0.5 / settings.foot_sigma_drift ** 2, planted=planted)
+
+
+class WindowFootTerms:
+    """The foot term of every refinement window of one track.
+
+    Parameters
+    ----------
+    model : MotionModel
+    init : InitialMotion
+        The track's initial motion (T frames): walking labels are detected on it.
+    fps : float
+        Frames per second of the video.
+    settings : RefineSettings
+        ``foot_contact``, ``foot_labels``, ``foot_sigma_height``, ``foot_sigma_speed``,
+        ``foot_sigma_drift``.
+    """
+
+    def __init__(self, model, init, fps: float | None, settings):
+        self.model, self.init, self.fps, self.settings = model, init, fps, settings
+        self.periodic = bool(model.periodic)
+        self.on = bool(settings.foot_contact)
+        allowed = ("phase", "init") if self.periodic else ("phase", "init", "mean", "all")
+        if settings.foot_labels not in allowed:
+            raise ValueError(f"refine_track: foot_labels must be one of {allowed} for "
+                             f"{'walking' if self.periodic else 'golf'}, got {settings.foot_labels!r}")
+        if self.on and not (fps and fps > 0):
+            raise ValueError("refine_track: the foot term needs the video's fps (pass fps=scene['fps'] or "
+                             "settings.foot_contact=False)")
+        self.contacts = self.table = None
+        if self.on and self.periodic:
+            J0 = _model_joints(model, init.phase, init.alpha, init.root_xy, init.heading)
+            self.contacts = detect_contacts(model.skeleton, J0, fps)
+            if settings.foot_labels == "phase":
+                valid = init.valid if init.valid.any() else np.ones(len(init.phase), bool)
+                self.table = phase_stance_table(self.contacts, init.phase, valid)
+
+    def window(self, ta: int, tb: int, previous: tuple | None = None):
+        """The term of the frames ``ta..tb`` (inclusive), or None when the foot term is off.
+
+        ``previous``: walking, ``(joints (B, 3), phase)`` of the previous window's refined pose at the
+        shared frame ``ta``.
+        """
+        if not self.on:
+            return None
+        s = self.settings
+        if not self.periodic:
+            sl = slice(ta, tb + 1)
+            return golf_foot_term(self.model, self.init.alpha[sl], self.init.phase[sl], self.fps, s)
+        if self.table is not None:
+            return PhaseFootTerm(self.model.skeleton, self.table, self.fps, s.foot_sigma_height,
+                                 s.foot_sigma_speed, previous=previous)
+        prev = None if previous is None else (previous[0], self.contacts.points[ta])
+        return FootContactTerm.from_sigmas(self.model.skeleton, self.contacts.window(ta, tb + 1), self.fps,
+                                           sigma_height=s.foot_sigma_height, sigma_speed=s.foot_sigma_speed,
+                                           previous=prev)
+
+    def end_window(self, ta: int, tb: int):
+        """The term of an extrapolated end window: the phase-following labels (None with ``init``
+        labels or the term off)."""
+        if not self.on or self.table is None:
+            return None
+        s = self.settings
+        return PhaseFootTerm(self.model.skeleton, self.table, self.fps, s.foot_sigma_height, s.foot_sigma_speed)

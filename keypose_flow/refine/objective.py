@@ -9,7 +9,7 @@
 ``F`` is a foot term of :mod:`keypose_flow.feet` (``FootContactTerm`` for walking: planted points at
 their clearance above z = 0 and not sliding, labels from the initialisation; ``PlantedFeetTerm`` for
 golf: the foot points the motion model's own swing keeps planted do not drift, see
-:func:`.windows.golf_foot_term`), a Gaussian negative log-likelihood in nats like the other terms.
+:func:`keypose_flow.feet.golf_foot_term`), a Gaussian negative log-likelihood in nats like the other terms.
 
 ``G_t`` is the log-likelihood of frame t's pixels given the rendered body minus that of the
 all-background explanation (a constant), see :mod:`.likelihood`. ``N`` is the mean number of body

@@ -28,7 +28,81 @@ import numpy as np
 
 from .initialize import wrap_angle
 
-__all__ = ["WindowMotion", "WalkingParametrisation", "GolfParametrisation"]
+__all__ = ["WindowMotion", "WalkingLayout", "GolfLayout", "WalkingParametrisation", "GolfParametrisation"]
+
+
+@dataclass(frozen=True)
+class WalkingLayout:
+    """Where each group sits in a walking window's parameter vector ``(μc, α_1..α_m, X_s, Y_s, θ_s, X_e,
+    Y_e, θ_e)``: slices to index it with (``x[layout.start]`` is the start state ``(X_s, Y_s, θ_s)``)."""
+
+    m: int
+
+    @property
+    def size(self) -> int:
+        """m + 7."""
+        return self.m + 7
+
+    @property
+    def phase(self) -> int:
+        """Index of μc."""
+        return 0
+
+    @property
+    def alpha(self) -> slice:
+        return slice(1, 1 + self.m)
+
+    @property
+    def start(self) -> slice:
+        """The start state (X_s, Y_s, θ_s): metres, metres, radians."""
+        return slice(1 + self.m, 4 + self.m)
+
+    @property
+    def end(self) -> slice:
+        """The end state (X_e, Y_e, θ_e)."""
+        return slice(4 + self.m, 7 + self.m)
+
+    @property
+    def start_xy(self) -> slice:
+        return slice(1 + self.m, 3 + self.m)
+
+    @property
+    def start_heading(self) -> int:
+        return 3 + self.m
+
+    @property
+    def end_xy(self) -> slice:
+        return slice(4 + self.m, 6 + self.m)
+
+    @property
+    def end_heading(self) -> int:
+        return 6 + self.m
+
+
+@dataclass(frozen=True)
+class GolfLayout:
+    """Where each group sits in a golf window's parameter vector ``(α_1..α_m, δθ[, δX, δY])``."""
+
+    m: int
+    shift: bool = True
+
+    @property
+    def size(self) -> int:
+        return self.m + (3 if self.shift else 1)
+
+    @property
+    def alpha(self) -> slice:
+        return slice(0, self.m)
+
+    @property
+    def rotation(self) -> int:
+        """Index of δθ, radians."""
+        return self.m
+
+    @property
+    def offset(self) -> slice:
+        """(δX, δY), metres (empty without the shift)."""
+        return slice(self.m + 1, self.m + 3) if self.shift else slice(self.m + 1, self.m + 1)
 
 
 @dataclass
@@ -72,6 +146,7 @@ class WalkingParametrisation:
             raise ValueError("WalkingParametrisation: a window needs at least two frames")
         self.n = n
         self.m = np.asarray(alpha).shape[1]
+        self.layout = WalkingLayout(self.m)
         s = np.arange(n) / (n - 1)
         self.s = s
         self.tc = 0.5 * (n - 1)
@@ -106,7 +181,7 @@ class WalkingParametrisation:
     @property
     def size(self) -> int:
         """Number of parameters, m + 7."""
-        return self.m + 7
+        return self.layout.size
 
     def names(self) -> list[str]:
         return (["mu_c"] + [f"alpha_{i + 1}" for i in range(self.m)]
@@ -114,7 +189,7 @@ class WalkingParametrisation:
 
     def alpha_of(self, x: np.ndarray) -> np.ndarray:
         """α (m,) of a parameter vector."""
-        return x[1:1 + self.m]
+        return x[self.layout.alpha]
 
     def scale(self, eigenvalues: np.ndarray, phase: float = 0.02, alpha: float = 0.5,
               position: float = 0.08, heading: float = 0.15) -> np.ndarray:
@@ -130,10 +205,10 @@ class WalkingParametrisation:
     def decode(self, x: np.ndarray) -> WindowMotion:
         """Per-frame motion of a parameter vector ``x (m + 7,)``."""
         x = np.asarray(x, float)
-        m = self.m
-        mu = np.mod(x[0] + self.rate * (np.arange(self.n) - self.tc), 1.0)
-        alpha = np.broadcast_to(x[1:1 + m], (self.n, m))
-        ps, th_s, pe, th_e = x[1 + m:3 + m], x[3 + m], x[4 + m:6 + m], x[6 + m]
+        L = self.layout
+        mu = np.mod(x[L.phase] + self.rate * (np.arange(self.n) - self.tc), 1.0)
+        alpha = np.broadcast_to(x[L.alpha], (self.n, self.m))
+        ps, th_s, pe, th_e = x[L.start_xy], x[L.start_heading], x[L.end_xy], x[L.end_heading]
         if self._chord_frame:
             c = pe - ps
             cp = np.array([-c[1], c[0]])
@@ -164,18 +239,19 @@ class GolfParametrisation:
         self.root_xy = np.asarray(root_xy, float)
         self.heading = np.asarray(heading, float)
         self.shift = bool(shift)
+        self.layout = GolfLayout(self.m, self.shift)
         self.x0 = np.concatenate([np.asarray(alpha, float).mean(axis=0), [0.0] * (3 if shift else 1)])
 
     @property
     def size(self) -> int:
-        return self.m + (3 if self.shift else 1)
+        return self.layout.size
 
     def names(self) -> list[str]:
         return ([f"alpha_{i + 1}" for i in range(self.m)] + ["rotation_z"]
                 + (["shift_x", "shift_y"] if self.shift else []))
 
     def alpha_of(self, x: np.ndarray) -> np.ndarray:
-        return x[:self.m]
+        return x[self.layout.alpha]
 
     def scale(self, eigenvalues: np.ndarray, alpha: float = 0.5, heading: float = 0.1,
               position: float = 0.05, **_) -> np.ndarray:
@@ -191,7 +267,8 @@ class GolfParametrisation:
     def decode(self, x: np.ndarray) -> WindowMotion:
         """Per-frame motion of a parameter vector."""
         x = np.asarray(x, float)
-        xy = self.root_xy + x[self.m + 1:self.m + 3] if self.shift else self.root_xy
-        return WindowMotion(phase=self.phase, alpha=np.broadcast_to(x[:self.m], (self.n, self.m)),
-                            root_xy=xy, heading=self.heading + x[self.m],
+        L = self.layout
+        xy = self.root_xy + x[L.offset] if self.shift else self.root_xy
+        return WindowMotion(phase=self.phase, alpha=np.broadcast_to(x[L.alpha], (self.n, self.m)),
+                            root_xy=xy, heading=self.heading + x[L.rotation],
                             facing_error=np.zeros(self.n))

@@ -13,7 +13,7 @@ from keypose_flow.refine.cameras import cameras_from_registration
 from keypose_flow.refine.initialize import InitialMotion
 from keypose_flow.refine.diagnostics import image_support, window_outcomes
 from keypose_flow.refine.poses import poses_artefact, reference_root_xy
-from keypose_flow.refine.windows import end_windows, refine_track, track_windows
+from keypose_flow.refine.windows import TrackData, end_windows, refine_track, track_windows
 
 INPUTS = {
     "scene": "frames (T, H, W, 3) uint8 BGR, K, width, height",
@@ -64,10 +64,10 @@ class RefinerBase(Stage):
                              root_xy=reference_root_xy(model, phase, alpha, init_poses["root_pos"], heading),
                              valid=np.asarray(init_poses["valid"], bool), window=np.full(T, -1))
         t0 = time.perf_counter()
-        res = refine_track(model, standard_body(), init, windows, cams, frames, app["hist"],
-                           str(app["space"]), backgrounds, app["background_hist"], params, params,
-                           progress=ctx.progress, fps=float(scene["fps"]) if "fps" in scene else None,
-                           ends=ends)
+        data = TrackData(model=model, body=standard_body(), cameras=cams, frames=frames, hist=app["hist"],
+                         space=str(app["space"]), backgrounds=backgrounds, background_hist=app["background_hist"],
+                         fps=float(scene["fps"]) if "fps" in scene else None)
+        res = refine_track(data, init, windows, params, params, progress=ctx.progress, ends=ends)
         windows = res.windows                  # the end windows (extrapolated motion) come last
         outcomes = window_outcomes(res.results, windows, res.alpha, init.alpha, model.eigenvalues,
                                    params.min_improvement)

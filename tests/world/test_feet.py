@@ -169,7 +169,7 @@ def test_golf_term_with_stance_labels_ignores_the_unplanted_points():
 
 def test_golf_model_stance_keeps_the_lead_foot_and_releases_the_trailing_heel():
     from keypose_flow.motion_model import load_shipped
-    from keypose_flow.refine.windows import golf_stance
+    from keypose_flow.feet import golf_stance
     model = load_shipped("golf")
     phase = np.linspace(0.0, 1.0, 41)
     m = golf_stance(model, np.zeros(model.n_components), phase)
