@@ -1,8 +1,10 @@
 """Regenerate docs/results.md (tables and pictures) by one command.
 
-    python tools/make_results.py                  # everything (about an hour on 2 cores, cold cache)
+    python tools/make_results.py                  # everything (about an hour on 2 idle cores, cold cache)
     python tools/make_results.py --only accuracy timing   # some sections; the others keep their numbers
+    python tools/make_results.py --only accuracy --seeds 0  # seed 0 of every scene; other seeds' rows kept
     python tools/make_results.py --quick          # short scenes, one seed: a smoke run of the tool
+                                                  # (accuracy alone: 9 min at load 9 on 2 cores)
 
 Sections (each stores its numbers in ``<cache>/results/<section>.json``, so a section can be rerun
 alone and the page is always composed from the latest numbers of every section):
@@ -18,8 +20,12 @@ alone and the page is always composed from the latest numbers of every section):
   ``--from refine``, each timed as a ``keypose-flow run`` subprocess; per-stage seconds.
 - ``real``: golf_real.yaml on the real clip; its contact sheet and overlay video go to docs/figures/.
 
-The hand-written "Status" of docs/results.md (between ``<!-- status:begin -->`` and
-``<!-- status:end -->``) is kept as it is.
+The accuracy section stores its rows after every run (an interrupted section keeps what it measured)
+and, with ``--seeds``, replaces only the rows of those seeds; every row records the commit it was
+measured on. The hand-written "Status" of docs/results.md (between ``<!-- status:begin -->`` and
+``<!-- status:end -->``) is kept as it is. The page is reference-style: each section says what it
+measures and the command that regenerates it; when and on which commit each section was measured is
+listed once, at the end of the page.
 """
 from __future__ import annotations
 
@@ -27,6 +33,7 @@ import argparse
 import json
 import logging
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -74,15 +81,21 @@ def _provenance() -> dict:
         except (OSError, subprocess.TimeoutExpired):
             return ""
     dirty = [ln[3:] for ln in git("status", "--porcelain", "--untracked-files=no").splitlines()]
+    try:
+        load = round(os.getloadavg()[0], 1)
+    except OSError:
+        load = None
     return {"utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime()), "commit": git("rev-parse", "--short", "HEAD").strip(),
-            "dirty": [d for d in dirty if d.endswith(".py") or d.endswith(".yaml")][:20]}
+            "dirty": [d for d in dirty if d.endswith(".py") or d.endswith(".yaml")][:20], "load": load}
 
 
-def _provenance_md(p: dict | None) -> list[str]:
+def _provenance_text(p: dict | None) -> str:
+    """``"2026-12-18 01:50 UTC, commit abc1234 (load 3.1)"`` for the provenance table at the end of the page."""
     if not p:
-        return []
-    dirty = f"; uncommitted changes in {', '.join(p['dirty'])}" if p.get("dirty") else ""
-    return [f"*Measured {p['utc']} UTC on commit {p['commit']}{dirty}.*", ""]
+        return "—"
+    dirty = f", uncommitted changes in {', '.join(p['dirty'])}" if p.get("dirty") else ""
+    load = f" (load {p['load']})" if p.get("load") is not None else ""
+    return f"{p['utc']} UTC, commit {p['commit']}{dirty}{load}"
 
 
 def save_section(cache: Path, name: str, data: dict) -> None:
@@ -200,8 +213,14 @@ def _pictures(res, tag: str) -> dict[str, str]:
     return out
 
 
-def section_accuracy(cache: Path, quick: bool) -> dict:
-    seeds = SEEDS[:1] if quick else SEEDS
+def _row_key(r: dict) -> tuple:
+    return r["activity"], r["scene"], r["seed"]
+
+
+def section_accuracy(cache: Path, quick: bool, seeds=None, on_row=None) -> dict:
+    """Every eval scene x seed; ``seeds`` a subset of SEEDS (default all; quick: the first).
+    ``on_row(rows)`` is called after every run with the rows so far."""
+    seeds = tuple(seeds) if seeds else (SEEDS[:1] if quick else SEEDS)
     extra = {"scene.n_frames": 80} if quick else {}
     rows = []
     for activity, pipe, scenes in (("walking", PIPES / "walking_eval.yaml", WALK_SCENES),
@@ -211,10 +230,10 @@ def section_accuracy(cache: Path, quick: bool) -> dict:
                 s = {**sets, **extra, "scene.seed": seed}
                 res = _run(pipe, s, cache)
                 row = {"activity": activity, "scene": label, "seed": seed, "ok": bool(res.ok),
-                       "wall_s": res.wall_s, "stage_seconds": res.seconds()}
+                       "wall_s": res.wall_s, "stage_seconds": res.seconds(), "measured": _provenance()}
                 if res.ok:
                     row["metrics"] = res.artefact("evaluate")["metrics"]
-                    if seed == seeds[0] and label == scenes[0][0]:  # pictures of one scene per activity
+                    if seed == SEEDS[0] and label == scenes[0][0]:  # pictures of one scene per activity
                         tag = f"{activity}_{label.replace(' ', '_')}"
                         try:
                             row["figures"] = _pictures(res, tag)
@@ -225,7 +244,18 @@ def section_accuracy(cache: Path, quick: bool) -> dict:
                 rows.append(row)
                 log.info("%s %s seed %d: %s", activity, label, seed,
                          {k: round(v, 1) for k, v in row.get("metrics", {}).items() if k in SHOWN[:7]})
+                if on_row is not None:
+                    on_row(rows)
     return {"rows": rows, "quick": quick}
+
+
+def merge_rows(old: list[dict], new: list[dict]) -> list[dict]:
+    """``old`` rows with those of ``new`` replaced (same activity, scene, seed) or added, in protocol order."""
+    by = {_row_key(r): r for r in old}
+    by.update({_row_key(r): r for r in new})
+    order = {(a, lab, sd): i for i, (a, lab, sd) in enumerate(
+        (a, lab, sd) for a, sc in (("walking", WALK_SCENES), ("golf", GOLF_SCENES)) for lab, _ in sc for sd in SEEDS)}
+    return sorted(by.values(), key=lambda r: order.get(_row_key(r), len(order)))
 
 
 def _accuracy_md(data: dict) -> list[str]:
@@ -271,13 +301,13 @@ def _accuracy_md(data: dict) -> list[str]:
         L.append("")
     L.append("<details><summary>Per run</summary>")
     L.append("")
-    h = ["activity", "scene", "seed"] + SHOWN + ["wall s"]
+    h = ["activity", "scene", "seed"] + SHOWN
     L += ["| " + " | ".join(h) + " |", "|" + "---|" * len(h)]
     for r in rows:
         m = r.get("metrics", {})
         L.append("| " + " | ".join([r["activity"], r["scene"], str(r["seed"])]
                                    + [_fmt(m.get(k), 2 if "precision" in k or "recall" in k or k == "coverage" or "_m_" in k
-                                           else 1) for k in SHOWN] + [_fmt(r["wall_s"])]) + " |")
+                                           else 1) for k in SHOWN]) + " |")
     L += ["", "</details>", ""]
     figs = [(r["activity"], r["scene"], r["figures"]) for r in rows if r.get("figures")]
     for act, scene, f in figs:
@@ -430,14 +460,33 @@ def _variant_means(e: dict) -> dict[str, dict[str, float]]:
     return {v: {k: float(np.mean(x)) for k, x in d.items()} for v, d in by.items()}
 
 
+_RUN_COLUMNS = ("status", "ran", "hit", "seconds")  # how a sweep ran (cache state), not what it measured
+
+
+def _drop_run_columns(table: list[str]) -> list[str]:
+    """A sweep's markdown table without the columns that depend on the cache state (ran, hit, seconds)."""
+    if not table:
+        return table
+    head = [c.strip() for c in table[0].strip().strip("|").split("|")]
+    keep = [i for i, c in enumerate(head) if c not in _RUN_COLUMNS]
+    out = []
+    for ln in table:
+        cells = [c.strip() for c in ln.strip().strip("|").split("|")]
+        if len(cells) != len(head):
+            out.append(ln)
+            continue
+        out.append("| " + " | ".join(cells[i] for i in keep) + " |")
+    return out
+
+
 def _experiments_md(data: dict) -> list[str]:
     L = []
     for name, e in data.items():
         if name.startswith("_"):
             continue
-        L += [f"### {name}", "", f"`keypose-flow sweep pipelines/experiments/{name}.yaml` "
-              f"({e['seconds']:.0f} s)", ""] + _provenance_md(e.get("measured"))
-        L += e["table"] or ["*(no table: the sweep failed)*", "", "```", e.get("stderr", "")[-800:], "```"]
+        L += [f"### {name}", "", f"`keypose-flow sweep pipelines/experiments/{name}.yaml`", ""]
+        L += _drop_run_columns(e["table"]) or ["*(no table: the sweep failed)*", "", "```",
+                                               e.get("stderr", "")[-800:], "```"]
         means = _variant_means(e)
         if means and any(r.get("scene.seed") is not None for r in e["rows"]) and len(e["rows"]) > len(means):
             L += ["", "Mean over seeds:", ""]
@@ -469,7 +518,7 @@ def section_timing(cache: Path, quick: bool) -> dict:
     import yaml
     order = list((yaml.safe_load(pipe.read_text()) or {}).get("stages", {}))
     out = {"pipeline": os.path.relpath(pipe, ROOT), "frames": 60 if quick else 200, "cpus": os.cpu_count(),
-           "order": order}
+           "order": order, "load": round(os.getloadavg()[0], 1) if hasattr(os, "getloadavg") else None}
     with tempfile.TemporaryDirectory(prefix="kf-timing-") as tmp:
         c = Path(tmp) / "cache"
         for label, more in (("cold", []), ("cached", []), ("from_refine", ["--from", "refine"])):
@@ -485,8 +534,10 @@ def section_timing(cache: Path, quick: bool) -> dict:
 
 
 def _timing_md(d: dict) -> list[str]:
-    L = [f"`{d['pipeline']}`, {d['frames']} frames at 320×240, {d['cpus']} CPUs visible (shared with other "
-         "jobs while measured), each a `keypose-flow run` subprocess (interpreter start-up included):", ""]
+    load = f", load average {d['load']} when it started" if d.get("load") is not None else ""
+    L = [f"`keypose-flow run {d['pipeline']}`, {d['frames']} frames at 320×240, {d['cpus']} CPUs visible{load}: "
+         "cold in a fresh cache, rerun from the cache, and `--from refine`, each a subprocess (interpreter "
+         "start-up included). Wall times on a shared machine are upper bounds.", ""]
     targets = {"cold": 120.0, "cached": 2.0, "from_refine": 60.0}
     L += ["| run | wall s | target s | |", "|---|---|---|---|"]
     for k, lim in targets.items():
@@ -553,37 +604,152 @@ def _real_md(d: dict) -> list[str]:
 
 
 # --------------------------------------------------------------------------------------------- page
+SECTION_INFO = (
+    ("accuracy", "Accuracy on the evaluation scenes", "_accuracy_md",
+     "`pipelines/walking_eval.yaml` on 07_03 (circle) and 05_01 (straight), `pipelines/golf_eval.yaml` on "
+     "64_08–64_10, seeds 0, 1, 2: the `evaluate` stage's metrics, mean ± standard deviation over seeds."),
+    ("oracle", "Diagnostic: the method downstream of perfect detections", "_oracle_md",
+     "The same pipelines with detection, linking and registration replaced by the ground truth: how far the "
+     "initialiser and the refiner get from near-perfect key poses."),
+    ("experiments", "Experiments (the paper's ablations)", "_experiments_md",
+     "Every `pipelines/experiments/*.yaml` through `keypose-flow sweep`."),
+    ("timing", "Time", "_timing_md", "`pipelines/walking.yaml` end to end."),
+    ("real", "The real golf clip", "_real_md", "`pipelines/golf_real.yaml` on the GolfDB clip."),
+)
+
+
+def _section_provenance(name: str, d: dict) -> list[tuple[str, str, str]]:
+    """(what, command, measured) rows of the provenance table for one stored section."""
+    cmd = f"`python tools/make_results.py --only {name}`"
+    if name == "experiments":
+        return [(f"experiment {k}", f"`python tools/make_results.py --only experiments --experiments {k}`",
+                 _provenance_text(e.get("measured"))) for k, e in d.items() if not k.startswith("_")]
+    if name == "accuracy":
+        by_commit: dict[str, list] = {}
+        for r in d.get("rows", []):
+            p = r.get("measured") or d.get("_provenance")
+            by_commit.setdefault(_provenance_text(p).split(" (load")[0] if p else "—", []).append(
+                f"{r['scene'].split()[0]} s{r['seed']}")
+        if len(by_commit) > 1:
+            return [(f"accuracy: {', '.join(v)}", cmd, k) for k, v in by_commit.items()]
+    return [(name, cmd, _provenance_text(d.get("_provenance")))]
+
+
+_MEASURED = re.compile(r"^\*Measured (?P<utc>[^*]+?) UTC on commit (?P<commit>\w+)(?P<rest>[^*]*)\.\*$")
+
+
+def _old_sections(page: str) -> dict[str, str]:
+    """``## title`` -> body of the current page (the text until the next ``## ``)."""
+    out, title, body = {}, None, []
+    for ln in page.splitlines():
+        if ln.startswith("## "):
+            if title is not None:
+                out[title] = "\n".join(body)
+            title, body = ln[3:].strip(), []
+        elif title is not None:
+            body.append(ln)
+    if title is not None:
+        out[title] = "\n".join(body)
+    return out
+
+
+def _kept_section(name: str, body: str, skip: list[str]) -> tuple[list[str], list[tuple[str, str, str]]]:
+    """A section the cache holds no numbers for keeps its text from the current page: its "Measured …"
+    lines become provenance rows, the lines this tool writes itself (``skip``) are left out, and sweep
+    tables lose their cache-state columns. Returns (lines, provenance rows)."""
+    lines, prov, sub, table = [], [], name, []
+
+    def flush():
+        if table:
+            lines.extend(_drop_run_columns(table) if name == "experiments" else table)
+            table.clear()
+
+    for ln in body.strip("\n").splitlines():
+        if ln.startswith("### "):
+            sub = f"experiment {ln[4:].strip()}"
+        m = _MEASURED.match(ln.strip())
+        if m:
+            if not (name == "experiments" and sub == name):  # the section-wide line repeats the newest
+                cmd = f"`python tools/make_results.py --only {name}`"
+                if sub.startswith("experiment "):
+                    cmd = f"`python tools/make_results.py --only experiments --experiments {sub.split()[1]}`"
+                prov.append((sub, cmd, f"{m['utc']} UTC, commit {m['commit']}{m['rest']} (numbers kept from "
+                                       "the previous page)"))
+            continue
+        if ln.strip() in skip:
+            continue
+        if ln.startswith("|"):
+            table.append(ln)
+            continue
+        flush()
+        lines.append(re.sub(r"^(`keypose-flow sweep [^`]+`) \(\d+ s\)$", r"\1", ln))
+    flush()
+    out = []
+    for ln in lines:  # no runs of blank lines where "Measured" lines were
+        if not (ln == "" and (not out or out[-1] == "")):
+            out.append(ln)
+    while out and out[-1] == "":
+        out.pop()
+    return out + [""], prov
+
+
+def _old_provenance(page_sections: dict[str, str]) -> dict[str, list[tuple[str, str, str]]]:
+    """Rows of the current page's provenance table by section name (what a kept section carries over)."""
+    out: dict[str, list] = {}
+    for ln in page_sections.get("Provenance", "").splitlines():
+        cells = [c.strip() for c in ln.strip().strip("|").split("|")]
+        if len(cells) != 3 or cells[0] in ("section", "---"):
+            continue
+        name = "experiments" if cells[0].startswith("experiment ") else cells[0].split(":")[0]
+        out.setdefault(name, []).append(tuple(cells))
+    return out
+
+
 def compose(cache: Path) -> str:
     old = (DOCS / "results.md").read_text() if (DOCS / "results.md").is_file() else ""
+    old_sections = _old_sections(old)
+    old_prov = _old_provenance(old_sections)
     status = ""
     if "<!-- status:begin -->" in old and "<!-- status:end -->" in old:
         status = old.split("<!-- status:begin -->", 1)[1].split("<!-- status:end -->", 1)[0].strip("\n")
     L = ["# Results", "",
-         "Regenerated by `python tools/make_results.py` (sections: `--only accuracy experiments timing real`).",
-         "Every number below comes from the pipelines in `pipelines/`; the scenes are synthetic (DESIGN.md's",
-         "\"no inverse crime\" world: other body proportions, textured clothing, clutter, distractors, noise,",
-         "blur, JPEG, a moving camera) and driven by the held-out CMU `test` trials, except the real golf clip.",
+         "What the method achieves, measured by the pipelines in `pipelines/`. The scenes are synthetic "
+         "(DESIGN.md's \"no inverse crime\" world: other body proportions, textured clothing, clutter, "
+         "distractors, noise, blur, JPEG, a moving camera) and driven by the held-out CMU `test` trials, "
+         "except the real golf clip. Every table below is written by `python tools/make_results.py` (about an "
+         "hour on two idle cores, cold cache); `--only SECTION` reruns one section and keeps the others' "
+         "numbers, `--quick` is a smoke run. When and on which code each section was measured: "
+         "[Provenance](#provenance), at the end. Dated measurement notes: [notes/](notes/).",
          "", "## Status", "", "<!-- status:begin -->", status, "<!-- status:end -->", ""]
     paper = ["The paper's anchors: 158 mm mean 3-D joint error on HumanEva-II S4 (real video, monocular); "
              "Table I (circle walk, moving camera) X 11.8 cm, Y 14.9 cm, heading 6.2° with orientation linked "
              "to motion, 12.0 cm / 16.8 cm / 11.7° without. Ours are on synthetic scenes, so they are not a like-"
              "for-like comparison: the detector and refiner see cleaner silhouettes and exact intrinsics.", ""]
-    for name, title, fn in (("accuracy", "Accuracy on the evaluation scenes", _accuracy_md),
-                            ("oracle", "Diagnostic: the method downstream of perfect detections", _oracle_md),
-                            ("experiments", "Experiments (the paper's ablations)", _experiments_md),
-                            ("timing", "Time", _timing_md),
-                            ("real", "The real golf clip", _real_md)):
+    prov = []
+    for name, title, fn, what in SECTION_INFO:
         d = load_section(cache, name)
-        L += [f"## {title}", ""]
+        L += [f"## {title}", "", what + f" Regenerate: `python tools/make_results.py --only {name}`.", ""]
         if name == "accuracy":
             L += paper
+        if d is None and title in old_sections:
+            body, p = _kept_section(name, old_sections[title],
+                                    skip=[what + f" Regenerate: `python tools/make_results.py --only {name}`."]
+                                    + [x for x in paper if x])
+            L += body
+            prov += p or old_prov.get(name, [])
+            continue
         if d is None:
             L += ["*(not run yet: `python tools/make_results.py --only " + name + "`)*", ""]
             continue
-        L += _provenance_md(d.get("_provenance"))
         if d.get("quick"):
             L += ["*(quick mode: short scenes, one seed — not the reported protocol)*", ""]
-        L += fn(d)
+        if d.get("partial"):
+            L += [f"*(interrupted: {len(d.get('rows', []))} runs stored; the others were not measured)*", ""]
+        L += globals()[fn](d)
+        prov += _section_provenance(name, d)
+    L += ["## Provenance", "", "| section | command | measured |", "|---|---|---|"]
+    L += [f"| {w} | {c} | {m} |" for w, c, m in prov]
+    L.append("")
     return "\n".join(L) + "\n"
 
 
@@ -594,6 +760,8 @@ def main(argv=None) -> int:
     ap.add_argument("--experiments", nargs="*", help="only these experiment names (file stems)")
     ap.add_argument("--cache", default=str(ROOT / "cache"), help="engine cache (shared by every run)")
     ap.add_argument("--quick", action="store_true", help="short scenes and one seed (smoke run)")
+    ap.add_argument("--seeds", nargs="*", type=int, choices=SEEDS,
+                    help="accuracy: only these seeds (the stored rows of the other seeds are kept)")
     ap.add_argument("--pipelines", default=str(PIPES), help="folder of the pipelines and experiments/")
     ap.add_argument("--docs", default=str(DOCS), help="where results.md and figures/ are written")
     ap.add_argument("--compose-only", action="store_true", help="rewrite docs/results.md from stored numbers")
@@ -618,8 +786,17 @@ def main(argv=None) -> int:
                 data = section_experiments(cache, a.quick, a.experiments,
                                            on_done=lambda part: save_section(cache, "experiments", merged(part)))
                 data = merged(data)
+            elif s == "accuracy":
+                old_rows = (load_section(cache, s) or {}).get("rows", []) if a.seeds else []
+
+                def partial(rows, old_rows=old_rows):  # keep what was measured if the run is interrupted
+                    save_section(cache, "accuracy", {"rows": merge_rows(old_rows, rows), "quick": a.quick,
+                                                     "partial": True, "_provenance": _provenance()})
+
+                data = section_accuracy(cache, a.quick, a.seeds, on_row=partial)
+                data["rows"] = merge_rows(old_rows, data["rows"])
             else:
-                data = {"accuracy": section_accuracy, "oracle": section_oracle, "timing": section_timing,
+                data = {"oracle": section_oracle, "timing": section_timing,
                         "real": section_real}[s](cache, a.quick)
             if s != "experiments":
                 data.setdefault("quick", a.quick)
