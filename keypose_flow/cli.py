@@ -348,7 +348,11 @@ def cmd_cache(args: argparse.Namespace) -> int:
             _out(f"  {verb} {plugin} {key[:16]} ({mt.format_size(size)})")
         _out(f"{verb} {len(r['deleted'])} entries ({mt.format_size(r['freed'])}), {r['runs_deleted']} old run "
              f"manifests, {r['quarantine_deleted']} quarantined entries; {mt.format_size(r['kept_size'])} kept, "
-             f"{r['protected']} keys protected by kept runs")
+             f"{r['protected']} keys protected by kept runs" +
+             (f"; removed {r['locks_removed']} stale locks and {r['tmp_removed']} temporary files of dead "
+              f"processes" if r.get("locks_removed") or r.get("tmp_removed") else "") +
+             (f"; {r['runs_quarantined']} unreadable run manifests quarantined" if r.get("runs_quarantined")
+              else ""))
         return 0
     return 2
 

@@ -1,7 +1,11 @@
-"""Cache maintenance: list, verify, and garbage-collect entries (LRU, never what a kept run uses)."""
+"""Cache maintenance: list, verify, and garbage-collect entries (LRU, never what a kept run uses).
+
+``gc`` and ``verify`` are safe against each other and against running pipelines: gc deletes an entry
+only under its key's lock, by renaming it out of place first (a reader sees the whole entry or none),
+and verify reports an entry that disappears while it is being checked as gone, not as bad.
+"""
 from __future__ import annotations
 
-import json
 import logging
 import os
 import re
@@ -10,9 +14,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .cache import MANIFEST, Cache
+from .cache import Cache, debris_name, validate_manifest, read_json, MANIFEST
 from .errors import CacheError
-from .locks import HOST
+from .locks import try_acquire
 
 __all__ = ["EntryInfo", "list_entries", "verify_all", "gc", "parse_size", "parse_age", "format_size"]
 
@@ -73,18 +77,25 @@ class EntryInfo:
 
 
 def list_entries(cache: Cache) -> list[EntryInfo]:
-    """Every entry directory, complete or not."""
+    """Every entry directory, complete (a valid manifest) or not; entries that vanish meanwhile are
+    left out."""
     out = []
     for pname, key, d in cache.entries():
         mp = d / MANIFEST
         try:
-            m = json.loads(mp.read_text())
-            complete, used = True, mp.stat().st_mtime
+            m = read_json(mp)
+            complete = validate_manifest(m, key) is None
+            used = mp.stat().st_mtime
         except (OSError, ValueError):
             m, complete = {}, False
-            used = d.stat().st_mtime
+            try:
+                used = d.stat().st_mtime
+            except OSError:
+                continue  # deleted meanwhile (gc)
+        if not complete:
+            m = {}
         out.append(EntryInfo(cache.plugin_id_of(pname), key, d, _du(d), used, complete,
-                             m.get("stage_id", ""), m.get("written", "")))
+                             str(m.get("stage_id", "")), str(m.get("written", ""))))
     return out
 
 
@@ -97,47 +108,61 @@ def verify_all(cache: Cache, quarantine: bool = True) -> tuple[int, list[tuple[E
     """
     bad = []
     infos = list_entries(cache)
+    checked = 0
     for info in infos:
-        problem = None
-        try:
-            entry = cache.lookup(info.plugin, info.key, touch=False)
-            if entry is None:
-                problem = "entry vanished"
-            else:
-                errs = cache.verify(entry)
-                problem = "; ".join(errs) if errs else None
-        except CacheError as e:
-            problem = str(e)
+        problem = _check(cache, info)
         if problem is None:
+            checked += 1
             continue
-        bad.append((info, problem))
+        if problem is _GONE:
+            continue  # deleted meanwhile (gc, or a run replacing it): not bad
         if quarantine:
             lock = cache.lock(info.key, lambda: None)
             try:
+                problem = _check(cache, info)  # again, under the lock: a writer may have replaced it
+                if problem is None or problem is _GONE:
+                    checked += problem is None
+                    continue
                 cache.quarantine(info.plugin, info.key, problem)
             finally:
                 lock.release()
-    return len(infos), bad
+        checked += 1
+        bad.append((info, problem))
+    return checked, bad
 
 
-def _try_lock(cache: Cache, key: str) -> bool:
-    p = cache.root / "locks" / f"{key}.lock"
-    p.parent.mkdir(parents=True, exist_ok=True)
+_GONE = object()
+
+
+def _check(cache: Cache, info: EntryInfo):
+    """None (intact), ``_GONE`` (vanished while being checked) or the problem."""
     try:
-        fd = os.open(p, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-    except FileExistsError:
-        return False
-    os.write(fd, json.dumps({"pid": os.getpid(), "host": HOST, "gc": True,
-                             "nonce": "gc"}).encode())
-    os.close(fd)
-    return True
+        entry = cache.lookup(info.plugin, info.key, touch=False)
+        if entry is None:
+            return _GONE
+        errs = cache.verify(entry)
+        problem = "; ".join(errs) if errs else None
+    except CacheError as e:
+        problem = str(e)
+    if problem is not None and not os.path.lexists(info.dir):
+        return _GONE
+    return problem
 
 
-def _unlock(cache: Cache, key: str) -> None:
+def _try_lock(cache: Cache, key: str):
+    """The key's lock (atomic, with heartbeat; a stale one is broken), or None while a live process
+    holds it."""
+    return try_acquire(cache.root / "locks" / f"{key}.lock", stale_after=cache.stale_lock_after)
+
+
+def _remove_entry(cache: Cache, d: Path) -> None:
+    """Rename the entry out of place (atomic: readers see all of it or nothing), then delete it."""
+    gone = cache._tmp() / debris_name("del", d.name)
     try:
-        os.unlink(cache.root / "locks" / f"{key}.lock")
+        os.rename(d, gone)
     except FileNotFoundError:
-        pass
+        return
+    shutil.rmtree(gone, ignore_errors=True)
 
 
 def gc(cache: Cache, *, max_size: int | None = None, older_than: float | None = None, keep_runs: int = 1,
@@ -161,10 +186,25 @@ def gc(cache: Cache, *, max_size: int | None = None, older_than: float | None = 
     dict with ``deleted`` (list of (plugin, key, size)), ``freed``, ``kept_size``, ``protected``,
     ``runs_deleted``, ``quarantine_deleted``.
     """
+    if not isinstance(keep_runs, int) or keep_runs < 0:
+        raise ValueError(f"keep_runs must be an integer >= 0, got {keep_runs!r}")
     now = time.time()
+    debris = {"locks": 0, "tmp": 0} if dry_run else cache.clean_debris()
     by_pipeline: dict[str, list[tuple[Path, dict]]] = {}
-    for p, run in cache.runs():
+    bad_runs: list[tuple[Path, str]] = []
+    for p, run in cache.runs(bad=bad_runs):
         by_pipeline.setdefault(str(run.get("pipeline") or run.get("name")), []).append((p, run))
+    runs_quarantined = 0
+    if not dry_run:
+        for p, problem in bad_runs:  # not a reason to crash, nor to protect anything
+            try:
+                cache.quarantine_dir.mkdir(parents=True, exist_ok=True)
+                os.rename(p, cache.quarantine_dir / f"run__{p.name}")
+                (cache.quarantine_dir / f"run__{p.name}.QUARANTINED.txt").write_text(problem + "\n")
+                runs_quarantined += 1
+                log.warning("quarantined run manifest %s: %s", p.name, problem)
+            except OSError:
+                pass
     protected: set[str] = set()
     old_runs: list[Path] = []
     for runs in by_pipeline.values():
@@ -180,12 +220,13 @@ def gc(cache: Cache, *, max_size: int | None = None, older_than: float | None = 
 
     def delete(info: EntryInfo) -> bool:
         if not dry_run:
-            if not _try_lock(cache, info.key):
+            lock = _try_lock(cache, info.key)
+            if lock is None:
                 return False  # in use by a running stage
             try:
-                shutil.rmtree(info.dir, ignore_errors=True)
+                _remove_entry(cache, info.dir)
             finally:
-                _unlock(cache, info.key)
+                lock.release()
         deleted.append((info.plugin, info.key, info.size))
         return True
 
@@ -205,17 +246,24 @@ def gc(cache: Cache, *, max_size: int | None = None, older_than: float | None = 
                 total -= info.size
     qdel = 0
     if cache.quarantine_dir.is_dir():
-        for q in cache.quarantine_dir.iterdir():
-            if older_than is None or now - q.stat().st_mtime > older_than:
+        for q in list(cache.quarantine_dir.iterdir()):
+            try:
+                old = now - q.lstat().st_mtime
+            except OSError:
+                continue
+            if older_than is None or old > older_than:
                 qdel += 1
                 if not dry_run:
-                    shutil.rmtree(q, ignore_errors=True)
-    for junk in (cache.root / "locks").glob(".*.tmp"):  # lock content files of killed processes
-        if now - junk.stat().st_mtime > 3600 and not dry_run:
-            junk.unlink(missing_ok=True)
-    for pdir in cache.root.glob("*__*/*/.tmp-*"):
-        if now - pdir.stat().st_mtime > 3600 and not dry_run:
-            shutil.rmtree(pdir, ignore_errors=True)
+                    if q.is_dir() and not q.is_symlink():
+                        shutil.rmtree(q, ignore_errors=True)
+                    else:
+                        q.unlink(missing_ok=True)
+    for pdir in cache.root.glob("*__*/*/.tmp-*"):  # left by an older version of the writer
+        try:
+            if now - pdir.lstat().st_mtime > 3600 and not dry_run:
+                shutil.rmtree(pdir, ignore_errors=True)
+        except OSError:
+            pass
     if not dry_run:
         for p in old_runs:
             try:
@@ -223,4 +271,5 @@ def gc(cache: Cache, *, max_size: int | None = None, older_than: float | None = 
             except OSError:
                 pass
     return {"deleted": deleted, "freed": sum(d[2] for d in deleted), "kept_size": total,
-            "protected": len(protected), "runs_deleted": len(old_runs), "quarantine_deleted": qdel}
+            "protected": len(protected), "runs_deleted": len(old_runs), "quarantine_deleted": qdel,
+            "locks_removed": debris["locks"], "tmp_removed": debris["tmp"], "runs_quarantined": runs_quarantined}

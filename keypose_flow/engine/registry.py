@@ -9,6 +9,14 @@ registered. A module whose import fails, or a stage class that breaks the stage 
 Import is lazy: an optional index (``{module: file stamp, stages}``, kept by the cache in
 ``.memo/plugins.json``) lets the registry know which module defines which ``KIND/NAME`` without
 importing it; the module is imported when the stage is first needed.
+
+Trust: the index is a cache, never a reason to import a module. A module is only ever imported
+because an installed distribution's entry point names it (the memoised list of entry points is
+checked against each distribution's ``entry_points.txt`` before it is used) or because a pipeline's
+``plugin_paths`` names its folder. ``plugin_paths`` folders are *appended* to ``sys.path`` (a
+``csv.py`` there cannot shadow the standard library or an installed package: such a module is
+reported as broken), and they are imported only when a stage's ``uses:`` names a plugin that the
+installed packages do not provide (or when every plugin is listed, ``keypose-flow plugins``).
 """
 from __future__ import annotations
 
@@ -102,6 +110,44 @@ class _MemoEntryPoint:
         return obj
 
 
+def _ep_file(ep: Any) -> str:
+    """The ``entry_points.txt`` that declares an entry point (absolute; "" when unknown)."""
+    base = getattr(getattr(ep, "dist", None), "_path", None)
+    return str((Path(base) / "entry_points.txt").resolve()) if base is not None else ""
+
+
+def _memo_eps_genuine(eps: Any) -> bool:
+    """True when every memoised entry point is declared, as recorded, by the ``entry_points.txt`` of a
+    distribution installed in a folder on ``sys.path`` (a forged memo is then ignored: nothing it names
+    is imported)."""
+    import configparser
+    if not isinstance(eps, list):
+        return False
+    roots = {Path(p or ".").resolve() for p in sys.path}
+    parsed: dict[str, configparser.ConfigParser] = {}
+    for e in eps:
+        if not (isinstance(e, list) and len(e) == 3 and all(isinstance(x, str) for x in e)):
+            return False
+        name, value, file = e
+        f = Path(file)
+        if not file or f.name != "entry_points.txt" or not f.is_absolute() or f.parent.parent not in roots:
+            return False
+        if file not in parsed:
+            cp = configparser.ConfigParser(interpolation=None, delimiters=("=",))
+            cp.optionxform = str  # type: ignore[assignment, method-assign]
+            try:
+                if not f.is_file() or f.stat().st_size > 1 << 20:
+                    return False
+                cp.read_string(f.read_text(encoding="utf-8"))
+            except (OSError, ValueError, configparser.Error):
+                return False
+            parsed[file] = cp
+        cp = parsed[file]
+        if not cp.has_option(ENTRY_POINT_GROUP, name) or cp.get(ENTRY_POINT_GROUP, name).strip() != value:
+            return False
+    return True
+
+
 @dataclass
 class PluginRecord:
     """One registered stage: where it lives and (once imported) its class."""
@@ -148,6 +194,8 @@ class Registry:
         self.first_party: set[str] = set()
         self._index = _Index(index if index is not None else {})
         self._loaded_paths: set[str] = set()
+        #: plugin_paths modules not imported yet: (folder, module name, origin)
+        self._pending: list[tuple[Path, str, str]] = []
         self._use_eps = entry_points
         self._discovered = False
         self._discovering = False
@@ -189,11 +237,12 @@ class Registry:
         from .keys import environment_stamp
         stamp = environment_stamp()
         rec = self._index.data.get("__entry_points__")
-        if rec is not None and rec.get("stamp") == stamp:
-            return [_MemoEntryPoint(n, v) for n, v in rec["eps"]]
+        if rec is not None and rec.get("stamp") == stamp and _memo_eps_genuine(rec.get("eps")):
+            return [_MemoEntryPoint(n, v) for n, v, _ in rec["eps"]]
         import importlib.metadata
         eps = list(importlib.metadata.entry_points(group=ENTRY_POINT_GROUP))
-        self._index.data["__entry_points__"] = {"stamp": stamp, "eps": [[e.name, e.value] for e in eps]}
+        self._index.data["__entry_points__"] = {"stamp": stamp, "eps": [[e.name, e.value, _ep_file(e)]
+                                                                        for e in eps]}
         self._index.dirty = True
         return eps
 
@@ -219,10 +268,13 @@ class Registry:
         plain folder contributes every module and package directly inside it. Their top-level names
         count as first-party for code fingerprints.
 
+        The modules are not imported here: they are imported when a plugin id is looked up that the
+        installed packages do not provide, or when every id is listed (:meth:`load_pending`).
+
         Returns
         -------
         list of str
-            Problems (path does not exist, name clash); import errors become broken plugins instead.
+            Problems (path does not exist, not a .py file); import errors become broken plugins instead.
         """
         problems = []
         for p in paths:
@@ -233,32 +285,54 @@ class Registry:
             if not path.exists():
                 problems.append(f"plugin path {str(p)!r} does not exist (resolved to {path})")
                 continue
-            self._loaded_paths.add(key)
             origin = f"plugin_paths {str(p)!r}"
             if path.is_file():
                 if path.suffix != ".py":
                     problems.append(f"plugin path {str(p)!r} is a file but not a .py module")
                     continue
-                self._import_by_path(path.parent, path.stem, origin)
-            elif (path / "__init__.py").is_file():
-                self._import_by_path(path.parent, path.name, origin)
-            else:
+                self._pending.append((path.parent, path.stem, origin))
+            elif path.is_dir() and (path / "__init__.py").is_file():
+                self._pending.append((path.parent, path.name, origin))
+            elif path.is_dir():
                 for info in sorted(pkgutil.iter_modules([str(path)]), key=lambda i: i.name):
-                    self._import_by_path(path, info.name, origin)
+                    self._pending.append((path, info.name, origin))
+            else:
+                problems.append(f"plugin path {str(p)!r} is neither a .py file nor a folder")
+                continue
+            self._loaded_paths.add(key)
+        for _, modname, _ in self._pending:
+            self.first_party.add(modname)
         return problems
+
+    def load_pending(self) -> None:
+        """Import the ``plugin_paths`` modules registered by :meth:`load_paths` (once)."""
+        pending, self._pending = self._pending, []
+        for folder, modname, origin in pending:
+            self._import_by_path(folder, modname, origin)
 
     def _import_by_path(self, folder: Path, modname: str, origin: str) -> None:
         folder_s = str(folder)
         existing = sys.modules.get(modname)
         if existing is not None:
             f = getattr(existing, "__file__", None) or ""
-            if not Path(f).resolve().is_relative_to(folder.resolve()):
-                self._broken(modname, origin, f"a module named {modname!r} is already imported from {f}; "
-                                              f"rename the plugin module or package")
+            if not f or not Path(f).resolve().is_relative_to(folder.resolve()):
+                self._broken(modname, origin, f"a module named {modname!r} is already imported from "
+                                              f"{f or 'built-in'}; rename the plugin module or package")
                 return
         if folder_s not in sys.path:
-            sys.path.insert(0, folder_s)
+            sys.path.append(folder_s)  # after the library's own paths: never shadows them
         importlib.invalidate_caches()
+        try:
+            spec = importlib.util.find_spec(modname)
+        except Exception as e:  # noqa: BLE001
+            self._broken(modname, origin, f"{type(e).__name__}: {e}")
+            return
+        where = spec.origin if spec is not None and spec.origin not in (None, "built-in", "frozen") else None
+        if spec is None or where is None or not Path(where).resolve().is_relative_to(folder.resolve()):
+            self._broken(modname, origin, f"a module named {modname!r} exists outside the plugin folder "
+                                          f"({where or 'built-in'}) and comes first on sys.path; rename the "
+                                          f"plugin module or package")
+            return
         self.first_party.add(modname)
         self._walk_module(modname, origin)
 
@@ -348,8 +422,9 @@ class Registry:
 
     # ------------------------------------------------------------------ lookup
     def ids(self) -> list[str]:
-        """Every registered ``KIND/NAME``, sorted."""
+        """Every registered ``KIND/NAME``, sorted (imports the pending ``plugin_paths`` modules)."""
         self.discover()
+        self.load_pending()
         return sorted(self.records)
 
     def suggest(self, plugin_id: str) -> list[str]:
@@ -391,6 +466,9 @@ class Registry:
         """
         self.discover()
         rec = self.records.get(plugin_id)
+        if rec is None and self._pending:
+            self.load_pending()
+            rec = self.records.get(plugin_id)
         if rec is None:
             near = self.suggest(plugin_id)
             hint = f"; did you mean {', '.join(near)}?" if near else "; see `keypose-flow plugins`"

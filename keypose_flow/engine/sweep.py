@@ -26,6 +26,7 @@ from __future__ import annotations
 import csv
 import itertools
 import os
+import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,6 +35,7 @@ from typing import Any, Callable
 import numpy as np
 import yaml
 
+from .. import textio
 from . import yamlio
 from .tables import markdown_lines
 from .errors import PipelineError, Problem
@@ -41,6 +43,8 @@ from .errors import PipelineError, Problem
 __all__ = ["Experiment", "Variant", "SweepResult", "SweepError", "load_experiment", "run_sweep",
            "markdown_table", "write_csv", "run_variant"]
 
+#: names that become parts of file names (experiments): no separators, no '..', no control characters
+NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$")
 EXP_KEYS = ("name", "base", "pipeline", "cache", "set", "swap", "variants", "grid", "metrics", "description")
 
 
@@ -108,13 +112,10 @@ def load_experiment(path: str | os.PathLike) -> Experiment:
     p = str(path)
     problems: list[Problem] = []
     try:
-        data = yamlio.safe_load(Path(p).read_text(encoding="utf-8"))
-    except OSError as e:
-        raise PipelineError([Problem(p, None, f"cannot read the experiment: {e.strerror or e}")]) from None
-    except yaml.MarkedYAMLError as e:
-        mark = e.problem_mark
-        raise PipelineError([Problem(p, mark.line + 1 if mark else None, f"YAML syntax error: {e.problem}",
-                                     "fix the YAML near this line")]) from None
+        data = yamlio.safe_load(textio.read_text(p, "experiment file", 4 << 20), p, max_nodes=100_000,
+                                max_chars=2_000_000)
+    except textio.TextInputError as e:
+        raise PipelineError([Problem(p, e.line, e.message, e.fix)]) from None
     if not isinstance(data, dict):
         raise PipelineError([Problem(p, 1, "an experiment must be a mapping with 'base:' and 'variants:'",
                                      "see the format in keypose_flow/engine/sweep.py or the README")])
@@ -180,9 +181,18 @@ def load_experiment(path: str | os.PathLike) -> Experiment:
                                 "write e.g. metrics: {stage: evaluate, keys: [metrics/mpjpe_mm]}"))
         m = {}
     cache = data.get("cache")
+    if cache is not None and not isinstance(cache, str):
+        problems.append(Problem(p, None, "'cache' must be a folder path (string)", "write e.g. 'cache: ../cache'"))
+        cache = None
+    name = data.get("name") or Path(p).stem
+    if not isinstance(name, str) or not NAME_RE.match(name):
+        problems.append(Problem(p, None, f"experiment name {textio.short(name, 60)} is not allowed (it becomes "
+                                "part of a file name)", "use letters, digits, '_', '-' and '.', starting with "
+                                "a letter or digit, at most 100 characters"))
+        name = "experiment"
     if problems:
         raise PipelineError(problems)
-    return Experiment(p, str(data.get("name") or Path(p).stem), str(here / base),
+    return Experiment(p, name, str(here / base),
                       str(here / cache) if cache else None, variants, m.get("stage"), m.get("output"),
                       [str(k) for k in m.get("keys", [])])
 

@@ -153,6 +153,8 @@ def test_the_index_makes_import_lazy(tmp_path):
     index: dict = {}
     reg = Registry(entry_points=False, index=index)
     reg.load_paths([pkg])
+    assert "kf_ext_lazy.mod" not in index  # plugin_paths are imported only when needed
+    reg.ids()
     assert "kf_ext_lazy.mod" in index and index["kf_ext_lazy.mod"]["stages"] == [["ext", "good", "Good"]]
     del sys.modules["kf_ext_lazy.mod"]
     reg2 = Registry(entry_points=False, index=index)
