@@ -286,6 +286,16 @@ def cmd_batch(args: argparse.Namespace) -> int:
     return 0 if res.ok else 1
 
 
+def _positive(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--jobs must be an integer, got {text[:40]!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"--jobs must be >= 1, got {v}")
+    return v
+
+
 def register(subparsers) -> None:
     """Add ``batch`` to the ``keypose-flow`` parser."""
     p = subparsers.add_parser("batch", help="run one pipeline over many scene bundles; one summary table",
@@ -294,7 +304,7 @@ def register(subparsers) -> None:
                               "write it as CSV.")
     p.add_argument("pipeline", help="pipeline YAML file")
     p.add_argument("--scenes", required=True, metavar="DIR", help="folder of scene bundles")
-    p.add_argument("--jobs", "-j", type=int, default=1, help="bundles run at once")
+    p.add_argument("--jobs", "-j", type=_positive, default=1, help="bundles run at once")
     p.add_argument("--backend", default="loky", help="joblib backend: loky (processes, default), threading, "
                    "multiprocessing, sequential")
     p.add_argument("--cache", metavar="DIR", help="cache root (default: the pipeline's 'cache:', "

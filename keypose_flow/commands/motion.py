@@ -182,7 +182,7 @@ def _guard(fn):
     def run(args: argparse.Namespace) -> int:
         try:
             return fn(args)
-        except (FileNotFoundError, ValueError, KeyError) as e:  # incl. InputError, MocapFormatError
+        except (OSError, ValueError, KeyError) as e:  # incl. InputError, MocapFormatError, unreadable files
             msg = " ".join(str(e).split())
             sys.stderr.write(f"{fn.__name__.replace('cmd_', '')}: {msg[:600]}\n")
             return 2

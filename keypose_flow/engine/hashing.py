@@ -13,6 +13,7 @@ import hashlib
 import json
 import math
 import os
+import stat
 from pathlib import Path
 from typing import Any, Iterable
 
@@ -241,6 +242,8 @@ class FileDigester:
             st = os.stat(p)
         except FileNotFoundError:
             return "missing"
+        if not stat.S_ISREG(st.st_mode):  # a FIFO or device is never opened (it could block forever)
+            return "not-a-regular-file"
         stamp = [st.st_size, st.st_mtime_ns, st.st_ino]
         rec = self.memo.get(p)
         if rec is not None and rec[:3] == stamp:

@@ -131,6 +131,11 @@ def prepare(pipeline: str | os.PathLike | Mapping[str, Any], *, sets: Any = None
     """Load, validate and resolve a pipeline (raises :class:`PipelineError`, nothing runs)."""
     spec = load_spec(pipeline, base_dir)
     cache = Cache(cache_dir) if cache_dir is not None else Cache(default_cache_dir(spec.cache, spec.base_dir))
+    if cache.root.exists() and not cache.root.is_dir():
+        where = "--cache" if cache_dir is not None else spec.path
+        raise PipelineError([Problem(where, spec.lines.get("cache") if cache_dir is None else None,
+                                     f"the cache root {cache.root} exists and is not a folder",
+                                     "give a folder (it is created when missing)")])
     if registry is None:
         registry = Registry(index=cache.memo("plugins"))
     resolved = resolve(spec, registry, sets, swaps)
