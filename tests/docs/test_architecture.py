@@ -123,3 +123,12 @@ def test_named_paths(text, expected):
 def test_a_missing_path_is_caught():
     assert not _exists("keypose_flow/registration.py") and _exists("keypose_flow/registration/")
     assert _exists("plugins/<kind>/<name>.py") and not _exists("plugins/<kind>/nothing_here.py")
+
+
+def test_every_path_named_on_the_reference_pages_exists():
+    """README.md and docs/*.md (not docs/notes/, which keep history; not write_a_stage.md, whose paths are
+    the reader's own folder) name only paths of today's tree."""
+    pages = [ROOT / "README.md", *sorted(p for p in (ROOT / "docs").glob("*.md") if p.name != "write_a_stage.md")]
+    missing = [f"{page.relative_to(ROOT)}: {p}" for page in pages
+               for p in sorted(named_paths(page.read_text(encoding="utf-8"))) if not _exists(p)]
+    assert not missing, "reference pages name paths that do not exist:\n" + "\n".join(missing)
