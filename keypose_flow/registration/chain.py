@@ -285,82 +285,144 @@ def register_sequence(frames, K: np.ndarray, H_ground_ref: np.ndarray, ref_frame
         raise ValueError(f"register_sequence: model must be 'pose' or 'homography', got {p.model!r}")
     if p.matching not in ("guided", "descriptor"):
         raise ValueError(f"register_sequence: matching must be 'guided' or 'descriptor', got {p.matching!r}")
-    K = np.asarray(K, float)
-    cv2.setRNGSeed(int(p.seed))  # RANSAC: same inputs, same result
-    ext = FeatureExtractor(p.detector, p.n_features, p.ratio)
-    shape = np.asarray(frames[0]).shape[:2]
-    no_boxes = np.zeros((0, 4))
+    chain = _Chain(frames, np.asarray(K, float), H_ground_ref, ref_frame, boxes, p)
+    chain.run_pass(range(ref_frame + 1, T), +1)
+    chain.cache.clear()
+    chain.run_pass(range(ref_frame - 1, -1, -1), -1)
+    return chain.result()
 
-    def box(t: int) -> np.ndarray:
-        return no_boxes if boxes is None else np.asarray(boxes[t], float).reshape(-1, 4)
 
-    H_g = np.repeat(np.eye(3)[None], T, 0)
-    H_pair = np.repeat(np.eye(3)[None], T, 0)
-    pair_inl = np.zeros(T, int)
-    pair_ok = np.ones(T, bool)
-    pair_ok[1:] = False
-    valid = np.zeros(T, bool)
-    inl = np.zeros(T, int)
-    H_g[ref_frame] = normalize_homography(np.asarray(H_ground_ref, float))
-    valid[ref_frame] = True
-    cache: dict[int, tuple[np.ndarray, FeatureSet]] = {}
-    keyframe_frames: list[int] = [ref_frame]
+class _Chain:
+    """The state of one registration: per-frame estimates, the frame cache, the keyframes made.
 
-    def frame(t: int) -> tuple[np.ndarray, FeatureSet]:
+    Attributes
+    ----------
+    H_g, H_pair : ndarray of shape (T, 3, 3)
+        Ground -> pixels of t; pixels of t-1 -> t.
+    valid, pair_ok : ndarray of shape (T,) bool
+    inl, pair_inl : ndarray of shape (T,) int
+    keyframe_frames : list of int
+    """
+
+    def __init__(self, frames, K: np.ndarray, H_ground_ref: np.ndarray, ref_frame: int, boxes, p: ChainParams):
+        T = len(frames)
+        self.frames, self.K, self.ref_frame, self.boxes, self.p = frames, K, ref_frame, boxes, p
+        cv2.setRNGSeed(int(p.seed))  # RANSAC: same inputs, same result
+        self.ext = FeatureExtractor(p.detector, p.n_features, p.ratio)
+        self.shape = np.asarray(frames[0]).shape[:2]
+        self.H_g = np.repeat(np.eye(3)[None], T, 0)
+        self.H_pair = np.repeat(np.eye(3)[None], T, 0)
+        self.pair_inl = np.zeros(T, int)
+        self.pair_ok = np.ones(T, bool)
+        self.pair_ok[1:] = False
+        self.valid = np.zeros(T, bool)
+        self.inl = np.zeros(T, int)
+        self.H_g[ref_frame] = normalize_homography(np.asarray(H_ground_ref, float))
+        self.valid[ref_frame] = True
+        self.cache: dict[int, tuple[np.ndarray, FeatureSet]] = {}
+        self.keyframe_frames: list[int] = [ref_frame]
+        self.inl[ref_frame] = int(self.ground_subset(self.frame(ref_frame)[1], self.H_g[ref_frame]).sum())
+
+    # -- frames and features ------------------------------------------------------------------------
+    def box(self, t: int) -> np.ndarray:
+        """Person boxes (n, 4) of frame t."""
+        return np.zeros((0, 4)) if self.boxes is None else np.asarray(self.boxes[t], float).reshape(-1, 4)
+
+    def frame(self, t: int) -> tuple[np.ndarray, FeatureSet]:
         """Grey image and background features of frame t (cached)."""
-        if t not in cache:
-            img = np.asarray(frames[t])
+        if t not in self.cache:
+            img = np.asarray(self.frames[t])
             grey = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY) if img.ndim == 3 else img
-            mask = person_boxes_mask(shape, box(t), p.person_margin) if len(box(t)) else None
-            cache[t] = (grey, ext.detect(grey, mask))
-        return cache[t]
+            b = self.box(t)
+            mask = person_boxes_mask(self.shape, b, self.p.person_margin) if len(b) else None
+            self.cache[t] = (grey, self.ext.detect(grey, mask))
+        return self.cache[t]
 
-    def ground_subset(fs: FeatureSet, H: np.ndarray) -> np.ndarray:
+    def ground_subset(self, fs: FeatureSet, H: np.ndarray) -> np.ndarray:
+        """(N,) bool: features far enough below the horizon of ``H`` to lie on the ground."""
         if len(fs) == 0:
             return np.zeros(0, bool)
-        return below_horizon_px(H, K, fs.pts) > p.horizon_margin_px
+        return below_horizon_px(H, self.K, fs.pts) > self.p.horizon_margin_px
 
-    def make_keyframe(t: int, check: list | None = None) -> _Keyframe:
+    def track(self, src_grey, dst_grey, pts, M, levels=None):
+        p = self.p
+        return _track(src_grey, dst_grey, pts, M, p.fb_px, window=p.lk_window,
+                      levels=p.lk_levels if levels is None else levels)
+
+    # -- keyframes ----------------------------------------------------------------------------------
+    def make_keyframe(self, t: int, check: list | None = None) -> _Keyframe:
         """Keyframe of frame t; ``check``: older keyframes against which its points are validated."""
-        grey, fs = frame(t)
-        sub = fs.subset(ground_subset(fs, H_g[t]))
+        p, H_g = self.p, self.H_g
+        grey, fs = self.frame(t)
+        sub = fs.subset(self.ground_subset(fs, H_g[t]))
         xy = apply_homography(np.linalg.inv(H_g[t]), sub.pts.astype(float))
         ok = np.all(np.isfinite(xy), axis=1)
-        if len(box(t)):
-            ok &= ~_in_boxes(sub.pts.astype(float), box(t), p.person_margin)
+        if len(self.box(t)):
+            ok &= ~_in_boxes(sub.pts.astype(float), self.box(t), p.person_margin)
         # parallax test over the longest baseline available: a point that does not move with the
         # ground homography between an older keyframe and t is off the plane (box, wall, person)
         ver = np.zeros(len(sub), bool)
         for old in (check or [])[:1]:
             M = H_g[old.frame] @ np.linalg.inv(H_g[t])
-            q, tr = _track(grey, old.grey, sub.pts.astype(float), M, p.fb_px, window=p.lk_window,
-                           levels=p.lk_levels)
+            q, tr = self.track(grey, old.grey, sub.pts.astype(float), M)
             moved = np.linalg.norm(q - apply_homography(M, sub.pts.astype(float)), axis=1)
             ok &= ~(tr & (moved > p.ransac_px))
             if p.verify_height_m > 0:
                 ver = tr & (moved <= p.ransac_px) & (height_parallax_px(
-                    H_g[t], H_g[old.frame], K, xy, p.verify_height_m) >= 2 * p.ransac_px)
+                    H_g[t], H_g[old.frame], self.K, xy, p.verify_height_m) >= 2 * p.ransac_px)
         sub = sub.subset(ok)
         return _Keyframe(t, grey, sub.pts.astype(float), xy[ok], sub, verified=ver[ok])
 
-    inl[ref_frame] = int(ground_subset(frame(ref_frame)[1], H_g[ref_frame]).sum())
+    def update_keyframes(self, kfs: list, refs: list, t: int, nb: int, prev: int, m, sid, pid) -> list:
+        """After frame t registered: strike and prune off-plane points, mark verified ones, maybe add a
+        keyframe (returns the new list) and drop cached frames no longer needed."""
+        p = self.p
+        for k, kf in enumerate(kfs):
+            if kf.strikes is None:
+                kf.strikes = np.zeros(len(kf.pts), int)
+            if kf.verified is None:
+                kf.verified = np.zeros(len(kf.pts), bool)
+            sel = sid == k
+            kf.strikes[pid[sel & ~m]] += 1
+            if p.verify_height_m > 0 and np.any(sel & m):
+                j = pid[sel & m]
+                d = height_parallax_px(self.H_g[kf.frame], self.H_g[t], self.K, kf.ground_xy[j], p.verify_height_m)
+                kf.verified[j[d >= 2 * p.ransac_px]] = True
+            kf.prune(p.max_strikes)
+        counts = np.bincount(sid[m], minlength=len(refs))[: len(kfs)]
+        for k, kf in enumerate(kfs):
+            if kf.n_first < 0:
+                kf.n_first = int(counts[k])
+        if counts[-1] < p.keyframe_overlap * max(kfs[-1].n_first, 1):
+            kfs = [k for i, k in enumerate(kfs) if counts[i] >= p.min_inliers]
+            kfs = kfs + [self.make_keyframe(t, check=kfs)]
+            kfs = kfs[-p.n_keyframes:]
+            self.keyframe_frames.append(t)
+        keep_frames = {t, prev, nb}
+        for f in list(self.cache):
+            if f not in keep_frames:
+                del self.cache[f]
+        return kfs
 
-    def correspondences(refs: list, grey_t: np.ndarray, fs_t: FeatureSet, H_pred: np.ndarray, t: int):
+    # -- one frame's ground homography --------------------------------------------------------------
+    def correspondences(self, refs: list, grey_t: np.ndarray, fs_t: FeatureSet, H_pred: np.ndarray, t: int):
         """Ground (X, Y) <-> pixel of t pairs from every reference, with the reference index."""
+        p = self.p
         xy, uv, sid, pid = [], [], [], []
+        bt = self.box(t)
         for k, kf in enumerate(refs):
             if len(kf.pts) == 0:
                 continue
             if p.matching == "guided":
-                M = H_pred @ np.linalg.inv(H_g[kf.frame])
-                q, ok = _track(kf.grey, grey_t, kf.pts, M, p.fb_px, window=p.lk_window, levels=p.lk_levels)
+                M = H_pred @ np.linalg.inv(self.H_g[kf.frame])
+                q, ok = self.track(kf.grey, grey_t, kf.pts, M)
                 ja = np.flatnonzero(ok)
                 q = q[ok]
             else:
-                sub = fs_t.subset(ground_subset(fs_t, H_pred))
-                ja, jb = ext.match(kf.feats, sub)
+                sub = fs_t.subset(self.ground_subset(fs_t, H_pred))
+                ja, jb = self.ext.match(kf.feats, sub)
                 q = sub.pts[jb].astype(float)
-            keep = (~_in_boxes(q, box(t), p.person_margin) if (len(box(t)) and p.mask_tracks)
+            keep = (~_in_boxes(q, bt, p.person_margin) if (len(bt) and p.mask_tracks)
                     else np.ones(len(q), bool))
             xy.append(kf.ground_xy[ja[keep]]); uv.append(q[keep])
             sid.append(np.full(int(keep.sum()), k)); pid.append(ja[keep])
@@ -368,8 +430,11 @@ def register_sequence(frames, K: np.ndarray, H_ground_ref: np.ndarray, ref_frame
             return np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0, int), np.zeros(0, int)
         return np.concatenate(xy), np.concatenate(uv), np.concatenate(sid), np.concatenate(pid)
 
-    def estimate(refs: list, grey_t, fs_t, H_pred, t):
-        xy, uv, sid, pid = correspondences(refs, grey_t, fs_t, H_pred, t)
+    def estimate(self, refs: list, grey_t, fs_t, H_pred, t):
+        """Correction ``C`` of the prediction (``H_ground[t] = C H_pred``) or None, the inlier mask and the
+        correspondences' reference and point indices."""
+        p = self.p
+        xy, uv, sid, pid = self.correspondences(refs, grey_t, fs_t, H_pred, t)
         pred = apply_homography(H_pred, xy)
         ok = np.all(np.isfinite(pred), axis=1)
         if p.max_prediction_px > 0:
@@ -388,110 +453,107 @@ def register_sequence(frames, K: np.ndarray, H_ground_ref: np.ndarray, ref_frame
         if C is not None and use is not None:
             m = np.linalg.norm(apply_homography(C, pred[ok]) - uv[ok], axis=1) < p.ransac_px
         if p.model == "pose":
-            cands = []
-            if C is not None and m.sum() >= 6:
-                cands.append(_refine_pose(C @ H_pred, xy[ok], uv[ok], m, K, p.ransac_px, use=use))
-            # a second hypothesis: the inliers of the prediction, refined with a shrinking threshold;
-            # the one with the larger consensus at the final threshold wins
-            m0 = np.linalg.norm(pred[ok] - uv[ok], axis=1) < 3 * p.ransac_px
-            if m0.sum() >= 6:
-                cands.append(_refine_pose(H_pred, xy[ok], uv[ok], m0, K, p.ransac_px,
-                                          schedule=(3.0, 2.0, 1.5, 1.0), use=use))
-            if cands:
-                H, m = max(cands, key=lambda c: int((c[1] & fit).sum()))
-                C = H @ np.linalg.inv(H_pred)
+            C, m = self._pose_fit(C, m, H_pred, xy[ok], uv[ok], pred[ok], use, fit)
         return C, m, sid[ok], pid[ok]
 
-    def run_pass(order: range, step: int) -> None:
-        prev, prev2 = ref_frame, None
-        kfs = [make_keyframe(ref_frame)]
-        for t in order:
-            grey_t, fs_t = frame(t)
-            nb = t - step
-            grey_n, fs_n = frame(nb)
-            # --- background pair homography (all features outside person boxes), frame b-1 -> b
-            b = max(t, nb)
-            M0 = H_g[prev] @ np.linalg.inv(H_g[nb]) if valid[nb] else np.eye(3)
-            guided = p.matching == "guided"
-            q, ok = _track(grey_n, grey_t, fs_n.pts, M0 if guided else np.eye(3), p.fb_px, window=p.lk_window,
+    def _pose_fit(self, C, m, H_pred, xy, uv, pred, use, fit):
+        """Refit as a calibrated camera pose from two hypotheses (the RANSAC inliers; the inliers of the
+        prediction with a shrinking threshold); the one with the larger consensus wins."""
+        p = self.p
+        cands = []
+        if C is not None and m.sum() >= 6:
+            cands.append(_refine_pose(C @ H_pred, xy, uv, m, self.K, p.ransac_px, use=use))
+        m0 = np.linalg.norm(pred - uv, axis=1) < 3 * p.ransac_px
+        if m0.sum() >= 6:
+            cands.append(_refine_pose(H_pred, xy, uv, m0, self.K, p.ransac_px,
+                                      schedule=(3.0, 2.0, 1.5, 1.0), use=use))
+        if cands:
+            H, m = max(cands, key=lambda c: int((c[1] & fit).sum()))
+            C = H @ np.linalg.inv(H_pred)
+        return C, m
+
+    def pair_homography(self, t: int, nb: int, prev: int, step: int) -> None:
+        """``H_pair`` between t and its neighbour nb (all background features outside person boxes)."""
+        p = self.p
+        grey_t, _ = self.frame(t)
+        grey_n, fs_n = self.frame(nb)
+        b = max(t, nb)
+        M0 = self.H_g[prev] @ np.linalg.inv(self.H_g[nb]) if self.valid[nb] else np.eye(3)
+        guided = p.matching == "guided"
+        q, ok = self.track(grey_n, grey_t, fs_n.pts, M0 if guided else np.eye(3),
                            levels=p.lk_levels + 1 if guided else 3)
-            src, dst = fs_n.pts[ok].astype(float), q[ok]
-            Hp, m = _homography(src, dst, p.ransac_px) if step == 1 else _homography(dst, src, p.ransac_px)
-            pair_inl[b] = int(m.sum())
-            if Hp is not None and m.sum() >= p.min_inliers:
-                H_pair[b] = normalize_homography(Hp)
-                pair_ok[b] = True
-            # --- ground chain: predict with constant velocity, correct against keyframes + previous
-            H_pred = H_g[prev]
-            if prev2 is not None and abs(prev - prev2) == 1 and abs(t - prev) == 1:
-                H_pred = normalize_homography(H_g[prev] @ np.linalg.inv(H_g[prev2]) @ H_g[prev])
-            refs = list(kfs)
-            C, m, sid, pid = estimate(refs, grey_t, fs_t, H_pred, t)
-            if (C is None or m.sum() < p.min_inliers) and prev not in {k.frame for k in kfs}:
-                # the keyframes are out of view: the previous frame keeps the chain alive
-                refs.append(make_keyframe(prev))
-                C, m, sid, pid = estimate(refs, grey_t, fs_t, H_pred, t)
-            if (C is None or m.sum() < p.min_inliers) and p.matching == "guided":
-                # large unpredicted motion: coarse estimate by descriptors, then guided again
-                sub = fs_t.subset(ground_subset(fs_t, H_g[prev]))
-                ja, jb = ext.match(refs[-1].feats, sub)
-                G, mm = _homography(apply_homography(H_g[prev], refs[-1].ground_xy[ja]),
-                                    sub.pts[jb].astype(float), 3 * p.ransac_px)
-                if G is not None and mm.sum() >= p.min_inliers:
-                    H_pred = normalize_homography(G @ H_g[prev])
-                    C, m, sid, pid = estimate(refs, grey_t, fs_t, H_pred, t)
+        src, dst = fs_n.pts[ok].astype(float), q[ok]
+        Hp, m = _homography(src, dst, p.ransac_px) if step == 1 else _homography(dst, src, p.ransac_px)
+        self.pair_inl[b] = int(m.sum())
+        if Hp is not None and m.sum() >= p.min_inliers:
+            self.H_pair[b] = normalize_homography(Hp)
+            self.pair_ok[b] = True
+
+    def register_frame(self, t: int, kfs: list, prev: int, prev2: int | None):
+        """Estimate ``H_ground[t]`` against the keyframes (then also the previous frame, then after a
+        descriptor re-prediction). Returns ``(C, m, sid, pid, refs, H_pred)``."""
+        p, H_g = self.p, self.H_g
+        grey_t, fs_t = self.frame(t)
+        # predict with constant velocity, correct against keyframes + previous
+        H_pred = H_g[prev]
+        if prev2 is not None and abs(prev - prev2) == 1 and abs(t - prev) == 1:
+            H_pred = normalize_homography(H_g[prev] @ np.linalg.inv(H_g[prev2]) @ H_g[prev])
+        refs = list(kfs)
+        C, m, sid, pid = self.estimate(refs, grey_t, fs_t, H_pred, t)
+        if (C is None or m.sum() < p.min_inliers) and prev not in {k.frame for k in kfs}:
+            # the keyframes are out of view: the previous frame keeps the chain alive
+            refs.append(self.make_keyframe(prev))
+            C, m, sid, pid = self.estimate(refs, grey_t, fs_t, H_pred, t)
+        if (C is None or m.sum() < p.min_inliers) and p.matching == "guided":
+            # large unpredicted motion: coarse estimate by descriptors, then guided again
+            sub = fs_t.subset(self.ground_subset(fs_t, H_g[prev]))
+            ja, jb = self.ext.match(refs[-1].feats, sub)
+            G, mm = _homography(apply_homography(H_g[prev], refs[-1].ground_xy[ja]),
+                                sub.pts[jb].astype(float), 3 * p.ransac_px)
+            if G is not None and mm.sum() >= p.min_inliers:
+                H_pred = normalize_homography(G @ H_g[prev])
+                C, m, sid, pid = self.estimate(refs, grey_t, fs_t, H_pred, t)
+        return C, m, sid, pid, refs, H_pred
+
+    def run_pass(self, order: range, step: int) -> None:
+        """Register the frames of ``order`` one after the other, away from the reference frame."""
+        p = self.p
+        prev, prev2 = self.ref_frame, None
+        kfs = [self.make_keyframe(self.ref_frame)]
+        for t in order:
+            nb = t - step
+            self.frame(t)
+            self.frame(nb)
+            self.pair_homography(t, nb, prev, step)
+            C, m, sid, pid, refs, H_pred = self.register_frame(t, kfs, prev, prev2)
             n_in = int(m.sum())
-            inl[t] = n_in
+            self.inl[t] = n_in
             if C is None or n_in < p.min_inliers:
-                valid[t] = False
-                H_g[t] = H_pred
+                self.valid[t] = False
+                self.H_g[t] = H_pred
                 log.info("registration: frame %d refused (%d ground inliers < %d); bridged", t, n_in,
                          p.min_inliers)
                 continue
-            H_g[t] = normalize_homography(C @ H_pred)
-            valid[t] = True
+            self.H_g[t] = normalize_homography(C @ H_pred)
+            self.valid[t] = True
             prev2, prev = prev, t
-            # --- keyframe management: strike and prune off-plane points, then maybe add a keyframe
-            for k, kf in enumerate(kfs):
-                if kf.strikes is None:
-                    kf.strikes = np.zeros(len(kf.pts), int)
-                if kf.verified is None:
-                    kf.verified = np.zeros(len(kf.pts), bool)
-                sel = sid == k
-                kf.strikes[pid[sel & ~m]] += 1
-                if p.verify_height_m > 0 and np.any(sel & m):
-                    j = pid[sel & m]
-                    d = height_parallax_px(H_g[kf.frame], H_g[t], K, kf.ground_xy[j], p.verify_height_m)
-                    kf.verified[j[d >= 2 * p.ransac_px]] = True
-                kf.prune(p.max_strikes)
-            counts = np.bincount(sid[m], minlength=len(refs))[: len(kfs)]
-            for k, kf in enumerate(kfs):
-                if kf.n_first < 0:
-                    kf.n_first = int(counts[k])
-            if counts[-1] < p.keyframe_overlap * max(kfs[-1].n_first, 1):
-                kfs = [k for i, k in enumerate(kfs) if counts[i] >= p.min_inliers]
-                kfs = kfs + [make_keyframe(t, check=kfs)]
-                kfs = kfs[-p.n_keyframes:]
-                keyframe_frames.append(t)
-            keep_frames = {t, prev, nb}
-            for f in list(cache):
-                if f not in keep_frames:
-                    del cache[f]
+            kfs = self.update_keyframes(kfs, refs, t, nb, prev, m, sid, pid)
 
-    run_pass(range(ref_frame + 1, T), +1)
-    cache.clear()
-    run_pass(range(ref_frame - 1, -1, -1), -1)
-
-    n_bad = int((~valid).sum())
-    if n_bad:
-        H_g = interpolate_homographies(H_g, valid)
-    # pair homographies that failed: fall back to the ground-induced homography
-    for b in np.flatnonzero(~pair_ok):
-        if b > 0:
-            H_pair[b] = normalize_homography(H_g[b] @ np.linalg.inv(H_g[b - 1]))
-    msg = (f"registered {T - n_bad}/{T} frames ({p.detector}, {p.matching}); "
-           f"{n_bad} bridged; {len(keyframe_frames)} keyframes")
-    log.info("registration: %s", msg)
-    return RegistrationResult(H_ground=H_g, H_pair=H_pair, inliers=inl, valid=valid, pair_inliers=pair_inl,
-                              pair_valid=pair_ok, keyframes=np.array(sorted(keyframe_frames), int),
-                              static=False, success=n_bad == 0, message=msg)
+    def result(self) -> RegistrationResult:
+        """Bridge the refused frames, fall back for the failed pair homographies, and package."""
+        T = len(self.valid)
+        H_g, H_pair, valid = self.H_g, self.H_pair, self.valid
+        n_bad = int((~valid).sum())
+        if n_bad:
+            H_g = interpolate_homographies(H_g, valid)
+        # pair homographies that failed: fall back to the ground-induced homography
+        for b in np.flatnonzero(~self.pair_ok):
+            if b > 0:
+                H_pair[b] = normalize_homography(H_g[b] @ np.linalg.inv(H_g[b - 1]))
+        msg = (f"registered {T - n_bad}/{T} frames ({self.p.detector}, {self.p.matching}); "
+               f"{n_bad} bridged; {len(self.keyframe_frames)} keyframes")
+        log.info("registration: %s", msg)
+        return RegistrationResult(H_ground=H_g, H_pair=H_pair, inliers=self.inl, valid=valid,
+                                  pair_inliers=self.pair_inl, pair_valid=self.pair_ok,
+                                  keyframes=np.array(sorted(self.keyframe_frames), int), static=False,
+                                  success=n_bad == 0, message=msg)
