@@ -111,7 +111,7 @@ def speed(args) -> None:
         f_cpu, f_wall = run(b, frames)
         print(f"  {label:45s} {f_cpu:6.1f} fps  ({f_wall:.1f})")
     print("\n== scaling with the number of templates (320x240) ==")
-    golf = build_bank(load_model("golf"), body, BankConfig(n_samples=args.samples,
+    golf = build_bank(load_model("golf"), body, BankConfig(n_samples=args.samples, views="six",
                                                           weights="uniform"), 0)
     big = golf
     for n in (10, 21, 42, 84, 168, 336, len(big)):
@@ -194,9 +194,9 @@ def synth_scene(activity: str, spec: dict, n_frames: int):
 
 
 def activity_bank(activity: str, samples: int, n_bins: int = 8):
-    views = EIGHT if activity == "golf" else BankConfig().view_angles
+    views = "eight" if activity == "golf" else "six"
     return build_bank(load_model(activity), standard_body(),
-                      BankConfig(n_samples=samples, view_angles=views, n_bins=n_bins), 0)
+                      BankConfig(n_samples=samples, views=views, n_bins=n_bins), 0)
 
 
 def recall_report(args) -> dict:

@@ -86,7 +86,7 @@ def main() -> None:
                                     & (np.abs(wrap_angle(hip - h)) <= np.pi / 4)) for k, h in zip(kf, kh)])
         T = int(np.asarray(reg["H_ground"]).shape[0])
         for name, kw in VARIANTS.items():
-            tr = link_viterbi(hyp, xy, hd, fps, ViterbiParams(n_frames=T, **kw))
+            tr = link_viterbi(hyp, xy, hd, fps, ViterbiParams(**kw), n_frames=T)
             rows[name].append((label, tr.frame, *scores(tr, off, kf, kh, detected, tol)))
         tr = link_greedy(hyp, xy, hd, fps)
         rows["greedy"].append((label, tr.frame, *scores(tr, off, kf, kh, detected, tol)))

@@ -5,7 +5,7 @@ name: golf_eval
 stages:
   scene:
     uses: source/synthetic
-    params: {activity: golf, driver: trial, trial: "64_08", mocap: ../shared/mocap/cmu, width: 320,
+    params: {activity: golf, driver: trial, trial: "64_08", mocap_dir: ../shared/mocap/cmu, width: 320,
              height: 240, seed: 0}
   motion_model:
     uses: motion_model/pca

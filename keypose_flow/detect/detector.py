@@ -21,17 +21,19 @@ from .chamfer import match_frames, padding_for, prepare_frame
 from .distance import oriented_distance_transforms
 from .edges import oriented_edges
 from .nms import spatial_nms, temporal_nms
+from ..params import param
 from .templates import TemplateBank
 from .weights import scene_background_rates
 
-__all__ = ["DetectorConfig", "frame_distances", "detect", "empty_hypotheses"]
+__all__ = ["DetectorConfig", "frame_distances", "detect", "detect_keys", "empty_hypotheses"]
 
 log = logging.getLogger(__name__)
 
 
-@dataclass(frozen=True)
+@dataclass
 class DetectorConfig:
-    """Parameters of :func:`detect`.
+    """Parameters of :func:`detect`: the ``detector/chamfer`` stage's (the stage adds ``keys`` and
+    ``weights``; the one-stage ``detector/*_chamfer`` stages take these and :class:`BankConfig`'s).
 
     Attributes
     ----------
@@ -78,26 +80,30 @@ class DetectorConfig:
         Seed of the random anchors.
     """
 
-    tau: float = 12.0
-    bin_penalty: float = 3.0
-    canny_low: float = 20.0
-    canny_high: float = 50.0
-    blur_sigma: float = 1.0
-    min_edge_length: int = 0
-    stride: int = 4
-    per_template: int = 2
-    max_candidates: int = 400
-    nms_radius: float = 0.3
-    per_frame: int = 30
-    temporal_window: int = 3
-    top_k: int = 5
-    per_location: int = 2
-    max_distance: float = 8.0
-    resize: float = 1.0
-    scale_exponent: float = 0.5
-    scene_background: bool = False
-    n_background_frames: int = 8
-    seed: int = 0
+    tau: float = param(12.0, "distance truncation, pixels", low=0, low_open=True)
+    bin_penalty: float = param(3.0, "cost of a neighbouring orientation bin, pixels", low=0)
+    canny_low: float = param(20.0, "Canny low threshold (grey levels per pixel, Sobel L1)", low=0)
+    canny_high: float = param(50.0, "Canny high threshold", low=0)
+    blur_sigma: float = param(1.0, "Gaussian smoothing before Canny, pixels", low=0)
+    min_edge_length: int = param(0, "edge fragments shorter than this are dropped, pixels", low=0)
+    stride: int = param(4, "coarse anchor stride, pixels (1: exhaustive)", low=1)
+    per_template: int = param(2, "coarse minima refined per template and frame", low=1)
+    max_candidates: int = param(400, "candidates refined per frame", low=1)
+    nms_radius: float = param(0.3, "spatial suppression radius, fraction of the template height", low=0)
+    per_frame: int = param(30, "hypotheses kept per frame after spatial suppression", low=1)
+    temporal_window: int = param(3, "temporal suppression half-width, frames (0: off)", low=0)
+    top_k: int = param(5, "hypotheses kept per frame", low=1)
+    per_location: int = param(2, "at most this many of a frame's top_k around one place (0: no cap)", low=0)
+    max_distance: float = param(8.0, "hypotheses at or above this chamfer distance are dropped, px", low=0,
+                                low_open=True)
+    resize: float = param(1.0, "scale applied to the frames first (people should be 60–120 px)", low=0,
+                          low_open=True)
+    scale_exponent: float = param(0.5, "rank by d·(h_min/h)^γ: γ, the scale normalisation (0: raw d)")
+    scene_background: bool = param(False, "re-weight contour points against this video's own background "
+                                          "(bank foreground rates vs. random anchors)")
+    n_background_frames: int = param(8, "frames sampled for scene_background", low=1)
+    seed: int = param(0, "seed of the scene_background anchors (the one-stage detector/*_chamfer stages seed "
+                         "the template bank's random choices with it too)")
 
 
 def frame_distances(frame: np.ndarray, n_bins: int, cfg: DetectorConfig) -> np.ndarray:
@@ -239,3 +245,47 @@ def detect(frames: np.ndarray, bank: TemplateBank, cfg: DetectorConfig = Detecto
         "score": 1.0 / np.maximum(dn, 0.5), "distance": d, "alpha": bank.alpha[tid].astype(float),
         "template": tid, "n_frames": int(T), "key_names": np.array(bank.key_names, dtype=str),
     }
+
+
+def detect_keys(frames: np.ndarray, bank: TemplateBank, cfg: DetectorConfig = DetectorConfig(),
+                keys: Iterable[str] = (), weights: str = "template",
+                progress: Callable[[Iterable], Iterable] | None = None) -> dict:
+    """:func:`detect` with some of the bank's key postures and its learned or uniform weights.
+
+    Parameters
+    ----------
+    frames : ndarray of shape (T, H, W, 3), uint8 BGR
+    bank : TemplateBank
+    cfg : DetectorConfig
+    keys : iterable of str
+        Key postures to detect (empty: all of the bank's).
+    weights : {"template", "uniform"}
+        The bank's contour weights or uniform ones.
+
+    Returns
+    -------
+    dict
+        The hypotheses artefact with ``template`` indexing the whole bank, plus ``weights`` (the bank's
+        weights name) and ``key_heading_offset (K,)`` (:meth:`TemplateBank.key_heading_offsets`).
+
+    Raises
+    ------
+    ValueError
+        For a key the bank does not have.
+    """
+    keys = list(keys)
+    original = np.arange(len(bank))
+    key_offsets = bank.key_heading_offsets()
+    if keys:
+        unknown = [k for k in keys if k not in bank.key_names]
+        if unknown:
+            raise ValueError(f"detector: unknown keys {unknown}; the bank has {list(bank.key_names)}")
+        ids = [bank.key_names.index(k) for k in keys]
+        original = np.flatnonzero(np.isin(bank.key, ids))
+        bank = bank.subset(original)
+    bank = bank.with_weights("uniform" if weights == "uniform" else "template")
+    hyp = detect(frames, bank, cfg, progress=progress)
+    hyp["template"] = original[hyp["template"]]  # indices into the whole bank
+    hyp["weights"] = bank.weights
+    hyp["key_heading_offset"] = key_offsets
+    return hyp

@@ -39,6 +39,7 @@ import numpy as np
 from ..artefacts.schema import ArtefactError
 from ..camera import Camera, look_at
 from ..mocap.markers import heading_from_joints
+from ..params import param
 from ..render.parts import render_silhouette
 from .chamfer import PointSet, build_point_set
 from .contour import silhouette_contour
@@ -67,24 +68,38 @@ def template_sizes(n_scales: int = 7, base: tuple[int, int] = (52, 64), step: fl
     return np.round(np.asarray(base, float)[None] * f[:, None]).astype(int)
 
 
-@dataclass(frozen=True)
+#: the view sets of :class:`BankConfig`, degrees (φ = 0: seen from behind, ±180: from the front)
+VIEW_SETS = {
+    "six": (-135.0, -90.0, -45.0, 45.0, 90.0, 135.0),
+    "eight": (-135.0, -90.0, -45.0, 0.0, 45.0, 90.0, 135.0, 180.0),
+}
+#: ``views: activity``: six for a walker (front and back are the least discriminant views, as in the
+#: paper), eight for a golfer (filmed face-on, where the arms and club stand out)
+ACTIVITY_VIEWS = {"walking": "six", "golf": "eight"}
+
+
+@dataclass
 class BankConfig:
-    """How to sample the template bank.
+    """How to sample the template bank: the ``templates/spatiotemporal`` stage's parameters (the stage
+    adds ``seed``; the one-stage ``detector/*_chamfer`` stages take these and :class:`DetectorConfig`'s).
+
+    Angles are given in degrees; the properties ``view_angles_for(activity)``, ``elevation_range`` and
+    ``jitter_view`` give radians, ``base_size`` the smallest window (w, h).
 
     Attributes
     ----------
-    view_angles : tuple of float
-        φ of the virtual cameras, radians.
-    n_scales, base_size, scale_step
-        Template windows (:func:`template_sizes`).
+    views : {"activity", "six", "eight"}
+        Virtual cameras every 45° (:data:`VIEW_SETS`); "activity": :data:`ACTIVITY_VIEWS`.
+    n_scales, base_height, scale_step
+        Template windows (:func:`template_sizes`; the window width is 52/64 of its height).
     n_samples : int
         Training samples (rows of ``train_coeffs``) per key posture.
-    elevation_range : (float, float)
-        Camera elevations, radians, spread evenly over the samples.
+    elevation_min_deg, elevation_max_deg : float
+        Camera elevations, degrees, spread evenly over the samples.
     fps : float
         Frame rate of the temporal neighbours, frames/s.
-    duration : float or None
-        Seconds per unit of phase; None: the model's ``cycle_duration(α)`` of each sample, else
+    duration : float
+        Seconds per unit of phase; 0: the model's ``cycle_duration(α)`` of each sample, else
         :data:`DEFAULT_DURATION`.
     n_bins : int
         Orientation bins.
@@ -95,36 +110,63 @@ class BankConfig:
         Metres that map to the window height.
     camera_distance : float
         Metres from the virtual camera to the person.
-    keys : tuple of str or None
-        Key postures to render (None: all of the model's).
+    keys : list of str
+        Key postures to render (empty: all of the model's).
     weights : {"bayesian", "uniform"}
     n_variations : int
         Foreground variations per (key, sample, view) for the learned weights.
     n_clutter : int
         Clutter images for the learned weights.
-    jitter_view : float
-        Half-range of the view-angle jitter of the variations, radians.
+    jitter_view_deg : float
+        Half-range of the view-angle jitter of the variations, degrees.
+    tau : float
+        Distance truncation of the learned weights, pixels.
     """
 
-    view_angles: tuple[float, ...] = field(default_factory=six_views)
-    n_scales: int = 7
-    base_size: tuple[int, int] = (52, 64)
-    scale_step: float = 1.1
-    n_samples: int = 3
-    elevation_range: tuple[float, float] = (0.0, float(np.deg2rad(15.0)))
-    fps: float = 25.0
-    duration: float | None = None
-    n_bins: int = 8
-    points_per_silhouette: int = 40
-    n_coarse: int = 48
-    nominal_height: float = 1.75
-    camera_distance: float = 8.0
-    keys: tuple[str, ...] | None = None
-    weights: str = "bayesian"
-    n_variations: int = 6
-    n_clutter: int = 4
-    jitter_view: float = float(np.deg2rad(10.0))
-    tau: float = 12.0
+    views: str = param("activity", "virtual cameras every 45°: 'six' leaves out front and back, 'eight' keeps "
+                                   "them, 'activity': six walking, eight golf",
+                       choices=("activity",) + tuple(VIEW_SETS))
+    n_scales: int = param(7, "scales from base_height up, each scale_step larger", low=1)
+    scale_step: float = param(1.1, "ratio of consecutive template heights (1.1: 64, 70, 77 … 113 px)", low=1)
+    base_height: int = param(64, "height of the smallest template window, pixels (width 52/64 of it)", low=8)
+    n_samples: int = param(3, "training samples (α of train_coeffs) per key posture", low=1)
+    elevation_min_deg: float = param(0.0, "lowest virtual camera elevation, degrees", low=-90, high=90)
+    elevation_max_deg: float = param(15.0, "highest virtual camera elevation, degrees", low=-90, high=90)
+    camera_distance: float = param(8.0, "metres from the virtual cameras to the person (perspective)", low=0,
+                                   low_open=True)
+    fps: float = param(25.0, "frame rate of the neighbouring silhouettes, frames/s", low=0, low_open=True)
+    duration: float = param(0.0, "seconds per unit of phase (0: the model's, or the activity default: "
+                                 "walking 1.1 s, golf 2.5 s)", low=0)
+    n_bins: int = param(8, "edge-orientation bins over [0, π)", low=1)
+    points_per_silhouette: int = param(40, "contour points kept per silhouette", low=1)
+    n_coarse: int = param(48, "points per template of the coarse pass", low=1)
+    nominal_height: float = param(1.75, "metres that map to the window height", low=0, low_open=True)
+    keys: list[str] = param(factory=list, doc="key postures to render (empty: all of the model's)")
+    weights: str = param("bayesian", "contour weights", choices=("bayesian", "uniform"))
+    n_variations: int = param(6, "foreground variations per template for the learned weights", low=0)
+    n_clutter: int = param(4, "clutter images for the learned weights", low=0)
+    jitter_view_deg: float = param(10.0, "half-range of the view jitter of the variations, degrees", low=0)
+    tau: float = param(12.0, "distance truncation, pixels", low=0, low_open=True)
+
+    def view_angles_for(self, activity: str) -> tuple[float, ...]:
+        """φ of the virtual cameras, radians, for a model of ``activity``."""
+        views = ACTIVITY_VIEWS.get(activity, "six") if self.views == "activity" else self.views
+        return tuple(np.deg2rad(VIEW_SETS[views]).tolist())
+
+    @property
+    def base_size(self) -> tuple[int, int]:
+        """The smallest window (w, h), pixels."""
+        return int(round(self.base_height * 52 / 64)), int(self.base_height)
+
+    @property
+    def elevation_range(self) -> tuple[float, float]:
+        """(lowest, highest) camera elevation, radians."""
+        return float(np.deg2rad(self.elevation_min_deg)), float(np.deg2rad(self.elevation_max_deg))
+
+    @property
+    def jitter_view(self) -> float:
+        """``jitter_view_deg`` in radians."""
+        return float(np.deg2rad(self.jitter_view_deg))
 
 
 @dataclass
@@ -199,6 +241,23 @@ class TemplateBank:
                             n_bins=self.n_bins,
                             activity=self.activity, weights=self.weights,
                             key_names=self.key_names, view_angles=self.view_angles, **per)
+
+    def key_heading_offsets(self) -> np.ndarray:
+        """Hip-line heading of each key posture in its motion model's frame, (K,) radians.
+
+        A detection's view angle is measured from the posture's hip line (what the silhouette shows and
+        what ground truth records); the motion model is placed by its *frame* heading. They differ by the
+        model's own hip turn at the key posture (walking left_front about −6°, golf top about −46°,
+        finish +95°): ``frame heading = hip-line heading − key_heading_offset[key]``. Circular mean over
+        the bank's templates of each key; NaN for a key without templates.
+        """
+        K = len(self.key_names)
+        key = np.asarray(self.key)
+        ph = np.asarray(self.posture_heading, float)
+        c = np.bincount(key, weights=np.cos(ph), minlength=K)
+        s = np.bincount(key, weights=np.sin(ph), minlength=K)
+        n = np.bincount(key, minlength=K)
+        return np.where(n > 0, np.arctan2(s, c), np.nan)
 
     def to_artefact(self) -> dict:
         """φ is measured from the key posture's own heading (its hip line, as the scenes' ground truth is), so a
@@ -329,9 +388,9 @@ def build_bank(model, body, config: BankConfig = BankConfig(),
         raise ValueError(f"build_bank: weights must be 'bayesian' or 'uniform', got {cfg.weights!r}")
     key_names = tuple(str(k) for k in model.key_names)
     key_phases = np.asarray(model.key_phases, float)
-    keys = range(len(key_names)) if cfg.keys is None else [
-        _key_index(key_names, k) for k in cfg.keys]
+    keys = [_key_index(key_names, k) for k in cfg.keys] if cfg.keys else range(len(key_names))
     activity = str(getattr(model, "activity", ""))
+    view_angles = cfg.view_angles_for(activity)
 
     def duration_of(alpha) -> float:
         if cfg.duration:
@@ -393,7 +452,7 @@ def build_bank(model, body, config: BankConfig = BankConfig(),
                     _, sv = pose(mu + dmu * rng.uniform(-0.5, 0.5), coeffs[o])
                     var.append((sv, rng.uniform(-cfg.jitter_view, cfg.jitter_view),
                                 float(np.clip(el + rng.normal(0, np.deg2rad(3.0)), 0, None))))
-            for v, phi in enumerate(cfg.view_angles):
+            for v, phi in enumerate(view_angles):
                 var_stacks = []
                 ppm_ref = sizes[ref][1] / cfg.nominal_height
                 for sv, dphi, elv in var:
@@ -448,7 +507,7 @@ def build_bank(model, body, config: BankConfig = BankConfig(),
     return TemplateBank(points=pts, weight_uniform=np.concatenate(WU).astype(np.float32),
                         p_fg=np.concatenate(PF).astype(np.float32),
                         n_bins=cfg.n_bins, activity=activity, weights=cfg.weights,
-                        key_names=key_names, view_angles=tuple(cfg.view_angles), **per)
+                        key_names=key_names, view_angles=view_angles, **per)
 
 
 #: the fields of the ``templates`` artefact that :meth:`TemplateBank.from_artefact` reads

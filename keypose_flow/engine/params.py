@@ -1,8 +1,8 @@
 """Typed stage parameters: schema checks at registration, value checks when a pipeline is validated.
 
 Supported annotations: ``int``, ``float``, ``bool``, ``str``, ``list[X]``, ``tuple[X, ...]``,
-``dict[str, X]``, ``Optional[X]`` / ``X | None``, ``Literal[...]``, ``Any``; plus ``choices`` in the
-field metadata (see :func:`keypose_flow.params.param`).
+``dict[str, X]``, ``Optional[X]`` / ``X | None``, ``Literal[...]``, ``Any``; plus ``choices`` and
+``bounds`` (``low`` / ``high``) in the field metadata (see :func:`keypose_flow.params.param`).
 """
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import typing
 from typing import Any, Literal, Union
 
 __all__ = ["param_types", "check_value", "build_params", "params_to_dict", "type_name",
-           "schema_problems", "close_matches"]
+           "schema_problems", "close_matches", "bounds_problem"]
 
 _MISSING = dataclasses.MISSING
 
@@ -146,6 +146,24 @@ def check_value(value: Any, tp: Any, where: str = "value") -> tuple[Any, str | N
     return value, f"{where}: unsupported parameter type {type_name(tp)}"
 
 
+def _numbers(value: Any) -> list[float]:
+    """The numbers of a value (itself, or the items of a list / tuple), for the bounds check."""
+    items = value if isinstance(value, (list, tuple)) else [value]
+    return [v for v in items if isinstance(v, (int, float)) and not isinstance(v, bool)]
+
+
+def bounds_problem(f: dataclasses.Field, value: Any) -> str | None:
+    """A message when ``value`` lies outside the ``bounds`` of field ``f`` (None when inside or unbounded)."""
+    b = f.metadata.get("bounds")
+    if b is None:
+        return None
+    bad = [v for v in _numbers(value) if not b.contains(v)]
+    if not bad:
+        return None
+    what = f"{value!r}" if not isinstance(value, (list, tuple)) else f"{value!r} (item {bad[0]!r})"
+    return f"parameter {f.name!r} = {what} is out of range: it must be {b.describe()}"
+
+
 def schema_problems(params_cls: Any) -> list[str]:
     """What is wrong with a ``Params`` class (empty when it is a valid schema)."""
     if not (isinstance(params_cls, type) and dataclasses.is_dataclass(params_cls)):
@@ -173,6 +191,11 @@ def schema_problems(params_cls: Any) -> list[str]:
         choices = f.metadata.get("choices")
         if choices is not None and default not in choices:
             problems.append(f"default of {f.name!r} ({default!r}) is not among its choices {list(choices)}")
+        bounds = f.metadata.get("bounds")
+        if bounds is not None and not hasattr(bounds, "contains"):
+            problems.append(f"parameter {f.name!r}: bounds must come from param(low=..., high=...)")
+        elif bounds_problem(f, default):
+            problems.append(f"default of {f.name!r}: {bounds_problem(f, default)}")
     return problems
 
 
@@ -204,6 +227,12 @@ def build_params(params_cls: type, raw: dict[str, Any]) -> tuple[Any, list[tuple
         if choices is not None and cv not in choices:
             problems.append((k, f"parameter {k!r} = {cv!r} is not one of {list(choices)}",
                              f"use one of {', '.join(repr(c) for c in choices)}"))
+            continue
+        out_of_range = bounds_problem(f, cv)
+        if out_of_range:
+            default = f.default if f.default is not _MISSING else f.default_factory()
+            problems.append((k, out_of_range, f"use a value {f.metadata['bounds'].describe()} (default "
+                                              f"{default!r})"))
             continue
         values[k] = cv
     if problems:

@@ -130,6 +130,9 @@ class Track:
     params : object, optional
         The constants the linker's final pass used (``ViterbiParams`` for ``link_viterbi``), so that a
         rival path can be scored on the same scale; not part of the artefact.
+    n_frames, b_ref : int, float
+        ``link_viterbi``: the frames of the video and the emission's reference score of that pass (not
+        part of the artefact either).
     """
 
     hypothesis: np.ndarray
@@ -143,6 +146,8 @@ class Track:
     success: bool = True
     message: str = ""
     params: object = None
+    n_frames: int = 0
+    b_ref: float = 0.0
 
     @classmethod
     def from_selection(cls, sel: np.ndarray, heading: np.ndarray, hyp: dict, ground_xy: np.ndarray,

@@ -30,12 +30,13 @@ closer to the truth (14, 30, 37 vs 13, 30, 37), on the real clip from the impact
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from keypose_flow.linking.common import Track, wrap_angle
 from keypose_flow.linking.stillness import moving_before_after, still_runs
+from keypose_flow.params import param
 
 __all__ = ["GolfParams", "link_golf"]
 
@@ -50,8 +51,8 @@ class GolfParams:
         Allowed time between consecutive keys of a swing, seconds.
     max_distance : float
         Ground distance allowed between the keys of a swing, metres.
-    max_heading_change : float
-        Heading change allowed between keys, radians.
+    max_heading_change_deg : float
+        Heading change allowed between keys, degrees (``max_heading_change``: radians).
     skip_penalty : float
         Log penalty for a missing middle key.
     reward, score_weight : float
@@ -63,7 +64,7 @@ class GolfParams:
         Phase of each key of ``order`` in the motion model (increasing); None: no timing term.
     timing_sigma : float
         σ of log(gap / expected gap) (see the module docstring); <= 0: no timing term.
-    tempo_range : (float, float)
+    tempo_min, tempo_max : float
         Swing durations D searched, seconds per unit of phase.
     tempo_step : float
         Ratio of consecutive D of the grid.
@@ -87,27 +88,47 @@ class GolfParams:
         ``u``, ``v``, ``height_px``; without them: within ``max_distance`` on the ground.
     """
 
-    order: list = field(default_factory=lambda: ["address", "top", "finish"])
-    min_gap: float = 0.2
-    max_gap: float = 4.0
-    max_distance: float = 0.5
-    max_heading_change: float = np.deg2rad(50.0)
-    skip_penalty: float = 1.0
-    reward: float = 1.0
-    score_weight: float = 5.0
-    max_swings: int = 1
-    min_swing_score: float = 0.0
-    key_phases: list | None = None
-    timing_sigma: float = 0.3
-    tempo_range: tuple = (0.5, 16.0)
-    tempo_step: float = 1.04
-    hold_ratio: float = 0.85
-    hold_gap: float = 0.3
-    hold_radius: float = 0.08
-    hold_weight: float = 1.0
-    hold_scale: float = 0.5
-    still_fraction: float = 0.25
-    min_hold: float = 0.25
+    order: list[str] = param(factory=lambda: ["address", "top", "finish"],
+                             doc="key names of a swing in order; first and last required")
+    min_gap: float = param(0.2, "shortest time between consecutive keys, s", low=0)
+    max_gap: float = param(4.0, "longest time between consecutive keys, s", low=0, low_open=True)
+    max_distance: float = param(0.5, "ground distance allowed between a swing's keys, m", low=0)
+    max_heading_change_deg: float = param(50.0, "change of the model frame heading allowed between keys "
+                                                "(the hips turn ~140° from top to finish; the frame does not), "
+                                                "degrees", low=0)
+    skip_penalty: float = param(1.0, "log penalty for a missing middle key")
+    reward: float = param(1.0, "log reward per key")
+    score_weight: float = param(5.0, "weight of log(b / median b): a chain of strong detections beats a "
+                                     "longer chain of clutter")
+    max_swings: int = param(1, "swings to extract", low=1)
+    min_swing_score: float = param(0.0, "objective a further swing must exceed")
+    key_phases: list[float] | None = param(None, "phase of each key of 'order' in the motion model, increasing "
+                                                 "(null: from the motion_model input; none: no timing term)")
+    timing_sigma: float = param(0.3, "σ of log(gap / expected gap) for the keys' phases at the best swing "
+                                     "duration (0: off)", low=0)
+    tempo_min: float = param(0.5, "shortest swing duration searched, seconds per unit of phase", low=0,
+                             low_open=True)
+    tempo_max: float = param(16.0, "longest swing duration searched (slow-motion clips), s", low=0, low_open=True)
+    tempo_step: float = param(1.04, "ratio of consecutive swing durations of the search grid", low=1,
+                              low_open=True)
+    hold_ratio: float = param(0.85, "a held key (address: its last frame, finish: its first) moves to the "
+                                    "next hypothesis at the same place scoring this fraction of the hold's "
+                                    "best (0: off)", low=0)
+    hold_gap: float = param(0.3, "longest time between two hypotheses of one hold, s", low=0)
+    hold_radius: float = param(0.08, "hypotheses of one hold lie within this fraction of their template height "
+                                     "of each other (twice that up and down)", low=0)
+    hold_weight: float = param(1.0, "static camera: an address / finish inside a still run of the golfer's box "
+                                    "gains hold_weight · log(1 + seconds / hold_scale) and takes the run's "
+                                    "last / first frame (0: scores alone)", low=0)
+    hold_scale: float = param(0.5, "seconds of still hold worth log 2 of evidence", low=0, low_open=True)
+    still_fraction: float = param(0.25, "a frame is still below m5 + still_fraction · (m90 − m5) of the "
+                                        "video's motion percentiles", low=0, high=1)
+    min_hold: float = param(0.25, "shortest still run, s", low=0)
+
+    @property
+    def max_heading_change(self) -> float:
+        """``max_heading_change_deg`` in radians."""
+        return float(np.deg2rad(self.max_heading_change_deg))
 
 
 def _best_chain(cands: list[np.ndarray], frame, xy, heading, e, fps, p: GolfParams):
@@ -118,7 +139,7 @@ def _best_chain(cands: list[np.ndarray], frame, xy, heading, e, fps, p: GolfPara
     if len(phases) != len(cands) or np.any(np.diff(phases) <= 0):
         raise ValueError(f"link_golf: key_phases {phases.tolist()} must give one increasing phase per key "
                          f"of 'order' ({len(cands)} keys); take them from the motion model's key_phases")
-    lo, hi = p.tempo_range
+    lo, hi = p.tempo_min, p.tempo_max
     n = int(np.floor(np.log(hi / lo) / np.log(p.tempo_step))) + 1
     best, chain = -np.inf, []
     for D in lo * p.tempo_step ** np.arange(n):

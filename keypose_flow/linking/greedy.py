@@ -10,13 +10,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from keypose_flow.linking.common import Track
+from keypose_flow.params import param
 
 __all__ = ["GreedyParams", "link_greedy"]
 
 
 @dataclass
 class GreedyParams:
-    """Attributes
+    """Constants of the greedy linker (the ``linker/greedy`` stage's parameters).
+
+    Attributes
     ----------
     cycle_frames : float
         Nc at ``reference_fps``.
@@ -25,9 +28,9 @@ class GreedyParams:
         Windows whose best score is below this retain nothing.
     """
 
-    cycle_frames: float = 30.0
-    reference_fps: float = 25.0
-    min_score: float = 0.0
+    cycle_frames: float = param(30.0, "Nc: frames per key-posture cycle at reference_fps", low=0, low_open=True)
+    reference_fps: float = param(25.0, "fps at which cycle_frames is given", low=0, low_open=True)
+    min_score: float = param(0.0, "windows whose best score is lower keep nothing")
 
 
 def link_greedy(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: float,

@@ -38,6 +38,7 @@ from ..mocap import (MARKER_NAMES, forward_kinematics, heading_from_joints, leve
 from ..mocap.keyposes import find_keyposes
 from ..mocap.rotations import rot_z
 from ..mocap.skeleton import Skeleton
+from ..params import out_of_bounds, param
 from ..render.zbuffer import Primitives, render_primitives
 from .bundle import write_bundle
 from .camera_paths import CAMERA_MODES, camera_track
@@ -47,7 +48,8 @@ from .paths import (PATH_KINDS, bend_to_path, find_loop, loop_motion, make_path,
 from .synth_body import SynthBody, synth_body
 from .world import apply_gain, box_faces, build_world, lighting_drift, place_clutter, render_world
 
-__all__ = ["SynthConfig", "SynthScene", "Motion", "synthesize", "default_mocap_dir", "trial_paths",
+__all__ = ["SynthConfig", "SynthScene", "Motion", "synthesize", "default_mocap_dir", "repository_path",
+           "trial_paths",
            "TRAINING_DISTRACTORS"]
 
 log = logging.getLogger(__name__)
@@ -60,6 +62,15 @@ DEFAULT_TRIAL = {"walking": "07_03", "golf": "64_08"}
 def default_mocap_dir() -> Path:
     """``../shared/mocap/cmu`` relative to the repository root."""
     return Path(__file__).resolve().parents[2].parent / "shared" / "mocap" / "cmu"
+
+
+def repository_path(path: str | Path) -> Path:
+    """Absolute path of a user-given path: relative paths are taken from the current folder when they
+    exist there, else from the repository root (where ``../shared`` lives)."""
+    p = Path(path).expanduser()
+    if p.is_absolute() or p.exists():
+        return p.resolve()
+    return (Path(__file__).resolve().parents[2] / p).resolve()
 
 
 def trial_paths(mocap_dir: str | Path, trial: str) -> tuple[Path, Path, str]:
@@ -88,41 +99,48 @@ class SynthConfig:
     Lengths in metres, angles in radians, times in seconds; severities in [0, 1].
     """
 
-    activity: str = "walking"
-    driver: str = "trial"            # "trial" | "model"
-    trial: str = ""                  # default: 07_03 (walking), 64_08 (golf)
-    mocap_dir: str = ""              # default: ../shared/mocap/cmu
-    model_sample: int = 0            # training sample of the motion model (driver "model")
-    n_frames: int = 0                # 0: 250 for walking, the whole swing for golf
-    fps: float = 25.0
-    width: int = 320
-    height: int = 240
-    path: str = "circle"             # straight | circle | s_curve
-    radius: float = 5.0
-    amplitude: float = 1.5
-    wavelength: float = 12.0
-    camera: str = ""                 # static | pan | follow | handheld; default follow / static (golf)
-    distance: float = 0.0            # 0: 7 m (walking), 5 m (golf)
-    cam_height: float = 2.0
-    azimuth: float = float("nan")    # nan: -pi/2 (walker's right) / 0 (golf, face-on)
-    wobble: float = -1.0             # -1: mode default
-    person_px: float = 90.0
-    n_boxes: int = 6
-    n_walls: int = 3
-    n_distractors: int = 3
-    lighting: float = 0.5
-    shadow: float = 0.35
-    noise: float = 0.25
-    blur: float = 0.3
-    jpeg: float = 0.25
-    motion_blur: float = 0.5         # exposure / frame time: the world is streaked by the camera's motion
-    club: bool = True                # golf: the golfer holds a club (drawn and in the mask, not in the box)
-    seed: int = 0
-    name: str = ""
+    activity: str = param("walking", "walking or golf", choices=("walking", "golf"))
+    driver: str = param("trial", "motion from a CMU trial (needs the mocap folder) or the shipped PCA model "
+                                 "(no data needed)", choices=("trial", "model"))
+    trial: str = param("", "CMU trial for driver 'trial' (default 07_03 walking, 64_08 golf: test split)")
+    mocap_dir: str = param("", "CMU folder (empty: ../shared/mocap/cmu beside the repository; relative: to "
+                               "the current folder, else to the repository root)")
+    model_sample: int = param(0, "training sample whose coefficients drive the model (driver 'model')", low=0)
+    n_frames: int = param(0, "frames (0: 250 walking, the whole swing golf)", low=0)
+    fps: float = param(25.0, "frames per second", low=0, low_open=True)
+    width: int = param(320, "image width, pixels", low=64)
+    height: int = param(240, "image height, pixels", low=48)
+    path: str = param("circle", "ground path of the walk", choices=PATH_KINDS)
+    radius: float = param(5.0, "circle radius, m", low=0, low_open=True)
+    amplitude: float = param(1.5, "S-curve amplitude, m", low=0)
+    wavelength: float = param(12.0, "S-curve wavelength, m", low=0, low_open=True)
+    camera: str = param("", "static, pan, follow or handheld (empty: follow walking, static golf)",
+                        choices=("",) + tuple(CAMERA_MODES))
+    distance: float = param(0.0, "camera distance, m (0: 7 walking, 5 golf)", low=0)
+    cam_height: float = param(2.0, "camera height, m")
+    azimuth: float = param(float("nan"), "camera direction, rad (nan: walker's right / golfer's front)")
+    wobble: float = param(-1.0, "hand-held wobble 0..1 (-1: the camera mode's default)", low=-1, high=1)
+    person_px: float = param(90.0, "person height in pixels at the mean distance", low=0, low_open=True)
+    n_boxes: int = param(6, "boxes and crates", low=0)
+    n_walls: int = param(3, "wall segments", low=0)
+    n_distractors: int = param(3, "static people standing in the scene", low=0)
+    lighting: float = param(0.5, "lighting drift 0..1", low=0, high=1)
+    shadow: float = param(0.35, "shadow strength 0..1", low=0, high=1)
+    noise: float = param(0.25, "sensor noise severity 0..1", low=0, high=1)
+    blur: float = param(0.3, "blur severity 0..1", low=0, high=1)
+    jpeg: float = param(0.25, "JPEG compression severity 0..1", low=0, high=1)
+    motion_blur: float = param(0.5, "exposure as a fraction of the frame time: moving cameras streak the "
+                                    "world by their image motion (0: off)", low=0)
+    club: bool = param(True, "golf: the golfer holds a club (drawn and in the mask, not in person_box)")
+    seed: int = param(0, "seed of every random choice (same seed, same frames)")
+    name: str = param("", "scene name (default from the settings)")
 
     def resolved(self) -> "SynthConfig":
         """A copy with the activity-dependent defaults filled in (and validated)."""
         c = SynthConfig(**asdict(self))
+        bad = out_of_bounds(c)
+        if bad:
+            raise ValueError(f"SynthConfig: {'; '.join(bad)}")
         if c.activity not in ("walking", "golf"):
             raise ValueError(f"SynthConfig.activity must be 'walking' or 'golf', got {c.activity!r}")
         if c.driver not in ("trial", "model"):
@@ -131,7 +149,7 @@ class SynthConfig:
             raise ValueError(f"SynthConfig.path must be one of {PATH_KINDS}, got {c.path!r}")
         golf = c.activity == "golf"
         c.trial = c.trial or DEFAULT_TRIAL[c.activity]
-        c.mocap_dir = c.mocap_dir or str(default_mocap_dir())
+        c.mocap_dir = str(repository_path(c.mocap_dir)) if c.mocap_dir else str(default_mocap_dir())
         c.camera = c.camera or ("static" if golf else "follow")
         if c.camera not in CAMERA_MODES:
             raise ValueError(f"SynthConfig.camera must be one of {CAMERA_MODES}, got {c.camera!r}")

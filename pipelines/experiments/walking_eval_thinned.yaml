@@ -6,7 +6,7 @@ plugin_paths: [../stages]
 stages:
   scene:
     uses: source/synthetic
-    params: {activity: walking, driver: trial, trial: "07_03", mocap: ../shared/mocap/cmu, n_frames: 250,
+    params: {activity: walking, driver: trial, trial: "07_03", mocap_dir: ../shared/mocap/cmu, n_frames: 250,
              width: 320, height: 240, path: circle, radius: 5.0, seed: 0}
   motion_model:
     uses: motion_model/pca

@@ -6,7 +6,7 @@ unlike a walker's, a golfer's front view is the most telling one (arms and club 
 """
 from __future__ import annotations
 
-from keypose_flow_plugins.detector._activity import ActivityChamfer, activity_params
+from keypose_flow_plugins.detector._activity import ActivityChamfer
 
 
 class GolfChamfer(ActivityChamfer):
@@ -14,4 +14,3 @@ class GolfChamfer(ActivityChamfer):
 
     kind, name, version = "detector", "golf_chamfer", "1"
     activity = "golf"
-    Params = activity_params("golf", ["address", "top", "finish"], views="eight")

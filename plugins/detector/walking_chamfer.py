@@ -2,7 +2,7 @@
 left leg in front), templates rendered from the walking motion model in the same stage."""
 from __future__ import annotations
 
-from keypose_flow_plugins.detector._activity import ActivityChamfer, activity_params
+from keypose_flow_plugins.detector._activity import ActivityChamfer
 
 
 class WalkingChamfer(ActivityChamfer):
@@ -10,4 +10,3 @@ class WalkingChamfer(ActivityChamfer):
 
     kind, name, version = "detector", "walking_chamfer", "1"
     activity = "walking"
-    Params = activity_params("walking", ["left_front"])

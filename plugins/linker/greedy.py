@@ -1,7 +1,7 @@
 """``linker/greedy``: strongest hypothesis per expected cycle window (ablation baseline)."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from keypose_flow.engine.stage import Context, Stage, param
 from keypose_flow.linking import GreedyParams, link_greedy
@@ -10,10 +10,9 @@ from .ports import INPUTS, OUTPUTS, finish, model_cycle, prepare
 
 
 @dataclass
-class Params:
-    cycle_frames: float = param(30.0, "Nc: frames per key-posture cycle at reference_fps")
-    reference_fps: float = param(25.0, "fps at which cycle_frames is given")
-    min_score: float = param(0.0, "windows whose best score is lower keep nothing")
+class Params(GreedyParams):
+    """The greedy linker's constants (:class:`~keypose_flow.linking.GreedyParams`) and the stage's own."""
+
     cycle_from_model: bool = param(False, "with a motion_model input, take Nc from the model's cycle duration")
 
 
@@ -31,8 +30,7 @@ class GreedyLinker(Stage):
         pred = model_cycle(inputs.get("motion_model"), hyp, params.reference_fps) \
             if params.cycle_from_model else None
         cycle_frames = pred[0] if pred is not None else params.cycle_frames
-        track = link_greedy(hyp, xy, hd, fps, GreedyParams(cycle_frames, params.reference_fps,
-                                                           params.min_score))
+        track = link_greedy(hyp, xy, hd, fps, replace(params, cycle_frames=cycle_frames))
         if not track.success:
             ctx.warn("few_detections", f"only {len(track.frame)} detection(s) retained")
         return {"track": finish(track.to_artefact(), hyp)}

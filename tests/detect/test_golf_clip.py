@@ -43,7 +43,7 @@ def clip_scores(golf_video):
     cap.release()
     frames = np.stack(frames)
     bank = build_bank(load_shipped("golf"), standard_body(),
-                      BankConfig(n_samples=3, view_angles=EIGHT), 0)
+                      BankConfig(n_samples=3, views="eight"), 0)
     # the golfer is ~460 px tall standing: 0.2 brings him into the bank's 64-113 px
     hyp = detect(frames, bank, DetectorConfig(resize=0.2, temporal_window=0))
     return score_curves(hyp), list(bank.key_names)

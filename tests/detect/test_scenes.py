@@ -37,7 +37,7 @@ def test_walking_key_postures_found_with_a_following_camera(cmu_dir, weights):
 def test_golf_key_postures_found_face_on(cmu_dir):
     sc = _scene("golf", trial="64_08", camera="static", seed=0, mocap_dir=str(cmu_dir))
     bank = build_bank(load_shipped("golf"), standard_body(),
-                      BankConfig(n_samples=2, n_variations=3, view_angles=EIGHT), 0)
+                      BankConfig(n_samples=2, n_variations=3, views="eight"), 0)
     hyp = detect(sc.frames, bank, DetectorConfig())
     r = keypose_recall(hyp, sc.groundtruth, sc.config.fps, top_k=5)
     assert r.n_true == 3

@@ -76,7 +76,6 @@ def test_unknown_key_names_the_fix(toy_scene):
 def test_key_heading_offsets_are_the_circular_mean_posture_heading():
     """frame heading = hip-line heading − offset[key]; offsets average the bank's posture headings."""
     import dataclasses
-    from keypose_flow_plugins.detector._common import key_heading_offsets
     bank = toy_bank()
     K = len(bank.key_names)
     ph = np.full(len(bank), np.nan)
@@ -90,7 +89,7 @@ def test_key_heading_offsets_are_the_circular_mean_posture_heading():
             ph[idx] = vals
         else:
             ph[idx] = 0.3
-    off = key_heading_offsets(dataclasses.replace(bank, posture_heading=ph))
+    off = dataclasses.replace(bank, posture_heading=ph).key_heading_offsets()
     assert off.shape == (K,)
     assert abs(abs(off[0]) - np.pi) < 1e-9
     if K > 1:

@@ -79,5 +79,10 @@ def test_activity_detectors_check_the_model_and_run():
     out = walk.run({"scene": scene, "motion_model": load_shipped("walking").to_artefact()}, p,
                    Context("w"))["hypotheses"]
     assert list(out["key_names"]) == ["left_front"] and out["n_frames"] == 3
-    g = GolfChamfer()
-    assert g.Params().views == "eight" and g.Params().keys == ["address", "top", "finish"]
+    # the defaults follow the model's activity: eight views and every key posture for golf
+    assert GolfChamfer.Params().views == "activity" and GolfChamfer.Params().keys == []
+    assert BankConfig().view_angles_for("golf") == tuple(np.deg2rad([-135, -90, -45, 0, 45, 90, 135, 180]).tolist())
+    assert BankConfig().view_angles_for("walking") == tuple(np.deg2rad([-135, -90, -45, 45, 90, 135]).tolist())
+    golf = GolfChamfer().run({"scene": scene, "motion_model": load_shipped("golf").to_artefact()},
+                             GolfChamfer.Params(n_scales=1, n_samples=1, n_variations=2), Context("g"))
+    assert list(golf["hypotheses"]["key_names"]) == ["address", "top", "finish"]

@@ -162,3 +162,46 @@ def test_input_view_validates_and_names_stage_port_and_field():
     with pytest.raises(ValueError, match=r"typed/double: input 'x': values artefact, field 'values': "
                                          r"expected ndarray \(n,\) float, got str"):
         Double().run({"x": {"values": np.array(["a"])}}, None, None)
+
+
+# ---------------------------------------------------------------------------- parameter bounds
+def test_synthetic_source_rejects_negative_fps_size_and_frames_with_lines(tmp_path):
+    p = tmp_path / "p.yaml"
+    p.write_text("stages:\n  scene:\n    uses: source/synthetic\n"
+                 "    params: {fps: -25, person_px: -90}\n"
+                 "  other: {uses: source/synthetic, params: {n_frames: -5}}\n")
+    with pytest.raises(PipelineError) as ei:
+        resolve(load_spec(p), Registry(entry_points=True))
+    msg = str(ei.value)
+    assert "p.yaml:4: stage 'scene' (source/synthetic): parameter 'fps' = -25.0 is out of range: it must be > 0" in msg
+    assert "parameter 'person_px' = -90.0 is out of range: it must be > 0" in msg
+    assert "p.yaml:5: stage 'other' (source/synthetic): parameter 'n_frames' = -5 is out of range: it must be >= 0" in msg
+    assert "use a value > 0 (default 25.0)" in msg
+
+
+def test_out_of_range_exits_2_before_running(tmp_path):
+    env = {**os.environ, "KEYPOSE_FLOW_ENTRY_POINTS": "0"}
+    r = subprocess.run([sys.executable, "-m", "keypose_flow.cli", "run", str(BAD / "out_of_range.yaml"),
+                        "--cache", str(tmp_path / "c")], capture_output=True, text=True, env=env)
+    assert r.returncode == 2
+    assert "out_of_range.yaml:7:" in r.stderr and "'gain' = 0.0 is out of range" in r.stderr
+
+
+def test_bounds_in_schema_and_list_items():
+    from dataclasses import dataclass
+
+    from keypose_flow.engine.params import build_params, schema_problems
+    from keypose_flow.params import param
+
+    @dataclass
+    class P:
+        q: float = param(0.5, "quantile", low=0, high=1)
+        xs: list[float] = param(factory=lambda: [1.0], doc="positive numbers", low=0, low_open=True)
+        bad: float = param(-1.0, "a default outside its own bounds", low=0)
+
+    assert any("default of 'bad'" in m for m in schema_problems(P))
+    _, probs = build_params(P, {"q": 1.5, "xs": [2.0, 0.0], "bad": 1.0})
+    assert [k for k, _, _ in probs] == ["q", "xs"]
+    assert "item 0.0" in probs[1][1] and "must be > 0" in probs[1][1]
+    params, probs = build_params(P, {"q": 1, "xs": [3.0], "bad": 0.0})
+    assert not probs and params.q == 1.0

@@ -81,7 +81,7 @@ def test_params_misuse_raises():
     ds = synthetic_detections("straight", rng=0)
     h, xy, hd = _prepare(ds)
     with pytest.raises(ValueError, match="heading_offsets"):
-        link_viterbi(h, xy, hd, 25.0, ViterbiParams(heading_offsets=[0.0], heading_offset_logp=[0.0, 1.0]))
+        link_viterbi(h, xy, hd, 25.0, ViterbiParams(heading_offsets_deg=[0.0], heading_offset_logp=[0.0, 1.0]))
 
 
 def _golf_set(rng):

@@ -82,7 +82,7 @@ def test_rival_chain_is_scored_on_the_retained_paths_scale():
         xy = ground_positions(h["frame"], np.stack([h["u"], h["v"]], 1), ds.H_ground)
         hd = world_headings(h["frame"], xy, h["view_angle"], ds.H_ground, ds.K)
         tr = link_viterbi(h, xy, hd, ds.fps, ViterbiParams())
-        assert tr.params is not None and tr.params.b_ref > 0 and not tr.params.cycle_from_path
+        assert tr.params is not None and tr.b_ref > 0 and not tr.params.cycle_from_path
         rv = rival_chain(h, xy, hd, ds.fps, tr, ViterbiParams())
         if rv.success:
             assert rv.score <= tr.score + 1e-9

@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[2]
 @pytest.mark.slow  # ~7 s
 def test_synthetic_then_video_source(cmu_dir, tmp_path):
     S = SyntheticSource
-    p = S.Params(activity="walking", driver="trial", trial="07_03", mocap=str(cmu_dir), n_frames=8,
+    p = S.Params(activity="walking", driver="trial", trial="07_03", mocap_dir=str(cmu_dir), n_frames=8,
                  camera="pan", path="straight", seed=3)
     ctx = Context("synth", seed=3)
     art = S().run({}, p, ctx)["scene"]
@@ -25,7 +25,7 @@ def test_synthetic_then_video_source(cmu_dir, tmp_path):
     assert any(f.endswith("07_03.amc") for f in files) and any(f.endswith("07.asf") for f in files)
     # a training trial drives it: the stage warns that it is not for evaluation
     ctx2 = Context("synth")
-    S().run({}, S.Params(activity="walking", driver="trial", trial="07_01", mocap=str(cmu_dir),
+    S().run({}, S.Params(activity="walking", driver="trial", trial="07_01", mocap_dir=str(cmu_dir),
                          n_frames=6, n_distractors=0), ctx2)
     assert [d.code for d in ctx2.diagnostics] == ["not_test_trial"]
 

@@ -40,7 +40,8 @@ class Labels(ArtefactView):
 
 @dataclass
 class NParams:
-    n: int = param(3, "length")
+    n: int = param(3, "length", low=1)
+    gain: float = param(1.0, "factor", low=0, low_open=True, high=10)
 
 
 class Make(Stage):
