@@ -28,8 +28,26 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline, CubicSpline
 
-__all__ = ["InitialMotion", "interpolate_track", "phase_advances", "stride_cycles", "wrap_angle",
+from ..params import param
+
+__all__ = ["InitSettings", "InitialMotion", "interpolate_track", "phase_advances", "stride_cycles", "wrap_angle",
            "circular_mean"]
+
+
+@dataclass
+class InitSettings:
+    """Settings of the initial motion (the ``initializer/interpolate`` stage's parameters)."""
+
+    max_extra_cycles: int = param(2, "at most this many whole cycles added to a long gap (walking)")
+    root_path: str = param("hermite", "walking root path through the detections: 'natural' cubic spline of "
+                                      "the positions; cubic Hermite with tangents along the chord between "
+                                      "the neighbouring detections ('chord', Catmull-Rom) or along the "
+                                      "detections' headings ('hermite')", choices=("natural", "chord", "hermite"))
+    extrapolate_cycles: float = param(1.0, "walking: cycles before the first and after the last detection that "
+                                           "are extrapolated (phase at the track's rate, root along its end "
+                                           "velocity) and refined like the rest (0: poses only between them)")
+    cycles_from_stride: bool = param(True, "walking: count the cycles in each gap from the distance walked / "
+                                           "the model's stride length as well as from the frames")
 
 
 def wrap_angle(a: np.ndarray) -> np.ndarray:
@@ -71,7 +89,7 @@ class InitialMotion:
     window: np.ndarray
 
 
-def phase_advances(frames: np.ndarray, phases: np.ndarray, max_extra_cycles: int = 2,
+def phase_advances(frames: np.ndarray, phases: np.ndarray, max_extra_cycles: int = InitSettings.max_extra_cycles,
                    cycles_hint: np.ndarray | None = None) -> np.ndarray:
     """Phase advance between consecutive detections of a periodic motion, in cycles.
 
@@ -140,9 +158,8 @@ def _spline(frames: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray
 
 def interpolate_track(frames: np.ndarray, ground_xy: np.ndarray, heading: np.ndarray,
                       alpha: np.ndarray, key: np.ndarray, key_phases: np.ndarray, n_frames: int,
-                      periodic: bool = True, max_extra_cycles: int = 2,
-                      cycles_hint: np.ndarray | None = None, root_path: str = "natural",
-                      extrapolate: float = 0.0) -> InitialMotion:
+                      periodic: bool = True, settings: InitSettings | None = None,
+                      cycles_hint: np.ndarray | None = None) -> InitialMotion:
     """Interpolate the retained detections of a track into per-frame motion parameters.
 
     Parameters
@@ -163,109 +180,149 @@ def interpolate_track(frames: np.ndarray, ground_xy: np.ndarray, heading: np.nda
         T, frames of the video.
     periodic : bool
         True for walking (cycles), False for golf (root fixed, turning about z only).
-    max_extra_cycles : int
-        See :func:`phase_advances`.
+    settings : InitSettings, optional
+        ``max_extra_cycles`` (:func:`phase_advances`); ``root_path``: walking root path through the
+        detections, a natural cubic spline of the positions or a cubic Hermite curve whose tangent at each
+        detection points along its heading (``hermite``) or along the chord between its neighbours
+        (``chord``), speeds from the neighbouring chords; ``extrapolate_cycles``: walking, two or more
+        detections, cycles beyond the first and last detection that are extrapolated and valid (0: none).
     cycles_hint : ndarray of shape (K - 1,), optional
         Cycles in each gap between the (frame-sorted) detections, see :func:`phase_advances`.
-    root_path : {'natural', 'hermite'}
-        Walking root path through the detections: a natural cubic spline of the positions, or a cubic
-        Hermite curve whose tangent at each detection points along its heading (speed: the mean of the
-        neighbouring chords), which follows a curved walk between sparse detections.
-    extrapolate : float
-        Walking, two or more detections: cycles beyond the first and last detection that are
-        extrapolated and valid (0: none).
 
     Returns
     -------
     InitialMotion
     """
-    frames = np.asarray(frames, int)
-    K = len(frames)
-    if K == 0:
-        raise ValueError("interpolate_track: the track has no retained detection; the linker must "
-                         "keep at least one")
-    order = np.argsort(frames, kind="stable")
-    frames = frames[order]
-    if np.any(np.diff(frames) == 0):
-        raise ValueError(f"interpolate_track: two detections share a frame ({frames}); the track must "
-                         "keep at most one detection per frame")
-    if frames[0] < 0 or frames[-1] >= n_frames:
-        raise ValueError(f"interpolate_track: detection frames {frames[[0, -1]]} outside [0, {n_frames})")
-    xy = np.asarray(ground_xy, float)[order]
-    th = np.unwrap(np.asarray(heading, float)[order])
-    al = np.asarray(alpha, float)[order]
-    ph = np.asarray(key_phases, float)[np.asarray(key, int)[order]]
-    m = al.shape[1]
+    s = settings if settings is not None else InitSettings()
+    if periodic and s.root_path not in ("natural", "hermite", "chord"):
+        raise ValueError(f"interpolate_track: root_path must be 'natural', 'hermite' or 'chord', got "
+                         f"{s.root_path!r}")
+    d = _Detections.sorted(frames, ground_xy, heading, alpha, key, key_phases, n_frames)
+    if periodic:
+        return _walking_motion(d, n_frames, s, cycles_hint)
+    return _golf_motion(d, n_frames)
+
+
+@dataclass
+class _Detections:
+    """Frame-sorted detections: frames (K,), xy (K, 2), unwrapped heading (K,), alpha (K, m), key phase (K,)."""
+
+    frames: np.ndarray
+    xy: np.ndarray
+    heading: np.ndarray
+    alpha: np.ndarray
+    phase: np.ndarray
+
+    @classmethod
+    def sorted(cls, frames, ground_xy, heading, alpha, key, key_phases, n_frames: int) -> "_Detections":
+        frames = np.asarray(frames, int)
+        if len(frames) == 0:
+            raise ValueError("interpolate_track: the track has no retained detection; the linker must "
+                             "keep at least one")
+        order = np.argsort(frames, kind="stable")
+        frames = frames[order]
+        if np.any(np.diff(frames) == 0):
+            raise ValueError(f"interpolate_track: two detections share a frame ({frames}); the track must "
+                             "keep at most one detection per frame")
+        if frames[0] < 0 or frames[-1] >= n_frames:
+            raise ValueError(f"interpolate_track: detection frames {frames[[0, -1]]} outside [0, {n_frames})")
+        return cls(frames=frames, xy=np.asarray(ground_xy, float)[order],
+                   heading=np.unwrap(np.asarray(heading, float)[order]), alpha=np.asarray(alpha, float)[order],
+                   phase=np.asarray(key_phases, float)[np.asarray(key, int)[order]])
+
+    def gap(self, i: int, t: np.ndarray) -> np.ndarray:
+        """(T,) bool: frames of the gap after detection i (the last gap includes its end)."""
+        ta, tb = self.frames[i], self.frames[i + 1]
+        return (t >= ta) & (t < tb) if i < len(self.frames) - 2 else (t >= ta) & (t <= tb)
+
+
+def _walking_motion(d: _Detections, n_frames: int, s: InitSettings, cycles_hint) -> InitialMotion:
+    """Walking: phase through the key phases plus whole cycles, α per gap, spline root path and heading."""
+    frames, K = d.frames, len(d.frames)
+    t = np.arange(n_frames)
+    tc = np.clip(t, frames[0], frames[-1]).astype(float)
+    phase = np.full(n_frames, d.phase[0])
+    A = np.repeat(d.alpha[:1], n_frames, axis=0)
+    window = np.full(n_frames, -1)
+    adv = phase_advances(frames, d.phase, s.max_extra_cycles, cycles_hint)
+    if s.root_path != "natural" and K >= 2:
+        root_xy = _hermite_path(frames, d.xy, d.heading if s.root_path == "hermite" else None, tc)
+    else:
+        root_xy = _spline(frames, d.xy, tc)
+    head = _spline(frames, d.heading, tc)
+    for i in range(K - 1):
+        sel = d.gap(i, t)
+        u = (t[sel] - frames[i]) / (frames[i + 1] - frames[i])
+        phase[sel] = np.mod(d.phase[i] + u * adv[i], 1.0)
+        A[sel] = 0.5 * (d.alpha[i] + d.alpha[i + 1])
+        window[sel] = i
+    phase[t > frames[-1]] = d.phase[-1]
+    A[t > frames[-1]] = A[frames[-1]] if K > 1 else d.alpha[-1]
+    A[t < frames[0]] = A[frames[0]]
+    valid = (t >= frames[0]) & (t <= frames[-1])
+    if s.extrapolate_cycles > 0 and K >= 2:
+        head = head.copy()
+        n = _extrapolate(frames, adv, s.extrapolate_cycles, root_xy, phase, head)
+        valid = (t >= frames[0] - n) & (t <= frames[-1] + n)
+    if K == 1:
+        window[frames[0]] = 0
+    return InitialMotion(phase=phase, alpha=A.reshape(n_frames, d.alpha.shape[1]), root_xy=root_xy, heading=head,
+                         valid=valid, window=window)
+
+
+def _extrapolate(frames: np.ndarray, adv: np.ndarray, cycles: float, root_xy: np.ndarray, phase: np.ndarray,
+                 head: np.ndarray) -> int:
+    """Continue the walk ``cycles`` cycles beyond either end detection, in place: phase at the track's
+    mean rate, root along the end velocity, heading held. Returns the frames added on each side."""
+    t = np.arange(len(phase))
+    F = (frames[-1] - frames[0]) / float(np.sum(adv))      # frames per cycle over the track
+    n = int(round(cycles * F))
+    for end, sgn, sel in ((frames[0], -1, (t < frames[0]) & (t >= frames[0] - n)),
+                          (frames[-1], 1, (t > frames[-1]) & (t <= frames[-1] + n))):
+        if not sel.any():
+            continue
+        dt = (t[sel] - end).astype(float)                  # signed frames from the end detection
+        nb = end - sgn                                      # the neighbouring frame inside the track
+        v = (root_xy[end] - root_xy[nb]) * sgn              # m per frame, pointing forward in time
+        root_xy[sel] = root_xy[end] + dt[:, None] * v[None, :]
+        phase[sel] = np.mod(phase[end] + dt / F, 1.0)
+        head[sel] = head[end]
+    return n
+
+
+def _golf_motion(d: _Detections, n_frames: int) -> InitialMotion:
+    """Golf: the root at the detections' mean position, heading linear between detections, phase from one
+    key posture to the next (a new swing restarts), one α per swing."""
+    frames, K, ph = d.frames, len(d.frames), d.phase
     t = np.arange(n_frames)
     tc = np.clip(t, frames[0], frames[-1])
     phase = np.full(n_frames, ph[0])
-    A = np.repeat(al[:1], n_frames, axis=0)
+    A = np.repeat(d.alpha[:1], n_frames, axis=0)
     window = np.full(n_frames, -1)
-    if periodic:
-        adv = phase_advances(frames, ph, max_extra_cycles, cycles_hint)
-        if root_path not in ("natural", "hermite", "chord"):
-            raise ValueError(f"interpolate_track: root_path must be 'natural', 'hermite' or 'chord', got "
-                             f"{root_path!r}")
-        if root_path != "natural" and K >= 2:
-            root_xy = _hermite_path(frames, xy, th if root_path == "hermite" else None, tc.astype(float))
-        else:
-            root_xy = _spline(frames, xy, tc.astype(float))
-        head = _spline(frames, th, tc.astype(float))
-        for i in range(K - 1):
-            ta, tb = frames[i], frames[i + 1]
-            sel = (t >= ta) & (t < tb) if i < K - 2 else (t >= ta) & (t <= tb)
-            s = (t[sel] - ta) / (tb - ta)
-            phase[sel] = np.mod(ph[i] + s * adv[i], 1.0)
-            A[sel] = 0.5 * (al[i] + al[i + 1])
-            window[sel] = i
-        phase[t > frames[-1]] = ph[-1]
-        A[t > frames[-1]] = A[frames[-1]] if K > 1 else al[-1]
+    root_xy = np.repeat(d.xy.mean(axis=0, keepdims=True), n_frames, axis=0)
+    head = np.interp(tc, frames, d.heading)
+    swing = 0
+    for i in range(K - 1):
+        sel = d.gap(i, t)
+        if ph[i + 1] > ph[i]:
+            u = (t[sel] - frames[i]) / (frames[i + 1] - frames[i])
+            phase[sel] = ph[i] + u * (ph[i + 1] - ph[i])
+        else:                         # a new swing starts at detection i + 1
+            phase[sel] = ph[i]
+            swing += 1
+        window[sel] = swing
+    # one α per swing: the mean of its detections
+    sw_of_det = np.concatenate([[0], np.cumsum(np.diff(ph) <= 0)]) if K > 1 else np.zeros(1, int)
+    for s_id in np.unique(sw_of_det):
+        A[window == s_id] = d.alpha[sw_of_det == s_id].mean(axis=0)
+    phase[t > frames[-1]] = ph[-1]
+    if K > 1:
+        A[t > frames[-1]] = A[frames[-1]]
         A[t < frames[0]] = A[frames[0]]
-        if extrapolate > 0 and K >= 2:
-            F = (frames[-1] - frames[0]) / float(np.sum(adv))      # frames per cycle over the track
-            n = int(round(extrapolate * F))
-            head = head.copy()
-            for end, sgn, sel in ((frames[0], -1, (t < frames[0]) & (t >= frames[0] - n)),
-                                  (frames[-1], 1, (t > frames[-1]) & (t <= frames[-1] + n))):
-                if not sel.any():
-                    continue
-                d = (t[sel] - end).astype(float)                  # signed frames from the end detection
-                nb = end - sgn                                      # the neighbouring frame inside the track
-                v = (root_xy[end] - root_xy[nb]) * sgn              # m per frame, pointing forward in time
-                root_xy[sel] = root_xy[end] + d[:, None] * v[None, :]
-                phase[sel] = np.mod(phase[end] + d / F, 1.0)
-                head[sel] = head[end]
-    else:
-        root_xy = np.repeat(xy.mean(axis=0, keepdims=True), n_frames, axis=0)
-        head = np.interp(tc, frames, th)
-        swing = 0
-        for i in range(K - 1):
-            ta, tb = frames[i], frames[i + 1]
-            sel = (t >= ta) & (t < tb) if i < K - 2 else (t >= ta) & (t <= tb)
-            if ph[i + 1] > ph[i]:
-                s = (t[sel] - ta) / (tb - ta)
-                phase[sel] = ph[i] + s * (ph[i + 1] - ph[i])
-            else:                         # a new swing starts at detection i + 1
-                phase[sel] = ph[i]
-                swing += 1
-            window[sel] = swing
-        # one α per swing: the mean of its detections
-        sw_of_det = np.concatenate([[0], np.cumsum(np.diff(ph) <= 0)]) if K > 1 else np.zeros(1, int)
-        for s_id in np.unique(sw_of_det):
-            a_mean = al[sw_of_det == s_id].mean(axis=0)
-            A[window == s_id] = a_mean
-        phase[t > frames[-1]] = ph[-1]
-        if K > 1:
-            A[t > frames[-1]] = A[frames[-1]]
-            A[t < frames[0]] = A[frames[0]]
     if K == 1:
         window[frames[0]] = 0
-    valid = (t >= frames[0]) & (t <= frames[-1])
-    if periodic and extrapolate > 0 and K >= 2:
-        n = int(round(extrapolate * (frames[-1] - frames[0]) / float(np.sum(adv))))
-        valid = (t >= frames[0] - n) & (t <= frames[-1] + n)
-    return InitialMotion(phase=phase, alpha=A.reshape(n_frames, m), root_xy=root_xy, heading=head,
-                         valid=valid, window=window)
+    return InitialMotion(phase=phase, alpha=A.reshape(n_frames, d.alpha.shape[1]), root_xy=root_xy, heading=head,
+                         valid=(t >= frames[0]) & (t <= frames[-1]), window=window)
 
 
 def stride_cycles(frames: np.ndarray, ground_xy: np.ndarray, stride: np.ndarray,

@@ -9,26 +9,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from keypose_flow.engine.stage import Context, Stage, param
+from keypose_flow.engine.stage import Context, Stage
 
-from keypose_flow.refine.initialize import interpolate_track, phase_advances, stride_cycles
+from keypose_flow.refine.initialize import InitSettings, interpolate_track, phase_advances, stride_cycles
 from keypose_flow.refine.poses import poses_artefact, reference_root_xy
 
 
 @dataclass
-class Params:
-    max_extra_cycles: int = param(2, "at most this many whole cycles added to a long gap (walking)")
-    root_path: str = param("hermite", "walking root path through the detections: 'natural' cubic spline of "
-                                   "the positions; cubic Hermite with tangents along the chord between "
-                                   "the neighbouring detections ('chord', Catmull-Rom) or along the "
-                                   "detections' headings ('hermite')", choices=("natural", "chord", "hermite"))
-    extrapolate_cycles: float = param(1.0, "walking: cycles before the first and after the last detection that "
-                                           "are extrapolated (phase at the track's rate, root along its end "
-                                           "velocity) and refined like the rest (0: poses only between them)")
-    cycles_from_stride: bool = param(True, "walking: count the cycles in each gap from the distance walked / "
-                                           "the model's stride length as well as from the frames (without it "
-                                           "a track that lost every other detection has two-cycle gaps "
-                                           "everywhere and each is taken for one cycle)")
+class Params(InitSettings):
+    """The core settings of the initial motion (keypose_flow.refine.initialize.InitSettings)."""
 
 
 class InterpolateInitializer(Stage):
@@ -58,10 +47,8 @@ class InterpolateInitializer(Stage):
         if model.periodic and len(frames) >= 3:
             self._cycle_diagnostics(ctx, frames, np.asarray(tr["key"], int), model, params, hint)
         init = interpolate_track(frames, tr["ground_xy"], tr.get("frame_heading", tr["heading"]), tr["alpha"],
-                                 tr["key"],
-                                 model.key_phases, T, periodic=bool(model.periodic),
-                                 max_extra_cycles=params.max_extra_cycles, cycles_hint=hint,
-                                 root_path=params.root_path, extrapolate=params.extrapolate_cycles)
+                                 tr["key"], model.key_phases, T, periodic=bool(model.periodic), settings=params,
+                                 cycles_hint=hint)
         root_xy = init.root_xy
         if not model.periodic:
             root_xy = self._golf_reference(model, init, frames, np.asarray(tr["ground_xy"], float))

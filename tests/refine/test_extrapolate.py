@@ -1,7 +1,7 @@
 """Walking initial motion extrapolated past the end detections, and the refiner's end windows."""
 import numpy as np
 
-from keypose_flow.refine.initialize import interpolate_track
+from keypose_flow.refine.initialize import InitSettings, interpolate_track
 from keypose_flow.refine.windows import end_windows, track_windows
 
 
@@ -9,7 +9,8 @@ def _straight(extrapolate):
     frames = np.array([40, 70, 100])
     xy = np.stack([np.array([0.0, 1.2, 2.4]), np.zeros(3)], 1)   # 1.2 m per 30-frame cycle
     return frames, interpolate_track(frames, xy, np.zeros(3), np.zeros((3, 2)), np.zeros(3, int),
-                                     np.array([0.0]), 150, periodic=True, extrapolate=extrapolate)
+                                     np.array([0.0]), 150, periodic=True,
+                                     settings=InitSettings(root_path="natural", extrapolate_cycles=extrapolate))
 
 
 def test_extrapolation_continues_the_walk_one_cycle_each_way():

@@ -1,7 +1,13 @@
 import numpy as np
 import pytest
 
-from keypose_flow.refine.initialize import interpolate_track, phase_advances, wrap_angle
+from keypose_flow.refine.initialize import InitSettings, interpolate_track, phase_advances, wrap_angle
+
+NATURAL = InitSettings(root_path="natural", extrapolate_cycles=0.0)
+
+
+def _path(root_path):
+    return InitSettings(root_path=root_path, extrapolate_cycles=0.0)
 from keypose_flow.refine.parametrisation import GolfParametrisation, WalkingParametrisation
 from keypose_flow.refine.windows import track_windows
 
@@ -26,7 +32,7 @@ def test_phase_advances_concatenate_cycles():
 
 def test_walking_interpolation():
     frames, xy, head, alpha, key = walking_track()
-    init = interpolate_track(frames, xy, head, alpha, key, np.array([0.25]), 200)
+    init = interpolate_track(frames, xy, head, alpha, key, np.array([0.25]), 200, settings=NATURAL)
     np.testing.assert_allclose(init.phase[frames], 0.25, atol=1e-9)
     np.testing.assert_allclose(init.root_xy[frames], xy, atol=1e-9)
     np.testing.assert_allclose(init.heading[frames], head, atol=1e-9)
@@ -114,13 +120,13 @@ def test_hermite_root_path_follows_a_circle_between_sparse_detections():
     common = (xy, heading, np.zeros((4, 2)), np.zeros(4, int), np.zeros(1), 151)
     err = {}
     for path in ("natural", "hermite"):
-        init = interpolate_track(frames, *common, root_path=path)
+        init = interpolate_track(frames, *common, settings=_path(path))
         r = np.linalg.norm(init.root_xy[:151], axis=1)
         err[path] = np.abs(r - 5).max()
     assert err["hermite"] < 0.5 * err["natural"] and err["hermite"] < 0.4, err
     # chord tangents (Catmull-Rom) are exact between interior detections, one-sided (poor) at the ends
-    mid = lambda p: np.abs(np.linalg.norm(interpolate_track(frames, *common, root_path=p).root_xy[50:101],  # noqa: E731
+    mid = lambda p: np.abs(np.linalg.norm(interpolate_track(frames, *common, settings=_path(p)).root_xy[50:101],  # noqa: E731
                                           axis=1) - 5).max()
     assert mid("chord") < 0.6 * mid("natural")
     with pytest.raises(ValueError, match="root_path"):
-        interpolate_track(frames, *common, root_path="bezier")
+        interpolate_track(frames, *common, settings=_path("bezier"))

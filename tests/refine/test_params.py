@@ -35,3 +35,14 @@ def test_registration_params_add_only_the_boxes():
     assert issubclass(P, ChainParams)
     assert {k: v for k, v in dataclasses.asdict(P()).items() if k != "boxes_per_frame"} == \
         dataclasses.asdict(ChainParams())
+
+
+def test_initializer_params_are_the_core_settings():
+    from keypose_flow.refine.initialize import InitSettings, phase_advances
+    from keypose_flow_plugins.initializer.interpolate import InterpolateInitializer
+    import inspect
+    P = InterpolateInitializer.Params
+    assert not own_fields(P) and issubclass(P, InitSettings)
+    assert dataclasses.asdict(P()) == dataclasses.asdict(InitSettings())
+    # the core function's default is the config's, not a second copy
+    assert inspect.signature(phase_advances).parameters["max_extra_cycles"].default == InitSettings().max_extra_cycles
