@@ -15,6 +15,6 @@ from .standard import STANDARD_HEIGHT, standard_skeleton
 __all__ = ["Trial", "load_trial", "read_amc", "MocapFormatError", "read_asf", "level_trial",
            "forward_kinematics", "MARKER_NAMES", "heading_from_joints", "markers_from_joints",
            "CMU_BONES", "Skeleton", "STANDARD_HEIGHT", "standard_skeleton"]
-from .bvh import read_bvh, write_bvh  # noqa: E402
+from .bvh import parse_bvh, poses_to_bvh, read_bvh, write_bvh  # noqa: E402
 
-__all__ += ["read_bvh", "write_bvh"]
+__all__ += ["read_bvh", "write_bvh", "parse_bvh", "poses_to_bvh"]

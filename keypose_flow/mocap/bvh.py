@@ -1,4 +1,4 @@
-"""BVH (Biovision hierarchy) writer and reader for CMU-topology motions.
+"""BVH (Biovision hierarchy): encoder, reader, and the export of recovered poses, all in memory.
 
 Mapping: every bone b of a :class:`Skeleton` becomes a BVH joint named after it, placed at the bone's
 *start*; its rotation channels carry the bone's local rotation ``L_b``. A joint's ``OFFSET`` is
@@ -11,12 +11,34 @@ Files are written y-up by default (most BVH tools expect it): positions, offsets
 mapped from our z-up frame with the inverse of :data:`keypose_flow.mocap.skeleton.Y_UP_TO_Z_UP` and
 back on reading. Lengths are metres times ``units_per_metre``.
 
-:func:`read_bvh` reads any BVH hierarchy and channel order into a :class:`BvhMotion`;
+:func:`bvh_text` encodes a motion (:func:`write_bvh` writes it to a file); :func:`parse_bvh` /
+:func:`read_bvh` read any BVH hierarchy and channel order into a :class:`BvhMotion`;
 :meth:`BvhMotion.to_trial` turns a file of the form written here (all children of a joint at one
 offset) back into a :class:`Trial`.
+
+Recovered poses (:func:`poses_to_bvh`)
+--------------------------------------
+- **Axes**: y up. A point ``(x, y, z)`` of our world frame (z up, ground plane z = 0, the ground frame of
+  the scene's reference frame) is written as ``(x, z, −y)`` (:data:`WORLD_TO_BVH`); rotations are
+  conjugated by the same matrix. The ground plane is the file's y = 0 plane.
+- **Units**: metres by default (``units="m"``), or centimetres (``units="cm"``); angles in degrees.
+- **Skeleton**: the CMU 31-bone hierarchy of the skeleton the motion was posed on (the motion
+  models' standard skeleton by default); its rest pose (all rotations zero) is that skeleton's rest
+  pose, i.e. the rest pose of the standard body.
+- **Root**: the position channels carry the recovered root (CMU sacroiliac) trajectory in world
+  coordinates, not root-relative.
+- **Frames**: by default the valid span of the poses (first to last frame with ``valid``); the sidecar
+  JSON records the first frame, fps, units and axes.
+
+Opening it in Blender: *File > Import > Motion Capture (.bvh)*, keep the importer's defaults
+*Forward: −Z Forward*, *Up: Y Up* (Blender then maps the file's ``(x, y, z)`` to its ``(x, −z, y)``,
+which composed with :data:`WORLD_TO_BVH` is the identity: Blender's scene axes are our world axes), and
+*Scale* 1.0 for a file in metres (0.01 for centimetres); tick *Update Scene FPS* and *Update Scene
+Duration* to play it at the video's rate.
 """
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,10 +46,18 @@ import numpy as np
 
 from .amc import Trial
 from .asf import MocapFormatError
+from .kinematics import forward_kinematics
 from .rotations import euler_to_matrix, matrix_to_euler, matrix_to_rotvec, rotvec_to_matrix
 from .skeleton import Y_UP_TO_Z_UP, Skeleton
 
-__all__ = ["write_bvh", "read_bvh", "BvhMotion"]
+__all__ = ["bvh_text", "write_bvh", "parse_bvh", "read_bvh", "BvhMotion", "WORLD_TO_BVH", "UNITS", "PosesBvh",
+           "poses_to_bvh", "read_bvh_world"]
+
+#: our z-up world (x, y, z) -> BVH y-up (x, z, -y)
+WORLD_TO_BVH = Y_UP_TO_Z_UP.T.copy()
+
+#: file length units -> units per metre
+UNITS = {"m": 1.0, "cm": 100.0}
 
 _AXES = {"xrotation": "x", "yrotation": "y", "zrotation": "z",
          "xposition": "X", "yposition": "Y", "zposition": "Z"}
@@ -42,13 +72,12 @@ def _frame(up: str) -> np.ndarray:
     raise ValueError(f"BVH: up must be 'y' or 'z', got {up!r}")
 
 
-def write_bvh(path: str | Path, skeleton: Skeleton, root_pos: np.ndarray, rotations: np.ndarray,
-              fps: float, up: str = "y", units_per_metre: float = 1.0) -> None:
-    """Write a motion as BVH.
+def bvh_text(skeleton: Skeleton, root_pos: np.ndarray, rotations: np.ndarray, fps: float, up: str = "y",
+             units_per_metre: float = 1.0) -> str:
+    """A motion as the text of a BVH file.
 
     Parameters
     ----------
-    path : str or Path
     skeleton : Skeleton
     root_pos : ndarray of shape (T, 3)
         Root positions, metres, z up.
@@ -60,15 +89,20 @@ def write_bvh(path: str | Path, skeleton: Skeleton, root_pos: np.ndarray, rotati
         Up axis of the file.
     units_per_metre : float
         Length unit of the file (1: metres, 100: centimetres).
+
+    Returns
+    -------
+    str
+        The file, lines ended by ``\\n``.
     """
     root_pos = np.asarray(root_pos, float)
     rotations = np.asarray(rotations, float)
     T, B = rotations.shape[:2]
     if B != skeleton.n_bones or root_pos.shape != (T, 3):
-        raise ValueError(f"write_bvh: rotations {rotations.shape} / root_pos {root_pos.shape} do not "
+        raise ValueError(f"bvh_text: rotations {rotations.shape} / root_pos {root_pos.shape} do not "
                          f"match skeleton {skeleton.name!r} with {skeleton.n_bones} bones")
     if not fps > 0:
-        raise ValueError(f"write_bvh: fps must be positive, got {fps}")
+        raise ValueError(f"bvh_text: fps must be positive, got {fps}")
     F = _frame(up)
     s = float(units_per_metre)
     kids = [[] for _ in range(B)]
@@ -108,7 +142,13 @@ def write_bvh(path: str | Path, skeleton: Skeleton, root_pos: np.ndarray, rotati
     data = np.concatenate([pos, e.reshape(T, -1)], axis=1)
     lines += ["MOTION", f"Frames: {T}", f"Frame Time: {1.0 / fps:.10g}"]
     lines += [fmt(row) for row in data]
-    Path(path).write_text("\n".join(lines) + "\n")
+    return "\n".join(lines) + "\n"
+
+
+def write_bvh(path: str | Path, skeleton: Skeleton, root_pos: np.ndarray, rotations: np.ndarray,
+              fps: float, up: str = "y", units_per_metre: float = 1.0) -> None:
+    """Write :func:`bvh_text` of a motion to ``path`` (same parameters)."""
+    Path(path).write_text(bvh_text(skeleton, root_pos, rotations, fps, up, units_per_metre))
 
 
 @dataclass(frozen=True, eq=False)
@@ -201,7 +241,23 @@ class BvhMotion:
 
 
 def read_bvh(path: str | Path) -> BvhMotion:
-    """Parse a BVH file (any hierarchy and channel order).
+    """Parse a BVH file (any hierarchy and channel order); see :func:`parse_bvh`."""
+    path = Path(path)
+    try:
+        text = path.read_text(errors="replace")
+    except OSError as e:
+        raise MocapFormatError(f"{path}: cannot read BVH file ({e})") from e
+    return parse_bvh(text, path)
+
+
+def parse_bvh(text: str | bytes, path: str | Path = "<bvh>") -> BvhMotion:
+    """Parse the text of a BVH file (any hierarchy and channel order).
+
+    Parameters
+    ----------
+    text : str or bytes
+    path : str or Path
+        Where it came from (named in errors and ``BvhMotion.path``).
 
     Raises
     ------
@@ -209,11 +265,9 @@ def read_bvh(path: str | Path) -> BvhMotion:
         Malformed hierarchy, unknown channel names, or a frame with the wrong number of values; the
         message gives ``file:line``.
     """
-    path = Path(path)
-    try:
-        lines = path.read_text(errors="replace").splitlines()
-    except OSError as e:
-        raise MocapFormatError(f"{path}: cannot read BVH file ({e})") from e
+    if isinstance(text, bytes):
+        text = text.decode("utf-8", errors="replace")
+    lines = text.splitlines()
     names, parents, offsets, channels = [], [], [], []
     end_sites: dict[int, np.ndarray] = {}
     stack: list[int] = []
@@ -305,3 +359,130 @@ def read_bvh(path: str | Path) -> BvhMotion:
         fail(n, f"'Frames: {T}' but {len(rows)} frames follow (truncated file?)")
     return BvhMotion(tuple(names), np.asarray(parents, np.int64), np.asarray(offsets), end_sites,
                      tuple(channels), np.asarray(rows, float).reshape(T, C), ft, str(path))
+
+
+# --- recovered poses ----------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class PosesBvh:
+    """A ``poses`` artefact encoded by :func:`poses_to_bvh`.
+
+    Attributes
+    ----------
+    bvh : bytes
+        The BVH file.
+    sidecar : bytes
+        Its JSON description (axes, units, fps, first frame, Blender import settings).
+    first_frame : int
+        Video frame of the file's first frame.
+    n_frames : int
+    fps : float
+    units : str
+    fk_error_m : float
+        Largest distance between the poses' ``joints`` and forward kinematics of their ``rotations`` on
+        the skeleton written (checks that the right skeleton was given), metres.
+    """
+
+    bvh: bytes
+    sidecar: bytes
+    first_frame: int
+    n_frames: int
+    fps: float
+    units: str
+    fk_error_m: float
+
+
+def _units(units: str) -> float:
+    if units not in UNITS:
+        raise ValueError(f"BVH export: units must be one of {', '.join(UNITS)}, got {units!r}")
+    return UNITS[units]
+
+
+def _frame_span(poses: dict, T: int, frames: str) -> tuple[int, int]:
+    if frames == "all":
+        return 0, T
+    if frames != "valid":
+        raise ValueError(f"poses_to_bvh: frames must be 'valid' or 'all', got {frames!r}")
+    idx = np.flatnonzero(np.asarray(poses.get("valid", np.ones(T, bool)), bool))
+    if idx.size == 0:
+        raise ValueError("poses_to_bvh: no valid frame in the poses (frames='all' writes them anyway)")
+    return int(idx[0]), int(idx[-1]) + 1
+
+
+def poses_to_bvh(poses: dict, fps: float, skeleton: Skeleton | None = None, *, units: str = "m",
+                 frames: str = "valid", tolerance: float = 1e-3, name: str = "poses.bvh") -> PosesBvh:
+    """Encode a ``poses`` artefact as a y-up BVH file in world coordinates (module doc), in memory.
+
+    Parameters
+    ----------
+    poses : dict
+        A ``poses`` artefact: ``root_pos (T, 3)`` world metres, ``rotations (T, B, 3)`` local rotation
+        vectors (radians, root's in world axes), ``joints (T, B, 3)``, optional ``valid (T,)`` bool.
+    fps : float
+        Frames per second of the video the poses belong to.
+    skeleton : Skeleton, optional
+        The skeleton the poses were posed on (the motion model's; default: the standard skeleton).
+    units : {"m", "cm"}
+        Length unit of the file.
+    frames : {"valid", "all"}
+        ``"valid"``: from the first to the last valid frame; ``"all"``: every frame.
+    tolerance : float
+        Largest accepted distance (metres) between ``poses["joints"]`` and forward kinematics of
+        ``poses["rotations"]`` on ``skeleton``.
+    name : str
+        The file's name, recorded in the sidecar.
+
+    Returns
+    -------
+    PosesBvh
+
+    Raises
+    ------
+    ValueError
+        Missing fields, shapes that do not match the skeleton, no valid frame, or joints that the
+        skeleton does not reproduce (poses posed on another skeleton).
+    """
+    from .standard import standard_skeleton
+
+    s = _units(units)
+    skeleton = skeleton or standard_skeleton()
+    for k in ("root_pos", "rotations"):
+        if k not in poses:
+            raise ValueError(f"poses_to_bvh: the poses artefact has no {k!r} (fields: "
+                             f"{', '.join(sorted(poses))}); pass the output of an initializer/refiner")
+    root = np.asarray(poses["root_pos"], float)
+    rot = np.asarray(poses["rotations"], float)
+    T = rot.shape[0]
+    if rot.shape[1:] != (skeleton.n_bones, 3) or root.shape != (T, 3):
+        raise ValueError(f"poses_to_bvh: rotations {rot.shape} / root_pos {root.shape} do not fit "
+                         f"skeleton {skeleton.name!r} ({skeleton.n_bones} bones)")
+    a, b = _frame_span(poses, T, frames)
+    J, _ = forward_kinematics(skeleton, root[a:b], rot[a:b])
+    err = float(np.abs(J - np.asarray(poses["joints"], float)[a:b]).max()) if "joints" in poses else 0.0
+    if err > tolerance:
+        raise ValueError(f"poses_to_bvh: forward kinematics on skeleton {skeleton.name!r} is {err * 1000:.1f} "
+                         "mm off the poses' joints; pass the skeleton the poses were posed on (the motion "
+                         "model's, MotionModel.skeleton)")
+    text = bvh_text(skeleton, root[a:b], rot[a:b], fps, up="y", units_per_metre=s)
+    side = json.dumps({
+        "file": name, "format": "BVH", "up": "+y", "axes": "BVH (x, y, z) = world (x, z, -y); world: "
+        "z up, ground plane z = 0 of the scene's reference frame", "units": units,
+        "units_per_metre": s, "angles": "degrees, R = Rz Ry Rx", "fps": float(fps),
+        "first_frame": a, "n_frames": b - a, "skeleton": skeleton.name, "root": "world trajectory of "
+        "the CMU root (sacroiliac)",
+        "blender": "File > Import > Motion Capture (.bvh); Forward -Z, Up Y (the defaults); Scale "
+                   f"{1.0 / s:g}; Blender's axes are then the world axes"}, indent=1) + "\n"
+    return PosesBvh(text.encode("utf-8"), side.encode("utf-8"), a, b - a, float(fps), units, err)
+
+
+def read_bvh_world(source: str | Path | bytes, units: str = "m") -> Trial:
+    """Read a BVH of :func:`poses_to_bvh` (a path, or the bytes) back into our z-up world (metres).
+
+    Returns
+    -------
+    Trial
+        ``skeleton``, ``fps``, ``root_pos (T, 3)`` world metres, ``rotations (T, B, 3)``; pass them to
+        :func:`keypose_flow.mocap.forward_kinematics`.
+    """
+    motion = parse_bvh(source) if isinstance(source, bytes) else read_bvh(source)
+    return motion.to_trial(up="y", units_per_metre=_units(units))

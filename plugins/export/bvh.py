@@ -4,7 +4,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from keypose_flow.engine.stage import Stage, param
-from keypose_flow.export.bvh import poses_to_bvh
+from keypose_flow.mocap.bvh import poses_to_bvh
 
 from ._common import file_artefact, out_folder, write_file
 
@@ -32,9 +32,9 @@ class BvhExportStage(Stage):
         from keypose_flow.motion_model import MotionModel
 
         skel = MotionModel.from_artefact(inputs["motion_model"]).skeleton
-        bvh, side, first = poses_to_bvh(inputs["poses"], float(inputs["scene"]["fps"]), skel,
-                                        units=params.units, frames=params.frames)
-        p1 = write_file(out_folder(params.out_dir, inputs), params.filename, bvh, ctx.log)
-        p2 = write_file(out_folder(params.out_dir, inputs), params.filename + ".json", side, ctx.log)
-        return {"bvh": file_artefact(bvh, p1, "application/x-bvh", first_frame=first),
-                "sidecar": file_artefact(side, p2, "application/json")}
+        enc = poses_to_bvh(inputs["poses"], float(inputs["scene"]["fps"]), skel, units=params.units,
+                           frames=params.frames, name=params.filename)
+        p1 = write_file(out_folder(params.out_dir, inputs), params.filename, enc.bvh, ctx.log)
+        p2 = write_file(out_folder(params.out_dir, inputs), params.filename + ".json", enc.sidecar, ctx.log)
+        return {"bvh": file_artefact(enc.bvh, p1, "application/x-bvh", first_frame=enc.first_frame),
+                "sidecar": file_artefact(enc.sidecar, p2, "application/json")}

@@ -84,7 +84,7 @@ def test_oracle_pipeline_rerun_hits_from_cache(run):
 def test_bvh_export_round_trip(run, tmp_path):
     """The exported BVH re-reads (keypose_flow.mocap's reader) to the same joints within 1 mm."""
     from keypose_flow.mocap import forward_kinematics
-    from keypose_flow.mocap.bvh_export import read_bvh_world
+    from keypose_flow.mocap.bvh import read_bvh_world
     from keypose_flow.motion_model import MotionModel
     from keypose_flow_plugins.export.bvh import BvhExportStage
     from keypose_flow.engine.stage import Context

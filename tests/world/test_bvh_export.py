@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 
 from keypose_flow.mocap import forward_kinematics, markers_from_joints
-from keypose_flow.mocap.bvh import read_bvh
-from keypose_flow.mocap.bvh_export import WORLD_TO_BVH, export_poses_bvh, read_bvh_world
+from keypose_flow.mocap.bvh import WORLD_TO_BVH, parse_bvh, poses_to_bvh, read_bvh_world
 from keypose_flow.mocap.standard import standard_skeleton
 from keypose_flow.motion_model import load_shipped
 from keypose_flow.refine.poses import poses_artefact
@@ -37,9 +36,12 @@ def walk_poses():
 @pytest.mark.parametrize("units", ["m", "cm"])
 def test_bvh_reread_matches_joints_and_markers(tmp_path, walk_poses, units):
     model, poses = walk_poses
-    out = export_poses_bvh(tmp_path / "walk.bvh", poses, fps=25.0, skeleton=model.skeleton, units=units)
+    out = poses_to_bvh(poses, fps=25.0, skeleton=model.skeleton, units=units, name="walk.bvh")
     assert (out.first_frame, out.n_frames) == (5, 50) and out.fk_error_m < 1e-9
-    tr = read_bvh_world(out.path, units=units)
+    (tmp_path / "walk.bvh").write_bytes(out.bvh)
+    tr = read_bvh_world(tmp_path / "walk.bvh", units=units)
+    back = read_bvh_world(out.bvh, units=units)                         # from the bytes, no file
+    np.testing.assert_array_equal(back.rotations, tr.rotations)
     assert tr.fps == pytest.approx(25.0)
     np.testing.assert_allclose(tr.skeleton.offsets, model.skeleton.offsets, atol=1e-9)   # rest pose
     J, _ = forward_kinematics(tr.skeleton, tr.root_pos, tr.rotations)
@@ -47,14 +49,14 @@ def test_bvh_reread_matches_joints_and_markers(tmp_path, walk_poses, units):
     assert np.abs(J - poses["joints"][5:55]).max() < 1e-3
     assert np.abs(M - poses["markers"][5:55]).max() < 1e-3
     assert np.linalg.norm(M - poses["markers"][5:55], axis=-1).max() < 1e-6              # in fact exact
-    side = json.loads(out.sidecar.read_text())
+    side = json.loads(out.sidecar)
     assert side["units"] == units and side["first_frame"] == 5 and side["up"] == "+y"
+    assert side["file"] == "walk.bvh"
 
 
-def test_bvh_is_upright_in_world_coordinates(tmp_path, walk_poses):
+def test_bvh_is_upright_in_world_coordinates(walk_poses):
     model, poses = walk_poses
-    out = export_poses_bvh(tmp_path / "walk.bvh", poses, fps=25.0, units="cm")
-    b = read_bvh(out.path)
+    b = parse_bvh(poses_to_bvh(poses, fps=25.0, units="cm").bvh)
     # the root channels are the world trajectory, y up, centimetres
     root_file = b.frames[:, :3]
     np.testing.assert_allclose(root_file, poses["root_pos"][5:55] @ WORLD_TO_BVH.T * 100, atol=1e-6)
@@ -79,11 +81,11 @@ def test_bvh_is_upright_in_world_coordinates(tmp_path, walk_poses):
     np.testing.assert_allclose(world_in_blender, poses["joints"][5:55][:, sk.parents[1:]], atol=1e-6)
 
 
-def test_bvh_export_refuses_the_wrong_skeleton(tmp_path, walk_poses):
+def test_bvh_export_refuses_the_wrong_skeleton(walk_poses):
     model, poses = walk_poses
     with pytest.raises(ValueError, match="skeleton the poses were posed on"):
-        export_poses_bvh(tmp_path / "x.bvh", poses, 25.0, skeleton=model.skeleton.scaled(1.1))
+        poses_to_bvh(poses, 25.0, skeleton=model.skeleton.scaled(1.1))
     with pytest.raises(ValueError, match="no valid frame"):
-        export_poses_bvh(tmp_path / "x.bvh", dict(poses, valid=np.zeros(60, bool)), 25.0)
+        poses_to_bvh(dict(poses, valid=np.zeros(60, bool)), 25.0)
     with pytest.raises(ValueError, match="units"):
-        export_poses_bvh(tmp_path / "x.bvh", poses, 25.0, units="inch")
+        poses_to_bvh(poses, 25.0, units="inch")
