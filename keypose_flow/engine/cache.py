@@ -277,6 +277,8 @@ class Cache:
         self.root = Path(root).resolve()
         self.stale_lock_after = stale_lock_after
         self._memos: dict[str, dict] = {}
+        #: memos whose file did not match the schema: rewritten by :meth:`save_repaired_memos`
+        self.repaired_memos: set[str] = set()
 
     # ------------------------------------------------------------------ paths
     @staticmethod
@@ -371,11 +373,13 @@ class Cache:
             if not isinstance(data, dict):
                 log.info("memo %s is a JSON %s, not an object; rebuilding it", p, type(data).__name__)
                 data = {}
+                self.repaired_memos.add(name)
             bad = [k for k, v in data.items() if not _valid_memo_entry(name, k, v)]
             for k in bad:
                 del data[k]
             if bad:
                 log.info("memo %s: %d entries do not match its schema; recomputing them", p, len(bad))
+                self.repaired_memos.add(name)
             self._memos[name] = data
         return self._memos[name]
 
@@ -389,6 +393,13 @@ class Cache:
             atomic_write_text(d / f"{name}.json", json.dumps(self._memos[name]), self._tmp())
         except OSError as e:
             log.debug("cannot save memo %s: %s", name, e)
+
+    def save_repaired_memos(self) -> None:
+        """Rewrite the memos whose file did not match its schema (read-only caches: skipped)."""
+        for name in sorted(self.repaired_memos):
+            if (self.root / ".memo").is_dir():
+                self.save_memo(name)
+        self.repaired_memos.clear()
 
     # ------------------------------------------------------------------ reading
     def _manifest(self, d: Path) -> Any:

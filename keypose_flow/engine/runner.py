@@ -115,6 +115,7 @@ class Prepared:
         env = self.cache.memo("env")
         if env.pop("_dirty", False):
             self.cache.save_memo("env")
+        self.cache.save_repaired_memos()
 
 
 def _norm_overrides(x: Any) -> list:

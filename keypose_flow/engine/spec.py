@@ -13,6 +13,12 @@ Format::
 
 Everything is checked before anything runs, and every problem is reported with its file and line
 and a fix (:class:`~keypose_flow.engine.errors.PipelineError`).
+
+``plugin_paths``: this pipeline runs code from these folders. They are appended to ``sys.path`` (they
+never shadow the library) and their modules are imported only when a stage's ``uses:`` names a plugin
+the installed packages do not provide (see :mod:`~keypose_flow.engine.registry` and SECURITY.md).
+The file itself is read defensively (:mod:`keypose_flow.textio`): regular files only, at most
+:data:`MAX_PIPELINE_BYTES`, UTF-8, YAML aliases and nesting bounded.
 """
 from __future__ import annotations
 
