@@ -382,132 +382,160 @@ def build_bank(model, body, config: BankConfig = BankConfig(),
     -------
     TemplateBank
     """
-    rng = np.random.default_rng(rng)
-    cfg = config
-    if cfg.weights not in ("bayesian", "uniform"):
-        raise ValueError(f"build_bank: weights must be 'bayesian' or 'uniform', got {cfg.weights!r}")
-    key_names = tuple(str(k) for k in model.key_names)
-    key_phases = np.asarray(model.key_phases, float)
-    keys = [_key_index(key_names, k) for k in cfg.keys] if cfg.keys else range(len(key_names))
-    activity = str(getattr(model, "activity", ""))
-    view_angles = cfg.view_angles_for(activity)
+    if config.weights not in ("bayesian", "uniform"):
+        raise ValueError(f"build_bank: weights must be 'bayesian' or 'uniform', got {config.weights!r}")
+    return _BankBuilder(model, body, config, np.random.default_rng(rng)).build()
 
-    def duration_of(alpha) -> float:
+
+class _BankBuilder:
+    """The steps of :func:`build_bank`; the random draws keep their order (samples, clutter, then per
+    key and sample the variations, per view and scale the clutter anchors)."""
+
+    ROWS = ("key", "view", "view_angle", "scale", "height_px", "window", "bbox", "alpha", "phase",
+            "elevation", "sample", "joints", "posture_heading")
+
+    def __init__(self, model, body, cfg: BankConfig, rng: np.random.Generator):
+        self.model, self.body, self.cfg, self.rng = model, body, cfg, rng
+        self.key_names = tuple(str(k) for k in model.key_names)
+        self.activity = str(getattr(model, "activity", ""))
+        self.view_angles = cfg.view_angles_for(self.activity)
+        self.coeffs = np.asarray(model.train_coeffs, float)
+        self.periodic = bool(getattr(model, "periodic", False))
+        self.radii = np.asarray(body.radii, float)
+        self.sizes = template_sizes(cfg.n_scales, cfg.base_size, cfg.scale_step)
+        self.rows: dict[str, list] = {k: [] for k in self.ROWS}
+        self.points: dict[str, list] = {k: [] for k in ("dx", "dy", "ch", "w", "wu", "pf")}
+
+    def duration_of(self, alpha) -> float:
+        """Seconds per unit of phase for coefficients ``alpha``."""
+        cfg, model = self.cfg, self.model
         if cfg.duration:
             return float(cfg.duration)
         if hasattr(model, "cycle_duration"):
             d = float(np.asarray(model.cycle_duration(alpha)).ravel()[0])
             if np.isfinite(d) and d > 0:
                 return d
-        d = getattr(model, "duration", None) or DEFAULT_DURATION.get(activity)
+        d = getattr(model, "duration", None) or DEFAULT_DURATION.get(self.activity)
         if d is None:
             raise ValueError("build_bank: the model has no duration and the activity "
-                             f"{activity!r} has no default; set BankConfig.duration (seconds)")
+                             f"{self.activity!r} has no default; set BankConfig.duration (seconds)")
         return float(d)
 
-    coeffs = np.asarray(model.train_coeffs, float)
-    S, m = coeffs.shape
-    n_s = min(cfg.n_samples, S)
-    samples = np.sort(rng.choice(S, n_s, replace=False))
-    elevations = (np.linspace(*cfg.elevation_range, n_s) if n_s > 1
-                  else np.array([np.mean(cfg.elevation_range)]))
-    sizes = template_sizes(cfg.n_scales, cfg.base_size, cfg.scale_step)
-    periodic = bool(getattr(model, "periodic", False))
-    C = 3 * cfg.n_bins
-    radii = np.asarray(body.radii, float)
-    clutter = clutter_distance_stacks(rng, cfg.n_clutter, (200, 200), cfg.n_bins, cfg.tau) \
-        if cfg.weights == "bayesian" else []
-
-    def slot_phases(mu, alpha):
-        dmu = 1.0 / (cfg.fps * duration_of(alpha))
+    def pose(self, mu: float, alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Joints (3, B, 3) and body segments of the three slots t−1, t, t+1 around phase ``mu``."""
+        dmu = 1.0 / (self.cfg.fps * self.duration_of(alpha))
         ph = mu + dmu * np.array([-1.0, 0.0, 1.0])
-        return np.mod(ph, 1.0) if periodic else np.clip(ph, 0.0, 1.0)
+        ph = np.mod(ph, 1.0) if self.periodic else np.clip(ph, 0.0, 1.0)
+        m = self.coeffs.shape[1]
+        J = np.asarray(self.model.joints(ph, np.broadcast_to(alpha, (3, m)), np.zeros((3, 2)), np.zeros(3)), float)
+        return J, np.asarray(self.body.segments(J), float)
 
-    def pose(mu, alpha):
-        ph = slot_phases(mu, alpha)
-        J = np.asarray(model.joints(ph, np.broadcast_to(alpha, (3, m)), np.zeros((3, 2)),
-                                    np.zeros(3)), float)
-        return J, np.asarray(body.segments(J), float)
+    def build(self) -> TemplateBank:
+        cfg, rng = self.cfg, self.rng
+        keys = [_key_index(self.key_names, k) for k in cfg.keys] if cfg.keys else range(len(self.key_names))
+        S, m = self.coeffs.shape
+        n_s = min(cfg.n_samples, S)
+        samples = np.sort(rng.choice(S, n_s, replace=False))
+        elevations = (np.linspace(*cfg.elevation_range, n_s) if n_s > 1
+                      else np.array([np.mean(cfg.elevation_range)]))
+        self.clutter = clutter_distance_stacks(rng, cfg.n_clutter, (200, 200), cfg.n_bins, cfg.tau) \
+            if cfg.weights == "bayesian" else []
+        for k in keys:
+            mu = float(np.asarray(self.model.key_phases, float)[k])
+            for si, el in zip(samples, elevations):
+                self._sample(k, mu, si, el)
+            log.info("templates: key %s done (%d templates so far)", self.key_names[k], len(self.points["dx"]))
+        P = self.points
+        pts = build_point_set(P["dx"], P["dy"], P["ch"], P["w"], 3 * cfg.n_bins, cfg.n_coarse)
+        per = {k: np.asarray(v) for k, v in self.rows.items()}
+        per["alpha"] = per["alpha"].reshape(len(P["dx"]), m)
+        return TemplateBank(points=pts, weight_uniform=np.concatenate(P["wu"]).astype(np.float32),
+                            p_fg=np.concatenate(P["pf"]).astype(np.float32),
+                            n_bins=cfg.n_bins, activity=self.activity, weights=cfg.weights,
+                            key_names=self.key_names, view_angles=self.view_angles, **per)
 
-    rows = {k: [] for k in ("key", "view", "view_angle", "scale", "height_px", "window", "bbox",
-                            "alpha", "phase", "elevation", "sample", "joints", "posture_heading")}
-    DX, DY, CH, W, WU, PF = [], [], [], [], [], []
-    ref = len(sizes) - 1
-    for k in keys:
-        mu = float(key_phases[k])
-        for j, (si, el) in enumerate(zip(samples, elevations)):
-            alpha = coeffs[si]
-            J, seg = pose(mu, alpha)
-            root = J[1, 0]
-            # the posture's own heading (hip line): φ is measured from it (golf turns a lot)
-            head = float(heading_from_joints(model.skeleton, J[1:2])[0]) \
-                if hasattr(model, "skeleton") else 0.0
-            ground = np.array([root[0], root[1], 0.0])
-            # foreground variations for the learned weights: other training samples, jittered
-            var = []
-            if cfg.weights == "bayesian":
-                others = rng.choice(S, min(cfg.n_variations, S), replace=False)
-                for o in others:
-                    dmu = 1.0 / (cfg.fps * duration_of(coeffs[o]))
-                    _, sv = pose(mu + dmu * rng.uniform(-0.5, 0.5), coeffs[o])
-                    var.append((sv, rng.uniform(-cfg.jitter_view, cfg.jitter_view),
-                                float(np.clip(el + rng.normal(0, np.deg2rad(3.0)), 0, None))))
-            for v, phi in enumerate(view_angles):
-                var_stacks = []
-                ppm_ref = sizes[ref][1] / cfg.nominal_height
-                for sv, dphi, elv in var:
-                    cam = view_camera(phi + dphi, elv, ppm_ref, cfg.camera_distance,
-                                      cfg.nominal_height / 2, (root[0], root[1]), head)
-                    masks, _, a = _render_slots(sv, radii, cam, ground)
-                    var_stacks.append((_slot_stack(masks, cfg.n_bins, cfg.tau), np.round(a)))
-                for s, (w_px, h_px) in enumerate(sizes):
-                    ppm = h_px / cfg.nominal_height
-                    cam = view_camera(phi, el, ppm, cfg.camera_distance, cfg.nominal_height / 2,
-                                      (root[0], root[1]), head)
-                    masks, _, a = _render_slots(seg, radii, cam, ground)
-                    a = np.round(a).astype(int)
-                    dx, dy, ch = [], [], []
-                    for slot, msk in enumerate(masks):
-                        xy, b = silhouette_contour(msk, cfg.n_bins, cfg.points_per_silhouette)
-                        dx.append(xy[:, 0] - a[0])
-                        dy.append(xy[:, 1] - a[1])
-                        ch.append(slot * cfg.n_bins + b.astype(np.int32))
-                    dx, dy, ch = np.concatenate(dx), np.concatenate(dy), np.concatenate(ch)
-                    if len(dx) == 0:
-                        raise RuntimeError(f"build_bank: empty silhouette for key {key_names[k]} "
-                                           f"view {phi:.2f} scale {s}; check the body and model")
-                    wu = uniform_weights(len(dx))
-                    if cfg.weights == "bayesian":
-                        r = sizes[ref][1] / h_px
-                        d_fg = np.stack([point_distances(st, av, np.round(dx * r), np.round(dy * r),
-                                                         ch, cfg.tau) for st, av in var_stacks])
-                        d_fg = d_fg / r
-                        d_bg = np.concatenate([point_distances(
-                            st, rng.integers(40, 160, (24, 2)), dx, dy, ch, cfg.tau)
-                            for st in clutter])
-                        pf = hit_rates(d_fg)
-                        wt = llr_from_rates(pf, hit_rates(d_bg))
-                    else:
-                        pf = np.full(len(dx), 0.5)
-                        wt = wu
-                    DX.append(dx); DY.append(dy); CH.append(ch); W.append(wt); WU.append(wu)
-                    PF.append(pf)
-                    rows["key"].append(k); rows["view"].append(v); rows["view_angle"].append(phi)
-                    rows["scale"].append(s); rows["height_px"].append(float(h_px))
-                    rows["window"].append((w_px, h_px))
-                    rows["bbox"].append((dx.min(), dy.min(), dx.max(), dy.max()))
-                    rows["alpha"].append(alpha); rows["phase"].append(mu)
-                    rows["elevation"].append(el); rows["sample"].append(si)
-                    rows["joints"].append(J[1])
-                    rows["posture_heading"].append(head)
-        log.info("templates: key %s done (%d templates so far)", key_names[k], len(DX))
-    pts = build_point_set(DX, DY, CH, W, C, cfg.n_coarse)
-    per = {k: np.asarray(v) for k, v in rows.items()}
-    per["alpha"] = per["alpha"].reshape(len(DX), m)
-    return TemplateBank(points=pts, weight_uniform=np.concatenate(WU).astype(np.float32),
-                        p_fg=np.concatenate(PF).astype(np.float32),
-                        n_bins=cfg.n_bins, activity=activity, weights=cfg.weights,
-                        key_names=key_names, view_angles=view_angles, **per)
+    def _sample(self, k: int, mu: float, si: int, el: float) -> None:
+        """Every view and scale of key ``k`` posed with training sample ``si`` at elevation ``el``."""
+        alpha = self.coeffs[si]
+        J, seg = self.pose(mu, alpha)
+        root = J[1, 0]
+        # the posture's own heading (hip line): φ is measured from it (golf turns a lot)
+        head = float(heading_from_joints(self.model.skeleton, J[1:2])[0]) if hasattr(self.model, "skeleton") else 0.0
+        ground = np.array([root[0], root[1], 0.0])
+        var = self._variations(mu, el) if self.cfg.weights == "bayesian" else []
+        for v, phi in enumerate(self.view_angles):
+            var_stacks = self._variation_stacks(var, phi, root, head, ground)
+            for s, (w_px, h_px) in enumerate(self.sizes):
+                dx, dy, ch = self._contour(seg, phi, el, h_px, root, head, ground, k, v, s)
+                self._add_weights(dx, dy, ch, h_px, var_stacks)
+                row = dict(key=k, view=v, view_angle=phi, scale=s, height_px=float(h_px), window=(w_px, h_px),
+                           bbox=(dx.min(), dy.min(), dx.max(), dy.max()), alpha=alpha, phase=mu, elevation=el,
+                           sample=si, joints=J[1], posture_heading=head)
+                for name, value in row.items():
+                    self.rows[name].append(value)
+
+    def _variations(self, mu: float, el: float) -> list[tuple[np.ndarray, float, float]]:
+        """Foreground variations for the learned weights: other training samples, jittered in phase,
+        view and elevation; (segments, Δφ, elevation) each."""
+        cfg, rng = self.cfg, self.rng
+        S = self.coeffs.shape[0]
+        out = []
+        for o in rng.choice(S, min(cfg.n_variations, S), replace=False):
+            dmu = 1.0 / (cfg.fps * self.duration_of(self.coeffs[o]))
+            _, sv = self.pose(mu + dmu * rng.uniform(-0.5, 0.5), self.coeffs[o])
+            out.append((sv, rng.uniform(-cfg.jitter_view, cfg.jitter_view),
+                        float(np.clip(el + rng.normal(0, np.deg2rad(3.0)), 0, None))))
+        return out
+
+    def _variation_stacks(self, var, phi: float, root, head: float, ground) -> list:
+        """Distance stacks of the variations rendered at the largest scale, with their anchors."""
+        cfg = self.cfg
+        ppm_ref = self.sizes[-1][1] / cfg.nominal_height
+        out = []
+        for sv, dphi, elv in var:
+            cam = view_camera(phi + dphi, elv, ppm_ref, cfg.camera_distance, cfg.nominal_height / 2,
+                              (root[0], root[1]), head)
+            masks, _, a = _render_slots(sv, self.radii, cam, ground)
+            out.append((_slot_stack(masks, cfg.n_bins, cfg.tau), np.round(a)))
+        return out
+
+    def _contour(self, seg, phi, el, h_px, root, head, ground, k, v, s):
+        """Oriented contour points (dx, dy, channel) of one template, relative to its ground anchor."""
+        cfg = self.cfg
+        cam = view_camera(phi, el, h_px / cfg.nominal_height, cfg.camera_distance, cfg.nominal_height / 2,
+                          (root[0], root[1]), head)
+        masks, _, a = _render_slots(seg, self.radii, cam, ground)
+        a = np.round(a).astype(int)
+        dx, dy, ch = [], [], []
+        for slot, msk in enumerate(masks):
+            xy, b = silhouette_contour(msk, cfg.n_bins, cfg.points_per_silhouette)
+            dx.append(xy[:, 0] - a[0])
+            dy.append(xy[:, 1] - a[1])
+            ch.append(slot * cfg.n_bins + b.astype(np.int32))
+        dx, dy, ch = np.concatenate(dx), np.concatenate(dy), np.concatenate(ch)
+        if len(dx) == 0:
+            raise RuntimeError(f"build_bank: empty silhouette for key {self.key_names[k]} "
+                               f"view {phi:.2f} scale {s}; check the body and model")
+        return dx, dy, ch
+
+    def _add_weights(self, dx, dy, ch, h_px, var_stacks) -> None:
+        """Learned (foreground vs clutter hit rates) or uniform weights of one template's points."""
+        cfg, rng = self.cfg, self.rng
+        wu = uniform_weights(len(dx))
+        if cfg.weights == "bayesian":
+            r = self.sizes[-1][1] / h_px
+            d_fg = np.stack([point_distances(st, av, np.round(dx * r), np.round(dy * r), ch, cfg.tau)
+                             for st, av in var_stacks])
+            d_fg = d_fg / r
+            d_bg = np.concatenate([point_distances(st, rng.integers(40, 160, (24, 2)), dx, dy, ch, cfg.tau)
+                                   for st in self.clutter])
+            pf = hit_rates(d_fg)
+            wt = llr_from_rates(pf, hit_rates(d_bg))
+        else:
+            pf = np.full(len(dx), 0.5)
+            wt = wu
+        for name, value in (("dx", dx), ("dy", dy), ("ch", ch), ("w", wt), ("wu", wu), ("pf", pf)):
+            self.points[name].append(value)
 
 
 #: the fields of the ``templates`` artefact that :meth:`TemplateBank.from_artefact` reads

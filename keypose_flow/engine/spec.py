@@ -376,93 +376,125 @@ def resolve(spec: PipelineSpec, registry: Registry, sets: Any = None, swaps: Any
     PipelineError
         Listing every problem (file, line, fix).
     """
-    f = spec.path
-    problems = list(spec.problems)
-    for msg in registry.load_paths(spec.plugin_paths, spec.base_dir):
-        problems.append(Problem(f, spec.lines.get("plugin_paths"), msg, "fix the path (relative to the "
-                                "pipeline file)"))
-    registry.discover()
-    ids = list(spec.stages)
-    try:
-        set_pairs = _as_pairs(sets, "set")
-        swap_pairs = _as_pairs(swaps, "swap")
-    except ValueError as e:
-        raise PipelineError(problems + [Problem("command line", None, str(e))]) from None
+    return _Resolver(spec, registry).run(sets, swaps)
 
-    uses = {sid: st.uses for sid, st in spec.stages.items()}
-    swapped: set[str] = set()
-    for sid, plugin in swap_pairs:
-        if sid not in spec.stages:
-            near = close_matches(sid, ids)
-            problems.append(Problem("--swap", None, f"no stage {sid!r} to swap",
-                                    f"did you mean {near[0]!r}?" if near else f"stages: {', '.join(ids)}"))
-            continue
-        uses[sid] = plugin
-        swapped.add(sid)
-    extra_params: dict[str, dict[str, Any]] = {}
-    for lhs, value in set_pairs:
-        sid, dot, p = str(lhs).partition(".")
-        if sid not in spec.stages or not dot:
-            near = close_matches(sid, ids)
-            problems.append(Problem("--set", None, f"no stage {sid!r} for {lhs}={value!r}",
-                                    f"did you mean {near[0]!r}?" if near else f"stages: {', '.join(ids)}"))
-            continue
-        extra_params.setdefault(sid, {})[p] = value
 
-    classes: dict[str, type] = {}
-    for sid, st in spec.stages.items():
+class _Resolver:
+    """One resolution of a spec: collects every problem (in file order) before raising.
+
+    Steps: plugin paths, the ``--swap`` / ``--set`` overrides, the plugin class of each stage, then per
+    stage its parameters and its input connections (port exists, upstream stage and output exist, the
+    artefact views agree), and last the topological order.
+    """
+
+    def __init__(self, spec: PipelineSpec, registry: Registry):
+        self.spec, self.registry, self.f = spec, registry, spec.path
+        self.ids = list(spec.stages)
+        self.problems: list[Problem] = list(spec.problems)
+        self.uses: dict[str, Any] = {sid: st.uses for sid, st in spec.stages.items()}
+        self.swapped: set[str] = set()
+        self.extra_params: dict[str, dict[str, Any]] = {}
+        self.classes: dict[str, type] = {}
+
+    def add(self, file: str | None, line: int | None, message: str, fix: str = "") -> None:
+        self.problems.append(Problem(file, line, message, fix))
+
+    def _near_stage(self, sid: str) -> str:
+        near = close_matches(sid, self.ids)
+        return f"did you mean {near[0]!r}?" if near else f"stages: {', '.join(self.ids)}"
+
+    def run(self, sets: Any, swaps: Any) -> Pipeline:
+        spec = self.spec
+        for msg in self.registry.load_paths(spec.plugin_paths, spec.base_dir):
+            self.add(self.f, spec.lines.get("plugin_paths"), msg, "fix the path (relative to the pipeline file)")
+        self.registry.discover()
+        try:
+            set_pairs = _as_pairs(sets, "set")
+            swap_pairs = _as_pairs(swaps, "swap")
+        except ValueError as e:
+            raise PipelineError(self.problems + [Problem("command line", None, str(e))]) from None
+        self._overrides(set_pairs, swap_pairs)
+        for sid, st in spec.stages.items():
+            self._plugin_class(sid, st)
+        resolved: dict[str, ResolvedStage] = {}
+        for sid, st in spec.stages.items():
+            r = self._stage(sid, st)
+            if r is not None:
+                resolved[sid] = r
+        order = self._order(resolved)
+        return Pipeline(spec.name, spec.path, spec.base_dir, spec.cache, spec.plugin_paths, resolved, order)
+
+    # -- overrides and plugins
+    def _overrides(self, set_pairs: list[tuple[str, Any]], swap_pairs: list[tuple[str, Any]]) -> None:
+        for sid, plugin in swap_pairs:
+            if sid not in self.spec.stages:
+                self.add("--swap", None, f"no stage {sid!r} to swap", self._near_stage(sid))
+                continue
+            self.uses[sid] = plugin
+            self.swapped.add(sid)
+        for lhs, value in set_pairs:
+            sid, dot, p = str(lhs).partition(".")
+            if sid not in self.spec.stages or not dot:
+                self.add("--set", None, f"no stage {sid!r} for {lhs}={value!r}", self._near_stage(sid))
+                continue
+            self.extra_params.setdefault(sid, {})[p] = value
+
+    def _plugin_class(self, sid: str, st: StageSpec) -> None:
+        f = self.f
         for k, ln in st.extra_keys.items():
             near = close_matches(k, STAGE_KEYS)
-            problems.append(Problem(f, ln, f"stage {sid!r}: unknown key {k!r}",
-                                    f"did you mean {near[0]!r}?" if near else f"allowed: {', '.join(STAGE_KEYS)}"))
-        u = uses[sid]
-        where = "--swap" if sid in swapped else f
-        uline = None if sid in swapped else st.key_lines.get("uses", st.line)
+            self.add(f, ln, f"stage {sid!r}: unknown key {k!r}",
+                     f"did you mean {near[0]!r}?" if near else f"allowed: {', '.join(STAGE_KEYS)}")
+        u = self.uses[sid]
+        where = "--swap" if sid in self.swapped else f
+        uline = None if sid in self.swapped else st.key_lines.get("uses", st.line)
         if u is None:
-            problems.append(Problem(f, st.line, f"stage {sid!r} has no 'uses:'",
-                                    "add 'uses: KIND/NAME' (see `keypose-flow plugins`)"))
-            continue
+            self.add(f, st.line, f"stage {sid!r} has no 'uses:'", "add 'uses: KIND/NAME' (see `keypose-flow plugins`)")
+            return
         if not isinstance(u, str) or u.count("/") != 1:
-            problems.append(Problem(where, uline, f"stage {sid!r}: 'uses: {u}' is not KIND/NAME",
-                                    "write e.g. 'uses: detector/chamfer'"))
-            continue
+            self.add(where, uline, f"stage {sid!r}: 'uses: {u}' is not KIND/NAME",
+                     "write e.g. 'uses: detector/chamfer'")
+            return
         try:
-            classes[sid] = registry.get(u)
+            self.classes[sid] = self.registry.get(u)
         except KeyError:
-            problems.append(Problem(where, uline, f"stage {sid!r}: unknown plugin {u!r}",
-                                    registry.explain_unknown(u)))
+            self.add(where, uline, f"stage {sid!r}: unknown plugin {u!r}", self.registry.explain_unknown(u))
         except PluginValidationError as e:
-            problems.append(Problem(where, uline, f"stage {sid!r}: {e}", "fix the plugin"))
+            self.add(where, uline, f"stage {sid!r}: {e}", "fix the plugin")
 
-    resolved: dict[str, ResolvedStage] = {}
-    for sid, st in spec.stages.items():
-        cls = classes.get(sid)
-        notes: list[str] = []
+    # -- one stage
+    def _stage(self, sid: str, st: StageSpec) -> ResolvedStage | None:
+        f = self.f
         raw_params = st.params if st.params is not None else {}
         if not isinstance(raw_params, dict):
-            problems.append(Problem(f, st.key_lines.get("params", st.line), f"stage {sid!r}: 'params' must be a "
-                                    "mapping", "write 'params: {NAME: VALUE}'"))
+            self.add(f, st.key_lines.get("params", st.line), f"stage {sid!r}: 'params' must be a mapping",
+                     "write 'params: {NAME: VALUE}'")
             raw_params = {}
         raw_inputs = st.inputs if st.inputs is not None else {}
         if not isinstance(raw_inputs, dict):
-            problems.append(Problem(f, st.key_lines.get("inputs", st.line), f"stage {sid!r}: 'inputs' must be a "
-                                    "mapping PORT: STAGE_ID[.OUTPUT]", "write 'inputs: {scene: source}'"))
+            self.add(f, st.key_lines.get("inputs", st.line), f"stage {sid!r}: 'inputs' must be a mapping "
+                     "PORT: STAGE_ID[.OUTPUT]", "write 'inputs: {scene: source}'")
             raw_inputs = {}
+        cls = self.classes.get(sid)
         if cls is None:
-            continue
+            return None
+        notes: list[str] = []
+        params = self._params(sid, st, cls, raw_params, notes)
+        inputs = self._inputs(sid, st, cls, raw_inputs, notes)
+        return ResolvedStage(sid, cls.plugin_id(), cls, params, inputs, st.line, notes)
+
+    def _params(self, sid: str, st: StageSpec, cls: type, raw_params: dict, notes: list[str]) -> Any:
+        """The stage's Params from the file's values and ``--set`` (``--swap`` drops unknown names)."""
         names = {fl.name for fl in dataclasses.fields(cls.Params)}
         raw = dict(raw_params)
-        if sid in swapped:
-            for k in list(raw):
-                if k not in names:
-                    notes.append(f"parameter {k!r} dropped by --swap ({cls.plugin_id()} has no such parameter)")
-                    del raw[k]
-        set_here = dict(extra_params.get(sid, {}))
-        if sid in swapped:
-            for k in list(set_here):
-                if k not in names:
-                    notes.append(f"--set {sid}.{k} dropped: the swapped-in {cls.plugin_id()} has no such parameter")
-                    del set_here[k]
+        set_here = dict(self.extra_params.get(sid, {}))
+        if sid in self.swapped:
+            for k in [k for k in raw if k not in names]:
+                notes.append(f"parameter {k!r} dropped by --swap ({cls.plugin_id()} has no such parameter)")
+                del raw[k]
+            for k in [k for k in set_here if k not in names]:
+                notes.append(f"--set {sid}.{k} dropped: the swapped-in {cls.plugin_id()} has no such parameter")
+                del set_here[k]
         raw.update(set_here)
         params, perr = build_params(cls.Params, raw)
         for pname, msg, fix in perr:
@@ -471,84 +503,91 @@ def resolve(spec: PipelineSpec, registry: Registry, sets: Any = None, swaps: Any
                 m = re.search(r"unknown parameter '([^']*)'", msg)
                 bad = m.group(1) if m else None
             if bad in set_here:
-                problems.append(Problem("--set", None, f"stage {sid!r} ({cls.plugin_id()}): {msg}", fix))
+                self.add("--set", None, f"stage {sid!r} ({cls.plugin_id()}): {msg}", fix)
             else:
-                problems.append(Problem(f, st.param_lines.get(bad or "", st.key_lines.get("params", st.line)),
-                                        f"stage {sid!r} ({cls.plugin_id()}): {msg}", fix))
+                self.add(self.f, st.param_lines.get(bad or "", st.key_lines.get("params", st.line)),
+                         f"stage {sid!r} ({cls.plugin_id()}): {msg}", fix)
+        return params
+
+    def _inputs(self, sid: str, st: StageSpec, cls: type, raw_inputs: dict, notes: list[str]
+                ) -> dict[str, tuple[str, str]]:
+        """Port -> (upstream stage, output) of every valid connection; required ports checked."""
         inputs: dict[str, tuple[str, str]] = {}
-        reported: set[str] = set()
         for port, ref in raw_inputs.items():
             ln = st.input_lines.get(str(port), st.line)
-            reported.add(str(port))
             if port not in cls.inputs:
-                if sid in swapped:
+                if sid in self.swapped:
                     notes.append(f"input {port!r} dropped by --swap ({cls.plugin_id()} has no such port)")
                     continue
                 near = close_matches(str(port), list(cls.inputs))
-                problems.append(Problem(f, ln, f"stage {sid!r} ({cls.plugin_id()}): unknown input port {port!r}",
-                                        f"did you mean {near[0]!r}?" if near else
-                                        f"its ports: {', '.join(cls.inputs) or '(none)'}"))
+                self.add(self.f, ln, f"stage {sid!r} ({cls.plugin_id()}): unknown input port {port!r}",
+                         f"did you mean {near[0]!r}?" if near else f"its ports: {', '.join(cls.inputs) or '(none)'}")
                 continue
-            if not isinstance(ref, str) or not ref:
-                problems.append(Problem(f, ln, f"stage {sid!r}: input {port!r} must name a stage "
-                                        f"(STAGE_ID or STAGE_ID.OUTPUT), got {ref!r}", "write e.g. 'scene: source'"))
-                continue
-            up, dot, out = ref.partition(".")
-            if up not in spec.stages:
-                near = close_matches(up, ids)
-                problems.append(Problem(f, ln, f"stage {sid!r}: input {port!r} refers to unknown stage {up!r}",
-                                        f"did you mean {near[0]!r}?" if near else
-                                        f"define a stage {up!r} or use one of: {', '.join(ids)}"))
-                continue
-            ucls = classes.get(up)
-            if ucls is None:
-                continue  # its own problem was reported
-            if dot:
-                if out not in ucls.outputs:
-                    near = close_matches(out, list(ucls.outputs))
-                    problems.append(Problem(f, ln, f"stage {sid!r}: input {port!r}: stage {up!r} "
-                                            f"({ucls.plugin_id()}) has no output {out!r}",
-                                            f"did you mean {up}.{near[0]}?" if near else
-                                            f"its outputs: {', '.join(ucls.outputs)}"))
-                    continue
-            else:
-                if len(ucls.outputs) != 1:
-                    problems.append(Problem(f, ln, f"stage {sid!r}: input {port!r}: stage {up!r} "
-                                            f"({ucls.plugin_id()}) has several outputs",
-                                            "name one: " + ", ".join(f"{up}.{o}" for o in ucls.outputs)))
-                    continue
-                out = next(iter(ucls.outputs))
-            mismatch = _view_mismatch(sid, cls, str(port), up, ucls, out, resolved_uses(spec, classes))
-            if mismatch:
-                problems.append(Problem(f, ln, *mismatch))
-                continue
-            inputs[str(port)] = (up, out)
+            conn = self._connection(sid, cls, str(port), ref, ln)
+            if conn is not None:
+                inputs[str(port)] = conn
+        written = {str(k) for k in raw_inputs}
         for port in cls.inputs:
-            if port not in inputs and port not in cls.optional_inputs and port not in reported:
-                problems.append(Problem(f, st.key_lines.get("inputs", st.line),
-                                        f"stage {sid!r} ({cls.plugin_id()}): required input {port!r} is not "
-                                        f"connected", f"add '{port}: STAGE_ID' under inputs "
-                                        f"({cls.inputs[port]})"))
-        resolved[sid] = ResolvedStage(sid, cls.plugin_id(), cls, params, inputs, st.line, notes)
+            if port not in inputs and port not in cls.optional_inputs and port not in written:
+                self.add(self.f, st.key_lines.get("inputs", st.line),
+                         f"stage {sid!r} ({cls.plugin_id()}): required input {port!r} is not connected",
+                         f"add '{port}: STAGE_ID' under inputs ({cls.inputs[port]})")
+        return inputs
 
-    order: list[str] = []
-    if not problems:
-        ts = graphlib.TopologicalSorter({sid: [u for u, _ in r.inputs.values()] for sid, r in resolved.items()})
-        try:
-            order = list(ts.static_order())
-        except graphlib.CycleError as e:
-            cycle = list(e.args[1])
-            problems.append(Problem(f, spec.stages[cycle[0]].line, "the stages form a cycle: " +
-                                    " -> ".join(cycle), "remove one of these inputs so data flows one way"))
-    if problems:
-        raise PipelineError(sorted(problems, key=lambda q: (q.file != f, q.line is None, q.line or 0)))
-    # stable order: topological, ties broken by position in the file
-    pos = {s: i for i, s in enumerate(spec.stages)}
-    ts = graphlib.TopologicalSorter({sid: [u for u, _ in r.inputs.values()] for sid, r in resolved.items()})
-    ts.prepare()
-    order = []
-    while ts.is_active():
-        ready = sorted(ts.get_ready(), key=pos.__getitem__)
-        order.extend(ready)
-        ts.done(*ready)
-    return Pipeline(spec.name, spec.path, spec.base_dir, spec.cache, spec.plugin_paths, resolved, order)
+    def _connection(self, sid: str, cls: type, port: str, ref: Any, ln: int | None) -> tuple[str, str] | None:
+        """(upstream stage, output) that ``ref`` names for ``port``, or None (a problem was added)."""
+        f = self.f
+        if not isinstance(ref, str) or not ref:
+            self.add(f, ln, f"stage {sid!r}: input {port!r} must name a stage (STAGE_ID or STAGE_ID.OUTPUT), "
+                     f"got {ref!r}", "write e.g. 'scene: source'")
+            return None
+        up, dot, out = ref.partition(".")
+        if up not in self.spec.stages:
+            near = close_matches(up, self.ids)
+            self.add(f, ln, f"stage {sid!r}: input {port!r} refers to unknown stage {up!r}",
+                     f"did you mean {near[0]!r}?" if near else f"define a stage {up!r} or use one of: "
+                     f"{', '.join(self.ids)}")
+            return None
+        ucls = self.classes.get(up)
+        if ucls is None:
+            return None  # its own problem was reported
+        if dot and out not in ucls.outputs:
+            near = close_matches(out, list(ucls.outputs))
+            self.add(f, ln, f"stage {sid!r}: input {port!r}: stage {up!r} ({ucls.plugin_id()}) has no output "
+                     f"{out!r}", f"did you mean {up}.{near[0]}?" if near else f"its outputs: {', '.join(ucls.outputs)}")
+            return None
+        if not dot:
+            if len(ucls.outputs) != 1:
+                self.add(f, ln, f"stage {sid!r}: input {port!r}: stage {up!r} ({ucls.plugin_id()}) has several "
+                         "outputs", "name one: " + ", ".join(f"{up}.{o}" for o in ucls.outputs))
+                return None
+            out = next(iter(ucls.outputs))
+        mismatch = _view_mismatch(sid, cls, port, up, ucls, out, resolved_uses(self.spec, self.classes))
+        if mismatch:
+            self.add(f, ln, *mismatch)
+            return None
+        return up, out
+
+    # -- order
+    def _order(self, resolved: dict[str, ResolvedStage]) -> list[str]:
+        """Topological order, ties broken by position in the file; raises with every problem found."""
+        graph = {sid: [u for u, _ in r.inputs.values()] for sid, r in resolved.items()}
+        if not self.problems:
+            try:
+                list(graphlib.TopologicalSorter(graph).static_order())
+            except graphlib.CycleError as e:
+                cycle = list(e.args[1])
+                self.add(self.f, self.spec.stages[cycle[0]].line, "the stages form a cycle: " + " -> ".join(cycle),
+                         "remove one of these inputs so data flows one way")
+        if self.problems:
+            f = self.f
+            raise PipelineError(sorted(self.problems, key=lambda q: (q.file != f, q.line is None, q.line or 0)))
+        pos = {s: i for i, s in enumerate(self.spec.stages)}
+        ts = graphlib.TopologicalSorter(graph)
+        ts.prepare()
+        order: list[str] = []
+        while ts.is_active():
+            ready = sorted(ts.get_ready(), key=pos.__getitem__)
+            order.extend(ready)
+            ts.done(*ready)
+        return order

@@ -417,83 +417,131 @@ def synthesize(config: SynthConfig, motion: Motion | None = None, progress=None)
     r_world, r_body, r_cam, r_light, r_noise, r_motion, r_distr = (np.random.default_rng(s) for s in ss.spawn(7))
     golf = cfg.activity == "golf"
     if motion is None:
-        if golf:
-            path = make_path("straight", 1.0)
-        else:
-            est = 1.6 * cfg.n_frames / cfg.fps + 10.0
-            path = make_path(cfg.path, est, radius=cfg.radius, amplitude=cfg.amplitude,
-                             wavelength=cfg.wavelength, start=(-cfg.radius, 0.0) if cfg.path == "circle" else (0.0, 0.0),
-                             heading=-np.pi / 2 if cfg.path == "circle" else 0.0)
-        motion = _model_motion(cfg, path, r_motion) if cfg.driver == "model" else _trial_motion(cfg, path)
+        motion = _default_motion(cfg, r_motion)
     body = synth_body(r_body)
     _ground_feet(body, motion)
     sk, J = motion.skeleton, motion.joints
     T = len(J)
     heading = heading_from_joints(sk, J)
-    markers = markers_from_joints(sk, J)
-    if not motion.source.startswith("model:"):
-        try:
-            kp = find_keyposes(cfg.activity, sk, J, cfg.fps)
-            key_frames, key_names = kp.frames.astype(int), tuple(kp.names)
-        except ValueError as e:
-            log.warning("key postures not found in %s: %s", motion.source, e)
-            key_frames, key_names = np.zeros(0, int), ()
-    else:
-        key_frames, key_names = motion.key_frames, motion.key_names
+    key_frames, key_names = _key_postures(cfg, motion)
     body_height = float(np.percentile(J[:, sk.index("head"), 2], 50))
-
     wob = None if cfg.wobble < 0 else cfg.wobble
     track = camera_track(J[:, 0], cfg.camera, cfg.width, cfg.height, cfg.person_px, body_height,
                          cfg.distance, cfg.cam_height, cfg.azimuth, wob, cfg.fps, r_cam,
                          look_height=0.55 * body_height)
-    centers = track.centers
+    layout = _Layout.of(J, track.centers)
+    world = _static_world(cfg, layout, r_world)
+    world.distractors = _distractors(cfg, layout, sk, J, heading, r_distr)
+    club = _club(sk, body) if golf and cfg.club else None
+    H_ground = normalize_homography(ground_homography(track.K, track.R, track.t))
+    frames, background, mask, boxes = _render_frames(cfg, world, body, club, J, heading, track, H_ground,
+                                                     lighting_drift(T, cfg.lighting, r_light), r_noise, progress)
+    root = np.concatenate([J[:, 0], root_rotvec(motion.root_rot)], axis=1)
+    gt = {"markers": markers_from_joints(sk, J), "marker_names": np.array(MARKER_NAMES, dtype=str),
+          "root_pos": J[:, 0].copy(), "heading": heading, "root": root, "key_frames": np.asarray(key_frames, int),
+          "key_names": np.array(key_names, dtype=str).reshape(-1), "R": track.R, "t": track.t,
+          "K": np.repeat(track.K[None], T, axis=0), "H_ground": H_ground, "background": background,
+          "person_mask": mask, "person_box": boxes, "activity": cfg.activity, "trial": motion.source,
+          "joints": J}
+    cam0 = Camera(track.K, track.R[0], track.t[0], cfg.width, cfg.height)
+    ip, gp = _ground_reference_points(cam0, J[0, 0, :2])
+    return SynthScene(cfg, frames, track.K, track.R, track.t, track.static, gt, ip, gp)
 
-    # world: ground extent covering the walk and the cameras
-    xy = np.concatenate([J[:, 0, :2], centers[:, :2]])
+
+def _default_motion(cfg: SynthConfig, rng: np.random.Generator) -> Motion:
+    """The driver's motion placed on the configured ground path (golf: standing still)."""
+    if cfg.activity == "golf":
+        path = make_path("straight", 1.0)
+    else:
+        est = 1.6 * cfg.n_frames / cfg.fps + 10.0
+        path = make_path(cfg.path, est, radius=cfg.radius, amplitude=cfg.amplitude,
+                         wavelength=cfg.wavelength, start=(-cfg.radius, 0.0) if cfg.path == "circle" else (0.0, 0.0),
+                         heading=-np.pi / 2 if cfg.path == "circle" else 0.0)
+    return _model_motion(cfg, path, rng) if cfg.driver == "model" else _trial_motion(cfg, path)
+
+
+def _key_postures(cfg: SynthConfig, motion: Motion) -> tuple[np.ndarray, tuple[str, ...]]:
+    """Frames and names of the key postures: found in a trial's motion, given by a model's."""
+    if motion.source.startswith("model:"):
+        return motion.key_frames, motion.key_names
+    try:
+        kp = find_keyposes(cfg.activity, motion.skeleton, motion.joints, cfg.fps)
+        return kp.frames.astype(int), tuple(kp.names)
+    except ValueError as e:
+        log.warning("key postures not found in %s: %s", motion.source, e)
+        return np.zeros(0, int), ()
+
+
+@dataclass
+class _Layout:
+    """Where the person walks and the cameras stand, for placing the clutter."""
+
+    track_xy: np.ndarray     # (T, 2) root on the ground, metres
+    centers: np.ndarray      # (T, 3) camera centres
+    centre: np.ndarray       # (2,) middle of the walk
+    reach: float             # largest distance of the walk from its middle, metres
+    sample: np.ndarray       # frames whose camera views must stay clear
+
+    @classmethod
+    def of(cls, J: np.ndarray, centers: np.ndarray) -> "_Layout":
+        track_xy = J[:, 0, :2]
+        centre = 0.5 * (track_xy.min(axis=0) + track_xy.max(axis=0))
+        reach = float(np.max(np.linalg.norm(track_xy - centre, axis=1)))
+        T = len(J)
+        return cls(track_xy, centers, centre, reach, np.linspace(0, T - 1, min(T, 60)).astype(int))
+
+    def place(self, rng, n, ring, clearance, sizes=None, min_sep=1.0):
+        """``n`` ground positions in ``ring`` (metres from the middle) clear of the walk and the views."""
+        kw = {} if sizes is None else {"sizes": sizes}
+        return place_clutter(rng, self.track_xy[::2], self.centers[self.sample, :2], self.track_xy[self.sample], n,
+                             ring, self.centre, clearance=clearance, min_sep=min_sep, **kw)
+
+
+def _static_world(cfg: SynthConfig, lay: _Layout, rng: np.random.Generator):
+    """Ground covering the walk and the cameras, walls around, boxes and crates (random draws in order)."""
+    xy = np.concatenate([lay.track_xy, lay.centers[:, :2]])
     lo, hi = xy.min(axis=0) - 15.0, xy.max(axis=0) + 15.0
-    world = build_world(r_world, (lo[0], hi[0], lo[1], hi[1]), res=0.025)
-    track_xy = J[:, 0, :2]
-    centre = 0.5 * (track_xy.min(axis=0) + track_xy.max(axis=0))
-    reach = float(np.max(np.linalg.norm(track_xy - centre, axis=1)))
-    sample = np.linspace(0, T - 1, min(T, 60)).astype(int)
-    sizes_w = r_world.uniform(3.0, 6.0, cfg.n_walls)
-    wall_pos = place_clutter(r_world, track_xy[::2], centers[sample, :2], track_xy[sample], cfg.n_walls,
-                             (reach + 3.0, reach + 10.0), centre, clearance=1.5, sizes=sizes_w / 2,
-                             min_sep=1.0)
+    world = build_world(rng, (lo[0], hi[0], lo[1], hi[1]), res=0.025)
+    sizes_w = rng.uniform(3.0, 6.0, cfg.n_walls)
+    wall_pos = lay.place(rng, cfg.n_walls, (lay.reach + 3.0, lay.reach + 10.0), 1.5, sizes=sizes_w / 2)
     for p, L in zip(wall_pos, sizes_w):
-        yaw = np.arctan2(*(p - centre)[::-1]) + np.pi / 2 + r_world.uniform(-0.4, 0.4)
-        style = ("brick", "poster", "plaster")[int(r_world.integers(0, 3))]
-        world.faces += box_faces(p, (L, 0.3, r_world.uniform(2.0, 3.2)), yaw, style, r_world, 40.0)
-    sizes_b = r_world.uniform(0.5, 1.5, cfg.n_boxes)
-    box_pos = place_clutter(r_world, track_xy[::2], centers[sample, :2], track_xy[sample], cfg.n_boxes,
-                            (0.0, reach + 7.0), centre, clearance=1.2, sizes=sizes_b * 0.75, min_sep=1.0)
+        yaw = np.arctan2(*(p - lay.centre)[::-1]) + np.pi / 2 + rng.uniform(-0.4, 0.4)
+        style = ("brick", "poster", "plaster")[int(rng.integers(0, 3))]
+        world.faces += box_faces(p, (L, 0.3, rng.uniform(2.0, 3.2)), yaw, style, rng, 40.0)
+    sizes_b = rng.uniform(0.5, 1.5, cfg.n_boxes)
+    box_pos = lay.place(rng, cfg.n_boxes, (0.0, lay.reach + 7.0), 1.2, sizes=sizes_b * 0.75)
     for p, s in zip(box_pos, sizes_b):
-        style = ("crate", "poster", "brick", "plaster")[int(r_world.integers(0, 4))]
-        dims = (s * r_world.uniform(0.8, 1.3), s * r_world.uniform(0.8, 1.3), s * r_world.uniform(0.7, 1.4))
-        world.faces += box_faces(p, dims, r_world.uniform(0, np.pi), style, r_world, 50.0)
+        style = ("crate", "poster", "brick", "plaster")[int(rng.integers(0, 4))]
+        dims = (s * rng.uniform(0.8, 1.3), s * rng.uniform(0.8, 1.3), s * rng.uniform(0.7, 1.4))
+        world.faces += box_faces(p, dims, rng.uniform(0, np.pi), style, rng, 50.0)
+    return world
 
-    # distractors: posed people from training trials (or from this motion without mocap)
-    poses = (_distractor_poses(cfg, r_distr, cfg.n_distractors) if cfg.driver == "trial"
-             else _model_distractor_poses(cfg, r_distr, cfg.n_distractors))
+
+def _distractors(cfg: SynthConfig, lay: _Layout, sk: Skeleton, J: np.ndarray, heading: np.ndarray,
+                 rng: np.random.Generator) -> Primitives | None:
+    """Static people posed from training trials (or from this motion without mocap), or None."""
+    poses = (_distractor_poses(cfg, rng, cfg.n_distractors) if cfg.driver == "trial"
+             else _model_distractor_poses(cfg, rng, cfg.n_distractors))
     while len(poses) < cfg.n_distractors:
-        f = int(r_distr.integers(0, T))
+        f = int(rng.integers(0, len(J)))
         Jd = (J[f] - np.array([J[f, 0, 0], J[f, 0, 1], 0.0])) @ rot_z(np.asarray(-heading[f])).T
         poses.append((sk, Jd))
-    d_pos = place_clutter(r_distr, track_xy[::2], centers[sample, :2], track_xy[sample], len(poses),
-                          (1.0, reach + 6.0), centre, clearance=1.3, min_sep=1.0)
+    d_pos = lay.place(rng, len(poses), (1.0, lay.reach + 6.0), 1.3)
     prims = []
     for k, (p, (skd, Jd)) in enumerate(zip(d_pos, poses)):
-        bd = synth_body(r_distr, label_offset=100 * (k + 1))
-        yaw = r_distr.uniform(-np.pi, np.pi)
+        bd = synth_body(rng, label_offset=100 * (k + 1))
+        yaw = rng.uniform(-np.pi, np.pi)
         Jw = Jd @ rot_z(np.asarray(yaw)).T + np.array([p[0], p[1], 0.0])
         Jw[:, 2] -= bd.foot_clearance(Jw[None])[0]
         prims.append(bd.primitives(Jw, yaw))
-    world.distractors = Primitives.concatenate(prims) if prims else None
+    return Primitives.concatenate(prims) if prims else None
 
-    club = _club(sk, body) if golf and cfg.club else None
-    gains = lighting_drift(T, cfg.lighting, r_light)
+
+def _render_frames(cfg: SynthConfig, world, body: SynthBody, club, J: np.ndarray, heading: np.ndarray, track,
+                   H_ground: np.ndarray, gains: np.ndarray, r_noise: np.random.Generator, progress=None):
+    """Frames (T, H, W, 3), backgrounds, person masks (T, H, W) and body boxes (T, 4) of the scene."""
+    T = len(J)
     eff = Effects(cfg.noise, cfg.blur, cfg.jpeg)
-    H_ground = normalize_homography(ground_homography(track.K, track.R, track.t))
     frames = np.empty((T, cfg.height, cfg.width, 3), np.uint8)
     background = np.empty_like(frames)
     mask = np.zeros((T, cfg.height, cfg.width), bool)
@@ -528,20 +576,9 @@ def synthesize(config: SynthConfig, motion: Motion | None = None, progress=None)
             ys, xs = np.nonzero(m & (pr.label <= body.n_parts))
             if len(xs):
                 boxes[i] = (u0 + xs.min(), v0 + ys.min(), u0 + xs.max() + 1, v0 + ys.max() + 1)
-        img = apply_gain(img, gains[i])
-        bg = apply_gain(bg, gains[i])
-        frames[i] = apply_effects(img, eff, r_noise)
-        background[i] = blur(bg, eff.blur)
-    root = np.concatenate([J[:, 0], root_rotvec(motion.root_rot)], axis=1)
-    gt = {"markers": markers, "marker_names": np.array(MARKER_NAMES, dtype=str), "root_pos": J[:, 0].copy(),
-          "heading": heading, "root": root, "key_frames": np.asarray(key_frames, int),
-          "key_names": np.array(key_names, dtype=str).reshape(-1), "R": track.R, "t": track.t,
-          "K": np.repeat(track.K[None], T, axis=0), "H_ground": H_ground, "background": background,
-          "person_mask": mask, "person_box": boxes, "activity": cfg.activity, "trial": motion.source,
-          "joints": J}
-    cam0 = Camera(track.K, track.R[0], track.t[0], cfg.width, cfg.height)
-    ip, gp = _ground_reference_points(cam0, J[0, 0, :2])
-    return SynthScene(cfg, frames, track.K, track.R, track.t, track.static, gt, ip, gp)
+        frames[i] = apply_effects(apply_gain(img, gains[i]), eff, r_noise)
+        background[i] = blur(apply_gain(bg, gains[i]), eff.blur)
+    return frames, background, mask, boxes
 
 
 def _image_motion(H_ground: np.ndarray, i: int, width: int, height: int) -> tuple[float, float]:
