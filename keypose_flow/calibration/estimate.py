@@ -72,8 +72,10 @@ class EstimateConfig:
         Fewest valid person boxes to try at all.
     max_rel_sigma_focal : float
         Largest accepted relative standard deviation of the focal length.
-    max_sigma_horizon_px : float
-        Largest accepted standard deviation of the horizon row, pixels.
+    max_sigma_pitch_deg : float
+        Largest accepted standard deviation of the horizon, as the camera pitch it implies (degrees):
+        the horizon row may be uncertain by ``f tan(max_sigma_pitch_deg)`` pixels (3.5-5 px for the
+        320x240 synthetic scenes, 7.6 px at f = 722 px).
     max_rel_sigma_height : float
         Largest accepted relative standard deviation of the camera height (the stature's own
         uncertainty is not included: the height scales with the assumed stature).
@@ -82,9 +84,14 @@ class EstimateConfig:
     min_inlier_fraction : float
         Fewer inliers than this fraction of the valid frames is a failure.
     chain_sigma : float
-        Moving camera: expected deviation of ``K^-1 H[t <- ref] H_ground_ref`` from orthonormal
-        columns (cosine and relative length difference), the weight of the plane-based
-        self-calibration residuals against the person's (which are in pixels, about 1 px each).
+        Moving camera: smallest expected deviation of ``K^-1 H[t <- ref] H_ground_ref`` from
+        orthonormal columns (cosine and relative length difference), the weight of the plane-based
+        self-calibration residuals against the person's (which are in pixels, about 1 px each). After a
+        first fit the weight follows the chain's own RMS deviation (if larger).
+    chain_max_dev : float
+        A chain whose RMS deviation at the first fit exceeds this does not fit a camera moving over a
+        ground plane (wrong dominant plane, drift): it then only carries the frame-to-frame camera
+        motion, without self-calibration residuals, and the message says so.
     roll_sigma_deg : float
         Standard deviation of a zero-mean prior on the camera roll, degrees. Boxes show roll only
         through how the person's image height changes along a row, weakly when the person stays near
@@ -93,11 +100,12 @@ class EstimateConfig:
 
     min_frames: int = 10
     max_rel_sigma_focal: float = 0.05
-    max_sigma_horizon_px: float = 4.0
+    max_sigma_pitch_deg: float = 0.6
     max_rel_sigma_height: float = 0.05
     inlier_sigmas: float = 3.5
     min_inlier_fraction: float = 0.5
     chain_sigma: float = 0.01
+    chain_max_dev: float = 0.05
     roll_sigma_deg: float = 2.0
 
 
@@ -325,6 +333,8 @@ class _Model:
             n1, n2 = np.linalg.norm(m1, axis=1), np.linalg.norm(m2, axis=1)
             c1 = np.einsum("ti,ti->t", m1, m2) / (n1 * n2)
             c2 = (n1 ** 2 - n2 ** 2) / (n1 ** 2 + n2 ** 2)
+        if not np.isfinite(self.chain_sigma):
+            return np.zeros(0)
         r = np.concatenate([c1, c2]) / self.chain_sigma
         return np.where(np.isfinite(r), r, 1e3)
 
@@ -592,6 +602,18 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
         if best is None or score < best[0]:
             best = (score, res_p)
     p = best[1]
+    chain_note = ""
+    if chain is not None and len(p):
+        dev = float(np.sqrt(np.mean((model.chain_residuals(*model.unpack(p)) * model.chain_sigma) ** 2)))
+        if dev > cfg.chain_max_dev:
+            model.chain_sigma = np.inf
+            chain_note = (f"; the homography chain does not fit a camera over a ground plane (deviation "
+                          f"{dev:.2f}), used for the camera motion only")
+            r = least_squares(model.residuals, clip(p), bounds=(lb, ub), loss="soft_l1",
+                              f_scale=tau_cost / 2.0, method="trf", x_scale="jac", max_nfev=100)
+            p = r.x
+        elif dev > model.chain_sigma:
+            model.chain_sigma = dev
 
     # --- inliers and plain least squares on them ---
     inl = np.ones(n, bool)
@@ -640,7 +662,10 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
             Jc, Gc = J[:, cols], G[:, cols]
             JTJ = Jc.T @ Jc
             d = np.sqrt(np.maximum(np.diag(JTJ), 1e-300))
-            cov = np.linalg.pinv(JTJ / np.outer(d, d), rcond=1e-12) / np.outer(d, d) * s2 * tau
+            lam, V = np.linalg.eigh(JTJ / np.outer(d, d))
+            # a direction the data does not constrain gets a huge (not a dropped) variance
+            lam = np.maximum(lam, 1e-12 * max(float(lam.max()), 1e-300))
+            cov = (V / lam) @ V.T / np.outer(d, d) * s2 * tau
             return np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", Gc, cov, Gc), 0.0))
 
         sd = derived_sd(list(range(len(p))))
@@ -657,15 +682,20 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
     unobs = []
     if "focal_px" not in fixed and not sigma["focal_px"] <= cfg.max_rel_sigma_focal * f:
         unobs.append("focal_px")
-    if "horizon_v" not in fixed and not sigma["horizon_v"] <= cfg.max_sigma_horizon_px:
+    # the horizon's tolerance is an angle; with the focal length undetermined, at a typical focal length
+    f_tol = float(assume_focal_px or L) if unobs[:1] == ["focal_px"] else f
+    if "horizon_v" not in fixed and not sigma["horizon_v"] <= f_tol * np.tan(np.radians(cfg.max_sigma_pitch_deg)):
         unobs.append("horizon_v")
     if "camera_height_m" not in fixed and not sigma["camera_height_m"] <= cfg.max_rel_sigma_height * h:
         unobs.append("camera_height_m")
+    if "focal_px" not in fixed and "focal_px" not in unobs and not (0.3 * L < f < 15 * L):
+        unobs.insert(0, "focal_px")      # fields of view outside 4-120 degrees: not a real solution
     desc = (f"f = {f:.0f} +- {sigma['focal_px']:.0f} px, horizon at v = {hv:.1f} +- {sigma['horizon_v']:.1f} px, "
             f"camera height {h:.2f} +- {sigma['camera_height_m']:.2f} m (stature {stature_m:.2f} m), "
             f"pitch {np.degrees(pitch):.1f} deg, roll {np.degrees(roll):.1f} deg; {int(inl.sum())} of "
-            f"{n} frames fit, RMS {rms:.1f} px")
-    if unobs == ["focal_px"] and assume_focal_px is not None:
+            f"{n} frames fit, RMS {rms:.1f} px{chain_note}")
+    if "focal_px" in unobs and assume_focal_px is not None:
+        # the rest is judged again with the focal length held (thresholds depend on it)
         if not assume_focal_px > 0:
             raise ValueError(f"estimate_camera: assume_focal_px must be positive, got {assume_focal_px}")
         est = estimate_camera(boxes, width, height, stature_m=stature_m, static=static, H_pair=H_pair,
@@ -679,15 +709,14 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
                            + est.message)
         else:
             est.unobserved = tuple(sorted(set(est.unobserved) | {"focal_px"}))
+            est.message = (f"the person's motion determines neither the focal length (+-{sigma['focal_px']:.0f} px) "
+                           f"nor, with focal_px = {assume_focal_px:.0f} assumed, the rest: " + est.message)
         return est
     if unobs:
         why = _stats_message(model.head[inl], model.foot[inl])
         return fail(f"the person's motion does not determine {', '.join(unobs)} ({why}; best fit: {desc}). "
                     f"Give " + " and ".join(_ADVICE[k] for k in unobs) + " in camera.yaml (or as "
                     "partial=), or four ground points", tuple(unobs), **common)
-    if not (0.1 * L < f < 20 * L):
-        return fail(f"implausible focal length {f:.0f} px for a {width}x{height} image ({desc}); give "
-                    + _ADVICE["focal_px"], ("focal_px",), **common)
     K, R, t, H = level_camera(f, pitch, roll, h, width, height)
     if chain is None:
         Hall = np.repeat(H[None], T, axis=0)

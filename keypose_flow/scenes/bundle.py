@@ -24,6 +24,10 @@ A bundle is a folder::
         - {image: [u, v], ground: [X, Y]}
     extrinsics:                   # optional (synthetic scenes): per frame R (row-major, 9) then t (3)
       - [r00, r01, r02, r10, r11, r12, r20, r21, r22, t0, t1, t2]
+    horizon_v: 188                # no ground points: the horizon row at the centre column, pixels
+    camera_height_m: 1.35         #   and the camera height; with focal_px they fix the ground plane,
+    stature_m: 1.70               #   any of them missing is estimated from the person (read_bundle)
+    person: {frame: 0, box: [u0, v0, u1, v1]}   # optional: the target person in one frame
 
 Errors in the bundle raise :class:`BundleError` naming the file and the fix; nothing is returned.
 """
@@ -50,7 +54,8 @@ __all__ = ["BundleError", "CameraSpec", "CAMERA_KEYS", "read_camera_yaml", "writ
 log = logging.getLogger(__name__)
 
 CAMERA_KEYS = ("name", "video", "fps", "width", "height", "focal_px", "K", "distortion",
-               "static_camera", "ground", "extrinsics")
+               "static_camera", "ground", "extrinsics", "horizon_v", "camera_height_m", "stature_m",
+               "person")
 GROUND_KEYS = ("ref_frame", "points")
 GROUNDTRUTH_KEYS = ("markers", "marker_names", "root_pos", "heading", "root", "key_frames",
                     "key_names", "R", "t", "K", "H_ground", "background", "person_mask",
@@ -70,7 +75,7 @@ class BundleError(textio.InputError):
 #: a camera.yaml larger than this is refused (bytes; per-frame extrinsics of a long video fit)
 MAX_CAMERA_YAML_BYTES = 64 << 20
 #: keys of camera.yaml that must be plain numbers when present (checked before parsing)
-_NUMBER_KEYS = ("fps", "width", "height", "focal_px")
+_NUMBER_KEYS = ("fps", "width", "height", "focal_px", "horizon_v", "camera_height_m", "stature_m")
 
 
 @dataclass
@@ -98,6 +103,16 @@ class CameraSpec:
     ground_points : ndarray of shape (N, 2) or None
     extrinsics_R : ndarray of shape (T, 3, 3) or None
     extrinsics_t : ndarray of shape (T, 3) or None
+    horizon_v : float or None
+        Row (pixels) where the horizon crosses the image's centre column (no ground points: with
+        ``focal_px`` and ``camera_height_m`` it fixes the ground plane, see
+        :func:`keypose_flow.calibration.camera_from_horizon`).
+    camera_height_m : float or None
+        Camera height above the ground, metres.
+    stature_m : float or None
+        The person's height, metres (the scale of a camera estimated from the person; default 1.70).
+    person : dict or None
+        ``{"frame": int, "box": [u0, v0, u1, v1]}``: the target person in one frame.
     """
 
     path: Path
@@ -116,6 +131,30 @@ class CameraSpec:
     ground_points: np.ndarray | None
     extrinsics_R: np.ndarray | None
     extrinsics_t: np.ndarray | None
+    horizon_v: float | None = None
+    camera_height_m: float | None = None
+    stature_m: float | None = None
+    person: dict | None = None
+
+    @property
+    def has_ground(self) -> bool:
+        """The ground plane is given (ground points or per-frame extrinsics)."""
+        return self.image_points is not None or self.extrinsics_R is not None
+
+    def partial_camera(self) -> dict[str, float]:
+        """What a camera.yaml without ground points says about the camera: any of ``focal_px`` (from
+        ``focal_px`` or K's fx), ``horizon_v``, ``camera_height_m`` (the ``partial`` of
+        :func:`keypose_flow.calibration.estimate_camera`)."""
+        out: dict[str, float] = {}
+        if self.K is not None:
+            out["focal_px"] = float(self.K[0, 0])
+        elif self.focal_px is not None:
+            out["focal_px"] = float(self.focal_px)
+        if self.horizon_v is not None:
+            out["horizon_v"] = float(self.horizon_v)
+        if self.camera_height_m is not None:
+            out["camera_height_m"] = float(self.camera_height_m)
+        return out
 
 
 def guess_focal(width: int, height: int) -> float:
@@ -196,7 +235,10 @@ def read_camera_yaml(path: str | Path) -> CameraSpec:
     Raises
     ------
     BundleError
-        Unknown keys, missing ground and extrinsics, malformed numbers, degenerate ground points.
+        Unknown keys, malformed numbers, degenerate ground points, ground points outside the image
+        (when ``width`` and ``height`` are given). A camera.yaml without ground points and extrinsics
+        is accepted here (a partial camera: ``focal_px``, ``horizon_v``, ``camera_height_m``);
+        :func:`read_bundle` completes it.
     """
     folder, y = _bundle_paths(path)
     try:
@@ -260,13 +302,44 @@ def read_camera_yaml(path: str | Path) -> CameraSpec:
         orth = np.abs(np.einsum("tij,tkj->tik", eR, eR) - np.eye(3)).max()
         if orth > 1e-5:
             raise BundleError(f"{y}: extrinsics rotations are not orthonormal (error {orth:.2g})")
-    if ipts is None and eR is None:
-        raise BundleError(f"{y}: needs 'ground' (four or more image points with their ground X, Y in "
-                          f"metres in one reference frame) or per-frame 'extrinsics'")
+    hv = None if doc.get("horizon_v") is None else float(_floats(doc["horizon_v"], (), "horizon_v", y))
+    ch = None
+    if doc.get("camera_height_m") is not None:
+        ch = float(_floats(doc["camera_height_m"], (), "camera_height_m", y))
+        if ch <= 0:
+            raise BundleError(f"{y}: camera_height_m must be positive metres above the ground, got {ch}")
+    st = None
+    if doc.get("stature_m") is not None:
+        st = float(_floats(doc["stature_m"], (), "stature_m", y))
+        if not 0.5 <= st <= 2.6:
+            raise BundleError(f"{y}: stature_m is the person's height in metres (0.5-2.6), got {st}")
+    person = None
+    if doc.get("person") is not None:
+        pr = doc["person"]
+        if not isinstance(pr, dict) or set(pr) != {"frame", "box"}:
+            raise BundleError(f"{y}: 'person' must be {{frame: N, box: [u0, v0, u1, v1]}} (pixels, one frame)")
+        if isinstance(pr["frame"], bool) or not isinstance(pr["frame"], int) or pr["frame"] < 0:
+            raise BundleError(f"{y}: person.frame must be a frame number >= 0, got {pr['frame']!r}")
+        box = _floats(pr["box"], (4,), "person.box", y)
+        if not (box[2] > box[0] and box[3] > box[1]):
+            raise BundleError(f"{y}: person.box must be [u0, v0, u1, v1] with u1 > u0 and v1 > v0, got "
+                              f"{box.tolist()}")
+        person = {"frame": int(pr["frame"]), "box": box}
+    if ipts is not None and width is not None and height is not None:
+        _check_points_inside(ipts, width, height, str(y))
     if ipts is not None:
         ground_homography_from_points(ipts, gpts, where=str(y))  # validates now
     return CameraSpec(y, name, video, fps, width, height, K, focal, K is None and focal is None, dist,
-                      static, ref_frame, ipts, gpts, eR, et)
+                      static, ref_frame, ipts, gpts, eR, et, hv, ch, st, person)
+
+
+def _check_points_inside(ipts: np.ndarray, width: int, height: int, where: str) -> None:
+    """Ground points must lie in the image (a point outside is a typo or another image size)."""
+    for i, (u, v) in enumerate(np.asarray(ipts, float)):
+        if not (-0.5 <= u <= width - 0.5 and -0.5 <= v <= height - 0.5):
+            raise BundleError(f"{where}: ground.points[{i}] image [{u:g}, {v:g}] is outside the "
+                              f"{width}x{height} image (u in -0.5..{width - 0.5}, v in -0.5..{height - 0.5}); "
+                              f"check the point or the image size")
 
 
 def _resolve_K(spec: CameraSpec, width: int, height: int) -> np.ndarray:
@@ -675,9 +748,55 @@ def _scale_matrix(s: float) -> np.ndarray:
     return np.array([[s, 0, 0.5 * s - 0.5], [0, s, 0.5 * s - 0.5], [0, 0, 1.0]])
 
 
+def _camera_without_ground(spec: CameraSpec, frames: np.ndarray, K: np.ndarray, static: bool | None,
+                           from_person: bool) -> tuple[np.ndarray, np.ndarray, int, bool, dict | None]:
+    """K, H_ground_ref, ref_frame, static and the estimate's summary of a camera.yaml without ground
+    points: focal length + ``horizon_v`` + ``camera_height_m`` fix the ground plane (no roll, frame 0 of
+    the selection); with any of them missing, the rest is estimated from the person's boxes
+    (:func:`keypose_flow.calibration.estimate_camera`, stature ``stature_m`` or 1.70 m), or refused."""
+    from ..calibration.geometry import level_rotation
+    T, H0, W0 = frames.shape[:3]
+    partial = spec.partial_camera()
+    missing = [k for k in ("focal_px", "horizon_v", "camera_height_m") if k not in partial]
+    if not missing:
+        pitch = float(np.arctan((K[1, 2] - partial["horizon_v"]) / K[1, 1]))
+        R = level_rotation(pitch, 0.0)
+        t = -R @ np.array([0.0, 0.0, partial["camera_height_m"]])
+        return K, normalize_homography(ground_homography(K, R, t)), 0, \
+            True if static is None else bool(static), None
+    what = (f"{spec.path}: needs 'ground' (four or more image points with their ground X, Y in metres in one "
+            f"reference frame), per-frame 'extrinsics', or focal_px + horizon_v + camera_height_m "
+            f"(missing: {', '.join(missing)})")
+    if not from_person:
+        raise BundleError(what + "; or let the camera be estimated from the person (keypose-flow calibrate)")
+    from ..calibration import estimate_camera
+    from ..persons import pair_homographies, track_person
+    log.warning("%s: no ground points and no %s: estimating the camera from the person", spec.path,
+                ", ".join(missing))
+    hint = None
+    if spec.person is not None:
+        hint = (int(spec.person["frame"]), np.asarray(spec.person["box"], float))
+    track = track_person(frames, hint=hint)
+    if not track.success:
+        raise BundleError(f"{what}; no person was found to estimate the camera from ({track.message})")
+    if static is None:
+        static = bool(track.static)
+    H_pair = None if static else pair_homographies(frames, track.boxes)
+    stature = spec.stature_m if spec.stature_m is not None else 1.70
+    est = estimate_camera(track.boxes, W0, H0, stature_m=stature, static=bool(static), H_pair=H_pair,
+                          partial=partial, assume_focal_px=guess_focal(W0, H0) if spec.focal_guessed else None)
+    if not est.success:
+        raise BundleError(f"{what}; estimating the camera from the person failed: {est.message}")
+    log.warning("%s: camera estimated from the person: %s", spec.path, est.message)
+    summary = {"f_px": float(est.f_px), "horizon_v": float(est.horizon_v),
+               "camera_height_m": float(est.camera_height_m), "stature_m": float(stature),
+               "assumed": ",".join(est.assumed), "given": ",".join(est.given), "message": str(est.message)}
+    return np.asarray(est.K, float), np.asarray(est.H_ground_ref, float), int(est.ref_frame), bool(static), summary
+
+
 def read_bundle(path: str | Path, video: str | Path | None = None, start: int = 0,
                 stop: int | None = None, step: int = 1, scale: float = 1.0,
-                groundtruth: bool = True) -> dict[str, Any]:
+                groundtruth: bool = True, camera_from_person: bool = True) -> dict[str, Any]:
     """Load a bundle as the ``scene`` artefact (docs/ARCHITECTURE.md).
 
     Parameters
@@ -692,12 +811,18 @@ def read_bundle(path: str | Path, video: str | Path | None = None, start: int = 
         Resize factor of the frames (K, homographies and ground truth follow).
     groundtruth : bool
         Load ``groundtruth.h5`` when present.
+    camera_from_person : bool
+        A camera.yaml without ground points or extrinsics that does not give all of focal length,
+        ``horizon_v`` and ``camera_height_m``: estimate the rest from the person's boxes (the person is
+        tracked in the selected frames; ``stature_m`` sets the scale) and record ``camera_estimate``;
+        False: refuse such a camera.yaml.
 
     Returns
     -------
     dict
         ``frames, fps, width, height, K, ref_frame, H_ground_ref, static_camera, name`` and, when
-        present, ``groundtruth``.
+        present, ``groundtruth`` and ``camera_estimate`` (f_px, horizon_v, camera_height_m, stature_m,
+        assumed, given, message).
     """
     spec = read_camera_yaml(path)
     vpath = Path(video) if video else spec.video
@@ -735,8 +860,11 @@ def read_bundle(path: str | Path, video: str | Path | None = None, start: int = 
             if not err < 1.0:
                 raise BundleError(f"{spec.path}: the ground points disagree with the extrinsics of frame "
                                   f"{src_ref} by {err:.1f} px; fix one or drop the other")
-    else:
+    elif ip is not None:
+        _check_points_inside(spec.image_points, W0, H0, str(spec.path))
         Hg = ground_homography_from_points(ip, spec.ground_points, where=str(spec.path))
+    else:
+        Hg = None
     static = spec.static_camera
     if static is None:
         static = True
@@ -744,7 +872,11 @@ def read_bundle(path: str | Path, video: str | Path | None = None, start: int = 
             static = bool(np.allclose(spec.extrinsics_R, spec.extrinsics_R[0]) and
                           np.allclose(spec.extrinsics_t, spec.extrinsics_t[0]))
     hit = np.nonzero(index == src_ref)[0]
-    if len(hit):
+    camera_estimate = None
+    if Hg is None:      # no ground points: the partial camera, completed from the person if needed
+        K, Hg, ref, static, camera_estimate = _camera_without_ground(spec, frames, K, spec.static_camera,
+                                                                     camera_from_person)
+    elif len(hit):
         ref = int(hit[0])
     elif spec.extrinsics_R is not None and index[0] < len(spec.extrinsics_R):
         ref = 0
@@ -769,6 +901,8 @@ def read_bundle(path: str | Path, video: str | Path | None = None, start: int = 
         "width": int(frames.shape[2]), "height": int(frames.shape[1]), "K": K,
         "ref_frame": ref, "H_ground_ref": Hg, "static_camera": bool(static), "name": spec.name,
     }
+    if camera_estimate is not None:
+        out["camera_estimate"] = camera_estimate
     gpath = spec.path.parent / "groundtruth.h5"
     if groundtruth and gpath.is_file():
         gt = read_groundtruth(gpath)
