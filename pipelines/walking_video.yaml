@@ -49,6 +49,9 @@ stages:
     uses: refiner/nelder_mead
     inputs: {scene: scene, registration: registration, track: link, motion_model: motion_model,
              poses: init, background: background, appearance: appearance}
+  check:
+    uses: check/sanity
+    inputs: {scene: scene, poses: refine, persons: persons, registration: registration, track: link}
   evaluate:
     uses: evaluate/groundtruth
     inputs: {scene: scene, poses: refine, track: link, hypotheses: on_track, registration: registration}
@@ -58,20 +61,23 @@ stages:
     params: {path: "out/{scene}"}
   overlay:
     uses: export/overlay
-    inputs: {scene: scene, poses: refine, registration: registration, folder: out}
+    inputs: {scene: scene, poses: check, registration: registration, folder: out}
     params: {draw_groundtruth: false}
   contact_sheet:
     uses: export/contact_sheet
-    inputs: {scene: scene, poses: refine, registration: registration, track: link, folder: out}
+    inputs: {scene: scene, poses: check, registration: registration, track: link, folder: out}
   trajectory:
     uses: export/trajectory
-    inputs: {poses: refine, scene: scene, track: link, folder: out}
+    inputs: {poses: check, scene: scene, track: link, folder: out}
   sideview:
     uses: export/sideview
-    inputs: {poses: refine, scene: scene, folder: out}
+    inputs: {poses: check, scene: scene, folder: out}
   table:
     uses: export/table
-    inputs: {poses: refine, scene: scene, folder: out}
+    inputs: {poses: check, scene: scene, folder: out}
   bvh:
     uses: export/bvh
-    inputs: {poses: refine, scene: scene, motion_model: motion_model, folder: out}
+    inputs: {poses: check, scene: scene, motion_model: motion_model, folder: out}
+  poses_2d:
+    uses: export/poses_2d
+    inputs: {poses: check, scene: scene, registration: registration, folder: out}

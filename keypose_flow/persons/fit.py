@@ -85,5 +85,6 @@ def persons_artefact(track, s: float = 1.0) -> dict[str, Any]:
     a["boxes_scene"] = a["boxes"]
     a["boxes"] = boxes_to_original(a["boxes"], s)
     a["tracks"] = boxes_to_original(a["tracks"], s)
+    a["detections"] = boxes_to_original(a["detections"], s)
     a["scale"] = float(s)
     return a

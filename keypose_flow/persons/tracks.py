@@ -98,6 +98,11 @@ class PersonTrack:
     success : bool
         False when no person was found at all.
     message : str
+    full_frames : ndarray of shape (F,) int
+        The frames searched whole.
+    detections : ndarray of shape (T, 4)
+        The target's detected boxes (person-sized, before filtering, interpolation or ``hold``), NaN on
+        frames without a detection.
     """
 
     boxes: np.ndarray
@@ -111,13 +116,14 @@ class PersonTrack:
     success: bool
     message: str
     full_frames: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    detections: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
 
     def to_artefact(self) -> dict:
         """Plain dict of arrays and scalars (the ``persons`` artefact)."""
         return {"boxes": self.boxes, "found": self.found, "source": self.source, "score": self.score,
                 "static": bool(self.static), "shift_px": self.shift_px, "tracks": self.tracks,
                 "target": int(self.target), "success": bool(self.success), "message": self.message,
-                "full_frames": self.full_frames}
+                "full_frames": self.full_frames, "detections": self.detections}
 
 
 def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -398,7 +404,7 @@ def track_person(frames: np.ndarray, config: PersonConfig | None = None,
     if N == 0:
         return PersonTrack(nan, np.zeros(T, bool), np.zeros(T, int), np.full(T, np.nan), static, shift,
                            track_arr, -1, False, "no person found by the HOG detector in any searched frame",
-                           full_idx)
+                           full_idx, nan.copy())
     # 3. the target
     if hint is not None:
         hf, hb = int(hint[0]), np.asarray(hint[1], float)
@@ -485,6 +491,8 @@ def track_person(frames: np.ndarray, config: PersonConfig | None = None,
             det_b = np.r_[det_b, np.asarray(extra_b)]
             order = np.argsort(det_f)
             det_f, det_b = det_f[order], det_b[order]
+    raw = np.full((T, 4), np.nan)
+    raw[det_f] = det_b
     det_b = _median_filter(det_f, det_b, cfg.median_window)
     if cfg.hold:
         boxes = np.broadcast_to(np.median(det_b, axis=0), (T, 4)).copy()
@@ -494,4 +502,4 @@ def track_person(frames: np.ndarray, config: PersonConfig | None = None,
     n_found = int(found.sum())
     msg = (f"target track {target} of {N}: detected in {n_found} of {T} frames "
            f"({'static' if static else 'moving'} camera), box on {int(np.isfinite(boxes).all(1).sum())}")
-    return PersonTrack(boxes, found, source, score, static, shift, track_arr, target, True, msg, full_idx)
+    return PersonTrack(boxes, found, source, score, static, shift, track_arr, target, True, msg, full_idx, raw)

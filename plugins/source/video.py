@@ -161,6 +161,8 @@ class VideoSource(Stage):
         T, H, W = frames.shape[:3]
         static = bool(track.static) if track is not None else True
         boxes = track.boxes if track is not None else np.full((T, 4), np.nan)
+        if params.person_hold and track is not None:
+            boxes = track.detections      # the held box is one box repeated: it says nothing about the camera
         H_pair = None if static else pair_homographies(frames, boxes)
         f_guess = float(max(W, H))
         est = estimate_camera(boxes, W, H, stature_m=params.stature_m, static=static, H_pair=H_pair,

@@ -1,0 +1,1 @@
+"""Checks of recovered poses (``check/*``): named warnings in absolute terms."""
