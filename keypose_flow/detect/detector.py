@@ -167,10 +167,45 @@ def detect(frames: np.ndarray, bank: TemplateBank, cfg: DetectorConfig = Detecto
     m = bank.alpha.shape[1] if bank.alpha.ndim == 2 else 0
     if T == 0 or len(bank) == 0:
         return empty_hypotheses(T, bank.key_names, m)
-    nb = bank.n_bins
-    if bank.points.n_channels != 3 * nb:
+    if bank.points.n_channels != 3 * bank.n_bins:
         raise ValueError("detect: the bank's channels are not 3 slots × n_bins; rebuild it")
 
+    if cfg.scene_background:
+        bank = scene_weighted(frames, bank, cfg)
+    group = bank.key * len(bank.view_angles) + bank.view
+    # distances of larger templates are larger for the same relative misfit: rank by
+    # d · (h_min / h)^γ (γ = scale_exponent; measured on the synthetic scenes, docs/detect.md)
+    norm = (bank.height_px.min() / bank.height_px) ** cfg.scale_exponent
+    cat = _match_video(frames, bank, cfg, norm, group, progress)
+    frame = cat["frame"].astype(np.int64)
+    tid = cat["template"].astype(np.int64)
+    d = cat["distance"].astype(float)
+    x, y = cat["x"].astype(float), cat["y"].astype(float)
+    dn = d * norm[tid]
+    if cfg.temporal_window > 0 and len(d):
+        keep = temporal_nms(frame, x, y, -dn, cfg.temporal_window,
+                            cfg.nms_radius * bank.height_px[tid], group[tid])
+        frame, tid, d, dn, x, y = frame[keep], tid[keep], d[keep], dn[keep], x[keep], y[keep]
+    order = np.lexsort((dn, frame))
+    frame, tid, d, dn, x, y = (a[order] for a in (frame, tid, d, dn, x, y))
+    sel = _top_per_frame(frame, x, y, cfg.nms_radius * bank.height_px[tid], cfg)
+    frame, tid, d, dn, x, y = (a[sel] for a in (frame, tid, d, dn, x, y))
+    inv = 1.0 / cfg.resize
+    return {
+        "frame": frame, "u": (x + 0.5) * inv - 0.5, "v": (y + 0.5) * inv - 0.5, "scale": bank.scale[tid].astype(np.int64),
+        "height_px": bank.height_px[tid] * inv, "view": bank.view[tid].astype(np.int64),
+        "view_angle": bank.view_angle[tid].astype(float), "key": bank.key[tid].astype(np.int64),
+        "score": 1.0 / np.maximum(dn, 0.5), "distance": d, "alpha": bank.alpha[tid].astype(float),
+        "template": tid, "n_frames": int(T), "key_names": np.array(bank.key_names, dtype=str),
+    }
+
+
+def _match_video(frames, bank: TemplateBank, cfg: DetectorConfig, norm: np.ndarray, group: np.ndarray,
+                 progress=None) -> dict[str, np.ndarray]:
+    """Chamfer matches of every frame (slots t−1, t, t+1) after spatial suppression, concatenated:
+    ``frame``, ``x``, ``y`` (resized pixels), ``template``, ``distance``."""
+    T = len(frames)
+    nb = bank.n_bins
     pad = padding_for(bank.points, cfg.stride)
 
     def prep(i):
@@ -179,13 +214,7 @@ def detect(frames: np.ndarray, bank: TemplateBank, cfg: DetectorConfig = Detecto
             f = cv2.resize(f, None, fx=cfg.resize, fy=cfg.resize, interpolation=cv2.INTER_AREA)
         return prepare_frame(frame_distances(f, nb, cfg), pad, cfg.tau, cfg.stride)
 
-    if cfg.scene_background:
-        bank = scene_weighted(frames, bank, cfg)
     cache: dict[int, np.ndarray] = {}
-    group = bank.key * len(bank.view_angles) + bank.view
-    # distances of larger templates are larger for the same relative misfit: rank by
-    # d · (h_min / h)^γ (γ = scale_exponent; measured on the synthetic scenes, docs/detect.md)
-    norm = (bank.height_px.min() / bank.height_px) ** cfg.scale_exponent
     out = {k: [] for k in ("frame", "x", "y", "template", "distance")}
     it = range(T) if progress is None else progress(range(T))
     for t in it:
@@ -204,47 +233,31 @@ def detect(frames: np.ndarray, bank: TemplateBank, cfg: DetectorConfig = Detecto
         out["frame"].append(np.full(len(keep), t))
         for k, a in (("x", x), ("y", y), ("template", tid), ("distance", d)):
             out[k].append(a[keep])
-    cat = {k: np.concatenate(v) if v else np.zeros(0) for k, v in out.items()}
-    frame = cat["frame"].astype(np.int64)
-    tid = cat["template"].astype(np.int64)
-    d = cat["distance"].astype(float)
-    x, y = cat["x"].astype(float), cat["y"].astype(float)
-    dn = d * norm[tid]
-    if cfg.temporal_window > 0 and len(d):
-        keep = temporal_nms(frame, x, y, -dn, cfg.temporal_window,
-                            cfg.nms_radius * bank.height_px[tid], group[tid])
-        frame, tid, d, dn, x, y = frame[keep], tid[keep], d[keep], dn[keep], x[keep], y[keep]
-    # top_k per frame (at most per_location of them around one place)
-    order = np.lexsort((dn, frame))
-    frame, tid, d, dn, x, y = (a[order] for a in (frame, tid, d, dn, x, y))
-    if cfg.per_location > 0 and len(frame):
-        sel = np.zeros(len(frame), bool)
-        bounds = np.flatnonzero(np.diff(frame)) + 1
-        for lo, hi in zip(np.r_[0, bounds], np.r_[bounds, len(frame)]):  # over frames
-            crowd = np.zeros(hi - lo, np.int64)
-            taken = 0
-            for i in range(lo, hi):  # over the frame's hypotheses, best first
-                near = np.hypot(x[lo:hi] - x[i], y[lo:hi] - y[i]) <= \
-                    cfg.nms_radius * bank.height_px[tid[i]]
-                if crowd[i - lo] >= cfg.per_location:
-                    continue
-                sel[i] = True
-                crowd[near] += 1
-                taken += 1
-                if taken >= cfg.top_k:
-                    break
-    else:
+    return {k: np.concatenate(v) if v else np.zeros(0) for k, v in out.items()}
+
+
+def _top_per_frame(frame: np.ndarray, x: np.ndarray, y: np.ndarray, radius: np.ndarray, cfg: DetectorConfig
+                   ) -> np.ndarray:
+    """Mask of the ``top_k`` best of each frame, at most ``per_location`` of them within ``radius`` of
+    one another; the hypotheses are sorted by frame, best first."""
+    if not (cfg.per_location > 0 and len(frame)):
         rank = np.arange(len(frame)) - np.searchsorted(frame, frame, side="left")
-        sel = rank < cfg.top_k
-    frame, tid, d, dn, x, y = (a[sel] for a in (frame, tid, d, dn, x, y))
-    inv = 1.0 / cfg.resize
-    return {
-        "frame": frame, "u": (x + 0.5) * inv - 0.5, "v": (y + 0.5) * inv - 0.5, "scale": bank.scale[tid].astype(np.int64),
-        "height_px": bank.height_px[tid] * inv, "view": bank.view[tid].astype(np.int64),
-        "view_angle": bank.view_angle[tid].astype(float), "key": bank.key[tid].astype(np.int64),
-        "score": 1.0 / np.maximum(dn, 0.5), "distance": d, "alpha": bank.alpha[tid].astype(float),
-        "template": tid, "n_frames": int(T), "key_names": np.array(bank.key_names, dtype=str),
-    }
+        return rank < cfg.top_k
+    sel = np.zeros(len(frame), bool)
+    bounds = np.flatnonzero(np.diff(frame)) + 1
+    for lo, hi in zip(np.r_[0, bounds], np.r_[bounds, len(frame)]):  # over frames
+        crowd = np.zeros(hi - lo, np.int64)
+        taken = 0
+        for i in range(lo, hi):  # over the frame's hypotheses, best first
+            near = np.hypot(x[lo:hi] - x[i], y[lo:hi] - y[i]) <= radius[i]
+            if crowd[i - lo] >= cfg.per_location:
+                continue
+            sel[i] = True
+            crowd[near] += 1
+            taken += 1
+            if taken >= cfg.top_k:
+                break
+    return sel
 
 
 def detect_keys(frames: np.ndarray, bank: TemplateBank, cfg: DetectorConfig = DetectorConfig(),

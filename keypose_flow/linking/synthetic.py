@@ -97,44 +97,77 @@ def synthetic_detections(kind: str = "straight", n_frames: int = 300, fps: float
     xy, hd = walker_path(kind, n_frames, fps, speed)
     W, Hh = 640, 480
     K = intrinsics(700.0, W, Hh)
-    Hg = np.zeros((n_frames, 3, 3))
-    C = np.zeros((n_frames, 3))
-    for i in range(n_frames):
-        eye = np.array([0.6 * xy[i, 0] - 2.0, 0.6 * xy[i, 1] - 8.0, 2.5]) if kind == "straight" else \
-            np.array([0.3 * xy[i, 0], 0.3 * xy[i, 1] - 6.0, 2.5])
-        R, t = look_at(eye, np.array([xy[i, 0], xy[i, 1], 0.8]))
-        H = ground_homography(K, R, t)
-        Hg[i] = H / H[2, 2]
-        C[i] = eye
+    Hg, C = _following_camera(kind, xy, K)
     start = rng.uniform(0, period)
     kf = np.rint(np.arange(start, n_frames - 1, period)).astype(int)
     M = len(kf)
-    kxy, khd = xy[kf], hd[kf]
     detected = np.ones(M, bool)
     if miss_fraction > 0:
         # one miss in every block of round(1 / miss_fraction) consecutive key postures
         block = max(int(round(1 / miss_fraction)), 1)
         for b0 in range(0, M, block):
             detected[b0 + int(rng.integers(0, min(block, M - b0)))] = False
-    rows = []  # frame, x, y, heading, score, truth
+    rows = _true_rows(rng, kf, xy[kf], hd[kf], detected, C, n_frames, pos_sigma)   # also clears `detected`
+    n_fp = int(round(fp_fraction / (1 - fp_fraction) * int(detected.sum())))
+    rows += _false_rows(rng, n_fp, kf, xy, hd, Hg, C, (W, Hh), n_frames, period, pos_sigma)
+    rows.sort(key=lambda r: r[0])
+    arr = np.array(rows, float)
+    frame = arr[:, 0].astype(int)
+    uv = apply_homography(Hg[frame], arr[:, None, 1:3])[:, 0]
+    N = len(frame)
+    hyp = {"frame": frame, "u": uv[:, 0], "v": uv[:, 1], "scale": np.zeros(N, int),
+           "height_px": np.full(N, 100.0), "view": np.zeros(N, int), "view_angle": arr[:, 3],
+           "key": np.zeros(N, int), "score": arr[:, 4], "distance": 1.0 / arr[:, 4],
+           "alpha": rng.normal(0, 1, (N, n_components)), "template": np.zeros(N, int),
+           "n_frames": int(n_frames), "key_names": np.array(["left_front"])}
+    return DetectionSet(hypotheses=hyp, H_ground=Hg, K=K, fps=fps, key_frames=kf, key_xy=xy[kf], key_heading=hd[kf],
+                        detected=detected, truth=arr[:, 5].astype(int), walker_xy=xy, walker_heading=hd)
 
-    def view_angle(f, gx, gy, h):
-        az = np.arctan2(gy - C[f, 1], gx - C[f, 0])
-        return wrap_angle(np.rint(wrap_angle(h - az) / (np.pi / 4)) * (np.pi / 4))
 
+def _following_camera(kind: str, xy: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Ground homographies (T, 3, 3) and centres (T, 3) of a camera that follows the walker."""
+    T = len(xy)
+    Hg = np.zeros((T, 3, 3))
+    C = np.zeros((T, 3))
+    for i in range(T):
+        eye = np.array([0.6 * xy[i, 0] - 2.0, 0.6 * xy[i, 1] - 8.0, 2.5]) if kind == "straight" else \
+            np.array([0.3 * xy[i, 0], 0.3 * xy[i, 1] - 6.0, 2.5])
+        R, t = look_at(eye, np.array([xy[i, 0], xy[i, 1], 0.8]))
+        H = ground_homography(K, R, t)
+        Hg[i] = H / H[2, 2]
+        C[i] = eye
+    return Hg, C
+
+
+def _view_angle(C: np.ndarray, f: int, gx: float, gy: float, h: float) -> float:
+    """The 45°-quantised view angle of a person at (gx, gy) with heading h seen from camera f."""
+    az = np.arctan2(gy - C[f, 1], gx - C[f, 0])
+    return wrap_angle(np.rint(wrap_angle(h - az) / (np.pi / 4)) * (np.pi / 4))
+
+
+def _true_rows(rng, kf, kxy, khd, detected, C, n_frames, pos_sigma) -> list[tuple]:
+    """(frame, x, y, view angle, score, truth) of the detected key postures, two heading hypotheses
+    each; a key posture within a frame of either end is marked missed in ``detected``."""
+    rows = []
     for m in np.flatnonzero(detected):
         f = int(kf[m] + rng.integers(-1, 2))
         if f < 1 or f > n_frames - 2:   # a spatio-temporal template needs frames t - 1 and t + 1
             detected[m] = False
             continue
         g = kxy[m] + rng.normal(0, pos_sigma, 2)
-        phi = view_angle(f, g[0], g[1], khd[m])
+        phi = _view_angle(C, f, g[0], g[1], khd[m])
         s = rng.uniform(0.6, 1.0)
         rows.append((f, g[0], g[1], phi, s, m))
         # a second heading hypothesis: the neighbouring view, lower score
         rows.append((f, g[0], g[1], wrap_angle(phi + rng.choice([-1, 1]) * np.pi / 4), s * rng.uniform(0.6, 0.9), m))
-    n_true = int(detected.sum())
-    n_fp = int(round(fp_fraction / (1 - fp_fraction) * n_true))
+    return rows
+
+
+def _false_rows(rng, n_fp, kf, xy, hd, Hg, C, size, n_frames, period, pos_sigma) -> list[tuple]:
+    """``n_fp`` false positives: anywhere in view, on the path mid-cycle, or a few frames off (in turn)."""
+    W, Hh = size
+    M = len(kf)
+    rows = []
     for i in range(n_fp):
         kind_fp = i % 3
         if kind_fp == 0:    # anywhere in the camera's view on the ground
@@ -152,19 +185,8 @@ def synthetic_detections(kind: str = "straight", n_frames: int = 300, fps: float
             f = int(np.clip(kf[m] + rng.choice([-1, 1]) * rng.integers(6, 10), 0, n_frames - 1))
             g = xy[f] + rng.normal(0, 2 * pos_sigma, 2)
             h = hd[f] + rng.choice([-1, 1]) * np.pi / 2
-        rows.append((f, g[0], g[1], view_angle(f, g[0], g[1], h), rng.uniform(0.45, 0.95), -1))
-    rows.sort(key=lambda r: r[0])
-    arr = np.array(rows, float)
-    frame = arr[:, 0].astype(int)
-    uv = apply_homography(Hg[frame], arr[:, None, 1:3])[:, 0]
-    N = len(frame)
-    hyp = {"frame": frame, "u": uv[:, 0], "v": uv[:, 1], "scale": np.zeros(N, int),
-           "height_px": np.full(N, 100.0), "view": np.zeros(N, int), "view_angle": arr[:, 3],
-           "key": np.zeros(N, int), "score": arr[:, 4], "distance": 1.0 / arr[:, 4],
-           "alpha": rng.normal(0, 1, (N, n_components)), "template": np.zeros(N, int),
-           "n_frames": int(n_frames), "key_names": np.array(["left_front"])}
-    return DetectionSet(hypotheses=hyp, H_ground=Hg, K=K, fps=fps, key_frames=kf, key_xy=kxy, key_heading=khd,
-                        detected=detected, truth=arr[:, 5].astype(int), walker_xy=xy, walker_heading=hd)
+        rows.append((f, g[0], g[1], _view_angle(C, f, g[0], g[1], h), rng.uniform(0.45, 0.95), -1))
+    return rows
 
 
 def score_track(track: Track, key_frames: np.ndarray, key_heading: np.ndarray, detected: np.ndarray,
