@@ -365,6 +365,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     exp = load_experiment(args.experiment)
     try:
         result = run_sweep(exp, cache_dir=args.cache, jobs=args.jobs, backend=args.backend,
+                           scheduler=args.scheduler, verbose=args.verbose,
                            on_variant=lambda row: _out(f"  {row['variant']}: {row['status']}"
                                                        f" ({row['seconds']:.1f} s, {row['ran']} ran, "
                                                        f"{row['hit']} hit)"))
@@ -466,6 +467,8 @@ def build_parser(extra_commands: bool = True) -> argparse.ArgumentParser:
     p.add_argument("--jobs", "-j", type=_count(1, "--jobs"), default=1, help="variants run in parallel")
     p.add_argument("--backend", default="loky", help="joblib backend: loky (default), threading, "
                    "multiprocessing, dask or ray (the last two when installed)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="with --backend dask: the scheduler, e.g. "
+                   "tcp://host:8786 (default $DASK_SCHEDULER_ADDRESS, else a local cluster)")
     p.add_argument("--csv", metavar="FILE", help="write the comparison table here (default under cache/runs/)")
     p.set_defaults(func=cmd_sweep)
 

@@ -151,7 +151,8 @@ def _without(data: dict, drop: set[str]) -> dict:
 def run_batch(pipeline: str | os.PathLike, scenes: str | os.PathLike, *, jobs: int = 1,
               backend: str = "loky", cache_dir: str | os.PathLike | None = None, sets: list | None = None,
               swaps: list | None = None, source_stage: str | None = None,
-              on_row: Callable[[dict], None] | None = None) -> BatchResult:
+              on_row: Callable[[dict], None] | None = None, scheduler: str | None = None,
+              verbose: int = 0) -> BatchResult:
     """Run ``pipeline`` on every bundle under ``scenes`` (see the module docstring).
 
     Parameters
@@ -163,7 +164,10 @@ def run_batch(pipeline: str | os.PathLike, scenes: str | os.PathLike, *, jobs: i
     jobs : int
         Bundles run at once (joblib).
     backend : str
-        joblib backend: ``loky`` (processes, default), ``threading``, ``multiprocessing``, ``sequential``.
+        joblib backend: ``loky`` (processes, default), ``threading``, ``multiprocessing``, ``sequential``,
+        ``dask`` (``scheduler``: its address; the client is closed at the end), ``ray``.
+    scheduler : str, optional
+        With ``backend="dask"``: the scheduler address (default ``$DASK_SCHEDULER_ADDRESS``, else local).
     cache_dir : path, optional
         Default: the pipeline's ``cache:``, ``$KEYPOSE_FLOW_CACHE`` or ``./cache``.
     sets, swaps : lists of "STAGE.PARAM=VALUE" / "STAGE=KIND/NAME"
@@ -180,13 +184,15 @@ def run_batch(pipeline: str | os.PathLike, scenes: str | os.PathLike, *, jobs: i
     PipelineError
         Invalid pipeline or overrides (nothing has run).
     """
-    from joblib import Parallel, delayed, parallel_config
+    from joblib import Parallel, delayed
 
     from keypose_flow.engine.runner import default_cache_dir, prepare
+    from keypose_flow.engine.sweep import BACKENDS, SweepError, backend_context
 
-    if backend not in ("loky", "threading", "multiprocessing", "sequential"):
-        raise BatchError(f"batch: unknown --backend {backend!r}; use loky, threading, multiprocessing or "
-                         "sequential")
+    if backend not in BACKENDS:
+        raise BatchError(f"batch: unknown --backend {backend!r}; use {', '.join(BACKENDS)}")
+    if scheduler and backend != "dask":
+        raise BatchError(f"batch: --scheduler {scheduler} needs --backend dask")
     bundles = find_bundles(scenes)
     sets, swaps = list(sets or []), list(swaps or [])
     pipeline = str(Path(pipeline).resolve())
@@ -229,11 +235,14 @@ def run_batch(pipeline: str | os.PathLike, scenes: str | os.PathLike, *, jobs: i
                                    no_gt_swaps, str(cache_root), [])
 
     rows = []
-    with parallel_config(backend=backend):
-        for row in Parallel(n_jobs=max(1, int(jobs)), return_as="generator")(task(b) for b in bundles):
-            rows.append(row)
-            if on_row is not None:
-                on_row(row)
+    try:
+        with backend_context(backend, scheduler, verbose, n_workers=jobs):
+            for row in Parallel(n_jobs=max(1, int(jobs)), return_as="generator")(task(b) for b in bundles):
+                rows.append(row)
+                if on_row is not None:
+                    on_row(row)
+    except SweepError as e:
+        raise BatchError(f"batch: {e}") from None
     metric_cols: list[str] = []
     for r in rows:
         for k in r:
@@ -268,7 +277,8 @@ def cmd_batch(args: argparse.Namespace) -> int:
 
     try:
         res = run_batch(args.pipeline, args.scenes, jobs=args.jobs, backend=args.backend, cache_dir=args.cache,
-                        sets=args.set, swaps=args.swap, source_stage=args.source_stage, on_row=progress)
+                        sets=args.set, swaps=args.swap, source_stage=args.source_stage, on_row=progress,
+                        scheduler=args.scheduler, verbose=getattr(args, "verbose", 0))
     except BatchError as e:
         sys.stderr.write(f"{e}\n")
         return 2
@@ -306,7 +316,9 @@ def register(subparsers) -> None:
     p.add_argument("--scenes", required=True, metavar="DIR", help="folder of scene bundles")
     p.add_argument("--jobs", "-j", type=_positive, default=1, help="bundles run at once")
     p.add_argument("--backend", default="loky", help="joblib backend: loky (processes, default), threading, "
-                   "multiprocessing, sequential")
+                   "multiprocessing, sequential, dask (with --scheduler ADDRESS) or ray")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="with --backend dask: the scheduler, e.g. "
+                   "tcp://host:8786 (default $DASK_SCHEDULER_ADDRESS, else a local cluster)")
     p.add_argument("--cache", metavar="DIR", help="cache root (default: the pipeline's 'cache:', "
                    "$KEYPOSE_FLOW_CACHE, or ./cache)")
     p.add_argument("--out", metavar="TABLE.csv", help="CSV summary (default: CACHE/runs/batch-NAME-TIME.csv)")

@@ -23,6 +23,7 @@ concurrent variants wait for each other instead of recomputing).
 """
 from __future__ import annotations
 
+import contextlib
 import csv
 import itertools
 import os
@@ -30,7 +31,7 @@ import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 import numpy as np
 import yaml
@@ -239,35 +240,84 @@ def run_variant(base: str, sets: dict, swaps: dict, cache_dir: str, metrics_stag
     return row
 
 
-def _backend(name: str) -> Any:
-    """A joblib backend context for ``name`` (dask/ray registered when installed)."""
+BACKENDS = ("loky", "threading", "multiprocessing", "sequential", "dask", "ray")
+
+
+@contextlib.contextmanager
+def backend_context(name: str, scheduler: str | None = None, verbose: int = 0,
+                    n_workers: int | None = None) -> Iterator[None]:
+    """A joblib backend for ``name``; for ``dask``, a ``distributed.Client`` that is closed on exit.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`BACKENDS` (dask/ray when installed).
+    scheduler : str, optional
+        dask only: the scheduler's address (``tcp://HOST:8786``); default ``$DASK_SCHEDULER_ADDRESS``,
+        else a local cluster of ``n_workers`` single-threaded worker processes.
+    verbose : int
+        dask's own loggers (``distributed``, ``dask``) stay at WARNING unless ``verbose`` > 0.
+
+    Raises
+    ------
+    SweepError
+        Unknown backend, backend not installed, scheduler unreachable, ``scheduler`` without dask.
+    """
     from joblib import parallel_config
+    if name not in BACKENDS:
+        raise SweepError(f"unknown --backend {name!r}; use {', '.join(BACKENDS)}")
+    if scheduler and name != "dask":
+        raise SweepError(f"--scheduler {scheduler} needs --backend dask (got --backend {name})")
     if name in ("loky", "threading", "multiprocessing", "sequential"):
-        return parallel_config(backend=name)
+        with parallel_config(backend=name):
+            yield
+        return
     if name == "dask":
         try:
-            from dask.distributed import Client  # noqa: F401
+            from dask.distributed import Client
         except ImportError:
             raise SweepError("--backend dask needs dask.distributed: pip install 'dask[distributed]' "
                              "(or use the default loky backend)") from None
-        Client(os.environ.get("DASK_SCHEDULER_ADDRESS") or None)
-        return parallel_config(backend="dask")
-    if name == "ray":
+        import logging
+        level = logging.INFO if verbose else logging.WARNING
+        for lg in ("distributed", "dask", "tornado", "bokeh"):
+            logging.getLogger(lg).setLevel(level)
+        address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
         try:
-            import ray
-            from ray.util.joblib import register_ray
-        except ImportError:
-            raise SweepError("--backend ray needs ray: pip install 'ray[default]' "
-                             "(or use the default loky backend)") from None
-        register_ray()
-        if not ray.is_initialized():
-            ray.init()
-        return parallel_config(backend="ray")
-    raise SweepError(f"unknown --backend {name!r}; use loky, threading, multiprocessing, dask or ray")
+            if address:
+                client = Client(address, timeout="10s")
+            else:
+                client = Client(n_workers=max(1, n_workers or 1), threads_per_worker=1, dashboard_address=None)
+        except (OSError, TimeoutError, ValueError) as e:
+            raise SweepError(f"--backend dask: cannot connect to the scheduler {address or '(local)'}: "
+                             f"{type(e).__name__}: {e}") from None
+        try:
+            with parallel_config(backend="dask"):
+                yield
+        finally:
+            client.close()
+        return
+    try:
+        import ray
+        from ray.util.joblib import register_ray
+    except ImportError:
+        raise SweepError("--backend ray needs ray: pip install 'ray[default]' "
+                         "(or use the default loky backend)") from None
+    register_ray()
+    if not ray.is_initialized():
+        ray.init()
+    with parallel_config(backend="ray"):
+        yield
+
+
+def _backend(name: str) -> Any:
+    """A joblib backend context for ``name`` (kept for callers; see :func:`backend_context`)."""
+    return backend_context(name)
 
 
 def run_sweep(exp: Experiment, *, cache_dir: str | os.PathLike | None = None, jobs: int = 1,
-              backend: str = "loky", on_variant: Callable[[dict], None] | None = None) -> SweepResult:
+              backend: str = "loky", on_variant: Callable[[dict], None] | None = None,
+              scheduler: str | None = None, verbose: int = 0) -> SweepResult:
     """Run every variant (in parallel through joblib) and collect the metrics.
 
     Parameters
@@ -278,6 +328,8 @@ def run_sweep(exp: Experiment, *, cache_dir: str | os.PathLike | None = None, jo
         Variants run at once.
     backend : str
         joblib backend (``loky`` default; ``dask``/``ray`` when installed).
+    scheduler : str, optional
+        With ``backend="dask"``: the scheduler address (see :func:`backend_context`).
     """
     from joblib import Parallel, delayed
 
@@ -300,7 +352,7 @@ def run_sweep(exp: Experiment, *, cache_dir: str | os.PathLike | None = None, jo
             problems.extend(Problem(p.file, p.line, f"variant {v.name}: {p.message}", p.fix) for p in e.problems)
     if problems:
         raise PipelineError(problems)
-    ctx = _backend(backend)
+    ctx = backend_context(backend, scheduler, verbose, n_workers=jobs)
     with ctx:
         rows = Parallel(n_jobs=jobs, return_as="generator")(
             delayed(run_variant)(exp.base, v.sets, v.swaps, str(cache_root), exp.metrics_stage,

@@ -13,8 +13,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent / "bad_inputs"))
 import corpus  # noqa: E402
 
 CASES = corpus.all_cases()
-#: bounds of source/synthetic's parameters are declared by the plugin (engine helper, issue #14)
-PENDING_BOUNDS = {c.name for c in CASES if c.name.startswith("synthetic/")}
 
 
 def test_the_corpus_has_at_least_250_cases():
@@ -26,6 +24,4 @@ def test_the_corpus_has_at_least_250_cases():
 @pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
 def test_bad_input_ends_cleanly(case, tmp_path):
     o = corpus.run_case(case, tmp_path / "case")
-    if case.name in PENDING_BOUNDS and not o.clean:
-        pytest.xfail(f"parameter bounds of source/synthetic not declared yet: {'; '.join(o.problems)}")
     assert o.clean, f"{case.name}: {'; '.join(o.problems)}\n{o.output[-1500:]}"

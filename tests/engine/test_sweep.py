@@ -110,3 +110,34 @@ def test_loky_processes_run_variants_and_share_the_cache(experiment, monkeypatch
     n = Counter(line.split()[0] for line in log.read_text().splitlines())
     assert n["src"] == 2 and n["scale"] == 5 and n["evaluate"] == 5
     assert len({line.split()[1] for line in log.read_text().splitlines()}) >= 1
+
+
+def test_dask_backend_uses_the_scheduler_given_and_closes_its_client(tmp_path, caplog):
+    distributed = pytest.importorskip("distributed")
+    import logging
+
+    from keypose_flow.engine.sweep import backend_context
+
+    cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                       dashboard_address=None)
+    try:
+        from joblib import Parallel, delayed
+        with caplog.at_level(logging.INFO):
+            with backend_context("dask", cluster.scheduler_address, verbose=0):
+                client = distributed.get_client()
+                assert client.scheduler.address == cluster.scheduler_address
+                assert Parallel(n_jobs=2)(delayed(abs)(-i) for i in range(3)) == [0, 1, 2]
+        assert client.status in ("closed", "closing")
+        assert logging.getLogger("distributed").level == logging.WARNING
+    finally:
+        cluster.close()
+
+
+def test_scheduler_without_dask_backend_is_refused():
+    from keypose_flow.engine.sweep import SweepError, backend_context
+    with pytest.raises(SweepError, match="needs --backend dask"):
+        with backend_context("loky", "tcp://127.0.0.1:1"):
+            pass
+    with pytest.raises(SweepError, match="unknown --backend"):
+        with backend_context("nope"):
+            pass
