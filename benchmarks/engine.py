@@ -9,6 +9,10 @@ Usage: ``python benchmarks/engine.py [--repeats N] [--mb MB]``
 2. Array digest throughput on one core for a float64 array of ``--mb`` megabytes: the engine's
    ``digest_array`` (SHA-256 over the buffer), ``hashlib.blake2b`` and ``md5`` over the buffer, and the naive
    ``np.save`` to memory + sha256. Target: >= 0.5 GB/s.
+3. Loading a cached artefact (``--mb`` megabytes: a float64 array and a uint8 frame stack) the way a
+   stage's input is loaded (``Cache.lookup`` + ``Cache.load``: the file stamp is trusted, no re-hash),
+   against the baseline of reading the same file with plain h5py, and against a full re-hash on load
+   (``KEYPOSE_FLOW_VERIFY_LOADS=1``). Target: within 1.5x of h5py.
 """
 from __future__ import annotations
 
@@ -154,6 +158,50 @@ def throughput(mb: int, repeats: int) -> None:
     print("target: >= 0.5 GB/s")
 
 
+def load_speed(mb: int, repeats: int) -> None:
+    import h5py
+
+    from keypose_flow.engine.cache import Cache
+    from keypose_flow.engine.hashing import digest_artefact, normalize_artefact
+
+    n = mb * 2**20
+    art = normalize_artefact({"x": np.random.default_rng(0).standard_normal(n // 16),
+                              "frames": np.zeros((n // 2 // (240 * 320 * 3), 240, 320, 3), np.uint8),
+                              "name": "bench", "fps": 25.0})
+    with tempfile.TemporaryDirectory() as d:
+        cache = Cache(d, verify_loads=False)
+        key = "ab" * 32
+        cache.write("bench/load", key, {"out": art}, {"out": digest_artefact(art)}, {"key_inputs": {}}, {})
+        path = cache.entry_dir("bench/load", key) / "out.h5"
+        size = path.stat().st_size / 2**20
+
+        def raw():
+            with h5py.File(path, "r") as f:
+                return {k: f[k][...] for k in f} | dict(f.attrs)
+
+        def fast():
+            return cache.load(cache.lookup("bench/load", key, touch=False), "out")
+
+        def full():
+            return cache.load(cache.lookup("bench/load", key, touch=False), "out", full=True)
+
+        def best(f) -> float:
+            f()
+            ts = []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                f()
+                ts.append(time.perf_counter() - t0)
+            return min(ts)
+
+        t_raw, t_fast, t_full = best(raw), best(fast), best(full)
+    print(f"== loading a cached artefact of {size:.0f} MiB (best of {repeats}) ==")
+    print(f"{'baseline: plain h5py read of the file':<48} {t_raw * 1e3:7.1f} ms")
+    print(f"{'Cache.lookup + Cache.load (stamp trusted)':<48} {t_fast * 1e3:7.1f} ms  ({t_fast / t_raw:.2f}x h5py; "
+          f"target <= 1.5x)")
+    print(f"{'Cache.load re-hashing (VERIFY_LOADS=1)':<48} {t_full * 1e3:7.1f} ms  ({t_full / t_raw:.2f}x h5py)")
+
+
 def _npsave(a: np.ndarray) -> bytes:
     buf = io.BytesIO()
     np.save(buf, a)
@@ -168,6 +216,8 @@ def main() -> None:
     overhead(args.repeats)
     print()
     throughput(args.mb, max(2, args.repeats // 2))
+    print()
+    load_speed(args.mb, max(3, args.repeats))
 
 
 if __name__ == "__main__":

@@ -10,10 +10,17 @@ Layout under the cache root::
     .memo/                                        stat-keyed memos (file digests, code, plugin index)
     tmp/                                          entries and files being written (name: ...-PID@HOST)
 
-An entry is written into a temporary sibling directory (files fsynced, manifest last) and renamed
-into place, so a reader sees a complete entry or none. Reading checks the manifest and each file's
+An entry is written into a temporary directory (files fsynced, manifest last) and renamed into place,
+so a reader sees a complete entry or none. Looking an entry up checks the manifest and each file's
 (size, mtime, inode) against what was recorded; when they differ the artefacts are loaded and their
 content digests compared. A mismatch quarantines the entry.
+
+Loading an artefact of an entry that was looked up does not hash it again when its file still has
+the (size, mtime, inode) accepted by the lookup, before and after the read (as git trusts its index):
+a load costs about what h5py's read costs (``benchmarks/engine.py``). A change that keeps all three
+(bytes rewritten in place with the mtime restored, or bit rot) is found by ``keypose-flow cache
+verify``, which re-hashes everything; ``KEYPOSE_FLOW_VERIFY_LOADS=1`` (or ``Cache(verify_loads=True)``)
+re-hashes on every load instead.
 
 Everything read back from the cache folder is untrusted: a manifest is validated against its schema
 (types, a 64-hex digest per output, an artefact file named ``<output>.h5`` inside the entry folder) and
@@ -32,7 +39,7 @@ import shutil
 import stat as _stat
 import time
 import uuid
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Callable, Iterator
@@ -243,6 +250,9 @@ class Entry:
 
     dir: Path
     manifest: dict
+    #: {output: [size, mtime_ns, inode]} accepted for each artefact file (at write or lookup): a load
+    #: that finds the same stamp before and after reading skips the content digest
+    trusted: dict = field(default_factory=dict)
 
     @property
     def key(self) -> str:
@@ -273,9 +283,14 @@ class Cache:
         Seconds without heartbeat after which another process's lock is broken.
     """
 
-    def __init__(self, root: str | os.PathLike, stale_lock_after: float = 60.0):
+    def __init__(self, root: str | os.PathLike, stale_lock_after: float = 60.0,
+                 verify_loads: bool | None = None):
         self.root = Path(root).resolve()
         self.stale_lock_after = stale_lock_after
+        if verify_loads is None:
+            verify_loads = os.environ.get("KEYPOSE_FLOW_VERIFY_LOADS", "0").strip().lower() in ("1", "yes", "true")
+        #: re-hash every artefact on every load (default: only when its file stamp changed)
+        self.verify_loads = verify_loads
         self._memos: dict[str, dict] = {}
         #: memos whose file did not match the schema: rewritten by :meth:`save_repaired_memos`
         self.repaired_memos: set[str] = set()
@@ -447,6 +462,7 @@ class Cache:
             except FileNotFoundError:
                 raise CacheError(f"{p}: artefact file missing") from None
             if st == rec.get("stat"):
+                entry.trusted[out] = st
                 continue
             if verified is None:
                 try:
@@ -456,8 +472,10 @@ class Cache:
                 if not isinstance(verified, dict):
                     verified = {}
             if verified.get(out) == st:
+                entry.trusted[out] = st
                 continue
             self.verify_output(entry, out)  # raises CacheError
+            entry.trusted[out] = st
             verified = {k: v for k, v in verified.items() if k in m["outputs"] and _is_stamp(v)}
             verified[out] = st
             try:
@@ -487,9 +505,35 @@ class Cache:
             raise CacheError(f"{p}: content digest {got[:12]} != recorded {entry.digest(output)[:12]}")
         return art
 
-    def load(self, entry: Entry, output: str) -> dict:
-        """Load and verify one output of an entry (raises :class:`CacheError` when corrupt)."""
-        return self.verify_output(entry, output)
+    def load(self, entry: Entry, output: str, *, full: bool | None = None) -> dict:
+        """Load one output of an entry (raises :class:`CacheError` when corrupt).
+
+        Parameters
+        ----------
+        full : bool, optional
+            Re-hash the content whatever the file's stamp (default: :attr:`verify_loads`). Otherwise
+            the content digest is checked only when the file's (size, mtime, inode) is not the one
+            accepted when the entry was written or looked up, or changes while it is read.
+        """
+        full = self.verify_loads if full is None else full
+        st0 = entry.trusted.get(output)
+        if full or st0 is None:
+            return self.verify_output(entry, output)
+        p = entry.path(output)
+        try:
+            if _stamp(p) != st0:
+                return self.verify_output(entry, output)
+        except FileNotFoundError:
+            raise CacheError(f"{p}: artefact file missing") from None
+        try:
+            art = h5store.read_artefact(str(p))
+        except Exception as e:  # noqa: BLE001 - h5py raises many kinds on a damaged file
+            raise CacheError(f"{p}: cannot read ({type(e).__name__}: {e})") from None
+        try:
+            same = _stamp(p) == st0
+        except FileNotFoundError:
+            same = False  # replaced while read (a repair): what was read was complete; check it
+        return art if same else self.verify_output(entry, output)
 
     def verify(self, entry: Entry) -> list[str]:
         """Problems found when fully verifying every output (empty when intact)."""
@@ -539,6 +583,7 @@ class Cache:
                  written=datetime.now(timezone.utc).isoformat(timespec="seconds"))
         atomic_write_text(tmp / MANIFEST, json.dumps(m, indent=1, sort_keys=True, default=str))
         _fsync_dir(tmp)
+        trusted = {o: list(r["stat"]) for o, r in outputs.items()}
         old = None
         if final.exists() or final.is_symlink():
             old = self.tmp_dir / debris_name("old", key)
@@ -547,7 +592,7 @@ class Cache:
         _fsync_dir(parent)
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
-        return Entry(final, m)
+        return Entry(final, m, trusted)
 
     def quarantine(self, plugin_id: str, key: str, reason: str) -> Path | None:
         """Move a bad entry aside into ``quarantine/`` (call with the key's lock held)."""

@@ -288,8 +288,46 @@ def test_bad_override_is_a_pipeline_error(run, chain):
         run(chain, from_="nope")
 
 
-def test_corruption_invisible_to_stat_is_caught_when_loading_and_repaired(run, chain, toys):
-    """Same size, mtime and inode (the cheap check passes): the content digest on load catches it."""
+def _corrupt_keeping_stat(f: Path) -> None:
+    st = f.stat()
+    data = bytearray(f.read_bytes())
+    at = bytes(data).index(np.ones(4).tobytes())
+    data[at + 6] ^= 0x01
+    with open(f, "r+b") as fh:  # in place: same inode
+        fh.write(bytes(data))
+    os.utime(f, ns=(st.st_atime_ns, st.st_mtime_ns))
+
+
+def test_corruption_invisible_to_stat_is_found_by_cache_verify(run, chain, toys):
+    """By default a load trusts an unchanged (size, mtime, inode); `cache verify` re-hashes everything."""
+    from keypose_flow.engine.maintenance import verify_all
+    r1 = run(chain)
+    _corrupt_keeping_stat(Path(r1.records["src"].entry_dir) / "data.h5")
+    n, bad = verify_all(r1.cache)
+    assert len(bad) == 1 and "content digest" in bad[0][1]
+    toys.CALLS.clear()
+    r2 = run(chain, sets=["scale.gain=5"])
+    assert r2.ok and toys.CALLS["src"] == 1  # quarantined by verify: recomputed
+    np.testing.assert_allclose(r2.artefact("scale")["values"], 5.0)
+
+
+def test_loads_skip_the_digest_only_for_an_unchanged_stamp(run, chain, toys, monkeypatch):
+    from keypose_flow.engine import cache as cache_mod
+    r1 = run(chain)
+    calls = []
+    real = cache_mod.digest_artefact
+    monkeypatch.setattr(cache_mod, "digest_artefact", lambda a: calls.append(1) or real(a))
+    r2 = run(chain, sets=["scale.gain=5"])  # scale loads src: trusted stamp, no digest
+    assert r2.ok and not calls
+    f = Path(r1.records["src"].entry_dir) / "data.h5"
+    os.utime(f, ns=(f.stat().st_atime_ns, f.stat().st_mtime_ns + 1000))  # touched: re-verified on lookup
+    r3 = run(chain, sets=["scale.gain=6"])
+    assert r3.ok and calls
+
+
+def test_corruption_invisible_to_stat_is_caught_when_loading_and_repaired(run, chain, toys, monkeypatch):
+    """With KEYPOSE_FLOW_VERIFY_LOADS=1 every load re-hashes: the content digest on load catches it."""
+    monkeypatch.setenv("KEYPOSE_FLOW_VERIFY_LOADS", "1")
     r1 = run(chain)
     f = Path(r1.records["src"].entry_dir) / "data.h5"
     st = f.stat()
