@@ -22,7 +22,7 @@ from keypose_flow.motion_model import load_shipped
 from keypose_flow.refine.cameras import cameras_from_registration
 from keypose_flow.refine.objective import Objective
 from keypose_flow.refine.poses import reference_root_xy
-from keypose_flow.refine.oracle import registration_from_groundtruth, track_from_groundtruth
+from keypose_flow.refine.oracle import registration_from_groundtruth, track_artefact, track_from_groundtruth
 from keypose_flow.refine.initialize import InitialMotion
 from keypose_flow.refine.windows import RefineSettings, TrackData, build_objective, track_windows
 from keypose_flow.render.parts import render_labels
@@ -163,9 +163,8 @@ def speed(walk, golf):
             tr = dict(case["track"])
             # one window: keep its two end detections (walking) / the swing (golf)
             keep = np.isin(tr["frame"], w[0]) if case["model"].periodic else np.ones(len(tr["frame"]), bool)
-            for k in ("frame", "ground_xy", "heading", "alpha", "key"):
-                tr[k] = np.asarray(tr[k])[keep]
-            sub["track"] = tr
+            sub["track"] = track_artefact(*(np.asarray(tr[k])[keep] for k in ("frame", "ground_xy", "heading",
+                                                                              "alpha", "key")))
             out, dt = run_refiner(sub, cls)
             print(f"  {name:13s} {cls.name:11s}: {dt:6.1f} CPU s, {out['n_evals']} evaluations, "
                   f"frames {w[0][0]}..{w[0][1]}")

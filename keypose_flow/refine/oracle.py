@@ -15,9 +15,49 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..artefacts import Track
 from ..camera import normalize_homography
 
-__all__ = ["track_from_groundtruth", "registration_from_groundtruth"]
+__all__ = ["track_from_groundtruth", "registration_from_groundtruth", "track_artefact"]
+
+
+def track_artefact(frame: np.ndarray, ground_xy: np.ndarray, heading: np.ndarray, alpha: np.ndarray,
+                   key: np.ndarray, frame_heading: np.ndarray | None = None,
+                   message: str = "made from given detections") -> dict:
+    """A complete ``track`` artefact (:class:`keypose_flow.artefacts.Track`) of given retained detections.
+
+    Each detection is its own hypothesis (``hypothesis = 0..K-1``, none rejected) and the trajectory is
+    the detections themselves.
+
+    Parameters
+    ----------
+    frame : ndarray of shape (K,) int
+    ground_xy : ndarray of shape (K, 2)
+        Metres.
+    heading : ndarray of shape (K,)
+        Hip-line headings, radians.
+    alpha : ndarray of shape (K, m)
+    key : ndarray of shape (K,) int
+    frame_heading : ndarray of shape (K,), optional
+        Motion-model frame headings (what the initializer places the model with); default ``heading``.
+    message : str
+
+    Returns
+    -------
+    dict
+    """
+    frame = np.asarray(frame, np.int64)
+    K = len(frame)
+    xy = np.asarray(ground_xy, float).reshape(K, 2)
+    head = np.asarray(heading, float).reshape(K)
+    fh = head if frame_heading is None else np.asarray(frame_heading, float).reshape(K)
+    al = np.asarray(alpha, float)
+    al = al if al.ndim == 2 else al.reshape(K, -1)
+    return Track(frame=frame, ground_xy=xy, heading=head, frame_heading=fh.copy(),
+                 alpha=al, key=np.asarray(key, np.int64),
+                 hypothesis=np.arange(K, dtype=np.int64), rejected=np.zeros(K, bool), traj_frame=frame.copy(),
+                 traj_xy=xy.copy(), traj_heading=fh.copy(), score=0.0, success=K >= 2,
+                 message=message).to_artefact()
 
 
 def track_from_groundtruth(gt: dict, key_names, train_coeffs: np.ndarray,
@@ -54,8 +94,8 @@ def track_from_groundtruth(gt: dict, key_names, train_coeffs: np.ndarray,
     Returns
     -------
     dict
-        ``frame``, ``ground_xy``, ``heading``, ``alpha``, ``key``, ``hypothesis`` (-1), ``rejected``
-        (empty), ``traj_*`` (the retained detections).
+        A complete track artefact (:func:`track_artefact`): the heading is the motion model's frame
+        heading (also ``heading``), each detection its own hypothesis, ``traj_*`` the retained detections.
     """
     rng = np.random.default_rng(rng)
     frames = np.asarray(gt["key_frames"], int)[::every]
@@ -87,9 +127,7 @@ def track_from_groundtruth(gt: dict, key_names, train_coeffs: np.ndarray,
         if eigenvalues is None:
             raise ValueError("track_from_groundtruth: alpha_noise > 0 needs the model's eigenvalues")
         alpha = alpha + rng.normal(0, alpha_noise, alpha.shape) * np.sqrt(np.asarray(eigenvalues, float))
-    return {"frame": frames, "ground_xy": xy, "heading": head, "alpha": alpha, "key": key,
-            "hypothesis": np.full(K, -1), "rejected": np.zeros(0, bool), "traj_frame": frames.copy(),
-            "traj_xy": xy.copy(), "traj_heading": head.copy()}
+    return track_artefact(frames, xy, head, alpha, key, message="from the scene's ground truth (oracle)")
 
 
 def registration_from_groundtruth(gt: dict, static: bool) -> dict:

@@ -5,8 +5,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from keypose_flow.artefacts import Poses, Registration, Scene, Track
 from keypose_flow.body import standard_body
-from keypose_flow.engine.stage import Context, Stage, param
+from keypose_flow.engine.stage import Context, Port, Stage, param
 from keypose_flow.refine.appearance import SPACES, part_histograms, quantise
 from keypose_flow.refine.cameras import cameras_from_registration
 from keypose_flow.refine.labels import label_frames
@@ -27,27 +28,26 @@ class PartHistograms(Stage):
 
     kind, name, version = "appearance", "part_histograms", "1"
     Params = Params
-    inputs = {"scene": "frames (T, H, W, 3) uint8 BGR, K, width, height",
-              "registration": "H_ground (T, 3, 3)",
-              "poses": "initial poses (joints (T, B, 3), valid)",
-              "track": "retained detections (frame)"}
+    inputs = {"scene": Port(Scene, "frames (T, H, W, 3) uint8 BGR, K"),
+              "registration": Port(Registration, "H_ground (T, 3, 3)"),
+              "poses": Port(Poses, "initial poses (joints (T, B, 3), valid)"),
+              "track": Port(Track, "retained detections (frame)")}
     outputs = {"appearance": "hist (P, b, b, b), bins, space, background_hist (b, b, b), part_names"}
 
     def run(self, inputs, params, ctx: Context):
-        scene, poses = inputs["scene"], inputs["poses"]
-        frames = np.asarray(scene["frames"])
+        scene, poses = self.input_view(inputs, "scene"), self.input_view(inputs, "poses")
+        frames = scene.frames
         T, H, W = frames.shape[:3]
-        det = np.unique(np.asarray(inputs["track"]["frame"], int))
+        det = np.unique(self.input_view(inputs, "track").frame)
         use = np.unique(np.clip((det[:, None] + np.arange(-params.around, params.around + 1)).ravel(),
                                 0, T - 1))
-        use = use[np.asarray(poses["valid"], bool)[use]]
+        use = use[poses.valid[use]]
         if len(use) == 0:
             raise ValueError("appearance/part_histograms: no detection frame has a valid initial pose; "
                              "connect the initializer's poses for this track")
         body = standard_body()
-        cams = cameras_from_registration(scene["K"], np.asarray(inputs["registration"]["H_ground"])[use],
-                                         W, H)
-        joints = np.asarray(poses["joints"])[use]
+        cams = cameras_from_registration(scene.K, self.input_view(inputs, "registration").H_ground[use], W, H)
+        joints = poses.joints[use]
         labels = label_frames(joints, body, cams, (H, W), params.shrink)
         # pixels near the body are neither part nor background (label 255 is ignored)
         near = label_frames(joints, body, cams, (H, W), 1.0 / params.shrink) > 0

@@ -6,8 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from keypose_flow.artefacts import Poses, Registration, Scene
 from keypose_flow.body import standard_body
-from keypose_flow.engine.stage import Context, Stage, param
+from keypose_flow.engine.stage import Context, Port, Stage, param
 from keypose_flow.refine.background import homography_mosaic
 from keypose_flow.refine.cameras import cameras_from_registration
 from keypose_flow.refine.labels import person_masks
@@ -28,25 +29,26 @@ class HomographyMosaicBackground(Stage):
 
     kind, name, version = "background", "homography_mosaic", "1"
     Params = Params
-    inputs = {"scene": "scene bundle: frames (T, H, W, 3) uint8 BGR",
-              "registration": "H_pair (T, 3, 3): pixels of frame t-1 -> frame t; H_ground for the mask",
-              "poses": "optional initial poses: the person's pixels are left out of the medians"}
+    inputs = {"scene": Port(Scene, "frames (T, H, W, 3) uint8 BGR"),
+              "registration": Port(Registration, "H_pair (T, 3, 3): pixels of frame t-1 -> frame t; H_ground for "
+                                                 "the mask"),
+              "poses": Port(Poses, "optional initial poses: the person's pixels are left out of the medians")}
     optional_inputs = frozenset({"poses"})
     outputs = {"background": "frames (T, H, W, 3) uint8 BGR, enabled"}
 
     def run(self, inputs, params, ctx: Context):
-        frames = np.asarray(inputs["scene"]["frames"])
-        H_pair = np.asarray(inputs["registration"]["H_pair"], float)
-        valid = np.asarray(inputs["registration"].get("valid", np.ones(len(H_pair), bool)), bool)
+        scene, reg = self.input_view(inputs, "scene"), self.input_view(inputs, "registration")
+        frames, H_pair, valid = scene.frames, reg.H_pair, reg.valid
         if not valid.all():
             ctx.warn("registration_gaps", f"{int((~valid).sum())} frame-to-frame homographies are "
                      "invalid; the mosaic is blurred around them", frames=np.flatnonzero(~valid).tolist())
         masks = None
-        if "poses" in inputs:
+        poses = self.input_view(inputs, "poses") if "poses" in inputs else None
+        if poses is not None:
             T, H, W = frames.shape[:3]
-            cams = cameras_from_registration(inputs["scene"]["K"], inputs["registration"]["H_ground"], W, H)
-            masks = person_masks(inputs["poses"]["joints"], inputs["poses"]["valid"], standard_body(), cams,
-                                 (H, W), params.mask_scale, params.mask_margin)
+            cams = cameras_from_registration(scene.K, reg.H_ground, W, H)
+            masks = person_masks(poses.joints, poses.valid, standard_body(), cams, (H, W), params.mask_scale,
+                                 params.mask_margin)
         bg = homography_mosaic(frames, H_pair, k=params.k, step=params.step,
                                min_samples=params.min_samples, gain=params.gain, person_masks=masks)
         return {"background": {"frames": bg, "enabled": True}}

@@ -6,7 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from keypose_flow.engine.stage import Context, Stage
+from keypose_flow.artefacts import Scene
+from keypose_flow.engine.stage import Context, Port, Stage
 
 
 @dataclass
@@ -19,7 +20,7 @@ class NoBackground(Stage):
 
     kind, name, version = "background", "none", "1"
     Params = Params
-    inputs = {"scene": "scene bundle (only its presence is required)"}
+    inputs = {"scene": Port(Scene, "scene bundle (only its presence is required)")}
     outputs = {"background": "frames of shape (0,), enabled = False"}
 
     def run(self, inputs, params, ctx: Context):

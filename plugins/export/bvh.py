@@ -3,7 +3,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from keypose_flow.engine.stage import Stage, param
+from keypose_flow.artefacts import Poses, Scene
+from keypose_flow.engine.stage import Port, Stage, param
+from keypose_flow.motion_model import MotionModel
 from keypose_flow.mocap.bvh import poses_to_bvh
 
 from ._common import file_artefact, out_folder, write_file
@@ -22,18 +24,17 @@ class BvhExportStage(Stage):
 
     kind, name, version = "export", "bvh", "1"
     Params = Params
-    inputs = {"poses": "recovered poses (root_pos, rotations, joints, valid)", "scene": "scene (fps)",
-              "motion_model": "the motion model (its skeleton is the one the poses are posed on)",
+    inputs = {"poses": Port(Poses, "recovered poses (root_pos, rotations, joints, valid)"),
+              "scene": Port(Scene, "scene (fps)"),
+              "motion_model": Port(MotionModel, "the motion model (its skeleton is the one the poses are posed on)"),
               "folder": "export/folder output: where to write when out_dir is ''"}
     optional_inputs = frozenset({"folder"})
     outputs = {"bvh": "BVH file artefact (`bytes`, `path`, `first_frame`)", "sidecar": "JSON file artefact"}
 
     def run(self, inputs, params, ctx):
-        from keypose_flow.motion_model import MotionModel
-
-        skel = MotionModel.from_artefact(inputs["motion_model"]).skeleton
-        enc = poses_to_bvh(inputs["poses"], float(inputs["scene"]["fps"]), skel, units=params.units,
-                           frames=params.frames, name=params.filename)
+        skel = self.input_view(inputs, "motion_model").skeleton
+        enc = poses_to_bvh(self.input_view(inputs, "poses").to_artefact(), self.input_view(inputs, "scene").fps,
+                           skel, units=params.units, frames=params.frames, name=params.filename)
         p1 = write_file(out_folder(params.out_dir, inputs), params.filename, enc.bvh, ctx.log)
         p2 = write_file(out_folder(params.out_dir, inputs), params.filename + ".json", enc.sidecar, ctx.log)
         return {"bvh": file_artefact(enc.bvh, p1, "application/x-bvh", first_frame=enc.first_frame),

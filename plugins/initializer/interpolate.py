@@ -9,7 +9,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from keypose_flow.engine.stage import Context, Stage
+from keypose_flow.artefacts import Poses, Registration, Track
+from keypose_flow.engine.stage import Context, Port, Stage
+from keypose_flow.motion_model import MotionModel
 
 from keypose_flow.refine.initialize import InitSettings, interpolate_track, phase_advances, stride_cycles
 from keypose_flow.refine.poses import poses_artefact, reference_root_xy
@@ -26,17 +28,17 @@ class InterpolateInitializer(Stage):
 
     kind, name, version = "initializer", "interpolate", "6"
     Params = Params
-    inputs = {"track": "retained detections: frame, ground_xy, heading, alpha, key",
-              "motion_model": "MotionModel.to_artefact() (key_phases, periodic, skeleton)",
-              "registration": "H_ground (T, 3, 3): sets the number of frames T"}
-    outputs = {"poses": "phase, alpha, root_pos, heading, rotations, joints, markers, valid (T frames)"}
+    inputs = {"track": Port(Track, "retained detections: frame, ground_xy, frame_heading, alpha, key"),
+              "motion_model": Port(MotionModel, "MotionModel.to_artefact() (key_phases, periodic, skeleton)"),
+              "registration": Port(Registration, "H_ground (T, 3, 3): sets the number of frames T")}
+    outputs = {"poses": Port(Poses, "phase, alpha, root_pos, heading, rotations, joints, markers, valid "
+                                    "(T frames)")}
 
     def run(self, inputs, params, ctx: Context):
-        from keypose_flow.motion_model import MotionModel  # lazy: the core module is optional at discovery
-        model = MotionModel.from_artefact(inputs["motion_model"])
-        tr = inputs["track"]
-        T = len(inputs["registration"]["H_ground"])
-        frames = np.asarray(tr["frame"], int)
+        model = self.input_view(inputs, "motion_model")
+        tr = self.input_view(inputs, "track")
+        T = self.input_view(inputs, "registration").n_frames
+        frames = tr.frame
         if len(frames) == 0:
             raise ValueError(f"{self.plugin_id()}: the track retains no detection, nothing to initialise "
                              "from; check the detector's threshold and the linker (its diagnostics)")
@@ -45,13 +47,12 @@ class InterpolateInitializer(Stage):
                      "constant and only that frame is valid", n_detections=int(len(frames)))
         hint = self._cycles_hint(model, tr, frames) if params.cycles_from_stride else None
         if model.periodic and len(frames) >= 3:
-            self._cycle_diagnostics(ctx, frames, np.asarray(tr["key"], int), model, params, hint)
-        init = interpolate_track(frames, tr["ground_xy"], tr.get("frame_heading", tr["heading"]), tr["alpha"],
-                                 tr["key"], model.key_phases, T, periodic=bool(model.periodic), settings=params,
-                                 cycles_hint=hint)
+            self._cycle_diagnostics(ctx, frames, tr.key, model, params, hint)
+        init = interpolate_track(frames, tr.ground_xy, tr.frame_heading, tr.alpha, tr.key, model.key_phases, T,
+                                 periodic=bool(model.periodic), settings=params, cycles_hint=hint)
         root_xy = init.root_xy
         if not model.periodic:
-            root_xy = self._golf_reference(model, init, frames, np.asarray(tr["ground_xy"], float))
+            root_xy = self._golf_reference(model, init, frames, tr.ground_xy)
         poses = poses_artefact(model, init.phase, init.alpha, root_xy, init.heading, init.valid)
         return {"poses": poses}
 
@@ -67,15 +68,15 @@ class InterpolateInitializer(Stage):
         return np.repeat(ref.mean(axis=0, keepdims=True), len(init.phase), axis=0)
 
     @staticmethod
-    def _cycles_hint(model, tr, frames: np.ndarray) -> np.ndarray | None:
+    def _cycles_hint(model, tr: Track, frames: np.ndarray) -> np.ndarray | None:
         """(K-1,) cycles walked in each gap (distance / the model's stride at the gap's mean α), or None
         for golf or a single detection."""
         if not model.periodic or len(frames) < 2:
             return None
         order = np.argsort(frames, kind="stable")
-        al = np.asarray(tr["alpha"], float).reshape(len(frames), -1)[order]
+        al = tr.alpha[order]
         stride = np.asarray(model.stride_length(0.5 * (al[1:] + al[:-1])), float).reshape(-1)
-        return stride_cycles(frames, np.asarray(tr["ground_xy"], float), stride)
+        return stride_cycles(frames, tr.ground_xy, stride)
 
     @staticmethod
     def _cycle_diagnostics(ctx: Context, frames, key, model, params, hint=None) -> None:

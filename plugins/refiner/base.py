@@ -6,8 +6,10 @@ import time
 
 import numpy as np
 
+from keypose_flow.artefacts import Poses, Registration, Scene, Track
 from keypose_flow.body import standard_body
-from keypose_flow.engine.stage import Context, Stage
+from keypose_flow.engine.stage import Context, Port, Stage
+from keypose_flow.motion_model import MotionModel
 
 from keypose_flow.refine.cameras import cameras_from_registration
 from keypose_flow.refine.initialize import InitialMotion
@@ -16,16 +18,17 @@ from keypose_flow.refine.poses import poses_artefact, reference_root_xy
 from keypose_flow.refine.windows import TrackData, end_windows, refine_track, track_windows
 
 INPUTS = {
-    "scene": "frames (T, H, W, 3) uint8 BGR, K, width, height",
-    "registration": "H_ground (T, 3, 3) ground -> pixels of every frame",
-    "track": "retained detections (frame, key): the windows",
-    "motion_model": "MotionModel.to_artefact()",
-    "poses": "initial poses (initializer/*)",
+    "scene": Port(Scene, "frames (T, H, W, 3) uint8 BGR, K, fps"),
+    "registration": Port(Registration, "H_ground (T, 3, 3) ground -> pixels of every frame"),
+    "track": Port(Track, "retained detections (frame, key): the windows"),
+    "motion_model": Port(MotionModel, "MotionModel.to_artefact()"),
+    "poses": Port(Poses, "initial poses (initializer/*)"),
     "background": "frames (T, H, W, 3) + enabled (background/*; none: no background model)",
     "appearance": "hist (P, b, b, b), space, background_hist",
 }
-OUTPUTS = {"poses": "refined poses (the initializer's fields) plus trace (E,), n_evals and image_support (T,) "
-                   "(fraction of the body's pixels that differ from the background; NaN without one)"}
+OUTPUTS = {"poses": Port(Poses, "refined poses (the initializer's fields) plus trace (E,), n_evals and "
+                                "image_support (T,) (fraction of the body's pixels that differ from the "
+                                "background; NaN without one)")}
 
 
 class RefinerBase(Stage):
@@ -36,37 +39,35 @@ class RefinerBase(Stage):
     outputs = OUTPUTS
 
     def run(self, inputs, params, ctx: Context):
-        scene, init_poses = inputs["scene"], inputs["poses"]
-        from keypose_flow.motion_model import MotionModel  # lazy: the core module is optional at discovery
-        model = MotionModel.from_artefact(inputs["motion_model"])
-        frames = np.asarray(scene["frames"])
+        scene, init_poses = self.input_view(inputs, "scene"), self.input_view(inputs, "poses")
+        model = self.input_view(inputs, "motion_model")
+        frames = scene.frames
         T, H, W = frames.shape[:3]
-        if len(init_poses["phase"]) != T:
-            raise ValueError(f"{self.plugin_id()}: the initial poses cover {len(init_poses['phase'])} "
+        if init_poses.n_frames != T:
+            raise ValueError(f"{self.plugin_id()}: the initial poses cover {init_poses.n_frames} "
                              f"frames, the scene {T}; connect the initializer run on this scene")
         bg = inputs["background"]
         backgrounds = np.asarray(bg["frames"]) if bool(bg.get("enabled", True)) else None
         app = inputs["appearance"]
-        cams = cameras_from_registration(scene["K"], inputs["registration"]["H_ground"], W, H)
-        tr = inputs["track"]
-        det = np.asarray(tr["frame"], int)
+        cams = cameras_from_registration(scene.K, self.input_view(inputs, "registration").H_ground, W, H)
+        tr = self.input_view(inputs, "track")
+        det = tr.frame
         order = np.argsort(det)
-        key_ph = np.asarray(model.key_phases, float)[np.asarray(tr["key"], int)]
+        key_ph = np.asarray(model.key_phases, float)[tr.key]
         windows = track_windows(det[order], key_ph[order], bool(model.periodic))
-        ends = end_windows(det, np.asarray(init_poses["valid"], bool)) if model.periodic else None
+        ends = end_windows(det, init_poses.valid) if model.periodic else None
         if not windows:
             ctx.warn("no_window", "fewer than two retained detections: nothing to refine, the initial "
                      "poses are returned", n_detections=int(len(det)))
-        phase = np.asarray(init_poses["phase"], float)
-        alpha = np.asarray(init_poses["alpha"], float)
-        heading = np.unwrap(np.asarray(init_poses["heading"], float))
+        phase, alpha = init_poses.phase, init_poses.alpha
+        heading = np.unwrap(init_poses.heading)
         init = InitialMotion(phase=phase, alpha=alpha, heading=heading,
-                             root_xy=reference_root_xy(model, phase, alpha, init_poses["root_pos"], heading),
-                             valid=np.asarray(init_poses["valid"], bool), window=np.full(T, -1))
+                             root_xy=reference_root_xy(model, phase, alpha, init_poses.root_pos, heading),
+                             valid=init_poses.valid, window=np.full(T, -1))
         t0 = time.perf_counter()
         data = TrackData(model=model, body=standard_body(), cameras=cams, frames=frames, hist=app["hist"],
                          space=str(app["space"]), backgrounds=backgrounds, background_hist=app["background_hist"],
-                         fps=float(scene["fps"]) if "fps" in scene else None)
+                         fps=float(scene.fps))
         res = refine_track(data, init, windows, params, params, progress=ctx.progress, ends=ends)
         windows = res.windows                  # the end windows (extrapolated motion) come last
         outcomes = window_outcomes(res.results, windows, res.alpha, init.alpha, model.eigenvalues,

@@ -10,7 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from keypose_flow.engine.stage import Context, Stage, param
+from keypose_flow.artefacts import Hypotheses, Registration, Scene
+from keypose_flow.engine.stage import Context, Port, Stage, param
 from keypose_flow.registration import ChainParams, boxes_from_hypotheses, register_sequence
 
 
@@ -24,21 +25,19 @@ class HomographyChain(Stage):
 
     kind, name, version = "registration", "homography_chain", "2"
     Params = Params
-    inputs = {"scene": "frames, K, ref_frame, H_ground_ref",
-              "hypotheses": "optional: detector hypotheses, whose boxes are masked"}
+    inputs = {"scene": Port(Scene, "frames, K, ref_frame, H_ground_ref"),
+              "hypotheses": Port(Hypotheses, "optional: detector hypotheses, whose boxes are masked")}
     optional_inputs = frozenset({"hypotheses"})
-    outputs = {"registration": "H_ground (T, 3, 3), H_pair (T, 3, 3), inliers (T,), valid (T,), static, "
-                               "pair_inliers, pair_valid, keyframes"}
+    outputs = {"registration": Port(Registration, "H_ground (T, 3, 3), H_pair (T, 3, 3), inliers (T,), valid (T,), "
+                                                  "static, pair_inliers, pair_valid, keyframes")}
 
     def run(self, inputs, params: Params, ctx: Context):
-        scene = inputs["scene"]
-        frames = scene["frames"]
-        T = int(np.asarray(frames).shape[0])
-        boxes = None
-        if "hypotheses" in inputs and inputs["hypotheses"] is not None:
-            boxes = boxes_from_hypotheses(inputs["hypotheses"], T, params.boxes_per_frame)
-        res = register_sequence(frames, scene["K"], scene["H_ground_ref"], int(scene.get("ref_frame", 0)),
-                                boxes=boxes, params=params)
+        scene = self.input_view(inputs, "scene")
+        hyp = self.input_view(inputs, "hypotheses")
+        boxes = None if hyp is None else boxes_from_hypotheses(hyp.to_artefact(), scene.n_frames,
+                                                               params.boxes_per_frame)
+        res = register_sequence(scene.frames, scene.K, scene.H_ground_ref, scene.ref_frame, boxes=boxes,
+                                params=params)
         if not res.success:
             bad = np.flatnonzero(~res.valid)
             ctx.warn("chain_inliers_low", f"{len(bad)} frames had fewer than {params.min_inliers} ground "

@@ -3,9 +3,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
-from keypose_flow.engine.stage import Context, Stage, param
+from keypose_flow.artefacts import Registration, Scene
+from keypose_flow.engine.stage import Context, Port, Stage, param
 from keypose_flow.registration import static_registration
 
 
@@ -19,16 +18,16 @@ class StaticRegistration(Stage):
 
     kind, name, version = "registration", "static", "1"
     Params = Params
-    inputs = {"scene": "frames, H_ground_ref, static_camera"}
-    outputs = {"registration": "H_ground (T, 3, 3), H_pair (T, 3, 3), inliers (T,), valid (T,), static"}
+    inputs = {"scene": Port(Scene, "frames, H_ground_ref, static_camera")}
+    outputs = {"registration": Port(Registration, "H_ground (T, 3, 3), H_pair (T, 3, 3), inliers (T,), valid (T,), "
+                                                  "static")}
 
     def run(self, inputs, params: Params, ctx: Context):
-        scene = inputs["scene"]
-        T = int(np.asarray(scene["frames"]).shape[0])
-        if not bool(scene.get("static_camera", True)):
-            msg = (f"scene {scene.get('name', '')!r} has a moving camera; registration/static gives every "
+        scene = self.input_view(inputs, "scene")
+        if not scene.static_camera:
+            msg = (f"scene {scene.name!r} has a moving camera; registration/static gives every "
                    "frame the reference homography (use registration/homography_chain)")
             if params.strict:
                 raise ValueError("registration/static: " + msg)
             ctx.warn("moving_camera", msg)
-        return {"registration": static_registration(T, scene["H_ground_ref"]).to_artefact()}
+        return {"registration": static_registration(scene.n_frames, scene.H_ground_ref).to_artefact()}

@@ -3,6 +3,7 @@ drift, noise, blur, JPEG; a camera that follows the walker around a circle)."""
 import numpy as np
 import pytest
 
+from keypose_flow.artefacts import Hypotheses
 from keypose_flow.engine.stage import Context
 
 pytestmark = pytest.mark.slow  # ~15 s: a rendered scene and the homography chain on it
@@ -23,8 +24,11 @@ def test_homography_chain_stage_on_scene(scene):
 
     gt = scene["groundtruth"]
     b = gt["person_box"]
-    hyp = {"frame": np.arange(len(b)), "u": 0.5 * (b[:, 0] + b[:, 2]), "v": b[:, 3],
-           "height_px": b[:, 3] - b[:, 1], "score": np.ones(len(b))}
+    n = len(b)
+    hyp = Hypotheses(frame=np.arange(n), u=0.5 * (b[:, 0] + b[:, 2]), v=b[:, 3], scale=np.zeros(n, int),
+                     height_px=b[:, 3] - b[:, 1], view=np.zeros(n, int), view_angle=np.zeros(n), key=np.zeros(n, int),
+                     score=np.ones(n), distance=np.ones(n), alpha=np.zeros((n, 5)), template=np.zeros(n, int),
+                     n_frames=n, key_names=np.array(["left_front"])).to_artefact()   # the true person boxes
     st = HomographyChain()
     ctx = Context("registration")
     art = st.run({"scene": scene, "hypotheses": hyp}, st.Params(), ctx)["registration"]

@@ -2,7 +2,9 @@
 import numpy as np
 import pytest
 
+from keypose_flow.artefacts import Registration
 from keypose_flow.engine.stage import Context
+from keypose_flow.refine.oracle import track_artefact
 from keypose_flow.refine.diagnostics import window_outcomes
 from keypose_flow.refine.result import BUDGET_EXHAUSTED, CONVERGED, RefineResult
 from keypose_flow.refine.windows import FixedParameters, TrackRefinement
@@ -18,13 +20,11 @@ def walking_model():
 def run_init(model, frames, T=200):
     frames = np.asarray(frames)
     K = len(frames)
-    track = {"frame": frames, "ground_xy": np.stack([frames * 0.05, np.zeros(K)], -1),
-             "heading": np.zeros(K), "alpha": np.zeros((K, model.m if hasattr(model, "m") else
-                                                        len(model.eigenvalues))),
-             "key": np.zeros(K, int)}
+    track = track_artefact(frames, np.stack([frames * 0.05, np.zeros(K)], -1), np.zeros(K),
+                           np.zeros((K, len(model.eigenvalues))), np.zeros(K, int))
     ctx = Context("init")
     InterpolateInitializer().run({"track": track, "motion_model": model.to_artefact(),
-                                  "registration": {"H_ground": np.tile(np.eye(3), (T, 1, 1))}},
+                                  "registration": Registration.static_camera(T, np.eye(3)).to_artefact()},
                                  InterpolateInitializer.Params(), ctx)
     return ctx.diagnostics
 
@@ -103,10 +103,10 @@ def test_every_other_detection_missing_is_two_cycles_per_gap(walking_model):
     assert [x.code for x in d] == ["cycle_concatenation"]
     assert d[0].details["extra_cycles"] == [1, 1, 1] and abs(d[0].details["frames_per_cycle"] - 28) < 1e-6
     K = len(frames)
-    track = {"frame": frames, "ground_xy": np.stack([frames * 0.05, np.zeros(K)], -1), "heading": np.zeros(K),
-             "alpha": np.zeros((K, len(walking_model.eigenvalues))), "key": np.zeros(K, int)}
+    track = track_artefact(frames, np.stack([frames * 0.05, np.zeros(K)], -1), np.zeros(K),
+                           np.zeros((K, len(walking_model.eigenvalues))), np.zeros(K, int))
     inputs = {"track": track, "motion_model": walking_model.to_artefact(),
-              "registration": {"H_ground": np.tile(np.eye(3), (200, 1, 1))}}
+              "registration": Registration.static_camera(200, np.eye(3)).to_artefact()}
     on = InterpolateInitializer().run(inputs, InterpolateInitializer.Params(), Context("i"))["poses"]
     off = InterpolateInitializer().run(inputs, InterpolateInitializer.Params(cycles_from_stride=False),
                                        Context("i"))["poses"]

@@ -1,7 +1,9 @@
 """initializer/interpolate on golf: the placed model's root passes over the detections (weight shift)."""
 import numpy as np
 
+from keypose_flow.artefacts import Registration
 from keypose_flow.engine.stage import Context
+from keypose_flow.refine.oracle import track_artefact
 from keypose_flow.motion_model import load_shipped
 from keypose_flow_plugins.initializer.interpolate import InterpolateInitializer
 
@@ -16,10 +18,10 @@ def test_golf_root_passes_over_the_detections():
     J = model.joints(mu, np.repeat(alpha[None], 3, 0), np.repeat(ref[None], 3, 0), np.full(3, heading))
     under_root = np.asarray(J)[:, 0, :2]                       # what the detector reports
     assert np.linalg.norm(under_root - ref, axis=1).max() > 0.1   # the golfer's weight shift
-    track = {"frame": frames, "ground_xy": under_root, "heading": np.full(3, heading),
-             "frame_heading": np.full(3, heading), "alpha": np.repeat(alpha[None], 3, 0), "key": key}
+    track = track_artefact(frames, under_root, np.full(3, heading), np.repeat(alpha[None], 3, 0), key,
+                           frame_heading=np.full(3, heading))
     out = InterpolateInitializer().run({"track": track, "motion_model": model.to_artefact(),
-                                        "registration": {"H_ground": np.repeat(np.eye(3)[None], 100, 0)}},
+                                        "registration": Registration.static_camera(100, np.eye(3)).to_artefact()},
                                        InterpolateInitializer.Params(), Context("init"))["poses"]
     np.testing.assert_allclose(out["root_pos"][frames, :2], under_root, atol=1e-6)
     # before the address the golfer holds it, at the same place

@@ -5,7 +5,7 @@ import pytest
 
 from keypose_flow.engine.stage import Context
 from keypose_flow.motion_model import load_shipped
-from keypose_flow.refine.oracle import registration_from_groundtruth, track_from_groundtruth
+from keypose_flow.refine.oracle import registration_from_groundtruth, track_artefact, track_from_groundtruth
 from keypose_flow_plugins.appearance.part_histograms import PartHistograms
 from keypose_flow_plugins.background.homography_mosaic import HomographyMosaicBackground
 from keypose_flow_plugins.background.static_median import StaticMedianBackground
@@ -25,8 +25,8 @@ def prepare(scene, activity, seed=0, keep=None):
                                    position_noise=0.1, heading_noise=0.3, alpha_noise=0.5,
                                    eigenvalues=model.eigenvalues, periodic=model.periodic)
     if keep is not None:
-        for k in ("frame", "ground_xy", "heading", "alpha", "key"):
-            track[k] = np.asarray(track[k])[keep]
+        track = track_artefact(*(np.asarray(track[k])[keep] for k in ("frame", "ground_xy", "heading", "alpha",
+                                                                      "key")))
     mm = model.to_artefact()
     # headings perturbed by 0.3 rad (17°, four times the detected tracks' mean error): the natural spline,
     # which does not use them; the default Hermite path steers along them (initial / refined error 96 / 96
@@ -83,9 +83,8 @@ def test_appearance_contract(walking_inputs):
 
 def test_particle_refiner_runs_and_is_seeded(walking_inputs):
     inp = dict(walking_inputs)
-    tr = dict(inp["track"])
-    for k in ("frame", "ground_xy", "heading", "alpha", "key"):
-        tr[k] = np.asarray(tr[k])[:2]                    # one window
+    tr = track_artefact(*(np.asarray(inp["track"][k])[:2] for k in ("frame", "ground_xy", "heading", "alpha",
+                                                                      "key")))     # one window
     inp["track"] = tr
     poses = dict(inp["poses"])                               # ... and no extrapolated end windows
     t = np.arange(len(poses["valid"]))
