@@ -45,7 +45,7 @@ from .camera_paths import CAMERA_MODES, camera_track
 from .effects import Effects, apply_effects, blur
 from .paths import (PATH_KINDS, bend_to_path, find_loop, loop_motion, make_path, resample_motion,
                     rigid_place, root_rotvec)
-from .synth_body import SynthBody, synth_body
+from .synth_body import LR_CLOTHING, SynthBody, scale_body_motion, synth_body
 from .world import apply_gain, box_faces, build_world, lighting_drift, place_clutter, render_world
 
 __all__ = ["SynthConfig", "SynthScene", "Motion", "synthesize", "default_mocap_dir", "repository_path",
@@ -134,6 +134,18 @@ class SynthConfig:
     club: bool = param(True, "golf: the golfer holds a club (drawn and in the mask, not in person_box)")
     seed: int = param(0, "seed of every random choice (same seed, same frames)")
     name: str = param("", "scene name (default from the settings)")
+    # the stress world (benchmarks/stress.py): camera, clothing, body and shading options; the defaults
+    # leave every scene byte for byte as it was
+    orbit_rate: float = param(float("nan"), "camera 'orbit': azimuth rate, rad/s (nan: 0.35)")
+    lr_clothing: str = param("same", "left and right limbs in the same garments, or the left ones in their "
+                                     "own colours (an ablation)", choices=LR_CLOTHING)
+    body_scale: float = param(1.0, "stature factor of the person's skeleton (bones and root track)", low=0,
+                              low_open=True)
+    leg_scale: float = param(1.0, "extra factor of the leg bones (and of the stride)", low=0, low_open=True)
+    arm_scale: float = param(1.0, "extra factor of the arm bones", low=0, low_open=True)
+    girth: float = param(0.0, "radius factor of the body's parts (0: random 0.92-1.12 per seed)", low=0)
+    ambient: float = param(0.45, "person shading: texture * (ambient + diffuse * max(0, n.l))", low=0)
+    diffuse: float = param(0.65, "person shading: the directional light's weight", low=0)
 
     def resolved(self) -> "SynthConfig":
         """A copy with the activity-dependent defaults filled in (and validated)."""
@@ -165,6 +177,8 @@ class SynthConfig:
                 raise ValueError(f"SynthConfig.{k} must lie in [0, 1], got {v}")
         if c.wobble > 1:
             raise ValueError(f"SynthConfig.wobble must lie in [0, 1] (or -1 for the default), got {c.wobble}")
+        if c.lr_clothing not in LR_CLOTHING:
+            raise ValueError(f"SynthConfig.lr_clothing must be one of {LR_CLOTHING}, got {c.lr_clothing!r}")
         if c.width < 64 or c.height < 48:
             raise ValueError(f"SynthConfig: image {c.width}x{c.height} is too small (>= 64x48)")
         return c
@@ -418,7 +432,10 @@ def synthesize(config: SynthConfig, motion: Motion | None = None, progress=None)
     golf = cfg.activity == "golf"
     if motion is None:
         motion = _default_motion(cfg, r_motion)
-    body = synth_body(r_body)
+    if (cfg.body_scale, cfg.leg_scale, cfg.arm_scale) != (1.0, 1.0, 1.0):
+        sk_s, J_s = scale_body_motion(motion.skeleton, motion.joints, cfg.body_scale, cfg.leg_scale, cfg.arm_scale)
+        motion = Motion(sk_s, J_s, motion.root_rot, motion.source, motion.key_frames, motion.key_names)
+    body = synth_body(r_body, girth=cfg.girth or None, lr_clothing=cfg.lr_clothing)
     _ground_feet(body, motion)
     sk, J = motion.skeleton, motion.joints
     T = len(J)
@@ -428,7 +445,7 @@ def synthesize(config: SynthConfig, motion: Motion | None = None, progress=None)
     wob = None if cfg.wobble < 0 else cfg.wobble
     track = camera_track(J[:, 0], cfg.camera, cfg.width, cfg.height, cfg.person_px, body_height,
                          cfg.distance, cfg.cam_height, cfg.azimuth, wob, cfg.fps, r_cam,
-                         look_height=0.55 * body_height)
+                         look_height=0.55 * body_height, orbit_rate=cfg.orbit_rate)
     layout = _Layout.of(J, track.centers)
     world = _static_world(cfg, layout, r_world)
     world.distractors = _distractors(cfg, layout, sk, J, heading, r_distr)
@@ -567,7 +584,7 @@ def _render_frames(cfg: SynthConfig, world, body: SynthBody, club, J: np.ndarray
         prims = body.primitives(J[i], heading[i])
         if club is not None:
             prims = Primitives.concatenate([prims, club(J[i])])
-        pr = render_primitives(prims, cam, light_dir=world.light_dir)
+        pr = render_primitives(prims, cam, light_dir=world.light_dir, ambient=cfg.ambient, diffuse=cfg.diffuse)
         u0, v0, u1, v1 = pr.box
         if u1 > u0 and v1 > v0:
             m = (pr.label > 0) & (pr.depth < wdep[v0:v1, u0:u1])

@@ -1,15 +1,38 @@
 """The stress world: generator options (left/right clothing, body proportions, shading, orbiting
-camera)."""
+camera) and the benchmark harness (designs, chain scoring, a quick end-to-end run)."""
 from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from keypose_flow.camera import Camera
+from keypose_flow.mocap import MARKER_NAMES
 from keypose_flow.mocap.skeleton import Skeleton
 from keypose_flow.render.zbuffer import render_primitives
 from keypose_flow.scenes.camera_paths import ORBIT_RATE, camera_track
+from keypose_flow.scenes.synth import SynthConfig, synthesize
 from keypose_flow.scenes.synth_body import LEFT_PARTS, SYNTH_PARTS, scale_body_motion, synth_body
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _stress():
+    spec = importlib.util.spec_from_file_location("stress_bench", ROOT / "benchmarks" / "stress.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["stress_bench"] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="module")
+def stress():
+    return _stress()
 
 
 # ------------------------------------------------------------------------------------------ generator
@@ -116,3 +139,154 @@ def test_orbit_camera_turns_around_the_walker_at_its_rate():
     follow = camera_track(target, "follow", azimuth=-np.pi / 2, fps=fps, distance=6.0)
     rel = follow.centers[:, :2] - sm
     assert np.ptp(np.arctan2(rel[40:-40, 1], rel[40:-40, 0])) < 0.02
+
+
+def test_synth_config_validates_the_new_fields():
+    for bad in ({"lr_clothing": "x"}, {"body_scale": 0.0}, {"leg_scale": -1.0}, {"girth": -0.1},
+                {"ambient": -0.5}, {"camera": "spin"}):
+        with pytest.raises(ValueError):
+            SynthConfig(**bad).resolved()
+    assert SynthConfig(camera="orbit").resolved().camera == "orbit"
+
+
+def test_a_stress_scene_has_the_asked_size_and_proportions():
+    base = dict(activity="walking", driver="model", n_frames=12, camera="orbit", seed=4, person_px=120.0)
+    a = synthesize(SynthConfig(**base))
+    b = synthesize(SynthConfig(**base, body_scale=1.1, leg_scale=1.05, girth=1.1, ambient=0.3, diffuse=0.5))
+    ha = np.ptp(a.groundtruth["joints"][..., 2], axis=1).mean()
+    hb = np.ptp(b.groundtruth["joints"][..., 2], axis=1).mean()
+    assert 1.08 < hb / ha < 1.2
+    # the camera's focal length keeps the person at person_px, so the taller person is as tall in pixels
+    box_a, box_b = a.groundtruth["person_box"], b.groundtruth["person_box"]
+    assert abs(np.median(box_b[:, 3] - box_b[:, 1]) / np.median(box_a[:, 3] - box_a[:, 1]) - 1) < 0.12
+
+
+# ------------------------------------------------------------------------------------------- harness
+FAKE_SPLITS = {"walking": {"train": ["07_01", "07_02", "07_05", "07_09", "07_10", "07_11", "16_15", "35_01"],
+                           "test": ["07_03", "05_01"]},
+               "golf": {"train": [f"64_0{i}" for i in range(1, 8)], "test": ["64_08", "64_09", "64_10"]}}
+
+
+def test_walking_design_covers_the_grid(stress):
+    d = stress.walking_design(FAKE_SPLITS, 48, seed=0)
+    assert len(d) == 48 and len({s.name for s in d}) == 48
+    assert {s.trial for s in d} == set(FAKE_SPLITS["walking"]["train"]) | set(FAKE_SPLITS["walking"]["test"])
+    cells = {(s.camera, s.direction) for s in d}
+    assert len(cells) == 16
+    test = [s for s in d if s.split == "test"]
+    assert len(test) == 32 and {s.trial for s in test} == {"07_03", "05_01"}
+    # every cell holds both test trials
+    for c in cells:
+        assert {s.trial for s in test if (s.camera, s.direction) == c} == {"07_03", "05_01"}
+    px = np.array([s.person_px for s in d])
+    assert px.min() >= 60 and px.max() <= 250 and px.min() < 75 and px.max() > 200
+    for s in d:
+        assert (s.width > 320) == (s.person_px > stress.LARGE_PX)
+        assert s.camera != "static" or s.path == "straight"
+        base = {"side": 90, "3/4": 45, "toward": 0, "away": 180}[s.direction]
+        assert abs(abs(s.azimuth_deg) - base) <= 10.01 if s.direction in ("toward", "away") else \
+            abs(abs(s.azimuth_deg) - base) < 1e-9
+    # seeded: same seed same design, another seed another
+    assert [s.key() for s in stress.walking_design(FAKE_SPLITS, 48, seed=0)] == [s.key() for s in d]
+    assert [s.key() for s in stress.walking_design(FAKE_SPLITS, 48, seed=1)] != [s.key() for s in d]
+    # a longer design starts with the shorter one
+    assert [s.key() for s in stress.walking_design(FAKE_SPLITS, 64, seed=0)[:48]] == [s.key() for s in d]
+
+
+def test_golf_design_covers_the_grid(stress):
+    d = stress.golf_design(FAKE_SPLITS, 24, seed=0)
+    assert len(d) == 24
+    assert {s.trial for s in d} == {f"64_{i:02d}" for i in range(1, 11)}
+    te = [s for s in d if s.split == "test"]
+    assert len(te) == 12 and all(sum(s.trial == t for s in te) == 4 for t in ("64_08", "64_09", "64_10"))
+    for split in ("test", "train"):
+        ss = [s for s in d if s.split == split]
+        assert {s.direction for s in ss} == {"left", "right"}
+        e = np.array([s.elevation_deg for s in ss])
+        dist = np.array([s.distance for s in ss])
+        assert e.min() >= 5 and e.max() <= 35 and e.min() < 10 and e.max() > 30
+        assert dist.min() >= 4 and dist.max() <= 9
+    for s in d:
+        np.testing.assert_allclose(math.degrees(math.atan2(s.cam_height, s.distance)), s.elevation_deg, atol=0.05)
+        assert (s.azimuth_deg > 0) == (s.direction == "left")
+
+
+def test_gait_phase_tells_the_chain_from_its_mirror(stress):
+    kf = np.array([10, 38, 65, 93])
+    np.testing.assert_allclose(stress.gait_phase(kf + 1, kf), [1 / 28, 1 / 27, 1 / 28, 1 / 28])
+    mirror = stress.gait_phase(np.array([24, 51, 79, 107]), kf)
+    assert np.all(np.abs(mirror) > 0.4)
+    assert np.isnan(stress.gait_phase(np.array([3]), np.zeros(0))).all()
+    assert abs(abs(stress.gait_phase(np.array([20]), np.array([6]), cycle=28.0)[0]) - 0.5) < 1e-9
+
+
+def _truth(T=100, cycle=28):
+    t = np.arange(T)
+    rng = np.random.default_rng(0)
+    mk = rng.normal(scale=0.3, size=(T, 15, 3)) + np.c_[0.05 * t, np.zeros(T), np.full(T, 1.0)][:, None]
+    names = list(MARKER_NAMES)
+    mk[:, names.index("l_hip")] = mk[:, 0] + [0, 0.1, 0]
+    mk[:, names.index("r_hip")] = mk[:, 0] - [0, 0.1, 0]
+    root = mk[:, 0].copy()
+    return {"markers": mk, "marker_names": np.array(names), "root_pos": root,
+            "key_frames": np.arange(5, T, cycle), "key_names": np.array(["left_front"] * len(range(5, T, cycle))),
+            "R": np.repeat(np.eye(3)[None], T, 0), "t": np.zeros((T, 3))}
+
+
+def test_score_scene_perfect_and_mirror(stress):
+    tr = _truth()
+    spec = stress.SceneSpec("x", "walking", "07_03", "test", "follow", "side", 90.0, 90.0, 320, 240)
+    refine = {"markers": tr["markers"], "root_pos": tr["root_pos"], "valid": np.ones(100, bool)}
+    good = stress.score_scene(spec, tr, refine, {"frame": tr["key_frames"] + 1}, [])
+    assert good["chain_ok"] and not good["silent_mirror"]
+    assert good["mpjpe_mm"] == 0 and good["root_dx_cm"] == 0 and good["coverage"] == 1
+    bad = stress.score_scene(spec, tr, refine, {"frame": tr["key_frames"] + 14}, [])
+    assert not bad["chain_ok"] and bad["silent_mirror"]
+    warned = stress.score_scene(spec, tr, refine, {"frame": tr["key_frames"] + 14}, ["left_right_ambiguous"])
+    assert not warned["chain_ok"] and not warned["silent_mirror"]
+    # frames without a pose hold the nearest pose; coverage follows valid
+    m = tr["markers"].copy()
+    m[:10] = np.nan
+    part = stress.score_scene(spec, tr, {"markers": m, "root_pos": tr["root_pos"], "valid": np.arange(100) >= 10},
+                              {"frame": tr["key_frames"]}, [])
+    assert part["coverage"] == 0.9 and part["mpjpe_cov_mm"] == 0 and part["mpjpe_mm"] > 0
+    failed = stress.score_scene(spec, tr, None, None, ["x"])
+    assert failed["status"] == "failed"
+    d = stress.distributions([dict(good, split="test"), dict(bad, split="test"), dict(failed, split="test")],
+                             "walking")["test"]
+    assert d["n"] == 3 and d["chain_correct"] == 1 and d["silent_mirrors"] == 1 and d["failed"] == 1
+    assert np.isinf(d["mpjpe_mm"][2])   # a failure is the worst
+
+
+def test_golf_score_depth_along_the_line_of_sight(stress):
+    tr = _truth()
+    T = 100
+    tr["root_pos"] = np.tile([0.0, 0.0, 1.0], (T, 1))
+    # camera at (5, 0, 2) looking at the origin: depth is along x
+    from keypose_flow.camera import look_at
+    R, t = look_at(np.array([5.0, 0, 2.0]), np.zeros(3))
+    tr["R"], tr["t"] = np.repeat(R[None], T, 0), np.repeat(t[None], T, 0)
+    spec = stress.SceneSpec("g", "golf", "64_08", "test", "static", "left", 30.0, 90.0, 320, 240)
+    pr = tr["root_pos"] + [0.1, 0.02, 0]
+    out = stress.score_scene(spec, tr, {"markers": tr["markers"], "root_pos": pr, "valid": np.ones(T, bool)},
+                             {"frame": np.array([5, 33, 61])}, [])
+    assert abs(out["depth_cm"] - 10.0) < 1e-6 and abs(out["lateral_cm"] - 2.0) < 1e-6
+
+
+@pytest.mark.slow
+def test_quick_run_end_to_end(stress, cmu_dir, tmp_path):
+    """One short scene through the whole harness: rendered, run through walking.yaml without ground
+    truth, scored; a second call reads the scores from the cache."""
+    argv = ["--quick", "--only", "w05", "--cache", str(tmp_path), "--mocap", str(cmu_dir),
+            "--json", str(tmp_path / "out.json")]
+    assert stress.main(argv) == 0
+    out = json.loads((tmp_path / "out.json").read_text())
+    (row,) = out["rows"]
+    assert row["status"] == "ok", row
+    assert np.isfinite(row["mpjpe_mm"]) and 0 < row["coverage"] <= 1
+    bundle = Path(row["scene_dir"]) / "bundle"
+    assert not (bundle / "groundtruth.h5").exists()
+    assert "extrinsics" not in (bundle / "camera.yaml").read_text()
+    assert stress.main(argv) == 0
+    again = json.loads((tmp_path / "out.json").read_text())["rows"][0]
+    assert again["cached"] and again["mpjpe_mm"] == row["mpjpe_mm"]

@@ -1,0 +1,801 @@
+"""Stress worlds: accuracy as a distribution over many synthetic scenes we did not tune on.
+
+    python benchmarks/stress.py                       # walking: the 48-scene design (about an hour cold, shared cores)
+    python benchmarks/stress.py --activity golf       # golf: the 24-scene design
+    python benchmarks/stress.py --quick               # a handful of short scenes (smoke)
+    python benchmarks/stress.py --scenes 16 --jobs 2  # the first 16 scenes of the design, two at a time
+    python benchmarks/stress.py --list                # print the design only
+    python benchmarks/stress.py --markdown notes.md   # also write the tables as Markdown
+
+Every scene is rendered by our generator (``keypose_flow.scenes.synth``) and written as a *plain* bundle
+(frames, ``camera.yaml`` with the intrinsics, the static-camera flag and nine ground points of frame 0;
+no per-frame extrinsics, no ``groundtruth.h5``), which ``pipelines/walking.yaml`` (golf:
+``pipelines/golf.yaml``) reads through ``source/video``::
+
+    keypose-flow run pipelines/walking.yaml --swap scene=source/video --set scene.bundle=DIR \\
+        --set scene.groundtruth=false --until refine
+
+so no ground truth reaches the pipeline. The truth (``truth.h5`` beside the bundle) is used only to
+score the ``refine`` output (``keypose_flow.evaluation``).
+
+Walking design (``--activity walking``)
+---------------------------------------
+The grid: every walking trial of ``splits.yaml`` (train and test, 4 subjects) × camera (static, follow,
+orbit, hand-held) × direction of travel relative to the camera (side: the camera at ±90° from the
+direction of travel; 3/4: ±45°, the walker approaching obliquely; toward: 0° ± 10°; away: 180° ± 10°;
+the sign is drawn per scene) × the person 60–250 px tall × clothing with identical colours left and
+right (``lr_clothing="same"``) × body proportions and shading unlike the refiner's standard body
+(stature ×0.88–1.12, legs ×0.94–1.08, arms ×0.92–1.08, girth ×0.85–1.20, ambient 0.30–0.60 and
+diffuse 0.40–0.90 light). The design samples it in rounds of 16 scenes, one per (camera, direction)
+cell, cells in a seeded order: rounds 0 and 1 drive the cells with the two test trials (each cell gets
+07_03 once and 05_01 once), round 2 with the eight training trials (two cells each), then train and
+test rounds alternate. Within a round the person's height is stratified over the 16 cells
+(log-uniform strata from 60 to 250 px; the static side and 3/4 cells take the two smallest, so that
+the walk across a static camera's view stays in the image, and are cut to the frames it lasts, at
+least 60); persons above 150 px get a 480×360 image (640×480 for a static camera, which sees the
+walker up to 1.3 times larger at the near end), the others 320×240.
+Static cameras watch a straight walk; moving ones follow a straight walk, a circle (radius 4–8 m) or
+an S-curve. The orbiting camera turns around the walker at ±0.35 rad/s (20°/s), starting at the cell's
+direction. 100 frames at 25 fps (4 s, three or four gait cycles).
+
+Golf design (``--activity golf``)
+---------------------------------
+Swings 64_01–64_10 (``train``: 64_01–64_07, ``test``: 64_08–64_10) × camera elevation 5–35° (the
+angle under which the camera sees the golfer's feet: camera height = distance · tan(elevation)) ×
+distance 4–9 m × the golfer facing the image's left or right (the camera at +15…60° or −15…60° of
+azimuth from face-on). Half the scenes use the test swings (each equally often), half the training
+swings; within each half, elevation and distance are stratified (a Latin hypercube over the scenes of
+the half). A fixed lens: the golfer is 100 px tall at 6 m (67–150 px over 9–4 m); 320×240 beyond 6.5 m,
+480×360 from 5 to 6.5 m, 640×480 nearer (so that the club at the top and in the finish stays in the
+image); static camera, the whole trial.
+
+Scores (per scene)
+------------------
+Walking: ``chain`` — whether the retained key frames sit at the truth's key postures (left leg in
+front) or half a cycle off (the mirror chain): the phase of every retained frame within the truth's
+gait cycle (0 at a left-front key posture, 0.5 at the mirror), the chain is correct when the median
+|phase| is below 0.25; ``warned`` — the linker's ``left_right_ambiguous`` fired; a *silent mirror* is a
+wrong chain without that warning. MPJPE (absolute and pelvis-relative, mm) and root |ΔX|, |ΔY| (cm)
+and heading (°, hip line of both) over the frames the refiner marks valid, with the coverage beside.
+Golf: MPJPE over *all* frames (frames without a pose take the nearest posed frame's, what a user of
+the output would see), MPJPE over the covered frames, coverage, depth error (the root along the
+camera's horizontal line of sight, cm, mean over frames), and the retained address / top / finish
+frames against the truth's. A run that fails counts as failed (worst) in the distributions.
+
+Caching: the rendered scenes live in ``<cache>/stress/scenes/`` (keyed by the scene's configuration and
+the generator's source), the pipeline's stages in the engine cache, and each scene's scores in
+``<cache>/stress/results/`` keyed by the scene and a fingerprint of the code (``keypose_flow/``,
+``plugins/``, the pipeline file): a rerun on unchanged code reads the scores back in a second.
+"""
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import hashlib  # noqa: E402
+import json  # noqa: E402
+import math  # noqa: E402
+import shutil  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from concurrent.futures import ProcessPoolExecutor  # noqa: E402
+from dataclasses import asdict, dataclass, field  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_MOCAP = ROOT.parent / "shared" / "mocap" / "cmu"
+
+CAMERAS = ("static", "follow", "orbit", "handheld")
+DIRECTIONS = ("side", "3/4", "toward", "away")
+WALK_FRAMES = 100
+QUICK_FRAMES = 75
+PX_RANGE = (60.0, 250.0)
+LARGE_PX = 150.0          # above: 480x360 images
+WALK_SPEED_MAX = 1.35     # m/s, for the static camera's field of view (the fastest trials, bent paths)
+STATIC_MIN_FRAMES = 60
+GOLF_ELEV_DEG = (5.0, 35.0)
+GOLF_DIST_M = (4.0, 9.0)
+GOLF_AZ_DEG = (15.0, 60.0)
+GOLF_PX_AT_6M = 100.0
+GOLF_NEAR_M = 6.5         # nearer: 480x360 (the club at the top and in the finish stays in the image)
+GOLF_NEARER_M = 5.0       # nearer: 640x480
+PIPELINES = {"walking": ROOT / "pipelines" / "walking.yaml", "golf": ROOT / "pipelines" / "golf.yaml"}
+#: generator sources whose content keys the rendered scenes
+GENERATOR_SOURCES = ("keypose_flow/scenes", "keypose_flow/render/zbuffer.py", "keypose_flow/mocap",
+                     "keypose_flow/camera.py")
+#: code whose content keys the cached scores (with the pipeline file)
+CODE_SOURCES = ("keypose_flow", "plugins")
+
+
+# ------------------------------------------------------------------------------------------------ design
+@dataclass
+class SceneSpec:
+    """One scene of a stress design: what to render and how to label it.
+
+    Lengths in metres, angles in degrees (a report's units; converted for ``SynthConfig``).
+    """
+
+    name: str
+    activity: str
+    trial: str
+    split: str                       # "train" | "test"
+    camera: str
+    direction: str                   # walking: side | 3/4 | toward | away; golf: left | right (facing)
+    azimuth_deg: float               # camera azimuth relative to the direction of travel (golf: face-on)
+    person_px: float
+    width: int
+    height: int
+    path: str = "straight"
+    radius: float = 5.0
+    distance: float = 7.0
+    cam_height: float = 2.0
+    elevation_deg: float = float("nan")
+    orbit_rate: float = float("nan")
+    body_scale: float = 1.0
+    leg_scale: float = 1.0
+    arm_scale: float = 1.0
+    girth: float = 1.0
+    ambient: float = 0.45
+    diffuse: float = 0.65
+    n_frames: int = 0
+    seed: int = 0
+    extra: dict = field(default_factory=dict)
+
+    def synth_config(self, mocap_dir: str):
+        """The generator's configuration of this scene."""
+        from keypose_flow.scenes.synth import SynthConfig
+        return SynthConfig(activity=self.activity, driver="trial", trial=self.trial, mocap_dir=mocap_dir,
+                           n_frames=self.n_frames, width=self.width, height=self.height, path=self.path,
+                           radius=self.radius, camera=self.camera, distance=self.distance,
+                           cam_height=self.cam_height, azimuth=math.radians(self.azimuth_deg),
+                           person_px=self.person_px, orbit_rate=self.orbit_rate, lr_clothing="same",
+                           body_scale=self.body_scale, leg_scale=self.leg_scale, arm_scale=self.arm_scale,
+                           girth=self.girth, ambient=self.ambient, diffuse=self.diffuse, seed=self.seed,
+                           name=self.name, **self.extra)
+
+    def key(self) -> str:
+        d = asdict(self)
+        return hashlib.sha1(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:12]
+
+
+def read_splits(mocap_dir: Path) -> dict:
+    """``splits.yaml`` of the CMU folder: {"walking": {"train": [...], "test": [...]}, "golf": ...} as
+    trial names such as ``"07_03"``."""
+    import yaml
+    p = Path(mocap_dir) / "splits.yaml"
+    if not p.is_file():
+        raise FileNotFoundError(f"stress: no {p}; pass --mocap with the CMU folder (../shared/mocap/cmu)")
+    y = yaml.safe_load(p.read_text())
+
+    def names(items):
+        out = []
+        for it in items:
+            s = it["trial"] if isinstance(it, dict) else it
+            out.append(Path(str(s)).stem)
+        return out
+    return {act: {sp: names(y[act][sp]) for sp in ("train", "test")} for act in ("walking", "golf")}
+
+
+def _strata(rng: np.random.Generator, n: int, lo: float, hi: float, log: bool = False) -> np.ndarray:
+    """n values, one in each of n equal strata of [lo, hi] (log scale if asked), in random order."""
+    u = (rng.permutation(n) + rng.uniform(size=n)) / n
+    if log:
+        return np.exp(np.log(lo) + u * (np.log(hi) - np.log(lo)))
+    return lo + u * (hi - lo)
+
+
+def static_fit_frames(person_px: float, width: int, azimuth_deg: float, fps: float = 25.0,
+                      stature: float = 1.75, margin: float = 1.0) -> int:
+    """Frames a walk across a static camera's view lasts before the walker leaves the image.
+
+    At the person's distance the image is ``0.85 * width / (person_px / stature)`` metres wide; the walk
+    must fit in it with ``margin`` metres to spare, its across-the-view part being
+    ``WALK_SPEED_MAX * duration * |sin(azimuth)|``.
+    """
+    view_m = 0.85 * width * stature / person_px - margin
+    across = WALK_SPEED_MAX * max(abs(math.sin(math.radians(azimuth_deg))), 0.2)
+    return int(max(view_m, 0.0) / across * fps)
+
+
+def walking_design(splits: dict, n_scenes: int = 48, seed: int = 0, n_frames: int = WALK_FRAMES
+                   ) -> list[SceneSpec]:
+    """The walking stress design (see the module docstring); the first ``n_scenes`` scenes.
+
+    Parameters
+    ----------
+    splits : dict
+        :func:`read_splits` output.
+    n_scenes : int
+        How many scenes (any prefix of the design is balanced over the cells round by round).
+    seed : int
+        Seed of the design's random choices (and, offset by the index, of every scene).
+    n_frames : int
+        Frames per scene.
+    """
+    train, test = splits["walking"]["train"], splits["walking"]["test"]
+    cells = [(c, d) for c in CAMERAS for d in DIRECTIONS]
+    nc = len(cells)
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 15]))
+    out: list[SceneSpec] = []
+    r = 0
+    n_train_rounds = 0
+    n_test_rounds = 0
+    while len(out) < n_scenes:
+        split = "test" if r in (0, 1) or (r >= 2 and r % 2 == 1) else "train"
+        order = rng.permutation(nc)
+        px = np.sort(_strata(rng, nc, *PX_RANGE, log=True))
+        # a static camera sees a walk across the view whole only if the person is small enough: the
+        # static side and 3/4 cells take the two smallest strata, the others the rest in random order
+        narrow = [j for j, ci in enumerate(order) if cells[ci][0] == "static" and cells[ci][1] in ("side", "3/4")]
+        rest = [j for j in range(nc) if j not in narrow]
+        sizes = np.empty(nc)
+        sizes[narrow] = px[:len(narrow)][rng.permutation(len(narrow))]
+        sizes[rest] = px[len(narrow):][rng.permutation(len(rest))]
+        px = sizes
+        for j, ci in enumerate(order):
+            if len(out) >= n_scenes:
+                break
+            cam, direc = cells[ci]
+            if split == "test":
+                trial = test[(ci + n_test_rounds) % len(test)]
+            else:
+                trial = train[(ci + 3 * n_train_rounds) % len(train)]
+            sign = 1.0 if rng.uniform() < 0.5 else -1.0
+            base = {"side": 90.0, "3/4": 45.0, "toward": 0.0, "away": 180.0}[direc]
+            az = sign * base + (rng.uniform(-10, 10) if direc in ("toward", "away") else 0.0)
+            p = float(px[j])
+            big = p > LARGE_PX
+            width, height = (480, 360) if big else (320, 240)
+            if big and cam == "static":     # walking towards / away from a static camera: the near end
+                width, height = 640, 480    # is up to 1.3 times the mean size, lower in the image
+            frames = n_frames
+            if cam == "static" and direc in ("side", "3/4"):
+                frames = min(n_frames, max(STATIC_MIN_FRAMES, static_fit_frames(p, width, az)))
+            if cam == "static":
+                path, radius = "straight", 5.0
+            else:
+                path = ("straight", "circle", "s_curve")[int(rng.integers(0, 3))]
+                radius = float(rng.uniform(4.0, 8.0))
+            i = len(out)
+            spec = SceneSpec(
+                name=f"w{i:02d}_{trial}_{cam}_{direc.replace('/', '')}_{int(round(p))}px",
+                activity="walking", trial=trial, split=split, camera=cam, direction=direc,
+                azimuth_deg=round(float(az), 2), person_px=round(p, 1), width=width, height=height, path=path, radius=round(radius, 2),
+                distance=round(float(rng.uniform(5.0, 9.0)), 2), cam_height=round(float(rng.uniform(1.5, 2.6)), 2),
+                orbit_rate=(round(float(rng.choice([-1, 1]) * 0.35), 3) if cam == "orbit" else float("nan")),
+                body_scale=round(float(rng.uniform(0.88, 1.12)), 3), leg_scale=round(float(rng.uniform(0.94, 1.08)), 3),
+                arm_scale=round(float(rng.uniform(0.92, 1.08)), 3), girth=round(float(rng.uniform(0.85, 1.20)), 3),
+                ambient=round(float(rng.uniform(0.30, 0.60)), 3), diffuse=round(float(rng.uniform(0.40, 0.90)), 3),
+                n_frames=frames, seed=1000 * seed + i)
+            out.append(spec)
+        if split == "test":
+            n_test_rounds += 1
+        else:
+            n_train_rounds += 1
+        r += 1
+    return out
+
+
+def golf_design(splits: dict, n_scenes: int = 24, seed: int = 0, n_frames: int = 0) -> list[SceneSpec]:
+    """The golf stress design (see the module docstring); ``n_scenes`` scenes, half on test swings."""
+    train, test = splits["golf"]["train"], splits["golf"]["test"]
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 17]))
+    n_test = (n_scenes + 1) // 2
+    out: list[SceneSpec] = []
+    for split, trials, n in (("test", test, n_test), ("train", train, n_scenes - n_test)):
+        if n <= 0:
+            continue
+        elev = _strata(rng, n, *GOLF_ELEV_DEG)
+        dist = _strata(rng, n, *GOLF_DIST_M)
+        for k in range(n):
+            trial = trials[k % len(trials)]
+            facing = ("left", "right")[k % 2]
+            az = rng.uniform(*GOLF_AZ_DEG) * (1.0 if facing == "left" else -1.0)
+            d, e = float(dist[k]), float(elev[k])
+            w, h = (320, 240) if d > GOLF_NEAR_M else (480, 360) if d > GOLF_NEARER_M else (640, 480)
+            i = len(out)
+            out.append(SceneSpec(
+                name=f"g{i:02d}_{trial}_{facing}_e{int(round(e))}_d{d:.1f}", activity="golf", trial=trial,
+                split=split, camera="static", direction=facing, azimuth_deg=round(float(az), 2),
+                person_px=round(GOLF_PX_AT_6M * 6.0 / d, 1), width=w, height=h, distance=round(d, 2),
+                cam_height=round(d * math.tan(math.radians(e)), 3), elevation_deg=round(e, 2),
+                body_scale=round(float(rng.uniform(0.90, 1.10)), 3), leg_scale=round(float(rng.uniform(0.95, 1.06)), 3),
+                arm_scale=round(float(rng.uniform(0.94, 1.06)), 3), girth=round(float(rng.uniform(0.88, 1.15)), 3),
+                ambient=round(float(rng.uniform(0.30, 0.60)), 3), diffuse=round(float(rng.uniform(0.40, 0.90)), 3),
+                n_frames=n_frames, seed=1000 * seed + 500 + i))
+    # interleave test and train so that a prefix holds both
+    te = [s for s in out if s.split == "test"]
+    tr = [s for s in out if s.split == "train"]
+    mixed = [s for pair in zip(te, tr) for s in pair] + te[len(tr):] + tr[len(te):]
+    return mixed
+
+
+def quick_design(activity: str, splits: dict) -> list[SceneSpec]:
+    """A handful of short scenes (smoke): walking 4 scenes of 50 frames, golf 2 swings."""
+    if activity == "walking":
+        full = walking_design(splits, 48, seed=0, n_frames=QUICK_FRAMES)
+        # one per camera, small persons only (320x240), test and train trials
+        pick, seen = [], set()
+        for s in full:
+            if s.camera not in seen and s.width == 320:
+                pick.append(s)
+                seen.add(s.camera)
+        return pick
+    full = golf_design(splits, 24, seed=0)
+    return full[:2]
+
+
+# ----------------------------------------------------------------------------------------------- caching
+def _digest_paths(paths, root: Path = ROOT) -> str:
+    h = hashlib.sha1()
+    for rel in paths:
+        p = root / rel
+        files = sorted(p.rglob("*.py")) if p.is_dir() else [p]
+        for f in files:
+            if "__pycache__" in f.parts:
+                continue
+            h.update(str(f.relative_to(root)).encode())
+            h.update(f.read_bytes())
+    return h.hexdigest()[:12]
+
+
+def generator_fingerprint() -> str:
+    """Digest of the generator's source (a change re-renders the scenes)."""
+    return _digest_paths(GENERATOR_SOURCES)
+
+
+def code_fingerprint(pipeline: Path) -> str:
+    """Digest of the method's source and the pipeline file (a change reruns the scores)."""
+    h = hashlib.sha1((_digest_paths(CODE_SOURCES) + Path(pipeline).read_text()).encode())
+    return h.hexdigest()[:12]
+
+
+def _git_commit() -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True,
+                             timeout=20).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
+                               capture_output=True, text=True, timeout=20).stdout.strip()
+        return out + ("+dirty" if dirty else "")
+    except (OSError, subprocess.TimeoutExpired):
+        return "unknown"
+
+
+# ------------------------------------------------------------------------------------------------ render
+TRUTH_KEYS = ("markers", "marker_names", "root_pos", "heading", "key_frames", "key_names", "R", "t", "K",
+              "H_ground", "person_box", "activity", "trial")
+
+
+def render_scene(spec: SceneSpec, scenes_dir: Path, mocap_dir: str) -> Path:
+    """Render a scene once: ``<scenes_dir>/<name>-<key>/bundle`` (plain bundle) and ``truth.h5``.
+
+    Returns the scene folder. A folder with its ``done`` marker is reused.
+    """
+    from keypose_flow.scenes.bundle import write_bundle, write_groundtruth
+    from keypose_flow.scenes.synth import synthesize
+
+    key = hashlib.sha1((spec.key() + generator_fingerprint()).encode()).hexdigest()[:10]
+    folder = scenes_dir / f"{spec.name}-{key}"
+    if (folder / "done").is_file():
+        return folder
+    if folder.exists():
+        shutil.rmtree(folder)
+    tmp = folder.with_name(folder.name + ".tmp")
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir(parents=True)
+    sc = synthesize(spec.synth_config(mocap_dir))
+    # a plain bundle: what a user would have (intrinsics, a static flag, ground points of one frame)
+    write_bundle(tmp / "bundle", sc.frames, sc.config.fps, sc.K, name=spec.name, static_camera=sc.static_camera,
+                 ref_frame=0, image_points=sc.ground_image_points, ground_points=sc.ground_points,
+                 video_format="avi")
+    write_groundtruth(tmp / "truth.h5", {k: sc.groundtruth[k] for k in TRUTH_KEYS if k in sc.groundtruth})
+    (tmp / "spec.json").write_text(json.dumps(asdict(spec), indent=1, default=str))
+    (tmp / "done").write_text("")
+    tmp.rename(folder)
+    return folder
+
+
+# -------------------------------------------------------------------------------------------------- run
+def run_pipeline(pipeline: Path, bundle: Path, cache: Path, manifest: Path) -> tuple[int, str, float]:
+    """``keypose-flow run PIPELINE --swap scene=source/video ... --until refine`` in a subprocess."""
+    args = [sys.executable, "-m", "keypose_flow.cli", "run", str(pipeline), "--swap", "scene=source/video",
+            "--set", f"scene.bundle={json.dumps(str(bundle))}", "--set", "scene.groundtruth=false",
+            "--until", "refine", "--cache", str(cache), "--manifest", str(manifest)]
+    t0 = time.perf_counter()
+    p = subprocess.run(args, cwd=ROOT, capture_output=True, text=True)
+    return p.returncode, (p.stdout + p.stderr)[-3000:], time.perf_counter() - t0
+
+
+def _stage_artefact(manifest: dict, stage: str) -> dict | None:
+    from keypose_flow.engine.h5store import read_artefact
+    st = manifest.get("stages", {}).get(stage)
+    if not st or st.get("status") == "failed" or not st.get("artefacts"):
+        return None
+    return read_artefact(next(iter(st["artefacts"].values())))
+
+
+# ------------------------------------------------------------------------------------------------ score
+def gait_phase(frames: np.ndarray, key_frames: np.ndarray, cycle: float = 27.5) -> np.ndarray:
+    """Phase of frames within the truth's gait cycle, wrapped to [-0.5, 0.5).
+
+    0 at a true key posture (left leg in front), ±0.5 half a cycle away (the mirror posture). Between
+    two true key frames the cycle is their gap; before the first and after the last, the median gap
+    (``cycle`` when the truth holds a single key frame).
+
+    Parameters
+    ----------
+    frames : ndarray of shape (N,)
+    key_frames : ndarray of shape (K,), increasing
+    cycle : float
+        Gait cycle in frames used with a single true key frame (1.1 s at 25 fps).
+
+    Returns
+    -------
+    ndarray of shape (N,)
+        NaN for all frames when the truth has no key frame.
+    """
+    kf = np.asarray(key_frames, float)
+    f = np.asarray(frames, float)
+    if len(kf) == 0:
+        return np.full(len(f), np.nan)
+    cyc = float(np.median(np.diff(kf))) if len(kf) >= 2 else float(cycle)
+    i = np.clip(np.searchsorted(kf, f, side="right") - 1, -1, len(kf) - 1)
+    ph = np.empty(len(f))
+    for n, (fi, ii) in enumerate(zip(f, i)):
+        if ii < 0:
+            ph[n] = (fi - kf[0]) / cyc
+        elif ii >= len(kf) - 1:
+            ph[n] = (fi - kf[-1]) / cyc
+        else:
+            ph[n] = (fi - kf[ii]) / (kf[ii + 1] - kf[ii])
+    return (ph + 0.5) % 1.0 - 0.5
+
+
+def _hold_fill(markers: np.ndarray) -> np.ndarray:
+    """Frames with non-finite markers take the nearest finite frame's markers."""
+    m = np.asarray(markers, float).copy()
+    ok = np.isfinite(m).all(axis=(1, 2))
+    if not ok.any():
+        return m
+    idx = np.flatnonzero(ok)
+    near = idx[np.clip(np.searchsorted(idx, np.arange(len(m))), 0, len(idx) - 1)]
+    prev = idx[np.clip(np.searchsorted(idx, np.arange(len(m))) - 1, 0, len(idx) - 1)]
+    t = np.arange(len(m))
+    pick = np.where(np.abs(prev - t) <= np.abs(near - t), prev, near)
+    return m[pick]
+
+
+def score_scene(spec: SceneSpec, truth: dict, refine: dict | None, link: dict | None,
+                warnings: list[str]) -> dict:
+    """Scores of one scene (see the module docstring), a flat dict of floats / strings."""
+    from keypose_flow.evaluation import heading_from_markers, mpjpe, root_errors
+
+    names = [str(n) for n in np.asarray(truth["marker_names"]).astype(str)]
+    gt = np.asarray(truth["markers"], float)
+    T = len(gt)
+    out: dict = {"warnings": sorted(set(warnings)), "n_frames": T}
+    if link is not None:
+        out["n_keys"] = int(len(link.get("frame", [])))
+        out["rival_gap"] = float(link.get("rival_score_gap", np.nan))
+    if refine is None:
+        out["status"] = "failed"
+        return out
+    pred = np.asarray(refine["markers"], float)
+    posed = np.isfinite(pred).all(axis=(1, 2))
+    valid = np.asarray(refine.get("valid", np.ones(T, bool)), bool) & posed
+    out["coverage"] = float(valid.mean())
+    if not posed.any():
+        out["status"] = "no_poses"
+        return out
+    out["status"] = "ok"
+    # every frame: frames without markers take the nearest posed frame's (what a user would see)
+    filled = _hold_fill(pred)
+    pr = _hold_fill(np.asarray(refine["root_pos"], float)[:, None, :])[:, 0]
+    gr = np.asarray(truth["root_pos"], float)
+    out["mpjpe_mm"] = mpjpe(filled, gt) * 1000.0
+    out["mpjpe_rel_mm"] = mpjpe(filled, gt, relative=True) * 1000.0
+    out["mpjpe_cov_mm"] = mpjpe(pred, gt, valid) * 1000.0 if valid.any() else float("nan")
+    ph = heading_from_markers(filled, names)
+    gh = heading_from_markers(gt, names)
+    r = root_errors(pr[:, :2], gr[:, :2], ph, gh)
+    out["root_dx_cm"] = r["root_dx_cm_mean"]
+    out["root_dy_cm"] = r["root_dy_cm_mean"]
+    out["heading_deg"] = r["heading_deg_mean"]
+    if spec.activity == "walking":
+        kf = np.asarray(truth.get("key_frames", []), int)
+        fr = np.asarray(link.get("frame", []), float) if link is not None else np.zeros(0)
+        phase = gait_phase(fr, kf)
+        if len(fr) and np.isfinite(phase).any():
+            out["chain_phase"] = float(np.nanmedian(np.abs(phase)))
+            out["chain_ok"] = bool(out["chain_phase"] < 0.25)
+            out["keys_on_truth"] = float(np.mean(np.abs(phase) < 0.25))
+        else:
+            out["chain_ok"] = False
+        out["warned_lr"] = "left_right_ambiguous" in warnings
+        out["silent_mirror"] = bool(not out["chain_ok"] and not out["warned_lr"])
+    else:
+        # depth: the root error along the camera's horizontal line of sight
+        R0, t0 = np.asarray(truth["R"], float)[0], np.asarray(truth["t"], float)[0]
+        C = -R0.T @ t0
+        d = gr[:, :2] - C[:2]
+        d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
+        err = pr[:, :2] - gr[:, :2]
+        dep = np.abs(np.sum(err * d, axis=1))
+        out["depth_cm"] = float(np.mean(dep)) * 100.0
+        lat = np.abs(err[:, 0] * -d[:, 1] + err[:, 1] * d[:, 0])
+        out["lateral_cm"] = float(np.mean(lat)) * 100.0
+        kf = np.asarray(truth.get("key_frames", []), int)
+        kn = [str(n) for n in np.asarray(truth.get("key_names", [])).astype(str)]
+        if link is not None and len(link.get("frame", [])) and len(kf):
+            fr = np.asarray(link["frame"], int)
+            for name, f_true in zip(kn, kf):
+                out[f"{name}_err_frames"] = int(np.min(np.abs(fr - f_true)))
+        if valid.any():
+            first, last = np.flatnonzero(valid)[[0, -1]]
+            out["covered"] = f"{first}-{last}/{T}"
+    return out
+
+
+def measure_scene(spec: SceneSpec, cache: Path, mocap_dir: str, pipeline: Path, code_fp: str,
+                  rerun: bool = False) -> dict:
+    """Render (once), run the pipeline (engine-cached) and score one scene; the scores are cached."""
+    from keypose_flow.scenes.bundle import read_groundtruth
+
+    res_dir = cache / "stress" / "results"
+    res_dir.mkdir(parents=True, exist_ok=True)
+    res_path = res_dir / f"{spec.name}-{spec.key()}-{code_fp}.json"
+    if res_path.is_file() and not rerun:
+        out = json.loads(res_path.read_text())
+        out["cached"] = True
+        return out
+    t0 = time.perf_counter()
+    folder = render_scene(spec, cache / "stress" / "scenes", mocap_dir)
+    t_render = time.perf_counter() - t0
+    man_path = folder / f"manifest-{code_fp}.json"
+    rc, text, wall = run_pipeline(pipeline, folder / "bundle", cache, man_path)
+    manifest = json.loads(man_path.read_text()) if man_path.is_file() else {"stages": {}}
+    warnings = [d["code"] for st in manifest.get("stages", {}).values() for d in st.get("diagnostics", [])]
+    truth = read_groundtruth(folder / "truth.h5")
+    refine = _stage_artefact(manifest, "refine") if rc == 0 else None
+    link = _stage_artefact(manifest, "link")
+    out = score_scene(spec, truth, refine, link, warnings)
+    if rc != 0:
+        failed = [sid for sid, st in manifest.get("stages", {}).items() if st.get("status") == "failed"]
+        out["status"] = "failed"
+        out["error"] = (f"{failed[0]}: " if failed else "") + text.strip().splitlines()[-1][:300] if text.strip() else "?"
+    out.update(name=spec.name, split=spec.split, trial=spec.trial, camera=spec.camera, direction=spec.direction,
+               person_px=spec.person_px, elevation_deg=spec.elevation_deg, distance=spec.distance,
+               render_s=round(t_render, 1), run_s=round(wall, 1), scene_dir=str(folder))
+    res_path.write_text(json.dumps(out, indent=1, default=lambda o: o.item() if hasattr(o, "item") else str(o)))
+    out["cached"] = False
+    return out
+
+
+def _measure_args(a):
+    spec, cache, mocap, pipeline, code_fp, rerun = a
+    try:
+        return measure_scene(spec, cache, mocap, pipeline, code_fp, rerun)
+    except Exception as e:  # one scene's crash must not lose the others
+        return {"name": spec.name, "split": spec.split, "trial": spec.trial, "camera": spec.camera,
+                "direction": spec.direction, "person_px": spec.person_px, "status": "failed",
+                "error": f"{type(e).__name__}: {e}"[:300], "warnings": []}
+
+
+# ---------------------------------------------------------------------------------------------- report
+WALK_COLS = [("name", "scene", "s"), ("split", "split", "s"), ("chain", "chain", "s"),
+             ("mpjpe_mm", "MPJPE mm", ".1f"), ("mpjpe_rel_mm", "rel mm", ".1f"),
+             ("mpjpe_cov_mm", "MPJPE cov mm", ".1f"), ("root_dx_cm", "|ΔX| cm", ".1f"),
+             ("root_dy_cm", "|ΔY| cm", ".1f"), ("heading_deg", "head °", ".1f"), ("coverage", "cov", ".2f"),
+             ("warn", "warnings", "s")]
+GOLF_COLS = [("name", "scene", "s"), ("split", "split", "s"), ("mpjpe_mm", "MPJPE all mm", ".1f"),
+             ("mpjpe_cov_mm", "MPJPE cov mm", ".1f"), ("coverage", "cov", ".2f"), ("covered", "frames", "s"),
+             ("depth_cm", "depth cm", ".1f"), ("lateral_cm", "lat cm", ".1f"), ("heading_deg", "head °", ".1f"),
+             ("keys", "key err (a/t/f)", "s"), ("warn", "warnings", "s")]
+#: warnings not worth a column (informational)
+QUIET = {"not_test_trial"}
+
+
+def _cell(r: dict, key: str, fmt: str) -> str:
+    if key == "chain":
+        if r.get("status") != "ok":
+            return r.get("status", "?")
+        return ("ok" if r.get("chain_ok") else ("MIRROR (warned)" if r.get("warned_lr") else "MIRROR silent")) + \
+            (f" {r['chain_phase']:.2f}" if "chain_phase" in r else "")
+    if key == "warn":
+        w = [x for x in r.get("warnings", []) if x not in QUIET]
+        return ", ".join(w) + ((" ERR " + r["error"][:60]) if r.get("error") else "")
+    if key == "keys":
+        return "/".join(str(r.get(f"{k}_err_frames", "—")) for k in ("address", "top", "finish"))
+    v = r.get(key)
+    if v is None:
+        return "—"
+    if fmt == "s":
+        return str(v)
+    try:
+        return format(float(v), fmt)
+    except (TypeError, ValueError):
+        return str(v)
+
+
+def table(rows: list[dict], activity: str, markdown: bool = False) -> str:
+    cols = WALK_COLS if activity == "walking" else GOLF_COLS
+    head = [c[1] for c in cols]
+    body = [[_cell(r, k, f) for k, _, f in cols] for r in rows]
+    if markdown:
+        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        lines += ["| " + " | ".join(b) + " |" for b in body]
+        return "\n".join(lines)
+    w = [max(len(h), *(len(b[i]) for b in body)) if body else len(h) for i, h in enumerate(head)]
+    lines = ["  ".join(h.ljust(w[i]) for i, h in enumerate(head))]
+    lines += ["  ".join(b[i].ljust(w[i]) for i in range(len(head))) for b in body]
+    return "\n".join(lines)
+
+
+def _dist(vals: list[float]) -> tuple[float, float, float]:
+    """Median, 90th percentile and worst; failures (NaN) count as infinitely bad."""
+    v = np.array([np.inf if (x is None or not np.isfinite(x)) else x for x in vals], float)
+    if len(v) == 0:
+        return (float("nan"),) * 3
+    return float(np.percentile(v, 50, method="lower" if np.isinf(v).any() else "linear")), \
+        float(np.percentile(v, 90, method="higher" if np.isinf(v).any() else "linear")), float(v.max())
+
+
+def distributions(rows: list[dict], activity: str) -> dict:
+    """Per split ('train', 'test'): n, failures, and (median, p90, worst) of each metric; walking adds
+    the chain-correct rate and the silent mirrors."""
+    out = {}
+    metrics = (["mpjpe_mm", "mpjpe_rel_mm", "mpjpe_cov_mm", "root_dx_cm", "root_dy_cm", "heading_deg"]
+               if activity == "walking" else ["mpjpe_mm", "mpjpe_cov_mm", "depth_cm", "heading_deg"])
+    for split in ("train", "test"):
+        rs = [r for r in rows if r.get("split") == split]
+        if not rs:
+            continue
+        d = {"n": len(rs), "failed": sum(r.get("status") != "ok" for r in rs)}
+        for m in metrics:
+            d[m] = _dist([r.get(m) if r.get("status") == "ok" else None for r in rs])
+        if activity == "walking":
+            ok = [r for r in rs if r.get("status") == "ok"]
+            d["chain_correct"] = sum(bool(r.get("chain_ok")) for r in ok)
+            d["mirror_warned"] = sum((not r.get("chain_ok")) and bool(r.get("warned_lr")) for r in ok)
+            d["silent_mirrors"] = sum(bool(r.get("silent_mirror")) for r in ok)
+            d["false_alarms"] = sum(bool(r.get("chain_ok")) and bool(r.get("warned_lr")) for r in ok)
+        else:
+            cov = [r.get("coverage", 0.0) if r.get("status") == "ok" else 0.0 for r in rs]
+            d["coverage_mean"] = float(np.mean(cov))
+            d["coverage_min"] = float(np.min(cov))
+        out[split] = d
+    return out
+
+
+def distribution_text(dist: dict, activity: str, markdown: bool = False) -> str:
+    lines = []
+    labels = {"mpjpe_mm": "MPJPE all frames mm", "mpjpe_cov_mm": "MPJPE covered mm",
+              "mpjpe_rel_mm": "MPJPE rel mm", "root_dx_cm": "|ΔX| cm", "root_dy_cm": "|ΔY| cm",
+              "heading_deg": "heading °", "depth_cm": "depth |Δ| cm"}
+    if markdown:
+        lines += ["| split | metric | median | 90th pct | worst |", "|---|---|---|---|---|"]
+    for split, d in dist.items():
+        extra = ""
+        if activity == "walking":
+            extra = (f"chain correct {d['chain_correct']}/{d['n']} ({100 * d['chain_correct'] / d['n']:.0f} %), "
+                     f"mirrors warned {d['mirror_warned']}, silent mirrors {d['silent_mirrors']}, "
+                     f"false alarms {d['false_alarms']}, failed {d['failed']}")
+        else:
+            extra = (f"coverage mean {d['coverage_mean']:.2f} (min {d['coverage_min']:.2f}), failed {d['failed']}")
+        if not markdown:
+            lines.append(f"{split} ({d['n']} scenes): {extra}")
+        else:
+            lines.append(f"| {split} ({d['n']}) | {extra} | | | |")
+        for m, (med, p90, worst) in ((k, v) for k, v in d.items() if isinstance(v, tuple)):
+            f = (lambda x: "fail" if np.isinf(x) else f"{x:.1f}")
+            if markdown:
+                lines.append(f"| {split} | {labels[m]} | {f(med)} | {f(p90)} | {f(worst)} |")
+            else:
+                lines.append(f"    {labels[m]:<22} median {f(med):>7}   p90 {f(p90):>7}   worst {f(worst):>7}")
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------------------------------------------- main
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--activity", choices=("walking", "golf"), default="walking")
+    ap.add_argument("--quick", action="store_true", help="a handful of short scenes (smoke)")
+    ap.add_argument("--scenes", type=int, default=0, help="number of scenes (default 48 walking, 24 golf)")
+    ap.add_argument("--only", nargs="*", default=None, help="scene names (or prefixes such as w03) to run")
+    ap.add_argument("--split", choices=("train", "test", "all"), default="all")
+    ap.add_argument("--jobs", type=int, default=1, help="scenes measured at once (processes)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the design")
+    ap.add_argument("--frames", type=int, default=0, help="frames per walking scene (default 125)")
+    ap.add_argument("--cache", default=str(ROOT / "cache"), help="cache root (engine cache and stress/)")
+    ap.add_argument("--mocap", default=str(DEFAULT_MOCAP), help="CMU folder with splits.yaml")
+    ap.add_argument("--pipeline", default="", help="pipeline file (default pipelines/walking.yaml / golf.yaml)")
+    ap.add_argument("--rerun", action="store_true", help="ignore cached scores (the engine cache still applies)")
+    ap.add_argument("--list", action="store_true", help="print the design and stop")
+    ap.add_argument("--json", default="", help="write rows and distributions to this JSON file")
+    ap.add_argument("--markdown", default="", help="write the tables as Markdown to this file")
+    args = ap.parse_args(argv)
+
+    mocap = Path(args.mocap)
+    try:
+        splits = read_splits(mocap)
+    except FileNotFoundError as e:
+        print(e, file=sys.stderr)
+        return 2
+    act = args.activity
+    if args.quick:
+        specs = quick_design(act, splits)
+    elif act == "walking":
+        specs = walking_design(splits, args.scenes or 48, seed=args.seed, n_frames=args.frames or WALK_FRAMES)
+    else:
+        specs = golf_design(splits, args.scenes or 24, seed=args.seed)
+    if args.split != "all":
+        specs = [s for s in specs if s.split == args.split]
+    if args.only:
+        specs = [s for s in specs if any(s.name.startswith(o) for o in args.only)]
+    if args.list:
+        for s in specs:
+            extra = (f"elev {s.elevation_deg:5.1f}° dist {s.distance:.1f} m h {s.cam_height:.2f} m" if act == "golf"
+                     else f"{s.path:<8} d {s.distance:.1f} m h {s.cam_height:.2f} m")
+            print(f"{s.name:<36} {s.split:<5} {s.camera:<8} {s.direction:<6} az {s.azimuth_deg:7.1f}° "
+                  f"{s.person_px:6.1f}px {s.width}x{s.height} {extra} stature {s.body_scale:.2f} "
+                  f"legs {s.leg_scale:.2f} arms {s.arm_scale:.2f} girth {s.girth:.2f} "
+                  f"shade {s.ambient:.2f}/{s.diffuse:.2f} seed {s.seed}")
+        return 0
+    pipeline = Path(args.pipeline) if args.pipeline else PIPELINES[act]
+    cache = Path(args.cache).resolve()
+    code_fp = code_fingerprint(pipeline)
+    commit = _git_commit()
+    print(f"stress {act}: {len(specs)} scenes, pipeline {pipeline.relative_to(ROOT) if pipeline.is_relative_to(ROOT) else pipeline}, "
+          f"commit {commit}, code {code_fp}, cache {cache}, jobs {args.jobs}", flush=True)
+    t0 = time.perf_counter()
+    work = [(s, cache, str(mocap), pipeline, code_fp, args.rerun) for s in specs]
+    rows: list[dict] = []
+    if args.jobs > 1:
+        with ProcessPoolExecutor(max_workers=args.jobs) as ex:
+            for r in ex.map(_measure_args, work):
+                rows.append(r)
+                _progress(r, len(rows), len(specs), act)
+    else:
+        for w in work:
+            r = _measure_args(w)
+            rows.append(r)
+            _progress(r, len(rows), len(specs), act)
+    wall = time.perf_counter() - t0
+    dist = distributions(rows, act)
+    print()
+    print(table(rows, act))
+    print()
+    print(distribution_text(dist, act))
+    print(f"\n{len(rows)} scenes in {wall:.0f} s ({sum(bool(r.get('cached')) for r in rows)} scores from the cache)")
+    meta = {"activity": act, "commit": commit, "code": code_fp, "pipeline": str(pipeline), "n": len(rows),
+            "wall_s": wall, "utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime()),
+            "command": "python benchmarks/stress.py " + " ".join(argv if argv is not None else sys.argv[1:])}
+    if args.json:
+        Path(args.json).write_text(json.dumps({"meta": meta, "rows": rows, "distributions": dist}, indent=1,
+                                              default=str))
+    if args.markdown:
+        md = [f"*{meta['utc']} UTC, commit {commit}, `{meta['command']}`, {wall:.0f} s.*", "",
+              table(rows, act, markdown=True), "", distribution_text(dist, act, markdown=True), ""]
+        Path(args.markdown).write_text("\n".join(md))
+    return 0
+
+
+def _progress(r: dict, i: int, n: int, act: str) -> None:
+    if act == "walking":
+        what = _cell(r, "chain", "s") + f"  MPJPE {_cell(r, 'mpjpe_mm', '.1f')} mm"
+    else:
+        what = f"MPJPE all {_cell(r, 'mpjpe_mm', '.1f')} mm  cov {_cell(r, 'coverage', '.2f')}"
+    src = "cached" if r.get("cached") else f"render {r.get('render_s', '?')} s run {r.get('run_s', '?')} s"
+    print(f"[{i}/{n}] {r.get('name')}: {what}  ({src}) {r.get('error', '')[:120]}", flush=True)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
