@@ -53,14 +53,24 @@ Scores (per scene)
 ------------------
 Walking: ``chain`` — whether the retained key frames sit at the truth's key postures (left leg in
 front) or half a cycle off (the mirror chain): the phase of every retained frame within the truth's
-gait cycle (0 at a left-front key posture, 0.5 at the mirror), the chain is correct when the median
-|phase| is below 0.25; ``warned`` — the linker's ``left_right_ambiguous`` fired; a *silent mirror* is a
-wrong chain without that warning. MPJPE (absolute and pelvis-relative, mm) and root |ΔX|, |ΔY| (cm)
+gait cycle (0 at a left-front key posture, 0.5 at the mirror): a *mirror* when the median |phase| is
+0.25 or more; *lost* when the retained detections stand more than 0.75 m from the person on average
+(then the timing says nothing about the legs); the chain is correct when neither. ``warned`` — the
+linker's ``left_right_ambiguous`` fired; a *silent mirror* is a mirror without that warning. MPJPE (absolute and pelvis-relative, mm) and root |ΔX|, |ΔY| (cm)
 and heading (°, hip line of both) over the frames the refiner marks valid, with the coverage beside.
 Golf: MPJPE over *all* frames (frames without a pose take the nearest posed frame's, what a user of
 the output would see), MPJPE over the covered frames, coverage, depth error (the root along the
 camera's horizontal line of sight, cm, mean over frames), and the retained address / top / finish
 frames against the truth's. A run that fails counts as failed (worst) in the distributions.
+Walking MPJPE and root errors are also taken over every frame (frames without a pose take the nearest
+posed frame's), with MPJPE over the covered frames and the coverage beside.
+
+Diagnostics per scene: where the retained detections stand against the truth (``track m``), their
+heading error, the registration's error at the person, and a ``cause`` — the first of failed,
+registration, lost (detections more than 0.75 m from the person; lost:depth when mostly along the
+line of sight), flip (front/back, heading off by more
+than 90°), mirror, depth (golf, > 10 cm), pose (MPJPE > 120 mm), ok; and a breakdown per factor value
+(camera, direction, size; golf: elevation, distance, facing).
 
 Caching: the rendered scenes live in ``<cache>/stress/scenes/`` (keyed by the scene's configuration and
 the generator's source), the pipeline's stages in the engine cache, and each scene's scores in
@@ -99,6 +109,7 @@ PX_RANGE = (60.0, 250.0)
 LARGE_PX = 150.0          # above: 480x360 images
 WALK_SPEED_MAX = 1.35     # m/s, for the static camera's field of view (the fastest trials, bent paths)
 STATIC_MIN_FRAMES = 60
+LOST_M = 0.75             # retained detections farther than this from the person (mean): a lost track
 GOLF_ELEV_DEG = (5.0, 35.0)
 GOLF_DIST_M = (4.0, 9.0)
 GOLF_AZ_DEG = (15.0, 60.0)
@@ -473,9 +484,15 @@ def _hold_fill(markers: np.ndarray) -> np.ndarray:
 
 
 def score_scene(spec: SceneSpec, truth: dict, refine: dict | None, link: dict | None,
-                warnings: list[str]) -> dict:
-    """Scores of one scene (see the module docstring), a flat dict of floats / strings."""
-    from keypose_flow.evaluation import heading_from_markers, mpjpe, root_errors
+                warnings: list[str], registration: dict | None = None) -> dict:
+    """Scores of one scene (see the module docstring), a flat dict of floats / strings.
+
+    Besides the metrics, diagnostics of where it went wrong: ``track_err_m`` (mean ground distance of
+    the retained detections to the true root at their frames), ``track_heading_deg`` (their median
+    heading error: near 180° is a front/back flip), ``registration_err_m`` (the estimated ground
+    homographies' error at the person) and ``cause`` (:func:`failure_cause`).
+    """
+    from keypose_flow.evaluation import heading_from_markers, mpjpe, root_errors, wrap_angle
 
     names = [str(n) for n in np.asarray(truth["marker_names"]).astype(str)]
     gt = np.asarray(truth["markers"], float)
@@ -484,8 +501,32 @@ def score_scene(spec: SceneSpec, truth: dict, refine: dict | None, link: dict | 
     if link is not None:
         out["n_keys"] = int(len(link.get("frame", [])))
         out["rival_gap"] = float(link.get("rival_score_gap", np.nan))
+        fr = np.asarray(link.get("frame", []), int)
+        if len(fr) and "ground_xy" in link and "heading" in link:
+            # where the retained detections stand against the truth (a lost track: another place)
+            xy = np.asarray(link["ground_xy"], float)
+            out["track_err_m"] = float(np.mean(np.linalg.norm(xy - np.asarray(truth["root_pos"], float)[fr, :2],
+                                                              axis=1)))
+            hip = heading_from_markers(gt, names)
+            dh = np.degrees(np.abs(wrap_angle(np.asarray(link["heading"], float) - hip[fr])))
+            out["track_heading_deg"] = float(np.median(dh))
+            if "R" in truth and "t" in truth:   # along the line of sight (depth) and across it
+                Rf, tf = np.asarray(truth["R"], float)[fr], np.asarray(truth["t"], float)[fr]
+                C = -np.einsum("kji,kj->ki", Rf, tf)[:, :2]
+                g = np.asarray(truth["root_pos"], float)[fr, :2]
+                d = (g - C) / np.maximum(np.linalg.norm(g - C, axis=1, keepdims=True), 1e-9)
+                e = xy - g
+                out["track_depth_m"] = float(np.mean(np.abs(np.sum(e * d, axis=1))))
+                out["track_lateral_m"] = float(np.mean(np.abs(e[:, 0] * d[:, 1] - e[:, 1] * d[:, 0])))
+    if registration is not None and "H_ground" in truth:
+        from keypose_flow.camera import apply_homography
+        X = np.asarray(truth["root_pos"], float)[:, None, :2]
+        back = apply_homography(np.linalg.inv(np.asarray(registration["H_ground"], float)),
+                                apply_homography(np.asarray(truth["H_ground"], float), X))
+        out["registration_err_m"] = float(np.nanmean(np.linalg.norm(back - X, axis=-1)))
     if refine is None:
         out["status"] = "failed"
+        out["cause"] = "failed"
         return out
     pred = np.asarray(refine["markers"], float)
     posed = np.isfinite(pred).all(axis=(1, 2))
@@ -493,6 +534,7 @@ def score_scene(spec: SceneSpec, truth: dict, refine: dict | None, link: dict | 
     out["coverage"] = float(valid.mean())
     if not posed.any():
         out["status"] = "no_poses"
+        out["cause"] = "failed"
         return out
     out["status"] = "ok"
     # every frame: frames without markers take the nearest posed frame's (what a user would see)
@@ -512,14 +554,20 @@ def score_scene(spec: SceneSpec, truth: dict, refine: dict | None, link: dict | 
         kf = np.asarray(truth.get("key_frames", []), int)
         fr = np.asarray(link.get("frame", []), float) if link is not None else np.zeros(0)
         phase = gait_phase(fr, kf)
+        lost = out.get("track_err_m", 0.0) > LOST_M
+        out["lost"] = bool(lost)
         if len(fr) and np.isfinite(phase).any():
             out["chain_phase"] = float(np.nanmedian(np.abs(phase)))
-            out["chain_ok"] = bool(out["chain_phase"] < 0.25)
             out["keys_on_truth"] = float(np.mean(np.abs(phase) < 0.25))
+            mirror = bool(out["chain_phase"] >= 0.25)
         else:
-            out["chain_ok"] = False
+            mirror = False
+            lost = True
+            out["lost"] = True
+        out["chain_ok"] = bool(not mirror and not lost)
+        out["mirror"] = bool(mirror and not lost)
         out["warned_lr"] = "left_right_ambiguous" in warnings
-        out["silent_mirror"] = bool(not out["chain_ok"] and not out["warned_lr"])
+        out["silent_mirror"] = bool(out["mirror"] and not out["warned_lr"])
     else:
         # depth: the root error along the camera's horizontal line of sight
         R0, t0 = np.asarray(truth["R"], float)[0], np.asarray(truth["t"], float)[0]
@@ -540,12 +588,46 @@ def score_scene(spec: SceneSpec, truth: dict, refine: dict | None, link: dict | 
         if valid.any():
             first, last = np.flatnonzero(valid)[[0, -1]]
             out["covered"] = f"{first}-{last}/{T}"
+    out["cause"] = failure_cause(out, spec.activity)
     return out
 
 
+def failure_cause(r: dict, activity: str) -> str:
+    """What dominates a scene's error, in the order checked.
+
+    ``failed`` (the run failed or gave no pose), ``registration`` (ground error at the person above
+    0.3 m), ``lost`` (the retained detections stand more than 0.75 m from the person on average: another
+    place or a distractor; ``lost:depth`` when that error lies mostly along the camera's line of sight,
+    more than twice the error across it: the person found, placed at the wrong distance), ``flip`` (their heading is off by more than 90°: front and back swapped),
+    ``mirror`` (walking: the other leg in front), ``depth`` (golf: the depth error above 10 cm),
+    ``pose`` (MPJPE above 120 mm otherwise), else ``ok``.
+    """
+    if r.get("status") != "ok":
+        return "failed"
+    if r.get("registration_err_m", 0.0) > 0.3:
+        return "registration"
+    if r.get("track_err_m", 0.0) > LOST_M or r.get("lost"):
+        if r.get("track_depth_m", 0.0) > 2.0 * r.get("track_lateral_m", np.inf):
+            return "lost:depth"
+        return "lost"
+    if r.get("track_heading_deg", 0.0) > 90.0:
+        return "flip"
+    if activity == "walking" and r.get("mirror"):
+        return "mirror"
+    if activity == "golf" and r.get("depth_cm", 0.0) > 10.0:
+        return "depth"
+    if r.get("mpjpe_mm", 0.0) > 120.0:
+        return "pose"
+    return "ok"
+
+
 def measure_scene(spec: SceneSpec, cache: Path, mocap_dir: str, pipeline: Path, code_fp: str,
-                  rerun: bool = False) -> dict:
-    """Render (once), run the pipeline (engine-cached) and score one scene; the scores are cached."""
+                  rerun: bool = False, rescore: bool = False) -> dict:
+    """Render (once), run the pipeline (engine-cached) and score one scene; the scores are cached.
+
+    ``rerun`` ignores the cached scores; ``rescore`` scores again from the run manifest of the same
+    code (``manifest-<code>.json`` in the scene folder) without running the pipeline, when it exists.
+    """
     from keypose_flow.scenes.bundle import read_groundtruth
 
     res_dir = cache / "stress" / "results"
@@ -556,16 +638,33 @@ def measure_scene(spec: SceneSpec, cache: Path, mocap_dir: str, pipeline: Path, 
         out["cached"] = True
         return out
     t0 = time.perf_counter()
+    if rescore:   # never render or run: only what a previous run left
+        key = hashlib.sha1((spec.key() + generator_fingerprint()).encode()).hexdigest()[:10]
+        folder = cache / "stress" / "scenes" / f"{spec.name}-{key}"
+        if not (folder / f"manifest-{code_fp}.json").is_file():
+            return {"name": spec.name, "split": spec.split, "status": "not_run", "warnings": []}
     folder = render_scene(spec, cache / "stress" / "scenes", mocap_dir)
     t_render = time.perf_counter() - t0
     man_path = folder / f"manifest-{code_fp}.json"
-    rc, text, wall = run_pipeline(pipeline, folder / "bundle", cache, man_path)
+    rc_path = folder / f"rc-{code_fp}.json"
+    if rescore and man_path.is_file():
+        if rc_path.is_file():
+            prev = json.loads(rc_path.read_text())
+            rc, text, wall = prev["rc"], prev["text"], prev["wall"]
+        else:   # a manifest of an older harness: the run succeeded when refine has an artefact
+            st = json.loads(man_path.read_text()).get("stages", {}).get("refine", {})
+            rc, text = (0, "") if st.get("status") in ("ran", "hit") else (1, "refine did not run")
+            wall = float(json.loads(res_path.read_text()).get("run_s", 0.0)) if res_path.is_file() else 0.0
+    else:
+        rc, text, wall = run_pipeline(pipeline, folder / "bundle", cache, man_path)
+        rc_path.write_text(json.dumps({"rc": rc, "text": text, "wall": wall}))
     manifest = json.loads(man_path.read_text()) if man_path.is_file() else {"stages": {}}
     warnings = [d["code"] for st in manifest.get("stages", {}).values() for d in st.get("diagnostics", [])]
     truth = read_groundtruth(folder / "truth.h5")
     refine = _stage_artefact(manifest, "refine") if rc == 0 else None
     link = _stage_artefact(manifest, "link")
-    out = score_scene(spec, truth, refine, link, warnings)
+    reg = _stage_artefact(manifest, "registration")
+    out = score_scene(spec, truth, refine, link, warnings, reg)
     if rc != 0:
         failed = [sid for sid, st in manifest.get("stages", {}).items() if st.get("status") == "failed"]
         out["status"] = "failed"
@@ -579,9 +678,9 @@ def measure_scene(spec: SceneSpec, cache: Path, mocap_dir: str, pipeline: Path, 
 
 
 def _measure_args(a):
-    spec, cache, mocap, pipeline, code_fp, rerun = a
+    spec, cache, mocap, pipeline, code_fp, rerun, rescore = a
     try:
-        return measure_scene(spec, cache, mocap, pipeline, code_fp, rerun)
+        return measure_scene(spec, cache, mocap, pipeline, code_fp, rerun or rescore, rescore)
     except Exception as e:  # one scene's crash must not lose the others
         return {"name": spec.name, "split": spec.split, "trial": spec.trial, "camera": spec.camera,
                 "direction": spec.direction, "person_px": spec.person_px, "status": "failed",
@@ -593,11 +692,12 @@ WALK_COLS = [("name", "scene", "s"), ("split", "split", "s"), ("chain", "chain",
              ("mpjpe_mm", "MPJPE mm", ".1f"), ("mpjpe_rel_mm", "rel mm", ".1f"),
              ("mpjpe_cov_mm", "MPJPE cov mm", ".1f"), ("root_dx_cm", "|ΔX| cm", ".1f"),
              ("root_dy_cm", "|ΔY| cm", ".1f"), ("heading_deg", "head °", ".1f"), ("coverage", "cov", ".2f"),
-             ("warn", "warnings", "s")]
+             ("track_err_m", "track m", ".2f"), ("cause", "cause", "s"), ("warn", "warnings", "s")]
 GOLF_COLS = [("name", "scene", "s"), ("split", "split", "s"), ("mpjpe_mm", "MPJPE all mm", ".1f"),
              ("mpjpe_cov_mm", "MPJPE cov mm", ".1f"), ("coverage", "cov", ".2f"), ("covered", "frames", "s"),
              ("depth_cm", "depth cm", ".1f"), ("lateral_cm", "lat cm", ".1f"), ("heading_deg", "head °", ".1f"),
-             ("keys", "key err (a/t/f)", "s"), ("warn", "warnings", "s")]
+             ("keys", "key err (a/t/f)", "s"), ("track_err_m", "track m", ".2f"), ("cause", "cause", "s"),
+             ("warn", "warnings", "s")]
 #: warnings not worth a column (informational)
 QUIET = {"not_test_trial"}
 
@@ -606,8 +706,9 @@ def _cell(r: dict, key: str, fmt: str) -> str:
     if key == "chain":
         if r.get("status") != "ok":
             return r.get("status", "?")
-        return ("ok" if r.get("chain_ok") else ("MIRROR (warned)" if r.get("warned_lr") else "MIRROR silent")) + \
-            (f" {r['chain_phase']:.2f}" if "chain_phase" in r else "")
+        what = ("ok" if r.get("chain_ok") else "lost" if r.get("lost") else
+                "MIRROR (warned)" if r.get("warned_lr") else "MIRROR silent")
+        return what + (f" {r['chain_phase']:.2f}" if "chain_phase" in r else "")
     if key == "warn":
         w = [x for x in r.get("warnings", []) if x not in QUIET]
         return ", ".join(w) + ((" ERR " + r["error"][:60]) if r.get("error") else "")
@@ -658,13 +759,19 @@ def distributions(rows: list[dict], activity: str) -> dict:
         if not rs:
             continue
         d = {"n": len(rs), "failed": sum(r.get("status") != "ok" for r in rs)}
+        causes: dict[str, int] = {}
+        for r in rs:
+            c = r.get("cause") or failure_cause(r, activity)
+            causes[c] = causes.get(c, 0) + 1
+        d["causes"] = dict(sorted(causes.items(), key=lambda kv: -kv[1]))
         for m in metrics:
             d[m] = _dist([r.get(m) if r.get("status") == "ok" else None for r in rs])
         if activity == "walking":
             ok = [r for r in rs if r.get("status") == "ok"]
             d["chain_correct"] = sum(bool(r.get("chain_ok")) for r in ok)
-            d["mirror_warned"] = sum((not r.get("chain_ok")) and bool(r.get("warned_lr")) for r in ok)
+            d["mirror_warned"] = sum(bool(r.get("mirror")) and bool(r.get("warned_lr")) for r in ok)
             d["silent_mirrors"] = sum(bool(r.get("silent_mirror")) for r in ok)
+            d["lost"] = sum(bool(r.get("lost")) for r in ok)
             d["false_alarms"] = sum(bool(r.get("chain_ok")) and bool(r.get("warned_lr")) for r in ok)
         else:
             cov = [r.get("coverage", 0.0) if r.get("status") == "ok" else 0.0 for r in rs]
@@ -672,6 +779,64 @@ def distributions(rows: list[dict], activity: str) -> dict:
             d["coverage_min"] = float(np.min(cov))
         out[split] = d
     return out
+
+
+def _bin(v: float, edges: tuple) -> str:
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        if lo <= v < hi or (v == hi == edges[-1]):
+            return f"{lo:g}-{hi:g}"
+    return "?"
+
+
+def breakdown(rows: list[dict], activity: str) -> list[tuple[str, str, dict]]:
+    """Per factor value (all splits together): n, chain-correct count (walking), median MPJPE over all
+    frames (failures as infinite) and the most frequent cause. Returns (factor, value, stats) rows."""
+    if activity == "walking":
+        factors = {"camera": lambda r: r.get("camera"), "direction": lambda r: r.get("direction"),
+                   "person px": lambda r: _bin(float(r.get("person_px", 0)), (60, 100, 150, 250))}
+    else:
+        factors = {"elevation °": lambda r: _bin(float(r.get("elevation_deg", 0)), (5, 15, 25, 35)),
+                   "distance m": lambda r: _bin(float(r.get("distance", 0)), (4, 5.5, 7, 9)),
+                   "facing": lambda r: r.get("direction")}
+    out = []
+    for fname, f in factors.items():
+        groups: dict[str, list[dict]] = {}
+        for r in rows:
+            groups.setdefault(str(f(r)), []).append(r)
+        for val in sorted(groups):
+            rs = groups[val]
+            st = {"n": len(rs), "mpjpe_median": _dist([r.get("mpjpe_mm") if r.get("status") == "ok" else None
+                                                       for r in rs])[0]}
+            if activity == "walking":
+                st["chain_correct"] = sum(bool(r.get("chain_ok")) for r in rs)
+            else:
+                st["coverage_mean"] = float(np.mean([r.get("coverage", 0.0) for r in rs]))
+                st["depth_median"] = _dist([r.get("depth_cm") if r.get("status") == "ok" else None for r in rs])[0]
+            causes: dict[str, int] = {}
+            for r in rs:
+                causes[r.get("cause", "?")] = causes.get(r.get("cause", "?"), 0) + 1
+            st["causes"] = ", ".join(f"{k} {v}" for k, v in sorted(causes.items(), key=lambda kv: -kv[1]))
+            out.append((fname, val, st))
+    return out
+
+
+def breakdown_text(rows: list[dict], activity: str, markdown: bool = False) -> str:
+    bd = breakdown(rows, activity)
+    f = (lambda x: "fail" if np.isinf(x) else f"{x:.1f}")
+    if activity == "walking":
+        head = ["factor", "value", "n", "chain ok", "median MPJPE mm", "causes"]
+        body = [[a, b, str(st["n"]), f"{st['chain_correct']}/{st['n']}", f(st["mpjpe_median"]), st["causes"]]
+                for a, b, st in bd]
+    else:
+        head = ["factor", "value", "n", "coverage", "median MPJPE mm", "median depth cm", "causes"]
+        body = [[a, b, str(st["n"]), f"{st['coverage_mean']:.2f}", f(st["mpjpe_median"]), f(st["depth_median"]),
+                 st["causes"]] for a, b, st in bd]
+    if markdown:
+        return "\n".join(["| " + " | ".join(head) + " |", "|" + "---|" * len(head)] +
+                         ["| " + " | ".join(b) + " |" for b in body])
+    w = [max(len(h), *(len(b[i]) for b in body)) if body else len(h) for i, h in enumerate(head)]
+    return "\n".join(["  ".join(h.ljust(w[i]) for i, h in enumerate(head))] +
+                     ["  ".join(b[i].ljust(w[i]) for i in range(len(head))) for b in body])
 
 
 def distribution_text(dist: dict, activity: str, markdown: bool = False) -> str:
@@ -686,9 +851,10 @@ def distribution_text(dist: dict, activity: str, markdown: bool = False) -> str:
         if activity == "walking":
             extra = (f"chain correct {d['chain_correct']}/{d['n']} ({100 * d['chain_correct'] / d['n']:.0f} %), "
                      f"mirrors warned {d['mirror_warned']}, silent mirrors {d['silent_mirrors']}, "
-                     f"false alarms {d['false_alarms']}, failed {d['failed']}")
+                     f"lost tracks {d['lost']}, false alarms {d['false_alarms']}, failed {d['failed']}")
         else:
             extra = (f"coverage mean {d['coverage_mean']:.2f} (min {d['coverage_min']:.2f}), failed {d['failed']}")
+        extra += "; causes " + ", ".join(f"{k} {v}" for k, v in d.get("causes", {}).items())
         if not markdown:
             lines.append(f"{split} ({d['n']} scenes): {extra}")
         else:
@@ -718,6 +884,8 @@ def main(argv=None) -> int:
     ap.add_argument("--mocap", default=str(DEFAULT_MOCAP), help="CMU folder with splits.yaml")
     ap.add_argument("--pipeline", default="", help="pipeline file (default pipelines/walking.yaml / golf.yaml)")
     ap.add_argument("--rerun", action="store_true", help="ignore cached scores (the engine cache still applies)")
+    ap.add_argument("--rescore", action="store_true", help="score again from the stored run manifests of the "
+                    "same code; never renders or runs (scenes without a stored run are left out)")
     ap.add_argument("--list", action="store_true", help="print the design and stop")
     ap.add_argument("--json", default="", help="write rows and distributions to this JSON file")
     ap.add_argument("--markdown", default="", help="write the tables as Markdown to this file")
@@ -756,7 +924,7 @@ def main(argv=None) -> int:
     print(f"stress {act}: {len(specs)} scenes, pipeline {pipeline.relative_to(ROOT) if pipeline.is_relative_to(ROOT) else pipeline}, "
           f"commit {commit}, code {code_fp}, cache {cache}, jobs {args.jobs}", flush=True)
     t0 = time.perf_counter()
-    work = [(s, cache, str(mocap), pipeline, code_fp, args.rerun) for s in specs]
+    work = [(s, cache, str(mocap), pipeline, code_fp, args.rerun, args.rescore) for s in specs]
     rows: list[dict] = []
     if args.jobs > 1:
         with ProcessPoolExecutor(max_workers=args.jobs) as ex:
@@ -769,11 +937,17 @@ def main(argv=None) -> int:
             rows.append(r)
             _progress(r, len(rows), len(specs), act)
     wall = time.perf_counter() - t0
+    skipped = [r["name"] for r in rows if r.get("status") == "not_run"]
+    if skipped:
+        print(f"--rescore: {len(skipped)} scene(s) without a stored run left out: {', '.join(skipped)}")
+        rows = [r for r in rows if r.get("status") != "not_run"]
     dist = distributions(rows, act)
     print()
     print(table(rows, act))
     print()
     print(distribution_text(dist, act))
+    print()
+    print(breakdown_text(rows, act))
     print(f"\n{len(rows)} scenes in {wall:.0f} s ({sum(bool(r.get('cached')) for r in rows)} scores from the cache)")
     meta = {"activity": act, "commit": commit, "code": code_fp, "pipeline": str(pipeline), "n": len(rows),
             "wall_s": wall, "utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime()),
@@ -783,7 +957,8 @@ def main(argv=None) -> int:
                                               default=str))
     if args.markdown:
         md = [f"*{meta['utc']} UTC, commit {commit}, `{meta['command']}`, {wall:.0f} s.*", "",
-              table(rows, act, markdown=True), "", distribution_text(dist, act, markdown=True), ""]
+              table(rows, act, markdown=True), "", distribution_text(dist, act, markdown=True), "",
+              breakdown_text(rows, act, markdown=True), ""]
         Path(args.markdown).write_text("\n".join(md))
     return 0
 

@@ -237,11 +237,23 @@ def test_score_scene_perfect_and_mirror(stress):
     tr = _truth()
     spec = stress.SceneSpec("x", "walking", "07_03", "test", "follow", "side", 90.0, 90.0, 320, 240)
     refine = {"markers": tr["markers"], "root_pos": tr["root_pos"], "valid": np.ones(100, bool)}
-    good = stress.score_scene(spec, tr, refine, {"frame": tr["key_frames"] + 1}, [])
-    assert good["chain_ok"] and not good["silent_mirror"]
+    from keypose_flow.evaluation import heading_from_markers
+    f = tr["key_frames"] + 1
+    hip = heading_from_markers(tr["markers"], tr["marker_names"])
+    link = {"frame": f, "ground_xy": tr["root_pos"][f, :2], "heading": hip[f]}
+    good = stress.score_scene(spec, tr, refine, link, [])
+    assert good["chain_ok"] and not good["silent_mirror"] and good["cause"] == "ok"
     assert good["mpjpe_mm"] == 0 and good["root_dx_cm"] == 0 and good["coverage"] == 1
+    assert good["track_err_m"] == 0 and good["track_heading_deg"] == 0
+    lost = stress.score_scene(spec, tr, refine, dict(link, ground_xy=link["ground_xy"] + [0.0, 2.0]), [])
+    assert lost["cause"] == "lost" and abs(lost["track_err_m"] - 2.0) < 1e-9
+    # the camera (R = I, t = 0) sits at the origin and the walk goes along +x: an error along x is depth
+    far = stress.score_scene(spec, tr, refine, dict(link, ground_xy=link["ground_xy"] + [2.0, 0.0]), [])
+    assert far["cause"] == "lost:depth" and far["track_depth_m"] > 1.9
+    flip = stress.score_scene(spec, tr, refine, dict(link, heading=link["heading"] + np.pi), [])
+    assert flip["cause"] == "flip"
     bad = stress.score_scene(spec, tr, refine, {"frame": tr["key_frames"] + 14}, [])
-    assert not bad["chain_ok"] and bad["silent_mirror"]
+    assert not bad["chain_ok"] and bad["silent_mirror"] and bad["cause"] == "mirror"
     warned = stress.score_scene(spec, tr, refine, {"frame": tr["key_frames"] + 14}, ["left_right_ambiguous"])
     assert not warned["chain_ok"] and not warned["silent_mirror"]
     # frames without a pose hold the nearest pose; coverage follows valid
@@ -256,6 +268,14 @@ def test_score_scene_perfect_and_mirror(stress):
                              "walking")["test"]
     assert d["n"] == 3 and d["chain_correct"] == 1 and d["silent_mirrors"] == 1 and d["failed"] == 1
     assert np.isinf(d["mpjpe_mm"][2])   # a failure is the worst
+    rows = [dict(r, split="test", camera="follow", direction="side", person_px=90.0) for r in (good, bad, failed)]
+    text = stress.distribution_text(stress.distributions(rows, "walking"), "walking")
+    assert "chain correct 1/3" in text and "silent mirrors 1" in text and "worst    fail" in text
+    bd = {(a, b): st for a, b, st in stress.breakdown(rows, "walking")}
+    assert bd[("camera", "follow")]["n"] == 3 and bd[("person px", "60-100")]["chain_correct"] == 1
+    md = stress.breakdown_text(rows, "walking", markdown=True)
+    assert md.splitlines()[0].startswith("| factor") and len(md.splitlines()) == 2 + len(bd)
+    assert "| scene |" in stress.table(rows, "walking", markdown=True)
 
 
 def test_golf_score_depth_along_the_line_of_sight(stress):
