@@ -268,16 +268,26 @@ def parse_bvh(text: str | bytes, path: str | Path = "<bvh>") -> BvhMotion:
     if isinstance(text, bytes):
         text = text.decode("utf-8", errors="replace")
     lines = text.splitlines()
+
+    def fail(no, msg):
+        raise MocapFormatError(f"{path}:{no}: {msg}")
+
+    names, parents, offsets, end_sites, channels, i = _parse_hierarchy(lines, fail)
+    C = sum(len(c) for c in channels)
+    T, ft, rows = _parse_motion(lines, i, C, fail)
+    return BvhMotion(tuple(names), np.asarray(parents, np.int64), np.asarray(offsets), end_sites,
+                     tuple(channels), np.asarray(rows, float).reshape(T, C), ft, str(path))
+
+
+def _parse_hierarchy(lines: list[str], fail):
+    """The HIERARCHY section: joint names, parents, offsets, End Sites and channels, and the index of the
+    line after ``MOTION``."""
     names, parents, offsets, channels = [], [], [], []
     end_sites: dict[int, np.ndarray] = {}
     stack: list[int] = []
     in_end = False
     i = 0
     n = len(lines)
-
-    def fail(no, msg):
-        raise MocapFormatError(f"{path}:{no}: {msg}")
-
     while i < n and lines[i].strip().upper() != "HIERARCHY":
         i += 1
     if i == n:
@@ -336,6 +346,12 @@ def parse_bvh(text: str | bytes, path: str | Path = "<bvh>") -> BvhMotion:
             fail(no, f"unexpected {tok[0]!r} in HIERARCHY")
     if stack:
         fail(i, "HIERARCHY ends inside a joint (missing '}')")
+    return names, parents, offsets, end_sites, channels, i
+
+
+def _parse_motion(lines: list[str], i: int, C: int, fail):
+    """The MOTION section from line ``i``: frame count, frame time and the rows of ``C`` values."""
+    n = len(lines)
     T, ft = None, None
     while i < n and (T is None or ft is None):
         t = lines[i].strip()
@@ -346,7 +362,6 @@ def parse_bvh(text: str | bytes, path: str | Path = "<bvh>") -> BvhMotion:
             ft = float(t.split(":")[1])
     if T is None or ft is None:
         fail(i, "MOTION without 'Frames:' and 'Frame Time:'")
-    C = sum(len(c) for c in channels)
     rows = []
     for k in range(i, n):
         t = lines[k].split()
@@ -357,8 +372,7 @@ def parse_bvh(text: str | bytes, path: str | Path = "<bvh>") -> BvhMotion:
         rows.append([float(x) for x in t])
     if len(rows) != T:
         fail(n, f"'Frames: {T}' but {len(rows)} frames follow (truncated file?)")
-    return BvhMotion(tuple(names), np.asarray(parents, np.int64), np.asarray(offsets), end_sites,
-                     tuple(channels), np.asarray(rows, float).reshape(T, C), ft, str(path))
+    return T, ft, rows
 
 
 # --- recovered poses ----------------------------------------------------------------------------------

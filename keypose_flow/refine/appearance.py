@@ -11,14 +11,30 @@ uniform floor so that no colour has zero probability.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import cv2
 import numpy as np
 from scipy.ndimage import gaussian_filter
 
-__all__ = ["SPACES", "convert_colour", "channel_ranges", "quantise", "part_histograms",
-           "histogram_from_pixels"]
+from ..params import param
+
+__all__ = ["SPACES", "AppearanceSettings", "convert_colour", "channel_ranges", "quantise", "part_histograms",
+           "histogram_from_pixels", "learn_appearance"]
 
 SPACES = ("hsv", "bgr")
+
+
+@dataclass
+class AppearanceSettings:
+    """Settings of the part histograms (the ``appearance/part_histograms`` stage's parameters)."""
+
+    bins: int = param(8, "histogram bins per colour channel")
+    space: str = param("hsv", "colour space of the histograms", choices=SPACES)
+    smooth: float = param(0.7, "Gaussian smoothing over the bins (sigma, bins)")
+    floor: float = param(0.02, "mass of the uniform distribution mixed in (no colour has zero probability)")
+    shrink: float = param(0.8, "part radii multiplier when labelling pixels (keeps edges out)")
+    around: int = param(1, "also use frames up to this far from each detection")
 
 
 def channel_ranges(space: str) -> np.ndarray:
@@ -44,7 +60,7 @@ def convert_colour(images: np.ndarray, space: str) -> np.ndarray:
     return out.reshape(images.shape)
 
 
-def quantise(images: np.ndarray, bins: int, space: str = "hsv") -> np.ndarray:
+def quantise(images: np.ndarray, bins: int, space: str = AppearanceSettings.space) -> np.ndarray:
     """Integer colour bin of every pixel.
 
     Parameters
@@ -69,8 +85,9 @@ def quantise(images: np.ndarray, bins: int, space: str = "hsv") -> np.ndarray:
     return (idx[..., 0] * b + idx[..., 1]) * b + idx[..., 2]
 
 
-def histogram_from_pixels(q: np.ndarray, bins: int, space: str = "hsv", smooth: float = 0.7,
-                          floor: float = 0.02) -> np.ndarray:
+def histogram_from_pixels(q: np.ndarray, bins: int, space: str = AppearanceSettings.space,
+                          smooth: float = AppearanceSettings.smooth,
+                          floor: float = AppearanceSettings.floor) -> np.ndarray:
     """Smoothed, floored colour histogram of quantised pixels.
 
     Parameters
@@ -105,8 +122,8 @@ def histogram_from_pixels(q: np.ndarray, bins: int, space: str = "hsv", smooth: 
 
 
 def part_histograms(q: np.ndarray, labels: np.ndarray, n_parts: int, bins: int,
-                    space: str = "hsv", smooth: float = 0.7, floor: float = 0.02
-                    ) -> tuple[np.ndarray, np.ndarray]:
+                    space: str = AppearanceSettings.space, smooth: float = AppearanceSettings.smooth,
+                    floor: float = AppearanceSettings.floor) -> tuple[np.ndarray, np.ndarray]:
     """Colour histogram of every body part and of the background.
 
     Parameters
@@ -144,3 +161,52 @@ def part_histograms(q: np.ndarray, labels: np.ndarray, n_parts: int, bins: int,
         hist[p] = histogram_from_pixels(sel, bins, space, smooth, floor) if len(sel) else body_all
     background = histogram_from_pixels(qq[lab == 0], bins, space, smooth, floor)
     return hist, background
+
+
+def learn_appearance(frames: np.ndarray, joints: np.ndarray, valid: np.ndarray, cameras_of, detection_frames,
+                     body, settings: AppearanceSettings | None = None) -> dict:
+    """The ``appearance`` artefact: part histograms learned where the poses project around the detections.
+
+    Parameters
+    ----------
+    frames : ndarray of shape (T, H, W, 3) uint8 BGR
+    joints : ndarray of shape (T, B, 3)
+        World joints of the initial poses, metres.
+    valid : ndarray of shape (T,) bool
+    cameras_of : callable
+        ``frames (n,) int -> list of Camera`` of those frames.
+    detection_frames : ndarray of shape (K,) int
+        Frames of the retained detections.
+    body : BodyModel
+    settings : AppearanceSettings, optional
+
+    Returns
+    -------
+    dict
+        ``hist (P, b, b, b)``, ``bins``, ``space``, ``background_hist (b, b, b)``, ``part_names (P,)``,
+        ``frames`` (those learned from).
+
+    Raises
+    ------
+    ValueError
+        When no frame around a detection has a valid pose.
+    """
+    from .labels import label_frames
+    s = settings if settings is not None else AppearanceSettings()
+    T, H, W = frames.shape[:3]
+    det = np.unique(np.asarray(detection_frames, np.int64))
+    use = np.unique(np.clip((det[:, None] + np.arange(-s.around, s.around + 1)).ravel(), 0, T - 1))
+    use = use[np.asarray(valid, bool)[use]]
+    if len(use) == 0:
+        raise ValueError("appearance/part_histograms: no detection frame has a valid initial pose; "
+                         "connect the initializer's poses for this track")
+    cams = cameras_of(use)
+    J = np.asarray(joints)[use]
+    labels = label_frames(J, body, cams, (H, W), s.shrink)
+    # pixels near the body are neither part nor background (label 255 is ignored)
+    near = label_frames(J, body, cams, (H, W), 1.0 / s.shrink) > 0
+    labels[(labels == 0) & near] = 255
+    q = quantise(frames[use], s.bins, s.space)
+    hist, bh = part_histograms(q, labels, body.n_parts, s.bins, s.space, s.smooth, s.floor)
+    return {"hist": hist, "bins": int(s.bins), "space": s.space, "background_hist": bh,
+            "part_names": np.array(body.part_names), "frames": use}

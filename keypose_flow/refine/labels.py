@@ -2,13 +2,24 @@
 background masking; the refiner's inner loop renders regions of interest instead)."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import cv2
 import numpy as np
 
+from ..params import param
 from ..render.parts import capsule_outlines, project_parts_many, render_labels_many
 from .cameras import stack_projections
 
-__all__ = ["label_frames", "person_masks"]
+__all__ = ["PersonMaskSettings", "label_frames", "person_masks"]
+
+
+@dataclass
+class PersonMaskSettings:
+    """The person mask the background builders leave out (their stages' parameters)."""
+
+    mask_scale: float = param(1.5, "with poses connected: radii multiplier of the person mask")
+    mask_margin: int = param(6, "with poses connected: dilation of the person mask, pixels")
 
 
 def label_frames(joints: np.ndarray, body, cameras, shape: tuple[int, int],
@@ -28,7 +39,8 @@ def label_frames(joints: np.ndarray, body, cameras, shape: tuple[int, int],
 
 
 def person_masks(joints: np.ndarray, valid: np.ndarray, body, cameras, shape: tuple[int, int],
-                 radius_scale: float = 1.5, margin_px: int = 6) -> np.ndarray:
+                 radius_scale: float = PersonMaskSettings.mask_scale,
+                 margin_px: int = PersonMaskSettings.mask_margin) -> np.ndarray:
     """Where the person may be: the body of the poses with enlarged radii, dilated by ``margin_px``.
 
     Frames with ``valid = False`` (no pose known) are masked nowhere: their samples all count.

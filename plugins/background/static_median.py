@@ -8,15 +8,13 @@ from keypose_flow.body import standard_body
 from keypose_flow.engine.stage import Context, Port, Stage, param
 from keypose_flow.refine.background import static_backgrounds
 from keypose_flow.refine.cameras import cameras_from_registration
-from keypose_flow.refine.labels import person_masks
+from keypose_flow.refine.labels import PersonMaskSettings, person_masks
 
 
 @dataclass
-class Params:
+class Params(PersonMaskSettings):
     max_frames: int = param(101, "at most this many regularly spaced frames enter the median")
     gain: bool = param(True, "rescale the median to every frame's exposure (per-channel median ratio)")
-    mask_scale: float = param(1.5, "with poses connected: radii multiplier of the person mask")
-    mask_margin: int = param(6, "with poses connected: dilation of the person mask, pixels")
 
 
 class StaticMedianBackground(Stage):

@@ -46,3 +46,16 @@ def test_initializer_params_are_the_core_settings():
     assert dataclasses.asdict(P()) == dataclasses.asdict(InitSettings())
     # the core function's default is the config's, not a second copy
     assert inspect.signature(phase_advances).parameters["max_extra_cycles"].default == InitSettings().max_extra_cycles
+
+
+def test_appearance_and_background_params_build_on_the_core_settings():
+    from keypose_flow.refine.appearance import AppearanceSettings
+    from keypose_flow.refine.labels import PersonMaskSettings
+    from keypose_flow_plugins.appearance.part_histograms import PartHistograms
+    from keypose_flow_plugins.background.homography_mosaic import HomographyMosaicBackground
+    from keypose_flow_plugins.background.static_median import StaticMedianBackground
+    assert not own_fields(PartHistograms.Params) and issubclass(PartHistograms.Params, AppearanceSettings)
+    for stage in (StaticMedianBackground, HomographyMosaicBackground):
+        P = stage.Params
+        assert issubclass(P, PersonMaskSettings)
+        assert not own_fields(P) & {f.name for f in dataclasses.fields(PersonMaskSettings)}
