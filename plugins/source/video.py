@@ -43,6 +43,9 @@ class Params:
                                   "max_scale stays small, with a warning)")
     stature_m: float = param(1.70, "the person's assumed height, metres (no camera.yaml: the metric scale)")
     fps: float = param(0.0, "frame rate of a frames folder without camera.yaml (0: from the container)")
+    person_frame: int = param(-1, "frame of a box around the person to follow (-1: the most persistent moving "
+                                  "track; camera.yaml's person: {frame, box} does the same)")
+    person_box: list[float] = param(factory=list, doc="(u0, v0, u1, v1) of that box, original video pixels")
     person_hold: bool = param(False, "the person stays in place (golf): one box for the whole clip")
     person_width_factor: float = param(0.5, "person width / HOG window width (golf: 0.7, arms and club)")
 
@@ -93,13 +96,18 @@ class VideoSource(Stage):
         bundle, video = self._paths(params)
         stop = None if params.stop < 0 else params.stop
         hint = None
+        if params.person_frame >= 0:
+            if len(params.person_box) != 4:
+                raise ValueError("source/video: person_box must be [u0, v0, u1, v1] (original video pixels) when "
+                                 "person_frame is set")
+            hint = (int(params.person_frame), np.asarray(params.person_box, float))
         if bundle is not None:
             spec = read_camera_yaml(bundle)
             if spec.focal_guessed:
                 ctx.warn("focal_guessed", f"{spec.path} gives neither K nor focal_px; the focal length is "
                          "guessed from the image size (max(width, height) pixels)")
             person = getattr(spec, "person", None)
-            if person:
+            if person and hint is None:
                 hint = (int(person["frame"]), np.asarray(person["box"], float))
             scene = read_bundle(bundle, video=video, start=params.start, stop=stop, step=params.step,
                                 scale=1.0 if params.fit_person_px > 0 else params.scale,
