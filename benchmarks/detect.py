@@ -105,11 +105,18 @@ def speed(args) -> None:
         return len(fr) / c, len(fr) / w
 
     one = bank.subset(np.flatnonzero(bank.sample == bank.sample[0]))
-    print("\n== frames/s at 320x240, one core (CPU time; wall in brackets) ==")
-    for label, b in (("full bank, 1 sample (42 templates)", one),
-                     (f"full bank, {args.samples} samples ({len(bank)} templates)", bank)):
-        f_cpu, f_wall = run(b, frames)
-        print(f"  {label:45s} {f_cpu:6.1f} fps  ({f_wall:.1f})")
+    print(f"\n== frames/s at 320x240, one core (CPU time; wall in brackets; load {os.getloadavg()[0]:.1f}) ==")
+    base = DetectorConfig(coarse="per_template")
+    golf_bank = activity_bank("golf", args.samples)
+    golf_frames = scene("golf", args.frames + 2, seed=1).frames
+    for label, b, fr in (("walking bank, 1 sample (42 templates)", one, frames),
+                         (f"walking bank, {args.samples} samples ({len(bank)} templates)", bank, frames),
+                         (f"golf bank, {args.samples} samples ({len(golf_bank)} templates)", golf_bank,
+                          golf_frames)):
+        f_cpu, f_wall = run(b, fr)
+        g_cpu, g_wall = run(b, fr, base)
+        print(f"  {label:45s} {f_cpu:6.1f} fps  ({f_wall:.1f}); coarse pass per template "
+              f"(before) {g_cpu:6.1f} fps ({g_wall:.1f})")
     print("\n== scaling with the number of templates (320x240) ==")
     golf = build_bank(load_model("golf"), body, BankConfig(n_samples=args.samples, views="six",
                                                           weights="uniform"), 0)
@@ -212,7 +219,7 @@ def recall_report(args) -> dict:
         for weights in args.weights:
             b = bank.with_weights("uniform" if weights == "uniform" else "template")
             dcfg = DetectorConfig(scene_background=weights == "scene",
-                                  per_location=args.per_location)
+                                  per_location=args.per_location, coarse=args.coarse)
             tot = {"n_true": 0, "found5": 0, "found1": 0, "false": 0, "frames": 0, "cpu": 0.0}
             for spec in SCENES[activity][args.first:args.first + args.scenes]:
                 frames, gt, fps = synth_scene(activity, spec, 100 if activity == "walking" else 0)
@@ -332,6 +339,8 @@ def main(argv=None) -> int:
     ap.add_argument("--activities", nargs="+", default=["walking", "golf"])
     ap.add_argument("--per-location", type=int, default=2, dest="per_location")
     ap.add_argument("--bins", type=int, default=8)
+    ap.add_argument("--coarse", default="grouped", choices=["grouped", "per_template"],
+                    help="coarse pass of the detector (per_template: the code path before issue 18)")
     ap.add_argument("--weights", nargs="+", default=["bayesian", "uniform"],
                     choices=["bayesian", "uniform", "scene"])
     args = ap.parse_args(argv)

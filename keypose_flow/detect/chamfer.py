@@ -26,7 +26,7 @@ import numpy as np
 
 __all__ = ["PointSet", "build_point_set", "Matches", "FramePlanes", "padding_for", "prepare_frame",
            "split_stack", "coarse_distance", "refine_candidates", "match_frames", "match_stack",
-           "dense_distance"]
+           "dense_distance", "CoarseGroups", "coarse_groups"]
 
 
 @dataclass(frozen=True)
@@ -270,21 +270,23 @@ def _distances_at(frames: list[FramePlanes], points: PointSet, template: np.ndar
     f0 = frames[0]
     nb, Hp, Wp = f0.padded.shape
     slot, b = np.divmod(points.channel[q].astype(np.int64), nb)
+    # flat index of every point at the candidate's anchor, plus one offset per searched anchor
+    base = ((b * Hp + f0.origin[0] + y[owner] + points.dy[q]) * Wp
+            + f0.origin[1] + x[owner] + points.dx[q])
+    off = (np.asarray(oyy, np.int64) * Wp + np.asarray(oxx, np.int64))[None, :]
     M, J = len(template), len(oyy)
-    d = np.zeros(M * J)
-    jj = np.arange(J)
+    d = np.zeros((M, J))
     for k, f in enumerate(frames):  # over the three slots
         sel = np.flatnonzero(slot == k)
         if len(sel) == 0:
             continue
-        qs, os_ = q[sel], owner[sel]
-        rows = (f0.origin[0] + y[os_] + points.dy[qs])[:, None] + oyy[None, :]
-        cols = (f0.origin[1] + x[os_] + points.dx[qs])[:, None] + oxx[None, :]
-        vals = f.padded.reshape(-1)[(b[sel][:, None] * Hp + rows) * Wp + cols]
-        vals *= points.weight[qs][:, None]
-        d += np.bincount((os_[:, None] * J + jj[None, :]).ravel(), weights=vals.ravel(),
-                         minlength=M * J)
-    return d.reshape(M, J)
+        vals = f.padded.reshape(-1)[base[sel][:, None] + off]
+        vals *= points.weight[q[sel]][:, None]
+        # each candidate's points are contiguous: sum them in order (as a bincount would)
+        os_ = owner[sel]
+        first = np.flatnonzero(np.r_[True, os_[1:] != os_[:-1]])
+        d[os_[first]] += np.add.reduceat(vals.astype(np.float64), first, axis=0)
+    return d
 
 
 def refine_candidates(frames: list[FramePlanes], points: PointSet, template: np.ndarray,
@@ -336,7 +338,8 @@ def _local_minima(maps: np.ndarray, per_template: int, max_distance: float
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The ``per_template`` best 3×3 local minima of each map below ``max_distance``.
 
-    Returns template, row, column and value of each kept minimum.
+    Returns template, row, column and value of each kept minimum, ordered by template then value
+    (equal values in raster order).
     """
     n, ny, nx = maps.shape
     # one 3×3 erosion over the maps tiled vertically, separated by rows of +inf
@@ -347,18 +350,112 @@ def _local_minima(maps: np.ndarray, per_template: int, max_distance: float
     mn = cv2.erode(base.reshape(n * (ny + 1), nx), np.ones((3, 3), np.uint8),
                    borderType=cv2.BORDER_CONSTANT, borderValue=float(np.inf))
     mn = mn.reshape(n, ny + 1, nx)[:, :ny]
-    t, iy, ix = np.nonzero((maps < max_distance) & (maps <= mn))
-    v = maps[t, iy, ix]
-    order = np.lexsort((v, t))
-    t, iy, ix, v = t[order], iy[order], ix[order], v[order]
+    cand = np.where((maps < max_distance) & (maps <= mn), maps, np.inf).reshape(n, ny * nx)
+    k = min(per_template, ny * nx)
+    if k <= 0:
+        e = np.zeros(0, np.int64)
+        return e, e, e, np.zeros(0, np.float32)
+    # the k-th smallest value of each map bounds its kept minima; ties at the bound are all
+    # gathered and then ordered exactly (value, then raster position)
+    kth = np.partition(cand, k - 1, axis=1)[:, k - 1]
+    t, flat = np.nonzero((cand <= kth[:, None]) & np.isfinite(cand))
+    v = cand[t, flat]
+    order = np.lexsort((flat, v, t))
+    t, flat, v = t[order], flat[order], v[order]
     rank = np.arange(len(t)) - np.searchsorted(t, t, side="left")
     keep = rank < per_template
-    return t[keep], iy[keep], ix[keep], v[keep]
+    iy, ix = np.divmod(flat[keep], nx)
+    return t[keep], iy, ix, v[keep]
+
+
+@dataclass(frozen=True)
+class CoarseGroups:
+    """A coarse pass shared by groups of similar templates (see :func:`coarse_groups`).
+
+    Attributes
+    ----------
+    points : PointSet
+        One pseudo-template per group: the union of a share of each member's coarse points, all
+        marked coarse, weights summing to 1 per group.
+    member_start, member_index : ndarray of shape (n_groups + 1,) and (N,), int64
+        The templates of group g are ``member_index[member_start[g]:member_start[g + 1]]``.
+    member_coarse : PointSet
+        Every template's own coarse points with its coarse weights (to score a template at the
+        group's candidate anchors exactly as its own coarse map would).
+    """
+
+    points: PointSet
+    member_start: np.ndarray
+    member_index: np.ndarray
+    member_coarse: PointSet
+
+    @property
+    def n_groups(self) -> int:
+        return len(self.member_start) - 1
+
+
+def coarse_groups(points: PointSet, group: np.ndarray, per_member: int | None = None) -> CoarseGroups:
+    """Share one coarse pass among templates that differ only by training sample.
+
+    Group g's pseudo-template takes, from its j-th of m members, every m-th of that member's coarse
+    points starting at the j-th (so the members' points interleave along their contours), weighted by
+    the member's coarse weights and renormalised to sum 1: its distance is close to the mean of the
+    members' coarse distances, for about 1/m of the work. :func:`match_frames` then scores every member
+    with its own coarse points at the group's coarse minima, keeps each member's best ones and refines
+    them.
+
+    Parameters
+    ----------
+    points : PointSet
+    group : ndarray of shape (N,) int
+        Group of each template (e.g. key posture, view and scale: templates of the same window).
+    per_member : int, optional
+        Coarse points taken from each member (spread over its coarse points); default its number of
+        coarse points divided by the group's size (rounded up), so a group costs one template.
+
+    Returns
+    -------
+    CoarseGroups
+    """
+    group = np.asarray(group)
+    if group.shape != (points.n_templates,):
+        raise ValueError(f"coarse_groups: need one group per template ({points.n_templates},), got "
+                         f"{group.shape}")
+    _, gid = np.unique(group, return_inverse=True)
+    member_index = np.argsort(gid, kind="stable")
+    counts = np.bincount(gid)
+    member_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    wc = points.coarse_weights()
+    take = []
+    for g in range(len(counts)):           # over groups (tens to hundreds)
+        mem = member_index[member_start[g]:member_start[g + 1]]
+        m = len(mem)
+        for j, t in enumerate(mem.tolist()):
+            lo = points.start[t]
+            ci = lo + np.flatnonzero(points.coarse[lo:points.start[t + 1]])
+            k = -(-len(ci) // m) if per_member is None else min(int(per_member), len(ci))
+            # k of the member's coarse points, evenly spread, shifted by j / m of a spacing
+            pos = np.floor((np.arange(k) + (j + 0.5) / m) * len(ci) / max(k, 1)).astype(np.int64)
+            take.append(ci[np.minimum(pos, len(ci) - 1)])
+    idx = [np.concatenate(take[member_start[g]:member_start[g + 1]]) for g in range(len(counts))]
+    w = [wc[i].astype(np.float64) for i in idx]
+    gp = build_point_set([points.dx[i] for i in idx], [points.dy[i] for i in idx],
+                         [points.channel[i] for i in idx],
+                         [a if a.sum() > 0 else np.ones_like(a) for a in w], points.n_channels,
+                         n_coarse=max(len(i) for i in idx))
+    own = [np.flatnonzero(points.coarse[points.start[t]:points.start[t + 1]]) + points.start[t]
+           for t in range(points.n_templates)]
+    mc = build_point_set([points.dx[i] for i in own], [points.dy[i] for i in own],
+                         [points.channel[i] for i in own],
+                         [np.maximum(wc[i].astype(np.float64), 1e-12) for i in own], points.n_channels,
+                         n_coarse=max(len(i) for i in own))
+    return CoarseGroups(gp, member_start, member_index.astype(np.int64), mc)
 
 
 def match_frames(frames: list[FramePlanes], points: PointSet, tau: float,
                  per_template: int = 2, max_candidates: int = 400,
-                 coarse_max_distance: float | None = None) -> Matches:
+                 coarse_max_distance: float | None = None,
+                 groups: CoarseGroups | None = None, group_minima: int | None = None) -> Matches:
     """Match every template against prepared frames t−1, t, t+1, coarse to fine.
 
     Parameters
@@ -374,6 +471,13 @@ def match_frames(frames: list[FramePlanes], points: PointSet, tau: float,
         Cap on the candidates refined (the best coarse ones are kept).
     coarse_max_distance : float, optional
         Coarse minima at or above this distance are dropped (default ``0.9 * tau``).
+    groups : CoarseGroups, optional
+        One coarse pass per group (:func:`coarse_groups`): the ``group_minima`` best minima of a
+        group's map are the candidate anchors of all its members; each member is scored there with its
+        own coarse points and its ``per_template`` best anchors are refined. None: one coarse pass per
+        template (its own ``per_template`` best minima).
+    group_minima : int, optional
+        Default ``2 * per_template``.
 
     Returns
     -------
@@ -385,9 +489,31 @@ def match_frames(frames: list[FramePlanes], points: PointSet, tau: float,
                          f"not make the {points.n_channels} channels of the templates; build "
                          "both with the same n_bins")
     stride = frames[0].stride
-    maps = coarse_distance(frames, points)
     thr = 0.9 * tau if coarse_max_distance is None else coarse_max_distance
-    t, iy, ix, val = _local_minima(maps, per_template, thr)
+    if groups is None:
+        maps = coarse_distance(frames, points)
+        t, iy, ix, val = _local_minima(maps, per_template, thr)
+    else:
+        if len(groups.member_index) != points.n_templates:
+            raise ValueError(f"match_frames: the coarse groups cover {len(groups.member_index)} "
+                             f"templates, the point set has {points.n_templates}; build them with "
+                             "coarse_groups(points, ...) of the same bank")
+        maps = coarse_distance(frames, groups.points)
+        g, iy, ix, _ = _local_minima(maps, group_minima or 2 * per_template, thr)
+        n_mem = np.diff(groups.member_start)[g]
+        pos, owner = _ragged_index(groups.member_start[g], n_mem)
+        t = groups.member_index[pos]
+        iy, ix = iy[owner], ix[owner]
+        # every member scored with its own coarse points at the group's minima: its best ones kept
+        val = _distances_at(frames, groups.member_coarse, t, ix * stride, iy * stride,
+                            np.zeros(1, np.int64), np.zeros(1, np.int64))[:, 0]
+        ok = val < thr
+        t, iy, ix, val = t[ok], iy[ok], ix[ok], val[ok]
+        order = np.lexsort((iy * maps.shape[2] + ix, val, t))
+        t, iy, ix, val = t[order], iy[order], ix[order], val[order]
+        rank = np.arange(len(t)) - np.searchsorted(t, t, side="left")
+        keep = rank < per_template
+        t, iy, ix, val = t[keep], iy[keep], ix[keep], val[keep]
     if len(t) > max_candidates:
         keep = np.argpartition(val, max_candidates - 1)[:max_candidates]
         t, iy, ix = t[keep], iy[keep], ix[keep]

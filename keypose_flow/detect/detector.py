@@ -17,7 +17,7 @@ from typing import Callable, Iterable
 import cv2
 import numpy as np
 
-from .chamfer import match_frames, padding_for, prepare_frame
+from .chamfer import coarse_groups, match_frames, padding_for, prepare_frame
 from .distance import oriented_distance_transforms
 from .edges import oriented_edges
 from .nms import spatial_nms, temporal_nms
@@ -78,6 +78,10 @@ class DetectorConfig:
     n_background_frames : int
     seed : int
         Seed of the random anchors.
+    coarse : {"grouped", "per_template"}
+        Coarse pass: one per (key, view, scale) group of training samples, each sample scored with
+        its own coarse points at the group's minima (:func:`.chamfer.coarse_groups`; about a third of
+        the work for three samples), or one per template (the code path before issue 18).
     """
 
     tau: float = param(12.0, "distance truncation, pixels", low=0, low_open=True)
@@ -104,6 +108,8 @@ class DetectorConfig:
     n_background_frames: int = param(8, "frames sampled for scene_background", low=1)
     seed: int = param(0, "seed of the scene_background anchors (the one-stage detector/*_chamfer stages seed "
                          "the template bank's random choices with it too)")
+    coarse: str = param("grouped", "coarse pass: per (key, view, scale) group of samples, or per template",
+                        choices=("grouped", "per_template"))
 
 
 def frame_distances(frame: np.ndarray, n_bins: int, cfg: DetectorConfig) -> np.ndarray:
@@ -214,6 +220,11 @@ def _match_video(frames, bank: TemplateBank, cfg: DetectorConfig, norm: np.ndarr
             f = cv2.resize(f, None, fx=cfg.resize, fy=cfg.resize, interpolation=cv2.INTER_AREA)
         return prepare_frame(frame_distances(f, nb, cfg), pad, cfg.tau, cfg.stride)
 
+    if cfg.coarse not in ("grouped", "per_template"):
+        raise ValueError(f"detect: coarse must be 'grouped' or 'per_template', got {cfg.coarse!r}")
+    shared = (coarse_groups(bank.points, (bank.key * len(bank.view_angles) + bank.view)
+                            * (int(bank.scale.max()) + 1) + bank.scale)
+              if cfg.coarse == "grouped" else None)
     cache: dict[int, np.ndarray] = {}
     out = {k: [] for k in ("frame", "x", "y", "template", "distance")}
     it = range(T) if progress is None else progress(range(T))
@@ -225,7 +236,8 @@ def _match_video(frames, bank: TemplateBank, cfg: DetectorConfig, norm: np.ndarr
         for old in [k for k in cache if k < t - 1]:
             del cache[old]
         slots = [cache[max(t - 1, 0)], cache[t], cache[min(t + 1, T - 1)]]
-        mt = match_frames(slots, bank.points, cfg.tau, cfg.per_template, cfg.max_candidates)
+        mt = match_frames(slots, bank.points, cfg.tau, cfg.per_template, cfg.max_candidates,
+                          groups=shared)
         ok = mt.distance < cfg.max_distance
         tid, x, y, d = mt.template[ok], mt.x[ok], mt.y[ok], mt.distance[ok]
         keep = spatial_nms(x, y, -d * norm[tid], cfg.nms_radius * bank.height_px[tid],

@@ -42,16 +42,24 @@ def oriented_distance_transforms(edges: np.ndarray, bins: np.ndarray, n_bins: in
         raise ValueError(f"oriented_distance_transforms: edges {edges.shape} and bins "
                          f"{np.shape(bins)} must have the same shape")
     H, W = edges.shape
+    # bin + 1 at edge pixels, 0 elsewhere: one comparison per bin makes its source image
+    code = np.zeros((H, W), np.uint8)
+    sel = edges & (np.asarray(bins) >= 0) & (np.asarray(bins) < n_bins)
+    code[sel] = np.asarray(bins)[sel].astype(np.uint8) + 1
+    counts = np.bincount(code.ravel(), minlength=n_bins + 1)
     raw = np.empty((n_bins, H, W), np.float32)
     for b in range(n_bins):  # loop over orientation bins, each a whole-image cv2 call
-        src = np.where(edges & (bins == b), 0, 255).astype(np.uint8)
-        if src.min() > 0:
+        if counts[b + 1] == 0:
             raw[b] = tau
         else:
+            src = cv2.compare(code, b + 1, cv2.CMP_NE)          # 0 on the bin's edges, 255 elsewhere
             raw[b] = cv2.distanceTransform(src, cv2.DIST_L2, cv2.DIST_MASK_5)
     D = raw.copy()
     if n_bins > 1 and np.isfinite(bin_penalty):
-        np.minimum(D, np.roll(raw, 1, axis=0) + bin_penalty, out=D)
-        np.minimum(D, np.roll(raw, -1, axis=0) + bin_penalty, out=D)
-    np.minimum(D, tau, out=D)
+        # min(d_b, d_{b-1} + penalty, d_{b+1} + penalty), bins wrapping
+        for b in range(n_bins):
+            for nb in ((b - 1) % n_bins, (b + 1) % n_bins):
+                if nb != b:
+                    np.minimum(D[b], raw[nb] + np.float32(bin_penalty), out=D[b])
+    np.minimum(D, np.float32(tau), out=D)
     return D.astype(dtype, copy=False)

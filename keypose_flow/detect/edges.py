@@ -114,7 +114,11 @@ def oriented_edges(image: np.ndarray, n_bins: int = 8, low: float = 40.0, high: 
     if blur_sigma > 0:
         gray = cv2.GaussianBlur(gray, (0, 0), blur_sigma, borderType=cv2.BORDER_REPLICATE)
     edges = remove_short_edges(cv2.Canny(gray, low, high, L2gradient=False) > 0, min_length)
-    _, ang = gradient_orientation(gray)
-    bins = orientation_bins(ang, n_bins)
-    bins[~edges] = -1
+    # orientations at the edge pixels only (the same float32 Sobel and arctan2 as gradient_orientation)
+    g = np.asarray(gray, np.float32)
+    gx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3, borderType=cv2.BORDER_REPLICATE)
+    gy = cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3, borderType=cv2.BORDER_REPLICATE)
+    ang = np.mod(np.arctan2(gy[edges], gx[edges]), np.pi).astype(np.float32)
+    bins = np.full(edges.shape, -1, np.int8)
+    bins[edges] = orientation_bins(ang, n_bins)
     return edges, bins

@@ -25,8 +25,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import uniform_filter1d
-from scipy.signal import find_peaks
 
 from .skeleton import Skeleton
 
@@ -55,6 +53,7 @@ class KeyPoses:
 def _walking_direction(joints: np.ndarray, fps: float, smooth: float) -> np.ndarray:
     v = np.gradient(joints[:, 0, :2], axis=0) * fps
     w = max(int(round(smooth * fps)), 1)
+    from scipy.ndimage import uniform_filter1d   # lazy: scipy.ndimage is 0.3 s to import
     v = uniform_filter1d(v, size=w, axis=0, mode="nearest")
     return v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-9)
 
@@ -89,6 +88,7 @@ def walking_keyposes(skeleton: Skeleton, joints: np.ndarray, fps: float, min_gap
     s = signed_stride(skeleton, joints, fps, smooth)
     if s.max() <= 0:
         return KeyPoses((), np.zeros(0, np.int64))
+    from scipy.signal import find_peaks          # lazy: scipy.signal is 0.7 s to import
     peaks, _ = find_peaks(s, height=0.5 * s.max(), distance=max(int(min_gap * fps), 1))
     return KeyPoses(("left_front",) * len(peaks), peaks.astype(np.int64))
 
@@ -97,6 +97,7 @@ def hand_speed(skeleton: Skeleton, joints: np.ndarray, fps: float, smooth: float
     """Speed (T,) of the midpoint of the two hands, m/s, smoothed over ``smooth`` seconds."""
     h = 0.5 * (joints[:, skeleton.index("lhand")] + joints[:, skeleton.index("rhand")])
     w = max(int(round(smooth * fps)), 1)
+    from scipy.ndimage import uniform_filter1d
     h = uniform_filter1d(h, size=w, axis=0, mode="nearest")
     return np.linalg.norm(np.gradient(h, axis=0), axis=1) * fps
 

@@ -5,11 +5,12 @@ import cv2
 import numpy as np
 import pytest
 
-from keypose_flow.detect.chamfer import dense_distance, match_stack, refine_candidates, split_stack
+from keypose_flow.detect.chamfer import (_local_minima, coarse_groups, dense_distance, match_frames,
+                                         match_stack, refine_candidates, split_stack)
 from keypose_flow.detect.contour import silhouette_contour
 from keypose_flow.detect.detector import DetectorConfig, detect, frame_distances
 from keypose_flow.detect.distance import oriented_distance_transforms
-from keypose_flow.detect.edges import oriented_edges, orientation_bins
+from keypose_flow.detect.edges import gradient_orientation, oriented_edges, orientation_bins
 from keypose_flow.detect.nms import spatial_nms, temporal_nms
 from keypose_flow.detect.weights import likelihood_ratio_weights
 
@@ -142,3 +143,80 @@ def test_likelihood_ratio_weights_favour_stable_distinct_points():
     w = likelihood_ratio_weights(d_fg, d_bg)
     assert w.sum() == pytest.approx(1.0)
     assert w[0] > 3 * w[1] and w[0] > 3 * w[2] and (w > 0).all()
+
+
+# --- the vectorised kernels against plain references (issue 18) ---------------------------------
+
+def test_edges_bins_equal_the_whole_image_orientations():
+    rng = np.random.default_rng(7)
+    img = clutter_frame(rng)
+    e, b = oriented_edges(img, 8, 20.0, 50.0, 1.0)
+    gray = cv2.GaussianBlur(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY), (0, 0), 1.0,
+                            borderType=cv2.BORDER_REPLICATE)
+    ref = orientation_bins(gradient_orientation(gray)[1], 8)
+    np.testing.assert_array_equal(b[e], ref[e])
+    assert (b[~e] == -1).all()
+
+
+def test_distance_transforms_equal_the_per_bin_reference():
+    rng = np.random.default_rng(2)
+    e = rng.random((40, 60)) < 0.03
+    b = np.where(e, rng.integers(0, 8, (40, 60)), -1).astype(np.int8)
+    b[e & (b == 5)] = 4                       # bin 5 has no edges: all tau
+    tau, pen = 12.0, 3.0
+    raw = np.stack([cv2.distanceTransform(np.where(e & (b == k), 0, 255).astype(np.uint8),
+                                          cv2.DIST_L2, cv2.DIST_MASK_5) if (e & (b == k)).any()
+                    else np.full((40, 60), tau, np.float32) for k in range(8)])
+    ref = np.minimum(np.minimum(np.minimum(raw, np.roll(raw, 1, 0) + pen), np.roll(raw, -1, 0) + pen), tau)
+    np.testing.assert_array_equal(oriented_distance_transforms(e, b, 8, tau, pen), ref)
+
+
+def test_local_minima_equal_a_brute_force_reference():
+    rng = np.random.default_rng(4)
+    n, ny, nx = 6, 9, 11
+    maps = np.round(rng.random((n, ny, nx)) * 10, 1).astype(np.float32)   # ties happen
+    got = _local_minima(maps, 2, 8.0)
+    pad = np.pad(maps, ((0, 0), (1, 1), (1, 1)), constant_values=np.inf)
+    rows = []
+    for t in range(n):
+        cands = []
+        for y in range(ny):
+            for x in range(nx):
+                v = maps[t, y, x]
+                if v < 8.0 and v <= pad[t, y:y + 3, x:x + 3].min():
+                    cands.append((v, y, x))
+        cands.sort(key=lambda c: (c[0], c[1] * nx + c[2]))
+        rows += [(t, y, x, v) for v, y, x in cands[:2]]
+    assert [tuple(a) for a in zip(*(g.tolist() for g in got))] == \
+        [(t, y, x, float(v)) for t, y, x, v in rows]
+
+
+def test_grouped_coarse_pass(cluttered):
+    bank, stack, truth = cluttered
+    frames = split_stack(stack, bank.points, 12.0, 4)
+    # singleton groups: the same coarse maps, the same matches as one pass per template
+    single = coarse_groups(bank.points, np.arange(len(bank)))
+    a = match_frames(frames, bank.points, 12.0)
+    b = match_frames(frames, bank.points, 12.0, groups=single)
+    order_a, order_b = np.lexsort((a.y, a.x, a.template)), np.lexsort((b.y, b.x, b.template))
+    for f in ("template", "x", "y", "distance"):
+        np.testing.assert_array_equal(getattr(a, f)[order_a], getattr(b, f)[order_b])
+    # pairs of neighbouring heights share a pass: the shape is still found, every member refined
+    groups = np.arange(len(bank)) // 2
+    g = coarse_groups(bank.points, groups)
+    assert g.n_groups == 3 and g.points.n_templates == 3
+    # each group takes about n_coarse points in all, from all its members
+    assert np.all(np.diff(g.points.start) <= 48 + 1)
+    m = match_frames(frames, bank.points, 12.0, groups=g)
+    i = np.argmin(m.distance)
+    assert bank.height_px[m.template[i]] == 80
+    assert abs(m.x[i] - truth[0]) <= 1 and abs(m.y[i] - truth[1]) <= 1
+    # refined distances are the full-point distances at the returned anchors
+    dense = dense_distance(stack, bank.points, 12.0)
+    np.testing.assert_allclose(m.distance, dense[m.template, m.y, m.x], rtol=1e-5, atol=1e-5)
+    # every member of a group with a minimum is refined there
+    for t in np.unique(m.template):
+        mates = np.flatnonzero(groups == groups[t])
+        assert set(mates) <= set(m.template.tolist())
+    with pytest.raises(ValueError, match="one group per template"):
+        coarse_groups(bank.points, np.arange(3))
