@@ -118,9 +118,9 @@ def draw_check_image(image: np.ndarray, estimate: CameraEstimate, boxes: np.ndar
             f"grid {s:g} m (yellow: 5 m)  pole {estimate.stature_m:.2f} m"]
     if estimate.assumed:
         text.append(f"ASSUMED, not estimated: {', '.join(estimate.assumed)}")
-    scale = max(0.35, min(0.6, W / 900))
+    scale = max(0.3, min(0.6, W / 1000))
     for i, tx in enumerate(text):
-        y = int(16 * scale / 0.4 * (i + 1))
+        y = int(15 * scale / 0.4 * (i + 1))
         cv2.putText(img, tx, (4, y), cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), 3, cv2.LINE_AA)
         cv2.putText(img, tx, (4, y), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1, cv2.LINE_AA)
     return img

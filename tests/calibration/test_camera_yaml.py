@@ -127,3 +127,21 @@ def test_calibrate_command_on_the_golf_clip(golf_video, tmp_path):
     assert "given: focal_px, horizon_v" in text
     spec = read_camera_yaml(out)
     assert spec.stature_m == pytest.approx(1.70)
+
+
+def test_check_image_draws_grid_horizon_and_poles():
+    from keypose_flow.calibration.check import draw_check_image
+
+    sc = scene(*SCENES[4])
+    W, H = sc["width"], sc["height"]
+    est = estimate_camera(sc["person_box"].astype(float), W, H, static=False, H_pair=pair_homographies(sc))
+    img = np.full((H, W, 3), 80, np.uint8)
+    out = draw_check_image(img, est, sc["person_box"].astype(float))
+    assert out.shape == img.shape and out.dtype == np.uint8 and not np.shares_memory(out, img)
+    row = int(round(est.horizon_v))
+    magenta = (out[..., 0] > 180) & (out[..., 1] < 120) & (out[..., 2] > 180)
+    assert magenta[max(row - 3, 0):row + 4, W // 2].any()           # the horizon line
+    below = out[row + 10:, :, :].astype(int)
+    assert (np.abs(below - 80).sum(axis=2) > 60).mean() > 0.02     # grid lines on the ground
+    with pytest.raises(ValueError, match="nothing to draw"):
+        draw_check_image(img, estimate_camera(np.full((30, 4), np.nan), W, H))
