@@ -19,8 +19,8 @@ from ..feet import mask_runs
 __all__ = ["foreground_support", "low_support_runs"]
 
 
-def foreground_support(frames: np.ndarray, backgrounds: np.ndarray, masks: np.ndarray,
-                       threshold: float = 30.0, ring: tuple[int, int] = (4, 14)) -> np.ndarray:
+def foreground_support(frames: np.ndarray, backgrounds: np.ndarray, masks: np.ndarray, threshold: float,
+                       ring: tuple[int, int] = (4, 14)) -> np.ndarray:
     """How much more the body's pixels differ from the background than the pixels around it do.
 
     The background of a moving camera is a mosaic of warped frames: on a textured ground a good share of
@@ -69,8 +69,7 @@ def foreground_support(frames: np.ndarray, backgrounds: np.ndarray, masks: np.nd
     return out
 
 
-def low_support_runs(support: np.ndarray, ratio: float = 0.55, min_frames: int = 3
-                     ) -> tuple[list[tuple[int, int]], float]:
+def low_support_runs(support: np.ndarray, ratio: float, min_frames: int) -> tuple[list[tuple[int, int]], float]:
     """Runs of frames whose support falls below ``ratio`` × the median support.
 
     Parameters

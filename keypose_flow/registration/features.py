@@ -149,9 +149,10 @@ class FeatureExtractor:
         return arr[:, 0].astype(int), arr[:, 1].astype(int)
 
 
-def boxes_from_hypotheses(hypotheses: dict, n_frames: int, per_frame: int = 5,
+def boxes_from_hypotheses(hypotheses: dict, n_frames: int, per_frame: int,
                           width_ratio: float = 0.45) -> list[np.ndarray]:
-    """Person boxes per frame from detector hypotheses (the strongest ``per_frame`` of each frame).
+    """Person boxes per frame from detector hypotheses (the strongest ``per_frame`` of each frame; the
+    stage's ``boxes_per_frame``).
 
     A hypothesis stands at pixel (u, v) (the ground under the root) and is ``height_px`` tall.
 
