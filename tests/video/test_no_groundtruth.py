@@ -19,6 +19,7 @@ def bundle(tmp_path_factory):
     return folder
 
 
+@pytest.mark.slow  # the whole walking pipeline on a 60-frame bundle (~15 s idle)
 def test_walking_pipeline_without_groundtruth_succeeds(bundle, tmp_path):
     out = tmp_path / "results"
     res = run_pipeline(str(ROOT / "pipelines/walking.yaml"),
