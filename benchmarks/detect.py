@@ -107,16 +107,17 @@ def speed(args) -> None:
     one = bank.subset(np.flatnonzero(bank.sample == bank.sample[0]))
     print(f"\n== frames/s at 320x240, one core (CPU time; wall in brackets; load {os.getloadavg()[0]:.1f}) ==")
     base = DetectorConfig(coarse="per_template")
+    grouped = DetectorConfig(coarse="grouped")
     golf_bank = activity_bank("golf", args.samples)
     golf_frames = scene("golf", args.frames + 2, seed=1).frames
     for label, b, fr in (("walking bank, 1 sample (42 templates)", one, frames),
                          (f"walking bank, {args.samples} samples ({len(bank)} templates)", bank, frames),
                          (f"golf bank, {args.samples} samples ({len(golf_bank)} templates)", golf_bank,
                           golf_frames)):
-        f_cpu, f_wall = run(b, fr)
+        f_cpu, f_wall = run(b, fr, grouped)
         g_cpu, g_wall = run(b, fr, base)
-        print(f"  {label:45s} {f_cpu:6.1f} fps  ({f_wall:.1f}); coarse pass per template "
-              f"(before) {g_cpu:6.1f} fps ({g_wall:.1f})")
+        print(f"  {label:45s} coarse grouped {f_cpu:6.1f} fps  ({f_wall:.1f}); per template "
+              f"(default) {g_cpu:6.1f} fps ({g_wall:.1f})")
     print("\n== scaling with the number of templates (320x240) ==")
     golf = build_bank(load_model("golf"), body, BankConfig(n_samples=args.samples, views="six",
                                                           weights="uniform"), 0)
@@ -339,8 +340,8 @@ def main(argv=None) -> int:
     ap.add_argument("--activities", nargs="+", default=["walking", "golf"])
     ap.add_argument("--per-location", type=int, default=2, dest="per_location")
     ap.add_argument("--bins", type=int, default=8)
-    ap.add_argument("--coarse", default="grouped", choices=["grouped", "per_template"],
-                    help="coarse pass of the detector (per_template: the code path before issue 18)")
+    ap.add_argument("--coarse", default="per_template", choices=["per_template", "grouped"],
+                    help="coarse pass of the detector for --recall (default: DetectorConfig's)")
     ap.add_argument("--weights", nargs="+", default=["bayesian", "uniform"],
                     choices=["bayesian", "uniform", "scene"])
     args = ap.parse_args(argv)

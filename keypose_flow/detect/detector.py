@@ -81,7 +81,9 @@ class DetectorConfig:
     coarse : {"grouped", "per_template"}
         Coarse pass: one per (key, view, scale) group of training samples, each sample scored with
         its own coarse points at the group's minima (:func:`.chamfer.coarse_groups`; about a third of
-        the work for three samples), or one per template (the code path before issue 18).
+        the work for three samples; synthetic recall unchanged with the learned weights, but on the
+        real golf clip the finish peaks 6 frames before its hand-marked hold), or one per template
+        (the default).
     """
 
     tau: float = param(12.0, "distance truncation, pixels", low=0, low_open=True)
@@ -108,8 +110,9 @@ class DetectorConfig:
     n_background_frames: int = param(8, "frames sampled for scene_background", low=1)
     seed: int = param(0, "seed of the scene_background anchors (the one-stage detector/*_chamfer stages seed "
                          "the template bank's random choices with it too)")
-    coarse: str = param("grouped", "coarse pass: per (key, view, scale) group of samples, or per template",
-                        choices=("grouped", "per_template"))
+    coarse: str = param("per_template", "coarse pass: per template, or per (key, view, scale) group of "
+                        "samples ('grouped': 2x faster, recall measured in benchmarks/detect.py)",
+                        choices=("per_template", "grouped"))
 
 
 def frame_distances(frame: np.ndarray, n_bins: int, cfg: DetectorConfig) -> np.ndarray:
