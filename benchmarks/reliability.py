@@ -19,6 +19,9 @@ Counted after every follow-up run:
 - leftovers: stale locks or temporary files (``cache/locks/*``, ``cache/tmp/*``, legacy ``.tmp-*``)
   present after the follow-up run.
 
+Also counted: kills that landed before the run ended, while an entry was being written (a temporary
+entry folder existed at the moment of the kill) and while a key's lock was held.
+
 The figures are printed as a table; the exit code is 1 when any count is not zero.
 """
 from __future__ import annotations
@@ -122,7 +125,8 @@ def measure(runs: int, gcs: int, seed: int = 0, mb: float = 4.0, work: Path | No
     if r.returncode:
         raise SystemExit(f"the baseline run failed:\n{r.stderr}")
     cold = time.perf_counter() - t0
-    counts = {"kills_run": 0, "kills_gc": 0, "killed_before_end": 0, "reruns": 0, "failed_reruns": 0,
+    counts = {"kills_run": 0, "kills_gc": 0, "killed_before_end": 0, "killed_mid_write": 0,
+              "killed_holding_a_lock": 0, "reruns": 0, "failed_reruns": 0,
               "corrupt_served": 0, "verify_bad": 0, "leftovers": 0, "cold_run_s": round(cold, 2)}
     examples: list[str] = []
 
@@ -149,8 +153,12 @@ def measure(runs: int, gcs: int, seed: int = 0, mb: float = 4.0, work: Path | No
                                 env=ENV)
         time.sleep(rng.uniform(0.0, 1.2 * cold))
         if proc.poll() is None:
+            writing = (cache / "tmp").is_dir() and any(p.name.startswith("entry-") for p in (cache / "tmp").iterdir())
+            locked = (cache / "locks").is_dir() and any(p.suffix == ".lock" for p in (cache / "locks").iterdir())
             os.kill(proc.pid, signal.SIGKILL)
             counts["killed_before_end"] += 1
+            counts["killed_mid_write"] += writing
+            counts["killed_holding_a_lock"] += locked
         proc.wait()
         counts["kills_run"] += 1
         follow_up(rng.randrange(8) if rng.random() < 0.3 else value, f"run kill {i}")
@@ -201,7 +209,8 @@ def main(argv: list[str] | None = None) -> int:
     print()
     print("| what | count |")
     print("|---|---|")
-    for k in ("kills_run", "kills_gc", "killed_before_end", "reruns", "failed_reruns", "corrupt_served",
+    for k in ("kills_run", "kills_gc", "killed_before_end", "killed_mid_write", "killed_holding_a_lock", "reruns",
+              "failed_reruns", "corrupt_served",
               "verify_bad", "leftovers", "cold_run_s", "seconds"):
         print(f"| {k} | {c[k]} |")
     for e in c["examples"]:

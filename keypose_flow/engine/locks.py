@@ -20,6 +20,7 @@ import json
 import logging
 import os
 import socket
+import stat
 import threading
 import time
 import uuid
@@ -74,7 +75,6 @@ def _read(path: Path) -> dict | None:
     except OSError:
         return None
     try:
-        import stat
         if not stat.S_ISREG(os.fstat(fd).st_mode):
             return None
         info = json.loads(os.read(fd, 4096).decode("utf-8"))
