@@ -8,7 +8,9 @@ keys) is run in a subprocess and killed with SIGKILL after a random delay drawn 
 normal run (``--runs`` times), so the kills land while stages compute, while HDF5 files are written,
 while manifests and memos are renamed into place and while locks are held. Every kill is followed by
 a run that must succeed. ``--gc`` times, ``cache gc --keep-runs 0`` (which deletes entries) is killed
-at a random moment, every other time with a ``cache verify`` running beside it; then a run follows.
+while it deletes (right after its first entry is gone, plus up to 20 ms), or every third time at a
+random moment of its start-up, every other time with a ``cache verify`` running beside it; then a run
+follows.
 
 Counted after every follow-up run:
 
@@ -65,6 +67,10 @@ def _run_args(p: Path, cache: Path, value: int) -> list[str]:
 
 def _expected_mean(value: int) -> float:
     return 3.0 * value + 2.0
+
+
+def _entry_dirs(cache: Path) -> list[Path]:
+    return [d for d in cache.glob("*__*/*/*") if not d.name.startswith(".")]
 
 
 def _leftovers(cache: Path) -> list[str]:
@@ -126,7 +132,7 @@ def measure(runs: int, gcs: int, seed: int = 0, mb: float = 4.0, work: Path | No
         raise SystemExit(f"the baseline run failed:\n{r.stderr}")
     cold = time.perf_counter() - t0
     counts = {"kills_run": 0, "kills_gc": 0, "killed_before_end": 0, "killed_mid_write": 0,
-              "killed_holding_a_lock": 0, "reruns": 0, "failed_reruns": 0,
+              "killed_holding_a_lock": 0, "gc_killed_mid_delete": 0, "reruns": 0, "failed_reruns": 0,
               "corrupt_served": 0, "verify_bad": 0, "leftovers": 0, "cold_run_s": round(cold, 2)}
     examples: list[str] = []
 
@@ -174,10 +180,21 @@ def measure(runs: int, gcs: int, seed: int = 0, mb: float = 4.0, work: Path | No
         if i % 2 == 0:
             verify = subprocess.Popen(_cli("cache", "--cache", cache, "verify", "--no-quarantine"),
                                       stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=ENV, text=True)
-        time.sleep(rng.uniform(0.0, 1.5))
+        # kill it while it deletes: once the first entry is gone (or, every third time, at a random
+        # moment of its start-up), after a random delay of up to 20 ms
+        n0 = len(_entry_dirs(cache))
+        deadline = time.monotonic() + 30
+        if i % 3 == 2:
+            time.sleep(rng.uniform(0.0, 1.5))
+        else:
+            while gc.poll() is None and time.monotonic() < deadline and len(_entry_dirs(cache)) >= n0:
+                time.sleep(0.001)
+            time.sleep(rng.uniform(0.0, 0.02))
         if gc.poll() is None:
+            left = len(_entry_dirs(cache))
             os.kill(gc.pid, signal.SIGKILL)
             counts["killed_before_end"] += 1
+            counts["gc_killed_mid_delete"] += 0 < left < n0
         gc.wait()
         counts["kills_gc"] += 1
         if verify is not None:
@@ -209,7 +226,8 @@ def main(argv: list[str] | None = None) -> int:
     print()
     print("| what | count |")
     print("|---|---|")
-    for k in ("kills_run", "kills_gc", "killed_before_end", "killed_mid_write", "killed_holding_a_lock", "reruns",
+    for k in ("kills_run", "kills_gc", "killed_before_end", "killed_mid_write", "killed_holding_a_lock",
+              "gc_killed_mid_delete", "reruns",
               "failed_reruns", "corrupt_served",
               "verify_bad", "leftovers", "cold_run_s", "seconds"):
         print(f"| {k} | {c[k]} |")
