@@ -4,9 +4,9 @@ Usage: ``python benchmarks/reliability.py [--runs 200] [--gc 50] [--seed 0] [--m
 
 A tiny toy pipeline (``tests/engine/toys``: a source with a random payload of ``--mb`` megabytes, a
 scaler, a second source, a sum and an evaluation; 8 parameter values, so runs mix cache hits and new
-keys) is run in a subprocess and killed with SIGKILL after a random delay drawn over the length of a
-normal run (``--runs`` times), so the kills land while stages compute, while HDF5 files are written,
-while manifests and memos are renamed into place and while locks are held. Every kill is followed by
+keys) is run in a subprocess and killed with SIGKILL (``--runs`` times): a third of the kills at a
+random moment of a whole run, a third while a key's lock is held (stages computing and writing), a
+third inside an entry's write (HDF5 files, manifest, renames). Every kill is followed by
 a run that must succeed. ``--gc`` times, ``cache gc --keep-runs 0`` (which deletes entries) is killed
 while it deletes (right after its first entry is gone, plus up to 20 ms), or every third time at a
 random moment of its start-up, every other time with a ``cache verify`` running beside it; then a run
@@ -67,6 +67,14 @@ def _run_args(p: Path, cache: Path, value: int) -> list[str]:
 
 def _expected_mean(value: int) -> float:
     return 3.0 * value + 2.0
+
+
+def _has(folder: Path, pattern: str) -> bool:
+    try:
+        return any((n.endswith(pattern) if pattern.startswith(".") else n.startswith(pattern))
+                   for n in os.listdir(folder))
+    except OSError:
+        return False
 
 
 def _entry_dirs(cache: Path) -> list[Path]:
@@ -154,20 +162,31 @@ def measure(runs: int, gcs: int, seed: int = 0, mb: float = 4.0, work: Path | No
             examples.append(f"{what}: leftovers {left[:4]}")
 
     for i in range(runs):
-        value = rng.randrange(8)
+        phase = i % 3
+        value = rng.randrange(8) if phase == 0 else 100 + i  # phases 1, 2: a new key, so it computes
         proc = subprocess.Popen(_run_args(p, cache, value), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                                 env=ENV)
-        time.sleep(rng.uniform(0.0, 1.2 * cold))
+        # where the kill lands: a third at a random moment of the whole run (mostly interpreter start-up),
+        # a third while a key's lock is held (computing or writing: up to 0.3 s after the first lock
+        # appears), a third inside an entry's write (up to 30 ms after its temporary folder appears)
+        if phase == 0:
+            time.sleep(rng.uniform(0.0, 1.2 * cold))
+        else:
+            deadline = time.monotonic() + 60
+            while proc.poll() is None and time.monotonic() < deadline and not (
+                    _has(cache / "locks", ".lock") if phase == 1 else _has(cache / "tmp", "entry-")):
+                time.sleep(0.001)
+            time.sleep(rng.uniform(0.0, 0.3 if phase == 1 else 0.03))
         if proc.poll() is None:
-            writing = (cache / "tmp").is_dir() and any(p.name.startswith("entry-") for p in (cache / "tmp").iterdir())
-            locked = (cache / "locks").is_dir() and any(p.suffix == ".lock" for p in (cache / "locks").iterdir())
+            writing = _has(cache / "tmp", "entry-")
+            locked = _has(cache / "locks", ".lock")
             os.kill(proc.pid, signal.SIGKILL)
             counts["killed_before_end"] += 1
             counts["killed_mid_write"] += writing
             counts["killed_holding_a_lock"] += locked
         proc.wait()
         counts["kills_run"] += 1
-        follow_up(rng.randrange(8) if rng.random() < 0.3 else value, f"run kill {i}")
+        follow_up(rng.randrange(8) if phase == 0 and rng.random() < 0.3 else value, f"run kill {i}")
         if not quiet and (i + 1) % 20 == 0:
             print(f"  {i + 1}/{runs} run kills: {counts}", flush=True)
     for i in range(gcs):
