@@ -8,7 +8,7 @@ from keypose_flow.engine.stage import Port, Stage, param
 from keypose_flow.motion_model import MotionModel
 from keypose_flow.mocap.bvh import poses_to_bvh
 
-from ._common import file_artefact, out_folder, write_file
+from .files import file_artefact, out_folder, write_file
 
 
 @dataclass

@@ -10,8 +10,9 @@ from keypose_flow.export.contact import contact_sheet, person_crops, pick_frames
 from keypose_flow.export.images import encode_png
 from keypose_flow.export.overlay import overlay_frames
 from keypose_flow.export.skeleton import project_points
+from keypose_flow.export.cameras import frame_cameras, marker_names
 
-from ._common import file_artefact, frame_cameras, marker_names, out_folder, write_file
+from .files import file_artefact, out_folder, write_file
 
 
 @dataclass

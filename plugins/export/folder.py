@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 from keypose_flow.engine.stage import Stage, param
 
-from ._common import scene_slug
+from .files import scene_slug
 
 
 @dataclass

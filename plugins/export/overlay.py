@@ -8,8 +8,9 @@ import numpy as np
 from keypose_flow.engine.stage import Stage, param
 from keypose_flow.export.images import encode_mp4
 from keypose_flow.export.overlay import overlay_frames
+from keypose_flow.export.cameras import frame_cameras, marker_names
 
-from ._common import file_artefact, frame_cameras, marker_names, out_folder, write_file
+from .files import file_artefact, out_folder, write_file
 
 
 @dataclass

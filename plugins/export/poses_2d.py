@@ -8,8 +8,9 @@ import numpy as np
 
 from keypose_flow.engine.stage import Stage, param
 from keypose_flow.export.poses2d import poses_2d_table, project_markers
+from keypose_flow.export.cameras import marker_names
 
-from ._common import file_artefact, marker_names, out_folder, write_file
+from .files import file_artefact, out_folder, write_file
 
 
 @dataclass

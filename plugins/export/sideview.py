@@ -9,8 +9,9 @@ from keypose_flow.engine.stage import Stage, param
 from keypose_flow.export.contact import pick_frames
 from keypose_flow.export.images import encode_mp4, encode_png
 from keypose_flow.export.sideview import filmstrip, sideview_frames
+from keypose_flow.export.cameras import marker_names
 
-from ._common import file_artefact, marker_names, out_folder, write_file
+from .files import file_artefact, out_folder, write_file
 
 
 @dataclass

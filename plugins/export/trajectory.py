@@ -8,7 +8,7 @@ import numpy as np
 from keypose_flow.engine.stage import Stage, param
 from keypose_flow.export.trajectory import instantaneous_speed, trajectory_figure
 
-from ._common import file_artefact, out_folder, write_file
+from .files import file_artefact, out_folder, write_file
 
 
 @dataclass
