@@ -15,7 +15,6 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.ndimage import gaussian_filter
 
 from ..params import param
 
@@ -116,6 +115,7 @@ def histogram_from_pixels(q: np.ndarray, bins: int, space: str = AppearanceSetti
         return np.full((b, b, b), 1.0 / b ** 3)
     if smooth > 0:
         mode = ["wrap" if space == "hsv" else "nearest", "nearest", "nearest"]
+        from scipy.ndimage import gaussian_filter  # lazy: scipy costs ~0.1-1 s at import, a cached run never calls this
         h = gaussian_filter(h, sigma=smooth, mode=mode)
     h /= h.sum()
     return (1.0 - floor) * h + floor / b ** 3

@@ -26,7 +26,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import CubicHermiteSpline, CubicSpline
 
 from ..params import param
 
@@ -143,6 +142,7 @@ def _hermite_path(frames: np.ndarray, xy: np.ndarray, heading: np.ndarray | None
     else:
         direction = heading
     tangent = speed[:, None] * np.stack([np.cos(direction), np.sin(direction)], axis=1)
+    from scipy.interpolate import CubicHermiteSpline  # lazy: not needed to decide a stage is cached
     return CubicHermiteSpline(f, xy, tangent, axis=0)(t)
 
 
@@ -153,6 +153,7 @@ def _spline(frames: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray
         s = (t - frames[0]) / (frames[1] - frames[0])
         return values[0] + s[:, None] * (values[1] - values[0]) if values.ndim == 2 else \
             values[0] + s * (values[1] - values[0])
+    from scipy.interpolate import CubicSpline  # lazy: not needed to decide a stage is cached
     return CubicSpline(frames, values, axis=0, bc_type="natural")(t)
 
 

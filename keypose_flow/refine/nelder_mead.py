@@ -6,7 +6,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.optimize import minimize
 
 from ..params import param
 from .result import BUDGET_EXHAUSTED, CONVERGED, NONFINITE, CountingObjective, RefineResult
@@ -50,6 +49,7 @@ def nelder_mead(fun, x0: np.ndarray, scale: np.ndarray, options: NelderMeadOptio
     simplex = np.vstack([x0, x0 + np.diag(scale)])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
+        from scipy.optimize import minimize  # lazy: scipy costs ~0.1-1 s at import, a cached run never calls this
         res = minimize(counted, x0, method="Nelder-Mead",
                        options=dict(maxfev=int(o.maxfev), xatol=o.xatol, fatol=o.fatol,
                                     initial_simplex=simplex, adaptive=d > 6))
