@@ -19,14 +19,35 @@ All images are uint8 BGR (H, W, 3), as OpenCV reads them.
 from __future__ import annotations
 
 import logging
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
-__all__ = ["static_median", "static_backgrounds", "homography_mosaic", "relative_homographies",
-           "masked_median", "match_gain"]
+from ..params import param
+
+__all__ = ["StaticMedianSettings", "MosaicSettings", "static_median", "static_backgrounds",
+           "homography_mosaic", "relative_homographies", "masked_median", "match_gain"]
 
 log = logging.getLogger(__name__)
+
+
+@dataclass
+class StaticMedianSettings:
+    """The static-camera builder's settings (``background/static_median``'s parameters)."""
+
+    max_frames: int = param(101, "at most this many regularly spaced frames enter the median", low=1)
+    gain: bool = param(True, "rescale the median to every frame's exposure (per-channel median ratio)")
+
+
+@dataclass
+class MosaicSettings:
+    """The moving-camera builder's settings (``background/homography_mosaic``'s parameters)."""
+
+    k: int = param(6, "neighbours warped into each frame on each side", low=1)
+    step: int = param(3, "frames between neighbours (the window spans k * step frames each side)", low=1)
+    min_samples: int = param(3, "pixels seen by fewer warped frames keep the frame's own colour", low=1)
+    gain: bool = param(True, "rescale each median to its frame's exposure (per-channel median ratio)")
 
 
 def _check_frames(frames: np.ndarray, where: str) -> np.ndarray:
@@ -39,7 +60,8 @@ def _check_frames(frames: np.ndarray, where: str) -> np.ndarray:
     return frames
 
 
-def static_median(frames: np.ndarray, max_frames: int = 101, step: int | None = None) -> np.ndarray:
+def static_median(frames: np.ndarray, max_frames: int = StaticMedianSettings.max_frames,
+                  frame_step: int | None = None) -> np.ndarray:
     """Per-pixel median background of a static camera.
 
     Parameters
@@ -48,7 +70,7 @@ def static_median(frames: np.ndarray, max_frames: int = 101, step: int | None = 
     max_frames : int
         At most this many frames enter the median (regularly spaced over the sequence) to bound the
         memory and time; the median of a regular subsample is the same estimator.
-    step : int, optional
+    frame_step : int, optional
         Explicit frame step (overrides ``max_frames``).
 
     Returns
@@ -57,9 +79,9 @@ def static_median(frames: np.ndarray, max_frames: int = 101, step: int | None = 
         The same image is the background of every frame.
     """
     frames = _check_frames(frames, "static_median")
-    if step is None:
-        step = max(1, int(np.ceil(len(frames) / max(1, max_frames))))
-    sub = frames[::step]
+    if frame_step is None:
+        frame_step = max(1, int(np.ceil(len(frames) / max(1, max_frames))))
+    sub = frames[::frame_step]
     # median of uint8 along axis 0; np.median returns the mean of the two middle values for even n
     med = np.median(sub, axis=0)
     return np.clip(np.round(med), 0, 255).astype(np.uint8)
@@ -95,8 +117,9 @@ def match_gain(background: np.ndarray, frame: np.ndarray, valid: np.ndarray | No
     return cv2.transform(background, np.diag(g.astype(np.float32)))
 
 
-def static_backgrounds(frames: np.ndarray, max_frames: int = 101, gain: bool = True,
-                       person_masks: np.ndarray | None = None, min_samples: int = 3) -> np.ndarray:
+def static_backgrounds(frames: np.ndarray, max_frames: int = StaticMedianSettings.max_frames,
+                       gain: bool = StaticMedianSettings.gain, person_masks: np.ndarray | None = None,
+                       min_samples: int = MosaicSettings.min_samples) -> np.ndarray:
     """Per-frame backgrounds of a static camera: the median image, gain-matched to every frame.
 
     Parameters
@@ -242,9 +265,9 @@ def masked_median(stack: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.
     return med, count
 
 
-def homography_mosaic(frames: np.ndarray, H_pair: np.ndarray, k: int = 6, step: int = 3,
-                      min_samples: int = 3, gain: bool = True,
-                      person_masks: np.ndarray | None = None) -> np.ndarray:
+def homography_mosaic(frames: np.ndarray, H_pair: np.ndarray, k: int = MosaicSettings.k,
+                      step: int = MosaicSettings.step, min_samples: int = MosaicSettings.min_samples,
+                      gain: bool = MosaicSettings.gain, person_masks: np.ndarray | None = None) -> np.ndarray:
     """Background of every frame of a moving camera by warping neighbours into it.
 
     Parameters

@@ -8,18 +8,15 @@ import numpy as np
 
 from keypose_flow.artefacts import Poses, Registration, Scene
 from keypose_flow.body import standard_body
-from keypose_flow.engine.stage import Context, Port, Stage, param
-from keypose_flow.refine.background import homography_mosaic
+from keypose_flow.engine.stage import Context, Port, Stage
+from keypose_flow.refine.background import MosaicSettings, homography_mosaic
 from keypose_flow.refine.cameras import cameras_from_registration
 from keypose_flow.refine.labels import PersonMaskSettings, person_masks
 
 
 @dataclass
-class Params(PersonMaskSettings):
-    k: int = param(6, "neighbours warped into each frame on each side")
-    step: int = param(3, "frames between neighbours (the window spans k * step frames each side)")
-    min_samples: int = param(3, "pixels seen by fewer warped frames keep the frame's own colour")
-    gain: bool = param(True, "rescale each median to its frame's exposure (per-channel median ratio)")
+class Params(PersonMaskSettings, MosaicSettings):
+    """The person mask and the builder's settings (both core)."""
 
 
 class HomographyMosaicBackground(Stage):

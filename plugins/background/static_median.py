@@ -5,16 +5,15 @@ from dataclasses import dataclass
 
 from keypose_flow.artefacts import Poses, Registration, Scene
 from keypose_flow.body import standard_body
-from keypose_flow.engine.stage import Context, Port, Stage, param
-from keypose_flow.refine.background import static_backgrounds
+from keypose_flow.engine.stage import Context, Port, Stage
+from keypose_flow.refine.background import StaticMedianSettings, static_backgrounds
 from keypose_flow.refine.cameras import cameras_from_registration
 from keypose_flow.refine.labels import PersonMaskSettings, person_masks
 
 
 @dataclass
-class Params(PersonMaskSettings):
-    max_frames: int = param(101, "at most this many regularly spaced frames enter the median")
-    gain: bool = param(True, "rescale the median to every frame's exposure (per-channel median ratio)")
+class Params(PersonMaskSettings, StaticMedianSettings):
+    """The person mask and the builder's settings (both core)."""
 
 
 class StaticMedianBackground(Stage):
