@@ -68,9 +68,10 @@ posed frame's), with MPJPE over the covered frames and the coverage beside.
 Diagnostics per scene: where the retained detections stand against the truth (``track m``), their
 heading error, the registration's error at the person, and a ``cause`` — the first of failed,
 registration, lost (detections more than 0.75 m from the person; lost:depth when mostly along the
-line of sight), flip (front/back, heading off by more
-than 90°), mirror, depth (golf, > 10 cm), pose (MPJPE > 120 mm), ok; and a breakdown per factor value
-(camera, direction, size; golf: elevation, distance, facing).
+line of sight), flip (front/back, heading off by more than 90°), mirror, depth (the root along the
+line of sight off by more than 10 cm golf / 15 cm walking), placement (across it), pose (MPJPE
+> 120 mm), ok; and a breakdown per factor value (camera, direction, size; golf: elevation, distance,
+facing).
 
 Caching: the rendered scenes live in ``<cache>/stress/scenes/`` (keyed by the scene's configuration and
 the generator's source), the pipeline's stages in the engine cache, and each scene's scores in
@@ -551,6 +552,7 @@ def score_scene(spec: SceneSpec, truth: dict, refine: dict | None, link: dict | 
     out["root_dy_cm"] = r["root_dy_cm_mean"]
     out["heading_deg"] = r["heading_deg_mean"]
     if spec.activity == "walking":
+        out.update(_depth_lateral(truth, pr, gr))
         kf = np.asarray(truth.get("key_frames", []), int)
         fr = np.asarray(link.get("frame", []), float) if link is not None else np.zeros(0)
         phase = gait_phase(fr, kf)
@@ -569,16 +571,7 @@ def score_scene(spec: SceneSpec, truth: dict, refine: dict | None, link: dict | 
         out["warned_lr"] = "left_right_ambiguous" in warnings
         out["silent_mirror"] = bool(out["mirror"] and not out["warned_lr"])
     else:
-        # depth: the root error along the camera's horizontal line of sight
-        R0, t0 = np.asarray(truth["R"], float)[0], np.asarray(truth["t"], float)[0]
-        C = -R0.T @ t0
-        d = gr[:, :2] - C[:2]
-        d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
-        err = pr[:, :2] - gr[:, :2]
-        dep = np.abs(np.sum(err * d, axis=1))
-        out["depth_cm"] = float(np.mean(dep)) * 100.0
-        lat = np.abs(err[:, 0] * -d[:, 1] + err[:, 1] * d[:, 0])
-        out["lateral_cm"] = float(np.mean(lat)) * 100.0
+        out.update(_depth_lateral(truth, pr, gr))
         kf = np.asarray(truth.get("key_frames", []), int)
         kn = [str(n) for n in np.asarray(truth.get("key_names", [])).astype(str)]
         if link is not None and len(link.get("frame", [])) and len(kf):
@@ -592,6 +585,21 @@ def score_scene(spec: SceneSpec, truth: dict, refine: dict | None, link: dict | 
     return out
 
 
+def _depth_lateral(truth: dict, pred_root: np.ndarray, gt_root: np.ndarray) -> dict:
+    """Mean root error along the camera's horizontal line of sight (depth) and across it, cm, over all
+    frames (the per-frame true cameras)."""
+    if "R" not in truth or "t" not in truth:
+        return {}
+    R, t = np.asarray(truth["R"], float), np.asarray(truth["t"], float)
+    C = -np.einsum("tji,tj->ti", R, t)[:, :2]
+    d = gt_root[:, :2] - C
+    d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
+    err = pred_root[:, :2] - gt_root[:, :2]
+    dep = np.abs(np.sum(err * d, axis=1))
+    lat = np.abs(err[:, 0] * d[:, 1] - err[:, 1] * d[:, 0])
+    return {"depth_cm": float(np.mean(dep)) * 100.0, "lateral_cm": float(np.mean(lat)) * 100.0}
+
+
 def failure_cause(r: dict, activity: str) -> str:
     """What dominates a scene's error, in the order checked.
 
@@ -599,8 +607,9 @@ def failure_cause(r: dict, activity: str) -> str:
     0.3 m), ``lost`` (the retained detections stand more than 0.75 m from the person on average: another
     place or a distractor; ``lost:depth`` when that error lies mostly along the camera's line of sight,
     more than twice the error across it: the person found, placed at the wrong distance), ``flip`` (their heading is off by more than 90°: front and back swapped),
-    ``mirror`` (walking: the other leg in front), ``depth`` (golf: the depth error above 10 cm),
-    ``pose`` (MPJPE above 120 mm otherwise), else ``ok``.
+    ``mirror`` (walking: the other leg in front), ``depth`` (the root's error along the line of sight
+    above 10 cm for golf, 15 cm for walking, and larger than across it), ``placement`` (across it above
+    that), ``pose`` (MPJPE above 120 mm otherwise), else ``ok``.
     """
     if r.get("status") != "ok":
         return "failed"
@@ -614,8 +623,11 @@ def failure_cause(r: dict, activity: str) -> str:
         return "flip"
     if activity == "walking" and r.get("mirror"):
         return "mirror"
-    if activity == "golf" and r.get("depth_cm", 0.0) > 10.0:
+    limit = 10.0 if activity == "golf" else 15.0
+    if r.get("depth_cm", 0.0) > limit and r.get("depth_cm", 0.0) > r.get("lateral_cm", 0.0):
         return "depth"
+    if r.get("lateral_cm", 0.0) > limit:
+        return "placement"
     if r.get("mpjpe_mm", 0.0) > 120.0:
         return "pose"
     return "ok"
@@ -691,8 +703,8 @@ def _measure_args(a):
 WALK_COLS = [("name", "scene", "s"), ("split", "split", "s"), ("chain", "chain", "s"),
              ("mpjpe_mm", "MPJPE mm", ".1f"), ("mpjpe_rel_mm", "rel mm", ".1f"),
              ("mpjpe_cov_mm", "MPJPE cov mm", ".1f"), ("root_dx_cm", "|ΔX| cm", ".1f"),
-             ("root_dy_cm", "|ΔY| cm", ".1f"), ("heading_deg", "head °", ".1f"), ("coverage", "cov", ".2f"),
-             ("track_err_m", "track m", ".2f"), ("cause", "cause", "s"), ("warn", "warnings", "s")]
+             ("root_dy_cm", "|ΔY| cm", ".1f"), ("depth_cm", "depth cm", ".1f"), ("heading_deg", "head °", ".1f"),
+             ("coverage", "cov", ".2f"), ("track_err_m", "track m", ".2f"), ("cause", "cause", "s"), ("warn", "warnings", "s")]
 GOLF_COLS = [("name", "scene", "s"), ("split", "split", "s"), ("mpjpe_mm", "MPJPE all mm", ".1f"),
              ("mpjpe_cov_mm", "MPJPE cov mm", ".1f"), ("coverage", "cov", ".2f"), ("covered", "frames", "s"),
              ("depth_cm", "depth cm", ".1f"), ("lateral_cm", "lat cm", ".1f"), ("heading_deg", "head °", ".1f"),
