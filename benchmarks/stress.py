@@ -737,13 +737,18 @@ def _cell(r: dict, key: str, fmt: str) -> str:
         return str(v)
 
 
+def _md(text: str) -> str:
+    """A Markdown table cell: pipes escaped (``|ΔX|``)."""
+    return str(text).replace("|", "\\|")
+
+
 def table(rows: list[dict], activity: str, markdown: bool = False) -> str:
     cols = WALK_COLS if activity == "walking" else GOLF_COLS
     head = [c[1] for c in cols]
     body = [[_cell(r, k, f) for k, _, f in cols] for r in rows]
     if markdown:
-        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-        lines += ["| " + " | ".join(b) + " |" for b in body]
+        lines = ["| " + " | ".join(_md(h) for h in head) + " |", "|" + "---|" * len(head)]
+        lines += ["| " + " | ".join(_md(c) for c in b) + " |" for b in body]
         return "\n".join(lines)
     w = [max(len(h), *(len(b[i]) for b in body)) if body else len(h) for i, h in enumerate(head)]
     lines = ["  ".join(h.ljust(w[i]) for i, h in enumerate(head))]
@@ -844,8 +849,8 @@ def breakdown_text(rows: list[dict], activity: str, markdown: bool = False) -> s
         body = [[a, b, str(st["n"]), f"{st['coverage_mean']:.2f}", f(st["mpjpe_median"]), f(st["depth_median"]),
                  st["causes"]] for a, b, st in bd]
     if markdown:
-        return "\n".join(["| " + " | ".join(head) + " |", "|" + "---|" * len(head)] +
-                         ["| " + " | ".join(b) + " |" for b in body])
+        return "\n".join(["| " + " | ".join(_md(h) for h in head) + " |", "|" + "---|" * len(head)] +
+                         ["| " + " | ".join(_md(c) for c in b) + " |" for b in body])
     w = [max(len(h), *(len(b[i]) for b in body)) if body else len(h) for i, h in enumerate(head)]
     return "\n".join(["  ".join(h.ljust(w[i]) for i, h in enumerate(head))] +
                      ["  ".join(b[i].ljust(w[i]) for i in range(len(head))) for b in body])
@@ -870,11 +875,11 @@ def distribution_text(dist: dict, activity: str, markdown: bool = False) -> str:
         if not markdown:
             lines.append(f"{split} ({d['n']} scenes): {extra}")
         else:
-            lines.append(f"| {split} ({d['n']}) | {extra} | | | |")
+            lines.append(f"| {split} ({d['n']}) | {_md(extra)} | | | |")
         for m, (med, p90, worst) in ((k, v) for k, v in d.items() if isinstance(v, tuple)):
             f = (lambda x: "fail" if np.isinf(x) else f"{x:.1f}")
             if markdown:
-                lines.append(f"| {split} | {labels[m]} | {f(med)} | {f(p90)} | {f(worst)} |")
+                lines.append(f"| {split} | {_md(labels[m])} | {f(med)} | {f(p90)} | {f(worst)} |")
             else:
                 lines.append(f"    {labels[m]:<22} median {f(med):>7}   p90 {f(p90):>7}   worst {f(worst):>7}")
     return "\n".join(lines)
