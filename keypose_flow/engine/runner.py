@@ -465,16 +465,20 @@ class Runner:
             self._release_inputs(sid)
         self.on_event("done", rec)
 
-    def _execute_once(self, sid: str) -> None:
-        st = self.pl.stages[sid]
-        rec = self.records[sid]
-        ki = self.key_inputs(sid)
-        assert ki is not None, f"upstream of {sid} not done"
+    def _check_sources(self, sid: str, ki: dict) -> None:
+        """Raise :class:`InputError` when a file that the stage's parameters name does not exist."""
         missing = [src for src, d in zip(self._sources(sid), ki["sources"].values()) if d == "missing"]
         if missing:
             raise InputError(f"{missing[0]} does not exist (a file that the parameters of stage {sid!r} name"
                              f"{f', and {len(missing) - 1} more' if len(missing) > 1 else ''}); fix the path "
                              f"(--set {sid}.PARAM=PATH)")
+
+    def _execute_once(self, sid: str) -> None:
+        st = self.pl.stages[sid]
+        rec = self.records[sid]
+        ki = self.key_inputs(sid)
+        assert ki is not None, f"upstream of {sid} not done"
+        self._check_sources(sid, ki)
         key = cache_key(ki)
         rec.key, rec.key_inputs = key, ki
         forced = sid in self.forced
@@ -522,9 +526,12 @@ class Runner:
             try:
                 ki = self.key_inputs(sid)
             except Exception as e:  # noqa: BLE001 - e.g. source_files() failing: it would fail the run
+                if is_input_error(e):  # a bad bundle / missing file: status and --dry-run exit 2 as run does
+                    raise
                 rec.status, rec.reason = "would-run", f"cannot compute its key: {e}"
                 will_run.add(sid)
                 continue
+            self._check_sources(sid, ki)
             key = cache_key(ki)
             rec.key, rec.key_inputs = key, ki
             if sid in self.forced:

@@ -116,3 +116,17 @@ def test_missing_source_file_is_an_input_error(tmp_path, capsys, toys):
         del os.environ["KEYPOSE_FLOW_ENTRY_POINTS"]
     err = capsys.readouterr().err
     assert code == 2 and "Traceback" not in err and "resume" not in err
+
+
+@pytest.mark.parametrize("command", [["status"], ["run", "--dry-run"]])
+def test_planning_commands_report_input_errors_like_run(tmp_path, capsys, toys, command):
+    """status and --dry-run compute every key: a missing source file is exit 2 there too, not 'would run'."""
+    p = write_pipeline(tmp_path / "p.yaml", {"r": {"uses": "toy/reader", "params": {"path": str(tmp_path / "no.txt")}}})
+    os.environ["KEYPOSE_FLOW_ENTRY_POINTS"] = "0"
+    try:
+        code = main([command[0], str(p), *command[1:], "--cache", str(tmp_path / "c")])
+    finally:
+        del os.environ["KEYPOSE_FLOW_ENTRY_POINTS"]
+    err = capsys.readouterr().err
+    assert code == 2 and "no.txt" in err and "Traceback" not in err
+    assert not (tmp_path / "c" / "toy__reader").exists()
