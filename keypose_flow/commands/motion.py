@@ -14,6 +14,8 @@ import logging
 import sys
 from pathlib import Path
 
+from ..cli import _count  # the CLI's one integer-with-a-minimum argparse type
+
 __all__ = ["register", "main"]
 
 log = logging.getLogger(__name__)
@@ -190,25 +192,13 @@ def _guard(fn):
     return run
 
 
-def _at_least(minimum: int):
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer, got {text[:40]!r}") from None
-        if v < minimum:
-            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {v}")
-        return v
-    return parse
-
-
 def _add_train(sub, name: str) -> None:
     p = sub.add_parser(name, help="train the PCA motion models from CMU mocap (rebuilds the shipped ones)")
     p.add_argument("--activity", default="all", choices=("walking", "golf", "all"))
     p.add_argument("--mocap", default=DEFAULT_MOCAP, help="CMU folder with splits.yaml")
     p.add_argument("--split", default="train")
-    p.add_argument("--components", type=_at_least(1), default=5)
-    p.add_argument("--samples", type=_at_least(2), default=100, help="poses per cycle / swing")
+    p.add_argument("--components", type=_count(1, "--components"), default=5)
+    p.add_argument("--samples", type=_count(2, "--samples"), default=100, help="poses per cycle / swing")
     p.add_argument("--out", default="", help="output folder (default: keypose_flow/data/models)")
     p.set_defaults(func=_guard(cmd_train))
 
@@ -217,7 +207,7 @@ def _add_plot(sub, name: str) -> None:
     p = sub.add_parser(name, help="draw a motion model: poses along the phase and ±2σ per component")
     p.add_argument("model", help="'walking', 'golf' (the shipped models) or a model .h5 file")
     p.add_argument("--out", required=True, help="PNG to write")
-    p.add_argument("--phases", type=_at_least(1), default=8)
+    p.add_argument("--phases", type=_count(1, "--phases"), default=8)
     p.add_argument("--sigmas", type=float, default=2.0)
     p.add_argument("--components", type=int, default=0, help="show only the first m (0: all)")
     p.set_defaults(func=_guard(cmd_plot))
