@@ -27,6 +27,13 @@ class Poses(ArtefactView):
     valid : ndarray of shape (T,), bool
     trace, n_evals, image_support : optional
         Refiners: objective values (E,), evaluations, foreground support (T,).
+    body_scale : float
+        Size of the body relative to the standard body (:mod:`keypose_flow.mocap.standard`): every bone,
+        every part radius and the root's height and sway are ``body_scale`` times the standard ones,
+        about the motion model's ground reference point (:func:`keypose_flow.refine.poses.scale_about_ground`).
+        ``joints``, ``markers`` and ``root_pos`` already include it; whatever renders a body from these
+        poses uses ``standard_body(scale=body_scale)`` and a skeleton ``.scaled(body_scale)``.
+        1.0 (the standard body) when the artefact has none (artefacts written before it existed).
     """
 
     artefact = "poses"
@@ -44,6 +51,17 @@ class Poses(ArtefactView):
     n_evals: int | None = scalar("int", "objective evaluations of the refiner", optional=True)
     image_support: np.ndarray | None = array(("T",), "float", "foreground support of the refined body",
                                              optional=True)
+    body_scale: float | None = scalar("float", "body size / the standard body's (1.0 when absent)",
+                                      optional=True)
+
+    def __post_init__(self):
+        if self.body_scale is None:
+            self.body_scale = 1.0
+
+    def _check(self) -> tuple[str, str] | None:
+        if not (np.isfinite(self.body_scale) and self.body_scale > 0):
+            return "body_scale", f"must be a positive finite factor, got {self.body_scale}"
+        return None
 
     @property
     def n_frames(self) -> int:

@@ -35,15 +35,16 @@ import numpy as np
 from ..render.parts import capsule_outlines, project_parts_many, render_labels_many
 from .cameras import stack_projections
 from .likelihood import PixelLikelihood
+from .poses import body_joints
 
 __all__ = ["Objective", "model_joints"]
 
 
 def model_joints(model, phase: np.ndarray, alpha: np.ndarray, root_xy: np.ndarray,
-                 heading: np.ndarray) -> np.ndarray:
-    """World joints (n, B, 3) of the motion model (``MotionModel.joints``)."""
-    return model.joints(np.asarray(phase, float), np.asarray(alpha, float),
-                        np.asarray(root_xy, float), np.asarray(heading, float))
+                 heading: np.ndarray, body_scale: float = 1.0) -> np.ndarray:
+    """World joints (n, B, 3) of the motion model (``MotionModel.joints``) at ``body_scale`` times the
+    standard body's size (:func:`keypose_flow.refine.poses.body_joints`)."""
+    return body_joints(model, phase, alpha, root_xy, heading, body_scale)
 
 
 class Objective:
@@ -123,7 +124,7 @@ class Objective:
     def joints(self, x: np.ndarray) -> np.ndarray:
         """World joints (n, B, 3) of a parameter vector."""
         mo = self.param.decode(x)
-        return model_joints(self.model, mo.phase, mo.alpha, mo.root_xy, mo.heading)
+        return model_joints(self.model, mo.phase, mo.alpha, mo.root_xy, mo.heading, mo.body_scale)
 
     def segments(self, joints: np.ndarray) -> np.ndarray:
         """Part end points (n, P, 2, 3)."""
@@ -133,7 +134,8 @@ class Objective:
     def label_maps(self, x: np.ndarray):
         """Yield each frame's (labels, offset) on the kept-pixel grid (see :func:`render_labels_many`)."""
         seg = self.segments(self.joints(x))
-        uv, r, depth = project_parts_many(seg, self.radii, self.KR, self.Kt, self.focal)
+        radii = self.radii * getattr(self.param, "body_scale", 1.0)
+        uv, r, depth = project_parts_many(seg, radii, self.KR, self.Kt, self.focal)
         yield from render_labels_many(capsule_outlines(uv, r, self.n_arc), depth,
                                       self.likelihood.shape)
 
@@ -152,9 +154,9 @@ class Objective:
         ``feet`` (0 without a foot term)."""
         x = np.asarray(x, float)
         mo = self.param.decode(x)
-        joints = model_joints(self.model, mo.phase, mo.alpha, mo.root_xy, mo.heading)
+        joints = model_joints(self.model, mo.phase, mo.alpha, mo.root_xy, mo.heading, mo.body_scale)
         seg = self.segments(joints)
-        uv, r, depth = project_parts_many(seg, self.radii, self.KR, self.Kt, self.focal)
+        uv, r, depth = project_parts_many(seg, self.radii * mo.body_scale, self.KR, self.Kt, self.focal)
         outlines = capsule_outlines(uv, r, self.n_arc)
         gain = 0.0
         L = self.likelihood

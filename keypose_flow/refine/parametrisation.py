@@ -19,6 +19,11 @@ may shift on the ground by (δX, δY). The paper's golf state is (α, δθ); the
 detections place the golfer only to about 10 cm, and with the root pinned there the image term
 pulls α and δθ into compensating the position, which raised the marker error in our measurements
 (docs/refine.md). ``GolfParametrisation(..., shift=False)`` gives the paper's state.
+
+**Body scale.** Both take ``body_scale`` (1.0: the standard body), the person's size as a fixed
+factor of the window (estimated before the refiner, :mod:`keypose_flow.placement`); ``decode`` passes
+it on in :attr:`WindowMotion.body_scale`, and the objective poses and renders the body at that size
+(:func:`keypose_flow.refine.poses.scale_about_ground`, radii times the factor).
 """
 from __future__ import annotations
 
@@ -27,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .initialize import wrap_angle
+from .poses import check_body_scale
 
 __all__ = ["WindowMotion", "WalkingLayout", "GolfLayout", "WalkingParametrisation", "GolfParametrisation"]
 
@@ -119,6 +125,8 @@ class WindowMotion:
         Radians.
     facing_error : ndarray of shape (n,)
         φ, wrapped angle between heading and moving direction (zeros for golf), radians.
+    body_scale : float
+        Size of the body / the standard body's (1.0: the standard body), the same for every frame.
     """
 
     phase: np.ndarray
@@ -126,6 +134,7 @@ class WindowMotion:
     root_xy: np.ndarray
     heading: np.ndarray
     facing_error: np.ndarray
+    body_scale: float = 1.0
 
 
 class WalkingParametrisation:
@@ -135,11 +144,15 @@ class WalkingParametrisation:
     ----------
     phase, alpha, root_xy, heading : ndarrays of shape (n,), (n, m), (n, 2), (n,)
         The initial motion over the window's frames ``t_0..t_1`` (inclusive).
+    body_scale : float
+        The person's size / the standard body's, fixed over the window (see the module doc).
     """
 
     kind = "walking"
 
-    def __init__(self, phase: np.ndarray, alpha: np.ndarray, root_xy: np.ndarray, heading: np.ndarray):
+    def __init__(self, phase: np.ndarray, alpha: np.ndarray, root_xy: np.ndarray, heading: np.ndarray,
+                 body_scale: float = 1.0):
+        self.body_scale = check_body_scale(body_scale, "WalkingParametrisation")
         phase = np.asarray(phase, float)
         n = len(phase)
         if n < 2:
@@ -223,16 +236,19 @@ class WalkingParametrisation:
         move = np.arctan2(vel[:, 1], vel[:, 0])
         speed = np.hypot(vel[:, 0], vel[:, 1])
         phi = np.where(speed > 1e-6, wrap_angle(head - move), 0.0)
-        return WindowMotion(phase=mu, alpha=alpha, root_xy=xy, heading=head, facing_error=phi)
+        return WindowMotion(phase=mu, alpha=alpha, root_xy=xy, heading=head, facing_error=phi,
+                            body_scale=self.body_scale)
 
 
 class GolfParametrisation:
-    """Golf swing parameters ``(α_1..α_m, δθ)`` (see module doc)."""
+    """Golf swing parameters ``(α_1..α_m, δθ[, δX, δY])`` (see module doc); ``body_scale`` as for
+    :class:`WalkingParametrisation`."""
 
     kind = "golf"
 
     def __init__(self, phase: np.ndarray, alpha: np.ndarray, root_xy: np.ndarray, heading: np.ndarray,
-                 shift: bool = True):
+                 shift: bool = True, body_scale: float = 1.0):
+        self.body_scale = check_body_scale(body_scale, "GolfParametrisation")
         self.phase = np.asarray(phase, float)
         self.n = len(self.phase)
         self.m = np.asarray(alpha).shape[1]
@@ -271,4 +287,4 @@ class GolfParametrisation:
         xy = self.root_xy + x[L.offset] if self.shift else self.root_xy
         return WindowMotion(phase=self.phase, alpha=np.broadcast_to(x[L.alpha], (self.n, self.m)),
                             root_xy=xy, heading=self.heading + x[L.rotation],
-                            facing_error=np.zeros(self.n))
+                            facing_error=np.zeros(self.n), body_scale=self.body_scale)

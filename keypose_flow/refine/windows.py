@@ -107,6 +107,8 @@ class TrackData:
     background_hist : ndarray of shape (b, b, b)
     fps : float, optional
         Frames per second; needed by the foot term.
+    body_scale : float
+        The person's size / the standard body's (the initial ``Poses.body_scale``); 1.0: standard.
     """
 
     model: object
@@ -118,6 +120,7 @@ class TrackData:
     backgrounds: np.ndarray | None
     background_hist: np.ndarray
     fps: float | None = None
+    body_scale: float = 1.0
 
 
 class FixedParameters:
@@ -201,7 +204,7 @@ def build_objective(data: TrackData, init: InitialMotion, window: tuple[int, int
     sl = slice(window[0], window[1] + 1)
     periodic = bool(data.model.periodic)
     P = WalkingParametrisation if periodic else GolfParametrisation
-    par = P(init.phase[sl], init.alpha[sl], init.root_xy[sl], init.heading[sl])
+    par = P(init.phase[sl], init.alpha[sl], init.root_xy[sl], init.heading[sl], body_scale=data.body_scale)
     lik = PixelLikelihood(data.frames[sl], data.hist, data.space,
                           backgrounds=None if data.backgrounds is None else data.backgrounds[sl],
                           background_hist=data.background_hist, sigma=settings.sigma, outlier=settings.outlier,
@@ -276,7 +279,7 @@ class _TrackRefiner:
                 hold = (L.start, prev.res.x[L.end].copy())     # start where the previous window ended
                 mo = prev.obj.param.decode(prev.res.x)
                 previous = (model_joints(self.data.model, mo.phase[-1:], mo.alpha[-1:], mo.root_xy[-1:],
-                                         mo.heading[-1:])[0], float(mo.phase[-1]))
+                                         mo.heading[-1:], mo.body_scale)[0], float(mo.phase[-1]))
             w = self.refine_window(ta, tb, self.feet.window(ta, tb, previous), hold,
                                    fixed=self.settings.continuity == "fixed")
             self.write(w, w.res.x)

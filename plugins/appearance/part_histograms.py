@@ -32,5 +32,5 @@ class PartHistograms(Stage):
         H, W = scene.frames.shape[1:3]
         app = learn_appearance(scene.frames, poses.joints, poses.valid,
                                lambda use: cameras_from_registration(scene.K, H_ground[use], W, H),
-                               self.input_view(inputs, "track").frame, standard_body(), params)
+                               self.input_view(inputs, "track").frame, standard_body(poses.body_scale), params)
         return {"appearance": app}

@@ -42,7 +42,7 @@ class HomographyMosaicBackground(Stage):
         if poses is not None:
             T, H, W = frames.shape[:3]
             cams = cameras_from_registration(scene.K, reg.H_ground, W, H)
-            masks = person_masks(poses.joints, poses.valid, standard_body(), cams, (H, W), params.mask_scale,
+            masks = person_masks(poses.joints, poses.valid, standard_body(poses.body_scale), cams, (H, W), params.mask_scale,
                                  params.mask_margin)
         bg = homography_mosaic(frames, H_pair, k=params.k, step=params.step,
                                min_samples=params.min_samples, gain=params.gain, person_masks=masks)

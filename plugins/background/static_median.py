@@ -38,7 +38,7 @@ class StaticMedianBackground(Stage):
         if poses is not None and reg is not None:
             T, H, W = frames.shape[:3]
             cams = cameras_from_registration(scene.K, reg.H_ground, W, H)
-            masks = person_masks(poses.joints, poses.valid, standard_body(), cams, (H, W), params.mask_scale,
+            masks = person_masks(poses.joints, poses.valid, standard_body(poses.body_scale), cams, (H, W), params.mask_scale,
                                  params.mask_margin)
         bg = static_backgrounds(frames, max_frames=params.max_frames, gain=params.gain, person_masks=masks)
         return {"background": {"frames": bg, "enabled": True}}

@@ -32,8 +32,11 @@ class BvhExportStage(Stage):
     outputs = {"bvh": "BVH file artefact (`bytes`, `path`, `first_frame`)", "sidecar": "JSON file artefact"}
 
     def run(self, inputs, params, ctx):
+        poses = self.input_view(inputs, "poses")
         skel = self.input_view(inputs, "motion_model").skeleton
-        enc = poses_to_bvh(self.input_view(inputs, "poses").to_artefact(), self.input_view(inputs, "scene").fps,
+        if poses.body_scale != 1.0:            # the poses are posed on the skeleton at the person's size
+            skel = skel.scaled(poses.body_scale)
+        enc = poses_to_bvh(poses.to_artefact(), self.input_view(inputs, "scene").fps,
                            skel, units=params.units, frames=params.frames, name=params.filename)
         p1 = write_file(out_folder(params.out_dir, inputs), params.filename, enc.bvh, ctx.log)
         p2 = write_file(out_folder(params.out_dir, inputs), params.filename + ".json", enc.sidecar, ctx.log)

@@ -62,12 +62,13 @@ class RefinerBase(Stage):
         phase, alpha = init_poses.phase, init_poses.alpha
         heading = np.unwrap(init_poses.heading)
         init = InitialMotion(phase=phase, alpha=alpha, heading=heading,
-                             root_xy=reference_root_xy(model, phase, alpha, init_poses.root_pos, heading),
+                             root_xy=reference_root_xy(model, phase, alpha, init_poses.root_pos, heading,
+                                                       init_poses.body_scale),
                              valid=init_poses.valid, window=np.full(T, -1))
         t0 = time.perf_counter()
         data = TrackData(model=model, body=standard_body(), cameras=cams, frames=frames, hist=app["hist"],
                          space=str(app["space"]), backgrounds=backgrounds, background_hist=app["background_hist"],
-                         fps=float(scene.fps))
+                         fps=float(scene.fps), body_scale=init_poses.body_scale)
         res = refine_track(data, init, windows, params, params, progress=ctx.progress, ends=ends)
         windows = res.windows                  # the end windows (extrapolated motion) come last
         outcomes = window_outcomes(res.results, windows, res.alpha, init.alpha, model.eigenvalues,
@@ -82,11 +83,12 @@ class RefinerBase(Stage):
                      time.perf_counter() - t0, np.round(outcomes.improvement, 3).tolist(),
                      [(round(a["feet"], 1), round(b["feet"], 1))
                       for a, b in zip(res.terms_start, res.terms_end)])
-        poses = poses_artefact(model, res.phase, res.alpha, res.root_xy, res.heading, init.valid)
+        poses = poses_artefact(model, res.phase, res.alpha, res.root_xy, res.heading, init.valid,
+                               body_scale=init_poses.body_scale)
         poses["trace"] = res.trace
         poses["n_evals"] = int(res.n_evals)
         poses["image_support"], findings = image_support(frames, backgrounds, poses["joints"], poses["valid"],
-                                                         standard_body(), cams, params)
+                                                         standard_body(init_poses.body_scale), cams, params)
         for f in findings:
             ctx.warn(f.code, f.message, **f.details)
         return {"poses": poses}
