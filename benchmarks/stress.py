@@ -3,9 +3,13 @@
     python benchmarks/stress.py                       # walking: the 48-scene design (about an hour cold, shared cores)
     python benchmarks/stress.py --activity golf       # golf: the 24-scene design
     python benchmarks/stress.py --quick               # a handful of short scenes (smoke)
-    python benchmarks/stress.py --scenes 16 --jobs 2  # the first 16 scenes of the design, two at a time
+    python benchmarks/stress.py --scenes 16 --jobs 0  # the first 16 scenes; as many at once as idle cores
     python benchmarks/stress.py --list                # print the design only
     python benchmarks/stress.py --markdown notes.md   # also write the tables as Markdown
+    python benchmarks/stress.py --json now.json --baseline then.json   # per scene, then and now
+
+On a shared machine keep ``--jobs 1`` (the default) and run under ``nice -n 10``; ``--jobs 0`` takes the
+cores the load average leaves idle, and an explicit ``--jobs N`` on a loaded machine warns.
 
 Every scene is rendered by our generator (``keypose_flow.scenes.synth``) and written as a *plain* bundle
 (frames, ``camera.yaml`` with the intrinsics, the static-camera flag and nine ground points of frame 0;
@@ -51,11 +55,14 @@ image); static camera, the whole trial.
 
 Scores (per scene)
 ------------------
-Walking: ``chain`` — whether the retained key frames sit at the truth's key postures (left leg in
-front) or half a cycle off (the mirror chain): the phase of every retained frame within the truth's
-gait cycle (0 at a left-front key posture, 0.5 at the mirror): a *mirror* when the median |phase| is
-0.25 or more; *lost* when the retained detections stand more than 0.75 m from the person on average
-(then the timing says nothing about the legs); the chain is correct when neither. ``warned`` — the
+Walking: ``chain`` — whether the *output* has the right leg in front (:func:`leg_order_agreement`:
+over the mid-stride frames, where the true ankles are 15 cm or more apart along the walk, the fraction
+whose left-minus-right ankle order agrees with the truth's; a *mirror* below 0.5), so that a refine
+stage which swaps to the rival chain is judged by what it outputs; *lost* when the retained detections
+stand more than 0.75 m from the person on average (then the timing says nothing about the legs); the
+chain is correct when neither. The linker's own chain is kept as a diagnostic (``link`` in the chain
+column: the median |phase| of the retained key frames within the truth's gait cycle, 0 at a
+left-front key posture, 0.5 at the mirror; ``link_mirror`` when 0.25 or more). ``warned`` — the
 linker's ``left_right_ambiguous`` fired; a *silent mirror* is a mirror without that warning. MPJPE (absolute and pelvis-relative, mm) and root |ΔX|, |ΔY| (cm)
 and heading (°, hip line of both) over the frames the refiner marks valid, with the coverage beside.
 Golf: MPJPE over *all* frames (frames without a pose take the nearest posed frame's, what a user of
@@ -73,10 +80,22 @@ line of sight off by more than 10 cm golf / 15 cm walking), placement (across it
 > 120 mm), ok; and a breakdown per factor value (camera, direction, size; golf: elevation, distance,
 facing).
 
-Caching: the rendered scenes live in ``<cache>/stress/scenes/`` (keyed by the scene's configuration and
-the generator's source), the pipeline's stages in the engine cache, and each scene's scores in
-``<cache>/stress/results/`` keyed by the scene and a fingerprint of the code (``keypose_flow/``,
-``plugins/``, the pipeline file): a rerun on unchanged code reads the scores back in a second.
+Targets: after the distributions the harness prints the issues' "Must show" figures on the test-trial
+scenes, measured against their targets (:func:`targets`): walking (#15) chain correct >= 95 %, 0
+silent mirrors, MPJPE over every frame median <= 80 mm, 90th percentile <= 130 mm, worst <= 200 mm;
+golf (#17) MPJPE over all frames <= 80 mm (mean), coverage 1.00 (every scene), depth <= 5 cm (mean);
+golf adds a table per camera elevation (5-15, 15-25, 25-35°), test and train scenes apart.
+
+Caching: the rendered scenes live in ``<cache>/stress/scenes/``, keyed by the scene's configuration and
+:data:`SCENE_VERSION` only: they are rendered once, and a change of the algorithms' files the generator
+imports (mocap readers, camera, renderer) re-renders nothing, so runs on different commits score the
+same world (``generator.txt`` records the generator's digest at rendering; ``--rerender`` renders
+again). The pipeline's stages live in the engine cache (a stage whose code and inputs did not change is
+a hit), and each scene's scores in ``<cache>/stress/results/``, keyed by the scene, a fingerprint of
+the code (``keypose_flow/``, ``plugins/``, the pipeline file) and :data:`SCORE_VERSION`: a rerun on
+unchanged code reads the scores back in a second; only the pipeline reruns when the code changes.
+``--rescore`` scores the stored runs again without running (``--manifest-code FP`` those of another
+checkout, e.g. the baseline's: ``--cache /work/stress-baseline/cache --manifest-code 986ff90a36eb``).
 """
 from __future__ import annotations
 
@@ -118,11 +137,23 @@ GOLF_PX_AT_6M = 100.0
 GOLF_NEAR_M = 6.5         # nearer: 480x360 (the club at the top and in the finish stays in the image)
 GOLF_NEARER_M = 5.0       # nearer: 640x480
 PIPELINES = {"walking": ROOT / "pipelines" / "walking.yaml", "golf": ROOT / "pipelines" / "golf.yaml"}
-#: generator sources whose content keys the rendered scenes
+#: generator sources recorded beside a rendered scene (``generator.txt``); they do not key it
 GENERATOR_SOURCES = ("keypose_flow/scenes", "keypose_flow/render/zbuffer.py", "keypose_flow/mocap",
                      "keypose_flow/camera.py")
+#: version of the rendered worlds: a scene is keyed by its spec and this, so that a change of the
+#: algorithms' files the generator imports (mocap readers, camera, renderer: other owners) neither
+#: re-renders nor silently changes the world compared across commits; bump it when the generator's
+#: output is meant to change (``--rerender`` renders again without a bump)
+SCENE_VERSION = "1"
+#: version of the scoring (keys the cached scores with the code)
+SCORE_VERSION = "2"
 #: code whose content keys the cached scores (with the pipeline file)
 CODE_SOURCES = ("keypose_flow", "plugins")
+#: issue #15 / #17 "Must show" targets on the test-trial scenes
+WALK_TARGETS = {"chain_correct_frac": 0.95, "silent_mirrors": 0, "mpjpe_median": 80.0, "mpjpe_p90": 130.0,
+                "mpjpe_worst": 200.0}
+GOLF_TARGETS = {"mpjpe_mean": 80.0, "coverage_min": 1.0, "depth_mean": 5.0}
+LEG_SEP_M = 0.15          # frames whose true ankles are this far apart along the walk judge leg order
 
 
 # ------------------------------------------------------------------------------------------------ design
@@ -384,17 +415,24 @@ TRUTH_KEYS = ("markers", "marker_names", "root_pos", "heading", "key_frames", "k
               "H_ground", "person_box", "activity", "trial")
 
 
-def render_scene(spec: SceneSpec, scenes_dir: Path, mocap_dir: str) -> Path:
+def scene_folder(spec: SceneSpec, scenes_dir: Path) -> Path:
+    """``<scenes_dir>/<name>-<key>``: the key is the spec's and :data:`SCENE_VERSION` only."""
+    key = hashlib.sha1((spec.key() + "|scene-version|" + SCENE_VERSION).encode()).hexdigest()[:10]
+    return Path(scenes_dir) / f"{spec.name}-{key}"
+
+
+def render_scene(spec: SceneSpec, scenes_dir: Path, mocap_dir: str, rerender: bool = False) -> Path:
     """Render a scene once: ``<scenes_dir>/<name>-<key>/bundle`` (plain bundle) and ``truth.h5``.
 
-    Returns the scene folder. A folder with its ``done`` marker is reused.
+    Returns the scene folder. A folder with its ``done`` marker is reused (unless ``rerender``), whatever
+    the generator's source is now: the world stays the one measured before (``generator.txt`` records
+    the generator's digest at rendering).
     """
     from keypose_flow.scenes.bundle import write_bundle, write_groundtruth
     from keypose_flow.scenes.synth import synthesize
 
-    key = hashlib.sha1((spec.key() + generator_fingerprint()).encode()).hexdigest()[:10]
-    folder = scenes_dir / f"{spec.name}-{key}"
-    if (folder / "done").is_file():
+    folder = scene_folder(spec, scenes_dir)
+    if (folder / "done").is_file() and not rerender:
         return folder
     if folder.exists():
         shutil.rmtree(folder)
@@ -409,6 +447,7 @@ def render_scene(spec: SceneSpec, scenes_dir: Path, mocap_dir: str) -> Path:
                  video_format="avi")
     write_groundtruth(tmp / "truth.h5", {k: sc.groundtruth[k] for k in TRUTH_KEYS if k in sc.groundtruth})
     (tmp / "spec.json").write_text(json.dumps(asdict(spec), indent=1, default=str))
+    (tmp / "generator.txt").write_text(generator_fingerprint() + "\n")
     (tmp / "done").write_text("")
     tmp.rename(folder)
     return folder
@@ -468,6 +507,51 @@ def gait_phase(frames: np.ndarray, key_frames: np.ndarray, cycle: float = 27.5) 
         else:
             ph[n] = (fi - kf[ii]) / (kf[ii + 1] - kf[ii])
     return (ph + 0.5) % 1.0 - 0.5
+
+
+def leg_order_agreement(pred: np.ndarray, gt: np.ndarray, names: list[str], valid: np.ndarray | None = None,
+                        min_sep: float = LEG_SEP_M) -> tuple[float, int]:
+    """Whether the recovered poses have the right leg in front: the output's own left/right, not the
+    linker's choice (a refiner that swaps to the rival chain is judged by what it outputs).
+
+    Per frame, the true walking direction is the normal of the true hip line (left hip minus right
+    hip turned by -90° about z); the left-minus-right ankle vector of the truth and of the prediction
+    are projected on it. Over the frames where the true ankles are at least ``min_sep`` apart along
+    it (mid-stride, where the legs can be told apart) and the prediction is valid, the fraction whose
+    signs agree.
+
+    Parameters
+    ----------
+    pred, gt : ndarray of shape (T, M, 3)
+        Predicted and true markers, metres, world frame (z up).
+    names : list of str
+        Marker names (``l_hip``, ``r_hip``, ``l_ankle``, ``r_ankle`` are used).
+    valid : ndarray of shape (T,) of bool, optional
+        Frames to judge (default: every frame with finite predicted ankles).
+    min_sep : float
+        Metres of true ankle separation along the walk for a frame to count.
+
+    Returns
+    -------
+    agreement : float
+        In [0, 1]: 1 the right leg order throughout, 0 the mirror throughout; NaN when no frame counts.
+    n : int
+        The number of frames judged.
+    """
+    ix = {n: i for i, n in enumerate(names)}
+    g = np.asarray(gt, float)
+    p = np.asarray(pred, float)
+    hip = g[:, ix["l_hip"], :2] - g[:, ix["r_hip"], :2]
+    fwd = np.stack([hip[:, 1], -hip[:, 0]], axis=1)
+    fwd /= np.maximum(np.linalg.norm(fwd, axis=1, keepdims=True), 1e-9)
+    s_gt = np.sum((g[:, ix["l_ankle"], :2] - g[:, ix["r_ankle"], :2]) * fwd, axis=1)
+    s_pr = np.sum((p[:, ix["l_ankle"], :2] - p[:, ix["r_ankle"], :2]) * fwd, axis=1)
+    use = (np.abs(s_gt) >= min_sep) & np.isfinite(s_pr)
+    if valid is not None:
+        use &= np.asarray(valid, bool)
+    if not use.any():
+        return float("nan"), 0
+    return float(np.mean(np.sign(s_pr[use]) == np.sign(s_gt[use]))), int(use.sum())
 
 
 def _hold_fill(markers: np.ndarray) -> np.ndarray:
@@ -557,15 +641,24 @@ def score_scene(spec: SceneSpec, truth: dict, refine: dict | None, link: dict | 
         fr = np.asarray(link.get("frame", []), float) if link is not None else np.zeros(0)
         phase = gait_phase(fr, kf)
         lost = out.get("track_err_m", 0.0) > LOST_M
-        out["lost"] = bool(lost)
+        link_mirror = None
         if len(fr) and np.isfinite(phase).any():
+            # the linker's chain (a diagnostic: the refine stage may choose the rival chain)
             out["chain_phase"] = float(np.nanmedian(np.abs(phase)))
             out["keys_on_truth"] = float(np.mean(np.abs(phase) < 0.25))
-            mirror = bool(out["chain_phase"] >= 0.25)
-        else:
-            mirror = False
+            link_mirror = bool(out["chain_phase"] >= 0.25)
+            out["link_mirror"] = link_mirror
+        elif not len(fr):
             lost = True
-            out["lost"] = True
+        # the output's chain: which leg the recovered poses put in front
+        agree, n_judged = leg_order_agreement(pred, gt, names, valid)
+        out["legs_agree"] = agree
+        out["legs_frames"] = n_judged
+        if np.isfinite(agree):
+            mirror = bool(agree < 0.5)
+        else:
+            mirror = bool(link_mirror)
+        out["lost"] = bool(lost)
         out["chain_ok"] = bool(not mirror and not lost)
         out["mirror"] = bool(mirror and not lost)
         out["warned_lr"] = "left_right_ambiguous" in warnings
@@ -633,40 +726,55 @@ def failure_cause(r: dict, activity: str) -> str:
     return "ok"
 
 
+def _find_scene_folder(spec: SceneSpec, scenes_dir: Path, code_fp: str) -> Path | None:
+    """The folder holding a stored run of ``code_fp`` for this scene: this harness's folder, else any
+    ``<name>-*`` folder of an older key scheme whose ``spec.json`` is this spec (``--rescore`` of runs
+    made by an older harness)."""
+    own = scene_folder(spec, scenes_dir)
+    if (own / f"manifest-{code_fp}.json").is_file():
+        return own
+    want = json.loads(json.dumps(asdict(spec), default=str))
+    for d in sorted(Path(scenes_dir).glob(f"{spec.name}-*")):
+        if (d / f"manifest-{code_fp}.json").is_file() and (d / "spec.json").is_file():
+            if json.loads((d / "spec.json").read_text()) == want:
+                return d
+    return None
+
+
 def measure_scene(spec: SceneSpec, cache: Path, mocap_dir: str, pipeline: Path, code_fp: str,
-                  rerun: bool = False, rescore: bool = False) -> dict:
+                  rerun: bool = False, rescore: bool = False, rerender: bool = False) -> dict:
     """Render (once), run the pipeline (engine-cached) and score one scene; the scores are cached.
 
-    ``rerun`` ignores the cached scores; ``rescore`` scores again from the run manifest of the same
-    code (``manifest-<code>.json`` in the scene folder) without running the pipeline, when it exists.
+    ``rerun`` ignores the cached scores; ``rescore`` scores again from the run manifest of the code
+    ``code_fp`` (``manifest-<code>.json`` in the scene folder) without rendering or running, and
+    writes no cached score (the scores of a rescore are printed, and written by ``--json``).
     """
     from keypose_flow.scenes.bundle import read_groundtruth
 
     res_dir = cache / "stress" / "results"
-    res_dir.mkdir(parents=True, exist_ok=True)
-    res_path = res_dir / f"{spec.name}-{spec.key()}-{code_fp}.json"
-    if res_path.is_file() and not rerun:
+    res_key = hashlib.sha1((code_fp + "|score|" + SCORE_VERSION).encode()).hexdigest()[:12]
+    res_path = res_dir / f"{spec.name}-{spec.key()}-{res_key}.json"
+    if res_path.is_file() and not (rerun or rescore or rerender):
         out = json.loads(res_path.read_text())
         out["cached"] = True
         return out
     t0 = time.perf_counter()
     if rescore:   # never render or run: only what a previous run left
-        key = hashlib.sha1((spec.key() + generator_fingerprint()).encode()).hexdigest()[:10]
-        folder = cache / "stress" / "scenes" / f"{spec.name}-{key}"
-        if not (folder / f"manifest-{code_fp}.json").is_file():
+        folder = _find_scene_folder(spec, cache / "stress" / "scenes", code_fp)
+        if folder is None:
             return {"name": spec.name, "split": spec.split, "status": "not_run", "warnings": []}
-    folder = render_scene(spec, cache / "stress" / "scenes", mocap_dir)
+    else:
+        folder = render_scene(spec, cache / "stress" / "scenes", mocap_dir, rerender=rerender)
     t_render = time.perf_counter() - t0
     man_path = folder / f"manifest-{code_fp}.json"
     rc_path = folder / f"rc-{code_fp}.json"
-    if rescore and man_path.is_file():
+    if rescore:
         if rc_path.is_file():
             prev = json.loads(rc_path.read_text())
             rc, text, wall = prev["rc"], prev["text"], prev["wall"]
         else:   # a manifest of an older harness: the run succeeded when refine has an artefact
             st = json.loads(man_path.read_text()).get("stages", {}).get("refine", {})
-            rc, text = (0, "") if st.get("status") in ("ran", "hit") else (1, "refine did not run")
-            wall = float(json.loads(res_path.read_text()).get("run_s", 0.0)) if res_path.is_file() else 0.0
+            rc, text, wall = (0, "", 0.0) if st.get("status") in ("ran", "hit") else (1, "refine did not run", 0.0)
     else:
         rc, text, wall = run_pipeline(pipeline, folder / "bundle", cache, man_path)
         rc_path.write_text(json.dumps({"rc": rc, "text": text, "wall": wall}))
@@ -680,22 +788,26 @@ def measure_scene(spec: SceneSpec, cache: Path, mocap_dir: str, pipeline: Path, 
     if rc != 0:
         failed = [sid for sid, st in manifest.get("stages", {}).items() if st.get("status") == "failed"]
         out["status"] = "failed"
+        out["cause"] = "failed"
         out["error"] = (f"{failed[0]}: " if failed else "") + text.strip().splitlines()[-1][:300] if text.strip() else "?"
     out.update(name=spec.name, split=spec.split, trial=spec.trial, camera=spec.camera, direction=spec.direction,
                person_px=spec.person_px, elevation_deg=spec.elevation_deg, distance=spec.distance,
-               render_s=round(t_render, 1), run_s=round(wall, 1), scene_dir=str(folder))
-    res_path.write_text(json.dumps(out, indent=1, default=lambda o: o.item() if hasattr(o, "item") else str(o)))
+               render_s=round(t_render, 1), run_s=round(wall, 1), scene_dir=str(folder), code=code_fp)
+    if not rescore:
+        res_dir.mkdir(parents=True, exist_ok=True)
+        res_path.write_text(json.dumps(out, indent=1, default=lambda o: o.item() if hasattr(o, "item") else str(o)))
     out["cached"] = False
     return out
 
 
 def _measure_args(a):
-    spec, cache, mocap, pipeline, code_fp, rerun, rescore = a
+    spec, cache, mocap, pipeline, code_fp, rerun, rescore, rerender = a
     try:
-        return measure_scene(spec, cache, mocap, pipeline, code_fp, rerun or rescore, rescore)
+        return measure_scene(spec, cache, mocap, pipeline, code_fp, rerun, rescore, rerender)
     except Exception as e:  # one scene's crash must not lose the others
         return {"name": spec.name, "split": spec.split, "trial": spec.trial, "camera": spec.camera,
-                "direction": spec.direction, "person_px": spec.person_px, "status": "failed",
+                "direction": spec.direction, "person_px": spec.person_px, "elevation_deg": spec.elevation_deg,
+                "distance": spec.distance, "status": "failed", "cause": "failed",
                 "error": f"{type(e).__name__}: {e}"[:300], "warnings": []}
 
 
@@ -720,7 +832,10 @@ def _cell(r: dict, key: str, fmt: str) -> str:
             return r.get("status", "?")
         what = ("ok" if r.get("chain_ok") else "lost" if r.get("lost") else
                 "MIRROR (warned)" if r.get("warned_lr") else "MIRROR silent")
-        return what + (f" {r['chain_phase']:.2f}" if "chain_phase" in r else "")
+        agree = r.get("legs_agree")
+        if agree is not None and np.isfinite(agree):
+            what += f" legs {agree:.2f}"
+        return what + (f" link {r['chain_phase']:.2f}" if "chain_phase" in r else "")
     if key == "warn":
         w = [x for x in r.get("warnings", []) if x not in QUIET]
         return ", ".join(w) + ((" ERR " + r["error"][:60]) if r.get("error") else "")
@@ -765,6 +880,122 @@ def _dist(vals: list[float]) -> tuple[float, float, float]:
         float(np.percentile(v, 90, method="higher" if np.isinf(v).any() else "linear")), float(v.max())
 
 
+def _mean(vals: list) -> float:
+    """Mean; a failure (None / NaN) makes it infinite; NaN when empty."""
+    v = np.array([np.inf if (x is None or not np.isfinite(x)) else x for x in vals], float)
+    return float(v.mean()) if len(v) else float("nan")
+
+
+def targets(dist: dict, activity: str) -> list[tuple[str, str, str, bool]]:
+    """The issue's "Must show" targets on the test-trial scenes: (what, measured, target, met) rows.
+
+    Walking (#15): chain correct in >= 95 % of the scenes, 0 silent mirrors, MPJPE (every frame) median
+    <= 80 mm, 90th percentile <= 130 mm, worst <= 200 mm. Golf (#17): MPJPE over all frames <= 80 mm
+    (the mean over the test scenes), coverage 1.00 (every scene), depth error <= 5 cm (mean).
+    Empty when there is no test-trial scene.
+    """
+    d = dist.get("test")
+    if not d:
+        return []
+    f = (lambda x: "fail" if np.isinf(x) else f"{x:.1f}")
+    if activity == "walking":
+        t = WALK_TARGETS
+        frac = d["chain_correct"] / d["n"]
+        med, p90, worst = d["mpjpe_mm"]
+        return [("chain correct", f"{d['chain_correct']}/{d['n']} ({100 * frac:.0f} %)",
+                 f">= {100 * t['chain_correct_frac']:.0f} %", frac >= t["chain_correct_frac"]),
+                ("silent mirrors", str(d["silent_mirrors"]), f"{t['silent_mirrors']}",
+                 d["silent_mirrors"] <= t["silent_mirrors"]),
+                ("MPJPE median mm", f(med), f"<= {t['mpjpe_median']:.0f}", med <= t["mpjpe_median"]),
+                ("MPJPE p90 mm", f(p90), f"<= {t['mpjpe_p90']:.0f}", p90 <= t["mpjpe_p90"]),
+                ("MPJPE worst mm", f(worst), f"<= {t['mpjpe_worst']:.0f}", worst <= t["mpjpe_worst"])]
+    t = GOLF_TARGETS
+    return [("MPJPE all frames mean mm", f(d["mpjpe_mean"]), f"<= {t['mpjpe_mean']:.0f}",
+             d["mpjpe_mean"] <= t["mpjpe_mean"]),
+            ("coverage min", f"{d['coverage_min']:.2f}", f">= {t['coverage_min']:.2f}",
+             d["coverage_min"] >= t["coverage_min"]),
+            ("depth mean cm", f(d["depth_mean"]), f"<= {t['depth_mean']:.0f}", d["depth_mean"] <= t["depth_mean"])]
+
+
+def targets_text(dist: dict, activity: str, markdown: bool = False) -> str:
+    rows = targets(dist, activity)
+    if not rows:
+        return "targets: no test-trial scene measured"
+    issue = "#15" if activity == "walking" else "#17"
+    if markdown:
+        return "\n".join([f"| test-trial target ({issue}) | measured | target | met |", "|---|---|---|---|"] +
+                          [f"| {_md(a)} | {_md(b)} | {_md(c)} | {'yes' if ok else 'NO'} |" for a, b, c, ok in rows])
+    return "\n".join([f"targets of {issue} on the test-trial scenes ({dist['test']['n']}):"] +
+                     [f"    {a:<26} {b:>14}   target {c:<8} {'met' if ok else 'NOT MET'}" for a, b, c, ok in rows])
+
+
+def elevation_table(rows: list[dict], markdown: bool = False) -> str:
+    """Golf per camera elevation (5-15, 15-25, 25-35°), test and train scenes apart: n, MPJPE over all
+    frames (mean, median, worst), coverage (mean, min), depth error (mean), causes."""
+    head = ["split", "elevation °", "n", "MPJPE all mean mm", "median", "worst", "coverage mean", "min",
+            "depth mean cm", "causes"]
+    f = (lambda x: "fail" if np.isinf(x) else "—" if np.isnan(x) else f"{x:.1f}")
+    body = []
+    for split in ("test", "train"):
+        groups: dict[str, list[dict]] = {}
+        for r in rows:
+            if r.get("split") == split:
+                groups.setdefault(_bin(float(r.get("elevation_deg", 0)), (5, 15, 25, 35)), []).append(r)
+        for val in sorted(groups, key=lambda v: float(v.split("-")[0]) if v[0].isdigit() else 1e9):
+            rs = groups[val]
+            mp = [r.get("mpjpe_mm") if r.get("status") == "ok" else None for r in rs]
+            med, _, worst = _dist(mp)
+            cov = [r.get("coverage", 0.0) if r.get("status") == "ok" else 0.0 for r in rs]
+            causes: dict[str, int] = {}
+            for r in rs:
+                causes[r.get("cause", "?")] = causes.get(r.get("cause", "?"), 0) + 1
+            body.append([split, val, str(len(rs)), f(_mean(mp)), f(med), f(worst), f"{np.mean(cov):.2f}",
+                         f"{np.min(cov):.2f}",
+                         f(_mean([r.get("depth_cm") if r.get("status") == "ok" else None for r in rs])),
+                         ", ".join(f"{k} {v}" for k, v in sorted(causes.items(), key=lambda kv: -kv[1]))])
+    return _grid(head, body, markdown)
+
+
+def _grid(head: list[str], body: list[list[str]], markdown: bool) -> str:
+    if markdown:
+        return "\n".join(["| " + " | ".join(_md(h) for h in head) + " |", "|" + "---|" * len(head)] +
+                         ["| " + " | ".join(_md(c) for c in b) + " |" for b in body])
+    w = [max(len(h), *(len(b[i]) for b in body)) if body else len(h) for i, h in enumerate(head)]
+    return "\n".join(["  ".join(h.ljust(w[i]) for i, h in enumerate(head))] +
+                     ["  ".join(b[i].ljust(w[i]) for i in range(len(head))) for b in body])
+
+
+def compare_text(rows: list[dict], base_rows: list[dict], activity: str, markdown: bool = False) -> str:
+    """Per scene, this run beside a baseline run (a ``--json`` file of another commit): chain (walking),
+    MPJPE over every frame, its change, depth error and cause, then and now; scenes of one run only are
+    left out."""
+    base = {r["name"]: r for r in base_rows}
+    head = ["scene", "split"] + (["chain then", "chain now"] if activity == "walking" else []) + \
+        ["MPJPE then mm", "MPJPE now mm", "Δ mm", "depth then cm", "depth now cm", "cause then", "cause now"]
+    body = []
+    for r in rows:
+        b = base.get(r.get("name"))
+        if b is None:
+            continue
+        now, then = r.get("mpjpe_mm"), b.get("mpjpe_mm")
+        ok = r.get("status") == "ok" and b.get("status") == "ok" and now is not None and then is not None
+        line = [r["name"], str(r.get("split", ""))]
+        if activity == "walking":
+            line += [_cell(b, "chain", "s").split(" legs")[0].split(" link")[0],
+                     _cell(r, "chain", "s").split(" legs")[0].split(" link")[0]]
+        line += [_cell(b, "mpjpe_mm", ".1f"), _cell(r, "mpjpe_mm", ".1f"),
+                 f"{now - then:+.1f}" if ok else "—", _cell(b, "depth_cm", ".1f"), _cell(r, "depth_cm", ".1f"),
+                 str(b.get("cause", "?")), str(r.get("cause", "?"))]
+        body.append(line)
+    return _grid(head, body, markdown)
+
+
+def auto_jobs(load1: float, ncpu: int) -> int:
+    """Scenes to measure at once on a shared machine: the cores left idle by the 1-minute load
+    average (at least 1, at most ``ncpu``)."""
+    return int(max(1, min(ncpu, math.floor(ncpu - load1 + 0.5))))
+
+
 def distributions(rows: list[dict], activity: str) -> dict:
     """Per split ('train', 'test'): n, failures, and (median, p90, worst) of each metric; walking adds
     the chain-correct rate and the silent mirrors."""
@@ -794,6 +1025,10 @@ def distributions(rows: list[dict], activity: str) -> dict:
             cov = [r.get("coverage", 0.0) if r.get("status") == "ok" else 0.0 for r in rs]
             d["coverage_mean"] = float(np.mean(cov))
             d["coverage_min"] = float(np.min(cov))
+        # means (a failure makes them infinite): the golf targets are means over the test swings
+        d["mpjpe_mean"] = _mean([r.get("mpjpe_mm") if r.get("status") == "ok" else None for r in rs])
+        if activity == "golf":
+            d["depth_mean"] = _mean([r.get("depth_cm") if r.get("status") == "ok" else None for r in rs])
         out[split] = d
     return out
 
@@ -894,15 +1129,20 @@ def main(argv=None) -> int:
     ap.add_argument("--scenes", type=int, default=0, help="number of scenes (default 48 walking, 24 golf)")
     ap.add_argument("--only", nargs="*", default=None, help="scene names (or prefixes such as w03) to run")
     ap.add_argument("--split", choices=("train", "test", "all"), default="all")
-    ap.add_argument("--jobs", type=int, default=1, help="scenes measured at once (processes)")
+    ap.add_argument("--jobs", type=int, default=1, help="scenes measured at once (processes); 0: the cores "
+                    "the load average leaves idle (on a shared machine keep 1 and run under nice -n 10)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the design")
-    ap.add_argument("--frames", type=int, default=0, help="frames per walking scene (default 125)")
+    ap.add_argument("--frames", type=int, default=0, help=f"frames per walking scene (default {WALK_FRAMES})")
     ap.add_argument("--cache", default=str(ROOT / "cache"), help="cache root (engine cache and stress/)")
     ap.add_argument("--mocap", default=str(DEFAULT_MOCAP), help="CMU folder with splits.yaml")
     ap.add_argument("--pipeline", default="", help="pipeline file (default pipelines/walking.yaml / golf.yaml)")
     ap.add_argument("--rerun", action="store_true", help="ignore cached scores (the engine cache still applies)")
     ap.add_argument("--rescore", action="store_true", help="score again from the stored run manifests of the "
                     "same code; never renders or runs (scenes without a stored run are left out)")
+    ap.add_argument("--manifest-code", default="", help="with --rescore: the code fingerprint whose stored "
+                    "runs to score (another checkout's, e.g. the baseline's; printed in its header)")
+    ap.add_argument("--rerender", action="store_true", help="render the scenes again (a generator change)")
+    ap.add_argument("--baseline", default="", help="a --json file of another run: per scene, then and now")
     ap.add_argument("--list", action="store_true", help="print the design and stop")
     ap.add_argument("--json", default="", help="write rows and distributions to this JSON file")
     ap.add_argument("--markdown", default="", help="write the tables as Markdown to this file")
@@ -936,15 +1176,31 @@ def main(argv=None) -> int:
         return 0
     pipeline = Path(args.pipeline) if args.pipeline else PIPELINES[act]
     cache = Path(args.cache).resolve()
-    code_fp = code_fingerprint(pipeline)
-    commit = _git_commit()
+    if args.manifest_code and not args.rescore:
+        print("stress: --manifest-code goes with --rescore (it names stored runs of other code)", file=sys.stderr)
+        return 2
+    base_rows = None
+    if args.baseline:
+        try:
+            base_rows = json.loads(Path(args.baseline).read_text())["rows"]
+        except (OSError, ValueError, KeyError) as e:
+            print(f"stress: --baseline {args.baseline}: not a --json file of this harness ({e})", file=sys.stderr)
+            return 2
+    code_fp = args.manifest_code or code_fingerprint(pipeline)
+    commit = _git_commit() if not args.manifest_code else f"(stored runs of code {code_fp})"
+    ncpu = os.cpu_count() or 1
+    load1 = os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0
+    jobs = auto_jobs(load1, ncpu) if args.jobs == 0 else max(1, args.jobs)
+    if jobs > 1 and load1 > ncpu - jobs + 0.5:
+        print(f"stress: warning: load average {load1:.1f} on {ncpu} cores: {jobs} scenes at once slow the "
+              "others' work; --jobs 0 picks by load", file=sys.stderr)
     print(f"stress {act}: {len(specs)} scenes, pipeline {pipeline.relative_to(ROOT) if pipeline.is_relative_to(ROOT) else pipeline}, "
-          f"commit {commit}, code {code_fp}, cache {cache}, jobs {args.jobs}", flush=True)
+          f"commit {commit}, code {code_fp}, cache {cache}, jobs {jobs}, load {load1:.1f}", flush=True)
     t0 = time.perf_counter()
-    work = [(s, cache, str(mocap), pipeline, code_fp, args.rerun, args.rescore) for s in specs]
+    work = [(s, cache, str(mocap), pipeline, code_fp, args.rerun, args.rescore, args.rerender) for s in specs]
     rows: list[dict] = []
-    if args.jobs > 1:
-        with ProcessPoolExecutor(max_workers=args.jobs) as ex:
+    if jobs > 1:
+        with ProcessPoolExecutor(max_workers=jobs) as ex:
             for r in ex.map(_measure_args, work):
                 rows.append(r)
                 _progress(r, len(rows), len(specs), act)
@@ -964,18 +1220,34 @@ def main(argv=None) -> int:
     print()
     print(distribution_text(dist, act))
     print()
+    print(targets_text(dist, act))
+    print()
     print(breakdown_text(rows, act))
-    print(f"\n{len(rows)} scenes in {wall:.0f} s ({sum(bool(r.get('cached')) for r in rows)} scores from the cache)")
+    if act == "golf":
+        print()
+        print(elevation_table(rows))
+    if base_rows is not None:
+        print(f"\nagainst the baseline {args.baseline}:")
+        print(compare_text(rows, base_rows, act))
+    load_end = os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0
+    print(f"\n{len(rows)} scenes in {wall:.0f} s ({sum(bool(r.get('cached')) for r in rows)} scores from the cache); "
+          f"load average {load1:.1f} at the start, {load_end:.1f} at the end")
     meta = {"activity": act, "commit": commit, "code": code_fp, "pipeline": str(pipeline), "n": len(rows),
-            "wall_s": wall, "utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime()),
+            "wall_s": wall, "utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime()), "jobs": jobs,
+            "load_start": load1, "load_end": load_end,
             "command": "python benchmarks/stress.py " + " ".join(argv if argv is not None else sys.argv[1:])}
     if args.json:
         Path(args.json).write_text(json.dumps({"meta": meta, "rows": rows, "distributions": dist}, indent=1,
                                               default=str))
     if args.markdown:
-        md = [f"*{meta['utc']} UTC, commit {commit}, `{meta['command']}`, {wall:.0f} s.*", "",
+        md = [f"*{meta['utc']} UTC, commit {commit}, `{meta['command']}`, {wall:.0f} s, load average "
+              f"{load1:.1f} → {load_end:.1f}, jobs {jobs}.*", "",
               table(rows, act, markdown=True), "", distribution_text(dist, act, markdown=True), "",
-              breakdown_text(rows, act, markdown=True), ""]
+              targets_text(dist, act, markdown=True), "", breakdown_text(rows, act, markdown=True), ""]
+        if act == "golf":
+            md += [elevation_table(rows, markdown=True), ""]
+        if base_rows is not None:
+            md += [f"Against the baseline `{args.baseline}`:", "", compare_text(rows, base_rows, act, markdown=True), ""]
         Path(args.markdown).write_text("\n".join(md))
     return 0
 

@@ -233,6 +233,16 @@ def _truth(T=100, cycle=28):
             "R": np.repeat(np.eye(3)[None], T, 0), "t": np.zeros((T, 3))}
 
 
+def _swap_lr(markers):
+    names = list(MARKER_NAMES)
+    out = np.asarray(markers, float).copy()
+    for i, n in enumerate(names):
+        if n.startswith("l_"):
+            j = names.index("r_" + n[2:])
+            out[:, [i, j]] = out[:, [j, i]]
+    return out
+
+
 def test_score_scene_perfect_and_mirror(stress):
     tr = _truth()
     spec = stress.SceneSpec("x", "walking", "07_03", "test", "follow", "side", 90.0, 90.0, 320, 240)
@@ -252,10 +262,16 @@ def test_score_scene_perfect_and_mirror(stress):
     assert far["cause"] == "lost:depth" and far["track_depth_m"] > 1.9
     flip = stress.score_scene(spec, tr, refine, dict(link, heading=link["heading"] + np.pi), [])
     assert flip["cause"] == "flip"
-    bad = stress.score_scene(spec, tr, refine, {"frame": tr["key_frames"] + 14}, [])
+    # the chain is judged on the output poses: left and right swapped is the mirror, whatever the linker kept
+    mirrored = dict(refine, markers=_swap_lr(tr["markers"]))
+    bad = stress.score_scene(spec, tr, mirrored, link, [])
     assert not bad["chain_ok"] and bad["silent_mirror"] and bad["cause"] == "mirror"
-    warned = stress.score_scene(spec, tr, refine, {"frame": tr["key_frames"] + 14}, ["left_right_ambiguous"])
-    assert not warned["chain_ok"] and not warned["silent_mirror"]
+    assert bad["legs_agree"] == 0.0 and bad["legs_frames"] > 10 and not bad["link_mirror"]
+    warned = stress.score_scene(spec, tr, mirrored, link, ["left_right_ambiguous"])
+    assert not warned["chain_ok"] and not warned["silent_mirror"] and warned["mirror"]
+    # the linker kept the mirror chain, the refiner output the right legs: correct, the link's chain noted
+    rescued = stress.score_scene(spec, tr, refine, {"frame": tr["key_frames"] + 14}, [])
+    assert rescued["chain_ok"] and rescued["link_mirror"] and rescued["legs_agree"] == 1.0
     # frames without a pose hold the nearest pose; coverage follows valid
     m = tr["markers"].copy()
     m[:10] = np.nan
@@ -310,3 +326,87 @@ def test_quick_run_end_to_end(stress, cmu_dir, tmp_path):
     assert stress.main(argv) == 0
     again = json.loads((tmp_path / "out.json").read_text())["rows"][0]
     assert again["cached"] and again["mpjpe_mm"] == row["mpjpe_mm"]
+
+
+def test_leg_order_agreement_tells_the_mirror_from_the_poses(stress):
+    tr = _truth()
+    names = list(MARKER_NAMES)
+    gt = tr["markers"]
+    a, n = stress.leg_order_agreement(gt, gt, names)
+    assert a == 1.0 and n > 10
+    a, n2 = stress.leg_order_agreement(_swap_lr(gt), gt, names)
+    assert a == 0.0 and n2 == n
+    # only mid-stride frames count: a larger separation threshold judges fewer frames
+    assert stress.leg_order_agreement(gt, gt, names, min_sep=0.4)[1] < n
+    # half the frames mirrored: half agree; frames marked invalid are not judged
+    half = gt.copy()
+    half[50:] = _swap_lr(gt)[50:]
+    a, _ = stress.leg_order_agreement(half, gt, names)
+    assert 0.3 < a < 0.7
+    assert stress.leg_order_agreement(half, gt, names, valid=np.arange(100) < 50)[0] == 1.0
+    assert np.isnan(stress.leg_order_agreement(gt, gt, names, valid=np.zeros(100, bool))[0])
+
+
+def test_scene_folder_is_keyed_by_spec_and_version_only(stress, monkeypatch, tmp_path):
+    spec = stress.SceneSpec("w99_x", "walking", "07_03", "test", "follow", "side", 90.0, 90.0, 320, 240)
+    a = stress.scene_folder(spec, tmp_path)
+    monkeypatch.setattr(stress, "generator_fingerprint", lambda: "something-else")
+    assert stress.scene_folder(spec, tmp_path) == a          # other owners' files do not re-render
+    monkeypatch.setattr(stress, "SCENE_VERSION", "next")
+    assert stress.scene_folder(spec, tmp_path) != a
+    other = stress.SceneSpec("w99_x", "walking", "07_03", "test", "follow", "side", 90.0, 120.0, 320, 240)
+    assert stress.scene_folder(other, tmp_path) != a
+    # a stored run of an older key scheme is found by its spec.json
+    from dataclasses import asdict
+    old = tmp_path / "w99_x-0123456789"
+    old.mkdir()
+    (old / "spec.json").write_text(json.dumps(asdict(spec), default=str))
+    assert stress._find_scene_folder(spec, tmp_path, "abc") is None
+    (old / "manifest-abc.json").write_text("{}")
+    assert stress._find_scene_folder(spec, tmp_path, "abc") == old
+    assert stress._find_scene_folder(other, tmp_path, "abc") is None
+
+
+def _row(name, split, mp, **kw):
+    return {"name": name, "split": split, "status": "ok", "mpjpe_mm": mp, "chain_ok": True, "cause": "ok", **kw}
+
+
+def test_targets_walking_and_golf(stress):
+    rows = [_row(f"w{i:02d}", "test", 50.0 + i) for i in range(20)]
+    t = {a: ok for a, _, _, ok in stress.targets(stress.distributions(rows, "walking"), "walking")}
+    assert all(t.values()), t
+    rows[0] = dict(rows[0], chain_ok=False, mirror=True, silent_mirror=True, mpjpe_mm=250.0)
+    t = {a: (b, ok) for a, b, _, ok in stress.targets(stress.distributions(rows, "walking"), "walking")}
+    assert t["chain correct"] == ("19/20 (95 %)", True) and t["silent mirrors"] == ("1", False)
+    assert not t["MPJPE worst mm"][1] and t["MPJPE median mm"][1]
+    rows[1] = dict(rows[1], chain_ok=False)
+    t = {a: ok for a, _, _, ok in stress.targets(stress.distributions(rows, "walking"), "walking")}
+    assert not t["chain correct"]
+    failed = rows + [{"name": "w99", "split": "test", "status": "failed", "cause": "failed"}]
+    t = {a: (b, ok) for a, b, _, ok in stress.targets(stress.distributions(failed, "walking"), "walking")}
+    assert t["MPJPE worst mm"] == ("fail", False)
+    assert "NOT MET" in stress.targets_text(stress.distributions(rows, "walking"), "walking")
+    assert stress.targets({"train": {}}, "walking") == []
+    g = [_row("g0", "test", 70.0, coverage=1.0, depth_cm=4.0, elevation_deg=10.0),
+         _row("g1", "test", 85.0, coverage=1.0, depth_cm=5.5, elevation_deg=30.0)]
+    t = {a: (b, ok) for a, b, _, ok in stress.targets(stress.distributions(g, "golf"), "golf")}
+    assert t["MPJPE all frames mean mm"] == ("77.5", True) and t["depth mean cm"] == ("4.8", True)
+    assert t["coverage min"][1]
+    g[1]["coverage"] = 0.6
+    t = {a: ok for a, _, _, ok in stress.targets(stress.distributions(g, "golf"), "golf")}
+    assert not t["coverage min"] and t["depth mean cm"]
+    el = stress.elevation_table(g + [_row("g2", "train", 200.0, coverage=1.0, depth_cm=9.0, elevation_deg=12.0)])
+    lines = el.splitlines()
+    assert len(lines) == 4 and lines[1].split()[:3] == ["test", "5-15", "1"] and lines[3].split()[:2] == ["train", "5-15"]
+    assert lines[2].split()[3] == "85.0"
+
+
+def test_compare_and_auto_jobs(stress):
+    now = [_row("w00", "test", 90.0, depth_cm=3.0), _row("w01", "test", 70.0)]
+    then = [_row("w00", "test", 900.0, chain_ok=False, lost=True, cause="lost:depth", depth_cm=80.0)]
+    text = stress.compare_text(now, then, "walking")
+    lines = text.splitlines()
+    assert len(lines) == 2 and "-810.0" in lines[1] and "lost:depth" in lines[1] and lines[1].split()[2:4] == ["lost", "ok"]
+    assert stress.compare_text(now, then, "walking", markdown=True).count("\n") == 2
+    assert stress.auto_jobs(0.1, 2) == 2 and stress.auto_jobs(1.0, 2) == 1 and stress.auto_jobs(9.0, 2) == 1
+    assert stress.auto_jobs(0.0, 8) == 8 and stress.auto_jobs(3.4, 8) == 5
