@@ -1143,6 +1143,7 @@ def main(argv=None) -> int:
                     "runs to score (another checkout's, e.g. the baseline's; printed in its header)")
     ap.add_argument("--rerender", action="store_true", help="render the scenes again (a generator change)")
     ap.add_argument("--baseline", default="", help="a --json file of another run: per scene, then and now")
+    ap.add_argument("--render-only", action="store_true", help="render the design's scenes (once) and stop")
     ap.add_argument("--list", action="store_true", help="print the design and stop")
     ap.add_argument("--json", default="", help="write rows and distributions to this JSON file")
     ap.add_argument("--markdown", default="", help="write the tables as Markdown to this file")
@@ -1176,6 +1177,14 @@ def main(argv=None) -> int:
         return 0
     pipeline = Path(args.pipeline) if args.pipeline else PIPELINES[act]
     cache = Path(args.cache).resolve()
+    if args.render_only:
+        t0 = time.perf_counter()
+        for i, s in enumerate(specs):
+            t1 = time.perf_counter()
+            folder = render_scene(s, cache / "stress" / "scenes", str(mocap), rerender=args.rerender)
+            print(f"[{i + 1}/{len(specs)}] {folder.name} ({time.perf_counter() - t1:.1f} s)", flush=True)
+        print(f"{len(specs)} scenes rendered or found in {time.perf_counter() - t0:.0f} s under {cache / 'stress' / 'scenes'}")
+        return 0
     if args.manifest_code and not args.rescore:
         print("stress: --manifest-code goes with --rescore (it names stored runs of other code)", file=sys.stderr)
         return 2

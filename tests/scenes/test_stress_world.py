@@ -410,3 +410,17 @@ def test_compare_and_auto_jobs(stress):
     assert stress.compare_text(now, then, "walking", markdown=True).count("\n") == 2
     assert stress.auto_jobs(0.1, 2) == 2 and stress.auto_jobs(1.0, 2) == 1 and stress.auto_jobs(9.0, 2) == 1
     assert stress.auto_jobs(0.0, 8) == 8 and stress.auto_jobs(3.4, 8) == 5
+
+
+@pytest.mark.slow
+def test_render_only_renders_once_and_runs_nothing(stress, cmu_dir, tmp_path, capsys):
+    argv = ["--quick", "--only", "w05", "--cache", str(tmp_path), "--mocap", str(cmu_dir), "--render-only"]
+    assert stress.main(argv) == 0
+    (folder,) = (tmp_path / "stress" / "scenes").iterdir()
+    assert (folder / "done").is_file() and (folder / "bundle" / "camera.yaml").is_file()
+    assert (folder / "generator.txt").read_text().strip() == stress.generator_fingerprint()
+    assert not list(folder.glob("manifest-*")) and not (tmp_path / "stress" / "results").exists()
+    stamp = (folder / "done").stat().st_mtime_ns
+    assert stress.main(argv) == 0
+    assert (folder / "done").stat().st_mtime_ns == stamp       # found, not rendered again
+    assert "1 scenes rendered or found" in capsys.readouterr().out
