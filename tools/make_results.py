@@ -1,6 +1,8 @@
 """Regenerate docs/results.md (tables and pictures) by one command.
 
-    python tools/make_results.py                  # everything (about an hour on 2 idle cores, cold cache)
+    python tools/make_results.py                  # everything (about an hour on 2 idle cores, cold cache,
+                                                  # plus the stress worlds: about 1.5 h more)
+    python tools/make_results.py --only stress --stress-json walk.json golf.json   # stress runs already made
     python tools/make_results.py --only accuracy timing   # some sections; the others keep their numbers
     python tools/make_results.py --only accuracy --seeds 0  # seed 0 of every scene; other seeds' rows kept
     python tools/make_results.py --quick          # short scenes, one seed: a smoke run of the tool
@@ -12,6 +14,10 @@ alone and the page is always composed from the latest numbers of every section):
 - ``accuracy``: walking_eval.yaml on 07_03 (circle) and 05_01 (straight), golf_eval.yaml on 64_08-64_10,
   seeds 0, 1, 2: mean and standard deviation over seeds of the evaluate stage's metrics; pictures of
   the first seed (trajectory, contact sheet, side view).
+- ``stress``: the stress worlds of ``benchmarks/stress.py`` (walking 48 scenes, golf 24; scenes the
+  settings were not chosen on, given as plain bundles): the distributions per split, the issues' targets on
+  the test-trial scenes, golf per elevation, every scene in a fold-out. ``--stress-json FILE ...`` takes
+  the ``--json`` files of harness runs already made (what the notes record) instead of running it.
 - ``oracle``: the eval pipelines with detection, linking and registration replaced by the ground truth
   (diagnostic: how far the initialiser and refiner get from near-perfect key poses).
 - ``experiments``: every ``pipelines/experiments/*.yaml`` through ``keypose-flow sweep``'s engine
@@ -47,7 +53,8 @@ ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 FIG = DOCS / "figures"
 PIPES = ROOT / "pipelines"  # --pipelines changes it (e.g. to try the tool on stand-in pipelines)
-SECTIONS = ("accuracy", "oracle", "experiments", "timing", "real")
+SECTIONS = ("accuracy", "stress", "oracle", "experiments", "timing", "real")
+STRESS = ROOT / "benchmarks" / "stress.py"
 ORACLE_STAGES = ROOT / "tests" / "pipelines" / "stages"
 
 WALK_SCENES = [("07_03 circle", {"scene.trial": "07_03", "scene.path": "circle"}),
@@ -563,6 +570,71 @@ def _timing_md(d: dict) -> list[str]:
     return L
 
 
+# -------------------------------------------------------------------------------------------- stress
+def _stress_module():
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("stress_bench", STRESS)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("stress_bench", mod)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def section_stress(cache: Path, quick: bool, json_files: list[str] | None = None) -> dict:
+    """The stress worlds: ``benchmarks/stress.py --json`` of each activity (run here, or read from
+    ``json_files``: files that harness wrote). Returns {activity: {"meta", "rows"}}."""
+    out: dict = {}
+    if json_files:
+        for f in json_files:
+            d = json.loads(Path(f).read_text())
+            if "meta" not in d or "rows" not in d:
+                raise SystemExit(f"make_results: --stress-json {f}: not a --json file of benchmarks/stress.py")
+            out[d["meta"]["activity"]] = {"meta": d["meta"], "rows": d["rows"]}
+        return out
+    with tempfile.TemporaryDirectory(prefix="kf-stress-") as tmp:
+        for act in ("walking", "golf"):
+            js = Path(tmp) / f"{act}.json"
+            args = [sys.executable, str(STRESS), "--activity", act, "--json", str(js)] + (["--quick"] if quick else [])
+            t0 = time.perf_counter()
+            p = subprocess.run(args, cwd=ROOT, capture_output=True, text=True)
+            log.info("stress %s: rc %d in %.0f s", act, p.returncode, time.perf_counter() - t0)
+            if p.returncode != 0 or not js.is_file():
+                out[act] = {"error": (p.stdout + p.stderr)[-1500:]}
+                continue
+            d = json.loads(js.read_text())
+            out[act] = {"meta": d["meta"], "rows": d["rows"]}
+    return out
+
+
+def _stress_md(d: dict) -> list[str]:
+    st = _stress_module()
+    L = ["Scenes of our generator that no setting was chosen on, given to `pipelines/walking.yaml` / "
+         "`pipelines/golf.yaml` as plain bundles through `source/video` (no ground truth reaches the "
+         "pipeline); the design, the scores and the causes: `python benchmarks/stress.py --help` and "
+         "[scenes.md](scenes.md). Settings are tuned on the train-trial scenes; the figures that count are "
+         "the test-trial ones. Dated runs, with the per-scene comparison against earlier commits: "
+         "[notes/](notes/).", ""]
+    for act, title in (("walking", "Walking"), ("golf", "Golf")):
+        e = d.get(act)
+        if not e:
+            continue
+        L += [f"### {title}", ""]
+        if "error" in e:
+            L += ["**The harness failed**:", "", "```", e["error"][-1000:], "```", ""]
+            continue
+        m, rows = e["meta"], e["rows"]
+        n_design = 48 if act == "walking" else 24
+        L += [f"`{m['command']}`: {m['n']} of the {n_design} scenes of the design.", ""]
+        dist = st.distributions(rows, act)
+        L += st.targets_text(dist, act, markdown=True).splitlines() + [""]
+        L += st.distribution_text(dist, act, markdown=True).splitlines() + [""]
+        if act == "golf":
+            L += ["Per camera elevation:", ""] + st.elevation_table(rows, markdown=True).splitlines() + [""]
+        L += ["<details><summary>Per scene</summary>", "", *st.table(rows, act, markdown=True).splitlines(), "",
+              "</details>", ""]
+    return L
+
+
 # ---------------------------------------------------------------------------------------------- real
 def section_real(cache: Path, quick: bool) -> dict:
     from keypose_flow.export.images import decode_mp4, encode_mp4
@@ -608,6 +680,11 @@ SECTION_INFO = (
     ("accuracy", "Accuracy on the evaluation scenes", "_accuracy_md",
      "`pipelines/walking_eval.yaml` on 07_03 (circle) and 05_01 (straight), `pipelines/golf_eval.yaml` on "
      "64_08–64_10, seeds 0, 1, 2: the `evaluate` stage's metrics, mean ± standard deviation over seeds."),
+    ("stress", "Stress worlds (scenes not tuned on)", "_stress_md",
+     "`benchmarks/stress.py`: walking (48 scenes: every walking trial × camera static / follow / orbit / "
+     "hand-held × direction side / 3-4 / toward / away × 60–250 px × identical left/right clothing × other "
+     "body proportions and shading) and golf (24 scenes: 64_01–64_10 × elevation 5–35° × distance 4–9 m × "
+     "facing left / right)."),
     ("oracle", "Diagnostic: the method downstream of perfect detections", "_oracle_md",
      "The same pipelines with detection, linking and registration replaced by the ground truth: how far the "
      "initialiser and the refiner get from near-perfect key poses."),
@@ -624,6 +701,16 @@ def _section_provenance(name: str, d: dict) -> list[tuple[str, str, str]]:
     if name == "experiments":
         return [(f"experiment {k}", f"`python tools/make_results.py --only experiments --experiments {k}`",
                  _provenance_text(e.get("measured"))) for k, e in d.items() if not k.startswith("_")]
+    if name == "stress":
+        rows = []
+        for act in ("walking", "golf"):
+            e = d.get(act)
+            if not isinstance(e, dict) or "meta" not in e:
+                continue
+            m = e["meta"]
+            load = f" (load {m['load_start']:.1f}–{m['load_end']:.1f})" if "load_start" in m else ""
+            rows.append((f"stress {act}", f"`{m['command']}`", f"{m['utc']} UTC, commit {m['commit']}{load}"))
+        return rows or [(name, cmd, _provenance_text(d.get("_provenance")))]
     if name == "accuracy":
         by_commit: dict[str, list] = {}
         for r in d.get("rows", []):
@@ -700,7 +787,8 @@ def _old_provenance(page_sections: dict[str, str]) -> dict[str, list[tuple[str, 
         cells = [c.strip() for c in ln.strip().strip("|").split("|")]
         if len(cells) != 3 or cells[0] in ("section", "---"):
             continue
-        name = "experiments" if cells[0].startswith("experiment ") else cells[0].split(":")[0]
+        name = ("experiments" if cells[0].startswith("experiment ") else
+                "stress" if cells[0].startswith("stress ") else cells[0].split(":")[0])
         out.setdefault(name, []).append(tuple(cells))
     return out
 
@@ -765,6 +853,9 @@ def main(argv=None) -> int:
     ap.add_argument("--pipelines", default=str(PIPES), help="folder of the pipelines and experiments/")
     ap.add_argument("--docs", default=str(DOCS), help="where results.md and figures/ are written")
     ap.add_argument("--compose-only", action="store_true", help="rewrite docs/results.md from stored numbers")
+    ap.add_argument("--stress-json", nargs="*", default=None, metavar="FILE",
+                    help="stress: the --json files of benchmarks/stress.py runs (walking and/or golf) to show "
+                    "instead of running the harness; an activity not given keeps its stored numbers")
     a = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     cache = Path(a.cache).resolve()
@@ -795,6 +886,11 @@ def main(argv=None) -> int:
 
                 data = section_accuracy(cache, a.quick, a.seeds, on_row=partial)
                 data["rows"] = merge_rows(old_rows, data["rows"])
+            elif s == "stress":
+                data = section_stress(cache, a.quick, a.stress_json)
+                if a.stress_json:   # the activities not given keep their stored numbers
+                    data = {**{k: v for k, v in (load_section(cache, s) or {}).items() if k in ("walking", "golf")},
+                            **data}
             else:
                 data = {"oracle": section_oracle, "timing": section_timing,
                         "real": section_real}[s](cache, a.quick)
