@@ -17,10 +17,11 @@ no per-frame extrinsics, no ``groundtruth.h5``), which ``pipelines/walking.yaml`
 ``pipelines/golf.yaml``) reads through ``source/video``::
 
     keypose-flow run pipelines/walking.yaml --swap scene=source/video --set scene.bundle=DIR \\
-        --set scene.groundtruth=false --until refine
+        --set scene.groundtruth=false --until STAGE
 
 so no ground truth reaches the pipeline. The truth (``truth.h5`` beside the bundle) is used only to
-score the ``refine`` output (``keypose_flow.evaluation``).
+score the poses a user gets: those of the stage feeding ``evaluate``'s ``poses`` input (``refine``
+today; :func:`poses_stage`), with ``keypose_flow.evaluation``.
 
 Walking design (``--activity walking``)
 ---------------------------------------
@@ -454,11 +455,27 @@ def render_scene(spec: SceneSpec, scenes_dir: Path, mocap_dir: str, rerender: bo
 
 
 # -------------------------------------------------------------------------------------------------- run
-def run_pipeline(pipeline: Path, bundle: Path, cache: Path, manifest: Path) -> tuple[int, str, float]:
-    """``keypose-flow run PIPELINE --swap scene=source/video ... --until refine`` in a subprocess."""
+def poses_stage(pipeline: Path) -> str:
+    """The stage whose poses a user gets: the one feeding ``evaluate``'s ``poses`` input (else the
+    ``export/table`` or ``export/bvh`` stage's; else ``refine``), so that a stage added after the
+    refiner (placement, chain selection) is measured too."""
+    from keypose_flow.engine.spec import load_spec
+    stages = load_spec(str(pipeline)).stages
+    order = [stages["evaluate"]] if "evaluate" in stages else []
+    order += [st for st in stages.values() if str(st.uses) in ("export/table", "export/bvh")]
+    for st in order:
+        src = (st.inputs or {}).get("poses") if isinstance(st.inputs, dict) else None
+        if src:
+            return str(src).split(".")[0]
+    return "refine"
+
+
+def run_pipeline(pipeline: Path, bundle: Path, cache: Path, manifest: Path, until: str = "refine"
+                 ) -> tuple[int, str, float]:
+    """``keypose-flow run PIPELINE --swap scene=source/video ... --until STAGE`` in a subprocess."""
     args = [sys.executable, "-m", "keypose_flow.cli", "run", str(pipeline), "--swap", "scene=source/video",
             "--set", f"scene.bundle={json.dumps(str(bundle))}", "--set", "scene.groundtruth=false",
-            "--until", "refine", "--cache", str(cache), "--manifest", str(manifest)]
+            "--until", until, "--cache", str(cache), "--manifest", str(manifest)]
     t0 = time.perf_counter()
     p = subprocess.run(args, cwd=ROOT, capture_output=True, text=True)
     return p.returncode, (p.stdout + p.stderr)[-3000:], time.perf_counter() - t0
@@ -617,6 +634,10 @@ def score_scene(spec: SceneSpec, truth: dict, refine: dict | None, link: dict | 
     posed = np.isfinite(pred).all(axis=(1, 2))
     valid = np.asarray(refine.get("valid", np.ones(T, bool)), bool) & posed
     out["coverage"] = float(valid.mean())
+    if refine.get("frame_kind") is not None:   # per-frame provenance: 0 refined, 1 interpolated, 2 held, 3 extrapolated
+        fk = np.asarray(refine["frame_kind"]).astype(int)
+        out["frame_kinds"] = {k: float(np.mean(fk == i)) for i, k in enumerate(("refined", "interpolated", "held",
+                                                                                 "extrapolated"))}
     if not posed.any():
         out["status"] = "no_poses"
         out["cause"] = "failed"
@@ -769,19 +790,22 @@ def measure_scene(spec: SceneSpec, cache: Path, mocap_dir: str, pipeline: Path, 
     man_path = folder / f"manifest-{code_fp}.json"
     rc_path = folder / f"rc-{code_fp}.json"
     if rescore:
+        until = "refine"
         if rc_path.is_file():
             prev = json.loads(rc_path.read_text())
             rc, text, wall = prev["rc"], prev["text"], prev["wall"]
+            until = prev.get("poses_stage", "refine")
         else:   # a manifest of an older harness: the run succeeded when refine has an artefact
             st = json.loads(man_path.read_text()).get("stages", {}).get("refine", {})
             rc, text, wall = (0, "", 0.0) if st.get("status") in ("ran", "hit") else (1, "refine did not run", 0.0)
     else:
-        rc, text, wall = run_pipeline(pipeline, folder / "bundle", cache, man_path)
-        rc_path.write_text(json.dumps({"rc": rc, "text": text, "wall": wall}))
+        until = poses_stage(pipeline)
+        rc, text, wall = run_pipeline(pipeline, folder / "bundle", cache, man_path, until)
+        rc_path.write_text(json.dumps({"rc": rc, "text": text, "wall": wall, "poses_stage": until}))
     manifest = json.loads(man_path.read_text()) if man_path.is_file() else {"stages": {}}
     warnings = [d["code"] for st in manifest.get("stages", {}).values() for d in st.get("diagnostics", [])]
     truth = read_groundtruth(folder / "truth.h5")
-    refine = _stage_artefact(manifest, "refine") if rc == 0 else None
+    refine = _stage_artefact(manifest, until) if rc == 0 else None
     link = _stage_artefact(manifest, "link")
     reg = _stage_artefact(manifest, "registration")
     out = score_scene(spec, truth, refine, link, warnings, reg)
@@ -792,7 +816,8 @@ def measure_scene(spec: SceneSpec, cache: Path, mocap_dir: str, pipeline: Path, 
         out["error"] = (f"{failed[0]}: " if failed else "") + text.strip().splitlines()[-1][:300] if text.strip() else "?"
     out.update(name=spec.name, split=spec.split, trial=spec.trial, camera=spec.camera, direction=spec.direction,
                person_px=spec.person_px, elevation_deg=spec.elevation_deg, distance=spec.distance,
-               render_s=round(t_render, 1), run_s=round(wall, 1), scene_dir=str(folder), code=code_fp)
+               render_s=round(t_render, 1), run_s=round(wall, 1), scene_dir=str(folder), code=code_fp,
+               poses_stage=until)
     if not rescore:
         res_dir.mkdir(parents=True, exist_ok=True)
         res_path.write_text(json.dumps(out, indent=1, default=lambda o: o.item() if hasattr(o, "item") else str(o)))
@@ -819,6 +844,7 @@ WALK_COLS = [("name", "scene", "s"), ("split", "split", "s"), ("chain", "chain",
              ("coverage", "cov", ".2f"), ("track_err_m", "track m", ".2f"), ("cause", "cause", "s"), ("warn", "warnings", "s")]
 GOLF_COLS = [("name", "scene", "s"), ("split", "split", "s"), ("mpjpe_mm", "MPJPE all mm", ".1f"),
              ("mpjpe_cov_mm", "MPJPE cov mm", ".1f"), ("coverage", "cov", ".2f"), ("covered", "frames", "s"),
+             ("kinds", "r/i/h/x", "s"),
              ("depth_cm", "depth cm", ".1f"), ("lateral_cm", "lat cm", ".1f"), ("heading_deg", "head °", ".1f"),
              ("keys", "key err (a/t/f)", "s"), ("track_err_m", "track m", ".2f"), ("cause", "cause", "s"),
              ("warn", "warnings", "s")]
@@ -841,6 +867,10 @@ def _cell(r: dict, key: str, fmt: str) -> str:
         return ", ".join(w) + ((" ERR " + r["error"][:60]) if r.get("error") else "")
     if key == "keys":
         return "/".join(str(r.get(f"{k}_err_frames", "—")) for k in ("address", "top", "finish"))
+    if key == "kinds":
+        fk = r.get("frame_kinds")
+        return "—" if not fk else "/".join(f"{fk.get(k, 0.0):.2f}" for k in ("refined", "interpolated", "held",
+                                                                              "extrapolated"))
     v = r.get(key)
     if v is None:
         return "—"

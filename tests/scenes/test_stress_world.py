@@ -307,6 +307,13 @@ def test_golf_score_depth_along_the_line_of_sight(stress):
     out = stress.score_scene(spec, tr, {"markers": tr["markers"], "root_pos": pr, "valid": np.ones(T, bool)},
                              {"frame": np.array([5, 33, 61])}, [])
     assert abs(out["depth_cm"] - 10.0) < 1e-6 and abs(out["lateral_cm"] - 2.0) < 1e-6
+    assert "frame_kinds" not in out and stress._cell(out, "kinds", "s") == "—"
+    fk = np.zeros(T, np.int8)
+    fk[:10], fk[90:] = 2, 3
+    out = stress.score_scene(spec, tr, {"markers": tr["markers"], "root_pos": pr, "valid": np.ones(T, bool),
+                                        "frame_kind": fk}, {"frame": np.array([5, 33, 61])}, [])
+    assert out["frame_kinds"] == {"refined": 0.8, "interpolated": 0.0, "held": 0.1, "extrapolated": 0.1}
+    assert stress._cell(out, "kinds", "s") == "0.80/0.00/0.10/0.10"
 
 
 @pytest.mark.slow
@@ -424,3 +431,16 @@ def test_render_only_renders_once_and_runs_nothing(stress, cmu_dir, tmp_path, ca
     assert stress.main(argv) == 0
     assert (folder / "done").stat().st_mtime_ns == stamp       # found, not rendered again
     assert "1 scenes rendered or found" in capsys.readouterr().out
+
+
+def test_poses_stage_follows_the_pipeline(stress, tmp_path):
+    assert stress.poses_stage(stress.PIPELINES["walking"]) == "refine"
+    assert stress.poses_stage(stress.PIPELINES["golf"]) == "refine"
+    text = stress.PIPELINES["walking"].read_text()
+    # a stage added after the refiner that the evaluation (and the exports) read: it is what is scored
+    placed = text.replace("poses: refine, track: link, hypotheses: detect", "poses: place.poses, track: link, hypotheses: detect")
+    assert placed != text
+    (tmp_path / "p.yaml").write_text(placed)
+    assert stress.poses_stage(tmp_path / "p.yaml") == "place"
+    (tmp_path / "q.yaml").write_text("name: q\nstages:\n  a:\n    uses: source/synthetic\n")
+    assert stress.poses_stage(tmp_path / "q.yaml") == "refine"
