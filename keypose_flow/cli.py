@@ -410,8 +410,9 @@ def build_parser(extra_commands: bool = True) -> argparse.ArgumentParser:
 
     p = sub.add_parser("run", help="run a pipeline (cached stages are reused)")
     _add_pipeline_opts(p)
-    p.add_argument("--jobs", "-j", type=_count(1, "--jobs"), default=1,
-                   help="independent stages run in parallel (threads)")
+    p.add_argument("--jobs", "-j", type=_count(1, "--jobs"), default=None,
+                   help="independent stages run in parallel (threads); default: the cores "
+                   "($KEYPOSE_FLOW_JOBS overrides), 1: one after another")
     p.add_argument("--from", dest="from_", metavar="STAGE", help="recompute STAGE and everything downstream")
     p.add_argument("--until", metavar="STAGE", help="run only STAGE and what it needs")
     p.add_argument("--force", action="append", metavar="STAGE", help="recompute STAGE even if cached")

@@ -13,13 +13,13 @@ import importlib.util
 import os
 import logging
 import sys
-from typing import Iterable
+from typing import Any, Iterable
 
 from .hashing import digest_bytes
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Fingerprinter", "strip_docstrings", "source_digest"]
+__all__ = ["Fingerprinter", "strip_docstrings", "source_digest", "find_spec_without_import"]
 
 DEFAULT_FIRST_PARTY = ("keypose_flow", "keypose_flow_plugins")
 
@@ -73,6 +73,53 @@ def _imported_names(tree: ast.AST, modname: str, is_package: bool) -> list[tuple
     return out
 
 
+def find_spec_without_import(modname: str) -> Any:
+    """The module spec of ``modname`` without importing (executing) any of its parent packages.
+
+    :func:`importlib.util.find_spec` imports ``a`` and ``a.b`` to find ``a.b.c``: a package's
+    ``__init__`` may import heavy libraries (scipy, cv2) that deciding a cache hit never needs. This asks
+    the import system's finders (``sys.meta_path``) exactly as an import would, with the parent's search
+    locations taken from its spec (or from the loaded parent, when it is already imported).
+
+    Returns
+    -------
+    importlib.machinery.ModuleSpec or None
+        None when the module (or a parent) cannot be found or the parent is not a package.
+    """
+    parts = modname.split(".")
+    spec = None
+    for i in range(len(parts)):
+        name = ".".join(parts[: i + 1])
+        mod = sys.modules.get(name)
+        if mod is not None and getattr(mod, "__spec__", None) is not None:
+            spec = mod.__spec__
+            if i < len(parts) - 1:
+                path = getattr(mod, "__path__", None)
+                if path is None:
+                    return None
+            continue
+        if i == 0:
+            spec = importlib.util.find_spec(name)   # a top-level name: nothing is imported
+        else:
+            parent = sys.modules.get(".".join(parts[:i]))
+            locs = list(getattr(parent, "__path__", None) or (spec.submodule_search_locations or []))
+            if not locs:
+                return None
+            spec = None
+            for finder in sys.meta_path:
+                fs = getattr(finder, "find_spec", None)
+                if fs is None:
+                    continue
+                spec = fs(name, locs)
+                if spec is not None:
+                    break
+        if spec is None:
+            return None
+        if i < len(parts) - 1 and spec.submodule_search_locations is None:
+            return None
+    return spec
+
+
 class Fingerprinter:
     """Computes ``{module: digest}`` for a module and its first-party imports.
 
@@ -104,7 +151,7 @@ class Fingerprinter:
         if mod is not None and getattr(mod, "__file__", None):
             return mod.__file__, hasattr(mod, "__path__")
         try:
-            spec = importlib.util.find_spec(modname)
+            spec = find_spec_without_import(modname)
         except (ImportError, ValueError, AttributeError):
             return None, False
         if spec is None or not spec.origin or spec.origin in ("built-in", "frozen"):

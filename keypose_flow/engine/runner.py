@@ -31,7 +31,8 @@ from .registry import Registry
 from .spec import Pipeline, load_spec, resolve
 from .stage import Context
 
-__all__ = ["run_pipeline", "prepare", "Runner", "RunResult", "StageRecord", "Prepared", "default_cache_dir"]
+__all__ = ["run_pipeline", "prepare", "Runner", "RunResult", "StageRecord", "Prepared", "default_cache_dir",
+           "default_jobs"]
 
 log = logging.getLogger(__name__)
 
@@ -40,6 +41,28 @@ def is_input_error(e: BaseException) -> bool:
     """True for bad user input (:class:`keypose_flow.textio.InputError` and errors marked
     ``input_error = True``, e.g. a bundle or mocap file): exit code 2, no traceback, no resume hint."""
     return isinstance(e, InputError) or bool(getattr(type(e), "input_error", False))
+
+
+def default_jobs() -> int:
+    """How many independent stages run at once by default: ``$KEYPOSE_FLOW_JOBS``, else the cores this
+    process may use (``os.sched_getaffinity``), at least 1.
+
+    Stages run in threads: the heavy kernels (OpenCV, numpy) release the GIL, so two stages on two
+    cores take about the wall time of the longer one. ``1`` gives the sequential order of the DAG.
+    """
+    env = os.environ.get("KEYPOSE_FLOW_JOBS", "").strip()
+    if env:
+        try:
+            n = int(env)
+        except ValueError:
+            raise InputError(f"KEYPOSE_FLOW_JOBS={env!r} is not an integer; unset it or give e.g. 2") from None
+        if n < 1:
+            raise InputError(f"KEYPOSE_FLOW_JOBS={env!r} must be >= 1")
+        return n
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
 
 
 def default_cache_dir(spec_cache: str | None = None, base_dir: str | None = None) -> Path:
@@ -229,8 +252,9 @@ class Runner:
     Parameters
     ----------
     prepared : Prepared
-    jobs : int
-        Independent stages run in parallel in threads (joblib threading backend).
+    jobs : int, optional
+        Independent stages run in parallel in threads; default
+        :func:`default_jobs` (the cores, or ``$KEYPOSE_FLOW_JOBS``). ``1`` runs them one after another.
     force : iterable of str
         Stage ids to recompute even when cached.
     from_ : str, optional
@@ -245,14 +269,14 @@ class Runner:
         Passed to each stage's :class:`Context`.
     """
 
-    def __init__(self, prepared: Prepared, *, jobs: int = 1, force: Iterable[str] = (),
+    def __init__(self, prepared: Prepared, *, jobs: int | None = None, force: Iterable[str] = (),
                  from_: str | None = None, until: str | None = None, dry_run: bool = False,
                  on_event: Callable[[str, StageRecord], None] | None = None,
                  progress_factory: Callable[..., Any] | None = None):
         self.p = prepared
         self.pl = prepared.pipeline
         self.cache = prepared.cache
-        self.jobs = max(1, int(jobs))
+        self.jobs = default_jobs() if jobs is None else max(1, int(jobs))
         self.dry_run = dry_run
         self.on_event = on_event or (lambda e, r: None)
         self.progress_factory = progress_factory or make_progress_factory()
@@ -608,10 +632,9 @@ class Runner:
         A failed stage does not stop the others: every stage that does not depend on it still runs;
         those that do are skipped (``blocked_by`` names the failed stage).
 
-        With ``jobs > 1`` every stage is one joblib task (threading backend, dispatched in topological
-        order, one task per batch) that first waits for its upstream stages: a stage starts as soon as
-        its own inputs are ready, not when a whole "wave" is done. No deadlock is possible: a task only
-        waits for tasks dispatched before it, and the earliest unfinished task never waits.
+        With ``jobs > 1``, ``jobs`` threads take stages whose inputs are all done (the earliest in
+        topological order first): a stage starts as soon as its own inputs are ready, not when a whole
+        "wave" is done, and no thread ever waits for a stage that no thread is running.
         """
         deps = {s: sorted({u for u, _ in self.pl.stages[s].inputs.values() if u in self.records})
                 for s in self.selected}
@@ -626,23 +649,65 @@ class Runner:
                 if self.records[s].status == "failed":
                     failed.append(s)
             return failed
-        from joblib import Parallel, delayed
-        done = {s: threading.Event() for s in self.selected}
+        return self._schedule_threads(deps)
 
-        def task(s: str) -> None:
-            try:
-                for u in deps[s]:
-                    done[u].wait()
-                causes = self._blocked(s, deps)
-                if causes:
-                    self._skip(s, causes)
+    def _schedule_threads(self, deps: dict[str, list[str]]) -> list[str]:
+        """``jobs`` worker threads take the ready stages, earliest in topological order first."""
+        import heapq
+        pos = {s: i for i, s in enumerate(self.selected)}
+        waiting = {s: set(deps[s]) for s in self.selected}
+        consumers: dict[str, list[str]] = {s: [] for s in self.selected}
+        for s in self.selected:
+            for u in deps[s]:
+                consumers[u].append(s)
+        ready = [pos[s] for s in self.selected if not waiting[s]]
+        heapq.heapify(ready)
+        cond = threading.Condition()
+        state = {"finished": 0, "stop": False, "error": None}
+        n = len(self.selected)
+
+        def worker() -> None:
+            while True:
+                with cond:
+                    while not ready and state["finished"] < n and not state["stop"]:
+                        cond.wait()
+                    if state["stop"] or not ready:
+                        return
+                    s = self.selected[heapq.heappop(ready)]
+                try:
+                    causes = self._blocked(s, deps)
+                    if causes:
+                        self._skip(s, causes)
+                    else:
+                        self._execute(s)
+                except BaseException as e:  # noqa: BLE001 - a runner bug: stop and re-raise in the caller
+                    with cond:
+                        state["error"], state["stop"] = e, True
+                        cond.notify_all()
                     return
-                self._execute(s)
-            finally:
-                done[s].set()
+                with cond:
+                    state["finished"] += 1
+                    for c in consumers[s]:
+                        waiting[c].discard(s)
+                        if not waiting[c]:
+                            heapq.heappush(ready, pos[c])
+                    cond.notify_all()
 
-        Parallel(n_jobs=self.jobs, backend="threading", batch_size=1, pre_dispatch="all")(
-            delayed(task)(s) for s in self.selected)
+        threads = [threading.Thread(target=worker, name=f"keypose-flow-stage-{i}", daemon=True)
+                   for i in range(min(self.jobs, n))]
+        for t in threads:
+            t.start()
+        try:
+            for t in threads:
+                while t.is_alive():
+                    t.join(0.2)     # a timeout keeps Ctrl-C deliverable to this thread
+        except BaseException:
+            with cond:              # no new stage starts; running ones finish and release their locks
+                state["stop"] = True
+                cond.notify_all()
+            raise
+        if state["error"] is not None:
+            raise state["error"]
         return [s for s in self.selected if self.records[s].status == "failed"]
 
     def resume_command(self, failed: str, hint: dict | None = None) -> str:
@@ -664,7 +729,7 @@ def _yaml_scalar(v: Any) -> str:
 
 
 def run_pipeline(pipeline: str | os.PathLike | Mapping[str, Any], *, sets: Any = None, swaps: Any = None,
-                 cache_dir: str | os.PathLike | None = None, jobs: int = 1, force: Iterable[str] = (),
+                 cache_dir: str | os.PathLike | None = None, jobs: int | None = None, force: Iterable[str] = (),
                  from_: str | None = None, until: str | None = None, dry_run: bool = False,
                  registry: Registry | None = None, base_dir: str | os.PathLike | None = None,
                  on_event: Callable[[str, StageRecord], None] | None = None,
@@ -680,6 +745,8 @@ def run_pipeline(pipeline: str | os.PathLike | Mapping[str, Any], *, sets: Any =
     swaps : list of "STAGE=KIND/NAME" or {STAGE: "KIND/NAME"}
     cache_dir : path, optional
         Default: the pipeline's ``cache:``, ``$KEYPOSE_FLOW_CACHE``, or ``./cache``.
+    jobs : int, optional
+        Independent stages run at once (threads); default :func:`default_jobs`.
     manifest : path, optional
         Also write the run manifest JSON here.
 

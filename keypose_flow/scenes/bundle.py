@@ -38,7 +38,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import cv2
 import h5py
 import numpy as np
 import yaml
@@ -397,6 +396,7 @@ def ground_homography_from_points(image_points: np.ndarray, ground_points: np.nd
         Fewer than four points, duplicates, three points on a line (four-point case) or all on a
         line, points that no camera can see consistently, or a residual above ``max_rms_px``.
     """
+    import cv2  # lazy: reading a cached scene never needs OpenCV
     ip = np.asarray(image_points, float)
     gp = np.asarray(ground_points, float)
     if ip.ndim != 2 or ip.shape[1] != 2 or gp.shape != ip.shape:
@@ -513,6 +513,7 @@ def _sniff_image(p: Path) -> str | None:
 
 def count_frames(path: str | Path) -> int | None:
     """Frames in a video file or frames folder without decoding them (None when unknown)."""
+    import cv2  # lazy: reading a cached scene never needs OpenCV
     p = Path(path)
     if p.is_dir():
         return len(frame_files(p))
@@ -548,6 +549,7 @@ def read_video(path: str | Path, start: int = 0, stop: int | None = None, step: 
         Missing, unreadable or empty video, an image named like a video, frames of different sizes,
         a gap in the numbering of a frames folder, an empty selection.
     """
+    import cv2  # lazy: reading a cached scene never needs OpenCV
     p = Path(path)
     if step < 1 or start < 0:
         raise BundleError(f"read_video: need start >= 0 and step >= 1, got start={start}, step={step}")
@@ -614,6 +616,7 @@ def read_video(path: str | Path, start: int = 0, stop: int | None = None, step: 
 
 def write_frames(folder: str | Path, frames: np.ndarray) -> None:
     """Write frames as ``000000.png`` ... (lossless, deterministic bytes)."""
+    import cv2  # lazy: reading a cached scene never needs OpenCV
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     for i, f in enumerate(frames):
@@ -622,6 +625,7 @@ def write_frames(folder: str | Path, frames: np.ndarray) -> None:
 
 
 def _write_video(path: Path, frames: np.ndarray, fps: float) -> None:
+    import cv2  # lazy: reading a cached scene never needs OpenCV
     fourcc = {".avi": "FFV1", ".mp4": "mp4v"}[path.suffix.lower()]
     h, w = frames.shape[1:3]
     vw = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*fourcc), float(fps), (w, h))
@@ -824,6 +828,7 @@ def read_bundle(path: str | Path, video: str | Path | None = None, start: int = 
         present, ``groundtruth`` and ``camera_estimate`` (f_px, horizon_v, camera_height_m, stature_m,
         assumed, given, message).
     """
+    import cv2  # lazy: reading a cached scene never needs OpenCV
     spec = read_camera_yaml(path)
     vpath = Path(video) if video else spec.video
     if vpath is None:

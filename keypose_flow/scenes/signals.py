@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
 
 __all__ = ["smooth_noise", "smooth", "as_rng"]
 
@@ -36,6 +35,7 @@ def smooth_noise(n: int, dims: int, correlation: float, rng: np.random.Generator
     pad = int(4 * correlation) + 1
     w = rng.standard_normal((n + 2 * pad, dims))
     if correlation > 0:
+        from scipy.ndimage import gaussian_filter1d  # lazy: scipy.ndimage costs 0.4 s to import
         w = gaussian_filter1d(w, correlation, axis=0, mode="wrap")
     # normalise by the spread of the whole filtered sequence (a short slice of a slow signal has a
     # tiny sample spread; dividing by it would blow the slice up)
@@ -47,4 +47,5 @@ def smooth(x: np.ndarray, sigma: float, axis: int = 0) -> np.ndarray:
     """Gaussian smoothing along ``axis`` (``sigma`` in samples, ends held by reflection)."""
     if sigma <= 0:
         return np.asarray(x, float).copy()
+    from scipy.ndimage import gaussian_filter1d
     return gaussian_filter1d(np.asarray(x, float), sigma, axis=axis, mode="nearest")
