@@ -354,6 +354,10 @@ class EvalConfig:
                               "(one definition for both), or the poses' `heading` field against the truth's",
                               choices=("markers", "poses"))
     skip_frames: int = param(0, "frames at each end left out of the pose metrics (spline end effects)")
+    frames: str = param("all", "frames the pose metrics cover: 'all' (a frame the poses do not mark valid counts "
+                        "with the pose the output holds there, what a user sees; `coverage` stays the valid "
+                        "fraction and `mpjpe_covered_mm` the error over the valid frames) or 'valid' only",
+                        choices=("all", "valid"))
 
 
 @dataclass
@@ -504,8 +508,19 @@ def evaluate_scene(scene: Mapping, poses: Mapping, track: Mapping | None = None,
         gh = heading_from_markers(gt["markers"], names15)
     else:
         ph, gh = np.asarray(poses["heading"], float), np.asarray(gt["heading"], float)
+    scored = valid
+    if cfg.frames == "all":
+        scored = np.ones(T, bool)
+        if cfg.skip_frames > 0:
+            scored[:cfg.skip_frames] = False
+            scored[T - cfg.skip_frames:] = False
     metrics, per_frame = evaluate_poses(poses["markers"], gt["markers"], poses["root_pos"], gt["root_pos"],
-                                        ph, gh, valid)
+                                        ph, gh, scored)
+    if cfg.frames == "all":
+        metrics["coverage"] = float(np.asarray(poses.get("valid", np.ones(T, bool)), bool).mean()) if T else \
+            float("nan")
+        e = joint_errors(poses["markers"], gt["markers"]).mean(axis=1) * 1000.0
+        metrics["mpjpe_covered_mm"] = float(e[valid].mean()) if valid.any() else float("nan")
     if metrics["n_frames_evaluated"] == 0:
         notes.append(("no_valid_frames", "no frame has a recovered pose; the pose metrics are NaN"))
     kf = np.asarray(gt.get("key_frames", np.zeros(0)), int)

@@ -2,7 +2,9 @@
 
 Training (:func:`fit_motion_model`, :func:`train_motion_model`): the training trials are levelled on
 their stance feet, cut into samples between key postures (walking: one gait cycle from a left-front
-key posture to the next; golf: address → finish with the top of the backswing aligned), time-warped
+key posture to the next; golf: address → finish with the top of the backswing aligned, plus the stand
+before the address and the follow-through and relaxed finish after it, :data:`GOLF_LEAD` and
+:data:`GOLF_FOLLOW` swing durations, at the swing's rate; :mod:`keypose_flow.mocap.cycles`), time-warped
 linearly so that the key postures align, and resampled at N phases with quaternion slerp
 (:mod:`keypose_flow.mocap.cycles`). At every phase k and bone b the *mean rotation* ``Q̄[k, b]`` is the
 chordal L2 mean of the samples' rotations; a sample is represented by its deviations
@@ -21,7 +23,10 @@ The root's rotation is relative to the heading (heading 0 faces +x). :meth:`Moti
 the pose on the ground: ``W_root = Rz(θ) R_rel`` and ``root = (root_xy, 0) + Rz(θ) root_offset``, where
 for walking ``root_xy`` is a reference point that advances uniformly along the heading by
 :meth:`MotionModel.stride_length` metres per cycle (the stored forward offset is the deviation from
-that uniform progress); for golf ``root_xy`` is the root's ground position at address.
+that uniform progress); for golf ``root_xy`` is the root's ground position at address. A golf model's
+``key_phases`` (address, top, finish) need not be 0 and 1: μ below the address phase is the stand, above
+the finish's the follow-through (models trained before 2026-12-18 have 0 and 1: they span address →
+finish only).
 
 The skeleton a model poses by default is the standard skeleton
 (:func:`keypose_flow.mocap.standard.standard_skeleton`, CMU topology, mean training proportions,
@@ -51,7 +56,8 @@ from .mocap.standard import standard_skeleton
 
 __all__ = ["MotionModel", "ModelPose", "fit_motion_model", "train_motion_model", "load_shipped", "lever_arms",
            "collect_samples",
-           "save_model", "load_model", "SHIPPED_DIR", "DEFAULT_SAMPLES", "DEFAULT_ROOT_WEIGHT"]
+           "save_model", "load_model", "SHIPPED_DIR", "DEFAULT_SAMPLES", "DEFAULT_ROOT_WEIGHT", "GOLF_LEAD",
+           "GOLF_FOLLOW", "golf_key_phases"]
 
 log = logging.getLogger(__name__)
 
@@ -61,6 +67,12 @@ DEFAULT_SAMPLES = 100
 #: weight of the root offset (metres) in the PCA vectors; the rotation deviations of bone b are weighted
 #: by its lever arm (metres per radian, :func:`lever_arms`), so every entry is roughly a displacement
 DEFAULT_ROOT_WEIGHT = 1.0
+#: golf: the stand before the address the model spans, in units of the address -> finish duration (the
+#: CMU swings stand 0.28-0.79 of it before the take-away; the stand is still, longer ones are held)
+GOLF_LEAD = 0.3
+#: golf: the follow-through after the finish (hands up, then down), in units of the swing's duration
+#: (the CMU trials run on 0.14-0.84 of it; a trial that ends sooner holds its last frame)
+GOLF_FOLLOW = 0.6
 
 
 def lever_arms(skeleton: Skeleton) -> np.ndarray:
@@ -118,7 +130,8 @@ class MotionModel:
     train_strides : ndarray of shape (S,)
         Forward progress per cycle, metres (0 for golf).
     train_durations : ndarray of shape (S,)
-        Seconds per sample.
+        Seconds per unit of phase of each sample (walking: per cycle; golf: the address → finish
+        seconds divided by ``key_phases[-1] − key_phases[0]``).
     key_names : tuple of str, length K
     key_phases : ndarray of shape (K,)
     bone_weights : ndarray of shape (B,)
@@ -290,7 +303,8 @@ class MotionModel:
         return self._regress(self.train_strides, alpha)
 
     def cycle_duration(self, alpha) -> np.ndarray:
-        """Seconds per cycle or swing (n,), linear fit on the training samples."""
+        """Seconds per unit of phase (n,) (a cycle; golf: the modelled span), linear fit on the training
+        samples."""
         return self._regress(self.train_durations, alpha)
 
     # ---------------------------------------------------------------- encoding
@@ -430,8 +444,30 @@ def fit_motion_model(samples: list[MotionSample], activity: str, n_components: i
     return model
 
 
-def collect_samples(trials, activity: str, n: int) -> tuple[list[MotionSample], np.ndarray]:
+def golf_key_phases(top: float, lead: float = 0.0, follow: float = 0.0) -> np.ndarray:
+    """Phases (3,) of address, top and finish of a golf model that spans ``lead`` swing durations of
+    stand before the address and ``follow`` after the finish (:mod:`keypose_flow.mocap.cycles`).
+
+    Parameters
+    ----------
+    top : float
+        Fraction of the address → finish time at which the top comes (0 < top < 1).
+    lead, follow : float
+        Stand and follow-through, in units of the address → finish duration (>= 0).
+    """
+    if not 0 < top < 1 or lead < 0 or follow < 0:
+        raise ValueError(f"golf_key_phases: need 0 < top < 1 and lead, follow >= 0; got {top}, {lead}, {follow}")
+    span = 1.0 + lead + follow
+    return np.array([lead, lead + top, lead + 1.0]) / span
+
+
+def collect_samples(trials, activity: str, n: int, lead: float = 0.0, follow: float = 0.0
+                    ) -> tuple[list[MotionSample], np.ndarray]:
     """Cut every trial; for golf the top's phase is the mean over the trials.
+
+    ``lead`` and ``follow`` (golf): the stand before the address and the follow-through / relaxed
+    finish after the finish that the samples also span, in units of each trial's address → finish
+    duration (:func:`golf_key_phases`; 0, 0: address → finish only).
 
     Returns
     -------
@@ -446,7 +482,7 @@ def collect_samples(trials, activity: str, n: int) -> tuple[list[MotionSample], 
         bound, key_phases = np.array([0.0, 1.0]), np.array([0.0])
     else:
         tops = [(k[1] - k[0]) / (k[2] - k[0]) for k in keys]
-        bound = np.array([0.0, float(np.mean(tops)), 1.0])
+        bound = golf_key_phases(float(np.mean(tops)), lead, follow)
         key_phases = bound
     samples = []
     for t, k in zip(trials, keys):
@@ -455,12 +491,19 @@ def collect_samples(trials, activity: str, n: int) -> tuple[list[MotionSample], 
 
 
 def train_motion_model(cmu_dir: str | Path, activity: str, split: str = "train", n_components: int = 5,
-                       samples_per_cycle: int = DEFAULT_SAMPLES) -> MotionModel:
-    """Train a model from the CMU folder's ``splits.yaml`` trials (see :func:`fit_motion_model`)."""
+                       samples_per_cycle: int = DEFAULT_SAMPLES, lead: float | None = None,
+                       follow: float | None = None) -> MotionModel:
+    """Train a model from the CMU folder's ``splits.yaml`` trials (see :func:`fit_motion_model`).
+
+    ``lead`` / ``follow`` (golf; default :data:`GOLF_LEAD` / :data:`GOLF_FOLLOW`): the stand and the
+    follow-through the model spans beyond address → finish, in swing durations (:func:`collect_samples`).
+    """
     from .mocap.dataset import load_split  # lazy (fitting only)
 
+    lead = GOLF_LEAD if lead is None else float(lead)
+    follow = GOLF_FOLLOW if follow is None else float(follow)
     trials = load_split(cmu_dir, activity, split)
-    samples, key_phases = collect_samples(trials, activity, samples_per_cycle)
+    samples, key_phases = collect_samples(trials, activity, samples_per_cycle, lead, follow)
     log.info("%s: %d trials -> %d samples", activity, len(trials), len(samples))
     return fit_motion_model(samples, activity, n_components, key_phases)
 

@@ -13,12 +13,11 @@ stages:
     params: {activity: golf, components: 5, shipped: always}
   templates:
     uses: templates/spatiotemporal
-    inputs: {motion_model: motion_model}
-    # the scenes' camera stands 2 m high, 5 m in front: the feet are seen from ~22° above, so the virtual
-    # cameras look down 15-28° (the default 0-15° puts the anchor ~2 px = 10 cm of depth too low); scales
-    # 5 % apart (10 % apart leaves the anchor up to 10 px off when the golfer falls between two scales)
-    params: {keys: [address, top, finish], views: eight, elevation_min_deg: 15, elevation_max_deg: 28,
-             base_height: 70, scale_step: 1.05, n_scales: 11}
+    # the scene's camera decides the bank (keypose_flow/detect/bank_camera.py): the virtual cameras stand
+    # where the real one does (elevation to the golfer's mid-height, distance) and the scales span the
+    # golfer's expected height; scales 5 % apart (10 % left the anchor up to 10 px off between two scales)
+    inputs: {motion_model: motion_model, scene: scene}
+    params: {keys: [address, top, finish], views: eight, scale_step: 1.05}
   detect:
     uses: detector/chamfer
     inputs: {scene: scene, templates: templates}

@@ -1,8 +1,8 @@
 # The golf method on the real clip ../shared/videos/golfdb_swing.mp4 (GolfDB test_video.mp4, McNally et
 # al. 2019, CC BY-NC 4.0; not copied into the repository) with the estimated camera of
 # examples/golfdb_swing/camera.yaml. No ground truth: judge the overlay and the contact sheet by eye.
-# The frames are halved (golfer ~160 px tall) and the detector sees them at 0.6 of that (~95 px, inside
-# the templates' 64-113 px range).
+# The frames are halved (golfer ~160 px tall) and the detector sees them at 0.6 of that (~95 px); the
+# templates are sized for it from the camera.
 #     keypose-flow run pipelines/golf_real.yaml
 name: golf_real
 stages:
@@ -14,8 +14,9 @@ stages:
     params: {activity: golf, components: 5, shipped: never}
   templates:
     uses: templates/spatiotemporal
-    inputs: {motion_model: motion_model}
-    params: {keys: [address, top, finish], views: eight}
+    # the camera of camera.yaml decides elevations, distance and scales; image_scale = detect's resize
+    inputs: {motion_model: motion_model, scene: scene}
+    params: {keys: [address, top, finish], views: eight, scale_step: 1.05, image_scale: 0.6}
   detect:
     uses: detector/chamfer
     inputs: {scene: scene, templates: templates}

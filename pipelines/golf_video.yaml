@@ -19,8 +19,9 @@ stages:
     params: {activity: golf, components: 5, shipped: always}
   templates:
     uses: templates/spatiotemporal
-    inputs: {motion_model: motion_model}
-    params: {keys: [address, top, finish], views: eight}
+    # the estimated camera decides elevations, distance and scales (keypose_flow/detect/bank_camera.py)
+    inputs: {motion_model: motion_model, scene: scene}
+    params: {keys: [address, top, finish], views: eight, scale_step: 1.05}
   detect:
     uses: detector/chamfer
     inputs: {scene: scene, templates: templates}

@@ -34,6 +34,10 @@ class Poses(ArtefactView):
         ``joints``, ``markers`` and ``root_pos`` already include it; whatever renders a body from these
         poses uses ``standard_body(scale=body_scale)`` and a skeleton ``.scaled(body_scale)``.
         1.0 (the standard body) when the artefact has none (artefacts written before it existed).
+    frame_kind : ndarray of shape (T,), int8
+        How each frame's pose came about: 0 refined (fitted to the video), 1 interpolated between
+        detections, 2 held (the nearest value or the motion model's end pose), 3 extrapolated beyond the
+        detections (:mod:`keypose_flow.refine.initialize`). All 0 when the artefact has none.
     """
 
     artefact = "poses"
@@ -53,10 +57,14 @@ class Poses(ArtefactView):
                                              optional=True)
     body_scale: float | None = scalar("float", "body size / the standard body's (1.0 when absent)",
                                       optional=True)
+    frame_kind: np.ndarray | None = array(("T",), "int", "0 refined, 1 interpolated, 2 held, 3 extrapolated "
+                                          "(all 0 when absent)", optional=True)
 
     def __post_init__(self):
         if self.body_scale is None:
             self.body_scale = 1.0
+        if self.frame_kind is None:
+            self.frame_kind = np.zeros(np.shape(self.phase)[0], np.int8)
 
     def _check(self) -> tuple[str, str] | None:
         if not (np.isfinite(self.body_scale) and self.body_scale > 0):

@@ -18,24 +18,26 @@ def pose_table(poses: Mapping[str, np.ndarray], marker_names: Sequence[str], fps
     ----------
     poses : mapping
         The poses contract: ``phase (T,)``, ``alpha (T, m)``, ``root_pos (T, 3)``, ``heading (T,)``,
-        ``markers (T, J, 3)``, ``valid (T,)``.
+        ``markers (T, J, 3)``, ``valid (T,)``, optional ``frame_kind (T,)`` (0 refined, 1 interpolated,
+        2 held, 3 extrapolated; 0 when absent).
     marker_names : sequence of str, length J
     fps : float
 
     Returns
     -------
     columns : list of str
-        ``frame, time_s, valid, phase, root_x_m, root_y_m, root_z_m, heading_rad, alpha_1..m,
+        ``frame, time_s, valid, frame_kind, phase, root_x_m, root_y_m, root_z_m, heading_rad, alpha_1..m,
         <marker>_x_m, <marker>_y_m, <marker>_z_m`` …
     rows : ndarray of shape (T, C) float
     """
     T = len(poses["heading"])
     alpha = np.asarray(poses["alpha"], float).reshape(T, -1)
     mk = np.asarray(poses["markers"], float).reshape(T, -1)
-    cols = ["frame", "time_s", "valid", "phase", "root_x_m", "root_y_m", "root_z_m", "heading_rad"]
+    kind = np.asarray(poses.get("frame_kind", np.zeros(T)), float).reshape(T)
+    cols = ["frame", "time_s", "valid", "frame_kind", "phase", "root_x_m", "root_y_m", "root_z_m", "heading_rad"]
     cols += [f"alpha_{i + 1}" for i in range(alpha.shape[1])]
     cols += [f"{n}_{a}_m" for n in marker_names for a in "xyz"]
-    rows = np.column_stack([np.arange(T), np.arange(T) / fps, np.asarray(poses["valid"], float),
+    rows = np.column_stack([np.arange(T), np.arange(T) / fps, np.asarray(poses["valid"], float), kind,
                             np.asarray(poses["phase"], float), np.asarray(poses["root_pos"], float),
                             np.asarray(poses["heading"], float), alpha, mk])
     if rows.shape[1] != len(cols):
@@ -48,7 +50,7 @@ def to_csv(columns: Sequence[str], rows: np.ndarray) -> str:
     """CSV text with a header line; integers written without decimals, others with 6 decimals."""
     buf = io.StringIO()
     buf.write(",".join(columns) + "\n")
-    fmt = ["%d", "%.6f", "%d"] + ["%.6f"] * (len(columns) - 3)
+    fmt = ["%d" if c in ("frame", "valid", "frame_kind") else "%.6f" for c in columns]
     np.savetxt(buf, rows, delimiter=",", fmt=fmt)
     return buf.getvalue()
 
@@ -67,7 +69,7 @@ def to_json(columns: Sequence[str], rows: np.ndarray, meta: Mapping | None = Non
     for r in rows:
         d = {}
         for c, v in zip(columns, r):
-            d[c] = None if not np.isfinite(v) else (int(v) if c in ("frame",) else
+            d[c] = None if not np.isfinite(v) else (int(v) if c in ("frame", "frame_kind") else
                                                       bool(v) if c == "valid" else float(v))
         frames.append(d)
     return json.dumps({"meta": dict(meta or {}), "frames": frames})

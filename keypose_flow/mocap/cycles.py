@@ -16,6 +16,15 @@ Each sample is expressed in its own *heading frame*:
 - golf: θ is the body heading (hip line) at address, the origin the root's ground position at address
   and ``root_offset`` (forward, lateral, height); ``stride`` is 0.
 
+Golf, the whole clip. A golf model whose key phases do not start at 0 or end at 1 (address ``φ_a > 0``,
+finish ``φ_f < 1``) also spans the stand before the address (μ ∈ [0, φ_a)) and the follow-through and
+relaxed finish after it (μ ∈ (φ_f, 1]: the hands rise a little more, then come down). Those two pieces
+are *not* warped to key postures (a trial has none there): they run at the swing's own rate, ``(t_f −
+t_a) / (φ_f − φ_a)`` frames per unit of phase, so μ = 0 is ``φ_a / (φ_f − φ_a)`` swing durations before
+the address and μ = 1 is ``(1 − φ_f) / (φ_f − φ_a)`` after the finish. A trial that starts later or
+ends sooner holds its first / last frame there (``resample_trial`` clamps). ``duration`` is then the
+seconds per unit of phase (the swing's seconds for φ_a = 0, φ_f = 1).
+
 The root's rotation is stored relative to the heading: ``R_rel = Rz(−θ) · W_root``.
 """
 from __future__ import annotations
@@ -32,7 +41,7 @@ from .rotations import (matrix_to_quat, quat_conjugate, quat_multiply, quat_sler
                         rot_z, rotvec_to_quat)
 
 __all__ = ["MotionSample", "sample_phases", "warp_times", "resample_trial", "cut_samples",
-           "trial_keyframes", "segments_of"]
+           "trial_keyframes", "segments_of", "golf_bounds"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -55,7 +64,8 @@ class MotionSample:
     stride : float
         Forward progress over the sample, metres (0 for golf).
     duration : float
-        Seconds from the first to the last key posture.
+        Seconds per unit of phase: from the first to the last key posture (walking; golf spanning only
+        address → finish), or that divided by ``φ_f − φ_a`` (golf with the stand and follow-through).
     key_frames : ndarray of shape (K',)
         Trial frames of the key postures that bound and align the sample.
     """
@@ -131,6 +141,36 @@ def trial_keyframes(trial: Trial, activity: str) -> np.ndarray:
     return find_keyposes(activity, trial.skeleton, J, trial.fps).frames
 
 
+def golf_bounds(key_frames: np.ndarray, key_phases: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Key frames and phases of a golf sample, extended to μ = 0 and μ = 1 at the swing's rate.
+
+    Parameters
+    ----------
+    key_frames : ndarray of shape (3,)
+        Address, top, finish frames of the trial.
+    key_phases : ndarray of shape (3,)
+        Their phases in the model, increasing, within [0, 1].
+
+    Returns
+    -------
+    frames : ndarray of shape (K',) float
+        Fractional trial frames (may lie outside the trial: the trial's ends are held there).
+    phases : ndarray of shape (K',)
+        ``key_phases`` with 0 prepended when ``φ_a > 0`` and 1 appended when ``φ_f < 1``.
+    """
+    kf = np.asarray(key_frames, float)
+    kp = np.asarray(key_phases, float)
+    if kf.shape != kp.shape or len(kp) < 2 or np.any(np.diff(kp) <= 0) or kp[0] < 0 or kp[-1] > 1:
+        raise ValueError(f"golf_bounds: key phases {kp.tolist()} must increase within [0, 1], one per key "
+                         f"frame ({kf.tolist()})")
+    rate = (kf[-1] - kf[0]) / (kp[-1] - kp[0])          # trial frames per unit of phase
+    if kp[0] > 1e-9:
+        kf, kp = np.r_[kf[0] - kp[0] * rate, kf], np.r_[0.0, kp]
+    if kp[-1] < 1 - 1e-9:
+        kf, kp = np.r_[kf, kf[-1] + (1.0 - kp[-1]) * rate], np.r_[kp, 1.0]
+    return kf, kp
+
+
 def segments_of(activity: str, key_frames: np.ndarray) -> list[np.ndarray]:
     """Key frames bounding each sample: consecutive pairs (walking) or the whole swing (golf)."""
     if activity == "walking":
@@ -150,7 +190,9 @@ def cut_samples(trial: Trial, activity: str, n: int, key_phases: np.ndarray,
     n : int
         Phases per sample N.
     key_phases : ndarray of shape (K',)
-        Phases of the bounding/aligning key postures (walking ``[0, 1]``; golf ``[0, μ_top, 1]``).
+        Phases of the bounding/aligning key postures (walking ``[0, 1]``; golf the model's address, top
+        and finish phases, e.g. ``[0, μ_top, 1]``, or with the stand and follow-through
+        ``[φ_a, μ_top, φ_f]``: see the module docstring).
     key_frames : ndarray, optional
         Override the automatically found key postures.
     close : bool
@@ -168,7 +210,13 @@ def cut_samples(trial: Trial, activity: str, n: int, key_phases: np.ndarray,
     for i, seg in enumerate(segments_of(activity, kf)):
         if len(seg) != len(key_phases):
             continue
-        times = warp_times(seg, key_phases, np.append(phases, 1.0) if periodic else phases)
+        if periodic:
+            times = warp_times(seg, key_phases, np.append(phases, 1.0))
+            per_phase = 1.0
+        else:
+            bf, bp = golf_bounds(seg, key_phases)
+            times = warp_times(bf, bp, phases)
+            per_phase = float(key_phases[-1] - key_phases[0])
         quats, root = resample_trial(trial, times)
         if periodic:
             d = trial.root_pos[seg[-1], :2] - trial.root_pos[seg[0], :2]
@@ -193,5 +241,5 @@ def cut_samples(trial: Trial, activity: str, n: int, key_phases: np.ndarray,
             local, quats = local[:-1].copy(), quats[:-1]
             local[:, 0] -= phases * stride
         out.append(MotionSample(f"{trial.name}:{i}", phases, quats, local, theta, origin, stride,
-                                float((seg[-1] - seg[0]) / trial.fps), np.asarray(seg)))
+                                float((seg[-1] - seg[0]) / trial.fps / per_phase), np.asarray(seg)))
     return out

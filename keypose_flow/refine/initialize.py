@@ -15,7 +15,16 @@ Golf: the root stays where the detections put it (their mean ground position) an
 the vertical axis (heading interpolated linearly between detections); the phase runs linearly from
 one key posture to the next (never backwards: a new swing restarts from the key's phase).
 
-Frames before the first and after the last detection hold the nearest valid values and are marked
+Golf, the whole clip (``golf_whole_clip``, default): a golf model that spans the stand before the address
+and the follow-through after the finish (key phases inside (0, 1), :mod:`keypose_flow.mocap.cycles`) is
+run on beyond the swing's detections at the swing's own rate — ``F = (t_last − t_first) / (φ_last −
+φ_first)`` frames per unit of phase — backwards from the address into the stand down to μ = 0 and
+forwards from the finish through the follow-through up to μ = 1; beyond, the model's end pose (the
+stand, the relaxed finish) is held. Every frame is then valid (coverage 1); ``kind`` says which frames
+are interpolated, extrapolated or held (the ``frame_kind`` of the poses artefact). A gap between two
+swings is split at its middle: the first's follow-through, the second's stand.
+
+Otherwise frames before the first and after the last detection hold the nearest valid values and are marked
 ``valid = False`` — except, for walking, up to ``extrapolate`` cycles beyond either end: there the phase
 runs on at the track's mean rate (frames per cycle over the whole track), the root continues along the
 path's end velocity, heading and α stay at their end values, and the frames are valid (the refiner fits
@@ -29,7 +38,10 @@ import numpy as np
 
 from ..params import param
 
-__all__ = ["InitSettings", "InitialMotion", "interpolate_track", "phase_advances", "stride_cycles", "wrap_angle",
+#: ``frame_kind`` codes of the poses artefact: how each frame's pose came about
+REFINED, INTERPOLATED, HELD, EXTRAPOLATED = 0, 1, 2, 3
+
+__all__ = ["REFINED", "INTERPOLATED", "HELD", "EXTRAPOLATED", "frame_kinds", "whole_clip_windows", "InitSettings", "InitialMotion", "interpolate_track", "phase_advances", "stride_cycles", "wrap_angle",
            "circular_mean"]
 
 
@@ -47,6 +59,10 @@ class InitSettings:
                                            "velocity) and refined like the rest (0: poses only between them)")
     cycles_from_stride: bool = param(True, "walking: count the cycles in each gap from the distance walked / "
                                            "the model's stride length as well as from the frames")
+    golf_whole_clip: bool = param(True, "golf: every frame gets a pose — before the first and after the last "
+                                        "detection the phase runs on at the swing's rate into the model's stand "
+                                        "and follow-through, then holds its end pose; all frames valid "
+                                        "(false: poses only between the first and last detection)")
 
 
 def wrap_angle(a: np.ndarray) -> np.ndarray:
@@ -77,7 +93,12 @@ class InitialMotion:
     valid : ndarray of shape (T,) bool
         Inside [first detection, last detection].
     window : ndarray of shape (T,) int
-        Index of the detection pair (walking) or swing (golf) a frame belongs to; -1 outside.
+        Index of the detection pair (walking) or swing (golf) a frame belongs to; -1 outside (golf with
+        ``golf_whole_clip``: the swing whose stand / follow-through it is).
+    kind : ndarray of shape (T,) int8, optional
+        Provenance of each frame's pose: :data:`INTERPOLATED` (between detections), :data:`HELD` (the
+        nearest value or the model's end pose held), :data:`EXTRAPOLATED` (beyond the detections at the
+        track's rate); a refiner turns the frames it fits into :data:`REFINED`. None: unknown.
     """
 
     phase: np.ndarray
@@ -86,6 +107,7 @@ class InitialMotion:
     heading: np.ndarray
     valid: np.ndarray
     window: np.ndarray
+    kind: np.ndarray | None = None
 
 
 def phase_advances(frames: np.ndarray, phases: np.ndarray, max_extra_cycles: int = InitSettings.max_extra_cycles,
@@ -201,7 +223,7 @@ def interpolate_track(frames: np.ndarray, ground_xy: np.ndarray, heading: np.nda
     d = _Detections.sorted(frames, ground_xy, heading, alpha, key, key_phases, n_frames)
     if periodic:
         return _walking_motion(d, n_frames, s, cycles_hint)
-    return _golf_motion(d, n_frames)
+    return _golf_motion(d, n_frames, s.golf_whole_clip)
 
 
 @dataclass
@@ -267,8 +289,10 @@ def _walking_motion(d: _Detections, n_frames: int, s: InitSettings, cycles_hint)
         valid = (t >= frames[0] - n) & (t <= frames[-1] + n)
     if K == 1:
         window[frames[0]] = 0
+    inside = (t >= frames[0]) & (t <= frames[-1])
+    kind = np.where(inside, INTERPOLATED, np.where(valid, EXTRAPOLATED, HELD)).astype(np.int8)
     return InitialMotion(phase=phase, alpha=A.reshape(n_frames, d.alpha.shape[1]), root_xy=root_xy, heading=head,
-                         valid=valid, window=window)
+                         valid=valid, window=window, kind=kind)
 
 
 def _extrapolate(frames: np.ndarray, adv: np.ndarray, cycles: float, root_xy: np.ndarray, phase: np.ndarray,
@@ -291,15 +315,17 @@ def _extrapolate(frames: np.ndarray, adv: np.ndarray, cycles: float, root_xy: np
     return n
 
 
-def _golf_motion(d: _Detections, n_frames: int) -> InitialMotion:
+def _golf_motion(d: _Detections, n_frames: int, whole_clip: bool = True) -> InitialMotion:
     """Golf: the root at the detections' mean position, heading linear between detections, phase from one
-    key posture to the next (a new swing restarts), one α per swing."""
+    key posture to the next (a new swing restarts), one α per swing; with ``whole_clip`` the phase runs on
+    before the first and after the last detection at the swing's rate (module docstring)."""
     frames, K, ph = d.frames, len(d.frames), d.phase
     t = np.arange(n_frames)
     tc = np.clip(t, frames[0], frames[-1])
     phase = np.full(n_frames, ph[0])
     A = np.repeat(d.alpha[:1], n_frames, axis=0)
     window = np.full(n_frames, -1)
+    kind = np.full(n_frames, HELD, np.int8)
     root_xy = np.repeat(d.xy.mean(axis=0, keepdims=True), n_frames, axis=0)
     head = np.interp(tc, frames, d.heading)
     swing = 0
@@ -308,6 +334,7 @@ def _golf_motion(d: _Detections, n_frames: int) -> InitialMotion:
         if ph[i + 1] > ph[i]:
             u = (t[sel] - frames[i]) / (frames[i + 1] - frames[i])
             phase[sel] = ph[i] + u * (ph[i + 1] - ph[i])
+            kind[sel] = INTERPOLATED
         else:                         # a new swing starts at detection i + 1
             phase[sel] = ph[i]
             swing += 1
@@ -322,8 +349,101 @@ def _golf_motion(d: _Detections, n_frames: int) -> InitialMotion:
         A[t < frames[0]] = A[frames[0]]
     if K == 1:
         window[frames[0]] = 0
+    kind[frames] = INTERPOLATED
+    valid = (t >= frames[0]) & (t <= frames[-1])
+    if whole_clip and K > 1:
+        _golf_ends(d, sw_of_det, t, phase, kind, window)
+        valid = np.ones(n_frames, bool)
     return InitialMotion(phase=phase, alpha=A.reshape(n_frames, d.alpha.shape[1]), root_xy=root_xy, heading=head,
-                         valid=(t >= frames[0]) & (t <= frames[-1]), window=window)
+                         valid=valid, window=window, kind=kind)
+
+
+def _golf_ends(d: _Detections, swing_of: np.ndarray, t: np.ndarray, phase: np.ndarray, kind: np.ndarray,
+               window: np.ndarray) -> None:
+    """In place: the stand before each swing's first detection and the follow-through after its last run
+    at the swing's rate (frames per unit of phase over its detections) down to μ = 0 / up to μ = 1, then
+    hold; a gap between two swings is split at its middle. Marks them EXTRAPOLATED / HELD."""
+    frames, ph = d.frames, d.phase
+    n_sw = int(swing_of.max()) + 1
+    first = [int(np.flatnonzero(swing_of == s)[0]) for s in range(n_sw)]
+    last = [int(np.flatnonzero(swing_of == s)[-1]) for s in range(n_sw)]
+    rates = []
+    for a, b in zip(first, last):
+        rates.append((frames[b] - frames[a]) / (ph[b] - ph[a]) if b > a and ph[b] > ph[a] else np.nan)
+    ok = np.isfinite(rates)
+    if not ok.any():
+        return
+    rates = np.where(ok, rates, np.nanmedian(rates))
+    for s in range(n_sw):
+        a, b, F = first[s], last[s], rates[s]
+        lo = 0 if s == 0 else (frames[last[s - 1]] + frames[a]) // 2 + 1
+        hi = len(t) - 1 if s == n_sw - 1 else (frames[b] + frames[first[s + 1]]) // 2
+        for sel, mu in (((t >= lo) & (t < frames[a]), ph[a] - (frames[a] - t) / F),
+                        ((t > frames[b]) & (t <= hi), ph[b] + (t - frames[b]) / F)):
+            if not sel.any():
+                continue
+            m = np.clip(mu[sel], 0.0, 1.0)
+            phase[sel] = m
+            kind[sel] = np.where((m > 0.0) & (m < 1.0), EXTRAPOLATED, HELD)
+            window[sel] = s
+
+
+def frame_kinds(n_frames: int, kind: np.ndarray | None, refined: list[tuple[int, int]] | None = None
+                ) -> np.ndarray:
+    """The ``frame_kind`` (T,) int8 of a poses artefact.
+
+    Parameters
+    ----------
+    n_frames : int
+        T.
+    kind : ndarray of shape (T,) or None
+        The initial motion's kinds (None: all :data:`INTERPOLATED`).
+    refined : list of (t_a, t_b), optional
+        Inclusive frame ranges a refiner fitted to the video: their :data:`INTERPOLATED` frames become
+        :data:`REFINED`; held and extrapolated frames keep their mark (they were fitted, but their phase
+        is still the extrapolation's or the model's end).
+
+    Returns
+    -------
+    ndarray of shape (T,) int8
+    """
+    k = np.full(n_frames, INTERPOLATED, np.int8) if kind is None else np.asarray(kind, np.int8).copy()
+    if k.shape != (n_frames,):
+        raise ValueError(f"frame_kinds: kind has shape {k.shape}, expected ({n_frames},)")
+    for ta, tb in refined or []:
+        sl = slice(int(ta), int(tb) + 1)
+        k[sl] = np.where(k[sl] == INTERPOLATED, REFINED, k[sl])
+    return k
+
+
+def whole_clip_windows(windows: list[tuple[int, int]], valid: np.ndarray) -> list[tuple[int, int]]:
+    """Golf refinement windows (one per swing, first to last detection) grown over the valid frames
+    around them: the first from the first valid frame, the last to the last, a gap between two swings
+    split at its middle (as :func:`interpolate_track` splits it), so the stand and the follow-through
+    are fitted with their swing's α.
+
+    Parameters
+    ----------
+    windows : list of (t_a, t_b)
+        Inclusive frame ranges, in time order (``keypose_flow.refine.windows.track_windows``).
+    valid : ndarray of shape (T,) bool
+        Frames with a pose.
+
+    Returns
+    -------
+    list of (t_a, t_b)
+    """
+    v = np.flatnonzero(np.asarray(valid, bool))
+    if not windows or not len(v):
+        return list(windows)
+    out = []
+    for i, (a, b) in enumerate(windows):
+        lo = int(v[0]) if i == 0 else (windows[i - 1][1] + a) // 2 + 1
+        hi = int(v[-1]) if i == len(windows) - 1 else (b + windows[i + 1][0]) // 2
+        inside = v[(v >= lo) & (v <= hi)]
+        out.append((min(int(a), int(inside[0])) if len(inside) else int(a),
+                    max(int(b), int(inside[-1])) if len(inside) else int(b)))
+    return out
 
 
 def stride_cycles(frames: np.ndarray, ground_xy: np.ndarray, stride: np.ndarray,

@@ -13,7 +13,8 @@ from keypose_flow.artefacts import Poses, Registration, Track
 from keypose_flow.engine.stage import Context, Port, Stage
 from keypose_flow.motion_model import MotionModel
 
-from keypose_flow.refine.initialize import InitSettings, interpolate_track, phase_advances, stride_cycles
+from keypose_flow.refine.initialize import (InitSettings, frame_kinds, interpolate_track, phase_advances,
+                                            stride_cycles)
 from keypose_flow.refine.poses import poses_artefact, reference_root_xy
 
 
@@ -26,13 +27,13 @@ class InterpolateInitializer(Stage):
     """Average α, regular phase, spline root between detections; golf: reference point fixed, turning
     about z."""
 
-    kind, name, version = "initializer", "interpolate", "6"
+    kind, name, version = "initializer", "interpolate", "7"
     Params = Params
     inputs = {"track": Port(Track, "retained detections: frame, ground_xy, frame_heading, alpha, key"),
               "motion_model": Port(MotionModel, "MotionModel.to_artefact() (key_phases, periodic, skeleton)"),
               "registration": Port(Registration, "H_ground (T, 3, 3): sets the number of frames T")}
-    outputs = {"poses": Port(Poses, "phase, alpha, root_pos, heading, rotations, joints, markers, valid "
-                                    "(T frames)")}
+    outputs = {"poses": Port(Poses, "phase, alpha, root_pos, heading, rotations, joints, markers, valid, "
+                                    "frame_kind (T frames)")}
 
     def run(self, inputs, params, ctx: Context):
         model = self.input_view(inputs, "motion_model")
@@ -54,6 +55,7 @@ class InterpolateInitializer(Stage):
         if not model.periodic:
             root_xy = self._golf_reference(model, init, frames, tr.ground_xy)
         poses = poses_artefact(model, init.phase, init.alpha, root_xy, init.heading, init.valid)
+        poses["frame_kind"] = frame_kinds(T, init.kind)
         return {"poses": poses}
 
     @staticmethod

@@ -10,16 +10,21 @@ root (the folder holding ``keypose_flow/``), so ``../shared/mocap/cmu`` works fr
 folder exists and otherwise uses the shipped model with a ``shipped_model`` diagnostic — this is what
 lets the default pipelines run without the CMU files; ``"never"`` always trains (an absent folder is an
 error); ``"always"`` never reads the mocap folder. The shipped model has m = 5 components and N = 100
-poses from the ``train`` split; asking it for more components or other samples is an error.
+poses from the ``train`` split; asking it for more components or other samples is an error. The golf
+model also spans the stand before the address (``lead`` swing durations) and the follow-through and
+relaxed finish after the finish (``follow``), so that every frame of a clip has a pose (docs/mocap.md);
+the shipped golf model has the defaults (0.3, 0.6), asking it for others is an error too.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 import keypose_flow
 from keypose_flow.engine.stage import Context, Port, Stage, param
-from keypose_flow.motion_model import SHIPPED_DIR, MotionModel, train_motion_model
+from keypose_flow.motion_model import GOLF_FOLLOW, GOLF_LEAD, SHIPPED_DIR, MotionModel, train_motion_model
 
 _REPO = Path(keypose_flow.__file__).resolve().parents[1]
 
@@ -34,6 +39,10 @@ class Params:
     samples_per_cycle: int = param(100, "poses N per gait cycle or per golf swing")
     shipped: str = param("auto", "use the committed model: 'auto' when mocap_dir is absent (warns), "
                          "'never', or 'always'", choices=("auto", "never", "always"))
+    lead: float = param(GOLF_LEAD, "golf: the stand before the address the model spans, in units of the swing's "
+                        "address -> finish duration (0: the swing starts at phase 0)", low=0)
+    follow: float = param(GOLF_FOLLOW, "golf: the follow-through and relaxed finish after the finish the model "
+                          "spans, in swing durations (0: the swing ends at phase 1)", low=0)
 
 
 def resolve_mocap_dir(mocap_dir: str) -> Path:
@@ -45,7 +54,7 @@ def resolve_mocap_dir(mocap_dir: str) -> Path:
 class PCAMotionModel(Stage):
     """PCA motion model (key-posture aligned, slerp-resampled, rotation vectors about the mean)."""
 
-    kind, name, version = "motion_model", "pca", "1"
+    kind, name, version = "motion_model", "pca", "2"
     Params = Params
     inputs: dict = {}
     outputs = {"motion_model": Port(MotionModel, "MotionModel.to_artefact(): mean motion, eigen-motions, "
@@ -77,6 +86,13 @@ class PCAMotionModel(Stage):
         from keypose_flow.motion_model import load_shipped
 
         model = load_shipped(params.activity)
+        kp = np.asarray(model.key_phases, float)
+        span = (float(kp[0]) / (kp[-1] - kp[0]), float(1 - kp[-1]) / (kp[-1] - kp[0])) if not model.periodic \
+            else (params.lead, params.follow)
+        if not np.allclose(span, (params.lead, params.follow), atol=1e-6):
+            raise ValueError(f"motion_model/pca: the shipped golf model spans lead {span[0]:.3g} and follow "
+                             f"{span[1]:.3g} swing durations, asked {params.lead:.3g} and {params.follow:.3g}; "
+                             f"point mocap_dir to the CMU data (now {params.mocap_dir!r}) to train that model")
         if (params.split != "train" or params.samples_per_cycle != model.n_samples
                 or params.components > model.n_components):
             raise ValueError(
@@ -100,7 +116,8 @@ class PCAMotionModel(Stage):
         if self._use_shipped(params):
             return {"motion_model": self._shipped(params, ctx).to_artefact()}
         model = train_motion_model(resolve_mocap_dir(params.mocap_dir), params.activity, params.split,
-                                   params.components, params.samples_per_cycle)
+                                   params.components, params.samples_per_cycle, lead=params.lead,
+                                   follow=params.follow)
         if model.n_components < params.components:
             ctx.warn("few_components", f"{len(model.train_names)} training samples span only "
                      f"{model.n_components} components (asked {params.components})",

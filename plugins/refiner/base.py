@@ -12,7 +12,7 @@ from keypose_flow.engine.stage import Context, Port, Stage
 from keypose_flow.motion_model import MotionModel
 
 from keypose_flow.refine.cameras import cameras_from_registration
-from keypose_flow.refine.initialize import InitialMotion
+from keypose_flow.refine.initialize import InitialMotion, frame_kinds, whole_clip_windows
 from keypose_flow.refine.diagnostics import image_support, window_outcomes
 from keypose_flow.refine.poses import poses_artefact, reference_root_xy
 from keypose_flow.refine.windows import TrackData, end_windows, refine_track, track_windows
@@ -56,6 +56,8 @@ class RefinerBase(Stage):
         key_ph = np.asarray(model.key_phases, float)[tr.key]
         windows = track_windows(det[order], key_ph[order], bool(model.periodic))
         ends = end_windows(det, init_poses.valid) if model.periodic else None
+        if not model.periodic:             # golf: the stand and the follow-through join their swing's window
+            windows = whole_clip_windows(windows, init_poses.valid)
         if not windows:
             ctx.warn("no_window", "fewer than two retained detections: nothing to refine, the initial "
                      "poses are returned", n_detections=int(len(det)))
@@ -85,6 +87,7 @@ class RefinerBase(Stage):
                       for a, b in zip(res.terms_start, res.terms_end)])
         poses = poses_artefact(model, res.phase, res.alpha, res.root_xy, res.heading, init.valid,
                                body_scale=init_poses.body_scale)
+        poses["frame_kind"] = frame_kinds(T, init_poses.frame_kind, windows)
         poses["trace"] = res.trace
         poses["n_evals"] = int(res.n_evals)
         poses["image_support"], findings = image_support(frames, backgrounds, poses["joints"], poses["valid"],

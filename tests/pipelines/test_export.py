@@ -107,7 +107,8 @@ def test_pose_table_csv_json_roundtrip():
     poses = {"phase": np.linspace(0, 1, T), "alpha": np.ones((T, 5)), "root_pos": markers[:, 0],
              "heading": head, "markers": markers, "valid": np.arange(T) > 0}
     cols, rows = pose_table(poses, NAMES, 25.0)
-    assert len(cols) == 8 + 5 + 45 and rows.shape == (T, len(cols))
+    assert len(cols) == 9 + 5 + 45 and rows.shape == (T, len(cols))
+    assert cols[3] == "frame_kind" and np.all(rows[:, 3] == 0)     # absent: all 0 (refined)
     cols2, rows2 = read_csv(to_csv(cols, rows))
     assert cols2 == cols and np.allclose(rows2, rows, atol=1e-6)
     j = json.loads(to_json(cols, rows, {"fps": 25.0}))

@@ -75,7 +75,11 @@ def test_evaluate_groundtruth_metrics(scene, poses):
     m2 = GroundTruthEvaluation().run({"scene": scene, "poses": poses}, GroundTruthEvaluation.Params(
         heading_from="poses"), Context("eval"))["evaluation"]["metrics"]
     assert m2["heading_deg_mean"] == pytest.approx(4.0)
-    assert m["n_frames_evaluated"] == T - 1
+    # the pose metrics cover every frame by default (frames: all); coverage is the valid fraction
+    assert m["n_frames_evaluated"] == T and m["coverage"] == pytest.approx((T - 1) / T)
+    m3 = GroundTruthEvaluation().run({"scene": scene, "poses": poses}, GroundTruthEvaluation.Params(
+        frames="valid"), Context("eval"))["evaluation"]["metrics"]
+    assert m3["n_frames_evaluated"] == T - 1
     assert m["track_precision"] == pytest.approx(2 / 3) and m["track_recall"] == pytest.approx(2 / 3)
     assert m["registration_err_m_mean"] == pytest.approx(0.3) and m["registration_err_m_max"] == pytest.approx(0.3)
     assert m["track_ground_err_m_mean"] == pytest.approx(0.0)

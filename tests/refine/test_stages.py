@@ -13,7 +13,8 @@ from keypose_flow_plugins.initializer.interpolate import InterpolateInitializer
 from keypose_flow_plugins.refiner.nelder_mead import NelderMeadRefiner
 from keypose_flow_plugins.refiner.particle import ParticleRefiner
 
-POSE_FIELDS = {"phase", "alpha", "root_pos", "heading", "rotations", "joints", "markers", "valid", "body_scale"}
+POSE_FIELDS = {"phase", "alpha", "root_pos", "heading", "rotations", "joints", "markers", "valid", "body_scale",
+               "frame_kind"}
 
 
 def prepare(scene, activity, seed=0, keep=None):
