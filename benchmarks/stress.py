@@ -470,14 +470,16 @@ def poses_stage(pipeline: Path) -> str:
     return "refine"
 
 
-def run_pipeline(pipeline: Path, bundle: Path, cache: Path, manifest: Path, until: str = "refine"
-                 ) -> tuple[int, str, float]:
-    """``keypose-flow run PIPELINE --swap scene=source/video ... --until STAGE`` in a subprocess."""
+def run_pipeline(pipeline: Path, bundle: Path, cache: Path, manifest: Path, until: str = "refine",
+                 stage_jobs: int = 1) -> tuple[int, str, float]:
+    """``keypose-flow run PIPELINE --swap scene=source/video ... --until STAGE`` in a subprocess, its
+    independent stages run ``stage_jobs`` at a time (``KEYPOSE_FLOW_JOBS``; 1: one core per scene)."""
     args = [sys.executable, "-m", "keypose_flow.cli", "run", str(pipeline), "--swap", "scene=source/video",
             "--set", f"scene.bundle={json.dumps(str(bundle))}", "--set", "scene.groundtruth=false",
             "--until", until, "--cache", str(cache), "--manifest", str(manifest)]
     t0 = time.perf_counter()
-    p = subprocess.run(args, cwd=ROOT, capture_output=True, text=True)
+    env = {**os.environ, "KEYPOSE_FLOW_JOBS": str(max(1, int(stage_jobs)))}
+    p = subprocess.run(args, cwd=ROOT, capture_output=True, text=True, env=env)
     return p.returncode, (p.stdout + p.stderr)[-3000:], time.perf_counter() - t0
 
 
@@ -763,7 +765,7 @@ def _find_scene_folder(spec: SceneSpec, scenes_dir: Path, code_fp: str) -> Path 
 
 
 def measure_scene(spec: SceneSpec, cache: Path, mocap_dir: str, pipeline: Path, code_fp: str,
-                  rerun: bool = False, rescore: bool = False, rerender: bool = False) -> dict:
+                  rerun: bool = False, rescore: bool = False, rerender: bool = False, stage_jobs: int = 1) -> dict:
     """Render (once), run the pipeline (engine-cached) and score one scene; the scores are cached.
 
     ``rerun`` ignores the cached scores; ``rescore`` scores again from the run manifest of the code
@@ -800,7 +802,7 @@ def measure_scene(spec: SceneSpec, cache: Path, mocap_dir: str, pipeline: Path, 
             rc, text, wall = (0, "", 0.0) if st.get("status") in ("ran", "hit") else (1, "refine did not run", 0.0)
     else:
         until = poses_stage(pipeline)
-        rc, text, wall = run_pipeline(pipeline, folder / "bundle", cache, man_path, until)
+        rc, text, wall = run_pipeline(pipeline, folder / "bundle", cache, man_path, until, stage_jobs)
         rc_path.write_text(json.dumps({"rc": rc, "text": text, "wall": wall, "poses_stage": until}))
     manifest = json.loads(man_path.read_text()) if man_path.is_file() else {"stages": {}}
     warnings = [d["code"] for st in manifest.get("stages", {}).values() for d in st.get("diagnostics", [])]
@@ -826,9 +828,9 @@ def measure_scene(spec: SceneSpec, cache: Path, mocap_dir: str, pipeline: Path, 
 
 
 def _measure_args(a):
-    spec, cache, mocap, pipeline, code_fp, rerun, rescore, rerender = a
+    spec, cache, mocap, pipeline, code_fp, rerun, rescore, rerender, stage_jobs = a
     try:
-        return measure_scene(spec, cache, mocap, pipeline, code_fp, rerun, rescore, rerender)
+        return measure_scene(spec, cache, mocap, pipeline, code_fp, rerun, rescore, rerender, stage_jobs)
     except Exception as e:  # one scene's crash must not lose the others
         return {"name": spec.name, "split": spec.split, "trial": spec.trial, "camera": spec.camera,
                 "direction": spec.direction, "person_px": spec.person_px, "elevation_deg": spec.elevation_deg,
@@ -1161,6 +1163,8 @@ def main(argv=None) -> int:
     ap.add_argument("--split", choices=("train", "test", "all"), default="all")
     ap.add_argument("--jobs", type=int, default=1, help="scenes measured at once (processes); 0: the cores "
                     "the load average leaves idle (on a shared machine keep 1 and run under nice -n 10)")
+    ap.add_argument("--stage-jobs", type=int, default=1, help="independent stages of one scene's run at once "
+                    "(KEYPOSE_FLOW_JOBS of the pipeline run; default 1: one core per scene)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the design")
     ap.add_argument("--frames", type=int, default=0, help=f"frames per walking scene (default {WALK_FRAMES})")
     ap.add_argument("--cache", default=str(ROOT / "cache"), help="cache root (engine cache and stress/)")
@@ -1236,7 +1240,8 @@ def main(argv=None) -> int:
     print(f"stress {act}: {len(specs)} scenes, pipeline {pipeline.relative_to(ROOT) if pipeline.is_relative_to(ROOT) else pipeline}, "
           f"commit {commit}, code {code_fp}, cache {cache}, jobs {jobs}, load {load1:.1f}", flush=True)
     t0 = time.perf_counter()
-    work = [(s, cache, str(mocap), pipeline, code_fp, args.rerun, args.rescore, args.rerender) for s in specs]
+    work = [(s, cache, str(mocap), pipeline, code_fp, args.rerun, args.rescore, args.rerender, args.stage_jobs)
+            for s in specs]
     rows: list[dict] = []
     if jobs > 1:
         with ProcessPoolExecutor(max_workers=jobs) as ex:

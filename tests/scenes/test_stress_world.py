@@ -444,3 +444,22 @@ def test_poses_stage_follows_the_pipeline(stress, tmp_path):
     assert stress.poses_stage(tmp_path / "p.yaml") == "place"
     (tmp_path / "q.yaml").write_text("name: q\nstages:\n  a:\n    uses: source/synthetic\n")
     assert stress.poses_stage(tmp_path / "q.yaml") == "refine"
+
+
+def test_run_pipeline_runs_one_stage_at_a_time_by_default(stress, monkeypatch, tmp_path):
+    seen = []
+
+    class Done:
+        returncode, stdout, stderr = 0, "ok", ""
+
+    def fake_run(args, **kw):
+        seen.append((args, kw["env"]))
+        return Done()
+
+    monkeypatch.setattr(stress.subprocess, "run", fake_run)
+    stress.run_pipeline(Path("p.yaml"), tmp_path / "b", tmp_path, tmp_path / "m.json", "place")
+    stress.run_pipeline(Path("p.yaml"), tmp_path / "b", tmp_path, tmp_path / "m.json", stage_jobs=2)
+    (a1, e1), (a2, e2) = seen
+    assert e1["KEYPOSE_FLOW_JOBS"] == "1" and e2["KEYPOSE_FLOW_JOBS"] == "2"
+    assert a1[a1.index("--until") + 1] == "place" and a2[a2.index("--until") + 1] == "refine"
+    assert "scene.groundtruth=false" in a1 and "scene=source/video" in a1
