@@ -195,7 +195,7 @@ class PixelLikelihood:
         out = self.log_out[t, v0:v0 + hh, u0:u0 + ww][body].sum(dtype=np.float64)
         return self.weight * float(part - out)
 
-    def gains(self, packed, frame: np.ndarray) -> np.ndarray:
+    def gains(self, packed, frame: np.ndarray, nz: np.ndarray | None = None) -> np.ndarray:
         """Gains of many label maps at once (one gather for all of them).
 
         Parameters
@@ -206,6 +206,8 @@ class PixelLikelihood:
         frame : ndarray of shape (R,) int
             Frame of the window each item shows (e.g. ``np.tile(np.arange(n), N)`` for N pose sets of
             the window's n frames).
+        nz : ndarray of int, optional
+            ``packed.body_nonzero()`` if the caller has it already.
 
         Returns
         -------
@@ -219,7 +221,7 @@ class PixelLikelihood:
                              f"{frame.shape}")
         if R and (frame.min() < 0 or frame.max() >= self.n_frames):
             raise ValueError(f"PixelLikelihood.gains: frame indices must lie in [0, {self.n_frames})")
-        row, u, lab = packed.body_pixels()
+        row, u, lab = packed.body_pixels(nz)
         if row.size == 0:
             return np.zeros(R)
         h, w = self.shape

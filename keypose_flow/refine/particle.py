@@ -8,8 +8,10 @@ population (its correlations, shrunk half-way to independence, and per parameter
 to [0.1, 1] times a schedule that starts at ``spread * scale`` and shrinks by ``decay`` per layer). The
 initialisation itself is always particle 0 of the first layer, so the result is never worse than it.
 
-Evaluation is parallel over particles with joblib when ``n_jobs != 1``: it pays only when one
-evaluation costs well above the cost of shipping the objective to the workers (tens of
+Every layer is evaluated in one call of the objective's population evaluation when it has one
+(``values``, :func:`.population.evaluate_many`: the refiner's objective renders a whole layer at once),
+else particle by particle. With ``n_jobs != 1`` the layer is split over joblib workers instead: it pays
+only when one evaluation costs well above the cost of shipping the objective to the workers (tens of
 milliseconds); the refiner's default is one job (see docs/refine.md for the measurement).
 """
 from __future__ import annotations
@@ -19,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..params import param
+from .population import evaluate_many
 from .result import CONVERGED, NONFINITE, CountingObjective, RefineResult
 
 __all__ = ["ParticleOptions", "annealed_particles", "beta_for_survival", "systematic_resample"]
@@ -87,7 +90,7 @@ def systematic_resample(weights: np.ndarray, rng: np.random.Generator) -> np.nda
 
 
 def _eval_chunk(fun, X):
-    return [float(fun(x)) for x in X]
+    return [float(f) for f in evaluate_many(fun, X)]
 
 
 def annealed_particles(fun, x0: np.ndarray, scale: np.ndarray, options: ParticleOptions | None = None,
@@ -97,7 +100,7 @@ def annealed_particles(fun, x0: np.ndarray, scale: np.ndarray, options: Particle
     Parameters
     ----------
     fun : callable
-        ``f(x (d,)) -> float``.
+        ``f(x (d,)) -> float``; with a ``values(X (N, d)) -> (N,)`` method, each layer is one call.
     x0 : ndarray of shape (d,)
         Initialisation (particle 0 of the first layer).
     scale : ndarray of shape (d,)
@@ -135,7 +138,7 @@ def annealed_particles(fun, x0: np.ndarray, scale: np.ndarray, options: Particle
     sigma = spread
     for layer in range(n_layers):
         if parallel is None:
-            F = np.array([counted(x) for x in X])
+            F = np.array([counted.record(x, f) for x, f in zip(X, evaluate_many(fun, X))])
         else:
             from joblib import delayed
             chunks = np.array_split(np.arange(n_particles), max(1, abs(int(n_jobs))))

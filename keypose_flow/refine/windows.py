@@ -31,11 +31,13 @@ import numpy as np
 
 from ..feet import WindowFootTerms
 from ..params import param
+from .edges import EdgeMaps, EdgeSettings
 from .initialize import InitialMotion
 from .likelihood import PixelLikelihood
 from .objective import Objective, model_joints
 from .optimize import RefineResult, refine
 from .parametrisation import GolfParametrisation, WalkingParametrisation
+from .population import evaluate_many
 
 __all__ = ["RefineSettings", "TrackData", "TrackRefinement", "track_windows", "end_windows", "refine_track",
            "build_objective", "FixedParameters"]
@@ -44,9 +46,9 @@ log = logging.getLogger(__name__)
 
 
 @dataclass
-class RefineSettings:
+class RefineSettings(EdgeSettings):
     """The objective's and the windows' settings, shared by the refiners (their stages' parameters;
-    docs/refine.md gives the reasons for the defaults)."""
+    docs/refine.md gives the reasons for the defaults; the edge term's are :class:`~.edges.EdgeSettings`)."""
 
     lam: float = param(10.0, "λ of Eq. 16: weight of the squared facing-vs-moving angle, per frame per rad^2")
     prior_weight: float = param(1.0, "weight of the α prior of Eq. 7")
@@ -149,6 +151,14 @@ class FixedParameters:
     def __call__(self, z: np.ndarray) -> float:
         return self.fun(self.expand(z))
 
+    def values(self, Z: np.ndarray) -> np.ndarray:
+        """Values (N,) at many free-parameter vectors ``Z (N, n_free)``: one population call of the
+        objective (:func:`~.population.evaluate_many`)."""
+        Z = np.atleast_2d(np.asarray(Z, float))
+        X = np.repeat(self.x_full[None], len(Z), axis=0)
+        X[:, self.free] = Z
+        return evaluate_many(self.fun, X)
+
 
 def track_windows(frames: np.ndarray, key_phases_of_dets: np.ndarray, periodic: bool
                   ) -> list[tuple[int, int]]:
@@ -210,8 +220,12 @@ def build_objective(data: TrackData, init: InitialMotion, window: tuple[int, int
                           background_hist=data.background_hist, sigma=settings.sigma, outlier=settings.outlier,
                           stride=settings.stride)
     sw = settings.state_weight if settings.state_weight >= 0 else (0.0 if periodic else 1.0)
+    edges = (EdgeMaps(data.frames[sl], settings.stride, settings,
+                      None if data.backgrounds is None else data.backgrounds[sl])
+             if settings.edge_weight > 0 else None)
     return Objective(data.model, data.body, par, data.cameras[sl], lik, lam=settings.lam if periodic else 0.0,
-                     prior_weight=settings.prior_weight, state_weight=sw, feet=feet)
+                     prior_weight=settings.prior_weight, state_weight=sw, feet=feet, edges=edges,
+                     edge_weight=settings.edge_weight, seam_radius=settings.seam_radius)
 
 
 @dataclass

@@ -305,16 +305,25 @@ class PackedLabels:
     :func:`render_labels_many` renders; empty items own no rows). Canvas values are part labels
     (0 = background, ``p + 1`` = part p).
 
+    With ``order`` set (``render_labels_packed(..., ranks=True)``) the canvas holds *depth ranks*
+    instead: ``k + 1`` where part ``order[r, k]`` is the k-th farthest of item r, so that a larger value
+    is nearer the camera (what the edge term's occluding contours need); :meth:`body_pixels`,
+    :meth:`pixels` and :meth:`labels` still return part labels. With ``gap`` > 0 every block is
+    followed by that many empty rows (owned by its item, showing image rows ``v1 ...``), so that no
+    neighbourhood operation on the canvas sees two items' pixels side by side.
+
     Attributes
     ----------
     canvas : ndarray of shape (Hc, Wc) uint8
-        Labels; Hc is the sum of the blocks' heights, Wc the widest block.
+        Labels (or ranks); Hc is the sum of the blocks' heights (plus gaps), Wc the widest block.
     box : ndarray of shape (R, 4) int64
         ``(u0, v0, u1, v1)`` per item, image pixels, exclusive end.
     row0 : ndarray of shape (R,) int64
         Canvas row of each block's first row.
     item_of_row, v_of_row, u0_of_row : ndarray of shape (Hc,) int64
         Item owning each canvas row, the image row it shows, and the image column of its first pixel.
+    order : ndarray of shape (R, P) int64, optional
+        Far-to-near part order of every item when the canvas holds ranks; None when it holds labels.
     """
 
     canvas: np.ndarray
@@ -323,19 +332,32 @@ class PackedLabels:
     item_of_row: np.ndarray
     v_of_row: np.ndarray
     u0_of_row: np.ndarray
+    order: np.ndarray | None = None
 
     @property
     def n_items(self) -> int:
         return int(self.box.shape[0])
 
-    def body_pixels(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Canvas row, image column and part label (K,) of every body pixel, in canvas order."""
+    def label_of(self, row: np.ndarray, value: np.ndarray) -> np.ndarray:
+        """Part labels (K,) uint8 of canvas values ``value`` (K,) > 0 seen on canvas rows ``row`` (K,)."""
+        if self.order is None:
+            return value
+        P = self.order.shape[1]
+        return (self.order.ravel()[self.item_of_row[row] * P + value.astype(np.intp) - 1] + 1).astype(np.uint8)
+
+    def body_nonzero(self) -> np.ndarray:
+        """Flat canvas indices (K,) of every body pixel, in canvas order."""
+        return np.flatnonzero(self.canvas.ravel())
+
+    def body_pixels(self, nz: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Canvas row, image column and part label (K,) of every body pixel, in canvas order (``nz``:
+        :meth:`body_nonzero`, if already computed)."""
         Wc = self.canvas.shape[1]
         flat = self.canvas.ravel()
-        nz = np.flatnonzero(flat)
+        nz = np.flatnonzero(flat) if nz is None else nz
         row = nz // Wc
         u = self.u0_of_row[row] + (nz - row * Wc)
-        return row, u, flat[nz]
+        return row, u, self.label_of(row, flat[nz])
 
     def pixels(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Every body pixel of every item: ``item, u, v, label`` (K,) (image column and row, part
@@ -355,11 +377,15 @@ class PackedLabels:
             return np.zeros((0, 0), np.uint8), (0, 0)
         r0 = int(self.row0[r])
         block = self.canvas[r0:r0 + v1 - v0, :u1 - u0]
+        if self.order is not None:
+            lut = np.zeros(self.order.shape[1] + 1, np.uint8)
+            lut[1:] = self.order[r] + 1
+            return lut[block], (u0, v0)
         return block.copy(), (u0, v0)
 
 
-def render_labels_packed(outlines: np.ndarray, depth: np.ndarray, shape: tuple[int, int]
-                         ) -> PackedLabels:
+def render_labels_packed(outlines: np.ndarray, depth: np.ndarray, shape: tuple[int, int],
+                         ranks: bool = False, gap: int = 0) -> PackedLabels:
     """Render the part labels of many items (frames) into one packed canvas.
 
     The painter's order is kept per item: parts are drawn far to near, a nearer part covers a
@@ -381,6 +407,11 @@ def render_labels_packed(outlines: np.ndarray, depth: np.ndarray, shape: tuple[i
         Part depths, metres (<= 1e-3 skipped; drawing order far to near).
     shape : (h, w)
         Image size (boxes are clipped to it).
+    ranks : bool
+        Fill depth ranks (``k + 1`` for the k-th farthest part) instead of labels; the result's
+        ``order`` maps them back (same pixels, same painter's order).
+    gap : int
+        Empty rows after every block (see :class:`PackedLabels`).
 
     Returns
     -------
@@ -408,11 +439,12 @@ def render_labels_packed(outlines: np.ndarray, depth: np.ndarray, shape: tuple[i
     empty = (u1 <= u0) | (v1 <= v0)
     bh = np.where(empty, 0, v1 - v0)
     bw = np.where(empty, 0, u1 - u0)
-    ends = np.cumsum(bh)
-    row0 = ends - bh
+    bhg = np.where(empty, 0, bh + int(gap))
+    ends = np.cumsum(bhg)
+    row0 = ends - bhg
     Hc, Wc = int(ends[-1]) if R else 0, int(max(bw.max(initial=0), 1))
     canvas = np.zeros((Hc, Wc), np.uint8)
-    item_of_row = np.repeat(np.arange(R), bh)
+    item_of_row = np.repeat(np.arange(R), bhg)
     v_of_row = np.arange(Hc) - row0[item_of_row] + v0[item_of_row]
     u0_of_row = u0[item_of_row]
     box = np.stack([u0, v0, u1, v1], axis=-1)
@@ -423,6 +455,14 @@ def render_labels_packed(outlines: np.ndarray, depth: np.ndarray, shape: tuple[i
     fixed = np.clip(np.round((clean - origin) * _SCALE), -(1 << 26), 1 << 26).astype(np.int32)
     okl, r0l, bhl, bwl, orderl = ok.tolist(), row0.tolist(), bh.tolist(), bw.tolist(), order.tolist()
     fill, line8 = cv2.fillConvexPoly, cv2.LINE_8
+    if ranks:
+        for r in np.flatnonzero(~empty).tolist():
+            view = canvas[r0l[r]:r0l[r] + bhl[r], :bwl[r]]
+            fr, okr = fixed[r], okl[r]
+            for k, p in enumerate(orderl[r], 1):
+                if okr[p]:
+                    fill(view, fr[p], k, line8, _SHIFT)
+        return PackedLabels(canvas, box, row0, item_of_row, v_of_row, u0_of_row, order)
     for r in np.flatnonzero(~empty).tolist():
         view = canvas[r0l[r]:r0l[r] + bhl[r], :bwl[r]]
         fr, okr = fixed[r], okl[r]

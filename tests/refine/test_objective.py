@@ -41,7 +41,7 @@ def test_truth_scores_better_than_perturbations(toy):
         y[i] += d
         assert obj(y) > base, f"parameter {i} moved by {d} should cost"
     assert obj.n_evals == 5
-    assert set(obj.terms(x)) == {"prior", "likelihood", "heading", "state", "feet"}
+    assert set(obj.terms(x)) == {"prior", "likelihood", "heading", "state", "feet", "edge"}
 
 
 def test_nelder_mead_refinement_lowers_joint_error(toy):
