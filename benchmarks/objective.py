@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import subprocess
 import time
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -40,6 +41,7 @@ from keypose_flow.body import standard_body  # noqa: E402
 from keypose_flow.engine.stage import Context  # noqa: E402
 from keypose_flow.motion_model import load_shipped  # noqa: E402
 from keypose_flow.refine.cameras import cameras_from_registration  # noqa: E402
+from keypose_flow.refine.batch_fk import model_joints_many  # noqa: E402
 from keypose_flow.refine.objective import model_joints  # noqa: E402
 from keypose_flow.refine.oracle import registration_from_groundtruth, track_from_groundtruth  # noqa: E402
 from keypose_flow.refine.poses import reference_root_xy  # noqa: E402
@@ -58,7 +60,7 @@ def load():
     return os.getloadavg()
 
 
-def make_window(seed: int, n_frames: int, stride: int, window_len: int):
+def make_window(seed: int, n_frames: int, stride: int, window_len: int, edge_weight: float = 0.0):
     """A walking window's Objective, built through the public functions (see the module doc)."""
     scene = synthesize(SynthConfig(activity="walking", camera="follow", n_frames=n_frames,
                                    seed=seed)).artefact()
@@ -86,7 +88,7 @@ def make_window(seed: int, n_frames: int, stride: int, window_len: int):
     obj = build_objective(TrackData(model, standard_body(), cams, scene["frames"], app["hist"], str(app["space"]),
                                     bg["frames"], app["background_hist"]),
                           InitialMotion(init["phase"], init["alpha"], root_xy, head, init["valid"], None),
-                          (ta, tb), RefineSettings(stride=stride))
+                          (ta, tb), RefineSettings(stride=stride, edge_weight=edge_weight))
     return obj, (ta, tb)
 
 
@@ -132,42 +134,42 @@ def render_layered_fillpoly(outlines, depth, shape):
                         np.arange(len(item)) - row0[item] + v0[item], u0[item])
 
 
-# --- the objective with the packed kernels (what Objective.terms would call) -----------------------
+# --- today's path before the population work (c4c8375 .. f59a53f), kept here as the baseline ----------
 
-def packed_terms(obj, x, render=render_labels_packed):
-    """``obj.terms(x)`` with one packed render and one gather."""
+def baseline_terms(obj, x):
+    """``Objective.terms(x)`` as it was before populations: ``MotionModel.joints`` (bone-by-bone FK),
+    one buffer and one ``fillConvexPoly`` per part and frame, one gather per frame."""
     x = np.asarray(x, float)
     mo = obj.param.decode(x)
     joints = model_joints(obj.model, mo.phase, mo.alpha, mo.root_xy, mo.heading)
     uv, r, depth = project_parts_many(obj.segments(joints), obj.radii, obj.KR, obj.Kt, obj.focal)
     L = obj.likelihood
-    packed = render(capsule_outlines(uv, r, obj.n_arc), depth, L.shape)
-    gain = float(L.gains(packed, np.arange(L.n_frames)).sum())
+    gain = 0.0
+    for t, (lab, off) in enumerate(render_labels_many(capsule_outlines(uv, r, obj.n_arc), depth, L.shape)):
+        if lab.size:
+            gain += L.gain(t, lab, off)
     out = obj.prior_terms(x, mo)
     out["likelihood"] = -gain / obj.body_pixels
     out["feet"] = 0.0 if obj.feet is None else float(obj.feet(joints))
     return out
 
 
-def population_values(obj, X, render=render_labels_packed):
-    """Objective values (N,) of N parameter vectors X (N, d) in one call.
-
-    Decoding and the image-free terms stay per member (cheap); the motion model + forward kinematics
-    run once for all N x n frames, then one projection, one packed render and one gather."""
+def population_values(obj, X, render):
+    """Objective values (N,) with another label renderer (the layered ``fillPoly`` comparison): one
+    batched FK, one projection, one ``render`` of all N x n frames, one gather."""
     X = np.asarray(X, float)
     N, n = len(X), obj.param.n
     mos = [obj.param.decode(x) for x in X]
     cat = lambda k: np.concatenate([getattr(m, k) for m in mos])  # noqa: E731
-    joints = model_joints(obj.model, cat("phase"), cat("alpha"), cat("root_xy"), cat("heading"))
+    joints = model_joints_many(obj.model, cat("phase"), cat("alpha"), cat("root_xy"), cat("heading"))
     seg = obj.segments(joints).reshape((N, n) + obj.radii.shape[:1] + (2, 3))
     uv, r, depth = project_parts_population(seg, obj.radii, obj.KR, obj.Kt, obj.focal)
     P = obj.radii.shape[0]
-    outl = capsule_outlines(uv, r, obj.n_arc).reshape(N * n, P, -1, 2)
     L = obj.likelihood
-    packed = render(outl, depth.reshape(N * n, P), L.shape)
+    packed = render(capsule_outlines(uv, r, obj.n_arc).reshape(N * n, P, -1, 2), depth.reshape(N * n, P), L.shape)
     gains = L.gains(packed, np.tile(np.arange(n), N)).reshape(N, n).sum(axis=1)
-    vals = np.empty(N)
     J = joints.reshape(N, n, -1, 3)
+    vals = np.empty(N)
     for i, (x, mo) in enumerate(zip(X, mos)):
         t = obj.prior_terms(x, mo)
         feet = 0.0 if obj.feet is None else float(obj.feet(J[i]))
@@ -199,9 +201,11 @@ def main(argv=None):
     ap.add_argument("--evals", type=int, default=40, help="evaluations per timed run")
     ap.add_argument("--repeats", type=int, default=3, help="timed runs (best is printed)")
     ap.add_argument("--population", type=int, default=32, help="members per population call")
+    ap.add_argument("--edge-weight", type=float, default=4.0, help="edge_weight of the edge-term objective")
     a = ap.parse_args(argv)
 
     print(f"load average before: {load()[0]:.2f} {load()[1]:.2f} {load()[2]:.2f} (2 cores shared)")
+    print("uptime:", subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
     t0 = time.perf_counter()
     obj, (ta, tb) = make_window(a.seed, a.frames, a.stride, a.window)
     L = obj.likelihood
@@ -255,28 +259,47 @@ def main(argv=None):
     # -- whole evaluations ----------------------------------------------------------------------
     print(f"== evaluations per second ({a.evals} perturbed points; CPU, wall in brackets) ==")
     obj(x0)
-    c_base, w_base = rate(lambda: [obj(x) for x in X], len(X), a.repeats)
-    print(f"  Objective.__call__ (today):            {c_base:7.1f} /s ({w_base:7.1f})")
-    c, w = rate(lambda: [value(packed_terms(obj, x)) for x in X], len(X), a.repeats)
-    print(f"  packed kernels, one point:             {c:7.1f} /s ({w:7.1f})  x{c / c_base:.2f}")
-    Np = a.population
-    XP = x0 + rng.normal(size=(Np, len(x0))) * step
-    c, w = rate(lambda: population_values(obj, XP), Np, a.repeats)
-    print(f"  population of {Np}, one call:          {c:7.1f} /s ({w:7.1f})  x{c / c_base:.2f}")
+    c_base, w_base = rate(lambda: [value(baseline_terms(obj, x)) for x in X], len(X), a.repeats)
+    print(f"  before (per point, per-frame buffers):   {c_base:7.1f} /s ({w_base:7.1f})")
+    c, w = rate(lambda: [obj(x) for x in X], len(X), a.repeats)
+    print(f"  Objective.__call__ (one point):          {c:7.1f} /s ({w:7.1f})  x{c / c_base:.2f}")
+    pops = {}
+    for Np in sorted({a.population, 60}):
+        XP = x0 + rng.normal(size=(Np, len(x0))) * step
+        pops[Np] = XP
+        c, w = rate(lambda: obj.values(XP), Np, a.repeats)
+        print(f"  Objective.values, population of {Np:3d}:   {c:7.1f} /s ({w:7.1f})  x{c / c_base:.2f}")
+    t0 = time.perf_counter()
+    obj_e, _ = make_window(a.seed, a.frames, a.stride, a.window, edge_weight=a.edge_weight)
+    t_edges = time.perf_counter() - t0
+    obj_e(x0)
+    print(f"  -- with the edge term (edge_weight {a.edge_weight}; window rebuilt with its edge maps in "
+          f"{t_edges:.1f} s) --")
+    c, w = rate(lambda: [obj_e(x) for x in X], len(X), a.repeats)
+    print(f"  Objective.__call__ + edges (one point):  {c:7.1f} /s ({w:7.1f})  x{c / c_base:.2f}")
+    for Np, XP in pops.items():
+        c, w = rate(lambda: obj_e.values(XP), Np, a.repeats)
+        print(f"  Objective.values + edges, population {Np:3d}: {c:7.1f} /s ({w:7.1f})  x{c / c_base:.2f}")
 
     # -- values -----------------------------------------------------------------------------------
-    ref = np.array([obj(x) for x in XP])
-    conv = population_values(obj, XP)
+    XP = pops[a.population]
+    ref = np.array([value(baseline_terms(obj, x)) for x in XP])
+    one = np.array([obj(x) for x in XP])
+    pop = obj.values(XP)
     layv = population_values(obj, XP, render_layered_fillpoly)
-    one = np.array([value(packed_terms(obj, x)) for x in XP])
     print("== objective values at the population's points ==")
-    print(f"  max |packed (one point) - today| = {np.abs(one - ref).max():.2e} "
+    print(f"  max |Objective (one point) - before| = {np.abs(one - ref).max():.2e} "
           f"(values {ref.min():.3f}..{ref.max():.3f})")
-    print(f"  max |population - today|        = {np.abs(conv - ref).max():.2e}")
-    print(f"  layered fillPoly - today: mean {np.mean(layv - ref):+.4f}, max |.| {np.abs(layv - ref).max():.4f}; "
+    print(f"  max |Objective.values - before|      = {np.abs(pop - ref).max():.2e}")
+    pe = obj_e.terms_many(XP)
+    print(f"  edge term at these points: {pe['edge'].min():.2f}..{pe['edge'].max():.2f} nats "
+          f"(window of {obj.param.n} frames); population vs one point with edges: max |diff| "
+          f"{np.abs(obj_e.values(XP) - np.array([obj_e(x) for x in XP])).max():.2e}")
+    print(f"  layered fillPoly - before: mean {np.mean(layv - ref):+.4f}, max |.| {np.abs(layv - ref).max():.4f}; "
           f"rank correlation {np.corrcoef(np.argsort(np.argsort(ref)), np.argsort(np.argsort(layv)))[0, 1]:.4f}; "
           f"same best point: {int(np.argmin(ref)) == int(np.argmin(layv))}")
     print(f"load average after: {load()[0]:.2f} {load()[1]:.2f} {load()[2]:.2f}")
+    print("uptime:", subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
 
 
 if __name__ == "__main__":

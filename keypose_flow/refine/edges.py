@@ -18,9 +18,10 @@ pixel between two connected parts within ``seam_radius`` times the joining end's
 normal (from the part's projected axis to the pixel).
 
 **Image edges.** Canny on the grey frame (after a 3 x 3 Gaussian blur) at full resolution, each edge
-pixel binned by its gradient direction modulo 180° into ``edge_bins`` bins; with a background model the
-frame's edges that the background image also has (within 1 pixel) are dropped, leaving the person's
-edges and whatever the background model missed. For every bin, ``cv2.distanceTransform`` gives the
+pixel binned by its gradient direction modulo 180° into ``edge_bins`` bins; with a background model
+only the edges on or within ``foreground_margin`` pixels of a pixel that differs from the background
+(by more than ``foreground_threshold`` levels in a channel) are kept: the person's outline and the edges
+inside her, without the clutter of a textured background away from her. For every bin, ``cv2.distanceTransform`` gives the
 distance to the nearest edge pixel of that bin or its two neighbours (orientation tolerance ±1.5 bins),
 once per frame; the table keeps ``min(d, τ) / τ`` (``τ = edge_truncation`` full-resolution pixels) at the
 likelihood's kept pixels.
@@ -57,14 +58,18 @@ class EdgeSettings:
                              low=0.0, high=1000.0)
     canny_high: float = param(60.0, "edge term: Canny's upper hysteresis threshold, grey levels",
                               low=0.0, high=1000.0)
-    edge_background: bool = param(True, "edge term: drop the frame's edges that the background model "
-                                        "also shows (needs a background)")
+    edge_background: bool = param(True, "edge term: keep only the frame's edges on or next to pixels that "
+                                        "differ from the background model (needs a background)")
+    foreground_threshold: float = param(30.0, "edge term: a pixel differs from the background when a colour "
+                                              "channel differs by more than this, levels", low=0.0, high=255.0)
+    foreground_margin: int = param(3, "edge term: edges this many pixels from a differing pixel are kept",
+                                   low=0, high=50)
     seam_radius: float = param(2.0, "edge term: contours between two connected parts within this many "
                                     "radii of their joint are seams, not edges", low=0.0, high=10.0)
 
 
 def image_edges(frame: np.ndarray, n_bins: int, low: float, high: float,
-                background: np.ndarray | None = None) -> np.ndarray:
+                background: np.ndarray | None = None, threshold: float = 30.0, margin: int = 3) -> np.ndarray:
     """Edge pixels of one frame binned by orientation.
 
     Parameters
@@ -75,7 +80,13 @@ def image_edges(frame: np.ndarray, n_bins: int, low: float, high: float,
     low, high : float
         Canny's hysteresis thresholds, grey levels.
     background : ndarray of shape (H, W, 3) uint8, optional
-        The background model's image of the frame: edges it also has (within 1 pixel) are dropped.
+        The background model's image of the frame: only edges within ``margin`` pixels of a pixel
+        whose colour differs from it by more than ``threshold`` levels in some channel are kept (the
+        person's outline and the edges inside it; the background's clutter away from her goes).
+    threshold : float
+        Levels.
+    margin : int
+        Pixels.
 
     Returns
     -------
@@ -85,9 +96,10 @@ def image_edges(frame: np.ndarray, n_bins: int, low: float, high: float,
     grey = cv2.GaussianBlur(cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY), (3, 3), 0)
     edges = cv2.Canny(grey, low, high, L2gradient=True) > 0
     if background is not None:
-        bg = cv2.GaussianBlur(cv2.cvtColor(background, cv2.COLOR_BGR2GRAY), (3, 3), 0)
-        bg_edges = cv2.dilate(cv2.Canny(bg, low, high, L2gradient=True), np.ones((3, 3), np.uint8)) > 0
-        edges &= ~bg_edges
+        fg = (cv2.absdiff(frame, background).max(axis=-1) > threshold).astype(np.uint8)
+        if margin > 0:
+            fg = cv2.dilate(fg, np.ones((2 * margin + 1, 2 * margin + 1), np.uint8))
+        edges &= fg > 0
     gx = cv2.Sobel(grey, cv2.CV_32F, 1, 0, ksize=3)
     gy = cv2.Sobel(grey, cv2.CV_32F, 0, 1, ksize=3)
     ang = np.mod(np.arctan2(gy, gx), np.pi)
@@ -134,7 +146,8 @@ class EdgeMaps:
         self.cost = np.empty((n, nb, h, w), np.float32)
         for t in range(n):
             bins = image_edges(frames[t], nb, settings.canny_low, settings.canny_high,
-                               backgrounds[t] if use_bg else None)
+                               backgrounds[t] if use_bg else None, settings.foreground_threshold,
+                               settings.foreground_margin)
             for b in range(nb):
                 near = (bins == b) | (bins == (b + 1) % nb) | (bins == (b - 1) % nb)
                 if not near.any():
@@ -245,7 +258,8 @@ def edge_costs(packed, frame: np.ndarray, maps: EdgeMaps, axes: np.ndarray,
     nz = np.flatnonzero(flat) if nz is None else nz
     if R == 0 or nz.size == 0:
         return np.ones(R), np.zeros(R, np.int64)
-    low = cv2.erode(canvas, _CROSS).ravel()[nz]
+    # outside the canvas is background (as beyond every block's box), so every item sees the same rule
+    low = cv2.erode(canvas, _CROSS, borderType=cv2.BORDER_CONSTANT, borderValue=0).ravel()[nz]
     front = flat[nz]
     sel = low < front
     k = nz[sel]
