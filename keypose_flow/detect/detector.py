@@ -185,7 +185,8 @@ def detect(frames: np.ndarray, bank: TemplateBank, cfg: DetectorConfig = Detecto
     # distances of larger templates are larger for the same relative misfit: rank by
     # d · (h_min / h)^γ (γ = scale_exponent; measured on the synthetic scenes, docs/detect.md)
     norm = (bank.height_px.min() / bank.height_px) ** cfg.scale_exponent
-    cat = _match_video(frames, bank, cfg, norm, group, progress)
+    from .parallel import match_video_chunked  # speed (#18): frames split over the cores, same output
+    cat = match_video_chunked(frames, bank, cfg, norm, group, progress)
     frame = cat["frame"].astype(np.int64)
     tid = cat["template"].astype(np.int64)
     d = cat["distance"].astype(float)
@@ -210,7 +211,7 @@ def detect(frames: np.ndarray, bank: TemplateBank, cfg: DetectorConfig = Detecto
 
 
 def _match_video(frames, bank: TemplateBank, cfg: DetectorConfig, norm: np.ndarray, group: np.ndarray,
-                 progress=None) -> dict[str, np.ndarray]:
+                 progress=None, ts: range | None = None) -> dict[str, np.ndarray]:
     """Chamfer matches of every frame (slots t−1, t, t+1) after spatial suppression, concatenated:
     ``frame``, ``x``, ``y`` (resized pixels), ``template``, ``distance``."""
     T = len(frames)
@@ -230,7 +231,8 @@ def _match_video(frames, bank: TemplateBank, cfg: DetectorConfig, norm: np.ndarr
               if cfg.coarse == "grouped" else None)
     cache: dict[int, np.ndarray] = {}
     out = {k: [] for k in ("frame", "x", "y", "template", "distance")}
-    it = range(T) if progress is None else progress(range(T))
+    ts = range(T) if ts is None else ts  # the frames matched (others are context)
+    it = ts if progress is None else progress(ts)
     for t in it:
         for i in (t - 1, t, t + 1):
             j = min(max(i, 0), T - 1)

@@ -286,9 +286,13 @@ def register_sequence(frames, K: np.ndarray, H_ground_ref: np.ndarray, ref_frame
     if p.matching not in ("guided", "descriptor"):
         raise ValueError(f"register_sequence: matching must be 'guided' or 'descriptor', got {p.matching!r}")
     chain = _Chain(frames, np.asarray(K, float), H_ground_ref, ref_frame, boxes, p)
-    chain.run_pass(range(ref_frame + 1, T), +1)
-    chain.cache.clear()
-    chain.run_pass(range(ref_frame - 1, -1, -1), -1)
+    try:
+        chain.run_pass(range(ref_frame + 1, T), +1)
+        chain.cache.clear()
+        chain.ahead.clear()
+        chain.run_pass(range(ref_frame - 1, -1, -1), -1)
+    finally:
+        chain.close()
     return chain.result()
 
 
@@ -320,6 +324,10 @@ class _Chain:
         self.H_g[ref_frame] = normalize_homography(np.asarray(H_ground_ref, float))
         self.valid[ref_frame] = True
         self.cache: dict[int, tuple[np.ndarray, FeatureSet]] = {}
+        #: frames computed ahead of the pass by worker threads (moved into ``cache`` when used)
+        self.ahead: dict[int, tuple[np.ndarray, FeatureSet]] = {}
+        self._pool = None
+        self._extractors: dict[int, FeatureExtractor] = {}
         self.keyframe_frames: list[int] = [ref_frame]
         self.inl[ref_frame] = int(self.ground_subset(self.frame(ref_frame)[1], self.H_g[ref_frame]).sum())
 
@@ -331,12 +339,48 @@ class _Chain:
     def frame(self, t: int) -> tuple[np.ndarray, FeatureSet]:
         """Grey image and background features of frame t (cached)."""
         if t not in self.cache:
-            img = np.asarray(self.frames[t])
-            grey = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY) if img.ndim == 3 else img
-            b = self.box(t)
-            mask = person_boxes_mask(self.shape, b, self.p.person_margin) if len(b) else None
-            self.cache[t] = (grey, self.ext.detect(grey, mask))
+            got = self.ahead.pop(t, None)
+            self.cache[t] = got if got is not None else self._features(t, self.ext)
         return self.cache[t]
+
+    def _features(self, t: int, ext: FeatureExtractor) -> tuple[np.ndarray, FeatureSet]:
+        img = np.asarray(self.frames[t])
+        grey = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY) if img.ndim == 3 else img
+        b = self.box(t)
+        mask = person_boxes_mask(self.shape, b, self.p.person_margin) if len(b) else None
+        return grey, ext.detect(grey, mask)
+
+    def prefetch(self, frames: list[int], jobs: int) -> None:
+        """Compute the features of ``frames`` (the pass's next ones) in ``jobs`` threads, ahead of use.
+
+        Feature detection is deterministic and independent per frame (one extractor per thread; OpenCV
+        releases the GIL), so the chain's result does not depend on ``jobs``; the tracking after it is
+        sequential (each frame's prediction needs the previous estimate).
+        """
+        todo = [f for f in frames if f not in self.cache and f not in self.ahead]
+        if jobs <= 1 or len(todo) < 2:
+            return
+        if self._pool is None:
+            import threading
+            from concurrent.futures import ThreadPoolExecutor
+            self._pool = ThreadPoolExecutor(jobs, thread_name_prefix="registration-features")
+            self._local = threading.local()
+
+        def one(f: int):
+            ext = getattr(self._local, "ext", None)
+            if ext is None:
+                ext = self._local.ext = FeatureExtractor(self.p.detector, self.p.n_features, self.p.ratio)
+            return f, self._features(f, ext)
+
+        for f, r in self._pool.map(one, todo):
+            self.ahead[f] = r
+
+    def close(self) -> None:
+        """Stop the prefetch threads (idempotent)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
+        self.ahead.clear()
 
     def ground_subset(self, fs: FeatureSet, H: np.ndarray) -> np.ndarray:
         """(N,) bool: features far enough below the horizon of ``H`` to lie on the ground."""
@@ -520,8 +564,13 @@ class _Chain:
         p = self.p
         prev, prev2 = self.ref_frame, None
         kfs = [self.make_keyframe(self.ref_frame)]
-        for t in order:
+        from keypose_flow.parallel import frame_jobs
+        jobs = frame_jobs()
+        block = 4 * jobs
+        for i, t in enumerate(order):
             nb = t - step
+            if jobs > 1 and t not in self.ahead and t not in self.cache:
+                self.prefetch(list(order[i:i + block]), jobs)
             self.frame(t)
             self.frame(nb)
             self.pair_homography(t, nb, prev, step)

@@ -75,3 +75,15 @@ def test_parallax_test_keeps_the_wall_band_out_of_the_fit(seq):
                                           params=ChainParams(verify_height_m=0.0)), seq)
     assert on[-1] < 1.0 and on.max() < 1.5, (on[-1], on.max())
     assert off[-1] > 2 * on[-1], (off[-1], on[-1])
+
+
+def test_feature_prefetch_threads_do_not_change_the_chain(seq, monkeypatch):
+    """Features computed ahead in two threads (KEYPOSE_FLOW_FRAME_JOBS=2) give the same registration."""
+    monkeypatch.setenv("KEYPOSE_FLOW_FRAME_JOBS", "1")
+    one = register_sequence(seq.frames[:40], seq.K, seq.H_ground[20], 20, boxes=seq.boxes[:40])
+    monkeypatch.setenv("KEYPOSE_FLOW_FRAME_JOBS", "2")
+    two = register_sequence(seq.frames[:40], seq.K, seq.H_ground[20], 20, boxes=seq.boxes[:40])
+    assert one.valid.sum() > 35
+    np.testing.assert_array_equal(two.H_ground, one.H_ground)
+    for k in ("H_pair", "inliers", "valid", "pair_inliers", "keyframes"):
+        np.testing.assert_array_equal(getattr(two, k), getattr(one, k), err_msg=k)

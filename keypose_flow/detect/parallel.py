@@ -1,0 +1,63 @@
+"""The detector's frame loop split over the cores (:func:`keypose_flow.parallel.map_chunks`).
+
+Each chunk of frames ``[lo, hi)`` is matched in a worker process with its context frames ``lo − 1``
+and ``hi`` (the spatio-temporal slots t−1, t, t+1), so the concatenated matches equal those of the
+one-process loop exactly: the detector's output does not depend on the number of workers.
+Processes, not threads: the coarse pass issues thousands of short OpenCV calls per frame from Python,
+which holds the GIL between them.
+"""
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from ..parallel import map_chunks
+
+__all__ = ["match_video_chunked"]
+
+
+def _chunk(lo: int, hi: int, frames, bank, cfg, norm: np.ndarray, group: np.ndarray) -> dict:
+    """Matches of frames ``[lo, hi)`` with ``frame`` in the whole video's numbering."""
+    from .detector import _match_video
+    T = len(frames)
+    a, b = max(lo - 1, 0), min(hi + 1, T)
+    sub = frames[a:b]
+    out = _match_video(sub, bank, cfg, norm, group, ts=range(lo - a, hi - a))
+    out["frame"] = np.asarray(out["frame"], np.int64) + a
+    return out
+
+
+def match_video_chunked(frames, bank, cfg, norm: np.ndarray, group: np.ndarray,
+                        progress: Callable | None = None, jobs: int | None = None, min_chunk: int = 16
+                        ) -> dict[str, np.ndarray]:
+    """``detector._match_video`` over chunks of frames in worker processes; the same arrays.
+
+    Parameters
+    ----------
+    frames : ndarray of shape (T, H, W, 3) uint8
+    bank, cfg, norm, group
+        As :func:`keypose_flow.detect.detector._match_video` takes them.
+    progress : callable, optional
+        Wraps the iterator of finished chunks.
+    jobs : int, optional
+        Workers (default :func:`keypose_flow.parallel.frame_jobs`).
+    min_chunk : int
+        Frames per chunk at least (shorter videos run in this process).
+
+    Returns
+    -------
+    dict of ndarray
+        ``frame``, ``x``, ``y``, ``template``, ``distance`` (concatenated in frame order).
+    """
+    T = len(frames)
+    if not isinstance(frames, np.ndarray):     # a lazy dataset or a list: one process reads it
+        from .detector import _match_video
+        return _match_video(frames, bank, cfg, norm, group, progress)
+    parts = map_chunks(_chunk, T, (frames, bank, cfg, norm, group), jobs=jobs, min_chunk=min_chunk,
+                       progress=progress)
+    keys = ("frame", "x", "y", "template", "distance")
+    if not parts:
+        return {k: np.zeros(0) for k in keys}
+    nonempty = [p for p in parts if len(p["frame"])]
+    return {k: (np.concatenate([p[k] for p in nonempty]) if nonempty else np.zeros(0)) for k in keys}
