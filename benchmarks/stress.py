@@ -473,12 +473,14 @@ def poses_stage(pipeline: Path) -> str:
 def run_pipeline(pipeline: Path, bundle: Path, cache: Path, manifest: Path, until: str = "refine",
                  stage_jobs: int = 1) -> tuple[int, str, float]:
     """``keypose-flow run PIPELINE --swap scene=source/video ... --until STAGE`` in a subprocess, its
-    independent stages run ``stage_jobs`` at a time (``KEYPOSE_FLOW_JOBS``; 1: one core per scene)."""
+    independent stages, and the per-frame work of a stage, ``stage_jobs`` at a time (``KEYPOSE_FLOW_JOBS``,
+    ``KEYPOSE_FLOW_FRAME_JOBS``; 1: one core per scene)."""
     args = [sys.executable, "-m", "keypose_flow.cli", "run", str(pipeline), "--swap", "scene=source/video",
             "--set", f"scene.bundle={json.dumps(str(bundle))}", "--set", "scene.groundtruth=false",
             "--until", until, "--cache", str(cache), "--manifest", str(manifest)]
     t0 = time.perf_counter()
-    env = {**os.environ, "KEYPOSE_FLOW_JOBS": str(max(1, int(stage_jobs)))}
+    n = str(max(1, int(stage_jobs)))
+    env = {**os.environ, "KEYPOSE_FLOW_JOBS": n, "KEYPOSE_FLOW_FRAME_JOBS": n}
     p = subprocess.run(args, cwd=ROOT, capture_output=True, text=True, env=env)
     return p.returncode, (p.stdout + p.stderr)[-3000:], time.perf_counter() - t0
 
@@ -1163,8 +1165,9 @@ def main(argv=None) -> int:
     ap.add_argument("--split", choices=("train", "test", "all"), default="all")
     ap.add_argument("--jobs", type=int, default=1, help="scenes measured at once (processes); 0: the cores "
                     "the load average leaves idle (on a shared machine keep 1 and run under nice -n 10)")
-    ap.add_argument("--stage-jobs", type=int, default=1, help="independent stages of one scene's run at once "
-                    "(KEYPOSE_FLOW_JOBS of the pipeline run; default 1: one core per scene)")
+    ap.add_argument("--stage-jobs", type=int, default=1, help="independent stages and per-frame workers of one "
+                    "scene's run (KEYPOSE_FLOW_JOBS, KEYPOSE_FLOW_FRAME_JOBS of the pipeline run; default 1: one "
+                    "core per scene)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the design")
     ap.add_argument("--frames", type=int, default=0, help=f"frames per walking scene (default {WALK_FRAMES})")
     ap.add_argument("--cache", default=str(ROOT / "cache"), help="cache root (engine cache and stress/)")

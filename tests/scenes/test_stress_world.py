@@ -461,5 +461,6 @@ def test_run_pipeline_runs_one_stage_at_a_time_by_default(stress, monkeypatch, t
     stress.run_pipeline(Path("p.yaml"), tmp_path / "b", tmp_path, tmp_path / "m.json", stage_jobs=2)
     (a1, e1), (a2, e2) = seen
     assert e1["KEYPOSE_FLOW_JOBS"] == "1" and e2["KEYPOSE_FLOW_JOBS"] == "2"
+    assert e1["KEYPOSE_FLOW_FRAME_JOBS"] == "1" and e2["KEYPOSE_FLOW_FRAME_JOBS"] == "2"
     assert a1[a1.index("--until") + 1] == "place" and a2[a2.index("--until") + 1] == "refine"
     assert "scene.groundtruth=false" in a1 and "scene=source/video" in a1
