@@ -63,7 +63,8 @@ def body_joints(model, phase: np.ndarray, alpha: np.ndarray, root_xy: np.ndarray
 
 
 def poses_artefact(model, phase: np.ndarray, alpha: np.ndarray, root_xy: np.ndarray,
-                   heading: np.ndarray, valid: np.ndarray, body_scale: float = 1.0) -> dict:
+                   heading: np.ndarray, valid: np.ndarray, body_scale: float = 1.0,
+                   frame_kind: np.ndarray | None = None) -> dict:
     """The ``poses`` fields of T frames.
 
     Parameters
@@ -78,13 +79,16 @@ def poses_artefact(model, phase: np.ndarray, alpha: np.ndarray, root_xy: np.ndar
     valid : ndarray of shape (T,) bool
     body_scale : float
         Size of the body / the standard body's (see the module doc); 1.0: the standard body.
+    frame_kind : ndarray of shape (T,) int, optional
+        How each frame's pose came about (0 refined, 1 interpolated, 2 held, 3 extrapolated); all 0 when
+        not given, as the ``Poses`` view reads an artefact without it.
 
     Returns
     -------
     dict
         ``phase``, ``alpha``, ``root_pos (T, 3)``, ``heading (T,)`` (wrapped to (-pi, pi]),
         ``rotations (T, B, 3)`` local rotation vectors with the root's in world axes,
-        ``joints (T, B, 3)``, ``markers (T, 15, 3)`` world metres, ``valid``, ``body_scale``.
+        ``joints (T, B, 3)``, ``markers (T, 15, 3)`` world metres, ``valid``, ``body_scale``, ``frame_kind (T,)`` int8.
         ``rotations`` drive ``model.skeleton.scaled(body_scale)`` from ``root_pos`` to ``joints``.
     """
     s = check_body_scale(body_scale, "poses_artefact")
@@ -101,7 +105,9 @@ def poses_artefact(model, phase: np.ndarray, alpha: np.ndarray, root_xy: np.ndar
     markers = markers_from_joints(skeleton, joints)
     return {"phase": phase, "alpha": alpha, "root_pos": joints[:, 0].copy(),
             "heading": np.pi - np.mod(np.pi - heading, 2 * np.pi), "rotations": rot,
-            "joints": joints, "markers": markers, "valid": np.asarray(valid, bool), "body_scale": s}
+            "joints": joints, "markers": markers, "valid": np.asarray(valid, bool), "body_scale": s,
+            "frame_kind": (np.zeros(len(phase), np.int8) if frame_kind is None
+                           else np.asarray(frame_kind, np.int8).reshape(len(phase)))}
 
 
 def reference_root_xy(model, phase: np.ndarray, alpha: np.ndarray, root_pos: np.ndarray,
