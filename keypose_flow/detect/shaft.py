@@ -10,15 +10,14 @@ own edges are shorter (a shin is ~0.25 of the stature, the shaft ~0.6), and a bl
 downswing is no segment at all: that frame has none (NaN).
 
 The top (:func:`top_from_shaft`). The shaft's image angle θ (an undirected line: θ ∈ [0, π)) turns one
-way through the backswing and back in the downswing. Between the address and the finish the angle is
-unwrapped with period π over the frames that have a shaft (a gap of at most ``max_gap`` frames), median-
-smoothed over 3 frames; the top is the frame, after the shaft has turned at least ``min_turn_deg`` from
-its address angle, at which it turns furthest before it turns back by ``min_turn_back_deg`` — the
-extreme of the unwrapped angle's excursion. With no such turn the image says nothing (None) and the
-linker keeps its timing prior.
+way through the backswing, slows to a stop at the top and turns back in the downswing (where it is
+mostly a blur). From the address on, the angle is unwrapped with period π over the frames that have a
+shaft; the top is the middle of the frames at which it is within a few degrees of its furthest turn
+(after turning at least ``min_turn_deg``). With no such turn the shaft says nothing (None).
 
-:func:`shaft_evidence` turns that into per-frame evidence for the linker (a Gaussian bump of ``sigma``
-frames at the top).
+The hands (:func:`top_from_motion`). The hands and the club stop at the top: the golfer's upper-body
+frame-difference motion has its minimum between the address and the impact there. :func:`image_top`
+combines the two; the golf linker (:mod:`keypose_flow.linking.golf`) times the swing's top by it.
 """
 from __future__ import annotations
 
@@ -26,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["ShaftTrack", "shaft_candidates", "track_shaft", "top_from_shaft", "shaft_evidence"]
+__all__ = ["ShaftTrack", "shaft_candidates", "is_thin_bar", "track_shaft", "top_from_shaft", "top_from_motion", "image_top"]
 
 
 @dataclass(frozen=True)
@@ -58,8 +57,8 @@ def shaft_candidates(frame: np.ndarray, box, lsd=None, min_length: float = 0.2, 
     """Straight edges of one frame that could be the shaft.
 
     LSD on the grey frame within the golfer's box widened by ``reach`` box heights left, right and up;
-    a candidate is at least ``min_length`` box heights long and has an end within the box widened by
-    ``anchor`` box heights (the hands hold it).
+    a candidate is at least ``min_length`` box heights long, has an end within the box widened by
+    ``anchor`` box heights (the hands hold it) and is the border of a thin bar (:func:`is_thin_bar`).
 
     Returns
     -------
@@ -96,7 +95,50 @@ def shaft_candidates(frame: np.ndarray, box, lsd=None, min_length: float = 0.2, 
     inside = [((L[:, j] >= u0 - a) & (L[:, j] <= u1 + a) & (L[:, j + 1] >= v0 - a) & (L[:, j + 1] <= v1 + a))
               for j in (0, 2)]
     long = length >= min_length * h
-    return L[long], (inside[0] | inside[1])[long]
+    L = L[long]
+    cand = (inside[0] | inside[1])[long]
+    for i in np.flatnonzero(cand):
+        cand[i] = is_thin_bar(grey, L[i])
+    return L, cand
+
+
+def is_thin_bar(grey: np.ndarray, segment: np.ndarray, half_width: int = 2, side: int = 5,
+                contrast: float = 8.0, fraction: float = 0.6) -> bool:
+    """Whether a straight edge is one side of a thin bar (a shaft) rather than a step (a shirt's hem).
+
+    Across the segment, at 9 points along it, the grey level within ``half_width`` px of it must be
+    darker (or brighter) by ``contrast`` levels than *both* sides ``side`` px away — at ``fraction`` of
+    the points. LSD puts a segment on each border of a bar; a step edge has one bright and one dark side.
+
+    Parameters
+    ----------
+    grey : ndarray of shape (H, W)
+    segment : ndarray of shape (4,)
+        ``(u0, v0, u1, v1)`` pixels.
+    """
+    import cv2
+
+    p0, p1 = np.asarray(segment[:2], float), np.asarray(segment[2:], float)
+    d = p1 - p0
+    n = np.linalg.norm(d)
+    if n < 1:
+        return False
+    nrm = np.array([-d[1], d[0]]) / n
+    s = np.linspace(0.1, 0.9, 9)[:, None]
+    pts = p0 + s * d                                         # (9, 2)
+    offs = np.arange(-(side + half_width), side + half_width + 1, dtype=float)
+    xy = pts[:, None, :] + offs[None, :, None] * nrm          # (9, O, 2)
+    prof = cv2.remap(np.ascontiguousarray(grey, dtype=np.float32), xy[..., 0].astype(np.float32),
+                     xy[..., 1].astype(np.float32), cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    c = side + half_width                                    # index of offset 0
+    ok = np.zeros(len(pts), bool)
+    for centre in range(c - half_width, c + half_width + 1):   # the bar's middle, near the edge
+        inner = prof[:, centre - 1:centre + 2]
+        left, right = prof[:, centre - side], prof[:, min(centre + side, prof.shape[1] - 1)]
+        dark = np.minimum(left, right) - inner.min(axis=1) > contrast
+        bright = inner.max(axis=1) - np.maximum(left, right) > contrast
+        ok |= dark | bright
+    return bool(ok.mean() >= fraction)
 
 
 def _static(cands: list[np.ndarray], tol: float, fraction: float, angle_tol: float = np.deg2rad(3.0)
@@ -169,21 +211,26 @@ def track_shaft(frames: np.ndarray, boxes: np.ndarray, min_length: float = 0.2, 
                       length=np.hypot(d[:, 0], d[:, 1]))
 
 
-def top_from_shaft(angle: np.ndarray, address: int, finish: int, max_gap: int = 2, min_turn_deg: float = 45.0,
-                   min_turn_back_deg: float = 20.0) -> int | None:
+def top_from_shaft(angle: np.ndarray, address: int, finish: int, max_gap: int = 8, min_turn_deg: float = 45.0,
+                   plateau_deg: float = 10.0, spike_deg: float = 20.0) -> int | None:
     """The frame of the top of the backswing from the shaft's angle, or None (module docstring).
+
+    The frames with a shaft between ``address`` and ``finish`` fall into runs (gaps of at most ``max_gap``
+    frames); each run is unwrapped with period π and a frame more than ``spike_deg`` from both its
+    neighbours is dropped (another edge). In the run whose shaft turns furthest from its first angles
+    (at least ``min_turn_deg``), the top is the middle of the frames within ``plateau_deg`` of the
+    furthest turn (the shaft slows to a stop there; in the downswing it is a blur, often no segment).
 
     Parameters
     ----------
     angle : ndarray of shape (T,)
         :attr:`ShaftTrack.angle` (NaN where no shaft).
     address, finish : int
-        The swing's address and finish frames (the search runs between them).
+        The swing's address frame and the end of the search (the impact, or the finish).
     max_gap : int
         Frames without a shaft bridged by the unwrapping.
-    min_turn_deg, min_turn_back_deg : float
-        The backswing must turn the shaft this far from its address angle, and the downswing turn it back
-        this far from the extreme, degrees.
+    min_turn_deg, plateau_deg, spike_deg : float
+        Degrees.
 
     Returns
     -------
@@ -192,37 +239,127 @@ def top_from_shaft(angle: np.ndarray, address: int, finish: int, max_gap: int = 
     a = np.asarray(angle, float)
     lo, hi = max(int(address), 0), min(int(finish), len(a) - 1)
     idx = [t for t in range(lo, hi + 1) if np.isfinite(a[t])]
-    if len(idx) < 5:
-        return None
-    # the run of frames with a shaft from the address on (gaps of at most max_gap)
-    run = [idx[0]]
+    runs, cur = [], idx[:1]
     for t in idx[1:]:
-        if t - run[-1] > max_gap + 1:
-            break
-        run.append(t)
-    if len(run) < 5:
+        if t - cur[-1] > max_gap + 1:
+            runs.append(cur)
+            cur = []
+        cur.append(t)
+    if cur:
+        runs.append(cur)
+    best = None
+    for run in runs:
+        r = _run_top(a, np.asarray(run), min_turn_deg, plateau_deg, spike_deg)
+        if r is not None and (best is None or r[1] > best[1]):
+            best = r
+    return None if best is None else best[0]
+
+
+def _run_top(a: np.ndarray, f: np.ndarray, min_turn_deg: float, plateau_deg: float, spike_deg: float):
+    """(top frame, turn in degrees) of one run of frames with a shaft, or None."""
+    if len(f) < 5:
         return None
-    f = np.asarray(run)
-    th = np.unwrap(a[f], period=np.pi)
-    if len(th) >= 3:                                  # 3-frame running median against single outliers
-        th = np.concatenate([th[:1], np.median(np.stack([th[:-2], th[1:-1], th[2:]]), axis=0), th[-1:]])
-    exc = th - th[:3].mean()
-    sgn = np.sign(exc[np.argmax(np.abs(exc))])
-    exc = sgn * exc
+    th = np.degrees(np.unwrap(a[f], period=np.pi))
+    d_prev = np.abs(np.r_[np.inf, np.diff(th)])
+    d_next = np.abs(np.r_[np.diff(th), np.inf])
+    keep = (d_prev <= spike_deg) | (d_next <= spike_deg)
+    f, th = f[keep], th[keep]
+    if len(th) < 5:
+        return None
+    exc = th - np.median(th[:3])
+    exc = exc * np.sign(exc[np.argmax(np.abs(exc))])
     k = int(np.argmax(exc))
-    if np.degrees(exc[k]) < min_turn_deg:
+    if exc[k] < min_turn_deg:
         return None
-    if k == len(exc) - 1 or np.degrees(exc[k] - exc[k:].min()) < min_turn_back_deg:
-        # the shaft vanished (blur) at its extreme: the top is where it was last seen still turning out
-        if k != len(exc) - 1:
-            return None
-    return int(f[k])
+    near = exc >= exc[k] - plateau_deg
+    i0 = k
+    while i0 > 0 and near[i0 - 1]:
+        i0 -= 1
+    i1 = k
+    while i1 < len(f) - 1 and near[i1 + 1]:
+        i1 += 1
+    if i1 == i0:                      # a single frame: no stop seen
+        return None
+    return int(round(0.5 * (f[i0] + f[i1]))), float(exc[k])
 
 
-def shaft_evidence(n_frames: int, top: int | None, sigma: float) -> np.ndarray:
-    """Per-frame evidence (T,) in [0, 1] that frame t is the top: ``exp(−(t − top)² / (2 σ²))`` (zeros when
-    ``top`` is None)."""
-    t = np.arange(n_frames, dtype=float)
-    if top is None or sigma <= 0:
-        return np.zeros(n_frames)
-    return np.exp(-0.5 * ((t - float(top)) / float(sigma)) ** 2)
+def _smooth(m: np.ndarray) -> np.ndarray:
+    """3-frame running median, then 3-frame mean (ends kept)."""
+    m = np.asarray(m, float)
+    if len(m) < 3:
+        return m.copy()
+    med = np.concatenate([m[:1], np.median(np.stack([m[:-2], m[1:-1], m[2:]]), axis=0), m[-1:]])
+    return np.concatenate([med[:1], (med[:-2] + med[1:-1] + med[2:]) / 3.0, med[-1:]])
+
+
+def top_from_motion(motion: np.ndarray, address: int, finish: int, min_depth: float = 0.3
+                    ) -> tuple[int | None, int | None]:
+    """The top of the backswing and the impact from the golfer's frame-difference motion.
+
+    The hands and the club stop at the top: between the address and the impact (the frame of largest
+    motion of the swing) the motion of the golfer's upper body (smoothed over 3 frames) falls into a
+    valley between the backswing's motion and the downswing's. The top is the deepest such valley —
+    ``depth(t) = min(max motion from the address to t, motion at the impact) − motion(t)`` — which must
+    be at least ``min_depth`` × (the impact's motion − the address's) deep, else the motion says nothing
+    (the still address before the takeaway is no valley: nothing rose before it).
+
+    Parameters
+    ----------
+    motion : ndarray of shape (T,)
+        Fraction of changing pixels per frame (:func:`keypose_flow.linking.stillness.box_motion`) of the
+        golfer's upper body.
+    address, finish : int
+        The swing's frames.
+
+    Returns
+    -------
+    (top, impact) frames, each None when not found.
+    """
+    m = _smooth(motion)
+    a, f = max(int(address), 0), min(int(finish), len(m) - 1)
+    if f - a < 8:
+        return None, None
+    impact = a + int(np.argmax(m[a:f + 1]))
+    if impact - a < 4:
+        return None, impact
+    seg = m[a:impact + 1]
+    # the deepest valley between the backswing's motion and the downswing's: depth(t) = min(highest motion
+    # from the address to t, the impact's motion) - motion(t)
+    rise = np.maximum.accumulate(seg)
+    depth = np.minimum(rise, seg[-1]) - seg
+    depth[:2] = depth[-2:] = -np.inf
+    k = int(np.argmax(depth))
+    if not np.isfinite(depth[k]) or depth[k] < min_depth * max(seg[-1] - seg[0], 1e-9):
+        return None, impact
+    lo = k
+    while lo > 0 and seg[lo - 1] <= seg[k] + 1e-12:    # a flat valley: its middle
+        lo -= 1
+    hi = k
+    while hi < len(seg) - 1 and seg[hi + 1] <= seg[k] + 1e-12:
+        hi += 1
+    return a + (lo + hi) // 2, impact
+
+
+def image_top(motion: np.ndarray | None, angle: np.ndarray | None, address: int, finish: int,
+              agree: int = 4) -> tuple[int | None, str]:
+    """The top from the hands (motion minimum, :func:`top_from_motion`) and the shaft (:func:`top_from_shaft`).
+
+    Both found and within ``agree`` frames: their mean; one of them: that one (the motion's when they
+    disagree: the shaft is lost more often, in blur and against the grass).
+
+    Returns
+    -------
+    (frame or None, source) with source ``"hands+shaft"``, ``"hands"``, ``"shaft"`` or ``"none"``.
+    """
+    t_m, impact = top_from_motion(motion, address, finish) if motion is not None else (None, None)
+    t_s = None
+    if angle is not None:
+        end = impact if impact is not None else finish
+        t_s = top_from_shaft(angle, address, end)
+    if t_m is not None and t_s is not None and abs(t_m - t_s) <= agree:
+        return int(round(0.5 * (t_m + t_s))), "hands+shaft"
+    if t_m is not None:
+        return t_m, "hands"
+    if t_s is not None:
+        return t_s, "shaft"
+    return None, "none"

@@ -38,7 +38,7 @@ from keypose_flow.linking.common import Track, wrap_angle
 from keypose_flow.linking.stillness import moving_before_after, still_runs
 from keypose_flow.params import param
 
-__all__ = ["GolfParams", "link_golf"]
+__all__ = ["GolfParams", "link_golf", "time_top"]
 
 
 @dataclass
@@ -124,6 +124,13 @@ class GolfParams:
     still_fraction: float = param(0.25, "a frame is still below m5 + still_fraction · (m90 − m5) of the "
                                         "video's motion percentiles", low=0, high=1)
     min_hold: float = param(0.25, "shortest still run, s", low=0)
+    top_from_image: bool = param(True, "static camera: the swing's top is timed by the image — where the "
+                                       "golfer's hands and club stop (upper-body motion minimum between "
+                                       "address and impact) and the club shaft turns back "
+                                       "(keypose_flow.detect.shaft) — instead of the chosen top hypothesis "
+                                       "or the timing prior (false: the detections and timing alone)")
+    top_window: float = param(0.2, "a top hypothesis within this many seconds of the image's top lends that "
+                                   "key its place, heading and α (else the address's)", low=0)
 
     @property
     def max_heading_change(self) -> float:
@@ -349,6 +356,72 @@ def link_golf(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: float,
                               f"golf_pair: {len(sel)} key postures retained")
     tr.frame = frame[tr.hypothesis].astype(int)   # a still hold's key frame is the run's end / start
     return tr
+
+
+def time_top(track: Track, hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, top_frame: int,
+             top_key: int, fps: float, params: GolfParams | None = None) -> Track:
+    """The track with its swing's top at ``top_frame`` (the image's top, :func:`keypose_flow.detect.shaft.image_top`).
+
+    The swing is the one whose address and finish enclose ``top_frame``. A retained top moves there (its
+    hypothesis, place, heading and α kept); without one a top is added: the best-scoring top hypothesis
+    within ``top_window`` seconds of it, at the same place and facing (``max_distance``,
+    ``max_heading_change``), lends it its place, heading and α, else the swing's first key (the address)
+    does. Nothing changes when no swing encloses ``top_frame``.
+
+    Parameters
+    ----------
+    track : Track
+        From :func:`link_golf` (frame-sorted).
+    hyp : dict
+        The hypotheses (``frame``, ``score``, ``key``, ``alpha``).
+    ground_xy, heading : ndarray of shape (N, 2), (N,)
+        The hypotheses' ground positions (metres) and frame headings (radians), as given to :func:`link_golf`.
+    top_frame : int
+    top_key : int
+        Index of the top among the detector's key names.
+    fps : float
+    params : GolfParams, optional
+
+    Returns
+    -------
+    Track
+    """
+    p = params or GolfParams()
+    fr, key = np.asarray(track.frame, int), np.asarray(track.key, int)
+    if len(fr) < 2:
+        return track
+    before, after = np.flatnonzero(fr < top_frame), np.flatnonzero(fr > top_frame)
+    if not len(before) or not len(after) or np.any(fr == top_frame):
+        return track                               # outside every swing, or a key is on that frame already
+    a, b = int(before[-1]), int(after[0])          # the keys on either side of the image's top
+    sel = dict(hypothesis=track.hypothesis.copy(), frame=fr.copy(), ground_xy=track.ground_xy.copy(),
+               heading=track.heading.copy(), alpha=track.alpha.copy(), key=key.copy())
+    if key[a] == top_key or key[b] == top_key:     # the retained top moves to the image's frame
+        sel["frame"][a if key[a] == top_key else b] = int(top_frame)
+    else:
+        hf, hs = np.asarray(hyp["frame"], int), np.asarray(hyp["score"], float)
+        hk = np.asarray(hyp.get("key", np.zeros(len(hf), int)), int)
+        ok = (hk == top_key) & (np.abs(hf - top_frame) <= p.top_window * fps) & np.all(np.isfinite(ground_xy), 1)
+        ok &= np.linalg.norm(ground_xy - track.ground_xy[a], axis=1) <= p.max_distance
+        ok &= np.abs(wrap_angle(heading - track.heading[a])) <= p.max_heading_change
+        if ok.any():
+            j = int(np.flatnonzero(ok)[np.argmax(hs[ok])])
+            alpha = np.asarray(hyp["alpha"], float).reshape(len(hf), -1)[j]
+            new = (j, ground_xy[j], float(heading[j]), alpha)
+        else:
+            new = (int(track.hypothesis[a]), track.ground_xy[a], float(track.heading[a]), track.alpha[a])
+        sel["hypothesis"] = np.insert(sel["hypothesis"], b, new[0])
+        sel["frame"] = np.insert(sel["frame"], b, int(top_frame))
+        sel["ground_xy"] = np.insert(sel["ground_xy"], b, new[1], axis=0)
+        sel["heading"] = np.insert(sel["heading"], b, wrap_angle(new[2]))
+        sel["alpha"] = np.insert(sel["alpha"], b, new[3], axis=0)
+        sel["key"] = np.insert(sel["key"], b, top_key)
+    order = np.argsort(sel["frame"], kind="stable")
+    sel = {k: v[order] for k, v in sel.items()}
+    rejected = track.rejected.copy()
+    rejected[sel["hypothesis"]] = False
+    return Track(rejected=rejected, score=track.score, success=track.success,
+                 message=track.message + f"; top timed by the image at frame {int(top_frame)}", **sel)
 
 
 def golf_trajectory(track: Track) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -8,6 +8,7 @@ import numpy as np
 from keypose_flow.artefacts import Scene, Track
 from keypose_flow.engine.stage import Context, Port, Stage
 from keypose_flow.linking import GolfParams, golf_trajectory, link_golf
+from keypose_flow.linking.golf import time_top
 from keypose_flow.linking.stillness import box_motion
 
 from .ports import INPUTS, TRACK_DOC, finish, prepare
@@ -16,12 +17,14 @@ from .ports import INPUTS, TRACK_DOC, finish, prepare
 class GolfPairLinker(Stage):
     """Golf: one chain of address, top, finish per swing; the root stays put and turns."""
 
-    kind, name, version = "linker", "golf_pair", "4"
+    kind, name, version = "linker", "golf_pair", "5"
     Params = GolfParams
     inputs = INPUTS
     optional_inputs = frozenset({"motion_model"})
     outputs = {"track": Port(Track, TRACK_DOC + "; motion (T,): the golfer's frame-difference motion (static "
-                                           "camera, hold_weight > 0)")}
+                                           "camera, hold_weight > 0); top_from_image: top_motion (T,) "
+                                           "upper-body motion, top_shaft_angle (T,) rad, top_shaft_segment "
+                                           "(T, 4) px (NaN: no shaft), top_frame_image (-1: none), top_source")}
 
     def run(self, inputs, params: GolfParams, ctx: Context):
         hyp, xy, hd, fps = prepare(inputs, "linker/golf_pair")
@@ -43,10 +46,49 @@ class GolfPairLinker(Stage):
         if not track.success:
             ctx.warn("no_swing", "no ordered address -> finish pair was found; check the detector's golf "
                      "hypotheses or widen min_gap/max_gap/max_distance")
+        names = [str(k) for k in np.asarray(hyp["key_names"]).tolist()]
+        top_info = None
+        if params.top_from_image and track.success and "top" in names and "top" in params.order:
+            track, top_info = self._time_top(self.input_view(inputs, "scene"), hyp, xy, hd, fps, track,
+                                             names, params, ctx)
         out = finish(track.to_artefact(golf_trajectory(track)), hyp)
         if motion is not None:
             out["motion"] = motion
+        if top_info is not None:
+            out.update(top_info)
         return {"track": out}
+
+    @staticmethod
+    def _time_top(scene: Scene, hyp: dict, xy, hd, fps: float, track, names, params: GolfParams, ctx: Context):
+        """The track with its top timed by the image (hands and shaft), and the evidence as artefact fields."""
+        from keypose_flow.detect.shaft import image_top, track_shaft
+
+        if not scene.static_camera or scene.n_frames < 8:
+            return track, None
+        sel = track.hypothesis
+        u, v, h = (float(np.median(np.asarray(hyp[k], float)[sel])) for k in ("u", "v", "height_px"))
+        body = 0.89 * h                                   # the standard body fills 1.56 / 1.75 of a window
+        upper = box_motion(scene.frames, (u - 0.7 * h, v - 1.3 * h, u + 0.7 * h, v - 0.5 * h))
+        shaft = track_shaft(scene.frames, np.array([u - 0.35 * h, v - body, u + 0.35 * h, v]))
+        top_key = names.index("top")
+        fr, key = np.asarray(track.frame, int), np.asarray(track.key, int)
+        first, last = names.index(params.order[0]), names.index(params.order[-1])
+        addr, fin = fr[key == first], fr[key == last]
+        if not len(addr) or not len(fin) or fin.max() <= addr.min():
+            return track, None
+        a = int(addr.min())
+        f = int(fin[fin > a].min())
+        t_top, source = image_top(upper, shaft.angle, a, f)
+        before = fr[key == top_key]
+        info = {"top_motion": upper, "top_shaft_angle": shaft.angle, "top_shaft_segment": shaft.segment,
+                "top_frame_image": int(-1 if t_top is None else t_top), "top_source": source}
+        if t_top is None:
+            ctx.log.info("top from the image: not found (%s); the linker's top is kept", source)
+            return track, info
+        track = time_top(track, hyp, xy, hd, t_top, top_key, fps, params)
+        ctx.log.info("top from the image (%s): frame %d (the linker's top: %s; shaft found on %d of %d frames)",
+                     source, t_top, before.tolist() or "none", int(shaft.found.sum()), scene.n_frames)
+        return track, info
 
     @staticmethod
     def _motion(scene: Scene, hyp: dict, params: GolfParams, ctx: Context):
