@@ -13,6 +13,7 @@ import importlib.util
 import os
 import logging
 import sys
+import threading
 from typing import Any, Iterable
 
 from .hashing import digest_bytes
@@ -28,6 +29,9 @@ DEFAULT_FIRST_PARTY = ("keypose_flow", "keypose_flow_plugins")
 #: were imported; valid while that same module object is the one in ``sys.modules``
 _IMPORTED: dict[str, tuple[list, str, list[str], object]] = {}
 _WARNED: set[str] = set()
+#: ``ast.parse`` from two threads at once can fail in CPython 3.11 ("SystemError: AST constructor
+#: recursion depth mismatch", CPython gh-106905); stages run in threads, so fingerprints are serial
+_AST_LOCK = threading.RLock()
 
 
 def strip_docstrings(tree: ast.AST) -> ast.AST:
@@ -43,12 +47,13 @@ def strip_docstrings(tree: ast.AST) -> ast.AST:
 
 def source_digest(source: bytes) -> tuple[str, ast.AST | None]:
     """Digest of Python source without comments, docstrings or formatting; falls back to raw bytes."""
-    try:
-        tree = ast.parse(source)
-    except SyntaxError:
-        return "raw:" + digest_bytes(source), None
-    strip_docstrings(tree)
-    return digest_bytes(ast.dump(tree, include_attributes=False).encode("utf-8")), tree
+    with _AST_LOCK:
+        try:
+            tree = ast.parse(source)
+        except SyntaxError:
+            return "raw:" + digest_bytes(source), None
+        strip_docstrings(tree)
+        return digest_bytes(ast.dump(tree, include_attributes=False).encode("utf-8")), tree
 
 
 def _imported_names(tree: ast.AST, modname: str, is_package: bool) -> list[tuple[str, list[str]]]:
@@ -212,6 +217,10 @@ class Fingerprinter:
 
     def fingerprint(self, modname: str) -> dict[str, str]:
         """``{module name: digest}`` for ``modname`` and every first-party module reachable from it."""
+        with _AST_LOCK:     # one thread at a time: the memo and the AST walk are shared
+            return self._fingerprint(modname)
+
+    def _fingerprint(self, modname: str) -> dict[str, str]:
         if modname in self._done:
             return self._done[modname]
         out: dict[str, str] = {}

@@ -44,8 +44,9 @@ def is_input_error(e: BaseException) -> bool:
 
 
 def default_jobs() -> int:
-    """How many independent stages run at once by default: ``$KEYPOSE_FLOW_JOBS``, else the cores this
-    process may use (``os.sched_getaffinity``), at least 1.
+    """How many independent stages run at once by default: ``$KEYPOSE_FLOW_JOBS``, else 1 in a child
+    process (a loky/multiprocessing/dask worker of ``batch`` or ``sweep``: the outer level fills the
+    cores), else the cores this process may use (``os.sched_getaffinity``), at least 1.
 
     Stages run in threads: the heavy kernels (OpenCV, numpy) release the GIL, so two stages on two
     cores take about the wall time of the longer one. ``1`` gives the sequential order of the DAG.
@@ -59,6 +60,9 @@ def default_jobs() -> int:
         if n < 1:
             raise InputError(f"KEYPOSE_FLOW_JOBS={env!r} must be >= 1")
         return n
+    import multiprocessing
+    if multiprocessing.parent_process() is not None:
+        return 1
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except (AttributeError, OSError):

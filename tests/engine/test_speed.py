@@ -94,6 +94,11 @@ def test_default_jobs_is_the_cores_or_the_environment(monkeypatch):
         monkeypatch.setenv("KEYPOSE_FLOW_JOBS", bad)
         with pytest.raises(InputError, match="KEYPOSE_FLOW_JOBS"):
             default_jobs()
+    monkeypatch.delenv("KEYPOSE_FLOW_JOBS")
+    from joblib import Parallel, delayed
+    from joblib.externals.loky import get_reusable_executor
+    get_reusable_executor().shutdown(wait=True)   # workers started earlier carry their start's environment
+    assert Parallel(n_jobs=2, backend="loky")(delayed(default_jobs)() for _ in range(2)) == [1, 1]
 
 
 def test_runner_runs_independent_stages_at_once_by_default(run, toys, tmp_path, monkeypatch):
