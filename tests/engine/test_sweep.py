@@ -105,6 +105,10 @@ def test_invalid_variants_fail_before_anything_runs(experiment, toys):
 def test_loky_processes_run_variants_and_share_the_cache(experiment, monkeypatch):
     log = experiment.parent / "calls.log"
     monkeypatch.setenv("TOY_CALL_LOG", str(log))
+    # loky reuses its worker processes: workers an earlier test started (the detector's frame chunks)
+    # were spawned before TOY_CALL_LOG was set and would not log; start from fresh workers
+    from joblib.externals.loky import get_reusable_executor
+    get_reusable_executor().shutdown(wait=True)
     res = run_sweep(load_experiment(experiment), jobs=2, backend="loky")
     assert [r["status"] for r in res.rows] == ["ok"] * 6
     n = Counter(line.split()[0] for line in log.read_text().splitlines())
