@@ -10,10 +10,11 @@ For every walking scene of the stress world (``benchmarks/stress.py``: both legs
 key postures (the oracle track without noise: true key frames, root positions and headings; α the
 training mean), and its *mirror* is the same walk half a cycle shifted (phase + 0.5: the other leg in
 front, the same path, heading and α). Both are scored with :func:`keypose_flow.refine.evidence.
-image_evidence` against the scene's frames, with the homography-mosaic background and the part
-histograms learned from the true walk (one appearance for both, as the refine stage has one; with the
-same clothes left and right the histograms of a left and a right part are alike), the true
-cameras and one normaliser N for both. The per-frame likelihood ``-G_t/N`` and edge
+image_evidence` against the scene's frames, with the homography-mosaic background, the true cameras
+and one normaliser N for both, and one appearance for both (as the refine stage has one) learned
+either from the true walk (``app truth``) or from the mirror (``app mirror``: what the stage has when
+the linker kept the mirror chain — the hard case, since the part histograms then carry the mirror's
+shading; the edge term does not depend on the appearance). The per-frame likelihood ``-G_t/N`` and edge
 cost ``c_t`` are stored, so every edge weight w is scored at once: ``e_t = -G_t/N + w c_t``.
 
 Printed per scene: the fraction of frames where the truth scores lower than the mirror, of 30-frame
@@ -21,12 +22,17 @@ windows (sums over the window), and whether the whole sequence does — without 
 and with it (each ``--weights``). Then, per split, the distribution: ``train`` scenes choose the weight
 (the w with the most windows right, ties to the smaller w), ``test`` scenes report it.
 
+With ``--refined`` both candidates are also refined first by today's refiner (``refiner/nelder_mead``
+defaults, colour and silhouette only, the appearance learned from the mirror — the case where the
+linker kept the mirror chain and chains refines both) and the refined walks are scored (``refined``).
+
 Per-scene results are cached in ``--cache`` (default ``cache/edge_mirror``) keyed by the scene folder
 and the edge settings; ``--rerun`` ignores them. Run it under ``nice -n 10`` on a shared machine.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import hashlib
 import json
 import os
@@ -52,7 +58,7 @@ def prepare(folder: Path):
     from keypose_flow.motion_model import load_shipped
     from keypose_flow.camera import Camera
     from keypose_flow.refine.oracle import registration_from_groundtruth, track_from_groundtruth
-    from keypose_flow.refine.poses import body_joints, reference_root_xy
+    from keypose_flow.refine.poses import body_joints, poses_artefact, reference_root_xy
     from keypose_flow.scenes.bundle import read_groundtruth, read_video
     from keypose_flow_plugins.appearance.part_histograms import PartHistograms
     from keypose_flow_plugins.background.homography_mosaic import HomographyMosaicBackground
@@ -89,26 +95,79 @@ def prepare(folder: Path):
     truth = body_joints(model, init["phase"], init["alpha"], rxy, head)
     mirror = body_joints(model, np.mod(init["phase"] + 0.5, 1.0), init["alpha"], rxy, head)
     backgrounds = np.asarray(bg["frames"]) if bool(bg.get("enabled", True)) else None
-    return dict(spec=spec, frames=frames, cams=cams, body=standard_body(), hist=app["hist"],
-                space=str(app["space"]), bh=app["background_hist"], backgrounds=backgrounds,
-                valid=np.asarray(init["valid"], bool), truth=truth, mirror=mirror)
+    # the appearance a refine stage would have learned had the linker kept the mirror chain
+    m_init = dict(init)
+    m_init.update(poses_artefact(model, np.mod(init["phase"] + 0.5, 1.0), init["alpha"], rxy, head, init["valid"]))
+    app_m = PartHistograms().run({"scene": scene, "registration": reg, "poses": m_init, "track": track},
+                                 PartHistograms.Params(), Context("app"))["appearance"]
+    return dict(spec=spec, frames=frames, cams=cams, body=standard_body(), hist=app["hist"], hist_m=app_m["hist"],
+                space=str(app["space"]), bh=app["background_hist"], bh_m=app_m["background_hist"],
+                backgrounds=backgrounds, valid=np.asarray(init["valid"], bool), truth=truth, mirror=mirror,
+                model=model, init=init, rxy=rxy, head=head, track=track)
 
 
-def score(data: dict, settings) -> dict:
+def refine_candidate(data: dict, shift: float, hist, bh):
+    """Joints (T, B, 3) of the walk ``shift`` cycles from the truth refined by today's refiner
+    (``refiner/nelder_mead`` defaults: colour and silhouette only), with appearance ``hist``."""
+    from keypose_flow.refine.initialize import InitialMotion
+    from keypose_flow.refine.nelder_mead import NelderMeadOptions
+    from keypose_flow.refine.poses import body_joints
+    from keypose_flow.refine.windows import RefineSettings, TrackData, end_windows, refine_track, track_windows
+    model, init, T = data["model"], data["init"], len(data["frames"])
+    phase = np.mod(init["phase"] + shift, 1.0)
+    im = InitialMotion(phase=phase, alpha=init["alpha"], root_xy=data["rxy"], heading=data["head"],
+                       valid=data["valid"], window=np.full(T, -1))
+    td = TrackData(model=model, body=data["body"], cameras=data["cams"], frames=data["frames"], hist=hist,
+                   space=data["space"], backgrounds=data["backgrounds"], background_hist=bh, fps=25.0)
+    det = np.sort(np.asarray(data["track"]["frame"]))
+    wins = track_windows(det, np.zeros(len(det)), True)
+    res = refine_track(td, im, wins, RefineSettings(), NelderMeadOptions(), ends=end_windows(det, data["valid"]))
+    return body_joints(model, res.phase, res.alpha, res.root_xy, res.heading)
+
+
+def score(data: dict, settings, refined: bool = False) -> dict:
     """Per-frame likelihood and edge cost of the truth and the mirror (one normaliser)."""
     from keypose_flow.refine.evidence import image_evidence
     args = (data["frames"], data["cams"], data["body"], data["hist"], data["space"], data["bh"],
             data["backgrounds"])
     a = image_evidence(data["truth"], *args, valid=data["valid"], settings=settings)
     b = image_evidence(data["mirror"], *args, valid=data["valid"], settings=settings, body_pixels=a.body_pixels)
-    ok = np.isfinite(a.per_frame) & np.isfinite(b.per_frame)
-    return dict(lik_t=a.likelihood[ok], lik_m=b.likelihood[ok], edge_t=a.edge_cost[ok], edge_m=b.edge_cost[ok])
+    # the same with the appearance learned from the mirror (colour terms only; the edge cost does not
+    # depend on the appearance)
+    colour = dataclasses.replace(settings, edge_weight=0.0)
+    args_m = (data["frames"], data["cams"], data["body"], data["hist_m"], data["space"], data["bh_m"],
+              data["backgrounds"])
+    am = image_evidence(data["truth"], *args_m, valid=data["valid"], settings=colour)
+    bm = image_evidence(data["mirror"], *args_m, valid=data["valid"], settings=colour, body_pixels=am.body_pixels)
+    out = dict(lik_t=a.likelihood, lik_m=b.likelihood, edge_t=a.edge_cost, edge_m=b.edge_cost,
+               likM_t=am.likelihood, likM_m=bm.likelihood)
+    if refined:
+        # both candidates refined (colour only, the appearance learned from the mirror), then scored
+        rt = refine_candidate(data, 0.0, data["hist_m"], data["bh_m"])
+        rm = refine_candidate(data, 0.5, data["hist_m"], data["bh_m"])
+        c = image_evidence(rt, *args_m, valid=data["valid"], settings=settings)
+        d = image_evidence(rm, *args_m, valid=data["valid"], settings=settings, body_pixels=c.body_pixels)
+        out.update(likR_t=c.likelihood, likR_m=d.likelihood, edgeR_t=c.edge_cost, edgeR_m=d.edge_cost)
+    ok = np.ones(len(a.per_frame), bool)
+    for v in out.values():
+        ok &= np.isfinite(v)
+    return {k: v[ok] for k, v in out.items()}
 
 
-def fractions(r: dict, w: float) -> tuple[float, float, bool]:
-    """Fraction of frames and of 30-frame windows where the truth scores lower, and the whole scene."""
-    et = r["lik_t"] + w * r["edge_t"]
-    em = r["lik_m"] + w * r["edge_m"]
+KEYS = ("lik_t", "lik_m", "edge_t", "edge_m", "likM_t", "likM_m")
+KEYS_R = ("likR_t", "likR_m", "edgeR_t", "edgeR_m")
+
+
+def fractions(r: dict, w: float, app: str = "truth") -> tuple[float, float, bool]:
+    """Fraction of frames and of 30-frame windows where the truth scores lower, and the whole scene
+    (``app``: the appearance learned from the ``truth`` or from the ``mirror``)."""
+    if app == "refined":
+        et = r["likR_t"] + w * r["edgeR_t"]
+        em = r["likR_m"] + w * r["edgeR_m"]
+    else:
+        lt, lm = (r["lik_t"], r["lik_m"]) if app == "truth" else (r["likM_t"], r["likM_m"])
+        et = lt + w * r["edge_t"]
+        em = lm + w * r["edge_m"]
     n = len(et)
     frames = float(np.mean(et < em)) if n else float("nan")
     k = max(n // WINDOW, 1)
@@ -126,6 +185,8 @@ def main(argv=None) -> int:
     ap.add_argument("--only", nargs="*", help="scene name prefixes")
     ap.add_argument("--weights", nargs="*", type=float, default=[0.5, 1, 2, 4, 8, 16])
     ap.add_argument("--rerun", action="store_true")
+    ap.add_argument("--refined", action="store_true", help="also refine both candidates (today's refiner, "
+                    "appearance from the mirror) and score the refined walks")
     for f in ("edge_truncation", "canny_low", "canny_high", "seam_radius", "foreground_threshold"):
         ap.add_argument("--" + f.replace("_", "-"), type=float, default=getattr(EvidenceSettings, f))
     ap.add_argument("--edge-bins", type=int, default=EvidenceSettings.edge_bins)
@@ -134,12 +195,14 @@ def main(argv=None) -> int:
     settings = EvidenceSettings(edge_weight=1.0, edge_truncation=a.edge_truncation, canny_low=a.canny_low,
                                 canny_high=a.canny_high, seam_radius=a.seam_radius, edge_bins=a.edge_bins,
                                 edge_background=not a.no_edge_background)
-    key = hashlib.sha1(json.dumps(asdict(settings), sort_keys=True).encode()).hexdigest()[:8]
+    key = hashlib.sha1((json.dumps(asdict(settings), sort_keys=True) + str(a.refined)).encode()).hexdigest()[:8]
     cache = Path(a.cache)
     cache.mkdir(parents=True, exist_ok=True)
     folders = sorted(p for p in Path(a.scenes).iterdir() if (p / "done").is_file() and p.name.startswith("w"))
     if a.only:
         folders = [p for p in folders if any(p.name.startswith(o) for o in a.only)]
+    # train scenes first (they choose the weight), then test
+    folders.sort(key=lambda p: (json.loads((p / "spec.json").read_text()).get("split") != "train", p.name))
     print("uptime:", subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
     print(f"{len(folders)} scenes from {a.scenes}; edge settings {asdict(settings)} (key {key})")
     rows = []
@@ -149,40 +212,43 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         if out.is_file() and not a.rerun:
             z = np.load(out, allow_pickle=False)
-            r = {k: z[k] for k in ("lik_t", "lik_m", "edge_t", "edge_m")}
+            r = {k: z[k] for k in KEYS + (KEYS_R if a.refined else ())}
             split = str(z["split"])
         else:
             data = prepare(folder)
-            r = score(data, settings)
+            r = score(data, settings, a.refined)
             split = data["spec"]["split"]
             np.savez(out, split=split, **r)
         rows.append((folder.name, split, r))
-        cells = " ".join("w=%g %3.0f%%/%3.0f%%/%s" % ((w,) + tuple(
-            (100 * v if i < 2 else ("Y" if v else "n")) for i, v in enumerate(fractions(r, w))))
-            for w in weights)
-        print(f"{folder.name[:40]:40s} {split:5s} {len(r['lik_t']):4d} fr  {cells}  "
-              f"({time.perf_counter() - t0:.1f} s)", flush=True)
+        for app in ("truth", "mirror") + (("refined",) if a.refined else ()):
+            cells = " ".join("w=%g %3.0f%%/%3.0f%%/%s" % ((w,) + tuple(
+                (100 * v if i < 2 else ("Y" if v else "n")) for i, v in enumerate(fractions(r, w, app))))
+                for w in weights)
+            print(f"{folder.name[:34]:34s} {split:5s} {len(r['lik_t']):3d} fr app {app:6s} {cells}"
+                  + (f"  ({time.perf_counter() - t0:.1f} s)" if app == "truth" else ""), flush=True)
     print("\n(frames / windows of %d frames / whole scene where the truth scores lower than the mirror)" % WINDOW)
-    best = None
-    for split in ("train", "test"):
-        sel = [r for _, s, r in rows if s == split]
-        if not sel:
-            continue
-        print(f"== {split}: {len(sel)} scenes ==")
-        for w in weights:
-            f = np.array([fractions(r, w) for r in sel], dtype=float)
-            print(f"  w = {w:5g}: frames median {100 * np.median(f[:, 0]):5.1f} % (worst {100 * f[:, 0].min():5.1f} %), "
-                  f"windows {100 * f[:, 1].mean():5.1f} % of all (worst scene {100 * f[:, 1].min():5.1f} %), "
-                  f"scenes {int(f[:, 2].sum())}/{len(sel)}")
-        if split == "train":
-            score_w = [(np.mean([fractions(r, w)[1] for r in sel]), -w) for w in weights]
-            best = -max(score_w)[1]
-            print(f"  chosen on train (most windows right): w = {best:g}")
-    if best is not None:
-        sel = [r for _, s, r in rows if s == "test"]
-        if sel:
-            f0 = np.array([fractions(r, 0.0) for r in sel], dtype=float)
-            fb = np.array([fractions(r, best) for r in sel], dtype=float)
+    for app in ("truth", "mirror") + (("refined",) if a.refined else ()):
+        print(f"#### appearance learned from the {app}" if app != "refined" else
+              "#### both refined (today's refiner, appearance from the mirror), then scored")
+        best = None
+        for split in ("train", "test"):
+            sel = [r for _, s_, r in rows if s_ == split]
+            if not sel:
+                continue
+            print(f"== {split}: {len(sel)} scenes ==")
+            for w in weights:
+                f = np.array([fractions(r, w, app) for r in sel], dtype=float)
+                print(f"  w = {w:5g}: frames median {100 * np.median(f[:, 0]):5.1f} % (worst {100 * f[:, 0].min():5.1f} %), "
+                      f"windows {100 * f[:, 1].mean():5.1f} % of all (worst scene {100 * f[:, 1].min():5.1f} %), "
+                      f"scenes {int(f[:, 2].sum())}/{len(sel)}")
+            if split == "train":
+                score_w = [(np.mean([fractions(r, w, app)[1] for r in sel]), -w) for w in weights]
+                best = -max(score_w)[1]
+                print(f"  chosen on train (most windows right): w = {best:g}")
+        sel = [r for _, s_, r in rows if s_ == "test"]
+        if best is not None and sel:
+            f0 = np.array([fractions(r, 0.0, app) for r in sel], dtype=float)
+            fb = np.array([fractions(r, best, app) for r in sel], dtype=float)
             print(f"== test with the train-chosen w = {best:g} vs without the edge term ==")
             print(f"  windows right: {100 * fb[:, 1].mean():.1f} % vs {100 * f0[:, 1].mean():.1f} %; "
                   f"scenes right: {int(fb[:, 2].sum())}/{len(sel)} vs {int(f0[:, 2].sum())}/{len(sel)}; "

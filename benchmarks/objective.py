@@ -46,6 +46,8 @@ from keypose_flow.refine.objective import model_joints  # noqa: E402
 from keypose_flow.refine.oracle import registration_from_groundtruth, track_from_groundtruth  # noqa: E402
 from keypose_flow.refine.poses import reference_root_xy  # noqa: E402
 from keypose_flow.refine.initialize import InitialMotion  # noqa: E402
+from keypose_flow.refine.optimize import (CountingObjective, NelderMeadOptions, ParticleOptions,  # noqa: E402
+                                          RefineResult, refine)
 from keypose_flow.refine.windows import RefineSettings, TrackData, build_objective, track_windows  # noqa: E402
 from keypose_flow.render.parts import (PackedLabels, capsule_outlines, project_parts_many,  # noqa: E402
                                        project_parts_population, render_labels_many,
@@ -60,8 +62,9 @@ def load():
     return os.getloadavg()
 
 
-def make_window(seed: int, n_frames: int, stride: int, window_len: int, edge_weight: float = 0.0):
-    """A walking window's Objective, built through the public functions (see the module doc)."""
+def make_scene(seed: int, n_frames: int):
+    """The synthetic walking scene's refinement inputs: ``(TrackData, InitialMotion, windows)``, built
+    through the public functions (see the module doc)."""
     scene = synthesize(SynthConfig(activity="walking", camera="follow", n_frames=n_frames,
                                    seed=seed)).artefact()
     model = load_shipped("walking")
@@ -80,16 +83,24 @@ def make_window(seed: int, n_frames: int, stride: int, window_len: int, edge_wei
     H, W = scene["frames"].shape[1:3]
     cams = cameras_from_registration(scene["K"], reg["H_ground"], W, H)
     wins = track_windows(track["frame"], model.key_phases[track["key"]], True)
-    # the window closest to the requested length
-    ta, tb = min(wins, key=lambda w: abs((w[1] - w[0] + 1) - window_len))
-    sl = slice(ta, tb + 1)
     head = np.unwrap(init["heading"])
     root_xy = reference_root_xy(model, init["phase"], init["alpha"], init["root_pos"], head)
-    obj = build_objective(TrackData(model, standard_body(), cams, scene["frames"], app["hist"], str(app["space"]),
-                                    bg["frames"], app["background_hist"]),
-                          InitialMotion(init["phase"], init["alpha"], root_xy, head, init["valid"], None),
-                          (ta, tb), RefineSettings(stride=stride, edge_weight=edge_weight))
-    return obj, (ta, tb)
+    data = TrackData(model, standard_body(), cams, scene["frames"], app["hist"], str(app["space"]),
+                     bg["frames"], app["background_hist"])
+    return data, InitialMotion(init["phase"], init["alpha"], root_xy, head, init["valid"], None), wins
+
+
+def window_objective(built, window, stride: int, edge_weight: float = 0.0):
+    """The Objective of one window ``(ta, tb)`` of :func:`make_scene`'s scene."""
+    data, init, _ = built
+    return build_objective(data, init, window, RefineSettings(stride=stride, edge_weight=edge_weight))
+
+
+def make_window(seed: int, n_frames: int, stride: int, window_len: int, edge_weight: float = 0.0):
+    """The Objective of the window closest to ``window_len`` frames (and the window)."""
+    built = make_scene(seed, n_frames)
+    ta, tb = min(built[2], key=lambda w: abs((w[1] - w[0] + 1) - window_len))
+    return window_objective(built, (ta, tb), stride, edge_weight), (ta, tb)
 
 
 # --- baseline: one cv2.fillPoly per depth rank for all frames ---------------------------------------
@@ -141,8 +152,16 @@ def baseline_terms(obj, x):
     one buffer and one ``fillConvexPoly`` per part and frame, one gather per frame."""
     x = np.asarray(x, float)
     mo = obj.param.decode(x)
-    joints = model_joints(obj.model, mo.phase, mo.alpha, mo.root_xy, mo.heading)
-    uv, r, depth = project_parts_many(obj.segments(joints), obj.radii, obj.KR, obj.Kt, obj.focal)
+    joints = model_joints(obj.model, mo.phase, mo.alpha, mo.root_xy, mo.heading, mo.body_scale)
+    P = obj.radii.shape[0]
+    seg = np.einsum("kb,tbi->tki", obj.image._W, joints).reshape(len(joints), P, 2, 3)
+    X = seg.reshape(len(seg), P * 2, 3)                          # the projection as it was (einsum)
+    hom = np.einsum("tij,tnj->tni", obj.KR, X) + obj.Kt[:, None, :]
+    z = hom[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uv = (hom[..., :2] / np.where(z > 1e-6, z, np.nan)[..., None]).reshape(len(seg), P, 2, 2)
+        r = obj.focal[:, None, None] * obj.radii[None] / np.maximum(z, 1e-6).reshape(len(seg), P, 2)
+    depth = z.reshape(len(seg), P, 2).mean(axis=-1)
     L = obj.likelihood
     gain = 0.0
     for t, (lab, off) in enumerate(render_labels_many(capsule_outlines(uv, r, obj.n_arc), depth, L.shape)):
@@ -177,6 +196,21 @@ def population_values(obj, X, render):
     return vals
 
 
+def scipy_nelder_mead(fun, x0, scale, o):
+    """The refiner's Nelder-Mead before the port: scipy's minimize on a counted objective."""
+    import warnings
+    from scipy.optimize import minimize
+    counted = CountingObjective(fun)
+    sim = np.vstack([x0, x0 + np.diag(scale)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        minimize(counted, x0, method="Nelder-Mead", options=dict(maxfev=int(o.maxfev), xatol=o.xatol, fatol=o.fatol,
+                                                                initial_simplex=sim, adaptive=len(x0) > 6))
+    return RefineResult(x=np.array(counted.best_x), fun=float(counted.best_f), success=True, status=0, message="",
+                        nfev=len(counted.values), nit=0, budget=int(o.maxfev), method="nelder_mead",
+                        trace=counted.trace)
+
+
 def value(terms):
     return terms["prior"] + terms["likelihood"] + terms["heading"] + terms["state"] + terms.get("feet", 0.0)
 
@@ -202,12 +236,16 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=3, help="timed runs (best is printed)")
     ap.add_argument("--population", type=int, default=32, help="members per population call")
     ap.add_argument("--edge-weight", type=float, default=4.0, help="edge_weight of the edge-term objective")
+    ap.add_argument("--optimise", action="store_true", help="also run both optimisers on every window, before "
+                    "(scipy's Nelder-Mead, per-point particles on the old path) and after")
     a = ap.parse_args(argv)
 
     print(f"load average before: {load()[0]:.2f} {load()[1]:.2f} {load()[2]:.2f} (2 cores shared)")
     print("uptime:", subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
     t0 = time.perf_counter()
-    obj, (ta, tb) = make_window(a.seed, a.frames, a.stride, a.window)
+    built = make_scene(a.seed, a.frames)
+    ta, tb = min(built[2], key=lambda w: abs((w[1] - w[0] + 1) - a.window))
+    obj = window_objective(built, (ta, tb), a.stride)
     L = obj.likelihood
     n = obj.param.n
     print(f"walking window frames {ta}..{tb} ({n} frames), stride {a.stride}, kept grid {L.shape}, "
@@ -270,11 +308,11 @@ def main(argv=None):
         c, w = rate(lambda: obj.values(XP), Np, a.repeats)
         print(f"  Objective.values, population of {Np:3d}:   {c:7.1f} /s ({w:7.1f})  x{c / c_base:.2f}")
     t0 = time.perf_counter()
-    obj_e, _ = make_window(a.seed, a.frames, a.stride, a.window, edge_weight=a.edge_weight)
+    obj_e = window_objective(built, (ta, tb), a.stride, a.edge_weight)
     t_edges = time.perf_counter() - t0
     obj_e(x0)
-    print(f"  -- with the edge term (edge_weight {a.edge_weight}; window rebuilt with its edge maps in "
-          f"{t_edges:.1f} s) --")
+    print(f"  -- with the edge term (edge_weight {a.edge_weight}; window objective with its edge maps "
+          f"built in {t_edges:.2f} s) --")
     c, w = rate(lambda: [obj_e(x) for x in X], len(X), a.repeats)
     print(f"  Objective.__call__ + edges (one point):  {c:7.1f} /s ({w:7.1f})  x{c / c_base:.2f}")
     for Np, XP in pops.items():
@@ -298,6 +336,24 @@ def main(argv=None):
     print(f"  layered fillPoly - before: mean {np.mean(layv - ref):+.4f}, max |.| {np.abs(layv - ref).max():.4f}; "
           f"rank correlation {np.corrcoef(np.argsort(np.argsort(ref)), np.argsort(np.argsort(layv)))[0, 1]:.4f}; "
           f"same best point: {int(np.argmin(ref)) == int(np.argmin(layv))}")
+    if a.optimise:
+        print("== optimiser results before / after, every window of the scene (objective without the edge term) ==")
+        for (wa, wb) in built[2]:
+            ob = window_objective(built, (wa, wb), a.stride)
+            scale = ob.param.scale(ob.model.eigenvalues)
+            before_f = lambda x, ob=ob: value(baseline_terms(ob, x))  # noqa: E731
+            c0 = time.process_time()
+            nm_b = scipy_nelder_mead(before_f, ob.param.x0, scale, NelderMeadOptions())
+            c1 = time.process_time()
+            nm_a = refine(ob, ob.param.x0, scale=scale, options=NelderMeadOptions())
+            c2 = time.process_time()
+            pa_b = refine(before_f, ob.param.x0, scale=scale, options=ParticleOptions(), seed=1)
+            c3 = time.process_time()
+            pa_a = refine(ob, ob.param.x0, scale=scale, options=ParticleOptions(), seed=1)
+            c4 = time.process_time()
+            print(f"  window {wa}..{wb}: nelder_mead fun {nm_b.fun:.6f} -> {nm_a.fun:.6f} (nfev {nm_b.nfev} -> "
+                  f"{nm_a.nfev}, max |x diff| {np.abs(nm_a.x - nm_b.x).max():.1e}; {c1 - c0:.2f} -> {c2 - c1:.2f} CPU s); "
+                  f"particle fun {pa_b.fun:.6f} -> {pa_a.fun:.6f} (nfev {pa_b.nfev}; {c3 - c2:.2f} -> {c4 - c3:.2f} CPU s)")
     print(f"load average after: {load()[0]:.2f} {load()[1]:.2f} {load()[2]:.2f}")
     print("uptime:", subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
 

@@ -5,7 +5,7 @@ vector -> matrix for every bone and then walks the skeleton bone by bone (31 Pyt
 3 x 3 products). :func:`model_joints_many` computes the same joints (equal to ~1e-12 m) with the
 quaternions turned into matrices directly, the root's heading applied as one product, and the skeleton
 walked level by level: every bone of a tree depth at once (the CMU skeleton has 31 bones on 11 levels),
-one ``np.matmul`` and one ``np.einsum`` per level. Frames of any number of parameter vectors (a particle
+two ``np.matmul`` per level. Frames of any number of parameter vectors (a particle
 layer, a simplex) go through one call, which is what makes a population's evaluation cheap.
 """
 from __future__ import annotations
@@ -15,27 +15,43 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..mocap.rotations import quat_multiply, quat_to_matrix, rot_z, rotvec_to_quat
+from ..mocap.rotations import quat_multiply, rot_z, rotvec_to_quat
 
 __all__ = ["model_joints_many", "skeleton_levels", "forward_kinematics_levels", "mean_quats_at"]
 
 
 @lru_cache(maxsize=32)
-def _levels(parents: tuple[int, ...]) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
-    depth = np.zeros(len(parents), int)
-    for b in range(1, len(parents)):
-        depth[b] = depth[parents[b]] + 1
+def _levels(parents: tuple[int, ...]):
+    B = len(parents)
     par = np.asarray(parents)
-    return tuple((np.flatnonzero(depth == d), par[depth == d]) for d in range(1, int(depth.max()) + 1))
+    depth = np.zeros(B, int)
+    for b in range(1, B):
+        depth[b] = depth[par[b]] + 1
+    inner = np.zeros(B, bool)
+    inner[par[1:]] = True                       # bones with children (their world rotation is needed)
+    levels = tuple((np.flatnonzero((depth == d) & inner), par[(depth == d) & inner])
+                   for d in range(1, int(depth.max()) + 1) if np.any((depth == d) & inner))
+    chain = np.zeros((B, B))                    # chain[b, c] = 1: c is b or an ancestor of b (c >= 1)
+    for b in range(1, B):
+        c = b
+        while c > 0:
+            chain[b, c] = 1.0
+            c = par[c]
+    return levels, chain
 
 
 def skeleton_levels(skeleton) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
-    """The bones of every tree depth 1, 2, ... and their parents: ``((bones, parents), ...)``."""
-    return _levels(tuple(int(p) for p in skeleton.parents))
+    """The bones with children at every tree depth 1, 2, ... and their parents: ``((bones, parents), ...)``."""
+    return _levels(tuple(int(p) for p in skeleton.parents))[0]
 
 
 def forward_kinematics_levels(skeleton, root_pos: np.ndarray, local: np.ndarray) -> np.ndarray:
     """Joint positions from local rotation *matrices*, one tree level at a time.
+
+    World rotations are composed level by level for the bones that have children only; every bone's
+    world offset is then its parent's world rotation applied to its locally rotated offset (one batched
+    product), and the joints are the root plus the sums of the offsets along each chain (one product
+    with the skeleton's 0/1 chain matrix).
 
     Parameters
     ----------
@@ -49,19 +65,18 @@ def forward_kinematics_levels(skeleton, root_pos: np.ndarray, local: np.ndarray)
     Returns
     -------
     ndarray of shape (R, B, 3)
-        Bone end positions, metres (as :func:`keypose_flow.mocap.kinematics.forward_kinematics`).
+        Bone end positions, metres (as :func:`keypose_flow.mocap.kinematics.forward_kinematics`, to
+        float rounding).
     """
-    R, B = local.shape[:2]
+    levels, chain = _levels(tuple(int(p) for p in skeleton.parents))
+    par = np.asarray(skeleton.parents)
     off = np.asarray(skeleton.offsets, float)
-    W = np.empty_like(local)
-    J = np.empty((R, B, 3))
-    W[:, 0] = local[:, 0]
-    J[:, 0] = root_pos
-    for bones, par in skeleton_levels(skeleton):
-        Wb = np.matmul(W[:, par], local[:, bones])
-        W[:, bones] = Wb
-        J[:, bones] = J[:, par] + np.einsum("rbij,bj->rbi", Wb, off[bones])
-    return J
+    W = local.copy()                                                   # world rotations (inner bones)
+    for bones, parents in levels:
+        W[:, bones] = np.matmul(W[:, parents], local[:, bones])
+    lo = np.matmul(local[:, 1:], off[1:, :, None])                    # (R, B - 1, 3, 1)
+    wo = np.matmul(W[:, par[1:]], lo)[..., 0]                          # world offsets of bones 1..B-1
+    return np.asarray(root_pos, float)[:, None, :] + np.matmul(chain[:, 1:], wo)
 
 
 _SLERP_TABLES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
@@ -83,6 +98,27 @@ def _slerp_table(model):
         tab = (q0, q1, th[..., 0], s[..., 0], s[..., 0] < 1e-6)
         _SLERP_TABLES[model] = tab
     return tab
+
+
+def quats_to_matrices(q: np.ndarray) -> np.ndarray:
+    """Unit quaternions (..., 4) ``(w, x, y, z)`` -> rotation matrices (..., 3, 3): the formula of
+    :func:`keypose_flow.mocap.rotations.quat_to_matrix`, written into one array (no stacking)."""
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz = x * y, x * z, y * z
+    wx, wy, wz = w * x, w * y, w * z
+    m = np.empty(q.shape[:-1] + (3, 3))
+    m[..., 0, 0] = 1 - 2 * (yy + zz)
+    m[..., 0, 1] = 2 * (xy - wz)
+    m[..., 0, 2] = 2 * (xz + wy)
+    m[..., 1, 0] = 2 * (xy + wz)
+    m[..., 1, 1] = 1 - 2 * (xx + zz)
+    m[..., 1, 2] = 2 * (yz - wx)
+    m[..., 2, 0] = 2 * (xz - wy)
+    m[..., 2, 1] = 2 * (yz + wx)
+    m[..., 2, 2] = 1 - 2 * (xx + yy)
+    return m
 
 
 def mean_quats_at(model, k0: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -129,10 +165,10 @@ def model_joints_many(model, mu: np.ndarray, alpha: np.ndarray, root_xy: np.ndar
     k0, k1, w = model._bracket(mu)                                # the model's own phase bracketing
     qbar = mean_quats_at(model, k0, w)
     dq = rotvec_to_quat(v[:, :3 * B].reshape(R, B, 3) / model.bone_weights[:, None])
-    local = quat_to_matrix(quat_multiply(qbar, dq))              # (R, B, 3, 3)
+    local = quats_to_matrices(quat_multiply(qbar, dq))           # (R, B, 3, 3)
     Rz = rot_z(np.broadcast_to(np.asarray(heading, float), (R,)))
     local[:, 0] = np.matmul(Rz, local[:, 0])
     offset = v[:, 3 * B:] / model.root_weight                     # (R, 3) in the heading frame
-    root = np.einsum("rij,rj->ri", Rz, offset)
+    root = np.matmul(Rz, offset[:, :, None])[..., 0]
     root[:, :2] += np.broadcast_to(np.asarray(root_xy, float), (R, 2))
     return forward_kinematics_levels(skeleton or model.skeleton, root, local)

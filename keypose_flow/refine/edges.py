@@ -216,8 +216,8 @@ def pair_table(pairs: np.ndarray, n_parts: int) -> np.ndarray:
 
 def edge_costs(packed, frame: np.ndarray, maps: EdgeMaps, axes: np.ndarray,
                seams_uv: np.ndarray | None = None, seams_r: np.ndarray | None = None,
-               pairs: np.ndarray | None = None, shape: tuple[int, int] | None = None,
-               nz: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+               pairs: np.ndarray | None = None, shape: tuple[int, int] | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
     """Mean oriented chamfer cost of every item's visible contours.
 
     Parameters
@@ -237,8 +237,6 @@ def edge_costs(packed, frame: np.ndarray, maps: EdgeMaps, axes: np.ndarray,
         :func:`pair_table` of the seams.
     shape : (h, w)
         The kept grid (default ``maps.shape``).
-    nz : ndarray, optional
-        ``packed.body_nonzero()`` if already computed.
 
     Returns
     -------
@@ -254,16 +252,15 @@ def edge_costs(packed, frame: np.ndarray, maps: EdgeMaps, axes: np.ndarray,
     h, w = maps.shape if shape is None else shape
     canvas = packed.canvas
     Wc = canvas.shape[1]
-    flat = canvas.ravel()
-    nz = np.flatnonzero(flat) if nz is None else nz
-    if R == 0 or nz.size == 0:
+    if R == 0 or canvas.size == 0:
         return np.ones(R), np.zeros(R, np.int64)
     # outside the canvas is background (as beyond every block's box), so every item sees the same rule
-    low = cv2.erode(canvas, _CROSS, borderType=cv2.BORDER_CONSTANT, borderValue=0).ravel()[nz]
-    front = flat[nz]
-    sel = low < front
-    k = nz[sel]
-    front, back = front[sel].astype(np.intp), low[sel].astype(np.intp)
+    low = cv2.erode(canvas, _CROSS, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    k = np.flatnonzero(cv2.compare(low, canvas, cv2.CMP_LT))            # front side of a depth edge
+    if k.size == 0:
+        return np.ones(R), np.zeros(R, np.int64)
+    front = canvas.ravel()[k].astype(np.intp)
+    back = low.ravel()[k].astype(np.intp)
     row = k // Wc
     item = packed.item_of_row[row]
     u = packed.u0_of_row[row] + (k - row * Wc)
@@ -271,29 +268,27 @@ def edge_costs(packed, frame: np.ndarray, maps: EdgeMaps, axes: np.ndarray,
     keep = (u > 0) & (u < w - 1) & (v > 0) & (v < h - 1)
     order = packed.order
     P = order.shape[1]
-    f = order.ravel()[item * P + front - 1]
+    oflat = order.ravel()
+    f = oflat[item * P + front - 1]
     if seams_uv is not None and seams_uv.shape[1]:
-        g = np.where(back > 0, order.ravel()[item * P + np.maximum(back, 1) - 1], P)
-        s = pairs[f, g]
-        on = s >= 0
-        if on.any():
-            si = s[on]
-            it = item[on]
+        g = np.where(back > 0, oflat[item * P + np.maximum(back, 1) - 1], P)
+        sid = pairs[f, g]
+        on = np.flatnonzero(sid >= 0)
+        if on.size:
+            si, it = sid[on], item[on]
             du = u[on] - seams_uv[it, si, 0]
             dv = v[on] - seams_uv[it, si, 1]
-            inside = du * du + dv * dv < seams_r[it, si] ** 2
-            idx = np.flatnonzero(on)[inside]
-            keep[idx] = False
-    item, u, v, f = item[keep], u[keep], v[keep], f[keep]
-    a = axes[item, f, 0]
-    d = axes[item, f, 1] - a
-    px = np.stack([u, v], axis=-1).astype(float)
-    dd = np.einsum("ki,ki->k", d, d)
-    tt = np.clip(np.einsum("ki,ki->k", px - a, d) / np.maximum(dd, 1e-12), 0.0, 1.0)
-    nrm = px - a - tt[:, None] * d
-    ang = np.mod(np.arctan2(nrm[:, 1], nrm[:, 0]), np.pi)
+            keep[on[du * du + dv * dv < seams_r[it, si] ** 2]] = False
+    sel = np.flatnonzero(keep)
+    item, u, v, f = item[sel], u[sel], v[sel], f[sel]
+    ax = axes.reshape(-1, 4)[item * P + f]                              # (K, 4): x0, y0, x1, y1
+    x0, y0 = ax[:, 0], ax[:, 1]
+    dx, dy = ax[:, 2] - x0, ax[:, 3] - y0
+    px, py = u - x0, v - y0
+    tt = np.clip((px * dx + py * dy) / np.maximum(dx * dx + dy * dy, 1e-12), 0.0, 1.0)
     nb = maps.n_bins
-    b = np.minimum((ang * (nb / np.pi)).astype(np.intp), nb - 1)
+    ang = np.arctan2(py - tt * dy, px - tt * dx)                       # outward normal, (-pi, pi]
+    b = np.floor(ang * (nb / np.pi)).astype(np.intp) % nb                # mod 180 degrees
     c = maps.cost.ravel()[((np.asarray(frame, np.intp)[item] * nb + b) * h + v) * w + u]
     count = np.bincount(item, minlength=R)
     total = np.bincount(item, weights=c, minlength=R)

@@ -126,7 +126,7 @@ class ImageTerms:
     def segments(self, joints: np.ndarray) -> np.ndarray:
         """Part end points (R, P, 2, 3) of joints (R, B, 3)."""
         P = self.radii.shape[0]
-        return np.einsum("kb,tbi->tki", self._W, joints).reshape(len(joints), P, 2, 3)
+        return np.matmul(self._W, joints).reshape(len(joints), P, 2, 3)     # BLAS: ~20x einsum
 
     def render(self, joints: np.ndarray, frame: np.ndarray):
         """Packed labels (ranks with the edge term) of joints (R, B, 3) seen in frames ``frame`` (R,),
@@ -148,12 +148,12 @@ class ImageTerms:
         if self.edges is None:
             return gains, None
         tab, sw, sr = self._seams
-        seams = np.einsum("sb,rbi->rsi", sw, joints)                               # (R, S, 3) world
-        h = np.einsum("rij,rsj->rsi", self.KR[frame], seams) + self.Kt[frame][:, None, :]
+        seams = np.matmul(sw, joints)                                               # (R, S, 3) world
+        h = np.matmul(seams, self.KR[frame].transpose(0, 2, 1)) + self.Kt[frame][:, None, :]
         z = np.maximum(h[..., 2], 1e-6)
         suv = h[..., :2] / z[..., None]
         srad = self.focal[frame][:, None] * sr[None] / z
-        cost, _ = edge_costs(packed, frame, self.edges, uv, suv, srad, tab, self.likelihood.shape, nz=nz)
+        cost, _ = edge_costs(packed, frame, self.edges, uv, suv, srad, tab, self.likelihood.shape)
         return gains, cost
 
     def body_areas(self, joints: np.ndarray, frame: np.ndarray) -> np.ndarray:
@@ -292,10 +292,21 @@ class Objective:
         state = self.state_weight * 0.5 * self.param.n * float((z * z).sum())
         return {"prior": prior, "heading": heading, "state": state}
 
+    #: frames rendered per call at most (a larger population is evaluated in chunks of members: beyond
+    #: ~1,000 frames the packed canvas outgrows the caches and a member costs more, benchmarks/objective.py)
+    max_frames_per_call = 1024
+
     def terms_many(self, X: np.ndarray) -> dict[str, np.ndarray]:
         """The terms of L at N points ``X (N, d)``: a dict of arrays (N,) — ``prior``, ``likelihood``
         (−Σ G_t / N), ``heading``, ``state``, ``feet``, ``edge`` (w_e Σ c_t; 0 without the term)."""
         X = np.atleast_2d(np.asarray(X, float))
+        step = max(1, self.max_frames_per_call // self.param.n)
+        if len(X) > step:
+            parts = [self._terms_many(X[i:i + step]) for i in range(0, len(X), step)]
+            return {k: np.concatenate([p[k] for p in parts]) for k in TERMS}
+        return self._terms_many(X)
+
+    def _terms_many(self, X: np.ndarray) -> dict[str, np.ndarray]:
         N, n = len(X), self.param.n
         mos = [self.param.decode(x) for x in X]
         cat = lambda k: np.concatenate([getattr(m, k) for m in mos])  # noqa: E731

@@ -154,7 +154,7 @@ def project_parts_many(segments: np.ndarray, radii: np.ndarray, KR: np.ndarray, 
     """
     T, P = segments.shape[:2]
     X = segments.reshape(T, P * 2, 3)
-    h = np.einsum("tij,tnj->tni", KR, X) + Kt[:, None, :]
+    h = np.matmul(X, np.swapaxes(KR, 1, 2)) + Kt[:, None, :]
     z = h[..., 2]
     with np.errstate(divide="ignore", invalid="ignore"):
         uv = h[..., :2] / np.where(z > 1e-6, z, np.nan)[..., None]

@@ -83,3 +83,12 @@ def test_the_edge_term_prefers_the_truth(toy):
     shifted[obj.param.layout.end_xy] += [0.15, 0.0]
     e = obj.terms_many(np.stack([x, shifted]))["edge"]
     assert e[0] < e[1]
+
+
+def test_a_population_split_into_chunks_gives_the_same_values(toy):
+    obj = objective(toy, 3.0)
+    rng = np.random.default_rng(3)
+    X = obj.param.x0 + rng.normal(size=(7, obj.param.size)) * 0.3 * obj.param.scale(obj.model.eigenvalues)
+    whole = obj.values(X)
+    obj.max_frames_per_call = 3 * obj.param.n          # chunks of 3 members
+    np.testing.assert_allclose(obj.values(X), whole, atol=1e-9, rtol=0)
