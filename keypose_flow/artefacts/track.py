@@ -36,6 +36,10 @@ class Track(ArtefactView):
     rival_frame, rival_score_gap : optional
         ``linker/viterbi``: the best chain kept away from the retained detections, and how far below
         the retained one it scores (``inf`` without one).
+    rival_ground_xy, rival_heading, rival_frame_heading, rival_alpha, rival_key, rival_hypothesis : optional
+        ``linker/viterbi``: the rival chain's detections (R of them) as the retained ones' fields, so
+        that the initialiser and the refiner can take it through init and refine as a candidate
+        (docs/link.md, "Candidate chains").
     motion : ndarray of shape (T,), optional
         ``linker/golf_pair``: the golfer's frame-difference motion (static camera).
     """
@@ -61,6 +65,18 @@ class Track(ArtefactView):
                                            optional=True)
     rival_score_gap: float | None = scalar("float", "retained minus rival score (linker/viterbi)",
                                            optional=True)
+    rival_ground_xy: np.ndarray | None = array(("R", 2), "float", "rival chain: ground positions, metres",
+                                               optional=True)
+    rival_heading: np.ndarray | None = array(("R",), "float", "rival chain: hip-line headings, radians",
+                                             optional=True)
+    rival_frame_heading: np.ndarray | None = array(("R",), "float", "rival chain: frame headings, radians",
+                                                   optional=True)
+    rival_alpha: np.ndarray | None = array(("R", "m"), "float", "rival chain: motion-model coefficients",
+                                           optional=True)
+    rival_key: np.ndarray | None = array(("R",), "int", "rival chain: key posture of each detection",
+                                         optional=True)
+    rival_hypothesis: np.ndarray | None = array(("R",), "int", "rival chain: index into the hypotheses",
+                                                optional=True)
     motion: np.ndarray | None = array(("T",), "float", "golfer's frame-difference motion (linker/golf_pair)",
                                       optional=True)
 

@@ -7,7 +7,10 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-__all__ = ["pose_table", "to_csv", "to_json", "read_csv"]
+__all__ = ["pose_table", "to_csv", "to_json", "read_csv", "runner_up_filename", "RUNNER_UP"]
+
+#: the suffix of the runner-up chain's files (``poses_runner_up.bvh`` beside ``poses.bvh``)
+RUNNER_UP = "_runner_up"
 
 
 def pose_table(poses: Mapping[str, np.ndarray], marker_names: Sequence[str], fps: float
@@ -73,3 +76,10 @@ def to_json(columns: Sequence[str], rows: np.ndarray, meta: Mapping | None = Non
                                                       bool(v) if c == "valid" else float(v))
         frames.append(d)
     return json.dumps({"meta": dict(meta or {}), "frames": frames})
+
+
+def runner_up_filename(filename: str) -> str:
+    """The runner-up chain's file beside ``filename``: ``poses.bvh`` -> ``poses_runner_up.bvh``,
+    ``poses`` -> ``poses_runner_up`` (the suffix goes before the first extension)."""
+    stem, dot, ext = str(filename).partition(".")
+    return stem + RUNNER_UP + dot + ext

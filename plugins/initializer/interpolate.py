@@ -13,14 +13,16 @@ from keypose_flow.artefacts import Poses, Registration, Track
 from keypose_flow.engine.stage import Context, Port, Stage
 from keypose_flow.motion_model import MotionModel
 
+from keypose_flow.refine.chains import CandidateSettings, candidate_names, mirror_frame_heading
 from keypose_flow.refine.initialize import (InitSettings, frame_kinds, interpolate_track, phase_advances,
                                             stride_cycles)
 from keypose_flow.refine.poses import poses_artefact, reference_root_xy
 
 
 @dataclass
-class Params(InitSettings):
-    """The core settings of the initial motion (keypose_flow.refine.initialize.InitSettings)."""
+class Params(CandidateSettings, InitSettings):
+    """The core settings of the initial motion (keypose_flow.refine.initialize.InitSettings) and of the
+    candidate chains initialised beside the kept one (keypose_flow.refine.chains.CandidateSettings)."""
 
 
 class InterpolateInitializer(Stage):
@@ -33,7 +35,9 @@ class InterpolateInitializer(Stage):
               "motion_model": Port(MotionModel, "MotionModel.to_artefact() (key_phases, periodic, skeleton)"),
               "registration": Port(Registration, "H_ground (T, 3, 3): sets the number of frames T")}
     outputs = {"poses": Port(Poses, "phase, alpha, root_pos, heading, rotations, joints, markers, valid, "
-                                    "frame_kind (T frames)")}
+                                    "frame_kind (T frames); walking: candidates {name: the same fields plus "
+                                    "chain_frame (K,) and chain_key_phase (K,)}, the other chains the refiner "
+                                    "screens")}
 
     def run(self, inputs, params, ctx: Context):
         model = self.input_view(inputs, "motion_model")
@@ -56,7 +60,46 @@ class InterpolateInitializer(Stage):
             root_xy = self._golf_reference(model, init, frames, tr.ground_xy)
         poses = poses_artefact(model, init.phase, init.alpha, root_xy, init.heading, init.valid)
         poses["frame_kind"] = frame_kinds(T, init.kind)
+        if model.periodic and len(frames) >= 2 and params.candidates:
+            cands = self._candidates(model, tr, T, params, float(poses.get("body_scale", 1.0)))
+            if cands:
+                poses["candidates"] = cands
+                ctx.log.info("candidate chains initialised beside the kept one: %s", ", ".join(
+                    f"{n} (frames {c['chain_frame'].tolist()})" for n, c in cands.items()))
         return {"poses": poses}
+
+    def _candidates(self, model, tr: Track, T: int, params: Params, body_scale: float = 1.0) -> dict:
+        """{name: poses fields + ``chain_frame (K,)``, ``chain_key_phase (K,)``} of the candidate chains
+        (walking): ``mirror`` — the kept detections with every key phase + ½ and the hip twist turned the
+        other way; ``shifted`` — the linker's rival chain (``rival_*`` fields of the track; skipped when
+        it has fewer than two detections)."""
+        kp = np.asarray(model.key_phases, float)
+        out = {}
+        for name in candidate_names(params.candidates)[1:]:
+            if name == "mirror":
+                frames, xy, alpha, key = tr.frame, tr.ground_xy, tr.alpha, tr.key
+                fh = mirror_frame_heading(tr.frame_heading, tr.heading)
+                phases = np.mod(kp + 0.5, 1.0)
+            else:
+                if tr.rival_frame is None or tr.rival_ground_xy is None or len(tr.rival_frame) < 2:
+                    continue
+                frames, xy, alpha, key = tr.rival_frame, tr.rival_ground_xy, tr.rival_alpha, tr.rival_key
+                fh, phases = tr.rival_frame_heading, kp
+            sub = Track(frame=frames, ground_xy=xy, heading=fh, frame_heading=fh, alpha=alpha, key=key,
+                        hypothesis=np.zeros(len(frames), np.int64), rejected=np.zeros(0, bool),
+                        traj_frame=np.zeros(0, np.int64), traj_xy=np.zeros((0, 2)), traj_heading=np.zeros(0),
+                        score=0.0, success=True, message=name)
+            hint = self._cycles_hint(model, sub, frames) if params.cycles_from_stride else None
+            init = interpolate_track(frames, xy, fh, alpha, key, phases, T, periodic=True, settings=params,
+                                     cycles_hint=hint)
+            c = poses_artefact(model, init.phase, init.alpha, init.root_xy, init.heading, init.valid,
+                               body_scale=body_scale)
+            c["frame_kind"] = frame_kinds(T, init.kind)
+            order = np.argsort(frames, kind="stable")
+            c["chain_frame"] = np.asarray(frames, np.int64)[order]
+            c["chain_key_phase"] = np.asarray(phases, float)[np.asarray(key, int)][order]
+            out[name] = c
+        return out
 
     @staticmethod
     def _golf_reference(model, init, frames: np.ndarray, ground_xy: np.ndarray) -> np.ndarray:

@@ -65,6 +65,20 @@ def finish(track: dict, hyp: dict) -> dict:
     return out
 
 
+def rival_fields(rival, hyp: dict) -> dict:
+    """The ``rival_*`` fields of the track artefact (a candidate chain of the initialiser and the refiner):
+    ``rival_ground_xy (R, 2)``, ``rival_frame_heading (R,)`` (model frame, what the linker estimated),
+    ``rival_heading (R,)`` (hip line), ``rival_alpha (R, m)``, ``rival_key (R,)``, ``rival_hypothesis (R,)``
+    of a core :class:`~keypose_flow.linking.Track` (``rival_frame`` is set by the stage)."""
+    fh = np.asarray(rival.heading, float)
+    key = np.asarray(rival.key, np.int64)
+    return {"rival_ground_xy": np.asarray(rival.ground_xy, float).reshape(-1, 2),
+            "rival_frame_heading": fh,
+            "rival_heading": _wrap(fh + key_offsets(hyp)[key]) if len(fh) else fh,
+            "rival_alpha": np.asarray(rival.alpha, float).reshape(len(fh), -1),
+            "rival_key": key, "rival_hypothesis": np.asarray(rival.hypothesis, np.int64)}
+
+
 def model_cycle(motion_model: dict | None, hyp: dict, fps: float) -> tuple[float, float] | None:
     """(frames per cycle at ``fps``, walking speed m/s) predicted by the motion model for the α of
     the hypotheses (median over them), or None without a model or hypotheses."""

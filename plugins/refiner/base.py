@@ -2,6 +2,7 @@
 and its findings (:mod:`keypose_flow.refine.diagnostics`) raised as diagnostics."""
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -11,7 +12,9 @@ from keypose_flow.body import standard_body
 from keypose_flow.engine.stage import Context, Port, Stage
 from keypose_flow.motion_model import MotionModel
 
+from keypose_flow.refine.appearance import AppearanceSettings, learn_appearance
 from keypose_flow.refine.cameras import cameras_from_registration
+from keypose_flow.refine.chains import CANDIDATES, ChainCandidate, choose_chain
 from keypose_flow.refine.initialize import InitialMotion, frame_kinds, whole_clip_windows
 from keypose_flow.refine.diagnostics import image_support, window_outcomes
 from keypose_flow.refine.poses import poses_artefact, reference_root_xy
@@ -28,7 +31,13 @@ INPUTS = {
 }
 OUTPUTS = {"poses": Port(Poses, "refined poses (the initializer's fields) plus trace (E,), n_evals and "
                                 "image_support (T,) (fraction of the body's pixels that differ from the "
-                                "background; NaN without one)")}
+                                "background; NaN without one); walking with candidate chains: chain (the "
+                                "chain refined), chain_frame (K,), chain_names (C,), chain_evidence (C,) "
+                                "(screened image evidence, nats per frame, lower is better), chain_margin "
+                                "(runner-up minus winner), chain_span (2,), chain_phase_offset (C,) (median |phase "
+                                "difference| from the winner, cycles), chain_screen_evals; when "
+                                "left_right_ambiguous: runner_up (the runner-up chain's refined poses) and "
+                                "runner_up_chain")}
 
 
 class RefinerBase(Stage):
@@ -54,44 +63,155 @@ class RefinerBase(Stage):
         det = tr.frame
         order = np.argsort(det)
         key_ph = np.asarray(model.key_phases, float)[tr.key]
-        windows = track_windows(det[order], key_ph[order], bool(model.periodic))
-        ends = end_windows(det, init_poses.valid) if model.periodic else None
-        if not model.periodic:             # golf: the stand and the follow-through join their swing's window
-            windows = whole_clip_windows(windows, init_poses.valid)
-        if not windows:
-            ctx.warn("no_window", "fewer than two retained detections: nothing to refine, the initial "
-                     "poses are returned", n_detections=int(len(det)))
-        phase, alpha = init_poses.phase, init_poses.alpha
-        heading = np.unwrap(init_poses.heading)
-        init = InitialMotion(phase=phase, alpha=alpha, heading=heading,
-                             root_xy=reference_root_xy(model, phase, alpha, init_poses.root_pos, heading,
-                                                       init_poses.body_scale),
-                             valid=init_poses.valid, window=np.full(T, -1))
-        t0 = time.perf_counter()
+        kept = ChainCandidate("kept", det[order], key_ph[order], self._initial_motion(model, init_poses),
+                              frame_kind=init_poses.frame_kind)
+        body_scale = init_poses.body_scale
         data = TrackData(model=model, body=standard_body(), cameras=cams, frames=frames, hist=app["hist"],
                          space=str(app["space"]), backgrounds=backgrounds, background_hist=app["background_hist"],
-                         fps=float(scene.fps), body_scale=init_poses.body_scale)
-        res = refine_track(data, init, windows, params, params, progress=ctx.progress, ends=ends)
+                         fps=float(scene.fps), body_scale=body_scale)
+        cands = self._candidates(model, init_poses, kept) if model.periodic and params.chains else [kept]
+        choice = None
+        if len(cands) > 1 and len(det) >= 2:
+            t0 = time.perf_counter()
+            learn = self._appearance_learner(scene, cams, standard_body(body_scale), app)
+            for c in cands[1:]:
+                c.appearance = learn(c)
+            choice = choose_chain(lambda c: self._data_of(data, c), cands, params, params, params)
+            ctx.log.info("chains screened in %.1f s (%d evaluations): %s", time.perf_counter() - t0,
+                         choice.n_evals, ", ".join(f"{n} {e:.3f}" for n, e in zip(choice.names, choice.evidence)))
+        win = cands[choice.winner] if choice is not None else kept
+        poses = self._refine_chain(win, self._data_of(data, win), model, params, ctx, cams, frames, backgrounds,
+                                   main=True)
+        if choice is not None:
+            poses.update(self._choice_fields(choice, win))
+            self._report_choice(ctx, choice, params)
+            if choice.ambiguous(params.ambiguity_margin):
+                ru = cands[choice.runner_up]
+                runner = self._refine_chain(ru, self._data_of(data, ru), model, params, ctx, cams, frames,
+                                            backgrounds, main=False)
+                runner["chain"] = ru.name
+                runner["chain_frame"] = np.asarray(ru.frames, np.int64)
+                poses["runner_up"] = runner
+                poses["runner_up_chain"] = ru.name
+        return {"poses": poses}
+
+    def _refine_chain(self, cand, data, model, params, ctx, cams, frames, backgrounds, main: bool) -> dict:
+        """The full refinement of one chain (the kept chain's is the refiner's run before candidate chains),
+        its diagnostics (``main``: raised; the runner-up's only logged) and its poses artefact."""
+        init = cand.init
+        windows = track_windows(cand.frames, cand.key_phases, bool(model.periodic))
+        ends = end_windows(cand.frames, init.valid) if model.periodic else None
+        if not model.periodic:             # golf: the stand and the follow-through join their swing's window
+            windows = whole_clip_windows(windows, init.valid)
+        if not windows and main:
+            ctx.warn("no_window", "fewer than two retained detections: nothing to refine, the initial "
+                     "poses are returned", n_detections=int(len(cand.frames)))
+        t0 = time.perf_counter()
+        res = refine_track(data, init, windows, params, params, progress=ctx.progress if main else None, ends=ends)
         windows = res.windows                  # the end windows (extrapolated motion) come last
         outcomes = window_outcomes(res.results, windows, res.alpha, init.alpha, model.eigenvalues,
                                    params.min_improvement)
         for f in outcomes.findings():
-            ctx.warn(f.code, f.message, **f.details)
+            if main:
+                ctx.warn(f.code, f.message, **f.details)
+            else:
+                ctx.log.info("runner-up chain %s: %s: %s", cand.name, f.code, f.message)
         if outcomes.at_cap.any() and not outcomes.still_improving.any():
             ctx.log.info("%d of %d windows stopped at the evaluation cap, with the objective flat over the "
                          "last quarter of the budget (no diagnostic)", int(outcomes.at_cap.sum()), len(windows))
-        ctx.log.info("%s: %d windows, %d evaluations, %.1f s; relative improvement per window %s; foot "
-                     "term start -> end %s", self.plugin_id(), len(windows), res.n_evals,
+        ctx.log.info("%s (%s chain): %d windows, %d evaluations, %.1f s; relative improvement per window %s; "
+                     "foot term start -> end %s", self.plugin_id(), cand.name, len(windows), res.n_evals,
                      time.perf_counter() - t0, np.round(outcomes.improvement, 3).tolist(),
                      [(round(a["feet"], 1), round(b["feet"], 1))
                       for a, b in zip(res.terms_start, res.terms_end)])
         poses = poses_artefact(model, res.phase, res.alpha, res.root_xy, res.heading, init.valid,
-                               body_scale=init_poses.body_scale)
-        poses["frame_kind"] = frame_kinds(T, init_poses.frame_kind, windows)
+                               body_scale=data.body_scale)
+        poses["frame_kind"] = frame_kinds(len(init.phase), cand.frame_kind, windows)
         poses["trace"] = res.trace
         poses["n_evals"] = int(res.n_evals)
         poses["image_support"], findings = image_support(frames, backgrounds, poses["joints"], poses["valid"],
-                                                         standard_body(init_poses.body_scale), cams, params)
+                                                         standard_body(data.body_scale), cams, params)
         for f in findings:
-            ctx.warn(f.code, f.message, **f.details)
-        return {"poses": poses}
+            if main:
+                ctx.warn(f.code, f.message, **f.details)
+        return poses
+
+    @staticmethod
+    def _initial_motion(model, p: Poses) -> InitialMotion:
+        """The refiner's initial motion from a poses view (the model's ground reference point)."""
+        heading = np.unwrap(p.heading)
+        return InitialMotion(phase=p.phase, alpha=p.alpha, heading=heading,
+                             root_xy=reference_root_xy(model, p.phase, p.alpha, p.root_pos, heading,
+                                                       p.body_scale),
+                             valid=p.valid, window=np.full(p.n_frames, -1))
+
+    def _candidates(self, model, init_poses: Poses, kept: ChainCandidate) -> list[ChainCandidate]:
+        """``kept`` and the initialiser's candidate chains (``candidates`` of its poses), in
+        :data:`~keypose_flow.refine.chains.CANDIDATES` order."""
+        given = init_poses.extras.get("candidates") or {}
+        out = [kept]
+        for name in CANDIDATES[1:]:
+            if name not in given:
+                continue
+            c = given[name]
+            view = Poses.from_artefact(c, f"{self.plugin_id()}: input 'poses', candidate {name!r}")
+            if view.n_frames != init_poses.n_frames:
+                raise ValueError(f"{self.plugin_id()}: candidate chain {name!r} covers {view.n_frames} frames, "
+                                 f"the kept chain {init_poses.n_frames}; connect the initializer's poses")
+            fr = np.asarray(c["chain_frame"], np.int64)
+            kp = np.asarray(c["chain_key_phase"], float)
+            if len(fr) >= 2:
+                out.append(ChainCandidate(name, fr, kp, self._initial_motion(model, view), joints=view.joints,
+                                          frame_kind=view.frame_kind))
+        return out
+
+    @staticmethod
+    def _appearance_learner(scene, cams, body, app):
+        """``learn(candidate) -> appearance``: part histograms where the candidate's own initial poses
+        project at its detections (the ``appearance/part_histograms`` method with the input's bins and
+        colour space), so that the colours learned from the kept chain favour no candidate."""
+        settings = AppearanceSettings(bins=int(np.asarray(app.get("bins", AppearanceSettings.bins))),
+                                      space=str(app["space"]))
+        def learn(c: ChainCandidate) -> dict:
+            return learn_appearance(scene.frames, c.joints, c.init.valid,
+                                    lambda use: [cams[i] for i in np.asarray(use, int)], c.frames, body, settings)
+        return learn
+
+    @staticmethod
+    def _data_of(data: TrackData, c: ChainCandidate) -> TrackData:
+        """The refinement data of a candidate: its own appearance, when it has one."""
+        if c.appearance is None:
+            return data
+        return dataclasses.replace(data, hist=c.appearance["hist"], space=str(c.appearance["space"]),
+                                   background_hist=c.appearance["background_hist"])
+
+    @staticmethod
+    def _choice_fields(choice, win: ChainCandidate) -> dict:
+        return {"chain": win.name, "chain_frame": np.asarray(win.frames, np.int64),
+                "chain_names": np.array(choice.names), "chain_evidence": np.asarray(choice.evidence, float),
+                "chain_margin": float(choice.margin), "chain_span": np.asarray(choice.span, np.int64),
+                "chain_phase_offset": np.asarray(choice.phase_offset, float),
+                "chain_screen_evals": int(choice.n_evals)}
+
+    @staticmethod
+    def _report_choice(ctx: Context, choice, params) -> None:
+        """The ``chains`` record of the run summary, and ``left_right_ambiguous`` on a small margin."""
+        ev = ", ".join(f"{n} {e:.3f}" for n, e in zip(choice.names, choice.evidence) if np.isfinite(e))
+        a, b = choice.span
+        ctx.warn("chains", f"refined the {choice.winner_name!r} chain: margin {choice.margin:.3f} nats per frame "
+                 f"over {choice.runner_up_name or 'none'!r} (screened image evidence per frame on frames {a}..{b}, "
+                 f"lower is better: {ev})", chain=choice.winner_name, runner_up=choice.runner_up_name,
+                 margin=round(float(choice.margin), 4),
+                 evidence={n: round(float(e), 4) for n, e in zip(choice.names, choice.evidence) if np.isfinite(e)})
+        blind = bool(np.all(np.nan_to_num(choice.per_frame) == 0.0))
+        if blind:
+            ctx.log.warning("no candidate chain's body projects onto a single pixel of frames %d..%d: the images "
+                            "cannot decide (check the cameras of the registration)", a, b)
+        if choice.ambiguous(params.ambiguity_margin):
+            ctx.warn("left_right_ambiguous",
+                     f"after refinement the {choice.runner_up_name!r} chain explains the images within "
+                     f"{choice.margin:.3f} nats per frame of the {choice.winner_name!r} one (threshold "
+                     f"{params.ambiguity_margin:g}): the legs of the recovered motion may be swapped; the "
+                     "runner-up is exported too (poses_runner_up.bvh / .csv)",
+                     chain=choice.winner_name, runner_up=choice.runner_up_name,
+                     margin=round(float(choice.margin), 4))

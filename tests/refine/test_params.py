@@ -8,6 +8,7 @@ from keypose_flow.refine.nelder_mead import NelderMeadOptions
 from keypose_flow.refine.particle import ParticleOptions
 from keypose_flow.refine.windows import RefineSettings
 from keypose_flow.registration import ChainParams
+from keypose_flow.refine.chains import CandidateSettings, ChainSettings
 from keypose_flow_plugins.refiner.nelder_mead import NelderMeadRefiner
 from keypose_flow_plugins.refiner.particle import ParticleRefiner
 from keypose_flow_plugins.registration.homography_chain import HomographyChain
@@ -23,7 +24,7 @@ def own_fields(cls):
 def test_refiner_params_are_the_core_configs(stage, options):
     P = stage.Params
     assert not own_fields(P)
-    core = [f for c in (options, RefineSettings, DiagnosticSettings) for f in dataclasses.fields(c)]
+    core = [f for c in (options, RefineSettings, DiagnosticSettings, ChainSettings) for f in dataclasses.fields(c)]
     assert [f.name for f in dataclasses.fields(P)] == [f.name for f in core]
     assert dataclasses.asdict(P()) == {f.name: f.default for f in core}
     assert issubclass(P, options) and issubclass(P, RefineSettings)
@@ -42,8 +43,8 @@ def test_initializer_params_are_the_core_settings():
     from keypose_flow_plugins.initializer.interpolate import InterpolateInitializer
     import inspect
     P = InterpolateInitializer.Params
-    assert not own_fields(P) and issubclass(P, InitSettings)
-    assert dataclasses.asdict(P()) == dataclasses.asdict(InitSettings())
+    assert not own_fields(P) and issubclass(P, InitSettings) and issubclass(P, CandidateSettings)
+    assert dataclasses.asdict(P()) == {**dataclasses.asdict(InitSettings()), **dataclasses.asdict(CandidateSettings())}
     # the core function's default is the config's, not a second copy
     assert inspect.signature(phase_advances).parameters["max_extra_cycles"].default == InitSettings().max_extra_cycles
 

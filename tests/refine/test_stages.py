@@ -15,6 +15,9 @@ from keypose_flow_plugins.refiner.particle import ParticleRefiner
 
 POSE_FIELDS = {"phase", "alpha", "root_pos", "heading", "rotations", "joints", "markers", "valid", "body_scale",
                "frame_kind"}
+#: walking: the candidate chains of the initialiser and the refiner's choice between them (docs/link.md)
+CHAIN_FIELDS = {"candidates", "chain", "chain_frame", "chain_names", "chain_evidence", "chain_margin", "chain_span",
+                "chain_screen_evals", "chain_phase_offset", "runner_up", "runner_up_chain"}
 
 
 def prepare(scene, activity, seed=0, keep=None):
@@ -65,7 +68,7 @@ def golf_inputs(golf_scene):
 def test_initializer_contract(walking_inputs, walking_scene):
     p = walking_inputs["poses"]
     T = len(walking_scene["frames"])
-    assert set(p) == POSE_FIELDS
+    assert set(p) - CHAIN_FIELDS == POSE_FIELDS and "mirror" in p["candidates"]
     assert p["markers"].shape == (T, 15, 3) and p["joints"].shape[0] == T
     # one cycle (31 frames) is extrapolated past the first and last detection (3, 65): all 70 frames
     f = np.asarray(walking_inputs["track"]["frame"])
@@ -91,7 +94,7 @@ def test_particle_refiner_runs_and_is_seeded(walking_inputs):
     t = np.arange(len(poses["valid"]))
     poses["valid"] = (t >= tr["frame"][0]) & (t <= tr["frame"][1])
     inp["poses"] = poses
-    P = ParticleRefiner.Params(n_particles=12, n_layers=3, seed=5)
+    P = ParticleRefiner.Params(n_particles=12, n_layers=3, seed=5, chains=False)   # one chain: the budget is known
     a = ParticleRefiner().run(inp, P, Context("r"))["poses"]
     b = ParticleRefiner().run(inp, P, Context("r"))["poses"]
     assert a["n_evals"] == 36 and a["trace"].min() <= a["trace"][0]
@@ -101,7 +104,7 @@ def test_particle_refiner_runs_and_is_seeded(walking_inputs):
 @pytest.mark.slow  # ~5 s each
 def test_walking_refinement_lowers_marker_error(walking_inputs, walking_scene):
     out = NelderMeadRefiner().run(walking_inputs, NelderMeadRefiner.Params(maxfev=250), Context("r"))["poses"]
-    assert set(out) == POSE_FIELDS | {"trace", "n_evals", "image_support"}
+    assert set(out) - CHAIN_FIELDS == POSE_FIELDS | {"trace", "n_evals", "image_support"}
     assert out["n_evals"] == len(out["trace"]) > 0
     e0, e1 = marker_error(walking_inputs["poses"], walking_scene), marker_error(out, walking_scene)
     assert e1 < 0.9 * e0, (e0, e1)        # 82 -> 70 mm (foot term on, joins averaged)

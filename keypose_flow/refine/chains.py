@@ -1,0 +1,350 @@
+"""Which chain of key postures the refined motion follows: candidates through init and refine, compared
+on image evidence (#15 item 2, docs/link.md "Candidate chains").
+
+Seen from the side, with both legs dressed alike, a walker's left-leg-forward key posture and its mirror
+(the right leg forward, half a cycle later) look the same to the detector, so the linker's score cannot
+tell the chain that has the legs right from the one half a cycle off: on the stress world the linker kept
+the wrong one on several scenes and the rival it rejected matched the truth within 1–3 frames, with score
+gaps (2.33, 1.07) no smaller than those of correct tracks (2.26). This module lets the image decide:
+
+* the **candidates** (:class:`ChainCandidate`): the linker's retained chain (``kept``); the same
+  detections with the other leg in front (``mirror``: every key phase + ½, the frame heading corrected
+  for the hip line's opposite twist); and the linker's rival, the best chain half a cycle away
+  (``shifted``, its own detections, frames and positions);
+* each is initialised (the ``initializer/interpolate`` stage writes them into its poses artefact,
+  ``candidates``) and **screened**: its windows between detections refined on a reduced evaluation
+  budget (``screen_budget`` of the refiner's), with its own appearance model (learned where its own
+  initial poses project, so that colour favours none of them);
+* the screened motions are scored by the image alone on the frames every candidate covers
+  (:func:`sequence_evidence`, lower is better, nats per frame like the objective's likelihood term); the
+  lowest wins if it beats the kept chain by ``switch_margin`` (the linker's choice is the prior: on a
+  test scene with the true key frames the mirror scored 0.09 better); the runner-up is the best candidate with the other leg in front of the winner's (its
+  refined phase half a cycle away), and the **margin** is its evidence minus the winner's, per frame;
+* the refiner then refines the winner on the full budget (the kept chain's full refinement is the one
+  the refiner ran before this module existed, bit for bit), and when the margin is below
+  ``ambiguity_margin`` also the runner-up, which the exports write beside the main files.
+
+Core module: no plugin, no engine.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..params import param
+from .initialize import InitialMotion
+from .likelihood import PixelLikelihood
+from .objective import model_joints
+
+__all__ = ["CandidateSettings", "ChainSettings", "ChainCandidate", "ChainChoice", "candidate_names", "mirror_frame_heading",
+           "reduced_options", "common_span", "sequence_evidence", "choose_chain", "CANDIDATES"]
+
+#: the candidate chains a walking track can be taken through (``kept`` always is)
+CANDIDATES = ("kept", "mirror", "shifted")
+
+
+@dataclass
+class CandidateSettings:
+    """Which candidate chains the initialiser sets up beside the kept one (the ``initializer/interpolate``
+    stage's parameter)."""
+
+    candidates: list[str] = param(factory=lambda: ["mirror", "shifted"],
+                                  doc="walking: candidate chains also initialised (poses 'candidates'), which "
+                                      "the refiner screens on image evidence: 'mirror' (the kept detections "
+                                      "with the other leg in front), 'shifted' (the linker's rival chain, "
+                                      "half a cycle away); [] for none (docs/link.md, 'Candidate chains')")
+
+
+@dataclass
+class ChainSettings:
+    """Settings of the choice between candidate chains (the refiner stages' parameters)."""
+
+    chains: bool = param(True, "walking: take the candidate chains of the initialiser (the kept chain, its "
+                               "mirror, the linker's rival) through a screening refinement and keep the one "
+                               "with the best image evidence (false: refine the kept chain only, the old way)")
+    screen_budget: float = param(0.25, "fraction of the refiner's evaluation budget per window spent on "
+                                       "screening each candidate", low=0, high=1, low_open=True)
+    switch_margin: float = param(0.25, "another candidate replaces the linker's kept chain only when its "
+                                       "screened image evidence is better by at least this many nats per "
+                                       "frame (the linker's choice is the prior)", low=0)
+    ambiguity_margin: float = param(0.15, "warn left_right_ambiguous, and refine and export the runner-up "
+                                         "too, when the runner-up's screened image evidence is within this "
+                                         "many nats per frame of the winner's (or better, when the kept chain "
+                                         "stays for want of switch_margin)", low=0)
+    min_common_frames: int = param(10, "a candidate is compared only if it shares this many frames with the "
+                                       "kept chain's span", low=2)
+
+
+@dataclass
+class ChainCandidate:
+    """One chain of key postures and its initial motion.
+
+    Attributes
+    ----------
+    name : str
+        ``kept``, ``mirror`` or ``shifted``.
+    frames : ndarray of shape (K,) int
+        Its detections' frames, increasing.
+    key_phases : ndarray of shape (K,)
+        The cycle phase of the posture each detection is taken for, in [0, 1).
+    init : InitialMotion
+        Its initial motion over the T frames.
+    appearance : dict or None
+        Its appearance artefact (``hist``, ``space``, ``background_hist``); None: the refiner's input.
+    joints : ndarray of shape (T, B, 3) or None
+        World joints of its initial poses, metres (what its appearance is learned from).
+    frame_kind : ndarray of shape (T,) int8 or None
+        Its initial poses' ``frame_kind`` (refined / interpolated / held / extrapolated).
+    """
+
+    name: str
+    frames: np.ndarray
+    key_phases: np.ndarray
+    init: InitialMotion
+    appearance: dict | None = None
+    joints: np.ndarray | None = None
+    frame_kind: np.ndarray | None = None
+
+    @property
+    def span(self) -> tuple[int, int]:
+        """First and last detection frame."""
+        return int(self.frames[0]), int(self.frames[-1])
+
+
+@dataclass
+class ChainChoice:
+    """The outcome of :func:`choose_chain`.
+
+    Attributes
+    ----------
+    names : list of str
+        The candidates compared, in the order given.
+    evidence : ndarray of shape (C,)
+        Mean image evidence per frame of each screened candidate over ``span`` (nats per frame, lower is
+        better; NaN for a candidate left out).
+    per_frame : ndarray of shape (C, n)
+        The same per frame of ``span``.
+    winner, runner_up : int
+        Indices into ``names``: the lowest evidence — unless it beats the kept chain (index 0) by less
+        than ``switch_margin``, then the kept chain — and the lowest among the other candidates with the
+        other leg in front (``phase_offset`` ≥ 0.25; when none has, the lowest other; −1 with a single
+        candidate).
+    margin : float
+        ``evidence[runner_up] − evidence[winner]`` (negative when the kept chain stayed against better
+        evidence; inf with a single candidate).
+    span : (int, int)
+        The frames compared (inclusive).
+    n_evals : int
+        Objective evaluations spent on screening.
+    screened : list
+        Each candidate's screening :class:`~.windows.TrackRefinement` (None when left out).
+    phase_offset : ndarray of shape (C,)
+        Median |phase − the winner's phase| of each screened candidate over ``span``, cycles in [0, ½]
+        (≈ ½: the other leg in front; NaN for a candidate left out).
+    """
+
+    names: list[str]
+    evidence: np.ndarray
+    per_frame: np.ndarray
+    winner: int
+    runner_up: int
+    margin: float
+    span: tuple[int, int]
+    n_evals: int = 0
+    screened: list = field(default_factory=list, repr=False)
+    phase_offset: np.ndarray | None = None
+
+    @property
+    def winner_name(self) -> str:
+        return self.names[self.winner]
+
+    @property
+    def runner_up_name(self) -> str:
+        return self.names[self.runner_up] if self.runner_up >= 0 else ""
+
+    def ambiguous(self, margin: float) -> bool:
+        """The runner-up's evidence is within ``margin`` of the winner's."""
+        return self.runner_up >= 0 and bool(self.margin < margin)
+
+
+def candidate_names(names) -> list[str]:
+    """``kept`` followed by the requested candidates, checked (misuse raises naming the fix)."""
+    out = ["kept"]
+    for n in names:
+        if n not in CANDIDATES:
+            raise ValueError(f"candidate chains: unknown candidate {n!r}; use some of {list(CANDIDATES[1:])}")
+        if n not in out:
+            out.append(n)
+    return out
+
+
+def mirror_frame_heading(frame_heading: np.ndarray, hip_heading: np.ndarray) -> np.ndarray:
+    """Frame headings (K,) of the mirror chain, radians.
+
+    The linker turns the detector's hip-line heading into the model's frame heading by removing the
+    key posture's hip twist ``o = hip − frame``. Half a cycle later the pelvis twists the other way
+    (−o), so the same hip line belongs to the frame heading ``hip + o = frame + 2 o``.
+    """
+    fh, hip = np.asarray(frame_heading, float), np.asarray(hip_heading, float)
+    o = np.angle(np.exp(1j * (hip - fh)))
+    return fh + 2.0 * o
+
+
+def reduced_options(options, fraction: float):
+    """A copy of optimiser options (``NelderMeadOptions``/``ParticleOptions`` or a stage's Params with
+    them) with the evaluation budget per window scaled by ``fraction`` (``maxfev``; particles: the
+    layers, at least 2)."""
+    if not 0 < fraction <= 1:
+        raise ValueError(f"reduced_options: fraction must be in (0, 1], got {fraction}")
+    changes = {}
+    if hasattr(options, "maxfev"):
+        changes["maxfev"] = max(int(round(options.maxfev * fraction)), 10)
+    if hasattr(options, "n_layers"):
+        changes["n_layers"] = max(int(round(options.n_layers * fraction)), 2)
+    return dataclasses.replace(options, **changes) if changes and dataclasses.is_dataclass(options) else options
+
+
+def common_span(candidates: list[ChainCandidate], min_frames: int) -> tuple[tuple[int, int], list[bool]]:
+    """The frames every usable candidate covers between its first and last detection, and which
+    candidates are usable (the first, ``kept``, always is; another only when its span shares at least
+    ``min_frames`` frames with the span so far)."""
+    a, b = candidates[0].span
+    use = [True]
+    for c in candidates[1:]:
+        ca, cb = c.span
+        lo, hi = max(a, ca), min(b, cb)
+        ok = len(c.frames) >= 2 and hi - lo + 1 >= min_frames
+        use.append(ok)
+        if ok:
+            a, b = lo, hi
+    return (a, b), use
+
+
+def sequence_evidence(data, phase: np.ndarray, alpha: np.ndarray, root_xy: np.ndarray, heading: np.ndarray,
+                      span: tuple[int, int], settings, body_pixels: float | None = None
+                      ) -> tuple[np.ndarray, float]:
+    """Image evidence of a motion on the frames ``span``: −G_t / N per frame (lower is better).
+
+    ``G_t`` is the pixel log-likelihood gain of frame t's rendered body over the all-background
+    explanation, exactly the objective's likelihood term (:mod:`.likelihood`, :mod:`.objective`), and
+    ``N`` the body's mean pixels per frame (given, so that candidates share it, or measured here).
+
+    Parameters
+    ----------
+    data : TrackData
+        Models, cameras, frames, appearance (``hist``, ``space``, ``background_hist``), backgrounds.
+    phase, alpha, root_xy, heading : ndarrays of shape (T,), (T, m), (T, 2), (T,)
+        The motion (the model's ground reference point, radians).
+    span : (int, int)
+        First and last frame scored (inclusive).
+    settings : RefineSettings
+        ``stride``, ``sigma``, ``outlier`` of the likelihood.
+    body_pixels : float, optional
+        N (full-resolution pixels); default: this motion's own mean over the span.
+
+    Returns
+    -------
+    per_frame : ndarray of shape (n,)
+        −G_t / N, nats.
+    body_pixels : float
+        The N used.
+    """
+    from ..render.parts import capsule_outlines, project_parts_many, render_labels_many
+    from .cameras import stack_projections
+
+    a, b = int(span[0]), int(span[1])
+    sl = slice(a, b + 1)
+    lik = PixelLikelihood(data.frames[sl], data.hist, data.space,
+                          backgrounds=None if data.backgrounds is None else data.backgrounds[sl],
+                          background_hist=data.background_hist, sigma=settings.sigma, outlier=settings.outlier,
+                          stride=settings.stride)
+    scale = float(getattr(data, "body_scale", 1.0))
+    joints = model_joints(data.model, phase[sl], alpha[sl], root_xy[sl], heading[sl], scale)
+    body = data.body
+    radii = np.asarray(body.radii, float) * scale
+    Wt = np.asarray(body.weights, float)
+    P = radii.shape[0]
+    seg = np.einsum("kb,tbi->tki", Wt.reshape(-1, Wt.shape[-1]), joints).reshape(len(joints), P, 2, 3)
+    s = lik.stride
+    cams = data.cameras[sl]
+    KR, Kt, _ = stack_projections(cams)
+    S = np.diag([1.0 / s, 1.0 / s, 1.0])
+    focal = np.array([0.5 * (c.K[0, 0] + c.K[1, 1]) for c in cams]) / s
+    uv, r, depth = project_parts_many(seg, radii, S @ KR, Kt @ S.T, focal)
+    gains = np.zeros(b - a + 1)
+    areas = np.zeros(b - a + 1)
+    for t, (lab, off) in enumerate(render_labels_many(capsule_outlines(uv, r, 5), depth, lik.shape)):
+        if lab.size:
+            gains[t] = lik.gain(t, lab, off)
+            areas[t] = lab.astype(bool).sum() * lik.weight
+    n = float(body_pixels) if body_pixels else float(max(areas.mean(), 1.0))
+    return -gains / n, n
+
+
+def choose_chain(data_of, candidates: list[ChainCandidate], settings, options, chain: ChainSettings
+                 ) -> ChainChoice:
+    """Screen every candidate and pick the one with the best image evidence.
+
+    Parameters
+    ----------
+    data_of : callable
+        ``data_of(candidate) -> TrackData`` (the candidate's appearance in ``hist`` etc.).
+    candidates : list of ChainCandidate
+        ``kept`` first.
+    settings : RefineSettings
+    options : NelderMeadOptions or ParticleOptions
+        The refiner's; the screening spends ``chain.screen_budget`` of its budget per window.
+    chain : ChainSettings
+
+    Returns
+    -------
+    ChainChoice
+        Ties go to the earlier candidate (the kept chain first).
+    """
+    from .windows import refine_track, track_windows
+
+    if not candidates or candidates[0].name != "kept":
+        raise ValueError("choose_chain: the first candidate must be the kept chain")
+    span, use = common_span(candidates, chain.min_common_frames)
+    opts = reduced_options(options, chain.screen_budget)
+    C = len(candidates)
+    n = span[1] - span[0] + 1
+    per_frame = np.full((C, n), np.nan)
+    screened: list = [None] * C
+    n_evals = 0
+    N = None
+    for i, c in enumerate(candidates):
+        if not use[i]:
+            continue
+        wins = track_windows(c.frames, c.key_phases, True)
+        data = data_of(c)
+        res = refine_track(data, c.init, wins, settings, opts)
+        screened[i] = res
+        n_evals += int(res.n_evals)
+        per_frame[i], N = sequence_evidence(data, res.phase, res.alpha, res.root_xy, res.heading, span,
+                                            settings, body_pixels=N)
+    evidence = np.array([float(np.nanmean(per_frame[i])) if use[i] and np.isfinite(per_frame[i]).any()
+                         else np.nan for i in range(C)])
+    order = [i for i in np.argsort(np.where(np.isfinite(evidence), evidence, np.inf), kind="stable")
+             if np.isfinite(evidence[i])]
+    best = order[0] if order else 0
+    # the linker's chain is the prior: another candidate replaces it only by switch_margin or more
+    winner = best if best == 0 or not np.isfinite(evidence[0]) or evidence[0] - evidence[best] >= \
+        chain.switch_margin else 0
+    order = [winner] + [i for i in order if i != winner]
+    offset = np.full(C, np.nan)
+    if order:
+        sl = slice(span[0], span[1] + 1)
+        for i in order:
+            d = np.mod(screened[i].phase[sl] - screened[winner].phase[sl] + 0.5, 1.0) - 0.5
+            offset[i] = float(np.median(np.abs(d)))
+    # the runner-up: the best candidate with the other leg in front (phase a quarter cycle or more from
+    # the winner's over the span), else the best other one
+    other = [i for i in order[1:] if offset[i] >= 0.25] or order[1:]
+    runner = other[0] if other else -1
+    margin = float(evidence[runner] - evidence[winner]) if runner >= 0 else float("inf")
+    return ChainChoice(names=[c.name for c in candidates], evidence=evidence, per_frame=per_frame,
+                       winner=int(winner), runner_up=int(runner), margin=margin, span=span, n_evals=n_evals,
+                       screened=screened, phase_offset=offset)

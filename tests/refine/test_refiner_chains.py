@@ -1,0 +1,194 @@
+"""Candidate chains through init and refine (#15 item 2): the refiner screens the kept chain, its mirror
+and the linker's rival on image evidence, refines the winner, stores the margin, and exports the
+runner-up when the choice is ambiguous.
+
+The synthetic case: a walking scene from a held-out trial; the *kept* chain is made of the frames half
+a cycle away from the true key postures (the other leg in front), read as the key posture — the legs
+are swapped all along, what the linker kept on the stress world's mirror scenes. Its mirror (the same
+frames, every phase + ½) is the truth, and must win on the images.
+"""
+import numpy as np
+import pytest
+
+from keypose_flow.engine.stage import Context
+from keypose_flow.motion_model import load_shipped
+from keypose_flow.refine.chains import (ChainCandidate, ChainSettings, candidate_names, choose_chain,
+                                        common_span, mirror_frame_heading, reduced_options)
+from keypose_flow.refine.nelder_mead import NelderMeadOptions
+from keypose_flow.refine.oracle import registration_from_groundtruth, track_artefact
+from keypose_flow.refine.particle import ParticleOptions
+from keypose_flow_plugins.appearance.part_histograms import PartHistograms
+from keypose_flow_plugins.background.homography_mosaic import HomographyMosaicBackground
+from keypose_flow_plugins.export.bvh import BvhExportStage
+from keypose_flow_plugins.export.table import TableExport
+from keypose_flow_plugins.initializer.interpolate import InterpolateInitializer
+from keypose_flow_plugins.refiner.nelder_mead import NelderMeadRefiner
+
+#: a small budget keeps the test short (the screening spends a quarter of it per window)
+MAXFEV = 80
+
+
+def _wrong_chain(scene, model, rng):
+    """Track artefact of the frames half a cycle after the true key postures, taken for the key posture
+    (noisy positions, true headings): the legs are swapped everywhere."""
+    gt = scene["groundtruth"]
+    kf = np.asarray(gt["key_frames"], int)
+    half = int(round(np.median(np.diff(kf)) / 2))
+    T = len(scene["frames"])
+    f = kf + half
+    f = f[(f >= 2) & (f <= T - 3)]
+    xy = np.asarray(gt["root_pos"], float)[f, :2] + rng.normal(0, 0.03, (len(f), 2))
+    head = np.asarray(gt["heading"], float)[f]
+    alpha = np.repeat(model.train_coeffs.mean(0, keepdims=True), len(f), axis=0)
+    return track_artefact(f, xy, head, alpha, np.zeros(len(f), int), frame_heading=head), kf
+
+
+@pytest.fixture(scope="module")
+def mirrored(walking_scene):
+    model = load_shipped("walking")
+    mm = model.to_artefact()
+    reg = registration_from_groundtruth(walking_scene["groundtruth"], static=False)
+    track, kf = _wrong_chain(walking_scene, model, np.random.default_rng(0))
+    init = InterpolateInitializer().run({"track": track, "motion_model": mm, "registration": reg},
+                                        InterpolateInitializer.Params(root_path="natural"),
+                                        Context("init"))["poses"]
+    bg = HomographyMosaicBackground().run({"scene": walking_scene, "registration": reg},
+                                          HomographyMosaicBackground.Params(), Context("b"))["background"]
+    app = PartHistograms().run({"scene": walking_scene, "registration": reg, "poses": init, "track": track},
+                               PartHistograms.Params(), Context("a"))["appearance"]
+    inputs = dict(scene=walking_scene, registration=reg, track=track, motion_model=mm, poses=init,
+                  background=bg, appearance=app)
+    return inputs, kf
+
+
+def _refine(inputs, **kw):
+    ctx = Context("refine")
+    p = NelderMeadRefiner.Params(maxfev=MAXFEV, **kw)
+    return NelderMeadRefiner().run(inputs, p, ctx)["poses"], ctx
+
+
+def _phase_error(poses, kf, key_phase):
+    """Median |phase − key phase| (cycles, wrapped to [0, 0.5]) of the poses at the true key frames."""
+    d = np.mod(np.asarray(poses["phase"])[kf] - key_phase + 0.5, 1.0) - 0.5
+    return float(np.median(np.abs(d)))
+
+
+@pytest.mark.slow  # the scene and its refinements: 10-20 s
+def test_initializer_writes_the_mirror_candidate(mirrored):
+    inputs, _ = mirrored
+    poses = inputs["poses"]
+    assert set(poses["candidates"]) == {"mirror"}          # the oracle track has no rival chain
+    m = poses["candidates"]["mirror"]
+    f = np.asarray(inputs["track"]["frame"])
+    np.testing.assert_array_equal(m["chain_frame"], np.sort(f))
+    kp = load_shipped("walking").key_phases[0]
+    # the same frames, the other leg in front: half a cycle from the kept chain's phase there
+    d = np.mod(np.asarray(m["phase"])[f] - np.asarray(poses["phase"])[f], 1.0)
+    np.testing.assert_allclose(d, 0.5, atol=1e-6)
+    np.testing.assert_allclose(m["chain_key_phase"], np.mod(kp + 0.5, 1.0))
+
+
+@pytest.mark.slow  # the scene and its refinements: 10-20 s
+def test_mirror_candidate_with_better_evidence_wins(mirrored, walking_scene):
+    inputs, kf = mirrored
+    kp = float(load_shipped("walking").key_phases[0])
+    kf = kf[(kf >= 0) & (kf < len(walking_scene["frames"]))]
+    before = _phase_error(inputs["poses"], kf, kp)
+    assert before > 0.35                                   # the kept chain has the legs swapped
+    poses, ctx = _refine(inputs, ambiguity_margin=0.0, switch_margin=0.0)
+    assert str(poses["chain"]) == "mirror"
+    names = [str(n) for n in np.asarray(poses["chain_names"]).astype(str)]
+    ev = dict(zip(names, np.asarray(poses["chain_evidence"], float)))
+    assert ev["mirror"] < ev["kept"]
+    # the runner-up is the kept chain, half a cycle from the winner: the other leg in front
+    assert dict(zip(names, np.asarray(poses["chain_phase_offset"], float)))["kept"] > 0.35
+    # the margin is stored, and it is the evidence gap
+    assert poses["chain_margin"] == pytest.approx(ev["kept"] - ev["mirror"])
+    assert poses["chain_margin"] > 0
+    # the refined motion follows the mirror: the legs are right at the true key postures
+    assert _phase_error(poses, kf, kp) < 0.15
+    codes = [d.code for d in ctx.diagnostics]
+    assert "chains" in codes and "left_right_ambiguous" not in codes
+    assert "runner_up" not in poses
+    # without candidate chains the refiner keeps the wrong chain (what it did before)
+    only, ctx2 = _refine(inputs, chains=False)
+    assert "chain" not in only and _phase_error(only, kf, kp) > 0.35
+    assert "chains" not in [d.code for d in ctx2.diagnostics]
+
+
+@pytest.mark.slow  # the scene and its refinements: 10-20 s
+def test_small_margin_warns_and_carries_the_runner_up(mirrored, tmp_path):
+    inputs, _ = mirrored
+    poses, ctx = _refine(inputs, ambiguity_margin=1e6, switch_margin=0.0)      # every margin is "small"
+    codes = [d.code for d in ctx.diagnostics]
+    assert "left_right_ambiguous" in codes
+    assert str(poses["runner_up_chain"]) == "kept" and str(poses["chain"]) == "mirror"
+    ru = poses["runner_up"]
+    assert ru["markers"].shape == poses["markers"].shape
+    assert not np.allclose(ru["phase"], poses["phase"])
+    # the exports write the runner-up beside the main files
+    scene, mm = inputs["scene"], inputs["motion_model"]
+    folder = {"path": str(tmp_path)}
+    b = BvhExportStage().run({"poses": poses, "scene": scene, "motion_model": mm, "folder": folder},
+                             BvhExportStage.Params(), Context("bvh"))
+    t = TableExport().run({"poses": poses, "scene": scene, "folder": folder}, TableExport.Params(), Context("t"))
+    assert (tmp_path / "poses.bvh").is_file() and (tmp_path / "poses_runner_up.bvh").is_file()
+    assert (tmp_path / "poses.csv").is_file() and (tmp_path / "poses_runner_up.csv").is_file()
+    assert b["runner_up"]["n_bytes"] > 0 and t["runner_up"]["n_bytes"] > 0
+    assert (tmp_path / "poses_runner_up.bvh").read_bytes() != (tmp_path / "poses.bvh").read_bytes()
+    header = (tmp_path / "poses_runner_up.csv").read_text().splitlines()[0].split(",")
+    rows = np.loadtxt(tmp_path / "poses_runner_up.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(rows[:, header.index("phase")], ru["phase"], atol=1e-5)
+    # a later run that is not ambiguous leaves no runner-up file behind
+    clear = {k: v for k, v in poses.items() if k not in ("runner_up", "runner_up_chain")}
+    b2 = BvhExportStage().run({"poses": clear, "scene": scene, "motion_model": mm, "folder": folder},
+                              BvhExportStage.Params(), Context("bvh"))
+    t2 = TableExport().run({"poses": clear, "scene": scene, "folder": folder}, TableExport.Params(), Context("t"))
+    assert not (tmp_path / "poses_runner_up.bvh").exists() and not (tmp_path / "poses_runner_up.csv").exists()
+    assert (tmp_path / "poses.bvh").is_file() and b2["runner_up"]["n_bytes"] == 0 == t2["runner_up"]["n_bytes"]
+
+
+@pytest.mark.slow  # the scene and its refinements: 10-20 s
+def test_kept_chain_stays_without_a_clear_margin_and_warns(mirrored):
+    inputs, _ = mirrored
+    poses, ctx = _refine(inputs, ambiguity_margin=0.15, switch_margin=1e6)   # no margin is clear enough
+    assert str(poses["chain"]) == "kept" and str(poses["runner_up_chain"]) == "mirror"
+    assert poses["chain_margin"] < 0                          # the runner-up has the better evidence
+    assert "left_right_ambiguous" in [d.code for d in ctx.diagnostics]
+
+
+# ------------------------------------------------------------------ the pieces, without a scene
+def test_candidate_names_and_options():
+    assert candidate_names(["shifted", "mirror", "mirror"]) == ["kept", "shifted", "mirror"]
+    with pytest.raises(ValueError, match="unknown candidate 'flipped'"):
+        candidate_names(["flipped"])
+    assert reduced_options(NelderMeadOptions(maxfev=300), 0.25).maxfev == 75
+    assert reduced_options(ParticleOptions(n_layers=10), 0.25).n_layers == 2
+    with pytest.raises(ValueError):
+        reduced_options(NelderMeadOptions(), 0.0)
+
+
+def test_mirror_heading_turns_the_hip_twist_around():
+    fh = np.array([0.0, 1.0, 3.1])
+    hip = fh + np.array([0.1, -0.05, 0.08])
+    m = mirror_frame_heading(fh, hip)
+    np.testing.assert_allclose(hip - m, -(hip - fh))        # the same hip line, the twist the other way
+
+
+def _cand(name, frames):
+    T = 100
+    init = type("I", (), {})()
+    return ChainCandidate(name, np.asarray(frames), np.zeros(len(frames)), init)
+
+
+def test_common_span_drops_a_candidate_that_shares_too_few_frames():
+    span, use = common_span([_cand("kept", [10, 40, 70]), _cand("mirror", [10, 40, 70]),
+                             _cand("shifted", [25, 55, 85])], 10)
+    assert span == (25, 70) and use == [True, True, True]
+    span, use = common_span([_cand("kept", [10, 40]), _cand("shifted", [35, 90])], 10)
+    assert span == (10, 40) and use == [True, False]
+
+
+def test_choose_chain_needs_the_kept_chain_first():
+    with pytest.raises(ValueError, match="kept chain"):
+        choose_chain(None, [_cand("mirror", [1, 2])], None, NelderMeadOptions(), ChainSettings())
