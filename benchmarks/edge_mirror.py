@@ -14,13 +14,14 @@ image_evidence` against the scene's frames, with the homography-mosaic backgroun
 and one normaliser N for both, and one appearance for both (as the refine stage has one) learned
 either from the true walk (``app truth``) or from the mirror (``app mirror``: what the stage has when
 the linker kept the mirror chain — the hard case, since the part histograms then carry the mirror's
-shading; the edge term does not depend on the appearance). The per-frame likelihood ``-G_t/N`` and edge
+shading; the edge term does not depend on the appearance), or each from its own poses (``app own``,
+as ``keypose_flow.refine.chains`` screens candidates). The per-frame likelihood ``-G_t/N`` and edge
 cost ``c_t`` are stored, so every edge weight w is scored at once: ``e_t = -G_t/N + w c_t``.
 
 Printed per scene: the fraction of frames where the truth scores lower than the mirror, of 30-frame
 windows (sums over the window), and whether the whole sequence does — without the edge term (w = 0)
 and with it (each ``--weights``). Then, per split, the distribution: ``train`` scenes choose the weight
-(the w with the most windows right, ties to the smaller w), ``test`` scenes report it.
+(the w with the most windows right, then the most frames right, ties to the smaller w), ``test`` scenes report it.
 
 With ``--refined`` both candidates are also refined first by today's refiner (``refiner/nelder_mead``
 defaults, colour and silhouette only, the appearance learned from the mirror — the case where the
@@ -158,22 +159,35 @@ KEYS = ("lik_t", "lik_m", "edge_t", "edge_m", "likM_t", "likM_m")
 KEYS_R = ("likR_t", "likR_m", "edgeR_t", "edgeR_m")
 
 
-def fractions(r: dict, w: float, app: str = "truth") -> tuple[float, float, bool]:
-    """Fraction of frames and of 30-frame windows where the truth scores lower, and the whole scene
-    (``app``: the appearance learned from the ``truth`` or from the ``mirror``)."""
-    if app == "refined":
-        et = r["likR_t"] + w * r["edgeR_t"]
-        em = r["likR_m"] + w * r["edgeR_m"]
-    else:
-        lt, lm = (r["lik_t"], r["lik_m"]) if app == "truth" else (r["likM_t"], r["likM_m"])
-        et = lt + w * r["edge_t"]
-        em = lm + w * r["edge_m"]
+def edge_only(r: dict, refined: bool = False) -> tuple[float, float, bool]:
+    """:func:`fractions` of the edge cost alone (no colour, no silhouette likelihood)."""
+    et, em = (r["edgeR_t"], r["edgeR_m"]) if refined else (r["edge_t"], r["edge_m"])
+    return _fractions(et, em)
+
+
+def _fractions(et: np.ndarray, em: np.ndarray) -> tuple[float, float, bool]:
     n = len(et)
     frames = float(np.mean(et < em)) if n else float("nan")
     k = max(n // WINDOW, 1)
     st = [et[i * WINDOW:(i + 1) * WINDOW].sum() for i in range(k)]
     sm = [em[i * WINDOW:(i + 1) * WINDOW].sum() for i in range(k)]
     return frames, float(np.mean(np.array(st) < np.array(sm))), bool(et.sum() < em.sum())
+
+
+def fractions(r: dict, w: float, app: str = "truth") -> tuple[float, float, bool]:
+    """Fraction of frames and of 30-frame windows where the truth scores lower, and the whole scene
+    (``app``: the appearance learned from the ``truth`` or from the ``mirror``)."""
+    if app == "refined":
+        et = r["likR_t"] + w * r["edgeR_t"]
+        em = r["likR_m"] + w * r["edgeR_m"]
+    elif app == "own":
+        et = r["lik_t"] + w * r["edge_t"]
+        em = r["likM_m"] + w * r["edge_m"]
+    else:
+        lt, lm = (r["lik_t"], r["lik_m"]) if app == "truth" else (r["likM_t"], r["likM_m"])
+        et = lt + w * r["edge_t"]
+        em = lm + w * r["edge_m"]
+    return _fractions(et, em)
 
 
 def main(argv=None) -> int:
@@ -185,6 +199,7 @@ def main(argv=None) -> int:
     ap.add_argument("--only", nargs="*", help="scene name prefixes")
     ap.add_argument("--weights", nargs="*", type=float, default=[0.5, 1, 2, 4, 8, 16])
     ap.add_argument("--rerun", action="store_true")
+    ap.add_argument("--cached-only", action="store_true", help="report the scenes already scored, score no other")
     ap.add_argument("--refined", action="store_true", help="also refine both candidates (today's refiner, "
                     "appearance from the mirror) and score the refined walks")
     for f in ("edge_truncation", "canny_low", "canny_high", "seam_radius", "foreground_threshold"):
@@ -210,6 +225,8 @@ def main(argv=None) -> int:
     for folder in folders:
         out = cache / f"{folder.name}-{key}.npz"
         t0 = time.perf_counter()
+        if a.cached_only and not out.is_file():
+            continue
         if out.is_file() and not a.rerun:
             z = np.load(out, allow_pickle=False)
             r = {k: z[k] for k in KEYS + (KEYS_R if a.refined else ())}
@@ -220,16 +237,17 @@ def main(argv=None) -> int:
             split = data["spec"]["split"]
             np.savez(out, split=split, **r)
         rows.append((folder.name, split, r))
-        for app in ("truth", "mirror") + (("refined",) if a.refined else ()):
+        for app in ("truth", "mirror", "own") + (("refined",) if a.refined else ()):
             cells = " ".join("w=%g %3.0f%%/%3.0f%%/%s" % ((w,) + tuple(
                 (100 * v if i < 2 else ("Y" if v else "n")) for i, v in enumerate(fractions(r, w, app))))
                 for w in weights)
             print(f"{folder.name[:34]:34s} {split:5s} {len(r['lik_t']):3d} fr app {app:6s} {cells}"
                   + (f"  ({time.perf_counter() - t0:.1f} s)" if app == "truth" else ""), flush=True)
     print("\n(frames / windows of %d frames / whole scene where the truth scores lower than the mirror)" % WINDOW)
-    for app in ("truth", "mirror") + (("refined",) if a.refined else ()):
-        print(f"#### appearance learned from the {app}" if app != "refined" else
-              "#### both refined (today's refiner, appearance from the mirror), then scored")
+    for app in ("truth", "mirror", "own") + (("refined",) if a.refined else ()):
+        print({"truth": "#### appearance learned from the truth", "mirror": "#### appearance learned from the mirror",
+               "own": "#### each candidate with the appearance learned from its own poses",
+               "refined": "#### both refined (today's refiner, appearance from the mirror), then scored"}[app])
         best = None
         for split in ("train", "test"):
             sel = [r for _, s_, r in rows if s_ == split]
@@ -242,9 +260,10 @@ def main(argv=None) -> int:
                       f"windows {100 * f[:, 1].mean():5.1f} % of all (worst scene {100 * f[:, 1].min():5.1f} %), "
                       f"scenes {int(f[:, 2].sum())}/{len(sel)}")
             if split == "train":
-                score_w = [(np.mean([fractions(r, w, app)[1] for r in sel]), -w) for w in weights]
-                best = -max(score_w)[1]
-                print(f"  chosen on train (most windows right): w = {best:g}")
+                score_w = [(np.mean([fractions(r, w, app)[1] for r in sel]),
+                            np.mean([fractions(r, w, app)[0] for r in sel]), -w) for w in weights]
+                best = -max(score_w)[2]
+                print(f"  chosen on train (most windows right, then most frames; ties: the smaller w): w = {best:g}")
         sel = [r for _, s_, r in rows if s_ == "test"]
         if best is not None and sel:
             f0 = np.array([fractions(r, 0.0, app) for r in sel], dtype=float)
@@ -253,6 +272,17 @@ def main(argv=None) -> int:
             print(f"  windows right: {100 * fb[:, 1].mean():.1f} % vs {100 * f0[:, 1].mean():.1f} %; "
                   f"scenes right: {int(fb[:, 2].sum())}/{len(sel)} vs {int(f0[:, 2].sum())}/{len(sel)}; "
                   f"frames median {100 * np.median(fb[:, 0]):.1f} % vs {100 * np.median(f0[:, 0]):.1f} %")
+    print("#### the edge cost alone (no colour, no silhouette likelihood): "
+          "frames median / windows / scenes where the truth's is lower")
+    for split in ("train", "test"):
+        sel = [r for _, s_, r in rows if s_ == split]
+        for refined in (False, True) if a.refined else (False,):
+            if not sel:
+                continue
+            f = np.array([edge_only(r, refined) for r in sel], dtype=float)
+            print(f"  {split:5s} {'refined' if refined else 'initial'}: frames median {100 * np.median(f[:, 0]):5.1f} % "
+                  f"(worst {100 * f[:, 0].min():5.1f} %), windows {100 * f[:, 1].mean():5.1f} % "
+                  f"(worst scene {100 * f[:, 1].min():5.1f} %), scenes {int(f[:, 2].sum())}/{len(sel)}")
     print("uptime:", subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
     return 0
 

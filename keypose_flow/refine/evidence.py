@@ -155,13 +155,10 @@ def image_evidence(joints: np.ndarray, frames: np.ndarray, cameras, body, hist: 
         maps = EdgeMaps(frames[ix], s.stride, s, bg) if w_e > 0 else None
         terms = ImageTerms(body, [cameras[i] for i in ix], lik, maps, rest_joints, s.seam_radius,
                            body_scale=body_scale)
-        k = np.arange(len(ix))
-        g, c = terms(joints[ix], k)
+        g, c, area[ix] = terms(joints[ix], np.arange(len(ix)), areas=True)
         gain[ix] = g
         if c is not None:
             cost[ix] = c
-        if body_pixels is None:
-            area[ix] = terms.body_areas(joints[ix], k)
     N = float(body_pixels) if body_pixels is not None else float(max(area[idx].mean() if len(idx) else 1.0, 1.0))
     lik_t = -gain / N
     edge_t = np.where(np.isnan(gain), np.nan, 0.0) if w_e == 0 else w_e * cost

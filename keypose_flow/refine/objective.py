@@ -138,15 +138,18 @@ class ImageTerms:
                                       ranks=self.edges is not None, gap=1 if self.edges is not None else 0)
         return packed, uv, depth
 
-    def __call__(self, joints: np.ndarray, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    def __call__(self, joints: np.ndarray, frame: np.ndarray, areas: bool = False):
         """Likelihood gains (R,) (:meth:`PixelLikelihood.gains`, full-resolution pixels x nats) and
-        edge costs (R,) in [0, 1] (None without edge maps) of joints (R, B, 3) seen in ``frame`` (R,)."""
+        edge costs (R,) in [0, 1] (None without edge maps) of joints (R, B, 3) seen in ``frame`` (R,);
+        with ``areas`` also the body pixels (R,) of each pose (full-resolution pixels)."""
         frame = np.asarray(frame, np.intp)
         packed, uv, depth = self.render(joints, frame)
         nz = packed.body_nonzero()
         gains = self.likelihood.gains(packed, frame, nz=nz)
+        area = (np.bincount(packed.item_of_row[nz // packed.canvas.shape[1]], minlength=packed.n_items)
+                * self.likelihood.weight) if areas else None
         if self.edges is None:
-            return gains, None
+            return (gains, None, area) if areas else (gains, None)
         tab, sw, sr = self._seams
         seams = np.matmul(sw, joints)                                               # (R, S, 3) world
         h = np.matmul(seams, self.KR[frame].transpose(0, 2, 1)) + self.Kt[frame][:, None, :]
@@ -154,7 +157,7 @@ class ImageTerms:
         suv = h[..., :2] / z[..., None]
         srad = self.focal[frame][:, None] * sr[None] / z
         cost, _ = edge_costs(packed, frame, self.edges, uv, suv, srad, tab, self.likelihood.shape)
-        return gains, cost
+        return (gains, cost, area) if areas else (gains, cost)
 
     def body_areas(self, joints: np.ndarray, frame: np.ndarray) -> np.ndarray:
         """Body pixels (R,) of each pose, full-resolution pixels (kept pixels x stride^2)."""
