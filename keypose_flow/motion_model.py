@@ -57,7 +57,7 @@ from .mocap.standard import standard_skeleton
 __all__ = ["MotionModel", "ModelPose", "fit_motion_model", "train_motion_model", "load_shipped", "lever_arms",
            "collect_samples",
            "save_model", "load_model", "SHIPPED_DIR", "DEFAULT_SAMPLES", "DEFAULT_ROOT_WEIGHT", "GOLF_LEAD",
-           "GOLF_FOLLOW", "golf_key_phases"]
+           "GOLF_FOLLOW", "golf_key_phases", "golf_impact_phase"]
 
 log = logging.getLogger(__name__)
 
@@ -442,6 +442,23 @@ def fit_motion_model(samples: list[MotionSample], activity: str, n_components: i
     model.train_durations = np.array([s.duration for s in samples])
     model.total_variance = total
     return model
+
+
+def golf_impact_phase(model: "MotionModel", alpha=None, n: int = 301) -> float:
+    """Phase of the impact of a golf model: the fastest motion of the hands' midpoint between the top and
+    the finish (at ``alpha``, default 0: the mean swing). The training swings put it at 0.42–0.50 of the
+    way from the top to the finish (the finish key is the hands' first stop, ~0.7 s after the impact)."""
+    names = [str(k) for k in model.key_names]
+    if model.periodic or "top" not in names or "finish" not in names:
+        raise ValueError(f"golf_impact_phase: needs a golf model with top and finish keys, got {names}")
+    lo, hi = (float(model.key_phases[names.index(k)]) for k in ("top", "finish"))
+    mu = np.linspace(lo, hi, n)
+    a = np.zeros(model.n_components) if alpha is None else np.asarray(alpha, float)
+    J = model.joints(mu, np.broadcast_to(a, (n, model.n_components)), np.zeros((n, 2)), np.zeros(n))
+    sk = model.skeleton
+    h = 0.5 * (J[:, sk.index("lhand")] + J[:, sk.index("rhand")])
+    k = int(np.argmax(np.linalg.norm(np.diff(h, axis=0), axis=1)))
+    return float(0.5 * (mu[k] + mu[k + 1]))
 
 
 def golf_key_phases(top: float, lead: float = 0.0, follow: float = 0.0) -> np.ndarray:

@@ -292,8 +292,8 @@ def _smooth(m: np.ndarray) -> np.ndarray:
     return np.concatenate([med[:1], (med[:-2] + med[1:-1] + med[2:]) / 3.0, med[-1:]])
 
 
-def top_from_motion(motion: np.ndarray, address: int, finish: int, min_depth: float = 0.3
-                    ) -> tuple[int | None, int | None]:
+def top_from_motion(motion: np.ndarray, address: int, finish: int, min_depth: float = 0.3,
+                    impact: int | None = None) -> tuple[int | None, int | None]:
     """The top of the backswing and the impact from the golfer's frame-difference motion.
 
     The hands and the club stop at the top: between the address and the impact (the frame of largest
@@ -310,6 +310,11 @@ def top_from_motion(motion: np.ndarray, address: int, finish: int, min_depth: fl
         golfer's upper body.
     address, finish : int
         The swing's frames.
+    min_depth : float
+    impact : int, optional
+        The impact if known (e.g. from the whole body's motion, where the hands and the club head are at
+        the impact; the upper body's motion peaks when the arms pass through it); default the largest
+        motion of ``motion`` between address and finish.
 
     Returns
     -------
@@ -319,7 +324,9 @@ def top_from_motion(motion: np.ndarray, address: int, finish: int, min_depth: fl
     a, f = max(int(address), 0), min(int(finish), len(m) - 1)
     if f - a < 8:
         return None, None
-    impact = a + int(np.argmax(m[a:f + 1]))
+    impact = a + int(np.argmax(m[a:f + 1])) if impact is None else int(impact)
+    if not a < impact <= f:
+        return None, None
     if impact - a < 4:
         return None, impact
     seg = m[a:impact + 1]
@@ -341,17 +348,18 @@ def top_from_motion(motion: np.ndarray, address: int, finish: int, min_depth: fl
 
 
 def image_top(motion: np.ndarray | None, angle: np.ndarray | None, address: int, finish: int,
-              agree: int = 4) -> tuple[int | None, str]:
+              agree: int = 4, impact: int | None = None) -> tuple[int | None, str]:
     """The top from the hands (motion minimum, :func:`top_from_motion`) and the shaft (:func:`top_from_shaft`).
 
     Both found and within ``agree`` frames: their mean; one of them: that one (the motion's when they
-    disagree: the shaft is lost more often, in blur and against the grass).
+    disagree: the shaft is lost more often, in blur and against the grass). ``impact``, when given, ends
+    both searches (:func:`top_from_motion`).
 
     Returns
     -------
     (frame or None, source) with source ``"hands+shaft"``, ``"hands"``, ``"shaft"`` or ``"none"``.
     """
-    t_m, impact = top_from_motion(motion, address, finish) if motion is not None else (None, None)
+    t_m, impact = top_from_motion(motion, address, finish, impact=impact) if motion is not None else (None, impact)
     t_s = None
     if angle is not None:
         end = impact if impact is not None else finish

@@ -27,6 +27,14 @@ address / finish inside a still run collapses to one candidate at the run's last
 ``hold_weight · log(1 + duration / hold_scale)``, and every address / finish pays ``hold_weight`` × the
 normalised motion just before / after it. On the synthetic eval swings this moved the address 1 frame
 closer to the truth (14, 30, 37 vs 13, 30, 37), on the real clip from the impact (148) to the hold's end (64).
+The motion is first median-filtered over ``motion_smooth`` frames: the real clip repeats every third frame,
+and single-frame flickers of the waggle cut its address hold at 58 instead of 70 (2026-12-18); a median
+keeps the steps where a hold begins or ends.
+
+Where the golfer is (``mover_radius``, static camera, the linker stage): hypotheses farther than that on
+the ground from the bottom of what moves in the clip
+(:func:`keypose_flow.detect.bank_camera.person_foot_pixel`) are left out — stress scene g02 linked a
+stronger "swing" of clutter 2.4 m away. The top (``top_from_image``): :func:`time_top` after linking.
 """
 from __future__ import annotations
 
@@ -124,11 +132,18 @@ class GolfParams:
     still_fraction: float = param(0.25, "a frame is still below m5 + still_fraction · (m90 − m5) of the "
                                         "video's motion percentiles", low=0, high=1)
     min_hold: float = param(0.25, "shortest still run, s", low=0)
+    motion_smooth: int = param(3, "frames of the running median over the golfer's motion before the still runs "
+                                  "(real clips repeat every third frame: 30 fps from 24; a waggle flickers); "
+                                  "1: none", low=1)
     top_from_image: bool = param(True, "static camera: the swing's top is timed by the image — where the "
                                        "golfer's hands and club stop (upper-body motion minimum between "
                                        "address and impact) and the club shaft turns back "
                                        "(keypose_flow.detect.shaft) — instead of the chosen top hypothesis "
                                        "or the timing prior (false: the detections and timing alone)")
+    mover_radius: float = param(0.75, "static camera: hypotheses farther than this on the ground from where the "
+                                      "golfer stands (the bottom of what moves in the clip) are left out, "
+                                      "metres (0: off; kept all when none of the first or last key is near)",
+                                low=0)
     top_window: float = param(0.2, "a top hypothesis within this many seconds of the image's top lends that "
                                    "key its place, heading and α (else the address's)", low=0)
 
@@ -324,6 +339,10 @@ def link_golf(hyp: dict, ground_xy: np.ndarray, heading: np.ndarray, fps: float,
         if motion.ndim != 1 or len(motion) <= frame.max():
             raise ValueError(f"link_golf: motion must be one value per frame of the video (>= {frame.max() + 1}),"
                              f" got shape {motion.shape}")
+        if p.motion_smooth > 1 and len(motion) > p.motion_smooth:
+            w = int(p.motion_smooth)
+            pad = np.pad(motion, (w // 2, w - 1 - w // 2), mode="edge")
+            motion = np.median(np.lib.stride_tricks.sliding_window_view(pad, w), axis=1)
         available, score_k, xy0, frame_k, bonus, rep = _still_holds(
             frame, xy0, hd, key, score, available, [(order[0], True), (order[-1], False)], motion, fps, p)
         # a held key where the golfer moves (the address templates also fit the impact) pays up to

@@ -13,7 +13,10 @@ distance walked divided by the model's stride length (``cycles_hint``) — then 
 
 Golf: the root stays where the detections put it (their mean ground position) and only turns about
 the vertical axis (heading interpolated linearly between detections); the phase runs linearly from
-one key posture to the next (never backwards: a new swing restarts from the key's phase).
+one key posture to the next (never backwards: a new swing restarts from the key's phase), through the
+``anchors`` between them (the impact seen in the image: the golfer of the real clip reaches it 27 % of
+the way from the top to the finish, the training swings' model at 44 %, and a straight line from top
+to finish kept his arms up through the downswing).
 
 Golf, the whole clip (``golf_whole_clip``, default): a golf model that spans the stand before the address
 and the follow-through after the finish (key phases inside (0, 1), :mod:`keypose_flow.mocap.cycles`) is
@@ -182,7 +185,7 @@ def _spline(frames: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray
 def interpolate_track(frames: np.ndarray, ground_xy: np.ndarray, heading: np.ndarray,
                       alpha: np.ndarray, key: np.ndarray, key_phases: np.ndarray, n_frames: int,
                       periodic: bool = True, settings: InitSettings | None = None,
-                      cycles_hint: np.ndarray | None = None) -> InitialMotion:
+                      cycles_hint: np.ndarray | None = None, anchors: list | None = None) -> InitialMotion:
     """Interpolate the retained detections of a track into per-frame motion parameters.
 
     Parameters
@@ -211,6 +214,10 @@ def interpolate_track(frames: np.ndarray, ground_xy: np.ndarray, heading: np.nda
         detections, cycles beyond the first and last detection that are extrapolated and valid (0: none).
     cycles_hint : ndarray of shape (K - 1,), optional
         Cycles in each gap between the (frame-sorted) detections, see :func:`phase_advances`.
+    anchors : list of (frame, phase), optional
+        Golf: further points the phase passes through between two detections (the impact seen in the
+        image, :func:`keypose_flow.motion_model.golf_impact_phase`); one that does not lie strictly
+        between two detections of increasing phase, in order, is ignored.
 
     Returns
     -------
@@ -223,7 +230,7 @@ def interpolate_track(frames: np.ndarray, ground_xy: np.ndarray, heading: np.nda
     d = _Detections.sorted(frames, ground_xy, heading, alpha, key, key_phases, n_frames)
     if periodic:
         return _walking_motion(d, n_frames, s, cycles_hint)
-    return _golf_motion(d, n_frames, s.golf_whole_clip)
+    return _golf_motion(d, n_frames, s.golf_whole_clip, anchors)
 
 
 @dataclass
@@ -315,7 +322,7 @@ def _extrapolate(frames: np.ndarray, adv: np.ndarray, cycles: float, root_xy: np
     return n
 
 
-def _golf_motion(d: _Detections, n_frames: int, whole_clip: bool = True) -> InitialMotion:
+def _golf_motion(d: _Detections, n_frames: int, whole_clip: bool = True, anchors=None) -> InitialMotion:
     """Golf: the root at the detections' mean position, heading linear between detections, phase from one
     key posture to the next (a new swing restarts), one α per swing; with ``whole_clip`` the phase runs on
     before the first and after the last detection at the swing's rate (module docstring)."""
@@ -332,8 +339,12 @@ def _golf_motion(d: _Detections, n_frames: int, whole_clip: bool = True) -> Init
     for i in range(K - 1):
         sel = d.gap(i, t)
         if ph[i + 1] > ph[i]:
-            u = (t[sel] - frames[i]) / (frames[i + 1] - frames[i])
-            phase[sel] = ph[i] + u * (ph[i + 1] - ph[i])
+            kf, kp = [frames[i]], [ph[i]]
+            for fa, pa in sorted(anchors or []):
+                if kf[-1] < fa < frames[i + 1] and kp[-1] < pa < ph[i + 1]:
+                    kf.append(fa)
+                    kp.append(pa)
+            phase[sel] = np.interp(t[sel], kf + [frames[i + 1]], kp + [ph[i + 1]])
             kind[sel] = INTERPOLATED
         else:                         # a new swing starts at detection i + 1
             phase[sel] = ph[i]

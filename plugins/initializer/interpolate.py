@@ -29,7 +29,7 @@ class InterpolateInitializer(Stage):
     """Average α, regular phase, spline root between detections; golf: reference point fixed, turning
     about z."""
 
-    kind, name, version = "initializer", "interpolate", "7"
+    kind, name, version = "initializer", "interpolate", "8"
     Params = Params
     inputs = {"track": Port(Track, "retained detections: frame, ground_xy, frame_heading, alpha, key"),
               "motion_model": Port(MotionModel, "MotionModel.to_artefact() (key_phases, periodic, skeleton)"),
@@ -53,8 +53,9 @@ class InterpolateInitializer(Stage):
         hint = self._cycles_hint(model, tr, frames) if params.cycles_from_stride else None
         if model.periodic and len(frames) >= 3:
             self._cycle_diagnostics(ctx, frames, tr.key, model, params, hint)
+        anchors = self._impact(model, inputs["track"], ctx)
         init = interpolate_track(frames, tr.ground_xy, tr.frame_heading, tr.alpha, tr.key, model.key_phases, T,
-                                 periodic=bool(model.periodic), settings=params, cycles_hint=hint)
+                                 periodic=bool(model.periodic), settings=params, cycles_hint=hint, anchors=anchors)
         root_xy = init.root_xy
         if not model.periodic:
             root_xy = self._golf_reference(model, init, frames, tr.ground_xy)
@@ -100,6 +101,17 @@ class InterpolateInitializer(Stage):
             c["chain_key_phase"] = np.asarray(phases, float)[np.asarray(key, int)][order]
             out[name] = c
         return out
+
+    @staticmethod
+    def _impact(model, track: dict, ctx: Context) -> list | None:
+        """Golf: [(the impact frame the linker saw in the image, the model's impact phase)], or None."""
+        f = int(np.asarray(track.get("impact_frame_image", -1)).reshape(-1)[0]) if hasattr(track, "get") else -1
+        if model.periodic or f < 0:
+            return None
+        from keypose_flow.motion_model import golf_impact_phase
+        mu = golf_impact_phase(model)
+        ctx.log.info("golf: the phase passes the model's impact (%.3f) at the image's impact, frame %d", mu, f)
+        return [(f, mu)]
 
     @staticmethod
     def _golf_reference(model, init, frames: np.ndarray, ground_xy: np.ndarray) -> np.ndarray:

@@ -17,14 +17,16 @@ from .ports import INPUTS, TRACK_DOC, finish, prepare
 class GolfPairLinker(Stage):
     """Golf: one chain of address, top, finish per swing; the root stays put and turns."""
 
-    kind, name, version = "linker", "golf_pair", "5"
+    kind, name, version = "linker", "golf_pair", "6"
     Params = GolfParams
     inputs = INPUTS
     optional_inputs = frozenset({"motion_model"})
     outputs = {"track": Port(Track, TRACK_DOC + "; motion (T,): the golfer's frame-difference motion (static "
                                            "camera, hold_weight > 0); top_from_image: top_motion (T,) "
                                            "upper-body motion, top_shaft_angle (T,) rad, top_shaft_segment "
-                                           "(T, 4) px (NaN: no shaft), top_frame_image (-1: none), top_source")}
+                                           "(T, 4) px (NaN: no shaft), top_frame_image (-1: none), top_source, "
+                                           "impact_frame_image (-1: none; the initializer's phase passes "
+                                           "the model's impact there)")}
 
     def run(self, inputs, params: GolfParams, ctx: Context):
         hyp, xy, hd, fps = prepare(inputs, "linker/golf_pair")
@@ -40,8 +42,11 @@ class GolfPairLinker(Stage):
         elif params.key_phases is None and params.timing_sigma > 0:
             ctx.warn("no_timing", "no motion_model connected: the keys are linked without the timing term "
                      "(connect motion_model for the keys' phases)")
-        motion = self._motion(self.input_view(inputs, "scene"), hyp, params, ctx)
-        track = link_golf(hyp, xy, hd, fps, [str(k) for k in np.asarray(hyp["key_names"]).tolist()], gp,
+        scene = self.input_view(inputs, "scene")
+        near = self._near_mover(scene, hyp, xy, params, ctx)
+        linked = hyp if near is None else {**hyp, "score": np.where(near, hyp["score"], 0.0)}
+        motion = self._motion(scene, linked if near is not None else hyp, params, ctx, near)
+        track = link_golf(linked, xy, hd, fps, [str(k) for k in np.asarray(hyp["key_names"]).tolist()], gp,
                           motion=motion)
         if not track.success:
             ctx.warn("no_swing", "no ordered address -> finish pair was found; check the detector's golf "
@@ -49,8 +54,7 @@ class GolfPairLinker(Stage):
         names = [str(k) for k in np.asarray(hyp["key_names"]).tolist()]
         top_info = None
         if params.top_from_image and track.success and "top" in names and "top" in params.order:
-            track, top_info = self._time_top(self.input_view(inputs, "scene"), hyp, xy, hd, fps, track,
-                                             names, params, ctx)
+            track, top_info = self._time_top(scene, hyp, xy, hd, fps, track, names, params, ctx, motion)
         out = finish(track.to_artefact(golf_trajectory(track)), hyp)
         if motion is not None:
             out["motion"] = motion
@@ -59,9 +63,10 @@ class GolfPairLinker(Stage):
         return {"track": out}
 
     @staticmethod
-    def _time_top(scene: Scene, hyp: dict, xy, hd, fps: float, track, names, params: GolfParams, ctx: Context):
+    def _time_top(scene: Scene, hyp: dict, xy, hd, fps: float, track, names, params: GolfParams, ctx: Context,
+                  motion=None):
         """The track with its top timed by the image (hands and shaft), and the evidence as artefact fields."""
-        from keypose_flow.detect.shaft import image_top, track_shaft
+        from keypose_flow.detect.shaft import image_top, top_from_motion, track_shaft
 
         if not scene.static_camera or scene.n_frames < 8:
             return track, None
@@ -78,10 +83,17 @@ class GolfPairLinker(Stage):
             return track, None
         a = int(addr.min())
         f = int(fin[fin > a].min())
-        t_top, source = image_top(upper, shaft.angle, a, f)
+        # the impact: the whole golfer's largest motion (hands and club head low, in his box); the top:
+        # the hands' stop in the upper body before it, and the shaft's
+        whole = motion if motion is not None else box_motion(scene.frames, (u - 0.6 * h, v - 1.2 * h,
+                                                                            u + 0.6 * h, v + 0.1 * h))
+        _, impact = top_from_motion(whole, a, f)
+        t_top, source = image_top(upper, shaft.angle, a, f, impact=impact)
         before = fr[key == top_key]
+        ok_impact = t_top is not None and impact is not None and t_top + 2 <= impact < f
         info = {"top_motion": upper, "top_shaft_angle": shaft.angle, "top_shaft_segment": shaft.segment,
-                "top_frame_image": int(-1 if t_top is None else t_top), "top_source": source}
+                "top_frame_image": int(-1 if t_top is None else t_top), "top_source": source,
+                "impact_frame_image": int(impact if ok_impact else -1)}
         if t_top is None:
             ctx.log.info("top from the image: not found (%s); the linker's top is kept", source)
             return track, info
@@ -91,12 +103,44 @@ class GolfPairLinker(Stage):
         return track, info
 
     @staticmethod
-    def _motion(scene: Scene, hyp: dict, params: GolfParams, ctx: Context):
+    def _near_mover(scene: Scene, hyp: dict, xy: np.ndarray, params: GolfParams, ctx: Context):
+        """(N,) bool: hypotheses within ``mover_radius`` of where the golfer stands, or None (off, moving
+        camera, nothing moves, or no first / last key near it)."""
+        from keypose_flow.camera import apply_homography
+        from keypose_flow.detect.bank_camera import ground_mask, person_foot_pixel
+
+        if params.mover_radius <= 0 or not scene.static_camera or scene.n_frames < 8 or len(hyp["frame"]) == 0:
+            return None
+        H = np.asarray(scene.H_ground_ref, float)
+        try:
+            foot = person_foot_pixel(scene.frames, ground=ground_mask(H, scene.width, scene.height))
+        except np.linalg.LinAlgError:
+            return None
+        if foot is None:
+            return None
+        g = apply_homography(np.linalg.inv(H), np.asarray(foot, float)[None, None])[0, 0]
+        d = np.linalg.norm(np.asarray(xy, float) - g, axis=1)
+        near = np.isfinite(d) & (d <= params.mover_radius)
+        names = [str(k) for k in np.asarray(hyp["key_names"]).tolist()]
+        key = np.asarray(hyp["key"], int)
+        need = [names.index(k) for k in (params.order[0], params.order[-1]) if k in names]
+        if not all((near & (key == k)).any() for k in need):
+            ctx.warn("mover_not_matched", f"no {params.order[0]} / {params.order[-1]} hypothesis within "
+                     f"{params.mover_radius} m of where the golfer moves ({g.round(2).tolist()} m): all "
+                     "hypotheses are linked", ground_xy=g.round(3).tolist())
+            return None
+        ctx.log.info("golfer at %s m on the ground (pixel %s): %d of %d hypotheses within %.2f m",
+                     g.round(2).tolist(), [round(x) for x in foot], int(near.sum()), len(near), params.mover_radius)
+        return near
+
+    @staticmethod
+    def _motion(scene: Scene, hyp: dict, params: GolfParams, ctx: Context, near=None):
         """The golfer's frame-difference motion (T,), or None (moving camera, no frames, holds off)."""
         if params.hold_weight <= 0 or len(hyp["frame"]) == 0:
             return None
         if not scene.static_camera or scene.n_frames == 0:
             ctx.log.info("no still holds: the camera moves (or the scene has no frames)")
             return None
-        u, v, h = (float(np.median(hyp[k])) for k in ("u", "v", "height_px"))
+        sel = np.ones(len(hyp["frame"]), bool) if near is None else near
+        u, v, h = (float(np.median(np.asarray(hyp[k], float)[sel])) for k in ("u", "v", "height_px"))
         return box_motion(scene.frames, (u - 0.6 * h, v - 1.2 * h, u + 0.6 * h, v + 0.1 * h))

@@ -88,3 +88,27 @@ def test_frame_kinds_and_whole_clip_windows():
     valid[:5] = False
     assert whole_clip_windows([(20, 40)], valid) == [(5, 99)]
     assert whole_clip_windows([], valid) == []
+
+
+def test_the_phase_passes_through_the_impact_anchor():
+    kp = golf_key_phases(0.45, 0.3, 0.6)
+    mu_i = kp[1] + 0.44 * (kp[2] - kp[1])
+    args = (np.array([50, 95, 150]), np.zeros((3, 2)), np.zeros(3), np.zeros((3, 2)), np.arange(3), kp, 240)
+    plain = interpolate_track(*args, periodic=False)
+    bent = interpolate_track(*args, periodic=False, anchors=[(105, mu_i)])
+    assert bent.phase[105] == pytest.approx(mu_i) and plain.phase[105] < mu_i
+    np.testing.assert_allclose(bent.phase[95], kp[1]) and np.testing.assert_allclose(bent.phase[150], kp[2])
+    assert np.all(np.diff(bent.phase[95:151]) > 0)
+    # an anchor outside (top, finish) or out of order is ignored
+    for bad in ([(160, mu_i)], [(105, kp[2] + 0.01)]):
+        np.testing.assert_allclose(interpolate_track(*args, periodic=False, anchors=bad).phase, plain.phase)
+
+
+def test_model_impact_phase_is_between_top_and_finish():
+    from keypose_flow.motion_model import golf_impact_phase
+    m = load_shipped("golf")
+    mu = golf_impact_phase(m)
+    frac = (mu - m.key_phases[1]) / (m.key_phases[2] - m.key_phases[1])
+    assert 0.40 < frac < 0.50                       # the training swings: 0.42-0.50 of top -> finish
+    with pytest.raises(ValueError):
+        golf_impact_phase(load_shipped("walking"))

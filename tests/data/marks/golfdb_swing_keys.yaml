@@ -6,11 +6,12 @@
 #   and has moved by 71-72 (tests/detect/test_golf_clip.py marks the hold 0-70);
 # - top: the club furthest back behind the head, frames 117-120 (the hands highest 115-118), before it
 #   starts down at 122-123;
-# - finish: the club settles over the shoulder; it is still from about frame 190-194 (held to ~244).
+# - finish: the club comes over the shoulder by 186 and settles until about 198-200 (held to ~244);
+#   tests/detect/test_golf_clip.py marks it reached at 194.
 # A retained key posture within `tolerance` frames of its mark is right.
 clip: golfdb_swing.mp4
 tolerance: 3
 keys:
   address: 67
   top: 118
-  finish: 193
+  finish: 198

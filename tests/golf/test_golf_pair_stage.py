@@ -1,0 +1,56 @@
+"""linker/golf_pair on a static scene: the swing is linked where the golfer moves (mover_radius)."""
+import numpy as np
+
+from keypose_flow.artefacts import Registration
+from keypose_flow.camera import apply_homography, ground_homography, intrinsics, look_at
+from keypose_flow.engine.stage import Context
+from keypose_flow_plugins.linker.golf_pair import GolfPairLinker
+
+
+def _scene(T=60, W=320, H=240):
+    R, t = look_at(np.array([0.0, -5.0, 2.0]), np.array([0.0, 0.0, 0.9]))
+    K = intrinsics(400.0, W, H)
+    Hg = ground_homography(K, R, t)
+    Hg = Hg / Hg[2, 2]
+    rng = np.random.default_rng(1)
+    frames = np.repeat(rng.integers(90, 110, (1, H, W, 3)).astype(np.uint8), T, 0)
+    u0, v0 = apply_homography(Hg, np.array([[[0.0, 0.0]]]))[0, 0]
+    for k in range(T):                             # the golfer (a bright blob over the origin) sways
+        x = int(u0 - 10 + 8 * np.sin(k / 4))
+        frames[k, int(v0) - 80:int(v0), x:x + 20] = 240
+    scene = {"frames": frames, "fps": 25.0, "width": W, "height": H, "K": K, "ref_frame": 0, "H_ground_ref": Hg,
+             "static_camera": True, "name": "toy"}
+    return scene, Hg
+
+
+def _hyps(Hg):
+    """A swing at the golfer (ground origin, scores 0.5) and a stronger one 2.5 m to the side (0.6)."""
+    rows = []
+    for (x, y), s in (((0.0, 0.0), 0.5), ((2.5, 0.0), 0.6)):
+        for f, k in ((10, 0), (25, 1), (45, 2)):
+            uv = apply_homography(Hg, np.array([[[x, y]]]))[0, 0]
+            rows.append((f, uv[0], uv[1], k, s))
+    a = np.array(rows)
+    n = len(a)
+    return {"frame": a[:, 0].astype(np.int64), "u": a[:, 1], "v": a[:, 2], "scale": np.zeros(n, np.int64),
+            "height_px": np.full(n, 90.0), "view": np.zeros(n, np.int64), "view_angle": np.zeros(n),
+            "key": a[:, 3].astype(np.int64), "score": a[:, 4], "distance": 1 / a[:, 4], "alpha": np.zeros((n, 5)),
+            "template": np.zeros(n, np.int64), "n_frames": 60, "key_names": np.array(["address", "top", "finish"]),
+            "key_heading_offset": np.zeros(3)}
+
+
+def _run(**params):
+    scene, Hg = _scene()
+    inputs = {"hypotheses": _hyps(Hg), "scene": scene,
+              "registration": Registration.static_camera(60, Hg).to_artefact()}
+    p = GolfPairLinker.Params(timing_sigma=0.0, hold_weight=0.0, top_from_image=False, **params)
+    return GolfPairLinker().run(inputs, p, Context("link"))["track"]
+
+
+def test_the_swing_is_linked_where_the_golfer_moves():
+    tr = _run()
+    np.testing.assert_array_equal(tr["hypothesis"], [0, 1, 2])
+    assert np.abs(tr["ground_xy"]).max() < 0.05
+    # without the prior the stronger swing elsewhere wins
+    off = _run(mover_radius=0.0)
+    np.testing.assert_array_equal(off["hypothesis"], [3, 4, 5])
