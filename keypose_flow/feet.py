@@ -54,7 +54,7 @@ __all__ = ["FOOT_BONES", "FOOT_NAMES", "POINT_NAMES", "CLEARANCE", "Contacts", "
            "detect_contacts", "hysteresis", "mask_runs", "drop_short_runs", "run_starts", "foot_metrics",
            "FootContactTerm", "PlantedFeetTerm", "swing_stance", "foot_contact_penalty", "planted_feet_penalty",
            "measure_clearance", "foot_drift_cm", "evaluate_feet", "PhaseFootTerm", "phase_stance_table",
-           "golf_stance", "golf_foot_term", "WindowFootTerms"]
+           "golf_stance", "golf_foot_term", "WindowFootTerms", "DepthAnchorTerm", "SumTerm"]
 
 #: bones whose ends are the foot points: per foot (left, right), the ankle and the ball
 FOOT_BONES: tuple[tuple[str, str], ...] = (("ltibia", "lfoot"), ("rtibia", "rfoot"))
@@ -705,6 +705,52 @@ def golf_foot_term(model, alpha: np.ndarray, phase: np.ndarray, fps: float, sett
                            w_drift=0.5 / settings.foot_sigma_drift ** 2, planted=planted)
 
 
+class DepthAnchorTerm:
+    """The depth the ground contact gave (:mod:`keypose_flow.placement`): the root's position along each
+    frame's horizontal line of sight stays near the placed one.
+
+    ``0.5 · Σ_t ((root_t − target_t) · e_t / σ)²`` over the window's frames, in nats like the other
+    terms: ``e_t`` the unit horizontal direction from frame t's camera centre to the target, ``root_t``
+    the candidate's root (``joints[:, 0]``). Across the line of sight and in height the term is flat:
+    only the depth, which a single view measures worst from the silhouettes (a body whose shape is not
+    the person's fits them best a few centimetres too far or too near), is held.
+
+    Parameters
+    ----------
+    target : ndarray of shape (n, 2)
+        The placed root's ground position per frame, metres.
+    direction : ndarray of shape (n, 2)
+        Unit horizontal lines of sight.
+    sigma : float or ndarray of shape (n,)
+        Metres, per frame (inf: that frame is free).
+    """
+
+    uses_phase = False
+
+    def __init__(self, target: np.ndarray, direction: np.ndarray, sigma):
+        sigma = np.broadcast_to(np.asarray(sigma, float), (len(np.asarray(target)),))
+        if not (sigma > 0).all():
+            raise ValueError(f"DepthAnchorTerm: sigma must be positive (metres, inf: free), got {sigma}")
+        self.target = np.asarray(target, float)
+        self.direction = np.asarray(direction, float)
+        self.w = 0.5 / sigma ** 2
+
+    def __call__(self, joints: np.ndarray, phase: np.ndarray | None = None) -> float:
+        d = ((np.asarray(joints, float)[:, 0, :2] - self.target) * self.direction).sum(axis=1)
+        return float((self.w * d * d).sum())
+
+
+class SumTerm:
+    """The sum of a window's terms on the joints (a term with ``uses_phase`` also gets the phase)."""
+
+    def __init__(self, *terms):
+        self.terms = [t for t in terms if t is not None]
+        self.uses_phase = any(getattr(t, "uses_phase", False) for t in self.terms)
+
+    def __call__(self, joints: np.ndarray, phase: np.ndarray | None = None) -> float:
+        return float(sum(t(joints, phase) if getattr(t, "uses_phase", False) else t(joints) for t in self.terms))
+
+
 class WindowFootTerms:
     """The foot term of every refinement window of one track.
 
@@ -717,11 +763,31 @@ class WindowFootTerms:
         Frames per second of the video.
     settings : RefineSettings
         ``foot_contact``, ``foot_labels``, ``foot_sigma_height``, ``foot_sigma_speed``,
-        ``foot_sigma_drift``.
+        ``foot_sigma_drift``; ``depth_sigma`` (metres, 0: off) for the depth anchor.
+    body_scale : float
+        The person's size / the standard body's (the joints of the initial motion are scaled by it).
+    camera_centres : ndarray of shape (T, 3), optional
+        Each frame's camera centre, metres: with it and ``depth_uncertainty`` (and ``settings.depth_sigma
+        > 0``) every window's term also holds the root's depth at the initial motion's
+        (:class:`DepthAnchorTerm`) — the poses the ground contact placed (``placement/*``).
+    depth_uncertainty : ndarray of shape (T,), optional
+        The placed depths' uncertainty, metres (inf: not placed); the anchor's σ per frame is
+        ``hypot(depth_sigma, depth_uncertainty)``.
     """
 
-    def __init__(self, model, init, fps: float | None, settings):
+    def __init__(self, model, init, fps: float | None, settings, body_scale: float = 1.0,
+                 camera_centres: np.ndarray | None = None, depth_uncertainty: np.ndarray | None = None):
         self.model, self.init, self.fps, self.settings = model, init, fps, settings
+        self.body_scale = float(body_scale)
+        self.depth = None
+        sigma = float(getattr(settings, "depth_sigma", 0.0) or 0.0)
+        if camera_centres is not None and depth_uncertainty is not None and sigma > 0:
+            sigma = np.hypot(sigma, np.asarray(depth_uncertainty, float))
+            from .refine.poses import body_joints
+            root = body_joints(model, init.phase, init.alpha, init.root_xy, init.heading, self.body_scale)[:, 0, :2]
+            e = root - np.asarray(camera_centres, float)[:, :2]
+            e /= np.maximum(np.linalg.norm(e, axis=1, keepdims=True), 1e-9)
+            self.depth = (root, e, sigma)
         self.periodic = bool(model.periodic)
         self.on = bool(settings.foot_contact)
         allowed = ("phase", "init") if self.periodic else ("phase", "init", "mean", "all")
@@ -734,17 +800,34 @@ class WindowFootTerms:
         self.contacts = self.table = None
         if self.on and self.periodic:
             J0 = _model_joints(model, init.phase, init.alpha, init.root_xy, init.heading)
+            if self.body_scale != 1.0:
+                from .refine.poses import scale_about_ground
+                J0 = scale_about_ground(J0, init.root_xy, self.body_scale)
             self.contacts = detect_contacts(model.skeleton, J0, fps)
             if settings.foot_labels == "phase":
                 valid = init.valid if init.valid.any() else np.ones(len(init.phase), bool)
                 self.table = phase_stance_table(self.contacts, init.phase, valid)
 
+    def _with_depth(self, term, ta: int, tb: int):
+        if self.depth is None:
+            return term
+        root, e, sigma = self.depth
+        sl = slice(ta, tb + 1)
+        sig = np.broadcast_to(np.asarray(sigma, float), (len(root),))[sl]
+        if not np.isfinite(sig).any():
+            return term
+        return SumTerm(term, DepthAnchorTerm(root[sl], e[sl], sig))
+
     def window(self, ta: int, tb: int, previous: tuple | None = None):
-        """The term of the frames ``ta..tb`` (inclusive), or None when the foot term is off.
+        """The term of the frames ``ta..tb`` (inclusive) — the foot term plus the depth anchor when
+        there is one — or None when both are off.
 
         ``previous``: walking, ``(joints (B, 3), phase)`` of the previous window's refined pose at the
         shared frame ``ta``.
         """
+        return self._with_depth(self._foot_window(ta, tb, previous), ta, tb)
+
+    def _foot_window(self, ta: int, tb: int, previous: tuple | None = None):
         if not self.on:
             return None
         s = self.settings
@@ -761,8 +844,9 @@ class WindowFootTerms:
 
     def end_window(self, ta: int, tb: int):
         """The term of an extrapolated end window: the phase-following labels (None with ``init``
-        labels or the term off)."""
+        labels or the term off), plus the depth anchor when there is one."""
         if not self.on or self.table is None:
-            return None
+            return self._with_depth(None, ta, tb)
         s = self.settings
-        return PhaseFootTerm(self.model.skeleton, self.table, self.fps, s.foot_sigma_height, s.foot_sigma_speed)
+        return self._with_depth(PhaseFootTerm(self.model.skeleton, self.table, self.fps, s.foot_sigma_height,
+                                              s.foot_sigma_speed), ta, tb)

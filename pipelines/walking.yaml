@@ -33,13 +33,18 @@ stages:
   background:
     uses: background/homography_mosaic
     inputs: {scene: scene, registration: registration}
+  place:
+    uses: placement/ground_contact
+    # the person's size and the depth from where the feet touch the ground (docs/placement.md)
+    inputs: {scene: scene, registration: registration, poses: init, motion_model: motion_model,
+             background: background}
   appearance:
     uses: appearance/part_histograms
-    inputs: {scene: scene, registration: registration, poses: init, track: link}
+    inputs: {scene: scene, registration: registration, poses: place, track: link}
   refine:
     uses: refiner/nelder_mead
     inputs: {scene: scene, registration: registration, track: link, motion_model: motion_model,
-             poses: init, background: background, appearance: appearance}
+             poses: place, background: background, appearance: appearance}
   evaluate:
     uses: evaluate/groundtruth
     inputs: {scene: scene, poses: refine, track: link, hypotheses: detect, motion_model: motion_model,

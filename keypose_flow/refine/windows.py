@@ -69,6 +69,9 @@ class RefineSettings(EdgeSettings):
     foot_sigma_height: float = param(0.06, "foot term: standard deviation of a planted point's height, metres")
     foot_sigma_speed: float = param(5.0, "foot term, walking: standard deviation of a planted point's sliding "
                                          "speed, m/s")
+    depth_sigma: float = param(0.08, "depth anchor: standard deviation of the root along each frame's line of "
+                               "sight around the poses the ground contact placed (placement/*), metres; 0: off "
+                               "(keypose_flow.feet.DepthAnchorTerm)", low=0)
     foot_sigma_drift: float = param(0.05, "foot term, golf: standard deviation of a foot point's drift, metres")
     continuity: str = param("average", "walking joins: the shared state of consecutive windows becomes the "
                                        "mean of their two estimates ('average'), window k's end ('fixed'), "
@@ -111,6 +114,9 @@ class TrackData:
         Frames per second; needed by the foot term.
     body_scale : float
         The person's size / the standard body's (the initial ``Poses.body_scale``); 1.0: standard.
+    depth_uncertainty : ndarray of shape (T,), optional
+        The initial poses were placed by the ground contact (``placement/*``, its ``placement_sigma``,
+        metres, inf: not placed): the refiner holds their depth (``RefineSettings.depth_sigma``).
     """
 
     model: object
@@ -123,6 +129,7 @@ class TrackData:
     background_hist: np.ndarray
     fps: float | None = None
     body_scale: float = 1.0
+    depth_uncertainty: np.ndarray | None = None
 
 
 class FixedParameters:
@@ -244,7 +251,8 @@ class _TrackRefiner:
     def __init__(self, data: TrackData, init: InitialMotion, settings: RefineSettings, options):
         self.data, self.init, self.settings, self.options = data, init, settings, options
         self.periodic = bool(data.model.periodic)
-        self.feet = WindowFootTerms(data.model, init, data.fps, settings)
+        self.feet = WindowFootTerms(data.model, init, data.fps, settings, data.body_scale,
+                                    np.array([c.center for c in data.cameras]), data.depth_uncertainty)
         self.phase, self.alpha = init.phase.copy(), init.alpha.copy()
         self.root_xy, self.heading = init.root_xy.copy(), init.heading.copy()
         self.rng = np.random.default_rng(settings.seed)

@@ -68,7 +68,8 @@ class RefinerBase(Stage):
         body_scale = init_poses.body_scale
         data = TrackData(model=model, body=standard_body(), cameras=cams, frames=frames, hist=app["hist"],
                          space=str(app["space"]), backgrounds=backgrounds, background_hist=app["background_hist"],
-                         fps=float(scene.fps), body_scale=body_scale)
+                         fps=float(scene.fps), body_scale=body_scale,
+                         depth_uncertainty=init_poses.extras.get("placement_sigma"))
         cands = self._candidates(model, init_poses, kept) if model.periodic and params.chains else [kept]
         choice = None
         if len(cands) > 1 and len(det) >= 2:

@@ -1,0 +1,198 @@
+"""Where the body stands: the bias of the detections' ground points, and the person's scale.
+
+    python benchmarks/placement.py --cache CACHE [--only w33 w05 ...] [--code FINGERPRINT]
+
+Reads the scenes the stress benchmark rendered and ran (``CACHE/stress/scenes/<name>-<key>/``: the
+truth ``truth.h5`` and a run manifest ``manifest-<code>.json``; ``benchmarks/stress.py`` makes both)
+and prints per scene, measured against the truth only here (nothing reaches the pipeline):
+
+* ``s_true`` — the person's size relative to the standard body (median head-marker height of the truth
+  over that of the refined poses divided by their ``body_scale``);
+* the hypotheses at a true key frame (±1 frame) that stand within 0.6 m of the person: their ground
+  anchor's image error ``dv`` (pixels, + = below the true ground point under the root) and ``dv/h``
+  (fraction of the person's true image height), the template's height over the person's
+  (``h_tmpl/h``), and the ground error along the camera's horizontal line of sight (``los``, cm, + =
+  beyond the person), all with the scene's *true* ground homography, so registration errors are left
+  out; per view and template scale with ``--by``;
+* the track's retained detections (``track los``, cm, with the estimated registration, as the linker
+  used it), the initial and the refined root along the line of sight (``init los``, ``refine los``),
+  the refined poses' ``body_scale``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from keypose_flow.camera import apply_homography  # noqa: E402
+from keypose_flow.engine.h5store import read_artefact  # noqa: E402
+from keypose_flow.scenes.bundle import read_groundtruth  # noqa: E402
+
+
+def _artefact(manifest: dict, stage: str) -> dict | None:
+    st = manifest.get("stages", {}).get(stage)
+    if not st or st.get("status") == "failed" or not st.get("artefacts"):
+        return None
+    return read_artefact(next(iter(st["artefacts"].values())))
+
+
+def camera_centres(gt: dict) -> np.ndarray:
+    """True camera centres (T, 3), metres."""
+    R, t = np.asarray(gt["R"], float), np.asarray(gt["t"], float)
+    return -np.einsum("tji,tj->ti", R, t)
+
+
+def line_of_sight(gt: dict, frames: np.ndarray, xy_true: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(along, across) the camera's horizontal line of sight of ``xy - xy_true`` (N, 2), metres."""
+    C = camera_centres(gt)[frames, :2]
+    d = xy_true - C
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    e = xy - xy_true
+    return (e * d).sum(1), e[:, 0] * -d[:, 1] + e[:, 1] * d[:, 0]
+
+
+def true_scale(gt: dict, poses: dict) -> float:
+    """The person's size / the standard body's: head-marker heights, truth over the standard body."""
+    s = float(poses.get("body_scale", 1.0))
+    zt = np.asarray(gt["markers"])[:, 2, 2]
+    zp = np.asarray(poses["markers"])[:, 2, 2] / s
+    v = np.asarray(poses["valid"], bool)
+    return float(np.median(zt[v]) / np.median(zp[v]))
+
+
+def hypothesis_bias(gt: dict, hyp: dict, scene: dict, near: float = 0.6, key_tol: int = 2) -> dict:
+    """Per hypothesis near a true key posture: dv px, dv/h, h_tmpl/h, los m, view, scale."""
+    T = len(gt["root_pos"])
+    f = np.asarray(hyp["frame"], int)
+    s = float(np.asarray(scene["K"])[0, 0] / np.asarray(gt["K"])[0, 0, 0])   # scene pixels per truth pixel
+    uv = np.stack([np.asarray(hyp["u"], float), np.asarray(hyp["v"], float)], -1) / s
+    Hg = np.asarray(gt["H_ground"], float)
+    xy_true = np.asarray(gt["root_pos"], float)[f, :2]
+    a_true = apply_homography(Hg[f], xy_true[:, None])[:, 0]
+    xy = apply_homography(np.linalg.inv(Hg[f]), uv[:, None])[:, 0]
+    box = np.asarray(gt["person_box"], float)[f]
+    h = box[:, 3] - box[:, 1]
+    kf = np.asarray(gt["key_frames"], int)
+    names = [str(n) for n in np.asarray(gt["key_names"]).tolist()]
+    hk = [str(n) for n in np.asarray(hyp["key_names"]).tolist()]
+    key = np.asarray(hyp["key"], int)
+    ok = np.zeros(len(f), bool)
+    for i in range(len(f)):
+        same = kf[[n == hk[key[i]] for n in names]] if len(kf) else kf
+        ok[i] = len(same) and np.abs(same - f[i]).min() <= key_tol
+    along, across = line_of_sight(gt, f, xy_true, xy)
+    ok &= np.hypot(along, across) < near
+    return {"dv": (uv[:, 1] - a_true[:, 1])[ok], "du": (uv[:, 0] - a_true[:, 0])[ok],
+            "dv_h": ((uv[:, 1] - a_true[:, 1]) / h)[ok], "h_ratio": (np.asarray(hyp["height_px"]) / s / h)[ok],
+            "los": along[ok], "across": across[ok], "view": np.asarray(hyp["view"])[ok],
+            "scale": np.asarray(hyp["scale"])[ok], "score": np.asarray(hyp["score"])[ok], "n": int(ok.sum()),
+            "T": T}
+
+
+def root_los(gt: dict, poses: dict) -> float:
+    """Median root error along the line of sight, metres, over the valid frames."""
+    v = np.flatnonzero(np.asarray(poses["valid"], bool))
+    rt = np.asarray(gt["root_pos"], float)[v, :2]
+    along, _ = line_of_sight(gt, v, rt, np.asarray(poses["root_pos"], float)[v, :2])
+    return float(np.median(along))
+
+
+def track_los(gt: dict, track: dict) -> float:
+    f = np.asarray(track["frame"], int)
+    if not len(f):
+        return float("nan")
+    along, _ = line_of_sight(gt, f, np.asarray(gt["root_pos"], float)[f, :2], np.asarray(track["ground_xy"], float))
+    return float(np.median(along))
+
+
+def registration_los(gt: dict, track: dict, reg: dict, scene: dict) -> tuple[float, float]:
+    """At the track's frames: the registration's error along the line of sight at the person (the true
+    root's ground point through the true homography, back through the estimated one), and the retained
+    hypotheses' error with the *true* homography (the detector's part), medians in metres."""
+    f = np.asarray(track["frame"], int)
+    if not len(f):
+        return float("nan"), float("nan")
+    s = float(np.asarray(scene["K"])[0, 0] / np.asarray(gt["K"])[0, 0, 0])
+    Hg = np.asarray(gt["H_ground"], float)[f]
+    He = np.asarray(reg["H_ground"], float)[f]
+    S = np.diag([s, s, 1.0])
+    xy_true = np.asarray(gt["root_pos"], float)[f, :2]
+    px = apply_homography(S @ Hg, xy_true[:, None])[:, 0]
+    back = apply_homography(np.linalg.inv(He), px[:, None])[:, 0]
+    reg_err, _ = line_of_sight(gt, f, xy_true, back)
+    track_px = apply_homography(He, np.asarray(track["ground_xy"], float)[:, None])[:, 0]
+    det_xy = apply_homography(np.linalg.inv(S @ Hg), track_px[:, None])[:, 0]
+    det_err, _ = line_of_sight(gt, f, xy_true, det_xy)
+    return float(np.median(reg_err)), float(np.median(det_err))
+
+
+def scene_rows(folder: Path, code: str | None) -> dict | None:
+    mans = sorted(folder.glob("manifest-*.json"), key=lambda p: p.stat().st_mtime)
+    if code:
+        mans = [m for m in mans if m.name == f"manifest-{code}.json"]
+    if not mans:
+        return None
+    man = json.loads(mans[-1].read_text())
+    gt = read_groundtruth(folder / "truth.h5")
+    scene, hyp, track = _artefact(man, "scene"), _artefact(man, "detect"), _artefact(man, "link")
+    init, refine = _artefact(man, "init"), _artefact(man, "refine")
+    if scene is None or hyp is None:
+        return None
+    b = hypothesis_bias(gt, hyp, scene)
+    reg = _artefact(man, "registration")
+    rl, dl = registration_los(gt, track, reg, scene) if (track and reg) else (float("nan"),) * 2
+    out = {"scene": folder.name.rsplit("-", 1)[0], "code": mans[-1].stem.split("-", 1)[1], "bias": b,
+           "s_true": true_scale(gt, refine or init) if (refine or init) else float("nan"),
+           "track_los": track_los(gt, track) if track else float("nan"),
+           "init_los": root_los(gt, init) if init else float("nan"),
+           "refine_los": root_los(gt, refine) if refine else float("nan"),
+           "body_scale": float((refine or {}).get("body_scale", 1.0)), "reg_los": rl, "det_los": dl}
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cache", default=str(ROOT / "cache"))
+    ap.add_argument("--only", nargs="*", default=None, help="scene name prefixes")
+    ap.add_argument("--code", default=None, help="code fingerprint of the manifests (default: the newest)")
+    ap.add_argument("--by", choices=("none", "view", "scale"), default="none")
+    a = ap.parse_args(argv)
+    root = Path(a.cache) / "stress" / "scenes"
+    folders = sorted(p for p in root.iterdir() if p.is_dir() and (p / "truth.h5").is_file())
+    if a.only:
+        folders = [p for p in folders if any(p.name.startswith(o) for o in a.only)]
+    print("| scene | s_true | body_scale | n | dv px | dv/h | h_tmpl/h | hyp los cm | track los cm | "
+          "track det cm | reg cm | init los cm | refine los cm |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    allb = []
+    for p in folders:
+        r = scene_rows(p, a.code)
+        if r is None:
+            continue
+        b = r["bias"]
+        allb.append(b)
+        med = lambda x: float(np.median(x)) if len(x) else float("nan")  # noqa: E731
+        print(f"| {r['scene']} | {r['s_true']:.3f} | {r['body_scale']:.3f} | {b['n']} | {med(b['dv']):+.1f} | "
+              f"{med(b['dv_h']):+.3f} | {med(b['h_ratio']):.3f} | {100 * med(b['los']):+.1f} | "
+              f"{100 * r['track_los']:+.1f} | {100 * r['det_los']:+.1f} | {100 * r['reg_los']:+.1f} | {100 * r['init_los']:+.1f} | {100 * r['refine_los']:+.1f} |")
+        if a.by != "none":
+            g = b[a.by]
+            for v in np.unique(g):
+                k = g == v
+                print(f"|   {a.by} {v} | | | {int(k.sum())} | {med(b['dv'][k]):+.1f} | {med(b['dv_h'][k]):+.3f} | "
+                      f"{med(b['h_ratio'][k]):.3f} | {100 * med(b['los'][k]):+.1f} | | | | | |")
+    if allb:
+        cat = {k: np.concatenate([b[k] for b in allb]) for k in ("dv", "dv_h", "h_ratio", "los")}
+        print(f"\nall: n {len(cat['dv'])}, dv {np.median(cat['dv']):+.2f} px, dv/h {np.median(cat['dv_h']):+.4f}, "
+              f"h_tmpl/h {np.median(cat['h_ratio']):.3f}, los {100 * np.median(cat['los']):+.1f} cm")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

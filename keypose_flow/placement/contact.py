@@ -1,0 +1,458 @@
+"""The person's scale and the depth from the ground contact (single-view metrology on the silhouette).
+
+With the ground plane known (the registration's ``H_ground`` and ``K`` give each frame's camera), the
+point where a planted foot touches the ground fixes how far away the person stands — the ray through
+the lowest foreground pixel under the feet meets z = 0 in one point — and the top of the head over it
+fixes the person's height. The standard body (:mod:`keypose_flow.mocap.standard`, 1.57 m) is not the
+person's size: a detection or a refinement that fits a too small body to the silhouette puts it too close
+to the camera (a smaller body nearer looks the same), and with the feet seen a few degrees below the
+horizon 1 cm of height is several centimetres of depth.
+
+Per frame t (the initial poses' camera, pose and ground reference point ``g_t``):
+
+* the person's foreground: pixels whose colour differs from the background model (``background/*``)
+  by more than ``fg_threshold``, without the cast shadow (darker by a common factor in every channel)
+  (:func:`foreground_mask`);
+* the body's predicted extremes (:func:`frame_extremes`): the crown (the end of the CMU head bone; the
+  standard body's round head cap reaches about 4 cm higher, which made every person 2.6 % too small on
+  the stress worlds) and the lowest point of the feet and shins' capsules, each with the image columns
+  it covers; the observed ones are the highest / lowest foreground pixel in those columns, near the
+  prediction (:func:`measure_extremes`);
+* two unknowns, the body scale ``s`` (about the ground point, :func:`keypose_flow.refine.poses.
+  scale_about_ground`) and a shift ``d`` of the body along the camera's horizontal line of sight,
+  solved so that the predicted top and bottom land on the observed ones (:func:`solve_frame`, Gauss-Newton
+  on two pixel residuals).
+
+The scale is one number for the whole clip: the median of the per-frame scales (in log), drawn towards
+1 by a Gaussian prior of ``scale_sigma`` (per frame measurements count ``1 / scale_noise²`` each), and
+clipped to ``[min_scale, max_scale]``. With the scale fixed, each frame's bottom alone gives ``d_t`` —
+the depth follows from the ground contact — using only frames whose own scale agrees with the clip's
+within ``scale_tol`` (otherwise the top or the bottom seen is not the body's), and the shifts are
+smoothed: walking, a running median over ``smooth_frames`` (frames with fewer than three measured ones
+near keep their depth); golf (``periodic=False``: the golfer stands still), one shift, their median.
+Each frame's uncertainty (``PlacementResult.sigma``) is the spread of the measurements around it; a
+shift beyond ``max_shift`` is not believed. The
+result (:func:`place_poses`) moves each frame's ground reference point by ``d_t`` along its line of
+sight and sets ``body_scale``; the feet stay on z = 0 (scaling about the ground point keeps them there).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from ..params import param
+from ..refine.poses import scale_about_ground
+
+__all__ = ["PlacementSettings", "PlacementResult", "difference", "foreground_mask", "frame_extremes", "measure_extremes",
+           "solve_frame", "place_poses"]
+
+_TOP_PARTS = ("head",)
+#: the bone whose end is the top of the head (the crown) in the CMU skeleton
+CROWN_BONE = "head"
+_BOTTOM_PARTS = ("l_foot", "r_foot", "l_shin", "r_shin")
+_FEET = ("l_foot", "r_foot")
+
+
+@dataclass
+class PlacementSettings:
+    """Settings of :func:`place_poses`."""
+
+    scale: str = param("image", "the body scale: image (estimated from the silhouette's height) or fixed "
+                       "(fixed_scale)", choices=("image", "fixed"))
+    fixed_scale: float = param(1.0, "body scale when scale: fixed (1.0: the standard body)", low=0, low_open=True)
+    depth: bool = param(True, "move the body along the line of sight so the feet touch the observed ground "
+                        "contact")
+    fg_threshold: float = param(28.0, "foreground: largest channel difference from the background, grey "
+                                "levels", low=1)
+    remove_shadows: bool = param(True, "leave out pixels darker than the background by a common factor "
+                                 "between shadow_low and shadow_high (the person's cast shadow, which "
+                                 "otherwise lowers the measured ground contact)")
+    shadow_low: float = param(0.60, "cast shadow: darker than the background by a common factor between "
+                              "shadow_low and shadow_high", low=0, high=1)
+    shadow_high: float = param(0.90, "upper end of the shadow's brightness ratio", low=0, high=1)
+    shadow_chroma: float = param(0.08, "cast shadow: largest spread of the per-channel ratios", low=0)
+    min_blob: int = param(6, "foreground blobs smaller than this (pixels) are noise", low=1)
+    search: float = param(0.25, "observed extremes are searched within this fraction of the body's image "
+                          "height of the predicted ones", low=0, low_open=True)
+    min_scale: float = param(0.80, "smallest body scale", low=0, low_open=True)
+    max_scale: float = param(1.25, "largest body scale", low=0, low_open=True)
+    scale_sigma: float = param(0.08, "prior on the log scale around 1 (the standard body)", low=0, low_open=True)
+    scale_noise: float = param(0.06, "noise of one frame's log-scale measurement", low=0, low_open=True)
+    max_shift: float = param(0.6, "a larger move along the line of sight is not believed (the frame keeps its "
+                             "depth), metres", low=0)
+    smooth_frames: int = param(25, "walking: running median of the per-frame shifts over this many frames",
+                               low=1)
+    scale_tol: float = param(0.06, "a frame's ground contact is used when its own scale is within this (log) "
+                             "of the clip's", low=0, low_open=True)
+    min_sigma: float = param(0.03, "smallest uncertainty of a placed depth, metres", low=0, low_open=True)
+    min_frames: int = param(5, "fewer measured frames: the poses are returned unchanged", low=1)
+    min_height_px: float = param(24.0, "frames where the body is smaller than this (pixels) are not measured",
+                                 low=0)
+
+
+@dataclass
+class PlacementResult:
+    """What :func:`place_poses` found.
+
+    Attributes
+    ----------
+    body_scale : float
+        The person's size / the standard body's.
+    shift : ndarray of shape (T,)
+        Move along each frame's horizontal line of sight, metres (+: away from the camera).
+    root_xy : ndarray of shape (T, 2)
+        The new ground reference points, metres.
+    frame_scale : ndarray of shape (T,)
+        Per-frame scale measurements (NaN where a frame was not measured).
+    measured : ndarray of shape (T,) bool
+    success : bool
+    sigma : ndarray of shape (T,)
+        Uncertainty of each frame's placed depth, metres: the spread (1.4826 MAD) of the per-frame
+        ground-contact depths around it, at least ``min_sigma``; inf where nothing was measured near the
+        frame (the shift is 0 there) — the refiner's depth anchor holds each frame by it.
+    message : str
+    """
+
+    body_scale: float
+    shift: np.ndarray
+    root_xy: np.ndarray
+    frame_scale: np.ndarray
+    measured: np.ndarray
+    success: bool
+    sigma: np.ndarray | None = None
+    message: str = ""
+    details: dict = field(default_factory=dict)
+
+
+def difference(frame: np.ndarray, background: np.ndarray) -> np.ndarray:
+    """The largest channel difference (H, W) float32 of a frame from its background, grey levels."""
+    return np.abs(np.asarray(frame).astype(np.float32) - np.asarray(background).astype(np.float32)).max(axis=2)
+
+
+def foreground_mask(frame: np.ndarray, background: np.ndarray, settings: PlacementSettings = PlacementSettings()
+                    ) -> np.ndarray:
+    """The person's pixels: different from the background (and, with ``remove_shadows``, not its cast
+    shadow).
+
+    Parameters
+    ----------
+    frame, background : ndarray of shape (H, W, 3), uint8 BGR
+    settings : PlacementSettings
+        ``fg_threshold``, ``remove_shadows``, ``shadow_low``, ``shadow_high``, ``shadow_chroma``.
+
+    Returns
+    -------
+    ndarray of shape (H, W), bool
+    """
+    # no blur: it spreads the body's colour a pixel beyond its edge and moves the ground contact with
+    # it (1 px is 5-10 cm of depth); small blobs are dropped instead
+    f = np.asarray(frame).astype(np.float32)
+    b = np.asarray(background).astype(np.float32)
+    diff = difference(frame, background)
+    ratio = (f + 1.0) / (b + 1.0)
+    mean = ratio.mean(axis=2)
+    shadow = settings.remove_shadows & ((mean > settings.shadow_low) & (mean < settings.shadow_high)
+              & (np.abs(ratio - mean[..., None]).max(axis=2) < settings.shadow_chroma))
+    m = ((diff > settings.fg_threshold) & ~shadow).astype(np.uint8)
+    # isolated noise out, the body's edges untouched (a morphological opening moves them)
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+    small = np.flatnonzero(stats[:, cv2.CC_STAT_AREA] < settings.min_blob)
+    keep = np.ones(n, bool)
+    keep[small] = False
+    keep[0] = False
+    return keep[lab]
+
+
+def _project(body, joints: np.ndarray, cam):
+    seg = body.segments(joints)                                   # (P, 2, 3)
+    uv, z = cam.project(seg)
+    f = 0.5 * (cam.K[0, 0] + cam.K[1, 1])
+    r = f * np.asarray(body.radii, float) / np.maximum(z, 1e-6)   # (P, 2)
+    return uv, r, z
+
+
+def frame_extremes(body, joints: np.ndarray, cam) -> dict:
+    """The body's predicted top (head) and bottom (feet) in one frame.
+
+    Parameters
+    ----------
+    body : BodyModel
+        At the size of ``joints`` (``standard_body(scale)``).
+    joints : ndarray of shape (B, 3)
+        World metres.
+    cam : Camera
+
+    Returns
+    -------
+    dict
+        ``top`` (v of the crown, the end of the CMU head bone), ``top_cols`` (u0, u1) of the head part, ``bottom`` (v of the lowest
+        point of the feet and shins), ``bottom_cols`` (u0, u1) of both feet, ``height``
+        (bottom − top), pixels; ``ok`` False when a part is behind the camera.
+    """
+    uv, r, z = _project(body, joints, cam)
+    if not (z > 1e-3).all():
+        return {"ok": False}
+    names = list(body.part_names)
+    ti = [names.index(p) for p in _TOP_PARTS]
+    bi = [names.index(p) for p in _BOTTOM_PARTS]
+    # the crown: the end of the CMU head bone (not the head part's round cap, which reaches ~4 cm higher)
+    crown, _ = cam.project(np.asarray(joints, float)[list(body.bone_names).index(CROWN_BONE)])
+    p = ti[0]
+    top_cols = (float(uv[p, :, 0].min() - r[p].max()), float(uv[p, :, 0].max() + r[p].max()))
+    bot_v = uv[bi, :, 1] + r[bi]
+    # the columns of both feet: the observed lowest edge is the planted foot's even when the pose
+    # has the other one lower
+    feet = [names.index(p) for p in _FEET]
+    bottom_cols = (float((uv[feet, :, 0] - r[feet]).min()), float((uv[feet, :, 0] + r[feet]).max()))
+    top, bottom = float(crown[1]), float(bot_v.max())
+    return {"ok": True, "top": top, "top_cols": top_cols, "bottom": bottom, "bottom_cols": bottom_cols,
+            "height": bottom - top}
+
+
+def _half_contrast(prof: np.ndarray, k: int) -> float:
+    """Sub-pixel edge of a profile ``prof`` (R,) that is the body from index 0 to ``k`` (its last pixel
+    above the threshold) and background after: where it falls to half the body's contrast (the median
+    of the three pixels inside), as an offset from ``k`` in pixels (−1 … 1). Symmetric blur leaves the
+    half-contrast point where the edge is; a fixed threshold moves it with the contrast."""
+    inside = prof[max(k - 3, 0):k] if k > 0 else prof[:1]
+    half = 0.5 * float(np.median(inside))
+    d0 = float(prof[k])
+    d1 = float(prof[k + 1]) if k + 1 < len(prof) else 0.0
+    if d0 >= half:
+        return (d0 - half) / (d0 - d1) if d0 > d1 else 0.5
+    dm = float(prof[k - 1]) if k > 0 else d0
+    return -1.0 + ((dm - half) / (dm - d0) if dm > d0 else 0.5)
+
+
+def measure_extremes(mask: np.ndarray, pred: dict, search: float = 0.25, diff: np.ndarray | None = None
+                     ) -> tuple[float, float]:
+    """Observed top and bottom (v, pixels; NaN when not found) of the foreground near the prediction.
+
+    The top: the highest foreground pixel in the head's columns within ``search`` × the predicted
+    height of the predicted top; the bottom: the lowest in the columns of the feet. Per column the
+    extreme foreground pixel; the most extreme one that a neighbouring column's comes within a pixel of
+    is taken (one stray column is not the body's edge); an extreme at the search window's border is no
+    edge. With ``diff`` (:func:`difference`) the edge is placed, per column, where the difference falls
+    to half the body's contrast (sub-pixel: symmetric blur leaves that point on the edge, a fixed
+    threshold moves with the contrast); without, half a pixel beyond the extreme foreground pixel (pixel
+    centres sit at integer coordinates, :meth:`Camera.project`).
+    """
+    H, W = mask.shape
+    h = max(pred["height"], 1.0)
+    out = []
+    for key, cols, sign in (("top", pred["top_cols"], -1), ("bottom", pred["bottom_cols"], 1)):
+        u0, u1 = int(np.floor(max(cols[0], 0))), int(np.ceil(min(cols[1], W - 1)))
+        v0 = int(np.floor(max(pred[key] - search * h, 0)))
+        v1 = int(np.ceil(min(pred[key] + search * h, H - 1)))
+        if u1 < u0 or v1 <= v0:
+            out.append(np.nan)
+            continue
+        rows = np.arange(v0, v1 + 1) if sign > 0 else np.arange(v1, v0 - 1, -1)   # inside -> outside
+        sub = mask[rows][:, u0:u1 + 1]
+        has = sub.any(axis=0)
+        R = len(rows)
+        k_ext = R - 1 - np.argmax(sub[::-1], axis=0)          # the outermost foreground pixel per column
+        edge = np.full(sub.shape[1], -np.inf)
+        dsub = None if diff is None else diff[rows][:, u0:u1 + 1]
+        for c in np.flatnonzero(has):
+            k = int(k_ext[c])
+            if k >= R - 1:
+                continue                                     # at the window's border: no edge
+            edge[c] = k + (0.5 if dsub is None else _half_contrast(dsub[:, c], k))
+        nb = np.maximum(np.r_[-np.inf, edge[:-1]], np.r_[edge[1:], -np.inf])
+        ok = np.isfinite(edge) & (nb >= edge - 1.0)
+        if not ok.any():
+            out.append(np.nan)
+            continue
+        out.append(float(rows[0] + sign * edge[ok].max()))
+    return out[0], out[1]
+
+
+def _los(cam, g: np.ndarray) -> np.ndarray:
+    d = np.asarray(g, float)[:2] - cam.center[:2]
+    n = np.linalg.norm(d)
+    return d / n if n > 1e-9 else np.array([1.0, 0.0])
+
+
+def _placed(joints: np.ndarray, g: np.ndarray, e: np.ndarray, s: float, d: float) -> np.ndarray:
+    J = scale_about_ground(joints[None], g[None], s)[0]
+    return J + np.array([e[0] * d, e[1] * d, 0.0])
+
+
+def solve_frame(body_at, joints: np.ndarray, g: np.ndarray, cam, top: float, bottom: float,
+                scale: float | None = None, iters: int = 4) -> tuple[float, float, bool]:
+    """The scale ``s`` and shift ``d`` (metres along the line of sight) that put one frame's predicted
+    top and bottom on the observed ones.
+
+    Parameters
+    ----------
+    body_at : callable
+        ``body_at(s) -> BodyModel`` at scale s.
+    joints : ndarray of shape (B, 3)
+        The standard body's joints (scale 1) at the ground reference point ``g`` (2,).
+    cam : Camera
+    top, bottom : float
+        Observed v, pixels (``top`` unused when ``scale`` is given).
+    scale : float, optional
+        Hold the scale; only ``d`` is solved, from the bottom.
+
+    Returns
+    -------
+    (s, d, ok)
+    """
+    e = _los(cam, g)
+    s, d = (1.0 if scale is None else float(scale)), 0.0
+
+    def resid(s_, d_):
+        p = frame_extremes(body_at(s_), _placed(joints, g, e, s_, d_), cam)
+        if not p["ok"]:
+            return None
+        return np.array([p["top"] - top, p["bottom"] - bottom])
+
+    for _ in range(iters):
+        r = resid(s, d)
+        if r is None:
+            return s, d, False
+        if scale is None:
+            rs, rd = resid(s + 0.01, d), resid(s, d + 0.02)
+            if rs is None or rd is None:
+                return s, d, False
+            Jm = np.column_stack([(rs - r) / 0.01, (rd - r) / 0.02])
+            try:
+                step = np.linalg.solve(Jm, -r)
+            except np.linalg.LinAlgError:
+                return s, d, False
+            s = float(np.clip(s + step[0], 0.5, 2.0))
+            d = float(np.clip(d + step[1], -3.0, 3.0))
+        else:
+            rd = resid(s, d + 0.02)
+            if rd is None:
+                return s, d, False
+            slope = (rd[1] - r[1]) / 0.02
+            if abs(slope) < 1e-6:
+                return s, d, False
+            d = float(np.clip(d - r[1] / slope, -3.0, 3.0))
+    r = resid(s, d)
+    ok = r is not None and (abs(r[1]) < 1.0 and (scale is not None or abs(r[0]) < 1.0))
+    return s, d, bool(ok)
+
+
+def _running_stats(x: np.ndarray, ok: np.ndarray, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Median, median absolute deviation and count of the ``ok`` values within ``width`` frames of each
+    frame (NaN, NaN, 0 where there are none)."""
+    T = len(x)
+    med, mad, cnt = np.full(T, np.nan), np.full(T, np.nan), np.zeros(T, int)
+    idx = np.flatnonzero(ok)
+    h = width // 2
+    for t in range(T):
+        sel = idx[(idx >= t - h) & (idx <= t + h)]
+        if len(sel):
+            med[t] = np.median(x[sel])
+            mad[t] = np.median(np.abs(x[sel] - med[t]))
+            cnt[t] = len(sel)
+    return med, mad, cnt
+
+
+def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, cameras: list, frames: np.ndarray,
+                backgrounds: np.ndarray, body_at, periodic: bool, settings: PlacementSettings = PlacementSettings(),
+                measure: np.ndarray | None = None) -> PlacementResult:
+    """The person's scale and each frame's depth from the ground contact (module doc).
+
+    Parameters
+    ----------
+    joints : ndarray of shape (T, B, 3)
+        The standard body's joints (scale 1) of the initial poses, world metres.
+    root_xy : ndarray of shape (T, 2)
+        Their ground reference points, metres.
+    valid : ndarray of shape (T,) bool
+    cameras : list of Camera, length T
+    frames, backgrounds : ndarray of shape (T, H, W, 3) uint8
+    body_at : callable
+        ``body_at(s) -> BodyModel`` (``keypose_flow.body.standard_body``).
+    periodic : bool
+        Walking (a shift per frame, smoothed) or golf (one shift).
+    settings : PlacementSettings
+    measure : ndarray of shape (T,) bool, optional
+        Frames to measure (default: the valid ones); golf: the frames where the golfer stands at address.
+
+    Returns
+    -------
+    PlacementResult
+        ``success`` False (scale 1 or the fixed scale, no shift) when fewer than ``min_frames`` frames
+        could be measured.
+    """
+    J = np.asarray(joints, float)
+    root_xy = np.asarray(root_xy, float)
+    T = len(J)
+    valid = np.asarray(valid, bool)
+    use = valid.copy() if measure is None else (np.asarray(measure, bool) & valid)
+    fixed = settings.scale == "fixed"
+    s0 = float(settings.fixed_scale) if fixed else 1.0
+    fs = np.full(T, np.nan)
+    fd = np.full(T, np.nan)
+    obs = np.full((T, 2), np.nan)
+    for t in np.flatnonzero(use):
+        cam = cameras[t]
+        pred = frame_extremes(body_at(s0), _placed(J[t], root_xy[t], _los(cam, root_xy[t]), s0, 0.0), cam)
+        if not pred["ok"] or pred["height"] < settings.min_height_px:
+            continue
+        mask = foreground_mask(frames[t], backgrounds[t], settings)
+        top, bottom = measure_extremes(mask, pred, settings.search, diff=difference(frames[t], backgrounds[t]))
+        obs[t] = top, bottom
+        if np.isnan(bottom) or (not fixed and np.isnan(top)):
+            continue
+        s, d, ok = solve_frame(body_at, J[t], root_xy[t], cam, top, bottom, scale=s0 if fixed else None)
+        if ok and abs(d) <= settings.max_shift:     # the silhouette seen is where the body is believed to be
+            fs[t], fd[t] = s, d
+    got = np.isfinite(fs)
+    n = int(got.sum())
+    if n < settings.min_frames:
+        return PlacementResult(s0, np.zeros(T), root_xy.copy(), fs, got, False, sigma=np.full(T, np.inf),
+                               message=f"{n} frame(s) measured (of {int(use.sum())}); fewer than min_frames "
+                               f"= {settings.min_frames}: the poses are kept", details={"n_measured": n})
+    if fixed:
+        s_hat = s0
+    else:
+        logs = np.log(fs[got])
+        w_obs = n / settings.scale_noise ** 2
+        w_pri = 1.0 / settings.scale_sigma ** 2
+        s_hat = float(np.exp(w_obs * np.median(logs) / (w_obs + w_pri)))
+        s_hat = float(np.clip(s_hat, settings.min_scale, settings.max_scale))
+    shift = np.zeros(T)
+    sigma = np.full(T, np.inf)
+    if settings.depth:
+        dd = np.full(T, np.nan)
+        # a frame's ground contact counts when its silhouette's height agrees with the clip's scale
+        # (otherwise its top or its bottom is not the body's: clutter, a cut-off foot, the club)
+        agree = ~np.isfinite(fs) | (np.abs(np.log(np.where(np.isfinite(fs), fs, 1.0) / s_hat)) <= settings.scale_tol)
+        agree &= np.isfinite(fs) | fixed
+        for t in np.flatnonzero(np.isfinite(obs[:, 1]) & use & agree):
+            _, d, ok = solve_frame(body_at, J[t], root_xy[t], cameras[t], obs[t, 0], obs[t, 1], scale=s_hat)
+            if ok:
+                dd[t] = d
+        okd = np.isfinite(dd)
+        if okd.sum() >= settings.min_frames:
+            if periodic:
+                sm, spread, count = _running_stats(dd, okd, settings.smooth_frames)
+                near = count >= 3
+                shift = np.where(valid & near, sm, 0.0)
+                sigma = np.where(valid & near, np.maximum(1.4826 * spread, settings.min_sigma), np.inf)
+            else:
+                med = float(np.median(dd[okd]))
+                shift = np.where(valid, med, 0.0)
+                mad = float(np.median(np.abs(dd[okd] - med)))
+                sigma = np.where(valid, max(1.4826 * mad, settings.min_sigma), np.inf)
+            big = np.abs(np.nan_to_num(shift)) > settings.max_shift   # beyond what the detections are off by
+            shift = np.where(big, 0.0, np.nan_to_num(shift))
+            sigma = np.where(big, np.inf, sigma)
+    new_xy = root_xy.copy()
+    for t in range(T):
+        if shift[t]:
+            new_xy[t] += shift[t] * _los(cameras[t], root_xy[t])
+    return PlacementResult(s_hat, shift, new_xy, fs, got, True, sigma=sigma, message=
+                           f"scale {s_hat:.3f} from {n} frames (per-frame median {np.exp(np.median(np.log(fs[got]))):.3f}); "
+                           f"shift along the line of sight median {np.median(shift[valid]) if valid.any() else 0:+.3f} m, "
+                           f"{int(np.isfinite(sigma).sum())} frames placed",
+                           details={"n_measured": n})

@@ -1,0 +1,105 @@
+"""``placement/ground_contact``: the person's scale and the depth from the ground contact
+(:mod:`keypose_flow.placement.contact`), between the initializer and the refiner: the initial poses at the
+person's size (``body_scale``), moved along each frame's line of sight so that the feet touch the ground
+where the silhouette's feet do."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from keypose_flow.artefacts import Poses, Registration, Scene
+from keypose_flow.body import standard_body
+from keypose_flow.engine.stage import Context, Port, Stage, param
+from keypose_flow.motion_model import MotionModel
+from keypose_flow.placement import PlacementSettings, place_poses
+from keypose_flow.refine.cameras import cameras_from_registration
+from keypose_flow.refine.poses import poses_artefact, reference_root_xy, scale_about_ground
+
+
+@dataclass
+class Params(PlacementSettings):
+    """:class:`keypose_flow.placement.PlacementSettings` and the golf address frames."""
+
+    address_margin: float = param(0.03, "golf: frames whose phase is at most the model's address key phase plus "
+                                  "this are measured (the stand and the address: feet planted, the club low)",
+                                  low=0, high=1)
+
+
+class GroundContactPlacement(Stage):
+    """Scale of the standard body from the silhouette's height; depth from where the feet touch the ground."""
+
+    kind, name, version = "placement", "ground_contact", "1"
+    Params = Params
+    inputs = {"scene": Port(Scene, "frames (T, H, W, 3) uint8 BGR, K"),
+              "registration": Port(Registration, "H_ground (T, 3, 3): each frame's camera"),
+              "poses": Port(Poses, "initial poses (initializer/*)"),
+              "motion_model": Port(MotionModel, "the motion model the poses are posed with"),
+              "background": "frames (T, H, W, 3) + enabled (background/*): the person's foreground"}
+    outputs = {"poses": Port(Poses, "the poses at the person's size (body_scale), moved along the line of "
+                                    "sight to the ground contact; placement_shift (T,) metres along the "
+                                    "line of sight, placement_frame_scale (T,) (NaN: not measured), "
+                                    "placement_sigma (T,) metres (the depth's uncertainty, inf: not placed)")}
+
+    def run(self, inputs, params: Params, ctx: Context):
+        scene, poses = self.input_view(inputs, "scene"), self.input_view(inputs, "poses")
+        model = self.input_view(inputs, "motion_model")
+        frames = scene.frames
+        T, H, W = frames.shape[:3]
+        if poses.n_frames != T:
+            raise ValueError(f"{self.plugin_id()}: the poses cover {poses.n_frames} frames, the scene {T}; "
+                             "connect the initializer run on this scene")
+        bg = inputs["background"]
+        heading = np.unwrap(poses.heading)
+        s_in = float(poses.body_scale)
+        root_xy = reference_root_xy(model, poses.phase, poses.alpha, poses.root_pos, heading, s_in)
+        out = poses.to_artefact()
+        if not bool(bg.get("enabled", True)):
+            ctx.warn("placement_skipped", "no background model (background/none): the person's silhouette "
+                     "cannot be measured, the poses keep the standard body's size and the detections' depth")
+            return {"poses": out}
+        cams = cameras_from_registration(scene.K, self.input_view(inputs, "registration").H_ground, W, H)
+        J1 = scale_about_ground(poses.joints, root_xy, 1.0 / s_in)
+        measure = None if model.periodic else self._address_frames(model, poses.phase, params.address_margin)
+        res = place_poses(J1, root_xy, poses.valid, cams, frames, np.asarray(bg["frames"]), standard_body,
+                          bool(model.periodic), params, measure=measure)
+        ctx.log.info("%s: %s", self.plugin_id(), res.message)
+        if not res.success:
+            ctx.warn("placement_unmeasured", res.message, **res.details)
+            return {"poses": out}
+        placed = poses_artefact(model, poses.phase, poses.alpha, res.root_xy, heading, poses.valid,
+                                body_scale=res.body_scale, frame_kind=poses.frame_kind)
+        for k, v in out.items():
+            placed.setdefault(k, v)            # the fields the poses carry besides the motion (kept)
+        if isinstance(out.get("candidates"), dict):   # the initializer's rival chains: the same scale and shifts
+            placed["candidates"] = {name: self._moved(model, c, res, cams)
+                                    for name, c in out["candidates"].items()}
+        placed["placement_shift"] = res.shift
+        placed["placement_frame_scale"] = res.frame_scale
+        placed["placement_sigma"] = res.sigma
+        return {"poses": placed}
+
+    @staticmethod
+    def _moved(model, cand: dict, res, cams) -> dict:
+        """A candidate chain's poses at the clip's scale, each frame moved by the same shift along its line
+        of sight (the depth error is the detections' along the ray, common to the chains)."""
+        view = Poses.from_artefact(cand)
+        head = np.unwrap(view.heading)
+        xy = reference_root_xy(model, view.phase, view.alpha, view.root_pos, head, view.body_scale)
+        for t in np.flatnonzero(res.shift):
+            d = xy[t] - cams[t].center[:2]
+            xy[t] += res.shift[t] * d / max(float(np.linalg.norm(d)), 1e-9)
+        moved = poses_artefact(model, view.phase, view.alpha, xy, head, view.valid, body_scale=res.body_scale,
+                               frame_kind=view.frame_kind)
+        for k, v in cand.items():
+            moved.setdefault(k, v)
+        return moved
+
+    @staticmethod
+    def _address_frames(model, phase: np.ndarray, margin: float) -> np.ndarray:
+        """Golf: (T,) bool, the frames up to the address key posture (+ ``margin`` of phase); the first
+        key posture when the model has no ``address``."""
+        names = [str(k) for k in model.key_names]
+        ph = np.asarray(model.key_phases, float)
+        limit = ph[names.index("address")] if "address" in names else float(ph.min())
+        return np.asarray(phase, float) <= limit + margin

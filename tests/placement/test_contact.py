@@ -1,0 +1,141 @@
+"""Placement from the ground contact: a person larger than the standard body, placed too far by the
+detections, is recovered at its size and depth from the silhouette alone."""
+import numpy as np
+import pytest
+
+from keypose_flow.body import BodyModel, standard_body
+from keypose_flow.camera import Camera, intrinsics, look_at
+from keypose_flow.feet import DepthAnchorTerm, SumTerm
+from keypose_flow.mocap.skeleton import CMU_BONES
+from keypose_flow.motion_model import load_shipped
+from keypose_flow.placement import PlacementSettings, foreground_mask, frame_extremes, place_poses
+from keypose_flow.refine.poses import scale_about_ground
+from keypose_flow.render.parts import render_silhouette
+
+
+def crown_body(scale: float) -> BodyModel:
+    """A body whose head ends at the crown (the CMU head bone's end), like the synthetic people's,
+    unlike the standard body's round cap."""
+    b = standard_body(scale)
+    W = b.weights.copy()
+    i = b.part_names.index("head")
+    W[i, 1] = 0.0
+    W[i, 1, CMU_BONES.index("head")] = 0.15
+    W[i, 1, CMU_BONES.index("upperneck")] = 0.85
+    return BodyModel(b.part_names, b.radii, W, b.bone_names)
+
+
+def scene(s_true=1.1, n=16, w=320, h=240, seed=0):
+    rng = np.random.default_rng(seed)
+    model = load_shipped("walking")
+    t = np.arange(n)
+    phase = np.mod(0.05 + t / 27.0, 1.0)
+    alpha = np.tile(model.train_coeffs[1], (n, 1))
+    heading = np.full(n, 0.0)
+    xy = np.stack([-0.6 + 1.3 / 25 * t, np.full(n, 6.0)], -1)       # walking across the view, 6 m away
+    K = intrinsics(420.0, w, h)
+    R, tt = look_at(np.array([0.0, 0.0, 1.6]), np.array([0.0, 6.0, 0.8]))
+    cams = [Camera(K, R, tt, w, h)] * n
+    J1 = model.joints(phase, alpha, xy, heading)
+    J = scale_about_ground(J1, xy, s_true)
+    bg = rng.integers(60, 200, (h, w, 3)).astype(np.uint8)
+    bg = np.repeat(np.repeat(bg[::8, ::8], 8, 0), 8, 1)[:h, :w]
+    frames = np.repeat(bg[None], n, 0).copy()
+    body = crown_body(s_true)
+    for k in range(n):
+        m = render_silhouette(body.segments(J[k]), body.radii, cams[k], shape=(h, w))
+        frames[k][m] = (30, 140, 220)
+    return model, phase, alpha, xy, heading, cams, frames, np.repeat(bg[None], n, 0), J1
+
+
+def test_scale_and_depth_from_the_ground_contact():
+    s_true = 1.1
+    model, phase, alpha, xy, heading, cams, frames, bgs, J1 = scene(s_true)
+    n = len(phase)
+    e = np.array([0.0, 1.0])                       # the line of sight (the camera looks along +y)
+    far = xy + 0.3 * e                             # the detections put the person 30 cm too far
+    J_far = model.joints(phase, alpha, far, heading)
+    res = place_poses(J_far, far, np.ones(n, bool), cams, frames, bgs, standard_body, True)
+    assert res.success and res.measured.sum() >= n - 2
+    assert res.body_scale == pytest.approx(s_true, abs=0.02)
+    before = np.linalg.norm(far - xy, axis=1)
+    err = np.linalg.norm(res.root_xy - xy, axis=1)     # moved along each frame's ray back to the person
+    assert np.median(err) < 0.045 and np.median(err) < 0.15 * np.median(before), err   # 30 cm -> ~3 cm (half a pixel)
+
+
+def test_standard_size_without_a_scale_estimate_and_the_prior():
+    model, phase, alpha, xy, heading, cams, frames, bgs, J1 = scene(1.0)
+    n = len(phase)
+    res = place_poses(J1, xy, np.ones(n, bool), cams, frames, bgs, standard_body, True)
+    assert res.body_scale == pytest.approx(1.0, abs=0.02)
+    assert np.abs(res.shift).max() < 0.04
+    fixed = place_poses(J1, xy, np.ones(n, bool), cams, frames, bgs, standard_body, False,
+                        PlacementSettings(scale="fixed", fixed_scale=1.0))
+    assert fixed.body_scale == 1.0 and np.ptp(fixed.shift) == 0.0       # golf: one shift for the clip
+
+
+def test_unmeasurable_frames_keep_the_poses():
+    model, phase, alpha, xy, heading, cams, frames, bgs, J1 = scene(1.0, n=8)
+    res = place_poses(J1, xy, np.ones(8, bool), cams, bgs, bgs, standard_body, True)   # no person in the frames
+    assert not res.success and res.body_scale == 1.0 and not res.shift.any()
+    assert "min_frames" in res.message
+
+
+def test_foreground_and_extremes():
+    model, phase, alpha, xy, heading, cams, frames, bgs, J1 = scene(1.0, n=2)
+    m = foreground_mask(frames[0], bgs[0])
+    rows = np.flatnonzero(m.any(axis=1))
+    p = frame_extremes(standard_body(), J1[0], cams[0])
+    assert p["ok"] and abs(rows[-1] + 0.5 - p["bottom"]) < 1.5
+    assert abs(rows[0] - 0.5 - p["top"]) < 1.5          # the rendered crown body's top is the crown
+
+
+def test_depth_anchor_term_holds_depth_only():
+    target = np.array([[0.0, 5.0], [0.1, 5.0]])
+    e = np.array([[0.0, 1.0], [0.0, 1.0]])
+    term = DepthAnchorTerm(target, e, sigma=0.1)
+    J = np.zeros((2, 31, 3))
+    J[:, 0, :2] = target
+    assert term(J) == 0.0
+    J2 = J.copy()
+    J2[:, 0, 0] += 0.5                          # across the line of sight: free
+    assert term(J2) == 0.0
+    J3 = J.copy()
+    J3[:, 0, 1] += 0.1                          # one sigma deeper in both frames
+    assert term(J3) == pytest.approx(1.0)
+    both = SumTerm(term, lambda j: 2.0)
+    assert both(J3) == pytest.approx(3.0) and not both.uses_phase
+    with pytest.raises(ValueError, match="sigma"):
+        DepthAnchorTerm(target, e, 0.0)
+
+
+def test_depth_anchor_per_frame_sigma_and_the_window_terms():
+    target = np.array([[0.0, 5.0], [0.1, 5.0]])
+    e = np.array([[0.0, 1.0], [0.0, 1.0]])
+    J = np.zeros((2, 31, 3))
+    J[:, 0, :2] = target
+    J[:, 0, 1] += 0.1
+    assert DepthAnchorTerm(target, e, np.array([0.1, np.inf]))(J) == pytest.approx(0.5)   # frame 1 is free
+    # the refiner's window terms add the anchor only when the poses were placed
+    from types import SimpleNamespace
+    from keypose_flow.feet import WindowFootTerms
+    model = load_shipped("walking")
+    n = 6
+    init = SimpleNamespace(phase=np.linspace(0, 0.3, n), alpha=np.zeros((n, model.n_components)),
+                           root_xy=np.stack([np.zeros(n), np.full(n, 5.0)], -1), heading=np.zeros(n),
+                           valid=np.ones(n, bool))
+    settings = SimpleNamespace(foot_contact=False, foot_labels="phase", depth_sigma=0.08)
+    centres = np.zeros((n, 3))
+    assert WindowFootTerms(model, init, 25.0, settings).window(0, n - 1) is None
+    terms = WindowFootTerms(model, init, 25.0, settings, 1.0, centres, np.full(n, 0.0))
+    term = terms.window(0, n - 1)
+    J0 = model.joints(init.phase, init.alpha, init.root_xy, init.heading)
+    assert term(J0) == pytest.approx(0.0, abs=1e-9)
+    J1 = J0 + np.array([0.0, 0.08, 0.0])                # one sigma deeper in every frame
+    assert term(J1) == pytest.approx(0.5 * n, rel=1e-3)
+    J2 = J0 + np.array([0.3, 0.0, 0.0])                 # across the line of sight: nearly free
+    assert term(J2) < 0.05 * term(J1)
+    part = terms.window(1, 3)                           # a window inside the track: its own frames
+    assert part(J1[1:4]) == pytest.approx(0.5 * 3, rel=1e-3)
+    free = WindowFootTerms(model, init, 25.0, settings, 1.0, centres, np.full(n, np.inf))
+    assert free.window(0, n - 1) is None                # nothing placed: no anchor
