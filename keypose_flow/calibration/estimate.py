@@ -96,6 +96,11 @@ class EstimateConfig:
         Standard deviation of a zero-mean prior on the camera roll, degrees. Boxes show roll only
         through how the person's image height changes along a row, weakly when the person stays near
         the centre column; the prior keeps it from absorbing the gait's periodic box changes.
+    min_foot_spread_px : float
+        Static camera: the horizon shows only through how the person's image height changes as her
+        feet move up and down the image (her depth changes). When the inlier boxes' foot rows span less
+        than this (5th to 95th percentile, pixels), the horizon is reported unobserved whatever the fit's
+        uncertainty says: pose changes of a person at one spot (a golfer) must not pass for depth cues.
     """
 
     min_frames: int = 10
@@ -107,6 +112,7 @@ class EstimateConfig:
     chain_sigma: float = 0.01
     chain_max_dev: float = 0.05
     roll_sigma_deg: float = 2.0
+    min_foot_spread_px: float = 4.0
 
 
 @dataclass
@@ -686,6 +692,10 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
     f_tol = float(assume_focal_px or L) if unobs[:1] == ["focal_px"] else f
     if "horizon_v" not in fixed and not sigma["horizon_v"] <= f_tol * np.tan(np.radians(cfg.max_sigma_pitch_deg)):
         unobs.append("horizon_v")
+    if chain is None and "horizon_v" not in fixed and "horizon_v" not in unobs:
+        fv = foot[vi][inl, 1]
+        if float(np.percentile(fv, 95) - np.percentile(fv, 5)) < cfg.min_foot_spread_px:
+            unobs.append("horizon_v")       # the person never changes depth: nothing shows the horizon
     if "camera_height_m" not in fixed and not sigma["camera_height_m"] <= cfg.max_rel_sigma_height * h:
         unobs.append("camera_height_m")
     if "focal_px" not in fixed and "focal_px" not in unobs and not (0.3 * L < f < 15 * L):
