@@ -16,7 +16,8 @@ gaps (2.33, 1.07) no smaller than those of correct tracks (2.26). This module le
   budget (``screen_budget`` of the refiner's), with its own appearance model (learned where its own
   initial poses project, so that colour favours none of them);
 * the screened motions are scored by the image alone on the frames every candidate covers
-  (:func:`sequence_evidence`, lower is better, nats per frame like the objective's likelihood term); the
+  (:func:`sequence_evidence`: :func:`keypose_flow.refine.evidence.image_evidence`, the objective's
+  likelihood term plus the edge term that tells near from far limbs; lower is better, nats per frame); the
   lowest wins if it beats the kept chain by ``switch_margin`` (the linker's choice is the prior: on a
   test scene with the true key frames the mirror scored 0.09 better); the runner-up is the best candidate with the other leg in front of the winner's (its
   refined phase half a cycle away), and the **margin** is its evidence minus the winner's, per frame;
@@ -35,7 +36,6 @@ import numpy as np
 
 from ..params import param
 from .initialize import InitialMotion
-from .likelihood import PixelLikelihood
 from .objective import model_joints
 
 __all__ = ["CandidateSettings", "ChainSettings", "ChainCandidate", "ChainChoice", "candidate_names", "mirror_frame_heading",
@@ -225,62 +225,47 @@ def common_span(candidates: list[ChainCandidate], min_frames: int) -> tuple[tupl
 def sequence_evidence(data, phase: np.ndarray, alpha: np.ndarray, root_xy: np.ndarray, heading: np.ndarray,
                       span: tuple[int, int], settings, body_pixels: float | None = None
                       ) -> tuple[np.ndarray, float]:
-    """Image evidence of a motion on the frames ``span``: −G_t / N per frame (lower is better).
-
-    ``G_t`` is the pixel log-likelihood gain of frame t's rendered body over the all-background
-    explanation, exactly the objective's likelihood term (:mod:`.likelihood`, :mod:`.objective`), and
-    ``N`` the body's mean pixels per frame (given, so that candidates share it, or measured here).
+    """Image evidence of a motion on the frames ``span`` (lower is better), by
+    :func:`keypose_flow.refine.evidence.image_evidence`: per frame ``−G_t / N + w_e c_t``, the pixel
+    likelihood gain of the rendered body over the all-background explanation (the objective's likelihood
+    term) plus the edge term (oriented chamfer of the visible contours, internal occluding contours
+    included, against the frame's edges: what tells the near leg from the far one).
 
     Parameters
     ----------
     data : TrackData
-        Models, cameras, frames, appearance (``hist``, ``space``, ``background_hist``), backgrounds.
+        Models, cameras, frames, appearance (``hist``, ``space``, ``background_hist``), backgrounds,
+        ``body_scale``.
     phase, alpha, root_xy, heading : ndarrays of shape (T,), (T, m), (T, 2), (T,)
         The motion (the model's ground reference point, radians).
     span : (int, int)
         First and last frame scored (inclusive).
     settings : RefineSettings
-        ``stride``, ``sigma``, ``outlier`` of the likelihood.
+        ``stride``, ``sigma``, ``outlier`` of the likelihood (the edge term's settings are
+        :class:`~keypose_flow.refine.evidence.EvidenceSettings`' defaults, its weight included).
     body_pixels : float, optional
-        N (full-resolution pixels); default: this motion's own mean over the span.
+        N (full-resolution pixels), to share one scale between candidates; default: this motion's own
+        mean over the span.
 
     Returns
     -------
     per_frame : ndarray of shape (n,)
-        −G_t / N, nats.
+        Nats per frame of the span.
     body_pixels : float
         The N used.
     """
-    from ..render.parts import capsule_outlines, project_parts_many, render_labels_many
-    from .cameras import stack_projections
+    from .evidence import EvidenceSettings, image_evidence
 
     a, b = int(span[0]), int(span[1])
     sl = slice(a, b + 1)
-    lik = PixelLikelihood(data.frames[sl], data.hist, data.space,
-                          backgrounds=None if data.backgrounds is None else data.backgrounds[sl],
-                          background_hist=data.background_hist, sigma=settings.sigma, outlier=settings.outlier,
-                          stride=settings.stride)
     scale = float(getattr(data, "body_scale", 1.0))
     joints = model_joints(data.model, phase[sl], alpha[sl], root_xy[sl], heading[sl], scale)
-    body = data.body
-    radii = np.asarray(body.radii, float) * scale
-    Wt = np.asarray(body.weights, float)
-    P = radii.shape[0]
-    seg = np.einsum("kb,tbi->tki", Wt.reshape(-1, Wt.shape[-1]), joints).reshape(len(joints), P, 2, 3)
-    s = lik.stride
-    cams = data.cameras[sl]
-    KR, Kt, _ = stack_projections(cams)
-    S = np.diag([1.0 / s, 1.0 / s, 1.0])
-    focal = np.array([0.5 * (c.K[0, 0] + c.K[1, 1]) for c in cams]) / s
-    uv, r, depth = project_parts_many(seg, radii, S @ KR, Kt @ S.T, focal)
-    gains = np.zeros(b - a + 1)
-    areas = np.zeros(b - a + 1)
-    for t, (lab, off) in enumerate(render_labels_many(capsule_outlines(uv, r, 5), depth, lik.shape)):
-        if lab.size:
-            gains[t] = lik.gain(t, lab, off)
-            areas[t] = lab.astype(bool).sum() * lik.weight
-    n = float(body_pixels) if body_pixels else float(max(areas.mean(), 1.0))
-    return -gains / n, n
+    ev_settings = EvidenceSettings(stride=settings.stride, sigma=settings.sigma, outlier=settings.outlier)
+    ev = image_evidence(joints, data.frames[sl], list(data.cameras[sl]), data.body, data.hist, data.space,
+                        background_hist=data.background_hist,
+                        backgrounds=None if data.backgrounds is None else data.backgrounds[sl],
+                        settings=ev_settings, body_scale=scale, body_pixels=body_pixels)
+    return np.nan_to_num(ev.per_frame, nan=0.0), float(ev.body_pixels)
 
 
 def choose_chain(data_of, candidates: list[ChainCandidate], settings, options, chain: ChainSettings
