@@ -590,7 +590,7 @@ def _hold_fill(markers: np.ndarray) -> np.ndarray:
 
 
 def score_scene(spec: SceneSpec, truth: dict, refine: dict | None, link: dict | None,
-                warnings: list[str], registration: dict | None = None) -> dict:
+                warnings: list[str], registration: dict | None = None, scale: float = 1.0) -> dict:
     """Scores of one scene (see the module docstring), a flat dict of floats / strings.
 
     Besides the metrics, diagnostics of where it went wrong: ``track_err_m`` (mean ground distance of
@@ -627,8 +627,9 @@ def score_scene(spec: SceneSpec, truth: dict, refine: dict | None, link: dict | 
     if registration is not None and "H_ground" in truth:
         from keypose_flow.camera import apply_homography
         X = np.asarray(truth["root_pos"], float)[:, None, :2]
+        S = np.array([[scale, 0, 0.5 * scale - 0.5], [0, scale, 0.5 * scale - 0.5], [0, 0, 1.0]])  # resized scene
         back = apply_homography(np.linalg.inv(np.asarray(registration["H_ground"], float)),
-                                apply_homography(np.asarray(truth["H_ground"], float), X))
+                                apply_homography(S @ np.asarray(truth["H_ground"], float), X))
         out["registration_err_m"] = float(np.nanmean(np.linalg.norm(back - X, axis=-1)))
     if refine is None:
         out["status"] = "failed"
@@ -812,7 +813,8 @@ def measure_scene(spec: SceneSpec, cache: Path, mocap_dir: str, pipeline: Path, 
     refine = _stage_artefact(manifest, until) if rc == 0 else None
     link = _stage_artefact(manifest, "link")
     reg = _stage_artefact(manifest, "registration")
-    out = score_scene(spec, truth, refine, link, warnings, reg)
+    per = _stage_artefact(manifest, "persons")     # source/video resized the scene by persons["scale"]
+    out = score_scene(spec, truth, refine, link, warnings, reg, float(per.get("scale", 1.0)) if per else 1.0)
     if rc != 0:
         failed = [sid for sid, st in manifest.get("stages", {}).items() if st.get("status") == "failed"]
         out["status"] = "failed"

@@ -5,6 +5,12 @@
 # Files (overlay.mp4, contact_sheet.png, trajectory.png, sideview.*, poses.csv/json, poses.bvh) go to
 # out/walking/ (--set out.path=DIR moves them all); every artefact is in the cache. Swap any stage, e.g.
 #     keypose-flow run pipelines/walking.yaml --swap refine=refiner/particle
+# A scene bundle of your own (frames, camera.yaml; no ground truth needed):
+#     keypose-flow run pipelines/walking.yaml --swap scene=source/video --set scene.bundle=PATH
+# gets the same person-first chain as a video alone (docs/video.md): source/video resizes the frames so
+# the person's box is ~72 px tall, persons/hog tracks her, the detector searches only near her box at
+# its scale with front and back views too (walks towards / away from the camera), and filter/person_track
+# keeps the hypotheses on her track.
 name: walking
 stages:
   scene:
@@ -14,19 +20,25 @@ stages:
   motion_model:
     uses: motion_model/pca
     params: {activity: walking, components: 5, shipped: always}
+  persons:
+    uses: persons/hog
+    inputs: {scene: scene}
   templates:
     uses: templates/spatiotemporal
     inputs: {motion_model: motion_model}
-    params: {keys: [left_front], views: six}
+    params: {keys: [left_front], views: eight}
   detect:
     uses: detector/chamfer
-    inputs: {scene: scene, templates: templates}
+    inputs: {scene: scene, templates: templates, persons: persons}
+  on_track:
+    uses: filter/person_track
+    inputs: {hypotheses: detect, persons: persons}
   registration:
     uses: registration/homography_chain
-    inputs: {scene: scene, hypotheses: detect}
+    inputs: {scene: scene, hypotheses: on_track}
   link:
     uses: linker/viterbi
-    inputs: {hypotheses: detect, registration: registration, scene: scene}
+    inputs: {hypotheses: on_track, registration: registration, scene: scene}
   init:
     uses: initializer/interpolate
     inputs: {track: link, motion_model: motion_model, registration: registration}
@@ -47,7 +59,7 @@ stages:
              poses: place, background: background, appearance: appearance}
   evaluate:
     uses: evaluate/groundtruth
-    inputs: {scene: scene, poses: refine, track: link, hypotheses: detect, motion_model: motion_model,
+    inputs: {scene: scene, poses: refine, track: link, hypotheses: on_track, motion_model: motion_model,
              registration: registration}
   overlay:
     uses: export/overlay

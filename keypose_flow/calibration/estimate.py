@@ -101,6 +101,21 @@ class EstimateConfig:
         feet move up and down the image (her depth changes). When the inlier boxes' foot rows span less
         than this (5th to 95th percentile, pixels), the horizon is reported unobserved whatever the fit's
         uncertainty says: pose changes of a person at one spot (a golfer) must not pass for depth cues.
+    pan_max_modulus_dev : float
+        Moving camera: the camera only **turns** (pan and tilt on a tripod head, no travel) when every
+        homography of the chain, scaled to determinant 1, has eigenvalues of modulus within this of 1
+        (:func:`turning_chain`). A pan-tilt head keeps the horizon level, so every frame's roll is then
+        held at zero (residual ``(R_rel,t R_ref)[0, 2] / pan_sigma``): with the camera turned to
+        several directions this fixes the reference camera's tilt, hence the horizon. Hand-held and
+        travelling cameras fail the test and are fitted as before.
+    pan_max_rotation_dev : float
+        ... and, with the first fit's K, every ``K^-1 H K`` (determinant 1) is within this (Frobenius
+        norm of ``M Mᵀ − I``) of a rotation: a camera gliding over the ground at a constant height has
+        unit-modulus eigenvalues too, but not rotations.
+    pan_min_angle_deg : float
+        The camera must turn at least this much for the test.
+    pan_sigma_deg : float
+        Standard deviation of a frame's roll under a tripod head, degrees.
     """
 
     min_frames: int = 10
@@ -113,6 +128,10 @@ class EstimateConfig:
     chain_max_dev: float = 0.05
     roll_sigma_deg: float = 2.0
     min_foot_spread_px: float = 4.0
+    pan_max_modulus_dev: float = 2e-3
+    pan_max_rotation_dev: float = 0.01
+    pan_min_angle_deg: float = 2.0
+    pan_sigma_deg: float = 0.05
 
 
 @dataclass
@@ -262,6 +281,42 @@ def chain_from_pairs(H_pair: np.ndarray, ref_frame: int) -> np.ndarray:
     return out
 
 
+def turning_chain(chain: np.ndarray, max_modulus_dev: float = 2e-3, min_angle_deg: float = 2.0) -> bool:
+    """Whether a homography chain is a camera that only turns (a tripod head), not one that travels.
+
+    A camera turning about its centre maps the reference frame to frame t by ``K R_t K^-1``: scaled to
+    determinant 1, its eigenvalues have modulus 1 (whatever K is). A travelling camera's ground-plane
+    homographies have not.
+
+    Parameters
+    ----------
+    chain : ndarray of shape (T, 3, 3)
+        Homographies pixels of the reference frame -> frame t (NaN rows allowed).
+    max_modulus_dev : float
+        Largest deviation of an eigenvalue's modulus from 1.
+    min_angle_deg : float
+        The camera must turn at least this much in some frame (else nothing is shown).
+
+    Returns
+    -------
+    bool
+    """
+    turned = 0.0
+    n = 0
+    for Ht in np.asarray(chain, float):
+        if not np.isfinite(Ht).all():
+            continue
+        d = np.linalg.det(Ht)
+        if not np.isfinite(d) or abs(d) < 1e-12:
+            return False
+        lam = np.linalg.eigvals(Ht / np.cbrt(d))
+        if np.max(np.abs(np.abs(lam) - 1.0)) > max_modulus_dev:
+            return False
+        turned = max(turned, float(np.max(np.abs(np.angle(lam)))))
+        n += 1
+    return n >= 3 and turned >= np.radians(min_angle_deg)
+
+
 class _Model:
     """Residuals of the observed person for camera parameters (see the module docstring).
 
@@ -287,6 +342,8 @@ class _Model:
         self.dof_per_frame = np.where(is_axis, 2, 1)
         self.chain_sigma = chain_sigma
         self.roll_sigma = roll_sigma
+        self.turning = False                # a camera that only turns: no roll in any frame
+        self.pan_sigma = np.radians(0.05)
 
     def _fixed_params(self) -> set[str]:
         s = set()
@@ -342,6 +399,14 @@ class _Model:
         if not np.isfinite(self.chain_sigma):
             return np.zeros(0)
         r = np.concatenate([c1, c2]) / self.chain_sigma
+        if self.turning:
+            # a pan-tilt head keeps the horizon level: frame t's camera x axis is horizontal, i.e.
+            # (R_rel,t R_ref)[0, 2] = 0 with R_rel,t = K^-1 H[t <- ref] K (scaled to a rotation)
+            Rr = level_camera(f, pitch, roll, h, self.W, self.Hh)[1]
+            with np.errstate(all="ignore"):
+                Rel = np.linalg.solve(K, self.chain) @ K
+                Rel /= np.cbrt(np.linalg.det(Rel))[:, None, None]
+                r = np.concatenate([r, (Rel[:, 0, :] @ Rr[:, 2]) / self.pan_sigma])
         return np.where(np.isfinite(r), r, 1e3)
 
     def _segment(self, K, R, t, Hinv, foot):
@@ -564,6 +629,9 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
                    None if chain is None else chain[vi], fixed, cfg.chain_sigma, np.radians(cfg.roll_sigma_deg))
     hpx = np.linalg.norm(model.obs, axis=1)
     tau_cost = max(3.0, 0.08 * float(np.median(hpx)))
+    # a camera that only turns? (K-free eigenvalue test now; the rotation test with the fitted K below)
+    pan = chain is not None and turning_chain(chain[vi], cfg.pan_max_modulus_dev, cfg.pan_min_angle_deg)
+    model.pan_sigma = np.radians(cfg.pan_sigma_deg)
 
     # --- coarse consensus search (truncated quadratic cost) on at most 60 frames ---
     sub = np.unique(np.linspace(0, len(vi) - 1, min(len(vi), 60)).round().astype(int))
@@ -609,8 +677,23 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
             best = (score, res_p)
     p = best[1]
     chain_note = ""
+    if pan and len(p):
+        # with the fitted K, is every K^-1 H[t <- ref] K a rotation? (a camera gliding over the ground
+        # at constant height also has unit-modulus eigenvalues, but not rotations)
+        K0 = level_camera(*model.unpack(p), width, height)[0]
+        with np.errstate(all="ignore"):
+            M = np.linalg.solve(K0, chain[vi]) @ K0
+            M /= np.cbrt(np.linalg.det(M))[:, None, None]
+            rot_dev = float(np.nanmax(np.linalg.norm(M @ np.swapaxes(M, 1, 2) - np.eye(3), axis=(1, 2))))
+        if rot_dev < cfg.pan_max_rotation_dev:
+            model.turning = True
+            chain_note = "; the camera only turns (a tripod head): its horizon taken as level in every frame"
+            p = least_squares(model.residuals, clip(p), bounds=(lb, ub), loss="soft_l1", f_scale=tau_cost / 2.0,
+                              method="trf", x_scale="jac", max_nfev=100).x
     if chain is not None and len(p):
+        turning, model.turning = model.turning, False       # the ground-plane part of the chain only
         dev = float(np.sqrt(np.mean((model.chain_residuals(*model.unpack(p)) * model.chain_sigma) ** 2)))
+        model.turning = turning
         if dev > cfg.chain_max_dev:
             model.chain_sigma = np.inf
             chain_note = (f"; the homography chain does not fit a camera over a ground plane (deviation "

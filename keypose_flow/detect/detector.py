@@ -7,6 +7,14 @@ within each (key posture, view) group; then, over the whole video, temporal non-
 (a key posture is an instant: keep the best of each group within ±``temporal_window`` frames) and the
 ``top_k`` best per frame. Frames may be resized first (``resize``) so that people fit the bank's
 scales; positions are reported in the original pixels.
+
+**Within the person track** (``boxes`` given: the ``persons`` artefact's boxes, NaN where the person is
+not found): each frame is searched only for ground anchors near its box (``track_margin_u`` of the box
+width either side, ``track_margin_v`` of its height around the box bottom: the region
+``filter/person_track`` keeps) and only with the templates whose silhouette height is
+``track_height_lo``–``track_height_hi`` times the box height (the scale the box implies). Frames without
+a box (beyond ``track_hold`` frames of one) are not searched. The distance images are still those of the
+whole frame, so a match inside the region scores exactly as it would in a whole-frame search.
 """
 from __future__ import annotations
 
@@ -17,7 +25,7 @@ from typing import Callable, Iterable
 import cv2
 import numpy as np
 
-from .chamfer import coarse_groups, match_frames, padding_for, prepare_frame
+from .chamfer import FramePlanes, coarse_groups, match_frames, padding_for, prepare_frame
 from .distance import oriented_distance_transforms
 from .edges import oriented_edges
 from .nms import spatial_nms, temporal_nms
@@ -25,7 +33,8 @@ from ..params import param
 from .templates import TemplateBank
 from .weights import scene_background_rates
 
-__all__ = ["DetectorConfig", "frame_distances", "detect", "detect_keys", "empty_hypotheses"]
+__all__ = ["DetectorConfig", "frame_distances", "detect", "detect_keys", "empty_hypotheses", "search_regions",
+           "window_planes"]
 
 log = logging.getLogger(__name__)
 
@@ -78,6 +87,15 @@ class DetectorConfig:
     n_background_frames : int
     seed : int
         Seed of the random anchors.
+    track_margin_u, track_margin_v : float
+        With a person track: the searched ground anchors lie within ``track_margin_u`` of the box width
+        left and right of the box and within ``track_margin_v`` of its height above and below its bottom.
+    track_height_lo, track_height_hi : float
+        With a person track: templates whose silhouette height (pixels) is within these multiples of the
+        box height are matched (the nearest scale when none is).
+    track_hold : int
+        With a person track: a frame without a box is searched around the nearest box at most this many
+        frames away; farther frames are not searched.
     coarse : {"grouped", "per_template"}
         Coarse pass: one per (key, view, scale) group of training samples, each sample scored with
         its own coarse points at the group's minima (:func:`.chamfer.coarse_groups`; about a third of
@@ -110,6 +128,15 @@ class DetectorConfig:
     n_background_frames: int = param(8, "frames sampled for scene_background", low=1)
     seed: int = param(0, "seed of the scene_background anchors (the one-stage detector/*_chamfer stages seed "
                          "the template bank's random choices with it too)")
+    track_margin_u: float = param(0.5, "person track: anchor slack left/right of the box, fraction of its width",
+                                  low=0)
+    track_margin_v: float = param(0.3, "person track: anchor slack around the box bottom, fraction of its height",
+                                  low=0)
+    track_height_lo: float = param(0.8, "person track: smallest template silhouette height / box height",
+                                   low=0, low_open=True)
+    track_height_hi: float = param(1.45, "person track: largest template silhouette height / box height",
+                                   low=0, low_open=True)
+    track_hold: int = param(10, "person track: frames a box is held into a run without one", low=0)
     coarse: str = param("per_template", "coarse pass: per template, or per (key, view, scale) group of "
                         "samples ('grouped': 2x faster, recall measured in benchmarks/detect.py)",
                         choices=("per_template", "grouped"))
@@ -153,7 +180,7 @@ def empty_hypotheses(n_frames: int, key_names: Iterable[str], m: int) -> dict:
 
 
 def detect(frames: np.ndarray, bank: TemplateBank, cfg: DetectorConfig = DetectorConfig(),
-           progress: Callable[[Iterable], Iterable] | None = None) -> dict:
+           progress: Callable[[Iterable], Iterable] | None = None, boxes: np.ndarray | None = None) -> dict:
     """Detect key postures in a video.
 
     Parameters
@@ -163,6 +190,10 @@ def detect(frames: np.ndarray, bank: TemplateBank, cfg: DetectorConfig = Detecto
     cfg : DetectorConfig
     progress : callable, optional
         Wraps the frame iterator (a progress bar).
+    boxes : ndarray of shape (T, 4), optional
+        The person's box (u0, v0, u1, v1) per frame in the pixels of ``frames``, NaN where she is not
+        found: search only near it, at its scale (module docstring). None, or no finite box at all: the
+        whole frame, every scale.
 
     Returns
     -------
@@ -185,8 +216,19 @@ def detect(frames: np.ndarray, bank: TemplateBank, cfg: DetectorConfig = Detecto
     # distances of larger templates are larger for the same relative misfit: rank by
     # d · (h_min / h)^γ (γ = scale_exponent; measured on the synthetic scenes, docs/detect.md)
     norm = (bank.height_px.min() / bank.height_px) ** cfg.scale_exponent
-    from .parallel import match_video_chunked  # speed (#18): frames split over the cores, same output
-    cat = match_video_chunked(frames, bank, cfg, norm, group, progress)
+    regions = None
+    if boxes is not None:
+        boxes = np.asarray(boxes, float)
+        if boxes.shape != (T, 4):
+            raise ValueError(f"detect: boxes must be (T, 4) = ({T}, 4) person boxes, got {boxes.shape}; pass "
+                             "the persons artefact's boxes_scene of the same scene")
+        if np.isfinite(boxes).all(axis=1).any():
+            regions = search_regions(boxes, bank, cfg, frames[0].shape[:2])
+    if regions is not None:     # within the person track: a few windows per frame, one process
+        cat = _match_regions(frames, bank, cfg, norm, group, progress, regions)
+    else:
+        from .parallel import match_video_chunked  # speed (#18): frames split over the cores, same output
+        cat = match_video_chunked(frames, bank, cfg, norm, group, progress)
     frame = cat["frame"].astype(np.int64)
     tid = cat["template"].astype(np.int64)
     d = cat["distance"].astype(float)
@@ -208,6 +250,110 @@ def detect(frames: np.ndarray, bank: TemplateBank, cfg: DetectorConfig = Detecto
         "score": 1.0 / np.maximum(dn, 0.5), "distance": d, "alpha": bank.alpha[tid].astype(float),
         "template": tid, "n_frames": int(T), "key_names": np.array(bank.key_names, dtype=str),
     }
+
+
+def search_regions(boxes: np.ndarray, bank: TemplateBank, cfg: DetectorConfig, image_shape: tuple[int, int]
+                   ) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Where and with which templates each frame is searched, given the person's boxes.
+
+    Parameters
+    ----------
+    boxes : ndarray of shape (T, 4)
+        Person boxes (u0, v0, u1, v1) in pixels of the frames before ``cfg.resize``; NaN: not found.
+    bank : TemplateBank
+    cfg : DetectorConfig
+    image_shape : (H, W)
+        Size of the frames before ``cfg.resize``.
+
+    Returns
+    -------
+    windows : ndarray of shape (T, 4) int
+        Anchor window (x0, y0, x1, y1) in resized pixels, x1/y1 exclusive, x0/y0 multiples of the
+        stride; (0, 0, 0, 0) where the frame is not searched.
+    templates : list of T ndarray of int
+        Templates matched in each frame (empty where not searched).
+    """
+    from ..persons.filter import hold_boxes  # the same hold as filter/person_track
+
+    s = float(cfg.resize)
+    H, W = int(round(image_shape[0] * s)), int(round(image_shape[1] * s))
+    b = s * (hold_boxes(boxes, cfg.track_hold) + 0.5) - 0.5
+    T = len(b)
+    sil = (bank.bbox[:, 3] - bank.bbox[:, 1]).astype(float)
+    scales = np.unique(bank.scale)
+    sil_scale = np.array([np.median(sil[bank.scale == k]) for k in scales])
+    windows = np.zeros((T, 4), np.int64)
+    templates: list[np.ndarray] = []
+    st = int(cfg.stride)
+    for t in range(T):
+        u0, v0, u1, v1 = b[t]
+        w, h = u1 - u0, v1 - v0
+        if not (np.isfinite(b[t]).all() and w > 0 and h > 0):
+            templates.append(np.zeros(0, np.int64))
+            continue
+        x0 = max(int(np.floor(u0 - cfg.track_margin_u * w)), 0)
+        x1 = min(int(np.ceil(u1 + cfg.track_margin_u * w)) + 1, W)
+        y0 = max(int(np.floor(v1 - cfg.track_margin_v * h)), 0)
+        y1 = min(int(np.ceil(v1 + cfg.track_margin_v * h)) + 1, H)
+        x0, y0 = x0 - x0 % st, y0 - y0 % st
+        if x1 <= x0 or y1 <= y0:
+            templates.append(np.zeros(0, np.int64))
+            continue
+        r = sil_scale / h
+        ok = (r >= cfg.track_height_lo) & (r <= cfg.track_height_hi)
+        if not ok.any():  # the person is outside the bank's range: its nearest scale
+            gap = np.maximum(np.log(cfg.track_height_lo / r), np.log(r / cfg.track_height_hi))
+            ok = gap == gap.min()
+        windows[t] = (x0, y0, x1, y1)
+        templates.append(np.flatnonzero(np.isin(bank.scale, scales[ok])))
+    return windows, templates
+
+
+def window_planes(D: np.ndarray, window: tuple[int, int, int, int], padding: tuple[int, int, int, int],
+                  tau: float, stride: int) -> FramePlanes:
+    """:func:`~.chamfer.prepare_frame` of an anchor window of a frame's distance images.
+
+    The window's anchors look their template points up in the frame's own distance images (``tau``
+    outside the frame only), so every match inside the window scores exactly as in the whole frame;
+    the whole frame as window gives :func:`~.chamfer.prepare_frame`'s planes.
+
+    Parameters
+    ----------
+    D : ndarray of shape (n_bins, H, W)
+        The whole frame's truncated oriented distance images, pixels.
+    window : (x0, y0, x1, y1)
+        Anchor window, pixels (x1, y1 exclusive).
+    padding : from :func:`~.chamfer.padding_for`
+    tau : float
+    stride : int
+
+    Returns
+    -------
+    FramePlanes
+        Anchor (0, 0) of the planes is pixel (x0, y0) of the frame.
+    """
+    nb, H, W = D.shape
+    x0, y0, x1, y1 = (int(a) for a in window)
+    top, bottom, left, right = padding
+    s = int(stride)
+    h, w = y1 - y0, x1 - x0
+    Hp = top + h + bottom
+    Wp = left + w + right
+    Hp += (-Hp) % s
+    Wp += (-Wp) % s
+    padded = np.full((nb, Hp, Wp), tau, np.float32)
+    r0, c0 = y0 - top, x0 - left              # frame pixel of padded[:, 0, 0]
+    ra, rb = max(r0, 0), min(r0 + Hp, H)
+    ca, cb = max(c0, 0), min(c0 + Wp, W)
+    if rb > ra and cb > ca:
+        padded[:, ra - r0:rb - r0, ca - c0:cb - c0] = D[:, ra:rb, ca:cb]
+    if s == 1:
+        planes = [padded[b] for b in range(nb)]
+    else:
+        dec = np.ascontiguousarray(
+            padded.reshape(nb, Hp // s, s, Wp // s, s).transpose(0, 2, 4, 1, 3))
+        planes = [dec[b, py, px] for b in range(nb) for py in range(s) for px in range(s)]
+    return FramePlanes(padded, planes, (top, left), (h, w), s)
 
 
 def _match_video(frames, bank: TemplateBank, cfg: DetectorConfig, norm: np.ndarray, group: np.ndarray,
@@ -253,6 +399,61 @@ def _match_video(frames, bank: TemplateBank, cfg: DetectorConfig, norm: np.ndarr
     return {k: np.concatenate(v) if v else np.zeros(0) for k, v in out.items()}
 
 
+def _match_regions(frames, bank: TemplateBank, cfg: DetectorConfig, norm: np.ndarray, group: np.ndarray,
+                   progress, regions) -> dict[str, np.ndarray]:
+    """:func:`_match_video` within the person's windows, with each frame's templates."""
+    windows, tsets = regions
+    T = len(frames)
+    nb = bank.n_bins
+    if cfg.coarse not in ("grouped", "per_template"):
+        raise ValueError(f"detect: coarse must be 'grouped' or 'per_template', got {cfg.coarse!r}")
+    subs: dict[tuple, tuple] = {}       # template set -> (sub-bank points, padding, coarse groups)
+
+    def sub_bank(ids: np.ndarray):
+        key = tuple(ids.tolist())
+        if key not in subs:
+            sb = bank.subset(ids)
+            shared = (coarse_groups(sb.points, (sb.key * len(sb.view_angles) + sb.view)
+                                    * (int(sb.scale.max()) + 1) + sb.scale)
+                      if cfg.coarse == "grouped" else None)
+            subs[key] = (sb.points, padding_for(sb.points, cfg.stride), shared)
+        return subs[key]
+
+    def dist(i):
+        f = frames[i]
+        if cfg.resize != 1.0:
+            f = cv2.resize(f, None, fx=cfg.resize, fy=cfg.resize, interpolation=cv2.INTER_AREA)
+        return frame_distances(f, nb, cfg)
+
+    cache: dict[int, np.ndarray] = {}
+    out = {k: [] for k in ("frame", "x", "y", "template", "distance")}
+    it = range(T) if progress is None else progress(range(T))
+    for t in it:
+        ids = tsets[t]
+        if len(ids) == 0:
+            continue
+        for i in (t - 1, t, t + 1):
+            j = min(max(i, 0), T - 1)
+            if j not in cache:
+                cache[j] = dist(j)
+        for old in [k for k in cache if k < t - 1]:
+            del cache[old]
+        points, pad, shared = sub_bank(ids)
+        win = windows[t]
+        slots = [window_planes(cache[j], win, pad, cfg.tau, cfg.stride)
+                 for j in (max(t - 1, 0), t, min(t + 1, T - 1))]
+        mt = match_frames(slots, points, cfg.tau, cfg.per_template, cfg.max_candidates, groups=shared)
+        ok = mt.distance < cfg.max_distance
+        tid = ids[mt.template[ok]]
+        x, y, d = mt.x[ok] + win[0], mt.y[ok] + win[1], mt.distance[ok]
+        keep = spatial_nms(x, y, -d * norm[tid], cfg.nms_radius * bank.height_px[tid],
+                           group[tid], max_keep=cfg.per_frame)
+        out["frame"].append(np.full(len(keep), t))
+        for k, a in (("x", x), ("y", y), ("template", tid), ("distance", d)):
+            out[k].append(a[keep])
+    return {k: np.concatenate(v) if v else np.zeros(0) for k, v in out.items()}
+
+
 def _top_per_frame(frame: np.ndarray, x: np.ndarray, y: np.ndarray, radius: np.ndarray, cfg: DetectorConfig
                    ) -> np.ndarray:
     """Mask of the ``top_k`` best of each frame, at most ``per_location`` of them within ``radius`` of
@@ -279,7 +480,8 @@ def _top_per_frame(frame: np.ndarray, x: np.ndarray, y: np.ndarray, radius: np.n
 
 def detect_keys(frames: np.ndarray, bank: TemplateBank, cfg: DetectorConfig = DetectorConfig(),
                 keys: Iterable[str] = (), weights: str = "template",
-                progress: Callable[[Iterable], Iterable] | None = None) -> dict:
+                progress: Callable[[Iterable], Iterable] | None = None, boxes: np.ndarray | None = None
+                ) -> dict:
     """:func:`detect` with some of the bank's key postures and its learned or uniform weights.
 
     Parameters
@@ -291,6 +493,9 @@ def detect_keys(frames: np.ndarray, bank: TemplateBank, cfg: DetectorConfig = De
         Key postures to detect (empty: all of the bank's).
     weights : {"template", "uniform"}
         The bank's contour weights or uniform ones.
+    boxes : ndarray of shape (T, 4), optional
+        The person's boxes (pixels of ``frames``, NaN where not found): search near them only
+        (:func:`detect`).
 
     Returns
     -------
@@ -314,7 +519,7 @@ def detect_keys(frames: np.ndarray, bank: TemplateBank, cfg: DetectorConfig = De
         original = np.flatnonzero(np.isin(bank.key, ids))
         bank = bank.subset(original)
     bank = bank.with_weights("uniform" if weights == "uniform" else "template")
-    hyp = detect(frames, bank, cfg, progress=progress)
+    hyp = detect(frames, bank, cfg, progress=progress, boxes=boxes)
     hyp["template"] = original[hyp["template"]]  # indices into the whole bank
     hyp["weights"] = bank.weights
     hyp["key_heading_offset"] = key_offsets

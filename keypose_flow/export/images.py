@@ -4,11 +4,12 @@ from __future__ import annotations
 import os
 import tempfile
 from pathlib import Path
+from typing import Iterable
 
 import cv2
 import numpy as np
 
-__all__ = ["encode_png", "decode_png", "encode_mp4", "decode_mp4", "bytes_to_array", "array_to_bytes"]
+__all__ = ["encode_png", "decode_png", "encode_mp4", "encode_mp4_stream", "decode_mp4", "bytes_to_array", "array_to_bytes"]
 
 
 def encode_png(img: np.ndarray) -> bytes:
@@ -48,25 +49,58 @@ def encode_mp4(frames: np.ndarray, fps: float, path: str | os.PathLike | None = 
     if frames.ndim != 4 or frames.shape[-1] != 3 or frames.dtype != np.uint8 or len(frames) == 0:
         raise ValueError(f"encode_mp4: frames must be a non-empty (T, H, W, 3) uint8 array, got "
                          f"{frames.shape} {frames.dtype}")
+    return encode_mp4_stream(iter(frames), fps, path)[0]
+
+
+def encode_mp4_stream(frames: Iterable[np.ndarray], fps: float, path: str | os.PathLike | None = None
+                      ) -> tuple[bytes, int, tuple[int, int]]:
+    """:func:`encode_mp4` of frames yielded one at a time (all of one size, (H, W, 3) uint8 BGR).
+
+    Returns
+    -------
+    data : bytes
+        The file's content.
+    n_frames : int
+    size : (H, W)
+
+    Raises
+    ------
+    ValueError
+        No frame, or a frame of another size or type than the first.
+    """
     tmp = None
     if path is None:
         fd, tmp = tempfile.mkstemp(suffix=".mp4")
         os.close(fd)
         path = tmp
     path = str(path)
-    h, w = frames.shape[1:3]
-    writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*"mp4v"), float(fps), (w, h))
-    if not writer.isOpened():
-        raise RuntimeError(f"encode_mp4: OpenCV cannot open a 'mp4v' writer for {path}")
+    writer = None
+    n, size = 0, (0, 0)
     try:
         for f in frames:
+            f = np.asarray(f)
+            if f.ndim != 3 or f.shape[-1] != 3 or f.dtype != np.uint8:
+                raise ValueError(f"encode_mp4: frames must be (H, W, 3) uint8, got {f.shape} {f.dtype}")
+            if writer is None:
+                size = f.shape[:2]
+                writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*"mp4v"), float(fps), (size[1], size[0]))
+                if not writer.isOpened():
+                    raise RuntimeError(f"encode_mp4: OpenCV cannot open a 'mp4v' writer for {path}")
+            elif f.shape[:2] != size:
+                raise ValueError(f"encode_mp4: frame {n} is {f.shape[:2]}, the first {size}")
             writer.write(np.ascontiguousarray(f))
+            n += 1
     finally:
-        writer.release()
+        if writer is not None:
+            writer.release()
+    if n == 0:
+        if tmp is not None:
+            os.unlink(tmp)
+        raise ValueError("encode_mp4: no frames to encode")
     data = Path(path).read_bytes()
     if tmp is not None:
         os.unlink(tmp)
-    return data
+    return data, n, size
 
 
 def decode_mp4(data: bytes | np.ndarray | str | os.PathLike) -> np.ndarray:

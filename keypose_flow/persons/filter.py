@@ -1,30 +1,15 @@
 """Hypotheses on the person's track (the core of ``filter/person_track``)."""
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from ..params import param
+from ..person_config import OnTrackConfig
 
 __all__ = ["OnTrackConfig", "PER_HYPOTHESIS", "on_track", "subset_hypotheses", "hold_boxes"]
 
 #: arrays of a hypotheses artefact indexed by hypothesis (docs/ARCHITECTURE.md)
 PER_HYPOTHESIS = ("frame", "u", "v", "scale", "height_px", "view", "view_angle", "key", "score",
                   "distance", "alpha", "template")
-
-
-@dataclass
-class OnTrackConfig:
-    """Settings of :func:`on_track`."""
-
-    margin_u: float = param(0.5, "horizontal slack around the box, fraction of its width")
-    margin_v: float = param(0.3, "vertical slack of the ground anchor around the box bottom, fraction of "
-                                 "its height")
-    height_ratio: float = param(1.6, "template height may differ from the box height by this factor")
-    hold_frames: int = param(10, "frames a box is held into a run where the person is not found")
-    max_off_fraction: float = param(0.5, "warn 'detections_off_track' when the best hypothesis of more than "
-                                         "this fraction of the frames with a person box lies off the track")
 
 
 def hold_boxes(boxes: np.ndarray, hold: int) -> np.ndarray:

@@ -26,50 +26,17 @@ Steps (:func:`track_person`):
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Iterable, Sequence
 
 import cv2
 import numpy as np
 
-from ..params import param
+from ..person_config import PersonConfig
 from .hog import WIN_H, detect_people
 
 __all__ = ["PersonConfig", "PersonTrack", "camera_motion", "pair_homographies", "track_person", "box_iou", "hidden_runs",
            "resize_for_person"]
-
-
-@dataclass
-class PersonConfig:
-    """Settings of :func:`track_person`."""
-
-    full_every: int = param(10, "frames between whole-frame person searches (more for long clips: at most "
-                                "max_full_searches)")
-    max_full_searches: int = param(16, "at most this many whole-frame searches per clip")
-    full_height: int = param(320, "height of the copy searched over the whole frame, pixels (people "
-                                  "shorter than ~0.23 of it are missed there but found around the track)")
-    roi_every: int = param(3, "frames between searches around the target track")
-    scale_step: float = param(1.1, "HOG pyramid factor between levels")
-    hit_threshold: float = param(0.0, "SVM score a HOG window must exceed")
-    max_skip: int = param(2, "whole-frame searches a track may miss and still continue")
-    max_gap: int = param(12, "frames without a detection bridged by interpolation; longer gaps are hidden")
-    median_window: int = param(5, "temporal median filter of the detected boxes, detections")
-    height_factor: float = param(0.8, "person height / HOG window height")
-    centre_offset: float = param(0.02, "person centre below the HOG window centre, fraction of its height")
-    width_factor: float = param(0.5, "person width / HOG window width (walking; golf is wider)")
-    static: str = param("auto", "static camera: from the image motion ('auto'), or say so",
-                        choices=("auto", "yes", "no"))
-    static_shift_px: float = param(0.15, "median frame-to-frame background motion under which the camera "
-                                         "is static, pixels at 320 px width (walking_park pans 0.43, the "
-                                         "golf clip 0.04)")
-    static_drift_px: float = param(10.0, "largest accumulated image shift of a static camera over the clip, "
-                                        "pixels at 320 px width (a slow pan exceeds it)")
-    hold: bool = param(False, "the person stays in place (golf): the median detected box holds in every "
-                              "frame")
-    foreground: bool = param(True, "static camera: background subtraction (MOG2) fills frames HOG missed")
-    min_track_detections: int = param(2, "a track needs this many whole-frame detections to be a candidate")
-    prefer_moving: bool = param(True, "the target walks: a track that moves against the background (or "
-                                      "grows/shrinks) beats a standing person seen as often")
 
 
 @dataclass
@@ -241,36 +208,48 @@ def _detect_scaled(img: np.ndarray, s: float, cfg: PersonConfig, min_h: float = 
 
 
 def _link(dets: list[tuple[np.ndarray, np.ndarray]], frames_idx: np.ndarray, max_skip: int) -> list[dict]:
-    """Greedy linking of per-search detections (boxes are HOG windows) into tracks."""
+    """Linking of per-search detections (boxes are HOG windows) into tracks: each track's centre is
+    predicted at constant velocity from its last two sightings, and the (detection, track) pairs of a
+    search are assigned cheapest first (so a walker crossing a standing person keeps her own track)."""
     tracks: list[dict] = []
     for k, (boxes, scores) in enumerate(dets):
-        order = np.argsort(-scores)
-        used_tracks: set[int] = set()
-        for i in order:
-            b = boxes[i]
+        fk = float(frames_idx[k])
+        pairs = []
+        for i, b in enumerate(boxes):
             c = np.array([(b[0] + b[2]) / 2, (b[1] + b[3]) / 2])
             h = b[3] - b[1]
-            best, best_d = -1, np.inf
             for j, tr in enumerate(tracks):
-                if j in used_tracks or k - tr["last"] > max_skip + 1:
+                if k - tr["last"] > max_skip + 1:
                     continue
                 lb = tr["boxes"][-1]
                 lc = np.array([(lb[0] + lb[2]) / 2, (lb[1] + lb[3]) / 2])
                 lh = lb[3] - lb[1]
+                pc = lc
+                if len(tr["k"]) >= 2:
+                    f1, f0 = float(frames_idx[tr["k"][-1]]), float(frames_idx[tr["k"][-2]])
+                    pb = tr["boxes"][-2]
+                    vel = (lc - np.array([(pb[0] + pb[2]) / 2, (pb[1] + pb[3]) / 2])) / max(f1 - f0, 1.0)
+                    pc = lc + vel * (fk - f1)
                 ratio = h / max(lh, 1e-9)
-                d = np.linalg.norm(c - lc) / max(lh, h)
-                if 0.67 <= ratio <= 1.5 and d < 0.6 * (k - tr["last"]) + 0.3 and d < best_d:
-                    best, best_d = j, d
-            if best < 0:
-                tracks.append({"k": [k], "boxes": [b], "scores": [float(scores[i])], "last": k})
-                used_tracks.add(len(tracks) - 1)
-            else:
-                tr = tracks[best]
-                tr["k"].append(k)
-                tr["boxes"].append(b)
-                tr["scores"].append(float(scores[i]))
-                tr["last"] = k
-                used_tracks.add(best)
+                d_last = np.linalg.norm(c - lc) / max(lh, h)
+                d = np.linalg.norm(c - pc) / max(lh, h)
+                if 0.75 <= ratio <= 1.33 and min(d, d_last) < 0.6 * (k - tr["last"]) + 0.3:
+                    pairs.append((d + abs(np.log(ratio)), -float(scores[i]), i, j))
+        used_d: set[int] = set()
+        used_t: set[int] = set()
+        for _, _, i, j in sorted(pairs):
+            if i in used_d or j in used_t:
+                continue
+            tr = tracks[j]
+            tr["k"].append(k)
+            tr["boxes"].append(boxes[i])
+            tr["scores"].append(float(scores[i]))
+            tr["last"] = k
+            used_d.add(i)
+            used_t.add(j)
+        for i in np.argsort(-scores):
+            if int(i) not in used_d:
+                tracks.append({"k": [k], "boxes": [boxes[i]], "scores": [float(scores[i])], "last": k})
     for tr in tracks:
         tr["frames"] = frames_idx[np.asarray(tr["k"], int)]
         tr["boxes"] = np.asarray(tr["boxes"], float)
@@ -393,6 +372,16 @@ def track_person(frames: np.ndarray, config: PersonConfig | None = None,
     for t in wrap(full_idx):
         dets.append(_detect_scaled(frames[t], s_full, cfg))
     tracks = _link(dets, full_idx, cfg.max_skip)
+    need = min(cfg.retry_min_searches, len(full_idx))
+    if cfg.retry_threshold < cfg.hit_threshold and max((len(tr["frames"]) for tr in tracks), default=0) < need:
+        # nobody seen often enough at the SVM's own threshold: search again with a lower one (and keep it
+        # for the searches around the target)
+        cfg = replace(cfg, hit_threshold=cfg.retry_threshold)
+        dets = [_detect_scaled(frames[t], s_full, cfg) for t in wrap(full_idx)]
+        tracks = _link(dets, full_idx, cfg.max_skip)
+        retried = True
+    else:
+        retried = False
     cand = [tr for tr in tracks if len(tr["frames"]) >= min(cfg.min_track_detections, len(full_idx))]
     if not cand:
         cand = tracks
@@ -430,7 +419,11 @@ def track_person(frames: np.ndarray, config: PersonConfig | None = None,
             b = tr_["boxes"]
             c = (b[:, :2] + b[:, 2:]) / 2 - bg[tr_["frames"]]
             h = b[:, 3] - b[:, 1]
-            move = np.linalg.norm(c[-1] - c[0]) / np.median(h) + abs(np.log(h[-1] / h[0]))
+            # robust net motion: medians of the first and the last half of the sightings (a standing
+            # person's track that once jumps onto a passer-by does not count as moving)
+            a, z = slice(0, (n + 1) // 2), slice(n // 2, n)
+            move = (np.linalg.norm(np.median(c[z], axis=0) - np.median(c[a], axis=0)) / np.median(h)
+                    + abs(np.log(np.median(h[z]) / np.median(h[a]))))
             return (n * (0.25 + min(move, 1.0)), tr_["scores"].sum())
         target = int(max(range(N), key=rank))
     tr = cand[target]
@@ -501,5 +494,6 @@ def track_person(frames: np.ndarray, config: PersonConfig | None = None,
     found = source > 0
     n_found = int(found.sum())
     msg = (f"target track {target} of {N}: detected in {n_found} of {T} frames "
-           f"({'static' if static else 'moving'} camera), box on {int(np.isfinite(boxes).all(1).sum())}")
+           + (f"(HOG threshold lowered to {cfg.hit_threshold:g}) " if retried else "")
+           + f"({'static' if static else 'moving'} camera), box on {int(np.isfinite(boxes).all(1).sum())}")
     return PersonTrack(boxes, found, source, score, static, shift, track_arr, target, True, msg, full_idx, raw)

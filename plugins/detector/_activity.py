@@ -14,7 +14,7 @@ from keypose_flow.detect.detector import DetectorConfig
 from keypose_flow.detect.templates import BankConfig, build_bank
 from keypose_flow.engine.stage import Context, Port, Stage
 from keypose_flow.motion_model import MotionModel
-from keypose_flow_plugins.detector.chamfer import HYPOTHESES_PORT, SCENE_PORT, detect_scene
+from keypose_flow_plugins.detector.chamfer import HYPOTHESES_PORT, PERSONS_DOC, SCENE_PORT, detect_scene
 
 
 @dataclass
@@ -28,7 +28,9 @@ class ActivityChamfer(Stage):
     activity: str = ""
     Params = ActivityChamferParams
     inputs = {"scene": SCENE_PORT,
-              "motion_model": Port(MotionModel, "MotionModel.to_artefact() of the activity")}
+              "motion_model": Port(MotionModel, "MotionModel.to_artefact() of the activity"),
+              "persons": PERSONS_DOC}
+    optional_inputs = frozenset({"persons"})
     outputs = {"hypotheses": HYPOTHESES_PORT}
 
     def run(self, inputs, params: ActivityChamferParams, ctx: Context):
@@ -38,6 +40,6 @@ class ActivityChamfer(Stage):
                              f"not {self.activity!r}; connect the {self.activity} model or use "
                              f"detector/{model.activity}_chamfer")
         bank = build_bank(model, standard_body(), params, ctx.rng)
-        hyp = detect_scene(self.input_view(inputs, "scene"), bank, params, ctx)
+        hyp = detect_scene(self.input_view(inputs, "scene"), bank, params, ctx, persons=inputs.get("persons"))
         hyp["weights"] = params.weights
         return {"hypotheses": hyp}

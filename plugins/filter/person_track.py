@@ -5,7 +5,8 @@ a tree line or a wall. This stage keeps a hypothesis when its ground anchor (the
 near the feet) lies within the person's box (widened by ``margin_u`` of its width, ``margin_v`` of its
 height around the box bottom) and its template height is within ``height_ratio`` of the box height.
 Frames where the box is NaN (the person hidden or not found) keep only hypotheses within the box held
-from the nearest frame with one, for at most ``hold_frames`` frames. Core: :func:`keypose_flow.persons.
+from the nearest frame with one, for at most ``hold_frames`` frames; a track with no box at all (nobody
+found) keeps every hypothesis. Core: :func:`keypose_flow.persons.
 filter.on_track`.
 """
 from __future__ import annotations
@@ -15,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from keypose_flow.engine.stage import Context, Stage
-from keypose_flow.persons.filter import OnTrackConfig, on_track, subset_hypotheses
+from keypose_flow.person_config import OnTrackConfig
 
 
 @dataclass
@@ -26,7 +27,7 @@ class Params(OnTrackConfig):
 class PersonTrackFilter(Stage):
     """Hypotheses near the target person (the rest are dropped; the arrays keep the detector's layout)."""
 
-    kind, name, version = "filter", "person_track", "1"
+    kind, name, version = "filter", "person_track", "2"
     Params = Params
     inputs = {"hypotheses": "detector output (frame, u, v ground anchor px, height_px, ...)",
               "persons": "persons/* output (boxes_scene (T, 4) scene px, NaN where not found)"}
@@ -34,12 +35,20 @@ class PersonTrackFilter(Stage):
                              "over the input hypotheses"}
 
     def run(self, inputs, params: Params, ctx: Context):
+        from keypose_flow.persons.filter import on_track, subset_hypotheses
+
         hyp, per = inputs["hypotheses"], inputs["persons"]
         boxes = np.asarray(per.get("boxes_scene", per["boxes"]), float)
         n_frames = int(hyp.get("n_frames", len(boxes)))
         if len(boxes) != n_frames:
             raise ValueError(f"filter/person_track: the person track has {len(boxes)} frames, the hypotheses "
                              f"{n_frames}; connect the persons stage of the same scene")
+        if not np.isfinite(boxes).all(axis=1).any():
+            # nobody found (persons/hog warned no_person): the detector searched everywhere; keep it all
+            ctx.log.info("filter/person_track: no person box in any frame: every hypothesis kept")
+            out = dict(hyp)
+            out["kept"] = np.ones(len(np.asarray(hyp["frame"])), bool)
+            return {"hypotheses": out}
         keep = on_track(hyp, boxes, params)
         n0, n1 = int(len(keep)), int(keep.sum())
         out = subset_hypotheses(hyp, keep)

@@ -14,8 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from keypose_flow.engine.stage import Context, Stage, param
-from keypose_flow.persons import PersonConfig, track_person
-from keypose_flow.persons.fit import boxes_to_original, boxes_to_scene, persons_artefact
+from keypose_flow.person_config import PersonConfig
 
 
 @dataclass
@@ -37,6 +36,9 @@ class HogPersons(Stage):
                           "original px, target, scale, success, message"}
 
     def run(self, inputs, params: Params, ctx: Context):
+        from keypose_flow.persons import track_person
+        from keypose_flow.persons.fit import boxes_to_scene, persons_artefact
+
         scene = inputs["scene"]
         s = float(scene.get("scale", 1.0))
         pre = scene.get("persons")

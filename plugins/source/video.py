@@ -6,21 +6,21 @@
   person is tracked (:func:`keypose_flow.persons.track_person`) and the camera estimated from the
   person's boxes (:func:`keypose_flow.calibration.estimate_camera`, an assumed stature
   ``stature_m``); for a moving camera with the background homographies between frames.
-- **Fit the person** (``fit_person_px`` > 0): the frames are resized so the person's median height is
-  that many pixels (the templates span 64–113 px), K and the homographies follow, and the scene records
-  ``scale`` (scene pixels ``u' = s (u + ½) − ½`` of the original) so every 2-D output can be mapped back.
-  The track computed for this is passed on as ``scene["persons"]`` (boxes in original pixels).
+- **Fit the person** (``fit_person_px`` > 0, the default, also for a bundle): the frames are resized so
+  the person's median box height is that many pixels (the templates' silhouettes span 60–105 px; a HOG
+  box is 0.8–1.0 of the silhouette), K and the homographies follow, and the scene records ``scale``
+  (scene pixels ``u' = s (u + ½) − ½`` of the original) so every 2-D output can be mapped back. The
+  track computed for this is passed on as ``scene["persons"]`` (boxes in original pixels). An explicit
+  ``scale`` (≠ 1) replaces the fit; ``fit_person_px: 0`` turns it off.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from keypose_flow.engine.stage import Context, Stage, param
-from keypose_flow.persons import PersonConfig, pair_homographies, resize_for_person, track_person
-from keypose_flow.persons.fit import boxes_to_scene, persons_artefact, rescale_scene
 from keypose_flow.scenes.bundle import read_bundle, read_camera_yaml, read_video
 
 from ._paths import resolve
@@ -34,11 +34,12 @@ class Params:
     start: int = param(0, "first frame")
     stop: int = param(-1, "frame after the last one (-1: to the end)")
     step: int = param(1, "keep every step-th frame (fps becomes fps / step)")
-    scale: float = param(1.0, "resize factor of the frames (K and homographies follow); with "
-                              "fit_person_px > 0 leave it at 1")
+    scale: float = param(1.0, "resize factor of the frames (K and homographies follow); any value but 1 "
+                              "replaces the automatic fit_person_px resize")
     groundtruth: bool = param(True, "load groundtruth.h5 when the bundle has one")
-    fit_person_px: float = param(0.0, "resize the frames so the person's median height is this many pixels "
-                                      "(0: no automatic resize; the templates span 64-113 px)")
+    fit_person_px: float = param(72.0, "resize the frames so the person's median box height is this many "
+                                       "pixels (0: no automatic resize; the templates' silhouettes span "
+                                       "60-105 px)", low=0)
     max_scale: float = param(3.0, "largest automatic enlargement (a person smaller than fit_person_px / "
                                   "max_scale stays small, with a warning)")
     stature_m: float = param(1.70, "the person's assumed height, metres (no camera.yaml: the metric scale)")
@@ -57,12 +58,14 @@ def _clip_name(video: Path) -> str:
 class VideoSource(Stage):
     """Frames, fps, intrinsics and the reference ground homography of a bundle or of a video alone."""
 
-    kind, name, version = "source", "video", "2"
+    kind, name, version = "source", "video", "3"
     Params = Params
     inputs: dict = {}
     outputs = {"scene": "frames (T, H, W, 3) uint8 BGR, fps, width, height, K, ref_frame, "
                         "H_ground_ref, static_camera, name, scale (from the original video), "
-                        "original_width, original_height; optional groundtruth, persons, camera_estimate"}
+                        "original_width, original_height, video_path / video_start / video_step (where the frames "
+                        "came from: the overlay reads the original ones again); optional groundtruth, "
+                        "persons, camera_estimate"}
 
     def _paths(self, params: Params):
         if not params.bundle and not params.video:
@@ -90,9 +93,12 @@ class VideoSource(Stage):
         return files
 
     def run(self, inputs, params: Params, ctx: Context):
+        from keypose_flow.persons import PersonConfig, resize_for_person, track_person
+        from keypose_flow.persons.fit import boxes_to_scene, persons_artefact, rescale_scene
+
         if params.fit_person_px > 0 and params.scale != 1.0:
-            raise ValueError("source/video: give either scale or fit_person_px, not both "
-                             f"(scale={params.scale}, fit_person_px={params.fit_person_px})")
+            ctx.log.info("source/video: scale %.3g given: no automatic fit to the person", params.scale)
+            params = replace(params, fit_person_px=0.0)
         bundle, video = self._paths(params)
         stop = None if params.stop < 0 else params.stop
         hint = None
@@ -113,6 +119,8 @@ class VideoSource(Stage):
                                 scale=1.0 if params.fit_person_px > 0 else params.scale,
                                 groundtruth=params.groundtruth)
             scene["scale"] = float(params.scale if params.fit_person_px <= 0 else 1.0)
+            v = video if video is not None else spec.video
+            scene["video_path"] = str(v) if v is not None else ""
             if hint is not None:
                 scene["person_hint"] = {"frame": hint[0], "box": hint[1]}
         else:
@@ -122,7 +130,8 @@ class VideoSource(Stage):
                 raise ValueError(f"source/video: {video} has no frame rate; set fps (e.g. --set scene.fps=25)")
             scene = {"frames": frames, "fps": float(fps) / params.step,
                      "width": int(frames.shape[2]), "height": int(frames.shape[1]),
-                     "name": _clip_name(Path(video)), "scale": 1.0}
+                     "name": _clip_name(Path(video)), "scale": 1.0, "video_path": str(video)}
+        scene["video_start"], scene["video_step"] = int(params.start), int(params.step)
         frames = scene["frames"]
         T, H, W = frames.shape[:3]
         scene["original_width"] = int(round((W + 0.5) / scene["scale"] - 0.5)) if scene["scale"] != 1 else W
@@ -171,6 +180,8 @@ class VideoSource(Stage):
         boxes = track.boxes if track is not None else np.full((T, 4), np.nan)
         if params.person_hold and track is not None:
             boxes = track.detections      # the held box is one box repeated: it says nothing about the camera
+        from keypose_flow.persons import pair_homographies
+
         H_pair = None if static else pair_homographies(frames, boxes)
         f_guess = float(max(W, H))
         est = estimate_camera(boxes, W, H, stature_m=params.stature_m, static=static, H_pair=H_pair,

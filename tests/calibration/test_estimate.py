@@ -55,6 +55,21 @@ def test_table_over_scenes():
     assert np.median([r[2] for r in rows]) < 3.0
 
 
+@pytest.mark.slow  # two 120-frame scenes
+def test_a_turning_camera_keeps_its_horizon_level():
+    """With the exact chain of a tripod pan (turning only: pan and tilt), every frame's roll is zero:
+    the horizon within 2 px (it missed by 5.6 and 7.0 px before that constraint). A camera that glides
+    over the ground (follow) is not taken for a turning one."""
+    for spec in (("pan", 2, "s_curve", 2.0), ("pan", 8, "circle", 3.0), ("follow", 3, "circle", 2.0)):
+        sc = scene(*spec)
+        Hp = pair_homographies(sc, noise_px=0.0, seed=1)
+        est = estimate_camera(sc["person_box"].astype(float), sc["width"], sc["height"], static=False, H_pair=Hp)
+        assert est.success, est.message
+        ef, eh, ez = _errors(sc, est)
+        assert eh < 2.0 and ef < 0.02 and ez < 0.03, (spec, ef, eh, ez)
+        assert ("only turns" in est.message) == (spec[0] == "pan"), est.message
+
+
 def test_static_focal_is_reported_missing():
     sc = scene(*SCENES[0])
     est = _estimate(sc, assume_focal_px=None)

@@ -34,7 +34,7 @@ def test_synthetic_then_video_source(cmu_dir, tmp_path):
                                    camera="pan", path="straight", seed=3))
     scene.write(tmp_path / "b")
     V = VideoSource
-    out = V().run({}, V.Params(bundle=str(tmp_path / "b")), Context("video"))["scene"]
+    out = V().run({}, V.Params(bundle=str(tmp_path / "b"), fit_person_px=0), Context("video"))["scene"]
     np.testing.assert_array_equal(out["frames"], art["frames"])
     np.testing.assert_allclose(out["H_ground_ref"], art["H_ground_ref"], rtol=1e-7)
     assert set(V().source_files(V.Params(bundle=str(tmp_path / "b")))) == {
@@ -51,7 +51,7 @@ def test_video_source_errors():
 
 def test_golf_example_camera_yaml(golf_video):
     V = VideoSource
-    p = V.Params(bundle=str(ROOT / "examples" / "golfdb_swing"), video=str(golf_video), stop=4)
+    p = V.Params(bundle=str(ROOT / "examples" / "golfdb_swing"), video=str(golf_video), stop=4, fit_person_px=0)
     out = V().run({}, p, Context("golf"))["scene"]
     assert out["frames"].shape == (4, 492, 354, 3) and out["fps"] == pytest.approx(29.97)
     assert out["static_camera"] and "groundtruth" not in out

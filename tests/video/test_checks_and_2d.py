@@ -109,3 +109,46 @@ def test_hold_ends_fills_the_golf_stand_and_finish():
     assert out["valid"].tolist() == (valid | held).tolist()
     assert out["markers"][0, 0, 0] == 3 and out["markers"][8, 0, 0] == 6 and out["markers"][9, 0, 0] == 9
     assert np.isnan(out["image_support"][0]) and out["n_evals"] == 7 and poses["markers"][0, 0, 0] == 0
+
+
+def test_overlay_is_drawn_on_the_original_frames(tmp_path):
+    """A scene source/video resized (scale 0.4) gets its overlay on the original 640x360 frames, the
+    skeleton where the original camera projects it."""
+    import cv2
+
+    from keypose_flow.export.images import decode_mp4, encode_mp4
+    from keypose_flow_plugins.export.overlay import OverlayExport
+    W, H, n = 640, 360, 6
+    K = intrinsics(500.0, W, H)
+    R, tt = look_at(np.array([0.0, -6.0, 1.6]), np.array([0.0, 0.0, 1.0]))
+    cam = Camera(K, R, tt, W, H)
+    grey = np.full((n + 2, H, W, 3), 90, np.uint8)      # two frames before `start`
+    video = tmp_path / "clip.mp4"
+    encode_mp4(grey, 25.0, video)
+    s = 0.4
+    S = scale_matrix(s)
+    small = np.stack([cv2.resize(f, (int(W * s), int(H * s)), interpolation=cv2.INTER_AREA) for f in grey[2:]])
+    mk = np.zeros((n, 15, 3))
+    mk[..., 0] = 1.0                                     # every marker at one point: a dot
+    mk[..., 2] = 1.0
+    uv, _ = cam.project(mk[0, :1])
+    u, v = float(uv[0, 0]), float(uv[0, 1])
+    scene = {"frames": small, "K": S @ K, "H_ground_ref": S @ cam.ground_homography(), "static_camera": True,
+             "scale": s, "fps": 25.0, "video_path": str(video), "video_start": 2, "video_step": 1}
+    poses = {"markers": mk, "valid": np.ones(n, bool)}
+    P = OverlayExport.Params(draw_groundtruth=False, out_dir=str(tmp_path / "out"))
+    art = OverlayExport().run({"poses": poses, "scene": scene}, P, Context("ov"))["video"]
+    assert (art["width"], art["height"], art["n_frames"]) == (W, H, n)
+    frames = decode_mp4(tmp_path / "out" / "overlay.mp4")
+    assert frames.shape == (n, H, W, 3)
+    dot = frames[:, int(round(v)) - 2:int(round(v)) + 3, int(round(u)) - 2:int(round(u)) + 3].astype(int)
+    assert np.abs(dot - 90).max() > 60                 # the skeleton's joint, in original pixels
+    far = frames[:, int(v) + 40:int(v) + 60, int(u) + 40:int(u) + 60].astype(int)
+    assert np.abs(far - 90).max() < 25
+    # original: false (or the video gone) draws on the resized frames
+    art = OverlayExport().run({"poses": poses, "scene": scene}, OverlayExport.Params(
+        draw_groundtruth=False, original=False), Context("ov"))["video"]
+    assert (art["width"], art["height"]) == (int(W * s), int(H * s))
+    video.unlink()
+    art = OverlayExport().run({"poses": poses, "scene": scene}, P, Context("ov"))["video"]
+    assert (art["width"], art["height"]) == (int(W * s), int(H * s))
