@@ -109,6 +109,7 @@ import argparse  # noqa: E402
 import hashlib  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
+import re  # noqa: E402
 import shutil  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
@@ -752,6 +753,18 @@ def failure_cause(r: dict, activity: str) -> str:
     return "ok"
 
 
+def chain_choice(manifest: dict) -> dict:
+    """The refine stage's chain decision from its ``chains`` record: ``{"chain_choice": "kept" | "mirror" |
+    "shifted", "chain_margin": nats per frame}``; empty when the run has none (older code, golf)."""
+    for st in manifest.get("stages", {}).values():
+        for d in st.get("diagnostics", []):
+            if d.get("code") == "chains":
+                m = _CHAINS.search(str(d.get("message", "")))
+                if m:
+                    return {"chain_choice": m["choice"], "chain_margin": float(m["margin"])}
+    return {}
+
+
 def _find_scene_folder(spec: SceneSpec, scenes_dir: Path, code_fp: str) -> Path | None:
     """The folder holding a stored run of ``code_fp`` for this scene: this harness's folder, else any
     ``<name>-*`` folder of an older key scheme whose ``spec.json`` is this spec (``--rescore`` of runs
@@ -809,12 +822,14 @@ def measure_scene(spec: SceneSpec, cache: Path, mocap_dir: str, pipeline: Path, 
         rc_path.write_text(json.dumps({"rc": rc, "text": text, "wall": wall, "poses_stage": until}))
     manifest = json.loads(man_path.read_text()) if man_path.is_file() else {"stages": {}}
     warnings = [d["code"] for st in manifest.get("stages", {}).values() for d in st.get("diagnostics", [])]
+    chains = chain_choice(manifest)
     truth = read_groundtruth(folder / "truth.h5")
     refine = _stage_artefact(manifest, until) if rc == 0 else None
     link = _stage_artefact(manifest, "link")
     reg = _stage_artefact(manifest, "registration")
     per = _stage_artefact(manifest, "persons")     # source/video resized the scene by persons["scale"]
     out = score_scene(spec, truth, refine, link, warnings, reg, float(per.get("scale", 1.0)) if per else 1.0)
+    out.update(chains)
     if rc != 0:
         failed = [sid for sid, st in manifest.get("stages", {}).items() if st.get("status") == "failed"]
         out["status"] = "failed"
@@ -855,7 +870,8 @@ GOLF_COLS = [("name", "scene", "s"), ("split", "split", "s"), ("mpjpe_mm", "MPJP
              ("keys", "key err (a/t/f)", "s"), ("track_err_m", "track m", ".2f"), ("cause", "cause", "s"),
              ("warn", "warnings", "s")]
 #: warnings not worth a column (informational)
-QUIET = {"not_test_trial"}
+QUIET = {"not_test_trial", "chains", "metrics"}
+_CHAINS = re.compile(r"refined the '(?P<choice>\w+)' chain: margin (?P<margin>[-+0-9.eE]+|nan)")
 
 
 def _cell(r: dict, key: str, fmt: str) -> str:
@@ -867,7 +883,10 @@ def _cell(r: dict, key: str, fmt: str) -> str:
         agree = r.get("legs_agree")
         if agree is not None and np.isfinite(agree):
             what += f" legs {agree:.2f}"
-        return what + (f" link {r['chain_phase']:.2f}" if "chain_phase" in r else "")
+        what += f" link {r['chain_phase']:.2f}" if "chain_phase" in r else ""
+        if r.get("chain_choice"):
+            what += f" chose {r['chain_choice']} {r.get('chain_margin', float('nan')):.2f}"
+        return what
     if key == "warn":
         w = [x for x in r.get("warnings", []) if x not in QUIET]
         return ", ".join(w) + ((" ERR " + r["error"][:60]) if r.get("error") else "")

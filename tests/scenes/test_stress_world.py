@@ -464,3 +464,15 @@ def test_run_pipeline_runs_one_stage_at_a_time_by_default(stress, monkeypatch, t
     assert e1["KEYPOSE_FLOW_FRAME_JOBS"] == "1" and e2["KEYPOSE_FLOW_FRAME_JOBS"] == "2"
     assert a1[a1.index("--until") + 1] == "place" and a2[a2.index("--until") + 1] == "refine"
     assert "scene.groundtruth=false" in a1 and "scene=source/video" in a1
+
+
+def test_chain_choice_is_read_from_the_refine_record(stress):
+    msg = ("chains refined the 'mirror' chain: margin 0.482 nats per frame over 'kept' (screened image "
+           "evidence per frame on frames 3..90, lower is better: kept -0.166, mirror -0.647, shifted -0.409)")
+    man = {"stages": {"link": {"diagnostics": []}, "refine": {"diagnostics": [{"code": "chains", "message": msg}]}}}
+    assert stress.chain_choice(man) == {"chain_choice": "mirror", "chain_margin": 0.482}
+    assert stress.chain_choice({"stages": {"refine": {"diagnostics": [{"code": "x", "message": msg}]}}}) == {}
+    r = {"status": "ok", "chain_ok": True, "chain_phase": 0.45, "legs_agree": 1.0, "chain_choice": "mirror",
+         "chain_margin": 0.482, "warnings": ["chains", "left_right_ambiguous"]}
+    assert stress._cell(r, "chain", "s") == "ok legs 1.00 link 0.45 chose mirror 0.48"
+    assert stress._cell(r, "warn", "s") == "left_right_ambiguous"
