@@ -436,12 +436,16 @@ def test_render_only_renders_once_and_runs_nothing(stress, cmu_dir, tmp_path, ca
 def test_poses_stage_follows_the_pipeline(stress, tmp_path):
     assert stress.poses_stage(stress.PIPELINES["walking"]) == "refine"
     assert stress.poses_stage(stress.PIPELINES["golf"]) == "refine"
-    text = stress.PIPELINES["walking"].read_text()
     # a stage added after the refiner that the evaluation (and the exports) read: it is what is scored
-    placed = text.replace("poses: refine, track: link, hypotheses: detect", "poses: place.poses, track: link, hypotheses: detect")
-    assert placed != text
-    (tmp_path / "p.yaml").write_text(placed)
+    (tmp_path / "p.yaml").write_text(
+        "name: p\nstages:\n  scene:\n    uses: source/synthetic\n  refine:\n    uses: refiner/nelder_mead\n"
+        "  place:\n    uses: placement/ground_contact\n    inputs: {poses: refine}\n"
+        "  evaluate:\n    uses: evaluate/groundtruth\n    inputs: {scene: scene, poses: place.poses}\n")
     assert stress.poses_stage(tmp_path / "p.yaml") == "place"
+    (tmp_path / "t.yaml").write_text(
+        "name: t\nstages:\n  refine:\n    uses: refiner/nelder_mead\n"
+        "  table:\n    uses: export/table\n    inputs: {poses: refine2}\n")
+    assert stress.poses_stage(tmp_path / "t.yaml") == "refine2"
     (tmp_path / "q.yaml").write_text("name: q\nstages:\n  a:\n    uses: source/synthetic\n")
     assert stress.poses_stage(tmp_path / "q.yaml") == "refine"
 
