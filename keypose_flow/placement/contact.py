@@ -282,7 +282,7 @@ def _placed(joints: np.ndarray, g: np.ndarray, e: np.ndarray, s: float, d: float
 
 
 def solve_frame(body_at, joints: np.ndarray, g: np.ndarray, cam, top: float, bottom: float,
-                scale: float | None = None, iters: int = 4) -> tuple[float, float, bool]:
+                hold_scale: float | None = None, iters: int = 4) -> tuple[float, float, bool]:
     """The scale ``s`` and shift ``d`` (metres along the line of sight) that put one frame's predicted
     top and bottom on the observed ones.
 
@@ -294,8 +294,8 @@ def solve_frame(body_at, joints: np.ndarray, g: np.ndarray, cam, top: float, bot
         The standard body's joints (scale 1) at the ground reference point ``g`` (2,).
     cam : Camera
     top, bottom : float
-        Observed v, pixels (``top`` unused when ``scale`` is given).
-    scale : float, optional
+        Observed v, pixels (``top`` unused when ``hold_scale`` is given).
+    hold_scale : float, optional
         Hold the scale; only ``d`` is solved, from the bottom.
 
     Returns
@@ -303,7 +303,7 @@ def solve_frame(body_at, joints: np.ndarray, g: np.ndarray, cam, top: float, bot
     (s, d, ok)
     """
     e = _los(cam, g)
-    s, d = (1.0 if scale is None else float(scale)), 0.0
+    s, d = (1.0 if hold_scale is None else float(hold_scale)), 0.0
 
     def resid(s_, d_):
         p = frame_extremes(body_at(s_), _placed(joints, g, e, s_, d_), cam)
@@ -315,7 +315,7 @@ def solve_frame(body_at, joints: np.ndarray, g: np.ndarray, cam, top: float, bot
         r = resid(s, d)
         if r is None:
             return s, d, False
-        if scale is None:
+        if hold_scale is None:
             rs, rd = resid(s + 0.01, d), resid(s, d + 0.02)
             if rs is None or rd is None:
                 return s, d, False
@@ -335,7 +335,7 @@ def solve_frame(body_at, joints: np.ndarray, g: np.ndarray, cam, top: float, bot
                 return s, d, False
             d = float(np.clip(d - r[1] / slope, -3.0, 3.0))
     r = resid(s, d)
-    ok = r is not None and (abs(r[1]) < 1.0 and (scale is not None or abs(r[0]) < 1.0))
+    ok = r is not None and (abs(r[1]) < 1.0 and (hold_scale is not None or abs(r[0]) < 1.0))
     return s, d, bool(ok)
 
 
@@ -403,7 +403,7 @@ def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, came
         obs[t] = top, bottom
         if np.isnan(bottom) or (not fixed and np.isnan(top)):
             continue
-        s, d, ok = solve_frame(body_at, J[t], root_xy[t], cam, top, bottom, scale=s0 if fixed else None)
+        s, d, ok = solve_frame(body_at, J[t], root_xy[t], cam, top, bottom, hold_scale=s0 if fixed else None)
         if ok and abs(d) <= settings.max_shift:     # the silhouette seen is where the body is believed to be
             fs[t], fd[t] = s, d
     got = np.isfinite(fs)
@@ -429,7 +429,7 @@ def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, came
         agree = ~np.isfinite(fs) | (np.abs(np.log(np.where(np.isfinite(fs), fs, 1.0) / s_hat)) <= settings.scale_tol)
         agree &= np.isfinite(fs) | fixed
         for t in np.flatnonzero(np.isfinite(obs[:, 1]) & use & agree):
-            _, d, ok = solve_frame(body_at, J[t], root_xy[t], cameras[t], obs[t, 0], obs[t, 1], scale=s_hat)
+            _, d, ok = solve_frame(body_at, J[t], root_xy[t], cameras[t], obs[t, 0], obs[t, 1], hold_scale=s_hat)
             if ok:
                 dd[t] = d
         okd = np.isfinite(dd)
