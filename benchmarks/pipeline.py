@@ -1,24 +1,37 @@
-"""Benchmark of whole pipeline runs: cold, cached, ``--from refine``, and how time and memory grow with
-the number of frames.
+"""Benchmark of whole pipeline runs (issue 18): cold, cached, ``--from refine``, and how time and memory
+grow with the number of frames, each beside a baseline measured in the same run.
 
-    python benchmarks/pipeline.py                       # cheap form: 100 frames cold/cached/--from refine,
-                                                        # trend 50, 100 frames (about 2 min CPU)
-    python benchmarks/pipeline.py --frames 200 --trend 100 200 400 800     # the full form (issue 18)
-    python benchmarks/pipeline.py --keep                # keep the cache folders (printed)
+    python benchmarks/pipeline.py                        # cheap form: 100 frames, trend 50 100
+    python benchmarks/pipeline.py --frames 200 --trend 100 200 400 800 \
+        --baseline-python /path/to/venv-of-the-old-code/bin/python      # the full form (issue 18)
+    python benchmarks/pipeline.py --keep                 # keep the cache folders (printed)
 
-Every measured run is a fresh process. The per-stage table comes from a worker process
-(``--worker``) that runs ``keypose_flow.engine.runner.run_pipeline`` on ``pipelines/walking.yaml``
-(``--set scene.n_frames=N``) and, for every stage, records wall and CPU seconds (``time.process_time``
-of the process: stages run one after another, ``jobs=1``) and the peak resident memory while the stage
-ran (``VmHWM`` of /proc/self/status, reset with /proc/self/clear_refs at each stage's start; without
-that, the process peak so far). The cached figure is the command line itself, ``keypose-flow run``,
-timed from outside (median of ``--repeats`` runs, CPU = the child's user + system time), with the
-imports it spends (``-X importtime``, the heaviest listed).
+Every measured run is a fresh process on a fresh (or the named) cache.
 
-15,000 frames (10 minutes at 25 fps) needs frames streamed in chunks (issue 18, "long videos"), which
-is not built: memory grows linearly with the frames (the trend table shows how), so it is not run.
+- **cold**: the default run (independent stages in threads, per-frame work over the cores) beside
+  today's sequential code path in the same code (``KEYPOSE_FLOW_JOBS=1 KEYPOSE_FLOW_FRAME_JOBS=1``),
+  and, with ``--baseline-python``, the same pipeline run by another installation (e.g. the code before
+  the speed work). The stage digests of the runs are compared: speed must not change an output.
+- **cached**: ``keypose-flow run`` on the warm cache, timed from outside (median of ``--repeats``, CPU =
+  the child's user + system), with and without bytecode files (``PYTHONDONTWRITEBYTECODE``), beside the
+  baseline installation's cached rerun on its own warm cache; with the heaviest imports
+  (``-X importtime``).
+- **--from refine**: default and sequential.
+- **trend**: cold runs at each ``--trend`` frame count, one stage at a time (``KEYPOSE_FLOW_JOBS=1``) so
+  each stage's peak memory is its own: per stage wall s / CPU s / peak MB, and the MB per frame.
 
-The machine is shared: the load average is printed before and after.
+Per-stage figures come from a worker process (``--worker``) that runs
+``keypose_flow.engine.runner.run_pipeline`` on ``pipelines/walking.yaml`` (``--set scene.n_frames=N``)
+and records, per stage, wall and CPU seconds (``time.process_time`` of the process: with stages in
+parallel, a stage's CPU includes what ran beside it, and worker processes' CPU is not counted — the
+run's total CPU includes them) and the peak resident memory while the stage ran (``VmHWM``, reset at
+each stage's start; meaningful per stage only with one stage at a time).
+
+15,000 frames (10 minutes at 25 fps) needs every frame-consuming stage to stream its frames in chunks
+(issue 18, "long videos"); that is not built (see docs/notes/2026-12-18-speed.md), so it is not run:
+the trend shows the memory per frame of each stage.
+
+The machine is shared: the load average is printed beside every figure.
 """
 from __future__ import annotations
 
@@ -79,42 +92,85 @@ def worker(args) -> int:
 
     sets = [f"scene.n_frames={args.n_frames}"] + list(args.set or [])
     w0, c0 = time.perf_counter(), time.process_time()
-    res = run_pipeline(str(PIPELINE), sets=sets, cache_dir=args.cache, from_=args.from_,
-                       on_event=on_event, base_dir=str(ROOT))
+    pipeline = Path(args.pipeline) if args.pipeline else PIPELINE
+    res = run_pipeline(str(pipeline), sets=sets, cache_dir=args.cache, from_=args.from_,
+                       on_event=on_event, base_dir=str(pipeline.parents[1]))
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0
     for sid, rec in res.records.items():
         stages.setdefault(sid, {"wall": rec.seconds, "cpu": float("nan"), "peak_mb": float("nan"),
                                 "status": rec.status})
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    digests = {sid: rec.digests for sid, rec in res.records.items()}
+    mpjpe = None
+    if "evaluate" in res.records and res.ok:
+        try:
+            mpjpe = float(res.artefact("evaluate")["metrics"]["mpjpe_mm"])
+        except (KeyError, TypeError, ValueError):
+            mpjpe = None
+    # with VmHWM reset at each stage's start, the process's maxrss is the last stage's peak: the run's
+    # peak is the largest stage peak
+    peak = max([resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0] +
+               [s["peak_mb"] for s in stages.values() if s["peak_mb"] == s["peak_mb"]])
     out = {"ok": bool(res.ok), "wall": wall, "cpu": cpu, "import_s": import_s,
-           "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+           "cpu_children": children.ru_utime + children.ru_stime, "digests": digests, "mpjpe_mm": mpjpe,
+           "peak_mb": peak,
            "per_stage_peak": can_reset, "order": list(res.pipeline.order), "stages": stages}
     print("KPF_BENCH " + json.dumps(out))
     return 0 if res.ok else 1
 
 
-def run_worker(n_frames: int, cache: Path, from_: str | None = None, sets=()) -> dict:
-    cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", "--n-frames", str(n_frames),
+SEQUENTIAL = {"KEYPOSE_FLOW_JOBS": "1", "KEYPOSE_FLOW_FRAME_JOBS": "1"}
+
+
+def _load() -> str:
+    return f"load {os.getloadavg()[0]:.1f}"
+
+
+def run_worker(n_frames: int, cache: Path, from_: str | None = None, sets=(), env: dict | None = None,
+               python: str | None = None) -> dict:
+    """One pipeline run in a fresh process; ``python`` another installation's interpreter (baseline)."""
+    load0 = os.getloadavg()[0]
+    cmd = [python or sys.executable, str(Path(__file__).resolve()), "--worker", "--n-frames", str(n_frames),
            "--cache", str(cache)]
+    if python:
+        cmd += ["--pipeline", str(_root_of(python) / "pipelines" / "walking.yaml")]
     if from_:
         cmd += ["--from", from_]
     for s in sets:
         cmd += ["--set", s]
-    p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    e = {**os.environ, **(env or {})}
+    if python:      # the baseline installation runs its own code: not this checkout's
+        e.pop("PYTHONPATH", None)
+    p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT if not python else _root_of(python), env=e)
     for line in p.stdout.splitlines():
         if line.startswith("KPF_BENCH "):
-            return json.loads(line[len("KPF_BENCH "):])
+            out = json.loads(line[len("KPF_BENCH "):])
+            out["load"] = (load0 + os.getloadavg()[0]) / 2
+            return out
     raise RuntimeError(f"worker failed ({p.returncode}):\n{p.stdout[-2000:]}\n{p.stderr[-4000:]}")
 
 
-def time_cli(args_list: list[str], repeats: int) -> tuple[float, float, float]:
-    """Median wall, median CPU (user + sys of the child) and max peak RSS (MB) of a CLI command."""
-    exe = shutil.which("keypose-flow") or ""
-    cmd = [exe] + args_list if exe else [sys.executable, "-m", "keypose_flow.cli"] + args_list
+def _root_of(python: str) -> Path:
+    """The repository an installation runs (where its ``keypose_flow`` package lives)."""
+    out = subprocess.run([python, "-c", "import keypose_flow, pathlib; "
+                          "print(pathlib.Path(keypose_flow.__file__).resolve().parents[1])"],
+                         capture_output=True, text=True, check=True, cwd="/")   # not this checkout's
+    return Path(out.stdout.strip())
+
+
+def time_cli(args_list: list[str], repeats: int, env: dict | None = None, python: str | None = None,
+             drop_env: tuple = ()) -> tuple[float, float, float]:
+    """Median wall, median CPU (user + sys of the child) and max peak RSS (MB) of a CLI command
+    (``python -m keypose_flow.cli``; one unmeasured run first writes bytecode files where allowed)."""
+    cmd = [python or sys.executable, "-m", "keypose_flow.cli"] + args_list
+    e = {k: v for k, v in {**os.environ, **(env or {})}.items() if k not in drop_env}
+    cwd = ROOT if not python else _root_of(python)
+    subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, env=e)
     walls, cpus, peak = [], [], 0.0
     for _ in range(repeats):
         r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         w0 = time.perf_counter()
-        p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+        p = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, env=e)
         walls.append(time.perf_counter() - w0)
         r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpus.append((r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime))
@@ -177,60 +233,114 @@ def fmt_stage_table(results: list[tuple[str, dict]]) -> list[str]:
     return lines
 
 
+def _same_digests(a: dict, b: dict) -> str:
+    """'equal' or the stages whose output digests differ between two runs."""
+    diff = sorted(s for s in set(a["digests"]) & set(b["digests"]) if a["digests"][s] != b["digests"][s])
+    return "equal (every stage)" if not diff else "DIFFER: " + ", ".join(diff)
+
+
+def _total(r: dict) -> str:
+    return f"{r['wall']:.1f} s wall, {r['cpu'] + r.get('cpu_children', 0.0):.1f} s CPU, peak {r['peak_mb']:.0f} MB"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--n-frames", type=int, default=100, dest="n_frames", help=argparse.SUPPRESS)
     ap.add_argument("--from", dest="from_", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--set", action="append", help=argparse.SUPPRESS)
+    ap.add_argument("--pipeline", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--cache", default=None, help="cache root (default: a new temporary folder)")
     ap.add_argument("--frames", type=int, default=100, help="frames of the cold/cached/--from refine runs")
     ap.add_argument("--trend", type=int, nargs="*", default=[50, 100],
-                    help="frame counts of the memory/time trend (cold runs, shared cache)")
-    ap.add_argument("--repeats", type=int, default=3, help="cached CLI reruns (median)")
+                    help="frame counts of the memory/time trend (cold runs, one stage at a time)")
+    ap.add_argument("--repeats", type=int, default=5, help="cached CLI reruns (median)")
+    ap.add_argument("--baseline-python", default=None, metavar="PYTHON",
+                    help="the interpreter of another installation (e.g. a venv of the code before the speed "
+                         "work) whose cold and cached runs are measured beside this code's")
     ap.add_argument("--keep", action="store_true", help="keep the cache folders")
     args = ap.parse_args(argv)
     if args.worker:
         return worker(args)
 
-    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} (2 cores shared)")
+    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} (2 cores shared); "
+          f"{os.cpu_count()} CPUs; nice {os.nice(0)}")
     root = Path(args.cache) if args.cache else Path(tempfile.mkdtemp(prefix="kpf_pipeline_bench_"))
+    n = args.frames
+    rel = str(PIPELINE.relative_to(ROOT))
     try:
-        cache = root / "main"
-        n = args.frames
-        print(f"\n== {PIPELINE.relative_to(ROOT)} with {n} frames (scene.n_frames={n}), cache {cache} ==")
-        cold = run_worker(n, cache)
-        cli = ["run", str(PIPELINE.relative_to(ROOT)), "--set", f"scene.n_frames={n}", "--cache", str(cache)]
-        wall, cpu, peak = time_cli(cli, args.repeats)
-        fr = run_worker(n, cache, from_="refine")
-        for line in fmt_stage_table([("cold", cold), ("--from refine", fr)]):
+        print(f"\n== cold: {rel} with {n} frames (scene.n_frames={n}), fresh caches under {root} ==")
+        seq = run_worker(n, root / "seq", env=SEQUENTIAL)
+        par = run_worker(n, root / "par")
+        runs = [("sequential (KEYPOSE_FLOW_JOBS=1 FRAME_JOBS=1)", seq), ("default (parallel)", par)]
+        base = None
+        if args.baseline_python:
+            base = run_worker(n, root / "base", python=args.baseline_python)
+            runs.append(("baseline installation", base))
+        for line in fmt_stage_table(runs):
             print(line)
-        print(f"\ncold run: {cold['wall']:.1f} s wall, {cold['cpu']:.1f} s CPU, peak {cold['peak_mb']:.0f} MB "
-              f"(+ {cold['import_s']:.2f} s imports)")
-        print(f"--from refine: {fr['wall']:.1f} s wall, {fr['cpu']:.1f} s CPU")
-        print(f"fully cached `keypose-flow run` (whole command, median of {args.repeats}): {wall:.2f} s wall, "
-              f"{cpu:.2f} s CPU, peak {peak:.0f} MB")
+        print()
+        for name, r in runs:
+            print(f"cold, {name}: {_total(r)}; MPJPE {r['mpjpe_mm']} mm; load {r['load']:.1f}")
+        print(f"speed-up of the default over the sequential path: {seq['wall'] / par['wall']:.2f}x wall")
+        print(f"stage digests, default vs sequential: {_same_digests(par, seq)}")
+        if base is not None:
+            print(f"stage digests, default vs baseline installation: {_same_digests(par, base)}")
+
+        print(f"\n== fully cached `keypose-flow run` (whole command, median of {args.repeats}) ==")
+        cli = ["run", rel, "--set", f"scene.n_frames={n}", "--cache", str(root / "par")]
+        print("| code | bytecode files | wall s | CPU s | load |")
+        print("|---|---|---|---|---|")
+        # a normal install has bytecode files (pip writes them; an editable checkout gets them at its first
+        # import): time_cli's unmeasured first run writes them, PYTHONDONTWRITEBYTECODE dropped
+        rows = [("this", "written (normal install)", {}, None, ("PYTHONDONTWRITEBYTECODE",))]
+        if args.baseline_python:
+            bcli = ["run", "pipelines/walking.yaml", "--set", f"scene.n_frames={n}", "--cache", str(root / "base")]
+            rows += [("baseline", "written (normal install)", {}, args.baseline_python, ("PYTHONDONTWRITEBYTECODE",))]
+        for code, bc, env, py, drop in rows:
+            w, c, _ = time_cli(bcli if py else cli, args.repeats, env=env, python=py, drop_env=drop)
+            print(f"| {code} | {bc} | {w:.2f} | {c:.2f} | {os.getloadavg()[0]:.1f} |")
         total, best = heaviest_imports(cli)
-        print(f"  its imports (-X importtime, top level): {total:.2f} s; heaviest third-party imports of "
+        print(f"this code's imports (-X importtime, top level): {total:.2f} s; heaviest third-party imports of "
               "first-party modules (module:import:cumulative s):")
         for parent, name, c in best:
             print(f"    {parent}:{name}:{c:.3f}")
 
+        print("\n== --from refine (refine and everything downstream recomputed) ==")
+        fr_par = run_worker(n, root / "par", from_="refine")
+        fr_seq = run_worker(n, root / "seq", from_="refine", env=SEQUENTIAL)
+        for line in fmt_stage_table([("sequential", fr_seq), ("default", fr_par)]):
+            print(line)
+        print(f"--from refine, default: {_total(fr_par)}, load {fr_par['load']:.1f}; sequential: "
+              f"{_total(fr_seq)}, load {fr_seq['load']:.1f}")
+
         if args.trend:
-            print("\n== frames trend (cold runs, a fresh cache each) ==")
+            print("\n== frames trend (cold, fresh cache each, one stage at a time: per-stage peaks) ==")
             trend = []
-            for m in args.trend:     # the cold run above is the trend's point at --frames
-                trend.append((f"{m} frames", cold if m == n else run_worker(m, root / f"trend{m}")))
+            for m in args.trend:
+                trend.append((f"{m} frames", seq if m == n else run_worker(m, root / f"trend{m}", env=SEQUENTIAL)))
             for line in fmt_stage_table(trend):
                 print(line)
-            print("\n| frames | wall s | CPU s | peak MB | MB per frame above the smallest |")
-            print("|---|---|---|---|---|")
+            print("\n| frames | wall s | CPU s | peak MB | MB per frame above the smallest | load |")
+            print("|---|---|---|---|---|---|")
             m0, r0 = args.trend[0], trend[0][1]
             for m, (_, r) in zip(args.trend, trend):
                 slope = (r["peak_mb"] - r0["peak_mb"]) / (m - m0) if m != m0 else float("nan")
-                print(f"| {m} | {r['wall']:.1f} | {r['cpu']:.1f} | {r['peak_mb']:.0f} | {slope:.2f} |")
-        print("\n15,000 frames: not run — frames are not streamed in chunks yet (issue 18 'long videos'), so "
-              "peak memory grows linearly with the frames (see the trend).")
+                print(f"| {m} | {r['wall']:.1f} | {r['cpu'] + r.get('cpu_children', 0):.1f} | {r['peak_mb']:.0f} | "
+                      f"{slope:.2f} | {r['load']:.1f} |")
+            if len(args.trend) >= 2:
+                (ma, ra), (mb, rb) = (args.trend[0], trend[0][1]), (args.trend[-1], trend[-1][1])
+                mbf = (rb["peak_mb"] - ra["peak_mb"]) / (mb - ma)
+                print(f"\nper stage, MB per frame of its peak ({ma} -> {mb} frames):")
+                for sid in rb["stages"]:
+                    a, b = ra["stages"].get(sid), rb["stages"].get(sid)
+                    if a and b and a["status"] == b["status"] == "ran":
+                        print(f"    {sid}: {(b['peak_mb'] - a['peak_mb']) / (mb - ma):.3f} MB/frame, "
+                              f"{(b['wall'] - a['wall']) / (mb - ma) * 1000:.1f} ms/frame")
+                print(f"whole run: {mbf:.2f} MB/frame -> 15,000 frames would need about "
+                      f"{ra['peak_mb'] + mbf * (15000 - ma):.0f} MB (goal 4096 MB)")
+        print("\n15,000 frames: not run — frames are not streamed in chunks (issue 18 'long videos'); the "
+              "per-stage MB per frame above is what each stage holds.")
     finally:
         if not args.keep and not args.cache:
             shutil.rmtree(root, ignore_errors=True)
