@@ -73,6 +73,8 @@ class ChainSettings:
                                          "too, when the runner-up's screened image evidence is within this "
                                          "many nats per frame of the winner's (or better, when the kept chain "
                                          "stays for want of switch_margin)", low=0)
+    evidence_stride: int = param(2, "score the image evidence on every n-th frame of the common span (the "
+                                    "edge maps dominate the cost; neighbouring frames tell the same)", low=1)
     min_common_frames: int = param(10, "a candidate is compared only if it shares this many frames with the "
                                        "kept chain's span", low=2)
 
@@ -223,7 +225,7 @@ def common_span(candidates: list[ChainCandidate], min_frames: int) -> tuple[tupl
 
 
 def sequence_evidence(data, phase: np.ndarray, alpha: np.ndarray, root_xy: np.ndarray, heading: np.ndarray,
-                      span: tuple[int, int], settings, body_pixels: float | None = None
+                      span: tuple[int, int], settings, body_pixels: float | None = None, stride: int = 1
                       ) -> tuple[np.ndarray, float]:
     """Image evidence of a motion on the frames ``span`` (lower is better), by
     :func:`keypose_flow.refine.evidence.image_evidence`: per frame ``−G_t / N + w_e c_t``, the pixel
@@ -246,11 +248,13 @@ def sequence_evidence(data, phase: np.ndarray, alpha: np.ndarray, root_xy: np.nd
     body_pixels : float, optional
         N (full-resolution pixels), to share one scale between candidates; default: this motion's own
         mean over the span.
+    stride : int
+        Score every ``stride``-th frame of the span (from its first); the others are NaN.
 
     Returns
     -------
     per_frame : ndarray of shape (n,)
-        Nats per frame of the span.
+        Nats per frame of the span (NaN on the frames not scored).
     body_pixels : float
         The N used.
     """
@@ -264,8 +268,9 @@ def sequence_evidence(data, phase: np.ndarray, alpha: np.ndarray, root_xy: np.nd
     ev = image_evidence(joints, data.frames[sl], list(data.cameras[sl]), data.body, data.hist, data.space,
                         background_hist=data.background_hist,
                         backgrounds=None if data.backgrounds is None else data.backgrounds[sl],
-                        settings=ev_settings, body_scale=scale, body_pixels=body_pixels)
-    return np.nan_to_num(ev.per_frame, nan=0.0), float(ev.body_pixels)
+                        valid=np.arange(b - a + 1) % max(int(stride), 1) == 0, settings=ev_settings,
+                        body_scale=scale, body_pixels=body_pixels)
+    return ev.per_frame, float(ev.body_pixels)
 
 
 def choose_chain(data_of, candidates: list[ChainCandidate], settings, options, chain: ChainSettings
@@ -309,7 +314,7 @@ def choose_chain(data_of, candidates: list[ChainCandidate], settings, options, c
         screened[i] = res
         n_evals += int(res.n_evals)
         per_frame[i], N = sequence_evidence(data, res.phase, res.alpha, res.root_xy, res.heading, span,
-                                            settings, body_pixels=N)
+                                            settings, body_pixels=N, stride=chain.evidence_stride)
     evidence = np.array([float(np.nanmean(per_frame[i])) if use[i] and np.isfinite(per_frame[i]).any()
                          else np.nan for i in range(C)])
     order = [i for i in np.argsort(np.where(np.isfinite(evidence), evidence, np.inf), kind="stable")

@@ -204,7 +204,8 @@ class RefinerBase(Stage):
                  f"lower is better: {ev})", chain=choice.winner_name, runner_up=choice.runner_up_name,
                  margin=round(float(choice.margin), 4),
                  evidence={n: round(float(e), 4) for n, e in zip(choice.names, choice.evidence) if np.isfinite(e)})
-        blind = bool(np.all(np.nan_to_num(choice.per_frame) == 0.0))
+        fin = np.asarray(choice.evidence, float)[np.isfinite(choice.evidence)]
+        blind = len(fin) > 1 and bool(np.ptp(fin) < 1e-9)      # every candidate scores the same
         if blind:
             ctx.log.warning("no candidate chain's body projects onto a single pixel of frames %d..%d: the images "
                             "cannot decide (check the cameras of the registration)", a, b)
