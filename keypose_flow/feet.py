@@ -631,8 +631,9 @@ class PhaseFootTerm:
     uses_phase = True
 
     def __init__(self, skeleton: Skeleton, table: np.ndarray, fps: float, sigma_height: float,
-                 sigma_speed: float, previous: tuple | None = None):
+                 sigma_speed: float, previous: tuple | None = None, clearance: Iterable[float] = CLEARANCE):
         self.skeleton = skeleton
+        self.clearance = np.asarray(list(clearance), float)
         self.table = np.asarray(table, bool)
         self.fps = float(fps)
         self.sigma_height, self.sigma_speed = float(sigma_height), float(sigma_speed)
@@ -647,7 +648,7 @@ class PhaseFootTerm:
     def __call__(self, joints: np.ndarray, phase: np.ndarray) -> float:
         return FootContactTerm.from_sigmas(self.skeleton, self.labels(phase), self.fps,
                                            sigma_height=self.sigma_height, sigma_speed=self.sigma_speed,
-                                           previous=self.previous)(joints)
+                                           clearance=self.clearance, previous=self.previous)(joints)
 
 
 def phase_stance_table(contacts: Contacts, phase: np.ndarray, valid: np.ndarray, n_bins: int = 50) -> np.ndarray:
@@ -779,6 +780,8 @@ class WindowFootTerms:
                  camera_centres: np.ndarray | None = None, depth_uncertainty: np.ndarray | None = None):
         self.model, self.init, self.fps, self.settings = model, init, fps, settings
         self.body_scale = float(body_scale)
+        #: the planted points' heights scale with the body (the standard clearances times the scale)
+        self.clearance = CLEARANCE * self.body_scale
         self.depth = None
         sigma = float(getattr(settings, "depth_sigma", 0.0) or 0.0)
         if camera_centres is not None and depth_uncertainty is not None and sigma > 0:
@@ -803,7 +806,7 @@ class WindowFootTerms:
             if self.body_scale != 1.0:
                 from .refine.poses import scale_about_ground
                 J0 = scale_about_ground(J0, init.root_xy, self.body_scale)
-            self.contacts = detect_contacts(model.skeleton, J0, fps)
+            self.contacts = detect_contacts(model.skeleton, J0, fps, clearance=self.clearance)
             if settings.foot_labels == "phase":
                 valid = init.valid if init.valid.any() else np.ones(len(init.phase), bool)
                 self.table = phase_stance_table(self.contacts, init.phase, valid)
@@ -836,11 +839,11 @@ class WindowFootTerms:
             return golf_foot_term(self.model, self.init.alpha[sl], self.init.phase[sl], self.fps, s)
         if self.table is not None:
             return PhaseFootTerm(self.model.skeleton, self.table, self.fps, s.foot_sigma_height,
-                                 s.foot_sigma_speed, previous=previous)
+                                 s.foot_sigma_speed, previous=previous, clearance=self.clearance)
         prev = None if previous is None else (previous[0], self.contacts.points[ta])
         return FootContactTerm.from_sigmas(self.model.skeleton, self.contacts.window(ta, tb + 1), self.fps,
                                            sigma_height=s.foot_sigma_height, sigma_speed=s.foot_sigma_speed,
-                                           previous=prev)
+                                           clearance=self.clearance, previous=prev)
 
     def end_window(self, ta: int, tb: int):
         """The term of an extrapolated end window: the phase-following labels (None with ``init``
@@ -849,4 +852,4 @@ class WindowFootTerms:
             return self._with_depth(None, ta, tb)
         s = self.settings
         return self._with_depth(PhaseFootTerm(self.model.skeleton, self.table, self.fps, s.foot_sigma_height,
-                                              s.foot_sigma_speed), ta, tb)
+                                              s.foot_sigma_speed, clearance=self.clearance), ta, tb)

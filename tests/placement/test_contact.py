@@ -139,3 +139,28 @@ def test_depth_anchor_per_frame_sigma_and_the_window_terms():
     assert part(J1[1:4]) == pytest.approx(0.5 * 3, rel=1e-3)
     free = WindowFootTerms(model, init, 25.0, settings, 1.0, centres, np.full(n, np.inf))
     assert free.window(0, n - 1) is None                # nothing placed: no anchor
+
+
+def test_planted_heights_scale_with_the_body():
+    """A body 15 % larger plants its ankles and balls 15 % higher: the window terms use the scaled
+    clearances."""
+    from types import SimpleNamespace
+    from keypose_flow.feet import CLEARANCE, WindowFootTerms
+    from keypose_flow.refine.poses import body_joints
+    model = load_shipped("walking")
+    n = 28
+    init = SimpleNamespace(phase=np.mod(np.arange(n) / 27.0, 1.0), alpha=np.tile(model.train_coeffs[0], (n, 1)),
+                           root_xy=np.stack([np.arange(n) * 0.05, np.zeros(n)], -1), heading=np.zeros(n),
+                           valid=np.ones(n, bool))
+    settings = SimpleNamespace(foot_contact=True, foot_labels="init", depth_sigma=0.0, foot_sigma_height=0.02,
+                               foot_sigma_speed=1e3)          # the planted heights only
+    s = 1.15
+    J = body_joints(model, init.phase, init.alpha, init.root_xy, init.heading, s)
+    scaled = WindowFootTerms(model, init, 25.0, settings, body_scale=s)
+    standard = WindowFootTerms(model, init, 25.0, settings, body_scale=1.0)
+    np.testing.assert_allclose(scaled.clearance, s * CLEARANCE)
+    np.testing.assert_allclose(scaled.window(0, n - 1)._c, np.tile(s * CLEARANCE, 2)[scaled.window(0, n - 1)._p])
+    np.testing.assert_allclose(standard.clearance, CLEARANCE)
+    # the planted points of the larger body, lowered to the standard clearances, cost less with them
+    J_low = J - np.array([0.0, 0.0, (s - 1.0) * CLEARANCE[0]])
+    assert scaled.window(0, n - 1)(J) < scaled.window(0, n - 1)(J_low)
