@@ -25,7 +25,8 @@ stages:
     params: {keys: [left_front], views: eight}
   detect:
     uses: detector/chamfer
-    inputs: {scene: scene, templates: templates}
+    # searches only near her box, at the scale it implies
+    inputs: {scene: scene, templates: templates, persons: persons}
     params: {top_k: 10}
   on_track:
     uses: filter/person_track

@@ -152,3 +152,21 @@ def test_overlay_is_drawn_on_the_original_frames(tmp_path):
     video.unlink()
     art = OverlayExport().run({"poses": poses, "scene": scene}, P, Context("ov"))["video"]
     assert (art["width"], art["height"]) == (int(W * s), int(H * s))
+
+
+def test_weak_image_support_only_where_the_body_does_not_stand_out(monkeypatch):
+    """walking_park's support: median 0.56, a dip to 0.24-0.37 on a good fit (frames 7-19, the path's
+    colour behind her) and to 0.06-0.21 behind the trunk (91-98): only the trunk is reported."""
+    from keypose_flow.refine import diagnostics as dg
+    s = np.full(120, 0.56)
+    s[7:20] = np.linspace(0.24, 0.37, 13)
+    s[91:99] = [0.14, 0.08, 0.06, 0.11, 0.14, 0.15, 0.2, 0.21]
+    monkeypatch.setattr(dg, "person_masks", lambda *a, **k: None)
+    monkeypatch.setattr(dg, "foreground_support", lambda *a, **k: s)
+    frames = np.zeros((120, 4, 4, 3), np.uint8)
+    sup, f = dg.image_support(frames, frames, None, np.ones(120, bool), None, None, dg.DiagnosticSettings())
+    assert [x.code for x in f] == ["weak_image_support"] and f[0].details["frames"] == [[91, 98]]
+    # without the absolute 'good' level the good fit's dip is reported too (the false warning of #16)
+    _, f = dg.image_support(frames, frames, None, np.ones(120, bool), None, None,
+                            dg.DiagnosticSettings(support_good=1.0))
+    assert f[0].details["frames"][0][0] < 20
