@@ -34,7 +34,7 @@ class EvidenceSettings(EdgeSettings):
     """Settings of :func:`image_evidence`: the refiner's likelihood settings and the edge term's, with
     the edge term on (the weight measured to tell a walk from its mirror, docs/refine.md)."""
 
-    edge_weight: float = param(4.0, "weight of the edge term: nats per frame whose visible contours all "
+    edge_weight: float = param(2.0, "weight of the edge term: nats per frame whose visible contours all "
                                     "lie edge_truncation or more from an image edge of their orientation "
                                     "(0: colour and silhouette only)", low=0.0, high=100.0)
     stride: int = param(2, "keep one pixel in stride x stride (labels rendered at 1/stride)", low=1, high=16)
