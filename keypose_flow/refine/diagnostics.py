@@ -32,9 +32,10 @@ class DiagnosticSettings:
     support_ratio: float = param(0.55, "diagnostic: frames whose image support is below this times the median "
                                        "are reported")
     support_min_frames: int = param(3, "diagnostic: shortest run of unsupported frames reported")
-    support_good: float = param(0.22, "diagnostic: a frame whose image support reaches this is never reported "
-                                      "(the body clearly stands out: a dip below the clip's median there is "
-                                      "the background's colour, not a lost pose; walking_park 7-19: 0.24-0.37)")
+    support_good: float = param(0.22, "diagnostic: a low-support run whose every frame reaches this is not "
+                                      "reported (the body clearly stands out throughout: a dip below the clip's "
+                                      "median there is the background's colour, not a lost pose; walking_park "
+                                      "7-19: 0.24-0.37); a run that dips below it is reported whole")
 
 
 @dataclass
@@ -196,11 +197,10 @@ def image_support(frames: np.ndarray, backgrounds: np.ndarray | None, joints: np
     masks = person_masks(joints, np.asarray(valid, bool), body, cameras, (H, W), radius_scale=1.0, margin_px=0)
     support = foreground_support(frames, backgrounds, masks, settings.support_threshold, ring=(4, 14))
     runs, med = low_support_runs(support, settings.support_ratio, settings.support_min_frames)
-    if runs:   # drop the frames that stand out clearly anyway; keep the sub-runs still long enough
-        lowf = np.zeros(T, bool)
-        for a, b in runs:
-            lowf[a:b + 1] = ~(support[a:b + 1] >= settings.support_good)
-        runs = [(a, b) for a, b in _true_runs(lowf) if b - a + 1 >= settings.support_min_frames]
+    # a dip that stands out clearly in every frame is a good fit against a background of similar colour;
+    # a dip that goes below support_good anywhere is one occlusion episode and is reported whole (its
+    # edges, where the person re-appears, stand out more than its core)
+    runs = [(a, b) for a, b in runs if not np.all(support[a:b + 1] >= settings.support_good)]
     if not runs:
         return support, []
     where = ", ".join(f"{a}-{b}" if b > a else f"{a}" for a, b in runs)
@@ -213,9 +213,3 @@ def image_support(frames: np.ndarray, backgrounds: np.ndarray | None, joints: np
         {"frames": [[int(a), int(b)] for a, b in runs], "support": round(float(low), 3),
          "median_support": round(med, 3)})]
 
-
-def _true_runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """Inclusive (first, last) runs of True in a (T,) mask."""
-    m = np.r_[False, np.asarray(mask, bool), False]
-    d = np.flatnonzero(np.diff(m.astype(np.int8)))
-    return [(int(a), int(b) - 1) for a, b in zip(d[::2], d[1::2])]
