@@ -165,8 +165,8 @@ def padding_for(points: PointSet, stride: int) -> tuple[int, int, int, int]:
     return max(0, -dy0) + r, max(0, dy1) + r + stride, max(0, -dx0) + r, max(0, dx1) + r + stride
 
 
-def prepare_frame(D: np.ndarray, padding: tuple[int, int, int, int], tau: float, stride: int
-                  ) -> FramePlanes:
+def prepare_frame(D: np.ndarray, padding: tuple[int, int, int, int], tau: float, stride: int,
+                  window: tuple[int, int, int, int] | None = None) -> FramePlanes:
     """Pad one frame's distance images with ``tau`` and decimate them by ``stride``.
 
     Parameters
@@ -176,27 +176,38 @@ def prepare_frame(D: np.ndarray, padding: tuple[int, int, int, int], tau: float,
     padding : from :func:`padding_for`
     tau : float
     stride : int
+    window : (x0, y0, x1, y1), optional
+        Only anchors in this window of the frame (pixels, x1 and y1 exclusive); its anchors look their
+        template points up in the frame's own distance images (``tau`` outside the frame only), so every
+        match inside the window scores exactly as in the whole frame. Default: the whole frame.
 
     Returns
     -------
     FramePlanes
+        Anchor (0, 0) of the planes is pixel (x0, y0) of the frame.
     """
     nb, H, W = D.shape
+    x0, y0, x1, y1 = (0, 0, W, H) if window is None else (int(a) for a in window)
     top, bottom, left, right = padding
     s = int(stride)
-    Hp = top + H + bottom
-    Wp = left + W + right
+    h, w = y1 - y0, x1 - x0
+    Hp = top + h + bottom
+    Wp = left + w + right
     Hp += (-Hp) % s
     Wp += (-Wp) % s
     padded = np.full((nb, Hp, Wp), tau, np.float32)
-    padded[:, top:top + H, left:left + W] = D
+    r0, c0 = y0 - top, x0 - left              # frame pixel of padded[:, 0, 0]
+    ra, rb = max(r0, 0), min(r0 + Hp, H)
+    ca, cb = max(c0, 0), min(c0 + Wp, W)
+    if rb > ra and cb > ca:
+        padded[:, ra - r0:rb - r0, ca - c0:cb - c0] = D[:, ra:rb, ca:cb]
     if s == 1:
         planes = [padded[b] for b in range(nb)]
     else:
         dec = np.ascontiguousarray(
             padded.reshape(nb, Hp // s, s, Wp // s, s).transpose(0, 2, 4, 1, 3))
         planes = [dec[b, py, px] for b in range(nb) for py in range(s) for px in range(s)]
-    return FramePlanes(padded, planes, (top, left), (H, W), s)
+    return FramePlanes(padded, planes, (top, left), (h, w), s)
 
 
 def split_stack(stack: np.ndarray, points: PointSet, tau: float, stride: int

@@ -332,28 +332,7 @@ def window_planes(D: np.ndarray, window: tuple[int, int, int, int], padding: tup
     FramePlanes
         Anchor (0, 0) of the planes is pixel (x0, y0) of the frame.
     """
-    nb, H, W = D.shape
-    x0, y0, x1, y1 = (int(a) for a in window)
-    top, bottom, left, right = padding
-    s = int(stride)
-    h, w = y1 - y0, x1 - x0
-    Hp = top + h + bottom
-    Wp = left + w + right
-    Hp += (-Hp) % s
-    Wp += (-Wp) % s
-    padded = np.full((nb, Hp, Wp), tau, np.float32)
-    r0, c0 = y0 - top, x0 - left              # frame pixel of padded[:, 0, 0]
-    ra, rb = max(r0, 0), min(r0 + Hp, H)
-    ca, cb = max(c0, 0), min(c0 + Wp, W)
-    if rb > ra and cb > ca:
-        padded[:, ra - r0:rb - r0, ca - c0:cb - c0] = D[:, ra:rb, ca:cb]
-    if s == 1:
-        planes = [padded[b] for b in range(nb)]
-    else:
-        dec = np.ascontiguousarray(
-            padded.reshape(nb, Hp // s, s, Wp // s, s).transpose(0, 2, 4, 1, 3))
-        planes = [dec[b, py, px] for b in range(nb) for py in range(s) for px in range(s)]
-    return FramePlanes(padded, planes, (top, left), (h, w), s)
+    return prepare_frame(D, padding, tau, stride, window=window)
 
 
 def _match_video(frames, bank: TemplateBank, cfg: DetectorConfig, norm: np.ndarray, group: np.ndarray,
