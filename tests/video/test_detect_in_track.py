@@ -27,6 +27,12 @@ def test_window_of_the_whole_frame_is_prepare_frame():
     b = window_planes(D, (0, 0, 53, 37), pad, 12.0, 4)
     assert np.array_equal(a.padded, b.padded) and a.origin == b.origin and a.image_shape == b.image_shape
     assert all(np.array_equal(p, q) for p, q in zip(a.planes, b.planes))
+    # the whole frame sits at the padding's offset, tau everywhere around it
+    np.testing.assert_array_equal(a.padded[:, 9:9 + 37, 7:7 + 53], D)
+    rim = np.ones(a.padded.shape[1:], bool)
+    rim[9:9 + 37, 7:7 + 53] = False
+    assert np.all(a.padded[:, rim] == 12.0)
+    np.testing.assert_array_equal(a.planes[1], a.padded[0, 0::4, 1::4])     # plane (b, py, px) = (0, 0, 1)
     # an inner window looks up the frame's own values around it, tau only outside the frame
     w = window_planes(D, (20, 8, 32, 20), pad, 12.0, 4)
     oy, ox = w.origin
