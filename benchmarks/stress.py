@@ -494,6 +494,28 @@ def _stage_artefact(manifest: dict, stage: str) -> dict | None:
     return read_artefact(next(iter(st["artefacts"].values())))
 
 
+def resize_factor(manifest: dict) -> float:
+    """The factor ``source/video`` resized the scene by (resized px / original px), read from the scene
+    artefact's ``scale`` attribute (only the attribute: the frames are not loaded).
+
+    Every pipeline has it, whatever its stages (``golf.yaml`` has no ``persons`` stage); a manifest whose
+    scene artefact lacks it (older code) falls back on a ``persons`` artefact's ``scale``, else 1.
+    """
+    import h5py
+
+    st = manifest.get("stages", {}).get("scene")
+    if st and st.get("status") != "failed" and st.get("artefacts"):
+        path = next(iter(st["artefacts"].values()))
+        try:
+            with h5py.File(path, "r") as f:
+                if "scale" in f.attrs:
+                    return float(f.attrs["scale"])
+        except OSError:
+            pass
+    per = _stage_artefact(manifest, "persons")
+    return float(per.get("scale", 1.0)) if per else 1.0
+
+
 # ------------------------------------------------------------------------------------------------ score
 def gait_phase(frames: np.ndarray, key_frames: np.ndarray, cycle: float = 27.5) -> np.ndarray:
     """Phase of frames within the truth's gait cycle, wrapped to [-0.5, 0.5).
@@ -827,8 +849,7 @@ def measure_scene(spec: SceneSpec, cache: Path, mocap_dir: str, pipeline: Path, 
     refine = _stage_artefact(manifest, until) if rc == 0 else None
     link = _stage_artefact(manifest, "link")
     reg = _stage_artefact(manifest, "registration")
-    per = _stage_artefact(manifest, "persons")     # source/video resized the scene by persons["scale"]
-    out = score_scene(spec, truth, refine, link, warnings, reg, float(per.get("scale", 1.0)) if per else 1.0)
+    out = score_scene(spec, truth, refine, link, warnings, reg, resize_factor(manifest))
     out.update(chains)
     if rc != 0:
         failed = [sid for sid, st in manifest.get("stages", {}).items() if st.get("status") == "failed"]

@@ -480,3 +480,33 @@ def test_chain_choice_is_read_from_the_refine_record(stress):
          "chain_margin": 0.482, "warnings": ["chains", "left_right_ambiguous"]}
     assert stress._cell(r, "chain", "s") == "ok legs 1.00 link 0.45 chose mirror 0.48"
     assert stress._cell(r, "warn", "s") == "left_right_ambiguous"
+
+
+def test_registration_check_takes_the_resize_factor_from_the_scene_artefact(stress, tmp_path):
+    """golf.yaml has no ``persons`` stage: the resize factor of ``source/video`` must come from the scene
+    artefact, else a resized static golf scene's exact homographies read as metres off (``registration``)."""
+    from keypose_flow.engine.h5store import write_artefact
+
+    s = 0.6
+    scene_h5, per_h5 = tmp_path / "scene.h5", tmp_path / "persons.h5"
+    write_artefact(str(scene_h5), {"scale": s, "width": 192, "frames": np.zeros((2, 4, 4), np.uint8)}, {})
+    write_artefact(str(per_h5), {"scale": 0.9}, {})
+    golf = {"stages": {"scene": {"status": "ran", "artefacts": {"scene": str(scene_h5)}}}}
+    walk = {"stages": {"scene": {"status": "hit", "artefacts": {"scene": str(scene_h5)}},
+                       "persons": {"status": "ran", "artefacts": {"persons": str(per_h5)}}}}
+    assert stress.resize_factor(golf) == s
+    assert stress.resize_factor(walk) == s          # the scene's own factor wins over a stage's copy
+    old = {"stages": {"persons": {"status": "ran", "artefacts": {"persons": str(per_h5)}}}}
+    assert stress.resize_factor(old) == 0.9         # older manifests: the persons stage's
+    assert stress.resize_factor({"stages": {}}) == 1.0
+    # the registration error at the person with the resized truth: 0 with the factor, metres without it
+    tr = _truth()
+    tr["H_ground"] = np.tile(np.array([[200.0, 0, 160], [0, -20.0, 200], [0, 0.1, 1]]), (100, 1, 1))
+    S = np.array([[s, 0, 0.5 * s - 0.5], [0, s, 0.5 * s - 0.5], [0, 0, 1.0]])
+    reg = {"H_ground": S @ tr["H_ground"]}
+    spec = stress.SceneSpec("g", "golf", "64_08", "test", "static", "left", 90.0, 90.0, 320, 240)
+    refine = {"markers": tr["markers"], "root_pos": tr["root_pos"], "valid": np.ones(100, bool)}
+    right = stress.score_scene(spec, tr, refine, None, [], reg, stress.resize_factor(golf))
+    assert right["registration_err_m"] < 1e-9 and right["cause"] != "registration"
+    wrong = stress.score_scene(spec, tr, refine, None, [], reg, 1.0)
+    assert wrong["registration_err_m"] > 0.3 and wrong["cause"] == "registration"
