@@ -5,14 +5,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .schema import ArtefactView, array, scalar
+from .schema import ArtefactView, array, nested, scalar
 
-__all__ = ["Poses"]
+__all__ = ["Poses", "PoseSequence", "ChainPoses", "ChainCandidates", "ChainKeys", "chain_track"]
 
 
 @dataclass(kw_only=True)
-class Poses(ArtefactView):
-    """Per-frame poses, t = 0 … T−1 (docs/ARCHITECTURE.md, "poses").
+class PoseSequence(ArtefactView):
+    """Per-frame poses, t = 0 … T−1 (docs/ARCHITECTURE.md, "poses"): the fields every pose sequence has
+    (:class:`Poses` adds the candidate chains of walking, :class:`ChainPoses` one candidate's detections).
 
     Attributes
     ----------
@@ -75,3 +76,131 @@ class Poses(ArtefactView):
     def n_frames(self) -> int:
         """T."""
         return int(self.phase.shape[0])
+
+
+@dataclass(kw_only=True)
+class ChainPoses(PoseSequence):
+    """The poses of one candidate chain (the initialiser's ``candidates``, the refiner's ``runner_up``):
+    the :class:`PoseSequence` fields plus the chain's detections (docs/link.md, "Candidate chains")."""
+
+    artefact = "poses (candidate chain)"
+    chain: str | None = scalar("str", "refiners (runner_up): the chain's name", optional=True)
+    chain_frame: np.ndarray | None = array((None,), "int", "the chain's detection frames, increasing",
+                                           optional=True)
+    chain_key_phase: np.ndarray | None = array((None,), "float", "initialisers: the cycle phase each detection "
+                                               "is taken for, in [0, 1)", optional=True)
+    chain_ground_xy: np.ndarray | None = array((None, 2), "float", "initialisers: the detections' ground "
+                                               "positions, metres", optional=True)
+    chain_heading: np.ndarray | None = array((None,), "float", "initialisers: the detections' hip-line "
+                                             "headings, radians", optional=True)
+    chain_key: np.ndarray | None = array((None,), "int", "initialisers: the detections' key postures (the "
+                                         "motion model's index)", optional=True)
+
+
+@dataclass(kw_only=True)
+class ChainCandidates(ArtefactView):
+    """The initialiser's candidate chains beside the kept one (walking; docs/link.md)."""
+
+    artefact = "poses.candidates"
+    producers = "initializer/interpolate (walking)"
+    mirror: ChainPoses | None = nested(ChainPoses, "the kept detections with the other leg in front")
+    shifted: ChainPoses | None = nested(ChainPoses, "the linker's rival chain (half a cycle away)")
+
+
+@dataclass(kw_only=True)
+class ChainKeys(ArtefactView):
+    """The key postures of the chain a walking motion follows: where the chosen chain puts each key
+    posture, in the fields of the ``track`` artefact its consumers read (contact sheet, trajectory,
+    evaluation: :func:`chain_track`).
+
+    For the linker's kept chain and its rival (``shifted``) these are the chain's detections; for the
+    ``mirror`` chain (the same detections, the other leg in front) the frames about half a cycle from each
+    detection where the refined motion passes the key posture, at the refined root.
+
+    Attributes
+    ----------
+    frame : ndarray of shape (K,), int
+    ground_xy : ndarray of shape (K, 2), metres
+    heading : ndarray of shape (K,), radians (hip line)
+    key : ndarray of shape (K,), int
+        The motion model's key posture (the track's ``key``).
+    """
+
+    artefact = "poses.chain_keys"
+    producers = "a refiner/* stage with candidate chains (walking)"
+
+    frame: np.ndarray = array((None,), "int", "frames of the chain's key postures, increasing")
+    ground_xy: np.ndarray = array((None, 2), "float", "ground positions there, metres")
+    heading: np.ndarray = array((None,), "float", "hip-line headings there, radians")
+    key: np.ndarray = array((None,), "int", "key posture (the motion model's index)")
+
+    def _check(self):
+        n = len(self.frame)
+        for name in ("ground_xy", "heading", "key"):
+            if len(getattr(self, name)) != n:
+                return name, f"has {len(getattr(self, name))} rows, frame {n}"
+        return None
+
+
+@dataclass(kw_only=True)
+class Poses(PoseSequence):
+    """The ``poses`` artefact: a :class:`PoseSequence`, and for walking with candidate chains
+    (docs/link.md, "Candidate chains") the initialiser's candidates and the refiner's choice between
+    them. Artefacts written before these fields were declared load unchanged (they are optional)."""
+
+    candidates: ChainCandidates | None = nested(ChainCandidates, "initialisers (walking): the candidate chains "
+                                                "beside the kept one")
+    chain: str | None = scalar("str", "refiners: the chain refined ('kept', 'mirror' or 'shifted')", optional=True)
+    chain_frame: np.ndarray | None = array((None,), "int", "refiners: that chain's detection frames", optional=True)
+    chain_keys: ChainKeys | None = nested(ChainKeys, "refiners: the key postures of the chain refined (what the "
+                                          "contact sheet, trajectory and evaluation show: chain_track)")
+    chain_names: np.ndarray | None = array(("C",), "str", "refiners: the candidate chains compared ('kept' first)",
+                                           optional=True)
+    chain_evidence: np.ndarray | None = array(("C",), "float", "refiners: each candidate's screened image "
+                                              "evidence, nats per frame (lower is better; NaN: left out)",
+                                              optional=True)
+    chain_margin: float | None = scalar("float", "refiners: the runner-up's evidence minus the winner's, nats per "
+                                        "frame (negative: the kept chain stayed against better evidence)",
+                                        optional=True)
+    chain_span: np.ndarray | None = array((2,), "int", "refiners: first and last frame compared", optional=True)
+    chain_phase_offset: np.ndarray | None = array(("C",), "float", "refiners: median |phase - the winner's| of "
+                                                  "each candidate, cycles (~0.5: the other leg in front)",
+                                                  optional=True)
+    chain_screen_evals: int | None = scalar("int", "refiners: objective evaluations spent screening", optional=True)
+    chain_ambiguous: bool | None = scalar("bool", "refiners: left_right_ambiguous fired (the runner-up is "
+                                          "refined and exported too)", optional=True)
+    runner_up: ChainPoses | None = nested(ChainPoses, "refiners, when ambiguous: the runner-up chain's refined "
+                                          "poses")
+    runner_up_chain: str | None = scalar("str", "refiners, when ambiguous: the runner-up chain's name",
+                                         optional=True)
+
+
+def chain_track(poses, track):
+    """The key postures a consumer of refined poses shows: the chain the poses follow (``chain_keys``,
+    when a refiner chose another candidate chain than the linker's kept one), in the fields of the
+    ``track`` artefact; else ``track`` itself (None stays None).
+
+    Parameters
+    ----------
+    poses : mapping or Poses
+        Refined (or initial) poses.
+    track : mapping or None
+        The linker's track artefact (None: no track connected, None is returned).
+
+    Returns
+    -------
+    mapping or None
+        ``track`` with ``frame``, ``ground_xy``, ``heading`` and ``key`` those of the chosen chain's key
+        postures (the fields tied to the linker's detections — ``hypothesis``, ``alpha``,
+        ``frame_heading`` — left out).
+    """
+    if isinstance(poses, Poses):
+        keys, chain = poses.chain_keys, poses.chain
+    else:
+        keys, chain = poses.get("chain_keys"), poses.get("chain")
+    if track is None or keys is None or str(chain if chain is not None else "kept") == "kept":
+        return track
+    keys = ChainKeys.from_artefact(keys, "chain_track: poses 'chain_keys'")
+    out = {k: v for k, v in dict(track).items() if k not in ("hypothesis", "alpha", "frame_heading")}
+    out.update(frame=keys.frame, ground_xy=keys.ground_xy, heading=keys.heading, key=keys.key)
+    return out

@@ -39,7 +39,7 @@ from .initialize import InitialMotion
 from .objective import model_joints
 
 __all__ = ["CandidateSettings", "ChainSettings", "ChainCandidate", "ChainChoice", "candidate_names", "mirror_frame_heading",
-           "reduced_options", "common_span", "sequence_evidence", "choose_chain", "CANDIDATES"]
+           "reduced_options", "common_span", "sequence_evidence", "choose_chain", "chain_key_postures", "CANDIDATES"]
 
 #: the candidate chains a walking track can be taken through (``kept`` always is)
 CANDIDATES = ("kept", "mirror", "shifted")
@@ -99,6 +99,12 @@ class ChainCandidate:
         World joints of its initial poses, metres (what its appearance is learned from).
     frame_kind : ndarray of shape (T,) int8 or None
         Its initial poses' ``frame_kind`` (refined / interpolated / held / extrapolated).
+    ground_xy : ndarray of shape (K, 2) or None
+        Its detections' ground positions, metres (in ``frames`` order).
+    heading : ndarray of shape (K,) or None
+        Its detections' hip-line headings, radians.
+    key : ndarray of shape (K,) int or None
+        Its detections' key postures (the motion model's index).
     """
 
     name: str
@@ -108,6 +114,9 @@ class ChainCandidate:
     appearance: dict | None = None
     joints: np.ndarray | None = None
     frame_kind: np.ndarray | None = None
+    ground_xy: np.ndarray | None = None
+    heading: np.ndarray | None = None
+    key: np.ndarray | None = None
 
     @property
     def span(self) -> tuple[int, int]:
@@ -338,3 +347,76 @@ def choose_chain(data_of, candidates: list[ChainCandidate], settings, options, c
     return ChainChoice(names=[c.name for c in candidates], evidence=evidence, per_frame=per_frame,
                        winner=int(winner), runner_up=int(runner), margin=margin, span=span, n_evals=n_evals,
                        screened=screened, phase_offset=offset)
+
+
+def chain_key_postures(cand: ChainCandidate, model_key_phases: np.ndarray, phase: np.ndarray,
+                       root_pos: np.ndarray, hip_heading: np.ndarray, valid: np.ndarray) -> dict:
+    """Where a chain puts its key postures (the ``chain_keys`` of the refined poses: what the contact
+    sheet, trajectory and evaluation show of the chain refined).
+
+    A detection taken for a key posture (its key phase is the model's: ``kept``, ``shifted``) is one;
+    a detection taken for the posture half a cycle away (``mirror``: the same image, the other leg in
+    front) puts the key posture where the refined phase next reaches the key's phase — within one
+    cycle after the detection, else before it — at the refined root there.
+
+    Parameters
+    ----------
+    cand : ChainCandidate
+        With ``frames``, ``key_phases`` and, when known, its detections' ``ground_xy``, ``heading`` and
+        ``key`` (otherwise the refined root / ``hip_heading`` at the frames, key 0).
+    model_key_phases : ndarray of shape (P,)
+        The motion model's key phases.
+    phase : ndarray of shape (T,)
+        The refined phase, cycles.
+    root_pos : ndarray of shape (T, 3)
+        The refined root, world metres.
+    hip_heading : ndarray of shape (T,)
+        The refined hip-line heading, radians.
+    valid : ndarray of shape (T,) bool
+
+    Returns
+    -------
+    dict
+        ``frame (K',) int``, ``ground_xy (K', 2)``, ``heading (K',)``, ``key (K',) int`` — increasing
+        frames, one per detection (duplicates dropped).
+    """
+    kp = np.asarray(model_key_phases, float)
+    fr = np.asarray(cand.frames, np.int64)
+    K = len(fr)
+    key = np.zeros(K, np.int64) if cand.key is None else np.asarray(cand.key, np.int64)
+    xy = np.asarray(root_pos, float)[fr, :2] if cand.ground_xy is None else np.asarray(cand.ground_xy, float)
+    hd = np.asarray(hip_heading, float)[fr] if cand.heading is None else np.asarray(cand.heading, float)
+    ph = np.asarray(phase, float)
+    valid = np.asarray(valid, bool)
+    T = len(ph)
+    d_key = np.mod(np.asarray(cand.key_phases, float) - kp[np.clip(key, 0, len(kp) - 1)] + 0.5, 1.0) - 0.5
+    if K == 0 or np.all(np.abs(d_key) < 0.25):
+        return {"frame": fr, "ground_xy": xy, "heading": hd, "key": key}
+    ok = valid & np.isfinite(ph)
+    rate = np.diff(ph)[ok[1:] & ok[:-1]]
+    cycle = int(np.clip(round(1.0 / max(float(np.median(np.abs(rate))) if len(rate) else 0.0, 1e-3)), 2, T))
+    out_f, out_xy, out_h, out_k = [], [], [], []
+    for i in range(K):
+        f, k = int(fr[i]), int(key[i])
+        if abs(d_key[i]) < 0.25:           # taken for the key posture itself
+            out_f.append(f); out_xy.append(xy[i]); out_h.append(hd[i]); out_k.append(k)
+            continue
+        best = None
+        for lo, hi in ((f + 1, min(f + cycle, T - 1)), (max(f - cycle, 0), f - 1)):
+            t = np.arange(lo, hi + 1)
+            t = t[ok[t]] if len(t) else t
+            if len(t):
+                d = np.abs(np.mod(ph[t] - kp[k] + 0.5, 1.0) - 0.5)
+                if d.min() <= 1.5 / cycle:       # the phase passes the key's there (not just the range's end)
+                    best = int(t[np.argmin(d)])
+                    break
+        if best is None:
+            continue
+        out_f.append(best); out_xy.append(np.asarray(root_pos, float)[best, :2])
+        out_h.append(float(np.asarray(hip_heading, float)[best])); out_k.append(k)
+    f = np.asarray(out_f, np.int64)
+    order = np.argsort(f, kind="stable")
+    f = f[order]
+    keep = np.r_[True, np.diff(f) > 0] if len(f) else np.zeros(0, bool)
+    return {"frame": f[keep], "ground_xy": np.asarray(out_xy, float).reshape(-1, 2)[order][keep],
+            "heading": np.asarray(out_h, float)[order][keep], "key": np.asarray(out_k, np.int64)[order][keep]}

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from keypose_flow.artefacts.poses import chain_track
 from keypose_flow.engine.stage import Context, Stage
 from keypose_flow.evaluation import (EvalConfig, evaluate_scene, headline, key_heading_offsets,  # noqa: F401
                                      registration_ground_error)
@@ -44,7 +45,7 @@ class GroundTruthEvaluation(Stage):
 
     def run(self, inputs, params, ctx: Context):
         scene = inputs["scene"]
-        ev = evaluate_scene(scene, inputs["poses"], track=inputs.get("track"),
+        ev = evaluate_scene(scene, inputs["poses"], track=chain_track(inputs["poses"], inputs.get("track")),
                             hypotheses=inputs.get("hypotheses"), registration=inputs.get("registration"),
                             motion_model=inputs.get("motion_model"), config=params)
         name = str(scene.get("name", ""))

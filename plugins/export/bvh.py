@@ -63,12 +63,11 @@ class BvhExportStage(Stage):
         out = {"bvh": file_artefact(enc.bvh, p1, "application/x-bvh", first_frame=enc.first_frame),
                "sidecar": file_artefact(enc.sidecar, p2, "application/json")}
         name = runner_up_filename(params.filename)
-        runner = poses.extras.get("runner_up")
-        if runner is None:
+        ru = poses.runner_up                   # a declared field of the Poses view (ChainPoses)
+        if ru is None:
             remove_stale(folder, name, ctx.log)
             out["runner_up"] = file_artefact(b"", "", "application/x-bvh", first_frame=-1)
             return out
-        ru = Poses.from_artefact(runner, f"{self.plugin_id()}: input 'poses', field 'runner_up'")
         skel_ru = self.input_view(inputs, "motion_model").skeleton
         if ru.body_scale != 1.0:
             skel_ru = skel_ru.scaled(ru.body_scale)

@@ -5,6 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from keypose_flow.artefacts.poses import chain_track
 from keypose_flow.engine.stage import Stage, param
 from keypose_flow.export.contact import contact_sheet, person_crops, pick_frames
 from keypose_flow.export.images import encode_png
@@ -47,7 +48,7 @@ class ContactSheetExport(Stage):
         if params.frames == "track":
             if "track" not in inputs:
                 raise ValueError("export/contact_sheet: frames='track' needs the track input connected")
-            idx = np.unique(np.asarray(inputs["track"]["frame"], int))
+            idx = np.unique(np.asarray(chain_track(poses, inputs["track"])["frame"], int))   # the chain refined
             idx = idx[(idx >= 0) & (idx < T)]
             if len(idx) == 0:
                 ctx.warn("empty_track", "the track has no key pose; showing evenly spaced frames")

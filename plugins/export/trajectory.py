@@ -5,6 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from keypose_flow.artefacts.poses import chain_track
 from keypose_flow.engine.stage import Stage, param
 from keypose_flow.export.trajectory import instantaneous_speed, trajectory_figure
 
@@ -39,7 +40,7 @@ class TrajectoryExport(Stage):
         valid = np.asarray(poses["valid"], bool)
         xy = np.asarray(poses["root_pos"], float)[:, :2].copy()
         xy[~valid] = np.nan
-        det = np.asarray(inputs["track"]["ground_xy"], float) if "track" in inputs else None
+        det = np.asarray(chain_track(poses, inputs["track"])["ground_xy"], float) if "track" in inputs else None
         png = trajectory_figure(xy, np.asarray(poses["heading"], float), fps, valid=valid,
                                 gt_xy=np.asarray(gt["root_pos"], float) if has_gt else None,
                                 gt_heading=np.asarray(gt["heading"], float) if has_gt else None,

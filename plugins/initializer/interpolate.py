@@ -36,8 +36,9 @@ class InterpolateInitializer(Stage):
               "registration": Port(Registration, "H_ground (T, 3, 3): sets the number of frames T")}
     outputs = {"poses": Port(Poses, "phase, alpha, root_pos, heading, rotations, joints, markers, valid, "
                                     "frame_kind (T frames); walking: candidates {name: the same fields plus "
-                                    "chain_frame (K,) and chain_key_phase (K,)}, the other chains the refiner "
-                                    "screens")}
+                                    "chain_frame (K,), chain_key_phase (K,), chain_ground_xy "
+                                    "(K, 2), chain_heading (K,) and chain_key (K,)}, the other chains the "
+                                    "refiner screens")}
 
     def run(self, inputs, params, ctx: Context):
         model = self.input_view(inputs, "motion_model")
@@ -99,6 +100,10 @@ class InterpolateInitializer(Stage):
             order = np.argsort(frames, kind="stable")
             c["chain_frame"] = np.asarray(frames, np.int64)[order]
             c["chain_key_phase"] = np.asarray(phases, float)[np.asarray(key, int)][order]
+            c["chain_ground_xy"] = np.asarray(xy, float)[order]
+            c["chain_heading"] = np.asarray(tr.heading if name == "mirror" else tr.rival_heading
+                                            if tr.rival_heading is not None else fh, float)[order]
+            c["chain_key"] = np.asarray(key, np.int64)[order]
             out[name] = c
         return out
 

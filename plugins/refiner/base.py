@@ -14,7 +14,9 @@ from keypose_flow.motion_model import MotionModel
 
 from keypose_flow.refine.appearance import AppearanceSettings, learn_appearance
 from keypose_flow.refine.cameras import cameras_from_registration
-from keypose_flow.refine.chains import CANDIDATES, ChainCandidate, choose_chain
+from keypose_flow.evaluation import heading_from_markers
+from keypose_flow.mocap import MARKER_NAMES
+from keypose_flow.refine.chains import CANDIDATES, ChainCandidate, chain_key_postures, choose_chain
 from keypose_flow.refine.initialize import InitialMotion, frame_kinds, whole_clip_windows
 from keypose_flow.refine.diagnostics import image_support, window_outcomes
 from keypose_flow.refine.poses import poses_artefact, reference_root_xy
@@ -35,9 +37,11 @@ OUTPUTS = {"poses": Port(Poses, "refined poses (the initializer's fields) plus t
                                 "chain refined), chain_frame (K,), chain_names (C,), chain_evidence (C,) "
                                 "(screened image evidence, nats per frame, lower is better), chain_margin "
                                 "(runner-up minus winner), chain_span (2,), chain_phase_offset (C,) (median |phase "
-                                "difference| from the winner, cycles), chain_screen_evals; when "
-                                "left_right_ambiguous: runner_up (the runner-up chain's refined poses) and "
-                                "runner_up_chain")}
+                                "difference| from the winner, cycles), chain_screen_evals, chain_keys (the "
+                                "chain's key postures: frame, ground_xy, heading, key; what the contact sheet, "
+                                "trajectory and evaluation show), chain_ambiguous; when left_right_ambiguous: "
+                                "runner_up (the runner-up chain's refined poses) and runner_up_chain (declared "
+                                "fields of keypose_flow.artefacts.Poses)")}
 
 
 class RefinerBase(Stage):
@@ -64,7 +68,8 @@ class RefinerBase(Stage):
         order = np.argsort(det)
         key_ph = np.asarray(model.key_phases, float)[tr.key]
         kept = ChainCandidate("kept", det[order], key_ph[order], self._initial_motion(model, init_poses),
-                              frame_kind=init_poses.frame_kind)
+                              frame_kind=init_poses.frame_kind, ground_xy=tr.ground_xy[order],
+                              heading=tr.heading[order], key=tr.key[order])
         body_scale = init_poses.body_scale
         data = TrackData(model=model, body=standard_body(), cameras=cams, frames=frames, hist=app["hist"],
                          space=str(app["space"]), backgrounds=backgrounds, background_hist=app["background_hist"],
@@ -84,7 +89,7 @@ class RefinerBase(Stage):
         poses = self._refine_chain(win, self._data_of(data, win), model, params, ctx, cams, frames, backgrounds,
                                    main=True)
         if choice is not None:
-            poses.update(self._choice_fields(choice, win))
+            poses.update(self._choice_fields(choice, win, model, poses, params))
             self._report_choice(ctx, choice, params)
             if choice.ambiguous(params.ambiguity_margin):
                 ru = cands[choice.runner_up]
@@ -149,21 +154,21 @@ class RefinerBase(Stage):
     def _candidates(self, model, init_poses: Poses, kept: ChainCandidate) -> list[ChainCandidate]:
         """``kept`` and the initialiser's candidate chains (``candidates`` of its poses), in
         :data:`~keypose_flow.refine.chains.CANDIDATES` order."""
-        given = init_poses.extras.get("candidates") or {}
+        given = init_poses.candidates
         out = [kept]
         for name in CANDIDATES[1:]:
-            if name not in given:
+            view = getattr(given, name, None) if given is not None else None
+            if view is None:
                 continue
-            c = given[name]
-            view = Poses.from_artefact(c, f"{self.plugin_id()}: input 'poses', candidate {name!r}")
-            if view.n_frames != init_poses.n_frames:
-                raise ValueError(f"{self.plugin_id()}: candidate chain {name!r} covers {view.n_frames} frames, "
-                                 f"the kept chain {init_poses.n_frames}; connect the initializer's poses")
-            fr = np.asarray(c["chain_frame"], np.int64)
-            kp = np.asarray(c["chain_key_phase"], float)
+            if view.chain_frame is None or view.chain_key_phase is None:
+                raise ValueError(f"{self.plugin_id()}: candidate chain {name!r} of the input poses has no "
+                                 "chain_frame / chain_key_phase; connect the poses of initializer/interpolate")
+            fr = np.asarray(view.chain_frame, np.int64)
+            kp = np.asarray(view.chain_key_phase, float)
             if len(fr) >= 2:
                 out.append(ChainCandidate(name, fr, kp, self._initial_motion(model, view), joints=view.joints,
-                                          frame_kind=view.frame_kind))
+                                          frame_kind=view.frame_kind, ground_xy=view.chain_ground_xy,
+                                          heading=view.chain_heading, key=view.chain_key))
         return out
 
     @staticmethod
@@ -187,8 +192,14 @@ class RefinerBase(Stage):
                                    background_hist=c.appearance["background_hist"])
 
     @staticmethod
-    def _choice_fields(choice, win: ChainCandidate) -> dict:
-        return {"chain": win.name, "chain_frame": np.asarray(win.frames, np.int64),
+    def _choice_fields(choice, win: ChainCandidate, model, poses: dict, params) -> dict:
+        """The declared chain fields of the refined poses (keypose_flow.artefacts.poses.Poses), with the
+        key postures of the chain refined (``chain_keys``: what the contact sheet, trajectory and
+        evaluation show)."""
+        hip = heading_from_markers(poses["markers"], list(MARKER_NAMES))
+        keys = chain_key_postures(win, model.key_phases, poses["phase"], poses["root_pos"], hip, poses["valid"])
+        return {"chain": win.name, "chain_frame": np.asarray(win.frames, np.int64), "chain_keys": keys,
+                "chain_ambiguous": bool(choice.ambiguous(params.ambiguity_margin)),
                 "chain_names": np.array(choice.names), "chain_evidence": np.asarray(choice.evidence, float),
                 "chain_margin": float(choice.margin), "chain_span": np.asarray(choice.span, np.int64),
                 "chain_phase_offset": np.asarray(choice.phase_offset, float),

@@ -19,7 +19,10 @@ from keypose_flow.refine.oracle import registration_from_groundtruth, track_arte
 from keypose_flow.refine.particle import ParticleOptions
 from keypose_flow_plugins.appearance.part_histograms import PartHistograms
 from keypose_flow_plugins.background.homography_mosaic import HomographyMosaicBackground
+from keypose_flow_plugins.evaluate.groundtruth import GroundTruthEvaluation
 from keypose_flow_plugins.export.bvh import BvhExportStage
+from keypose_flow_plugins.export.contact_sheet import ContactSheetExport
+from keypose_flow_plugins.export.trajectory import TrajectoryExport
 from keypose_flow_plugins.export.table import TableExport
 from keypose_flow_plugins.initializer.interpolate import InterpolateInitializer
 from keypose_flow_plugins.refiner.nelder_mead import NelderMeadRefiner
@@ -89,7 +92,7 @@ def test_initializer_writes_the_mirror_candidate(mirrored):
 
 
 @pytest.mark.slow  # the scene and its refinements: 10-20 s
-def test_mirror_candidate_with_better_evidence_wins(mirrored, walking_scene):
+def test_mirror_candidate_with_better_evidence_wins(mirrored, walking_scene, monkeypatch):
     inputs, kf = mirrored
     kp = float(load_shipped("walking").key_phases[0])
     kf = kf[(kf >= 0) & (kf < len(walking_scene["frames"]))]
@@ -109,7 +112,28 @@ def test_mirror_candidate_with_better_evidence_wins(mirrored, walking_scene):
     assert _phase_error(poses, kf, kp) < 0.15
     codes = [d.code for d in ctx.diagnostics]
     assert "chains" in codes and "left_right_ambiguous" not in codes
-    assert "runner_up" not in poses
+    assert "runner_up" not in poses and poses["chain_ambiguous"] is False
+    # the chain's key postures (what the contact sheet, trajectory and evaluation show) are the true key
+    # postures, half a cycle from the kept detections the linker's track still holds
+    keys = np.asarray(poses["chain_keys"]["frame"])
+    assert len(keys) >= 2
+    assert np.all(np.min(np.abs(keys[:, None] - kf[None, :]), axis=1) <= 2)
+    track = inputs["track"]
+    assert np.all(np.min(np.abs(np.asarray(track["frame"])[:, None] - kf[None, :]), axis=1) > 5)
+    ev = GroundTruthEvaluation().run({"scene": walking_scene, "poses": poses, "track": track},
+                                     GroundTruthEvaluation.Params(), Context("e"))["evaluation"]["metrics"]
+    assert ev["track_precision"] == 1.0 and ev["track_n"] == len(keys)     # the linker's frames: 0
+    sheet = ContactSheetExport().run({"scene": walking_scene, "poses": poses, "track": track,
+                                      "registration": inputs["registration"]},
+                                     ContactSheetExport.Params(frames="track"), Context("c"))["image"]
+    np.testing.assert_array_equal(sheet["frames"], keys)
+    import keypose_flow_plugins.export.trajectory as trajectory_module
+    drawn = {}
+    monkeypatch.setattr(trajectory_module, "trajectory_figure",
+                        lambda *a, detections_xy=None, **kw: drawn.setdefault("xy", detections_xy) is None or b"png")
+    TrajectoryExport().run({"scene": walking_scene, "poses": poses, "track": track}, TrajectoryExport.Params(),
+                           Context("t"))
+    np.testing.assert_allclose(drawn["xy"], poses["chain_keys"]["ground_xy"])
     # without candidate chains the refiner keeps the wrong chain (what it did before)
     only, ctx2 = _refine(inputs, chains=False)
     assert "chain" not in only and _phase_error(only, kf, kp) > 0.35

@@ -17,7 +17,8 @@ POSE_FIELDS = {"phase", "alpha", "root_pos", "heading", "rotations", "joints", "
                "frame_kind"}
 #: walking: the candidate chains of the initialiser and the refiner's choice between them (docs/link.md)
 CHAIN_FIELDS = {"candidates", "chain", "chain_frame", "chain_names", "chain_evidence", "chain_margin", "chain_span",
-                "chain_screen_evals", "chain_phase_offset", "runner_up", "runner_up_chain"}
+                "chain_screen_evals", "chain_phase_offset", "runner_up", "runner_up_chain", "chain_keys",
+                "chain_ambiguous"}
 
 
 def prepare(scene, activity, seed=0, keep=None):
