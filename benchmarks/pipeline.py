@@ -27,9 +27,14 @@ parallel, a stage's CPU includes what ran beside it, and worker processes' CPU i
 run's total CPU includes them) and the peak resident memory while the stage ran (``VmHWM``, reset at
 each stage's start; meaningful per stage only with one stage at a time).
 
-15,000 frames (10 minutes at 25 fps) needs every frame-consuming stage to stream its frames in chunks
-(issue 18, "long videos"); that is not built (see docs/notes/2026-12-18-speed.md), so it is not run:
-the trend shows the memory per frame of each stage.
+- **long clip** (``--long 800 15000``): a cheap pipeline (``LONG_STAGES``: a static-camera synthetic
+  source without effects or distractors, ``registration/static``, ``background/static_median``) at
+  each frame count, one stage at a time, streamed (frames, true backgrounds and masks written and read
+  in chunks: ``keypose_flow/engine/arrays.py``) beside today's path, i.e. the same pipeline with
+  ``KEYPOSE_FLOW_LAZY_MB`` above the clip's size (every array in memory) and, with
+  ``--baseline-python``, the baseline installation, at the frame counts up to ``--long-baseline-max``
+  (today's path at 15,000 frames would need ~8 GB for the scene alone; it is extrapolated, not run).
+  Digests of the streamed and in-memory runs are compared at every frame count both ran.
 
 The machine is shared: the load average is printed beside every figure.
 """
@@ -89,12 +94,15 @@ def worker(args) -> int:
             w0, c0 = marks.pop(sid)
             stages[sid] = {"wall": time.perf_counter() - w0, "cpu": time.process_time() - c0,
                            "peak_mb": _hwm_mb(), "status": rec.status}
+            print("KPF_STAGE " + json.dumps({"stage": sid, **stages[sid], "load": os.getloadavg()[0],
+                                             "time": time.strftime("%H:%M:%S")}), flush=True)
 
     sets = [f"scene.n_frames={args.n_frames}"] + list(args.set or [])
     w0, c0 = time.perf_counter(), time.process_time()
     pipeline = Path(args.pipeline) if args.pipeline else PIPELINE
     res = run_pipeline(str(pipeline), sets=sets, cache_dir=args.cache, from_=args.from_,
                        on_event=on_event, base_dir=str(pipeline.parents[1]))
+    disk = sum(f.stat().st_size for f in Path(args.cache).rglob("*.h5")) / 2 ** 20 if args.cache else 0.0
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0
     for sid, rec in res.records.items():
         stages.setdefault(sid, {"wall": rec.seconds, "cpu": float("nan"), "peak_mb": float("nan"),
@@ -113,13 +121,32 @@ def worker(args) -> int:
                [s["peak_mb"] for s in stages.values() if s["peak_mb"] == s["peak_mb"]])
     out = {"ok": bool(res.ok), "wall": wall, "cpu": cpu, "import_s": import_s,
            "cpu_children": children.ru_utime + children.ru_stime, "digests": digests, "mpjpe_mm": mpjpe,
-           "peak_mb": peak,
+           "peak_mb": peak, "cache_mb": disk,
            "per_stage_peak": can_reset, "order": list(res.pipeline.order), "stages": stages}
     print("KPF_BENCH " + json.dumps(out))
     return 0 if res.ok else 1
 
 
 SEQUENTIAL = {"KEYPOSE_FLOW_JOBS": "1", "KEYPOSE_FLOW_FRAME_JOBS": "1"}
+#: the long-clip pipeline: every stage that reads or writes whole frame stacks, with a cheap source
+LONG_STAGES = {
+    "scene": {"uses": "source/synthetic",
+              "params": {"activity": "walking", "driver": "model", "width": 320, "height": 240,
+                         "path": "circle", "radius": 5.0, "camera": "static", "noise": 0.0, "blur": 0.0,
+                         "jpeg": 0.0, "shadow": 0.0, "lighting": 0.0, "n_distractors": 0, "n_boxes": 2,
+                         "n_walls": 1, "seed": 0}},
+    "registration": {"uses": "registration/static", "inputs": {"scene": "scene"}},
+    "background": {"uses": "background/static_median", "inputs": {"scene": "scene"}},
+}
+
+
+def long_pipeline(folder: Path) -> Path:
+    """Write the long-clip pipeline YAML into ``folder`` (no plugin paths: bundled stages only)."""
+    import yaml
+    folder.mkdir(parents=True, exist_ok=True)
+    p = folder / "long_clip.yaml"
+    p.write_text(yaml.safe_dump({"name": "long_clip", "stages": LONG_STAGES}, sort_keys=False))
+    return p
 
 
 def _load() -> str:
@@ -127,12 +154,14 @@ def _load() -> str:
 
 
 def run_worker(n_frames: int, cache: Path, from_: str | None = None, sets=(), env: dict | None = None,
-               python: str | None = None) -> dict:
+               python: str | None = None, pipeline: Path | None = None) -> dict:
     """One pipeline run in a fresh process; ``python`` another installation's interpreter (baseline)."""
     load0 = os.getloadavg()[0]
     cmd = [python or sys.executable, str(Path(__file__).resolve()), "--worker", "--n-frames", str(n_frames),
            "--cache", str(cache)]
-    if python:
+    if pipeline is not None:
+        cmd += ["--pipeline", str(pipeline)]
+    elif python:
         cmd += ["--pipeline", str(_root_of(python) / "pipelines" / "walking.yaml")]
     if from_:
         cmd += ["--from", from_]
@@ -259,9 +288,27 @@ def main(argv=None) -> int:
                     help="the interpreter of another installation (e.g. a venv of the code before the speed "
                          "work) whose cold and cached runs are measured beside this code's")
     ap.add_argument("--keep", action="store_true", help="keep the cache folders")
+    ap.add_argument("--long", type=int, nargs="*", default=[], metavar="N",
+                    help="frame counts of the long-clip runs (LONG_STAGES), e.g. 200 800 15000")
+    ap.add_argument("--long-baseline-max", type=int, default=800, metavar="N",
+                    help="today's path (in memory, and the baseline installation) runs the long clip up to "
+                         "this many frames")
+    ap.add_argument("--skip-walking", action="store_true",
+                    help="only the long-clip runs (no cold/cached/--from refine/trend of walking.yaml)")
     args = ap.parse_args(argv)
     if args.worker:
         return worker(args)
+    if args.skip_walking:
+        root = Path(args.cache) if args.cache else Path(tempfile.mkdtemp(prefix="kpf_pipeline_bench_"))
+        print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} (2 cores shared); "
+              f"{os.cpu_count()} CPUs; nice {os.nice(0)}")
+        try:
+            long_runs(args, root)
+        finally:
+            if not args.keep and not args.cache:
+                shutil.rmtree(root, ignore_errors=True)
+        print(f"\nload average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+        return 0
 
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} (2 cores shared); "
           f"{os.cpu_count()} CPUs; nice {os.nice(0)}")
@@ -339,8 +386,8 @@ def main(argv=None) -> int:
                               f"{(b['wall'] - a['wall']) / (mb - ma) * 1000:.1f} ms/frame")
                 print(f"whole run: {mbf:.2f} MB/frame -> 15,000 frames would need about "
                       f"{ra['peak_mb'] + mbf * (15000 - ma):.0f} MB (goal 4096 MB)")
-        print("\n15,000 frames: not run — frames are not streamed in chunks (issue 18 'long videos'); the "
-              "per-stage MB per frame above is what each stage holds.")
+        if args.long:
+            long_runs(args, root)
     finally:
         if not args.keep and not args.cache:
             shutil.rmtree(root, ignore_errors=True)
@@ -348,6 +395,45 @@ def main(argv=None) -> int:
             print(f"caches kept under {root}")
     print(f"\nload average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     return 0
+
+
+def long_runs(args, root: Path) -> None:
+    """The long-clip runs: streamed beside today's path (in memory) and the baseline installation."""
+    pl = long_pipeline(root / "long")
+    print(f"\n== long clip: {', '.join(LONG_STAGES)} (LONG_STAGES), one stage at a time ==")
+    rows = []
+    for m in args.long:
+        runs = [("streamed", run_worker(m, root / f"long{m}", env=SEQUENTIAL, pipeline=pl))]
+        shutil.rmtree(root / f"long{m}", ignore_errors=True)     # a 15,000-frame cache is ~12 GB
+        if m <= args.long_baseline_max:
+            runs.append(("today's path (in memory, this code)",
+                         run_worker(m, root / f"long{m}mem", pipeline=pl,
+                                    env={**SEQUENTIAL, "KEYPOSE_FLOW_LAZY_MB": "1000000"})))
+            shutil.rmtree(root / f"long{m}mem", ignore_errors=True)
+            if args.baseline_python:
+                runs.append(("baseline installation", run_worker(m, root / f"long{m}base", env=SEQUENTIAL,
+                                                                  pipeline=pl, python=args.baseline_python)))
+                shutil.rmtree(root / f"long{m}base", ignore_errors=True)
+        print(f"\n{m} frames:")
+        for line in fmt_stage_table(runs):
+            print(line)
+        for name, r in runs[1:]:
+            print(f"stage digests, streamed vs {name}: {_same_digests(runs[0][1], r)}")
+        rows.append((m, runs))
+    print("\n| frames | run | wall s | CPU s | ms CPU per frame | peak MB | cache MB on disk | load |")
+    print("|---|---|---|---|---|---|---|---|")
+    for m, runs in rows:
+        for name, r in runs:
+            c = r["cpu"] + r.get("cpu_children", 0.0)
+            print(f"| {m} | {name} | {r['wall']:.1f} | {c:.1f} | {c / m * 1000:.1f} | {r['peak_mb']:.0f} | "
+                  f"{r.get('cache_mb', 0):.0f} | {r['load']:.1f} |")
+    mem = [(m, dict(runs)["today's path (in memory, this code)"]) for m, runs in rows
+           if "today's path (in memory, this code)" in dict(runs)]
+    if len(mem) >= 2:
+        (ma, ra), (mb, rb) = mem[0], mem[-1]
+        slope = (rb["peak_mb"] - ra["peak_mb"]) / (mb - ma)
+        print(f"today's path: {slope:.2f} MB per frame of peak ({ma} -> {mb} frames): 15,000 frames would need "
+              f"about {ra['peak_mb'] + slope * (15000 - ma):.0f} MB")
 
 
 if __name__ == "__main__":

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .schema import ArtefactView, array, nested, scalar
+from .schema import ArtefactView, array, is_lazy, nested, scalar
 
 __all__ = ["Scene", "GroundTruth"]
 
@@ -50,6 +50,8 @@ class Scene(ArtefactView):
     Attributes
     ----------
     frames : ndarray of shape (T, H, W, 3), uint8 BGR
+        Or a lazy array of that shape (a long clip: ``frames[t]``, ``frames[a:b]`` read only those
+        frames from the cache file; ``keypose_flow.artefacts.iter_frames`` walks them in chunks).
     fps : float
         Frames per second (> 0).
     width, height : int
@@ -97,7 +99,7 @@ class Scene(ArtefactView):
         frames : ndarray of shape (T, H, W, 3), uint8 BGR
         fps : float
         """
-        frames = np.asarray(frames)
+        frames = frames if is_lazy(frames) else np.asarray(frames)
         h, w = int(frames.shape[1]), int(frames.shape[2])
         f = float(max(w, h))
         K = np.array([[f, 0.0, (w - 1) / 2], [0.0, f, (h - 1) / 2], [0.0, 0.0, 1.0]])

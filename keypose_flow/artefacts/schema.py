@@ -18,7 +18,7 @@ from typing import Any, ClassVar, Mapping
 
 import numpy as np
 
-__all__ = ["ArtefactError", "ArtefactView", "FieldSpec", "array", "scalar", "nested"]
+__all__ = ["ArtefactError", "ArtefactView", "FieldSpec", "array", "scalar", "nested", "is_lazy"]
 
 #: dtype names a field may declare
 DTYPES = ("float", "int", "bool", "str", "uint8")
@@ -107,8 +107,21 @@ def _kind_name(a: np.ndarray) -> str:
             "O": "object", "c": "complex"}.get(a.dtype.kind, str(a.dtype))
 
 
+_LAZY_KEEPS = {"uint8": "u1", "bool": "b1", "float": "f8", "int": "i8"}
+
+
+def is_lazy(a: Any) -> bool:
+    """An array read from disk in chunks (the engine's ``LazyArray``/``ArraySpool``, by duck typing:
+    ``shape``, ``dtype`` and ``iter_chunks``) rather than an ndarray."""
+    return not isinstance(a, np.ndarray) and hasattr(a, "iter_chunks") and hasattr(a, "shape") \
+        and hasattr(a, "dtype")
+
+
 def _convert_array(value: Any, dtype: str) -> tuple[np.ndarray | None, str]:
-    """(converted array, "") or (None, what was found)."""
+    """(converted array, "") or (None, what was found). A lazy array of the field's exact dtype is kept
+    lazy (a long clip's frames are read frame by frame by their consumers, never whole)."""
+    if is_lazy(value) and np.dtype(value.dtype).str[1:] == _LAZY_KEEPS.get(dtype):
+        return value, ""
     a = np.asarray(value)
     k = a.dtype.kind
     if dtype == "float":

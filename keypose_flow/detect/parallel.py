@@ -51,7 +51,8 @@ def match_video_chunked(frames, bank, cfg, norm: np.ndarray, group: np.ndarray,
         ``frame``, ``x``, ``y``, ``template``, ``distance`` (concatenated in frame order).
     """
     T = len(frames)
-    if not isinstance(frames, np.ndarray):     # a lazy dataset or a list: one process reads it
+    lazy = hasattr(frames, "iter_chunks") and hasattr(frames, "shape")   # the engine's LazyArray: each
+    if not isinstance(frames, np.ndarray) and not lazy:  # worker reads its own chunk; a list: one process
         from .detector import _match_video
         return _match_video(frames, bank, cfg, norm, group, progress)
     parts = map_chunks(_chunk, T, (frames, bank, cfg, norm, group), jobs=jobs, min_chunk=min_chunk,

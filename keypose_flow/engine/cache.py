@@ -553,7 +553,7 @@ class Cache:
                        on_wait=on_wait)
 
     def write(self, plugin_id: str, key: str, artefacts: dict[str, dict], digests: dict[str, str],
-              manifest: dict, provenance: dict[str, str]) -> Entry:
+              manifest: dict, provenance: dict[str, str], adopt: dict[str, str] | None = None) -> Entry:
         """Write an entry atomically (call with the key's lock held).
 
         Parameters
@@ -564,6 +564,9 @@ class Cache:
             Extra manifest fields (plugin, key inputs, diagnostics, seconds ...).
         provenance : dict of str
             Root attributes of every HDF5 file.
+        adopt : dict, optional
+            ``{output: scratch spool file}``: that output's lazy arrays are moved out of the stage's
+            spool file instead of copied (:func:`keypose_flow.engine.h5store.write_artefact`).
         """
         final = self.entry_dir(plugin_id, key)
         parent = final.parent
@@ -576,7 +579,7 @@ class Cache:
         for out, art in artefacts.items():
             fname = f"{out}.h5"
             prov = dict(provenance, output=out, digest=digests[out])
-            h5store.write_artefact(str(tmp / fname), art, prov)
+            h5store.write_artefact(str(tmp / fname), art, prov, adopt=(adopt or {}).get(out))
             st = _stamp(tmp / fname)
             outputs[out] = {"file": fname, "digest": digests[out], "size": st[0], "stat": st}
         m = dict(manifest, schema=ENTRY_SCHEMA, key=key, plugin=plugin_id, outputs=outputs,

@@ -19,6 +19,8 @@ from typing import Any, Iterable
 
 import numpy as np
 
+from .arrays import is_lazy
+
 __all__ = ["canonical_json", "digest_bytes", "digest_json", "digest_array", "digest_artefact",
            "normalize_artefact", "ArtefactError", "FileDigester"]
 
@@ -85,6 +87,20 @@ def _update_array(h: Any, a: np.ndarray) -> None:
         h.update(memoryview(c).cast("B"))
 
 
+def _update_lazy(h: Any, a: Any) -> None:
+    """What :func:`_update_array` feeds for the same values in memory, read block by block."""
+    dt = np.dtype(a.dtype)
+    if dt.kind == "U" or dt.hasobject:
+        _update_array(h, np.asarray(a))
+        return
+    h.update(dt.str.encode() + b"|" + (dt.descr.__repr__().encode() if dt.fields else b"")
+             + repr(tuple(int(x) for x in a.shape)).encode())
+    for _, block in a.iter_chunks():
+        c = np.ascontiguousarray(block, dtype=dt)
+        if c.size:
+            h.update(memoryview(c).cast("B"))
+
+
 def digest_array(a: np.ndarray) -> str:
     """Digest of one array: dtype, shape and C-order content.
 
@@ -99,7 +115,10 @@ def digest_array(a: np.ndarray) -> str:
         64 hex characters.
     """
     h = _new()
-    _update_array(h, np.asarray(a))
+    if is_lazy(a):
+        _update_lazy(h, a)
+    else:
+        _update_array(h, np.asarray(a))
     return h.hexdigest()
 
 
@@ -120,6 +139,13 @@ def _to_leaf(value: Any, where: str) -> Any:
         return bool(value)
     if isinstance(value, (float, np.floating)):
         return float(value)
+    if is_lazy(value):
+        if hasattr(value, "finish"):  # an ArraySpool a stage filled: what it wrote, read lazily
+            value = value.finish()
+        if np.dtype(value.dtype).kind not in "biuf":
+            raise ArtefactError(f"{where}: a lazy array of dtype {value.dtype} is not storable; use numeric "
+                                f"or bool")
+        return value
     if isinstance(value, (list, tuple)):
         arr = np.asarray(value)
         if arr.dtype.hasobject:
@@ -189,6 +215,9 @@ def _update_artefact(h: Any, art: dict) -> None:
         elif isinstance(v, np.ndarray):
             h.update(b"A")
             _update_array(h, v)
+        elif is_lazy(v):
+            h.update(b"A")
+            _update_lazy(h, v)
         elif v is None:
             h.update(b"N")
         elif isinstance(v, bool):

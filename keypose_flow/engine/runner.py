@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 import os
 import shlex
+import shutil
 import threading
 import time
 import traceback
@@ -20,10 +21,13 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping
 
 from ..textio import InputError
+from .arrays import close_files, is_lazy, lazy_bytes
+from . import h5store
 from .cache import Cache, Entry, provenance_for
 from .errors import CacheError, PipelineError, Problem
 from .fingerprint import Fingerprinter
 from .hashing import FileDigester, digest_artefact, normalize_artefact
+from .locks import debris_name
 from .keys import KEY_SCHEMA, cache_key, diff_key_inputs, package_versions
 from .params import close_matches, params_to_dict
 from .progress import make_progress_factory
@@ -442,11 +446,25 @@ class Runner:
         rec = self.records[sid]
         inputs = {port: self._load_input(up, out) for port, (up, out) in st.inputs.items()}
         seed = getattr(st.params, "seed", 0)
+        scratch = self.cache.tmp_dir / debris_name("scratch", key)
         ctx = Context(sid, seed if isinstance(seed, int) and not isinstance(seed, bool) else 0,
-                      progress_factory=self.progress_factory)
+                      progress_factory=self.progress_factory, scratch_dir=str(scratch))
         self.on_event("start", rec)
+        try:
+            self._run_and_store(sid, st, rec, ki, key, status, inputs, ctx)
+        finally:
+            if scratch.exists():
+                close_files(scratch)
+                shutil.rmtree(scratch, ignore_errors=True)
+
+    def _run_and_store(self, sid: str, st: Any, rec: StageRecord, ki: dict, key: str, status: str,
+                       inputs: dict, ctx: Context) -> None:
         t0 = time.perf_counter()
-        outputs = st.cls().run(inputs, st.params, ctx)
+        try:
+            outputs = st.cls().run(inputs, st.params, ctx)
+        finally:
+            ctx.close_spools()
+        del inputs
         seconds = time.perf_counter() - t0
         if not isinstance(outputs, dict):
             raise TypeError(f"{st.plugin_id}.run returned {type(outputs).__name__}; return a dict "
@@ -461,7 +479,18 @@ class Runner:
         diags = [{"code": d.code, "message": d.message, "details": dict(d.details)} for d in ctx.diagnostics]
         manifest = {"stage_id": sid, "key_inputs": ki, "diagnostics": diags, "seconds": seconds,
                     "key": key}
-        entry = self.cache.write(st.plugin_id, key, norm, digests, manifest, provenance_for(manifest))
+        adopt = {}
+        if ctx.spool_path is not None:   # a long array written through ctx.allocate: moved, not copied
+            users = [o for o, a in norm.items() if _has_lazy_in(a, ctx.spool_path)]
+            if len(users) == 1 and h5store.can_adopt(norm[users[0]], ctx.spool_path):
+                adopt[users[0]] = ctx.spool_path
+        entry = self.cache.write(st.plugin_id, key, norm, digests, manifest, provenance_for(manifest),
+                                 adopt=adopt)
+        del outputs
+        if self._pending_consumers.get(sid, 0) > 0:
+            for o in list(norm):
+                if _has_big(norm[o]):  # consumers read the stored copy in chunks, not the stage's arrays
+                    norm[o] = normalize_artefact(self.cache.load(entry, o), f"{sid}.{o}")
         with self._lock:
             for o, a in norm.items():
                 if self._pending_consumers.get(sid, 0) > 0:
@@ -725,6 +754,29 @@ class Runner:
             parts += ["--until", self.until]
         parts += ["--cache", str(self.cache.root)]
         return " ".join(shlex.quote(str(p)) for p in parts)
+
+
+def _has_lazy_in(art: dict, path: str) -> bool:
+    """Whether an artefact holds a lazy array read from file ``path``."""
+    for v in art.values():
+        if isinstance(v, dict):
+            if _has_lazy_in(v, path):
+                return True
+        elif is_lazy(v) and getattr(v, "path", None) == os.path.abspath(path):
+            return True
+    return False
+
+
+def _has_big(art: dict) -> bool:
+    """Whether an artefact holds a lazy array or an array stored lazily (:func:`lazy_bytes`)."""
+    big = lazy_bytes()
+    for v in art.values():
+        if isinstance(v, dict):
+            if _has_big(v):
+                return True
+        elif is_lazy(v) or (hasattr(v, "nbytes") and getattr(v, "ndim", 0) >= 3 and v.nbytes >= big):
+            return True
+    return False
 
 
 def _yaml_scalar(v: Any) -> str:

@@ -9,7 +9,10 @@ the cache and saves what ``run`` returns. A stage that *reads* user files (a vid
 lists them in ``source_files(params)`` so the engine digests their content into the cache key.
 
 An *artefact* is a nested ``dict`` whose leaves are numpy arrays (numeric, bool, or str dtype), python
-scalars (int, float, bool), strings, or ``None``; nested dicts become HDF5 groups.
+scalars (int, float, bool), strings, or ``None``; nested dicts become HDF5 groups. A leaf may also be a
+lazy array (:class:`LazyArray`, read from disk in chunks, or the :class:`ArraySpool` that
+:meth:`Context.allocate` gives for an array too large to hold: a long clip's frames); the engine stores
+it block by block, and consumers receive arrays of that size as :class:`LazyArray`.
 
 A port's doc may be a :class:`Port`, which also names the artefact *view* flowing through it (a class
 with ``from_artefact(dict)``, e.g. ``keypose_flow.artefacts.Scene``): ``resolve`` then rejects a pipeline
@@ -41,7 +44,10 @@ import numpy as np
 
 from keypose_flow.params import param  # re-exported: the one way to declare a parameter
 
-__all__ = ["Stage", "Context", "Diagnostic", "param", "Artefact", "Port", "port_view"]
+from .arrays import ArraySpool, LazyArray, is_lazy, iter_blocks, lazy_bytes
+
+__all__ = ["Stage", "Context", "Diagnostic", "param", "Artefact", "Port", "port_view", "LazyArray",
+           "ArraySpool", "is_lazy", "iter_blocks"]
 
 Artefact = dict[str, Any]
 
@@ -133,8 +139,14 @@ class Context:
 
     def __init__(self, stage_id: str = "stage", seed: int = 0,
                  progress_factory: Callable[..., Any] | None = None,
-                 logger: logging.Logger | None = None):
+                 logger: logging.Logger | None = None, scratch_dir: str | None = None):
         self.stage_id = stage_id
+        #: folder of the spools of :meth:`allocate` (the runner's: removed once the entry is written)
+        self.scratch_dir = scratch_dir
+        self._n_spools = 0
+        self._spools: list = []
+        self._spool_file: Any = None
+        self._spool_path: str | None = None
         self.seed = int(seed)
         self.rng = np.random.default_rng(self.seed)
         self.log = logger or logging.getLogger(f"keypose_flow.stage.{stage_id}")
@@ -147,6 +159,54 @@ class Context:
         if self._progress_factory is None:
             return iterable if iterable is not None else range(total or 0)
         return self._progress_factory(iterable, total=total, desc=desc or self.stage_id)
+
+    def allocate(self, shape: tuple, dtype: Any, fill: Any = 0) -> Any:
+        """An array to fill frame by frame and return as (part of) an output.
+
+        Below :func:`~keypose_flow.engine.arrays.lazy_bytes` bytes (``$KEYPOSE_FLOW_LAZY_MB``, 64 MB
+        by default) an ndarray filled with ``fill``; above it an :class:`ArraySpool`, written in
+        chunks to a scratch file (fill it in order along axis 0), so a long clip never sits in memory.
+
+        Parameters
+        ----------
+        shape : tuple of int
+            (T, ...): axis 0 is the one filled in order.
+        dtype : numpy dtype
+        fill : scalar
+            Value of the elements never written.
+        """
+        shape = tuple(int(x) for x in shape)
+        dt = np.dtype(dtype)
+        nbytes = dt.itemsize * int(np.prod(shape, dtype=np.int64))
+        if len(shape) < 3 or nbytes < lazy_bytes() or nbytes == 0:
+            return np.full(shape, fill, dt)
+        import os
+        from .arrays import scratch_dir
+        if self.scratch_dir is None:
+            self.scratch_dir = scratch_dir()
+        if self._spool_file is None:
+            import h5py
+            os.makedirs(self.scratch_dir, exist_ok=True)
+            self._spool_path = os.path.abspath(os.path.join(self.scratch_dir, "spools.h5"))
+            self._spool_file = h5py.File(self._spool_path, "w")
+        self._n_spools += 1
+        sp = ArraySpool(self._spool_path, shape, dt, fill, file=self._spool_file,
+                        name=f"__kf_spool_{self._n_spools}__")
+        self._spools.append(sp)
+        return sp
+
+    @property
+    def spool_path(self) -> str | None:
+        """The scratch file of :meth:`allocate`'s spools (None when none was made)."""
+        return self._spool_path
+
+    def close_spools(self) -> None:
+        """Finish every spool and close their scratch file (the runner does it when ``run`` returns;
+        their data stays readable through the lazy arrays)."""
+        for sp in self._spools:
+            sp.finish()
+        if self._spool_file is not None and self._spool_file.id.valid:
+            self._spool_file.close()
 
     def warn(self, code: str, message: str, **details: Any) -> None:
         """Record a diagnostic and log it as a warning."""

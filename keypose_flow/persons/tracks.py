@@ -351,7 +351,8 @@ def track_person(frames: np.ndarray, config: PersonConfig | None = None,
         ``success`` False (all-NaN boxes) when no person was found.
     """
     cfg = config or PersonConfig()
-    frames = np.asarray(frames)
+    if not hasattr(frames, "iter_chunks"):  # a lazy array of a long clip stays lazy: frames are read one by one
+        frames = np.asarray(frames)
     if frames.ndim != 4 or frames.shape[-1] != 3:
         raise ValueError(f"track_person: frames must be (T, H, W, 3) uint8 BGR, got {frames.shape}")
     T, H, W = frames.shape[:3]

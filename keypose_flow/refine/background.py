@@ -50,14 +50,40 @@ class MosaicSettings:
     gain: bool = param(True, "rescale each median to its frame's exposure (per-channel median ratio)")
 
 
+def _is_lazy(a) -> bool:
+    """A lazy array of the engine (read in chunks from disk): kept lazy, never read whole."""
+    return not isinstance(a, np.ndarray) and hasattr(a, "iter_chunks") and hasattr(a, "shape") \
+        and hasattr(a, "dtype")
+
+
 def _check_frames(frames: np.ndarray, where: str) -> np.ndarray:
-    frames = np.asarray(frames)
-    if frames.ndim != 4 or frames.shape[-1] != 3 or frames.dtype != np.uint8:
+    if not _is_lazy(frames):
+        frames = np.asarray(frames)
+    if len(frames.shape) != 4 or frames.shape[-1] != 3 or frames.dtype != np.uint8:
         raise ValueError(f"{where}: frames must be uint8 of shape (T, H, W, 3) BGR, got "
                          f"{frames.dtype} {frames.shape}; convert with np.asarray(frames, np.uint8)")
     if len(frames) == 0:
         raise ValueError(f"{where}: no frames given; pass at least one frame")
     return frames
+
+
+def _out(out, shape: tuple, where: str):
+    """The array the per-frame results are written into (in frame order): ``out`` or a new ndarray."""
+    if out is None:
+        return np.empty(shape, np.uint8)
+    if tuple(out.shape) != tuple(shape):
+        raise ValueError(f"{where}: out has shape {tuple(out.shape)}, the frames {tuple(shape)}; "
+                         f"allocate it like the frames")
+    return out
+
+
+def _blocks(frames, n: int = 16):
+    """``(start, block)`` of consecutive frames (a lazy array's chunks, an ndarray's slices)."""
+    if _is_lazy(frames):
+        yield from frames.iter_chunks()
+        return
+    for s in range(0, len(frames), n):
+        yield s, frames[s:s + n]
 
 
 def static_median(frames: np.ndarray, max_frames: int = StaticMedianSettings.max_frames,
@@ -81,7 +107,7 @@ def static_median(frames: np.ndarray, max_frames: int = StaticMedianSettings.max
     frames = _check_frames(frames, "static_median")
     if frame_step is None:
         frame_step = max(1, int(np.ceil(len(frames) / max(1, max_frames))))
-    sub = frames[::frame_step]
+    sub = np.asarray(frames[::frame_step])
     # median of uint8 along axis 0; np.median returns the mean of the two middle values for even n
     med = np.median(sub, axis=0)
     return np.clip(np.round(med), 0, 255).astype(np.uint8)
@@ -119,7 +145,7 @@ def match_gain(background: np.ndarray, frame: np.ndarray, valid: np.ndarray | No
 
 def static_backgrounds(frames: np.ndarray, max_frames: int = StaticMedianSettings.max_frames,
                        gain: bool = StaticMedianSettings.gain, person_masks: np.ndarray | None = None,
-                       min_samples: int = MosaicSettings.min_samples) -> np.ndarray:
+                       min_samples: int = MosaicSettings.min_samples, out=None) -> np.ndarray:
     """Per-frame backgrounds of a static camera: the median image, gain-matched to every frame.
 
     Parameters
@@ -134,22 +160,28 @@ def static_backgrounds(frames: np.ndarray, max_frames: int = StaticMedianSetting
         samples are left out of the median. Pixels with fewer than ``min_samples`` samples left (the
         golfer who never moves away) fall back to the plain median.
     min_samples : int
+    out : array-like of shape (T, H, W, 3) uint8, optional
+        Written frame by frame in order (an ndarray, or a stage's ``ctx.allocate`` spool for a long
+        clip); default a new ndarray. ``frames`` may be a lazy array: it is read in chunks.
 
     Returns
     -------
     ndarray of shape (T, H, W, 3), uint8 BGR
+        ``out``.
     """
     frames = _check_frames(frames, "static_backgrounds")
     med = static_median(frames, max_frames=max_frames)
     if person_masks is not None:
         step = max(1, int(np.ceil(len(frames) / max(1, max_frames))))
-        mm, count = masked_median(frames[::step], ~np.asarray(person_masks, bool)[::step])
+        mm, count = masked_median(np.asarray(frames[::step]), ~np.asarray(person_masks[::step], bool))
         ok = count >= min_samples
         med = med.copy()
         med[ok] = np.clip(np.round(mm[ok]), 0, 255).astype(np.uint8)
-    if not gain:
-        return np.broadcast_to(med, frames.shape).copy()
-    return np.stack([match_gain(med, f) for f in frames])
+    res = _out(out, tuple(frames.shape), "static_backgrounds")
+    for s, block in _blocks(frames):
+        for j, f in enumerate(block):
+            res[s + j] = match_gain(med, f) if gain else med
+    return res
 
 
 def relative_homographies(H_pair: np.ndarray, i: int, offsets: np.ndarray) -> np.ndarray:
@@ -267,8 +299,13 @@ def masked_median(stack: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.
 
 def homography_mosaic(frames: np.ndarray, H_pair: np.ndarray, k: int = MosaicSettings.k,
                       step: int = MosaicSettings.step, min_samples: int = MosaicSettings.min_samples,
-                      gain: bool = MosaicSettings.gain, person_masks: np.ndarray | None = None) -> np.ndarray:
+                      gain: bool = MosaicSettings.gain, person_masks: np.ndarray | None = None,
+                      out=None) -> np.ndarray:
     """Background of every frame of a moving camera by warping neighbours into it.
+
+    The frames are read through a sliding window of ``2 k step + 1`` frames (each frame once, in
+    order), so ``frames`` may be a lazy array of a long clip and ``out`` a spool: memory does not grow
+    with the clip.
 
     Parameters
     ----------
@@ -287,11 +324,13 @@ def homography_mosaic(frames: np.ndarray, H_pair: np.ndarray, k: int = MosaicSet
     person_masks : ndarray of shape (T, H, W) bool, optional
         Where the person may be in every frame (the initial poses with a margin): those samples are
         warped along and left out; where fewer than ``min_samples`` remain, all samples are used.
+    out : array-like of shape (T, H, W, 3) uint8, optional
+        Written frame by frame in order (default a new ndarray).
 
     Returns
     -------
     backgrounds : ndarray of shape (T, H, W, 3), uint8 BGR
-        Median in HSV of the frame and its warped neighbours, converted back to BGR.
+        Median in HSV of the frame and its warped neighbours, converted back to BGR (``out``).
     """
     frames = _check_frames(frames, "homography_mosaic")
     T, h, w, _ = frames.shape
@@ -301,11 +340,25 @@ def homography_mosaic(frames: np.ndarray, H_pair: np.ndarray, k: int = MosaicSet
                          f"got {H_pair.shape}; pass registration['H_pair']")
     if k < 1 or step < 1:
         raise ValueError(f"homography_mosaic: k and step must be >= 1, got k={k}, step={step}")
-    hsv = np.stack([cv2.cvtColor(f, cv2.COLOR_BGR2HSV) for f in frames])
     ones = np.ones((h, w), np.uint8)
-    out = np.empty_like(frames)
+    res = _out(out, (T, h, w, 3), "homography_mosaic")
     base = np.arange(-k, k + 1) * step
+    win: dict[int, np.ndarray] = {}      # the frames of the current window (BGR)
+    win_hsv: dict[int, np.ndarray] = {}
+    reader = _blocks(frames)
+    read_to = 0                          # frames [0, read_to) have been read
     for i in range(T):
+        need = min(T, i + k * step + 1)
+        while read_to < need:
+            s0, block = next(reader)
+            for j, f in enumerate(block):
+                win[s0 + j] = np.ascontiguousarray(f)
+            read_to = s0 + len(block)
+        for t in [t for t in win if t < i - k * step]:
+            del win[t]
+            win_hsv.pop(t, None)
+        if i not in win_hsv:
+            win_hsv[i] = cv2.cvtColor(win[i], cv2.COLOR_BGR2HSV)
         offs = base[(i + base >= 0) & (i + base < T)]
         Hs = relative_homographies(H_pair, i, offs)
         stack = np.empty((len(offs), h, w, 3), np.uint8)
@@ -313,13 +366,13 @@ def homography_mosaic(frames: np.ndarray, H_pair: np.ndarray, k: int = MosaicSet
         free = np.ones((len(offs), h, w), bool) if person_masks is not None else None
         for n, (o, H) in enumerate(zip(offs, Hs)):
             if o == 0:
-                stack[n] = hsv[i]
+                stack[n] = win_hsv[i]
                 valid[n] = True
                 if free is not None:
                     free[n] = ~person_masks[i]
                 continue
             # warp BGR (interpolating hue across its wrap would be wrong), then convert
-            warped = cv2.warpPerspective(frames[i + o], H, (w, h), flags=cv2.INTER_LINEAR,
+            warped = cv2.warpPerspective(win[i + o], H, (w, h), flags=cv2.INTER_LINEAR,
                                          borderMode=cv2.BORDER_CONSTANT, borderValue=0)
             stack[n] = cv2.cvtColor(warped, cv2.COLOR_BGR2HSV)
             m = cv2.warpPerspective(ones, H, (w, h), flags=cv2.INTER_NEAREST,
@@ -344,7 +397,7 @@ def homography_mosaic(frames: np.ndarray, H_pair: np.ndarray, k: int = MosaicSet
                 med.reshape(-1, 3)[rest] = med_r[:, 0]
                 count.reshape(-1)[rest] = count_r[:, 0]
         few = count < min_samples
-        med[few] = hsv[i][few]
+        med[few] = win_hsv[i][few]
         bgr = cv2.cvtColor(np.clip(np.round(med), 0, 255).astype(np.uint8), cv2.COLOR_HSV2BGR)
-        out[i] = match_gain(bgr, frames[i], valid=~few) if gain else bgr
-    return out
+        res[i] = match_gain(bgr, win[i], valid=~few) if gain else bgr
+    return res

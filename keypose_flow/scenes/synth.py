@@ -411,7 +411,7 @@ def _ground_reference_points(cam: Camera, centre_xy: np.ndarray) -> tuple[np.nda
     return best
 
 
-def synthesize(config: SynthConfig, motion: Motion | None = None, progress=None) -> SynthScene:
+def synthesize(config: SynthConfig, motion: Motion | None = None, progress=None, allocate=None) -> SynthScene:
     """Generate a synthetic scene.
 
     Parameters
@@ -421,6 +421,10 @@ def synthesize(config: SynthConfig, motion: Motion | None = None, progress=None)
         A ready motion (tests); default: from ``config.driver``.
     progress : callable, optional
         ``progress(iterable, total=..., desc=...)`` wrapper for the frame loop.
+    allocate : callable, optional
+        ``allocate(shape, dtype)`` gives the (T, ...) arrays the frames, backgrounds and masks are written
+        into, in frame order (the engine's ``Context.allocate``: chunks on disk for a long clip);
+        default zero-filled ndarrays.
 
     Returns
     -------
@@ -452,7 +456,8 @@ def synthesize(config: SynthConfig, motion: Motion | None = None, progress=None)
     club = _club(sk, body) if golf and cfg.club else None
     H_ground = normalize_homography(ground_homography(track.K, track.R, track.t))
     frames, background, mask, boxes = _render_frames(cfg, world, body, club, J, heading, track, H_ground,
-                                                     lighting_drift(T, cfg.lighting, r_light), r_noise, progress)
+                                                     lighting_drift(T, cfg.lighting, r_light), r_noise, progress,
+                                                     allocate)
     root = np.concatenate([J[:, 0], root_rotvec(motion.root_rot)], axis=1)
     gt = {"markers": markers_from_joints(sk, J), "marker_names": np.array(MARKER_NAMES, dtype=str),
           "root_pos": J[:, 0].copy(), "heading": heading, "root": root, "key_frames": np.asarray(key_frames, int),
@@ -555,13 +560,15 @@ def _distractors(cfg: SynthConfig, lay: _Layout, sk: Skeleton, J: np.ndarray, he
 
 
 def _render_frames(cfg: SynthConfig, world, body: SynthBody, club, J: np.ndarray, heading: np.ndarray, track,
-                   H_ground: np.ndarray, gains: np.ndarray, r_noise: np.random.Generator, progress=None):
+                   H_ground: np.ndarray, gains: np.ndarray, r_noise: np.random.Generator, progress=None,
+                   allocate=None):
     """Frames (T, H, W, 3), backgrounds, person masks (T, H, W) and body boxes (T, 4) of the scene."""
     T = len(J)
     eff = Effects(cfg.noise, cfg.blur, cfg.jpeg)
-    frames = np.empty((T, cfg.height, cfg.width, 3), np.uint8)
-    background = np.empty_like(frames)
-    mask = np.zeros((T, cfg.height, cfg.width), bool)
+    alloc = allocate or (lambda shape, dtype: np.zeros(shape, dtype))
+    frames = alloc((T, cfg.height, cfg.width, 3), np.uint8)
+    background = alloc((T, cfg.height, cfg.width, 3), np.uint8)
+    mask = alloc((T, cfg.height, cfg.width), bool)
     boxes = np.zeros((T, 4), np.int32)
     static_cache = None
     it = range(T) if progress is None else progress(range(T), total=T, desc="synth")

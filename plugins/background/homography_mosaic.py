@@ -45,5 +45,6 @@ class HomographyMosaicBackground(Stage):
             masks = person_masks(poses.joints, poses.valid, standard_body(poses.body_scale), cams, (H, W), params.mask_scale,
                                  params.mask_margin)
         bg = homography_mosaic(frames, H_pair, k=params.k, step=params.step,
-                               min_samples=params.min_samples, gain=params.gain, person_masks=masks)
+                               min_samples=params.min_samples, gain=params.gain, person_masks=masks,
+                               out=ctx.allocate(frames.shape, np.uint8))  # a long clip: chunks on disk
         return {"background": {"frames": bg, "enabled": True}}

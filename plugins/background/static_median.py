@@ -40,5 +40,6 @@ class StaticMedianBackground(Stage):
             cams = cameras_from_registration(scene.K, reg.H_ground, W, H)
             masks = person_masks(poses.joints, poses.valid, standard_body(poses.body_scale), cams, (H, W), params.mask_scale,
                                  params.mask_margin)
-        bg = static_backgrounds(frames, max_frames=params.max_frames, gain=params.gain, person_masks=masks)
+        bg = static_backgrounds(frames, max_frames=params.max_frames, gain=params.gain, person_masks=masks,
+                                out=ctx.allocate(frames.shape, "uint8"))  # a long clip: chunks on disk
         return {"background": {"frames": bg, "enabled": True}}

@@ -59,7 +59,7 @@ class ContactSheetExport(Stage):
         gt = scene.get("groundtruth") if params.draw_groundtruth else None
         gtm = np.asarray(gt["markers"], float)[idx] if isinstance(gt, dict) and "markers" in gt else None
         Ki = K[idx] if np.ndim(K) == 3 else K
-        ov = overlay_frames(np.asarray(scene["frames"])[idx], np.asarray(poses["markers"], float)[idx],
+        ov = overlay_frames(np.asarray(scene["frames"][idx]), np.asarray(poses["markers"], float)[idx],
                             Ki, R[idx], t[idx], marker_names(scene), valid=valid[idx], gt_markers=gtm,
                             label=False)
         if params.crop:

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from keypose_flow.engine.stage import Stage, param
+from keypose_flow.engine.stage import Stage, is_lazy, param
 from keypose_flow.export.images import encode_mp4, encode_mp4_stream
 from keypose_flow.export.original import iter_original_frames, original_K, original_source
 from keypose_flow.export.overlay import overlay_frames, overlay_iter
@@ -62,6 +62,10 @@ class OverlayExport(Stage):
             if n < T:
                 ctx.warn("overlay_short", f"the original video {path_v} gave {n} of the scene's {T} frames: the "
                          "overlay ends there (was the file changed since the run?)", n_frames=n, expected=T)
+        elif is_lazy(scene["frames"]):   # a long clip: drawn and encoded one frame at a time (speed, #18)
+            data, n, (h, w) = encode_mp4_stream(
+                overlay_iter(iter(scene["frames"]), markers, K, R, t, marker_names(scene), valid=poses.get("valid"),
+                             gt_markers=gtm, thickness=params.thickness), float(scene["fps"]))
         else:
             frames = overlay_frames(scene["frames"], markers, K, R, t, marker_names(scene), valid=poses.get("valid"),
                                     gt_markers=gtm, thickness=params.thickness)

@@ -61,7 +61,7 @@ class GroundContactPlacement(Stage):
         cams = cameras_from_registration(scene.K, self.input_view(inputs, "registration").H_ground, W, H)
         J1 = scale_about_ground(poses.joints, root_xy, 1.0 / s_in)
         measure = None if model.periodic else self._address_frames(model, poses.phase, params.address_margin)
-        res = place_poses(J1, root_xy, poses.valid, cams, frames, np.asarray(bg["frames"]), standard_body,
+        res = place_poses(J1, root_xy, poses.valid, cams, frames, bg["frames"], standard_body,
                           bool(model.periodic), params, measure=measure)
         ctx.log.info("%s: %s", self.plugin_id(), res.message)
         if not res.success:

@@ -60,7 +60,7 @@ class RefinerBase(Stage):
             raise ValueError(f"{self.plugin_id()}: the initial poses cover {init_poses.n_frames} "
                              f"frames, the scene {T}; connect the initializer run on this scene")
         bg = inputs["background"]
-        backgrounds = np.asarray(bg["frames"]) if bool(bg.get("enabled", True)) else None
+        backgrounds = bg["frames"] if bool(bg.get("enabled", True)) else None  # a long clip's stays lazy
         app = inputs["appearance"]
         cams = cameras_from_registration(scene.K, self.input_view(inputs, "registration").H_ground, W, H)
         tr = self.input_view(inputs, "track")

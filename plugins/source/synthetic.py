@@ -56,7 +56,8 @@ class SyntheticSource(Stage):
                 if trial not in names:
                     ctx.warn("not_test_trial", f"trial {trial} is not in the {cfg.activity} test split "
                              f"({', '.join(names)}); do not use this scene for evaluation", trial=trial)
-        scene = synthesize(params, progress=lambda it, total, desc: ctx.progress(it, total=total, desc=desc))
+        scene = synthesize(params, progress=lambda it, total, desc: ctx.progress(it, total=total, desc=desc),
+                           allocate=ctx.allocate)  # a long clip is written in chunks, never held whole
         art = scene.artefact()
         hpx = art["groundtruth"]["person_box"][:, 3] - art["groundtruth"]["person_box"][:, 1]
         vis = hpx[hpx > 0]
