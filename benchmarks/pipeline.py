@@ -105,6 +105,9 @@ def worker(args) -> int:
     disk = sum(f.stat().st_size for f in Path(args.cache).rglob("*.h5")) / 2 ** 20 if args.cache else 0.0
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0
     for sid, rec in res.records.items():
+        if rec.status == "failed":
+            print(f"stage {sid} failed: {rec.error}\n{rec.traceback}", file=sys.stderr, flush=True)
+    for sid, rec in res.records.items():
         stages.setdefault(sid, {"wall": rec.seconds, "cpu": float("nan"), "peak_mb": float("nan"),
                                 "status": rec.status})
     children = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -132,7 +135,7 @@ SEQUENTIAL = {"KEYPOSE_FLOW_JOBS": "1", "KEYPOSE_FLOW_FRAME_JOBS": "1"}
 LONG_STAGES = {
     "scene": {"uses": "source/synthetic",
               "params": {"activity": "walking", "driver": "model", "width": 320, "height": 240,
-                         "path": "circle", "radius": 5.0, "camera": "static", "noise": 0.0, "blur": 0.0,
+                         "path": "circle", "radius": 2.0, "camera": "static", "noise": 0.0, "blur": 0.0,
                          "jpeg": 0.0, "shadow": 0.0, "lighting": 0.0, "n_distractors": 0, "n_boxes": 2,
                          "n_walls": 1, "seed": 0}},
     "registration": {"uses": "registration/static", "inputs": {"scene": "scene"}},

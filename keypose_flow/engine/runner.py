@@ -618,7 +618,10 @@ class Runner:
             return RunResult(self.p, self.records, ok=True, started=started,
                              seconds=time.perf_counter() - t0)
         self._sweep_debris()
-        failures = self._schedule()
+        try:
+            failures = self._schedule()
+        finally:
+            close_files(self.cache.root)  # lazily read entries: a sweep of many runs keeps no file open
         failed = failures[0] if failures else None
         for s in self.selected:
             if self.records[s].status == "pending":
