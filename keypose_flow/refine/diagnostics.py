@@ -194,11 +194,13 @@ def image_support(frames: np.ndarray, backgrounds: np.ndarray | None, joints: np
     T, H, W = frames.shape[:3]
     if backgrounds is None or len(backgrounds) != T:
         return np.full(T, np.nan), []
-    support = np.concatenate([   # in chunks of frames: a long clip's masks and frames are never all in memory
-        foreground_support(frames[a:a + 128], backgrounds[a:a + 128],
-                           person_masks(joints[a:a + 128], np.asarray(valid[a:a + 128], bool), body,
-                                        cameras[a:a + 128], (H, W), radius_scale=1.0, margin_px=0),
-                           settings.support_threshold, ring=(4, 14)) for a in range(0, T, 128)]) \
+    n = T if T <= 128 else 128   # a long clip in chunks of frames: its masks are never all in memory
+    support = np.concatenate([
+        foreground_support(frames[a:a + n], backgrounds[a:a + n],
+                           person_masks(joints if n == T else joints[a:a + n], np.asarray(valid[a:a + n], bool),
+                                        body, cameras if n == T else cameras[a:a + n], (H, W), radius_scale=1.0,
+                                        margin_px=0),
+                           settings.support_threshold, ring=(4, 14)) for a in range(0, T, max(n, 1))]) \
         if T else np.zeros(0)
     runs, med = low_support_runs(support, settings.support_ratio, settings.support_min_frames)
     # a dip that stands out clearly in every frame is a good fit against a background of similar colour;
