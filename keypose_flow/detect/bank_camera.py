@@ -125,15 +125,18 @@ def ground_mask(H: np.ndarray, width: int, height: int, margin: float = 0.03) ->
 
 
 def person_foot_pixel(frames: np.ndarray, n_samples: int = 32, threshold: float = 20.0,
-                      min_count: float = 0.1, min_fraction: float = 0.002, ground: np.ndarray | None = None
-                      ) -> tuple[float, float] | None:
+                      min_count: float = 0.1, min_fraction: float = 0.002, ground: np.ndarray | None = None,
+                      max_aspect: float = 3.0) -> tuple[float, float] | None:
     """The bottom centre (u, v) of what moves in a static camera's clip (the person), or None.
 
     Up to ``n_samples`` frames spread over the clip, smoothed (5×5 Gaussian, against sensor noise), are
     compared with their per-pixel median (the background); a pixel moves when its grey level differs by
-    more than ``threshold`` in at least ``min_count`` of them (and at least two). The largest connected region of moving pixels (after a 3×3 opening and a 7×7 closing) is the
-    person (with the club, for a golfer); its bottom row (the 98th percentile of its rows, so a stray
-    pixel does not count) and its median column are returned.
+    more than ``threshold`` in at least ``min_count`` of them (and at least two). The largest connected
+    region of moving pixels (after a 3×3 opening and a 7×7 closing) at most ``max_aspect`` times as wide
+    as tall (any region when none is) is the person (with the club, for a golfer); its bottom row (the
+    98th percentile of its rows, so a stray pixel does not count) and its median column are returned.
+    The width rule keeps out the drifting light on a far band of ground under the horizon (stress scene
+    g05: a 301 × 21 px band outweighed the golfer's 57 × 88 px and put him 46 m away).
 
     Parameters
     ----------
@@ -148,6 +151,8 @@ def person_foot_pixel(frames: np.ndarray, n_samples: int = 32, threshold: float 
     ground : ndarray of shape (H, W) bool, optional
         Only these pixels count (:func:`ground_mask`: below the horizon, where the feet are; drifting
         sky and far background stay out).
+    max_aspect : float
+        Widest region kept as a person, width / height.
 
     Returns
     -------
@@ -172,7 +177,11 @@ def person_foot_pixel(frames: np.ndarray, n_samples: int = 32, threshold: float 
     n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
     if n < 2:
         return None
-    best = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    area = stats[1:, cv2.CC_STAT_AREA].astype(float)
+    # a person (with a club) is not much wider than tall: a wide flat region is the light drifting on
+    # a far band of ground, not a body (kept as the last resort)
+    upright = stats[1:, cv2.CC_STAT_WIDTH] <= max_aspect * stats[1:, cv2.CC_STAT_HEIGHT]
+    best = 1 + int(np.argmax(np.where(upright, area, -1.0) if upright.any() else area))
     if stats[best, cv2.CC_STAT_AREA] < min_fraction * m.size:
         return None
     vs, us = np.nonzero(labels == best)

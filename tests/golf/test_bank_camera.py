@@ -56,3 +56,24 @@ def test_person_foot_pixel_and_ground_mask():
     u, v = person_foot_pixel(frames, ground=below)
     assert 150 <= u <= 180 and 185 <= v <= 190
     assert person_foot_pixel(frames[:1]) is None
+
+
+def test_person_foot_pixel_skips_a_wide_band_of_drifting_light():
+    """Stress scene g05: the light drifting on the far ground just under the horizon moved as one band
+    (301 × 21 px, more pixels than the golfer's 57 × 88) and put the golfer 46 m away; the band is
+    not a body (much wider than tall), the golfer is."""
+    K, R, t, Hg = _camera(2.0, 5.0)
+    below = ground_mask(Hg, 320, 240)
+    rng = np.random.default_rng(1)
+    frames = np.repeat(rng.integers(80, 120, (1, 240, 320, 3)).astype(np.uint8), 30, 0)
+    for k in range(30):
+        x = 150 + int(10 * np.sin(k / 3))
+        frames[k, 150:200, x:x + 12] = 250                                 # the person: 32 x 50 px swept
+        frames[k, 110:135, 0:320] = np.uint8(60 if k % 2 else 160)         # the band: 320 x 25 px flicker
+    u, v = person_foot_pixel(frames, ground=below)
+    assert 145 <= u <= 175 and 195 <= v <= 200
+    # the band alone (nothing upright moves) is still returned, as the last resort
+    band = frames.copy()
+    band[:, 150:200] = frames[0, 100:101, 0:1]
+    u, v = person_foot_pixel(band, ground=below)
+    assert 110 <= v <= 135
