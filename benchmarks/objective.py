@@ -1,6 +1,8 @@
 """Benchmark of the refiner's objective kernels: one window's objective, today's path vs packed kernels.
 
-    python benchmarks/objective.py                 # 32-frame walking window, stride 2 (the default)
+    python benchmarks/objective.py                 # 32-frame walking window, stride 2, beside the baseline
+    python benchmarks/objective.py --optimise      # also both optimisers on every window, traces compared
+    python benchmarks/objective.py --kernels       # also the kernels alone and the pre-population path
     python benchmarks/objective.py --repeats 5 --population 64 --stride 1
 
 Builds a synthetic walking scene (held-out CMU trial, follow camera, 320x240), the oracle track and
@@ -21,13 +23,24 @@ histograms through the public functions and plugins, then one window's ``Objecti
 
 Times: process CPU seconds (``time.process_time``) beside wall seconds, best of ``--repeats`` short
 runs; the load average is printed (2 cores shared by several agents).
+
+Baseline beside the current code (``--baseline REF``, default the session's starting commit): the same
+measurements run twice in fresh worker processes, once on the package at ``REF`` (``git archive`` into a
+temporary folder put first on ``PYTHONPATH``) and once on the working tree, one after the other; the
+table prints both, the objective values of both at the same seeded points (max difference) and, with
+``--optimise``, the Nelder-Mead traces of every window (equal or not).
 """
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import shutil
 import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -65,8 +78,9 @@ def load():
 def make_scene(seed: int, n_frames: int):
     """The synthetic walking scene's refinement inputs: ``(TrackData, InitialMotion, windows)``, built
     through the public functions (see the module doc)."""
-    scene = synthesize(SynthConfig(activity="walking", camera="follow", n_frames=n_frames,
-                                   seed=seed)).artefact()
+    mocap = Path(__file__).resolve().parents[1].parent / "shared" / "mocap" / "cmu"   # beside this checkout
+    scene = synthesize(SynthConfig(activity="walking", camera="follow", n_frames=n_frames, seed=seed,
+                                   **({"mocap_dir": str(mocap)} if mocap.is_dir() else {}))).artefact()
     model = load_shipped("walking")
     gt = scene["groundtruth"]
     reg = registration_from_groundtruth(gt, static=False)
@@ -226,6 +240,132 @@ def rate(fn, n_calls, repeats):
     return best_c, best_w
 
 
+ROOT = Path(__file__).resolve().parents[1]
+BASELINE_REF = "0f6f573"        # main at the start of the 2026-12-18b session
+
+
+def worker(a) -> dict:
+    """The measurements one code version runs (``--worker``): rates per CPU and wall second, the values
+    at seeded points, the optimisers' results; returned as a JSON-able dict."""
+    import keypose_flow
+    out = {"package": str(Path(keypose_flow.__file__).resolve().parent), "load": [list(load())]}
+    built = make_scene(a.seed, a.frames)
+    ta, tb = min(built[2], key=lambda w: abs((w[1] - w[0] + 1) - a.window))
+    out["window"] = [int(ta), int(tb)]
+    rng = np.random.default_rng(a.seed)
+    for label, ew in (("plain", 0.0), ("edges", a.edge_weight)):
+        obj = window_objective(built, (ta, tb), a.stride, ew)
+        x0 = obj.param.x0
+        step = obj.param.scale(obj.model.eigenvalues) * 0.3
+        X = x0 + np.random.default_rng(a.seed + 1).normal(size=(a.evals, len(x0))) * step
+        obj(x0)
+        rec = {"one": rate(lambda: [obj(x) for x in X], len(X), a.repeats)}
+        for Np in sorted({a.population, 60}):
+            XP = x0 + np.random.default_rng(a.seed + Np).normal(size=(Np, len(x0))) * step
+            obj.values(XP)
+            rec[f"pop{Np}"] = rate(lambda: obj.values(XP), Np, a.repeats)
+        XP = x0 + np.random.default_rng(a.seed + a.population).normal(size=(a.population, len(x0))) * step
+        rec["values"] = obj.values(XP).tolist()
+        rec["values_one"] = [float(obj(x)) for x in XP]
+        out[label] = rec
+    del rng
+    if a.optimise:
+        runs = []
+        for (wa, wb) in built[2]:
+            for label, ew in (("plain", 0.0), ("edges", a.edge_weight)):
+                ob = window_objective(built, (wa, wb), a.stride, ew)
+                scale = ob.param.scale(ob.model.eigenvalues)
+                c0, w0 = time.process_time(), time.perf_counter()
+                nm = refine(ob, ob.param.x0, scale=scale, options=NelderMeadOptions())
+                c1, w1 = time.process_time(), time.perf_counter()
+                pa = refine(ob, ob.param.x0, scale=scale, options=ParticleOptions(), seed=1)
+                c2, w2 = time.process_time(), time.perf_counter()
+                runs.append({"window": [int(wa), int(wb)], "objective": label, "nm_fun": float(nm.fun),
+                             "nm_nfev": int(nm.nfev), "nm_x": np.asarray(nm.x).tolist(),
+                             "nm_trace": np.asarray(nm.trace).tolist(), "nm_cpu": c1 - c0, "nm_wall": w1 - w0,
+                             "pa_fun": float(pa.fun), "pa_trace": np.asarray(pa.trace).tolist(),
+                             "pa_cpu": c2 - c1, "pa_wall": w2 - w1})
+        out["optimise"] = runs
+    out["load"].append(list(load()))
+    return out
+
+
+def run_worker(argv, pythonpath: str | None) -> dict:
+    """This script as a ``--worker`` in a fresh process (``pythonpath`` first on its path)."""
+    env = dict(os.environ)
+    if pythonpath:
+        env["PYTHONPATH"] = pythonpath + os.pathsep + env.get("PYTHONPATH", "")
+    with tempfile.NamedTemporaryFile(suffix=".json", delete=False) as f:
+        path = f.name
+    try:
+        subprocess.run([sys.executable, __file__, "--worker", path] + argv, check=True, env=env, cwd=ROOT)
+        return json.loads(Path(path).read_text())
+    finally:
+        os.unlink(path)
+
+
+def baseline_tree(ref: str) -> str:
+    """A temporary folder holding the package ``keypose_flow`` at git ``ref``."""
+    tmp = tempfile.mkdtemp(prefix="objective-baseline-")
+    arch = subprocess.run(["git", "archive", ref, "keypose_flow"], cwd=ROOT, check=True, capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", tmp], input=arch, check=True)
+    return tmp
+
+
+def best_of(runs: list[dict]) -> dict:
+    """The first run's record with every rate replaced by the best over ``runs`` (the load of all)."""
+    out = json.loads(json.dumps(runs[0]))
+    out["load"] = [r["load"][0] for r in runs] + [runs[-1]["load"][-1]]
+    for label in ("plain", "edges"):
+        for k in out[label]:
+            if k == "one" or k.startswith("pop"):
+                out[label][k] = [max(r[label][k][0] for r in runs), max(r[label][k][1] for r in runs)]
+    return out
+
+
+def compare(a, argv) -> None:
+    """Baseline (``a.baseline``) and current code side by side (see the module doc)."""
+    tree = baseline_tree(a.baseline)
+    try:
+        print(f"== baseline {a.baseline} vs this tree: {a.rounds} round(s) of fresh worker processes, baseline "
+              "then now; the best rate of every row over the rounds ==")
+        bases, nows = [], []
+        for _ in range(a.rounds):
+            bases.append(run_worker(argv, tree))
+            nows.append(run_worker(argv, None))
+    finally:
+        shutil.rmtree(tree, ignore_errors=True)
+    base, now = best_of(bases), best_of(nows)
+    for name, r in (("baseline", base), ("now", now)):
+        print(f"  {name:8s} package {r['package']}: load {' / '.join(f'{x[0]:.1f}' for x in r['load'])} "
+              "(1-min average at each worker's start, and at the last one's end)")
+    print(f"  window {now['window'][0]}..{now['window'][1]}, stride {a.stride}, evaluations per CPU second "
+          f"(wall), best of {a.repeats}:")
+    print(f"  {'objective':34s} {'baseline ' + a.baseline:>22s} {'now':>22s}   x CPU")
+    for label, title in (("plain", "today's objective"), ("edges", f"with the edge term (w {a.edge_weight:g})")):
+        for k in [k for k in now[label] if k == "one" or k.startswith("pop")]:
+            (cb, wb), (cn, wn) = base[label][k], now[label][k]
+            what = "one point" if k == "one" else f"population of {k[3:]}"
+            print(f"  {title + ', ' + what:34s} {cb:12.1f} ({wb:7.1f}) {cn:12.1f} ({wn:7.1f})   x{cn / cb:.2f}")
+    for label in ("plain", "edges"):
+        vb, vn = np.array(base[label]["values"]), np.array(now[label]["values"])
+        on = np.array(now[label]["values_one"])
+        print(f"  values at {len(vn)} points, {label}: max |now - baseline| {np.abs(vn - vb).max():.2e} "
+              f"(values {vb.min():.3f}..{vb.max():.3f}); population vs one point now {np.abs(vn - on).max():.2e}")
+    if a.optimise:
+        print("  optimisers on every window (baseline -> now): fun, nfev, traces equal, CPU s")
+        for rb, rn in zip(base["optimise"], now["optimise"]):
+            same = rb["nm_trace"] == rn["nm_trace"]
+            dx = np.abs(np.array(rb["nm_x"]) - np.array(rn["nm_x"])).max()
+            pt = rb["pa_trace"] == rn["pa_trace"]
+            print(f"  window {rn['window'][0]}..{rn['window'][1]} {rn['objective']:5s}: nelder_mead {rb['nm_fun']:.6f} -> "
+                  f"{rn['nm_fun']:.6f} (nfev {rb['nm_nfev']} -> {rn['nm_nfev']}, trace equal {same}, max |x diff| "
+                  f"{dx:.1e}; {rb['nm_cpu']:.2f} -> {rn['nm_cpu']:.2f} CPU s, {rb['nm_wall']:.2f} -> "
+                  f"{rn['nm_wall']:.2f} wall); particle {rb['pa_fun']:.6f} -> {rn['pa_fun']:.6f} (trace equal {pt}; "
+                  f"{rb['pa_cpu']:.2f} -> {rn['pa_cpu']:.2f} CPU s)")
+
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seed", type=int, default=0)
@@ -238,7 +378,25 @@ def main(argv=None):
     ap.add_argument("--edge-weight", type=float, default=4.0, help="edge_weight of the edge-term objective")
     ap.add_argument("--optimise", action="store_true", help="also run both optimisers on every window, before "
                     "(scipy's Nelder-Mead, per-point particles on the old path) and after")
+    ap.add_argument("--baseline", default=BASELINE_REF, help="git ref of the baseline run beside this tree "
+                    "(fresh worker processes); '' skips it")
+    ap.add_argument("--kernels", action="store_true", help="also the in-process kernel and pre-population "
+                    "comparisons of this tree (render, gather, per-point path)")
+    ap.add_argument("--rounds", type=int, default=2, help="baseline/now worker pairs (the best rate is printed)")
+    ap.add_argument("--worker", default="", help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
+    if a.worker:
+        Path(a.worker).write_text(json.dumps(worker(a)))
+        return
+    argv = list(sys.argv[1:] if argv is None else argv)
+    print(f"load average before: {load()[0]:.2f} {load()[1]:.2f} {load()[2]:.2f} (2 cores shared)")
+    if a.baseline:
+        compare(a, [x for i, x in enumerate(argv) if x != "--kernels"
+                    and not (x in ("--baseline", "--rounds") or (i and argv[i - 1] in ("--baseline", "--rounds")))])
+    if not a.kernels:
+        print(f"load average after: {load()[0]:.2f} {load()[1]:.2f} {load()[2]:.2f}")
+        print("uptime:", subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
+        return
 
     print(f"load average before: {load()[0]:.2f} {load()[1]:.2f} {load()[2]:.2f} (2 cores shared)")
     print("uptime:", subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())

@@ -21,6 +21,16 @@ __all__ = ["model_joints_many", "skeleton_levels", "forward_kinematics_levels", 
 
 
 @lru_cache(maxsize=32)
+def _all_levels(parents: tuple[int, ...]):
+    """Every bone at tree depth 1, 2, ... and its parent: ``((bones, parents), ...)``."""
+    par = np.asarray(parents)
+    depth = np.zeros(len(par), int)
+    for b in range(1, len(par)):
+        depth[b] = depth[par[b]] + 1
+    return tuple((np.flatnonzero(depth == d), par[depth == d]) for d in range(1, int(depth.max()) + 1))
+
+
+@lru_cache(maxsize=32)
 def _levels(parents: tuple[int, ...]):
     B = len(parents)
     par = np.asarray(parents)
@@ -134,9 +144,76 @@ def mean_quats_at(model, k0: np.ndarray, w: np.ndarray) -> np.ndarray:
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 
+def _soa_tables(model):
+    """The model's per-sample tables for :func:`model_joints_many`: the slerp ends as component rows
+    ``(4, N, B)``, the arc angles, sines and near-zero-arc flags ``(N, B)``, and the mean and component
+    vectors stacked ``(m + 1, N * F)``."""
+    tab = _SOA_TABLES.get(model)
+    if tab is None:
+        q0, q1, th, s, lin = _slerp_table(model)
+        mean = np.asarray(model.mean_vector, float)
+        comps = np.asarray(model.components, float)
+        tab = dict(q0=np.ascontiguousarray(np.moveaxis(q0, -1, 0)), q1=np.ascontiguousarray(np.moveaxis(q1, -1, 0)),
+                   th=th, s=s, lin=lin, any_lin=bool(lin.any()),
+                   basis=np.concatenate([mean[None], comps]).reshape(len(comps) + 1, -1))
+        _SOA_TABLES[model] = tab
+    return tab
+
+
+_SOA_TABLES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def _model_vectors(model, tab, a: np.ndarray, k0: np.ndarray, k1: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """:meth:`MotionModel.vector` (R, F): the model vector of every distinct α row at all N samples, then
+    the two samples of every frame gathered and interpolated (a population's members share one α over
+    their window's frames, so this is a few rows instead of R gathers of every component)."""
+    uniq, inv = np.unique(a, axis=0, return_inverse=True)
+    N = model.n_samples
+    if len(uniq) * N > 4 * len(a):                  # α varies frame by frame: gather per frame instead
+        return model.vector(np.zeros(0), np.zeros((0, a.shape[1]))) if len(a) == 0 else _vectors_per_frame(
+            model, a, k0, k1, w)
+    basis = tab["basis"]
+    acc = uniq[:, :1] * basis[1]                    # Σ_i α_i C_i, then the mean (as MotionModel.vector)
+    for i in range(1, uniq.shape[1]):
+        acc += uniq[:, i:i + 1] * basis[i + 1]
+    table = (basis[0] + acc).reshape(len(uniq) * N, -1)
+    inv = inv.reshape(-1)
+    v0 = table[inv * N + k0]
+    v1 = table[inv * N + k1]
+    return v0 * (1 - w)[:, None] + v1 * w[:, None]
+
+
+def _vectors_per_frame(model, a, k0, k1, w):
+    """:meth:`MotionModel.vector`'s arithmetic for frames whose α all differ."""
+    v0 = model.mean_vector[k0] + np.einsum("nm,mnf->nf", a, model.components[:, k0])
+    v1 = model.mean_vector[k1] + np.einsum("nm,mnf->nf", a, model.components[:, k1])
+    return v0 * (1 - w)[:, None] + v1 * w[:, None]
+
+
+def _quat_matrix_soa(w, x, y, z):
+    """Rotation matrix entries ``[[m00, m01, m02], [m10, ...], ...]`` (lists of arrays) of unit quaternions
+    given as component arrays (the formula of :func:`quats_to_matrices`, normalised first)."""
+    n = np.sqrt(w * w + x * x + y * y + z * z)
+    w, x, y, z = w / n, x / n, y / n, z / n
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz = x * y, x * z, y * z
+    wx, wy, wz = w * x, w * y, w * z
+    return [[1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy)],
+            [2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx)],
+            [2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)]]
+
+
 def model_joints_many(model, mu: np.ndarray, alpha: np.ndarray, root_xy: np.ndarray, heading: np.ndarray,
                       skeleton=None) -> np.ndarray:
     """World joints of R frames: ``model.joints(mu, alpha, root_xy, heading, skeleton)``, batched.
+
+    The arithmetic is :meth:`MotionModel.joints <keypose_flow.motion_model.MotionModel.joints>`'s
+    (slerp of the mean quaternions, the PCA rotation vectors as quaternions, their product, matrices,
+    the tree walked from the root), on arrays laid out component by component with the frames along the
+    last axis ``(component, bone, frame)``: every step is a handful of whole-array operations on
+    contiguous rows of R values, with no small-matrix products. The world rotations are composed one
+    tree level at a time (the bones with children only), and every joint is its parent's plus its
+    world offset, one level at a time.
 
     Parameters
     ----------
@@ -156,19 +233,62 @@ def model_joints_many(model, mu: np.ndarray, alpha: np.ndarray, root_xy: np.ndar
     Returns
     -------
     ndarray of shape (R, B, 3)
-        Metres; equal to :meth:`MotionModel.joints` up to float rounding (~1e-12 m).
+        Metres; equal to :meth:`MotionModel.joints` up to float rounding (~1e-15 m).
     """
     mu = np.atleast_1d(np.asarray(mu, float))
     R = len(mu)
     B = model.n_bones
-    v = model.vector(mu, alpha)                                   # (R, F)
+    tab = _soa_tables(model)
+    sk = skeleton or model.skeleton
     k0, k1, w = model._bracket(mu)                                # the model's own phase bracketing
-    qbar = mean_quats_at(model, k0, w)
-    dq = rotvec_to_quat(v[:, :3 * B].reshape(R, B, 3) / model.bone_weights[:, None])
-    local = quats_to_matrices(quat_multiply(qbar, dq))           # (R, B, 3, 3)
-    Rz = rot_z(np.broadcast_to(np.asarray(heading, float), (R,)))
-    local[:, 0] = np.matmul(Rz, local[:, 0])
-    offset = v[:, 3 * B:] / model.root_weight                     # (R, 3) in the heading frame
-    root = np.matmul(Rz, offset[:, :, None])[..., 0]
-    root[:, :2] += np.broadcast_to(np.asarray(root_xy, float), (R, 2))
-    return forward_kinematics_levels(skeleton or model.skeleton, root, local)
+    v = _model_vectors(model, tab, model._alpha(alpha, R), k0, k1, w)      # (R, F)
+    # the mean quaternions slerped per bone (mean_quats_at), components (4, R, B)
+    th, sn = tab["th"][k0], tab["s"][k0]
+    t = w[:, None]
+    if tab["any_lin"]:
+        lin = tab["lin"][k0]
+        sd = np.where(lin, 1.0, sn)
+        w0 = np.where(lin, 1.0 - t, np.sin((1.0 - t) * th) / sd)
+        w1 = np.where(lin, t, np.sin(t * th) / sd)
+    else:
+        w0 = np.sin((1.0 - t) * th) / sn
+        w1 = np.sin(t * th) / sn
+    qb = w0 * tab["q0"][:, k0] + w1 * tab["q1"][:, k0]
+    nq = np.sqrt(qb[0] * qb[0] + qb[1] * qb[1] + qb[2] * qb[2] + qb[3] * qb[3])
+    aw, ax, ay, az = qb / nq
+    # the PCA rotation vectors as quaternions (rotvec_to_quat)
+    rx, ry, rz = np.moveaxis(v[:, :3 * B].reshape(R, B, 3) / np.asarray(model.bone_weights, float)[:, None], -1, 0)
+    ang = np.sqrt(rx * rx + ry * ry + rz * rz)
+    half = 0.5 * ang
+    k = np.where(ang > 1e-8, np.sin(half) / np.maximum(ang, 1e-12), 0.5 - ang ** 2 / 48.0)
+    bw, bx, by, bz = np.cos(half), k * rx, k * ry, k * rz
+    # their product (quat_multiply) as matrices: the local rotations L (3, 3, R, B)
+    m = _quat_matrix_soa(aw * bw - ax * bx - ay * by - az * bz,
+                         aw * bx + ax * bw + ay * bz - az * by,
+                         aw * by - ax * bz + ay * bw + az * bx,
+                         aw * bz + ax * by - ay * bx + az * bw)
+    L = np.empty((3, 3, R, B))
+    for i in range(3):
+        for j in range(3):
+            L[i, j] = m[i][j]
+    # the heading: the root's rotation about +z applied first
+    hd = np.broadcast_to(np.asarray(heading, float), (R,))
+    c, s = np.cos(hd), np.sin(hd)
+    r0 = L[:2, :, :, 0].copy()                                   # (2, 3, R)
+    L[0, :, :, 0] = c * r0[0] - s * r0[1]
+    L[1, :, :, 0] = s * r0[0] + c * r0[1]
+    offset = v[:, 3 * B:] / model.root_weight                    # (R, 3) in the heading frame
+    xy = np.broadcast_to(np.asarray(root_xy, float), (R, 2))
+    # world rotations, level by level: W_b = W_parent(b) L_b  ((3, 3[k], 1) x (1, 3[k], 3) summed over k)
+    W = L.copy()
+    for bones, parents in skeleton_levels(sk):
+        W[..., bones] = (W[:, :, None, :, parents] * L[None, :, :, :, bones]).sum(axis=1)
+    # joints: the parent's joint plus the world offset W_parent(b) L_b o_b, level by level
+    lo = (L * np.asarray(sk.offsets, float).T[None, :, None, :]).sum(axis=1)      # (3, R, B)
+    J = np.empty((3, R, B))
+    J[0, :, 0] = (c * offset[:, 0] - s * offset[:, 1]) + xy[:, 0]
+    J[1, :, 0] = (s * offset[:, 0] + c * offset[:, 1]) + xy[:, 1]
+    J[2, :, 0] = offset[:, 2]
+    for bones, parents in _all_levels(tuple(int(p) for p in sk.parents)):
+        J[..., bones] = J[..., parents] + (W[..., parents] * lo[None, :, :, bones]).sum(axis=1)
+    return np.ascontiguousarray(np.moveaxis(J, 0, -1))

@@ -216,8 +216,8 @@ def pair_table(pairs: np.ndarray, n_parts: int) -> np.ndarray:
 
 def edge_costs(packed, frame: np.ndarray, maps: EdgeMaps, axes: np.ndarray,
                seams_uv: np.ndarray | None = None, seams_r: np.ndarray | None = None,
-               pairs: np.ndarray | None = None, shape: tuple[int, int] | None = None
-               ) -> tuple[np.ndarray, np.ndarray]:
+               pairs: np.ndarray | None = None, shape: tuple[int, int] | None = None,
+               nz: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Mean oriented chamfer cost of every item's visible contours.
 
     Parameters
@@ -237,6 +237,10 @@ def edge_costs(packed, frame: np.ndarray, maps: EdgeMaps, axes: np.ndarray,
         :func:`pair_table` of the seams.
     shape : (h, w)
         The kept grid (default ``maps.shape``).
+    nz : ndarray of int, optional
+        ``packed.body_nonzero()`` (flat canvas indices of the body pixels, ascending) if the caller has
+        it: contour pixels are body pixels, so only those are compared (the same pixels in the same order
+        as a scan of the whole canvas).
 
     Returns
     -------
@@ -256,11 +260,18 @@ def edge_costs(packed, frame: np.ndarray, maps: EdgeMaps, axes: np.ndarray,
         return np.ones(R), np.zeros(R, np.int64)
     # outside the canvas is background (as beyond every block's box), so every item sees the same rule
     low = cv2.erode(canvas, _CROSS, borderType=cv2.BORDER_CONSTANT, borderValue=0)
-    k = np.flatnonzero(cv2.compare(low, canvas, cv2.CMP_LT))            # front side of a depth edge
+    if nz is None:
+        k = np.flatnonzero(cv2.compare(low, canvas, cv2.CMP_LT))        # front side of a depth edge
+        front = canvas.ravel()[k].astype(np.intp)
+        back = low.ravel()[k].astype(np.intp)
+    else:                                                               # the same, among the body pixels
+        cv, lv = canvas.ravel()[nz], low.ravel()[nz]
+        on = lv < cv
+        k = nz[on]
+        front = cv[on].astype(np.intp)
+        back = lv[on].astype(np.intp)
     if k.size == 0:
         return np.ones(R), np.zeros(R, np.int64)
-    front = canvas.ravel()[k].astype(np.intp)
-    back = low.ravel()[k].astype(np.intp)
     row = k // Wc
     item = packed.item_of_row[row]
     u = packed.u0_of_row[row] + (k - row * Wc)

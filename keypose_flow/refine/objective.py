@@ -156,7 +156,7 @@ class ImageTerms:
         z = np.maximum(h[..., 2], 1e-6)
         suv = h[..., :2] / z[..., None]
         srad = self.focal[frame][:, None] * sr[None] / z
-        cost, _ = edge_costs(packed, frame, self.edges, uv, suv, srad, tab, self.likelihood.shape)
+        cost, _ = edge_costs(packed, frame, self.edges, uv, suv, srad, tab, self.likelihood.shape, nz=nz)
         return (gains, cost, area) if areas else (gains, cost)
 
     def body_areas(self, joints: np.ndarray, frame: np.ndarray) -> np.ndarray:

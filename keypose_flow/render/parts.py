@@ -10,7 +10,9 @@ Label maps are ``uint8`` with ``BACKGROUND = 0``; part ``p`` is drawn with value
 """
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
+from itertools import repeat
 
 import cv2
 import numpy as np
@@ -425,10 +427,17 @@ def render_labels_packed(outlines: np.ndarray, depth: np.ndarray, shape: tuple[i
     h, w = shape
     R, P = depth.shape
     fin = np.isfinite(outlines)
-    ok = fin.all(axis=(2, 3)) & (depth > 1e-3)                               # (R, P)
-    okp = ok[..., None, None]
-    lo = np.floor(np.where(okp, outlines, np.inf).min(axis=(1, 2)))          # (R, 2)
-    hi = np.ceil(np.where(okp, outlines, -np.inf).max(axis=(1, 2))) + 2
+    all_fin = bool(fin.all())
+    ok = (fin.all(axis=(2, 3)) if not all_fin else np.ones((R, P), bool)) & (depth > 1e-3)     # (R, P)
+    if all_fin and ok.all():            # the common case: contiguous coordinates, reduced along rows
+        xs = np.ascontiguousarray(outlines[..., 0]).reshape(R, -1)
+        ys = np.ascontiguousarray(outlines[..., 1]).reshape(R, -1)
+        lo = np.floor(np.stack([xs.min(axis=1), ys.min(axis=1)], axis=-1))   # (R, 2)
+        hi = np.ceil(np.stack([xs.max(axis=1), ys.max(axis=1)], axis=-1)) + 2
+    else:
+        okp = ok[..., None, None]
+        lo = np.floor(np.where(okp, outlines, np.inf).min(axis=(1, 2)))      # (R, 2)
+        hi = np.ceil(np.where(okp, outlines, -np.inf).max(axis=(1, 2))) + 2
     any_ok = ok.any(axis=1)
     lo[~any_ok] = 0.0
     hi[~any_ok] = 0.0
@@ -449,27 +458,24 @@ def render_labels_packed(outlines: np.ndarray, depth: np.ndarray, shape: tuple[i
     u0_of_row = u0[item_of_row]
     box = np.stack([u0, v0, u1, v1], axis=-1)
     order = np.argsort(-depth, axis=1)                                        # far to near
-    clean = np.where(fin, outlines, 0.0)
-    # each item through a view of its block: the image border clips exactly as its own buffer
-    origin = np.stack([u0, v0], axis=-1).astype(float)[:, None, None, :]
-    fixed = np.clip(np.round((clean - origin) * _SCALE), -(1 << 26), 1 << 26).astype(np.int32)
-    okl, r0l, bhl, bwl, orderl = ok.tolist(), row0.tolist(), bh.tolist(), bw.tolist(), order.tolist()
-    fill, line8 = cv2.fillConvexPoly, cv2.LINE_8
-    if ranks:
-        for r in np.flatnonzero(~empty).tolist():
-            view = canvas[r0l[r]:r0l[r] + bhl[r], :bwl[r]]
-            fr, okr = fixed[r], okl[r]
-            for k, p in enumerate(orderl[r], 1):
-                if okr[p]:
-                    fill(view, fr[p], k, line8, _SHIFT)
-        return PackedLabels(canvas, box, row0, item_of_row, v_of_row, u0_of_row, order)
-    for r in np.flatnonzero(~empty).tolist():
-        view = canvas[r0l[r]:r0l[r] + bhl[r], :bwl[r]]
-        fr, okr = fixed[r], okl[r]
-        for p in orderl[r]:
-            if okr[p]:
-                fill(view, fr[p], p + 1, line8, _SHIFT)
-    return PackedLabels(canvas, box, row0, item_of_row, v_of_row, u0_of_row)
+    # every part's fixed-point outline in its item's block, in drawing order (far to near per item)
+    ranked = np.take_along_axis(outlines, order[:, :, None, None], axis=1)
+    if not all_fin:
+        ranked = np.where(np.isfinite(ranked), ranked, 0.0)
+    ranked -= np.stack([u0, v0], axis=-1).astype(float)[:, None, None, :]     # (in place: a fresh array)
+    ranked *= _SCALE
+    np.rint(ranked, out=ranked)
+    np.clip(ranked, -(1 << 26), 1 << 26, out=ranked)
+    fixed = ranked.astype(np.int32)
+    draw = np.take_along_axis(ok, order, axis=1) & ~empty[:, None]          # (R, P), drawing order
+    item, k = np.nonzero(draw)                                              # item by item, far to near
+    # each item through a view of its block: the image border clips exactly as its own buffer; the
+    # fills run in C (map) in the painter's order, one cv2.fillConvexPoly per visible part
+    views = [canvas[a:a + b, :c] for a, b, c in zip(row0.tolist(), bh.tolist(), bw.tolist())]
+    values = (k + 1) if ranks else (order[item, k] + 1)
+    deque(map(cv2.fillConvexPoly, [views[i] for i in item.tolist()], list(fixed[item, k]), values.tolist(),
+              repeat(cv2.LINE_8), repeat(_SHIFT)), maxlen=0)
+    return PackedLabels(canvas, box, row0, item_of_row, v_of_row, u0_of_row, order if ranks else None)
 
 
 def project_parts_population(segments: np.ndarray, radii: np.ndarray, KR: np.ndarray, Kt: np.ndarray,

@@ -92,3 +92,19 @@ def test_a_population_split_into_chunks_gives_the_same_values(toy):
     whole = obj.values(X)
     obj.max_frames_per_call = 3 * obj.param.n          # chunks of 3 members
     np.testing.assert_allclose(obj.values(X), whole, atol=1e-9, rtol=0)
+
+
+@pytest.mark.parametrize("activity", ["walking", "golf"])
+def test_batched_forward_kinematics_with_shared_alpha_rows(activity):
+    # a population: every member's frames share one α (the fast path tabulates each distinct α once)
+    m = load_shipped(activity)
+    rng = np.random.default_rng(3)
+    members, n = 7, 20
+    al = np.repeat(rng.normal(size=(members, m.n_components)) * np.sqrt(m.eigenvalues), n, axis=0)
+    al[n:2 * n] = al[:n]                                   # two members with the same α
+    R = members * n
+    mu = rng.uniform(-0.3, 1.3, R)
+    xy, h = rng.normal(size=(R, 2)), rng.uniform(-4, 4, R)
+    np.testing.assert_allclose(model_joints_many(m, mu, al, xy, h), m.joints(mu, al, xy, h), atol=1e-12, rtol=0)
+    np.testing.assert_allclose(model_joints_many(m, mu[:5], al[0], xy[:5], h[:5]),
+                               m.joints(mu[:5], al[0], xy[:5], h[:5]), atol=1e-12, rtol=0)

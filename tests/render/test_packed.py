@@ -97,3 +97,21 @@ def test_one_gather_equals_per_frame_gains():
         L.gains(packed, np.arange(n))
     with pytest.raises(ValueError, match="outlines"):
         render_labels_packed(outl[0], d, L.shape)
+
+
+@pytest.mark.parametrize("ranks", [False, True])
+def test_packing_of_visible_bodies_is_identical_to_per_frame_buffers(ranks):
+    # every part in front of the camera (the common case, rendered without the non-finite handling),
+    # labels and depth ranks; frames cut by the image border included
+    seg, radii, KR, Kt, focal = window(n=8, seed=2)
+    seg[3] = seg[4] + [0.2, 0.0, 0.0]                      # no part behind the camera
+    uv, r, d = project_parts_many(seg, radii, KR, Kt, focal)
+    outl = capsule_outlines(uv, r, 5)
+    assert np.isfinite(outl).all()
+    maps = list(render_labels_many(outl, d, (240, 320)))
+    packed = render_labels_packed(outl, d, (240, 320), ranks=ranks, gap=int(ranks))
+    for t, (lab, off) in enumerate(maps):
+        lab2, off2 = packed.labels(t)
+        np.testing.assert_array_equal(lab2, lab)
+        assert off2 == off
+    np.testing.assert_array_equal(packed.areas(), [(m > 0).sum() for m, _ in maps])
