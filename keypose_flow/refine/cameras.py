@@ -2,8 +2,13 @@
 
 ``H_ground[t] ~ K [r1 r2 t]`` (DESIGN.md), so with the intrinsics known ``K^-1 H`` gives the first two
 columns of the rotation and the translation up to one scale, fixed by ``|r1| = |r2| = 1`` and by the
-camera seeing the ground in front of it; ``r3 = r1 x r2`` and the rotation is projected to the closest
-orthonormal matrix.
+camera standing above the ground (its centre ``C_z = -r3 . t > 0``, the rule of
+:func:`keypose_flow.registration.geometry.camera_from_ground_homography` and of the exports' cameras);
+``r3 = r1 x r2`` and the rotation is projected to the closest orthonormal matrix.
+
+The sign is not chosen by the ground origin lying in front of the camera: a camera that follows a walker
+round a circle soon has the origin behind it, and that rule then mirrored the camera below the ground,
+every body point behind it (stress scene w35: no image term for the refiner, image support NaN).
 """
 from __future__ import annotations
 
@@ -28,12 +33,12 @@ def camera_from_ground_homography(K: np.ndarray, H: np.ndarray, width: int, heig
     Returns
     -------
     Camera
-        With ``ground_homography()`` proportional to ``H``.
+        With ``ground_homography()`` proportional to ``H`` and its centre above the ground.
     """
     M = np.linalg.solve(np.asarray(K, float), np.asarray(H, float))
     s = 2.0 / (np.linalg.norm(M[:, 0]) + np.linalg.norm(M[:, 1]))
     M = M * s
-    if M[2, 2] < 0:          # the ground origin must lie in front of the camera
+    if np.dot(np.cross(M[:, 0], M[:, 1]), M[:, 2]) > 0:   # centre below the ground: the other sign
         M = -M
     r1, r2, t = M[:, 0], M[:, 1], M[:, 2]
     R0 = np.stack([r1, r2, np.cross(r1, r2)], axis=1)
