@@ -121,6 +121,8 @@ class VideoSource(Stage):
             scene["scale"] = float(params.scale if params.fit_person_px <= 0 else 1.0)
             v = video if video is not None else spec.video
             scene["video_path"] = str(v) if v is not None else ""
+            if spec.distortion is not None:   # registration reads the original frames again and undoes it too
+                scene["video_distortion"] = np.asarray(spec.distortion, float)
             if hint is not None:
                 scene["person_hint"] = {"frame": hint[0], "box": hint[1]}
         else:

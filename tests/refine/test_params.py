@@ -30,11 +30,12 @@ def test_refiner_params_are_the_core_configs(stage, options):
     assert issubclass(P, options) and issubclass(P, RefineSettings)
 
 
-def test_registration_params_add_only_the_boxes():
+def test_registration_params_add_only_the_boxes_and_the_working_frames():
     P = HomographyChain.Params
-    assert own_fields(P) == {"boxes_per_frame"}
+    own = {"boxes_per_frame", "mask_person_track", "resolution", "max_side_px"}
+    assert own_fields(P) == own
     assert issubclass(P, ChainParams)
-    assert {k: v for k, v in dataclasses.asdict(P()).items() if k != "boxes_per_frame"} == \
+    assert {k: v for k, v in dataclasses.asdict(P()).items() if k not in own} == \
         dataclasses.asdict(ChainParams())
 
 
