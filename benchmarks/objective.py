@@ -248,7 +248,9 @@ def worker(a) -> dict:
     """The measurements one code version runs (``--worker``): rates per CPU and wall second, the values
     at seeded points, the optimisers' results; returned as a JSON-able dict."""
     import keypose_flow
-    out = {"package": str(Path(keypose_flow.__file__).resolve().parent), "load": [list(load())]}
+    import keypose_flow_plugins
+    out = {"package": f"{Path(keypose_flow.__file__).resolve().parent} + "
+                      f"{Path(keypose_flow_plugins.__file__).resolve().parent.name}", "load": [list(load())]}
     built = make_scene(a.seed, a.frames)
     ta, tb = min(built[2], key=lambda w: abs((w[1] - w[0] + 1) - a.window))
     out["window"] = [int(ta), int(tb)]
@@ -305,10 +307,13 @@ def run_worker(argv, pythonpath: str | None) -> dict:
 
 
 def baseline_tree(ref: str) -> str:
-    """A temporary folder holding the package ``keypose_flow`` at git ``ref``."""
+    """A temporary folder holding the packages ``keypose_flow`` and ``keypose_flow_plugins`` (the
+    repository's ``plugins/``) at git ``ref``."""
     tmp = tempfile.mkdtemp(prefix="objective-baseline-")
-    arch = subprocess.run(["git", "archive", ref, "keypose_flow"], cwd=ROOT, check=True, capture_output=True).stdout
+    arch = subprocess.run(["git", "archive", ref, "keypose_flow", "plugins"], cwd=ROOT, check=True,
+                          capture_output=True).stdout
     subprocess.run(["tar", "-x", "-C", tmp], input=arch, check=True)
+    os.rename(os.path.join(tmp, "plugins"), os.path.join(tmp, "keypose_flow_plugins"))
     return tmp
 
 

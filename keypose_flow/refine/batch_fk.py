@@ -164,10 +164,16 @@ _SOA_TABLES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
 def _model_vectors(model, tab, a: np.ndarray, k0: np.ndarray, k1: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """:meth:`MotionModel.vector` (R, F): the model vector of every distinct α row at all N samples, then
-    the two samples of every frame gathered and interpolated (a population's members share one α over
-    their window's frames, so this is a few rows instead of R gathers of every component)."""
-    uniq, inv = np.unique(a, axis=0, return_inverse=True)
+    """:meth:`MotionModel.vector` (R, F): the model vector of every run of equal α rows at all N samples,
+    then the two samples of every frame gathered and interpolated (a population's members share one α
+    over their window's frames, so this is a few rows instead of R gathers of every component)."""
+    # distinct α rows: a population's members are runs of equal rows (one point: a single run)
+    if len(a) and (a == a[0]).all():
+        uniq, inv = a[:1], np.zeros(len(a), np.intp)
+    else:
+        new_run = np.ones(len(a), bool)
+        new_run[1:] = (a[1:] != a[:-1]).any(axis=1)
+        uniq, inv = a[new_run], np.cumsum(new_run) - 1
     N = model.n_samples
     if len(uniq) * N > 4 * len(a):                  # α varies frame by frame: gather per frame instead
         return model.vector(np.zeros(0), np.zeros((0, a.shape[1]))) if len(a) == 0 else _vectors_per_frame(

@@ -291,16 +291,22 @@ def edge_costs(packed, frame: np.ndarray, maps: EdgeMaps, axes: np.ndarray,
             dv = v[on] - seams_uv[it, si, 1]
             keep[on[du * du + dv * dv < seams_r[it, si] ** 2]] = False
     sel = np.flatnonzero(keep)
-    item, u, v, f = item[sel], u[sel], v[sel], f[sel]
-    ax = axes.reshape(-1, 4)[item * P + f]                              # (K, 4): x0, y0, x1, y1
-    x0, y0 = ax[:, 0], ax[:, 1]
-    dx, dy = ax[:, 2] - x0, ax[:, 3] - y0
+    item, u, v, f, row = item[sel], u[sel], v[sel], f[sel], row[sel]
+    # every part's projected axis (x0, y0) + s (dx, dy), per item and part, gathered per contour pixel
+    ax = axes.reshape(-1, 4)                                            # (R P, 4): x0, y0, x1, y1
+    x0a, y0a = ax[:, 0], ax[:, 1]
+    dxa, dya = ax[:, 2] - x0a, ax[:, 3] - y0a
+    dena = np.maximum(dxa * dxa + dya * dya, 1e-12)
+    ip = item * P + f
+    x0, y0, dx, dy = x0a[ip], y0a[ip], dxa[ip], dya[ip]
     px, py = u - x0, v - y0
-    tt = np.clip((px * dx + py * dy) / np.maximum(dx * dx + dy * dy, 1e-12), 0.0, 1.0)
+    tt = np.clip((px * dx + py * dy) / dena[ip], 0.0, 1.0)
     nb = maps.n_bins
     ang = np.arctan2(py - tt * dy, px - tt * dx)                       # outward normal, (-pi, pi]
     b = np.floor(ang * (nb / np.pi)).astype(np.intp) % nb                # mod 180 degrees
-    c = maps.cost.ravel()[((np.asarray(frame, np.intp)[item] * nb + b) * h + v) * w + u]
+    # the table's flat index: frame, bin, image row, column (the row's part of it per canvas row)
+    base = (np.asarray(frame, np.intp)[packed.item_of_row] * nb * h + packed.v_of_row) * w
+    c = maps.cost.ravel()[base[row] + b * (h * w) + u]
     count = np.bincount(item, minlength=R)
     total = np.bincount(item, weights=c, minlength=R)
     return np.where(count > 0, total / np.maximum(count, 1), 1.0), count

@@ -143,6 +143,8 @@ class PixelLikelihood:
         self.log_part = histogram_log_density(hist, space)
         self._log_part_flat = np.ascontiguousarray(self.log_part.ravel())
         self._n_bins = self.log_part.shape[1]
+        #: label l (1..P, uint8) -> offset (l - 1) * b**3 of its part's row in the flat log-density table
+        self._label_offset = (np.arange(256, dtype=np.intp) - 1) * self._n_bins
         if backgrounds is not None:
             backgrounds = np.asarray(backgrounds)
             if backgrounds.shape != frames.shape:
@@ -221,15 +223,20 @@ class PixelLikelihood:
                              f"{frame.shape}")
         if R and (frame.min() < 0 or frame.max() >= self.n_frames):
             raise ValueError(f"PixelLikelihood.gains: frame indices must lie in [0, {self.n_frames})")
-        row, u, lab = packed.body_pixels(nz)
-        if row.size == 0:
+        flat = packed.canvas.ravel()
+        nz = np.flatnonzero(flat) if nz is None else nz
+        if nz.size == 0:
             return np.zeros(R)
         h, w = self.shape
+        Wc = packed.canvas.shape[1]
         item_of_row = packed.item_of_row
-        base = (frame[item_of_row] * h + packed.v_of_row) * w          # per canvas row
-        idx = base[row] + u
-        q = self.q.ravel()[idx]
-        part = self._log_part_flat[(lab.astype(np.intp) - 1) * self._n_bins + q]
+        # flat table index of canvas pixel k on row r: k + shift[r] (its frame, image row and column)
+        shift = ((frame[item_of_row] * h + packed.v_of_row) * w + packed.u0_of_row
+                 - np.arange(len(item_of_row)) * Wc)
+        row = nz // Wc
+        idx = nz + shift[row]
+        lab = packed.label_of(row, flat[nz])
+        part = self._log_part_flat[self._label_offset[lab] + self.q.ravel()[idx]]
         d = part.astype(np.float64) - self.log_out.ravel()[idx]
         return self.weight * np.bincount(item_of_row[row], weights=d, minlength=R)
 

@@ -459,7 +459,8 @@ def render_labels_packed(outlines: np.ndarray, depth: np.ndarray, shape: tuple[i
     box = np.stack([u0, v0, u1, v1], axis=-1)
     order = np.argsort(-depth, axis=1)                                        # far to near
     # every part's fixed-point outline in its item's block, in drawing order (far to near per item)
-    ranked = np.take_along_axis(outlines, order[:, :, None, None], axis=1)
+    rows = np.arange(R)[:, None]
+    ranked = outlines[rows, order]                                          # (R, P, n, 2), a fresh array
     if not all_fin:
         ranked = np.where(np.isfinite(ranked), ranked, 0.0)
     ranked -= np.stack([u0, v0], axis=-1).astype(float)[:, None, None, :]     # (in place: a fresh array)
@@ -467,7 +468,7 @@ def render_labels_packed(outlines: np.ndarray, depth: np.ndarray, shape: tuple[i
     np.rint(ranked, out=ranked)
     np.clip(ranked, -(1 << 26), 1 << 26, out=ranked)
     fixed = ranked.astype(np.int32)
-    draw = np.take_along_axis(ok, order, axis=1) & ~empty[:, None]          # (R, P), drawing order
+    draw = ok[rows, order] & ~empty[:, None]                               # (R, P), drawing order
     item, k = np.nonzero(draw)                                              # item by item, far to near
     # each item through a view of its block: the image border clips exactly as its own buffer; the
     # fills run in C (map) in the painter's order, one cv2.fillConvexPoly per visible part
