@@ -28,6 +28,8 @@ class PersonConfig:
     retry_threshold: float = param(-0.6, "when no track is seen in at least retry_min_searches whole-frame "
                                          "searches, they are searched again with this SVM threshold (rendered "
                                          "or unusual people score below 0)")
+    roi_threshold: float = param(-0.6, "SVM threshold of the searches around the target (a small window at "
+                                       "her scale, near where she is expected: a weaker response suffices)")
     retry_min_searches: int = param(3, "see retry_threshold")
     max_skip: int = param(2, "whole-frame searches a track may miss and still continue")
     max_gap: int = param(12, "frames without a detection bridged by interpolation; longer gaps are hidden")
@@ -48,6 +50,17 @@ class PersonConfig:
     min_track_detections: int = param(2, "a track needs this many whole-frame detections to be a candidate")
     prefer_moving: bool = param(True, "the target walks: a track that moves against the background (or "
                                       "grows/shrinks) beats a standing person seen as often")
+    prefer_articulating: bool = param(True, "the target walks: a track whose detections change shape (legs "
+                                            "swinging; a standing person or a sign under camera motion does "
+                                            "not) beats one seen as often that does not")
+    follow_misses: int = param(3, "past the first / last sighting, the person is followed (searches around "
+                                  "her predicted box every roi_every frames) until this many in a row find "
+                                  "nobody (0: not followed)", low=0)
+    articulation_gap: int = param(7, "frames between the two looks at a detection's shape (a quarter gait "
+                                     "cycle at 25 fps)", low=1)
+    articulation_min: float = param(0.3, "1 - best normalised correlation of a detection's crop with the "
+                                         "frame articulation_gap away above which it articulates (rendered "
+                                         "walkers 0.4-0.65, standing people 0.01-0.3)", low=0)
 
 
 

@@ -10,7 +10,7 @@ name: golf_video
 stages:
   scene:
     uses: source/video
-    params: {video: "", fit_person_px: 95, person_hold: true, person_width_factor: 0.7}
+    params: {video: "", fit_person_px: 95, keep_px: [], person_hold: true, person_width_factor: 0.7}
   persons:
     uses: persons/hog
     inputs: {scene: scene}
@@ -24,7 +24,8 @@ stages:
     params: {keys: [address, top, finish], views: eight, scale_step: 1.05}
   detect:
     uses: detector/chamfer
-    inputs: {scene: scene, templates: templates}
+    # searches only near the golfer's box, at the scale it implies (as walking_video.yaml)
+    inputs: {scene: scene, templates: templates, persons: persons}
   on_track:
     uses: filter/person_track
     inputs: {hypotheses: detect, persons: persons}

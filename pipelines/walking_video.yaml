@@ -11,7 +11,9 @@ name: walking_video
 stages:
   scene:
     uses: source/video
-    params: {video: "", fit_person_px: 88}
+    # fitted to 88 px whatever her size (keep_px: [] - tuned on the real clips; walking.yaml's bundles keep a
+    # person already inside the templates' 61-113 px as she is)
+    params: {video: "", fit_person_px: 88, keep_px: []}
   persons:
     uses: persons/hog
     inputs: {scene: scene}

@@ -51,7 +51,7 @@ def run_args(args: argparse.Namespace) -> list[str]:
         argv += ["--set", s]
     if args.cache:
         argv += ["--cache", args.cache]
-    if args.jobs and args.jobs > 1:
+    if args.jobs is not None:      # None: run's own default (the cores); 1 means one stage at a time
         argv += ["--jobs", str(args.jobs)]
     return argv
 
@@ -156,7 +156,9 @@ def register(subparsers) -> None:
     p.add_argument("--views", choices=("six", "eight"), help="template views (default eight: front and back too)")
     p.add_argument("--set", action="append", metavar="STAGE.PARAM=VALUE", help="any other pipeline parameter")
     p.add_argument("--cache", metavar="DIR", help="cache root")
-    p.add_argument("--jobs", "-j", type=int, default=1, help="independent stages run in parallel (threads)")
+    p.add_argument("--jobs", "-j", type=int, default=None,
+                   help="independent stages run in parallel (threads); default: the cores ($KEYPOSE_FLOW_JOBS "
+                   "overrides), 1: one after another")
     p.set_defaults(func=cmd_video)
 
 

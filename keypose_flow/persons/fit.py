@@ -14,7 +14,7 @@ import numpy as np
 from ..camera import normalize_homography
 
 __all__ = ["scale_matrix", "boxes_to_scene", "boxes_to_original", "points_to_original", "rescale_scene",
-           "persons_artefact"]
+           "persons_artefact", "resize_policy"]
 
 
 def scale_matrix(s: float) -> np.ndarray:
@@ -37,6 +37,48 @@ def boxes_to_original(boxes: np.ndarray, s: float) -> np.ndarray:
 def points_to_original(uv: np.ndarray, s: float) -> np.ndarray:
     """Points (..., 2) in pixels of a scene resized by s -> original pixels."""
     return (np.asarray(uv, float) + 0.5) / s - 0.5
+
+
+def resize_policy(boxes: np.ndarray, fit_px: float, keep: tuple[float, float] | None = None,
+                  to_edge: bool = True, min_scale: float = 0.1, max_scale: float = 3.0) -> float:
+    """The resize factor that puts the person in the templates' height range.
+
+    Parameters
+    ----------
+    boxes : ndarray of shape (T, 4)
+        The person's boxes (u0, v0, u1, v1), pixels; NaN rows are ignored.
+    fit_px : float
+        Box height the person is resized to when she is outside ``keep`` (or always, ``keep`` None);
+        ≤ 0: no resize.
+    keep : (lo, hi), optional
+        Box heights, pixels, the templates already cover: a median box height inside [lo, hi] is not
+        moved (factor 1).
+    to_edge : bool
+        Outside ``keep``: resize only as far as the range's nearer edge (True) or to ``fit_px``.
+    min_scale, max_scale : float
+        Clip of the factor.
+
+    Returns
+    -------
+    float
+        Factor s (scene pixels ``u' = s (u + ½) − ½``); 1 without finite boxes.
+    """
+    b = np.asarray(boxes, float)
+    if b.ndim != 2 or b.shape[1] != 4:
+        raise ValueError(f"resize_policy: boxes must be (T, 4), got {b.shape}")
+    h = (b[:, 3] - b[:, 1])[np.isfinite(b).all(axis=1)]
+    if len(h) == 0 or fit_px <= 0:
+        return 1.0
+    med = float(np.median(h))
+    if keep is not None:
+        lo, hi = float(keep[0]), float(keep[1])
+        if not 0 < lo <= hi:
+            raise ValueError(f"resize_policy: keep must be (lo, hi) with 0 < lo <= hi, got {keep}")
+        if lo <= med <= hi:
+            return 1.0
+        if to_edge:
+            return float(np.clip((lo if med < lo else hi) / med, min_scale, max_scale))
+    return float(np.clip(fit_px / med, min_scale, max_scale))
 
 
 def rescale_scene(scene: dict[str, Any], s: float) -> dict[str, Any]:

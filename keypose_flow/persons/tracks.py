@@ -36,7 +36,7 @@ from ..person_config import PersonConfig
 from .hog import WIN_H, detect_people
 
 __all__ = ["PersonConfig", "PersonTrack", "camera_motion", "pair_homographies", "track_person", "box_iou", "hidden_runs",
-           "resize_for_person"]
+           "resize_for_person", "articulation"]
 
 
 @dataclass
@@ -187,6 +187,65 @@ def pair_homographies(frames: np.ndarray, boxes: np.ndarray | None = None, width
     return out
 
 
+def articulation(frames: np.ndarray, t: int, box: np.ndarray, gap: int = 7, work_h: float = 64.0) -> float:
+    """How much a person box's contents change shape between frame t and frame t ± ``gap``.
+
+    The crop of ``box`` at frame t (grey, at most ``work_h`` pixels high) is searched by normalised
+    cross-correlation (``cv2.matchTemplate``, ``TM_CCOEFF_NORMED``) in frame t + gap (t − gap near the
+    end) within 0.4 of the box height around it; the value is 1 − the best correlation. A rigid object
+    (a standing person, a sign, a tree trunk) that only moves in the image scores near 0; a walker,
+    whose legs and arms swing and who moves against the background, scores 0.4–0.65 on the rendered
+    scenes (standing people 0.01–0.3).
+
+    Parameters
+    ----------
+    frames : ndarray of shape (T, H, W, 3) uint8 BGR
+    t : int
+        Frame of the box.
+    box : ndarray of shape (4,)
+        (u0, v0, u1, v1), pixels of ``frames``.
+    gap : int
+        Frames to the second look.
+    work_h : float
+        Height the crop is reduced to (speed).
+
+    Returns
+    -------
+    float
+        In [0, 2]; NaN when the box is (nearly) outside the image or the clip is too short.
+    """
+    T, H, W = frames.shape[:3]
+    if T < 2 or not np.isfinite(box).all():
+        return float("nan")
+    t2 = t + gap if t + gap < T else t - gap
+    t2 = int(np.clip(t2, 0, T - 1))
+    if t2 == t:
+        return float("nan")
+    b = np.asarray(box, float)
+    h = b[3] - b[1]
+    s = min(1.0, work_h / max(h, 1.0))
+    m = 0.4 * h + 4
+    X0, Y0 = int(max(b[0] - m, 0)), int(max(b[1] - m, 0))
+    X1, Y1 = int(min(b[2] + m, W)), int(min(b[3] + m, H))
+    u0, v0, u1, v1 = int(max(b[0], 0)), int(max(b[1], 0)), int(min(b[2], W)), int(min(b[3], H))
+    if u1 - u0 < 6 or v1 - v0 < 10:
+        return float("nan")
+
+    def grey(img):
+        g = cv2.cvtColor(np.ascontiguousarray(img), cv2.COLOR_BGR2GRAY).astype(np.float32)
+        if s < 1.0:
+            g = cv2.resize(g, (max(int(round(g.shape[1] * s)), 1), max(int(round(g.shape[0] * s)), 1)),
+                           interpolation=cv2.INTER_AREA)
+        return g
+
+    crop = grey(frames[t, v0:v1, u0:u1])
+    reg = grey(frames[t2, Y0:Y1, X0:X1])
+    if reg.shape[0] < crop.shape[0] or reg.shape[1] < crop.shape[1] or crop.std() < 1e-3:
+        return float("nan")
+    r = cv2.matchTemplate(reg, crop, cv2.TM_CCOEFF_NORMED)
+    return float(1.0 - np.nanmax(r))
+
+
 def _shrink(box: np.ndarray, hf: float, wf: float, off: float = 0.02) -> np.ndarray:
     """HOG window -> person box (centred, ``off`` of the window height lower)."""
     b = np.asarray(box, float)
@@ -205,6 +264,34 @@ def _detect_scaled(img: np.ndarray, s: float, cfg: PersonConfig, min_h: float = 
     b, sc = detect_people(img, scale_step=cfg.scale_step, hit_threshold=cfg.hit_threshold,
                           min_height=min_h * s, max_height=max_h * s)
     return b / s, sc
+
+
+def _roi_search(frame: np.ndarray, pb: np.ndarray, cfg: PersonConfig) -> tuple[np.ndarray, float] | None:
+    """HOG in a window around the expected HOG window ``pb (4,)`` of one frame, at its scale: the best
+    detection (HOG window box (4,), score) whose centre lies within half its height of ``pb``'s, or None."""
+    H, W = frame.shape[:2]
+    h, w = pb[3] - pb[1], pb[2] - pb[0]
+    if not np.isfinite(pb).all() or h < 8:
+        return None
+    cu, cv = (pb[0] + pb[2]) / 2, (pb[1] + pb[3]) / 2
+    u0, u1 = int(max(0, cu - 1.1 * w - 8)), int(min(W, cu + 1.1 * w + 8))
+    v0, v1 = int(max(0, cv - 0.75 * h - 8)), int(min(H, cv + 0.75 * h + 8))
+    if u1 - u0 < 16 or v1 - v0 < 16:
+        return None
+    crop = frame[v0:v1, u0:u1]
+    # the window at the prior's height should be ~1.6 x WIN_H in the searched copy
+    s = min(3.0, 1.6 * WIN_H / max(h, 1.0))
+    b, sc = _detect_scaled(crop, s, cfg, min_h=0.8 * h, max_h=1.25 * h)
+    if len(b) == 0:
+        return None
+    b = b + [u0, v0, u0, v0]
+    c = np.c_[(b[:, 0] + b[:, 2]) / 2, (b[:, 1] + b[:, 3]) / 2]
+    d = np.hypot(c[:, 0] - cu, c[:, 1] - cv) / h
+    ok = d < 0.5
+    if not ok.any():
+        return None
+    i = int(np.argmax(np.where(ok, sc - d, -np.inf)))
+    return b[i], float(sc[i])
 
 
 def _link(dets: list[tuple[np.ndarray, np.ndarray]], frames_idx: np.ndarray, max_skip: int) -> list[dict]:
@@ -426,37 +513,76 @@ def track_person(frames: np.ndarray, config: PersonConfig | None = None,
             move = (np.linalg.norm(np.median(c[z], axis=0) - np.median(c[a], axis=0)) / np.median(h)
                     + abs(np.log(np.median(h[z]) / np.median(h[a]))))
             return (n * (0.25 + min(move, 1.0)), tr_["scores"].sum())
-        target = int(max(range(N), key=rank))
+        if cfg.prefer_articulating and cfg.prefer_moving:
+            # a walker changes shape; a standing person (the static distractors, passers-by waiting) or a
+            # sign does not: count the detections that articulate, then the motion rank
+            n_art = []
+            for i in range(N):
+                b = track_arr[i]
+                fr_i = np.flatnonzero(np.isfinite(b).all(axis=1))
+                a = np.array([articulation(frames, int(t), b[t], cfg.articulation_gap) for t in fr_i])
+                n_art.append(int(np.sum(np.nan_to_num(a, nan=0.0) >= cfg.articulation_min)))
+            target = int(max(range(N), key=lambda i: (n_art[i] + 0.25 * rank(i)[0], rank(i))))
+        else:
+            target = int(max(range(N), key=rank))
     tr = cand[target]
     # 4. around the target, at its scale
     prior = _interp_boxes(tr["frames"], tr["boxes"], T, max_gap=T, extend=every)
     det_f, det_b, det_s = list(tr["frames"]), list(tr["boxes"]), list(tr["scores"])
     known = set(int(f) for f in tr["frames"])
-    roi_frames = [t for t in range(0, T, max(cfg.roi_every, 1)) if np.isfinite(prior[t]).all() and t not in known]
+    step = max(cfg.roi_every, 1)
+    whole_threshold = cfg.hit_threshold
+    if not (static and cfg.foreground):
+        # a moving camera has no foreground to fill the misses: a weaker response near her suffices
+        cfg = replace(cfg, hit_threshold=min(cfg.hit_threshold, cfg.roi_threshold))
+    roi_frames = [t for t in range(0, T, step) if np.isfinite(prior[t]).all() and t not in known]
     for t in wrap(roi_frames):
-        pb = prior[t]
-        h, w = pb[3] - pb[1], pb[2] - pb[0]
-        cu, cv = (pb[0] + pb[2]) / 2, (pb[1] + pb[3]) / 2
-        u0, u1 = int(max(0, cu - 1.1 * w - 8)), int(min(W, cu + 1.1 * w + 8))
-        v0, v1 = int(max(0, cv - 0.75 * h - 8)), int(min(H, cv + 0.75 * h + 8))
-        if u1 - u0 < 16 or v1 - v0 < 16:
-            continue
-        crop = frames[t, v0:v1, u0:u1]
-        # the window at the prior's height should be ~1.6 x WIN_H in the searched copy
-        s = min(3.0, 1.6 * WIN_H / max(h, 1.0))
-        b, sc = _detect_scaled(crop, s, cfg, min_h=0.8 * h, max_h=1.25 * h)
-        if len(b) == 0:
-            continue
-        b = b + [u0, v0, u0, v0]
-        c = np.c_[(b[:, 0] + b[:, 2]) / 2, (b[:, 1] + b[:, 3]) / 2]
-        d = np.hypot(c[:, 0] - cu, c[:, 1] - cv) / h
-        ok = d < 0.5
-        if not ok.any():
-            continue
-        i = int(np.argmax(np.where(ok, sc - d, -np.inf)))
-        det_f.append(t)
-        det_b.append(b[i])
-        det_s.append(float(sc[i]))
+        hit = _roi_search(frames[t], prior[t], cfg)
+        if hit is not None:
+            det_f.append(t)
+            det_b.append(hit[0])
+            det_s.append(hit[1])
+            known.add(t)
+    # 4b. follow her on past the first / last sighting (the whole-frame searches miss a rendered or
+    # unusual walker for seconds: the track then stops short), at constant velocity, until
+    # follow_misses searches in a row find nobody
+    if cfg.follow_misses > 0:
+        for direction in (1, -1):
+            if direction > 0:
+                t_last, b_last = int(np.max(det_f)), np.asarray(det_b, float)[int(np.argmax(det_f))]
+            else:
+                t_last, b_last = int(np.min(det_f)), np.asarray(det_b, float)[int(np.argmin(det_f))]
+            # velocity from the sightings within ~2 s before it (centre, pixels per frame)
+            near = [(int(f), np.asarray(bb, float)) for f, bb in zip(det_f, det_b)
+                    if 0 < (t_last - f) * direction <= 50]
+            vel = np.zeros(2)
+            if near:
+                f0, b0 = min(near, key=lambda x: -abs(x[0] - t_last))
+                c0 = (b0[:2] + b0[2:]) / 2
+                c1 = (b_last[:2] + b_last[2:]) / 2
+                vel = (c1 - c0) / (t_last - f0)
+            misses, t = 0, t_last
+            while misses < cfg.follow_misses:
+                t += direction * step
+                if t < 0 or t >= T:
+                    break
+                if t in known:
+                    continue
+                dt = t - t_last
+                pb = b_last + np.r_[vel, vel] * dt
+                hit = _roi_search(frames[t], pb, cfg)
+                if hit is None:
+                    misses += 1
+                    continue
+                misses = 0
+                c_new = (hit[0][:2] + hit[0][2:]) / 2
+                c_old = (b_last[:2] + b_last[2:]) / 2
+                vel = 0.5 * vel + 0.5 * (c_new - c_old) / dt
+                t_last, b_last = t, np.asarray(hit[0], float)
+                det_f.append(t)
+                det_b.append(hit[0])
+                det_s.append(hit[1])
+                known.add(t)
     order = np.argsort(det_f)
     det_f = np.asarray(det_f, int)[order]
     det_b = _shrink(np.asarray(det_b, float)[order], cfg.height_factor, cfg.width_factor, cfg.centre_offset)
@@ -465,24 +591,34 @@ def track_person(frames: np.ndarray, config: PersonConfig | None = None,
     source[det_f] = 1
     score = np.full(T, np.nan)
     score[det_f] = det_s
-    # 5. foreground blobs fill a static camera's misses
+    # 5. foreground blobs fill a static camera's misses: chained from the nearest known box in time, in
+    # both directions, so the fill follows a walker across the frame (a box held from a distant
+    # sighting no longer overlaps her)
     if static and cfg.foreground:
         fg = _foreground_boxes(frames)
-        near = _interp_boxes(det_f, det_b, T, max_gap=T, extend=T)
-        extra_f, extra_b = [], []
-        for t in range(T):
-            if source[t] or len(fg[t]) == 0 or not np.isfinite(near[t]).all():
-                continue
-            io = box_iou(fg[t], near[t][None])
-            j = int(np.argmax(io))
-            hb = fg[t][j]
-            if io[j] > 0.3 and 0.6 < (hb[3] - hb[1]) / (near[t][3] - near[t][1]) < 1.4:
-                extra_f.append(t)
-                extra_b.append(hb)
-        if extra_f:
+        fill = {}
+        for direction in (1, -1):
+            cur_t, cur_b = None, None
+            known_b = {int(f): bb for f, bb in zip(det_f, det_b)}
+            rng_t = range(T) if direction > 0 else range(T - 1, -1, -1)
+            for t in rng_t:
+                if t in known_b:
+                    cur_t, cur_b = t, known_b[t]
+                    continue
+                if cur_b is None or abs(t - cur_t) > cfg.max_gap or len(fg[t]) == 0:
+                    continue
+                io = box_iou(fg[t], cur_b[None])
+                j = int(np.argmax(io))
+                hb = fg[t][j]
+                if io[j] > 0.3 and 0.6 < (hb[3] - hb[1]) / (cur_b[3] - cur_b[1]) < 1.4:
+                    fill.setdefault(t, hb)
+                    cur_t, cur_b = t, hb
+        if fill:
+            extra_f = np.asarray(sorted(fill), int)
+            extra_b = np.asarray([fill[t] for t in extra_f], float)
             source[extra_f] = 2
             det_f = np.r_[det_f, extra_f]
-            det_b = np.r_[det_b, np.asarray(extra_b)]
+            det_b = np.r_[det_b, extra_b]
             order = np.argsort(det_f)
             det_f, det_b = det_f[order], det_b[order]
     raw = np.full((T, 4), np.nan)
@@ -495,6 +631,6 @@ def track_person(frames: np.ndarray, config: PersonConfig | None = None,
     found = source > 0
     n_found = int(found.sum())
     msg = (f"target track {target} of {N}: detected in {n_found} of {T} frames "
-           + (f"(HOG threshold lowered to {cfg.hit_threshold:g}) " if retried else "")
+           + (f"(HOG threshold lowered to {whole_threshold:g}) " if retried else "")
            + f"({'static' if static else 'moving'} camera), box on {int(np.isfinite(boxes).all(1).sum())}")
     return PersonTrack(boxes, found, source, score, static, shift, track_arr, target, True, msg, full_idx, raw)

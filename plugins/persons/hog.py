@@ -28,7 +28,7 @@ class Params(PersonConfig):
 class HogPersons(Stage):
     """Target person's box per frame (HOG + tracks; MOG2 for a static camera)."""
 
-    kind, name, version = "persons", "hog", "1"
+    kind, name, version = "persons", "hog", "2"
     Params = Params
     inputs = {"scene": "frames (T, H, W, 3) uint8 BGR; `scale` (resize from the original video) if resized"}
     outputs = {"persons": "boxes (T, 4) original video px (NaN: not found), boxes_scene (T, 4) scene px, "

@@ -6,9 +6,10 @@
   person is tracked (:func:`keypose_flow.persons.track_person`) and the camera estimated from the
   person's boxes (:func:`keypose_flow.calibration.estimate_camera`, an assumed stature
   ``stature_m``); for a moving camera with the background homographies between frames.
-- **Fit the person** (``fit_person_px`` > 0, the default, also for a bundle): the frames are resized so
-  the person's median box height is that many pixels (the templates' silhouettes span 60–105 px; a HOG
-  box is 0.8–1.0 of the silhouette), K and the homographies follow, and the scene records ``scale``
+- **Fit the person** (``fit_person_px`` > 0, the default, also for a bundle): a person whose median box
+  height lies within ``keep_px`` (default 61–113 px, the templates' range) is left as she is; any other
+  is resized as far as the range's nearer edge (``keep_px: []``: always to ``fit_person_px``;
+  :func:`keypose_flow.persons.fit.resize_policy`), K and the homographies follow, and the scene records ``scale``
   (scene pixels ``u' = s (u + ½) − ½`` of the original) so every 2-D output can be mapped back. The
   track computed for this is passed on as ``scene["persons"]`` (boxes in original pixels). An explicit
   ``scale`` (≠ 1) replaces the fit; ``fit_person_px: 0`` turns it off.
@@ -40,6 +41,10 @@ class Params:
     fit_person_px: float = param(72.0, "resize the frames so the person's median box height is this many "
                                        "pixels (0: no automatic resize; the templates' silhouettes span "
                                        "60-105 px)", low=0)
+    keep_px: list[float] = param(factory=lambda: [61.0, 113.0],
+                                 doc="[lo, hi] person box heights, pixels, the templates already cover: a "
+                                     "person whose median box lies inside is not resized, one outside only "
+                                     "as far as the nearer edge ([]: always to fit_person_px)")
     max_scale: float = param(3.0, "largest automatic enlargement (a person smaller than fit_person_px / "
                                   "max_scale stays small, with a warning)")
     stature_m: float = param(1.70, "the person's assumed height, metres (no camera.yaml: the metric scale)")
@@ -58,7 +63,7 @@ def _clip_name(video: Path) -> str:
 class VideoSource(Stage):
     """Frames, fps, intrinsics and the reference ground homography of a bundle or of a video alone."""
 
-    kind, name, version = "source", "video", "3"
+    kind, name, version = "source", "video", "4"
     Params = Params
     inputs: dict = {}
     outputs = {"scene": "frames (T, H, W, 3) uint8 BGR, fps, width, height, K, ref_frame, "
@@ -93,8 +98,8 @@ class VideoSource(Stage):
         return files
 
     def run(self, inputs, params: Params, ctx: Context):
-        from keypose_flow.persons import PersonConfig, resize_for_person, track_person
-        from keypose_flow.persons.fit import boxes_to_scene, persons_artefact, rescale_scene
+        from keypose_flow.persons import PersonConfig, track_person
+        from keypose_flow.persons.fit import boxes_to_scene, persons_artefact, resize_policy, rescale_scene
 
         if params.fit_person_px > 0 and params.scale != 1.0:
             ctx.log.info("source/video: scale %.3g given: no automatic fit to the person", params.scale)
@@ -150,15 +155,25 @@ class VideoSource(Stage):
         if bundle is None:
             self._estimate_camera(scene, track, params, ctx)
         if params.fit_person_px > 0 and track is not None and track.success:
-            s = resize_for_person(track.boxes, params.fit_person_px, lo=0.1, hi=params.max_scale)
+            keep = None
+            if params.keep_px:
+                if len(params.keep_px) != 2:
+                    raise ValueError(f"source/video: keep_px must be [lo, hi] pixels or [], got {params.keep_px}")
+                keep = (float(params.keep_px[0]), float(params.keep_px[1]))
+            s = resize_policy(track.boxes, params.fit_person_px, keep=keep, min_scale=0.1,
+                              max_scale=params.max_scale)
             h = np.nanmedian(track.boxes[:, 3] - track.boxes[:, 1])
-            if h * s < 0.75 * params.fit_person_px:
+            small = keep[0] if keep is not None else params.fit_person_px
+            if h * s < 0.75 * small:
                 ctx.warn("person_small", f"the person is {h:.0f} px tall; enlarged by the most allowed "
                          f"({params.max_scale}x) she is {h * s:.0f} px, under the templates' range",
                          height_px=float(h), scale=float(s))
             if abs(s - 1.0) > 0.02:
                 scene = rescale_scene(scene, s)
                 ctx.log.info("resized by %.3f: person %.0f px -> %.0f px", s, h, h * s)
+            else:
+                ctx.log.info("not resized: the person's box (%.0f px) is within the templates' range %s",
+                             h, list(keep) if keep is not None else params.fit_person_px)
         if track is not None:
             art = persons_artefact(track, 1.0)      # computed on the original frames
             art["boxes_scene"] = boxes_to_scene(art["boxes"], float(scene["scale"]))

@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def _args(**kw):
     base = dict(clip="clip.mp4", activity="walking", out=None, camera=None, stature=1.7, views=None, set=None,
-                cache=None, jobs=1, verbose=0)
+                cache=None, jobs=None, verbose=0)
     base.update(kw)
     return argparse.Namespace(**base)
 
@@ -34,6 +34,18 @@ def test_run_args(tmp_path):
     assert "scene.stature_m=1.62" in sets and "refine.maxfev=10" in sets and any(s.startswith("scene.bundle=") for s in sets)
     assert argv[-4:] == ["--cache", "cc", "--jobs", "2"]
     assert pipeline_path("walking").is_file() and pipeline_path("golf").is_file()
+
+
+def test_jobs_one_is_passed_on_and_no_jobs_means_runs_default():
+    # `--jobs 1` (one stage at a time) must reach `run`, whose own default is the core count; before, the
+    # command dropped any value <= 1, so "-j 1" ran on every core
+    argv = run_args(_args(jobs=1))
+    assert argv[-2:] == ["--jobs", "1"]
+    assert "--jobs" not in run_args(_args(jobs=None))
+    from keypose_flow.cli import build_parser
+    ns = build_parser().parse_args(["video", "clip.mp4"])
+    assert ns.jobs is None
+    assert run_args(ns)[-2:] != ["--jobs", "1"]
 
 
 def test_input_errors_exit_2(tmp_path, capsys):
@@ -70,3 +82,15 @@ def test_written_camera_yaml_is_a_bundle(tmp_path):
     a = apply_homography(back["H_ground_ref"], X)
     b = apply_homography(Hg, X)
     assert np.abs(a - b).max() < 0.05
+
+
+@pytest.mark.parametrize("name", ["walking_video.yaml", "golf_video.yaml", "walking.yaml"])
+def test_person_first_detector_gets_the_person_track(name, tmp_path):
+    # #16 item 3: in every person-first pipeline the detector searches within the person's track (golf_video's
+    # detector searched the whole frame before) and the on-track filter reads the same track
+    from keypose_flow.engine.runner import prepare
+    pipe = prepare(str(ROOT / "pipelines" / name), cache_dir=tmp_path)
+    stages = pipe.pipeline.stages
+    det = stages["detect"]
+    assert det.inputs.get("persons", (None,))[0] == "persons", det.inputs
+    assert stages["on_track"].inputs["persons"][0] == "persons"
