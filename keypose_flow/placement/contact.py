@@ -44,9 +44,10 @@ import numpy as np
 
 from ..params import param
 from ..refine.poses import scale_about_ground
+from .background import CleanBackgroundSettings
 
 __all__ = ["PlacementSettings", "PlacementResult", "difference", "foreground_mask", "frame_extremes", "measure_extremes",
-           "solve_frame", "place_poses"]
+           "solve_frame", "place_poses", "lowest_point"]
 
 _TOP_PARTS = ("head",)
 #: the bone whose end is the top of the head (the crown) in the CMU skeleton
@@ -56,8 +57,8 @@ _FEET = ("l_foot", "r_foot")
 
 
 @dataclass
-class PlacementSettings:
-    """Settings of :func:`place_poses`."""
+class PlacementSettings(CleanBackgroundSettings):
+    """Settings of :func:`place_poses` (and of the person-free background it measures against)."""
 
     scale: str = param("image", "the body scale: image (estimated from the silhouette's height) or fixed "
                        "(fixed_scale)", choices=("image", "fixed"))
@@ -80,7 +81,7 @@ class PlacementSettings:
     max_scale: float = param(1.25, "largest body scale", low=0, low_open=True)
     scale_sigma: float = param(0.08, "prior on the log scale around 1 (the standard body)", low=0, low_open=True)
     scale_noise: float = param(0.06, "noise of one frame's log-scale measurement", low=0, low_open=True)
-    max_shift: float = param(0.6, "a larger move along the line of sight is not believed (the frame keeps its "
+    max_shift: float = param(1.0, "a larger move along the line of sight is not believed (the frame keeps its "
                              "depth), metres", low=0)
     smooth_frames: int = param(25, "walking: running median of the per-frame shifts over this many frames",
                                low=1)
@@ -90,6 +91,12 @@ class PlacementSettings:
     min_frames: int = param(5, "fewer measured frames: the poses are returned unchanged", low=1)
     min_height_px: float = param(24.0, "frames where the body is smaller than this (pixels) are not measured",
                                  low=0)
+    stand_on_ground: bool = param(True, "predict each frame's silhouette with the body's lowest point on z = 0 "
+                                  "(the planted foot, as the person's is), whatever height the motion model's "
+                                  "root puts the body at (it sinks it 1-5 cm into the ground)")
+    min_trusted: float = param(0.9, "an extreme (top or bottom) is measured only where at least this fraction "
+                               "of its search window has a person-free background "
+                               "(:mod:`keypose_flow.placement.background`)", low=0, high=1)
 
 
 @dataclass
@@ -226,8 +233,8 @@ def _half_contrast(prof: np.ndarray, k: int) -> float:
     return -1.0 + ((dm - half) / (dm - d0) if dm > d0 else 0.5)
 
 
-def measure_extremes(mask: np.ndarray, pred: dict, search: float = 0.25, diff: np.ndarray | None = None
-                     ) -> tuple[float, float]:
+def measure_extremes(mask: np.ndarray, pred: dict, search: float = 0.25, diff: np.ndarray | None = None,
+                     trusted: np.ndarray | None = None, min_trusted: float = 0.9) -> tuple[float, float]:
     """Observed top and bottom (v, pixels; NaN when not found) of the foreground near the prediction.
 
     The top: the highest foreground pixel in the head's columns within ``search`` × the predicted
@@ -237,7 +244,10 @@ def measure_extremes(mask: np.ndarray, pred: dict, search: float = 0.25, diff: n
     edge. With ``diff`` (:func:`difference`) the edge is placed, per column, where the difference falls
     to half the body's contrast (sub-pixel: symmetric blur leaves that point on the edge, a fixed
     threshold moves with the contrast); without, half a pixel beyond the extreme foreground pixel (pixel
-    centres sit at integer coordinates, :meth:`Camera.project`).
+    centres sit at integer coordinates, :meth:`Camera.project`). With ``trusted`` (H, W) bool (where the
+    background is known to be person-free, :func:`keypose_flow.placement.background.person_free_background`)
+    an extreme whose search window is less than ``min_trusted`` trusted is not measured (NaN): a
+    background that holds the person leaves only her outline as foreground.
     """
     H, W = mask.shape
     h = max(pred["height"], 1.0)
@@ -247,6 +257,9 @@ def measure_extremes(mask: np.ndarray, pred: dict, search: float = 0.25, diff: n
         v0 = int(np.floor(max(pred[key] - search * h, 0)))
         v1 = int(np.ceil(min(pred[key] + search * h, H - 1)))
         if u1 < u0 or v1 <= v0:
+            out.append(np.nan)
+            continue
+        if trusted is not None and trusted[v0:v1 + 1, u0:u1 + 1].mean() < min_trusted:
             out.append(np.nan)
             continue
         rows = np.arange(v0, v1 + 1) if sign > 0 else np.arange(v1, v0 - 1, -1)   # inside -> outside
@@ -268,6 +281,13 @@ def measure_extremes(mask: np.ndarray, pred: dict, search: float = 0.25, diff: n
             continue
         out.append(float(rows[0] + sign * edge[ok].max()))
     return out[0], out[1]
+
+
+def lowest_point(body, joints: np.ndarray) -> np.ndarray:
+    """Height (n,) metres of the lowest point of each pose's parts (capsule ends minus their radii) of
+    ``joints`` (n, B, 3): 0 for a body standing on z = 0."""
+    seg = body.segments(np.asarray(joints, float))                 # (n, P, 2, 3)
+    return (seg[..., 2] - np.asarray(body.radii, float)).min(axis=(-2, -1))
 
 
 def _los(cam, g: np.ndarray) -> np.ndarray:
@@ -357,7 +377,7 @@ def _running_stats(x: np.ndarray, ok: np.ndarray, width: int) -> tuple[np.ndarra
 
 def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, cameras: list, frames: np.ndarray,
                 backgrounds: np.ndarray, body_at, periodic: bool, settings: PlacementSettings = PlacementSettings(),
-                measure: np.ndarray | None = None) -> PlacementResult:
+                measure: np.ndarray | None = None, trusted: np.ndarray | None = None) -> PlacementResult:
     """The person's scale and each frame's depth from the ground contact (module doc).
 
     Parameters
@@ -376,6 +396,13 @@ def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, came
     settings : PlacementSettings
     measure : ndarray of shape (T,) bool, optional
         Frames to measure (default: the valid ones); golf: the frames where the golfer stands at address.
+    trusted : ndarray of shape (T, H, W) bool, optional
+        Where the background is person-free (:func:`keypose_flow.placement.background.person_free_background`):
+        a top or bottom whose search window is not (``min_trusted``) is not measured. A frame whose top
+        is not measurable but whose bottom is still gives a depth (at the clip's scale). When fewer than
+        ``min_frames`` frames have a measurable top, the scale comes from the tops measured without that
+        check (``details["scale_source"]`` "outline": the head's outline on a background that holds it),
+        else it is the prior's, 1 ("prior").
 
     Returns
     -------
@@ -386,6 +413,8 @@ def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, came
     J = np.asarray(joints, float)
     root_xy = np.asarray(root_xy, float)
     T = len(J)
+    if settings.stand_on_ground:
+        J = J - lowest_point(body_at(1.0), J)[:, None, None] * np.array([0.0, 0.0, 1.0])
     valid = np.asarray(valid, bool)
     use = valid.copy() if measure is None else (np.asarray(measure, bool) & valid)
     fixed = settings.scale == "fixed"
@@ -393,26 +422,52 @@ def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, came
     fs = np.full(T, np.nan)
     fd = np.full(T, np.nan)
     obs = np.full((T, 2), np.nan)
+    bottom_only = np.zeros(T, bool)
+    loose_top = np.full(T, np.nan)       # the top measured where the background may hold the person
     for t in np.flatnonzero(use):
         cam = cameras[t]
         pred = frame_extremes(body_at(s0), _placed(J[t], root_xy[t], _los(cam, root_xy[t]), s0, 0.0), cam)
         if not pred["ok"] or pred["height"] < settings.min_height_px:
             continue
         mask = foreground_mask(frames[t], backgrounds[t], settings)
-        top, bottom = measure_extremes(mask, pred, settings.search, diff=difference(frames[t], backgrounds[t]))
+        diff = difference(frames[t], backgrounds[t])
+        top, bottom = measure_extremes(mask, pred, settings.search, diff=diff,
+                                       trusted=None if trusted is None else trusted[t],
+                                       min_trusted=settings.min_trusted)
         obs[t] = top, bottom
-        if np.isnan(bottom) or (not fixed and np.isnan(top)):
+        if np.isnan(bottom):
+            continue
+        if not fixed and np.isnan(top):
+            # the top not measurable (the background holds the head): the bottom alone, at the clip's scale
+            if trusted is not None:
+                bottom_only[t] = True
+                loose_top[t] = measure_extremes(mask, pred, settings.search, diff=diff)[0]
             continue
         s, d, ok = solve_frame(body_at, J[t], root_xy[t], cam, top, bottom, hold_scale=s0 if fixed else None)
         if ok and abs(d) <= settings.max_shift:     # the silhouette seen is where the body is believed to be
             fs[t], fd[t] = s, d
     got = np.isfinite(fs)
     n = int(got.sum())
-    if n < settings.min_frames:
+    scale_source = "fixed" if fixed else "top"
+    if not fixed and n < settings.min_frames and bottom_only.any():
+        # too few tops on a person-free background (a walker seen front-on or from behind holds her head
+        # at the same pixels for seconds): the scale from the tops measured on the background as it is
+        # (her outline), each frame's depth still from its ground contact
+        for t in np.flatnonzero(bottom_only & np.isfinite(loose_top)):
+            s, d, ok = solve_frame(body_at, J[t], root_xy[t], cameras[t], loose_top[t], obs[t, 1])
+            if ok and abs(d) <= settings.max_shift:
+                fs[t], fd[t] = s, d
+        got = np.isfinite(fs)
+        n = int(got.sum())
+        scale_source = "outline"
+    scale_measured = fixed or n >= settings.min_frames
+    if not scale_measured and int(bottom_only.sum()) >= settings.min_frames:
+        scale_source = "prior"          # the depth from the ground contacts at the prior's scale
+    elif n < settings.min_frames:
         return PlacementResult(s0, np.zeros(T), root_xy.copy(), fs, got, False, sigma=np.full(T, np.inf),
                                message=f"{n} frame(s) measured (of {int(use.sum())}); fewer than min_frames "
                                f"= {settings.min_frames}: the poses are kept", details={"n_measured": n})
-    if fixed:
+    if fixed or not scale_measured:
         s_hat = s0
     else:
         logs = np.log(fs[got])
@@ -427,10 +482,12 @@ def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, came
         # a frame's ground contact counts when its silhouette's height agrees with the clip's scale
         # (otherwise its top or its bottom is not the body's: clutter, a cut-off foot, the club)
         agree = ~np.isfinite(fs) | (np.abs(np.log(np.where(np.isfinite(fs), fs, 1.0) / s_hat)) <= settings.scale_tol)
-        agree &= np.isfinite(fs) | fixed
+        agree &= np.isfinite(fs) | fixed | bottom_only
+        if scale_source == "prior":
+            agree = np.ones(T, bool)
         for t in np.flatnonzero(np.isfinite(obs[:, 1]) & use & agree):
             _, d, ok = solve_frame(body_at, J[t], root_xy[t], cameras[t], obs[t, 0], obs[t, 1], hold_scale=s_hat)
-            if ok:
+            if ok and (not bottom_only[t] or abs(d) <= settings.max_shift):
                 dd[t] = d
         okd = np.isfinite(dd)
         if okd.sum() >= settings.min_frames:
@@ -452,7 +509,12 @@ def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, came
         if shift[t]:
             new_xy[t] += shift[t] * _los(cameras[t], root_xy[t])
     return PlacementResult(s_hat, shift, new_xy, fs, got, True, sigma=sigma, message=
-                           f"scale {s_hat:.3f} from {n} frames (per-frame median {np.exp(np.median(np.log(fs[got]))):.3f}); "
+                           f"scale {s_hat:.3f} from {n} frames (per-frame median "
+                           f"{np.exp(np.median(np.log(fs[got]))) if n else float('nan'):.3f}); "
                            f"shift along the line of sight median {np.median(shift[valid]) if valid.any() else 0:+.3f} m, "
-                           f"{int(np.isfinite(sigma).sum())} frames placed",
-                           details={"n_measured": n})
+                           f"{int(np.isfinite(sigma).sum())} frames placed"
+                           + {"top": "", "fixed": "", "outline": "; the scale from the head's outline (the "
+                              "background holds the person there)", "prior": "; the scale not measured, held at "
+                              f"{s_hat:.3f}"}[scale_source],
+                           details={"n_measured": n, "scale_source": scale_source,
+                                    "n_bottom_only": int(bottom_only.sum())})

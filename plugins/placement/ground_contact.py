@@ -13,7 +13,9 @@ from keypose_flow.body import standard_body
 from keypose_flow.engine.stage import Context, Port, Stage, param
 from keypose_flow.motion_model import MotionModel
 from keypose_flow.placement import PlacementSettings, place_poses
+from keypose_flow.placement.background import person_free_background
 from keypose_flow.refine.cameras import cameras_from_registration
+from keypose_flow.refine.labels import person_masks
 from keypose_flow.refine.poses import poses_artefact, reference_root_xy, scale_about_ground
 
 
@@ -29,13 +31,15 @@ class Params(PlacementSettings):
 class GroundContactPlacement(Stage):
     """Scale of the standard body from the silhouette's height; depth from where the feet touch the ground."""
 
-    kind, name, version = "placement", "ground_contact", "1"
+    kind, name, version = "placement", "ground_contact", "2"
     Params = Params
     inputs = {"scene": Port(Scene, "frames (T, H, W, 3) uint8 BGR, K"),
               "registration": Port(Registration, "H_ground (T, 3, 3): each frame's camera"),
               "poses": Port(Poses, "initial poses (initializer/*)"),
               "motion_model": Port(MotionModel, "the motion model the poses are posed with"),
-              "background": "frames (T, H, W, 3) + enabled (background/*): the person's foreground"}
+              "background": "frames (T, H, W, 3) + enabled (background/*): the person's foreground; with "
+                            "trusted (T, H, W) (placement/person_free_background) it is used as it is, "
+                            "else (clean_background) the region around the person is rebuilt here"}
     outputs = {"poses": Port(Poses, "the poses at the person's size (body_scale), moved along the line of "
                                     "sight to the ground contact; placement_shift (T,) metres along the "
                                     "line of sight, placement_frame_scale (T,) (NaN: not measured), "
@@ -61,8 +65,18 @@ class GroundContactPlacement(Stage):
         cams = cameras_from_registration(scene.K, self.input_view(inputs, "registration").H_ground, W, H)
         J1 = scale_about_ground(poses.joints, root_xy, 1.0 / s_in)
         measure = None if model.periodic else self._address_frames(model, poses.phase, params.address_margin)
-        res = place_poses(J1, root_xy, poses.valid, cams, frames, bg["frames"], standard_body,
-                          bool(model.periodic), params, measure=measure)
+        backgrounds, trusted = bg["frames"], bg.get("trusted")
+        if trusted is not None:
+            trusted = np.asarray(trusted, bool)       # placement/person_free_background did it
+        elif params.clean_background:
+            # the background model's median holds a walker seen front-on or from behind: rebuild it
+            # around her from frames where she stands elsewhere
+            masks = person_masks(poses.joints, poses.valid, standard_body(s_in), cams, (H, W))
+            backgrounds, trusted = person_free_background(
+                frames, backgrounds, self.input_view(inputs, "registration").H_ground, masks,
+                frames_to_clean=poses.valid if measure is None else (measure & poses.valid), settings=params)
+        res = place_poses(J1, root_xy, poses.valid, cams, frames, backgrounds, standard_body,
+                          bool(model.periodic), params, measure=measure, trusted=trusted)
         ctx.log.info("%s: %s", self.plugin_id(), res.message)
         if not res.success:
             ctx.warn("placement_unmeasured", res.message, **res.details)

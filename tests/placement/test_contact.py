@@ -8,7 +8,7 @@ from keypose_flow.camera import Camera, intrinsics, look_at
 from keypose_flow.feet import DepthAnchorTerm, SumTerm
 from keypose_flow.mocap.skeleton import CMU_BONES
 from keypose_flow.motion_model import load_shipped
-from keypose_flow.placement import PlacementSettings, foreground_mask, frame_extremes, place_poses
+from keypose_flow.placement import PlacementSettings, foreground_mask, frame_extremes, lowest_point, place_poses
 from keypose_flow.refine.poses import scale_about_ground
 from keypose_flow.render.parts import render_silhouette
 
@@ -38,10 +38,11 @@ def scene(s_true=1.1, n=16, w=320, h=240, seed=0):
     cams = [Camera(K, R, tt, w, h)] * n
     J1 = model.joints(phase, alpha, xy, heading)
     J = scale_about_ground(J1, xy, s_true)
+    body = crown_body(s_true)
+    J = J - lowest_point(body, J)[:, None, None] * np.array([0.0, 0.0, 1.0])   # her feet on the ground
     bg = rng.integers(60, 200, (h, w, 3)).astype(np.uint8)
     bg = np.repeat(np.repeat(bg[::8, ::8], 8, 0), 8, 1)[:h, :w]
     frames = np.repeat(bg[None], n, 0).copy()
-    body = crown_body(s_true)
     for k in range(n):
         m = render_silhouette(body.segments(J[k]), body.radii, cams[k], shape=(h, w))
         frames[k][m] = (30, 140, 220)
@@ -85,7 +86,8 @@ def test_foreground_and_extremes():
     model, phase, alpha, xy, heading, cams, frames, bgs, J1 = scene(1.0, n=2)
     m = foreground_mask(frames[0], bgs[0])
     rows = np.flatnonzero(m.any(axis=1))
-    p = frame_extremes(standard_body(), J1[0], cams[0])
+    J0 = J1[0] - lowest_point(standard_body(), J1[:1])[0] * np.array([0.0, 0.0, 1.0])   # standing on z = 0
+    p = frame_extremes(standard_body(), J0, cams[0])
     assert p["ok"] and abs(rows[-1] + 0.5 - p["bottom"]) < 1.5
     assert abs(rows[0] - 0.5 - p["top"]) < 1.5          # the rendered crown body's top is the crown
 
@@ -164,3 +166,23 @@ def test_planted_heights_scale_with_the_body():
     # the planted points of the larger body, lowered to the standard clearances, cost less with them
     J_low = J - np.array([0.0, 0.0, (s - 1.0) * CLEARANCE[0]])
     assert scaled.window(0, n - 1)(J) < scaled.window(0, n - 1)(J_low)
+
+
+def test_a_body_the_model_sinks_into_the_ground_is_measured_standing_on_it():
+    """The motion model's root height can put the body's feet 1-5 cm below z = 0 (the default scene:
+    4.5 cm); the person's feet are on the ground. Predicted with the body as it is, the bottom lies below
+    the person's and the body is placed too far; standing on z = 0, it is placed right and at her size."""
+    s_true = 1.1
+    model, phase, alpha, xy, heading, cams, frames, bgs, J1 = scene(s_true)
+    n = len(phase)
+    on_ground = J1 - lowest_point(standard_body(), J1)[:, None, None] * np.array([0.0, 0.0, 1.0])
+    sunk = on_ground - np.array([0.0, 0.0, 0.045])
+    assert np.median(lowest_point(standard_body(), sunk)) < -0.04
+    valid = np.ones(n, bool)
+    res = place_poses(sunk, xy, valid, cams, frames, bgs, standard_body, True)
+    old = place_poses(sunk, xy, valid, cams, frames, bgs, standard_body, True,
+                      PlacementSettings(stand_on_ground=False))
+    err = np.median(np.abs(res.root_xy[:, 1] - xy[:, 1]))
+    old_err = np.median(np.abs(old.root_xy[:, 1] - xy[:, 1]))
+    assert err < 0.045 and old_err > 0.08 and old_err > 2 * err, (err, old_err)
+    assert res.body_scale == pytest.approx(s_true, abs=0.02)

@@ -1,0 +1,150 @@
+"""A background without the person, for measuring her silhouette (:mod:`keypose_flow.placement.contact`).
+
+The background builders (``background/*``) take the median of a frame's neighbours. A walker seen
+front-on or from behind (coming towards the camera or going away) stays at nearly the same pixels for
+seconds, so that median holds her body: the foreground left is her outline and the textured parts of
+her clothes, and the lowest foreground pixel under her feet is several pixels above where her feet
+touch the ground (measured on the stress world's static front/back views: 6–10 px, 20–110 cm of depth).
+
+Here each frame's background around the person is rebuilt from frames where she stands elsewhere:
+every candidate frame ``j`` (the clip at a stride) is warped into frame ``t`` by the ground plane's
+homography ``H_t H_j⁻¹`` (exact for the ground around the feet, the part the depth comes from), the
+person's pixels of frame ``j`` (the initial poses' body, enlarged) are left out, and per pixel the
+median of the ``n_samples`` samples nearest in time that remain is taken (near frames: the least
+parallax and exposure change). Pixels with fewer than ``clean_min_samples`` such samples keep the given
+background, and so do those where the given one is within ``clean_keep`` of the rebuilt one (there it
+did not hold the person: a walker seen from the side, whom the median already left out).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from ..params import param
+from ..refine.background import masked_median
+
+__all__ = ["CleanBackgroundSettings", "person_regions", "person_free_background"]
+
+
+@dataclass
+class CleanBackgroundSettings:
+    """Settings of :func:`person_free_background`."""
+
+    clean_background: bool = param(True, "rebuild the background around the person from frames where she "
+                                   "stands elsewhere (the background model's median holds a walker seen "
+                                   "front-on or from behind)")
+    clean_candidates: int = param(48, "at most this many frames of the clip (at a regular stride) are "
+                                  "candidate background samples of each frame", low=2)
+    clean_samples: int = param(5, "per pixel, the median of this many person-free samples nearest in time",
+                               low=1)
+    clean_min_samples: int = param(3, "fewer person-free samples: the pixel keeps the given background",
+                                   low=1)
+    clean_keep: float = param(20.0, "a pixel of the given background that differs from the rebuilt one by at "
+                              "most this (largest channel, grey levels) is kept (it did not hold the person)",
+                              low=0)
+    clean_pad: float = param(0.35, "the rebuilt region: the person's box widened by this fraction of its "
+                             "height on every side", low=0)
+
+
+def person_regions(masks: np.ndarray, pad: float) -> np.ndarray:
+    """Boxes (T, 4) int ``x0, y0, x1, y1`` (exclusive ends) around each frame's person mask, widened by
+    ``pad`` × the box height; ``-1`` rows where the mask is empty."""
+    T, H, W = masks.shape
+    out = np.full((T, 4), -1, int)
+    for t in range(T):
+        ys, xs = np.nonzero(masks[t])
+        if not len(ys):
+            continue
+        m = int(np.ceil(pad * (ys.max() - ys.min() + 1)))
+        out[t] = (max(xs.min() - m, 0), max(ys.min() - m, 0), min(xs.max() + m + 1, W),
+                  min(ys.max() + m + 1, H))
+    return out
+
+
+def person_free_background(frames: np.ndarray, backgrounds: np.ndarray, H_ground: np.ndarray,
+                           masks: np.ndarray, frames_to_clean: np.ndarray | None = None,
+                           settings: CleanBackgroundSettings = CleanBackgroundSettings()
+                           ) -> tuple[np.ndarray, np.ndarray]:
+    """Backgrounds (T, H, W, 3) uint8 whose region around the person is rebuilt without her (module doc).
+
+    Parameters
+    ----------
+    frames, backgrounds : ndarray of shape (T, H, W, 3), uint8 BGR
+        The video and the background model's frames (kept outside the rebuilt regions).
+    H_ground : ndarray of shape (T, 3, 3)
+        Ground plane (metres, z = 0) → pixels of each frame.
+    masks : ndarray of shape (T, H, W) bool
+        Where the person may be in each frame (:func:`keypose_flow.refine.labels.person_masks`); an
+        empty mask (no pose known) leaves that frame's samples all usable and its region not rebuilt.
+    frames_to_clean : ndarray of shape (T,) bool, optional
+        Frames whose region is rebuilt (default: every frame with a non-empty mask).
+    settings : CleanBackgroundSettings
+
+    Returns
+    -------
+    backgrounds : ndarray of shape (T, H, W, 3), uint8
+        A copy of ``backgrounds`` with each rebuilt region replaced.
+    trusted : ndarray of shape (T, H, W), bool
+        False inside a rebuilt region where too few person-free samples were found (those pixels keep
+        the given background, which may hold the person); True elsewhere.
+    """
+    frames = np.asarray(frames)
+    T, H, W = frames.shape[:3]
+    masks = np.asarray(masks, bool)
+    if masks.shape != (T, H, W):
+        raise ValueError(f"person_free_background: masks must be (T, H, W) = {(T, H, W)} like the frames, "
+                         f"got {masks.shape}")
+    out = np.array(backgrounds, np.uint8, copy=True)
+    trusted = np.ones((T, H, W), bool)
+    Hg = np.asarray(H_ground, float)
+    ok_h = np.array([np.isfinite(h).all() and abs(np.linalg.det(h)) > 1e-12 for h in Hg])
+    Hinv = np.stack([np.linalg.inv(h) if ok else np.eye(3) for h, ok in zip(Hg, ok_h)])
+    boxes = person_regions(masks, settings.clean_pad)
+    todo = (boxes[:, 0] >= 0) & ok_h
+    if frames_to_clean is not None:
+        todo &= np.asarray(frames_to_clean, bool)
+    stride = max(1, int(np.ceil(T / settings.clean_candidates)))
+    pool = np.arange(0, T, stride)
+    for t in np.flatnonzero(todo):
+        x0, y0, x1, y1 = boxes[t]
+        w, h = x1 - x0, y1 - y0
+        cand = pool[(pool != t) & ok_h[pool]]
+        cand = cand[np.argsort(np.abs(cand - t), kind="stable")]
+        if len(cand) < settings.clean_min_samples:
+            trusted[t, y0:y1, x0:x1] = False
+            continue
+        # frame j's pixels -> frame t's crop: translate(-x0, -y0) H_t H_j^-1
+        S = np.array([[1.0, 0, -x0], [0, 1.0, -y0], [0, 0, 1]])
+        stack = np.empty((len(cand), h, w, 3), np.uint8)
+        free = np.empty((len(cand), h, w), bool)
+        own = ~masks[t, y0:y1, x0:x1]
+        for n, j in enumerate(cand):
+            M = S @ Hg[t] @ Hinv[j]
+            stack[n] = cv2.warpPerspective(frames[j], M, (w, h), flags=cv2.INTER_LINEAR,
+                                           borderMode=cv2.BORDER_CONSTANT)
+            inside = cv2.warpPerspective(np.ones((H, W), np.uint8), M, (w, h), flags=cv2.INTER_NEAREST,
+                                         borderMode=cv2.BORDER_CONSTANT) > 0
+            theirs = cv2.warpPerspective(masks[j].astype(np.uint8), M, (w, h), flags=cv2.INTER_NEAREST,
+                                         borderMode=cv2.BORDER_CONSTANT) > 0
+            free[n] = inside & ~theirs
+        # per pixel the n_samples free samples nearest in time (cand is sorted by |j - t|)
+        sel = free & (np.cumsum(free, axis=0) <= settings.clean_samples)
+        med, count = masked_median(stack, sel)
+        good = count >= settings.clean_min_samples
+        trusted[t, y0:y1, x0:x1] = good
+        if not good.any():
+            continue
+        # the frame's own exposure: per channel, the median ratio frame / rebuilt over pixels free in both
+        both = good & own
+        region = out[t, y0:y1, x0:x1].astype(np.float32)
+        new = np.where(good[..., None], med, region)
+        if both.sum() >= 20:
+            f = frames[t, y0:y1, x0:x1].astype(np.float32)
+            gain = np.median((f[both] + 1.0) / (new[both] + 1.0), axis=0)
+            new = np.where(good[..., None], new * np.clip(gain, 0.8, 1.25), new)
+        rebuilt = np.clip(np.rint(new), 0, 255)
+        keep = np.abs(rebuilt - region).max(axis=2) <= settings.clean_keep
+        out[t, y0:y1, x0:x1] = np.where(keep[..., None], region, rebuilt).astype(np.uint8)
+    return out, trusted
