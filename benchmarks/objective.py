@@ -306,13 +306,25 @@ def run_worker(argv, pythonpath: str | None) -> dict:
         os.unlink(path)
 
 
-def baseline_tree(ref: str) -> str:
+#: the objective's files (helper "objective"): ``--only-objective`` takes just these from the baseline ref
+OBJECTIVE_FILES = ("keypose_flow/refine/objective.py", "keypose_flow/refine/likelihood.py",
+                   "keypose_flow/refine/edges.py", "keypose_flow/refine/batch_fk.py",
+                   "keypose_flow/refine/population.py", "keypose_flow/refine/nelder_mead.py",
+                   "keypose_flow/refine/particle.py", "keypose_flow/render/parts.py")
+
+
+def baseline_tree(ref: str, only: tuple[str, ...] | None = None) -> str:
     """A temporary folder holding the packages ``keypose_flow`` and ``keypose_flow_plugins`` (the
-    repository's ``plugins/``) at git ``ref``."""
+    repository's ``plugins/``) at git ``ref``; with ``only``, at ``HEAD`` except the files ``only``,
+    which are taken at ``ref`` (the other helpers' changes since ``ref`` stay in, so what differs is
+    these files alone)."""
     tmp = tempfile.mkdtemp(prefix="objective-baseline-")
-    arch = subprocess.run(["git", "archive", ref, "keypose_flow", "plugins"], cwd=ROOT, check=True,
-                          capture_output=True).stdout
+    arch = subprocess.run(["git", "archive", "HEAD" if only else ref, "keypose_flow", "plugins"], cwd=ROOT,
+                          check=True, capture_output=True).stdout
     subprocess.run(["tar", "-x", "-C", tmp], input=arch, check=True)
+    for path in only or ():
+        text = subprocess.run(["git", "show", f"{ref}:{path}"], cwd=ROOT, check=True, capture_output=True).stdout
+        Path(tmp, path).write_bytes(text)
     os.rename(os.path.join(tmp, "plugins"), os.path.join(tmp, "keypose_flow_plugins"))
     return tmp
 
