@@ -105,6 +105,8 @@ class ChainCandidates(ArtefactView):
     producers = "initializer/interpolate (walking)"
     mirror: ChainPoses | None = nested(ChainPoses, "the kept detections with the other leg in front")
     shifted: ChainPoses | None = nested(ChainPoses, "the linker's rival chain (half a cycle away)")
+    shifted_mirror: ChainPoses | None = nested(ChainPoses, "the rival chain's detections with the other leg in "
+                                               "front")
 
 
 @dataclass(kw_only=True)
@@ -150,7 +152,8 @@ class Poses(PoseSequence):
 
     candidates: ChainCandidates | None = nested(ChainCandidates, "initialisers (walking): the candidate chains "
                                                 "beside the kept one")
-    chain: str | None = scalar("str", "refiners: the chain refined ('kept', 'mirror' or 'shifted')", optional=True)
+    chain: str | None = scalar("str", "refiners: the chain refined ('kept', 'mirror', 'shifted' or "
+                               "'shifted_mirror')", optional=True)
     chain_frame: np.ndarray | None = array((None,), "int", "refiners: that chain's detection frames", optional=True)
     chain_keys: ChainKeys | None = nested(ChainKeys, "refiners: the key postures of the chain refined (what the "
                                           "contact sheet, trajectory and evaluation show: chain_track)")
@@ -169,6 +172,14 @@ class Poses(PoseSequence):
     chain_screen_evals: int | None = scalar("int", "refiners: objective evaluations spent screening", optional=True)
     chain_ambiguous: bool | None = scalar("bool", "refiners: left_right_ambiguous fired (the runner-up is "
                                           "refined and exported too)", optional=True)
+    chain_likelihood: np.ndarray | None = array(("C",), "float", "refiners: the pixel-likelihood part of "
+                                                "chain_evidence, nats per frame", optional=True)
+    chain_edge: np.ndarray | None = array(("C",), "float", "refiners: the edge-term part of chain_evidence, nats "
+                                          "per frame", optional=True)
+    chain_margin_z: float | None = scalar("float", "refiners: chain_margin in standard errors of the per-frame "
+                                          "differences (NaN: fewer than 3 frames)", optional=True)
+    chain_cues_disagree: bool | None = scalar("bool", "refiners: the likelihood and the edge term prefer "
+                                              "different members of the winner / runner-up pair", optional=True)
     runner_up: ChainPoses | None = nested(ChainPoses, "refiners, when ambiguous: the runner-up chain's refined "
                                           "poses")
     runner_up_chain: str | None = scalar("str", "refiners, when ambiguous: the runner-up chain's name",

@@ -42,7 +42,10 @@ __all__ = ["CandidateSettings", "ChainSettings", "ChainCandidate", "ChainChoice"
            "reduced_options", "common_span", "sequence_evidence", "choose_chain", "chain_key_postures", "CANDIDATES"]
 
 #: the candidate chains a walking track can be taken through (``kept`` always is)
-CANDIDATES = ("kept", "mirror", "shifted")
+CANDIDATES = ("kept", "mirror", "shifted", "shifted_mirror")
+#: each chain of detections and the same detections with the other leg in front: the leg order is decided
+#: between the two members of a pair (same frames, same positions), never across chains of other frames
+MIRROR_OF = {"kept": "mirror", "mirror": "kept", "shifted": "shifted_mirror", "shifted_mirror": "shifted"}
 
 
 @dataclass
@@ -50,11 +53,13 @@ class CandidateSettings:
     """Which candidate chains the initialiser sets up beside the kept one (the ``initializer/interpolate``
     stage's parameter)."""
 
-    candidates: list[str] = param(factory=lambda: ["mirror", "shifted"],
+    candidates: list[str] = param(factory=lambda: ["mirror", "shifted", "shifted_mirror"],
                                   doc="walking: candidate chains also initialised (poses 'candidates'), which "
                                       "the refiner screens on image evidence: 'mirror' (the kept detections "
                                       "with the other leg in front), 'shifted' (the linker's rival chain, "
-                                      "half a cycle away); [] for none (docs/link.md, 'Candidate chains')")
+                                      "half a cycle away), 'shifted_mirror' (the rival's detections with the "
+                                      "other leg in front; screened only when the rival wins); [] for none "
+                                      "(docs/link.md, 'Candidate chains')")
 
 
 @dataclass
@@ -66,13 +71,25 @@ class ChainSettings:
                                "with the best image evidence (false: refine the kept chain only, the old way)")
     screen_budget: float = param(0.25, "fraction of the refiner's evaluation budget per window spent on "
                                        "screening each candidate", low=0, high=1, low_open=True)
-    switch_margin: float = param(0.25, "another candidate replaces the linker's kept chain only when its "
-                                       "screened image evidence is better by at least this many nats per "
-                                       "frame (the linker's choice is the prior)", low=0)
+    switch_margin: float = param(0.25, "the linker's rival chain (other detections, other frames) replaces "
+                                       "the kept detections only when its screened image evidence is better "
+                                       "by at least this many nats per frame (the linker's choice is the "
+                                       "prior)", low=0)
+    leg_switch_margin: float = param(0.1, "the same detections with the other leg in front (mirror) replace a "
+                                          "chain when their screened image evidence is better by at least "
+                                          "this many nats per frame (chosen on the stress world's train-trial "
+                                          "scenes, docs/notes/2026-12-18b-mirrors.md)", low=0)
     ambiguity_margin: float = param(0.15, "warn left_right_ambiguous, and refine and export the runner-up "
-                                         "too, when the runner-up's screened image evidence is within this "
-                                         "many nats per frame of the winner's (or better, when the kept chain "
-                                         "stays for want of switch_margin)", low=0)
+                                         "too, when the runner-up (the winner's detections with the other leg "
+                                         "in front) scores within this many nats per frame of the winner (or "
+                                         "better, when the winner stays for want of leg_switch_margin)", low=0)
+    ambiguity_z: float = param(2.0, "also warn left_right_ambiguous when the margin is less than this many "
+                                    "standard errors of the per-frame evidence differences (a margin found on "
+                                    "few or noisy frames; chosen on the stress world's train-trial scenes)",
+                               low=0)
+    cue_agreement: bool = param(True, "also warn left_right_ambiguous when the two image cues disagree on the "
+                                      "leg order: the pixel likelihood (colour, silhouette) prefers one leg in "
+                                      "front and the edge term (which limb occludes which) the other", )
     evidence_stride: int = param(2, "score the image evidence on every n-th frame of the common span (the "
                                     "edge maps dominate the cost; neighbouring frames tell the same)", low=1)
     min_common_frames: int = param(10, "a candidate is compared only if it shares this many frames with the "
@@ -154,6 +171,17 @@ class ChainChoice:
     phase_offset : ndarray of shape (C,)
         Median |phase − the winner's phase| of each screened candidate over ``span``, cycles in [0, ½]
         (≈ ½: the other leg in front; NaN for a candidate left out).
+    likelihood, edge : ndarray of shape (C,)
+        The two parts of ``evidence`` (pixel likelihood −G/N, edge term w_e c), nats per frame.
+    cues_disagree : bool
+        Between the winner and the runner-up, the likelihood and the edge term prefer different ones.
+    cue_check : bool
+        Whether :meth:`ambiguous` counts ``cues_disagree`` (``ChainSettings.cue_agreement``).
+    margin_z : float
+        The margin in standard errors of the per-frame differences runner-up − winner over the frames
+        both scored (inf with a single candidate or identical frames; NaN with fewer than 3 frames).
+    z_check : float
+        :meth:`ambiguous` also fires when ``margin_z`` is below it (``ChainSettings.ambiguity_z``).
     """
 
     names: list[str]
@@ -166,6 +194,12 @@ class ChainChoice:
     n_evals: int = 0
     screened: list = field(default_factory=list, repr=False)
     phase_offset: np.ndarray | None = None
+    likelihood: np.ndarray | None = None
+    edge: np.ndarray | None = None
+    cues_disagree: bool = False
+    cue_check: bool = True
+    margin_z: float = float("inf")
+    z_check: float = 0.0
 
     @property
     def winner_name(self) -> str:
@@ -176,8 +210,12 @@ class ChainChoice:
         return self.names[self.runner_up] if self.runner_up >= 0 else ""
 
     def ambiguous(self, margin: float) -> bool:
-        """The runner-up's evidence is within ``margin`` of the winner's."""
-        return self.runner_up >= 0 and bool(self.margin < margin)
+        """The runner-up's evidence is within ``margin`` of the winner's, or the two image cues disagree
+        on which of them is right (with ``cue_check``)."""
+        if self.runner_up < 0:
+            return False
+        noisy = not (self.margin_z >= self.z_check)            # NaN (too few frames) counts as noisy
+        return bool(self.margin < margin) or (self.cue_check and self.cues_disagree) or noisy
 
 
 def candidate_names(names) -> list[str]:
@@ -234,8 +272,8 @@ def common_span(candidates: list[ChainCandidate], min_frames: int) -> tuple[tupl
 
 
 def sequence_evidence(data, phase: np.ndarray, alpha: np.ndarray, root_xy: np.ndarray, heading: np.ndarray,
-                      span: tuple[int, int], settings, body_pixels: float | None = None, stride: int = 1
-                      ) -> tuple[np.ndarray, float]:
+                      span: tuple[int, int], settings, body_pixels: float | None = None, stride: int = 1,
+                      parts: bool = False):
     """Image evidence of a motion on the frames ``span`` (lower is better), by
     :func:`keypose_flow.refine.evidence.image_evidence`: per frame ``−G_t / N + w_e c_t``, the pixel
     likelihood gain of the rendered body over the all-background explanation (the objective's likelihood
@@ -259,6 +297,8 @@ def sequence_evidence(data, phase: np.ndarray, alpha: np.ndarray, root_xy: np.nd
         mean over the span.
     stride : int
         Score every ``stride``-th frame of the span (from its first); the others are NaN.
+    parts : bool
+        Also return the likelihood and edge parts per frame.
 
     Returns
     -------
@@ -266,6 +306,8 @@ def sequence_evidence(data, phase: np.ndarray, alpha: np.ndarray, root_xy: np.nd
         Nats per frame of the span (NaN on the frames not scored).
     body_pixels : float
         The N used.
+    likelihood, edge : ndarrays of shape (n,)
+        With ``parts``: ``−G_t / N`` and ``w_e c_t`` (their sum is ``per_frame``).
     """
     from .evidence import EvidenceSettings, image_evidence
 
@@ -279,12 +321,31 @@ def sequence_evidence(data, phase: np.ndarray, alpha: np.ndarray, root_xy: np.nd
                         backgrounds=None if data.backgrounds is None else data.backgrounds[sl],
                         valid=np.arange(b - a + 1) % max(int(stride), 1) == 0, settings=ev_settings,
                         body_scale=scale, body_pixels=body_pixels)
+    if parts:
+        return ev.per_frame, float(ev.body_pixels), ev.likelihood, ev.edge
     return ev.per_frame, float(ev.body_pixels)
 
 
 def choose_chain(data_of, candidates: list[ChainCandidate], settings, options, chain: ChainSettings
                  ) -> ChainChoice:
-    """Screen every candidate and pick the one with the best image evidence.
+    """Screen the candidates and pick the chain of detections, then the leg in front, on image evidence.
+
+    Two decisions, each between motions that differ only in what it decides:
+
+    1. **Which leg is in front** is decided between a chain and its mirror (:data:`MIRROR_OF`: the same
+       detections, the same frames and positions, every key phase + ½): the mirror replaces the chain when
+       its evidence is better by ``leg_switch_margin``. Across chains of other frames (the linker's rival
+       sits a quarter to half a cycle away) the evidence also measures where the body stands, so it does
+       not tell the legs: on the stress world the rival won by 0.4–3 nats per frame with the legs at
+       chance (docs/notes/2026-12-18b-mirrors.md).
+    2. **Which detections**: the linker's rival (``shifted``) replaces the kept detections (the better of
+       ``kept`` / ``mirror``) when its evidence is better by ``switch_margin``; then its own mirror
+       (``shifted_mirror``, screened only now) decides its legs as in 1.
+
+    The runner-up is the winner's mirror (the other leg in front on the same detections; without one the
+    best candidate half a cycle from the winner's phase), the margin its evidence minus the winner's, and
+    ``cues_disagree`` says whether the pixel likelihood and the edge term prefer different members of the
+    pair.
 
     Parameters
     ----------
@@ -300,7 +361,8 @@ def choose_chain(data_of, candidates: list[ChainCandidate], settings, options, c
     Returns
     -------
     ChainChoice
-        Ties go to the earlier candidate (the kept chain first).
+        Ties go to the earlier candidate (the kept chain first); a candidate never screened has NaN
+        evidence.
     """
     from .windows import refine_track, track_windows
 
@@ -311,42 +373,82 @@ def choose_chain(data_of, candidates: list[ChainCandidate], settings, options, c
     C = len(candidates)
     n = span[1] - span[0] + 1
     per_frame = np.full((C, n), np.nan)
+    lik = np.full((C, n), np.nan)
+    edg = np.full((C, n), np.nan)
     screened: list = [None] * C
-    n_evals = 0
-    N = None
-    for i, c in enumerate(candidates):
+    state = {"evals": 0, "N": None}
+    index = {c.name: i for i, c in enumerate(candidates)}
+
+    def screen(i: int) -> float:
+        """Screen candidate i (once) and return its mean evidence (NaN: left out or nothing scored)."""
         if not use[i]:
-            continue
-        wins = track_windows(c.frames, c.key_phases, True)
-        data = data_of(c)
-        res = refine_track(data, c.init, wins, settings, opts)
-        screened[i] = res
-        n_evals += int(res.n_evals)
-        per_frame[i], N = sequence_evidence(data, res.phase, res.alpha, res.root_xy, res.heading, span,
-                                            settings, body_pixels=N, stride=chain.evidence_stride)
-    evidence = np.array([float(np.nanmean(per_frame[i])) if use[i] and np.isfinite(per_frame[i]).any()
-                         else np.nan for i in range(C)])
-    order = [i for i in np.argsort(np.where(np.isfinite(evidence), evidence, np.inf), kind="stable")
-             if np.isfinite(evidence[i])]
-    best = order[0] if order else 0
-    # the linker's chain is the prior: another candidate replaces it only by switch_margin or more
-    winner = best if best == 0 or not np.isfinite(evidence[0]) or evidence[0] - evidence[best] >= \
-        chain.switch_margin else 0
-    order = [winner] + [i for i in order if i != winner]
+            return float("nan")
+        if screened[i] is None:
+            c = candidates[i]
+            data = data_of(c)
+            res = refine_track(data, c.init, track_windows(c.frames, c.key_phases, True), settings, opts)
+            screened[i] = res
+            state["evals"] += int(res.n_evals)
+            per_frame[i], state["N"], lik[i], edg[i] = sequence_evidence(
+                data, res.phase, res.alpha, res.root_xy, res.heading, span, settings, body_pixels=state["N"],
+                stride=chain.evidence_stride, parts=True)
+        return float(np.nanmean(per_frame[i])) if np.isfinite(per_frame[i]).any() else float("nan")
+
+    def better(a: int, b: int, by: float) -> bool:
+        """Candidate b's evidence beats a's by ``by`` or more (a NaN never wins)."""
+        ea, eb = screen(a), screen(b)
+        return bool(np.isfinite(eb) and (not np.isfinite(ea) or ea - eb >= by))
+
+    def legs(i: int) -> int:
+        """The better of candidate i and its mirror (i itself unless the mirror wins by leg_switch_margin)."""
+        j = index.get(MIRROR_OF.get(candidates[i].name, ""), -1)
+        return j if j >= 0 and use[j] and better(i, j, chain.leg_switch_margin) else i
+
+    winner = legs(0)
+    rival = index.get("shifted", -1)
+    if rival >= 0 and use[rival] and better(winner, rival, chain.switch_margin):
+        winner = legs(rival)
+    for name in ("kept", "mirror", "shifted"):       # scored for the record, even when not deciding
+        if name in index:
+            screen(index[name])
+    evidence = np.array([float(np.nanmean(per_frame[i])) if np.isfinite(per_frame[i]).any() else np.nan
+                         for i in range(C)])
+    sl = slice(span[0], span[1] + 1)
     offset = np.full(C, np.nan)
-    if order:
-        sl = slice(span[0], span[1] + 1)
-        for i in order:
+    for i in range(C):
+        if screened[i] is not None and screened[winner] is not None:
             d = np.mod(screened[i].phase[sl] - screened[winner].phase[sl] + 0.5, 1.0) - 0.5
             offset[i] = float(np.median(np.abs(d)))
-    # the runner-up: the best candidate with the other leg in front (phase a quarter cycle or more from
-    # the winner's over the span), else the best other one
-    other = [i for i in order[1:] if offset[i] >= 0.25] or order[1:]
-    runner = other[0] if other else -1
+    # the runner-up: the winner's mirror (the other leg in front on the same detections); without one the
+    # best screened candidate half a cycle from the winner, else the best other one
+    mate = index.get(MIRROR_OF.get(candidates[winner].name, ""), -1)
+    if mate >= 0 and np.isfinite(evidence[mate]):
+        runner = mate
+    else:
+        order = [i for i in np.argsort(np.where(np.isfinite(evidence), evidence, np.inf), kind="stable")
+                 if np.isfinite(evidence[i]) and i != winner]
+        other = [i for i in order if offset[i] >= 0.25] or order
+        runner = other[0] if other else -1
     margin = float(evidence[runner] - evidence[winner]) if runner >= 0 else float("inf")
+    mean = lambda x, i: float(np.nanmean(x[i])) if np.isfinite(x[i]).any() else float("nan")  # noqa: E731
+    L = np.array([mean(lik, i) for i in range(C)])
+    E = np.array([mean(edg, i) for i in range(C)])
+    disagree = False
+    if runner >= 0 and np.isfinite(L[[winner, runner]]).all() and np.isfinite(E[[winner, runner]]).all():
+        dl, de = L[runner] - L[winner], E[runner] - E[winner]
+        disagree = bool(dl * de < 0)                 # one cue prefers the winner, the other the runner-up
+    z = float("inf")
+    if runner >= 0:
+        dd = per_frame[runner] - per_frame[winner]
+        dd = dd[np.isfinite(dd)]
+        sd = float(np.std(dd, ddof=1)) if len(dd) >= 3 else float("nan")
+        z = float("nan") if len(dd) < 3 else (margin / (sd / np.sqrt(len(dd))) if sd > 0 else
+                                               (float("inf") if margin > 0 else 0.0))
     return ChainChoice(names=[c.name for c in candidates], evidence=evidence, per_frame=per_frame,
-                       winner=int(winner), runner_up=int(runner), margin=margin, span=span, n_evals=n_evals,
-                       screened=screened, phase_offset=offset)
+                       winner=int(winner), runner_up=int(runner), margin=margin, span=span, n_evals=state["evals"],
+                       screened=screened, phase_offset=offset, likelihood=L, edge=E, cues_disagree=disagree,
+                       cue_check=bool(getattr(chain, "cue_agreement", True)), margin_z=z,
+                       z_check=float(getattr(chain, "ambiguity_z", 0.0)))
 
 
 def chain_key_postures(cand: ChainCandidate, model_key_phases: np.ndarray, phase: np.ndarray,

@@ -74,19 +74,22 @@ class InterpolateInitializer(Stage):
         """{name: poses fields + ``chain_frame (K,)``, ``chain_key_phase (K,)``} of the candidate chains
         (walking): ``mirror`` — the kept detections with every key phase + ½ and the hip twist turned the
         other way; ``shifted`` — the linker's rival chain (``rival_*`` fields of the track; skipped when
-        it has fewer than two detections)."""
+        it has fewer than two detections); ``shifted_mirror`` — the rival's detections, mirrored alike."""
         kp = np.asarray(model.key_phases, float)
         out = {}
         for name in candidate_names(params.candidates)[1:]:
             if name == "mirror":
-                frames, xy, alpha, key = tr.frame, tr.ground_xy, tr.alpha, tr.key
+                frames, xy, alpha, key, hip = tr.frame, tr.ground_xy, tr.alpha, tr.key, tr.heading
                 fh = mirror_frame_heading(tr.frame_heading, tr.heading)
                 phases = np.mod(kp + 0.5, 1.0)
             else:
                 if tr.rival_frame is None or tr.rival_ground_xy is None or len(tr.rival_frame) < 2:
                     continue
                 frames, xy, alpha, key = tr.rival_frame, tr.rival_ground_xy, tr.rival_alpha, tr.rival_key
+                hip = tr.rival_heading if tr.rival_heading is not None else tr.rival_frame_heading
                 fh, phases = tr.rival_frame_heading, kp
+                if name == "shifted_mirror":        # the rival's detections, the other leg in front
+                    fh, phases = mirror_frame_heading(tr.rival_frame_heading, hip), np.mod(kp + 0.5, 1.0)
             sub = Track(frame=frames, ground_xy=xy, heading=fh, frame_heading=fh, alpha=alpha, key=key,
                         hypothesis=np.zeros(len(frames), np.int64), rejected=np.zeros(0, bool),
                         traj_frame=np.zeros(0, np.int64), traj_xy=np.zeros((0, 2)), traj_heading=np.zeros(0),
@@ -101,8 +104,7 @@ class InterpolateInitializer(Stage):
             c["chain_frame"] = np.asarray(frames, np.int64)[order]
             c["chain_key_phase"] = np.asarray(phases, float)[np.asarray(key, int)][order]
             c["chain_ground_xy"] = np.asarray(xy, float)[order]
-            c["chain_heading"] = np.asarray(tr.heading if name == "mirror" else tr.rival_heading
-                                            if tr.rival_heading is not None else fh, float)[order]
+            c["chain_heading"] = np.asarray(hip, float)[order]
             c["chain_key"] = np.asarray(key, np.int64)[order]
             out[name] = c
         return out

@@ -80,9 +80,12 @@ class RefinerBase(Stage):
         if len(cands) > 1 and len(det) >= 2:
             t0 = time.perf_counter()
             learn = self._appearance_learner(scene, cams, standard_body(body_scale), app)
-            for c in cands[1:]:
-                c.appearance = learn(c)
-            choice = choose_chain(lambda c: self._data_of(data, c), cands, params, params, params)
+
+            def data_of(c):                      # a candidate's own appearance, learned when it is screened
+                if c.name != "kept" and c.appearance is None:
+                    c.appearance = learn(c)
+                return self._data_of(data, c)
+            choice = choose_chain(data_of, cands, params, params, params)
             ctx.log.info("chains screened in %.1f s (%d evaluations): %s", time.perf_counter() - t0,
                          choice.n_evals, ", ".join(f"{n} {e:.3f}" for n, e in zip(choice.names, choice.evidence)))
         win = cands[choice.winner] if choice is not None else kept
@@ -203,7 +206,9 @@ class RefinerBase(Stage):
                 "chain_names": np.array(choice.names), "chain_evidence": np.asarray(choice.evidence, float),
                 "chain_margin": float(choice.margin), "chain_span": np.asarray(choice.span, np.int64),
                 "chain_phase_offset": np.asarray(choice.phase_offset, float),
-                "chain_screen_evals": int(choice.n_evals)}
+                "chain_screen_evals": int(choice.n_evals),
+                "chain_likelihood": np.asarray(choice.likelihood, float), "chain_edge": np.asarray(choice.edge, float),
+                "chain_cues_disagree": bool(choice.cues_disagree), "chain_margin_z": float(choice.margin_z)}
 
     @staticmethod
     def _report_choice(ctx: Context, choice, params) -> None:
@@ -221,10 +226,20 @@ class RefinerBase(Stage):
             ctx.log.warning("no candidate chain's body projects onto a single pixel of frames %d..%d: the images "
                             "cannot decide (check the cameras of the registration)", a, b)
         if choice.ambiguous(params.ambiguity_margin):
+            if choice.margin < params.ambiguity_margin:
+                why = (f"explains the images within {choice.margin:.3f} nats per frame of the "
+                       f"{choice.winner_name!r} one (threshold {params.ambiguity_margin:g})")
+            elif choice.cue_check and choice.cues_disagree:
+                why = (f"is behind the {choice.winner_name!r} one by {choice.margin:.3f} nats per frame, but the "
+                       "two image cues disagree (the pixel likelihood prefers one leg in front, the edge term "
+                       "the other)")
+            else:
+                why = (f"is behind the {choice.winner_name!r} one by {choice.margin:.3f} nats per frame, only "
+                       f"{choice.margin_z:.1f} standard errors of the per-frame differences (threshold "
+                       f"{params.ambiguity_z:g}: too few or too noisy frames)")
             ctx.warn("left_right_ambiguous",
-                     f"after refinement the {choice.runner_up_name!r} chain explains the images within "
-                     f"{choice.margin:.3f} nats per frame of the {choice.winner_name!r} one (threshold "
-                     f"{params.ambiguity_margin:g}): the legs of the recovered motion may be swapped; the "
-                     "runner-up is exported too (poses_runner_up.bvh / .csv)",
-                     chain=choice.winner_name, runner_up=choice.runner_up_name,
-                     margin=round(float(choice.margin), 4))
+                     f"after screening the {choice.runner_up_name!r} chain (the other leg in front) {why}: the legs "
+                     "of the recovered motion may be swapped; the runner-up is exported too (poses_runner_up.bvh "
+                     "/ .csv)", chain=choice.winner_name, runner_up=choice.runner_up_name,
+                     margin=round(float(choice.margin), 4), margin_z=round(float(choice.margin_z), 2),
+                     cues_disagree=bool(choice.cues_disagree))

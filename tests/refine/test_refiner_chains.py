@@ -98,7 +98,7 @@ def test_mirror_candidate_with_better_evidence_wins(mirrored, walking_scene, mon
     kf = kf[(kf >= 0) & (kf < len(walking_scene["frames"]))]
     before = _phase_error(inputs["poses"], kf, kp)
     assert before > 0.35                                   # the kept chain has the legs swapped
-    poses, ctx = _refine(inputs, ambiguity_margin=0.0, switch_margin=0.0)
+    poses, ctx = _refine(inputs, ambiguity_margin=0.0, leg_switch_margin=0.0, cue_agreement=False)
     assert str(poses["chain"]) == "mirror"
     names = [str(n) for n in np.asarray(poses["chain_names"]).astype(str)]
     ev = dict(zip(names, np.asarray(poses["chain_evidence"], float)))
@@ -143,7 +143,7 @@ def test_mirror_candidate_with_better_evidence_wins(mirrored, walking_scene, mon
 @pytest.mark.slow  # the scene and its refinements: 10-20 s
 def test_small_margin_warns_and_carries_the_runner_up(mirrored, tmp_path):
     inputs, _ = mirrored
-    poses, ctx = _refine(inputs, ambiguity_margin=1e6, switch_margin=0.0)      # every margin is "small"
+    poses, ctx = _refine(inputs, ambiguity_margin=1e6, leg_switch_margin=0.0)      # every margin is "small"
     codes = [d.code for d in ctx.diagnostics]
     assert "left_right_ambiguous" in codes
     assert str(poses["runner_up_chain"]) == "kept" and str(poses["chain"]) == "mirror"
@@ -175,7 +175,7 @@ def test_small_margin_warns_and_carries_the_runner_up(mirrored, tmp_path):
 @pytest.mark.slow  # the scene and its refinements: 10-20 s
 def test_kept_chain_stays_without_a_clear_margin_and_warns(mirrored):
     inputs, _ = mirrored
-    poses, ctx = _refine(inputs, ambiguity_margin=0.15, switch_margin=1e6)   # no margin is clear enough
+    poses, ctx = _refine(inputs, ambiguity_margin=0.15, leg_switch_margin=1e6)   # no margin is clear enough
     assert str(poses["chain"]) == "kept" and str(poses["runner_up_chain"]) == "mirror"
     assert poses["chain_margin"] < 0                          # the runner-up has the better evidence
     assert "left_right_ambiguous" in [d.code for d in ctx.diagnostics]
@@ -216,3 +216,101 @@ def test_common_span_drops_a_candidate_that_shares_too_few_frames():
 def test_choose_chain_needs_the_kept_chain_first():
     with pytest.raises(ValueError, match="kept chain"):
         choose_chain(None, [_cand("mirror", [1, 2])], None, NelderMeadOptions(), ChainSettings())
+
+
+# ------------------------------------------------------------------ the decision, on given evidence
+def _decide(monkeypatch, evidence, phases=None, n=20, **settings):
+    """choose_chain on candidates whose screened evidence is given per frame: {name: (likelihood, edge)}
+    (arrays of n frames or scalars); phases {name: phase offset of its motion, cycles}."""
+    import keypose_flow.refine.chains as chains
+    import keypose_flow.refine.windows as windows
+
+    T = n + 20
+    phases = phases or {}
+    names = list(evidence)
+    screened = []
+
+    class Screened:
+        def __init__(self, name):
+            self.name = name
+            self.phase = np.arange(T) / 30.0 + phases.get(name, 0.5 if "mirror" in name else 0.0)
+            self.alpha = np.zeros((T, 1))
+            self.root_xy = np.zeros((T, 2))
+            self.heading = np.zeros(T)
+            self.n_evals = 10
+
+    def fake_refine(data, init, wins, settings, opts, **kw):
+        screened.append(data)
+        return Screened(data)
+
+    def fake_evidence(data, phase, alpha, root_xy, heading, span, settings, body_pixels=None, stride=1,
+                      parts=False):
+        lk, ed = (np.broadcast_to(np.asarray(v, float), (n,)).copy() for v in evidence[data])
+        return lk + ed, 1000.0, lk, ed
+
+    monkeypatch.setattr(windows, "refine_track", fake_refine)
+    monkeypatch.setattr(chains, "sequence_evidence", fake_evidence)
+    cands = [ChainCandidate(nm, np.array([10, 10 + n - 1]), np.zeros(2), None) for nm in names]
+    choice = choose_chain(lambda c: c.name, cands, None, NelderMeadOptions(), ChainSettings(**settings))
+    return choice, screened
+
+
+def test_the_rivals_win_does_not_decide_the_legs(monkeypatch):
+    # stress w05 / w26 / w47: the rival chain (other frames, other positions) explains the images much better
+    # than the kept detections, with its legs at chance; the legs are then decided between the rival and its
+    # own mirror, which is screened only now
+    rng = np.random.default_rng(0)
+    ev = {"kept": (-1.0, 0.6), "mirror": (-0.9, 0.62), "shifted": (-2.0 + 0.05 * rng.normal(size=20), 0.5),
+          "shifted_mirror": (-2.4 + 0.05 * rng.normal(size=20), 0.45)}
+    choice, screened = _decide(monkeypatch, ev)
+    assert choice.winner_name == "shifted_mirror" and choice.runner_up_name == "shifted"
+    assert choice.margin == pytest.approx(0.45, abs=0.05) and not choice.ambiguous(0.15)
+    # the rival's mirror is not screened when the rival loses
+    ev["shifted"] = (-0.5, 0.6)
+    choice, screened = _decide(monkeypatch, ev)
+    assert choice.winner_name == "kept" and choice.runner_up_name == "mirror" and "shifted_mirror" not in screened
+    assert np.isnan(choice.evidence[3])
+
+
+def test_leg_order_is_decided_on_the_same_detections(monkeypatch):
+    # stress w45 / w47 (train): the mirror of the kept detections is better by 0.14: it replaces the kept
+    # chain (leg_switch_margin 0.1), though the rival is better still by less than switch_margin
+    ev = {"kept": (-1.0, 0.5), "mirror": (-1.14, 0.5), "shifted": (-1.2, 0.5)}
+    choice, _ = _decide(monkeypatch, ev)
+    assert choice.winner_name == "mirror" and choice.runner_up_name == "kept"
+    assert choice.margin == pytest.approx(0.14)
+    # below the leg switch the kept chain stays, and the better runner-up warns (negative margin)
+    ev["mirror"] = (-1.05, 0.5)
+    choice, _ = _decide(monkeypatch, ev)
+    assert choice.winner_name == "kept" and choice.margin == pytest.approx(-0.05) and choice.ambiguous(0.15)
+
+
+def test_disagreeing_cues_warn(monkeypatch):
+    # stress w30 (test): the likelihood prefers the kept chain by 0.22 nats per frame, the edge term the
+    # mirror by 0.02: a margin of 0.2 above the 0.15 threshold, but the cues contradict each other
+    rng = np.random.default_rng(1)
+    noise = 0.1 * rng.normal(size=20)
+    ev = {"kept": (-1.22 + noise, 0.50), "mirror": (-1.0 + noise, 0.48)}
+    choice, _ = _decide(monkeypatch, ev)
+    assert choice.winner_name == "kept" and choice.margin == pytest.approx(0.2) and choice.cues_disagree
+    assert choice.ambiguous(0.15)
+    assert not _decide(monkeypatch, ev, cue_agreement=False)[0].ambiguous(0.15)
+    ev["mirror"] = (-1.0 + noise, 0.52)                  # both cues prefer the kept chain
+    choice, _ = _decide(monkeypatch, ev)
+    assert not choice.cues_disagree and not choice.ambiguous(0.15)
+
+
+def test_a_margin_within_the_noise_of_few_frames_warns(monkeypatch):
+    # stress w05 (test): 9-10 frames scored, per-frame differences of ~1 nat: a mean margin of 0.17 is 0.5
+    # standard errors
+    rng = np.random.default_rng(2)
+    d0 = rng.normal(size=10)
+    d0 = (d0 - d0.mean()) / d0.std(ddof=1)
+    d = d0 + 0.17
+    ev = {"kept": (-1.0 - d, 0.5), "mirror": (-1.0, 0.5)}
+    choice, _ = _decide(monkeypatch, ev, n=10, leg_switch_margin=1.0)
+    assert choice.winner_name == "kept" and choice.margin == pytest.approx(0.17)
+    assert choice.margin_z == pytest.approx(0.17 * np.sqrt(10), abs=1e-6) and choice.ambiguous(0.15)
+    ev = {"kept": (-1.0 - 0.1 * d0 - 0.17, 0.5), "mirror": (-1.0, 0.5)}   # the same margin, ten times less noise
+    choice, _ = _decide(monkeypatch, ev, n=10, leg_switch_margin=1.0)
+    assert choice.margin_z > 2 and not choice.ambiguous(0.15)

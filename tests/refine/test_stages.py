@@ -3,6 +3,7 @@ from the true key-posture frames (noisy positions and headings), using the shipp
 import numpy as np
 import pytest
 
+from keypose_flow.artefacts.poses import Poses, PoseSequence
 from keypose_flow.engine.stage import Context
 from keypose_flow.motion_model import load_shipped
 from keypose_flow.refine.oracle import registration_from_groundtruth, track_artefact, track_from_groundtruth
@@ -16,9 +17,7 @@ from keypose_flow_plugins.refiner.particle import ParticleRefiner
 POSE_FIELDS = {"phase", "alpha", "root_pos", "heading", "rotations", "joints", "markers", "valid", "body_scale",
                "frame_kind"}
 #: walking: the candidate chains of the initialiser and the refiner's choice between them (docs/link.md)
-CHAIN_FIELDS = {"candidates", "chain", "chain_frame", "chain_names", "chain_evidence", "chain_margin", "chain_span",
-                "chain_screen_evals", "chain_phase_offset", "runner_up", "runner_up_chain", "chain_keys",
-                "chain_ambiguous"}
+CHAIN_FIELDS = set(Poses.field_specs()) - set(PoseSequence.field_specs())
 
 
 def prepare(scene, activity, seed=0, keep=None):
