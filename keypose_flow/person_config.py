@@ -55,7 +55,7 @@ class PersonConfig:
                                             "not) beats one seen as often that does not")
     follow_misses: int = param(3, "past the first / last sighting, the person is followed (searches around "
                                   "her predicted box every roi_every frames) until this many in a row find "
-                                  "nobody (0: not followed)", low=0)
+                                  "nobody (0: not followed; never with hold)", low=0)
     articulation_gap: int = param(7, "frames between the two looks at a detection's shape (a quarter gait "
                                      "cycle at 25 fps)", low=1)
     articulation_min: float = param(0.3, "1 - best normalised correlation of a detection's crop with the "

@@ -546,7 +546,7 @@ def track_person(frames: np.ndarray, config: PersonConfig | None = None,
     # 4b. follow her on past the first / last sighting (the whole-frame searches miss a rendered or
     # unusual walker for seconds: the track then stops short), at constant velocity, until
     # follow_misses searches in a row find nobody
-    if cfg.follow_misses > 0:
+    if cfg.follow_misses > 0 and not cfg.hold:      # a golfer stays in place: nothing to follow
         for direction in (1, -1):
             if direction > 0:
                 t_last, b_last = int(np.max(det_f)), np.asarray(det_b, float)[int(np.argmax(det_f))]
