@@ -18,6 +18,10 @@ shaft; the top is the middle of the frames at which it is within a few degrees o
 The hands (:func:`top_from_motion`). The hands and the club stop at the top: the golfer's upper-body
 frame-difference motion has its minimum between the address and the impact there. :func:`image_top`
 combines the two; the golf linker (:mod:`keypose_flow.linking.golf`) times the swing's top by it.
+
+The finish (:func:`finish_from_motion`). The hands stop again after the follow-through: the first
+frame of the upper-body motion's low after the impact (the mocap's finish is the hands' slowest frame
+0.25–1.5 s after it), before the whole body's still hold.
 """
 from __future__ import annotations
 
@@ -25,7 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["ShaftTrack", "shaft_candidates", "is_thin_bar", "track_shaft", "top_from_shaft", "top_from_motion", "image_top"]
+__all__ = ["ShaftTrack", "shaft_candidates", "is_thin_bar", "track_shaft", "top_from_shaft", "top_from_motion", "image_top",
+           "finish_from_motion"]
 
 
 @dataclass(frozen=True)
@@ -371,3 +376,69 @@ def image_top(motion: np.ndarray | None, angle: np.ndarray | None, address: int,
     if t_s is not None:
         return t_s, "shaft"
     return None, "none"
+
+
+def finish_from_motion(motion: np.ndarray, impact: int, fps: float, after: float = 0.25, within: float = 1.5,
+                       level: float = 0.1, rise: float = 0.25, depth: float = 0.5) -> int | None:
+    """The finish from the hands' stop after the impact (the golfer's upper-body motion), or None.
+
+    The mocap's finish (:func:`keypose_flow.mocap.keyposes.golf_keyposes`) is the hands' slowest frame
+    from ``after`` to ``within`` seconds after the impact; in the image the hands' speed is the golfer's
+    upper-body frame-difference motion (smoothed over 3 frames). From the impact on it may rise once
+    more (the arms pass through the upper body in the follow-through), then falls into the valley of the
+    hands' stop; after it the hands may come down again (the motion rises). Within the window the
+    valley is the first stretch that falls ``depth`` × the highest motion since the impact (the peak)
+    below it and ends where the motion rises again by ``rise`` × (peak − the lowest since), or at the window's
+    end; the finish is its first frame within ``level`` × (peak − valley bottom) of the bottom — the
+    start of a flat hold rather than a noisy frame inside it. The whole body's still run (what the
+    linker's held finish is) starts later: the hips and the trailing foot settle after the hands.
+
+    Parameters
+    ----------
+    motion : ndarray of shape (T,)
+        Fraction of changing pixels per frame of the golfer's upper body
+        (:func:`keypose_flow.linking.stillness.box_motion`).
+    impact : int
+        The impact frame (the whole golfer's largest motion, :func:`top_from_motion`).
+    fps : float
+        Frames per second.
+    after, within : float
+        The window after the impact, seconds.
+    level : float
+        Fraction of the valley's depth above its bottom that still counts as the stop (tuned on the
+        stress training swings g12-g18: 0.05 put the finish 1 frame late on all seven, 0.1 within 0-1).
+    rise : float
+        Fraction of the valley's depth by which the motion must rise again to end the valley.
+    depth : float
+        The valley must fall at least this fraction of the peak below it; a shallower one is not taken
+        (the linked finish stays). At 0.3 the dip just after the impact passed for the stop on three
+        stress swings (docs/notes/2026-12-18b-golf.md).
+
+    Returns
+    -------
+    int or None
+        None when the window holds fewer than 3 frames (the clip ends too soon) or the motion never falls
+        ``depth`` below its peak in it (no clear stop).
+    """
+    m = _smooth(motion)
+    impact = int(impact)
+    a = impact + max(int(round(after * fps)), 1)
+    b = min(impact + int(round(within * fps)) + 1, len(m))
+    if b - a < 3 or impact < 0:
+        return None
+    peak = float(m[impact:a].max())
+    bottom, k, fallen = np.inf, a, False
+    for t in range(a, b):
+        x = float(m[t])
+        if not fallen and x > peak:
+            peak, bottom, k = x, np.inf, t          # the follow-through's peak, inside the window
+        if x < bottom:
+            bottom, k = x, t
+        fallen = fallen or bottom <= (1.0 - depth) * peak
+        if fallen and x > bottom + rise * (peak - bottom):
+            break                                   # the hands move again: the valley is over
+    if not fallen:
+        return None                                 # no clear stop in the window (a slow clip, or noise)
+    start = a + int(np.argmax(m[a:k + 1] == m[a:k + 1].max())) if k > a else a
+    seg = m[start:k + 1]
+    return start + int(np.flatnonzero(seg <= bottom + level * (peak - bottom))[0])

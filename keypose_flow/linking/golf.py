@@ -34,7 +34,9 @@ keeps the steps where a hold begins or ends.
 Where the golfer is (``mover_radius``, static camera, the linker stage): hypotheses farther than that on
 the ground from the bottom of what moves in the clip
 (:func:`keypose_flow.detect.bank_camera.person_foot_pixel`) are left out — stress scene g02 linked a
-stronger "swing" of clutter 2.4 m away. The top (``top_from_image``): :func:`time_top` after linking.
+stronger "swing" of clutter 2.4 m away. The top (``top_from_image``): :func:`time_top` after linking;
+the finish (``finish_from_image``): :func:`time_finish`, the hands' stop after the impact instead of the
+whole body's still hold (which starts when the hips and the trailing foot have settled, later).
 """
 from __future__ import annotations
 
@@ -46,7 +48,7 @@ from keypose_flow.linking.common import Track, wrap_angle
 from keypose_flow.linking.stillness import moving_before_after, still_runs
 from keypose_flow.params import param
 
-__all__ = ["GolfParams", "link_golf", "time_top"]
+__all__ = ["GolfParams", "link_golf", "time_top", "time_finish"]
 
 
 @dataclass
@@ -94,6 +96,10 @@ class GolfParams:
         Hypotheses of one hold lie within this fraction of their template height of each other across
         the image and twice that up and down (the anchor's height moves with the template's scale), from
         ``u``, ``v``, ``height_px``; without them: within ``max_distance`` on the ground.
+    finish_from_image : bool
+        Static camera: the finish moves to the hands' stop after the impact (:func:`time_finish`).
+    finish_window : float
+        Seconds: farther from the linked finish than this, the image's finish is not taken.
     """
 
     order: list[str] = param(factory=lambda: ["address", "top", "finish"],
@@ -146,6 +152,13 @@ class GolfParams:
                                 low=0)
     top_window: float = param(0.2, "a top hypothesis within this many seconds of the image's top lends that "
                                    "key its place, heading and α (else the address's)", low=0)
+    finish_from_image: bool = param(True, "static camera: the swing's finish is timed by the image — the "
+                                          "first frame of the hands' stop 0.25-1.5 s after the impact "
+                                          "(keypose_flow.detect.shaft.finish_from_motion), as the mocap's "
+                                          "finish is the hands' slowest frame there — instead of the start of "
+                                          "the whole body's still hold (false: the linked finish)")
+    finish_window: float = param(1.0, "the image's finish replaces the linked one only within this many "
+                                      "seconds of it", low=0)
 
     @property
     def max_heading_change(self) -> float:
@@ -441,6 +454,48 @@ def time_top(track: Track, hyp: dict, ground_xy: np.ndarray, heading: np.ndarray
     rejected[sel["hypothesis"]] = False
     return Track(rejected=rejected, score=track.score, success=track.success,
                  message=track.message + f"; top timed by the image at frame {int(top_frame)}", **sel)
+
+
+def time_finish(track: Track, finish_frame: int, finish_key: int, fps: float,
+                params: GolfParams | None = None) -> Track:
+    """The track with its swing's finish at ``finish_frame`` (the hands' stop,
+    :func:`keypose_flow.detect.shaft.finish_from_motion`).
+
+    The finish moved is the retained ``finish_key`` nearest ``finish_frame``; it keeps its hypothesis,
+    place, heading and α. Nothing changes when it is farther than ``finish_window`` seconds away, or when
+    ``finish_frame`` is not after the key before it (the top) or not before the key after it.
+
+    Parameters
+    ----------
+    track : Track
+        From :func:`link_golf` / :func:`time_top` (frame-sorted).
+    finish_frame : int
+    finish_key : int
+        Index of the finish among the detector's key names.
+    fps : float
+    params : GolfParams, optional
+
+    Returns
+    -------
+    Track
+    """
+    p = params or GolfParams()
+    fr, key = np.asarray(track.frame, int), np.asarray(track.key, int)
+    idx = np.flatnonzero(key == finish_key)
+    if not len(idx):
+        return track
+    i = int(idx[np.argmin(np.abs(fr[idx] - finish_frame))])
+    if abs(fr[i] - finish_frame) > p.finish_window * fps or fr[i] == finish_frame:
+        return track
+    if (i > 0 and finish_frame <= fr[i - 1]) or (i + 1 < len(fr) and finish_frame >= fr[i + 1]):
+        return track
+    frame = fr.copy()
+    frame[i] = int(finish_frame)
+    return Track(hypothesis=track.hypothesis.copy(), frame=frame, ground_xy=track.ground_xy.copy(),
+                 heading=track.heading.copy(), alpha=track.alpha.copy(), key=key.copy(),
+                 rejected=track.rejected.copy(), score=track.score, success=track.success,
+                 message=track.message + f"; finish timed by the image at frame {int(finish_frame)} "
+                                         f"(linked {int(fr[i])})")
 
 
 def golf_trajectory(track: Track) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

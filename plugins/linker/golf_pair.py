@@ -8,7 +8,7 @@ import numpy as np
 from keypose_flow.artefacts import Scene, Track
 from keypose_flow.engine.stage import Context, Port, Stage
 from keypose_flow.linking import GolfParams, golf_trajectory, link_golf
-from keypose_flow.linking.golf import time_top
+from keypose_flow.linking.golf import time_finish, time_top
 from keypose_flow.linking.stillness import box_motion
 
 from .ports import INPUTS, TRACK_DOC, finish, prepare
@@ -17,7 +17,7 @@ from .ports import INPUTS, TRACK_DOC, finish, prepare
 class GolfPairLinker(Stage):
     """Golf: one chain of address, top, finish per swing; the root stays put and turns."""
 
-    kind, name, version = "linker", "golf_pair", "6"
+    kind, name, version = "linker", "golf_pair", "7"
     Params = GolfParams
     inputs = INPUTS
     optional_inputs = frozenset({"motion_model"})
@@ -26,7 +26,8 @@ class GolfPairLinker(Stage):
                                            "upper-body motion, top_shaft_angle (T,) rad, top_shaft_segment "
                                            "(T, 4) px (NaN: no shaft), top_frame_image (-1: none), top_source, "
                                            "impact_frame_image (-1: none; the initializer's phase passes "
-                                           "the model's impact there)")}
+                                           "the model's impact there), finish_frame_image (-1: none; "
+                                           "finish_from_image: the hands' stop after the impact)")}
 
     def run(self, inputs, params: GolfParams, ctx: Context):
         hyp, xy, hd, fps = prepare(inputs, "linker/golf_pair")
@@ -66,7 +67,7 @@ class GolfPairLinker(Stage):
     def _time_top(scene: Scene, hyp: dict, xy, hd, fps: float, track, names, params: GolfParams, ctx: Context,
                   motion=None):
         """The track with its top timed by the image (hands and shaft), and the evidence as artefact fields."""
-        from keypose_flow.detect.shaft import image_top, top_from_motion, track_shaft
+        from keypose_flow.detect.shaft import finish_from_motion, image_top, top_from_motion, track_shaft
 
         if not scene.static_camera or scene.n_frames < 8:
             return track, None
@@ -100,6 +101,13 @@ class GolfPairLinker(Stage):
         track = time_top(track, hyp, xy, hd, t_top, top_key, fps, params)
         ctx.log.info("top from the image (%s): frame %d (the linker's top: %s; shaft found on %d of %d frames)",
                      source, t_top, before.tolist() or "none", int(shaft.found.sum()), scene.n_frames)
+        if params.finish_from_image and ok_impact:
+            t_fin = finish_from_motion(upper, impact, fps)
+            info["finish_frame_image"] = int(-1 if t_fin is None else t_fin)
+            if t_fin is not None:
+                track = time_finish(track, t_fin, last, fps, params)
+                ctx.log.info("finish from the image (the hands' stop after the impact %d): frame %d (linked: %d)",
+                             impact, t_fin, f)
         return track, info
 
     @staticmethod
