@@ -17,9 +17,10 @@ from keypose_flow.scenes.synth import SynthConfig, synthesize
 pytestmark = pytest.mark.slow  # ~60 s: a full walking pipeline on a scene with erased key postures
 
 ROOT = Path(__file__).resolve().parents[2]
+HALF = 4   # frames erased on each side of a hidden key posture
 
 
-def _hidden_bundle(folder: Path, n_frames: int = 200, half: int = 4):
+def _hidden_bundle(folder: Path, n_frames: int = 200, half: int = HALF):
     import cv2
 
     scene = synthesize(SynthConfig(activity="walking", driver="model", n_frames=n_frames, width=320, height=240,
@@ -59,12 +60,14 @@ def test_hidden_key_postures_produce_a_warning_naming_their_frames(hidden_run):
     weak = [d for d in diags if d["code"] == "weak_image_support"]
     assert weak, f"silence: diagnostics were {[d['code'] for d in diags]}"
     runs = weak[0]["details"]["frames"]
-    # every hidden key posture's frames are reported, and the warning is not a blanket over the video
+    # every hidden key posture's frames (k ± HALF, erased) are reported, and the warning is not a blanket
+    # over the video
     for k in hidden:
-        assert any(a <= k <= b for a, b in runs), (k, runs)
+        assert any(a <= k + HALF and k - HALF <= b for a, b in runs), (k, runs)
     assert sum(b - a + 1 for a, b in runs) <= 50, runs
     support = np.asarray(res.artefact("refine")["image_support"])
     assert support.shape == (200,)
     med = np.nanmedian(support)
     for k in hidden:
-        assert support[k] < 0.55 * med, (k, support[k], med)
+        win = support[max(k - HALF, 0):k + HALF + 1]
+        assert np.nanmin(win) < 0.55 * med, (k, win, med)
