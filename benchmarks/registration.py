@@ -1,9 +1,9 @@
 """Registration of the stress world's moving cameras: ground error at the person and time, on the scene's
 resized frames (the behaviour of main up to today) and on the working frames (the original video's).
 
-For every moving-camera scene (follow, orbit, hand-held) of ``benchmarks/stress.py``'s design, the
-walking pipeline runs up to ``on_track`` (engine-cached: scene, persons, detector, the on-track
-filter), then ``registration/homography_chain``'s computation runs on the same scene and hypotheses
+For every moving-camera scene (follow, orbit, hand-held; ``--cameras static`` for the others) of
+``benchmarks/stress.py``'s design, the walking pipeline runs up to ``on_track`` (engine-cached: scene,
+persons, detector, the on-track filter; or a stored stress run's artefacts with ``--stored CODE``), then ``registration/homography_chain``'s computation runs on the same scene and hypotheses
 in each mode, in this process, one after the other, and is scored against the truth:
 
 - ``err_m``: mean over frames of the ground distance between the true root's ground point and where
@@ -97,8 +97,12 @@ def main(argv=None) -> int:
     ap.add_argument("--mocap", default=str(stress.DEFAULT_MOCAP))
     ap.add_argument("--only", nargs="*", default=None, help="scene names or prefixes (default: every moving camera)")
     ap.add_argument("--split", choices=("train", "test", "all"), default="all")
+    ap.add_argument("--cameras", nargs="+", default=["follow", "orbit", "handheld"],
+                    choices=("static", "follow", "orbit", "handheld"), help="cameras of the design measured "
+                    "(walking.yaml registers static cameras with the chain too)")
     ap.add_argument("--modes", nargs="+", default=list(MODES), choices=MODES)
-    ap.add_argument("--max-side", type=float, default=640.0, help="working frames' longest side (original mode)")
+    ap.add_argument("--max-side", type=float, default=320.0, help="working frames' longest side (original mode; "
+                    "the stage's max_side_px)")
     ap.add_argument("--no-track", action="store_true", help="original mode: mask the hypotheses' boxes only "
                     "(not also the person track's)")
     ap.add_argument("--set", nargs="*", default=[], metavar="PARAM=VALUE", help="ChainParams overrides")
@@ -108,7 +112,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     specs = stress.walking_design(stress.read_splits(Path(args.mocap)), 48)
-    specs = [s for s in specs if s.camera != "static"]
+    specs = [s for s in specs if s.camera in args.cameras]
     if args.split != "all":
         specs = [s for s in specs if s.split == args.split]
     if args.only:
