@@ -106,6 +106,7 @@ def person_free_background(frames: np.ndarray, backgrounds: np.ndarray, H_ground
     if frames_to_clean is not None:
         todo &= np.asarray(frames_to_clean, bool)
     stride = max(1, int(np.ceil(T / settings.clean_candidates)))
+    masks8 = masks.view(np.uint8)
     pool = np.arange(0, T, stride)
     for t in np.flatnonzero(todo):
         x0, y0, x1, y1 = boxes[t]
@@ -124,14 +125,20 @@ def person_free_background(frames: np.ndarray, backgrounds: np.ndarray, H_ground
             M = S @ Hg[t] @ Hinv[j]
             stack[n] = cv2.warpPerspective(frames[j], M, (w, h), flags=cv2.INTER_LINEAR,
                                            borderMode=cv2.BORDER_CONSTANT)
-            inside = cv2.warpPerspective(np.ones((H, W), np.uint8), M, (w, h), flags=cv2.INTER_NEAREST,
-                                         borderMode=cv2.BORDER_CONSTANT) > 0
-            theirs = cv2.warpPerspective(masks[j].astype(np.uint8), M, (w, h), flags=cv2.INTER_NEAREST,
-                                         borderMode=cv2.BORDER_CONSTANT) > 0
-            free[n] = inside & ~theirs
+            # her pixels in frame j, and whatever frame j does not see (the border), are not free
+            free[n] = cv2.warpPerspective(masks8[j], M, (w, h), flags=cv2.INTER_NEAREST,
+                                          borderMode=cv2.BORDER_CONSTANT, borderValue=1) == 0
         # per pixel the n_samples free samples nearest in time (cand is sorted by |j - t|)
-        sel = free & (np.cumsum(free, axis=0) <= settings.clean_samples)
-        med, count = masked_median(stack, sel)
+        # the first clean_samples free samples of each pixel, gathered into a short stack (the median of
+        # those, not a sort of every candidate)
+        rank = np.cumsum(free, axis=0)
+        k = settings.clean_samples
+        # the r-th free sample sits after the samples whose rank is below r (rank never decreases)
+        first = np.stack([(rank < r).sum(axis=0) for r in range(1, k + 1)])                   # (k, h, w)
+        have = first < len(cand)
+        first = np.minimum(first, len(cand) - 1)
+        short = np.take_along_axis(stack, first[..., None], axis=0)
+        med, count = masked_median(short, have)
         good = count >= settings.clean_min_samples
         trusted[t, y0:y1, x0:x1] = good
         if not good.any():
