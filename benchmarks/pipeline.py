@@ -408,15 +408,16 @@ def long_runs(args, root: Path) -> None:
     for m in args.long:
         runs = [("streamed", run_worker(m, root / f"long{m}", env=SEQUENTIAL, pipeline=pl))]
         shutil.rmtree(root / f"long{m}", ignore_errors=True)     # a 15,000-frame cache is ~12 GB
-        if m <= args.long_baseline_max:
+        streams = m * 320 * 240 * 3 >= 64 * 2 ** 20       # below $KEYPOSE_FLOW_LAZY_MB both paths are one
+        if m <= args.long_baseline_max and streams:
             runs.append(("today's path (in memory, this code)",
                          run_worker(m, root / f"long{m}mem", pipeline=pl,
                                     env={**SEQUENTIAL, "KEYPOSE_FLOW_LAZY_MB": "1000000"})))
             shutil.rmtree(root / f"long{m}mem", ignore_errors=True)
-            if args.baseline_python:
-                runs.append(("baseline installation", run_worker(m, root / f"long{m}base", env=SEQUENTIAL,
-                                                                  pipeline=pl, python=args.baseline_python)))
-                shutil.rmtree(root / f"long{m}base", ignore_errors=True)
+        if m <= args.long_baseline_max and args.baseline_python:
+            runs.append(("baseline installation", run_worker(m, root / f"long{m}base", env=SEQUENTIAL,
+                                                              pipeline=pl, python=args.baseline_python)))
+            shutil.rmtree(root / f"long{m}base", ignore_errors=True)
         print(f"\n{m} frames:")
         for line in fmt_stage_table(runs):
             print(line)
@@ -430,12 +431,11 @@ def long_runs(args, root: Path) -> None:
             c = r["cpu"] + r.get("cpu_children", 0.0)
             print(f"| {m} | {name} | {r['wall']:.1f} | {c:.1f} | {c / m * 1000:.1f} | {r['peak_mb']:.0f} | "
                   f"{r.get('cache_mb', 0):.0f} | {r['load']:.1f} |")
-    mem = [(m, dict(runs)["today's path (in memory, this code)"]) for m, runs in rows
-           if "today's path (in memory, this code)" in dict(runs)]
+    mem = [(m, dict(runs)["baseline installation"]) for m, runs in rows if "baseline installation" in dict(runs)]
     if len(mem) >= 2:
         (ma, ra), (mb, rb) = mem[0], mem[-1]
         slope = (rb["peak_mb"] - ra["peak_mb"]) / (mb - ma)
-        print(f"today's path: {slope:.2f} MB per frame of peak ({ma} -> {mb} frames): 15,000 frames would need "
+        print(f"baseline installation: {slope:.2f} MB per frame of peak ({ma} -> {mb} frames): 15,000 frames would need "
               f"about {ra['peak_mb'] + slope * (15000 - ma):.0f} MB")
 
 

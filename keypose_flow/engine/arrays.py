@@ -225,11 +225,8 @@ class LazyArray:
             start, stop, step = first.indices(n)
             if step == 1 or (step > 0 and stop <= start):
                 block = self._read(slice(start, max(start, stop)))
-            elif step > 0:
-                block = self._read(slice(start, stop, step))
-            else:
-                idxs = np.arange(start, stop, step)
-                block = self._take(idxs)
+            else:   # one read per frame: h5py's strided selection is ~15x slower (benchmarks/pipeline.py)
+                block = self._take(np.arange(start, stop, step))
             return block[(slice(None),) + rest] if rest else block
         sel = np.asarray(first)
         if sel.dtype == bool:
