@@ -87,6 +87,10 @@ class ChainSettings:
                                     "standard errors of the per-frame evidence differences (a margin found on "
                                     "few or noisy frames; chosen on the stress world's train-trial scenes)",
                                low=0)
+    rival_warns: bool = param(True, "also warn left_right_ambiguous when the linker's rival replaces its kept "
+                                    "detections: the images and the linker then disagree on where the walker "
+                                    "is, and a rejected chain's legs rest on its own mirror alone (stress w26: "
+                                    "the rival won by 3 nats per frame 0.9 m off the walker, legs at chance)")
     cue_agreement: bool = param(True, "also warn left_right_ambiguous when the two image cues disagree on the "
                                       "leg order: the pixel likelihood (colour, silhouette) prefers one leg in "
                                       "front and the edge term (which limb occludes which) the other", )
@@ -182,7 +186,15 @@ class ChainChoice:
         both scored (inf with a single candidate or identical frames; NaN with fewer than 3 frames).
     z_check : float
         :meth:`ambiguous` also fires when ``margin_z`` is below it (``ChainSettings.ambiguity_z``).
+    rival_check : bool
+        :meth:`ambiguous` also fires when the winner is the linker's rival or its mirror
+        (``ChainSettings.rival_warns``).
     """
+
+    @property
+    def rival_won(self) -> bool:
+        """The winner is the linker's rival chain or its mirror (the images moved the detections)."""
+        return self.winner_name in ("shifted", "shifted_mirror")
 
     names: list[str]
     evidence: np.ndarray
@@ -200,6 +212,7 @@ class ChainChoice:
     cue_check: bool = True
     margin_z: float = float("inf")
     z_check: float = 0.0
+    rival_check: bool = False
 
     @property
     def winner_name(self) -> str:
@@ -215,7 +228,8 @@ class ChainChoice:
         if self.runner_up < 0:
             return False
         noisy = not (self.margin_z >= self.z_check)            # NaN (too few frames) counts as noisy
-        return bool(self.margin < margin) or (self.cue_check and self.cues_disagree) or noisy
+        return (bool(self.margin < margin) or (self.cue_check and self.cues_disagree) or noisy
+                or (self.rival_check and self.rival_won))
 
 
 def candidate_names(names) -> list[str]:
@@ -448,7 +462,8 @@ def choose_chain(data_of, candidates: list[ChainCandidate], settings, options, c
                        winner=int(winner), runner_up=int(runner), margin=margin, span=span, n_evals=state["evals"],
                        screened=screened, phase_offset=offset, likelihood=L, edge=E, cues_disagree=disagree,
                        cue_check=bool(getattr(chain, "cue_agreement", True)), margin_z=z,
-                       z_check=float(getattr(chain, "ambiguity_z", 0.0)))
+                       z_check=float(getattr(chain, "ambiguity_z", 0.0)),
+                       rival_check=bool(getattr(chain, "rival_warns", False)))
 
 
 def chain_key_postures(cand: ChainCandidate, model_key_phases: np.ndarray, phase: np.ndarray,

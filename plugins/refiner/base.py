@@ -233,10 +233,14 @@ class RefinerBase(Stage):
                 why = (f"is behind the {choice.winner_name!r} one by {choice.margin:.3f} nats per frame, but the "
                        "two image cues disagree (the pixel likelihood prefers one leg in front, the edge term "
                        "the other)")
-            else:
+            elif not (choice.margin_z >= params.ambiguity_z):
                 why = (f"is behind the {choice.winner_name!r} one by {choice.margin:.3f} nats per frame, only "
                        f"{choice.margin_z:.1f} standard errors of the per-frame differences (threshold "
                        f"{params.ambiguity_z:g}: too few or too noisy frames)")
+            else:
+                why = (f"is behind the {choice.winner_name!r} one by {choice.margin:.3f} nats per frame, but the "
+                       "images preferred the linker's rival chain to its kept detections: where the walker is, "
+                       "and so which leg is in front, is in doubt")
             ctx.warn("left_right_ambiguous",
                      f"after screening the {choice.runner_up_name!r} chain (the other leg in front) {why}: the legs "
                      "of the recovered motion may be swapped; the runner-up is exported too (poses_runner_up.bvh "

@@ -264,7 +264,10 @@ def test_the_rivals_win_does_not_decide_the_legs(monkeypatch):
           "shifted_mirror": (-2.4 + 0.05 * rng.normal(size=20), 0.45)}
     choice, screened = _decide(monkeypatch, ev)
     assert choice.winner_name == "shifted_mirror" and choice.runner_up_name == "shifted"
-    assert choice.margin == pytest.approx(0.45, abs=0.05) and not choice.ambiguous(0.15)
+    assert choice.margin == pytest.approx(0.45, abs=0.05) and choice.rival_won
+    # the images moved the walker to the rival's detections: the choice warns (rival_warns), on the margin
+    # alone it would not
+    assert choice.ambiguous(0.15) and not _decide(monkeypatch, ev, rival_warns=False)[0].ambiguous(0.15)
     # the rival's mirror is not screened when the rival loses
     ev["shifted"] = (-0.5, 0.6)
     choice, screened = _decide(monkeypatch, ev)
