@@ -9,21 +9,24 @@ gaps (2.33, 1.07) no smaller than those of correct tracks (2.26). This module le
 
 * the **candidates** (:class:`ChainCandidate`): the linker's retained chain (``kept``); the same
   detections with the other leg in front (``mirror``: every key phase + ½, the frame heading corrected
-  for the hip line's opposite twist); and the linker's rival, the best chain half a cycle away
-  (``shifted``, its own detections, frames and positions);
+  for the hip line's opposite twist); the linker's rival, the best chain half a cycle away (``shifted``,
+  its own detections, frames and positions); and the rival's mirror (``shifted_mirror``);
 * each is initialised (the ``initializer/interpolate`` stage writes them into its poses artefact,
-  ``candidates``) and **screened**: its windows between detections refined on a reduced evaluation
-  budget (``screen_budget`` of the refiner's), with its own appearance model (learned where its own
-  initial poses project, so that colour favours none of them);
+  ``candidates``) and **screened** when needed: its windows between detections refined on a reduced
+  evaluation budget (``screen_budget`` of the refiner's), with its own appearance model (learned where its
+  own initial poses project, so that colour favours none of them);
 * the screened motions are scored by the image alone on the frames every candidate covers
   (:func:`sequence_evidence`: :func:`keypose_flow.refine.evidence.image_evidence`, the objective's
-  likelihood term plus the edge term that tells near from far limbs; lower is better, nats per frame); the
-  lowest wins if it beats the kept chain by ``switch_margin`` (the linker's choice is the prior: on a
-  test scene with the true key frames the mirror scored 0.09 better); the runner-up is the best candidate with the other leg in front of the winner's (its
-  refined phase half a cycle away), and the **margin** is its evidence minus the winner's, per frame;
+  likelihood term plus the edge term that tells near from far limbs; lower is better, nats per frame), in
+  two decisions (:func:`choose_chain`): the leg in front between a chain and its mirror
+  (``leg_switch_margin``), the detections between the kept ones and the rival's (``switch_margin``, the
+  linker's choice is the prior); the runner-up is the winner's mirror and the **margin** its evidence
+  minus the winner's, per frame;
 * the refiner then refines the winner on the full budget (the kept chain's full refinement is the one
-  the refiner ran before this module existed, bit for bit), and when the margin is below
-  ``ambiguity_margin`` also the runner-up, which the exports write beside the main files.
+  the refiner ran before this module existed, bit for bit), and when the choice is ambiguous
+  (:meth:`ChainChoice.ambiguous`: a small margin, a margin within the noise of the frames scored, the
+  two cues disagreeing, or the rival having won) also the runner-up, which the exports write beside the
+  main files.
 
 Core module: no plugin, no engine.
 """
@@ -159,13 +162,12 @@ class ChainChoice:
     per_frame : ndarray of shape (C, n)
         The same per frame of ``span``.
     winner, runner_up : int
-        Indices into ``names``: the lowest evidence — unless it beats the kept chain (index 0) by less
-        than ``switch_margin``, then the kept chain — and the lowest among the other candidates with the
-        other leg in front (``phase_offset`` ≥ 0.25; when none has, the lowest other; −1 with a single
-        candidate).
+        Indices into ``names``: the chain chosen by the two decisions of :func:`choose_chain`, and its
+        mirror (without one, the best screened candidate with the other leg in front, ``phase_offset`` ≥
+        0.25, else the best other; −1 with a single candidate).
     margin : float
-        ``evidence[runner_up] − evidence[winner]`` (negative when the kept chain stayed against better
-        evidence; inf with a single candidate).
+        ``evidence[runner_up] − evidence[winner]`` (negative when the winner stayed against better
+        evidence, for want of ``leg_switch_margin``; inf with a single candidate).
     span : (int, int)
         The frames compared (inclusive).
     n_evals : int
