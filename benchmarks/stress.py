@@ -81,6 +81,20 @@ line of sight off by more than 10 cm golf / 15 cm walking), placement (across it
 > 120 mm), ok; and a breakdown per factor value (camera, direction, size; golf: elevation, distance,
 facing).
 
+Where the error enters (``enters``, :func:`error_enters`; the ``trace`` column, :func:`stage_trace`): the
+truth is followed through the stages *in the image*, so that a lost track is told apart from
+detections on the person whose ground point is off. Per scene: the fraction of frames whose person box
+is on her (P, IoU >= 0.3 with her true box), whose detector / person-track-filter hypotheses include
+one on her (D / F: a ground anchor within 0.3 of her height of the image point under her true root),
+the fraction of the retained detections on her (L), their anchors' median offset below that point (dv,
+of her height; < 0: above it, placed too far) and their templates' height error (dh), their ground
+error (g, m), and the depth after the placement stage (golf: after the initialiser). ``enters`` names
+the first stage that goes wrong: persons, detect, filter, link (the stage that lost her at the frames of
+the retained detections off her), registration, anchor (on her in the image, the ground point more
+than 0.75 m off), view (front/back), chain (the other leg in front), place / init (the depth), refine;
+``-`` when none. A later stage may repair an earlier one's error (the placement stage re-derives the
+depth that an ``anchor`` error puts off), so ``cause`` (what dominates the output's error) is kept.
+
 Targets: after the distributions the harness prints the issues' "Must show" figures on the test-trial
 scenes, measured against their targets (:func:`targets`): walking (#15) chain correct >= 95 %, 0
 silent mirrors, MPJPE over every frame median <= 80 mm, 90th percentile <= 130 mm, worst <= 200 mm;
@@ -148,7 +162,7 @@ GENERATOR_SOURCES = ("keypose_flow/scenes", "keypose_flow/render/zbuffer.py", "k
 #: output is meant to change (``--rerender`` renders again without a bump)
 SCENE_VERSION = "1"
 #: version of the scoring (keys the cached scores with the code)
-SCORE_VERSION = "2"
+SCORE_VERSION = "3"
 #: code whose content keys the cached scores (with the pipeline file)
 CODE_SOURCES = ("keypose_flow", "plugins")
 #: issue #15 / #17 "Must show" targets on the test-trial scenes
@@ -775,6 +789,238 @@ def failure_cause(r: dict, activity: str) -> str:
     return "ok"
 
 
+#: a hypothesis is on the person in the image when its ground anchor lies within this fraction of the
+#: person's true height of the image point under her true root (both axes)
+ON_PERSON_H = 0.3
+#: a person box follows her in a frame when its IoU with her true box is at least this
+PERSON_IOU = 0.3
+#: a stage "holds" her when at least this fraction of its frames (retained detections) is on her
+STAGE_HOLDS = 0.5
+
+
+def _true_boxes(truth: dict) -> np.ndarray:
+    """The person's true box per frame, (T, 4) (u0, v0, u1, v1) original pixels, NaN where not seen."""
+    tb = np.asarray(truth.get("person_box", np.zeros((0, 4))), float).reshape(-1, 4).copy()
+    tb[~((tb[:, 2] > tb[:, 0]) & (tb[:, 3] > tb[:, 1]))] = np.nan
+    return tb
+
+
+def _iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Per-row IoU of two (N, 4) box arrays (NaN rows give 0)."""
+    iw = np.clip(np.minimum(a[:, 2], b[:, 2]) - np.maximum(a[:, 0], b[:, 0]), 0, None)
+    ih = np.clip(np.minimum(a[:, 3], b[:, 3]) - np.maximum(a[:, 1], b[:, 1]), 0, None)
+    inter = iw * ih
+    area = lambda x: (x[:, 2] - x[:, 0]) * (x[:, 3] - x[:, 1])  # noqa: E731
+    iou = inter / np.maximum(area(a) + area(b) - inter, 1e-9)
+    return np.where(np.isfinite(iou), iou, 0.0)
+
+
+def _true_ground_px(truth: dict, tb: np.ndarray) -> np.ndarray:
+    """The image point under the person's true root per frame, (T, 2) original pixels: the truth's ground
+    homographies applied to the root's ground position (the bottom centre of her true box without them);
+    NaN where she is not seen."""
+    from keypose_flow.camera import apply_homography
+
+    if "H_ground" in truth and "root_pos" in truth and len(truth["H_ground"]) == len(tb):
+        X = np.asarray(truth["root_pos"], float)[:, None, :2]
+        g = apply_homography(np.asarray(truth["H_ground"], float), X)[:, 0]
+    else:
+        g = np.stack([0.5 * (tb[:, 0] + tb[:, 2]), tb[:, 3]], axis=1)
+    g[~np.isfinite(tb).all(axis=1)] = np.nan
+    return g
+
+
+def _anchor_offsets(hyp: dict, idx: np.ndarray, tb: np.ndarray, ground: np.ndarray,
+                    scale: float) -> tuple[np.ndarray, ...]:
+    """Ground anchors of hypotheses ``idx`` against the image point under the person's true root in their
+    frame (``ground`` (T, 2)), in units of her true height (her box's, ``tb`` (T, 4)): (frame, du, dv,
+    dh), dv < 0 above the true point, dh the template height's relative error.
+
+    The anchors ``u, v`` and ``height_px`` are in the scene's (resized) pixels, the truth in the original
+    video's: original = (scene + 0.5) / scale - 0.5.
+    """
+    fr = np.asarray(hyp["frame"], int)[idx]
+    ok = (fr >= 0) & (fr < len(tb))
+    fr = fr[ok]
+    idx = np.asarray(idx)[ok]
+    u = (np.asarray(hyp["u"], float)[idx] + 0.5) / scale - 0.5
+    v = (np.asarray(hyp["v"], float)[idx] + 0.5) / scale - 0.5
+    hp = np.asarray(hyp["height_px"], float)[idx] / scale
+    h = tb[fr, 3] - tb[fr, 1]
+    du = (u - ground[fr, 0]) / h
+    dv = (v - ground[fr, 1]) / h
+    return fr, du, dv, hp / h - 1.0
+
+
+def _on_person(du: np.ndarray, dv: np.ndarray) -> np.ndarray:
+    return (np.abs(du) <= ON_PERSON_H) & (np.abs(dv) <= ON_PERSON_H)
+
+
+def stage_trace(truth: dict, scale: float = 1.0, persons: dict | None = None, detect: dict | None = None,
+                on_track: dict | None = None, link: dict | None = None, init: dict | None = None,
+                place: dict | None = None) -> dict:
+    """Where along the chain of stages the person is still held, from the truth in the *image* (so that a
+    lost track is told apart from a ground point that is off): a diagnostic of a scene, no score.
+
+    Parameters
+    ----------
+    truth : dict
+        The scene's ``truth.h5`` (``person_box`` (T, 4) original pixels, ``root_pos``, ``R``, ``t``).
+    scale : float
+        ``source/video``'s resize (scene px / original px).
+    persons, detect, on_track, link, init, place : dict, optional
+        The artefacts of those stages (absent stages are skipped: golf has no ``persons`` / ``on_track``).
+
+    Returns
+    -------
+    dict
+        ``persons_on``: fraction of the frames she is seen in whose person box overlaps her true box
+        (IoU >= :data:`PERSON_IOU`); ``detect_on`` / ``filter_on``: fraction of those frames with a
+        hypothesis of the detector / of the person-track filter on her (ground anchor within
+        :data:`ON_PERSON_H` of her height of the image point under her true root, both axes); ``link_on``: fraction of the
+        retained detections on her; ``anchor_dv`` / ``anchor_dh``: median vertical offset of their ground
+        anchors from the point under her root (fraction of her height, < 0 above it: placed too far) and median relative error of
+        their template heights; ``init_depth_cm`` / ``place_depth_cm``: the root's mean error along the
+        line of sight after the initialiser and the placement stage.
+    """
+    out: dict = {}
+    tb = _true_boxes(truth)
+    seen = np.isfinite(tb).all(axis=1)
+    if not len(tb) or not seen.any():
+        return out
+    ground = _true_ground_px(truth, tb)
+    persons_ok = None    # per frame: the person box on her (frames she is not seen in count as on)
+    if persons is not None and "boxes" in persons:
+        pb = np.asarray(persons["boxes"], float).reshape(-1, 4)
+        n = min(len(pb), len(tb))
+        persons_ok = ~seen.copy()
+        persons_ok[:n] |= _iou(pb[:n], tb[:n]) >= PERSON_IOU
+        out["persons_on"] = float(np.mean(persons_ok[seen]))
+    on_frames: dict[str, np.ndarray] = {}   # per stage, per frame: a hypothesis on her
+    for key, hyp in (("detect_on", detect), ("filter_on", on_track)):
+        if hyp is None or "u" not in hyp:
+            continue
+        idx = np.arange(len(np.asarray(hyp["frame"])))
+        fr, du, dv, _ = _anchor_offsets(hyp, idx, tb, ground, scale)
+        f_on = np.zeros(len(tb), bool)
+        f_on[fr[_on_person(du, dv)]] = True
+        on_frames[key] = f_on
+        out[key] = float(np.mean(f_on[seen]))
+    hyp = on_track if on_track is not None else detect
+    if link is not None and hyp is not None and "u" in hyp and len(np.asarray(link.get("hypothesis", []))):
+        hi = np.asarray(link["hypothesis"], int)
+        lf = np.asarray(link["frame"], int)
+        use = (hi >= 0) & (hi < len(np.asarray(hyp["frame"]))) & (lf >= 0) & (lf < len(tb))
+        fr, du, dv, dh = _anchor_offsets(hyp, hi[use], tb, ground, scale)
+        fin = np.isfinite(du) & np.isfinite(dv)
+        if fin.any():
+            on = _on_person(du[fin], dv[fin])
+            out["link_on"] = float(np.mean(on))
+            if on.any():
+                out["anchor_dv"] = float(np.median(dv[fin][on]))
+                out["anchor_dh"] = float(np.median(dh[fin][on]))
+                if "ground_xy" in link:   # the ground error of the retained detections on her only
+                    xy = np.asarray(link["ground_xy"], float)[use][fin][on]
+                    root = np.asarray(truth["root_pos"], float)[fr[fin][on], :2]
+                    out["track_on_err_m"] = float(np.mean(np.linalg.norm(xy - root, axis=1)))
+            if (~on).any():
+                # each retained detection off her: the first stage that no longer had her in its frame
+                # (the filter's hypotheses, the detector's, the person box the detector searched near)
+                blame: dict[str, int] = {}
+                for f in fr[fin][~on]:
+                    if on_frames.get("filter_on", on_frames.get("detect_on", np.ones(len(tb), bool)))[f]:
+                        b = "link"
+                    elif persons_ok is not None and not persons_ok[f]:
+                        b = "persons"
+                    elif "filter_on" in on_frames and on_frames.get("detect_on", np.zeros(len(tb), bool))[f]:
+                        b = "filter"
+                    else:
+                        b = "detect"
+                    blame[b] = blame.get(b, 0) + 1
+                out["link_off"] = int((~on).sum())
+                out["link_off_blame"] = max(blame, key=lambda k: (blame[k], k == "link"))
+    gr = np.asarray(truth["root_pos"], float)
+    for key, poses in (("init_depth_cm", init), ("place_depth_cm", place)):
+        if poses is None or "root_pos" not in poses:
+            continue
+        pr = np.asarray(poses["root_pos"], float)
+        if pr.shape != gr.shape or not np.isfinite(pr).all(axis=1).any():
+            continue
+        dl = _depth_lateral(truth, _hold_fill(pr[:, None, :])[:, 0], gr)
+        if "depth_cm" in dl:
+            out[key] = dl["depth_cm"]
+    return out
+
+
+def error_enters(r: dict, activity: str) -> str:
+    """The first stage along the chain where the scene goes wrong (``-``: nowhere), from
+    :func:`stage_trace`'s fields and the scores.
+
+    In order: ``failed:<stage>`` (the run failed there); then, when fewer than half the retained
+    detections are on her in the image (or the few off her make the track's ground error), the stage
+    that lost her at most of their frames: ``link`` (the filter still had a hypothesis on her there: the
+    linker chose another), ``persons`` (the person box was off her: the detector and the filter looked
+    elsewhere), ``filter`` (the detector had her, the person-track filter dropped it), ``detect`` (no
+    hypothesis on her); ``registration`` (ground error at her above 0.3 m); ``anchor`` (the detections
+    are on her in the image but their ground points stand more than 0.75 m from her: the anchor's row or
+    the template's size, see ``anchor_dv`` / ``anchor_dh``); ``view`` (the retained detections' heading
+    off by more than 90°: front and back); ``chain`` (walking: the other leg in front); ``place`` /
+    ``init`` (the output's depth off by more than 10 cm golf / 15 cm walking, and already so after the
+    placement stage, else the initialiser when there is none); ``refine`` (the depth went wrong in the
+    refiner, or MPJPE above 120 mm). A later stage may repair an early error (the placement stage
+    re-derives the depth an ``anchor`` error puts off).
+    """
+    if r.get("status") != "ok":
+        return "failed:" + str(r.get("failed_stage") or "?")
+    far = r.get("track_err_m", 0.0) > LOST_M
+    if "link_on" in r and (r["link_on"] < STAGE_HOLDS or
+                           (far and r.get("link_off", 0) and r.get("track_on_err_m", np.inf) <= LOST_M)):
+        # the retained detections are off her (most of them, or the few that make the ground error)
+        return str(r.get("link_off_blame", "link"))
+    if r.get("registration_err_m", 0.0) > 0.3:
+        return "registration"
+    if far:
+        return "anchor" if "link_on" in r else "lost"
+    if r.get("lost"):       # walking: no retained detection at all
+        return "link"
+    if r.get("track_heading_deg", 0.0) > 90.0:
+        return "view"
+    if activity == "walking" and r.get("mirror"):
+        return "chain"
+    limit = 10.0 if activity == "golf" else 15.0
+    if r.get("depth_cm", 0.0) > limit:
+        for key, name in (("place_depth_cm", "place"), ("init_depth_cm", "init")):
+            if key in r:
+                return name if r[key] > limit else "refine"
+        return "refine"
+    if r.get("mpjpe_mm", 0.0) > 120.0:
+        return "refine"
+    return "-"
+
+
+def _stage_of_kind(manifest: dict, kind: str) -> str | None:
+    """The first stage of the run whose plugin is of ``kind`` (``persons``, ``detector``, ...)."""
+    for sid, st in manifest.get("stages", {}).items():
+        if str(st.get("plugin", "")).split("/")[0] == kind:
+            return sid
+    return None
+
+
+def trace_manifest(manifest: dict, truth: dict, scale: float) -> dict:
+    """:func:`stage_trace` of a stored run: its stages found by plugin kind (``persons/*``,
+    ``detector/*``, ``filter/*``: the hypotheses the linker reads when present, ``linker/*``,
+    ``initializer/*``, ``placement/*``); a stage missing or failed is skipped."""
+    arts = {}
+    for key, kind in (("persons", "persons"), ("detect", "detector"), ("on_track", "filter"), ("link", "linker"),
+                      ("init", "initializer"), ("place", "placement")):
+        sid = _stage_of_kind(manifest, kind)
+        arts[key] = _stage_artefact(manifest, sid) if sid else None
+    try:
+        return stage_trace(truth, scale, **arts)
+    except (KeyError, ValueError, IndexError) as e:  # a diagnostic must never lose the scene's scores
+        return {"trace_error": f"{type(e).__name__}: {e}"[:200]}
+
+
 def chain_choice(manifest: dict) -> dict:
     """The refine stage's chain decision from its ``chains`` record: ``{"chain_choice": "kept" | "mirror" |
     "shifted", "chain_margin": nats per frame}``; empty when the run has none (older code, golf)."""
@@ -849,13 +1095,17 @@ def measure_scene(spec: SceneSpec, cache: Path, mocap_dir: str, pipeline: Path, 
     refine = _stage_artefact(manifest, until) if rc == 0 else None
     link = _stage_artefact(manifest, "link")
     reg = _stage_artefact(manifest, "registration")
-    out = score_scene(spec, truth, refine, link, warnings, reg, resize_factor(manifest))
+    scale = resize_factor(manifest)
+    out = score_scene(spec, truth, refine, link, warnings, reg, scale)
     out.update(chains)
+    out.update(trace_manifest(manifest, truth, scale))
     if rc != 0:
         failed = [sid for sid, st in manifest.get("stages", {}).items() if st.get("status") == "failed"]
         out["status"] = "failed"
         out["cause"] = "failed"
+        out["failed_stage"] = failed[0] if failed else ""
         out["error"] = (f"{failed[0]}: " if failed else "") + text.strip().splitlines()[-1][:300] if text.strip() else "?"
+    out["enters"] = error_enters(out, spec.activity)
     out.update(name=spec.name, split=spec.split, trial=spec.trial, camera=spec.camera, direction=spec.direction,
                person_px=spec.person_px, elevation_deg=spec.elevation_deg, distance=spec.distance,
                render_s=round(t_render, 1), run_s=round(wall, 1), scene_dir=str(folder), code=code_fp,
@@ -874,7 +1124,7 @@ def _measure_args(a):
     except Exception as e:  # one scene's crash must not lose the others
         return {"name": spec.name, "split": spec.split, "trial": spec.trial, "camera": spec.camera,
                 "direction": spec.direction, "person_px": spec.person_px, "elevation_deg": spec.elevation_deg,
-                "distance": spec.distance, "status": "failed", "cause": "failed",
+                "distance": spec.distance, "status": "failed", "cause": "failed", "enters": "failed:harness",
                 "error": f"{type(e).__name__}: {e}"[:300], "warnings": []}
 
 
@@ -883,13 +1133,14 @@ WALK_COLS = [("name", "scene", "s"), ("split", "split", "s"), ("chain", "chain",
              ("mpjpe_mm", "MPJPE mm", ".1f"), ("mpjpe_rel_mm", "rel mm", ".1f"),
              ("mpjpe_cov_mm", "MPJPE cov mm", ".1f"), ("root_dx_cm", "|ΔX| cm", ".1f"),
              ("root_dy_cm", "|ΔY| cm", ".1f"), ("depth_cm", "depth cm", ".1f"), ("heading_deg", "head °", ".1f"),
-             ("coverage", "cov", ".2f"), ("track_err_m", "track m", ".2f"), ("cause", "cause", "s"), ("warn", "warnings", "s")]
+             ("coverage", "cov", ".2f"), ("track_err_m", "track m", ".2f"), ("cause", "cause", "s"), ("enters", "enters", "s"),
+             ("trace", "trace P/D/F/L dv dh g place", "s"), ("warn", "warnings", "s")]
 GOLF_COLS = [("name", "scene", "s"), ("split", "split", "s"), ("mpjpe_mm", "MPJPE all mm", ".1f"),
              ("mpjpe_cov_mm", "MPJPE cov mm", ".1f"), ("coverage", "cov", ".2f"), ("covered", "frames", "s"),
              ("kinds", "r/i/h/x", "s"),
              ("depth_cm", "depth cm", ".1f"), ("lateral_cm", "lat cm", ".1f"), ("heading_deg", "head °", ".1f"),
              ("keys", "key err (a/t/f)", "s"), ("track_err_m", "track m", ".2f"), ("cause", "cause", "s"),
-             ("warn", "warnings", "s")]
+             ("enters", "enters", "s"), ("trace", "trace D/L dv dh g init", "s"), ("warn", "warnings", "s")]
 #: warnings not worth a column (informational)
 QUIET = {"not_test_trial", "chains", "metrics"}
 _CHAINS = re.compile(r"refined the '(?P<choice>\w+)' chain: margin (?P<margin>[-+0-9.eE]+|nan)")
@@ -911,6 +1162,8 @@ def _cell(r: dict, key: str, fmt: str) -> str:
     if key == "warn":
         w = [x for x in r.get("warnings", []) if x not in QUIET]
         return ", ".join(w) + ((" ERR " + r["error"][:60]) if r.get("error") else "")
+    if key == "trace":
+        return trace_cell(r)
     if key == "keys":
         return "/".join(str(r.get(f"{k}_err_frames", "—")) for k in ("address", "top", "finish"))
     if key == "kinds":
@@ -926,6 +1179,28 @@ def _cell(r: dict, key: str, fmt: str) -> str:
         return format(float(v), fmt)
     except (TypeError, ValueError):
         return str(v)
+
+
+def trace_cell(r: dict) -> str:
+    """:func:`stage_trace`'s fields in one cell: the fractions on the person of the person track (P),
+    the detector's (D) and the filter's (F) hypotheses and the retained detections (L), the retained
+    anchors' vertical offset (dv, of her height, < 0 above the point under her root) and height error
+    (dh), their ground error (g, m, the retained detections on her only), and the depth after placement (cm; ``init`` without a placement stage); ``—`` without any."""
+    parts = [f"{r[k]:.2f}" for k in ("persons_on", "detect_on", "filter_on", "link_on") if k in r]
+    if not parts and "trace_error" not in r:
+        return "—"
+    out = "/".join(parts)
+    if "anchor_dv" in r:
+        out += f" dv {r['anchor_dv']:+.2f} dh {r.get('anchor_dh', float('nan')):+.2f}"
+    if "track_on_err_m" in r:
+        out += f" g {r['track_on_err_m']:.2f}"
+    for k in ("place_depth_cm", "init_depth_cm"):
+        if k in r:
+            out += f" {k.split('_')[0]} {r[k]:.0f}"
+            break
+    if "trace_error" in r:
+        out += " (trace: " + r["trace_error"][:40] + ")"
+    return out.strip()
 
 
 def _md(text: str) -> str:
@@ -1043,11 +1318,12 @@ def _grid(head: list[str], body: list[list[str]], markdown: bool) -> str:
 
 def compare_text(rows: list[dict], base_rows: list[dict], activity: str, markdown: bool = False) -> str:
     """Per scene, this run beside a baseline run (a ``--json`` file of another commit): chain (walking),
-    MPJPE over every frame, its change, depth error and cause, then and now; scenes of one run only are
-    left out."""
+    MPJPE over every frame, its change, depth error and cause, then and now, and where the error enters
+    now (:func:`error_enters`); scenes of one run only are left out."""
     base = {r["name"]: r for r in base_rows}
     head = ["scene", "split"] + (["chain then", "chain now"] if activity == "walking" else []) + \
-        ["MPJPE then mm", "MPJPE now mm", "Δ mm", "depth then cm", "depth now cm", "cause then", "cause now"]
+        ["MPJPE then mm", "MPJPE now mm", "Δ mm", "depth then cm", "depth now cm", "cause then", "cause now",
+         "enters now"]
     body = []
     for r in rows:
         b = base.get(r.get("name"))
@@ -1061,7 +1337,7 @@ def compare_text(rows: list[dict], base_rows: list[dict], activity: str, markdow
                      _cell(r, "chain", "s").split(" legs")[0].split(" link")[0]]
         line += [_cell(b, "mpjpe_mm", ".1f"), _cell(r, "mpjpe_mm", ".1f"),
                  f"{now - then:+.1f}" if ok else "—", _cell(b, "depth_cm", ".1f"), _cell(r, "depth_cm", ".1f"),
-                 str(b.get("cause", "?")), str(r.get("cause", "?"))]
+                 str(b.get("cause", "?")), str(r.get("cause", "?")), str(r.get("enters", "—"))]
         body.append(line)
     return _grid(head, body, markdown)
 
@@ -1346,6 +1622,8 @@ def _progress(r: dict, i: int, n: int, act: str) -> None:
         what = _cell(r, "chain", "s") + f"  MPJPE {_cell(r, 'mpjpe_mm', '.1f')} mm"
     else:
         what = f"MPJPE all {_cell(r, 'mpjpe_mm', '.1f')} mm  cov {_cell(r, 'coverage', '.2f')}"
+    if r.get("enters"):
+        what += f"  cause {r.get('cause', '?')}  enters {r['enters']} [{trace_cell(r)}]"
     src = "cached" if r.get("cached") else f"render {r.get('render_s', '?')} s run {r.get('run_s', '?')} s"
     print(f"[{i}/{n}] {r.get('name')}: {what}  ({src}) {r.get('error', '')[:120]}", flush=True)
 

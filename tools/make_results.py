@@ -606,6 +606,30 @@ def section_stress(cache: Path, quick: bool, json_files: list[str] | None = None
     return out
 
 
+def _kept_stress(d: dict, old_body: str | None, old_prov: list[tuple[str, str, str]]) -> dict:
+    """The stress section's activities that ``d`` has no numbers for keep the current page's subsection
+    (``### Walking`` / ``### Golf``) and its ``stress <activity>`` provenance row: measuring one activity
+    again (``--only stress --stress-json walk.json``) must not drop the other from the page."""
+    out = dict(d)
+    subs: dict[str, list[str]] = {}
+    cur = None
+    for ln in (old_body or "").splitlines():
+        if ln.startswith("### "):
+            cur = ln[4:].strip()
+            subs[cur] = []
+        if cur is not None:
+            subs[cur].append(ln)
+    for act, title in (("walking", "Walking"), ("golf", "Golf")):
+        e = d.get(act)
+        if (isinstance(e, dict) and ("meta" in e or "error" in e)) or title not in subs:
+            continue
+        lines = subs[title]
+        while lines and lines[-1] == "":
+            lines.pop()
+        out[act] = {"kept_md": lines + [""], "kept_prov": [r for r in old_prov if r[0] == f"stress {act}"]}
+    return out
+
+
 def _stress_md(d: dict) -> list[str]:
     st = _stress_module()
     L = ["Scenes of our generator that no setting was chosen on, given to `pipelines/walking.yaml` / "
@@ -617,6 +641,9 @@ def _stress_md(d: dict) -> list[str]:
     for act, title in (("walking", "Walking"), ("golf", "Golf")):
         e = d.get(act)
         if not e:
+            continue
+        if "kept_md" in e:      # not measured in this run: the page's subsection as it was
+            L += e["kept_md"]
             continue
         L += [f"### {title}", ""]
         if "error" in e:
@@ -705,6 +732,9 @@ def _section_provenance(name: str, d: dict) -> list[tuple[str, str, str]]:
         rows = []
         for act in ("walking", "golf"):
             e = d.get(act)
+            if isinstance(e, dict) and "kept_prov" in e:
+                rows += [tuple(r) for r in e["kept_prov"]]
+                continue
             if not isinstance(e, dict) or "meta" not in e:
                 continue
             m = e["meta"]
@@ -833,6 +863,8 @@ def compose(cache: Path) -> str:
             L += ["*(quick mode: short scenes, one seed — not the reported protocol)*", ""]
         if d.get("partial"):
             L += [f"*(interrupted: {len(d.get('rows', []))} runs stored; the others were not measured)*", ""]
+        if name == "stress":
+            d = _kept_stress(d, old_sections.get(title), old_prov.get("stress", []))
         L += globals()[fn](d)
         prov += _section_provenance(name, d)
     L += ["## Provenance", "", "| section | command | measured |", "|---|---|---|"]
@@ -855,7 +887,7 @@ def main(argv=None) -> int:
     ap.add_argument("--compose-only", action="store_true", help="rewrite docs/results.md from stored numbers")
     ap.add_argument("--stress-json", nargs="*", default=None, metavar="FILE",
                     help="stress: the --json files of benchmarks/stress.py runs (walking and/or golf) to show "
-                    "instead of running the harness; an activity not given keeps its stored numbers")
+                    "instead of running the harness; an activity not given keeps what the page shows")
     a = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     cache = Path(a.cache).resolve()
@@ -887,10 +919,9 @@ def main(argv=None) -> int:
                 data = section_accuracy(cache, a.quick, a.seeds, on_row=partial)
                 data["rows"] = merge_rows(old_rows, data["rows"])
             elif s == "stress":
+                # with --stress-json, an activity not given keeps what the page shows (compose keeps its
+                # subsection and provenance row), whatever this checkout's cache holds
                 data = section_stress(cache, a.quick, a.stress_json)
-                if a.stress_json:   # the activities not given keep their stored numbers
-                    data = {**{k: v for k, v in (load_section(cache, s) or {}).items() if k in ("walking", "golf")},
-                            **data}
             else:
                 data = {"oracle": section_oracle, "timing": section_timing,
                         "real": section_real}[s](cache, a.quick)

@@ -69,3 +69,34 @@ def test_stress_section_from_harness_json(mr, tmp_path):
     bad.write_text("{}")
     with pytest.raises(SystemExit, match="not a --json file"):
         mr.section_stress(cache, False, [str(bad)])
+
+
+def test_one_activity_keeps_the_other_from_the_page_whatever_the_cache(mr, tmp_path):
+    """``--only stress --stress-json walk.json`` in a checkout whose cache holds no stress numbers (or
+    another run's) keeps the page's golf subsection and its provenance row."""
+    golf = [{"name": "g00_64_08", "split": "test", "status": "ok", "mpjpe_mm": 70.0, "mpjpe_cov_mm": 70.0,
+             "coverage": 1.0, "depth_cm": 4.0, "heading_deg": 5.0, "elevation_deg": 10.0, "distance": 6.0,
+             "direction": "left", "cause": "ok", "warnings": []}]
+    walk = [_walk_row(i, "test", 60.0) for i in range(4)]
+    both = [_json(tmp_path / "w.json", "walking", walk, "aaaaaaa"), _json(tmp_path / "g.json", "golf", golf, "bbbbbbb")]
+    assert mr.main(["--only", "stress", "--stress-json", *both, "--cache", str(tmp_path / "c1"),
+                    "--docs", str(mr.DOCS)]) == 0
+    page = (mr.DOCS / "results.md").read_text()
+    golf_part = page.split("### Golf", 1)[1].split("## Diagnostic", 1)[0].split("## Provenance", 1)[0]
+    walk2 = [_walk_row(i, "test", 50.0) for i in range(20)]
+    f2 = _json(tmp_path / "w2.json", "walking", walk2, "ccccccc")
+    for cache in ("c2", "c1"):          # a fresh cache, and the cache that holds the first run's walking
+        assert mr.main(["--only", "stress", "--stress-json", f2, "--cache", str(tmp_path / cache),
+                        "--docs", str(mr.DOCS)]) == 0
+        page2 = (mr.DOCS / "results.md").read_text()
+        body, prov = page2.split("## Provenance")
+        assert "### Golf" in body and golf_part in page2
+        assert "| chain correct | 20/20 (100 %) | >= 95 % | yes |" in body
+        assert "| stress golf |" in prov and "bbbbbbb" in prov and "ccccccc" in prov and "aaaaaaa" not in prov
+        assert body.index("### Walking") < body.index("### Golf")
+    # golf alone afterwards: the walking subsection measured from ccccccc stays
+    g2 = _json(tmp_path / "g2.json", "golf", [{**golf[0], "mpjpe_mm": 90.0}], "ddddddd")
+    assert mr.main(["--only", "stress", "--stress-json", g2, "--cache", str(tmp_path / "c3"), "--docs", str(mr.DOCS)]) == 0
+    page3 = (mr.DOCS / "results.md").read_text()
+    assert "| chain correct | 20/20 (100 %) | >= 95 % | yes |" in page3 and "ccccccc" in page3
+    assert "ddddddd" in page3 and "bbbbbbb" not in page3 and "| MPJPE all frames mean mm | 90.0 | <= 80 | NO |" in page3
