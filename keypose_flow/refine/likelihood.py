@@ -18,14 +18,27 @@ all pixels of ``log g`` does not depend on the pose, we keep per frame only the 
 which needs the body pixels only: the refiner renders labels in the body's bounding box and gathers
 two precomputed per-frame tables (the integer colour bin ``q(x)`` and ``log g(x)``). ``stride`` s > 1
 keeps one pixel in s x s (label maps are then rendered at 1/s resolution) and weights it by s**2.
+
+**Shared per-frame tables.** A track's refinement builds one :class:`PixelLikelihood` per window, for
+every candidate chain, and the chain choice scores whole sequences on the same frames again
+(:mod:`.evidence`): the same frame's colour bins and background log density were computed up to eight
+times per run. Both tables are elementwise functions of the frame's (and its background's) kept pixels,
+so :class:`PixelLikelihood` keeps them per frame in a bounded least-recently-used store
+(:data:`FRAME_TABLES`) keyed by a digest of those pixels and the settings: a frame seen before gets the
+same arrays back (bit for bit what a fresh computation gives), whichever window, chain or caller asks.
 """
 from __future__ import annotations
+
+import hashlib
+import threading
+from collections import OrderedDict
 
 import numpy as np
 
 from .appearance import channel_ranges, convert_colour, quantise
 
-__all__ = ["PixelLikelihood", "histogram_log_density", "background_log_density", "estimate_sigma"]
+__all__ = ["PixelLikelihood", "histogram_log_density", "background_log_density", "estimate_sigma",
+           "FrameTables", "FRAME_TABLES"]
 
 
 def histogram_log_density(hist: np.ndarray, space: str) -> np.ndarray:
@@ -89,6 +102,101 @@ def estimate_sigma(frames: np.ndarray, backgrounds: np.ndarray, space: str = "hs
     return float(np.clip(1.4826 * mad.mean(), lo, hi))
 
 
+class FrameTables:
+    """A bounded least-recently-used store of per-frame likelihood tables, keyed by content.
+
+    Each entry is one frame's colour bins ``q (h, w) int32`` and, with a background model, its background
+    log density ``log_out (h, w) float32`` (None without one), under a key made of a BLAKE2b digest of the
+    frame's kept pixels (and its background's), their shape and the settings that enter the tables
+    (colour space, bins, sigma, outlier). Safe to share between threads.
+
+    Parameters
+    ----------
+    max_bytes : int
+        Entries are dropped, least recently used first, once their arrays hold more than this many
+        bytes (default 64 MB: ~400 frames of 320 x 240 at stride 2). 0 disables the store.
+    """
+
+    def __init__(self, max_bytes: int = 64 << 20):
+        self.max_bytes = int(max_bytes)
+        self._d: OrderedDict = OrderedDict()
+        self._bytes = 0
+        self._lock = threading.Lock()
+        self.hits = 0
+        self.misses = 0
+
+    @staticmethod
+    def key(sub: np.ndarray, bsub: np.ndarray | None, settings: tuple) -> bytes:
+        """Key of one frame's kept pixels ``sub (h, w, 3)`` (and background ``bsub``) under ``settings``."""
+        h = hashlib.blake2b(digest_size=20)
+        h.update(repr((sub.shape, None if bsub is None else bsub.shape, settings)).encode())
+        h.update(np.ascontiguousarray(sub).data)
+        if bsub is not None:
+            h.update(np.ascontiguousarray(bsub).data)
+        return h.digest()
+
+    def get(self, key: bytes):
+        with self._lock:
+            v = self._d.get(key)
+            if v is None:
+                self.misses += 1
+                return None
+            self._d.move_to_end(key)
+            self.hits += 1
+            return v
+
+    def put(self, key: bytes, q: np.ndarray, log_out: np.ndarray | None) -> None:
+        size = q.nbytes + (0 if log_out is None else log_out.nbytes)
+        if size > self.max_bytes:
+            return
+        q.setflags(write=False)
+        if log_out is not None:
+            log_out.setflags(write=False)
+        with self._lock:
+            if key in self._d:
+                return
+            self._d[key] = (q, log_out)
+            self._bytes += size
+            while self._bytes > self.max_bytes and self._d:
+                _, (a, b) = self._d.popitem(last=False)
+                self._bytes -= a.nbytes + (0 if b is None else b.nbytes)
+
+    def clear(self) -> None:
+        with self._lock:
+            self._d.clear()
+            self._bytes = 0
+            self.hits = self.misses = 0
+
+    def __len__(self) -> int:
+        return len(self._d)
+
+
+#: the store :class:`PixelLikelihood` uses (``FRAME_TABLES.max_bytes = 0`` turns sharing off)
+FRAME_TABLES = FrameTables()
+
+
+def _frame_tables(sub: np.ndarray, bsub: np.ndarray | None, b: int, space: str, sigma: float, outlier: float,
+                  store: FrameTables | None) -> tuple[np.ndarray, np.ndarray | None]:
+    """``q (n, h, w) int32`` and ``log_out (n, h, w) float32`` (None without ``bsub``) of the kept pixels
+    ``sub (n, h, w, 3)``: frames found in ``store`` are reused, the others computed in one batch."""
+    n = len(sub)
+    settings = (space, int(b), float(sigma), float(outlier)) if bsub is not None else (space, int(b))
+    if store is None or store.max_bytes <= 0 or n == 0:
+        q = quantise(sub, b, space).astype(np.int32)
+        return q, (background_log_density(sub, bsub, space, sigma, outlier) if bsub is not None else None)
+    keys = [store.key(sub[t], None if bsub is None else bsub[t], settings) for t in range(n)]
+    got = [store.get(k) for k in keys]
+    miss = [t for t in range(n) if got[t] is None]
+    if miss:
+        qm = quantise(sub[miss], b, space).astype(np.int32)
+        lm = background_log_density(sub[miss], bsub[miss], space, sigma, outlier) if bsub is not None else None
+        for i, t in enumerate(miss):
+            got[t] = (np.ascontiguousarray(qm[i]), None if lm is None else np.ascontiguousarray(lm[i]))
+            store.put(keys[t], *got[t])
+    q = np.stack([g[0] for g in got])
+    return q, (np.stack([g[1] for g in got]) if bsub is not None else None)
+
+
 class PixelLikelihood:
     """Precomputed per-frame tables for Eq. 9-10 over a window of frames.
 
@@ -110,6 +218,9 @@ class PixelLikelihood:
         (:func:`estimate_sigma`, stored as ``self.sigma``).
     stride : int
         Keep one pixel in ``stride x stride`` (see module doc).
+    tables : FrameTables, optional
+        Where the per-frame tables are shared (default :data:`FRAME_TABLES`; None: computed afresh). The
+        values are the same either way.
 
     Attributes
     ----------
@@ -125,7 +236,8 @@ class PixelLikelihood:
 
     def __init__(self, frames: np.ndarray, hist: np.ndarray, space: str,
                  backgrounds: np.ndarray | None = None, background_hist: np.ndarray | None = None,
-                 sigma: float = 12.0, outlier: float = 0.05, stride: int = 1):
+                 sigma: float = 12.0, outlier: float = 0.05, stride: int = 1,
+                 tables: FrameTables | None = FRAME_TABLES):
         frames = np.asarray(frames)
         if frames.ndim != 4:
             raise ValueError(f"PixelLikelihood: frames must be (n, H, W, 3) uint8 BGR, got {frames.shape}")
@@ -139,7 +251,6 @@ class PixelLikelihood:
         self.space = space
         self.full_shape = frames.shape[1:3]
         sub = np.ascontiguousarray(frames[:, ::s, ::s])
-        self.q = quantise(sub, b, space).astype(np.int32)
         self.log_part = histogram_log_density(hist, space)
         self._log_part_flat = np.ascontiguousarray(self.log_part.ravel())
         self._n_bins = self.log_part.shape[1]
@@ -154,12 +265,13 @@ class PixelLikelihood:
             if sigma <= 0:
                 sigma = estimate_sigma(sub, bsub, space)
             self.sigma = float(sigma)
-            self.log_out = background_log_density(sub, bsub, space, sigma, outlier)
+            self.q, self.log_out = _frame_tables(sub, bsub, b, space, sigma, outlier, tables)
         else:
             if background_hist is None:
                 raise ValueError("PixelLikelihood: without backgrounds pass background_hist (the "
                                  "appearance artefact's 'background_hist')")
             self.sigma = float("nan")
+            self.q, _ = _frame_tables(sub, None, b, space, 0.0, 0.0, tables)
             log_bh = histogram_log_density(background_hist, space)
             self.log_out = log_bh[self.q]
         self.shape = self.q.shape[1:]

@@ -97,3 +97,38 @@ def test_estimate_sigma_tracks_noise():
     hist, _ = part_histograms(q[None], lab[None], 2, 8, "bgr")
     L = PixelLikelihood(img[None], hist, "bgr", backgrounds=b[None], sigma=0.0)
     assert 6.0 <= L.sigma <= 30.0
+
+
+@pytest.mark.parametrize("with_background", [True, False])
+def test_shared_frame_tables_equal_fresh_ones(with_background):
+    """The per-frame tables shared through a FrameTables store are bit for bit the fresh ones, whatever
+    window (frames seen before, new ones, in any order) asks; other settings are other entries."""
+    from keypose_flow.refine.likelihood import FrameTables
+
+    rng = np.random.default_rng(3)
+    frames = rng.integers(0, 256, (7, 30, 41, 3)).astype(np.uint8)
+    bgs = np.clip(frames.astype(int) + rng.integers(-20, 21, frames.shape), 0, 255).astype(np.uint8)
+    hist = rng.random((3, 8, 8, 8)) + 0.01
+    hist /= hist.sum(axis=(1, 2, 3), keepdims=True)
+    bh = np.full((8, 8, 8), 1.0 / 512)
+    store = FrameTables()
+
+    def lik(sl, tables, **kw):
+        return PixelLikelihood(frames[sl], hist, "hsv", backgrounds=bgs[sl] if with_background else None,
+                               background_hist=bh, stride=2, tables=tables, **kw)
+
+    for sl in (slice(0, 4), slice(2, 7), slice(0, 7), np.array([5, 1, 3])):
+        a, b = lik(sl, None), lik(sl, store)
+        assert a.q.dtype == b.q.dtype == np.int32 and a.log_out.dtype == b.log_out.dtype
+        assert np.array_equal(a.q, b.q) and np.array_equal(a.log_out, b.log_out)
+    assert store.misses == 7 and store.hits == 4 + 5 + 7 + 3 - 7
+    if with_background:            # another sigma: other background tables, not the stored ones
+        a, b = lik(slice(0, 3), None, sigma=5.0), lik(slice(0, 3), store, sigma=5.0)
+        assert np.array_equal(a.log_out, b.log_out) and store.misses == 10
+    # the store is bounded: least recently used entries go first
+    one = store._d[next(iter(store._d))]
+    size = one[0].nbytes + (0 if one[1] is None else one[1].nbytes)
+    small = FrameTables(max_bytes=2 * size)
+    lik(slice(0, 5), small)
+    assert len(small) == 2 and small._bytes <= 2 * size
+    assert np.array_equal(lik(slice(3, 5), small).q, lik(slice(3, 5), None).q) and small.hits == 2
