@@ -8,7 +8,7 @@ name: golf_real
 stages:
   scene:
     uses: source/video
-    params: {bundle: examples/golfdb_swing, scale: 0.5}
+    params: {bundle: examples/golfdb_swing, activity: golf, scale: 0.5}
   motion_model:
     uses: motion_model/pca
     params: {activity: golf, components: 5, shipped: never}

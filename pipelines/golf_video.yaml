@@ -2,7 +2,7 @@
 #     keypose-flow video CLIP --activity golf                (the front door: keypose_flow/commands/video.py)
 #     keypose-flow run pipelines/golf_video.yaml --set scene.video=CLIP
 # The golfer is found first (HOG pedestrian detector; a golfer stays in place, so one box holds for the
-# clip), the frames are resized so he is ~95 px tall (the templates span 64-113 px), the camera is
+# clip), the frames are resized so he is ~95 px tall (golf's templates are sized from the camera), the camera is
 # estimated from his box (assumed stature 1.70 m; a static camera does not determine the focal length,
 # which is assumed and said so), hypotheses off the golfer are dropped, and every export goes to
 # out/<clip name>/ (--set out.path=DIR moves them all). Reference: docs/video.md.
@@ -10,7 +10,8 @@ name: golf_video
 stages:
   scene:
     uses: source/video
-    params: {video: "", fit_person_px: 95, keep_px: [], person_hold: true, person_width_factor: 0.7}
+    # activity golf: walking's keep_px range does not apply, the golfer is always fitted to fit_person_px
+    params: {video: "", activity: golf, fit_person_px: 95, person_hold: true, person_width_factor: 0.7}
   persons:
     uses: persons/hog
     inputs: {scene: scene}

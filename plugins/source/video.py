@@ -8,7 +8,7 @@
   ``stature_m``); for a moving camera with the background homographies between frames.
 - **Fit the person** (``fit_person_px`` > 0, the default, also for a bundle): a person whose median box
   height lies within ``keep_px`` (default 61–113 px, the templates' range) is left as she is; any other
-  is resized as far as the range's nearer edge (``keep_px: []``: always to ``fit_person_px``;
+  is resized as far as the range's nearer edge (``keep_px: []``, or ``activity: golf``: always to ``fit_person_px``;
   :func:`keypose_flow.persons.fit.resize_policy`), K and the homographies follow, and the scene records ``scale``
   (scene pixels ``u' = s (u + ½) − ½`` of the original) so every 2-D output can be mapped back. The
   track computed for this is passed on as ``scene["persons"]`` (boxes in original pixels). An explicit
@@ -25,6 +25,14 @@ from keypose_flow.engine.stage import Context, Stage, param
 from keypose_flow.scenes.bundle import read_bundle, read_camera_yaml, read_video
 
 from ._paths import resolve
+
+#: ``activity`` values (as source/synthetic's, so ``--swap scene=source/video`` carries the pipeline's on)
+ACTIVITIES = ("walking", "golf")
+#: activities whose templates span a fixed box-height range, so ``keep_px`` applies. Golf's bank is
+#: sized by the scene's camera (bank_camera.py) at whatever size the golfer is; its pixel-unit settings
+#: (chamfer, linker, refiner) were measured with the golfer fitted to ~72 px, and keeping a golfer of
+#: 61-113 px unresized changed the 12 stress test swings' mean MPJPE 123 -> 162 mm (g01 78 -> 371).
+KEEP_RANGE_ACTIVITIES = ("walking",)
 
 
 @dataclass
@@ -45,6 +53,11 @@ class Params:
                                  doc="[lo, hi] person box heights, pixels, the templates already cover: a "
                                      "person whose median box lies inside is not resized, one outside only "
                                      "as far as the nearer edge ([]: always to fit_person_px)")
+    activity: str = param("walking", "what the person does: walking (keep_px applies: walking's templates "
+                                     "span a fixed height range) or golf (the scene's camera sizes golf's "
+                                     "templates, keypose_flow/detect/bank_camera.py: keep_px is not applied and "
+                                     "the golfer is always fitted to fit_person_px)",
+                          choices=ACTIVITIES)
     max_scale: float = param(3.0, "largest automatic enlargement (a person smaller than fit_person_px / "
                                   "max_scale stays small, with a warning)")
     stature_m: float = param(1.70, "the person's assumed height, metres (no camera.yaml: the metric scale)")
@@ -54,6 +67,22 @@ class Params:
     person_box: list[float] = param(factory=list, doc="(u0, v0, u1, v1) of that box, original video pixels")
     person_hold: bool = param(False, "the person stays in place (golf): one box for the whole clip")
     person_width_factor: float = param(0.5, "person width / HOG window width (golf: 0.7, arms and club)")
+
+
+def keep_range(params: Params) -> tuple[float, float] | None:
+    """The (lo, hi) box heights, pixels, a person is kept within unresized, or None (always fitted to
+    ``fit_person_px``): ``keep_px`` for an activity in :data:`KEEP_RANGE_ACTIVITIES`, None for golf.
+
+    Raises
+    ------
+    ValueError
+        When ``keep_px`` is neither [] nor [lo, hi].
+    """
+    if not params.keep_px or params.activity not in KEEP_RANGE_ACTIVITIES:
+        return None
+    if len(params.keep_px) != 2:
+        raise ValueError(f"source/video: keep_px must be [lo, hi] pixels or [], got {params.keep_px}")
+    return float(params.keep_px[0]), float(params.keep_px[1])
 
 
 def _clip_name(video: Path) -> str:
@@ -155,11 +184,7 @@ class VideoSource(Stage):
         if bundle is None:
             self._estimate_camera(scene, track, params, ctx)
         if params.fit_person_px > 0 and track is not None and track.success:
-            keep = None
-            if params.keep_px:
-                if len(params.keep_px) != 2:
-                    raise ValueError(f"source/video: keep_px must be [lo, hi] pixels or [], got {params.keep_px}")
-                keep = (float(params.keep_px[0]), float(params.keep_px[1]))
+            keep = keep_range(params)
             s = resize_policy(track.boxes, params.fit_person_px, keep=keep, min_scale=0.1,
                               max_scale=params.max_scale)
             h = np.nanmedian(track.boxes[:, 3] - track.boxes[:, 1])
