@@ -1364,6 +1364,12 @@ def distributions(rows: list[dict], activity: str) -> dict:
             c = r.get("cause") or failure_cause(r, activity)
             causes[c] = causes.get(c, 0) + 1
         d["causes"] = dict(sorted(causes.items(), key=lambda kv: -kv[1]))
+        enters: dict[str, int] = {}
+        for r in rs:
+            if r.get("enters"):
+                enters[r["enters"]] = enters.get(r["enters"], 0) + 1
+        if enters:
+            d["enters"] = dict(sorted(enters.items(), key=lambda kv: -kv[1]))
         for m in metrics:
             d[m] = _dist([r.get(m) if r.get("status") == "ok" else None for r in rs])
         if activity == "walking":
@@ -1459,6 +1465,8 @@ def distribution_text(dist: dict, activity: str, markdown: bool = False) -> str:
         else:
             extra = (f"coverage mean {d['coverage_mean']:.2f} (min {d['coverage_min']:.2f}), failed {d['failed']}")
         extra += "; causes " + ", ".join(f"{k} {v}" for k, v in d.get("causes", {}).items())
+        if d.get("enters"):
+            extra += "; enters " + ", ".join(f"{k} {v}" for k, v in d["enters"].items())
         if not markdown:
             lines.append(f"{split} ({d['n']} scenes): {extra}")
         else:

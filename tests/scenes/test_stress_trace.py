@@ -143,3 +143,13 @@ def test_depth_after_placement_tells_place_from_refine(stress):
 def test_trace_of_a_manifest_without_stages_is_empty(stress):
     assert stress.trace_manifest({"stages": {}}, _truth(), 1.0) == {}
     assert stress.stage_trace({"person_box": np.zeros((T, 4)), "root_pos": np.zeros((T, 3))}) == {}
+
+
+def test_distributions_count_where_the_errors_enter(stress):
+    rows = [{"name": f"w{i:02d}", "split": "test", "status": "ok", "mpjpe_mm": 100.0, "chain_ok": True,
+             "cause": "ok", "enters": e} for i, e in enumerate(["anchor", "anchor", "place", "-"])]
+    dist = stress.distributions(rows, "walking")
+    assert dist["test"]["enters"] == {"anchor": 2, "place": 1, "-": 1}
+    assert "enters anchor 2, place 1, - 1" in stress.distribution_text(dist, "walking")
+    old = [{k: v for k, v in r.items() if k != "enters"} for r in rows]    # a run of an older harness
+    assert "enters" not in stress.distributions(old, "walking")["test"]
