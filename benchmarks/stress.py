@@ -162,7 +162,7 @@ GENERATOR_SOURCES = ("keypose_flow/scenes", "keypose_flow/render/zbuffer.py", "k
 #: output is meant to change (``--rerender`` renders again without a bump)
 SCENE_VERSION = "1"
 #: version of the scoring (keys the cached scores with the code)
-SCORE_VERSION = "3"
+SCORE_VERSION = "4"
 #: code whose content keys the cached scores (with the pipeline file)
 CODE_SOURCES = ("keypose_flow", "plugins")
 #: issue #15 / #17 "Must show" targets on the test-trial scenes
@@ -877,11 +877,14 @@ def stage_trace(truth: dict, scale: float = 1.0, persons: dict | None = None, de
         ``persons_on``: fraction of the frames she is seen in whose person box overlaps her true box
         (IoU >= :data:`PERSON_IOU`); ``detect_on`` / ``filter_on``: fraction of those frames with a
         hypothesis of the detector / of the person-track filter on her (ground anchor within
-        :data:`ON_PERSON_H` of her height of the image point under her true root, both axes); ``link_on``: fraction of the
-        retained detections on her; ``anchor_dv`` / ``anchor_dh``: median vertical offset of their ground
-        anchors from the point under her root (fraction of her height, < 0 above it: placed too far) and median relative error of
-        their template heights; ``init_depth_cm`` / ``place_depth_cm``: the root's mean error along the
-        line of sight after the initialiser and the placement stage.
+        :data:`ON_PERSON_H` of her height of the image point under her true root, both axes);
+        ``link_on``: fraction of the retained detections on her; ``link_off`` and ``link_off_blame``:
+        how many are off her and the stage that no longer had her at most of their frames;
+        ``anchor_dv`` / ``anchor_dh``: median vertical offset of the ground anchors of those on her from
+        the point under her root (fraction of her height, < 0 above it: placed too far) and median
+        relative error of their template heights; ``track_on_err_m``: their mean ground error, metres;
+        ``init_depth_cm`` / ``place_depth_cm`` (``*_lateral_cm``): the root's mean error along (across)
+        the line of sight after the initialiser and the placement stage.
     """
     out: dict = {}
     tb = _true_boxes(truth)
@@ -949,6 +952,7 @@ def stage_trace(truth: dict, scale: float = 1.0, persons: dict | None = None, de
         dl = _depth_lateral(truth, _hold_fill(pr[:, None, :])[:, 0], gr)
         if "depth_cm" in dl:
             out[key] = dl["depth_cm"]
+            out[key.replace("depth", "lateral")] = dl["lateral_cm"]
     return out
 
 
@@ -966,7 +970,8 @@ def error_enters(r: dict, activity: str) -> str:
     the template's size, see ``anchor_dv`` / ``anchor_dh``); ``view`` (the retained detections' heading
     off by more than 90°: front and back); ``chain`` (walking: the other leg in front); ``place`` /
     ``init`` (the output's depth off by more than 10 cm golf / 15 cm walking, and already so after the
-    placement stage, else the initialiser when there is none); ``refine`` (the depth went wrong in the
+    placement stage, else the initialiser when there is none; then the same across the line of sight);
+    ``refine`` (the depth went wrong in the
     refiner, or MPJPE above 120 mm). A later stage may repair an early error (the placement stage
     re-derives the depth an ``anchor`` error puts off).
     """
@@ -990,6 +995,11 @@ def error_enters(r: dict, activity: str) -> str:
     limit = 10.0 if activity == "golf" else 15.0
     if r.get("depth_cm", 0.0) > limit:
         for key, name in (("place_depth_cm", "place"), ("init_depth_cm", "init")):
+            if key in r:
+                return name if r[key] > limit else "refine"
+        return "refine"
+    if r.get("lateral_cm", 0.0) > limit:
+        for key, name in (("place_lateral_cm", "place"), ("init_lateral_cm", "init")):
             if key in r:
                 return name if r[key] > limit else "refine"
         return "refine"

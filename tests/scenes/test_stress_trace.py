@@ -153,3 +153,13 @@ def test_distributions_count_where_the_errors_enter(stress):
     assert "enters anchor 2, place 1, - 1" in stress.distribution_text(dist, "walking")
     old = [{k: v for k, v in r.items() if k != "enters"} for r in rows]    # a run of an older harness
     assert "enters" not in stress.distributions(old, "walking")["test"]
+
+
+def test_lateral_error_after_placement(stress):
+    tr = _truth()
+    root = tr["root_pos"].copy()
+    out = stress.stage_trace(tr, SCALE, place={"root_pos": root + [0.4, 0.0, 0.0]})   # 40 cm across
+    assert out["place_lateral_cm"] == pytest.approx(40.0, abs=2.0) and out["place_depth_cm"] < 5.0
+    assert stress.error_enters({"status": "ok", "lateral_cm": 38.0, **out}, "walking") == "place"
+    ok = stress.stage_trace(tr, SCALE, place={"root_pos": root})
+    assert stress.error_enters({"status": "ok", "lateral_cm": 38.0, **ok}, "walking") == "refine"
