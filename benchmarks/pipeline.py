@@ -77,6 +77,12 @@ def _reset_hwm() -> bool:
 
 def worker(args) -> int:
     """Run the pipeline in this process and print one JSON line of per-stage figures."""
+    try:    # as this installation's command line does before numpy loads (a baseline may not have it)
+        from keypose_flow.parallel import limit_blas_threads
+    except ImportError:
+        limit_blas_threads = None
+    if limit_blas_threads is not None and not os.environ.get("KPF_BENCH_NO_BLAS_LIMIT"):
+        limit_blas_threads()
     t_imp = time.perf_counter()
     from keypose_flow.engine.runner import run_pipeline
     import_s = time.perf_counter() - t_imp

@@ -498,6 +498,8 @@ def _register_extra(sub: Any) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``keypose-flow``; returns the exit code."""
+    from .parallel import limit_blas_threads
+    limit_blas_threads()  # before numpy loads: stages and frame chunks already fill the cores
     argv = list(sys.argv[1:] if argv is None else argv)
     first = next((a for a in argv if not a.startswith("-")), None)
     parser = build_parser(extra_commands=first not in BUILTIN)

@@ -14,9 +14,9 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Iterator, Sequence
 
-__all__ = ["frame_jobs", "chunk_bounds", "map_chunks"]
+__all__ = ["frame_jobs", "chunk_bounds", "map_chunks", "imap_chunks", "limit_blas_threads"]
 
 log = logging.getLogger(__name__)
 
@@ -48,6 +48,30 @@ def chunk_bounds(n: int, n_chunks: int) -> list[tuple[int, int]]:
         return []
     edges = [round(i * n / n_chunks) for i in range(n_chunks + 1)]
     return [(a, b) for a, b in zip(edges[:-1], edges[1:]) if b > a]
+
+
+def limit_blas_threads(n: int = 1) -> None:
+    """Default the BLAS/OpenMP thread pools to ``n`` threads (``OPENBLAS_NUM_THREADS``,
+    ``OMP_NUM_THREADS``, ``MKL_NUM_THREADS``; a value the user set is kept).
+
+    Both cores are already used by stages running side by side and by per-frame work split over
+    processes; BLAS threads on top of that oversubscribe them (the refiner's matrices are small). It
+    takes effect only before numpy is first imported: the command line calls it first thing.
+    """
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, str(int(n)))
+
+
+def _plan(n: int, jobs: int | None, min_chunk: int, chunks_per_job: int, max_chunk: int | None
+          ) -> tuple[int, list[tuple[int, int]]]:
+    jobs = frame_jobs() if jobs is None else max(1, int(jobs))
+    n_chunks = min(jobs * max(1, chunks_per_job), max(1, n // max(1, min_chunk)))
+    if max_chunk:
+        n_chunks = max(n_chunks, -(-n // max(1, int(max_chunk))))
+    if jobs <= 1 or n_chunks <= 1:
+        n_chunks = max(1, -(-n // int(max_chunk))) if max_chunk else 1
+        return 1, chunk_bounds(n, n_chunks)
+    return jobs, chunk_bounds(n, n_chunks)
 
 
 def map_chunks(fn: Callable[..., Any], n: int, args: Sequence = (), *, jobs: int | None = None,
@@ -93,3 +117,36 @@ def map_chunks(fn: Callable[..., Any], n: int, args: Sequence = (), *, jobs: int
     out = list(it)
     log.debug("map_chunks: %d frames in %d chunks over %d %s workers", n, len(bounds), jobs, backend)
     return out
+
+
+def imap_chunks(fn: Callable[..., Any], n: int, args: Sequence = (), *, jobs: int | None = None,
+                min_chunk: int = 16, chunks_per_job: int = 2, max_chunk: int | None = None,
+                backend: str = "threading") -> Iterator[tuple[tuple[int, int], Any]]:
+    """``((lo, hi), fn(lo, hi, *args))`` over contiguous chunks of ``range(n)``, yielded in frame order
+    as they are done: a consumer writes each result out (e.g. into a spool) before the next arrives,
+    so at most a few chunks' results are held (joblib dispatches ``2 * jobs`` ahead).
+
+    Parameters
+    ----------
+    fn, n, args, jobs, min_chunk, chunks_per_job
+        As :func:`map_chunks`.
+    max_chunk : int, optional
+        No chunk is longer than this many frames (bounds the memory of a long clip; with one worker the
+        chunks run one after the other in this process).
+    backend : {"threading", "loky"}
+        Threads by default (the work releases the GIL: OpenCV and numpy on whole images).
+
+    Yields
+    ------
+    ((lo, hi), result)
+    """
+    jobs, bounds = _plan(n, jobs, min_chunk, chunks_per_job, max_chunk)
+    if jobs <= 1 or len(bounds) <= 1:
+        for lo, hi in bounds:
+            yield (lo, hi), fn(lo, hi, *args)
+        return
+    from joblib import Parallel, delayed
+    par = Parallel(n_jobs=min(jobs, len(bounds)), backend=backend, return_as="generator")
+    it = par(delayed(fn)(lo, hi, *args) for lo, hi in bounds)
+    yield from zip(bounds, it)
+    log.debug("imap_chunks: %d frames in %d chunks over %d %s workers", n, len(bounds), jobs, backend)

@@ -224,8 +224,9 @@ def detect(frames: np.ndarray, bank: TemplateBank, cfg: DetectorConfig = Detecto
                              "the persons artefact's boxes_scene of the same scene")
         if np.isfinite(boxes).all(axis=1).any():
             regions = search_regions(boxes, bank, cfg, frames[0].shape[:2])
-    if regions is not None:     # within the person track: a few windows per frame, one process
-        cat = _match_regions(frames, bank, cfg, norm, group, progress, regions)
+    if regions is not None:     # within the person track: a few windows per frame
+        from .parallel import match_regions_chunked  # speed (#18): frames split over the cores, same output
+        cat = match_regions_chunked(frames, bank, cfg, norm, group, progress, regions)
     else:
         from .parallel import match_video_chunked  # speed (#18): frames split over the cores, same output
         cat = match_video_chunked(frames, bank, cfg, norm, group, progress)

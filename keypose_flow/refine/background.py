@@ -300,7 +300,7 @@ def masked_median(stack: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.
 def homography_mosaic(frames: np.ndarray, H_pair: np.ndarray, k: int = MosaicSettings.k,
                       step: int = MosaicSettings.step, min_samples: int = MosaicSettings.min_samples,
                       gain: bool = MosaicSettings.gain, person_masks: np.ndarray | None = None,
-                      out=None) -> np.ndarray:
+                      out=None, targets: tuple[int, int] | None = None) -> np.ndarray:
     """Background of every frame of a moving camera by warping neighbours into it.
 
     The frames are read through a sliding window of ``2 k step + 1`` frames (each frame once, in
@@ -326,10 +326,13 @@ def homography_mosaic(frames: np.ndarray, H_pair: np.ndarray, k: int = MosaicSet
         warped along and left out; where fewer than ``min_samples`` remain, all samples are used.
     out : array-like of shape (T, H, W, 3) uint8, optional
         Written frame by frame in order (default a new ndarray).
+    targets : (lo, hi), optional
+        Only frames ``lo .. hi − 1`` get a background (the others are neighbours only; ``out`` then has
+        ``hi − lo`` frames): a split of the clip over workers, each result equal to the whole run's.
 
     Returns
     -------
-    backgrounds : ndarray of shape (T, H, W, 3), uint8 BGR
+    backgrounds : ndarray of shape (T, H, W, 3) (``hi − lo`` frames with ``targets``), uint8 BGR
         Median in HSV of the frame and its warped neighbours, converted back to BGR (``out``).
     """
     frames = _check_frames(frames, "homography_mosaic")
@@ -341,13 +344,14 @@ def homography_mosaic(frames: np.ndarray, H_pair: np.ndarray, k: int = MosaicSet
     if k < 1 or step < 1:
         raise ValueError(f"homography_mosaic: k and step must be >= 1, got k={k}, step={step}")
     ones = np.ones((h, w), np.uint8)
-    res = _out(out, (T, h, w, 3), "homography_mosaic")
+    lo, hi = (0, T) if targets is None else (max(0, int(targets[0])), min(T, int(targets[1])))
+    res = _out(out, (hi - lo, h, w, 3), "homography_mosaic")
     base = np.arange(-k, k + 1) * step
     win: dict[int, np.ndarray] = {}      # the frames of the current window (BGR)
     win_hsv: dict[int, np.ndarray] = {}
     reader = _blocks(frames)
     read_to = 0                          # frames [0, read_to) have been read
-    for i in range(T):
+    for i in range(lo, hi):
         need = min(T, i + k * step + 1)
         while read_to < need:
             s0, block = next(reader)
@@ -399,5 +403,5 @@ def homography_mosaic(frames: np.ndarray, H_pair: np.ndarray, k: int = MosaicSet
         few = count < min_samples
         med[few] = win_hsv[i][few]
         bgr = cv2.cvtColor(np.clip(np.round(med), 0, 255).astype(np.uint8), cv2.COLOR_HSV2BGR)
-        res[i] = match_gain(bgr, win[i], valid=~few) if gain else bgr
+        res[i - lo] = match_gain(bgr, win[i], valid=~few) if gain else bgr
     return res

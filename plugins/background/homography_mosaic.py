@@ -44,7 +44,26 @@ class HomographyMosaicBackground(Stage):
             cams = cameras_from_registration(scene.K, reg.H_ground, W, H)
             masks = person_masks(poses.joints, poses.valid, standard_body(poses.body_scale), cams, (H, W), params.mask_scale,
                                  params.mask_margin)
-        bg = homography_mosaic(frames, H_pair, k=params.k, step=params.step,
-                               min_samples=params.min_samples, gain=params.gain, person_masks=masks,
-                               out=ctx.allocate(frames.shape, np.uint8))  # a long clip: chunks on disk
-        return {"background": {"frames": bg, "enabled": True}}
+        out = ctx.allocate(frames.shape, np.uint8)   # a long clip: chunks on disk
+        # speed (#18): frame chunks in threads (OpenCV and numpy on whole images release the GIL), each
+        # with its k * step neighbours either side, written out in order: the same backgrounds
+        from keypose_flow.parallel import imap_chunks
+        args = (frames, H_pair, params, masks)
+        for (lo, hi), part in imap_chunks(_mosaic_chunk, len(frames), args, min_chunk=2 * params.k * params.step,
+                                          max_chunk=MAX_CHUNK):
+            out[lo:hi] = part
+        return {"background": {"frames": out, "enabled": True}}
+
+
+#: frames per chunk at most (a chunk and its neighbours are read into memory: ~ 60 MB at 320x240)
+MAX_CHUNK = 256
+
+
+def _mosaic_chunk(lo: int, hi: int, frames, H_pair: np.ndarray, params: Params, masks) -> np.ndarray:
+    """Backgrounds of frames ``[lo, hi)``: the mosaic of the clip ``[lo − k step, hi + k step)`` (what those
+    frames see of their neighbours) with only ``lo .. hi − 1`` as targets."""
+    ctx_frames = params.k * params.step
+    a, b = max(0, lo - ctx_frames), min(len(frames), hi + ctx_frames)
+    return homography_mosaic(frames[a:b], H_pair[a:b], k=params.k, step=params.step,
+                             min_samples=params.min_samples, gain=params.gain,
+                             person_masks=None if masks is None else masks[a:b], targets=(lo - a, hi - a))

@@ -220,3 +220,33 @@ def test_grouped_coarse_pass(cluttered):
         assert set(mates) <= set(m.template.tolist())
     with pytest.raises(ValueError, match="one group per template"):
         coarse_groups(bank.points, np.arange(3))
+
+
+def test_detection_in_the_person_track_is_the_same_over_frame_chunks():
+    """speed (#18): the search within the person's boxes split over worker processes (chunks with their
+    context frames) gives exactly the one-process hypotheses, with gaps in the track too."""
+    from keypose_flow.body import standard_body
+    from keypose_flow.detect.detector import _match_regions, search_regions
+    from keypose_flow.detect.templates import BankConfig, build_bank
+    from keypose_flow.detect.parallel import match_regions_chunked
+    from keypose_flow.motion_model import load_shipped
+    from keypose_flow.scenes.synth import SynthConfig, synthesize
+
+    scene = synthesize(SynthConfig(activity="walking", driver="model", n_frames=12, seed=5, width=160, height=120,
+                                   person_px=60.0))
+    bank = build_bank(load_shipped("walking"), standard_body(), BankConfig(keys=["left_front"], views="six",
+                                                                                   n_samples=1), 0)
+    boxes = np.asarray(scene.groundtruth["person_box"], float)
+    boxes[5:7] = np.nan                       # a gap (held) and a lost stretch at the end
+    boxes[10:] = np.nan
+    cfg = DetectorConfig(track_hold=1)
+    group = bank.key * len(bank.view_angles) + bank.view
+    norm = (bank.height_px.min() / bank.height_px) ** cfg.scale_exponent
+    regions = search_regions(boxes, bank, cfg, scene.frames.shape[1:3])
+    one = _match_regions(scene.frames, bank, cfg, norm, group, None, regions)
+    for jobs, min_chunk in ((2, 2),):
+        got = match_regions_chunked(scene.frames, bank, cfg, norm, group, None, regions, jobs=jobs,
+                                    min_chunk=min_chunk)
+        assert len(one["frame"]) > 10
+        for k in one:
+            np.testing.assert_array_equal(np.asarray(got[k]), np.asarray(one[k]), err_msg=k)
