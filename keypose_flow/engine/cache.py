@@ -181,7 +181,11 @@ def _valid_memo_entry(name: str, k: str, v: Any) -> bool:
     """Schema of one entry of ``.memo/<name>.json`` (see :meth:`Cache.memo`)."""
     if name == "files":
         return _list_of(v, 4, (int, int, int, str))
-    if name == "code":
+    if name == "code":      # [size, mtime_ns, inode, digest, deps, module(, re-exports, rule)]
+        if isinstance(v, list) and len(v) == 8:
+            return _list_of(v, 8, (int, int, int, str, list, str, dict, int)) and \
+                all(isinstance(d, str) for d in v[4]) and all(
+                    isinstance(e, str) and _list_of(x, 2, (str, str)) for e, x in v[6].items())
         return _list_of(v, 6, (int, int, int, str, list, str)) and all(isinstance(d, str) for d in v[4])
     if name == "env":
         return k == "packages" and isinstance(v, dict) and isinstance(v.get("stamp"), list) and \

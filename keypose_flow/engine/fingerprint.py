@@ -5,6 +5,14 @@ editing a comment or a docstring keeps the cache while changing a statement inva
 are followed statically (``import a.b``, ``from a import b``, relative imports, imports inside
 functions) into the *first-party* packages only: ``keypose_flow``, ``keypose_flow_plugins``, the
 stage's own top-level package and those loaded through a pipeline's ``plugin_paths``.
+
+``from package import Name`` where the package's ``__init__`` only re-exports ``Name`` from one of its
+modules (``from .scene import Scene``) depends on that module and on the ``__init__``'s own source,
+not on everything else the ``__init__`` imports: a stage that uses ``Scene`` keeps its cache when
+``artefacts/poses.py`` changes. (The re-exporting ``__init__`` still runs those imports when Python
+loads the package; a sibling module that changed ``Name``'s behaviour by side effect at import time
+would be missed — the first-party packages do not do that.) ``import package`` and names the
+``__init__`` defines itself depend on the package and everything it imports, as before.
 """
 from __future__ import annotations
 
@@ -78,6 +86,37 @@ def _imported_names(tree: ast.AST, modname: str, is_package: bool) -> list[tuple
     return out
 
 
+#: the dependency rule of the memo's records (older records are recomputed, never trusted)
+RULE = 2
+#: marks a dependency on a package's own ``__init__`` source, not on what it imports
+OWN = "@own"
+
+
+def _reexports(tree: ast.AST, modname: str, is_package: bool) -> dict[str, list[str]]:
+    """``{name: [module, original name]}`` of the names a package's ``__init__`` imports at its top level
+    from other modules (``from .scene import Scene`` -> ``{"Scene": ["<package>.scene", "Scene"]}``):
+    its re-exports. A name the ``__init__`` also binds itself is left out (it is the package's own)."""
+    if not is_package:
+        return {}
+    out: dict[str, list[str]] = {}
+    defined: set[str] = set()
+    for node in getattr(tree, "body", []):
+        if isinstance(node, ast.ImportFrom):
+            found = _imported_names(ast.Module(body=[node], type_ignores=[]), modname, True)
+            if not found:
+                continue
+            base = found[0][0]
+            for a in node.names:
+                if a.name != "*":
+                    out[a.asname or a.name] = [base, a.name]
+        elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            defined.add(node.name)
+        elif isinstance(node, (ast.Assign, ast.AnnAssign, ast.AugAssign)):
+            for t in (node.targets if isinstance(node, ast.Assign) else [node.target]):
+                defined.update(n.id for n in ast.walk(t) if isinstance(n, ast.Name))
+    return {k: v for k, v in out.items() if k not in defined}
+
+
 def find_spec_without_import(modname: str) -> Any:
     """The module spec of ``modname`` without importing (executing) any of its parent packages.
 
@@ -133,7 +172,8 @@ class Fingerprinter:
     first_party : iterable of str
         Top-level package names counted as first party (besides :data:`DEFAULT_FIRST_PARTY`).
     memo : dict, optional
-        On-disk memo ``{path: [size, mtime_ns, inode, digest, [imports]]}`` (shared with the cache).
+        On-disk memo ``{path: [size, mtime_ns, inode, digest, [imports], module, {re-exports}, RULE]}``
+        (shared with the cache; records of another rule are recomputed).
     """
 
     def __init__(self, first_party: Iterable[str] = (), memo: dict | None = None):
@@ -141,6 +181,7 @@ class Fingerprinter:
         self.memo: dict = memo if memo is not None else {}
         self.dirty = False
         self._done: dict[str, dict[str, str]] = {}
+        self._busy: set[str] = set()   # source files being read (import cycles)
 
     def add_first_party(self, names: Iterable[str]) -> None:
         """Count more top-level packages as first party."""
@@ -163,7 +204,8 @@ class Fingerprinter:
             return None, False
         return spec.origin, spec.submodule_search_locations is not None
 
-    def _module(self, modname: str) -> tuple[str, list[str]] | None:
+    def _module(self, modname: str) -> tuple[str, list[str], dict] | None:
+        """(digest, dependencies, re-exports) of a module, or None when it cannot be located."""
         path, is_pkg = self._locate(modname)
         if path is None:
             return None
@@ -180,17 +222,33 @@ class Fingerprinter:
                 _WARNED.add(modname)
                 log.warning("module %s changed on disk after this process imported it; its cache keys "
                             "keep the imported version — restart to run the new code", modname)
-            return snap[1], snap[2]
+            return snap[1], snap[2], snap[4]
         r = self._module_from_disk(modname, path, is_pkg, stamp)
         if modname in sys.modules:
-            _IMPORTED[modname] = (stamp, r[0], r[1], sys.modules[modname])
+            _IMPORTED[modname] = (stamp, r[0], r[1], sys.modules[modname], r[2])
         return r
 
+    def _exports(self, package: str) -> dict | None:
+        """Re-exports of a first-party package's ``__init__`` (empty for a plain module); None while that
+        module is itself being read (an import cycle: the caller then depends on it whole)."""
+        path = self._locate(package)[0]
+        if path is None or path in self._busy:
+            return None
+        r = self._module(package)
+        return None if r is None else r[2]
+
     def _module_from_disk(self, modname: str, path: str, is_pkg: bool, stamp: list
-                          ) -> tuple[str, list[str]]:
+                          ) -> tuple[str, list[str], dict]:
         rec = self.memo.get(path)
-        if rec is not None and rec[:3] == stamp and rec[5:6] == [modname]:
-            return rec[3], rec[4]
+        if rec is not None and len(rec) == 8 and rec[:3] == stamp and rec[5:6] == [modname] and rec[7] == RULE:
+            return rec[3], rec[4], rec[6]
+        self._busy.add(path)
+        try:
+            return self._read_module(modname, path, is_pkg, stamp)
+        finally:
+            self._busy.discard(path)
+
+    def _read_module(self, modname: str, path: str, is_pkg: bool, stamp: list) -> tuple[str, list[str], dict]:
         with open(path, "rb") as f:
             src = f.read()
         if path.endswith(".py"):
@@ -198,22 +256,33 @@ class Fingerprinter:
         else:
             digest, tree = "bin:" + digest_bytes(src), None
         deps: list[str] = []
+        exports: dict = {}
         if tree is not None:
+            exports = {k: v for k, v in _reexports(tree, modname, is_pkg).items() if self._is_first_party(v[0])}
             for base, names in _imported_names(tree, modname, is_pkg):
                 if not self._is_first_party(base):
                     continue
-                found_sub = False
+                whole = not names
                 for n in names:
                     sub = f"{base}.{n}"
                     if self._locate(sub)[0] is not None:
                         deps.append(sub)
-                        found_sub = True
-                if not found_sub or not names:
+                        continue
+                    src_mod = (self._exports(base) or {}).get(n) if base != modname else None
+                    if src_mod is not None:
+                        # a name the package re-exports: the module it comes from, and the package's
+                        # own source (not everything else its __init__ imports)
+                        orig = f"{src_mod[0]}.{src_mod[1]}"
+                        deps.append(orig if self._locate(orig)[0] is not None else src_mod[0])
+                        deps.append(base + OWN)
+                    else:
+                        whole = True
+                if whole:
                     deps.append(base)
-        deps = sorted(set(d for d in deps if d != modname))
-        self.memo[path] = stamp + [digest, deps, modname]
+        deps = sorted(set(d for d in deps if d != modname and d != modname + OWN))
+        self.memo[path] = stamp + [digest, deps, modname, exports, RULE]
         self.dirty = True
-        return digest, deps
+        return digest, deps, exports
 
     def fingerprint(self, modname: str) -> dict[str, str]:
         """``{module name: digest}`` for ``modname`` and every first-party module reachable from it."""
@@ -224,16 +293,25 @@ class Fingerprinter:
         if modname in self._done:
             return self._done[modname]
         out: dict[str, str] = {}
-        todo = [modname]
+        followed: set[str] = set()
+        todo = [(modname, True)]
         while todo:
-            m = todo.pop()
-            if m in out:
+            m, full = todo.pop()
+            if m in followed or (not full and m in out):
                 continue
             r = self._module(m)
             if r is None:
                 out[m] = "unlocatable"
+                followed.add(m)
                 continue
             out[m] = r[0]
-            todo.extend(d for d in r[1] if d not in out)
+            if not full:        # a package's own source only (see the module docstring)
+                continue
+            followed.add(m)
+            for d in r[1]:
+                own = d.endswith(OWN)
+                name = d[:-len(OWN)] if own else d
+                if name not in followed:
+                    todo.append((name, not own))
         self._done[modname] = dict(sorted(out.items()))
         return self._done[modname]
