@@ -27,6 +27,9 @@ from ..refine.background import masked_median
 
 __all__ = ["CleanBackgroundSettings", "person_regions", "person_free_background"]
 
+#: candidates warped between the checks whether every pixel has its samples
+_CHUNK = 4
+
 
 @dataclass
 class CleanBackgroundSettings:
@@ -118,26 +121,31 @@ def person_free_background(frames: np.ndarray, backgrounds: np.ndarray, H_ground
             continue
         # frame j's pixels -> frame t's crop: translate(-x0, -y0) H_t H_j^-1
         S = np.array([[1.0, 0, -x0], [0, 1.0, -y0], [0, 0, 1]])
-        stack = np.empty((len(cand), h, w, 3), np.uint8)
-        free = np.empty((len(cand), h, w), bool)
         own = ~masks[t, y0:y1, x0:x1]
-        for n, j in enumerate(cand):
-            M = S @ Hg[t] @ Hinv[j]
-            stack[n] = cv2.warpPerspective(frames[j], M, (w, h), flags=cv2.INTER_LINEAR,
-                                           borderMode=cv2.BORDER_CONSTANT)
-            # her pixels in frame j, and whatever frame j does not see (the border), are not free
-            free[n] = cv2.warpPerspective(masks8[j], M, (w, h), flags=cv2.INTER_NEAREST,
-                                          borderMode=cv2.BORDER_CONSTANT, borderValue=1) == 0
-        # per pixel the n_samples free samples nearest in time (cand is sorted by |j - t|)
-        # the first clean_samples free samples of each pixel, gathered into a short stack (the median of
-        # those, not a sort of every candidate)
-        rank = np.cumsum(free, axis=0)
         k = settings.clean_samples
-        # the r-th free sample sits after the samples whose rank is below r (rank never decreases)
-        first = np.stack([(rank < r).sum(axis=0) for r in range(1, k + 1)])                   # (k, h, w)
-        have = first < len(cand)
-        first = np.minimum(first, len(cand) - 1)
-        short = np.take_along_axis(stack, first[..., None], axis=0)
+        # per pixel the first clean_samples free samples in candidate order (cand is sorted by |j - t|),
+        # gathered into a short stack (the median of those, not a sort of every candidate); candidates
+        # are warped a chunk at a time until every pixel has its clean_samples (the rest could not
+        # change them: the output is that of warping every candidate)
+        short = np.zeros((k, h, w, 3), np.uint8)
+        taken = np.zeros((h, w), np.int64)
+        for c0 in range(0, len(cand), _CHUNK):
+            for j in cand[c0:c0 + _CHUNK]:
+                M = S @ Hg[t] @ Hinv[j]
+                # her pixels in frame j, and whatever frame j does not see (the border), are not free
+                free = cv2.warpPerspective(masks8[j], M, (w, h), flags=cv2.INTER_NEAREST,
+                                           borderMode=cv2.BORDER_CONSTANT, borderValue=1) == 0
+                free &= taken < k
+                if not free.any():
+                    continue
+                img = cv2.warpPerspective(frames[j], M, (w, h), flags=cv2.INTER_LINEAR,
+                                          borderMode=cv2.BORDER_CONSTANT)
+                ys, xs = np.nonzero(free)
+                short[taken[ys, xs], ys, xs] = img[ys, xs]
+                taken[ys, xs] += 1
+            if (taken >= k).all():
+                break
+        have = np.arange(k)[:, None, None] < taken[None]
         med, count = masked_median(short, have)
         good = count >= settings.clean_min_samples
         trusted[t, y0:y1, x0:x1] = good

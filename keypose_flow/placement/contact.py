@@ -283,6 +283,31 @@ def measure_extremes(mask: np.ndarray, pred: dict, search: float = 0.25, diff: n
     return out[0], out[1]
 
 
+def _search_box(pred: dict, search: float, shape: tuple[int, int], margin: int) -> tuple[int, int, int, int]:
+    """The box (x0, y0, x1, y1; ends exclusive) of the windows :func:`measure_extremes` searches for the
+    prediction ``pred``, widened by ``margin`` pixels and clipped to the image ``shape`` (H, W)."""
+    H, W = shape
+    h = max(pred["height"], 1.0)
+    cols = (pred["top_cols"][0], pred["top_cols"][1], pred["bottom_cols"][0], pred["bottom_cols"][1])
+    u0 = int(np.floor(max(min(cols[0], cols[2]), 0))) - margin
+    u1 = int(np.ceil(min(max(cols[1], cols[3]), W - 1))) + margin + 1
+    v0 = int(np.floor(max(pred["top"] - search * h, 0))) - margin
+    v1 = int(np.ceil(min(pred["bottom"] + search * h, H - 1))) + margin + 1
+    x0, y0, x1, y1 = max(u0, 0), max(v0, 0), min(u1, W), min(v1, H)
+    if x1 <= x0 or y1 <= y0:                 # the prediction is off the image: nothing to crop to
+        return 0, 0, W, H
+    return x0, y0, x1, y1
+
+
+def _shifted(pred: dict, x0: int, y0: int) -> dict:
+    """The prediction in the pixels of a crop whose top-left is (x0, y0)."""
+    out = dict(pred)
+    out["top"], out["bottom"] = pred["top"] - y0, pred["bottom"] - y0
+    out["top_cols"] = (pred["top_cols"][0] - x0, pred["top_cols"][1] - x0)
+    out["bottom_cols"] = (pred["bottom_cols"][0] - x0, pred["bottom_cols"][1] - x0)
+    return out
+
+
 def lowest_point(body, joints: np.ndarray) -> np.ndarray:
     """Height (n,) metres of the lowest point of each pose's parts (capsule ends minus their radii) of
     ``joints`` (n, B, 3): 0 for a body standing on z = 0."""
@@ -429,11 +454,18 @@ def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, came
         pred = frame_extremes(body_at(s0), _placed(J[t], root_xy[t], _los(cam, root_xy[t]), s0, 0.0), cam)
         if not pred["ok"] or pred["height"] < settings.min_height_px:
             continue
-        mask = foreground_mask(frames[t], backgrounds[t], settings)
-        diff = difference(frames[t], backgrounds[t])
-        top, bottom = measure_extremes(mask, pred, settings.search, diff=diff,
-                                       trusted=None if trusted is None else trusted[t],
+        # only the windows measure_extremes searches, with a margin of min_blob pixels: every blob that
+        # reaches into them keeps min_blob of its pixels inside the crop, so the foreground there is the
+        # whole frame's (and the measurement with it)
+        x0, y0, x1, y1 = _search_box(pred, settings.search, frames[t].shape[:2], settings.min_blob + 2)
+        fr, bgc = frames[t][y0:y1, x0:x1], backgrounds[t][y0:y1, x0:x1]
+        mask = foreground_mask(fr, bgc, settings)
+        diff = difference(fr, bgc)
+        loc = _shifted(pred, x0, y0)
+        tr = None if trusted is None else trusted[t][y0:y1, x0:x1]
+        top, bottom = measure_extremes(mask, loc, settings.search, diff=diff, trusted=tr,
                                        min_trusted=settings.min_trusted)
+        top, bottom = top + y0, bottom + y0
         obs[t] = top, bottom
         if np.isnan(bottom):
             continue
@@ -441,7 +473,7 @@ def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, came
             # the top not measurable (the background holds the head): the bottom alone, at the clip's scale
             if trusted is not None:
                 bottom_only[t] = True
-                loose_top[t] = measure_extremes(mask, pred, settings.search, diff=diff)[0]
+                loose_top[t] = measure_extremes(mask, loc, settings.search, diff=diff)[0] + y0
             continue
         s, d, ok = solve_frame(body_at, J[t], root_xy[t], cam, top, bottom, hold_scale=s0 if fixed else None)
         if ok and abs(d) <= settings.max_shift:     # the silhouette seen is where the body is believed to be

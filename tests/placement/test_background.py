@@ -131,3 +131,69 @@ def test_without_person_free_tops_the_scale_is_the_outlines_or_the_priors(toward
 def test_settings_are_placement_settings():
     s = PlacementSettings()
     assert s.clean_background and s.clean_samples >= s.clean_min_samples
+
+
+def _reference_free_background(frames, backgrounds, H_ground, masks, settings=CleanBackgroundSettings()):
+    """The rebuild as 21ae2d4/88b8206 wrote it: every candidate warped, then each pixel's first
+    clean_samples free samples gathered (the chunked, early-stopping rebuild must equal it)."""
+    import cv2
+    from keypose_flow.refine.background import masked_median
+    T, H, W = frames.shape[:3]
+    out = np.array(backgrounds, np.uint8, copy=True)
+    trusted = np.ones((T, H, W), bool)
+    Hg = np.asarray(H_ground, float)
+    Hinv = np.linalg.inv(Hg)
+    boxes = person_regions(masks, settings.clean_pad)
+    stride = max(1, int(np.ceil(T / settings.clean_candidates)))
+    pool = np.arange(0, T, stride)
+    m8 = masks.view(np.uint8)
+    for t in np.flatnonzero(boxes[:, 0] >= 0):
+        x0, y0, x1, y1 = boxes[t]
+        w, h = x1 - x0, y1 - y0
+        cand = pool[pool != t]
+        cand = cand[np.argsort(np.abs(cand - t), kind="stable")]
+        S = np.array([[1.0, 0, -x0], [0, 1.0, -y0], [0, 0, 1]])
+        stack = np.stack([cv2.warpPerspective(frames[j], S @ Hg[t] @ Hinv[j], (w, h), flags=cv2.INTER_LINEAR,
+                                              borderMode=cv2.BORDER_CONSTANT) for j in cand])
+        free = np.stack([cv2.warpPerspective(m8[j], S @ Hg[t] @ Hinv[j], (w, h), flags=cv2.INTER_NEAREST,
+                                             borderMode=cv2.BORDER_CONSTANT, borderValue=1) == 0 for j in cand])
+        rank = np.cumsum(free, axis=0)
+        k = settings.clean_samples
+        first = np.stack([(rank < r).sum(axis=0) for r in range(1, k + 1)])
+        have = first < len(cand)
+        short = np.take_along_axis(stack, np.minimum(first, len(cand) - 1)[..., None], axis=0)
+        med, count = masked_median(short, have)
+        good = count >= settings.clean_min_samples
+        trusted[t, y0:y1, x0:x1] = good
+        if not good.any():
+            continue
+        own = ~masks[t, y0:y1, x0:x1]
+        both = good & own
+        region = out[t, y0:y1, x0:x1].astype(np.float32)
+        new = np.where(good[..., None], med, region)
+        if both.sum() >= 20:
+            f = frames[t, y0:y1, x0:x1].astype(np.float32)
+            gain = np.median((f[both] + 1.0) / (new[both] + 1.0), axis=0)
+            new = np.where(good[..., None], new * np.clip(gain, 0.8, 1.25), new)
+        rebuilt = np.clip(np.rint(new), 0, 255)
+        keep = np.abs(rebuilt - region).max(axis=2) <= settings.clean_keep
+        out[t, y0:y1, x0:x1] = np.where(keep[..., None], region, rebuilt).astype(np.uint8)
+    return out, trusted
+
+
+@pytest.mark.parametrize("pan", [0.0, 0.004])
+def test_the_early_stopping_rebuild_equals_warping_every_candidate(toward, pan):
+    """Warping candidates only until every pixel has its samples changes nothing (static camera, and one
+    panning: the ground homographies differ per frame, so the border is not free)."""
+    model, phase, alpha, xy, heading, cams, frames, medians, bg, J1 = toward
+    n, H, W = frames.shape[:3]
+    Hg = _ground_h(cams)
+    if pan:
+        shift = np.stack([np.array([[1.0, 0, 60 * pan * k], [0, 1.0, 0], [0, 0, 1]]) for k in range(n)])
+        Hg = shift @ Hg
+    masks = person_masks(J1, np.ones(n, bool), standard_body(1.0), cams, (H, W))
+    settings = CleanBackgroundSettings(clean_candidates=24)
+    out, trusted = person_free_background(frames, medians, Hg, masks, settings=settings)
+    ref_out, ref_trusted = _reference_free_background(frames, medians, Hg, masks, settings)
+    assert np.array_equal(trusted, ref_trusted)
+    assert np.array_equal(out, ref_out)
