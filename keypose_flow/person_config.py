@@ -30,6 +30,15 @@ class PersonConfig:
                                          "or unusual people score below 0)")
     roi_threshold: float = param(-0.6, "SVM threshold of the searches around the target (a small window at "
                                        "her scale, near where she is expected: a weaker response suffices)")
+    roi_score_weight: float = param(0.02, "the searches around the target keep the detection nearest the "
+                                          "predicted box (centre distance / height + |log height ratio|); "
+                                          "the SVM score, times this, only breaks near-ties (the strongest "
+                                          "response near her may be someone else: a person standing "
+                                          "behind, a passer-by)", low=0)
+    roi_max_offset: float = param(0.5, "a search around the target accepts a detection whose centre lies "
+                                       "within this fraction of the HOG window's height of the predicted "
+                                       "one (0.3 lost the static train walker w33: her detections stray "
+                                       "from the interpolated prior)", low=0, low_open=True)
     retry_min_searches: int = param(3, "see retry_threshold")
     max_skip: int = param(2, "whole-frame searches a track may miss and still continue")
     max_gap: int = param(12, "frames without a detection bridged by interpolation; longer gaps are hidden")

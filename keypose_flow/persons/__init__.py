@@ -7,8 +7,8 @@
   boxes ``(T, 4)`` (u0, v0, u1, v1) with NaN where the person is not found.
 """
 from .hog import detect_people
-from .tracks import (PersonConfig, PersonTrack, box_iou, camera_motion, hidden_runs, pair_homographies,
-                     resize_for_person, track_person)
+from .tracks import (PersonConfig, PersonTrack, box_iou, camera_motion, hidden_runs, others_near,
+                     pair_homographies, resize_for_person, track_person)
 
-__all__ = ["detect_people", "PersonConfig", "PersonTrack", "box_iou", "camera_motion", "hidden_runs", "pair_homographies",
+__all__ = ["detect_people", "PersonConfig", "PersonTrack", "box_iou", "camera_motion", "hidden_runs", "others_near", "pair_homographies",
            "resize_for_person", "track_person"]

@@ -36,7 +36,7 @@ from ..person_config import PersonConfig
 from .hog import WIN_H, detect_people
 
 __all__ = ["PersonConfig", "PersonTrack", "camera_motion", "pair_homographies", "track_person", "box_iou", "hidden_runs",
-           "resize_for_person", "articulation"]
+           "resize_for_person", "articulation", "others_near"]
 
 
 @dataclass
@@ -104,6 +104,50 @@ def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     with np.errstate(invalid="ignore", divide="ignore"):
         out = np.where(union > 0, inter / union, 0.0)
     return np.nan_to_num(out)
+
+
+def others_near(boxes: np.ndarray, tracks: np.ndarray, target: int, near: float = 0.6,
+                same_iou: float = 0.5) -> np.ndarray:
+    """Frames where another person is seen next to the target: where the track may have switched.
+
+    Another candidate track's whole-frame sighting counts when its centre lies within ``near`` of the
+    target box's height of the target box's centre and it is not the target herself (IoU with her box
+    under ``same_iou``: a fragment of her own track overlaps her box). Around such a frame a search
+    near her predicted box sees both, and an identity switch (a passer-by, a person standing where she
+    passes) cannot be told from her boxes alone.
+
+    Parameters
+    ----------
+    boxes : ndarray of shape (T, 4)
+        The target's boxes (u0, v0, u1, v1), pixels; NaN where she is not found.
+    tracks : ndarray of shape (N, T, 4)
+        Every candidate track's whole-frame sightings, the same pixels (NaN elsewhere).
+    target : int
+        Index of the target in ``tracks`` (−1: none).
+    near : float
+        Centre distance, fraction of the target box height.
+    same_iou : float
+        IoU at or above which a sighting is the target herself.
+
+    Returns
+    -------
+    ndarray of shape (K,) int
+        The frames, increasing (empty when nobody else comes near).
+    """
+    b = np.asarray(boxes, float)
+    tr = np.asarray(tracks, float)
+    if tr.ndim != 3 or len(tr) < 2 or len(b) != tr.shape[1]:
+        return np.zeros(0, int)
+    others = np.delete(tr, target, axis=0) if 0 <= target < len(tr) else tr
+    have = np.isfinite(b).all(axis=1)[None] & np.isfinite(others).all(axis=2)
+    h = np.maximum(b[:, 3] - b[:, 1], 1.0)[None]
+    c_t = (b[:, :2] + b[:, 2:]) / 2
+    c_o = (others[..., :2] + others[..., 2:]) / 2
+    with np.errstate(invalid="ignore"):
+        d = np.linalg.norm(c_o - c_t[None], axis=-1) / h
+    io = box_iou(others, b[None])
+    hit = have & (np.nan_to_num(d, nan=np.inf) < near) & (io < same_iou)
+    return np.flatnonzero(hit.any(axis=0)).astype(int)
 
 
 def hidden_runs(boxes: np.ndarray, found: np.ndarray | None = None) -> list[tuple[int, int]]:
@@ -267,8 +311,17 @@ def _detect_scaled(img: np.ndarray, s: float, cfg: PersonConfig, min_h: float = 
 
 
 def _roi_search(frame: np.ndarray, pb: np.ndarray, cfg: PersonConfig) -> tuple[np.ndarray, float] | None:
-    """HOG in a window around the expected HOG window ``pb (4,)`` of one frame, at its scale: the best
-    detection (HOG window box (4,), score) whose centre lies within half its height of ``pb``'s, or None."""
+    """HOG in a window around the expected HOG window ``pb (4,)`` of one frame, at its scale: the
+    detection (HOG window box (4,), score) nearest ``pb`` whose centre lies within ``roi_max_offset`` of
+    its height of ``pb``'s, or None.
+
+    *Nearest*, not strongest: the cost is the centre distance over the height plus |log| of the height
+    ratio (the pairing cost of :func:`_link`), the SVM score only breaks near-ties (``roi_score_weight``
+    per unit). Someone else inside the window — a person standing further back, seen in the window
+    because the camera pans, or a passer-by — may well score higher than the target (stress w26: a
+    standing person 0.3 heights to the side scored 2.4 against the walker's 0.7, the track took her and
+    followed her for 60 frames); the target is where she was predicted to be.
+    """
     H, W = frame.shape[:2]
     h, w = pb[3] - pb[1], pb[2] - pb[0]
     if not np.isfinite(pb).all() or h < 8:
@@ -287,10 +340,11 @@ def _roi_search(frame: np.ndarray, pb: np.ndarray, cfg: PersonConfig) -> tuple[n
     b = b + [u0, v0, u0, v0]
     c = np.c_[(b[:, 0] + b[:, 2]) / 2, (b[:, 1] + b[:, 3]) / 2]
     d = np.hypot(c[:, 0] - cu, c[:, 1] - cv) / h
-    ok = d < 0.5
+    ok = d < cfg.roi_max_offset
     if not ok.any():
         return None
-    i = int(np.argmax(np.where(ok, sc - d, -np.inf)))
+    cost = d + np.abs(np.log(np.maximum(b[:, 3] - b[:, 1], 1e-9) / h)) - cfg.roi_score_weight * sc
+    i = int(np.argmin(np.where(ok, cost, np.inf)))
     return b[i], float(sc[i])
 
 
@@ -561,6 +615,10 @@ def track_person(frames: np.ndarray, config: PersonConfig | None = None,
                 c0 = (b0[:2] + b0[2:]) / 2
                 c1 = (b_last[:2] + b_last[2:]) / 2
                 vel = (c1 - c0) / (t_last - f0)
+            # the predicted window's size: the median of her last sightings' (one HOG window may be a
+            # pyramid step or two off her height, and the next search at that size would miss her)
+            sizes = [np.r_[bb[2] - bb[0], bb[3] - bb[1]] for _, bb in sorted(near, key=lambda x: -abs(x[0] - t_last))[-4:]]
+            sizes.append(np.r_[b_last[2] - b_last[0], b_last[3] - b_last[1]])
             misses, t = 0, t_last
             while misses < cfg.follow_misses:
                 t += direction * step
@@ -569,8 +627,17 @@ def track_person(frames: np.ndarray, config: PersonConfig | None = None,
                 if t in known:
                     continue
                 dt = t - t_last
-                pb = b_last + np.r_[vel, vel] * dt
+                c_pred = (b_last[:2] + b_last[2:]) / 2 + vel * dt
+                wh = np.median(np.asarray(sizes[-5:]), axis=0)
+                pb = np.r_[c_pred - wh / 2, c_pred + wh / 2]
                 hit = _roi_search(frames[t], pb, cfg)
+                if hit is not None and cfg.prefer_articulating and cfg.prefer_moving:
+                    # past the sightings nothing else vouches for her: the detection must be a walker's
+                    # (a person standing near her path, seen there as the camera pans, does not articulate)
+                    a = articulation(frames, t, _shrink(hit[0], cfg.height_factor, cfg.width_factor,
+                                                        cfg.centre_offset), cfg.articulation_gap)
+                    if np.isfinite(a) and a < cfg.articulation_min:
+                        hit = None
                 if hit is None:
                     misses += 1
                     continue
@@ -579,6 +646,7 @@ def track_person(frames: np.ndarray, config: PersonConfig | None = None,
                 c_old = (b_last[:2] + b_last[2:]) / 2
                 vel = 0.5 * vel + 0.5 * (c_new - c_old) / dt
                 t_last, b_last = t, np.asarray(hit[0], float)
+                sizes.append(np.r_[b_last[2] - b_last[0], b_last[3] - b_last[1]])
                 det_f.append(t)
                 det_b.append(hit[0])
                 det_s.append(hit[1])

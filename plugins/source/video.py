@@ -49,7 +49,7 @@ class Params:
     fit_person_px: float = param(72.0, "resize the frames so the person's median box height is this many "
                                        "pixels (0: no automatic resize; the templates' silhouettes span "
                                        "60-105 px)", low=0)
-    keep_px: list[float] = param(factory=lambda: [61.0, 113.0],
+    keep_px: list[float] = param(factory=lambda: [61.0, 72.0],
                                  doc="[lo, hi] person box heights, pixels, the templates already cover: a "
                                      "person whose median box lies inside is not resized, one outside only "
                                      "as far as the nearer edge ([]: always to fit_person_px)")

@@ -98,6 +98,6 @@ def test_resize_keeps_a_person_inside_the_templates_range(h, expected):
 
 def test_source_video_keeps_the_range_by_default():
     from plugins.source.video import Params
-    assert list(Params().keep_px) == [61.0, 113.0]
+    assert list(Params().keep_px) == [61.0, 72.0]
     with pytest.raises(ValueError):
         resize_policy(np.ones((2, 4)), 72.0, keep=(100.0, 50.0))
