@@ -31,6 +31,34 @@ def _all_levels(parents: tuple[int, ...]):
 
 
 @lru_cache(maxsize=32)
+def _paths(parents: tuple[int, ...]):
+    """The root-to-leaf paths of the tree for a running sum along them: ``(index (L, D + 1), pos (B,))``.
+
+    ``index[l]`` lists path l's bones from the root (0) on, padded with ``B`` (a zero column appended to
+    the summed array); ``pos[b]`` is a flat position of bone b in ``index`` (on any path through b: every
+    path through b has the same prefix up to b, so a sequential running sum gives it the same value)."""
+    par = np.asarray(parents)
+    B = len(par)
+    has_child = np.zeros(B, bool)
+    has_child[par[1:]] = True
+    paths = []
+    for leaf in np.flatnonzero(~has_child):
+        chain = [int(leaf)]
+        while chain[-1] != 0:
+            chain.append(int(par[chain[-1]]))
+        paths.append(chain[::-1])
+    D = max(len(p) for p in paths)
+    index = np.full((len(paths), D), B, np.intp)
+    pos = np.full(B, -1, np.intp)
+    for i, p in enumerate(paths):
+        index[i, :len(p)] = p
+        for k, b in enumerate(p):
+            if pos[b] < 0:
+                pos[b] = i * D + k
+    return index, pos
+
+
+@lru_cache(maxsize=32)
 def _levels(parents: tuple[int, ...]):
     B = len(parents)
     par = np.asarray(parents)
@@ -291,10 +319,15 @@ def model_joints_many(model, mu: np.ndarray, alpha: np.ndarray, root_xy: np.ndar
         W[..., bones] = (W[:, :, None, :, parents] * L[None, :, :, :, bones]).sum(axis=1)
     # joints: the parent's joint plus the world offset W_parent(b) L_b o_b, level by level
     lo = (L * np.asarray(sk.offsets, float).T[None, :, None, :]).sum(axis=1)      # (3, R, B)
-    J = np.empty((3, R, B))
-    J[0, :, 0] = (c * offset[:, 0] - s * offset[:, 1]) + xy[:, 0]
-    J[1, :, 0] = (s * offset[:, 0] + c * offset[:, 1]) + xy[:, 1]
-    J[2, :, 0] = offset[:, 2]
-    for bones, parents in _all_levels(tuple(int(p) for p in sk.parents)):
-        J[..., bones] = J[..., parents] + (W[..., parents] * lo[None, :, :, bones]).sum(axis=1)
+    # every bone's world offset at once (column 0: the root joint, column B: zeros for the padding), then
+    # the joints as running sums along the root-to-leaf paths: J_b = J_parent(b) + offset_b, the same
+    # additions in the same order as one tree level at a time
+    index, pos = _paths(tuple(int(p) for p in sk.parents))
+    par = np.asarray(sk.parents)
+    X = np.zeros((3, R, B + 1))
+    X[0, :, 0] = (c * offset[:, 0] - s * offset[:, 1]) + xy[:, 0]
+    X[1, :, 0] = (s * offset[:, 0] + c * offset[:, 1]) + xy[:, 1]
+    X[2, :, 0] = offset[:, 2]
+    X[:, :, 1:B] = (W[..., par[1:]] * lo[None, :, :, 1:]).sum(axis=1)
+    J = np.cumsum(X[..., index], axis=-1).reshape(3, R, -1)[..., pos]
     return np.ascontiguousarray(np.moveaxis(J, 0, -1))
