@@ -336,7 +336,7 @@ class PixelLikelihood:
         if R and (frame.min() < 0 or frame.max() >= self.n_frames):
             raise ValueError(f"PixelLikelihood.gains: frame indices must lie in [0, {self.n_frames})")
         flat = packed.canvas.ravel()
-        nz = np.flatnonzero(flat) if nz is None else nz
+        nz = packed.body_nonzero() if nz is None else nz
         if nz.size == 0:
             return np.zeros(R)
         h, w = self.shape

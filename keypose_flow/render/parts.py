@@ -298,6 +298,12 @@ def render_labels_many(outlines: np.ndarray, depth: np.ndarray, shape: tuple[int
 
 # --- packed rendering: many frames (a window, or a population of windows) in one canvas ---------------
 
+def _nonzero(canvas: np.ndarray) -> np.ndarray:
+    """``np.flatnonzero(canvas)`` of a uint8 canvas (the same indices): numpy's nonzero of a boolean array
+    is several times faster than of a uint8 one, the comparison costs one cheap pass."""
+    return np.flatnonzero(canvas.ravel() != 0)
+
+
 @dataclass
 class PackedLabels:
     """Part labels of R items (frames, or frames of many pose sets) packed into one canvas.
@@ -349,14 +355,14 @@ class PackedLabels:
 
     def body_nonzero(self) -> np.ndarray:
         """Flat canvas indices (K,) of every body pixel, in canvas order."""
-        return np.flatnonzero(self.canvas.ravel())
+        return _nonzero(self.canvas)
 
     def body_pixels(self, nz: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Canvas row, image column and part label (K,) of every body pixel, in canvas order (``nz``:
         :meth:`body_nonzero`, if already computed)."""
         Wc = self.canvas.shape[1]
         flat = self.canvas.ravel()
-        nz = np.flatnonzero(flat) if nz is None else nz
+        nz = _nonzero(self.canvas) if nz is None else nz
         row = nz // Wc
         u = self.u0_of_row[row] + (nz - row * Wc)
         return row, u, self.label_of(row, flat[nz])
@@ -369,7 +375,7 @@ class PackedLabels:
 
     def areas(self) -> np.ndarray:
         """Body pixels per item, (R,) int64 (at the canvas resolution)."""
-        nz = np.flatnonzero(self.canvas.ravel())
+        nz = _nonzero(self.canvas)
         return np.bincount(self.item_of_row[nz // self.canvas.shape[1]], minlength=self.n_items)
 
     def labels(self, r: int) -> tuple[np.ndarray, tuple[int, int]]:
