@@ -38,10 +38,15 @@ import cv2
 import numpy as np
 
 from ..params import param
+from .likelihood import FrameTables
 
 __all__ = ["EdgeSettings", "EdgeMaps", "body_seams", "edge_costs", "image_edges"]
 
 _CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
+
+#: the per-frame distance tables of :class:`EdgeMaps`, kept by the frame's content (the chain choice scores
+#: every candidate on the same frames); ~0.6 MB per 320 x 240 frame at stride 2
+EDGE_TABLES = FrameTables(96 << 20)
 
 
 @dataclass
@@ -144,7 +149,14 @@ class EdgeMaps:
         self.stride = s
         self.truncation = tau
         self.cost = np.empty((n, nb, h, w), np.float32)
-        for t in range(n):
+        conf = (use_bg, nb, s, tau, float(settings.canny_low), float(settings.canny_high),
+                float(settings.foreground_threshold), int(settings.foreground_margin))
+        for t in range(n):                 # a frame's tables are kept by content (EDGE_TABLES): same values
+            key = EDGE_TABLES.key(frames[t], backgrounds[t] if use_bg else None, conf)
+            kept = EDGE_TABLES.get(key)
+            if kept is not None:
+                self.cost[t] = kept[0]
+                continue
             bins = image_edges(frames[t], nb, settings.canny_low, settings.canny_high,
                                backgrounds[t] if use_bg else None, settings.foreground_threshold,
                                settings.foreground_margin)
@@ -155,6 +167,7 @@ class EdgeMaps:
                     continue
                 d = cv2.distanceTransform(np.where(near, 0, 255).astype(np.uint8), cv2.DIST_L2, 3)
                 self.cost[t, b] = np.minimum(d[::s, ::s], tau) / tau
+            EDGE_TABLES.put(key, self.cost[t].copy())
         self.shape = (h, w)
 
     @property

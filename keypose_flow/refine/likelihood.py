@@ -103,12 +103,14 @@ def estimate_sigma(frames: np.ndarray, backgrounds: np.ndarray, space: str = "hs
 
 
 class FrameTables:
-    """A bounded least-recently-used store of per-frame likelihood tables, keyed by content.
+    """A bounded least-recently-used store of per-frame tables, keyed by content.
 
-    Each entry is one frame's colour bins ``q (h, w) int32`` and, with a background model, its background
-    log density ``log_out (h, w) float32`` (None without one), under a key made of a BLAKE2b digest of the
-    frame's kept pixels (and its background's), their shape and the settings that enter the tables
-    (colour space, bins, sigma, outlier). Safe to share between threads.
+    Each entry is a tuple of arrays (or None) computed from one frame: here its colour bins
+    ``q (h, w) int32`` and, with a background model, its background log density ``log_out (h, w)
+    float32`` (None without one); :class:`~.edges.EdgeMaps` keeps its distance tables in a store of its
+    own. The key is a BLAKE2b digest of the frame's pixels (and its background's), their shape and the
+    settings that enter the tables (here colour space, bins, sigma, outlier). Entries are read-only.
+    Safe to share between threads.
 
     Parameters
     ----------
@@ -136,6 +138,9 @@ class FrameTables:
         return h.digest()
 
     def get(self, key: bytes):
+        """The arrays stored under ``key``, or None (always None when the store is off)."""
+        if self.max_bytes <= 0:
+            return None
         with self._lock:
             v = self._d.get(key)
             if v is None:
@@ -145,21 +150,26 @@ class FrameTables:
             self.hits += 1
             return v
 
-    def put(self, key: bytes, q: np.ndarray, log_out: np.ndarray | None) -> None:
-        size = q.nbytes + (0 if log_out is None else log_out.nbytes)
+    @staticmethod
+    def _size(arrays) -> int:
+        return sum(a.nbytes for a in arrays if a is not None)
+
+    def put(self, key: bytes, *arrays: np.ndarray | None) -> None:
+        """Store ``arrays`` (made read-only) under ``key``, dropping the least recently used entries."""
+        size = self._size(arrays)
         if size > self.max_bytes:
             return
-        q.setflags(write=False)
-        if log_out is not None:
-            log_out.setflags(write=False)
+        for a in arrays:
+            if a is not None:
+                a.setflags(write=False)
         with self._lock:
             if key in self._d:
                 return
-            self._d[key] = (q, log_out)
+            self._d[key] = tuple(arrays)
             self._bytes += size
             while self._bytes > self.max_bytes and self._d:
-                _, (a, b) = self._d.popitem(last=False)
-                self._bytes -= a.nbytes + (0 if b is None else b.nbytes)
+                _, old = self._d.popitem(last=False)
+                self._bytes -= self._size(old)
 
     def clear(self) -> None:
         with self._lock:

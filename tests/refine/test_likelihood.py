@@ -132,3 +132,27 @@ def test_shared_frame_tables_equal_fresh_ones(with_background):
     lik(slice(0, 5), small)
     assert len(small) == 2 and small._bytes <= 2 * size
     assert np.array_equal(lik(slice(3, 5), small).q, lik(slice(3, 5), None).q) and small.hits == 2
+
+
+def test_edge_maps_kept_by_content_equal_fresh_ones(monkeypatch):
+    """EdgeMaps' per-frame distance tables come from its content-keyed store (EDGE_TABLES) when a frame
+    was seen before: bit for bit the tables a fresh computation gives, with and without backgrounds."""
+    import keypose_flow.refine.edges as edges
+    from keypose_flow.refine.likelihood import FrameTables
+
+    rng = np.random.default_rng(5)
+    frames = np.zeros((5, 40, 52, 3), np.uint8)
+    for t in range(5):
+        frames[t, 8 + t:30, 10:25 + 2 * t] = rng.integers(80, 255, 3)
+    frames = np.clip(frames.astype(int) + rng.integers(0, 30, frames.shape), 0, 255).astype(np.uint8)
+    bgs = np.clip(frames.astype(int) // 3, 0, 255).astype(np.uint8)
+    st = edges.EdgeSettings()
+    monkeypatch.setattr(edges, "EDGE_TABLES", FrameTables(max_bytes=0))
+    fresh = {b: edges.EdgeMaps(frames, 2, st, bgs if b else None).cost for b in (True, False)}
+    store = FrameTables()
+    monkeypatch.setattr(edges, "EDGE_TABLES", store)
+    for sl in (slice(0, 3), slice(1, 5), np.array([4, 0, 2])):
+        for b in (True, False):
+            got = edges.EdgeMaps(frames[sl], 2, st, bgs[sl] if b else None).cost
+            assert np.array_equal(got, fresh[b][sl])
+    assert store.misses == 2 * 5 and store.hits == 2 * (3 + 4 + 3) - 2 * 5
