@@ -10,7 +10,10 @@ gaps (2.33, 1.07) no smaller than those of correct tracks (2.26). This module le
 * the **candidates** (:class:`ChainCandidate`): the linker's retained chain (``kept``); the same
   detections with the other leg in front (``mirror``: every key phase + ½, the frame heading corrected
   for the hip line's opposite twist); the linker's rival, the best chain half a cycle away (``shifted``,
-  its own detections, frames and positions); and the rival's mirror (``shifted_mirror``);
+  its own detections, frames and positions); and the rival's mirror (``shifted_mirror``); and, derived
+  by the refiner (:func:`phase_shifted`), each chain's detections a quarter cycle on and back
+  (``quarter``/``three_quarter``, ``shifted_quarter``/``shifted_three_quarter``): seen from the front or
+  the back the detector's key phase can be a quarter cycle off;
 * each is initialised (the ``initializer/interpolate`` stage writes them into its poses artefact,
   ``candidates``) and **screened** when needed: its windows between detections refined on a reduced
   evaluation budget (``screen_budget`` of the refiner's), with its own appearance model (learned where its
@@ -18,15 +21,15 @@ gaps (2.33, 1.07) no smaller than those of correct tracks (2.26). This module le
 * the screened motions are scored by the image alone on the frames every candidate covers
   (:func:`sequence_evidence`: :func:`keypose_flow.refine.evidence.image_evidence`, the objective's
   likelihood term plus the edge term that tells near from far limbs; lower is better, nats per frame), in
-  two decisions (:func:`choose_chain`): the leg in front between a chain and its mirror
-  (``leg_switch_margin``), the detections between the kept ones and the rival's (``switch_margin``, the
-  linker's choice is the prior); the runner-up is the winner's mirror and the **margin** its evidence
-  minus the winner's, per frame;
+  two decisions (:func:`choose_chain`): the phase among the four of a chain's detections
+  (``leg_switch_margin`` for its mirror, ``phase_switch_margin`` for a quarter cycle), the detections
+  between the kept ones and the rival's (``switch_margin``, the linker's choice is the prior); the
+  runner-up is the winner's mirror and the **margin** its evidence minus the winner's, per frame;
 * the refiner then refines the winner on the full budget (the kept chain's full refinement is the one
   the refiner ran before this module existed, bit for bit), and when the choice is ambiguous
   (:meth:`ChainChoice.ambiguous`: a small margin, a margin within the noise of the frames scored, the
-  two cues disagreeing, or the rival having won) also the runner-up, which the exports write beside the
-  main files.
+  two cues disagreeing, or, with ``rival_warns``, the rival having won) also the runner-up, which the
+  exports write beside the main files.
 
 Core module: no plugin, no engine.
 """
@@ -42,13 +45,27 @@ from .initialize import InitialMotion
 from .objective import model_joints
 
 __all__ = ["CandidateSettings", "ChainSettings", "ChainCandidate", "ChainChoice", "candidate_names", "mirror_frame_heading",
-           "reduced_options", "common_span", "sequence_evidence", "choose_chain", "chain_key_postures", "CANDIDATES"]
+           "reduced_options", "common_span", "sequence_evidence", "choose_chain", "chain_key_postures", "CANDIDATES",
+           "PHASE_SHIFTS", "phase_shifted", "hip_twist"]
 
 #: the candidate chains a walking track can be taken through (``kept`` always is)
 CANDIDATES = ("kept", "mirror", "shifted", "shifted_mirror")
 #: each chain of detections and the same detections with the other leg in front: the leg order is decided
-#: between the two members of a pair (same frames, same positions), never across chains of other frames
-MIRROR_OF = {"kept": "mirror", "mirror": "kept", "shifted": "shifted_mirror", "shifted_mirror": "shifted"}
+#: between the members of a group (same frames, same positions), never across chains of other frames
+MIRROR_OF = {"kept": "mirror", "mirror": "kept", "shifted": "shifted_mirror", "shifted_mirror": "shifted",
+             "quarter": "three_quarter", "three_quarter": "quarter",
+             "shifted_quarter": "shifted_three_quarter", "shifted_three_quarter": "shifted_quarter"}
+#: a chain's detections taken a quarter cycle on (``quarter``) or back (``three_quarter``): {name: (the chain
+#: they are derived from, cycles)}; the refiner derives them (:func:`phase_shifted`). Seen from the front or
+#: the back, the posture with the legs apart and the one with the legs passing differ little, and the
+#: detector's key phase can be a quarter cycle off (stress w18, w35), where neither the chain nor its mirror
+#: has the legs right
+PHASE_SHIFTS = {"quarter": ("kept", 0.25), "three_quarter": ("kept", 0.75),
+                "shifted_quarter": ("shifted", 0.25), "shifted_three_quarter": ("shifted", 0.75)}
+#: the members of a group of the same detections (one chain's phases), the chain the linker gave first
+#: (its prior)
+SAME_DETECTIONS = {"kept": ("kept", "mirror", "quarter", "three_quarter"),
+                   "shifted": ("shifted", "shifted_mirror", "shifted_quarter", "shifted_three_quarter")}
 
 
 @dataclass
@@ -90,13 +107,23 @@ class ChainSettings:
                                     "standard errors of the per-frame evidence differences (a margin found on "
                                     "few or noisy frames; chosen on the stress world's train-trial scenes)",
                                low=0)
-    rival_warns: bool = param(True, "also warn left_right_ambiguous when the linker's rival replaces its kept "
-                                    "detections: the images and the linker then disagree on where the walker "
-                                    "is, and a rejected chain's legs rest on its own mirror alone (stress w26: "
-                                    "the rival won by 3 nats per frame 0.9 m off the walker, legs at chance)")
+    rival_warns: bool = param(False, "also warn left_right_ambiguous whenever the linker's rival replaces its "
+                                     "kept detections (off: on the stress world's train-trial scenes, with the "
+                                     "rival's legs decided among its four phases, it fired only on right "
+                                     "chains; docs/notes/2026-12-18c-mirrors.md)")
     cue_agreement: bool = param(True, "also warn left_right_ambiguous when the two image cues disagree on the "
                                       "leg order: the pixel likelihood (colour, silhouette) prefers one leg in "
                                       "front and the edge term (which limb occludes which) the other", )
+    phase_candidates: bool = param(True, "walking: also screen a chain's detections taken a quarter cycle on and "
+                                         "back (quarter, three_quarter: the kept chain's, always; "
+                                         "shifted_quarter, shifted_three_quarter: the rival's, when it wins; the "
+                                         "refiner derives them): seen from the front or the back the detector's "
+                                         "key phase can be a quarter cycle off, where neither a chain nor its "
+                                         "mirror has the legs right")
+    phase_switch_margin: float = param(0.1, "a quarter-cycle candidate of a chain's detections replaces the chain "
+                                            "when its screened image evidence is better by at least this many "
+                                            "nats per frame (chosen on the stress world's train-trial scenes)",
+                                       low=0)
     evidence_stride: int = param(2, "score the image evidence on every n-th frame of the common span (the "
                                     "edge maps dominate the cost; neighbouring frames tell the same)", low=1)
     min_common_frames: int = param(10, "a candidate is compared only if it shares this many frames with the "
@@ -110,7 +137,7 @@ class ChainCandidate:
     Attributes
     ----------
     name : str
-        ``kept``, ``mirror`` or ``shifted``.
+        ``kept``, ``mirror``, ``shifted``, ``shifted_mirror`` or a quarter phase (:data:`PHASE_SHIFTS`).
     frames : ndarray of shape (K,) int
         Its detections' frames, increasing.
     key_phases : ndarray of shape (K,)
@@ -191,6 +218,12 @@ class ChainChoice:
     rival_check : bool
         :meth:`ambiguous` also fires when the winner is the linker's rival or its mirror
         (``ChainSettings.rival_warns``).
+    phase_margin : float
+        The best evidence among the other phases of the winner's detections (a quarter cycle from the
+        winner and from its mirror: ``quarter``, ``three_quarter``, or ``kept`` / ``mirror`` when a quarter
+        candidate won) minus the winner's, nats per frame (inf when there is none; negative when a quarter
+        phase scores better but not by ``phase_switch_margin``). A record, not a warning: on the train-trial
+        scenes a warning on it fired only on right chains (docs/notes/2026-12-18c-mirrors.md).
     """
 
     @property
@@ -215,6 +248,7 @@ class ChainChoice:
     margin_z: float = float("inf")
     z_check: float = 0.0
     rival_check: bool = False
+    phase_margin: float = float("inf")
 
     @property
     def winner_name(self) -> str:
@@ -255,6 +289,68 @@ def mirror_frame_heading(frame_heading: np.ndarray, hip_heading: np.ndarray) -> 
     fh, hip = np.asarray(frame_heading, float), np.asarray(hip_heading, float)
     o = np.angle(np.exp(1j * (hip - fh)))
     return fh + 2.0 * o
+
+
+def hip_twist(model, phase: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """The hip line's heading relative to the model's frame heading at each phase, radians (the pelvis
+    swings by ±5-10° about the direction of travel over a cycle).
+
+    Parameters
+    ----------
+    model : MotionModel
+    phase : ndarray of shape (n,)
+        Cycles.
+    alpha : ndarray of shape (n, m)
+
+    Returns
+    -------
+    ndarray of shape (n,)
+    """
+    from ..evaluation import heading_from_markers
+    from ..mocap import MARKER_NAMES
+
+    phase = np.asarray(phase, float).reshape(-1)
+    n = len(phase)
+    m = model.markers(phase, np.asarray(alpha, float).reshape(n, -1), np.zeros((n, 2)), np.zeros(n))
+    return np.asarray(heading_from_markers(np.asarray(m, float), list(MARKER_NAMES)), float)
+
+
+def phase_shifted(cand: ChainCandidate, model, delta: float, name: str, body_scale: float = 1.0) -> ChainCandidate:
+    """The same detections taken ``delta`` cycles further on: every key phase + ``delta``, the same ground
+    positions and α, the frame heading corrected for the hip line's twist at the new phase.
+
+    The linker turns a detection's hip-line heading ``h`` into the frame heading ``h − o(φ)`` of the
+    posture it is taken for (``o`` the model's :func:`hip_twist` at key phase ``φ``); taken for the
+    posture at ``φ + delta`` the same hip line belongs to the frame heading ``h − o(φ + delta)``, i.e.
+    the chain's heading plus the circular mean over its detections of ``o(φ) − o(φ + delta)``.
+
+    Parameters
+    ----------
+    cand : ChainCandidate
+        With ``init`` (the refiner's initial motion of the chain).
+    model : MotionModel
+    delta : float
+        Cycles (``PHASE_SHIFTS``).
+    name : str
+        The new candidate's name.
+    body_scale : float
+        The poses' body scale (its initial ``joints``, from which its appearance is learned).
+
+    Returns
+    -------
+    ChainCandidate
+    """
+    ini = cand.init
+    fr = np.asarray(cand.frames, np.int64)
+    kp = np.asarray(cand.key_phases, float)
+    al = np.asarray(ini.alpha, float)[fr]
+    corr = hip_twist(model, kp, al) - hip_twist(model, kp + delta, al)
+    corr = float(np.angle(np.mean(np.exp(1j * corr)))) if len(corr) else 0.0
+    init = dataclasses.replace(ini, phase=np.asarray(ini.phase, float) + delta,
+                               heading=np.asarray(ini.heading, float) + corr)
+    joints = model_joints(model, init.phase, init.alpha, init.root_xy, init.heading, body_scale)
+    return ChainCandidate(name, fr, np.mod(kp + delta, 1.0), init, joints=joints, frame_kind=cand.frame_kind,
+                          ground_xy=cand.ground_xy, heading=cand.heading, key=cand.key)
 
 
 def reduced_options(options, fraction: float):
@@ -348,15 +444,17 @@ def choose_chain(data_of, candidates: list[ChainCandidate], settings, options, c
 
     Two decisions, each between motions that differ only in what it decides:
 
-    1. **Which leg is in front** is decided between a chain and its mirror (:data:`MIRROR_OF`: the same
-       detections, the same frames and positions, every key phase + ½): the mirror replaces the chain when
-       its evidence is better by ``leg_switch_margin``. Across chains of other frames (the linker's rival
+    1. **Which leg is in front** is decided among a chain's phases (:data:`SAME_DETECTIONS`: the same
+       detections, the same frames and positions, every key phase + ½, + ¼, + ¾): its mirror replaces the
+       chain when its evidence is better by ``leg_switch_margin``, a quarter phase by
+       ``phase_switch_margin``; of those that do, the best. Across chains of other frames (the linker's rival
        sits a quarter to half a cycle away) the evidence also measures where the body stands, so it does
        not tell the legs: on the stress world the rival won by 0.4–3 nats per frame with the legs at
        chance (docs/notes/2026-12-18b-mirrors.md).
     2. **Which detections**: the linker's rival (``shifted``) replaces the kept detections (the better of
-       ``kept`` / ``mirror``) when its evidence is better by ``switch_margin``; then its own mirror
-       (``shifted_mirror``, screened only now) decides its legs as in 1.
+       ``kept`` / ``mirror`` / quarters) when its evidence is better by ``switch_margin``; then its own
+       phases (``shifted_mirror``, ``shifted_quarter``, ``shifted_three_quarter``, screened only now)
+       decide its legs as in 1.
 
     The runner-up is the winner's mirror (the other leg in front on the same detections; without one the
     best candidate half a cycle from the winner's phase), the margin its evidence minus the winner's, and
@@ -415,16 +513,28 @@ def choose_chain(data_of, candidates: list[ChainCandidate], settings, options, c
         ea, eb = screen(a), screen(b)
         return bool(np.isfinite(eb) and (not np.isfinite(ea) or ea - eb >= by))
 
+    def group(i: int) -> list[int]:
+        """The other candidates of candidate i's detections (its mirror and the quarter-cycle phases)."""
+        name = candidates[i].name
+        names = next((g for g in SAME_DETECTIONS.values() if name in g), (name, MIRROR_OF.get(name, "")))
+        return [index[n] for n in names if n in index and index[n] != i and use[index[n]]]
+
     def legs(i: int) -> int:
-        """The better of candidate i and its mirror (i itself unless the mirror wins by leg_switch_margin)."""
-        j = index.get(MIRROR_OF.get(candidates[i].name, ""), -1)
-        return j if j >= 0 and use[j] and better(i, j, chain.leg_switch_margin) else i
+        """The best of candidate i and the other phases of its detections: i itself unless another beats it
+        by leg_switch_margin (its mirror) or phase_switch_margin (a quarter cycle on or back)."""
+        best = i
+        for j in group(i):
+            by = chain.leg_switch_margin if MIRROR_OF.get(candidates[i].name) == candidates[j].name else \
+                float(getattr(chain, "phase_switch_margin", chain.leg_switch_margin))
+            if better(i, j, by) and (best == i or screen(j) < screen(best)):
+                best = j
+        return best
 
     winner = legs(0)
     rival = index.get("shifted", -1)
     if rival >= 0 and use[rival] and better(winner, rival, chain.switch_margin):
         winner = legs(rival)
-    for name in ("kept", "mirror", "shifted"):       # scored for the record, even when not deciding
+    for name in ("kept", "mirror", "shifted", "quarter", "three_quarter"):  # scored for the record
         if name in index:
             screen(index[name])
     evidence = np.array([float(np.nanmean(per_frame[i])) if np.isfinite(per_frame[i]).any() else np.nan
@@ -453,6 +563,10 @@ def choose_chain(data_of, candidates: list[ChainCandidate], settings, options, c
     if runner >= 0 and np.isfinite(L[[winner, runner]]).all() and np.isfinite(E[[winner, runner]]).all():
         dl, de = L[runner] - L[winner], E[runner] - E[winner]
         disagree = bool(dl * de < 0)                 # one cue prefers the winner, the other the runner-up
+    # the other phases of the winner's detections (a quarter cycle from both the winner and its mirror)
+    others = [i for i in (group(winner) if screened[winner] is not None else []) if i != runner
+              and np.isfinite(evidence[i])]
+    phase_margin = float(min(evidence[i] for i in others) - evidence[winner]) if others else float("inf")
     z = float("inf")
     if runner >= 0:
         dd = per_frame[runner] - per_frame[winner]
@@ -465,7 +579,7 @@ def choose_chain(data_of, candidates: list[ChainCandidate], settings, options, c
                        screened=screened, phase_offset=offset, likelihood=L, edge=E, cues_disagree=disagree,
                        cue_check=bool(getattr(chain, "cue_agreement", True)), margin_z=z,
                        z_check=float(getattr(chain, "ambiguity_z", 0.0)),
-                       rival_check=bool(getattr(chain, "rival_warns", False)))
+                       rival_check=bool(getattr(chain, "rival_warns", False)), phase_margin=phase_margin)
 
 
 def chain_key_postures(cand: ChainCandidate, model_key_phases: np.ndarray, phase: np.ndarray,

@@ -16,7 +16,8 @@ from keypose_flow.refine.appearance import AppearanceSettings, learn_appearance
 from keypose_flow.refine.cameras import cameras_from_registration
 from keypose_flow.evaluation import heading_from_markers
 from keypose_flow.mocap import MARKER_NAMES
-from keypose_flow.refine.chains import CANDIDATES, ChainCandidate, chain_key_postures, choose_chain
+from keypose_flow.refine.chains import (CANDIDATES, PHASE_SHIFTS, ChainCandidate, chain_key_postures, choose_chain,
+                                        phase_shifted)
 from keypose_flow.refine.initialize import InitialMotion, frame_kinds, whole_clip_windows
 from keypose_flow.refine.diagnostics import image_support, window_outcomes
 from keypose_flow.refine.poses import poses_artefact, reference_root_xy
@@ -75,7 +76,7 @@ class RefinerBase(Stage):
                          space=str(app["space"]), backgrounds=backgrounds, background_hist=app["background_hist"],
                          fps=float(scene.fps), body_scale=body_scale,
                          depth_uncertainty=init_poses.extras.get("placement_sigma"))
-        cands = self._candidates(model, init_poses, kept) if model.periodic and params.chains else [kept]
+        cands = self._candidates(model, init_poses, kept, params) if model.periodic and params.chains else [kept]
         choice = None
         if len(cands) > 1 and len(det) >= 2:
             t0 = time.perf_counter()
@@ -154,9 +155,10 @@ class RefinerBase(Stage):
                                                        p.body_scale),
                              valid=p.valid, window=np.full(p.n_frames, -1))
 
-    def _candidates(self, model, init_poses: Poses, kept: ChainCandidate) -> list[ChainCandidate]:
+    def _candidates(self, model, init_poses: Poses, kept: ChainCandidate, params=None) -> list[ChainCandidate]:
         """``kept`` and the initialiser's candidate chains (``candidates`` of its poses), in
-        :data:`~keypose_flow.refine.chains.CANDIDATES` order."""
+        :data:`~keypose_flow.refine.chains.CANDIDATES` order, then (``phase_candidates``) the kept detections
+        a quarter cycle on and back (:func:`~keypose_flow.refine.chains.phase_shifted`)."""
         given = init_poses.candidates
         out = [kept]
         for name in CANDIDATES[1:]:
@@ -172,6 +174,10 @@ class RefinerBase(Stage):
                 out.append(ChainCandidate(name, fr, kp, self._initial_motion(model, view), joints=view.joints,
                                           frame_kind=view.frame_kind, ground_xy=view.chain_ground_xy,
                                           heading=view.chain_heading, key=view.chain_key))
+        if len(out) > 1 and len(kept.frames) >= 2 and bool(getattr(params, "phase_candidates", False)):
+            base = {c.name: c for c in out}
+            out += [phase_shifted(base[of], model, d, name, init_poses.body_scale)
+                    for name, (of, d) in PHASE_SHIFTS.items() if of in base]
         return out
 
     @staticmethod
@@ -218,7 +224,8 @@ class RefinerBase(Stage):
         ctx.warn("chains", f"refined the {choice.winner_name!r} chain: margin {choice.margin:.3f} nats per frame "
                  f"over {choice.runner_up_name or 'none'!r} (screened image evidence per frame on frames {a}..{b}, "
                  f"lower is better: {ev})", chain=choice.winner_name, runner_up=choice.runner_up_name,
-                 margin=round(float(choice.margin), 4),
+                 margin=round(float(choice.margin), 4), phase_margin=(round(float(choice.phase_margin), 4)
+                                                                    if np.isfinite(choice.phase_margin) else None),
                  evidence={n: round(float(e), 4) for n, e in zip(choice.names, choice.evidence) if np.isfinite(e)})
         fin = np.asarray(choice.evidence, float)[np.isfinite(choice.evidence)]
         blind = len(fin) > 1 and bool(np.ptp(fin) < 1e-9)      # every candidate scores the same

@@ -265,9 +265,9 @@ def test_the_rivals_win_does_not_decide_the_legs(monkeypatch):
     choice, screened = _decide(monkeypatch, ev)
     assert choice.winner_name == "shifted_mirror" and choice.runner_up_name == "shifted"
     assert choice.margin == pytest.approx(0.45, abs=0.05) and choice.rival_won
-    # the images moved the walker to the rival's detections: the choice warns (rival_warns), on the margin
-    # alone it would not
-    assert choice.ambiguous(0.15) and not _decide(monkeypatch, ev, rival_warns=False)[0].ambiguous(0.15)
+    # the images moved the walker to the rival's detections: on the margin alone the choice does not warn
+    # (rival_warns, off by default, makes every such win warn)
+    assert not choice.ambiguous(0.15) and _decide(monkeypatch, ev, rival_warns=True)[0].ambiguous(0.15)
     # the rival's mirror is not screened when the rival loses
     ev["shifted"] = (-0.5, 0.6)
     choice, screened = _decide(monkeypatch, ev)
@@ -317,3 +317,54 @@ def test_a_margin_within_the_noise_of_few_frames_warns(monkeypatch):
     ev = {"kept": (-1.0 - 0.1 * d0 - 0.17, 0.5), "mirror": (-1.0, 0.5)}   # the same margin, ten times less noise
     choice, _ = _decide(monkeypatch, ev, n=10, leg_switch_margin=1.0)
     assert choice.margin_z > 2 and not choice.ambiguous(0.15)
+
+
+def test_a_quarter_cycle_phase_of_the_kept_detections_wins_on_clear_evidence(monkeypatch):
+    # stress w35 / w18: the detector's key phase a quarter cycle off (seen from behind, the legs-apart and
+    # the legs-passing postures look alike): neither the kept chain nor its mirror has the legs right
+    phases = {"quarter": 0.25, "three_quarter": 0.75}
+    ev = {"kept": (-1.0, 0.5), "mirror": (-0.8, 0.5), "quarter": (-1.02, 0.5), "three_quarter": (-1.3, 0.5)}
+    choice, _ = _decide(monkeypatch, ev, phases=phases)
+    assert choice.winner_name == "three_quarter" and choice.runner_up_name == "quarter"
+    assert choice.margin == pytest.approx(0.28) and choice.phase_margin == pytest.approx(0.30)
+    assert not choice.ambiguous(0.15)
+    # a quarter phase better by less than phase_switch_margin: the kept chain stays (the linker's phase is
+    # the prior), the quarter's advantage is recorded; the warning is the mirror's margin's
+    ev["three_quarter"] = (-1.06, 0.5)
+    choice, _ = _decide(monkeypatch, ev, phases=phases)
+    assert choice.winner_name == "kept" and choice.runner_up_name == "mirror"
+    assert choice.phase_margin == pytest.approx(-0.06) and choice.margin == pytest.approx(0.2)
+    assert not choice.ambiguous(0.15)
+    # a lower phase_switch_margin lets it win
+    choice, _ = _decide(monkeypatch, ev, phases=phases, phase_switch_margin=0.05)
+    assert choice.winner_name == "three_quarter"
+    # off: the quarter phases are never screened, the mirror decides alone
+    ev["three_quarter"] = (-1.3, 0.5)
+    choice, screened = _decide(monkeypatch, {k: ev[k] for k in ("kept", "mirror")})
+    assert choice.winner_name == "kept" and "three_quarter" not in screened
+
+
+def test_phase_shifted_candidate_keeps_the_detections_and_turns_the_frame_heading():
+    from keypose_flow.refine.chains import hip_twist, phase_shifted
+    from keypose_flow.refine.initialize import InitialMotion
+
+    model = load_shipped("walking")
+    T = 60
+    frames = np.array([5, 35])
+    alpha = np.repeat(model.train_coeffs.mean(0, keepdims=True), T, axis=0)
+    init = InitialMotion(phase=(np.arange(T) - 5) / 30.0, alpha=alpha, root_xy=np.c_[np.arange(T) * 0.04, np.zeros(T)],
+                         heading=np.full(T, 0.3), valid=np.ones(T, bool), window=np.zeros(T, int))
+    kept = ChainCandidate("kept", frames, np.zeros(2), init, ground_xy=np.zeros((2, 2)), heading=np.full(2, 0.3),
+                          key=np.zeros(2, int))
+    q = phase_shifted(kept, model, 0.25, "quarter")
+    assert q.name == "quarter" and np.array_equal(q.frames, frames) and np.allclose(q.key_phases, 0.25)
+    np.testing.assert_allclose(q.init.phase, init.phase + 0.25)
+    np.testing.assert_array_equal(q.init.root_xy, init.root_xy)
+    assert q.joints.shape[0] == T and np.isfinite(q.joints).all()
+    # the same hip line: frame heading + the twist at the new phase = the kept frame heading + its twist
+    o0 = hip_twist(model, init.phase[frames], alpha[frames])
+    o1 = hip_twist(model, q.init.phase[frames], alpha[frames])
+    np.testing.assert_allclose(np.angle(np.exp(1j * (q.init.heading[frames] + o1 - (init.heading[frames] + o0)))),
+                               0.0, atol=0.02)
+    # the quarter's own twist is not the kept chain's (the correction does something)
+    assert np.abs(np.angle(np.exp(1j * (o1 - o0)))).max() > 0.01
