@@ -23,6 +23,13 @@ centre's height).
 Usage::
 
     python benchmarks/calibration.py --cache /work/CACHE [--only w06 w30 w04 w07] [--json OUT.json]
+    python benchmarks/calibration.py --cache /work/CACHE --camera-only [--chain pairs] [--no-silhouettes]
+
+``--camera-only`` skips the pipeline: the person track (``track_person`` on the original frames, stored in
+``CACHE/calibration/tracks/NAME.npz``; delete it after a tracker change) and ``source/video``'s own
+camera estimate with its fallbacks, against the truth, per scene and as a distribution (median, 90th
+percentile, worst; within the #16 targets). ``--chain pairs`` / ``--no-silhouettes`` give the
+measurements of before 2026-12-18c (frame-to-frame homographies; boxes only) for a then -> now.
 
 Run under ``nice``, one process; ~2 pipeline runs a scene (the true-camera one is an engine-cache hit
 when the stress harness ran the scene with the same code and cache).
@@ -151,11 +158,105 @@ def measure(folder: Path, cache: Path) -> dict:
     return out
 
 
+class _Ctx:
+    """The slice of the engine's stage context ``VideoSource._estimate_camera`` uses (records warnings)."""
+
+    def __init__(self):
+        import logging
+        self.log = logging.getLogger("calibration-benchmark")
+        self.warnings: list[str] = []
+
+    def warn(self, code: str, message: str, **_):
+        self.warnings.append(code)
+
+
+def camera_only(folder: Path, cache: Path, chain: str, silhouettes: bool) -> dict:
+    """The automatic camera of one rendered scene (no pipeline), scored against the truth."""
+    from keypose_flow.persons import PersonConfig, track_person
+    from keypose_flow.scenes.bundle import read_groundtruth, read_video
+    sys.path.insert(0, str(ROOT))
+    from plugins.source.video import Params, VideoSource
+
+    name = folder.name.rsplit("-", 1)[0]
+    frames, _ = read_video(folder / "bundle" / "video.avi", 0, None, 1)
+    truth = read_groundtruth(folder / "truth.h5")
+    store = cache / "calibration" / "tracks"
+    store.mkdir(parents=True, exist_ok=True)
+    key = store / f"{name}.npz"
+    if key.is_file():
+        z = np.load(key)
+        boxes, static = z["boxes"], bool(z["static"])
+    else:
+        tr = track_person(frames, PersonConfig())
+        boxes, static = tr.boxes, bool(tr.static)
+        np.savez(key, boxes=boxes, static=static)
+
+    class _Track:
+        pass
+    trk = _Track()
+    trk.boxes, trk.static, trk.success = boxes, static, bool(np.isfinite(boxes).all(axis=1).any())
+    scene = {"frames": frames, "name": name}
+    ctx = _Ctx()
+    out = {"name": name, "static": static}
+    try:
+        VideoSource._estimate_camera(scene, trk, Params(video="x", calibration_chain=chain,
+                                                        calibration_silhouettes=silhouettes), ctx)
+    except ValueError as exc:
+        out["error"] = str(exc)[:300]
+        return out
+    ce = dict(scene["camera_estimate"])
+    out.update(camera_errors(ce, truth, int(scene["ref_frame"]), frames.shape[2]))
+    out["warnings"] = ctx.warnings
+    out["message"] = ce.get("message", "")
+    return out
+
+
+def camera_only_main(dirs: list[Path], cache: Path, chain: str, silhouettes: bool, json_out: str) -> int:
+    print(f"load average {' '.join(f'{x:.1f}' for x in os.getloadavg())} on {os.cpu_count()} cores; "
+          f"chain {chain}, silhouettes {silhouettes}")
+    print("| scene | camera | focal est / true px (err %) | horizon est / true px (err) | "
+          "camera height est / true m (err %) | warnings |")
+    print("|---|---|---|---|---|---|")
+    rows = []
+    for d in dirs:
+        r = camera_only(d, cache, chain, silhouettes)
+        rows.append(r)
+        if "error" in r:
+            print(f"| {r['name']} | {'static' if r['static'] else 'moving'} | — | — | — | {r['error'][:120]} |",
+                  flush=True)
+            continue
+        print(f"| {r['name']} | {'static' if r['static'] else 'moving'} | {r['f_est']:.0f} / {r['f_true']:.0f} "
+              f"({100 * (r['f_est'] - r['f_true']) / r['f_true']:+.1f} %) | {r['horizon_est']:.1f} / "
+              f"{r['horizon_true']:.1f} ({r['horizon_est'] - r['horizon_true']:+.1f}) | {r['height_est']:.2f} / "
+              f"{r['height_true']:.2f} ({100 * (r['height_est'] - r['height_true']) / r['height_true']:+.1f} %) | "
+              f"{', '.join(r['warnings']) or '—'} |", flush=True)
+    ok = [r for r in rows if "error" not in r]
+    for label, sel in (("static", [r for r in ok if r["static"]]), ("moving", [r for r in ok if not r["static"]]),
+                       ("all", ok)):
+        if not sel:
+            continue
+        parts = []
+        for k, tol, unit in (("f_err_pct", 10, "%"), ("horizon_err_px", 5, "px"), ("height_err_pct", 10, "%")):
+            v = np.array([r[k] for r in sel])
+            parts.append(f"{k} median {np.median(v):.1f} / p90 {np.percentile(v, 90):.1f} / worst {v.max():.1f} {unit} "
+                         f"(within {tol}: {int((v <= tol).sum())}/{len(v)})")
+        print(f"{label} ({len(sel)} scenes, {sum(1 for r in rows if 'error' in r and r['static'] == (label == 'static'))} "
+              f"failed): " + "; ".join(parts))
+    print(f"load average {' '.join(f'{x:.1f}' for x in os.getloadavg())}")
+    if json_out:
+        Path(json_out).write_text(json.dumps(rows, indent=1, default=float))
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--cache", required=True, help="cache root whose stress/scenes holds the rendered scenes")
     ap.add_argument("--only", nargs="*", default=list(DEFAULT_SCENES), help="scene names or prefixes")
     ap.add_argument("--json", default="")
+    ap.add_argument("--camera-only", action="store_true", help="no pipeline: the camera estimate alone")
+    ap.add_argument("--chain", default="keyframes", choices=("keyframes", "pairs"),
+                    help="--camera-only: the moving camera's homographies (pairs: before 2026-12-18c)")
+    ap.add_argument("--no-silhouettes", action="store_true", help="--camera-only: static cameras from boxes only")
     a = ap.parse_args(argv)
     cache = Path(a.cache)
     dirs = sorted(d for d in (cache / "stress" / "scenes").glob("*") if (d / "truth.h5").is_file()
@@ -163,6 +264,8 @@ def main(argv=None) -> int:
     if not dirs:
         print(f"no rendered scenes {a.only} under {cache}/stress/scenes", file=sys.stderr)
         return 2
+    if a.camera_only:
+        return camera_only_main(dirs, cache, a.chain, not a.no_silhouettes, a.json)
     print(f"load average {' '.join(f'{x:.1f}' for x in os.getloadavg())} on {os.cpu_count()} cores")
     rows = []
     print("| scene | MPJPE true camera (raw / ground-aligned) mm | estimated camera (ground-aligned) mm | ratio | "

@@ -70,6 +70,9 @@ class EstimateConfig:
     ----------
     min_frames : int
         Fewest valid person boxes to try at all.
+    min_axis_frames : int
+        Fewest frames with a principal axis (``axes`` of :func:`estimate_camera`: the leg crossings, about
+        two a gait cycle) for the axes to replace the boxes.
     max_rel_sigma_focal : float
         Largest accepted relative standard deviation of the focal length.
     max_sigma_pitch_deg : float
@@ -119,6 +122,7 @@ class EstimateConfig:
     """
 
     min_frames: int = 10
+    min_axis_frames: int = 5
     max_rel_sigma_focal: float = 0.05
     max_sigma_pitch_deg: float = 0.6
     max_rel_sigma_height: float = 0.05
@@ -515,8 +519,8 @@ def _stats_message(head: np.ndarray, foot: np.ndarray) -> str:
 def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: float = 1.70,
                     static: bool = True, H_pair: np.ndarray | None = None,
                     partial: dict | None = None, ref_frame: int | None = None,
-                    assume_focal_px: float | None = None, config: EstimateConfig | None = None
-                    ) -> CameraEstimate:
+                    assume_focal_px: float | None = None, config: EstimateConfig | None = None,
+                    axes: np.ndarray | None = None) -> CameraEstimate:
     """Estimate focal length, horizon and camera height from a person's boxes.
 
     Parameters
@@ -548,6 +552,12 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
         Frame whose camera the estimate describes. Default: 0 for a static camera, else the valid frame
         nearest the middle of the valid ones (shortest chains).
     config : EstimateConfig, optional
+    axes : ndarray of shape (T, 4), optional
+        ``(head_u, head_v, foot_u, foot_v)`` pixels: the person's principal axis where it is known (the
+        silhouette's at leg crossings, :func:`keypose_flow.calibration.silhouette.silhouette_axes`),
+        NaN elsewhere. With at least ``config.min_axis_frames`` finite rows, only those frames are fitted,
+        with 2-D head-minus-foot residuals (the lean shows the vertical vanishing point); the boxes of
+        the other frames are not used. Fewer: ignored (the boxes are fitted).
 
     Returns
     -------
@@ -605,7 +615,20 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
     if chain is not None:
         valid &= np.isfinite(chain).all(axis=(1, 2))
     head, foot = box_points(boxes)
-    is_axis = np.zeros(T, bool)        # every frame is a box frame (see _Model: axis frames)
+    is_axis = np.zeros(T, bool)        # box frames unless axes are given (see _Model: axis frames)
+    if axes is not None:
+        axes = np.asarray(axes, float)
+        if axes.shape != (T, 4):
+            raise ValueError(f"estimate_camera: axes must be ({T}, 4) (head_u, head_v, foot_u, foot_v) like "
+                             f"boxes, got {axes.shape}")
+        has = np.isfinite(axes).all(axis=1) & (axes[:, 3] - axes[:, 1] > 2)
+        if chain is not None:
+            has &= np.isfinite(chain).all(axis=(1, 2))
+        if has.sum() >= cfg.min_axis_frames:
+            head = np.where(has[:, None], axes[:, :2], head)
+            foot = np.where(has[:, None], axes[:, 2:], foot)
+            is_axis = has
+            valid = has
     nan3 = np.full((3, 3), np.nan)
 
     def fail(msg: str, unobserved: tuple = (), **kw) -> CameraEstimate:
@@ -619,9 +642,10 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
             rms_px=float(kw.get("rms", np.nan)), n_valid=int(valid.sum()), H_ground=np.full((T, 3, 3), np.nan))
 
     missing_all = tuple(k for k in PARTIAL_KEYS if k not in fixed)
-    if valid.sum() < cfg.min_frames:
+    min_n = cfg.min_axis_frames if is_axis.any() else cfg.min_frames
+    if valid.sum() < min_n:
         cut = f", {int(clipped.sum())} cut by the image border" if clipped.any() else ""
-        return fail(f"too few frames with a person box ({int(valid.sum())} of {T}{cut}; need {cfg.min_frames}) "
+        return fail(f"too few frames with a person box ({int(valid.sum())} of {T}{cut}; need {min_n}) "
                     f"to estimate the camera; give ground points in camera.yaml, or "
                     + ", ".join(_ADVICE[k] for k in missing_all), missing_all)
     vi = np.nonzero(valid)[0]
@@ -710,7 +734,7 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
         e = model.frame_errors(p)
         sig = max(0.5, float(np.median(e[inl])))
         inl = e < cfg.inlier_sigmas * sig
-        if inl.sum() < max(cfg.min_frames, cfg.min_inlier_fraction * n):
+        if inl.sum() < max(min_n, cfg.min_inlier_fraction * n):
             break
         if len(p):
             r = least_squares(model.residuals, clip(p), args=(inl,), bounds=(lb, ub), method="trf",
@@ -723,7 +747,7 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
     rms = float(np.sqrt(np.sum(rin ** 2) / max(1, model.dof_per_frame[inl].sum())))
     hv = horizon_row(f, pitch, roll, height)
     common = dict(f=f, hv=hv, h=h, pitch=pitch, roll=roll, inliers=inliers, rms=rms)
-    if inl.sum() < max(cfg.min_frames, cfg.min_inlier_fraction * n):
+    if inl.sum() < max(min_n, cfg.min_inlier_fraction * n):
         return fail(f"the person boxes do not agree with any camera: only {int(inl.sum())} of {n} frames "
                     f"fit (the boxes may follow several people or be loose); check the person track or give "
                     "ground points in camera.yaml", missing_all, **common)
@@ -793,7 +817,7 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
             raise ValueError(f"estimate_camera: assume_focal_px must be positive, got {assume_focal_px}")
         est = estimate_camera(boxes, width, height, stature_m=stature_m, static=static, H_pair=H_pair,
                               partial={**fixed, "focal_px": float(assume_focal_px)}, ref_frame=ref_frame,
-                              config=cfg)
+                              config=cfg, axes=axes)
         est.given = tuple(k for k in est.given if k != "focal_px")
         if est.success:
             est.assumed = ("focal_px",)

@@ -65,7 +65,8 @@ def calibrate_clip(clip: str | Path, *, stature_m: float = 1.70, partial: dict |
     """
     from ..calibration import estimate_camera, write_estimate_yaml
     from ..calibration.check import draw_check_image
-    from ..persons import PersonConfig, pair_homographies, track_person
+    from ..calibration.auto import person_measurements
+    from ..persons import PersonConfig, track_person
     from ..scenes.bundle import guess_focal, read_camera_yaml, read_video
 
     clip = Path(clip)
@@ -93,9 +94,9 @@ def calibrate_clip(clip: str | Path, *, stature_m: float = 1.70, partial: dict |
     track = track_person(frames, cfg, hint=hint)
     log.info("persons: %s", track.message)
     is_static = bool(track.static)
-    H_pair = None if is_static else pair_homographies(frames, track.boxes)
+    H_pair, axes = person_measurements(frames, track.boxes, is_static, hold=hold)
     est = estimate_camera(track.boxes, W, H, stature_m=stature_m, static=is_static, H_pair=H_pair,
-                          partial=given, assume_focal_px=guess_focal(W, H) if assume_focal else None)
+                          partial=given, assume_focal_px=guess_focal(W, H) if assume_focal else None, axes=axes)
     written: list[Path] = []
     if out is not None and est.success:
         out = Path(out)

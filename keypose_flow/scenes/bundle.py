@@ -774,7 +774,8 @@ def _camera_without_ground(spec: CameraSpec, frames: np.ndarray, K: np.ndarray, 
     if not from_person:
         raise BundleError(what + "; or let the camera be estimated from the person (keypose-flow calibrate)")
     from ..calibration import estimate_camera
-    from ..persons import pair_homographies, track_person
+    from ..calibration.auto import person_measurements
+    from ..persons import track_person
     log.warning("%s: no ground points and no %s: estimating the camera from the person", spec.path,
                 ", ".join(missing))
     hint = None
@@ -785,10 +786,11 @@ def _camera_without_ground(spec: CameraSpec, frames: np.ndarray, K: np.ndarray, 
         raise BundleError(f"{what}; no person was found to estimate the camera from ({track.message})")
     if static is None:
         static = bool(track.static)
-    H_pair = None if static else pair_homographies(frames, track.boxes)
+    H_pair, axes = person_measurements(frames, track.boxes, bool(static))
     stature = spec.stature_m if spec.stature_m is not None else 1.70
     est = estimate_camera(track.boxes, W0, H0, stature_m=stature, static=bool(static), H_pair=H_pair,
-                          partial=partial, assume_focal_px=guess_focal(W0, H0) if spec.focal_guessed else None)
+                          partial=partial, assume_focal_px=guess_focal(W0, H0) if spec.focal_guessed else None,
+                          axes=axes)
     if not est.success:
         raise BundleError(f"{what}; estimating the camera from the person failed: {est.message}")
     log.warning("%s: camera estimated from the person: %s", spec.path, est.message)

@@ -67,6 +67,11 @@ class Params:
     person_box: list[float] = param(factory=list, doc="(u0, v0, u1, v1) of that box, original video pixels")
     person_hold: bool = param(False, "the person stays in place (golf): one box for the whole clip")
     person_width_factor: float = param(0.5, "person width / HOG window width (golf: 0.7, arms and club)")
+    calibration_chain: str = param("keyframes", "no camera.yaml, moving camera: the background's homographies "
+                                                "measured over keyframes, or frame to frame ('pairs')",
+                                   choices=("keyframes", "pairs"))
+    calibration_silhouettes: bool = param(True, "no camera.yaml, static camera: head and foot from her "
+                                                "silhouette at the leg crossings (false: her boxes)")
 
 
 def keep_range(params: Params) -> tuple[float, float] | None:
@@ -92,7 +97,7 @@ def _clip_name(video: Path) -> str:
 class VideoSource(Stage):
     """Frames, fps, intrinsics and the reference ground homography of a bundle or of a video alone."""
 
-    kind, name, version = "source", "video", "4"
+    kind, name, version = "source", "video", "5"
     Params = Params
     inputs: dict = {}
     outputs = {"scene": "frames (T, H, W, 3) uint8 BGR, fps, width, height, K, ref_frame, "
@@ -212,7 +217,7 @@ class VideoSource(Stage):
     def _estimate_camera(scene: dict, track, params: Params, ctx: Context) -> None:
         """K, ref_frame, H_ground_ref and static_camera of a video without camera.yaml (in place)."""
         try:
-            from keypose_flow.calibration import estimate_camera
+            from keypose_flow.calibration import EstimateConfig, estimate_camera
         except ImportError as exc:  # pragma: no cover - calibration ships with the package
             raise RuntimeError("source/video: keypose_flow.calibration is missing; give a camera.yaml "
                                "(docs/scenes.md)") from exc
@@ -222,14 +227,36 @@ class VideoSource(Stage):
         boxes = track.boxes if track is not None else np.full((T, 4), np.nan)
         if params.person_hold and track is not None:
             boxes = track.detections      # the held box is one box repeated: it says nothing about the camera
-        from keypose_flow.persons import pair_homographies
+        from keypose_flow.calibration.auto import person_measurements
 
-        H_pair = None if static else pair_homographies(frames, boxes)
+        # a moving camera: the background's chain over keyframes; a static one: her silhouette's axis at
+        # the leg crossings (Lv, Zhao & Nevatia; a box's bottom is the front foot, its height follows the gait)
+        H_pair, axes = person_measurements(frames, boxes, static, hold=params.person_hold,
+                                           chain=params.calibration_chain, silhouettes=params.calibration_silhouettes)
+        if axes is not None:
+            ctx.log.info("calibration: silhouette axes at %d leg crossings", int(np.isfinite(axes).all(axis=1).sum()))
         f_guess = float(max(W, H))
         est = estimate_camera(boxes, W, H, stature_m=params.stature_m, static=static, H_pair=H_pair,
-                              assume_focal_px=f_guess)
+                              assume_focal_px=f_guess, axes=axes)
         assumed = [str(k) for k in getattr(est, "assumed", ())]
         ok = np.isfinite(boxes).all(axis=1)
+        if not est.success and ok.any():
+            # weakly determined (up to 3x the tolerances): the fit, said so, beats a guess at eye height,
+            # which is 20-50 px off for a camera 2 m up
+            loose = EstimateConfig(max_sigma_pitch_deg=3 * EstimateConfig.max_sigma_pitch_deg,
+                                   max_rel_sigma_height=3 * EstimateConfig.max_rel_sigma_height)
+            est2 = estimate_camera(boxes, W, H, stature_m=params.stature_m, static=static, H_pair=H_pair,
+                                   assume_focal_px=f_guess, axes=axes, config=loose)
+            # ... when it is a plausible camera: its roll within 2.5 sigma of the prior (a fit rolled by
+            # 20 degrees is the chain's error, not the camera)
+            if est2.success and abs(np.degrees(est2.roll_rad)) <= 2.5 * EstimateConfig.roll_sigma_deg:
+                est = est2
+                assumed = [str(k) for k in getattr(est, "assumed", ())]
+                ctx.warn("camera_uncertain", f"the person's motion determines the camera only loosely: horizon "
+                         f"+- {est.sigma.get('horizon_v', float('nan')):.1f} px, camera height "
+                         f"+- {est.sigma.get('camera_height_m', float('nan')):.2f} m ({est.message}); give "
+                         "horizon_v / camera_height_m in camera.yaml to replace them",
+                         sigma=dict(est.sigma), assumed=assumed)
         if not est.success and ok.any():
             # the clip does not determine the horizon: a hand-held or tripod camera at eye height sees the
             # horizon through the person's eyes (~6 % of her height below the top of the head)
@@ -238,7 +265,7 @@ class VideoSource(Stage):
             for partial in ({"horizon_v": eye}, {"horizon_v": eye, "focal_px": f_guess},
                             {"horizon_v": eye, "focal_px": f_guess, "camera_height_m": 0.94 * params.stature_m}):
                 est = estimate_camera(boxes, W, H, stature_m=params.stature_m, static=static, H_pair=H_pair,
-                                      partial=partial, assume_focal_px=f_guess)
+                                      partial=partial, assume_focal_px=f_guess, axes=axes)
                 if est.success:
                     assumed = sorted(set(partial) | set(getattr(est, "assumed", ())))
                     ctx.warn("camera_assumed", f"the person's motion does not determine the camera ({first}); "
