@@ -30,12 +30,18 @@ stages:
   init:
     uses: initializer/interpolate
     inputs: {track: link, motion_model: motion_model, registration: registration}
+  size:
+    uses: placement/golf_size
+    # the golfer's size from the linked keys' template heights at the camera's depth
+    # (keypose_flow/placement/golf.py; docs/detect.md)
+    inputs: {scene: scene, registration: registration, track: link, hypotheses: detect, poses: init,
+             motion_model: motion_model}
   background:
     uses: background/static_median
     inputs: {scene: scene}
   appearance:
     uses: appearance/part_histograms
-    inputs: {scene: scene, registration: registration, poses: init, track: link}
+    inputs: {scene: scene, registration: registration, poses: size, track: link}
   refine:
     uses: refiner/nelder_mead
     # foot term on (keypose_flow/feet.py): the points the golf model's own swing keeps planted do not
@@ -43,7 +49,7 @@ stages:
     # 86.2 mm (+3.8 %), sliding 7.61 -> 7.27 cm/s, drift 3.28 -> 3.18 cm (docs/world.md); false: ablation
     params: {foot_contact: true}
     inputs: {scene: scene, registration: registration, track: link, motion_model: motion_model,
-             poses: init, background: background, appearance: appearance}
+             poses: size, background: background, appearance: appearance}
   evaluate:
     uses: evaluate/groundtruth
     inputs: {scene: scene, poses: refine, track: link, hypotheses: detect, motion_model: motion_model,

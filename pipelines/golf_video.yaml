@@ -39,17 +39,23 @@ stages:
   init:
     uses: initializer/interpolate
     inputs: {track: link, motion_model: motion_model, registration: registration}
+  size:
+    uses: placement/golf_size
+    # the golfer's size from the linked keys' template heights at the camera's depth
+    # (keypose_flow/placement/golf.py; docs/detect.md)
+    inputs: {scene: scene, registration: registration, track: link, hypotheses: on_track, poses: init,
+             motion_model: motion_model}
   background:
     uses: background/static_median
     inputs: {scene: scene}
   appearance:
     uses: appearance/part_histograms
-    inputs: {scene: scene, registration: registration, poses: init, track: link}
+    inputs: {scene: scene, registration: registration, poses: size, track: link}
   refine:
     uses: refiner/nelder_mead
     params: {foot_contact: true}
     inputs: {scene: scene, registration: registration, track: link, motion_model: motion_model,
-             poses: init, background: background, appearance: appearance}
+             poses: size, background: background, appearance: appearance}
   check:
     uses: check/sanity
     inputs: {scene: scene, poses: refine, persons: persons, registration: registration, track: link}
