@@ -344,6 +344,7 @@ def oracle_spec(pipeline: Path, every: int = 1) -> dict:
     st["link"] = {"uses": "oracle/track", "inputs": {"scene": "scene", "motion_model": "motion_model"},
                   "params": {"every": every}}
     st["evaluate"]["inputs"].pop("hypotheses", None)
+    st.get("size", {}).get("inputs", {}).pop("hypotheses", None)     # golf: no detections, the size stays
     st["evaluate_init"] = {"uses": "evaluate/groundtruth", "inputs": {"scene": "scene", "poses": "init",
                                                                        "track": "link",
                                                                        "motion_model": "motion_model"}}

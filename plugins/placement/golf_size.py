@@ -33,9 +33,11 @@ class GolfSize(Stage):
     inputs = {"scene": Port(Scene, "K (3, 3)"),
               "registration": Port(Registration, "H_ground (T, 3, 3): each frame's camera"),
               "track": Port(Track, "the linked key postures (linker/golf_pair): frame, ground_xy, hypothesis"),
-              "hypotheses": Port(Hypotheses, "height_px (N,) scene pixels of each detection's template"),
+              "hypotheses": Port(Hypotheses, "height_px (N,) scene pixels of each detection's template (not "
+                                             "connected: the poses pass unchanged, e.g. an oracle track)"),
               "poses": Port(Poses, "initial poses (initializer/*)"),
               "motion_model": Port(MotionModel, "the motion model the poses are posed with")}
+    optional_inputs = frozenset({"hypotheses"})
     outputs = {"poses": Port(Poses, "the poses at the golfer's size (body_scale), same ground points; "
                                     "golf_key_statures (K,) per linked key (NaN: not measured)")}
 
@@ -43,8 +45,11 @@ class GolfSize(Stage):
         scene, reg = self.input_view(inputs, "scene"), self.input_view(inputs, "registration")
         tr, poses = self.input_view(inputs, "track"), self.input_view(inputs, "poses")
         model = self.input_view(inputs, "motion_model")
-        hyp = inputs["hypotheses"]
+        hyp = inputs.get("hypotheses")
         out = poses.to_artefact()
+        if hyp is None:
+            ctx.log.info("%s: no hypotheses connected: the poses keep their size", self.plugin_id())
+            return {"poses": out}
         frames = np.asarray(tr.frame, int)
         if len(frames) == 0:
             ctx.warn("golf_size_unmeasured", "no linked key posture: the standard body's size kept")

@@ -30,7 +30,9 @@ def test_swap_carries_golf_yaml_activity_to_source_video(tmp_path):
     assert params.activity == "golf"
     assert keep_range(params) is None, "golf must not be kept by walking's keep_px range"
     walking = _scene_params("walking.yaml", True, tmp_path)
-    assert walking.activity == "walking" and keep_range(walking) == (61.0, 113.0)
+    from plugins.source.video import Params
+    default = tuple(float(x) for x in Params().keep_px)
+    assert walking.activity == "walking" and keep_range(walking) == default and default[1] > default[0]
 
 
 def test_golf_video_yaml_has_the_golf_policy(tmp_path):
@@ -50,7 +52,7 @@ def test_keep_range_checks_its_value():
 
 @pytest.fixture(scope="module")
 def golf_bundle(tmp_path_factory):
-    """A 24-frame synthetic swing, golfer 82 px tall (HOG box ~97 px): inside walking's keep range."""
+    """A 24-frame synthetic swing, golfer 82 px tall (HOG box ~97 px)."""
     folder = tmp_path_factory.mktemp("golfsrc") / "swing"
     scene = synthesize(SynthConfig(activity="golf", driver="model", n_frames=24, person_px=82.0, seed=2,
                                    n_distractors=0, name="swing"))
@@ -61,13 +63,14 @@ def golf_bundle(tmp_path_factory):
 @pytest.mark.slow  # a synthetic swing and the person tracker (~12 s idle)
 def test_golf_bundle_is_fitted_to_fit_person_px(golf_bundle, tmp_path):
     res = run_pipeline(str(ROOT / "pipelines/golf.yaml"), swaps=["scene=source/video"],
-                       sets=[f"scene.bundle={golf_bundle}", "scene.groundtruth=false"], until="scene",
+                       sets=[f"scene.bundle={golf_bundle}", "scene.groundtruth=false",
+                             "scene.keep_px=[61, 113]"], until="scene",   # a keep range the golfer lies in
                        cache_dir=tmp_path / "cache")
     assert res.ok
     scene = res.artefact("scene")
     boxes = np.asarray(scene["persons"]["boxes"], float)
     h = float(np.nanmedian(boxes[:, 3] - boxes[:, 1]))
-    assert 61.0 < h < 113.0, f"the test needs a golfer inside walking's range, box {h:.0f} px"
+    assert 61.0 < h < 113.0 and abs(72.0 / h - 1) > 0.05, f"the test needs a box inside keep_px, off 72: {h:.0f} px"
     s = float(scene["scale"])
-    # walking's policy would leave her as she is (scale 1); golf's fits her box to 72 px
+    # a keep range would leave her as she is (scale 1); golf's policy fits her box to 72 px
     assert s == pytest.approx(72.0 / h, rel=0.02), (s, h)
