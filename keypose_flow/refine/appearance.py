@@ -19,7 +19,7 @@ import numpy as np
 from ..params import param
 
 __all__ = ["SPACES", "AppearanceSettings", "convert_colour", "channel_ranges", "quantise", "part_histograms",
-           "histogram_from_pixels", "learn_appearance"]
+           "histogram_from_pixels", "learn_appearance", "gaussian_smooth"]
 
 SPACES = ("hsv", "bgr")
 
@@ -84,6 +84,35 @@ def quantise(images: np.ndarray, bins: int, space: str = AppearanceSettings.spac
     return (idx[..., 0] * b + idx[..., 1]) * b + idx[..., 2]
 
 
+def gaussian_smooth(h: np.ndarray, sigma: float, wrap_first: bool) -> np.ndarray:
+    """``scipy.ndimage.gaussian_filter(h, sigma, mode=[wrap or nearest, nearest, nearest])`` of a float64
+    array ``(b, b, b)``, bit for bit: the same kernel (truncated at 4 sigma) and, per axis, the same
+    symmetric sum in the same order (the centre term, then the pairs from the farthest in).
+
+    Written out because the refine stage's appearance fits were the first (often the only) users of
+    ``scipy.ndimage`` in a ``--from refine`` run: its import alone cost ~0.6 s there. ``tests/refine/
+    test_appearance_smoothing.py`` compares with scipy.
+    """
+    radius = int(4.0 * float(sigma) + 0.5)
+    x = np.arange(-radius, radius + 1)
+    phi = np.exp(-0.5 / (float(sigma) * float(sigma)) * x ** 2)     # scipy's _gaussian_kernel1d, order 0
+    w = phi / phi.sum()
+    out = np.asarray(h, float)
+    for ax in range(out.ndim):
+        pad = [(0, 0)] * out.ndim
+        pad[ax] = (radius, radius)
+        ext = np.pad(out, pad, mode="wrap" if (ax == 0 and wrap_first) else "edge")
+        n = out.shape[ax]
+
+        def at(k: int):
+            return tuple(slice(radius + k, radius + k + n) if a == ax else slice(None) for a in range(out.ndim))
+        acc = ext[at(0)] * w[radius]
+        for j in range(radius, 0, -1):
+            acc = acc + (ext[at(-j)] + ext[at(j)]) * w[radius - j]
+        out = acc
+    return out
+
+
 def histogram_from_pixels(q: np.ndarray, bins: int, space: str = AppearanceSettings.space,
                           smooth: float = AppearanceSettings.smooth,
                           floor: float = AppearanceSettings.floor) -> np.ndarray:
@@ -114,9 +143,7 @@ def histogram_from_pixels(q: np.ndarray, bins: int, space: str = AppearanceSetti
     if h.sum() == 0:
         return np.full((b, b, b), 1.0 / b ** 3)
     if smooth > 0:
-        mode = ["wrap" if space == "hsv" else "nearest", "nearest", "nearest"]
-        from scipy.ndimage import gaussian_filter  # lazy: scipy costs ~0.1-1 s at import, a cached run never calls this
-        h = gaussian_filter(h, sigma=smooth, mode=mode)
+        h = gaussian_smooth(h, smooth, wrap_first=space == "hsv")
     h /= h.sum()
     return (1.0 - floor) * h + floor / b ** 3
 
