@@ -1,6 +1,7 @@
 """Where the body stands: the bias of the detections' ground points, and the person's scale.
 
     python benchmarks/placement.py --cache CACHE [--only w33 w05 ...] [--code FINGERPRINT]
+    python benchmarks/placement.py --cache CACHE --code FINGERPRINT --anchor [--only ...]
 
 Reads the scenes the stress benchmark rendered and ran (``CACHE/stress/scenes/<name>-<key>/``: the
 truth ``truth.h5`` and a run manifest ``manifest-<code>.json``; ``benchmarks/stress.py`` makes both)
@@ -17,6 +18,12 @@ and prints per scene, measured against the truth only here (nothing reaches the 
 * the track's retained detections (``track los``, cm, with the estimated registration, as the linker
   used it), the initial and the refined root along the line of sight (``init los``, ``refine los``),
   the refined poses' ``body_scale``.
+
+``--anchor``: the detector run again on each scene's stored scene, persons and templates artefacts (of
+the manifest ``--code``) with ``anchor_refine`` off and on (:mod:`keypose_flow.detect.anchor`), and the
+ground-anchor bias of the same hypotheses before / after — the best on-track hypothesis of each frame
+within ±2 frames of a true key posture — per view and per matched template height over the person's
+(``h_tmpl/h``, the template the chamfer match chose), with the true ground homography.
 """
 from __future__ import annotations
 
@@ -66,8 +73,10 @@ def true_scale(gt: dict, poses: dict) -> float:
     return float(np.median(zt[v]) / np.median(zp[v]))
 
 
-def hypothesis_bias(gt: dict, hyp: dict, scene: dict, near: float = 0.6, key_tol: int = 2) -> dict:
-    """Per hypothesis near a true key posture: dv px, dv/h, h_tmpl/h, los m, view, scale."""
+def hypothesis_bias(gt: dict, hyp: dict, scene: dict, near: float = 0.6, key_tol: float = 2,
+                    keep: np.ndarray | None = None) -> dict:
+    """Per hypothesis near a true key posture: dv px, dv/h, h_tmpl/h, los m, view, scale (``keep`` (N,)
+    bool: only those hypotheses, before the other tests)."""
     T = len(gt["root_pos"])
     f = np.asarray(hyp["frame"], int)
     s = float(np.asarray(scene["K"])[0, 0] / np.asarray(gt["K"])[0, 0, 0])   # scene pixels per truth pixel
@@ -88,6 +97,8 @@ def hypothesis_bias(gt: dict, hyp: dict, scene: dict, near: float = 0.6, key_tol
         ok[i] = len(same) and np.abs(same - f[i]).min() <= key_tol
     along, across = line_of_sight(gt, f, xy_true, xy)
     ok &= np.hypot(along, across) < near
+    if keep is not None:
+        ok &= np.asarray(keep, bool)
     return {"dv": (uv[:, 1] - a_true[:, 1])[ok], "du": (uv[:, 0] - a_true[:, 0])[ok],
             "dv_h": ((uv[:, 1] - a_true[:, 1]) / h)[ok], "h_ratio": (np.asarray(hyp["height_px"]) / s / h)[ok],
             "los": along[ok], "across": across[ok], "view": np.asarray(hyp["view"])[ok],
@@ -156,17 +167,103 @@ def scene_rows(folder: Path, code: str | None) -> dict | None:
     return out
 
 
+def anchor_rows(folder: Path, code: str, key_tol: int = 2) -> dict | None:
+    """The bias of the best on-track hypothesis per frame near a true key posture, anchor refinement off
+    and on (``--anchor``); None without the manifest or its artefacts."""
+    from keypose_flow.detect.detector import DetectorConfig, detect_keys
+    from keypose_flow.detect.templates import TemplateBank
+    from keypose_flow.persons.filter import on_track
+    from keypose_flow_plugins.detector.chamfer import person_boxes
+
+    path = folder / f"manifest-{code}.json"
+    if not path.is_file():
+        return None
+    man = json.loads(path.read_text())
+    gt = read_groundtruth(folder / "truth.h5")
+    try:
+        scene, persons, tb = _artefact(man, "scene"), _artefact(man, "persons"), _artefact(man, "templates")
+    except OSError:
+        return None
+    if scene is None or persons is None or tb is None:
+        return None
+    bank = TemplateBank.from_artefact(tb)
+    frames = np.asarray(scene["frames"])
+    boxes = person_boxes(persons, len(frames))
+    if boxes is None:
+        return None
+    keys = [k for k in ("left_front",) if k in bank.key_names] or list(bank.key_names)
+    res = {m: detect_keys(frames, bank, DetectorConfig(anchor_refine=m), keys, boxes=boxes) for m in ("off", "on")}
+    off = res["off"]
+    f = np.asarray(off["frame"], int)
+    kf = np.asarray(gt["key_frames"], int)
+    near = np.array([len(kf) > 0 and np.abs(kf - x).min() <= key_tol for x in f], bool)
+    ok = near & on_track(off, np.asarray(persons.get("boxes_scene", persons["boxes"]), float))
+    best = np.zeros(len(f), bool)
+    sc = np.asarray(off["score"], float)
+    for t in np.unique(f[ok]):
+        i = np.flatnonzero(ok & (f == t))
+        best[i[np.argmax(sc[i])]] = True
+    out = {}
+    for m, hyp in res.items():
+        b = hypothesis_bias(gt, hyp, scene, near=np.inf, key_tol=np.inf, keep=best)
+        out[m] = b
+    out["h_ratio_matched"] = out["off"]["h_ratio"]
+    return out
+
+
+def _anchor_report(folders: list[Path], code: str) -> int:
+    med = lambda x: float(np.median(x)) if len(x) else float("nan")  # noqa: E731
+    print("| scene | n | h_tmpl/h off → on | dv/h off → on | los cm off → on | \|los\| cm off → on |")
+    print("|---|---|---|---|---|---|")
+    rows = []
+    for p in folders:
+        r = anchor_rows(p, code)
+        if r is None:
+            continue
+        rows.append(r)
+        a, b = r["off"], r["on"]
+        print(f"| {p.name.rsplit('-', 1)[0]} | {a['n']} | {med(a['h_ratio']):.3f} → {med(b['h_ratio']):.3f} | "
+              f"{med(a['dv_h']):+.3f} → {med(b['dv_h']):+.3f} | {100 * med(a['los']):+.1f} → {100 * med(b['los']):+.1f} | "
+              f"{100 * med(np.abs(a['los'])):.1f} → {100 * med(np.abs(b['los'])):.1f} |")
+    if not rows:
+        print("no scene with the manifest's scene, persons and templates artefacts")
+        return 1
+    cat = {m: {k: np.concatenate([r[m][k] for r in rows]) for k in ("dv_h", "los", "h_ratio", "view")}
+           for m in ("off", "on")}
+    hm = np.concatenate([r["h_ratio_matched"] for r in rows])
+    print("\n| group | n | dv/h off → on | los cm off → on | \|los\| cm off → on |")
+    print("|---|---|---|---|---|")
+    groups = [("all", np.ones(len(hm), bool))]
+    groups += [(f"h_tmpl/h {lo:.2f}–{hi:.2f}", (hm >= lo) & (hm < hi))
+               for lo, hi in ((0, 0.8), (0.8, 0.95), (0.95, 1.05), (1.05, 1.15), (1.15, 1.3), (1.3, np.inf))]
+    groups += [(f"view {v}", cat["off"]["view"] == v) for v in np.unique(cat["off"]["view"])]
+    for name, k in groups:
+        if not k.any():
+            continue
+        a, b = cat["off"], cat["on"]
+        print(f"| {name} | {int(k.sum())} | {med(a['dv_h'][k]):+.3f} → {med(b['dv_h'][k]):+.3f} | "
+              f"{100 * med(a['los'][k]):+.1f} → {100 * med(b['los'][k]):+.1f} | "
+              f"{100 * med(np.abs(a['los'][k])):.1f} → {100 * med(np.abs(b['los'][k])):.1f} |")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cache", default=str(ROOT / "cache"))
     ap.add_argument("--only", nargs="*", default=None, help="scene name prefixes")
     ap.add_argument("--code", default=None, help="code fingerprint of the manifests (default: the newest)")
     ap.add_argument("--by", choices=("none", "view", "scale"), default="none")
+    ap.add_argument("--anchor", action="store_true", help="the detector again with anchor_refine off / on "
+                    "(needs --code): the ground-anchor bias before / after")
     a = ap.parse_args(argv)
     root = Path(a.cache) / "stress" / "scenes"
     folders = sorted(p for p in root.iterdir() if p.is_dir() and (p / "truth.h5").is_file())
     if a.only:
         folders = [p for p in folders if any(p.name.startswith(o) for o in a.only)]
+    if a.anchor:
+        if not a.code:
+            ap.error("--anchor needs --code (the manifest whose scene, persons and templates are used)")
+        return _anchor_report([p for p in folders if p.name.startswith("w")], a.code)
     print("| scene | s_true | body_scale | n | dv px | dv/h | h_tmpl/h | hyp los cm | track los cm | "
           "track det cm | reg cm | init los cm | refine los cm |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")

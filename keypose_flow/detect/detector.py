@@ -25,6 +25,7 @@ from typing import Callable, Iterable
 import cv2
 import numpy as np
 
+from .anchor import refine_anchors
 from .chamfer import FramePlanes, coarse_groups, match_frames, padding_for, prepare_frame
 from .distance import oriented_distance_transforms
 from .edges import oriented_edges
@@ -102,6 +103,18 @@ class DetectorConfig:
         the work for three samples; synthetic recall unchanged with the learned weights, but on the
         real golf clip the finish peaks 6 frames before its hand-marked hold), or one per template
         (the default).
+    anchor_refine : {"off", "on", "activity"}
+        Refine each kept hypothesis's scale and ground anchor on the frame's distance images
+        (:mod:`.anchor`): the bank's 10 % scale steps leave the anchor of a template smaller than the
+        person above her feet. "activity": on for walking banks, off otherwise. Default "off": on the
+        stress world it removes most of the retained detections' depth bias but over-scales some
+        back views and moves the linker's and the chain choice's decisions (docs/detect.md).
+    anchor_gamma : float
+        γ of the refinement's scale normalisation ``d · r^(−γ)`` (a larger template's spread-out points
+        have larger distances for the same relative misfit; the detection itself ranks with
+        ``scale_exponent``).
+    anchor_r_min, anchor_r_max : float
+        Bounds of the refined scale relative to the matched template's.
     """
 
     tau: float = param(12.0, "distance truncation, pixels", low=0, low_open=True)
@@ -137,6 +150,16 @@ class DetectorConfig:
     track_height_hi: float = param(1.45, "person track: largest template silhouette height / box height",
                                    low=0, low_open=True)
     track_hold: int = param(10, "person track: frames a box is held into a run without one", low=0)
+    anchor_refine: str = param("off", "refine each hypothesis's scale and ground anchor continuously "
+                               "(detect/anchor.py): 'on', 'off', or 'activity' (walking banks on, golf off); "
+                               "off by default: measured on the stress world, not yet a net gain "
+                               "(docs/detect.md)", choices=("activity", "on", "off"))
+    anchor_gamma: float = param(0.25, "anchor refinement: γ of its scale normalisation d·r^(−γ) (chosen on "
+                                      "the stress world's train scenes, docs/detect.md)", low=0)
+    anchor_r_min: float = param(0.8, "anchor refinement: smallest scale relative to the matched template",
+                                low=0, low_open=True)
+    anchor_r_max: float = param(1.35, "anchor refinement: largest scale relative to the matched template",
+                                low=0, low_open=True)
     coarse: str = param("per_template", "coarse pass: per template, or per (key, view, scale) group of "
                         "samples ('grouped': 2x faster, recall measured in benchmarks/detect.py)",
                         choices=("per_template", "grouped"))
@@ -243,14 +266,30 @@ def detect(frames: np.ndarray, bank: TemplateBank, cfg: DetectorConfig = Detecto
     frame, tid, d, dn, x, y = (a[order] for a in (frame, tid, d, dn, x, y))
     sel = _top_per_frame(frame, x, y, cfg.nms_radius * bank.height_px[tid], cfg)
     frame, tid, d, dn, x, y = (a[sel] for a in (frame, tid, d, dn, x, y))
+    r = np.ones(len(frame))
+    if anchor_refine_on(cfg, bank) and len(frame):
+        def dist(i):
+            f = frames[i]
+            if cfg.resize != 1.0:
+                f = cv2.resize(f, None, fx=cfg.resize, fy=cfg.resize, interpolation=cv2.INTER_AREA)
+            return frame_distances(f, bank.n_bins, cfg)
+        x, y, r = refine_anchors(dist, T, bank.points, frame, tid, x, y, cfg.tau, cfg.anchor_gamma,
+                                 cfg.anchor_r_min, cfg.anchor_r_max)
     inv = 1.0 / cfg.resize
     return {
         "frame": frame, "u": (x + 0.5) * inv - 0.5, "v": (y + 0.5) * inv - 0.5, "scale": bank.scale[tid].astype(np.int64),
-        "height_px": bank.height_px[tid] * inv, "view": bank.view[tid].astype(np.int64),
+        "height_px": bank.height_px[tid] * r * inv, "view": bank.view[tid].astype(np.int64),
         "view_angle": bank.view_angle[tid].astype(float), "key": bank.key[tid].astype(np.int64),
         "score": 1.0 / np.maximum(dn, 0.5), "distance": d, "alpha": bank.alpha[tid].astype(float),
         "template": tid, "n_frames": int(T), "key_names": np.array(bank.key_names, dtype=str),
     }
+
+
+def anchor_refine_on(cfg: DetectorConfig, bank: TemplateBank) -> bool:
+    """Whether :func:`detect` refines the anchors (``cfg.anchor_refine``; "activity": walking banks)."""
+    if cfg.anchor_refine not in ("activity", "on", "off"):
+        raise ValueError(f"detect: anchor_refine must be 'activity', 'on' or 'off', got {cfg.anchor_refine!r}")
+    return cfg.anchor_refine == "on" or (cfg.anchor_refine == "activity" and bank.activity == "walking")
 
 
 def search_regions(boxes: np.ndarray, bank: TemplateBank, cfg: DetectorConfig, image_shape: tuple[int, int]
