@@ -116,6 +116,12 @@ def worker(args) -> int:
     for sid, rec in res.records.items():
         stages.setdefault(sid, {"wall": rec.seconds, "cpu": float("nan"), "peak_mb": float("nan"),
                                 "status": rec.status})
+    try:    # the per-frame worker processes (joblib/loky) exit here, so their CPU counts as the children's
+        from joblib.externals.loky import reusable_executor
+        if getattr(reusable_executor, "_executor", None) is not None:   # only a pool that was started
+            reusable_executor._executor.shutdown(wait=True)
+    except Exception:  # noqa: BLE001 - no pool was started, or another joblib: nothing to count
+        pass
     children = resource.getrusage(resource.RUSAGE_CHILDREN)
     digests = {sid: rec.digests for sid, rec in res.records.items()}
     mpjpe = None

@@ -76,7 +76,7 @@ def _plan(n: int, jobs: int | None, min_chunk: int, chunks_per_job: int, max_chu
 
 def map_chunks(fn: Callable[..., Any], n: int, args: Sequence = (), *, jobs: int | None = None,
                min_chunk: int = 16, chunks_per_job: int = 2, backend: str = "loky",
-               progress: Callable | None = None) -> list[Any]:
+               progress: Callable | None = None, max_chunk: int | None = None) -> list[Any]:
     """``[fn(lo, hi, *args) for (lo, hi) in chunks]`` over contiguous chunks of ``range(n)``, in order.
 
     Parameters
@@ -98,17 +98,18 @@ def map_chunks(fn: Callable[..., Any], n: int, args: Sequence = (), *, jobs: int
         Processes (code holding the GIL between short OpenCV calls) or threads (long GIL-free calls).
     progress : callable, optional
         Wraps the iterator of finished chunks (a progress bar over chunks).
+    max_chunk : int, optional
+        No chunk is longer than this many frames (a chunk of a lazy clip is read into memory); with one
+        worker the chunks then run one after the other in this process.
 
     Returns
     -------
     list
         One result per chunk, in frame order.
     """
-    jobs = frame_jobs() if jobs is None else max(1, int(jobs))
-    n_chunks = min(jobs * max(1, chunks_per_job), max(1, n // max(1, min_chunk)))
-    if jobs <= 1 or n_chunks <= 1:
-        return [fn(0, n, *args)] if n > 0 else []
-    bounds = chunk_bounds(n, n_chunks)
+    jobs, bounds = _plan(n, jobs, min_chunk, chunks_per_job, max_chunk)
+    if jobs <= 1 or len(bounds) <= 1:
+        return [fn(lo, hi, *args) for lo, hi in bounds]
     from joblib import Parallel, delayed
     par = Parallel(n_jobs=min(jobs, len(bounds)), backend=backend, return_as="generator")
     it = par(delayed(fn)(lo, hi, *args) for lo, hi in bounds)

@@ -1,8 +1,9 @@
 """The detector's frame loop split over the cores (:func:`keypose_flow.parallel.map_chunks`).
 
-Each chunk of frames ``[lo, hi)`` is matched in a worker process with its context frames ``lo − 1``
-and ``hi`` (the spatio-temporal slots t−1, t, t+1), so the concatenated matches equal those of the
-one-process loop exactly: the detector's output does not depend on the number of workers.
+Each chunk of frames ``[lo, hi)`` (at most :data:`MAX_CHUNK` frames, so a long lazy clip is never read
+whole) is matched in a worker process with its context frames ``lo − 1`` and ``hi`` (the
+spatio-temporal slots t−1, t, t+1), so the concatenated matches equal those of the one-process loop
+exactly: the detector's output does not depend on the number of workers.
 Within a person track (:func:`match_regions_chunked`) each chunk also takes its frames' search windows
 and template sets; its context frames get no templates, so they are read (slots) but not matched.
 Processes, not threads: the coarse pass issues thousands of short OpenCV calls per frame from Python,
@@ -16,7 +17,10 @@ import numpy as np
 
 from ..parallel import map_chunks
 
-__all__ = ["match_video_chunked", "match_regions_chunked"]
+__all__ = ["match_video_chunked", "match_regions_chunked", "MAX_CHUNK"]
+
+#: frames per chunk at most: a chunk of a lazy (long) clip is read into memory (~60 MB at 320x240)
+MAX_CHUNK = 256
 
 
 def _chunk(lo: int, hi: int, frames, bank, cfg, norm: np.ndarray, group: np.ndarray) -> dict:
@@ -58,7 +62,7 @@ def match_video_chunked(frames, bank, cfg, norm: np.ndarray, group: np.ndarray,
         from .detector import _match_video
         return _match_video(frames, bank, cfg, norm, group, progress)
     parts = map_chunks(_chunk, T, (frames, bank, cfg, norm, group), jobs=jobs, min_chunk=min_chunk,
-                       progress=progress)
+                       progress=progress, max_chunk=MAX_CHUNK)
     keys = ("frame", "x", "y", "template", "distance")
     if not parts:
         return {k: np.zeros(0) for k in keys}
@@ -108,7 +112,7 @@ def match_regions_chunked(frames, bank, cfg, norm: np.ndarray, group: np.ndarray
         from .detector import _match_regions
         return _match_regions(frames, bank, cfg, norm, group, progress, regions)
     parts = map_chunks(_region_chunk, T, (frames, bank, cfg, norm, group, np.asarray(windows), list(tsets)),
-                       jobs=jobs, min_chunk=min_chunk, progress=progress)
+                       jobs=jobs, min_chunk=min_chunk, progress=progress, max_chunk=MAX_CHUNK)
     keys = ("frame", "x", "y", "template", "distance")
     nonempty = [p for p in parts if len(p["frame"])]
     return {k: (np.concatenate([p[k] for p in nonempty]) if nonempty else np.zeros(0)) for k in keys}

@@ -222,9 +222,10 @@ def test_grouped_coarse_pass(cluttered):
         coarse_groups(bank.points, np.arange(3))
 
 
-def test_detection_in_the_person_track_is_the_same_over_frame_chunks():
+def test_detection_in_the_person_track_is_the_same_over_frame_chunks(monkeypatch):
     """speed (#18): the search within the person's boxes split over worker processes (chunks with their
-    context frames) gives exactly the one-process hypotheses, with gaps in the track too."""
+    context frames), or over bounded chunks in this process, gives exactly the one-process hypotheses,
+    with gaps in the track too."""
     from keypose_flow.body import standard_body
     from keypose_flow.detect.detector import _match_regions, search_regions
     from keypose_flow.detect.templates import BankConfig, build_bank
@@ -244,7 +245,9 @@ def test_detection_in_the_person_track_is_the_same_over_frame_chunks():
     norm = (bank.height_px.min() / bank.height_px) ** cfg.scale_exponent
     regions = search_regions(boxes, bank, cfg, scene.frames.shape[1:3])
     one = _match_regions(scene.frames, bank, cfg, norm, group, None, regions)
-    for jobs, min_chunk in ((2, 2),):
+    import keypose_flow.detect.parallel as par
+    for jobs, min_chunk, max_chunk in ((2, 2, 256), (1, 2, 5)):     # workers; bounded chunks in this process
+        monkeypatch.setattr(par, "MAX_CHUNK", max_chunk)
         got = match_regions_chunked(scene.frames, bank, cfg, norm, group, None, regions, jobs=jobs,
                                     min_chunk=min_chunk)
         assert len(one["frame"]) > 10
