@@ -33,7 +33,7 @@ from scipy import fft as sfft  # noqa: E402
 cv2.setNumThreads(1)
 
 ROOT = Path(__file__).resolve().parents[1]
-SHARED = Path(os.environ.get("KEYPOSE_FLOW_SHARED", ROOT.parent / "shared"))
+SHARED = Path(os.environ.get("KEYPOSE_FLOW_SHARED") or ROOT.parent / "shared")
 
 from keypose_flow.body import standard_body  # noqa: E402
 from keypose_flow.detect.chamfer import dense_distance, split_stack  # noqa: E402

@@ -24,7 +24,7 @@ import cv2
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-SHARED = Path(os.environ.get("KEYPOSE_FLOW_SHARED", ROOT.parent / "shared"))
+SHARED = Path(os.environ.get("KEYPOSE_FLOW_SHARED") or ROOT.parent / "shared")
 
 
 def make_clip(folder: Path) -> Path:

@@ -8,7 +8,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-SHARED = Path(os.environ.get("KEYPOSE_FLOW_SHARED", ROOT.parent / "shared"))
+#: ``$KEYPOSE_FLOW_SHARED`` when set and not empty (an empty value used to mean the current folder), else ../shared
+SHARED = Path(os.environ.get("KEYPOSE_FLOW_SHARED") or ROOT.parent / "shared")
 
 
 @pytest.fixture(scope="session")

@@ -14,7 +14,7 @@ import pytest
 import yaml
 
 ROOT = Path(__file__).resolve().parents[2]
-SHARED = Path(os.environ.get("KEYPOSE_FLOW_SHARED", ROOT.parent / "shared"))
+SHARED = Path(os.environ.get("KEYPOSE_FLOW_SHARED") or ROOT.parent / "shared")
 VIDEO = SHARED / "videos" / "golfdb_swing.mp4"
 MARKS = yaml.safe_load((ROOT / "tests" / "data" / "marks" / "golfdb_swing_keys.yaml").read_text())
 TOL = int(MARKS["tolerance"])

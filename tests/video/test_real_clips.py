@@ -16,7 +16,7 @@ import yaml
 from keypose_flow.engine.runner import run_pipeline
 
 ROOT = Path(__file__).resolve().parents[2]
-SHARED = Path(os.environ.get("KEYPOSE_FLOW_SHARED", ROOT.parent / "shared"))
+SHARED = Path(os.environ.get("KEYPOSE_FLOW_SHARED") or ROOT.parent / "shared")
 MARKS = ROOT / "tests" / "data" / "marks"
 
 pytestmark = [pytest.mark.shared, pytest.mark.slow]
