@@ -12,7 +12,7 @@ stages:
   scene:
     uses: source/video
     # fitted to 88 px whatever her size (keep_px: [] - tuned on the real clips; walking.yaml's bundles keep a
-    # person already inside the templates' 61-113 px as she is)
+    # person already inside keep_px, 61-72 px, as she is)
     params: {video: "", fit_person_px: 88, keep_px: []}
   persons:
     uses: persons/hog

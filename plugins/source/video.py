@@ -7,7 +7,8 @@
   person's boxes (:func:`keypose_flow.calibration.estimate_camera`, an assumed stature
   ``stature_m``); for a moving camera with the background homographies between frames.
 - **Fit the person** (``fit_person_px`` > 0, the default, also for a bundle): a person whose median box
-  height lies within ``keep_px`` (default 61–113 px, the templates' range) is left as she is; any other
+  height lies within ``keep_px`` (default 61–72 px: the lower part of the templates' range, where their
+  ground anchors are unbiased; 61–113 until 0904c6a) is left as she is; any other
   is resized as far as the range's nearer edge (``keep_px: []``, or ``activity: golf``: always to ``fit_person_px``;
   :func:`keypose_flow.persons.fit.resize_policy`), K and the homographies follow, and the scene records ``scale``
   (scene pixels ``u' = s (u + ½) − ½`` of the original) so every 2-D output can be mapped back. The
