@@ -40,7 +40,7 @@ whole body's still hold (which starts when the hips and the trailing foot have s
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -491,11 +491,9 @@ def time_finish(track: Track, finish_frame: int, finish_key: int, fps: float,
         return track
     frame = fr.copy()
     frame[i] = int(finish_frame)
-    return Track(hypothesis=track.hypothesis.copy(), frame=frame, ground_xy=track.ground_xy.copy(),
-                 heading=track.heading.copy(), alpha=track.alpha.copy(), key=key.copy(),
-                 rejected=track.rejected.copy(), score=track.score, success=track.success,
-                 message=track.message + f"; finish timed by the image at frame {int(finish_frame)} "
-                                         f"(linked {int(fr[i])})")
+    return replace(track, frame=frame,
+                   message=track.message + f"; finish timed by the image at frame {int(finish_frame)} "
+                                           f"(linked {int(fr[i])})")
 
 
 def golf_trajectory(track: Track) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
