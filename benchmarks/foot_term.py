@@ -8,7 +8,10 @@ objective evaluation, so its per-call cost is what counts. Printed, microseconds
 - ``term``: the prebuilt term on (T, B, 3) joints (what the refiner pays per evaluation);
 - baseline ``one-off``: :func:`keypose_flow.feet.foot_contact_penalty`, which builds the term on every
   call (what a naive objective would pay);
-- baseline ``loop``: the same sums written as a Python loop over the planted (frame, point) pairs.
+- baseline ``loop``: the same sums written as a Python loop over the planted (frame, point) pairs;
+- ``phase term``: :class:`keypose_flow.feet.PhaseFootTerm` (the labels follow the candidate's phase, the
+  walking refiner's default), beside baseline ``phase, built per call`` — the same value from a
+  ``FootContactTerm`` built at every call, as ``PhaseFootTerm`` did before 2026-12-18d.
 
 Target: ``term`` under 500 us for a 120-frame window (a Nelder-Mead window evaluation costs tens of
 milliseconds, so the term stays under a few per cent of it). This used to be a timing assert in
@@ -21,7 +24,7 @@ import time
 
 import numpy as np
 
-from keypose_flow.feet import CLEARANCE, FOOT_BONES, FootContactTerm, foot_contact_penalty
+from keypose_flow.feet import CLEARANCE, FOOT_BONES, FootContactTerm, PhaseFootTerm, foot_contact_penalty
 from keypose_flow.mocap.standard import standard_skeleton
 
 
@@ -63,7 +66,18 @@ def main(argv=None) -> int:
     ref = _loop_penalty(J, stance, bones, 25.0)
     assert np.isclose(term(J), ref) and np.isclose(foot_contact_penalty(J, stance, 25.0, sk), ref), \
         "the three implementations disagree"
+    table = rng.random((50, 2, 2)) < 0.6
+    phase = np.linspace(0.0, a.frames / 30.0, a.frames)
+    pterm = PhaseFootTerm(sk, table, 25.0, 0.02, 0.05, previous=(J[0], 0.0))
+
+    def built_per_call():
+        return FootContactTerm.from_sigmas(sk, pterm.labels(phase), 25.0, sigma_height=0.02, sigma_speed=0.05,
+                                           previous=pterm.previous)(J)
+
+    assert pterm(J, phase) == built_per_call(), "PhaseFootTerm differs from the term built per call"
     rows = [("term (prebuilt, what the refiner calls)", _per_call(lambda: term(J), a.repeats)),
+            ("phase term (PhaseFootTerm, the walking default)", _per_call(lambda: pterm(J, phase), a.repeats)),
+            ("baseline: phase, FootContactTerm built per call", _per_call(built_per_call, a.repeats)),
             ("baseline: one-off foot_contact_penalty", _per_call(lambda: foot_contact_penalty(J, stance, 25.0, sk),
                                                                  max(a.repeats // 10, 10))),
             ("baseline: Python loop", _per_call(lambda: _loop_penalty(J, stance, bones, 25.0),

@@ -632,6 +632,8 @@ class PhaseFootTerm:
 
     def __init__(self, skeleton: Skeleton, table: np.ndarray, fps: float, sigma_height: float,
                  sigma_speed: float, previous: tuple | None = None, clearance: Iterable[float] = CLEARANCE):
+        if not fps > 0:
+            raise ValueError(f"PhaseFootTerm: fps must be positive, got {fps}")
         self.skeleton = skeleton
         self.clearance = np.asarray(list(clearance), float)
         self.table = np.asarray(table, bool)
@@ -639,6 +641,20 @@ class PhaseFootTerm:
         self.sigma_height, self.sigma_speed = float(sigma_height), float(sigma_speed)
         self.previous = None if previous is None else (np.asarray(previous[0], float),
                                                        self.labels(np.array([previous[1]]))[0])
+        # everything FootContactTerm.from_sigmas(skeleton, labels, ...) derives from its arguments but
+        # the labels, computed once (building that term at every evaluation cost 0.45 s of a refine stage)
+        self.bones = np.array([[skeleton.index(b) for b in pair] for pair in FOOT_BONES]).ravel()  # (4,)
+        self.n_bones = skeleton.n_bones
+        self._c4 = np.tile(self.clearance, 2)                                                    # (4,)
+        self.wh = float(0.5 / self.sigma_height ** 2) * REFERENCE_FPS / self.fps
+        self.ws = float(0.5 / (self.sigma_speed / REFERENCE_FPS) ** 2) * self.fps / REFERENCE_FPS
+        self._prev = None
+        if self.previous is not None:
+            pj, pm = self.previous
+            if pj.shape != (self.n_bones, 3):
+                raise ValueError(f"PhaseFootTerm: previous must be (joints ({self.n_bones}, 3), phase), "
+                                 f"got joints of shape {pj.shape}")
+            self._prev = (pj[self.bones][:, :2], np.asarray(pm, bool).reshape(4))
 
     def labels(self, phase: np.ndarray) -> np.ndarray:
         """(n, 2, 2) planted labels at phases (n,)."""
@@ -646,9 +662,27 @@ class PhaseFootTerm:
         return self.table[np.clip((np.mod(phase, 1.0) * nb).astype(int), 0, nb - 1)]
 
     def __call__(self, joints: np.ndarray, phase: np.ndarray) -> float:
-        return FootContactTerm.from_sigmas(self.skeleton, self.labels(phase), self.fps,
-                                           sigma_height=self.sigma_height, sigma_speed=self.sigma_speed,
-                                           clearance=self.clearance, previous=self.previous)(joints)
+        """The penalty of candidate joints (T, B, 3) at phases (T,): the value of
+        ``FootContactTerm.from_sigmas(skeleton, self.labels(phase), ...)(joints)``, bit for bit, without
+        building that term (the same index sums in the same order)."""
+        phase = np.asarray(phase, float)
+        if joints.shape[:2] != (len(phase), self.n_bones):
+            raise ValueError(f"PhaseFootTerm: joints must be ({len(phase)}, {self.n_bones}, 3) for "
+                             f"{len(phase)} phases, got {joints.shape}")
+        mf = self.labels(phase).reshape(len(phase), 4)
+        t, p = np.nonzero(mf)
+        pt, pp = np.nonzero(mf[1:] & mf[:-1])
+        b = self.bones
+        z = joints[t, b[p], 2] - self._c4[p]
+        bp = b[pp]
+        d = joints[pt + 1, bp, :2] - joints[pt, bp, :2]
+        slide = float((d * d).sum())
+        if self._prev is not None and len(phase):
+            prev_p = np.flatnonzero(self._prev[1] & mf[0])
+            if prev_p.size:
+                e = joints[0, b[prev_p], :2] - self._prev[0][prev_p]
+                slide += float((e * e).sum())
+        return self.wh * float(z @ z) + self.ws * slide
 
 
 def phase_stance_table(contacts: Contacts, phase: np.ndarray, valid: np.ndarray, n_bins: int = 50) -> np.ndarray:
