@@ -85,21 +85,26 @@ def worker(plugin: str, params: dict, paths: dict) -> dict:
     fields = set(getattr(cls.Params, "__dataclass_fields__", {}))
     prm = cls.Params(**{k: v for k, v in params.items() if k in fields})
     l0 = load()
+    k0 = os.times()
     c0, w0 = time.process_time(), time.perf_counter()
     out = cls().run(inputs, prm, Context("refine"))
     cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+    k1 = os.times()
+    child = (k1.children_user - k0.children_user) + (k1.children_system - k0.children_system)
     poses = out["poses"]
     import numpy as np
     arrays = {k: np.asarray(v, float).tolist() for k, v in poses.items()
               if isinstance(v, np.ndarray) and v.dtype.kind in "fiub"}
     return {"arrays": arrays, "package": str(Path(keypose_flow.__file__).resolve().parent), "cpu": cpu, "wall": wall,
+            "child_cpu": child,
             "load": [l0[0], load()[0]], "n_evals": int(poses.get("n_evals", -1)),
             "screen_evals": int(poses.get("chain_screen_evals", 0)), "chain": str(poses.get("chain", "")),
             "digest": digest_artefact(poses)}
 
 
-def run_worker(args: list[str], pythonpath: str | None) -> dict:
+def run_worker(args: list[str], pythonpath: str | None, env_extra: dict | None = None) -> dict:
     env = dict(os.environ)
+    env.update(env_extra or {})
     if pythonpath:
         env["PYTHONPATH"] = pythonpath + os.pathsep + env.get("PYTHONPATH", "")
     env.setdefault("OMP_NUM_THREADS", "1")
@@ -122,6 +127,8 @@ def main(argv=None):
     ap.add_argument("--baseline", default=BASELINE_REF, help="git ref run beside this tree ('' skips it)")
     ap.add_argument("--only-objective", action="store_true", help="baseline = HEAD with only the objective's "
                     "files (benchmarks/objective.py OBJECTIVE_FILES) at --baseline: the other changes since then left in")
+    ap.add_argument("--sequential", action="store_true", help="also this tree with KEYPOSE_FLOW_FRAME_JOBS=1 "
+                    "(the chain choice's screening refinements one after the other in the stage's process)")
     ap.add_argument("--worker", default="", help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     manifest = Path(a.manifest) if a.manifest else newest_manifest(Path(a.cache))
@@ -143,14 +150,18 @@ def main(argv=None):
             rows.append((label, run_worker(args, tree)))
         finally:
             shutil.rmtree(tree, ignore_errors=True)
+    if a.sequential:
+        rows.append(("this tree, 1 process", run_worker(args, None, {"KEYPOSE_FLOW_FRAME_JOBS": "1"})))
     rows.append(("this tree", run_worker(args, None)))
     for name, r in rows:
-        print(f"  {name:24s} CPU {r['cpu']:7.1f} s  wall {r['wall']:7.1f} s  evaluations {r['n_evals']} (+{r['screen_evals']} "
-              f"screening), chain {r['chain']!r}, load {r['load'][0]:.1f} -> {r['load'][1]:.1f}, poses digest {r['digest'][:12]}")
-    if len(rows) == 2:
-        b, n = rows[0][1], rows[1][1]
-        print(f"  CPU x{b['cpu'] / n['cpu']:.2f}, wall x{b['wall'] / n['wall']:.2f}; refined poses identical: "
-              f"{b['digest'] == n['digest']}")
+        print(f"  {name:24s} CPU {r['cpu']:7.1f} s (+ {r.get('child_cpu', 0.0):4.1f} s in worker processes)  wall "
+              f"{r['wall']:7.1f} s  evaluations {r['n_evals']} (+{r['screen_evals']} screening), chain {r['chain']!r}, "
+              f"load {r['load'][0]:.1f} -> {r['load'][1]:.1f}, poses digest {r['digest'][:12]}")
+    if len(rows) >= 2:
+        b, n = rows[0][1], rows[-1][1]
+        tot = lambda r: r["cpu"] + r.get("child_cpu", 0.0)  # noqa: E731
+        print(f"  first row -> this tree: CPU (all processes) x{tot(b) / tot(n):.2f}, wall x{b['wall'] / n['wall']:.2f}; "
+              f"refined poses identical: {all(r['digest'] == n['digest'] for _, r in rows)}")
         import numpy as np
         diffs = []
         for k in sorted(set(b["arrays"]) & set(n["arrays"])):

@@ -48,6 +48,8 @@ __all__ = ["CandidateSettings", "ChainSettings", "ChainCandidate", "ChainChoice"
            "reduced_options", "common_span", "sequence_evidence", "choose_chain", "chain_key_postures", "CANDIDATES",
            "PHASE_SHIFTS", "phase_shifted", "hip_twist"]
 
+#: the candidates :func:`choose_chain` screens whatever it decides (scored for the record)
+RECORDED = ("kept", "mirror", "shifted", "quarter", "three_quarter")
 #: the candidate chains a walking track can be taken through (``kept`` always is)
 CANDIDATES = ("kept", "mirror", "shifted", "shifted_mirror")
 #: each chain of detections and the same detections with the other leg in front: the leg order is decided
@@ -492,6 +494,10 @@ def choose_chain(data_of, candidates: list[ChainCandidate], settings, options, c
     screened: list = [None] * C
     state = {"evals": 0, "N": None}
     index = {c.name: i for i, c in enumerate(candidates)}
+    # objective (#18): the candidates screened whatever the choice, refined side by side on the cores
+    from .screen_parallel import refine_candidates
+    first = [i for i, c in enumerate(candidates) if use[i] and c.name in RECORDED]
+    early = dict(zip(first, refine_candidates(data_of, [candidates[i] for i in first], settings, opts)))
 
     def screen(i: int) -> float:
         """Screen candidate i (once) and return its mean evidence (NaN: left out or nothing scored)."""
@@ -500,7 +506,8 @@ def choose_chain(data_of, candidates: list[ChainCandidate], settings, options, c
         if screened[i] is None:
             c = candidates[i]
             data = data_of(c)
-            res = refine_track(data, c.init, track_windows(c.frames, c.key_phases, True), settings, opts)
+            res = early.pop(i, None) or refine_track(data, c.init, track_windows(c.frames, c.key_phases, True),
+                                                     settings, opts)
             screened[i] = res
             state["evals"] += int(res.n_evals)
             per_frame[i], state["N"], lik[i], edg[i] = sequence_evidence(
@@ -534,7 +541,7 @@ def choose_chain(data_of, candidates: list[ChainCandidate], settings, options, c
     rival = index.get("shifted", -1)
     if rival >= 0 and use[rival] and better(winner, rival, chain.switch_margin):
         winner = legs(rival)
-    for name in ("kept", "mirror", "shifted", "quarter", "three_quarter"):  # scored for the record
+    for name in RECORDED:  # scored for the record
         if name in index:
             screen(index[name])
     evidence = np.array([float(np.nanmean(per_frame[i])) if np.isfinite(per_frame[i]).any() else np.nan

@@ -30,7 +30,9 @@ same arrays back (bit for bit what a fresh computation gives), whichever window,
 from __future__ import annotations
 
 import hashlib
+import os
 import threading
+import weakref
 from collections import OrderedDict
 
 import numpy as np
@@ -38,7 +40,7 @@ import numpy as np
 from .appearance import channel_ranges, convert_colour, quantise
 
 __all__ = ["PixelLikelihood", "histogram_log_density", "background_log_density", "estimate_sigma",
-           "FrameTables", "FRAME_TABLES"]
+           "FrameTables", "FRAME_TABLES", "release_tables"]
 
 
 def histogram_log_density(hist: np.ndarray, space: str) -> np.ndarray:
@@ -126,6 +128,7 @@ class FrameTables:
         self._lock = threading.Lock()
         self.hits = 0
         self.misses = 0
+        _STORES.add(self)
 
     @staticmethod
     def key(sub: np.ndarray, bsub: np.ndarray | None, settings: tuple) -> bytes:
@@ -180,6 +183,27 @@ class FrameTables:
     def __len__(self) -> int:
         return len(self._d)
 
+
+#: every store, so that a forked child gets fresh locks (a lock held by another thread at the fork would stay
+#: locked in the child; :mod:`.screen_parallel` forks its workers)
+_STORES: "weakref.WeakSet[FrameTables]" = weakref.WeakSet()
+
+
+def _fresh_locks() -> None:
+    for store in list(_STORES):
+        store._lock = threading.Lock()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_fresh_locks)
+
+
+def release_tables() -> None:
+    """Empty every per-frame table store (:data:`FRAME_TABLES`, the edge term's): a refiner stage calls it
+    when it is done, so that the tables (up to the stores' bounds, 64 + 96 MB) do not stay in memory for
+    the rest of a run. Only the time to rebuild them is lost; values never depend on the stores."""
+    for store in list(_STORES):
+        store.clear()
 
 #: the store :class:`PixelLikelihood` uses (``FRAME_TABLES.max_bytes = 0`` turns sharing off)
 FRAME_TABLES = FrameTables()

@@ -19,6 +19,7 @@ from keypose_flow.mocap import MARKER_NAMES
 from keypose_flow.refine.chains import (CANDIDATES, PHASE_SHIFTS, ChainCandidate, chain_key_postures, choose_chain,
                                         phase_shifted)
 from keypose_flow.refine.initialize import InitialMotion, frame_kinds, whole_clip_windows
+from keypose_flow.refine.likelihood import release_tables
 from keypose_flow.refine.diagnostics import image_support, window_outcomes
 from keypose_flow.refine.poses import poses_artefact, reference_root_xy
 from keypose_flow.refine.windows import TrackData, end_windows, refine_track, track_windows
@@ -103,6 +104,7 @@ class RefinerBase(Stage):
                 runner["chain_frame"] = np.asarray(ru.frames, np.int64)
                 poses["runner_up"] = runner
                 poses["runner_up_chain"] = ru.name
+        release_tables()       # objective (#18): the per-frame tables are not kept for the rest of the run
         return {"poses": poses}
 
     def _refine_chain(self, cand, data, model, params, ctx, cams, frames, backgrounds, main: bool) -> dict:
