@@ -149,6 +149,10 @@ class FramePlanes:
     origin : (oy, ox)
     image_shape : (H, W)
     stride : int
+    flat : ndarray of shape (n_bins * s * s * Hq * Wq,), float32, optional
+        All planes one after the other in one buffer (``planes`` are views of it): the coarse pass
+        reads each template point's window as one contiguous run of it (:func:`coarse_distance`).
+        None: :func:`coarse_distance` slices ``planes`` instead (same values).
     """
 
     padded: np.ndarray
@@ -156,6 +160,7 @@ class FramePlanes:
     origin: tuple[int, int]
     image_shape: tuple[int, int]
     stride: int
+    flat: np.ndarray | None = None
 
 
 def padding_for(points: PointSet, stride: int) -> tuple[int, int, int, int]:
@@ -203,11 +208,13 @@ def prepare_frame(D: np.ndarray, padding: tuple[int, int, int, int], tau: float,
         padded[:, ra - r0:rb - r0, ca - c0:cb - c0] = D[:, ra:rb, ca:cb]
     if s == 1:
         planes = [padded[b] for b in range(nb)]
+        flat = padded.reshape(-1)
     else:
         dec = np.ascontiguousarray(
             padded.reshape(nb, Hp // s, s, Wp // s, s).transpose(0, 2, 4, 1, 3))
         planes = [dec[b, py, px] for b in range(nb) for py in range(s) for px in range(s)]
-    return FramePlanes(padded, planes, (top, left), (h, w), s)
+        flat = dec.reshape(-1)
+    return FramePlanes(padded, planes, (top, left), (h, w), s, flat)
 
 
 def split_stack(stack: np.ndarray, points: PointSet, tau: float, stride: int
@@ -223,6 +230,14 @@ def coarse_distance(frames: list[FramePlanes], points: PointSet,
                     templates: np.ndarray | None = None) -> np.ndarray:
     """Coarse distance maps of templates on the anchor grid ``(stride * iy, stride * ix)``.
 
+    Each template's map is a sum over its coarse points of a weighted window of one decimated plane,
+    accumulated point by point in the template's order (``acc = w * window + acc`` in float32). With
+    the frames' ``flat`` buffers, the accumulator has the planes' row length ``Wq``, so a window is one
+    contiguous run of a plane (one ``cv2.scaleAdd`` over ``(ny - 1) * Wq + nx`` values: no per-row
+    work; the columns beyond ``nx`` are scratch and dropped); the values are the same as when each
+    (ny, nx) window is sliced out (:func:`_coarse_distance_sliced`, the path of frames without
+    ``flat``; tests/detect/test_core.py).
+
     Parameters
     ----------
     frames : list of 3 FramePlanes
@@ -236,6 +251,56 @@ def coarse_distance(frames: list[FramePlanes], points: PointSet,
     ndarray of shape (n, ceil(H / stride), ceil(W / stride)), float32
         Weighted mean distance of the coarse points, pixels.
     """
+    if any(f.flat is None for f in frames):
+        return _coarse_distance_sliced(frames, points, templates)
+    f0 = frames[0]
+    s = f0.stride
+    H, W = f0.image_shape
+    ny, nx = -(-H // s), -(-W // s)
+    oy, ox = f0.origin
+    nb = len(f0.padded)
+    Hq, Wq = f0.planes[0].shape
+    if templates is None:
+        templates = np.arange(points.n_templates)
+    templates = np.asarray(templates, np.int64)
+    # the coarse points of the chosen templates, template by template, in each template's order
+    counts = np.add.reduceat(points.coarse.astype(np.int64), points.start[:-1])[templates] \
+        if points.n_templates else np.zeros(0, np.int64)
+    q = np.flatnonzero(points.coarse)
+    first = np.searchsorted(q, points.start[templates])
+    idx, _ = _ragged_index(first, counts)
+    q = q[idx]
+    r = oy + points.dy[q].astype(np.int64)
+    c = ox + points.dx[q].astype(np.int64)
+    slot, b = np.divmod(points.channel[q].astype(np.int64), nb)
+    # start of the point's window in its frame's flat buffer: plane, then row r // s, column c // s
+    off = (((b * s + r % s) * s + c % s) * Hq + r // s) * Wq + c // s
+    wc = points.coarse_weights()[q]
+    bounds = np.concatenate([[0], np.cumsum(counts)]).tolist()
+    slot_l, off_l, w_l = slot.tolist(), off.tolist(), wc.tolist()
+    bufs = [f.flat for f in frames]
+    L = (ny - 1) * Wq + nx
+    # one spare row of +inf under each map lets _local_minima erode all maps in one call
+    buf = np.zeros((len(templates), ny + 1, nx), np.float32)
+    buf[:, ny] = np.inf
+    out = buf[:, :ny]
+    acc = np.zeros(ny * Wq, np.float32)
+    run = acc[:L]
+    grid = acc.reshape(ny, Wq)[:, :nx]
+    for i in range(len(templates)):
+        lo, hi = bounds[i], bounds[i + 1]
+        run[:] = 0.0
+        for sl, o, wk in zip(slot_l[lo:hi], off_l[lo:hi], w_l[lo:hi]):
+            # over template points only: one contiguous multiply-add each
+            cv2.scaleAdd(bufs[sl][o:o + L], wk, run, dst=run)
+        out[i] = grid
+    return out
+
+
+def _coarse_distance_sliced(frames: list[FramePlanes], points: PointSet,
+                            templates: np.ndarray | None = None) -> np.ndarray:
+    """:func:`coarse_distance` with each (ny, nx) window sliced out of its plane (frames without a
+    ``flat`` buffer; the reference its contiguous form is tested against)."""
     f0 = frames[0]
     s = f0.stride
     H, W = f0.image_shape
@@ -251,7 +316,6 @@ def coarse_distance(frames: list[FramePlanes], points: PointSet,
     c = ox + points.dx
     slot, b = np.divmod(points.channel, nb)
     plane = ((slot * nb + b) * s + r % s) * s + c % s
-    # one spare row of +inf under each map lets _local_minima erode all maps in one call
     buf = np.zeros((len(templates), ny + 1, nx), np.float32)
     buf[:, ny] = np.inf
     out = buf[:, :ny]
@@ -273,29 +337,48 @@ def _ragged_index(starts: np.ndarray, counts: np.ndarray) -> tuple[np.ndarray, n
     return np.repeat(starts, counts) + np.arange(int(counts.sum())) - first, owner
 
 
-def _distances_at(frames: list[FramePlanes], points: PointSet, template: np.ndarray,
-                  x: np.ndarray, y: np.ndarray, oyy: np.ndarray, oxx: np.ndarray) -> np.ndarray:
-    """Full-point distance of candidate i at anchor (x_i + oxx_j, y_i + oyy_j), shape (M, J)."""
+def _point_layout(frames: list[FramePlanes], points: PointSet, template: np.ndarray) -> list:
+    """Per slot, the candidates' points that read it: ``(k, q, owner_first, first, row, col)``
+    (slot k; point indices q; the owner of each contiguous run of one candidate's points and the
+    run's start; the points' row and column offsets in the padded frame). Depends only on the
+    templates, so :func:`refine_candidates` computes it once for all its search steps."""
     counts = np.diff(points.start)[template]
     q, owner = _ragged_index(points.start[template], counts)
     f0 = frames[0]
-    nb, Hp, Wp = f0.padded.shape
+    nb = f0.padded.shape[0]
     slot, b = np.divmod(points.channel[q].astype(np.int64), nb)
-    # flat index of every point at the candidate's anchor, plus one offset per searched anchor
-    base = ((b * Hp + f0.origin[0] + y[owner] + points.dy[q]) * Wp
-            + f0.origin[1] + x[owner] + points.dx[q])
-    off = (np.asarray(oyy, np.int64) * Wp + np.asarray(oxx, np.int64))[None, :]
-    M, J = len(template), len(oyy)
-    d = np.zeros((M, J))
-    for k, f in enumerate(frames):  # over the three slots
+    out = []
+    for k in range(len(frames)):  # over the three slots
         sel = np.flatnonzero(slot == k)
         if len(sel) == 0:
             continue
-        vals = f.padded.reshape(-1)[base[sel][:, None] + off]
-        vals *= points.weight[q[sel]][:, None]
-        # each candidate's points are contiguous: sum them in order (as a bincount would)
         os_ = owner[sel]
+        # each candidate's points are contiguous: sum them in order (as a bincount would)
         first = np.flatnonzero(np.r_[True, os_[1:] != os_[:-1]])
+        out.append((k, q[sel], os_, first, b[sel] * f0.padded.shape[1] + f0.origin[0] + points.dy[q[sel]],
+                    f0.origin[1] + points.dx[q[sel]].astype(np.int64)))
+    return out
+
+
+def _distances_at(frames: list[FramePlanes], points: PointSet, template: np.ndarray,
+                  x: np.ndarray, y: np.ndarray, oyy: np.ndarray, oxx: np.ndarray,
+                  layout: list | None = None) -> np.ndarray:
+    """Full-point distance of candidate i at anchor (x_i + oxx_j, y_i + oyy_j), shape (M, J).
+
+    ``layout``: :func:`_point_layout` of the same frames, points and templates (computed if None).
+    """
+    if layout is None:
+        layout = _point_layout(frames, points, template)
+    f0 = frames[0]
+    Wp = f0.padded.shape[2]
+    off = (np.asarray(oyy, np.int64) * Wp + np.asarray(oxx, np.int64))[None, :]
+    M, J = len(template), len(oyy)
+    d = np.zeros((M, J))
+    for k, q, os_, first, row, col in layout:
+        # flat index of every point at the candidate's anchor, plus one offset per searched anchor
+        base = (row + y[os_]) * Wp + col + x[os_]
+        vals = frames[k].padded.reshape(-1)[base[:, None] + off]
+        vals *= points.weight[q][:, None]
         d[os_[first]] += np.add.reduceat(vals.astype(np.float64), first, axis=0)
     return d
 
@@ -332,17 +415,22 @@ def refine_candidates(frames: list[FramePlanes], points: PointSet, template: np.
     steps = [radius] if radius <= 1 else [max(radius - 1, 1), 1]
     if radius <= 0:
         steps = [0]
+    layout = _point_layout(frames, points, template)
     for st in steps:
         off = np.array([-st, 0, st]) if st > 0 else np.array([0])
         oyy, oxx = np.meshgrid(off, off, indexing="ij")
         oyy, oxx = oyy.ravel(), oxx.ravel()
-        d = _distances_at(frames, points, template, x, y, oyy, oxx)
+        d = _distances_at(frames, points, template, x, y, oyy, oxx, layout)
         yy = y[:, None] + oyy[None, :]
         xx = x[:, None] + oxx[None, :]
         d = np.where((yy >= 0) & (yy < H) & (xx >= 0) & (xx < W), d, np.inf)
         best = np.argmin(d, axis=1)
         x, y, dist = xx[m, best], yy[m, best], d[m, best]
     return Matches(template, x, y, dist.astype(np.float64))
+
+
+#: up to this many minima per map, :func:`_local_minima` takes them by repeated argmin
+_ARGMIN_K = 4
 
 
 def _local_minima(maps: np.ndarray, per_template: int, max_distance: float
@@ -366,6 +454,20 @@ def _local_minima(maps: np.ndarray, per_template: int, max_distance: float
     if k <= 0:
         e = np.zeros(0, np.int64)
         return e, e, e, np.zeros(0, np.float32)
+    if k <= _ARGMIN_K:
+        # k passes of argmin: its first occurrence of the smallest value is the (value, raster
+        # position) order of the sort below, at a fraction of the cost of a partition of every map
+        rows = np.arange(n)
+        t, flat, v = np.empty((n, k), np.int64), np.empty((n, k), np.int64), np.empty((n, k), cand.dtype)
+        for j in range(k):
+            i = np.argmin(cand, axis=1)
+            t[:, j], flat[:, j], v[:, j] = rows, i, cand[rows, i]
+            if j + 1 < k:
+                cand[rows, i] = np.inf
+        t, flat, v = t.ravel(), flat.ravel(), v.ravel()
+        ok = np.isfinite(v)    # a map with fewer minima: its later passes found only +inf
+        iy, ix = np.divmod(flat[ok], nx)
+        return t[ok], iy, ix, v[ok]
     # the k-th smallest value of each map bounds its kept minima; ties at the bound are all
     # gathered and then ordered exactly (value, then raster position)
     kth = np.partition(cand, k - 1, axis=1)[:, k - 1]

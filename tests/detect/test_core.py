@@ -5,8 +5,9 @@ import cv2
 import numpy as np
 import pytest
 
-from keypose_flow.detect.chamfer import (_local_minima, coarse_groups, dense_distance, match_frames,
-                                         match_stack, refine_candidates, split_stack)
+from keypose_flow.detect.chamfer import (_coarse_distance_sliced, _local_minima, coarse_distance,
+                                         coarse_groups, dense_distance, match_frames, match_stack,
+                                         padding_for, prepare_frame, refine_candidates, split_stack)
 from keypose_flow.detect.contour import silhouette_contour
 from keypose_flow.detect.detector import DetectorConfig, detect, frame_distances
 from keypose_flow.detect.distance import oriented_distance_transforms
@@ -171,11 +172,35 @@ def test_distance_transforms_equal_the_per_bin_reference():
     np.testing.assert_array_equal(oriented_distance_transforms(e, b, 8, tau, pen), ref)
 
 
-def test_local_minima_equal_a_brute_force_reference():
+@pytest.mark.parametrize("stride", [4, 3, 1])
+def test_coarse_maps_from_contiguous_runs_equal_the_sliced_windows(cluttered, stride):
+    """The coarse pass over each plane's flat buffer gives bit for bit the maps of the (ny, nx)
+    windows sliced out of the planes (the code before it), on the whole frame, on an anchor window
+    and for a subset of templates."""
+    bank, stack, _ = cluttered
+    frames = split_stack(stack, bank.points, 12.0, stride)
+    assert all(f.flat is not None for f in frames)
+    got = coarse_distance(frames, bank.points)
+    ref = _coarse_distance_sliced(frames, bank.points)
+    assert got.dtype == ref.dtype == np.float32
+    np.testing.assert_array_equal(got, ref)
+    assert np.isinf(got.base[:, -1]).all()              # the spare row _local_minima erodes with
+    pad = padding_for(bank.points, stride)
+    nb = bank.points.n_channels // 3
+    win = [prepare_frame(stack[k * nb:(k + 1) * nb], pad, 12.0, stride, window=(101, 37, 262, 229))
+           for k in range(3)]
+    sub = np.array([4, 0, 3])
+    np.testing.assert_array_equal(coarse_distance(win, bank.points, sub),
+                                  _coarse_distance_sliced(win, bank.points, sub))
+
+
+@pytest.mark.parametrize("per_template", [1, 2, 3, 5, 7])
+def test_local_minima_equal_a_brute_force_reference(per_template):
     rng = np.random.default_rng(4)
     n, ny, nx = 6, 9, 11
     maps = np.round(rng.random((n, ny, nx)) * 10, 1).astype(np.float32)   # ties happen
-    got = _local_minima(maps, 2, 8.0)
+    maps[2] = 9.0                                        # a map without minima below the bound
+    got = _local_minima(maps, per_template, 8.0)
     pad = np.pad(maps, ((0, 0), (1, 1), (1, 1)), constant_values=np.inf)
     rows = []
     for t in range(n):
@@ -186,9 +211,10 @@ def test_local_minima_equal_a_brute_force_reference():
                 if v < 8.0 and v <= pad[t, y:y + 3, x:x + 3].min():
                     cands.append((v, y, x))
         cands.sort(key=lambda c: (c[0], c[1] * nx + c[2]))
-        rows += [(t, y, x, v) for v, y, x in cands[:2]]
+        rows += [(t, y, x, v) for v, y, x in cands[:per_template]]
     assert [tuple(a) for a in zip(*(g.tolist() for g in got))] == \
         [(t, y, x, float(v)) for t, y, x, v in rows]
+    assert [g.dtype for g in got] == [np.int64, np.int64, np.int64, np.float32]
 
 
 def test_grouped_coarse_pass(cluttered):
