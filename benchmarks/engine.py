@@ -12,7 +12,9 @@ Usage: ``python benchmarks/engine.py [--repeats N] [--mb MB]``
 3. Loading a cached artefact (``--mb`` megabytes: a float64 array and a uint8 frame stack) the way a
    stage's input is loaded (``Cache.lookup`` + ``Cache.load``: the file stamp is trusted, no re-hash),
    against the baseline of reading the same file with plain h5py, and against a full re-hash on load
-   (``KEYPOSE_FLOW_VERIFY_LOADS=1``). Target: within 1.5x of h5py.
+   (``KEYPOSE_FLOW_VERIFY_LOADS=1``). Target: within 1.5x of h5py. Storing the same artefact the way a
+   stage's output is stored (``digest_artefact`` + ``Cache.write``: atomic, fsynced) beside a plain h5py
+   write of its arrays, with and without an fsync.
 """
 from __future__ import annotations
 
@@ -20,6 +22,7 @@ import argparse
 import hashlib
 import io
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -195,6 +198,35 @@ def load_speed(mb: int, repeats: int) -> None:
             return min(ts)
 
         t_raw, t_fast, t_full = best(raw), best(fast), best(full)
+        arrays = {k: v for k, v in art.items() if isinstance(v, np.ndarray)}
+        n_store = [0]
+
+        def raw_store(sync: bool):
+            n_store[0] += 1
+            q = Path(d) / f"raw-{n_store[0]}.h5"
+            with h5py.File(q, "w") as f:
+                for k, v in arrays.items():
+                    f.create_dataset(k, data=v)
+                f.attrs["name"], f.attrs["fps"] = art["name"], art["fps"]
+            if sync:
+                fd = os.open(q, os.O_RDONLY)
+                os.fsync(fd)
+                os.close(fd)
+            q.unlink()
+
+        def store():
+            n_store[0] += 1
+            k2 = f"{n_store[0]:064x}"
+            cache.write("bench/store", k2, {"out": art}, {"out": digest_artefact(art)}, {"key_inputs": {}}, {})
+            shutil.rmtree(cache.entry_dir("bench/store", k2))
+
+        t_raw_w, t_raw_ws, t_store = best(lambda: raw_store(False)), best(lambda: raw_store(True)), best(store)
+    print(f"== storing an artefact of {size:.0f} MiB (best of {repeats}) ==")
+    print(f"{'baseline: plain h5py write':<48} {t_raw_w * 1e3:7.1f} ms")
+    print(f"{'baseline: plain h5py write + fsync':<48} {t_raw_ws * 1e3:7.1f} ms")
+    print(f"{'digest_artefact + Cache.write (fsync, atomic)':<48} {t_store * 1e3:7.1f} ms  "
+          f"({t_store / t_raw_w:.2f}x h5py, {t_store / t_raw_ws:.2f}x h5py + fsync; target <= 1.5x)")
+    print()
     print(f"== loading a cached artefact of {size:.0f} MiB (best of {repeats}) ==")
     print(f"{'baseline: plain h5py read of the file':<48} {t_raw * 1e3:7.1f} ms")
     print(f"{'Cache.lookup + Cache.load (stamp trusted)':<48} {t_fast * 1e3:7.1f} ms  ({t_fast / t_raw:.2f}x h5py; "

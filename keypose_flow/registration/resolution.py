@@ -15,10 +15,18 @@ out in the scene's pixels: with A the map working pixels -> scene pixels,
 
 so nothing downstream changes. A scene that is not resized (s = 1) and within ``max_side_px`` is
 registered on its own frames, as before.
+
+Memory: the working frames are filled one frame at a time from the scene's frames (read one at a time,
+so a lazily loaded long clip is never read whole) or from the video; above ``memory_mb`` (256 MB, e.g.
+3,500 frames at 320×240) they are kept in an unlinked temporary file (:class:`DiskFrames`) and read
+back a frame at a time by the chain, so a 15,000-frame clip (1.15 GB of grey frames at 320×240) never
+sits in memory. The frames and hence the homographies are the same either way.
 """
 from __future__ import annotations
 
 import logging
+import os
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,7 +35,8 @@ import numpy as np
 
 from keypose_flow.camera import normalize_homography
 
-__all__ = ["WorkingFrames", "pixel_map", "working_size", "working_frames", "scene_person_boxes", "register_scene"]
+__all__ = ["WorkingFrames", "DiskFrames", "pixel_map", "working_size", "working_frames", "scene_person_boxes",
+           "register_scene", "MEMORY_MB"]
 
 log = logging.getLogger(__name__)
 
@@ -48,14 +57,108 @@ def working_size(width: int, height: int, max_side_px: float) -> tuple[int, int]
     return max(1, int(round(width * f))), max(1, int(round(height * f)))
 
 
+#: working frames above this many megabytes are kept on disk (:class:`DiskFrames`)
+MEMORY_MB = 256.0
+
+
+class DiskFrames:
+    """A (T, h, w) uint8 stack of grey frames in an unlinked temporary file, written and read a frame at a
+    time (``os.pwrite`` / ``os.pread``: safe from several threads, no shared file position; the pages sit
+    in the OS's cache, not in the process).
+
+    Supports what the homography chain uses of an array: ``shape``, ``dtype``, ``ndim``, ``len``,
+    ``a[t]`` (a new ndarray), ``a[t] = img``, ``a[i:j]`` and ``np.asarray(a)`` (reads everything).
+
+    Parameters
+    ----------
+    shape : (T, h, w)
+    folder : str, optional
+        Where the temporary file is made (default: the system's temporary folder).
+    """
+
+    dtype = np.dtype(np.uint8)
+    ndim = 3
+
+    def __init__(self, shape: tuple[int, int, int], folder: str | None = None):
+        T, h, w = (int(x) for x in shape)
+        if min(T, h, w) < 0:
+            raise ValueError(f"DiskFrames: shape must be (T, h, w) >= 0, got {shape}")
+        self.shape = (T, h, w)
+        self._n = h * w
+        self._file = tempfile.TemporaryFile(dir=folder)       # unlinked: gone when closed or collected
+        self._file.truncate(T * self._n)                    # unwritten frames read as zeros
+        self._fd = self._file.fileno()
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    def __repr__(self) -> str:
+        return f"DiskFrames(shape={self.shape})"
+
+    def _index(self, t) -> int:
+        T = self.shape[0]
+        t = int(t)
+        if not -T <= t < T:
+            raise IndexError(f"DiskFrames: frame {t} out of range for {T} frames")
+        return t % T if T else t
+
+    def __setitem__(self, t, img) -> None:
+        img = np.ascontiguousarray(img, np.uint8)
+        if img.shape != self.shape[1:]:
+            raise ValueError(f"DiskFrames: frame of shape {img.shape}, the store holds {self.shape[1:]}")
+        if os.pwrite(self._fd, img.data, self._index(t) * self._n) != self._n:
+            raise OSError("DiskFrames: short write to the temporary file (disk full?)")
+
+    def _read(self, t: int) -> np.ndarray:
+        buf = os.pread(self._fd, self._n, t * self._n)
+        if len(buf) != self._n:
+            raise OSError(f"DiskFrames: short read of frame {t} from the temporary file")
+        return np.frombuffer(buf, np.uint8).reshape(self.shape[1:]).copy()
+
+    def __getitem__(self, idx):
+        if isinstance(idx, slice):
+            ts = range(*idx.indices(self.shape[0]))
+            return np.stack([self._read(t) for t in ts]) if len(ts) else np.zeros((0,) + self.shape[1:], np.uint8)
+        if isinstance(idx, tuple):
+            return self[idx[0]][idx[1:]] if len(idx) > 1 else self[idx[0]]
+        return self._read(self._index(idx))
+
+    def __iter__(self):
+        return (self._read(t) for t in range(self.shape[0]))
+
+    def __array__(self, dtype=None, copy=None) -> np.ndarray:
+        a = self[:]
+        return a if dtype is None else a.astype(dtype)
+
+    def close(self) -> None:
+        """Remove the temporary file now (otherwise when the store is collected)."""
+        self._file.close()
+
+
+def _shape(frames) -> tuple[int, int, int]:
+    """(T, H, W) of a frame stack without reading it (an ndarray, a lazily loaded clip, or a list)."""
+    if hasattr(frames, "shape"):
+        shape = tuple(frames.shape)
+    else:
+        shape = (len(frames),) + np.shape(frames[0]) if len(frames) else (0, 0, 0)
+    return int(shape[0]), int(shape[1]), int(shape[2])
+
+
+def _store(T: int, h: int, w: int, memory_mb: float):
+    """Where the working frames go: an ndarray, or a :class:`DiskFrames` above ``memory_mb``."""
+    if memory_mb > 0 and T * h * w > memory_mb * 2 ** 20:
+        return DiskFrames((T, h, w))
+    return np.zeros((T, h, w), np.uint8)
+
+
 @dataclass
 class WorkingFrames:
     """The frames registration runs on, and how their pixels map to the scene's.
 
     Attributes
     ----------
-    frames : ndarray of shape (T, h, w), uint8
-        Grey frames.
+    frames : ndarray or DiskFrames of shape (T, h, w), uint8
+        Grey frames (on disk above :data:`MEMORY_MB`).
     to_scene : ndarray of shape (3, 3)
         Working pixels -> scene pixels (``A``).
     source : {"scene", "original"}
@@ -81,21 +184,25 @@ def _grey(img: np.ndarray) -> np.ndarray:
     return cv2.cvtColor(img, cv2.COLOR_BGR2GRAY) if img.ndim == 3 else np.asarray(img, np.uint8)
 
 
-def _scene_frames(scene: dict[str, Any], max_side_px: float, why: str) -> WorkingFrames:
+def _scene_frames(scene: dict[str, Any], max_side_px: float, why: str, memory_mb: float = MEMORY_MB
+                  ) -> WorkingFrames:
     import cv2
 
-    frames = np.asarray(scene["frames"])
-    H, W = frames.shape[1:3]
+    frames = scene["frames"]                         # an ndarray or a lazily loaded clip: read frame by frame
+    T, H, W = _shape(frames)
     w, h = working_size(W, H, max_side_px)
+    grey = _store(T, h, w, memory_mb)
+    for t in range(T):
+        g = _grey(np.asarray(frames[t]))
+        grey[t] = g if (w, h) == (W, H) else cv2.resize(g, (w, h), interpolation=cv2.INTER_AREA)
     if (w, h) == (W, H):
-        grey = np.stack([_grey(f) for f in frames])
         return WorkingFrames(grey, np.eye(3), "scene", why)
-    grey = np.stack([cv2.resize(_grey(f), (w, h), interpolation=cv2.INTER_AREA) for f in frames])
     return WorkingFrames(grey, np.linalg.inv(pixel_map(w / W, h / H)), "scene",
                          why + f"; shrunk to {w}x{h}")
 
 
-def working_frames(scene: dict[str, Any], max_side_px: float = 640.0) -> WorkingFrames:
+def working_frames(scene: dict[str, Any], max_side_px: float = 640.0, memory_mb: float = MEMORY_MB
+                   ) -> WorkingFrames:
     """The frames to register a scene on (see the module docstring).
 
     Parameters
@@ -106,6 +213,9 @@ def working_frames(scene: dict[str, Any], max_side_px: float = 640.0) -> Working
         for a bundle with lens distortion, ``video_distortion``).
     max_side_px : float
         Longest side of the working frames, pixels (0: the original size, however large).
+    memory_mb : float
+        Working frames larger than this (megabytes) are kept on disk (:class:`DiskFrames`; 0: always in
+        memory). The frames are the same either way.
 
     Returns
     -------
@@ -116,28 +226,28 @@ def working_frames(scene: dict[str, Any], max_side_px: float = 640.0) -> Working
     import cv2
 
     s = float(scene.get("scale", 1.0) or 1.0)
-    frames = np.asarray(scene["frames"])
-    T, H, W = frames.shape[:3]
+    T, H, W = _shape(scene["frames"])                         # no read of the frames themselves
     if abs(s - 1.0) < 1e-9:
-        return _scene_frames(scene, max_side_px, "scene not resized")
+        return _scene_frames(scene, max_side_px, "scene not resized", memory_mb)
     path = str(scene.get("video_path") or "")
     W0 = int(scene.get("original_width", round((W + 0.5) / s - 0.5)))
     H0 = int(scene.get("original_height", round((H + 0.5) / s - 0.5)))
     if not path or not Path(path).exists():
         return _scene_frames(scene, max_side_px, f"scene resized by {s:.3f} but its video "
-                             f"({path or 'not recorded'}) is not on disk: registered on the resized frames")
+                             f"({path or 'not recorded'}) is not on disk: registered on the resized frames",
+                             memory_mb)
     from keypose_flow.export.original import iter_original_frames
 
     w, h = working_size(W0, H0, max_side_px)
     dist = np.asarray(scene.get("video_distortion", []), float).ravel()
     S = pixel_map(s)
     K0 = np.linalg.inv(S) @ np.asarray(scene["K"], float)     # intrinsics of the original pixels
-    out = np.zeros((T, h, w), np.uint8)
+    out = _store(T, h, w, memory_mb)
     n = 0
     for img in iter_original_frames(path, int(scene.get("video_start", 0)), int(scene.get("video_step", 1)), T):
         if img.shape[:2] != (H0, W0):
             return _scene_frames(scene, max_side_px, f"{path} has {img.shape[1]}x{img.shape[0]} frames, the "
-                                 f"scene recorded {W0}x{H0}: registered on the resized frames")
+                                 f"scene recorded {W0}x{H0}: registered on the resized frames", memory_mb)
         if dist.size:
             img = cv2.undistort(img, K0, dist, None, K0)
         g = _grey(img)
@@ -145,7 +255,7 @@ def working_frames(scene: dict[str, Any], max_side_px: float = 640.0) -> Working
         n += 1
     if n != T:
         return _scene_frames(scene, max_side_px, f"{path} gave {n} of the scene's {T} frames: registered on "
-                             "the resized frames")
+                             "the resized frames", memory_mb)
     A = S @ np.linalg.inv(pixel_map(w / W0, h / H0))          # working -> original -> scene
     return WorkingFrames(out, A, "original", f"original frames {W0}x{H0} of {Path(path).name}"
                          + ("" if (w, h) == (W0, H0) else f", shrunk to {w}x{h}") + f" (scene scale {s:.3f})")
@@ -193,7 +303,7 @@ def scene_person_boxes(scene: dict[str, Any], hypotheses: dict | None = None, pe
 
 
 def register_scene(scene: dict[str, Any], boxes: list | None = None, params=None, max_side_px: float = 640.0,
-                   resolution: str = "original"):
+                   resolution: str = "original", memory_mb: float = MEMORY_MB):
     """Register a scene's ground plane on its working frames; homographies in the scene's pixels.
 
     Parameters
@@ -208,6 +318,8 @@ def register_scene(scene: dict[str, Any], boxes: list | None = None, params=None
     resolution : {"original", "scene"}
         ``"scene"`` registers on the scene's own frames whatever their size (the behaviour before the
         person-fit resize; for comparisons).
+    memory_mb : float
+        Working frames above this size (megabytes) stay on disk (see :func:`working_frames`).
 
     Returns
     -------
@@ -220,13 +332,18 @@ def register_scene(scene: dict[str, Any], boxes: list | None = None, params=None
 
     if resolution not in ("original", "scene"):
         raise ValueError(f"register_scene: resolution must be 'original' or 'scene', got {resolution!r}")
-    wf = working_frames(scene, max_side_px) if resolution == "original" else _scene_frames(scene, 0, "asked")
+    wf = (working_frames(scene, max_side_px, memory_mb) if resolution == "original"
+          else _scene_frames(scene, 0, "asked", memory_mb))
     A = wf.to_scene
     Ainv = np.linalg.inv(A)
     K = Ainv @ np.asarray(scene["K"], float)
     H_ref = normalize_homography(Ainv @ np.asarray(scene["H_ground_ref"], float))
-    res = register_sequence(wf.frames, K, H_ref, int(scene["ref_frame"]), boxes=_boxes_to(boxes, Ainv),
-                            params=params)
+    try:
+        res = register_sequence(wf.frames, K, H_ref, int(scene["ref_frame"]), boxes=_boxes_to(boxes, Ainv),
+                                params=params)
+    finally:
+        if isinstance(wf.frames, DiskFrames):
+            wf.frames.close()                       # the temporary file goes now, not at collection
     if not np.allclose(A, np.eye(3)):
         res.H_ground = normalize_homography(A @ res.H_ground)
         res.H_pair = normalize_homography(A @ res.H_pair @ Ainv)
