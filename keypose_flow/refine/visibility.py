@@ -54,11 +54,21 @@ def foreground_support(frames: np.ndarray, backgrounds: np.ndarray, masks: np.nd
     k0 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r0 + 1, 2 * r0 + 1)) if r0 > 0 else None
     k1 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r1 + 1, 2 * r1 + 1)) if r0 > 0 else None
     out = np.full(len(frames), np.nan)
+    H, W = masks.shape[1:3]
+    pad = max(r1, 0) + 1
+    rows_any, cols_any = masks.any(axis=2), masks.any(axis=1)          # (T, H), (T, W)
     for t in range(len(frames)):       # one frame at a time keeps the int16 difference small
-        m = masks[t]
-        if not m.any():
+        rs, cs = np.flatnonzero(rows_any[t]), np.flatnonzero(cols_any[t])
+        if len(rs) == 0:
             continue
-        diff = np.abs(frames[t].astype(np.int16) - backgrounds[t].astype(np.int16)).max(axis=2) > threshold
+        # only the box of the body and the ring around it: a pixel farther than r1 from the body is in
+        # neither, and dilating the box's mask gives the whole frame's dilation inside the box (the same
+        # pixels, counted in the same order)
+        y0, y1 = max(int(rs[0]) - pad, 0), min(int(rs[-1]) + pad + 1, H)
+        x0, x1 = max(int(cs[0]) - pad, 0), min(int(cs[-1]) + pad + 1, W)
+        m = masks[t, y0:y1, x0:x1]
+        diff = np.abs(frames[t, y0:y1, x0:x1].astype(np.int16)
+                      - backgrounds[t, y0:y1, x0:x1].astype(np.int16)).max(axis=2) > threshold
         inside = float(diff[m].mean())
         if k0 is None:
             out[t] = inside

@@ -475,13 +475,24 @@ def render_labels_packed(outlines: np.ndarray, depth: np.ndarray, shape: tuple[i
     np.clip(ranked, -(1 << 26), 1 << 26, out=ranked)
     fixed = ranked.astype(np.int32)
     draw = ok[rows, order] & ~empty[:, None]                               # (R, P), drawing order
+    # an item whose box the image border does not cut holds its parts' outlines whole: those are drawn
+    # straight into the canvas, moved down to the block's rows by a whole number of pixels (in the integer
+    # fixed-point vertices: the same pixels as in the block's own buffer); an item cut by the border through
+    # a view of its block, which clips exactly as its own buffer
+    whole = ~empty & (lo[:, 0] >= 0) & (lo[:, 1] >= 0) & (hi[:, 0] <= w) & (hi[:, 1] <= h)
+    if whole.any():
+        fixed[whole, :, :, 1] += (row0[whole] * _SCALE).astype(np.int32)[:, None, None]
     item, k = np.nonzero(draw)                                              # item by item, far to near
-    # each item through a view of its block: the image border clips exactly as its own buffer; the
-    # fills run in C (map) in the painter's order, one cv2.fillConvexPoly per visible part
-    views = [canvas[a:a + b, :c] for a, b, c in zip(row0.tolist(), bh.tolist(), bw.tolist())]
     values = (k + 1) if ranks else (order[item, k] + 1)
-    deque(map(cv2.fillConvexPoly, [views[i] for i in item.tolist()], list(fixed[item, k]), values.tolist(),
-              repeat(cv2.LINE_8), repeat(_SHIFT)), maxlen=0)
+    # the fills run in C (map) in the painter's order, one cv2.fillConvexPoly per visible part
+    if bool(whole[item].all()):
+        targets = repeat(canvas)
+    else:
+        views = [canvas if wh else canvas[a:a + b, :c]
+                 for wh, a, b, c in zip(whole.tolist(), row0.tolist(), bh.tolist(), bw.tolist())]
+        targets = [views[i] for i in item.tolist()]
+    deque(map(cv2.fillConvexPoly, targets, list(fixed[item, k]), values.tolist(), repeat(cv2.LINE_8),
+              repeat(_SHIFT)), maxlen=0)
     return PackedLabels(canvas, box, row0, item_of_row, v_of_row, u0_of_row, order if ranks else None)
 
 
