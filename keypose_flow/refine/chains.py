@@ -105,9 +105,10 @@ class ChainSettings:
                                          "too, when the runner-up (the winner's detections with the other leg "
                                          "in front) scores within this many nats per frame of the winner (or "
                                          "better, when the winner stays for want of leg_switch_margin)", low=0)
-    ambiguity_z: float = param(2.0, "also warn left_right_ambiguous when the margin is less than this many "
+    ambiguity_z: float = param(1.0, "also warn left_right_ambiguous when the margin is less than this many "
                                     "standard errors of the per-frame evidence differences (a margin found on "
-                                    "few or noisy frames; chosen on the stress world's train-trial scenes)",
+                                    "few or noisy frames; chosen on the stress world's train-trial scenes: at 2 "
+                                    "it fired alone only on a right chain, docs/notes/2026-12-18d-mirrors.md)",
                                low=0)
     rival_warns: bool = param(False, "also warn left_right_ambiguous whenever the linker's rival replaces its "
                                      "kept detections (off: on the stress world's train-trial scenes, with the "
@@ -126,6 +127,15 @@ class ChainSettings:
                                             "when its screened image evidence is better by at least this many "
                                             "nats per frame (chosen on the stress world's train-trial scenes)",
                                        low=0)
+    evidence_edge_weight: float = param(8.0, "weight of the edge term in the chain choice's image evidence (nats "
+                                             "per frame whose visible contours all lie edge_truncation or more "
+                                             "from an image edge of their orientation; the pixel likelihood's "
+                                             "weight is 1). Between a chain and its mirror the likelihood "
+                                             "(silhouette and colour, alike for both legs) often prefers the "
+                                             "wrong legs on side views where the edge term, which sees which "
+                                             "limb occludes which, prefers the right ones; chosen on the stress "
+                                             "world's train-trial scenes (docs/notes/2026-12-18d-mirrors.md)",
+                                        low=0.0, high=100.0)
     evidence_stride: int = param(2, "score the image evidence on every n-th frame of the common span (the "
                                     "edge maps dominate the cost; neighbouring frames tell the same)", low=1)
     min_common_frames: int = param(10, "a candidate is compared only if it shares this many frames with the "
@@ -404,8 +414,10 @@ def sequence_evidence(data, phase: np.ndarray, alpha: np.ndarray, root_xy: np.nd
     span : (int, int)
         First and last frame scored (inclusive).
     settings : RefineSettings
-        ``stride``, ``sigma``, ``outlier`` of the likelihood (the edge term's settings are
-        :class:`~keypose_flow.refine.evidence.EvidenceSettings`' defaults, its weight included).
+        ``stride``, ``sigma``, ``outlier`` of the likelihood, and the edge term's weight
+        ``evidence_edge_weight`` (:class:`ChainSettings`; without it
+        :class:`~keypose_flow.refine.evidence.EvidenceSettings`' default); the edge term's other settings
+        are ``EvidenceSettings``' defaults.
     body_pixels : float, optional
         N (full-resolution pixels), to share one scale between candidates; default: this motion's own
         mean over the span.
@@ -429,7 +441,9 @@ def sequence_evidence(data, phase: np.ndarray, alpha: np.ndarray, root_xy: np.nd
     sl = slice(a, b + 1)
     scale = float(getattr(data, "body_scale", 1.0))
     joints = model_joints(data.model, phase[sl], alpha[sl], root_xy[sl], heading[sl], scale)
-    ev_settings = EvidenceSettings(stride=settings.stride, sigma=settings.sigma, outlier=settings.outlier)
+    w_e = getattr(settings, "evidence_edge_weight", None)
+    ev_settings = EvidenceSettings(stride=settings.stride, sigma=settings.sigma, outlier=settings.outlier,
+                                   **({} if w_e is None else {"edge_weight": float(w_e)}))
     ev = image_evidence(joints, data.frames[sl], list(data.cameras[sl]), data.body, data.hist, data.space,
                         background_hist=data.background_hist,
                         backgrounds=None if data.backgrounds is None else data.backgrounds[sl],

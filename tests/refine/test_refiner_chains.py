@@ -368,3 +368,35 @@ def test_phase_shifted_candidate_keeps_the_detections_and_turns_the_frame_headin
                                0.0, atol=0.02)
     # the quarter's own twist is not the kept chain's (the correction does something)
     assert np.abs(np.angle(np.exp(1j * (o1 - o0)))).max() > 0.01
+
+
+def test_the_chain_choice_weighs_the_edge_term_by_its_own_setting(monkeypatch):
+    # the chain choice scores candidates with evidence_edge_weight (8: on the stress world's train-trial
+    # scenes the edge term, which sees which limb occludes which, told a chain from its mirror where the
+    # pixel likelihood did not); without the setting, image_evidence's default weight
+    import keypose_flow.refine.evidence as evidence
+    from keypose_flow.refine.chains import sequence_evidence
+    from keypose_flow.refine.windows import RefineSettings
+
+    seen = []
+
+    def fake_image_evidence(joints, frames, cameras, body, hist, space, background_hist=None, backgrounds=None,
+                            valid=None, settings=None, body_scale=1.0, rest_joints=None, body_pixels=None):
+        seen.append(float(settings.edge_weight))
+        n = len(joints)
+        z = np.zeros(n)
+        return evidence.ImageEvidence(per_frame=z, likelihood=z, edge=z, edge_cost=z, total=0.0, body_pixels=1.0,
+                                      n_valid=n)
+
+    monkeypatch.setattr(evidence, "image_evidence", fake_image_evidence)
+    model = load_shipped("walking")
+    T = 12
+    data = type("D", (), dict(model=model, frames=np.zeros((T, 4, 4, 3), np.uint8), cameras=[None] * T, body=None,
+                              hist=None, space="rgb", background_hist=None, backgrounds=None, body_scale=1.0))()
+    motion = (np.linspace(0, 0.4, T), np.zeros((T, model.n_components)), np.zeros((T, 2)), np.zeros(T))
+    params = NelderMeadRefiner.Params()
+    assert params.evidence_edge_weight == 8.0 and params.edge_weight == 0.0    # the refiners' own term stays off
+    sequence_evidence(data, *motion, (2, 9), params)
+    sequence_evidence(data, *motion, (2, 9), NelderMeadRefiner.Params(evidence_edge_weight=3.0))
+    sequence_evidence(data, *motion, (2, 9), RefineSettings())
+    assert seen == [8.0, 3.0, evidence.EvidenceSettings().edge_weight]
