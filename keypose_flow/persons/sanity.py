@@ -8,6 +8,9 @@ an occluder (foliage, a tree trunk) or on empty background.
 |---|---|
 | ``person_hidden`` | frames with a pose where the person track finds no person (occluded, out of view) |
 | ``detections_far_from_person`` | retained key-pose detections away from the person's box (clutter) |
+| ``detections_on_other_person`` | retained key-pose detections on another person's track, not the target's |
+| ``pose_on_other_person`` | the recovered body, projected, covers another person's track rather than the target's |
+| ``pose_far_from_person`` | in a run of frames the recovered body stands away from the target's box and every track |
 | ``low_image_support`` | the refined body stands out from the background by less than an absolute floor |
 | ``stature_mismatch`` | the recovered body's image height disagrees with the person's box |
 | ``ground_position_mismatch`` | the recovered feet are not at the bottom of the person's box |
@@ -21,8 +24,10 @@ import numpy as np
 
 from ..params import param
 from .filter import hold_boxes
+from .tracks import box_iou
 
-__all__ = ["SanityConfig", "Finding", "check_poses", "frame_runs", "hold_ends"]
+__all__ = ["SanityConfig", "Finding", "check_poses", "frame_runs", "hold_ends", "other_person_boxes",
+           "pose_boxes", "scene_tracks"]
 
 
 @dataclass
@@ -40,6 +45,24 @@ class SanityConfig:
     frontal_deg: float = param(30.0, "a walk within this angle of the line of sight is near frontal")
     frontal_fraction: float = param(0.6, "warn when this fraction of the walking frames is near frontal")
     min_speed: float = param(0.3, "frames moving slower than this (m/s) do not count for the frontal test")
+    same_person_iou: float = param(0.3, "another track's box overlapping the target's box by this IoU is the "
+                                        "target herself (a duplicate track), not another person")
+    other_iou: float = param(0.3, "the recovered body's box overlaps another person's box by at least this IoU "
+                                  "(and more than the target's by other_margin) to count as on that person")
+    other_margin: float = param(0.15, "IoU by which the body's overlap with another person must exceed its "
+                                      "overlap with the target")
+    other_min_sightings: int = param(2, "pose_on_other_person: at least this many frames where the body is on "
+                                        "another person's sighting", low=1)
+    other_fraction: float = param(0.2, "pose_on_other_person: and at least this fraction of the frames where "
+                                       "another person was sighted beside a valid pose", low=0)
+    other_hold: int = param(5, "another track's sighting stands for this many frames either side (tracks are "
+                               "seen at the whole-frame searches only; detections_on_other_person, "
+                               "pose_far_from_person)", low=0)
+    far_iou: float = param(0.05, "pose_far_from_person: a frame whose body box overlaps the target's box by "
+                                 "less than this IoU ...", low=0)
+    far_centre: float = param(0.75, "... and whose centre is farther than this (target box heights) from the "
+                                    "box centre stands away from the person", low=0)
+    far_min_run: int = param(8, "pose_far_from_person: warn for runs of at least this many such frames", low=1)
 
 
 @dataclass
@@ -75,10 +98,76 @@ def _box_distance(uv: np.ndarray, box: np.ndarray) -> np.ndarray:
     return np.hypot(du, dv)
 
 
+def scene_tracks(persons: dict, scene: dict) -> np.ndarray | None:
+    """The ``persons`` artefact's candidate tracks (``tracks (N, T, 4)``, original video pixels) in the
+    scene's pixels (its ``scale``), or None when the artefact has none."""
+    from .fit import boxes_to_scene
+
+    tr = persons.get("tracks")
+    if tr is None:
+        return None
+    return boxes_to_scene(np.asarray(tr, float), float(persons.get("scale", scene.get("scale", 1.0))))
+
+
+def pose_boxes(marker_uv: np.ndarray) -> np.ndarray:
+    """Image box (T, 4) (u0, v0, u1, v1) of the projected markers of each frame; NaN where any is missing."""
+    uv = np.asarray(marker_uv, float)
+    ok = np.isfinite(uv).all(axis=(1, 2))
+    out = np.full((len(uv), 4), np.nan)
+    if ok.any():
+        out[ok] = np.c_[uv[ok, :, 0].min(axis=1), uv[ok, :, 1].min(axis=1),
+                        uv[ok, :, 0].max(axis=1), uv[ok, :, 1].max(axis=1)]
+    return out
+
+
+def other_person_boxes(tracks: np.ndarray, target: int, boxes: np.ndarray, same_iou: float = 0.3,
+                       hold: int = 0) -> np.ndarray:
+    """The sightings of the people other than the target, (M, T, 4), NaN elsewhere.
+
+    Parameters
+    ----------
+    tracks : ndarray of shape (N, T, 4)
+        Every candidate track's boxes at its sightings (the ``persons`` artefact's ``tracks``, in the same
+        pixels as ``boxes``), NaN elsewhere.
+    target : int
+        Index of the target track (−1: none).
+    boxes : ndarray of shape (T, 4)
+        The target's box per frame (NaN where not found).
+    same_iou : float
+        A sighting overlapping the target's box of its frame by at least this IoU is the target herself
+        (two tracks of one person, or a track that once jumped onto her) and is dropped.
+    hold : int
+        Each remaining sighting also stands for the ``hold`` frames either side (where no sighting of the
+        same track is nearer).
+
+    Returns
+    -------
+    ndarray of shape (M, T, 4)
+        M = N − 1 with a target, N without; pixels.
+    """
+    tr = np.asarray(tracks, float)
+    if tr.ndim != 3 or tr.shape[-1] != 4:
+        return np.zeros((0, len(boxes), 4))
+    keep = [i for i in range(len(tr)) if i != target]
+    out = tr[keep].copy()
+    b = np.asarray(boxes, float)
+    for m in range(len(out)):
+        seen = np.isfinite(out[m]).all(axis=1)
+        her = seen & np.isfinite(b).all(axis=1)
+        if her.any():
+            same = np.zeros(len(b), bool)
+            same[her] = box_iou(out[m][her], b[her]) >= same_iou
+            out[m][same] = np.nan
+        if hold > 0:
+            out[m] = hold_boxes(out[m], hold)
+    return out
+
+
 def check_poses(valid: np.ndarray, marker_uv: np.ndarray, boxes: np.ndarray, *, root_xy: np.ndarray | None = None,
                 camera_xy: np.ndarray | None = None, fps: float = 25.0, image_support: np.ndarray | None = None,
                 det_frame: np.ndarray | None = None, det_uv: np.ndarray | None = None,
-                walking: bool = True, cfg: SanityConfig | None = None) -> tuple[np.ndarray, list[Finding]]:
+                walking: bool = True, tracks: np.ndarray | None = None, target: int = -1,
+                cfg: SanityConfig | None = None) -> tuple[np.ndarray, list[Finding]]:
     """The checks of the module docstring.
 
     Parameters
@@ -98,6 +187,11 @@ def check_poses(valid: np.ndarray, marker_uv: np.ndarray, boxes: np.ndarray, *, 
     det_frame : ndarray of shape (K,) int, det_uv : ndarray of shape (K, 2), optional
         Retained key-pose detections and their image positions (ground anchor), same pixels.
     walking : bool
+    tracks : ndarray of shape (N, T, 4), optional
+        Every candidate person track's sightings (the ``persons`` artefact's ``tracks``, converted to the
+        same pixels), NaN elsewhere: the other people in the frame (``*_on_other_person``).
+    target : int
+        Index of the target in ``tracks`` (−1: none).
     cfg : SanityConfig, optional
 
     Returns
@@ -123,6 +217,8 @@ def check_poses(valid: np.ndarray, marker_uv: np.ndarray, boxes: np.ndarray, *, 
                                                            "runs": [list(r) for r in runs]}))
             valid &= ~hidden
     box_h = boxes[:, 3] - boxes[:, 1]
+    others = (other_person_boxes(tracks, target, boxes, cfg.same_person_iou) if tracks is not None else None)
+    out.extend(_pose_against_people(valid, marker_uv, boxes, others, cfg))
     both = valid & seen & np.isfinite(marker_uv).all(axis=(1, 2))
     if both.sum() >= 3:
         uv = np.asarray(marker_uv, float)
@@ -156,11 +252,29 @@ def check_poses(valid: np.ndarray, marker_uv: np.ndarray, boxes: np.ndarray, *, 
         if have.any():
             d[have] = _box_distance(np.asarray(det_uv, float)[have], hb[have]) / (hb[have, 3] - hb[have, 1])
         far = d > cfg.far_distance
-        if far.any():
-            out.append(Finding("detections_far_from_person", f"{int(far.sum())} of {len(f)} retained key-pose "
-                               f"detections (frames {', '.join(str(x) for x in f[far][:8])}) lie far from "
+        on_other = np.zeros(len(f), bool)
+        if others is not None and len(others):
+            duv = np.asarray(det_uv, float)
+            held_o = np.stack([hold_boxes(o, cfg.other_hold) for o in others])[:, f]     # (M, K, 4)
+            for o in held_o:
+                ok = np.isfinite(o).all(axis=1) & far
+                if ok.any():
+                    do = np.full(len(f), np.inf)
+                    do[ok] = _box_distance(duv[ok], o[ok]) / (o[ok, 3] - o[ok, 1])
+                    on_other |= do <= cfg.far_distance
+        far_all = far & ~on_other
+        if on_other.any():
+            out.append(Finding("detections_on_other_person", f"{int(on_other.sum())} of {len(f)} retained key-pose "
+                               f"detections (frames {', '.join(str(x) for x in f[on_other][:8])}) lie on another "
+                               "person's track, not the target's: the linked chain (and the poses through it) may "
+                               "follow someone else there; check the overlay, or give the target with camera.yaml's "
+                               "person: {frame, box}",
+                               {"n_other": int(on_other.sum()), "n": int(len(f)), "frames": f[on_other].tolist()}))
+        if far_all.any():
+            out.append(Finding("detections_far_from_person", f"{int(far_all.sum())} of {len(f)} retained key-pose "
+                               f"detections (frames {', '.join(str(x) for x in f[far_all][:8])}) lie far from "
                                "every person track: the linked chain passes through clutter there",
-                               {"n_far": int(far.sum()), "n": int(len(f)), "frames": f[far].tolist()}))
+                               {"n_far": int(far_all.sum()), "n": int(len(f)), "frames": f[far_all].tolist()}))
     if walking and root_xy is not None and camera_xy is not None and valid.sum() > 5:
         xy = np.asarray(root_xy, float)
         k = max(1, int(round(0.5 * fps)))
@@ -178,6 +292,59 @@ def check_poses(valid: np.ndarray, marker_uv: np.ndarray, boxes: np.ndarray, *, 
                                    "the camera): her distance comes from her image size and the assumed "
                                    "stature only, so expect larger depth errors", {"fraction": frac}))
     return valid, out
+
+
+def _pose_against_people(valid: np.ndarray, marker_uv: np.ndarray, boxes: np.ndarray,
+                         others: np.ndarray | None, cfg: SanityConfig) -> list[Finding]:
+    """``pose_on_other_person`` and ``pose_far_from_person`` (see the module docstring)."""
+    out: list[Finding] = []
+    pb = pose_boxes(marker_uv)
+    have = np.asarray(valid, bool) & np.isfinite(pb).all(axis=1)
+    seen = np.isfinite(boxes).all(axis=1)
+    iou_t = np.zeros(len(pb))
+    both = have & seen
+    iou_t[both] = box_iou(pb[both], boxes[both])
+    iou_o = np.zeros(len(pb))
+    sighted = np.zeros(len(pb), bool)
+    if others is not None and len(others):
+        for o in others:
+            s = have & np.isfinite(o).all(axis=1)
+            sighted |= s
+            io = np.zeros(len(pb))
+            io[s] = box_iou(pb[s], o[s])
+            iou_o = np.maximum(iou_o, io)
+    on_other = sighted & (iou_o >= cfg.other_iou) & (iou_o > iou_t + cfg.other_margin)
+    near_other = on_other.copy()           # on another person's box held from her nearest sighting
+    if others is not None and len(others):
+        for o in others:
+            oh = hold_boxes(o, cfg.other_hold)
+            s = have & np.isfinite(oh).all(axis=1)
+            near_other[s] |= box_iou(pb[s], oh[s]) >= cfg.other_iou
+    n_sighted = int(sighted.sum())
+    if on_other.sum() >= cfg.other_min_sightings and on_other.sum() >= cfg.other_fraction * max(n_sighted, 1):
+        fr = np.flatnonzero(on_other)
+        out.append(Finding("pose_on_other_person", f"at {len(fr)} of the {n_sighted} frames where another person was "
+                           f"sighted (frames {', '.join(str(int(x)) for x in fr[:8])}) the recovered body covers that "
+                           "person's box rather than the target's (the most persistent walker): the poses, or the "
+                           "target's track, are on someone else there; check the overlay, or give the target with "
+                           "camera.yaml's person: {frame, box}", {"n_frames": int(len(fr)), "n_sighted": n_sighted,
+                                                                  "frames": fr.tolist()}))
+    if both.any():
+        h = np.maximum(boxes[:, 3] - boxes[:, 1], 1.0)
+        cp = (pb[:, :2] + pb[:, 2:]) / 2
+        cb = (boxes[:, :2] + boxes[:, 2:]) / 2
+        dc = np.full(len(pb), np.nan)
+        dc[both] = np.linalg.norm(cp[both] - cb[both], axis=1) / h[both]
+        away = both & (iou_t < cfg.far_iou) & (dc > cfg.far_centre) & ~near_other
+        runs = [r for r in frame_runs(away) if r[1] - r[0] + 1 >= cfg.far_min_run]
+        if runs:
+            n = int(sum(b - a + 1 for a, b in runs))
+            out.append(Finding("pose_far_from_person", f"in frames {_runs_text(runs)} the recovered body stands away "
+                               "from the person's box and from every other person track: the poses and the person "
+                               "track disagree there — one of them is off the person (a lost chain: clutter, the "
+                               "wrong scale or depth; or the track on something else); check the "
+                               "overlay", {"n_frames": n, "runs": [list(r) for r in runs]}))
+    return out
 
 
 def hold_ends(poses: dict, seen: np.ndarray) -> tuple[dict, np.ndarray]:

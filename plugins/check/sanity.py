@@ -12,7 +12,7 @@ from keypose_flow.camera import apply_homography
 from keypose_flow.engine.stage import Context, Stage, param
 from keypose_flow.export.poses2d import project_markers
 from keypose_flow.export.skeleton import camera_from_ground_homography
-from keypose_flow.persons.sanity import SanityConfig, check_poses, frame_runs, hold_ends
+from keypose_flow.persons.sanity import SanityConfig, check_poses, frame_runs, hold_ends, scene_tracks
 
 
 @dataclass
@@ -68,7 +68,8 @@ class SanityCheck(Stage):
         valid, findings = check_poses(valid0, uv, boxes, root_xy=np.asarray(poses["root_pos"], float)[:, :2],
                                       camera_xy=cam, fps=float(scene["fps"]),
                                       image_support=poses.get("image_support"), det_frame=det_f, det_uv=det_uv,
-                                      walking=walking, cfg=params)
+                                      walking=walking, cfg=params, tracks=scene_tracks(per, scene),
+                                      target=int(per.get("target", -1)))
         for f in findings:
             ctx.warn(f.code, f.message, **f.details)
         out = dict(poses)
