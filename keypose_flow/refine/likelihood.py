@@ -209,6 +209,10 @@ def release_tables() -> None:
 FRAME_TABLES = FrameTables()
 
 
+#: frames whose tables :func:`_frame_tables` computes in one batch
+TABLE_BATCH = 32
+
+
 def _frame_tables(sub: np.ndarray, bsub: np.ndarray | None, b: int, space: str, sigma: float, outlier: float,
                   store: FrameTables | None) -> tuple[np.ndarray, np.ndarray | None]:
     """``q (n, h, w) int32`` and ``log_out (n, h, w) float32`` (None without ``bsub``) of the kept pixels
@@ -221,10 +225,14 @@ def _frame_tables(sub: np.ndarray, bsub: np.ndarray | None, b: int, space: str, 
     keys = [store.key(sub[t], None if bsub is None else bsub[t], settings) for t in range(n)]
     got = [store.get(k) for k in keys]
     miss = [t for t in range(n) if got[t] is None]
-    if miss:
-        qm = quantise(sub[miss], b, space).astype(np.int32)
-        lm = background_log_density(sub[miss], bsub[miss], space, sigma, outlier) if bsub is not None else None
-        for i, t in enumerate(miss):
+    # the missing frames in batches of TABLE_BATCH (per-pixel arithmetic: the same values in any batch; a
+    # batch of 180 frames took 9x the CPU of the same frames in batches of 32, its float temporaries
+    # outgrowing the caches)
+    for c in range(0, len(miss), TABLE_BATCH):
+        part = miss[c:c + TABLE_BATCH]
+        qm = quantise(sub[part], b, space).astype(np.int32)
+        lm = background_log_density(sub[part], bsub[part], space, sigma, outlier) if bsub is not None else None
+        for i, t in enumerate(part):
             got[t] = (np.ascontiguousarray(qm[i]), None if lm is None else np.ascontiguousarray(lm[i]))
             store.put(keys[t], *got[t])
     q = np.stack([g[0] for g in got])

@@ -31,7 +31,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from .likelihood import FRAME_TABLES, PixelLikelihood
+from .likelihood import FRAME_TABLES, TABLE_BATCH, PixelLikelihood
 
 __all__ = ["refine_candidates", "warm_tables", "screen_jobs"]
 
@@ -88,13 +88,14 @@ def warm_tables(data, frames: np.ndarray, settings) -> int:
     per_frame = (-(-H // s)) * (-(-W // s)) * (4 + (4 if data.backgrounds is not None else 0))
     if per_frame * len(frames) > FRAME_TABLES.max_bytes // 2:
         return 0
-    # contiguous runs read as slices (a lazy clip reads a run at once)
+    # contiguous runs read as slices (a lazy clip reads a run at once), in batches of TABLE_BATCH frames
     for run in np.split(frames, np.flatnonzero(np.diff(frames) > 1) + 1):
-        sl = slice(int(run[0]), int(run[-1]) + 1)
-        PixelLikelihood(data.frames[sl], data.hist, data.space,
-                        backgrounds=None if data.backgrounds is None else data.backgrounds[sl],
-                        background_hist=data.background_hist, sigma=settings.sigma, outlier=settings.outlier,
-                        stride=s)
+        for a in range(int(run[0]), int(run[-1]) + 1, TABLE_BATCH):
+            sl = slice(a, min(a + TABLE_BATCH, int(run[-1]) + 1))
+            PixelLikelihood(data.frames[sl], data.hist, data.space,
+                            backgrounds=None if data.backgrounds is None else data.backgrounds[sl],
+                            background_hist=data.background_hist, sigma=settings.sigma, outlier=settings.outlier,
+                            stride=s)
     return len(frames)
 
 

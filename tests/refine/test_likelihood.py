@@ -156,3 +156,20 @@ def test_edge_maps_kept_by_content_equal_fresh_ones(monkeypatch):
             got = edges.EdgeMaps(frames[sl], 2, st, bgs[sl] if b else None).cost
             assert np.array_equal(got, fresh[b][sl])
     assert store.misses == 2 * 5 and store.hits == 2 * (3 + 4 + 3) - 2 * 5
+
+
+def test_tables_of_more_frames_than_a_batch_equal_one_pass():
+    from keypose_flow.refine.likelihood import TABLE_BATCH, FrameTables, PixelLikelihood
+    rng = np.random.default_rng(5)
+    n = TABLE_BATCH + 9
+    frames = rng.integers(0, 256, (n, 12, 16, 3), dtype=np.uint8)
+    bgs = rng.integers(0, 256, (n, 12, 16, 3), dtype=np.uint8)
+    hist = rng.random((13, 8, 8, 8))
+    hist /= hist.sum(axis=(1, 2, 3), keepdims=True)
+    one = PixelLikelihood(frames, hist, "hsv", backgrounds=bgs, sigma=12.0, stride=2, tables=None)
+    store = FrameTables()
+    PixelLikelihood(frames[3:7], hist, "hsv", backgrounds=bgs[3:7], sigma=12.0, stride=2, tables=store)
+    batched = PixelLikelihood(frames, hist, "hsv", backgrounds=bgs, sigma=12.0, stride=2, tables=store)
+    assert len(store) == n
+    np.testing.assert_array_equal(batched.q, one.q)
+    np.testing.assert_array_equal(batched.log_out, one.log_out)
