@@ -119,6 +119,15 @@ class EstimateConfig:
         The camera must turn at least this much for the test.
     pan_sigma_deg : float
         Standard deviation of a frame's roll under a tripod head, degrees.
+    height_prior_m : float
+        Median of a log-normal prior on the camera height, metres (NaN: no prior, the default).
+        Krahnstoever & Mendonca (2005) calibrate with priors: where the person's motion leaves the
+        horizon and the height loosely determined, the posterior of prior and clip is the estimate
+        (``keypose_flow.calibration.auto.auto_camera``'s third step, a hand-held camera at eye height
+        as the prior's median). With a prior the horizon and height are not judged against their
+        tolerances (the prior determines them); their posterior sigmas are reported.
+    height_prior_sigma : float
+        Standard deviation of the prior on ``log(camera height)``.
     """
 
     min_frames: int = 10
@@ -136,6 +145,8 @@ class EstimateConfig:
     pan_max_rotation_dev: float = 0.01
     pan_min_angle_deg: float = 2.0
     pan_sigma_deg: float = 0.05
+    height_prior_m: float = float("nan")
+    height_prior_sigma: float = 0.3
 
 
 @dataclass
@@ -348,6 +359,7 @@ class _Model:
         self.roll_sigma = roll_sigma
         self.turning = False                # a camera that only turns: no roll in any frame
         self.pan_sigma = np.radians(0.05)
+        self.h_prior: tuple[float, float] | None = None     # (log median, sigma) of the camera height
 
     def _fixed_params(self) -> set[str]:
         s = set()
@@ -459,7 +471,15 @@ class _Model:
         if mask is not None:
             r, ax = r[mask], ax[mask]
         prior = np.array([q[2] / self.roll_sigma]) if "roll" in self.free else np.zeros(0)
+        if self.h_prior is not None and "logh" in self.free:
+            prior = np.append(prior, (np.log(q[3]) - self.h_prior[0]) / self.h_prior[1])
         return np.concatenate([r[:, 0], r[ax, 1], self.chain_residuals(*q), prior])
+
+    def prior_cost(self, f: float, pitch: float, roll: float, h: float) -> float:
+        """Squared residual of the camera-height prior (0 without one)."""
+        if self.h_prior is None or "logh" not in self.free:
+            return 0.0
+        return float(((np.log(h) - self.h_prior[0]) / self.h_prior[1]) ** 2)
 
     def frame_errors(self, p: np.ndarray) -> np.ndarray:
         """Per-frame residual size in units where the median is about one sigma."""
@@ -656,6 +676,11 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
     # a camera that only turns? (K-free eigenvalue test now; the rotation test with the fitted K below)
     pan = chain is not None and turning_chain(chain[vi], cfg.pan_max_modulus_dev, cfg.pan_min_angle_deg)
     model.pan_sigma = np.radians(cfg.pan_sigma_deg)
+    prior_on = bool(np.isfinite(cfg.height_prior_m) and cfg.height_prior_m > 0)
+    if prior_on:
+        if not cfg.height_prior_sigma > 0:
+            raise ValueError(f"estimate_camera: height_prior_sigma must be positive, got {cfg.height_prior_sigma}")
+        model.h_prior = (float(np.log(cfg.height_prior_m)), float(cfg.height_prior_sigma))
 
     # --- coarse consensus search (truncated quadratic cost) on at most 60 frames ---
     sub = np.unique(np.linspace(0, len(vi) - 1, min(len(vi), 60)).round().astype(int))
@@ -672,8 +697,8 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
             for h in h_grid:
                 e2 = np.sum(coarse.residuals_of(f, pitch, 0.0, h) ** 2, axis=1)
                 c2 = coarse.chain_residuals(f, pitch, 0.0, h) ** 2
-                cands.append((float(np.minimum(e2, tau_cost ** 2).sum() + np.minimum(c2, 9.0).sum()),
-                              f, pitch, h))
+                cands.append((float(np.minimum(e2, tau_cost ** 2).sum() + np.minimum(c2, 9.0).sum()
+                                    + model.prior_cost(f, pitch, 0.0, h)), f, pitch, h))
     cands.sort(key=lambda c: c[0])
 
     lo = {"logf": np.log(0.05 * L), "pitch": -np.pi / 2.5, "roll": -np.pi / 4, "logh": np.log(0.02)}
@@ -696,7 +721,8 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
             res_p = r.x
         e = model.frame_errors(res_p) * 0.6745
         c2 = model.chain_residuals(*model.unpack(res_p)) ** 2
-        score = float(np.minimum(e ** 2, tau_cost ** 2).sum() + np.minimum(c2, 9.0).sum())
+        score = float(np.minimum(e ** 2, tau_cost ** 2).sum() + np.minimum(c2, 9.0).sum()
+                      + model.prior_cost(*model.unpack(res_p)))
         if best is None or score < best[0]:
             best = (score, res_p)
     p = best[1]
@@ -797,20 +823,26 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
         unobs.append("focal_px")
     # the horizon's tolerance is an angle; with the focal length undetermined, at a typical focal length
     f_tol = float(assume_focal_px or L) if unobs[:1] == ["focal_px"] else f
-    if "horizon_v" not in fixed and not sigma["horizon_v"] <= f_tol * np.tan(np.radians(cfg.max_sigma_pitch_deg)):
+    # with a prior on the camera height, the posterior sigmas of horizon and height are reported, not
+    # judged (the prior determines them) — but a person who never changes depth still shows no horizon
+    judge = not (prior_on and "camera_height_m" not in fixed)
+    if judge and "horizon_v" not in fixed and \
+            not sigma["horizon_v"] <= f_tol * np.tan(np.radians(cfg.max_sigma_pitch_deg)):
         unobs.append("horizon_v")
     if chain is None and "horizon_v" not in fixed and "horizon_v" not in unobs:
         fv = foot[vi][inl, 1]
         if float(np.percentile(fv, 95) - np.percentile(fv, 5)) < cfg.min_foot_spread_px:
             unobs.append("horizon_v")       # the person never changes depth: nothing shows the horizon
-    if "camera_height_m" not in fixed and not sigma["camera_height_m"] <= cfg.max_rel_sigma_height * h:
+    if judge and "camera_height_m" not in fixed and not sigma["camera_height_m"] <= cfg.max_rel_sigma_height * h:
         unobs.append("camera_height_m")
     if "focal_px" not in fixed and "focal_px" not in unobs and not (0.3 * L < f < 15 * L):
         unobs.insert(0, "focal_px")      # fields of view outside 4-120 degrees: not a real solution
     desc = (f"f = {f:.0f} +- {sigma['focal_px']:.0f} px, horizon at v = {hv:.1f} +- {sigma['horizon_v']:.1f} px, "
             f"camera height {h:.2f} +- {sigma['camera_height_m']:.2f} m (stature {stature_m:.2f} m), "
             f"pitch {np.degrees(pitch):.1f} deg, roll {np.degrees(roll):.1f} deg; {int(inl.sum())} of "
-            f"{n} frames fit, RMS {rms:.1f} px{chain_note}")
+            f"{n} frames fit, RMS {rms:.1f} px{chain_note}"
+            + (f"; camera height prior {cfg.height_prior_m:.2f} m x/÷ {np.exp(cfg.height_prior_sigma):.2f}"
+               if prior_on and "camera_height_m" not in fixed else ""))
     if "focal_px" in unobs and assume_focal_px is not None:
         # the rest is judged again with the focal length held (thresholds depend on it)
         if not assume_focal_px > 0:

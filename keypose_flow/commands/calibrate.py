@@ -30,8 +30,8 @@ log = logging.getLogger(__name__)
 
 def calibrate_clip(clip: str | Path, *, stature_m: float = 1.70, partial: dict | None = None,
                    static: str = "auto", hold: bool = False, width_factor: float = 0.5,
-                   stop: int | None = None, assume_focal: bool = True, out: str | Path | None = None
-                   ) -> tuple:
+                   stop: int | None = None, assume_focal: bool = True, out: str | Path | None = None,
+                   warnings: list | None = None) -> tuple:
     """Track the person, estimate the camera and (with ``out``) write ``camera.yaml`` and ``check.png``.
 
     Parameters
@@ -52,10 +52,13 @@ def calibrate_clip(clip: str | Path, *, stature_m: float = 1.70, partial: dict |
     stop : int, optional
         Use only the first ``stop`` frames.
     assume_focal : bool
-        When the clip does not determine the focal length, assume ``max(width, height)`` pixels (and say
-        so); False: fail instead.
+        When the clip does not determine the camera, fall back as ``keypose-flow video`` does
+        (:func:`keypose_flow.calibration.auto.auto_camera`: a loose fit, her boxes, the focal length
+        ``max(width, height)`` pixels, a camera at eye height — each said so); False: fail instead.
     out : path, optional
         Folder for ``camera.yaml`` and ``check.png``.
+    warnings : list, optional
+        Receives ``(code, message)`` of each fallback taken (``camera_uncertain``, ``camera_assumed``).
 
     Returns
     -------
@@ -65,7 +68,7 @@ def calibrate_clip(clip: str | Path, *, stature_m: float = 1.70, partial: dict |
     """
     from ..calibration import estimate_camera, write_estimate_yaml
     from ..calibration.check import draw_check_image
-    from ..calibration.auto import person_measurements
+    from ..calibration.auto import auto_camera, person_measurements
     from ..persons import PersonConfig, track_person
     from ..scenes.bundle import guess_focal, read_camera_yaml, read_video
 
@@ -95,8 +98,18 @@ def calibrate_clip(clip: str | Path, *, stature_m: float = 1.70, partial: dict |
     log.info("persons: %s", track.message)
     is_static = bool(track.static)
     H_pair, axes = person_measurements(frames, track.boxes, is_static, hold=hold)
-    est = estimate_camera(track.boxes, W, H, stature_m=stature_m, static=is_static, H_pair=H_pair,
-                          partial=given, assume_focal_px=guess_focal(W, H) if assume_focal else None, axes=axes)
+    if assume_focal:
+        # the same fallbacks as keypose-flow video (source/video): loose fit, boxes, a camera at eye height
+        auto = auto_camera(track.boxes, W, H, stature_m=stature_m, static=is_static, H_pair=H_pair, axes=axes,
+                           focal_guess=guess_focal(W, H), partial=given)
+        est = auto.estimate
+        for code, message, _ in auto.warnings:
+            log.info("%s: %s", code, message)
+            if warnings is not None:
+                warnings.append((code, message))
+    else:
+        est = estimate_camera(track.boxes, W, H, stature_m=stature_m, static=is_static, H_pair=H_pair,
+                              partial=given, axes=axes)
     written: list[Path] = []
     if out is not None and est.success:
         out = Path(out)
@@ -120,11 +133,14 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     partial = {"focal_px": args.focal, "horizon_v": args.horizon, "camera_height_m": args.camera_height}
     static = "auto" if args.camera == "auto" else ("yes" if args.camera == "static" else "no")
     out = Path(args.out) if args.out else Path("calib") / Path(args.clip).stem
+    notes: list = []
     est, track, written = calibrate_clip(args.clip, stature_m=args.stature, partial=partial, static=static,
                                          hold=args.hold, width_factor=args.width_factor, stop=args.stop,
-                                         assume_focal=not args.strict, out=out)
+                                         assume_focal=not args.strict, out=out, warnings=notes)
     sys.stdout.write(f"person: {track.message}\n")
     sys.stdout.write(f"camera: {'static' if est.static else 'moving'}; {est.message}\n")
+    for code, message in notes:
+        sys.stdout.write(f"warning {code}: {message}\n")
     if not est.success:
         sys.stderr.write("calibrate: the camera could not be estimated from this clip; give the missing values "
                          "(--focal, --horizon, --camera-height, or in camera.yaml) or ground points\n")
@@ -154,7 +170,8 @@ def register(subparsers) -> None:
                    help="person width / HOG window width (0.5 walking, 0.7 golf)")
     p.add_argument("--stop", type=int, help="use only the first STOP frames")
     p.add_argument("--strict", action="store_true",
-                   help="fail when the focal length is not determined instead of assuming max(width, height)")
+                   help="fail when the clip does not determine the camera instead of falling back (a loose fit, "
+                   "the focal length max(width, height), a camera at eye height)")
     p.set_defaults(func=cmd_calibrate)
 
 

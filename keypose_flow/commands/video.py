@@ -95,9 +95,14 @@ def write_bundle_camera(scene: dict, clip: Path, folder: Path) -> Path:
                       image_points=img, ground_points=ground)
     est = scene.get("camera_estimate")
     if isinstance(est, dict):
+        assumed = [k for k in str(est.get("assumed", "")).split(",") if k]
+        names = {"focal_px": "focal length", "horizon_v": "horizon", "camera_height_m": "camera height"}
+        guess = (f"# GUESSED, not measured: {', '.join(names.get(k, k) for k in assumed)} (see the run's "
+                 "camera_assumed warning).\n") if assumed else ""
         note = (f"# camera estimated by keypose-flow from the person (assumed stature {est.get('stature_m', 1.7):.2f} m):\n"
                 f"# focal {est.get('f_px', float('nan')):.0f} px, horizon row {est.get('horizon_v', float('nan')):.0f}, "
                 f"camera height {est.get('camera_height_m', float('nan')):.2f} m (pixels of the original video).\n"
+                + guess +
                 "# The ground points are four image points with where this camera puts them on the ground;\n"
                 "# replace them with measured ones, or K with the real focal length, and rerun with --camera.\n")
         path.write_text(note + path.read_text())

@@ -217,11 +217,6 @@ class VideoSource(Stage):
     @staticmethod
     def _estimate_camera(scene: dict, track, params: Params, ctx: Context) -> None:
         """K, ref_frame, H_ground_ref and static_camera of a video without camera.yaml (in place)."""
-        try:
-            from keypose_flow.calibration import EstimateConfig, estimate_camera
-        except ImportError as exc:  # pragma: no cover - calibration ships with the package
-            raise RuntimeError("source/video: keypose_flow.calibration is missing; give a camera.yaml "
-                               "(docs/scenes.md)") from exc
         frames = scene["frames"]
         T, H, W = frames.shape[:3]
         static = bool(track.static) if track is not None else True
@@ -236,49 +231,16 @@ class VideoSource(Stage):
                                            chain=params.calibration_chain, silhouettes=params.calibration_silhouettes)
         if axes is not None:
             ctx.log.info("calibration: silhouette axes at %d leg crossings", int(np.isfinite(axes).all(axis=1).sum()))
-        f_guess = float(max(W, H))
-        est = estimate_camera(boxes, W, H, stature_m=params.stature_m, static=static, H_pair=H_pair,
-                              assume_focal_px=f_guess, axes=axes)
-        assumed = [str(k) for k in getattr(est, "assumed", ())]
-        ok = np.isfinite(boxes).all(axis=1)
-        if not est.success and ok.any():
-            # weakly determined (up to 3x the tolerances): the fit, said so, beats a guess at eye height,
-            # which is 20-50 px off for a camera 2 m up
-            loose = EstimateConfig(max_sigma_pitch_deg=3 * EstimateConfig.max_sigma_pitch_deg,
-                                   max_rel_sigma_height=3 * EstimateConfig.max_rel_sigma_height)
-            est2 = estimate_camera(boxes, W, H, stature_m=params.stature_m, static=static, H_pair=H_pair,
-                                   assume_focal_px=f_guess, axes=axes, config=loose)
-            # ... when it is a plausible camera: its roll within 2.5 sigma of the prior (a fit rolled by
-            # 20 degrees is the chain's error, not the camera)
-            if est2.success and abs(np.degrees(est2.roll_rad)) <= 2.5 * EstimateConfig.roll_sigma_deg:
-                est = est2
-                assumed = [str(k) for k in getattr(est, "assumed", ())]
-                ctx.warn("camera_uncertain", f"the person's motion determines the camera only loosely: horizon "
-                         f"+- {est.sigma.get('horizon_v', float('nan')):.1f} px, camera height "
-                         f"+- {est.sigma.get('camera_height_m', float('nan')):.2f} m ({est.message}); give "
-                         "horizon_v / camera_height_m in camera.yaml to replace them",
-                         sigma=dict(est.sigma), assumed=assumed)
-        if not est.success and ok.any():
-            # the clip does not determine the horizon: a hand-held or tripod camera at eye height sees the
-            # horizon through the person's eyes (~6 % of her height below the top of the head)
-            eye = float(np.median(boxes[ok, 1] + 0.06 * (boxes[ok, 3] - boxes[ok, 1])))
-            first = est.message
-            for partial in ({"horizon_v": eye}, {"horizon_v": eye, "focal_px": f_guess},
-                            {"horizon_v": eye, "focal_px": f_guess, "camera_height_m": 0.94 * params.stature_m}):
-                est = estimate_camera(boxes, W, H, stature_m=params.stature_m, static=static, H_pair=H_pair,
-                                      partial=partial, assume_focal_px=f_guess, axes=axes)
-                if est.success:
-                    assumed = sorted(set(partial) | set(getattr(est, "assumed", ())))
-                    ctx.warn("camera_assumed", f"the person's motion does not determine the camera ({first}); "
-                             f"assumed {', '.join(assumed)} (a camera at eye height: horizon through her "
-                             f"eyes at v = {eye:.0f} px): positions and stature scale with these guesses; "
-                             "give focal_px / horizon / camera height in camera.yaml to replace them",
-                             assumed=assumed, horizon_v=eye, f_px=float(est.f_px))
-                    break
-        elif assumed:
-            ctx.warn("camera_assumed", f"the clip does not determine {', '.join(assumed)}; assumed "
-                     f"f = {est.f_px:.0f} px (max(width, height)): positions scale with this guess",
-                     assumed=assumed, f_px=float(est.f_px))
+        from keypose_flow.calibration.auto import auto_camera
+
+        auto = auto_camera(boxes, W, H, stature_m=params.stature_m, static=static, H_pair=H_pair, axes=axes,
+                           focal_guess=float(max(W, H)))
+        est = auto.estimate
+        if auto.measurements == "boxes" and axes is not None:
+            ctx.log.info("calibration: the silhouette axes did not determine the camera; her boxes did (%s)",
+                         auto.tier)
+        for code, message, details in auto.warnings:
+            ctx.warn(code, message, **details)
         if not est.success or not np.isfinite(np.asarray(est.H_ground_ref, float)).all():
             raise ValueError(f"source/video: the camera could not be estimated from the person in "
                              f"{scene['name']}: {est.message}. Write a camera.yaml with focal_px, the "
@@ -287,5 +249,9 @@ class VideoSource(Stage):
                       "H_ground_ref": np.asarray(est.H_ground_ref, float), "static_camera": static,
                       "camera_estimate": {"f_px": float(est.f_px), "horizon_v": float(est.horizon_v),
                                           "camera_height_m": float(est.camera_height_m),
-                                          "stature_m": float(params.stature_m), "message": str(est.message)}})
+                                          "stature_m": float(params.stature_m), "message": str(est.message),
+                                          # strings (the benchmarks read every other value as a number)
+                                          "assumed": ",".join(sorted({str(k) for w in auto.warnings
+                                                                      for k in w[2].get("assumed", [])})),
+                                          "method": f"{auto.measurements}, {auto.tier}"}})
         ctx.log.info("camera estimated: %s", est.message)
