@@ -24,6 +24,7 @@ Core module: no plugin, no engine.
 """
 from __future__ import annotations
 
+import itertools
 import logging
 import multiprocessing
 import os
@@ -37,8 +38,10 @@ __all__ = ["refine_candidates", "warm_tables", "screen_jobs"]
 
 log = logging.getLogger(__name__)
 
-#: the work of the forked workers: (function, items), set just before the pool forks, cleared after
-_TASK: tuple | None = None
+#: the work of the forked workers, {token: (function, items)}: set just before a pool forks, removed after
+#: (a token per call, so that two stages running in threads never hand each other's work to a worker)
+_TASKS: dict = {}
+_TOKENS = itertools.count()
 
 
 def screen_jobs(n_tasks: int) -> int:
@@ -52,8 +55,8 @@ def screen_jobs(n_tasks: int) -> int:
     return max(1, min(frame_jobs(), int(n_tasks)))
 
 
-def _run(i: int):
-    fn, items = _TASK
+def _run(token: int, i: int):
+    fn, items = _TASKS[token]
     return fn(items[i])
 
 
@@ -63,14 +66,14 @@ def fork_map(fn, items: list, jobs: int) -> list:
     ``concurrent.futures.process.BrokenProcessPool``."""
     if jobs <= 1 or len(items) <= 1:
         return [fn(x) for x in items]
-    global _TASK
-    _TASK = (fn, list(items))
+    token = next(_TOKENS)
+    _TASKS[token] = (fn, list(items))
     try:
         with ProcessPoolExecutor(max_workers=min(int(jobs), len(items)),
                                  mp_context=multiprocessing.get_context("fork")) as pool:
-            return list(pool.map(_run, range(len(items))))
+            return list(pool.map(_run, [token] * len(items), range(len(items))))
     finally:
-        _TASK = None
+        _TASKS.pop(token, None)
 
 
 def warm_tables(data, frames: np.ndarray, settings) -> int:

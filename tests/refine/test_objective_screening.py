@@ -20,7 +20,7 @@ def test_fork_map_returns_in_order_what_the_loop_returns():
     ref = [fn(i) for i in (3, 0, 2, 1)]
     assert [o[:2] for o in out] == [r[:2] for r in ref]
     assert all(np.array_equal(o[2], r[2]) for o, r in zip(out, ref))
-    assert sp._TASK is None
+    assert not sp._TASKS
 
 
 @needs_fork
@@ -31,7 +31,7 @@ def test_fork_map_raises_the_workers_exception():
         return i
     with pytest.raises(ValueError, match="item 2 is bad"):
         sp.fork_map(fn, [0, 1, 2, 3], jobs=2)
-    assert sp._TASK is None
+    assert not sp._TASKS
 
 
 def test_one_job_runs_here_and_screen_jobs_obeys_the_environment(monkeypatch):
@@ -146,3 +146,14 @@ def test_the_refiner_screens_side_by_side_with_the_same_poses(walking_scene, mon
     assert out["1"]["chain_screen_evals"] > 0 and len(out["1"]["chain_names"]) >= 2
     assert calls == [2]                                 # the second run forked two workers, and did not fall back
     assert digest_artefact(out["1"]) == digest_artefact(out["2"])
+
+
+@needs_fork
+def test_two_threads_forking_at_once_get_their_own_work():
+    from concurrent.futures import ThreadPoolExecutor
+    def job(tag):
+        return sp.fork_map(lambda i: (tag, i * i), list(range(4)), jobs=2)
+    with ThreadPoolExecutor(2) as ex:
+        a, b = ex.map(job, ["a", "b"])
+    assert a == [("a", i * i) for i in range(4)] and b == [("b", i * i) for i in range(4)]
+    assert not sp._TASKS
