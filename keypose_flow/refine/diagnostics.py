@@ -12,6 +12,7 @@ import numpy as np
 
 from ..params import param
 from .labels import person_masks
+from .seen import background_seen_chunks
 from .visibility import foreground_support, low_support_runs
 
 __all__ = ["DiagnosticSettings", "Finding", "WindowOutcomes", "window_outcomes", "image_support",
@@ -36,6 +37,9 @@ class DiagnosticSettings:
                                       "reported (the body clearly stands out throughout: a dip below the clip's "
                                       "median there is the background's colour, not a lost pose; walking_park "
                                       "7-19: 0.24-0.37); a run that dips below it is reported whole")
+    support_seen: bool = param(True, "diagnostic: judge the support only on body pixels whose background was "
+                                     "seen (not covered by her in half the background's frames: a following "
+                                     "camera, a walk along the line of sight, the clip's ends); false: all")
 
 
 @dataclass
@@ -195,13 +199,15 @@ def image_support(frames: np.ndarray, backgrounds: np.ndarray | None, joints: np
     if backgrounds is None or len(backgrounds) != T:
         return np.full(T, np.nan), []
     n = T if T <= 128 else 128   # a long clip in chunks of frames: its masks are never all in memory
+    seen = background_seen_chunks(joints, valid, body, cameras, (H, W)) if settings.support_seen else None
     support = np.concatenate([
         foreground_support(frames[a:a + n], backgrounds[a:a + n],
                            person_masks(joints if n == T else joints[a:a + n], np.asarray(valid[a:a + n], bool),
                                         body, cameras if n == T else cameras[a:a + n], (H, W), radius_scale=1.0,
                                         margin_px=0),
-                           settings.support_threshold, ring=(4, 14)) for a in range(0, T, max(n, 1))]) \
-        if T else np.zeros(0)
+                           settings.support_threshold, ring=(4, 14),
+                           seen=None if seen is None else seen(a, min(T, a + n)))
+        for a in range(0, T, max(n, 1))]) if T else np.zeros(0)
     runs, med = low_support_runs(support, settings.support_ratio, settings.support_min_frames)
     # a dip that stands out clearly in every frame is a good fit against a background of similar colour;
     # a dip that goes below support_good anywhere is one occlusion episode and is reported whole (its

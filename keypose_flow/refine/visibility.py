@@ -20,7 +20,8 @@ __all__ = ["foreground_support", "low_support_runs"]
 
 
 def foreground_support(frames: np.ndarray, backgrounds: np.ndarray, masks: np.ndarray, threshold: float,
-                       ring: tuple[int, int] = (4, 14)) -> np.ndarray:
+                       ring: tuple[int, int] = (4, 14), seen: np.ndarray | None = None,
+                       min_seen: float = 0.3) -> np.ndarray:
     """How much more the body's pixels differ from the background than the pixels around it do.
 
     The background of a moving camera is a mosaic of warped frames: on a textured ground a good share of
@@ -39,14 +40,21 @@ def foreground_support(frames: np.ndarray, backgrounds: np.ndarray, masks: np.nd
     ring : (int, int)
         Inner and outer distance of the comparison ring from the body, pixels (inner 0: no ring, the
         plain fraction under the body).
+    seen : ndarray of shape (T, H, W) bool, optional
+        Where the background shows the scene, not the person (:func:`keypose_flow.refine.seen.background_seen`):
+        the fraction under the body is taken over those body pixels only.
+    min_seen : float
+        With ``seen``: a frame where fewer than this fraction of the body's pixels are seen is NaN.
 
     Returns
     -------
     ndarray of shape (T,)
         Fraction under the body minus fraction in the ring, in [-1, 1]; NaN where the mask is empty (no
-        pose, or the body outside the image).
+        pose, or the body outside the image) or, with ``seen``, where too little of it is seen.
     """
     frames, backgrounds, masks = np.asarray(frames), np.asarray(backgrounds), np.asarray(masks, bool)
+    if seen is not None and np.shape(seen) != masks.shape:
+        raise ValueError(f"foreground_support: seen {np.shape(seen)} must have the masks' shape {masks.shape}")
     if frames.shape != backgrounds.shape or frames.shape[:3] != masks.shape:
         raise ValueError(f"foreground_support: frames {frames.shape}, backgrounds {backgrounds.shape} and masks "
                          f"{masks.shape} must cover the same (T, H, W)")
@@ -69,7 +77,13 @@ def foreground_support(frames: np.ndarray, backgrounds: np.ndarray, masks: np.nd
         m = masks[t, y0:y1, x0:x1]
         diff = np.abs(frames[t, y0:y1, x0:x1].astype(np.int16)
                       - backgrounds[t, y0:y1, x0:x1].astype(np.int16)).max(axis=2) > threshold
-        inside = float(diff[m].mean())
+        if seen is not None:
+            ms = m & seen[t, y0:y1, x0:x1]
+            if ms.sum() < min_seen * m.sum():
+                continue            # the background behind her was never seen: nothing to judge
+            inside = float(diff[ms].mean())
+        else:
+            inside = float(diff[m].mean())
         if k0 is None:
             out[t] = inside
             continue

@@ -164,9 +164,11 @@ def test_weak_image_support_only_where_the_body_does_not_stand_out(monkeypatch):
     monkeypatch.setattr(dg, "person_masks", lambda *a, **k: None)
     monkeypatch.setattr(dg, "foreground_support", lambda *a, **k: s)
     frames = np.zeros((120, 4, 4, 3), np.uint8)
-    sup, f = dg.image_support(frames, frames, None, np.ones(120, bool), None, None, dg.DiagnosticSettings())
+    # the run rule alone (the seen-background rule needs real masks: tests/refine/test_seen.py)
+    sup, f = dg.image_support(frames, frames, None, np.ones(120, bool), None, None,
+                              dg.DiagnosticSettings(support_seen=False))
     assert [x.code for x in f] == ["weak_image_support"] and f[0].details["frames"] == [[91, 98]]
     # without the absolute 'good' level the good fit's dip is reported too (the false warning of #16)
     _, f = dg.image_support(frames, frames, None, np.ones(120, bool), None, None,
-                            dg.DiagnosticSettings(support_good=1.0))
+                            dg.DiagnosticSettings(support_good=1.0, support_seen=False))
     assert f[0].details["frames"][0][0] < 20
