@@ -2,6 +2,7 @@
 
     python benchmarks/placement.py --cache CACHE [--only w33 w05 ...] [--code FINGERPRINT]
     python benchmarks/placement.py --cache CACHE --code FINGERPRINT --anchor [--only ...]
+    python benchmarks/placement.py --cache CACHE --code FINGERPRINT --place fill_unplaced=true [--only ...]
 
 Reads the scenes the stress benchmark rendered and ran (``CACHE/stress/scenes/<name>-<key>/``: the
 truth ``truth.h5`` and a run manifest ``manifest-<code>.json``; ``benchmarks/stress.py`` makes both)
@@ -18,6 +19,11 @@ and prints per scene, measured against the truth only here (nothing reaches the 
 * the track's retained detections (``track los``, cm, with the estimated registration, as the linker
   used it), the initial and the refined root along the line of sight (``init los``, ``refine los``),
   the refined poses' ``body_scale``.
+
+``--place NAME=VALUE ...``: ``placement/ground_contact`` run again on each scene's stored inputs (of
+the manifest ``--code``) with its stored parameters and with these overrides, and the root's mean
+|error| along the true line of sight and the fraction of frames placed, before / after (e.g.
+``--place fill_unplaced=true``).
 
 ``--anchor``: the detector run again on each scene's stored scene, persons and templates artefacts (of
 the manifest ``--code``) with ``anchor_refine`` off and on (:mod:`keypose_flow.detect.anchor`), and the
@@ -247,6 +253,74 @@ def _anchor_report(folders: list[Path], code: str) -> int:
     return 0
 
 
+def _stage_inputs(manifest: dict, stage: str) -> tuple[str, dict, dict]:
+    """``(plugin id, params, {port: artefact})`` that fed ``stage`` in a run manifest (each input matched by
+    its content digest to the stage that produced it)."""
+    by_digest = {}
+    for other in manifest["stages"].values():
+        for out, dg in (other.get("digests") or {}).items():
+            if out in (other.get("artefacts") or {}):
+                by_digest[dg] = other["artefacts"][out]
+    st = manifest["stages"][stage]
+    paths = {port: by_digest[dg] for port, dg in st["key_inputs"]["inputs"].items()}
+    return st["plugin"], dict(st["key_inputs"]["params"]), {k: read_artefact(v) for k, v in paths.items()}
+
+
+def place_rows(folder: Path, code: str, overrides: dict) -> dict | None:
+    """The placement stage run again on a stored run's inputs, with its parameters and with ``overrides``;
+    the root's error along the true line of sight, mean |·| over the valid frames (metres) and the
+    fraction of frames placed (finite ``placement_sigma``), each way."""
+    from keypose_flow.engine.stage import Context
+    from keypose_flow_plugins.placement.ground_contact import GroundContactPlacement
+
+    path = folder / f"manifest-{code}.json"
+    if not path.is_file():
+        return None
+    man = json.loads(path.read_text())
+    if "place" not in man.get("stages", {}):
+        return None
+    gt = read_groundtruth(folder / "truth.h5")
+    try:
+        plugin, params, inputs = _stage_inputs(man, "place")
+    except (KeyError, OSError):
+        return None
+    fields = set(GroundContactPlacement.Params.__dataclass_fields__)
+    out = {}
+    for name, extra in (("default", {}), ("overrides", overrides)):
+        prm = GroundContactPlacement.Params(**{k: v for k, v in {**params, **extra}.items() if k in fields})
+        poses = GroundContactPlacement().run(inputs, prm, Context("place"))["poses"]
+        v = np.asarray(poses["valid"], bool)
+        frames = np.flatnonzero(v)
+        along, _ = line_of_sight(gt, frames, np.asarray(gt["root_pos"])[frames, :2],
+                                 np.asarray(poses["root_pos"])[frames, :2])
+        sig = np.asarray(poses.get("placement_sigma", np.full(len(v), np.inf)))
+        out[name] = {"los": float(np.mean(np.abs(along))), "placed": float(np.isfinite(sig[v]).mean())}
+    return out
+
+
+def _place_report(folders: list[Path], code: str, overrides: dict) -> int:
+    print(f"placement/ground_contact again on the stored inputs of {code}: its parameters → with {overrides}")
+    print("| scene | \|los\| cm | placed |")
+    print("|---|---|---|")
+    rows = []
+    for p in folders:
+        r = place_rows(p, code, overrides)
+        if r is None:
+            continue
+        rows.append(r)
+        a, b = r["default"], r["overrides"]
+        print(f"| {p.name.rsplit('-', 1)[0]} | {100 * a['los']:.1f} → {100 * b['los']:.1f} | "
+              f"{a['placed']:.2f} → {b['placed']:.2f} |")
+    if not rows:
+        print("no scene with the manifest's placement inputs")
+        return 1
+    for k in ("default", "overrides"):
+        x = 100 * np.array([r[k]["los"] for r in rows])
+        print(f"{k}: {len(x)} scenes, |los| cm median {np.median(x):.1f}, p90 {np.percentile(x, 90):.1f}, "
+              f"worst {x.max():.1f}, mean {x.mean():.1f}")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cache", default=str(ROOT / "cache"))
@@ -255,11 +329,23 @@ def main(argv=None) -> int:
     ap.add_argument("--by", choices=("none", "view", "scale"), default="none")
     ap.add_argument("--anchor", action="store_true", help="the detector again with anchor_refine off / on "
                     "(needs --code): the ground-anchor bias before / after")
+    ap.add_argument("--place", nargs="*", default=None, metavar="NAME=VALUE",
+                    help="placement/ground_contact again on each scene's stored inputs (needs --code), with its "
+                    "parameters and with these (JSON values, e.g. fill_unplaced=true): the root's error "
+                    "along the line of sight before / after")
     a = ap.parse_args(argv)
     root = Path(a.cache) / "stress" / "scenes"
     folders = sorted(p for p in root.iterdir() if p.is_dir() and (p / "truth.h5").is_file())
     if a.only:
         folders = [p for p in folders if any(p.name.startswith(o) for o in a.only)]
+    if a.place is not None:
+        if not a.code:
+            ap.error("--place needs --code (the manifest whose placement inputs are used)")
+        try:
+            overrides = {k: json.loads(v) for k, v in (x.split("=", 1) for x in a.place)}
+        except ValueError:
+            ap.error(f"--place: NAME=VALUE with a JSON value, got {a.place}")
+        return _place_report([p for p in folders if p.name.startswith("w")], a.code, overrides)
     if a.anchor:
         if not a.code:
             ap.error("--anchor needs --code (the manifest whose scene, persons and templates are used)")

@@ -28,8 +28,9 @@ The scale is one number for the whole clip: the median of the per-frame scales (
 clipped to ``[min_scale, max_scale]``. With the scale fixed, each frame's bottom alone gives ``d_t`` —
 the depth follows from the ground contact — using only frames whose own scale agrees with the clip's
 within ``scale_tol`` (otherwise the top or the bottom seen is not the body's), and the shifts are
-smoothed: walking, a running median over ``smooth_frames`` (frames with fewer than three measured ones
-near keep their depth); golf (``periodic=False``: the golfer stands still), one shift, their median.
+smoothed: walking, a running median over ``smooth_frames``; frames with fewer than three measured ones
+near take the shift of the placed frames around them, more loosely (``fill_unplaced``,
+:func:`_fill_unplaced`); golf (``periodic=False``: the golfer stands still), one shift, their median.
 Each frame's uncertainty (``PlacementResult.sigma``) is the spread of the measurements around it; a
 shift beyond ``max_shift`` is not believed. The
 result (:func:`place_poses`) moves each frame's ground reference point by ``d_t`` along its line of
@@ -91,6 +92,12 @@ class PlacementSettings(CleanBackgroundSettings):
     min_frames: int = param(5, "fewer measured frames: the poses are returned unchanged", low=1)
     min_height_px: float = param(24.0, "frames where the body is smaller than this (pixels) are not measured",
                                  low=0)
+    fill_unplaced: bool = param(False, "walking: frames with no ground contact measured near them take the shift "
+                                "of the placed frames around them (linear in time between two, the nearest "
+                                "one's beyond the first or the last), their uncertainty growing with the gap "
+                                "(fill_drift); false: they keep the detections' depth, unanchored")
+    fill_drift: float = param(0.25, "growth of a filled frame's depth uncertainty with its distance in time from "
+                              "the nearest placed frame, metres per second", low=0, low_open=True)
     stand_on_ground: bool = param(True, "predict each frame's silhouette with the body's lowest point on z = 0 "
                                   "(the planted foot, as the person's is), whatever height the motion model's "
                                   "root puts the body at (it sinks it 1-5 cm into the ground)")
@@ -117,8 +124,10 @@ class PlacementResult:
     success : bool
     sigma : ndarray of shape (T,)
         Uncertainty of each frame's placed depth, metres: the spread (1.4826 MAD) of the per-frame
-        ground-contact depths around it, at least ``min_sigma``; inf where nothing was measured near the
-        frame (the shift is 0 there) — the refiner's depth anchor holds each frame by it.
+        ground-contact depths around it, at least ``min_sigma``; a frame with nothing measured near it
+        filled from its placed neighbours (``fill_unplaced``) has their uncertainty grown with its distance
+        in time to them; inf where nothing was placed (the shift is 0 there) — the refiner's depth anchor
+        holds each frame by it.
     message : str
     """
 
@@ -400,9 +409,53 @@ def _running_stats(x: np.ndarray, ok: np.ndarray, width: int) -> tuple[np.ndarra
     return med, mad, cnt
 
 
+def _why_summary(why: np.ndarray, valid: np.ndarray) -> str:
+    """``"; no depth measured on N valid frames (reason n, ...)"`` or ``""``."""
+    w = why[np.asarray(valid, bool) & (why != "")]
+    if not len(w):
+        return ""
+    names, counts = np.unique(w.astype(str), return_counts=True)
+    order = np.argsort(-counts, kind="stable")
+    return (f"; no depth measured on {len(w)} valid frames ("
+            + ", ".join(f"{names[i]} {counts[i]}" for i in order) + ")")
+
+
+def _fill_unplaced(shift: np.ndarray, sigma: np.ndarray, valid: np.ndarray,
+                   drift: float) -> tuple[np.ndarray, np.ndarray, int]:
+    """The valid frames no ground contact placed (``sigma`` inf) take the shift of the placed ones around
+    them: linear in time between the placed frames before and after, the nearest one's beyond the first
+    or the last; their uncertainty is the nearest placed frame's, grown by ``drift`` (metres per frame)
+    times the number of frames to it (in quadrature).
+
+    The detections' depth error, which the shift corrects, comes from the ground points of the track's
+    few retained detections and the spline the initializer draws between them: it changes smoothly from
+    frame to frame, so a frame whose own ground contact is not measurable (the background holds her feet,
+    a foot cut off) is better served by its neighbours' correction than by none.
+
+    Returns
+    -------
+    (shift (T,), sigma (T,), number of frames filled)
+    """
+    shift, sigma = np.asarray(shift, float).copy(), np.asarray(sigma, float).copy()
+    placed = valid & np.isfinite(sigma)
+    todo = valid & ~placed
+    if not placed.any() or not todo.any():
+        return shift, sigma, 0
+    idx = np.flatnonzero(placed)
+    t = np.flatnonzero(todo)
+    shift[t] = np.interp(t, idx, shift[idx])                 # holds the end values beyond the ends
+    k = np.clip(np.searchsorted(idx, t), 1, len(idx) - 1) if len(idx) > 1 else np.zeros(len(t), int)
+    if len(idx) > 1:
+        k = np.where(np.abs(idx[k - 1] - t) <= np.abs(idx[k] - t), k - 1, k)
+    near = idx[k]
+    sigma[t] = np.hypot(sigma[near], drift * np.abs(t - near))
+    return shift, sigma, int(len(t))
+
+
 def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, cameras: list, frames: np.ndarray,
                 backgrounds: np.ndarray, body_at, periodic: bool, settings: PlacementSettings = PlacementSettings(),
-                measure: np.ndarray | None = None, trusted: np.ndarray | None = None) -> PlacementResult:
+                measure: np.ndarray | None = None, trusted: np.ndarray | None = None,
+                fps: float = 25.0) -> PlacementResult:
     """The person's scale and each frame's depth from the ground contact (module doc).
 
     Parameters
@@ -428,12 +481,17 @@ def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, came
         ``min_frames`` frames have a measurable top, the scale comes from the tops measured without that
         check (``details["scale_source"]`` "outline": the head's outline on a background that holds it),
         else it is the prior's, 1 ("prior").
+    fps : float
+        Frames per second (the growth of a filled frame's uncertainty, ``fill_drift``, is per second).
 
     Returns
     -------
     PlacementResult
         ``success`` False (scale 1 or the fixed scale, no shift) when fewer than ``min_frames`` frames
-        could be measured.
+        could be measured. ``details["why"]`` (T,) str: why a frame gave no depth of its own ("" where
+        it did): "not searched" (not valid, or not a frame to measure), "small", "no bottom" (not found,
+        or its window not person-free), "no solution", "far" (beyond ``max_shift``), "scale" (its
+        silhouette's height disagrees with the clip's scale); ``details["n_filled"]``.
     """
     J = np.asarray(joints, float)
     root_xy = np.asarray(root_xy, float)
@@ -449,10 +507,12 @@ def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, came
     obs = np.full((T, 2), np.nan)
     bottom_only = np.zeros(T, bool)
     loose_top = np.full(T, np.nan)       # the top measured where the background may hold the person
+    why = np.where(use, "", "not searched").astype(object)   # why a frame gave no depth ("": it did)
     for t in np.flatnonzero(use):
         cam = cameras[t]
         pred = frame_extremes(body_at(s0), _placed(J[t], root_xy[t], _los(cam, root_xy[t]), s0, 0.0), cam)
         if not pred["ok"] or pred["height"] < settings.min_height_px:
+            why[t] = "small"
             continue
         # only the windows measure_extremes searches, with a margin of min_blob pixels: every blob that
         # reaches into them keeps min_blob of its pixels inside the crop, so the foreground there is the
@@ -468,6 +528,7 @@ def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, came
         top, bottom = top + y0, bottom + y0
         obs[t] = top, bottom
         if np.isnan(bottom):
+            why[t] = "no bottom"
             continue
         if not fixed and np.isnan(top):
             # the top not measurable (the background holds the head): the bottom alone, at the clip's scale
@@ -478,6 +539,8 @@ def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, came
         s, d, ok = solve_frame(body_at, J[t], root_xy[t], cam, top, bottom, hold_scale=s0 if fixed else None)
         if ok and abs(d) <= settings.max_shift:     # the silhouette seen is where the body is believed to be
             fs[t], fd[t] = s, d
+        else:
+            why[t] = "far" if ok else "no solution"
     got = np.isfinite(fs)
     n = int(got.sum())
     scale_source = "fixed" if fixed else "top"
@@ -509,6 +572,7 @@ def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, came
         s_hat = float(np.clip(s_hat, settings.min_scale, settings.max_scale))
     shift = np.zeros(T)
     sigma = np.full(T, np.inf)
+    n_filled = 0
     if settings.depth:
         dd = np.full(T, np.nan)
         # a frame's ground contact counts when its silhouette's height agrees with the clip's scale
@@ -517,10 +581,14 @@ def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, came
         agree &= np.isfinite(fs) | fixed | bottom_only
         if scale_source == "prior":
             agree = np.ones(T, bool)
+        why[np.isfinite(obs[:, 1]) & use & ~agree & (why == "")] = "scale"
         for t in np.flatnonzero(np.isfinite(obs[:, 1]) & use & agree):
             _, d, ok = solve_frame(body_at, J[t], root_xy[t], cameras[t], obs[t, 0], obs[t, 1], hold_scale=s_hat)
             if ok and (not bottom_only[t] or abs(d) <= settings.max_shift):
                 dd[t] = d
+                why[t] = ""
+            elif why[t] == "":
+                why[t] = "far" if ok else "no solution"
         okd = np.isfinite(dd)
         if okd.sum() >= settings.min_frames:
             if periodic:
@@ -536,6 +604,8 @@ def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, came
             big = np.abs(np.nan_to_num(shift)) > settings.max_shift   # beyond what the detections are off by
             shift = np.where(big, 0.0, np.nan_to_num(shift))
             sigma = np.where(big, np.inf, sigma)
+            if periodic and settings.fill_unplaced:
+                shift, sigma, n_filled = _fill_unplaced(shift, sigma, valid, settings.fill_drift / float(fps))
     new_xy = root_xy.copy()
     for t in range(T):
         if shift[t]:
@@ -545,8 +615,10 @@ def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, came
                            f"{np.exp(np.median(np.log(fs[got]))) if n else float('nan'):.3f}); "
                            f"shift along the line of sight median {np.median(shift[valid]) if valid.any() else 0:+.3f} m, "
                            f"{int(np.isfinite(sigma).sum())} frames placed"
+                           + (f" ({n_filled} of them from their neighbours' ground contact)" if n_filled else "")
+                           + _why_summary(why, valid)
                            + {"top": "", "fixed": "", "outline": "; the scale from the head's outline (the "
                               "background holds the person there)", "prior": "; the scale not measured, held at "
                               f"{s_hat:.3f}"}[scale_source],
-                           details={"n_measured": n, "scale_source": scale_source,
+                           details={"n_measured": n, "scale_source": scale_source, "why": why, "n_filled": n_filled,
                                     "n_bottom_only": int(bottom_only.sum())})

@@ -76,7 +76,7 @@ class GroundContactPlacement(Stage):
                 frames, backgrounds, self.input_view(inputs, "registration").H_ground, masks,
                 frames_to_clean=poses.valid if measure is None else (measure & poses.valid), settings=params)
         res = place_poses(J1, root_xy, poses.valid, cams, frames, backgrounds, standard_body,
-                          bool(model.periodic), params, measure=measure, trusted=trusted)
+                          bool(model.periodic), params, measure=measure, trusted=trusted, fps=float(scene.fps))
         ctx.log.info("%s: %s", self.plugin_id(), res.message)
         if not res.success:
             ctx.warn("placement_unmeasured", res.message, **res.details)

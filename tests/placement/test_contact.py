@@ -186,3 +186,45 @@ def test_a_body_the_model_sinks_into_the_ground_is_measured_standing_on_it():
     old_err = np.median(np.abs(old.root_xy[:, 1] - xy[:, 1]))
     assert err < 0.045 and old_err > 0.08 and old_err > 2 * err, (err, old_err)
     assert res.body_scale == pytest.approx(s_true, abs=0.02)
+
+
+def test_frames_without_a_ground_contact_take_their_neighbours_shift():
+    from keypose_flow.placement.contact import _fill_unplaced
+    inf = np.inf
+    shift = np.array([0.0, 0.2, 0.2, 0.0, 0.0, 0.0, 0.4, 0.0])
+    sigma = np.array([inf, 0.05, 0.05, inf, inf, inf, 0.1, inf])
+    valid = np.array([True, True, True, True, True, True, True, False])
+    s, sg, n = _fill_unplaced(shift, sigma, valid, drift=0.01)
+    assert n == 4                                          # frames 0, 3, 4, 5 (7 is not valid)
+    assert s[0] == pytest.approx(0.2)                      # before the first placed frame: held
+    assert s[3:6] == pytest.approx([0.25, 0.3, 0.35])      # between two placed frames: linear in time
+    assert s[7] == 0.0 and sg[7] == inf                    # not valid: untouched
+    assert s[1] == 0.2 and sg[1] == 0.05 and s[6] == 0.4   # placed frames: untouched
+    # the uncertainty is the nearest placed frame's, grown with the distance to it
+    assert sg[0] == pytest.approx(np.hypot(0.05, 0.01))
+    assert sg[3] == pytest.approx(np.hypot(0.05, 0.01))
+    assert sg[4] == pytest.approx(np.hypot(0.05, 0.02))    # a tie between frames 2 and 6: the earlier one
+    assert sg[5] == pytest.approx(np.hypot(0.1, 0.01))
+    # nothing placed: nothing filled
+    s2, sg2, n2 = _fill_unplaced(np.zeros(4), np.full(4, inf), np.ones(4, bool), 0.01)
+    assert n2 == 0 and np.isinf(sg2).all() and not s2.any()
+
+
+def test_unmeasurable_frames_of_a_placed_clip_are_filled_and_anchored():
+    model, phase, alpha, xy, heading, cams, frames, bgs, J1 = scene(1.1, n=40)
+    n = len(phase)
+    far = xy + np.array([0.0, 0.3])                # 30 cm too far along the line of sight
+    J_far = model.joints(phase, alpha, far, heading)
+    frames = frames.copy()
+    frames[-15:] = bgs[-15:]                       # the person not visible in the last 15 frames
+    off = place_poses(J_far, far, np.ones(n, bool), cams, frames, bgs, standard_body, True)   # the default
+    gap = np.isinf(off.sigma)                      # no measured frame within smooth_frames / 2
+    assert gap[-3:].all() and not off.shift[gap].any()
+    res = place_poses(J_far, far, np.ones(n, bool), cams, frames, bgs, standard_body, True,
+                      settings=PlacementSettings(fill_unplaced=True))
+    assert res.success and np.isfinite(res.sigma).all()
+    last = np.flatnonzero(~gap)[-1]
+    assert res.shift[gap] == pytest.approx(np.full(gap.sum(), res.shift[last]))
+    assert (np.diff(res.sigma[last:]) > 0).all()   # growing with the distance to the last placed frame
+    assert np.abs(res.root_xy[gap, 1] - xy[gap, 1]).max() < 0.08
+    assert np.array_equal(res.shift[~gap], off.shift[~gap])
