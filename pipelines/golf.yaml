@@ -21,6 +21,11 @@ stages:
   detect:
     uses: detector/chamfer
     inputs: {scene: scene, templates: templates}
+    # each kept hypothesis's scale and ground anchor refined continuously on the frame's distance images
+    # (keypose_flow/detect/anchor.py): a template a step smaller or larger than the golfer leaves its feet
+    # 1-3 px off his, 5-25 cm of depth at 72 px; the golfer's size (placement/golf_size) reads the refined
+    # height. Stress train swings g12-g23 (docs/notes/2026-12-18d-golf.md): off -> on
+    params: {anchor_refine: "on"}
   registration:
     uses: registration/static
     inputs: {scene: scene}

@@ -17,7 +17,7 @@ from .ports import INPUTS, TRACK_DOC, finish, prepare
 class GolfPairLinker(Stage):
     """Golf: one chain of address, top, finish per swing; the root stays put and turns."""
 
-    kind, name, version = "linker", "golf_pair", "7"
+    kind, name, version = "linker", "golf_pair", "8"
     Params = GolfParams
     inputs = INPUTS
     optional_inputs = frozenset({"motion_model"})
@@ -49,6 +49,15 @@ class GolfPairLinker(Stage):
         motion = self._motion(scene, linked if near is not None else hyp, params, ctx, near)
         track = link_golf(linked, xy, hd, fps, [str(k) for k in np.asarray(hyp["key_names"]).tolist()], gp,
                           motion=motion)
+        if not track.success and near is not None:
+            # the hypotheses near where something moves hold no whole swing (stress train g19: a camera
+            # 0.65 m high, 1 px of the moving region's bottom is 0.3 m of ground): link them all, as when
+            # nothing moves near a first / last key
+            ctx.warn("mover_no_swing", f"no swing among the {int(near.sum())} hypotheses within "
+                     f"{params.mover_radius} m of where the golfer moves: all hypotheses are linked")
+            motion = self._motion(scene, hyp, params, ctx)
+            track = link_golf(hyp, xy, hd, fps, [str(k) for k in np.asarray(hyp["key_names"]).tolist()], gp,
+                              motion=motion)
         if not track.success:
             ctx.warn("no_swing", "no ordered address -> finish pair was found; check the detector's golf "
                      "hypotheses or widen min_gap/max_gap/max_distance")

@@ -54,3 +54,18 @@ def test_the_swing_is_linked_where_the_golfer_moves():
     # without the prior the stronger swing elsewhere wins
     off = _run(mover_radius=0.0)
     np.testing.assert_array_equal(off["hypothesis"], [3, 4, 5])
+
+
+def test_no_swing_near_the_golfer_links_all_hypotheses():
+    """The hypotheses near where the golfer moves hold no whole swing (here: address and finish 1 frame
+    apart, under min_gap): rather than no track at all, every hypothesis is linked (warned)."""
+    scene, Hg = _scene()
+    hyp = _hyps(Hg)
+    hyp["frame"] = np.array([10, 25, 11, 10, 25, 45], np.int64)      # the near swing's finish at frame 11
+    inputs = {"hypotheses": hyp, "scene": scene, "registration": Registration.static_camera(60, Hg).to_artefact()}
+    p = GolfPairLinker.Params(timing_sigma=0.0, hold_weight=0.0, top_from_image=False)
+    ctx = Context("link")
+    tr = GolfPairLinker().run(inputs, p, ctx)["track"]
+    assert tr["success"]
+    np.testing.assert_array_equal(tr["hypothesis"], [3, 4, 5])
+    assert "mover_no_swing" in [d.code for d in ctx.diagnostics]
