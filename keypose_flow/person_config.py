@@ -41,6 +41,12 @@ class PersonConfig:
                                        "from the interpolated prior)", low=0, low_open=True)
     retry_min_searches: int = param(3, "see retry_threshold")
     max_skip: int = param(2, "whole-frame searches a track may miss and still continue")
+    link_appearance: float = param(0.0, "weight of a colour term in the linking of the whole-frame sightings: "
+                                        "the Bhattacharyya distance (0-1) between a sighting's hue-saturation "
+                                        "histogram and its track's, added to the position cost (box heights); "
+                                        "0: positions only (the default). 2 was measured on the stress world "
+                                        "and not adopted: w43 right 0.57 -> 0.94, but w38 0.63 -> 0.47 and "
+                                        "49 -> 514 mm (docs/notes/2026-12-18d-track.md)", low=0)
     max_gap: int = param(12, "frames without a detection bridged by interpolation; longer gaps are hidden")
     median_window: int = param(5, "temporal median filter of the detected boxes, detections")
     height_factor: float = param(0.8, "person height / HOG window height")

@@ -348,11 +348,40 @@ def _roi_search(frame: np.ndarray, pb: np.ndarray, cfg: PersonConfig) -> tuple[n
     return b[i], float(sc[i])
 
 
-def _link(dets: list[tuple[np.ndarray, np.ndarray]], frames_idx: np.ndarray, max_skip: int) -> list[dict]:
+def person_histogram(frame: np.ndarray, window: np.ndarray, cfg: PersonConfig) -> np.ndarray:
+    """Hue–saturation histogram (12 × 6 bins, sums to 1) of the inside of a HOG window's person box (the
+    middle 60 % of its width, 10–90 % of its height: mostly clothing, little background), float32."""
+    b = _shrink(np.asarray(window, float), cfg.height_factor, cfg.width_factor, cfg.centre_offset)
+    H, W = frame.shape[:2]
+    w, h = b[2] - b[0], b[3] - b[1]
+    x0, x1 = int(max(0, b[0] + 0.2 * w)), int(min(W, b[2] - 0.2 * w))
+    y0, y1 = int(max(0, b[1] + 0.1 * h)), int(min(H, b[3] - 0.1 * h))
+    if x1 - x0 < 2 or y1 - y0 < 2:
+        return np.full((12, 6), 1.0 / 72, np.float32)
+    hsv = cv2.cvtColor(np.ascontiguousarray(frame[y0:y1, x0:x1]), cv2.COLOR_BGR2HSV)
+    hist = cv2.calcHist([hsv], [0, 1], None, [12, 6], [0, 180, 0, 256])
+    return (hist / max(float(hist.sum()), 1e-9)).astype(np.float32)
+
+
+def _bhattacharyya(a: np.ndarray, b: np.ndarray) -> float:
+    """Bhattacharyya distance of two histograms summing to 1, in [0, 1]."""
+    return float(cv2.compareHist(np.asarray(a, np.float32), np.asarray(b, np.float32), cv2.HISTCMP_BHATTACHARYYA))
+
+
+def _link(dets: list[tuple[np.ndarray, np.ndarray]], frames_idx: np.ndarray, max_skip: int,
+          hists: list[list[np.ndarray]] | None = None, appearance_weight: float = 0.0) -> list[dict]:
     """Linking of per-search detections (boxes are HOG windows) into tracks: each track's centre is
     predicted at constant velocity from its last two sightings, and the (detection, track) pairs of a
-    search are assigned cheapest first (so a walker crossing a standing person keeps her own track)."""
+    search are assigned cheapest first (so a walker crossing a standing person keeps her own track).
+
+    ``hists`` (optional): per search, the colour histogram of each detection (:func:`person_histogram`).
+    The pairing cost then adds ``appearance_weight`` × the Bhattacharyya distance between the detection's
+    histogram and the mean of the track's: clothing persists where positions alone are ambiguous (two
+    walkers crossing while the camera pans: stress w43, where the passer-by's predicted box landed on the
+    target and the two tracks swapped people).
+    """
     tracks: list[dict] = []
+    use_app = hists is not None and appearance_weight > 0
     for k, (boxes, scores) in enumerate(dets):
         fk = float(frames_idx[k])
         pairs = []
@@ -375,7 +404,10 @@ def _link(dets: list[tuple[np.ndarray, np.ndarray]], frames_idx: np.ndarray, max
                 d_last = np.linalg.norm(c - lc) / max(lh, h)
                 d = np.linalg.norm(c - pc) / max(lh, h)
                 if 0.75 <= ratio <= 1.33 and min(d, d_last) < 0.6 * (k - tr["last"]) + 0.3:
-                    pairs.append((d + abs(np.log(ratio)), -float(scores[i]), i, j))
+                    cost = d + abs(np.log(ratio))
+                    if use_app:
+                        cost += appearance_weight * _bhattacharyya(tr["hist"], hists[k][i])
+                    pairs.append((cost, -float(scores[i]), i, j))
         used_d: set[int] = set()
         used_t: set[int] = set()
         for _, _, i, j in sorted(pairs):
@@ -386,11 +418,15 @@ def _link(dets: list[tuple[np.ndarray, np.ndarray]], frames_idx: np.ndarray, max
             tr["boxes"].append(boxes[i])
             tr["scores"].append(float(scores[i]))
             tr["last"] = k
+            if use_app:
+                n = len(tr["k"])
+                tr["hist"] = ((n - 1) * tr["hist"] + hists[k][i]) / n
             used_d.add(i)
             used_t.add(j)
         for i in np.argsort(-scores):
             if int(i) not in used_d:
-                tracks.append({"k": [k], "boxes": [boxes[i]], "scores": [float(scores[i])], "last": k})
+                tracks.append({"k": [k], "boxes": [boxes[i]], "scores": [float(scores[i])], "last": k,
+                               "hist": hists[k][i].copy() if use_app else None})
     for tr in tracks:
         tr["frames"] = frames_idx[np.asarray(tr["k"], int)]
         tr["boxes"] = np.asarray(tr["boxes"], float)
@@ -513,14 +549,17 @@ def track_person(frames: np.ndarray, config: PersonConfig | None = None,
     dets = []
     for t in wrap(full_idx):
         dets.append(_detect_scaled(frames[t], s_full, cfg))
-    tracks = _link(dets, full_idx, cfg.max_skip)
+    def hists_of(ds):
+        return ([[person_histogram(frames[t], b, cfg) for b in d[0]] for t, d in zip(full_idx, ds)]
+                if cfg.link_appearance > 0 else None)
+    tracks = _link(dets, full_idx, cfg.max_skip, hists_of(dets), cfg.link_appearance)
     need = min(cfg.retry_min_searches, len(full_idx))
     if cfg.retry_threshold < cfg.hit_threshold and max((len(tr["frames"]) for tr in tracks), default=0) < need:
         # nobody seen often enough at the SVM's own threshold: search again with a lower one (and keep it
         # for the searches around the target)
         cfg = replace(cfg, hit_threshold=cfg.retry_threshold)
         dets = [_detect_scaled(frames[t], s_full, cfg) for t in wrap(full_idx)]
-        tracks = _link(dets, full_idx, cfg.max_skip)
+        tracks = _link(dets, full_idx, cfg.max_skip, hists_of(dets), cfg.link_appearance)
         retried = True
     else:
         retried = False
