@@ -69,6 +69,8 @@ stages:
   contact_sheet:
     uses: export/contact_sheet
     inputs: {scene: scene, poses: check, registration: registration, track: link, folder: out}
+    # thumbnails cropped around her on the original frames: big enough to judge the fit by eye
+    params: {crop: true}
   trajectory:
     uses: export/trajectory
     inputs: {poses: check, scene: scene, track: link, folder: out}

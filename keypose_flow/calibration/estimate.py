@@ -851,6 +851,10 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
                               partial={**fixed, "focal_px": float(assume_focal_px)}, ref_frame=ref_frame,
                               config=cfg, axes=axes)
         est.given = tuple(k for k in est.given if k != "focal_px")
+        # the inner fit held the assumed focal length as if given: say it was assumed
+        inner = f" (given: {', '.join(sorted({*fixed, 'focal_px'}))})"
+        outer = " (focal_px assumed" + (f"; given: {', '.join(sorted(fixed))})" if fixed else ")")
+        est.message = est.message.replace(inner, outer, 1)
         if est.success:
             est.assumed = ("focal_px",)
             est.message = (f"the person's motion does not determine the focal length (+-{sigma['focal_px']:.0f} px); "

@@ -1,4 +1,9 @@
-"""``export/contact_sheet``: PNG grid of overlay frames (evenly spaced, or the retained key poses)."""
+"""``export/contact_sheet``: PNG grid of overlay frames (evenly spaced, or the retained key poses).
+
+A scene that ``source/video`` resized to fit the person is drawn on the **original** video's frames
+(read again, only the chosen ones; ``K`` mapped back, :mod:`keypose_flow.export.original`), as the
+overlay is: the resized frames are the templates' size (the person ~88 px), too small to judge a fit
+by eye in a 160 px thumbnail. ``original: false`` draws on the resized frames."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -9,6 +14,7 @@ from keypose_flow.artefacts.poses import chain_track
 from keypose_flow.engine.stage import Stage, param
 from keypose_flow.export.contact import contact_sheet, person_crops, pick_frames
 from keypose_flow.export.images import encode_png
+from keypose_flow.export.original import iter_original_frames, original_K, original_source
 from keypose_flow.export.overlay import overlay_frames
 from keypose_flow.export.skeleton import project_points
 from keypose_flow.export.cameras import frame_cameras, marker_names
@@ -28,6 +34,9 @@ class Params:
     camera: str = param("registration", "cameras used to reproject", choices=("registration", "groundtruth"))
     draw_groundtruth: bool = param(False, "also draw the true skeleton (grey)")
     crop: bool = param(False, "crop every thumbnail around the reprojected person (same size for all)")
+    original: bool = param(True, "a resized scene: draw on the original video's frames (when its file is "
+                                 "still there), else on the scene's")
+    thickness: int = param(2, "line width of the skeleton, pixels of the scene (scaled to the original's)")
 
 
 class ContactSheetExport(Stage):
@@ -59,9 +68,28 @@ class ContactSheetExport(Stage):
         gt = scene.get("groundtruth") if params.draw_groundtruth else None
         gtm = np.asarray(gt["markers"], float)[idx] if isinstance(gt, dict) and "markers" in gt else None
         Ki = K[idx] if np.ndim(K) == 3 else K
-        ov = overlay_frames(np.asarray(scene["frames"][idx]), np.asarray(poses["markers"], float)[idx],
+        imgs, thick = None, params.thickness
+        src = original_source(scene) if params.original else None
+        if src is not None:
+            path_v, start, step, sc = src
+            want = set(int(i) for i in idx)
+            got = {}
+            for i, img in enumerate(iter_original_frames(path_v, start, step, int(idx.max()) + 1 if len(idx) else 0)):
+                if i in want:
+                    got[i] = img
+            if len(got) == len(want):
+                imgs = np.stack([got[int(i)] for i in idx])
+                Ki = original_K(Ki, sc)
+                thick = max(1, int(round(params.thickness / sc)))
+                ctx.log.info("contact sheet: drawn on the original frames of %s", path_v)
+            else:
+                ctx.log.info("contact sheet: %s gave %d of %d frames; drawn on the scene's frames", path_v,
+                             len(got), len(want))
+        if imgs is None:
+            imgs = np.asarray(scene["frames"][idx])
+        ov = overlay_frames(imgs, np.asarray(poses["markers"], float)[idx],
                             Ki, R[idx], t[idx], marker_names(scene), valid=valid[idx], gt_markers=gtm,
-                            label=False)
+                            thickness=thick, label=False)
         if params.crop:
             uv = project_points(Ki, R[idx], t[idx], np.asarray(poses["markers"], float)[idx])[0]
             tw = params.thumb_width

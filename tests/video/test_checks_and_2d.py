@@ -172,3 +172,40 @@ def test_weak_image_support_only_where_the_body_does_not_stand_out(monkeypatch):
     _, f = dg.image_support(frames, frames, None, np.ones(120, bool), None, None,
                             dg.DiagnosticSettings(support_good=1.0, support_seen=False))
     assert f[0].details["frames"][0][0] < 20
+
+
+def test_contact_sheet_is_drawn_on_the_original_frames(tmp_path):
+    """The contact sheet of a resized scene reads only its chosen frames of the original video (grey 90
+    here; the scene's own frames are black) and draws the skeleton with the original camera."""
+    import cv2
+
+    from keypose_flow.export.images import encode_mp4
+    from keypose_flow_plugins.export.contact_sheet import ContactSheetExport
+    W, H, n = 640, 360, 6
+    K = intrinsics(500.0, W, H)
+    R, tt = look_at(np.array([0.0, -6.0, 1.6]), np.array([0.0, 0.0, 1.0]))
+    cam = Camera(K, R, tt, W, H)
+    video = tmp_path / "clip.mp4"
+    encode_mp4(np.full((n, H, W, 3), 90, np.uint8), 25.0, video)
+    s = 0.4
+    S = scale_matrix(s)
+    mk = np.zeros((n, 15, 3))
+    mk[..., 2] = np.linspace(0.0, 1.7, 15)             # a vertical line of markers
+    scene = {"frames": np.zeros((n, int(H * s), int(W * s), 3), np.uint8), "K": S @ K,
+             "H_ground_ref": S @ cam.ground_homography(), "static_camera": True, "scale": s, "fps": 25.0,
+             "video_path": str(video), "video_start": 0, "video_step": 1}
+    poses = {"markers": mk, "valid": np.ones(n, bool)}
+
+    def sheet(**kw):
+        P = ContactSheetExport.Params(n_frames=3, cols=3, thumb_width=160, **kw)
+        png = ContactSheetExport().run({"poses": poses, "scene": scene}, P, Context("cs"))["image"]["bytes"]
+        return cv2.imdecode(np.frombuffer(bytes(png), np.uint8), cv2.IMREAD_COLOR)
+
+    orig = sheet()
+    assert abs(int(np.median(orig[20:80, 5:40])) - 90) < 10        # the original's grey, not the scene's black
+    small = sheet(original=False)
+    assert int(np.median(small[20:80, 5:40])) < 10
+    crop = sheet(crop=True)
+    assert crop.shape[0] > orig.shape[0]                            # portrait crops around the person
+    video.unlink()                                                  # the video gone: the scene's frames
+    assert int(np.median(sheet()[20:80, 5:40])) < 10
