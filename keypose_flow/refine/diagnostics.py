@@ -199,24 +199,30 @@ def image_support(frames: np.ndarray, backgrounds: np.ndarray | None, joints: np
     if backgrounds is None or len(backgrounds) != T:
         return np.full(T, np.nan), []
     n = T if T <= 128 else 128   # a long clip in chunks of frames: its masks are never all in memory
+    # the runs are judged on the body pixels whose background was seen (.seen; support_seen); the
+    # support returned (the poses' image_support, check/sanity's absolute floor) stays the whole body's
     seen = background_seen_chunks(joints, valid, body, cameras, (H, W)) if settings.support_seen else None
-    support = np.concatenate([
-        foreground_support(frames[a:a + n], backgrounds[a:a + n],
-                           person_masks(joints if n == T else joints[a:a + n], np.asarray(valid[a:a + n], bool),
-                                        body, cameras if n == T else cameras[a:a + n], (H, W), radius_scale=1.0,
-                                        margin_px=0),
-                           settings.support_threshold, ring=(4, 14),
-                           seen=None if seen is None else seen(a, min(T, a + n)))
-        for a in range(0, T, max(n, 1))]) if T else np.zeros(0)
-    runs, med = low_support_runs(support, settings.support_ratio, settings.support_min_frames)
+    parts, judged_parts = [], []
+    for a in range(0, T, max(n, 1)):
+        m = person_masks(joints if n == T else joints[a:a + n], np.asarray(valid[a:a + n], bool),
+                         body, cameras if n == T else cameras[a:a + n], (H, W), radius_scale=1.0, margin_px=0)
+        parts.append(foreground_support(frames[a:a + n], backgrounds[a:a + n], m, settings.support_threshold,
+                                        ring=(4, 14)))
+        if seen is not None:
+            judged_parts.append(foreground_support(frames[a:a + n], backgrounds[a:a + n], m,
+                                                   settings.support_threshold, ring=(4, 14),
+                                                   seen=seen(a, min(T, a + n))))
+    support = np.concatenate(parts) if T else np.zeros(0)
+    judged = np.concatenate(judged_parts) if seen is not None and T else support
+    runs, med = low_support_runs(judged, settings.support_ratio, settings.support_min_frames)
     # a dip that stands out clearly in every frame is a good fit against a background of similar colour;
     # a dip that goes below support_good anywhere is one occlusion episode and is reported whole (its
     # edges, where the person re-appears, stand out more than its core)
-    runs = [(a, b) for a, b in runs if not np.all(support[a:b + 1] >= settings.support_good)]
+    runs = [(a, b) for a, b in runs if not np.all(judged[a:b + 1] >= settings.support_good)]
     if not runs:
         return support, []
     where = ", ".join(f"{a}-{b}" if b > a else f"{a}" for a, b in runs)
-    low = np.nanmean(np.concatenate([support[a:b + 1] for a, b in runs]))
+    low = np.nanmean(np.concatenate([judged[a:b + 1] for a, b in runs]))
     return support, [Finding(
         "weak_image_support",
         f"in frames {where} the recovered body stands out from the background by {100 * low:.0f}% "
