@@ -562,18 +562,18 @@ def read_video(path: str | Path, start: int = 0, stop: int | None = None, step: 
         if not sel:
             raise BundleError(f"{p}: frame selection start={start} stop={stop} step={step} is empty "
                               f"({len(files)} frames)")
-        frames = []
+        out = _Frames(len(sel))
         for f in sel:
             if not f.is_file():
                 raise BundleError(f"{f}: not a regular file")
             img = cv2.imread(str(f), cv2.IMREAD_COLOR)
             if img is None:
                 raise BundleError(f"{f}: unreadable image (damaged, or not the format its name says)")
-            if frames and img.shape != frames[0].shape:
+            if out.shape is not None and img.shape != out.shape:
                 raise BundleError(f"{f}: size {img.shape[:2]} differs from the first frame's "
-                                  f"{frames[0].shape[:2]}")
-            frames.append(img)
-        return np.stack(frames), None
+                                  f"{out.shape[:2]}")
+            out.append(img)
+        return out.array(), None
     if p.exists() and not p.is_file():
         raise BundleError(f"{p}: the video is not a regular file (a FIFO or device?); give a video file or "
                           f"a frames folder")
@@ -595,23 +595,58 @@ def read_video(path: str | Path, start: int = 0, stop: int | None = None, step: 
             raise BundleError(f"{p}: OpenCV reads this file as an image sequence ({backend}), not a video; "
                               f"put image frames in a folder instead")
         fps = cap.get(cv2.CAP_PROP_FPS)
-        frames = []
+        total = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)     # the container's count: a hint only
+        end = total if stop is None else min(stop, total)
+        out = _Frames(len(range(start, end, step)) if total > 0 else 0)
         i = 0
         while stop is None or i < stop:
             ok, img = cap.read()
             if not ok:
                 break
             if i >= start and (i - start) % step == 0:
-                frames.append(img)
+                out.append(img)
             i += 1
     finally:
         cap.release()
     if i == 0:
         raise BundleError(f"{p}: the video is empty or unreadable (no frame decoded)")
-    if not frames:
+    if not out.n:
         raise BundleError(f"{p}: frame selection start={start} stop={stop} step={step} is empty "
                           f"({i} frames read)")
-    return np.stack(frames), (float(fps) if fps and np.isfinite(fps) and fps > 0 else None)
+    return out.array(), (float(fps) if fps and np.isfinite(fps) and fps > 0 else None)
+
+
+class _Frames:
+    """Decoded frames gathered into one array allocated for the expected count (one copy of the clip in
+    memory, not a list of frames and then their stack); frames beyond the count, or of another size, go
+    to a list joined at the end (as ``np.stack`` of all of them would; the same array either way)."""
+
+    def __init__(self, expected: int):
+        self.expected = max(int(expected), 0)
+        self.buf: np.ndarray | None = None
+        self.more: list[np.ndarray] = []
+        self.n = 0
+        self.shape: tuple | None = None
+
+    def append(self, img: np.ndarray) -> None:
+        if self.shape is None:
+            self.shape = img.shape
+            if self.expected:
+                self.buf = np.empty((self.expected,) + img.shape, img.dtype)
+        if self.buf is not None and not self.more and self.n < len(self.buf) and img.shape == self.buf.shape[1:] \
+                and img.dtype == self.buf.dtype:
+            self.buf[self.n] = img
+        else:
+            self.more.append(img)
+        self.n += 1
+
+    def array(self) -> np.ndarray:
+        k = self.n - len(self.more)                     # frames in the buffer
+        if self.buf is None or k == 0:
+            return np.stack(self.more)
+        if not self.more:
+            return self.buf if k == len(self.buf) else self.buf[:k].copy()
+        return np.stack(list(self.buf[:k]) + self.more)
 
 
 def write_frames(folder: str | Path, frames: np.ndarray) -> None:

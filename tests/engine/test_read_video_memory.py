@@ -1,0 +1,74 @@
+"""scenes/bundle.read_video gathers the frames into one array allocated for the expected count (one copy
+of the clip in memory): the same frames as decoding them one by one, whatever the count hint says."""
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from keypose_flow.scenes.bundle import BundleError, _Frames, read_video
+
+
+def _clip(n=9, h=24, w=32):
+    rng = np.random.default_rng(1)
+    return rng.integers(0, 256, (n, h, w, 3), dtype=np.uint8)
+
+
+def _decoded(path, start, stop, step):
+    cap = cv2.VideoCapture(str(path))
+    out, i = [], 0
+    while True:
+        ok, img = cap.read()
+        if not ok or (stop is not None and i >= stop):
+            break
+        if i >= start and (i - start) % step == 0:
+            out.append(img)
+        i += 1
+    cap.release()
+    return np.stack(out)
+
+
+@pytest.mark.parametrize("sel", [(0, None, 1), (2, None, 3), (1, 6, 2), (0, 100, 1), (8, None, 1)])
+def test_folder_and_video_frames_equal_one_by_one_decoding(tmp_path, sel):
+    clip = _clip()
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    for i, f in enumerate(clip):
+        cv2.imwrite(str(folder / f"{i:04d}.png"), f)
+    start, stop, step = sel
+    got, fps = read_video(folder, start, stop, step)
+    np.testing.assert_array_equal(got, clip[start:stop:step])
+    assert fps is None and got.flags.c_contiguous
+    video = tmp_path / "v.avi"
+    vw = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 25, (clip.shape[2], clip.shape[1]))
+    for f in clip:
+        vw.write(f)
+    vw.release()
+    got, fps = read_video(video, start, stop, step)
+    np.testing.assert_array_equal(got, _decoded(video, start, stop, step))
+    assert fps == pytest.approx(25.0) and got.dtype == np.uint8
+
+
+@pytest.mark.parametrize("expected", [0, 3, 9, 14])
+def test_frames_gather_whatever_the_count_hint(expected):
+    clip = _clip()
+    g = _Frames(expected)
+    for f in clip:
+        g.append(f)
+    got = g.array()
+    np.testing.assert_array_equal(got, clip)
+    assert got.shape == clip.shape and got.base is None
+
+
+def test_a_frame_of_another_size_fails_as_stacking_would(tmp_path):
+    g = _Frames(4)
+    g.append(np.zeros((4, 5, 3), np.uint8))
+    g.append(np.zeros((4, 6, 3), np.uint8))
+    with pytest.raises(ValueError):
+        g.array()
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    cv2.imwrite(str(folder / "0000.png"), np.zeros((8, 8, 3), np.uint8))
+    cv2.imwrite(str(folder / "0001.png"), np.zeros((8, 9, 3), np.uint8))
+    with pytest.raises(BundleError, match="differs from the first frame"):
+        read_video(folder)
