@@ -110,15 +110,21 @@ def test_failed_estimate_is_not_written(tmp_path):
 
 @pytest.mark.shared
 @pytest.mark.slow
-def test_calibrate_command_on_the_golf_clip(golf_video, tmp_path):
-    """A golfer standing still: the command says what is missing (exit 1); with focal length and horizon
-    given it writes a camera.yaml the bundle reader accepts and a check image."""
+def test_calibrate_command_on_the_golf_clip(golf_video, tmp_path, capsys):
+    """A golfer standing still: with --strict the command says what is missing (exit 1); without, it
+    falls back as ``keypose-flow video`` does (a camera at eye height) and says so; with focal length
+    and horizon given it writes a camera.yaml the bundle reader accepts and a check image."""
     from keypose_flow.cli import main
 
     out = tmp_path / "golf"
     args = ["calibrate", str(golf_video), "--hold", "--width-factor", "0.7", "--out", str(out)]
-    assert main(args) == 1
+    assert main(args + ["--strict"]) == 1
     assert not (out / "camera.yaml").exists()
+    capsys.readouterr()
+    assert main(args) == 0
+    printed = capsys.readouterr().out
+    assert "warning camera_assumed" in printed and "eye height" in printed
+    assert (out / "camera.yaml").is_file()
     assert main(args + ["--focal", "700", "--horizon", "188"]) == 0
     assert (out / "check.png").is_file()
     s = read_bundle(out, stop=2)
