@@ -216,7 +216,8 @@ def auto_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: float,
                                 partial=given, assume_focal_px=f_guess, axes=ax, config=pc)
             if not e.success or abs(np.degrees(e.roll_rad)) > roll_max:
                 continue
-            if abs(np.log(e.camera_height_m / h0)) > PRIOR_MAX_SIGMAS * height_prior_sigma:
+            if not (e.camera_height_m > 0 and abs(np.log(e.camera_height_m / h0))
+                    <= PRIOR_MAX_SIGMAS * height_prior_sigma):
                 # the clip pulls the height far from the prior although it did not determine the camera
                 # on its own: the prior and the clip disagree (stress w22, an orbit: 6.1 m, f 1698 px,
                 # the horizon 437 px off), and the clip is the suspect

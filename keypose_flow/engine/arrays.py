@@ -28,6 +28,7 @@ import os
 import shutil
 import tempfile
 import threading
+import weakref
 from typing import Any, Iterator
 
 import numpy as np
@@ -82,6 +83,25 @@ def iter_blocks(a: Any, n: int | None = None) -> Iterator[tuple[int, np.ndarray]
 # ------------------------------------------------------------------------- open files (per process)
 _files: dict[tuple[int, str], Any] = {}
 _files_lock = threading.Lock()
+#: live spools, so that a forked child can give each a fresh lock (see :func:`_fresh_locks_after_fork`)
+_spools: "weakref.WeakSet[ArraySpool]" = weakref.WeakSet()
+
+
+def _fresh_locks_after_fork() -> None:
+    """In a forked child: new locks for the open-file table and every live spool (the parent's file
+    handles stay in the table under the parent's pid, which the child never looks up). A lock that
+    another thread of the parent held at the fork would otherwise stay held for ever in the child (that
+    thread does not exist there), and the child's first lazy read would block without a message
+    (keypose_flow.refine.screen_parallel forks worker processes from a runner whose stages run in
+    threads)."""
+    global _files_lock
+    _files_lock = threading.Lock()
+    for sp in list(_spools):
+        sp._lock = threading.Lock()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_fresh_locks_after_fork)
 
 
 def _h5py():
@@ -350,6 +370,7 @@ class ArraySpool:
         self._dirty = False
         self._done: LazyArray | None = None
         self._lock = threading.Lock()
+        _spools.add(self)
 
     ndim = property(lambda self: len(self.shape))
     size = property(lambda self: int(np.prod(self.shape, dtype=np.int64)))

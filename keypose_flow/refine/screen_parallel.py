@@ -11,8 +11,9 @@ image evidence of the screened motions stays in the calling process (it normalis
 first one's body pixels, in order).
 
 **Processes by fork.** The workers are forked (copy-on-write: the clip's frames, backgrounds and models are
-not pickled; only the candidate's index goes out and its refinement comes back), so the platform must
-offer the ``fork`` start method (Linux, macOS); elsewhere, with one core, inside a worker process (a
+not pickled; only the candidate's index goes out and its refinement comes back), so this runs on Linux
+only (macOS lists ``fork`` but forking without exec is unsafe there with the system frameworks and
+OpenCV; Windows has no ``fork``); elsewhere, with one core, inside a worker process (a
 ``batch``/``sweep``/dask worker already fills the cores) or with ``KEYPOSE_FLOW_FRAME_JOBS=1``
 (:func:`keypose_flow.parallel.frame_jobs`), the candidates are refined here, one after the other, as
 before. Before forking, the per-frame likelihood tables of every frame the candidates' windows cover are
@@ -28,6 +29,7 @@ import itertools
 import logging
 import multiprocessing
 import os
+import sys
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
@@ -47,10 +49,11 @@ _TOKENS = itertools.count()
 def screen_jobs(n_tasks: int) -> int:
     """Worker processes for ``n_tasks`` screening refinements: :func:`keypose_flow.parallel.frame_jobs`
     (the usable cores, 1 inside a worker process, ``$KEYPOSE_FLOW_FRAME_JOBS``), at most ``n_tasks``; 1
-    (refine here) without the ``fork`` start method."""
+    (refine here) off Linux or without the ``fork`` start method."""
     from ..parallel import frame_jobs
 
-    if n_tasks < 2 or "fork" not in multiprocessing.get_all_start_methods():
+    if (n_tasks < 2 or not sys.platform.startswith("linux")
+            or "fork" not in multiprocessing.get_all_start_methods()):
         return 1
     return max(1, min(frame_jobs(), int(n_tasks)))
 
@@ -140,6 +143,7 @@ def refine_candidates(data_of, candidates: list, settings, options) -> list:
         cover = [np.arange(a, b + 1) for w in windows for a, b in w]
         if cover:
             warm_tables(data_of(candidates[0]), np.concatenate(cover), settings)
+        log.info("screening %d candidate chains in %d worker processes", len(candidates), jobs)
         out = fork_map(one, list(range(len(candidates))), jobs)
     except Exception as e:        # e.g. a result that does not pickle, a worker killed: refine them here
         log.warning("screening in %d worker processes failed (%s: %s); the candidates are refined in this "

@@ -11,7 +11,7 @@ That happens with any footage whenever the background behind her is never uncove
 follows her (she stays at one place in the image while the ground moves), a walk along the line of
 sight (she covers the same rays for seconds), the first and last frames of a clip (the neighbours are
 on one side only). On the stress world's rendered scenes the refiners reported ``weak_image_support``
-on 22 of 48 walking scenes, on good fits in most (the body 1-5 % of her height off in the named
+on 20 of 48 walking scenes, on good fits in 13 (the body 1-5 % of her height off in the named
 frames): docs/notes/2026-12-18d-video.md.
 
 :func:`background_seen` marks, per frame, the body pixels whose background was seen (covered by her

@@ -164,7 +164,7 @@ def test_weak_image_support_only_where_the_body_does_not_stand_out(monkeypatch):
     monkeypatch.setattr(dg, "person_masks", lambda *a, **k: None)
     monkeypatch.setattr(dg, "foreground_support", lambda *a, **k: s)
     frames = np.zeros((120, 4, 4, 3), np.uint8)
-    # the run rule alone (the seen-background rule needs real masks: tests/refine/test_seen.py)
+    # the run rule alone (the seen-background rule needs real masks: tests/video/test_seen_background.py)
     sup, f = dg.image_support(frames, frames, None, np.ones(120, bool), None, None,
                               dg.DiagnosticSettings(support_seen=False))
     assert [x.code for x in f] == ["weak_image_support"] and f[0].details["frames"] == [[91, 98]]
