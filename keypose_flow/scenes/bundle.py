@@ -632,7 +632,10 @@ class _Frames:
         if self.shape is None:
             self.shape = img.shape
             if self.expected:
-                self.buf = np.empty((self.expected,) + img.shape, img.dtype)
+                try:  # the container's count is a hint: a variable-frame-rate clip may over-report it
+                    self.buf = np.empty((self.expected,) + img.shape, img.dtype)
+                except (MemoryError, ValueError):
+                    self.buf = None  # an absurd count: gather the frames in the list instead
         if self.buf is not None and not self.more and self.n < len(self.buf) and img.shape == self.buf.shape[1:] \
                 and img.dtype == self.buf.dtype:
             self.buf[self.n] = img

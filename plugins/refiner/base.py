@@ -54,6 +54,13 @@ class RefinerBase(Stage):
     outputs = OUTPUTS
 
     def run(self, inputs, params, ctx: Context):
+        try:
+            return self._run(inputs, params, ctx)
+        finally:
+            release_tables()   # objective (#18): the per-frame tables are not kept for the rest of the run,
+            #                    whether the stage succeeded or raised
+
+    def _run(self, inputs, params, ctx: Context):
         scene, init_poses = self.input_view(inputs, "scene"), self.input_view(inputs, "poses")
         model = self.input_view(inputs, "motion_model")
         frames = scene.frames
@@ -104,7 +111,6 @@ class RefinerBase(Stage):
                 runner["chain_frame"] = np.asarray(ru.frames, np.int64)
                 poses["runner_up"] = runner
                 poses["runner_up_chain"] = ru.name
-        release_tables()       # objective (#18): the per-frame tables are not kept for the rest of the run
         return {"poses": poses}
 
     def _refine_chain(self, cand, data, model, params, ctx, cams, frames, backgrounds, main: bool) -> dict:

@@ -72,3 +72,17 @@ def test_a_frame_of_another_size_fails_as_stacking_would(tmp_path):
     cv2.imwrite(str(folder / "0001.png"), np.zeros((8, 9, 3), np.uint8))
     with pytest.raises(BundleError, match="differs from the first frame"):
         read_video(folder)
+
+
+def test_an_absurd_frame_count_falls_back_to_the_list():
+    """A container that over-reports its frame count by orders of magnitude (variable frame rate) must not
+    fail with MemoryError before the first frame: the frames are gathered in the list instead."""
+    from keypose_flow.scenes.bundle import _Frames
+
+    f = _Frames(10 ** 15)
+    imgs = [np.full((2, 3, 3), i, np.uint8) for i in range(3)]
+    for im in imgs:
+        f.append(im)
+    out = f.array()
+    assert out.shape == (3, 2, 3, 3)
+    np.testing.assert_array_equal(out, np.stack(imgs))
