@@ -264,8 +264,8 @@ def coarse_distance(frames: list[FramePlanes], points: PointSet,
         templates = np.arange(points.n_templates)
     templates = np.asarray(templates, np.int64)
     # the coarse points of the chosen templates, template by template, in each template's order
-    counts = np.add.reduceat(points.coarse.astype(np.int64), points.start[:-1])[templates] \
-        if points.n_templates else np.zeros(0, np.int64)
+    # (differences of a cumulative sum: exact for a template without coarse points, where reduceat is not)
+    counts = np.diff(np.concatenate([[0], np.cumsum(points.coarse, dtype=np.int64)])[points.start])[templates]
     q = np.flatnonzero(points.coarse)
     first = np.searchsorted(q, points.start[templates])
     idx, _ = _ragged_index(first, counts)
