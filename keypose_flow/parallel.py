@@ -12,8 +12,8 @@ This module imports nothing heavy; joblib is imported when work is actually spli
 from __future__ import annotations
 
 import logging
-import multiprocessing
 import os
+import sys
 from typing import Any, Callable, Iterator, Sequence
 
 __all__ = ["frame_jobs", "chunk_bounds", "map_chunks", "imap_chunks", "limit_blas_threads"]
@@ -32,7 +32,10 @@ def frame_jobs() -> int:
             raise ValueError(f"KEYPOSE_FLOW_FRAME_JOBS={env!r} is not an integer; unset it or give e.g. 2"
                              ) from None
         return max(1, n)
-    if multiprocessing.parent_process() is not None:
+    # a child process of multiprocessing (joblib/loky, dask workers) has it imported; an interpreter that
+    # never imported it is no child, and a cached rerun need not import it (issue 18)
+    mp = sys.modules.get("multiprocessing")
+    if mp is not None and mp.parent_process() is not None:
         return 1
     try:
         return max(1, len(os.sched_getaffinity(0)))

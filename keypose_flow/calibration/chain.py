@@ -18,7 +18,7 @@ with are only as good as this chain.
 """
 from __future__ import annotations
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 __all__ = ["keyframe_chain"]

@@ -7,7 +7,7 @@ the far end of level ground, and the pole is as tall as the person everywhere on
 """
 from __future__ import annotations
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 from ..camera import apply_homography

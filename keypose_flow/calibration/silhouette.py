@@ -30,7 +30,7 @@ residuals (direction: the vertical vanishing point; length: horizon and scale) i
 """
 from __future__ import annotations
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 __all__ = ["silhouette_axes"]

@@ -20,7 +20,7 @@ import os
 import sys
 from pathlib import Path
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 __all__ = ["register", "main", "calibrate_clip"]

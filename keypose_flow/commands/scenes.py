@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 __all__ = ["register", "main"]

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 __all__ = ["PointSet", "build_point_set", "Matches", "FramePlanes", "padding_for", "prepare_frame",

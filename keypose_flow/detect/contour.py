@@ -1,7 +1,7 @@
 """Oriented contour points of a binary silhouette, subsampled evenly along its outline."""
 from __future__ import annotations
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 from .edges import gradient_orientation, orientation_bins

@@ -22,7 +22,7 @@ import logging
 from dataclasses import dataclass
 from typing import Callable, Iterable
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 from .anchor import refine_anchors

@@ -7,7 +7,7 @@ image position p then costs ``D[b][p]``: the oriented chamfer distance is a mean
 """
 from __future__ import annotations
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 __all__ = ["oriented_distance_transforms"]

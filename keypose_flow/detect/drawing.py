@@ -1,7 +1,7 @@
 """Pictures of hypotheses for a person to check: the best templates drawn over the frames."""
 from __future__ import annotations
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 from .templates import TemplateBank

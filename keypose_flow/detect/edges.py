@@ -9,7 +9,7 @@ template orientations are comparable.
 """
 from __future__ import annotations
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 __all__ = ["to_gray", "gradient_orientation", "orientation_bins", "remove_short_edges",

@@ -13,7 +13,7 @@ rectangles and blobs, the kinds of structure that make a chamfer matcher fire on
 """
 from __future__ import annotations
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 from .distance import oriented_distance_transforms

@@ -12,6 +12,7 @@ import logging
 import os
 import shlex
 import shutil
+import sys
 import threading
 import time
 import traceback
@@ -64,8 +65,10 @@ def default_jobs() -> int:
         if n < 1:
             raise InputError(f"KEYPOSE_FLOW_JOBS={env!r} must be >= 1")
         return n
-    import multiprocessing
-    if multiprocessing.parent_process() is not None:
+    # a child process of multiprocessing (joblib/loky, dask workers) has it imported; an interpreter that
+    # never imported it is no child, and a cached rerun need not import it (issue 18)
+    mp = sys.modules.get("multiprocessing")
+    if mp is not None and mp.parent_process() is not None:
         return 1
     try:
         return max(1, len(os.sched_getaffinity(0)))

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from typing import Sequence
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 __all__ = ["pick_frames", "contact_sheet", "person_crops"]

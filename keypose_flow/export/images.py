@@ -6,7 +6,7 @@ import tempfile
 from pathlib import Path
 from typing import Iterable
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 __all__ = ["encode_png", "decode_png", "encode_mp4", "encode_mp4_stream", "decode_mp4", "bytes_to_array", "array_to_bytes"]

@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Iterator
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 __all__ = ["original_source", "original_K", "iter_original_frames"]

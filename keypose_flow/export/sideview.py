@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from typing import Sequence
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 from .skeleton import draw_skeleton, marker_bones, marker_sides

@@ -8,7 +8,7 @@ from __future__ import annotations
 import re
 from typing import Sequence
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 from ..camera import Camera

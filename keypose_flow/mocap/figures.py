@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from typing import Sequence
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 from ..body import BodyModel, standard_body

@@ -4,7 +4,7 @@ Used for the shipped motion-model files; the engine's own store handles stage ar
 """
 from __future__ import annotations
 
-import h5py
+from keypose_flow.lazy import h5py
 import numpy as np
 
 __all__ = ["write_group", "read_group"]

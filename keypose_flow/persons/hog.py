@@ -18,7 +18,7 @@ from __future__ import annotations
 from functools import lru_cache
 from pathlib import Path
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 __all__ = ["WIN_W", "WIN_H", "people_detector", "hog_blocks", "window_descriptor", "window_scores",

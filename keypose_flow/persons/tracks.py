@@ -29,7 +29,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import Callable, Iterable, Sequence
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 from ..person_config import PersonConfig

@@ -40,7 +40,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 from ..params import param

@@ -21,7 +21,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 from ..params import param

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 from ..params import param
@@ -42,7 +42,8 @@ from .likelihood import FrameTables
 
 __all__ = ["EdgeSettings", "EdgeMaps", "body_seams", "edge_costs", "image_edges"]
 
-_CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
+#: cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3)), written out (no OpenCV at import: issue 18)
+_CROSS = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], np.uint8)
 
 #: the per-frame distance tables of :class:`EdgeMaps`, kept by the frame's content (the chain choice scores
 #: every candidate on the same frames); ~0.6 MB per 320 x 240 frame at stride 2

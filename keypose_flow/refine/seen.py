@@ -20,7 +20,7 @@ support is then measured on those pixels only, and a frame with too few of them 
 """
 from __future__ import annotations
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 __all__ = ["background_seen", "background_seen_chunks", "is_static", "SEEN_RADIUS"]

@@ -11,7 +11,7 @@ only background under the body.
 """
 from __future__ import annotations
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 from ..feet import mask_runs

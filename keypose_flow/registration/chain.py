@@ -22,7 +22,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, field
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 from keypose_flow.camera import apply_homography, normalize_homography
@@ -177,9 +177,6 @@ def _homography(src: np.ndarray, dst: np.ndarray, thr: float) -> tuple[np.ndarra
     return H, mask.ravel().astype(bool)
 
 
-_LK_CRITERIA = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01)
-
-
 def _track(src_grey: np.ndarray, dst_grey: np.ndarray, pts: np.ndarray, M: np.ndarray,
            fb_px: float, border: int = 12, window: int = 15, levels: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """Track points of ``src_grey`` into ``dst_grey`` after warping the source by ``M`` (src -> dst).
@@ -203,8 +200,8 @@ def _track(src_grey: np.ndarray, dst_grey: np.ndarray, pts: np.ndarray, M: np.nd
         return uv, np.zeros(len(pts), bool)
     warped = cv2.warpPerspective(src_grey, M, (W, H), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
     a = p0[ok].astype(np.float32).reshape(-1, 1, 2)
-    lk = dict(winSize=(window, window), maxLevel=levels, criteria=_LK_CRITERIA,
-              flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
+    lk = dict(winSize=(window, window), maxLevel=levels,
+              criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01), flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
     b, st, _ = cv2.calcOpticalFlowPyrLK(warped, dst_grey, a, a.copy(), **lk)
     back, st2, _ = cv2.calcOpticalFlowPyrLK(dst_grey, warped, b, a.copy(), **lk)
     good = (st.ravel() == 1) & (st2.ravel() == 1) & (np.linalg.norm((back - a).reshape(-1, 2), axis=1) < fb_px)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 __all__ = ["FeatureSet", "FeatureExtractor", "DETECTORS", "person_boxes_mask", "boxes_from_hypotheses"]

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 from keypose_flow.camera import apply_homography, ground_homography, intrinsics, look_at

@@ -14,7 +14,7 @@ from collections import deque
 from dataclasses import dataclass
 from itertools import repeat
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 from ..camera import Camera

@@ -38,7 +38,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import h5py
+from keypose_flow.lazy import h5py
 import numpy as np
 import yaml
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 __all__ = ["Effects", "add_noise", "blur", "jpeg", "apply_effects"]

@@ -4,7 +4,7 @@ Every function takes a ``numpy.random.Generator``; the same generator state give
 """
 from __future__ import annotations
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 __all__ = ["value_noise", "paving", "brick", "plaster", "crate", "poster", "skyline_panorama",

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import cv2
+from keypose_flow.lazy import cv2
 import numpy as np
 
 from ..camera import Camera

@@ -17,9 +17,10 @@ from keypose_flow.textio import InputError
 
 ROOT = Path(__file__).resolve().parents[2]
 
-#: libraries that deciding a cache hit of the default pipelines must not import (each costs 0.1-0.4 s)
-HEAVY = ("scipy.ndimage", "scipy.optimize", "scipy.signal", "scipy.interpolate", "scipy.spatial",
-         "matplotlib", "keypose_flow.calibration", "keypose_flow.persons")
+#: libraries that deciding a cache hit of the default pipelines must not import (each costs 0.03-0.4 s;
+#: OpenCV and h5py through ``keypose_flow.lazy``)
+HEAVY = ("scipy", "scipy.ndimage", "scipy.optimize", "scipy.signal", "scipy.interpolate", "scipy.spatial",
+         "matplotlib", "cv2", "h5py", "multiprocessing", "keypose_flow.calibration", "keypose_flow.persons")
 
 
 @pytest.fixture
