@@ -219,15 +219,26 @@ def image_support(frames: np.ndarray, backgrounds: np.ndarray | None, joints: np
     # a dip that goes below support_good anywhere is one occlusion episode and is reported whole (its
     # edges, where the person re-appears, stand out more than its core)
     runs = [(a, b) for a, b in runs if not np.all(judged[a:b + 1] >= settings.support_good)]
+    # frames with a body whose background behind it was never seen cannot be judged: say how many
+    posed = np.asarray(valid, bool) & np.isfinite(support)
+    blind = int(np.sum(posed & ~np.isfinite(judged)))
+    unjudged = [] if blind < max(settings.support_min_frames, 0.5 * posed.sum()) else [Finding(
+        "image_support_not_judged",
+        f"in {blind} of {int(posed.sum())} frames with a pose the background behind the person was never "
+        "seen (a camera following her, a walk along the line of sight, the clip's ends): image support "
+        "cannot tell there whether the poses sit on the person (weak_image_support judges the rest)",
+        {"not_judged": blind, "posed": int(posed.sum())})]
     if not runs:
-        return support, []
+        return support, unjudged
     where = ", ".join(f"{a}-{b}" if b > a else f"{a}" for a, b in runs)
     low = np.nanmean(np.concatenate([judged[a:b + 1] for a, b in runs]))
     return support, [Finding(
         "weak_image_support",
         f"in frames {where} the recovered body stands out from the background by {100 * low:.0f}% "
         f"(median over the video {100 * med:.0f}%): the person is occluded or out of view there, or the "
-        "poses do not sit on the person; poses in those frames rest on the motion model alone",
+        "poses do not sit on the person; poses in those frames rest on the motion model alone"
+        + (f" ({blind} of {int(posed.sum())} frames with a pose not judged: the background behind her was "
+           "never seen)" if blind else ""),
         {"frames": [[int(a), int(b)] for a, b in runs], "support": round(float(low), 3),
-         "median_support": round(med, 3)})]
+         "median_support": round(med, 3), "not_judged": blind, "posed": int(posed.sum())})] + unjudged
 

@@ -83,3 +83,56 @@ def test_given_values_are_never_replaced_by_guesses():
 def test_no_boxes_is_a_failure_value():
     res = auto_camera(np.full((20, 4), np.nan), 320, 240, stature_m=1.7, static=True)
     assert not res.estimate.success and res.tier == "failed" and res.warnings == []
+
+
+def _prior_case(noise: float = 3.0):
+    """SCENES[0] with 3 px of box noise, judged by tolerances nothing meets (so steps 1-2 fail and the
+    camera-height prior of step 3 decides)."""
+    from keypose_flow.calibration.estimate import EstimateConfig
+    sc = scene(*SCENES[0])
+    tr = truth(sc, 0)
+    boxes = sc["person_box"].astype(float) + np.random.default_rng(0).normal(0.0, noise, (len(sc["person_box"]), 4))
+    unreachable = EstimateConfig(max_sigma_pitch_deg=1e-4, max_rel_sigma_height=1e-5)
+    return sc, tr, boxes, unreachable
+
+
+def test_camera_height_prior_is_combined_with_the_clip():
+    """Step 3: the posterior of the log-normal prior (median 0.94 x stature, a camera at eye height) and
+    the clip — the clip's 2 m camera, not the prior's 1.6 m; a tighter prior pulls it towards 1.6 m."""
+    sc, tr, boxes, cfg = _prior_case()
+    W, H = sc["width"], sc["height"]
+    f = {"focal_px": tr["f"]}
+    res = auto_camera(boxes, W, H, stature_m=tr["stature"], static=True, partial=f, config=cfg)
+    assert res.tier == "prior" and res.estimate.success, res.estimate.message
+    (code, message, details), = res.warnings
+    assert code == "camera_assumed" and details["assumed"] == ["camera_height_m"]
+    assert "prior" in message and details["sigma"]["camera_height_m"] > 0
+    e = res.estimate
+    # within 2.5 of the posterior's own sigmas (3 px box noise: ~6 px, ~0.1 m)
+    assert abs(e.horizon_v - tr["horizon_v"]) < 2.5 * e.sigma["horizon_v"]
+    assert abs(e.camera_height_m - tr["camera_height"]) < 2.5 * e.sigma["camera_height_m"]
+    h0 = 0.94 * tr["stature"]
+    assert e.camera_height_m > h0 + 0.2                   # the clip moved it off the prior's median
+    tighter = auto_camera(boxes, W, H, stature_m=tr["stature"], static=True, partial=f, config=cfg,
+                          height_prior_sigma=0.08)
+    assert tighter.tier == "prior"
+    assert h0 < tighter.estimate.camera_height_m < e.camera_height_m
+
+
+def test_camera_height_prior_refused_when_the_clip_disagrees():
+    """A posterior more than 2.5 prior sigmas from the prior's median (here a 1.6 m x/÷ 1.05 prior
+    against the clip's 2 m) is a disagreement, not an estimate: the eye-height guess, said so."""
+    sc, tr, boxes, cfg = _prior_case()
+    res = auto_camera(boxes, sc["width"], sc["height"], stature_m=tr["stature"], static=True,
+                      partial={"focal_px": tr["f"]}, config=cfg, height_prior_sigma=0.05)
+    assert res.tier == "eye"
+    assert sorted(res.warnings[0][2]["assumed"]) == ["camera_height_m", "horizon_v"]
+
+
+def test_a_given_camera_height_skips_the_prior():
+    sc, tr, boxes, cfg = _prior_case()
+    res = auto_camera(boxes, sc["width"], sc["height"], stature_m=tr["stature"], static=True,
+                      partial={"focal_px": tr["f"], "camera_height_m": 2.0}, config=cfg)
+    assert res.tier != "prior"
+    assert res.estimate.camera_height_m == pytest.approx(2.0)
+    assert all("camera_height_m" not in w[2].get("assumed", []) for w in res.warnings)
