@@ -12,6 +12,7 @@ from keypose_flow.body import standard_body
 from keypose_flow.engine.stage import Context, Port, Stage
 from keypose_flow.motion_model import MotionModel
 
+from keypose_flow.refine import ahead as refine_ahead
 from keypose_flow.refine.appearance import AppearanceSettings, learn_appearance
 from keypose_flow.refine.cameras import cameras_from_registration
 from keypose_flow.evaluation import heading_from_markers
@@ -57,10 +58,12 @@ class RefinerBase(Stage):
         try:
             return self._run(inputs, params, ctx)
         finally:
+            refine_ahead.cancel_pending()     # objective (#18): children this stage started and did not collect
             release_tables()   # objective (#18): the per-frame tables are not kept for the rest of the run,
             #                    whether the stage succeeded or raised
 
     def _run(self, inputs, params, ctx: Context):
+        ahead = refine_ahead.Refinements()    # objective (#18): full refinements computed in child processes
         scene, init_poses = self.input_view(inputs, "scene"), self.input_view(inputs, "poses")
         model = self.input_view(inputs, "motion_model")
         frames = scene.frames
@@ -94,38 +97,58 @@ class RefinerBase(Stage):
                 if c.name != "kept" and c.appearance is None:
                     c.appearance = learn(c)
                 return self._data_of(data, c)
+            ahead.start("kept", lambda: self._track_refinement(kept, data, model, params), data=data,
+                        windows=self._windows(kept, model), settings=params, nice=refine_ahead.NICE)
             choice = choose_chain(data_of, cands, params, params, params)
             ctx.log.info("chains screened in %.1f s (%d evaluations): %s", time.perf_counter() - t0,
                          choice.n_evals, ", ".join(f"{n} {e:.3f}" for n, e in zip(choice.names, choice.evidence)))
         win = cands[choice.winner] if choice is not None else kept
+        ru = cands[choice.runner_up] if choice is not None and choice.ambiguous(params.ambiguity_margin) else None
+        ahead.keep(win.name, None if ru is None else ru.name)       # a chain computed ahead that lost ends here
+        if ru is not None:                                          # the runner-up beside the winner
+            ahead.start(ru.name, lambda: self._track_refinement(ru, self._data_of(data, ru), model, params))
         poses = self._refine_chain(win, self._data_of(data, win), model, params, ctx, cams, frames, backgrounds,
-                                   main=True)
+                                   main=True, res=ahead.result(win.name))
         if choice is not None:
             poses.update(self._choice_fields(choice, win, model, poses, params))
             self._report_choice(ctx, choice, params)
             if choice.ambiguous(params.ambiguity_margin):
                 ru = cands[choice.runner_up]
                 runner = self._refine_chain(ru, self._data_of(data, ru), model, params, ctx, cams, frames,
-                                            backgrounds, main=False)
+                                            backgrounds, main=False, res=ahead.result(ru.name))
                 runner["chain"] = ru.name
                 runner["chain_frame"] = np.asarray(ru.frames, np.int64)
                 poses["runner_up"] = runner
                 poses["runner_up_chain"] = ru.name
         return {"poses": poses}
 
-    def _refine_chain(self, cand, data, model, params, ctx, cams, frames, backgrounds, main: bool) -> dict:
-        """The full refinement of one chain (the kept chain's is the refiner's run before candidate chains),
-        its diagnostics (``main``: raised; the runner-up's only logged) and its poses artefact."""
-        init = cand.init
+    @staticmethod
+    def _windows(cand, model):
+        """A chain's refinement windows and (walking) its extrapolated end windows."""
         windows = track_windows(cand.frames, cand.key_phases, bool(model.periodic))
-        ends = end_windows(cand.frames, init.valid) if model.periodic else None
+        ends = end_windows(cand.frames, cand.init.valid) if model.periodic else None
         if not model.periodic:             # golf: the stand and the follow-through join their swing's window
-            windows = whole_clip_windows(windows, init.valid)
+            windows = whole_clip_windows(windows, cand.init.valid)
+        return windows, ends
+
+    def _track_refinement(self, cand, data, model, params, progress=None):
+        """The full refinement of a chain's windows (a TrackRefinement)."""
+        windows, ends = self._windows(cand, model)
+        return refine_track(data, cand.init, windows, params, params, progress=progress, ends=ends)
+
+    def _refine_chain(self, cand, data, model, params, ctx, cams, frames, backgrounds, main: bool,
+                      res=None) -> dict:
+        """The full refinement of one chain (the kept chain's is the refiner's run before candidate chains),
+        its diagnostics (``main``: raised; the runner-up's only logged) and its poses artefact; ``res``: its
+        refinement when already computed (in a child process: keypose_flow.refine.ahead)."""
+        init = cand.init
+        windows, _ = self._windows(cand, model)
         if not windows and main:
             ctx.warn("no_window", "fewer than two retained detections: nothing to refine, the initial "
                      "poses are returned", n_detections=int(len(cand.frames)))
         t0 = time.perf_counter()
-        res = refine_track(data, init, windows, params, params, progress=ctx.progress if main else None, ends=ends)
+        if res is None:
+            res = self._track_refinement(cand, data, model, params, ctx.progress if main else None)
         windows = res.windows                  # the end windows (extrapolated motion) come last
         outcomes = window_outcomes(res.results, windows, res.alpha, init.alpha, model.eigenvalues,
                                    params.min_improvement)
