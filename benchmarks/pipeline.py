@@ -83,6 +83,11 @@ def worker(args) -> int:
         limit_blas_threads = None
     if limit_blas_threads is not None and not os.environ.get("KPF_BENCH_NO_BLAS_LIMIT"):
         limit_blas_threads()
+    try:    # as this installation's command line does before numpy loads (a baseline may not have it)
+        from keypose_flow.cli import no_numpy_hugepages
+        no_numpy_hugepages()
+    except ImportError:
+        pass
     t_imp = time.perf_counter()
     from keypose_flow.engine.runner import run_pipeline
     import_s = time.perf_counter() - t_imp

@@ -496,10 +496,29 @@ def _register_extra(sub: Any) -> None:
             _err(f"warning: command module {name} is broken and was skipped: {type(e).__name__}: {e}")
 
 
+def no_numpy_hugepages() -> None:
+    """Default ``NUMPY_MADVISE_HUGEPAGE=0`` (a value the user set is kept): numpy then does not ask the
+    kernel for transparent huge pages for its large arrays.
+
+    The pipeline's large arrays are short-lived temporaries (a frame stack, a texture, a per-pixel
+    intermediate): with the kernel's default ``defrag=madvise`` a huge-page request compacts memory
+    synchronously at the first touch, which on a machine whose memory is fragmented (a long-running
+    host, a full page cache) stalls for up to ~0.7 s per 77 MB array. Without it the first touch costs
+    a little more per page but never stalls. Measured (2 shared cores, load 12-15): the synthetic
+    scene of the default walking pipeline 6.9-7.3 -> 5.1-5.7 CPU s (100 frames), its ground texture
+    ``scenes.textures.paving`` (1675 x 1922) 6.0-6.3 -> 1.3-2.9 CPU s; outputs identical. It takes effect
+    only before numpy is first imported (and in worker processes started afterwards): the command line
+    calls it first thing. (Here, not in :mod:`keypose_flow.parallel`: a module the stages import is part
+    of their code fingerprints, and this changes no output.)
+    """
+    os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``keypose-flow``; returns the exit code."""
     from .parallel import limit_blas_threads
     limit_blas_threads()  # before numpy loads: stages and frame chunks already fill the cores
+    no_numpy_hugepages()  # before numpy loads: no huge-page compaction stalls on large temporaries
     argv = list(sys.argv[1:] if argv is None else argv)
     first = next((a for a in argv if not a.startswith("-")), None)
     parser = build_parser(extra_commands=first not in BUILTIN)

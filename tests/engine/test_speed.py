@@ -148,3 +148,18 @@ def test_a_digest_computed_beside_the_write_is_stored_as_the_sequential_one(tmp_
     with pytest.raises(RuntimeError, match="digest failed"):
         cache.write("bench/store", "cd" * 32, {"out": art}, {"out": bad}, {"key_inputs": {}}, {})
     assert cache.lookup("bench/store", "cd" * 32) is None
+
+
+@pytest.mark.parametrize("user_value, want", [(None, False), ("1", True)])
+def test_the_command_line_turns_numpy_huge_pages_off_unless_the_user_set_it(user_value, want):
+    """keypose-flow sets NUMPY_MADVISE_HUGEPAGE=0 before numpy loads (no compaction stalls on large
+    temporaries); a value in the environment is kept."""
+    code = ("import sys, atexit\nfrom keypose_flow.cli import main\nsys.argv = ['keypose-flow', 'plugins']\n"
+            "atexit.register(lambda: print('HUGEPAGE', __import__('numpy')._core.multiarray."
+            "_get_madvise_hugepage()))\nmain()\n")
+    env = {k: v for k, v in os.environ.items() if k != "NUMPY_MADVISE_HUGEPAGE"}
+    if user_value is not None:
+        env["NUMPY_MADVISE_HUGEPAGE"] = user_value
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, env=env)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert f"HUGEPAGE {want}" in out.stdout
