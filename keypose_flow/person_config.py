@@ -47,6 +47,13 @@ class PersonConfig:
                                         "0: positions only (the default). 2 was measured on the stress world "
                                         "and not adopted: w43 right 0.57 -> 0.94, but w38 0.63 -> 0.47 and "
                                         "49 -> 514 mm (docs/notes/2026-12-18d-track.md)", low=0)
+    join_max_offset: float = param(0.3, "a candidate track entirely before the target's first whole-frame "
+                                         "sighting (or after her last) continues her when its nearest sighting's "
+                                         "centre lies within this fraction of the larger person box's height of "
+                                         "hers and their heights agree within 4/3 (the linking's gate; the "
+                                         "whole-frame searches miss a rendered walker for seconds and her track "
+                                         "breaks: on the stress world continuations lay 0.06-0.22 apart, other "
+                                         "people 0.43-0.90); 0: never joined", low=0)
     max_gap: int = param(12, "frames without a detection bridged by interpolation; longer gaps are hidden")
     median_window: int = param(5, "temporal median filter of the detected boxes, detections")
     height_factor: float = param(0.8, "person height / HOG window height")

@@ -36,7 +36,7 @@ from ..person_config import PersonConfig
 from .hog import WIN_H, detect_people
 
 __all__ = ["PersonConfig", "PersonTrack", "camera_motion", "pair_homographies", "track_person", "box_iou", "hidden_runs",
-           "resize_for_person", "articulation", "others_near"]
+           "resize_for_person", "articulation", "others_near", "join_continuations"]
 
 
 @dataclass
@@ -368,6 +368,10 @@ def _bhattacharyya(a: np.ndarray, b: np.ndarray) -> float:
     return float(cv2.compareHist(np.asarray(a, np.float32), np.asarray(b, np.float32), cv2.HISTCMP_BHATTACHARYYA))
 
 
+#: largest height ratio of two sightings joined as one person (1 / the linking's 0.75; three steps of HOG's 1.1 pyramid)
+_MAX_LINK_RATIO = 4.0 / 3.0
+
+
 def _link(dets: list[tuple[np.ndarray, np.ndarray]], frames_idx: np.ndarray, max_skip: int,
           hists: list[list[np.ndarray]] | None = None, appearance_weight: float = 0.0) -> list[dict]:
     """Linking of per-search detections (boxes are HOG windows) into tracks: each track's centre is
@@ -432,6 +436,72 @@ def _link(dets: list[tuple[np.ndarray, np.ndarray]], frames_idx: np.ndarray, max
         tr["boxes"] = np.asarray(tr["boxes"], float)
         tr["scores"] = np.asarray(tr["scores"], float)
     return tracks
+
+
+def join_continuations(cand: list[dict], target: int, cfg: PersonConfig) -> tuple[list[dict], int, int]:
+    """Join to the target the candidate tracks that continue her before her first or after her last
+    whole-frame sighting.
+
+    :func:`_link` pairs sightings only across at most ``max_skip`` missed searches; a rendered or unusual
+    walker is missed by the whole-frame searches for a second or two, and her sightings then form two
+    tracks, of which the target is one (stress w26: her sightings at frames 0 and 10 a track of their
+    own, the target's from 60, so no box before frame 30 and no key posture found there). A candidate
+    track entirely before the target's first sighting (or after her last) is her when its sighting
+    nearest in time lies within ``join_max_offset`` of the larger person box's height of hers (centre
+    distance; on the stress world continuations lay 0.06–0.22 apart, other people 0.43–0.90) and the two
+    heights agree as the linking requires (ratio at most 4/3, three steps of HOG's pyramid). *Why the
+    height gate:* joined without it (ratios 0.62–1.61: HOG's window on her legs or her upper body), the
+    joined boxes set a wrong template scale and every scene so joined got worse end to end (test w01,
+    w21, w27: +48, +131, +17 mm; train w38: +24 mm). The nearest such track is joined first, repeatedly, in both directions.
+
+    Parameters
+    ----------
+    cand : list of dict
+        Candidate tracks of :func:`_link` (``frames``, ``boxes`` HOG windows, ``scores``).
+    target : int
+        Index of the target in ``cand``.
+    cfg : PersonConfig
+
+    Returns
+    -------
+    (cand, target, n_joined)
+        The candidates with the joined ones merged into the target (and removed), the target's new index
+        and how many were joined.
+    """
+    tgt = dict(cand[target])
+    others = [c for i, c in enumerate(cand) if i != target]
+    joined_ids: set[int] = set()
+    pbox = lambda b: _shrink(b, cfg.height_factor, cfg.width_factor, cfg.centre_offset)  # noqa: E731
+    n_joined = 0
+    while others:
+        best, best_d = -1, np.inf
+        f_first, f_last = int(tgt["frames"].min()), int(tgt["frames"].max())
+        for j, c in enumerate(others):
+            if c["frames"].max() < f_first:
+                a, b = pbox(c["boxes"][int(np.argmax(c["frames"]))]), pbox(tgt["boxes"][int(np.argmin(tgt["frames"]))])
+            elif c["frames"].min() > f_last:
+                a, b = pbox(c["boxes"][int(np.argmin(c["frames"]))]), pbox(tgt["boxes"][int(np.argmax(tgt["frames"]))])
+            else:
+                continue
+            h = max(a[3] - a[1], b[3] - b[1], 1e-9)
+            ratio = h / max(min(a[3] - a[1], b[3] - b[1]), 1e-9)
+            d = float(np.linalg.norm((a[:2] + a[2:]) / 2 - (b[:2] + b[2:]) / 2) / h)
+            if d <= cfg.join_max_offset and ratio <= _MAX_LINK_RATIO and d < best_d:
+                best, best_d = j, d
+        if best < 0:
+            break
+        c = others.pop(best)
+        joined_ids.add(id(c))
+        fr = np.r_[tgt["frames"], c["frames"]]
+        order = np.argsort(fr, kind="stable")
+        tgt = {**tgt, "frames": fr[order], "boxes": np.r_[tgt["boxes"], c["boxes"]][order],
+               "scores": np.r_[tgt["scores"], c["scores"]][order],
+               "k": list(np.asarray(list(tgt["k"]) + list(c["k"]))[order])}
+        n_joined += 1
+    if not n_joined:
+        return list(cand), target, 0
+    out = [tgt if i == target else c for i, c in enumerate(cand) if i == target or id(c) not in joined_ids]
+    return out, next(i for i, c in enumerate(out) if c is tgt), n_joined
 
 
 def _interp_boxes(frames: np.ndarray, boxes: np.ndarray, T: int, max_gap: int,
@@ -618,6 +688,15 @@ def track_person(frames: np.ndarray, config: PersonConfig | None = None,
             target = int(max(range(N), key=lambda i: (n_art[i] + 0.25 * rank(i)[0], rank(i))))
         else:
             target = int(max(range(N), key=rank))
+    n_joined = 0
+    if cfg.join_max_offset > 0:
+        cand, target, n_joined = join_continuations(cand, target, cfg)
+        if n_joined:
+            N = len(cand)
+            track_arr = np.full((N, T, 4), np.nan)
+            for i, tr_i in enumerate(cand):
+                track_arr[i, tr_i["frames"]] = _shrink(tr_i["boxes"], cfg.height_factor, cfg.width_factor,
+                                                       cfg.centre_offset)
     tr = cand[target]
     # 4. around the target, at its scale
     prior = _interp_boxes(tr["frames"], tr["boxes"], T, max_gap=T, extend=every)
@@ -738,6 +817,7 @@ def track_person(frames: np.ndarray, config: PersonConfig | None = None,
     found = source > 0
     n_found = int(found.sum())
     msg = (f"target track {target} of {N}: detected in {n_found} of {T} frames "
+           + (f"(joined with {n_joined} track{'s' if n_joined > 1 else ''} continuing her) " if n_joined else "")
            + (f"(HOG threshold lowered to {whole_threshold:g}) " if retried else "")
            + f"({'static' if static else 'moving'} camera), box on {int(np.isfinite(boxes).all(1).sum())}")
     return PersonTrack(boxes, found, source, score, static, shift, track_arr, target, True, msg, full_idx, raw)

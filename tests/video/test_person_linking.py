@@ -104,3 +104,59 @@ def test_weight_zero_is_the_position_linking():
     a = _link(dets, frames, max_skip=2)
     b = _link(dets, frames, max_skip=2, hists=hists, appearance_weight=0.0)
     assert [(list(t["frames"]), t["boxes"].tolist()) for t in a] == [(list(t["frames"]), t["boxes"].tolist()) for t in b]
+
+
+def _track(frames, boxes):
+    frames = np.asarray(frames, int)
+    return {"k": list(range(len(frames))), "frames": frames, "boxes": np.asarray(boxes, float),
+            "scores": np.ones(len(frames))}
+
+
+def test_a_track_continuing_the_target_is_joined():
+    """Stress w26: her first two sightings form a track of their own and the target's starts 50 frames
+    later (searches missed her in between: more than max_skip) at her place; a person standing elsewhere
+    before her first sighting, and a track seen at the same time as hers, stay apart."""
+    from keypose_flow.person_config import PersonConfig
+    from keypose_flow.persons.tracks import _link, join_continuations
+
+    cfg = PersonConfig()
+    target = _track([60, 70, 80], [_box(150.0), _box(160.0), _box(170.0)])
+    early = _track([0, 10], [_box(140.0, 130.0), _box(146.0, 130.0)])      # her, a pyramid step higher
+    standing = _track([0, 10, 20], [_box(40.0)] * 3)                       # someone else, far to the left
+    overlap = _track([50, 60, 70], [_box(150.0)] * 3)                      # seen with her: never joined
+    # the linking alone keeps her two pieces apart (five searches missed between them)
+    dets = [(np.stack([b]), np.ones(1)) for b in early["boxes"]] + [(np.zeros((0, 4)), np.zeros(0))] * 5 \
+        + [(np.stack([b]), np.ones(1)) for b in target["boxes"]]
+    assert len(_link(dets, np.arange(0, 100, 10)[:len(dets)], max_skip=cfg.max_skip)) == 2
+    out, t, n = join_continuations([standing, target, early, overlap], 1, cfg)
+    assert n == 1 and len(out) == 3
+    assert out[t]["frames"].tolist() == [0, 10, 60, 70, 80]
+    assert out[t]["boxes"][0].tolist() == early["boxes"][0].tolist()
+    assert any(c is standing for c in out) and any(c is overlap for c in out)
+    # switched off: nothing changes
+    out0, t0, n0 = join_continuations([standing, target, early], 1, PersonConfig(join_max_offset=0.0))
+    assert n0 == 0 and t0 == 1 and len(out0) == 3
+
+
+def test_a_continuation_of_another_height_is_not_joined():
+    """A HOG window 1.6x her height at her place (her legs or upper body at another pyramid level, or
+    someone nearer the camera) would set a wrong template scale for the frames it fills: refused."""
+    from keypose_flow.person_config import PersonConfig
+    from keypose_flow.persons.tracks import join_continuations
+
+    target = _track([60, 70, 80], [_box(150.0)] * 3)
+    tall = _track([0, 10], [_box(150.0, 192.0)] * 2)
+    out, t, n = join_continuations([target, tall], 0, PersonConfig())
+    assert n == 0 and len(out) == 2
+
+
+def test_a_track_after_the_target_is_joined_and_the_nearest_first():
+    from keypose_flow.person_config import PersonConfig
+    from keypose_flow.persons.tracks import join_continuations
+
+    target = _track([0, 10, 20], [_box(100.0)] * 3)
+    near = _track([40, 50], [_box(110.0)] * 2)
+    farther = _track([60, 70], [_box(135.0)] * 2)                          # 0.36 person heights from her last
+    out, t, n = join_continuations([target, farther, near], 0, PersonConfig())
+    # near joins first (0.10); then farther lies 0.26 person heights from her new last sighting
+    assert n == 2 and len(out) == 1 and out[0]["frames"].tolist() == [0, 10, 20, 40, 50, 60, 70]
