@@ -12,6 +12,7 @@ uniform floor so that no colour has zero probability.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 from keypose_flow.lazy import cv2
 import numpy as np
@@ -77,11 +78,24 @@ def quantise(images: np.ndarray, bins: int, space: str = AppearanceSettings.spac
     if not 2 <= int(bins) <= 64:
         raise ValueError(f"quantise: bins must lie in 2..64, got {bins}")
     b = int(bins)
-    conv = convert_colour(images, space).astype(np.int32)
-    levels = channel_ranges(space).astype(np.int32)
-    idx = (conv * b) // levels
-    idx = np.minimum(idx, b - 1)
-    return (idx[..., 0] * b + idx[..., 1]) * b + idx[..., 2]
+    conv = convert_colour(images, space)
+    t0, t1, t2 = _bin_tables(b, space)
+    # the same integers as (i0 * b + i1) * b + i2 computed per pixel, from three 256-entry tables (~3x faster)
+    return t0[conv[..., 0]] + t1[conv[..., 1]] + t2[conv[..., 2]]
+
+
+@lru_cache(maxsize=16)
+def _bin_tables(b: int, space: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per channel c, int32 tables (256,) of ``min(floor(v * b / levels_c), b - 1) * b**(2 - c)`` for
+    every uint8 value v (what :func:`quantise` adds up per pixel; read-only)."""
+    levels = channel_ranges(space).astype(np.int64)
+    v = np.arange(256, dtype=np.int64)
+    out = []
+    for c in range(3):
+        t = (np.minimum((v * b) // levels[c], b - 1) * b ** (2 - c)).astype(np.int32)
+        t.setflags(write=False)
+        out.append(t)
+    return tuple(out)
 
 
 def gaussian_smooth(h: np.ndarray, sigma: float, wrap_first: bool) -> np.ndarray:

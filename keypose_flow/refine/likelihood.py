@@ -220,7 +220,7 @@ def _frame_tables(sub: np.ndarray, bsub: np.ndarray | None, b: int, space: str, 
     n = len(sub)
     settings = (space, int(b), float(sigma), float(outlier)) if bsub is not None else (space, int(b))
     if store is None or store.max_bytes <= 0 or n == 0:
-        q = quantise(sub, b, space).astype(np.int32)
+        q = quantise(sub, b, space)            # int32 already
         return q, (background_log_density(sub, bsub, space, sigma, outlier) if bsub is not None else None)
     keys = [store.key(sub[t], None if bsub is None else bsub[t], settings) for t in range(n)]
     got = [store.get(k) for k in keys]
@@ -230,7 +230,7 @@ def _frame_tables(sub: np.ndarray, bsub: np.ndarray | None, b: int, space: str, 
     # outgrowing the caches)
     for c in range(0, len(miss), TABLE_BATCH):
         part = miss[c:c + TABLE_BATCH]
-        qm = quantise(sub[part], b, space).astype(np.int32)
+        qm = quantise(sub[part], b, space)
         lm = background_log_density(sub[part], bsub[part], space, sigma, outlier) if bsub is not None else None
         for i, t in enumerate(part):
             got[t] = (np.ascontiguousarray(qm[i]), None if lm is None else np.ascontiguousarray(lm[i]))

@@ -173,3 +173,18 @@ def test_tables_of_more_frames_than_a_batch_equal_one_pass():
     assert len(store) == n
     np.testing.assert_array_equal(batched.q, one.q)
     np.testing.assert_array_equal(batched.log_out, one.log_out)
+
+
+@pytest.mark.parametrize("space", ["hsv", "bgr"])
+@pytest.mark.parametrize("bins", [2, 7, 16, 64])
+def test_quantise_from_tables_equals_the_per_pixel_formula(space, bins, rng=np.random.default_rng(5)):
+    from keypose_flow.refine.appearance import channel_ranges, convert_colour, quantise
+
+    levels = np.arange(256, dtype=np.uint8)
+    every = np.stack(np.broadcast_arrays(levels[:, None], levels[None, :], levels[::-1][:, None]), -1)
+    images = np.concatenate([every[None], rng.integers(0, 256, (3, 256, 256, 3), dtype=np.uint8)])
+    conv = convert_colour(images, space).astype(np.int32)
+    idx = np.minimum((conv * bins) // channel_ranges(space).astype(np.int32), bins - 1)
+    ref = (idx[..., 0] * bins + idx[..., 1]) * bins + idx[..., 2]
+    got = quantise(images, bins, space)
+    assert got.dtype == np.int32 and got.shape == images.shape[:-1] and np.array_equal(got, ref)
