@@ -46,7 +46,7 @@ from .objective import model_joints
 
 __all__ = ["CandidateSettings", "ChainSettings", "ChainCandidate", "ChainChoice", "candidate_names", "mirror_frame_heading",
            "reduced_options", "common_span", "sequence_evidence", "choose_chain", "chain_key_postures", "CANDIDATES",
-           "PHASE_SHIFTS", "phase_shifted", "hip_twist"]
+           "PHASE_SHIFTS", "phase_shifted", "hip_twist", "swapped_legs"]
 
 #: the candidates :func:`choose_chain` screens whatever it decides (scored for the record)
 RECORDED = ("kept", "mirror", "shifted", "quarter", "three_quarter")
@@ -136,6 +136,15 @@ class ChainSettings:
                                              "limb occludes which, prefers the right ones; chosen on the stress "
                                              "world's train-trial scenes (docs/notes/2026-12-18d-mirrors.md)",
                                         low=0.0, high=100.0)
+    leg_evidence: str = param("screened", "how the leg in front is decided between a chain and its mirror: "
+                                          "'screened' (the two screened motions' evidence compared as they are) "
+                                          "or 'paired' (each screened motion scored again with the other leg in "
+                                          "front, phase + 1/2 at the same root, alpha, heading and appearance, "
+                                          "the statistic half the sum of the two swaps' differences, so that "
+                                          "where each screening put the body and what it fitted to its own "
+                                          "legs cancel; it also gives the margin, its z and the cues; measured, "
+                                          "not the default: docs/notes/2026-12-18e-refine.md)",
+                              choices=("screened", "paired"))
     evidence_stride: int = param(2, "score the image evidence on every n-th frame of the common span (the "
                                     "edge maps dominate the cost; neighbouring frames tell the same)", low=1)
     min_common_frames: int = param(10, "a candidate is compared only if it shares this many frames with the "
@@ -325,6 +334,33 @@ def hip_twist(model, phase: np.ndarray, alpha: np.ndarray) -> np.ndarray:
     n = len(phase)
     m = model.markers(phase, np.asarray(alpha, float).reshape(n, -1), np.zeros((n, 2)), np.zeros(n))
     return np.asarray(heading_from_markers(np.asarray(m, float), list(MARKER_NAMES)), float)
+
+
+def swapped_legs(model, phase: np.ndarray, alpha: np.ndarray, heading: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The same motion with the other leg in front: phase + ½, the frame heading corrected per frame so that
+    the hip line keeps its direction (the pelvis twists the other way half a cycle on); the root and α stay.
+
+    Parameters
+    ----------
+    model : MotionModel or None
+        None (a model without ``markers``): no heading correction.
+    phase, alpha, heading : ndarrays of shape (T,), (T, m), (T,)
+        Cycles, the model's coefficients, radians (NaN frames stay NaN).
+
+    Returns
+    -------
+    phase, heading : ndarrays of shape (T,)
+    """
+    phase = np.asarray(phase, float)
+    heading = np.asarray(heading, float)
+    if model is None or not hasattr(model, "markers"):
+        return phase + 0.5, heading.copy()
+    alpha = np.asarray(alpha, float).reshape(len(phase), -1)
+    ok = np.isfinite(phase) & np.isfinite(alpha).all(axis=1)
+    corr = np.zeros(len(phase))
+    if ok.any():
+        corr[ok] = hip_twist(model, phase[ok], alpha[ok]) - hip_twist(model, phase[ok] + 0.5, alpha[ok])
+    return phase + 0.5, heading + corr
 
 
 def phase_shifted(cand: ChainCandidate, model, delta: float, name: str, body_scale: float = 1.0) -> ChainCandidate:
@@ -534,6 +570,36 @@ def choose_chain(data_of, candidates: list[ChainCandidate], settings, options, c
         ea, eb = screen(a), screen(b)
         return bool(np.isfinite(eb) and (not np.isfinite(ea) or ea - eb >= by))
 
+    paired_legs = getattr(chain, "leg_evidence", "screened") == "paired"
+    swap = np.full((3, C, n), np.nan)                 # per frame: evidence, likelihood, edge of the swaps
+
+    def swapped(i: int) -> None:
+        """Score candidate i's screened motion again with the other leg in front (once)."""
+        if screen(i) != screen(i) or np.isfinite(swap[0, i]).any():
+            return
+        res, data = screened[i], data_of(candidates[i])
+        phase, heading = swapped_legs(getattr(data, "model", None), res.phase, res.alpha, res.heading)
+        swap[0, i], _, swap[1, i], swap[2, i] = sequence_evidence(
+            data, phase, res.alpha, res.root_xy, heading, span, settings, body_pixels=state["N"],
+            stride=chain.evidence_stride, parts=True)
+
+    def paired(a: int, b: int) -> np.ndarray:
+        """Per frame (3, n): how much better a's leg order explains the images than b's (b: a's mirror),
+        evidence, likelihood and edge parts: half the sum of (a swapped − a) and (b − b swapped)."""
+        swapped(a)
+        swapped(b)
+        mine = np.stack([per_frame, lik, edg])
+        return 0.5 * ((swap[:, a] - mine[:, a]) + (mine[:, b] - swap[:, b]))
+
+    def leg_margin(a: int, b: int) -> float:
+        """Mean paired advantage of a's leg order over its mirror b's, nats per frame (NaN: not scored)."""
+        d = paired(a, b)[0]
+        return float(np.nanmean(d)) if np.isfinite(d).any() else float("nan")
+
+    def mirror_of(i: int) -> int:
+        j = index.get(MIRROR_OF.get(candidates[i].name, ""), -1)
+        return j if j >= 0 and use[j] else -1
+
     def group(i: int) -> list[int]:
         """The other candidates of candidate i's detections (its mirror and the quarter-cycle phases)."""
         name = candidates[i].name
@@ -543,12 +609,43 @@ def choose_chain(data_of, candidates: list[ChainCandidate], settings, options, c
     def legs(i: int) -> int:
         """The best of candidate i and the other phases of its detections: i itself unless another beats it
         by leg_switch_margin (its mirror) or phase_switch_margin (a quarter cycle on or back)."""
+        if paired_legs:
+            return paired_phases(i)
         best = i
         for j in group(i):
             by = chain.leg_switch_margin if MIRROR_OF.get(candidates[i].name) == candidates[j].name else \
                 float(getattr(chain, "phase_switch_margin", chain.leg_switch_margin))
             if better(i, j, by) and (best == i or screen(j) < screen(best)):
                 best = j
+        return best
+
+    def pair_winner(i: int) -> int:
+        """Of candidate i and its mirror, the leg order the paired evidence prefers (i unless the mirror's is
+        better by leg_switch_margin)."""
+        j = mirror_of(i)
+        if j < 0 or not np.isfinite(screen(i)) or not np.isfinite(screen(j)):
+            return i if np.isfinite(screen(i)) or j < 0 or not np.isfinite(screen(j)) else j
+        m = leg_margin(i, j)
+        return j if np.isfinite(m) and -m >= chain.leg_switch_margin else i
+
+    def paired_phases(i: int) -> int:
+        """leg_evidence 'paired': the leg order of candidate i's detections decided by the paired evidence
+        between i and its mirror; then a quarter-cycle pair (its own leg order decided alike, without a
+        margin) replaces it when its screened evidence is better by phase_switch_margin."""
+        best = pair_winner(i)
+        quarters = [j for j in group(i) if j != mirror_of(i)]
+        seen_q: set[int] = set()
+        for q in quarters:
+            if q in seen_q:
+                continue
+            mq = mirror_of(q)
+            seen_q.update({q, mq})
+            qb = q
+            if mq >= 0 and np.isfinite(screen(q)) and np.isfinite(screen(mq)):
+                m = leg_margin(q, mq)
+                qb = mq if np.isfinite(m) and m < 0 else q
+            if better(best, qb, float(getattr(chain, "phase_switch_margin", chain.leg_switch_margin))):
+                best = qb
         return best
 
     winner = legs(0)
@@ -577,11 +674,18 @@ def choose_chain(data_of, candidates: list[ChainCandidate], settings, options, c
         other = [i for i in order if offset[i] >= 0.25] or order
         runner = other[0] if other else -1
     margin = float(evidence[runner] - evidence[winner]) if runner >= 0 else float("inf")
+    leg_pair = paired_legs and runner >= 0 and runner == mate and np.isfinite(leg_margin(winner, runner))
+    if leg_pair:                         # the margin, the cues and the noise of the paired evidence
+        margin = leg_margin(winner, runner)
     mean = lambda x, i: float(np.nanmean(x[i])) if np.isfinite(x[i]).any() else float("nan")  # noqa: E731
     L = np.array([mean(lik, i) for i in range(C)])
     E = np.array([mean(edg, i) for i in range(C)])
     disagree = False
-    if runner >= 0 and np.isfinite(L[[winner, runner]]).all() and np.isfinite(E[[winner, runner]]).all():
+    if leg_pair:
+        pw = paired(winner, runner)
+        dl, de = float(np.nanmean(pw[1])), float(np.nanmean(pw[2]))
+        disagree = bool(dl * de < 0)                 # one cue prefers the winner's legs, the other the mirror's
+    elif runner >= 0 and np.isfinite(L[[winner, runner]]).all() and np.isfinite(E[[winner, runner]]).all():
         dl, de = L[runner] - L[winner], E[runner] - E[winner]
         disagree = bool(dl * de < 0)                 # one cue prefers the winner, the other the runner-up
     # the other phases of the winner's detections (a quarter cycle from both the winner and its mirror)
@@ -590,7 +694,7 @@ def choose_chain(data_of, candidates: list[ChainCandidate], settings, options, c
     phase_margin = float(min(evidence[i] for i in others) - evidence[winner]) if others else float("inf")
     z = float("inf")
     if runner >= 0:
-        dd = per_frame[runner] - per_frame[winner]
+        dd = paired(winner, runner)[0] if leg_pair else per_frame[runner] - per_frame[winner]
         dd = dd[np.isfinite(dd)]
         sd = float(np.std(dd, ddof=1)) if len(dd) >= 3 else float("nan")
         z = float("nan") if len(dd) < 3 else (margin / (sd / np.sqrt(len(dd))) if sd > 0 else

@@ -54,6 +54,18 @@ class RefineSettings(EdgeSettings):
     prior_weight: float = param(1.0, "weight of the α prior of Eq. 7")
     state_weight: float = param(-1.0, "weight of the root states' pull towards the detections; -1: 0 for "
                                       "walking, 1 for golf")
+    heading_sigma: float = param(0.0, "walking, with state_weight -1: standard deviation (radians) of a "
+                                      "heading-only state term seen head-on: each window's end headings pulled "
+                                      "towards the initialisation's (the detections' hip-line headings), the "
+                                      "root positions free, the standard deviation divided by |cos| of the "
+                                      "angle between the direction of travel and the line of sight (a side "
+                                      "view: off); the chain choice screens without it; 0: off "
+                                      "(docs/refine.md, 'Heading')", low=0)
+    end_heading_sigma: float = param(0.0, "walking, with state_weight -1: standard deviation (radians) of the "
+                                          "far end's heading of an extrapolated end window around the "
+                                          "initialisation's (the end detection's heading held): nothing but the "
+                                          "images holds that end, whose path and heading otherwise turn together "
+                                          "at no cost; 0: off (docs/refine.md, 'Heading')", low=0)
     stride: int = param(2, "keep one pixel in stride x stride in the likelihood (labels rendered at 1/stride)")
     sigma: float = param(12.0, "background Gaussian standard deviation, levels (<= 0: estimated robustly "
                                "from the window)")
@@ -205,7 +217,7 @@ def end_windows(frames: np.ndarray, valid: np.ndarray, min_frames: int = 5
 
 
 def build_objective(data: TrackData, init: InitialMotion, window: tuple[int, int], settings: RefineSettings,
-                    feet=None) -> Objective:
+                    feet=None, end: bool = False) -> Objective:
     """Objective of the frames ``window = (t_a, t_b)`` (inclusive) from their initial motion.
 
     Parameters
@@ -217,6 +229,8 @@ def build_objective(data: TrackData, init: InitialMotion, window: tuple[int, int
     settings : RefineSettings
     feet : callable, optional
         The window's foot term (on joints (n, B, 3)), or None.
+    end : bool
+        An extrapolated end window (walking): its heading-only state term is ``end_heading_sigma``'s.
     """
     sl = slice(window[0], window[1] + 1)
     periodic = bool(data.model.periodic)
@@ -227,12 +241,47 @@ def build_objective(data: TrackData, init: InitialMotion, window: tuple[int, int
                           background_hist=data.background_hist, sigma=settings.sigma, outlier=settings.outlier,
                           stride=settings.stride)
     sw = settings.state_weight if settings.state_weight >= 0 else (0.0 if periodic else 1.0)
+    sigma = None
+    if periodic and settings.state_weight < 0:
+        # the heading-only state terms (docs/refine.md, 'Heading'), the root positions free. Detection windows:
+        # seen from the front or the back the pixel likelihood turns the body 20-40 deg within a window while
+        # its path stays right, and the detections' headings (1-8 deg off) are the better measurement; seen
+        # from the side the image's is (there the pull made the heading worse), so the pull's weight falls as
+        # cos^2 of the angle between the facing and the line of sight. End windows: nothing measures the far
+        # end, where the walker keeps the end detection's heading within a cycle's turn
+        h_sigma = float(getattr(settings, "end_heading_sigma" if end else "heading_sigma", 0.0))
+        cos_view = 1.0 if end else _head_on(data.cameras, init.root_xy, init.heading, window)
+        if h_sigma > 0 and cos_view > 1e-3:
+            sw, sigma = 1.0, {"position": np.inf, "heading": h_sigma / cos_view}
     edges = (EdgeMaps(data.frames[sl], settings.stride, settings,
                       None if data.backgrounds is None else data.backgrounds[sl])
              if settings.edge_weight > 0 else None)
     return Objective(data.model, data.body, par, data.cameras[sl], lik, lam=settings.lam if periodic else 0.0,
-                     prior_weight=settings.prior_weight, state_weight=sw, feet=feet, edges=edges,
+                     prior_weight=settings.prior_weight, state_weight=sw, state_sigma=sigma, feet=feet, edges=edges,
                      edge_weight=settings.edge_weight, seam_radius=settings.seam_radius)
+
+
+def _head_on(cameras, root_xy: np.ndarray, heading: np.ndarray, window: tuple[int, int]) -> float:
+    """|cos| of the angle between a window's facing and its line of sight at the window's middle frame (1:
+    walking towards or away from the camera, 0: seen from the side).
+
+    Parameters
+    ----------
+    cameras : list of Camera, length T
+        ``center (3,)`` world metres.
+    root_xy : ndarray of shape (T, 2)
+        Ground positions, metres.
+    heading : ndarray of shape (T,)
+        Radians.
+    window : (t_a, t_b)
+        Inclusive frames.
+    """
+    t = (int(window[0]) + int(window[1])) // 2
+    sight = np.asarray(root_xy[t], float) - np.asarray(cameras[t].center, float)[:2]
+    d = float(np.hypot(*sight))
+    if not np.isfinite(d) or d < 1e-6 or not np.isfinite(heading[t]):
+        return 0.0
+    return abs(float(np.cos(heading[t] - np.arctan2(sight[1], sight[0]))))
 
 
 @dataclass
@@ -260,10 +309,11 @@ class _TrackRefiner:
         self.terms_start: list[dict] = []
         self.terms_end: list[dict] = []
 
-    def refine_window(self, ta: int, tb: int, feet, hold: tuple | None = None, fixed: bool = False) -> _Window:
+    def refine_window(self, ta: int, tb: int, feet, hold: tuple | None = None, fixed: bool = False,
+                      end: bool = False) -> _Window:
         """Refine the frames ``ta..tb``; ``hold = (slice, values)`` starts those parameters at ``values``
-        (and keeps them there when ``fixed``)."""
-        obj = build_objective(self.data, self.init, (ta, tb), self.settings, feet=feet)
+        (and keeps them there when ``fixed``); ``end``: an extrapolated end window."""
+        obj = build_objective(self.data, self.init, (ta, tb), self.settings, feet=feet, end=end)
         x0 = obj.param.x0.copy()
         free = np.ones(len(x0), bool)
         if hold is not None:
@@ -334,7 +384,7 @@ class _TrackRefiner:
         L = neighbour.obj.param.layout
         shared = neighbour.res.x[L.start] if lead else neighbour.res.x[L.end]
         hold = (L.end if lead else L.start, shared.copy())
-        w = self.refine_window(ta, tb, self.feet.end_window(ta, tb), hold, fixed=True)
+        w = self.refine_window(ta, tb, self.feet.end_window(ta, tb), hold, fixed=True, end=True)
         self.write(w, w.res.x, slice(ta, tb) if lead else slice(ta + 1, tb + 1))
         log.info("end window (%d..%d): L %.1f -> %.1f in %d evaluations", ta, tb, w.res.trace[0], w.res.fun,
                  w.res.nfev)

@@ -99,7 +99,11 @@ class RefinerBase(Stage):
                 return self._data_of(data, c)
             ahead.start("kept", lambda: self._track_refinement(kept, data, model, params), data=data,
                         windows=self._windows(kept, model), settings=params, nice=refine_ahead.NICE)
-            choice = choose_chain(data_of, cands, params, params, params)
+            # the screenings without the heading term: it tells no leg from the other, and the margins were
+            # calibrated without it (docs/refine.md, 'Heading')
+            screen = (dataclasses.replace(params, heading_sigma=0.0) if getattr(params, "heading_sigma", 0) > 0
+                      else params)
+            choice = choose_chain(data_of, cands, screen, params, params)
             ctx.log.info("chains screened in %.1f s (%d evaluations): %s", time.perf_counter() - t0,
                          choice.n_evals, ", ".join(f"{n} {e:.3f}" for n, e in zip(choice.names, choice.evidence)))
         win = cands[choice.winner] if choice is not None else kept
