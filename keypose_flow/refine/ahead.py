@@ -6,9 +6,10 @@ both cores: :mod:`.screen_parallel`), then refines the winner on the full budget
 ambiguous, the runner-up too. Both full refinements used to run one after the other in the stage's
 process, with the second core idle:
 
-* **the kept chain's full refinement ahead** (:func:`refine_ahead`): the linker's kept chain wins the
-  choice on most tracks (20 of the 32 walking test scenes of the stress world), so its full refinement
-  starts in a child process at the start of the screening, at a *lower CPU priority* (``nice``
+* **the kept chain's full refinement ahead** (:class:`Refinements`, :func:`start_refinement`): the
+  linker's kept chain wins the choice on most tracks (23 of the 32 walking test scenes of the stress world
+  at 800ba36), so its full refinement starts in a child process at the start of the screening, at a
+  *lower CPU priority* (``nice``
   :data:`NICE`): while the screening's workers fill the cores it takes little, and it runs in the gaps
   they leave (the last screening round on one core, the image evidence computed in the stage's
   process). When the kept chain wins, the stage takes its result; when another chain wins, the child is
