@@ -111,10 +111,13 @@ def auto_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: float,
                 config: EstimateConfig | None = None, height_prior_sigma: float = 0.3) -> AutoCamera:
     """The camera of a clip without camera.yaml, with its fallbacks in a fixed order.
 
+    The fits of steps 1-3 are refused when their roll lies beyond 2.5 sigma of the roll prior (5 deg; a
+    fit rolled by 20 deg is the chain's or the gait's error; step 1 since 2026-12-18e). The guesses of
+    step 4 are not (refusing them too moved the focal length of stress w15 from 9 % to 57 % off).
+
     1. the fit within the tolerances (:func:`estimate_camera`; the focal length assumed as
        ``focal_guess`` when the clip does not determine it);
-    2. the same fit within 3x the tolerances (horizon sigma <= f tan 1.8 deg, height sigma <= 15 %) when
-       its roll is within 2.5 sigma of the roll prior (a fit rolled by 20 deg is the chain's error):
+    2. the same fit within 3x the tolerances (horizon sigma <= f tan 1.8 deg, height sigma <= 15 %):
        ``camera_uncertain``, with the sigmas — a data-driven horizon beats the guess at eye height,
        which is 20-50 px off for a camera 2 m up;
     1-2 are tried with the silhouette ``axes`` first and, when they do not determine the camera, with
@@ -174,7 +177,10 @@ def auto_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: float,
     first = ""
     tried = []
     # the axes strictly, then loosely, before her boxes (a confident box fit can be biased by the gait:
-    # stress w06's boxes put the horizon 41 px low at +- 2 px, its loosely fitted axes 1.8 px off)
+    # stress w06's boxes put the horizon 41 px low at +- 2 px, its loosely fitted axes 1.8 px off; on the
+    # train scene w45 the boxes 26.2 px at +- 1.9 px, the axes 4.1 px at +- 10.2 px). A fit rolled beyond
+    # 2.5 sigma of the roll prior is refused in the strict tier too: the clip contradicts a level camera
+    # (w45's strict box fit at -8.7 deg; refused, its axes with the height prior: 26.2 -> 3.7 px)
     for kind, ax in sources:
         for tier, c in (("strict", cfg), ("loose", _loose(cfg))):
             e = estimate_camera(boxes, width, height, stature_m=stature_m, static=static, H_pair=H_pair,
@@ -182,7 +188,7 @@ def auto_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: float,
             est = est or e
             first = first or e.message
             tried.append(kind)
-            if not e.success or (tier == "loose" and abs(np.degrees(e.roll_rad)) > roll_max):
+            if not e.success or abs(np.degrees(e.roll_rad)) > roll_max:
                 continue
             assumed = [str(k) for k in e.assumed]
             note = "" if kind == sources[0][0] else \

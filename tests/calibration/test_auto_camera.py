@@ -136,3 +136,25 @@ def test_a_given_camera_height_skips_the_prior():
     assert res.tier != "prior"
     assert res.estimate.camera_height_m == pytest.approx(2.0)
     assert all("camera_height_m" not in w[2].get("assumed", []) for w in res.warnings)
+
+
+def test_a_rolled_fit_is_refused_before_the_guesses(monkeypatch):
+    """A fit rolled further than 2.5 sigma of the roll prior (5 deg) is the clip contradicting a level
+    camera (the chain's or the gait's error: stress w45's strict box fit at -8.7 deg) — refused in the
+    strict tier too (before 2026-12-18e only in the loose and prior tiers), so the eye-height guess
+    follows; the guesses themselves are kept whatever their roll."""
+    import keypose_flow.calibration.auto as auto
+    sc = scene(*SCENES[0])
+    W, H = sc["width"], sc["height"]
+    boxes = sc["person_box"].astype(float)
+    assert auto_camera(boxes, W, H, stature_m=1.7, static=True).tier == "strict"   # the premise
+    real = auto.estimate_camera
+
+    def rolled(*a, **k):
+        e = real(*a, **k)
+        e.roll_rad = np.radians(9.0)
+        return e
+    monkeypatch.setattr(auto, "estimate_camera", rolled)
+    res = auto_camera(boxes, W, H, stature_m=1.7, static=True)
+    assert res.tier == "eye" and res.estimate.success
+    assert "horizon_v" in res.warnings[0][2]["assumed"]
