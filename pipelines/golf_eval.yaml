@@ -25,7 +25,10 @@ stages:
     inputs: {scene: scene}
   link:
     uses: linker/golf_pair
-    inputs: {hypotheses: detect, registration: registration, scene: scene, motion_model: motion_model}
+    # templates: each linked key's view between the bank's 45° views from the neighbouring views' chamfer
+    # costs (keypose_flow/detect/golf_view.py), then one frame heading per swing (one_stance)
+    inputs: {hypotheses: detect, registration: registration, scene: scene, motion_model: motion_model,
+             templates: templates}
   init:
     uses: initializer/interpolate
     inputs: {track: link, motion_model: motion_model, registration: registration}

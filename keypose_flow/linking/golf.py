@@ -48,7 +48,7 @@ from keypose_flow.linking.common import Track, wrap_angle
 from keypose_flow.linking.stillness import moving_before_after, still_runs
 from keypose_flow.params import param
 
-__all__ = ["GolfParams", "link_golf", "time_top", "time_finish"]
+__all__ = ["GolfParams", "link_golf", "time_top", "time_finish", "stance_heading"]
 
 
 @dataclass
@@ -159,6 +159,14 @@ class GolfParams:
                                           "the whole body's still hold (false: the linked finish)")
     finish_window: float = param(1.0, "the image's finish replaces the linked one only within this many "
                                       "seconds of it", low=0)
+    view_interpolation: bool = param(True, "with the templates input: each retained key's view between the "
+                                           "bank's views, from the chamfer costs of the neighbouring views "
+                                           "(keypose_flow.detect.golf_view); false: the template's view")
+    view_resize: float = param(1.0, "view_interpolation: the detector's resize (its frames are the scene's "
+                                    "times this)", low=0, low_open=True)
+    one_stance: bool = param(True, "the keys of a swing share one frame heading, the circular mean of "
+                                   "theirs (the feet stay planted from address to finish; each key's view "
+                                   "is 45° quantised); false: each key keeps its own")
 
     @property
     def max_heading_change(self) -> float:
@@ -494,6 +502,42 @@ def time_finish(track: Track, finish_frame: int, finish_key: int, fps: float,
     return replace(track, frame=frame,
                    message=track.message + f"; finish timed by the image at frame {int(finish_frame)} "
                                            f"(linked {int(fr[i])})")
+
+
+def stance_heading(track: Track, first_key: int) -> Track:
+    """The track with each swing's keys at one frame heading: the circular mean of the swing's keys'.
+
+    The golfer's feet stay planted from the address to the finish, so the model frame's heading (the
+    stance; the key postures' own turn is the model's ``key_heading_offset``) is one value per swing. Each
+    retained key measures it with its template's view, 45° quantised (``views: eight``): where the camera
+    looks between two views, the keys snap to either side (stress swings g00, g06, g10: one key 45° from
+    the other two), and the mean of independent measurements of one angle is the better estimate.
+
+    Parameters
+    ----------
+    track : Track
+        Frame-sorted (:func:`link_golf`, :func:`time_top`); ``heading`` the keys' frame headings, radians.
+    first_key : int
+        Index of a swing's first key (the address) among the detector's key names: a swing starts at each
+        such key that follows another key.
+
+    Returns
+    -------
+    Track
+        ``heading`` replaced per swing; everything else unchanged.
+    """
+    key = np.asarray(track.key, int)
+    h = np.asarray(track.heading, float)
+    if len(h) < 2:
+        return track
+    swing = np.cumsum((key == first_key) & np.r_[True, key[:-1] != first_key])
+    out = h.copy()
+    for s in np.unique(swing):
+        m = swing == s
+        z = np.exp(1j * h[m]).sum()
+        if abs(z) > 1e-9:             # keys 180° apart have no mean: kept as they are
+            out[m] = np.angle(z)
+    return replace(track, heading=out)
 
 
 def golf_trajectory(track: Track) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -6,9 +6,10 @@ from dataclasses import replace
 import numpy as np
 
 from keypose_flow.artefacts import Scene, Track
+from keypose_flow.detect.templates import TemplateBank
 from keypose_flow.engine.stage import Context, Port, Stage
 from keypose_flow.linking import GolfParams, golf_trajectory, link_golf
-from keypose_flow.linking.golf import time_finish, time_top
+from keypose_flow.linking.golf import stance_heading, time_finish, time_top
 from keypose_flow.linking.stillness import box_motion
 
 from .ports import INPUTS, TRACK_DOC, finish, prepare
@@ -17,10 +18,11 @@ from .ports import INPUTS, TRACK_DOC, finish, prepare
 class GolfPairLinker(Stage):
     """Golf: one chain of address, top, finish per swing; the root stays put and turns."""
 
-    kind, name, version = "linker", "golf_pair", "8"
+    kind, name, version = "linker", "golf_pair", "9"
     Params = GolfParams
-    inputs = INPUTS
-    optional_inputs = frozenset({"motion_model"})
+    inputs = {**INPUTS, "templates": Port(TemplateBank, "optional: the bank the hypotheses were matched "
+                                                        "with (view_interpolation)")}
+    optional_inputs = frozenset({"motion_model", "templates"})
     outputs = {"track": Port(Track, TRACK_DOC + "; motion (T,): the golfer's frame-difference motion (static "
                                            "camera, hold_weight > 0); top_from_image: top_motion (T,) "
                                            "upper-body motion, top_shaft_angle (T,) rad, top_shaft_segment "
@@ -65,12 +67,58 @@ class GolfPairLinker(Stage):
         top_info = None
         if params.top_from_image and track.success and "top" in names and "top" in params.order:
             track, top_info = self._time_top(scene, hyp, xy, hd, fps, track, names, params, ctx, motion)
+        if (params.view_interpolation and track.success and inputs.get("templates") is not None
+                and "template" in hyp):
+            track = self._interpolate_views(scene, hyp, self.input_view(inputs, "templates"), track, ctx,
+                                            params.view_resize)
+        if params.one_stance and track.success and params.order[0] in names:
+            track = stance_heading(track, names.index(params.order[0]))
         out = finish(track.to_artefact(golf_trajectory(track)), hyp)
         if motion is not None:
             out["motion"] = motion
         if top_info is not None:
             out.update(top_info)
         return {"track": out}
+
+    @staticmethod
+    def _interpolate_views(scene: Scene, hyp: dict, bank: TemplateBank, track, ctx: Context, resize: float = 1.0):
+        """The track with each retained key's frame heading between the bank's views
+        (:func:`keypose_flow.detect.golf_view.view_offset`, on the detector's default edges and distances of
+        the frames resized by ``resize``, as the detector's)."""
+        import cv2
+
+        from keypose_flow.detect.detector import DetectorConfig, frame_distances
+        from keypose_flow.detect.golf_view import view_offset
+
+        tid = np.asarray(hyp["template"], int)
+        if len(tid) and tid.max() >= len(bank.key):
+            raise ValueError(f"linker/golf_pair: hypothesis template {int(tid.max())} is not in the {len(bank.key)}"
+                             "-template bank connected as 'templates'; connect the bank the detector matched")
+        w = str(hyp.get("weights", "template"))
+        bank = bank.with_weights(w if w in ("template", "uniform") else "template")
+        cfg = DetectorConfig(resize=resize)
+        frames = scene.frames
+        T = len(frames)
+        dist: dict[int, np.ndarray] = {}
+        heading = np.asarray(track.heading, float).copy()
+        offs = []
+        for k, i in enumerate(np.asarray(track.hypothesis, int)):
+            f = int(hyp["frame"][i])
+            for j in (f - 1, f, f + 1):
+                j = min(max(j, 0), T - 1)
+                if j not in dist:
+                    im = np.asarray(frames[j])
+                    if resize != 1.0:
+                        im = cv2.resize(im, None, fx=resize, fy=resize, interpolation=cv2.INTER_AREA)
+                    dist[j] = frame_distances(im, bank.n_bins, cfg)
+            D = np.concatenate([dist[min(max(j, 0), T - 1)] for j in (f - 1, f, f + 1)])
+            x, y = ((float(hyp[c][i]) + 0.5) * resize - 0.5 for c in ("u", "v"))   # the detector's pixels
+            off, _ = view_offset(D, bank, int(tid[i]), x, y, cfg.tau,
+                                 cfg.anchor_gamma, cfg.anchor_r_min, cfg.anchor_r_max)
+            heading[k] = np.angle(np.exp(1j * (heading[k] + off)))
+            offs.append(round(float(np.degrees(off)), 1))
+        ctx.log.info("view interpolation: the keys' headings moved by %s degrees", offs)
+        return replace(track, heading=heading, message=track.message + f"; views interpolated by {offs} deg")
 
     @staticmethod
     def _time_top(scene: Scene, hyp: dict, xy, hd, fps: float, track, names, params: GolfParams, ctx: Context,

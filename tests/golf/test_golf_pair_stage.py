@@ -69,3 +69,25 @@ def test_no_swing_near_the_golfer_links_all_hypotheses():
     assert tr["success"]
     np.testing.assert_array_equal(tr["hypothesis"], [3, 4, 5])
     assert "mover_no_swing" in [d.code for d in ctx.diagnostics]
+
+
+def test_the_swing_keeps_one_frame_heading():
+    """one_stance: the address matched a view 34° from the top's and the finish's; the three keys' frame
+    headings become their circular mean (the feet stay planted), the hip-line headings keep the keys'
+    offsets."""
+    scene, Hg = _scene()
+    hyp = _hyps(Hg)
+    hyp["view_angle"] = np.array([0.6, -0.7, 1.6, 0.0, -0.7, 1.6])     # the hip line turns with the keys
+    hyp["key_heading_offset"] = np.array([0.0, -0.7, 1.6])
+    inputs = {"hypotheses": hyp, "scene": scene, "registration": Registration.static_camera(60, Hg).to_artefact()}
+    out = {}
+    for one in (False, True):
+        p = GolfPairLinker.Params(timing_sigma=0.0, hold_weight=0.0, top_from_image=False, one_stance=one)
+        tr = GolfPairLinker().run(inputs, p, Context("link"))["track"]
+        np.testing.assert_array_equal(tr["hypothesis"], [0, 1, 2])
+        out[one] = (np.asarray(tr["frame_heading"]), np.asarray(tr["heading"]))
+    own, one = out[False][0], out[True][0]
+    np.testing.assert_allclose(own - own[1], [0.6, 0.0, 0.0], atol=1e-9)      # each key its own view
+    np.testing.assert_allclose(one, one[0], atol=1e-12)
+    np.testing.assert_allclose(one[0] - own[1], np.angle(np.exp(0.6j) + 2) , atol=1e-9)
+    np.testing.assert_allclose(np.angle(np.exp(1j * (out[True][1] - one))), [0.0, -0.7, 1.6], atol=1e-9)
