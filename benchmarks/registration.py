@@ -101,7 +101,7 @@ def main(argv=None) -> int:
                     choices=("static", "follow", "orbit", "handheld"), help="cameras of the design measured "
                     "(walking.yaml registers static cameras with the chain too)")
     ap.add_argument("--modes", nargs="+", default=list(MODES), choices=MODES)
-    ap.add_argument("--max-side", type=float, default=320.0, help="working frames' longest side (original mode; "
+    ap.add_argument("--max-side", type=float, default=480.0, help="working frames' longest side (original mode; "
                     "the stage's max_side_px)")
     ap.add_argument("--no-track", action="store_true", help="original mode: mask the hypotheses' boxes only "
                     "(not also the person track's)")

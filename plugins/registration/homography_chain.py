@@ -26,8 +26,13 @@ class Params(ChainParams):
     resolution: str = param("original", "frames registered: the original video's (read again from the scene's "
                                         "video_path when source/video resized it) or the scene's own",
                             choices=("original", "scene"))
-    max_side_px: float = param(320.0, "working frames' longest side, pixels (larger originals are shrunk; "
-                                      "0: no limit)", low=0)
+    max_side_px: float = param(480.0, "working frames' longest side, pixels (larger originals are shrunk; "
+                                      "0: no limit). 480 since 2026-12-18e (320 before): the chain's pixel "
+                                      "constants (RANSAC 1 px, forward-backward 0.5 px, the parallax test's "
+                                      "2 px) are working pixels, and at 320 a 480x360 hand-held scene's "
+                                      "crate faces moved with the ground to within them long enough to drag "
+                                      "the fit (stress w12: 0.42 -> 0.16 m at the walker; every other "
+                                      "scene within 2 mm or better)", low=0)
 
 
 class HomographyChain(Stage):

@@ -137,3 +137,13 @@ def test_stage_registers_the_original_frames_and_warns_when_they_are_gone(tmp_pa
     ctx = Context("registration")
     art = st.run({"scene": scene}, st.Params(), ctx)["registration"]
     assert "80x60 (scene)" in art["message"] and "registration_resized" in [d.code for d in ctx.diagnostics]
+
+
+def test_stage_default_registers_a_480_original_at_its_size():
+    """The chain's pixel constants are working pixels: a 480x360 original is not shrunk by default (stress
+    w12 drifted 0.42 m at 320x240, 0.16 m at its own size); larger ones are, to 480 px."""
+    from keypose_flow_plugins.registration.homography_chain import Params
+
+    m = Params().max_side_px
+    assert working_size(480, 360, m) == (480, 360)
+    assert max(working_size(1280, 720, m)) == 480
