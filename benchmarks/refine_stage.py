@@ -9,9 +9,11 @@ to the upstream stage that produced it), and runs the same refiner plugin with t
 (``--set NAME=VALUE`` overrides) in fresh worker processes: once on the package at ``--baseline``
 (``git archive`` of ``keypose_flow`` and ``plugins`` put first on ``PYTHONPATH``, as
 ``benchmarks/objective.py`` does) and once on this tree, one after the other. Prints each run's CPU and
-wall seconds, the objective evaluations, the load average, and whether the refined poses' content digest
-is the same (a speed change must not change the output). This is the stage a ``--from refine`` rerun
-recomputes; the engine's own overhead (reading the inputs, storing the output) is left out.
+wall seconds, the peak resident memory of the stage's process and of its largest child (a forked child
+counts the pages it shares with its parent too), the objective evaluations, the load average, and whether
+the refined poses' content digest is the same (a speed change must not change the output). This is the
+stage a ``--from refine`` rerun recomputes; the engine's own overhead (reading the inputs, storing the
+output) is left out.
 """
 from __future__ import annotations
 
@@ -91,12 +93,15 @@ def worker(plugin: str, params: dict, paths: dict) -> dict:
     cpu, wall = time.process_time() - c0, time.perf_counter() - w0
     k1 = os.times()
     child = (k1.children_user - k0.children_user) + (k1.children_system - k0.children_system)
+    import resource
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024           # MB (Linux: KiB)
+    rss_child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024  # the largest child's peak
     poses = out["poses"]
     import numpy as np
     arrays = {k: np.asarray(v, float).tolist() for k, v in poses.items()
               if isinstance(v, np.ndarray) and v.dtype.kind in "fiub"}
     return {"arrays": arrays, "package": str(Path(keypose_flow.__file__).resolve().parent), "cpu": cpu, "wall": wall,
-            "child_cpu": child,
+            "child_cpu": child, "peak_mb": rss, "child_peak_mb": rss_child,
             "load": [l0[0], load()[0]], "n_evals": int(poses.get("n_evals", -1)),
             "screen_evals": int(poses.get("chain_screen_evals", 0)), "chain": str(poses.get("chain", "")),
             "digest": digest_artefact(poses)}
@@ -155,7 +160,9 @@ def main(argv=None):
     rows.append(("this tree", run_worker(args, None)))
     for name, r in rows:
         print(f"  {name:24s} CPU {r['cpu']:7.1f} s (+ {r.get('child_cpu', 0.0):4.1f} s in worker processes)  wall "
-              f"{r['wall']:7.1f} s  evaluations {r['n_evals']} (+{r['screen_evals']} screening), chain {r['chain']!r}, "
+              f"{r['wall']:7.1f} s  peak RSS {r.get('peak_mb', float('nan')):.0f} MB (largest child "
+              f"{r.get('child_peak_mb', float('nan')):.0f} MB)  evaluations {r['n_evals']} "
+              f"(+{r['screen_evals']} screening), chain {r['chain']!r}, "
               f"load {r['load'][0]:.1f} -> {r['load'][1]:.1f}, poses digest {r['digest'][:12]}")
     if len(rows) >= 2:
         b, n = rows[0][1], rows[-1][1]

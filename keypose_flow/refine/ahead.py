@@ -1,29 +1,22 @@
-"""A refinement computed ahead, in a forked child process, while the stage's process goes on (#18,
+"""A refinement computed in a forked child process while the stage's process goes on (#18,
 ``--from refine``).
 
 The refiner stage of a walking track screens its candidate chains (:func:`~.chains.choose_chain`, on
 both cores: :mod:`.screen_parallel`), then refines the winner on the full budget and, when the choice is
 ambiguous, the runner-up too. Both full refinements used to run one after the other in the stage's
-process, with the second core idle:
-
-* **the kept chain's full refinement ahead** (:class:`Refinements`, :func:`start_refinement`): the
-  linker's kept chain wins the choice on most tracks (23 of the 32 walking test scenes of the stress world
-  at 800ba36), so its full refinement starts in a child process at the start of the screening, at a
-  *lower CPU priority* (``nice``
-  :data:`NICE`): while the screening's workers fill the cores it takes little, and it runs in the gaps
-  they leave (the last screening round on one core, the image evidence computed in the stage's
-  process). When the kept chain wins, the stage takes its result; when another chain wins, the child is
-  ended (its work lost, the screening hardly slowed);
-* **the runner-up beside the winner**: when the choice is ambiguous, the runner-up's full refinement runs
-  in a child process (normal priority) while the stage's process refines the winner (or collects the
-  kept chain's refinement computed ahead).
+process, with the second core idle. Now the runner-up's runs in a child process (:class:`Refinements`)
+while the stage's process refines the winner.
 
 **The same outputs.** A child computes exactly what the stage's process would have computed: the same
 function on the same inputs (the optimisers are seeded from the settings), its result pickled back;
 nothing a refinement reads is shared mutable state except the per-frame table stores
-(:data:`~.likelihood.FRAME_TABLES`, the edge term's), whose values never depend on what they hold. The
-kept chain's tables are built before the fork (:func:`~.screen_parallel.warm_tables`) so that the child
-and the screening's workers share them.
+(:data:`~.likelihood.FRAME_TABLES`, the edge term's), whose values never depend on what they hold.
+
+**Measured and not kept: the kept chain's refinement on speculation.** Started in a child at the start of
+the screening (the kept chain won on 23 of the 32 walking test scenes at 800ba36) it kept the outputs but,
+on the loaded 2-core machine of 2026-12-18, cost 10-15 % more CPU in all and never shortened the stage
+(at nice +10 the child starved once the stage waited for it: 58 -> 76 s; at nice 0: 63.8 -> 78.8 s,
+docs/notes/2026-12-18e-objective.md). The runner-up's refinement is no speculation: it is needed.
 
 **When not.** Only where :mod:`.screen_parallel` forks (Linux, the ``fork`` start method, two or more
 usable cores: :func:`~.screen_parallel.screen_jobs`); with one job (``KEYPOSE_FLOW_FRAME_JOBS=1``,
@@ -37,17 +30,12 @@ from __future__ import annotations
 
 import itertools
 import logging
-import os
 import threading
 import time
 
-__all__ = ["Ahead", "NICE", "start", "start_refinement", "Refinements", "cancel_pending"]
+__all__ = ["Ahead", "start", "Refinements", "cancel_pending"]
 
 log = logging.getLogger(__name__)
-
-#: niceness added to a child computing ahead on speculation (the kept chain's refinement): it takes the
-#: cores the screening's workers leave idle, not theirs
-NICE = 10
 
 #: the work of the children, {token: function}: set just before a fork, removed after (the child has its
 #: copy; a token per call, so that two stages in threads never swap work)
@@ -55,14 +43,9 @@ _TASKS: dict = {}
 _TOKENS = itertools.count()
 
 
-def _child(token: int, conn, nice: int) -> None:
+def _child(token: int, conn) -> None:
     """Run the task in the child and send ``(True, value)`` or ``(False, message)`` back."""
     try:
-        if nice:
-            try:
-                os.nice(int(nice))
-            except OSError:                      # (a limit on niceness: run at the parent's)
-                pass
         try:
             value = (True, _TASKS[token]())
         except BaseException as e:               # noqa: BLE001 - reported to the parent, which recomputes
@@ -84,8 +67,6 @@ class Ahead:
         No arguments; reached by the child through the fork (not pickled). Its result is pickled back.
     name : str
         For the log.
-    nice : int
-        Niceness the child adds to its own (0: the parent's priority).
 
     Notes
     -----
@@ -93,7 +74,7 @@ class Ahead:
     collected or cancelled (the child stays until then).
     """
 
-    def __init__(self, fn, name: str = "refinement", nice: int = 0):
+    def __init__(self, fn, name: str = "refinement"):
         import multiprocessing                   # (not at import: a cached stage never forks)
 
         ctx = multiprocessing.get_context("fork")
@@ -102,7 +83,7 @@ class Ahead:
         token = next(_TOKENS)
         _TASKS[token] = fn
         try:
-            self._proc = ctx.Process(target=_child, args=(token, send, int(nice)), name=f"ahead-{self.name}")
+            self._proc = ctx.Process(target=_child, args=(token, send), name=f"ahead-{self.name}")
             self._proc.start()
         finally:
             _TASKS.pop(token, None)
@@ -150,7 +131,7 @@ class Ahead:
         log.debug("the %s computed ahead was dropped after %.1f s", self.name, time.perf_counter() - self._t0)
 
 
-def start(fn, name: str, nice: int = 0) -> Ahead | None:
+def start(fn, name: str) -> Ahead | None:
     """``fn()`` in a forked child process (:class:`Ahead`), or None when the stage should compute it
     itself: where :mod:`.screen_parallel` would not fork (:func:`~.screen_parallel.screen_jobs` of two
     tasks is 1: not Linux, no ``fork``, one usable core or ``KEYPOSE_FLOW_FRAME_JOBS=1``, inside a worker
@@ -160,34 +141,10 @@ def start(fn, name: str, nice: int = 0) -> Ahead | None:
     if screen_jobs(2) <= 1:
         return None
     try:
-        return Ahead(fn, name, nice)
+        return Ahead(fn, name)
     except OSError as e:                          # e.g. no memory or process slots for the fork
         log.warning("could not fork a process for the %s (%s); it is computed in this process", name, e)
         return None
-
-
-def start_refinement(fn, name: str, data=None, windows=None, settings=None, nice: int = 0) -> Ahead | None:
-    """:func:`start` a chain's refinement ``fn()`` after building the likelihood's tables of the frames its
-    ``windows`` cover (``(windows, ends)`` of the refiner: a list of ``(t_a, t_b)`` and the walking end
-    windows, None entries skipped; :func:`~.screen_parallel.warm_tables` with ``data`` and ``settings``),
-    so that the child reads them and the screening's workers forked later share them."""
-    if screen_jobs_ok() and data is not None and windows is not None:
-        import numpy as np
-
-        from .screen_parallel import warm_tables
-
-        wins, ends = windows
-        spans = [w for w in list(wins) + list(ends or ()) if w is not None]
-        if spans:
-            warm_tables(data, np.concatenate([np.arange(a, b + 1) for a, b in spans]), settings)
-    return start(fn, name, nice)
-
-
-def screen_jobs_ok() -> bool:
-    """Whether :func:`start` forks (:func:`~.screen_parallel.screen_jobs` of two tasks is 2 or more)."""
-    from .screen_parallel import screen_jobs
-
-    return screen_jobs(2) > 1
 
 
 #: the Refinements created in each thread and not yet cancelled ({thread id: [Refinements]}), so that a stage
@@ -210,8 +167,8 @@ class Refinements:
 
     :meth:`start` forks one (nothing when :func:`start` would not fork, or when that chain's is already
     running), :meth:`result` collects it (None: not computed ahead, or failed: the stage computes it),
-    :meth:`keep` ends those of other chains, :meth:`cancel` ends all that were not collected (and so
-    does :func:`cancel_pending` in the thread that created it).
+    :meth:`cancel` ends all that were not collected (and so does :func:`cancel_pending` in the thread that
+    created it).
     """
 
     def __init__(self):
@@ -219,12 +176,11 @@ class Refinements:
         with _PENDING_LOCK:
             _PENDING.setdefault(threading.get_ident(), []).append(self)
 
-    def start(self, name: str, fn, data=None, windows=None, settings=None, nice: int = 0) -> bool:
-        """Compute chain ``name``'s refinement ``fn()`` ahead (see :func:`start_refinement`); whether a
-        child runs it."""
+    def start(self, name: str, fn) -> bool:
+        """Compute chain ``name``'s refinement ``fn()`` in a child (:func:`start`); whether a child runs it."""
         if name in self._running:
             return True
-        a = start_refinement(fn, f"{name} chain's full refinement", data, windows, settings, nice)
+        a = start(fn, f"{name} chain's full refinement")
         if a is not None:
             self._running[name] = a
         return a is not None
@@ -233,11 +189,6 @@ class Refinements:
         """Chain ``name``'s TrackRefinement computed ahead, or None (then compute it)."""
         a = self._running.pop(name, None)
         return None if a is None else a.result()
-
-    def keep(self, *names: str | None) -> None:
-        """End the refinements of every chain not in ``names``."""
-        for n in [n for n in self._running if n not in names]:
-            self._running.pop(n).cancel()
 
     def cancel(self) -> None:
         """End every refinement not collected."""

@@ -63,7 +63,7 @@ class RefinerBase(Stage):
             #                    whether the stage succeeded or raised
 
     def _run(self, inputs, params, ctx: Context):
-        ahead = refine_ahead.Refinements()    # objective (#18): full refinements computed in child processes
+        ahead = refine_ahead.Refinements()    # objective (#18): the runner-up refined in a child process
         scene, init_poses = self.input_view(inputs, "scene"), self.input_view(inputs, "poses")
         model = self.input_view(inputs, "motion_model")
         frames = scene.frames
@@ -97,8 +97,6 @@ class RefinerBase(Stage):
                 if c.name != "kept" and c.appearance is None:
                     c.appearance = learn(c)
                 return self._data_of(data, c)
-            ahead.start("kept", lambda: self._track_refinement(kept, data, model, params), data=data,
-                        windows=self._windows(kept, model), settings=params, nice=refine_ahead.NICE)
             # the screenings without the heading term: it tells no leg from the other, and the margins were
             # calibrated without it (docs/refine.md, 'Heading')
             screen = (dataclasses.replace(params, heading_sigma=0.0) if getattr(params, "heading_sigma", 0) > 0
@@ -108,7 +106,6 @@ class RefinerBase(Stage):
                          choice.n_evals, ", ".join(f"{n} {e:.3f}" for n, e in zip(choice.names, choice.evidence)))
         win = cands[choice.winner] if choice is not None else kept
         ru = cands[choice.runner_up] if choice is not None and choice.ambiguous(params.ambiguity_margin) else None
-        ahead.keep(win.name, None if ru is None else ru.name)       # a chain computed ahead that lost ends here
         if ru is not None:                                          # the runner-up beside the winner
             ahead.start(ru.name, lambda: self._track_refinement(ru, self._data_of(data, ru), model, params))
         poses = self._refine_chain(win, self._data_of(data, win), model, params, ctx, cams, frames, backgrounds,

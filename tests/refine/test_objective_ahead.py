@@ -1,6 +1,6 @@
-"""Refinements computed ahead in a forked child process (keypose_flow.refine.ahead): the child's value comes
-back as computed, a failing child is reported as None (the stage then computes it), a cancelled child ends,
-and the refiner's outputs are the same with and without children."""
+"""Refinements computed in a forked child process (keypose_flow.refine.ahead): the child's value comes back
+as computed, a failing child is reported as None (the stage then computes it), a cancelled child ends, and
+the refiner's outputs are the same with and without the runner-up refined in a child."""
 import multiprocessing
 import os
 import time
@@ -28,12 +28,6 @@ def test_the_child_returns_what_the_function_returns(two_jobs):
     assert np.array_equal(s, data.sum(axis=0)) and d == {"n": 3}
     assert pid != os.getpid()
     assert not ah._TASKS
-
-
-@needs_fork
-def test_the_child_runs_at_a_lower_priority(two_jobs):
-    a = ah.start(lambda: os.nice(0), "test", nice=ah.NICE)
-    assert a.result() == min(os.nice(0) + ah.NICE, 19)
 
 
 @needs_fork
@@ -75,12 +69,11 @@ def test_one_job_computes_nothing_ahead(monkeypatch):
 
 
 @needs_fork
-def test_refinements_keep_collect_and_cancel(two_jobs):
+def test_refinements_collect_and_cancel(two_jobs):
     r = ah.Refinements()
-    assert r.start("kept", lambda: "k") and r.start("mirror", lambda: time.sleep(30))
+    assert r.start("kept", lambda: "k")
     assert r.start("kept", lambda: "other")               # already running: the first one stays
-    r.keep("kept")                                        # mirror ends
-    assert r.result("mirror") is None and r.result("kept") == "k"
+    assert r.result("kept") == "k" and r.result("kept") is None
     assert r.start("shifted", lambda: time.sleep(30))
     t0 = time.perf_counter()
     r.cancel()
@@ -101,7 +94,7 @@ def test_cancel_pending_ends_what_this_thread_started(two_jobs):
 
 @pytest.mark.slow   # a walking scene and the refiner with its candidate chains twice: ~30-60 s
 @needs_fork
-def test_the_refiner_gives_the_same_poses_with_its_chains_refined_ahead(walking_scene, monkeypatch):
+def test_the_refiner_gives_the_same_poses_with_the_runner_up_in_a_child(walking_scene, monkeypatch):
     from keypose_flow.engine.hashing import digest_artefact
     from keypose_flow.engine.stage import Context
     from keypose_flow.motion_model import load_shipped
@@ -131,8 +124,8 @@ def test_the_refiner_gives_the_same_poses_with_its_chains_refined_ahead(walking_
     started = []
     start = ah.start
 
-    def counted(fn, name, nice=0):
-        a = start(fn, name, nice)
+    def counted(fn, name):
+        a = start(fn, name)
         started.append((os.environ["KEYPOSE_FLOW_FRAME_JOBS"], name, a is not None))
         return a
     monkeypatch.setattr(ah, "start", counted)
@@ -142,7 +135,6 @@ def test_the_refiner_gives_the_same_poses_with_its_chains_refined_ahead(walking_
         FRAME_TABLES.clear()
         out[jobs] = NelderMeadRefiner().run(inputs, prm, Context("refine"))["poses"]
     assert "runner_up" in out["1"] and "runner_up" in out["2"]
-    forked = [(name, ok) for jobs, name, ok in started if jobs == "2"]
-    assert [ok for jobs, _, ok in started if jobs == "1"] == [False, False]    # one job: nothing forked
-    assert len(forked) == 2 and forked[0] == ("kept chain's full refinement", True) and forked[1][1]
+    assert [ok for jobs, _, ok in started if jobs == "1"] == [False]            # one job: nothing forked
+    assert [ok for jobs, _, ok in started if jobs == "2"] == [True]             # the runner-up in a child
     assert digest_artefact(out["1"]) == digest_artefact(out["2"])
