@@ -155,8 +155,12 @@ def test_the_command_line_turns_numpy_huge_pages_off_unless_the_user_set_it(user
     """keypose-flow sets NUMPY_MADVISE_HUGEPAGE=0 before numpy loads (no compaction stalls on large
     temporaries); a value in the environment is kept."""
     code = ("import sys, atexit\nfrom keypose_flow.cli import main\nsys.argv = ['keypose-flow', 'plugins']\n"
-            "atexit.register(lambda: print('HUGEPAGE', __import__('numpy')._core.multiarray."
-            "_get_madvise_hugepage()))\nmain()\n")
+            "def report():\n    import importlib\n    try:\n"
+            "        ma = importlib.import_module('numpy._core.multiarray')   # numpy 2\n"
+            "        ma._get_madvise_hugepage\n    except (ImportError, AttributeError):\n"
+            "        ma = importlib.import_module('numpy.core.multiarray')    # numpy 1.26\n"
+            "    print('HUGEPAGE', ma._get_madvise_hugepage())\n"
+            "atexit.register(report)\nmain()\n")
     env = {k: v for k, v in os.environ.items() if k != "NUMPY_MADVISE_HUGEPAGE"}
     if user_value is not None:
         env["NUMPY_MADVISE_HUGEPAGE"] = user_value
