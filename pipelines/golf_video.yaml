@@ -35,11 +35,11 @@ stages:
     inputs: {scene: scene}
   link:
     uses: linker/golf_pair
-    # the real clip keeps each key's own view: with view_interpolation and one_stance (golf.yaml) its
-    # projected pelvis left the hand-marked box on 3 of 11 marked frames (150, 170, 210; 0 before),
-    # docs/notes/2026-12-18e-golf.md
+    # one frame heading per swing (one_stance, the feet stay planted), but no view interpolation (no
+    # templates input): with it the real clip's projected pelvis left the hand-marked box on 3 of 11
+    # marked frames; with one_stance alone 11 of 11 inside, and the lowest joint nearer the marked soles on
+    # all 11 (docs/notes/2026-12-18e-golf.md)
     inputs: {hypotheses: on_track, registration: registration, scene: scene, motion_model: motion_model}
-    params: {one_stance: false}
   init:
     uses: initializer/interpolate
     inputs: {track: link, motion_model: motion_model, registration: registration}
