@@ -92,7 +92,7 @@ class PlacementSettings(CleanBackgroundSettings):
     min_frames: int = param(5, "fewer measured frames: the poses are returned unchanged", low=1)
     min_height_px: float = param(24.0, "frames where the body is smaller than this (pixels) are not measured",
                                  low=0)
-    fill_unplaced: bool = param(False, "walking: frames with no ground contact measured near them take the shift "
+    fill_unplaced: bool = param(True, "walking: frames with no ground contact measured near them take the shift "
                                 "of the placed frames around them (linear in time between two, the nearest "
                                 "one's beyond the first or the last), their uncertainty growing with the gap "
                                 "(fill_drift); false: they keep the detections' depth, unanchored")
@@ -455,7 +455,7 @@ def _fill_unplaced(shift: np.ndarray, sigma: np.ndarray, valid: np.ndarray,
 def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, cameras: list, frames: np.ndarray,
                 backgrounds: np.ndarray, body_at, periodic: bool, settings: PlacementSettings = PlacementSettings(),
                 measure: np.ndarray | None = None, trusted: np.ndarray | None = None,
-                fps: float = 25.0) -> PlacementResult:
+                fps: float = 25.0, body_scale: float | None = None) -> PlacementResult:
     """The person's scale and each frame's depth from the ground contact (module doc).
 
     Parameters
@@ -483,6 +483,10 @@ def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, came
         else it is the prior's, 1 ("prior").
     fps : float
         Frames per second (the growth of a filled frame's uncertainty, ``fill_drift``, is per second).
+    body_scale : float, optional
+        The person's scale, already measured (on another chain of the same person's detections): each
+        frame's silhouette is still measured and its own scale still has to agree with this one
+        (``scale_tol``), but the clip's scale is this one and only the depths are placed at it.
 
     Returns
     -------
@@ -562,7 +566,10 @@ def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, came
         return PlacementResult(s0, np.zeros(T), root_xy.copy(), fs, got, False, sigma=np.full(T, np.inf),
                                message=f"{n} frame(s) measured (of {int(use.sum())}); fewer than min_frames "
                                f"= {settings.min_frames}: the poses are kept", details={"n_measured": n})
-    if fixed or not scale_measured:
+    if body_scale is not None:
+        s_hat = float(body_scale)
+        scale_source = "given"
+    elif fixed or not scale_measured:
         s_hat = s0
     else:
         logs = np.log(fs[got])
@@ -617,7 +624,7 @@ def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, came
                            f"{int(np.isfinite(sigma).sum())} frames placed"
                            + (f" ({n_filled} of them from their neighbours' ground contact)" if n_filled else "")
                            + _why_summary(why, valid)
-                           + {"top": "", "fixed": "", "outline": "; the scale from the head's outline (the "
+                           + {"top": "", "fixed": "", "given": "", "outline": "; the scale from the head's outline (the "
                               "background holds the person there)", "prior": "; the scale not measured, held at "
                               f"{s_hat:.3f}"}[scale_source],
                            details={"n_measured": n, "scale_source": scale_source, "why": why, "n_filled": n_filled,

@@ -85,25 +85,69 @@ class GroundContactPlacement(Stage):
                                 body_scale=res.body_scale, frame_kind=poses.frame_kind)
         for k, v in out.items():
             placed.setdefault(k, v)            # the fields the poses carry besides the motion (kept)
-        if isinstance(out.get("candidates"), dict):   # the initializer's rival chains: the same scale and shifts
-            placed["candidates"] = {name: self._moved(model, c, res, cams)
-                                    for name, c in out["candidates"].items()}
+        if isinstance(out.get("candidates"), dict):
+            placed["candidates"] = self._place_candidates(model, out["candidates"], res, cams, frames, backgrounds,
+                                                          trusted, measure, params, float(scene.fps), ctx)
         placed["placement_shift"] = res.shift
         placed["placement_frame_scale"] = res.frame_scale
         placed["placement_sigma"] = res.sigma
         return {"poses": placed}
 
+    def _place_candidates(self, model, cands: dict, res, cams, frames, backgrounds, trusted, measure,
+                          params: Params, fps: float, ctx: Context) -> dict:
+        """The initializer's rival chains at the clip's scale, each moved by the shift of its detections.
+
+        The depth error the shift corrects is the detections' (their ground points, along the ray), so the
+        chains on the kept chain's detections (``mirror``; :data:`keypose_flow.refine.chains.SAME_DETECTIONS`)
+        take the kept chain's shift, and the chains on other detections (``shifted``, ``shifted_mirror``)
+        the shift of their own group's first chain, measured by its own ground contact at the clip's
+        scale (the kept chain's shift put them 10-70 cm off: their detections are not the kept ones)."""
+        from keypose_flow.refine.chains import SAME_DETECTIONS
+        group = {name: base for base, names in SAME_DETECTIONS.items() for name in names}
+        shifts = {"kept": (np.asarray(res.shift, float), None)}
+        placed = {}
+        for name, c in cands.items():
+            base = group.get(name, name)
+            if base not in shifts:
+                src = cands.get(base, c)
+                shifts[base] = self._own_shift(model, src, res, cams, frames, backgrounds, trusted, measure,
+                                               params, fps)
+            placed[name] = self._moved(model, c, res.body_scale, shifts[base][0], cams)
+        own = [f"{b} {n} frames" for b, (_, n) in shifts.items() if n is not None]
+        if own:
+            ctx.log.info("%s: candidate chains on other detections placed by their own ground contact: %s "
+                         "(the others take the kept chain's shift)", self.plugin_id(), ", ".join(own))
+        return placed
+
     @staticmethod
-    def _moved(model, cand: dict, res, cams) -> dict:
-        """A candidate chain's poses at the clip's scale, each frame moved by the same shift along its line
-        of sight (the depth error is the detections' along the ray, common to the chains)."""
+    def _own_shift(model, cand: dict, res, cams, frames, backgrounds, trusted, measure, params: Params,
+                   fps: float) -> tuple[np.ndarray, int]:
+        """A candidate chain's shift (T,) along each frame's line of sight: its own ground contact at the
+        clip's scale where that places the frame, the kept chain's (``res.shift``) elsewhere; and the
+        number of frames placed by its own."""
+        view = Poses.from_artefact(cand)
+        head = np.unwrap(view.heading)
+        s_in = float(view.body_scale)
+        xy = reference_root_xy(model, view.phase, view.alpha, view.root_pos, head, s_in)
+        J1 = scale_about_ground(view.joints, xy, 1.0 / s_in)
+        own = place_poses(J1, xy, view.valid, cams, frames, backgrounds, standard_body, bool(model.periodic),
+                          params, measure=measure, trusted=trusted, fps=fps, body_scale=res.body_scale)
+        if not own.success:
+            return np.asarray(res.shift, float), 0
+        mine = np.isfinite(own.sigma)
+        return np.where(mine, own.shift, res.shift), int(mine.sum())
+
+    @staticmethod
+    def _moved(model, cand: dict, body_scale: float, shift: np.ndarray, cams) -> dict:
+        """A candidate chain's poses at the clip's scale, each frame moved by ``shift`` (T,) metres along
+        its line of sight."""
         view = Poses.from_artefact(cand)
         head = np.unwrap(view.heading)
         xy = reference_root_xy(model, view.phase, view.alpha, view.root_pos, head, view.body_scale)
-        for t in np.flatnonzero(res.shift):
+        for t in np.flatnonzero(shift):
             d = xy[t] - cams[t].center[:2]
-            xy[t] += res.shift[t] * d / max(float(np.linalg.norm(d)), 1e-9)
-        moved = poses_artefact(model, view.phase, view.alpha, xy, head, view.valid, body_scale=res.body_scale,
+            xy[t] += shift[t] * d / max(float(np.linalg.norm(d)), 1e-9)
+        moved = poses_artefact(model, view.phase, view.alpha, xy, head, view.valid, body_scale=body_scale,
                                frame_kind=view.frame_kind)
         for k, v in cand.items():
             moved.setdefault(k, v)

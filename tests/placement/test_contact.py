@@ -64,6 +64,28 @@ def test_scale_and_depth_from_the_ground_contact():
     assert np.median(err) < 0.045 and np.median(err) < 0.15 * np.median(before), err   # 30 cm -> ~3 cm (half a pixel)
 
 
+
+def test_a_given_scale_places_only_the_depth():
+    """``body_scale`` given (another chain of the same person measured it): the clip's scale is that one,
+    and each frame's depth is placed at it — the measured scale gives the measured placement; one 4 %
+    larger is used as given (the depth barely moves: the body scales about its ground point, so its
+    feet stay nearly where they were, 3 mm here)."""
+    s_true = 1.1
+    model, phase, alpha, xy, heading, cams, frames, bgs, J1 = scene(s_true)
+    n = len(phase)
+    far = xy + 0.3 * np.array([0.0, 1.0])
+    J_far = model.joints(phase, alpha, far, heading)
+    free = place_poses(J_far, far, np.ones(n, bool), cams, frames, bgs, standard_body, True)
+    given = place_poses(J_far, far, np.ones(n, bool), cams, frames, bgs, standard_body, True,
+                        body_scale=free.body_scale)
+    assert given.success and given.body_scale == free.body_scale
+    np.testing.assert_allclose(given.shift, free.shift, atol=1e-9)
+    off = place_poses(J_far, far, np.ones(n, bool), cams, frames, bgs, standard_body, True,
+                      body_scale=free.body_scale * 1.04)
+    assert off.body_scale == pytest.approx(free.body_scale * 1.04)
+    assert np.isfinite(off.sigma).sum() >= n - 2          # each frame's own scale still agrees (scale_tol)
+    assert 1e-3 < np.median(np.abs(off.shift - free.shift)) < 0.02
+
 def test_standard_size_without_a_scale_estimate_and_the_prior():
     model, phase, alpha, xy, heading, cams, frames, bgs, J1 = scene(1.0)
     n = len(phase)
@@ -217,11 +239,11 @@ def test_unmeasurable_frames_of_a_placed_clip_are_filled_and_anchored():
     J_far = model.joints(phase, alpha, far, heading)
     frames = frames.copy()
     frames[-15:] = bgs[-15:]                       # the person not visible in the last 15 frames
-    off = place_poses(J_far, far, np.ones(n, bool), cams, frames, bgs, standard_body, True)   # the default
+    off = place_poses(J_far, far, np.ones(n, bool), cams, frames, bgs, standard_body, True,
+                      settings=PlacementSettings(fill_unplaced=False))
     gap = np.isinf(off.sigma)                      # no measured frame within smooth_frames / 2
     assert gap[-3:].all() and not off.shift[gap].any()
-    res = place_poses(J_far, far, np.ones(n, bool), cams, frames, bgs, standard_body, True,
-                      settings=PlacementSettings(fill_unplaced=True))
+    res = place_poses(J_far, far, np.ones(n, bool), cams, frames, bgs, standard_body, True)   # the default
     assert res.success and np.isfinite(res.sigma).all()
     last = np.flatnonzero(~gap)[-1]
     assert res.shift[gap] == pytest.approx(np.full(gap.sum(), res.shift[last]))

@@ -67,3 +67,22 @@ def test_without_a_background_the_poses_pass_with_a_warning(walking):
     out = GroundContactPlacement().run(ins, GroundContactPlacement.Params(), ctx)["poses"]
     assert out["body_scale"] == 1.0 and "placement_shift" not in out
     assert [d.code for d in ctx.diagnostics] == ["placement_skipped"]
+
+
+def test_candidate_chains_are_placed_by_their_own_ground_contact(walking):
+    """A rival chain on other detections, off the other way (here 35 cm nearer, the kept chain 25 cm
+    farther), is not moved by the kept chain's shift (which would put it about 60 cm off) but by its own
+    contact; a chain on the kept detections (``mirror``) takes the kept chain's shift."""
+    scene, inputs = walking
+    far = _pushed_away(inputs, scene, 0.25)
+    near = _pushed_away(inputs, scene, -0.35)
+    far["candidates"] = {"mirror": dict(far), "shifted": near}
+    ins = {k: inputs[k] for k in ("scene", "registration", "motion_model", "background")}
+    ins["poses"] = far
+    out = GroundContactPlacement().run(ins, GroundContactPlacement.Params(), Context("place"))["poses"]
+    cand = out["candidates"]["shifted"]
+    assert cand["body_scale"] == out["body_scale"]
+    assert _depth_error(near, scene) > 0.25
+    assert _depth_error(cand, scene) < 0.35 * _depth_error(near, scene)
+    assert _depth_error(cand, scene) < _depth_error(out, scene) + 0.04    # as well placed as the kept chain
+    np.testing.assert_allclose(out["candidates"]["mirror"]["root_pos"], out["root_pos"], atol=1e-9)
