@@ -61,11 +61,12 @@ class RefineSettings(EdgeSettings):
                                       "angle between the direction of travel and the line of sight (a side "
                                       "view: off); the chain choice screens without it; 0: off "
                                       "(docs/refine.md, 'Heading')", low=0)
-    end_heading_sigma: float = param(0.0, "walking, with state_weight -1: standard deviation (radians) of the "
-                                          "far end's heading of an extrapolated end window around the "
-                                          "initialisation's (the end detection's heading held): nothing but the "
-                                          "images holds that end, whose path and heading otherwise turn together "
-                                          "at no cost; 0: off (docs/refine.md, 'Heading')", low=0)
+    end_heading_sigma: float = param(0.0, "walking, with state_weight -1: standard deviation (radians) seen "
+                                          "head-on of the far end's heading of an extrapolated end window around "
+                                          "the initialisation's (the end detection's heading held), divided like "
+                                          "heading_sigma by |cos| of the angle of view: nothing but the images "
+                                          "holds that end, whose path and heading otherwise turn together at no "
+                                          "cost; 0: off (docs/refine.md, 'Heading')", low=0)
     stride: int = param(2, "keep one pixel in stride x stride in the likelihood (labels rendered at 1/stride)")
     sigma: float = param(12.0, "background Gaussian standard deviation, levels (<= 0: estimated robustly "
                                "from the window)")
@@ -247,10 +248,11 @@ def build_objective(data: TrackData, init: InitialMotion, window: tuple[int, int
         # seen from the front or the back the pixel likelihood turns the body 20-40 deg within a window while
         # its path stays right, and the detections' headings (1-8 deg off) are the better measurement; seen
         # from the side the image's is (there the pull made the heading worse), so the pull's weight falls as
-        # cos^2 of the angle between the facing and the line of sight. End windows: nothing measures the far
-        # end, where the walker keeps the end detection's heading within a cycle's turn
+        # cos^2 of the angle between the facing and the line of sight. End windows: nothing but the images
+        # holds the far end, where the walker keeps the end detection's heading within a cycle's turn; the
+        # same weight (a side view sees the path turn, a front or back view does not)
         h_sigma = float(getattr(settings, "end_heading_sigma" if end else "heading_sigma", 0.0))
-        cos_view = 1.0 if end else _head_on(data.cameras, init.root_xy, init.heading, window)
+        cos_view = _head_on(data.cameras, init.root_xy, init.heading, window)
         if h_sigma > 0 and cos_view > 1e-3:
             sw, sigma = 1.0, {"position": np.inf, "heading": h_sigma / cos_view}
     edges = (EdgeMaps(data.frames[sl], settings.stride, settings,

@@ -81,15 +81,19 @@ def test_the_pull_weakens_as_the_view_turns_side_on(toy):
     assert _head_on(square.cameras, init.root_xy, init.heading, (0, 19)) < 0.01   # square to the walk
 
 
-def test_end_windows_pull_the_far_heading_whatever_the_view(toy):
+def test_end_windows_pull_the_far_heading_by_their_own_sigma(toy):
     data, init = toy
+    head_on = dataclasses.replace(data, cameras=_cameras_at(init, [6.0 * np.cos(0.3), 6.0 * np.sin(0.3), 1.2]))
+    cos = _head_on(head_on.cameras, init.root_xy, init.heading, (5, 19))
     s = RefineSettings(heading_sigma=0.15, end_heading_sigma=0.35)
-    obj = build_objective(data, init, (5, 19), s, end=True)
+    obj = build_objective(head_on, init, (5, 19), s, end=True)
     y = obj.param.x0.copy()
     y[obj.param.layout.end_heading] += 0.35
-    assert _state(obj, y) == pytest.approx(0.5 * 15)          # σ 0.35, no view factor
-    no_end = build_objective(data, init, (5, 19), RefineSettings(heading_sigma=0.15), end=True)
+    assert _state(obj, y) == pytest.approx(0.5 * 15 * cos ** 2)          # σ 0.35 / |cos|, 15 frames
+    no_end = build_objective(head_on, init, (5, 19), RefineSettings(heading_sigma=0.15), end=True)
     assert _state(no_end, y) == 0.0
+    side = build_objective(data, init, (5, 19), s, end=True)              # the toy camera: nearly side-on
+    assert _state(side, y) < 0.3 * _state(obj, y)
 
 
 def test_an_explicit_state_weight_keeps_the_full_state_term(toy):
