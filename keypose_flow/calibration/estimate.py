@@ -54,6 +54,9 @@ __all__ = ["CameraEstimate", "EstimateConfig", "estimate_camera", "chain_from_pa
            "PARTIAL_KEYS"]
 
 PARTIAL_KEYS = ("focal_px", "horizon_v", "camera_height_m")
+#: shortest focal length an estimate may have without being given, as a fraction of max(width, height):
+#: 0.5 is a field of view of 90 deg across the longer side (0.3, 118 deg, before 2026-12-18e)
+MIN_FOCAL = 0.5
 _ADVICE = {
     "focal_px": "focal_px (pixels: focal length in mm / sensor width in mm x image width in pixels)",
     "horizon_v": "horizon_v (the image row where the level ground's horizon crosses the centre column; "
@@ -835,8 +838,12 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
             unobs.append("horizon_v")       # the person never changes depth: nothing shows the horizon
     if judge and "camera_height_m" not in fixed and not sigma["camera_height_m"] <= cfg.max_rel_sigma_height * h:
         unobs.append("camera_height_m")
-    if "focal_px" not in fixed and "focal_px" not in unobs and not (0.3 * L < f < 15 * L):
-        unobs.insert(0, "focal_px")      # fields of view outside 4-120 degrees: not a real solution
+    if "focal_px" not in fixed and "focal_px" not in unobs and not (MIN_FOCAL * L < f < 15 * L):
+        # fields of view over 90 deg across the longer side (an ultra-wide lens, whose distortion the
+        # pinhole model lacks anyway) or under 4 deg: the person's boxes alone do not make that credible
+        # (the gait's box-height changes fit a wide lens's perspective: stress w25's f = 122 +- 2 px at
+        # 320 px, true 654); the focal length is then assumed and said so — give focal_px for such a lens
+        unobs.insert(0, "focal_px")
     desc = (f"f = {f:.0f} +- {sigma['focal_px']:.0f} px, horizon at v = {hv:.1f} +- {sigma['horizon_v']:.1f} px, "
             f"camera height {h:.2f} +- {sigma['camera_height_m']:.2f} m (stature {stature_m:.2f} m), "
             f"pitch {np.degrees(pitch):.1f} deg, roll {np.degrees(roll):.1f} deg; {int(inl.sum())} of "

@@ -203,3 +203,37 @@ def test_geometry_round_trip():
         assert np.allclose(H2, Hg) and np.allclose(R2, R)
     with pytest.raises(ValueError):
         camera_from_horizon(-1.0, 100.0, 1.5, W, H)
+
+
+def _walk_axes(f: float, W: int = 320, Hh: int = 240, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Boxes and principal axes (0.5 px noise) of a 1.7 m person walking across and away from a static
+    level camera 2.5 m up, pitched 25 deg down, focal ``f`` px."""
+    from keypose_flow.calibration.geometry import level_camera
+    K, R, t, _ = level_camera(f, np.radians(25.0), 0.0, 2.5, W, Hh)
+    s = np.linspace(0, 1, 100)
+    boxes, axes = [], []
+    for x, y in zip(-1.5 + 3.0 * s, 3.0 + 3.0 * s):
+        ft = K @ (R @ np.array([x, y, 0.0]) + t)
+        hd = K @ (R @ np.array([x, y, 1.7]) + t)
+        ft, hd = ft[:2] / ft[2], hd[:2] / hd[2]
+        w, uc = 0.15 * (ft[1] - hd[1]), 0.5 * (ft[0] + hd[0])
+        boxes.append([uc - w + 0.5, hd[1] + 0.5, uc + w + 0.5, ft[1] + 0.5])
+        axes.append([*hd, *ft])
+    axes = np.array(axes) + np.random.default_rng(seed).normal(0.0, 0.5, (100, 4))
+    return np.array(boxes), axes
+
+
+def test_an_ultra_wide_focal_length_is_not_estimated_from_the_person():
+    """A fitted field of view over 90 deg across the longer side (f < 0.5 max(W, H)) is reported as not
+    determined, even at +- 1 px: the gait's box changes fit a wide lens's perspective (stress w25: f =
+    122 +- 2 px at 320 px, true 654). Given, such a focal length is used; a normal one is estimated."""
+    from keypose_flow.calibration.estimate import MIN_FOCAL
+    assert MIN_FOCAL == 0.5
+    boxes, axes = _walk_axes(128.0)
+    e = estimate_camera(boxes, 320, 240, stature_m=1.7, static=True, axes=axes)
+    assert not e.success and "focal_px" in e.unobserved and "f = 127" in e.message
+    e = estimate_camera(boxes, 320, 240, stature_m=1.7, static=True, axes=axes, partial={"focal_px": 128.0})
+    assert e.success and abs(e.horizon_v - (119.5 - 128.0 * np.tan(np.radians(25.0)))) < 2.0
+    boxes, axes = _walk_axes(320.0)
+    e = estimate_camera(boxes, 320, 240, stature_m=1.7, static=True, axes=axes)
+    assert e.success and abs(e.f_px - 320.0) < 5.0
