@@ -16,6 +16,7 @@ before her boxes, and last a camera at eye height (``camera_assumed``).
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -255,6 +256,11 @@ def auto_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: float,
         if e.success:
             e.given = tuple(k for k in e.given if k in given)
             assumed = sorted(set(guess) | set(e.assumed))
+            # the fit held the guesses as if given: its message says which were assumed
+            m = re.search(r"estimated from the person \(([^)]*)\)", e.message)
+            if m:
+                said = [f"assumed: {', '.join(assumed)}"] + ([f"given: {', '.join(sorted(e.given))}"] if e.given else [])
+                e.message = f"{e.message[:m.start()]}estimated from the person ({'; '.join(said)}){e.message[m.end():]}"
             return AutoCamera(e, [(
                 "camera_assumed", f"the person's motion does not determine the camera ({first}); "
                 f"assumed {', '.join(assumed)} (a camera at eye height: horizon through her "

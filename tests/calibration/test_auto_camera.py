@@ -66,6 +66,10 @@ def test_standing_person_falls_back_to_eye_height_and_says_so():
     ok = np.isfinite(boxes).all(axis=1)
     eye = np.median(boxes[ok, 1] + 0.06 * (boxes[ok, 3] - boxes[ok, 1]))
     assert res.estimate.horizon_v == pytest.approx(eye, abs=0.5)
+    # the estimate's own message names the guesses as assumed, not as given
+    assert "given: " not in res.estimate.message
+    assert "estimated from the person (assumed: " in res.estimate.message
+    assert "horizon_v" in res.estimate.message.split("assumed: ", 1)[1].split(")", 1)[0]
 
 
 def test_given_values_are_never_replaced_by_guesses():
