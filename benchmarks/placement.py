@@ -2,7 +2,7 @@
 
     python benchmarks/placement.py --cache CACHE [--only w33 w05 ...] [--code FINGERPRINT]
     python benchmarks/placement.py --cache CACHE --code FINGERPRINT --anchor [--only ...]
-    python benchmarks/placement.py --cache CACHE --code FINGERPRINT --place fill_unplaced=true [--only ...]
+    python benchmarks/placement.py --cache CACHE --code FINGERPRINT --place fill_unplaced=false [--only ...]
 
 Reads the scenes the stress benchmark rendered and ran (``CACHE/stress/scenes/<name>-<key>/``: the
 truth ``truth.h5`` and a run manifest ``manifest-<code>.json``; ``benchmarks/stress.py`` makes both)
@@ -23,7 +23,7 @@ and prints per scene, measured against the truth only here (nothing reaches the 
 ``--place NAME=VALUE ...``: ``placement/ground_contact`` run again on each scene's stored inputs (of
 the manifest ``--code``) with its stored parameters and with these overrides, and the root's mean
 |error| along the true line of sight and the fraction of frames placed, before / after (e.g.
-``--place fill_unplaced=true``).
+``--place fill_unplaced=false``).
 
 ``--anchor``: the detector run again on each scene's stored scene, persons and templates artefacts (of
 the manifest ``--code``) with ``anchor_refine`` off and on (:mod:`keypose_flow.detect.anchor`), and the
@@ -331,7 +331,7 @@ def main(argv=None) -> int:
                     "(needs --code): the ground-anchor bias before / after")
     ap.add_argument("--place", nargs="*", default=None, metavar="NAME=VALUE",
                     help="placement/ground_contact again on each scene's stored inputs (needs --code), with its "
-                    "parameters and with these (JSON values, e.g. fill_unplaced=true): the root's error "
+                    "parameters and with these (JSON values, e.g. fill_unplaced=false): the root's error "
                     "along the line of sight before / after")
     a = ap.parse_args(argv)
     root = Path(a.cache) / "stress" / "scenes"
