@@ -40,6 +40,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..chain_groups import SAME_DETECTIONS as _SAME_DETECTIONS
 from ..params import param
 from .initialize import InitialMotion
 from .objective import model_joints
@@ -65,9 +66,8 @@ MIRROR_OF = {"kept": "mirror", "mirror": "kept", "shifted": "shifted_mirror", "s
 PHASE_SHIFTS = {"quarter": ("kept", 0.25), "three_quarter": ("kept", 0.75),
                 "shifted_quarter": ("shifted", 0.25), "shifted_three_quarter": ("shifted", 0.75)}
 #: the members of a group of the same detections (one chain's phases), the chain the linker gave first
-#: (its prior)
-SAME_DETECTIONS = {"kept": ("kept", "mirror", "quarter", "three_quarter"),
-                   "shifted": ("shifted", "shifted_mirror", "shifted_quarter", "shifted_three_quarter")}
+#: (its prior); defined in the leaf module :mod:`keypose_flow.chain_groups`
+SAME_DETECTIONS = _SAME_DETECTIONS
 
 
 @dataclass

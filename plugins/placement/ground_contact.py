@@ -98,11 +98,11 @@ class GroundContactPlacement(Stage):
         """The initializer's rival chains at the clip's scale, each moved by the shift of its detections.
 
         The depth error the shift corrects is the detections' (their ground points, along the ray), so the
-        chains on the kept chain's detections (``mirror``; :data:`keypose_flow.refine.chains.SAME_DETECTIONS`)
+        chains on the kept chain's detections (``mirror``; :data:`keypose_flow.chain_groups.SAME_DETECTIONS`)
         take the kept chain's shift, and the chains on other detections (``shifted``, ``shifted_mirror``)
         the shift of their own group's first chain, measured by its own ground contact at the clip's
         scale (the kept chain's shift put them 10-70 cm off: their detections are not the kept ones)."""
-        from keypose_flow.refine.chains import SAME_DETECTIONS
+        from keypose_flow.chain_groups import SAME_DETECTIONS
         group = {name: base for base, names in SAME_DETECTIONS.items() for name in names}
         shifts = {"kept": (np.asarray(res.shift, float), None)}
         placed = {}

@@ -82,3 +82,22 @@ def test_the_memo_keeps_the_reexports_and_old_records_are_recomputed(pkg):
     # a record of the previous rule (6 fields, every import of the __init__ a dependency) is not trusted
     old = {p: r[:4] + [sorted(set(r[4]) | {"kpfkeys.b"}), r[5]] for p, r in memo.items()}
     assert Fingerprinter(first_party=["kpfkeys"], memo=old).fingerprint("kpfuser_a") == first
+
+
+def test_the_placement_stage_does_not_take_the_refiner_into_its_key():
+    """placement/ground_contact needs only the candidate chains' group names (keypose_flow.chain_groups):
+    importing them from keypose_flow.refine.chains made any edit of the refiner's code (objective,
+    likelihood, optimisers) re-run the placement and everything after it."""
+    got = Fingerprinter().fingerprint("keypose_flow_plugins.placement.ground_contact")
+    assert "keypose_flow.chain_groups" in got
+    refiner = {"keypose_flow.refine.chains", "keypose_flow.refine.objective", "keypose_flow.refine.optimize",
+               "keypose_flow.refine.likelihood", "keypose_flow.refine.windows"}
+    assert not refiner & set(got), sorted(refiner & set(got))
+
+
+def test_the_chain_groups_are_the_refiners():
+    from keypose_flow.chain_groups import SAME_DETECTIONS as leaf
+    from keypose_flow.refine.chains import MIRROR_OF, SAME_DETECTIONS
+    assert SAME_DETECTIONS is leaf
+    for base, names in leaf.items():
+        assert names[0] == base and MIRROR_OF[base] in names
