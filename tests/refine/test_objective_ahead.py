@@ -124,9 +124,19 @@ def test_the_refiner_gives_the_same_poses_with_the_runner_up_in_a_child(walking_
     started = []
     start = ah.start
 
+    used = []          # the child's result came back (a failed child is recomputed silently: same digest)
+
     def counted(fn, name):
         a = start(fn, name)
         started.append((os.environ["KEYPOSE_FLOW_FRAME_JOBS"], name, a is not None))
+        if a is not None:
+            result = a.result
+
+            def collected():
+                r = result()
+                used.append(r is not None)
+                return r
+            a.result = collected
         return a
     monkeypatch.setattr(ah, "start", counted)
     out = {}
@@ -137,4 +147,5 @@ def test_the_refiner_gives_the_same_poses_with_the_runner_up_in_a_child(walking_
     assert "runner_up" in out["1"] and "runner_up" in out["2"]
     assert [ok for jobs, _, ok in started if jobs == "1"] == [False]            # one job: nothing forked
     assert [ok for jobs, _, ok in started if jobs == "2"] == [True]             # the runner-up in a child
+    assert used == [True]                                                       # and its result was used
     assert digest_artefact(out["1"]) == digest_artefact(out["2"])
