@@ -109,30 +109,12 @@ def test_a_forked_child_gets_fresh_store_locks():
 
 @pytest.mark.slow   # a walking scene and the refiner with its candidate chains twice: ~20-40 s
 @needs_fork
-def test_the_refiner_screens_side_by_side_with_the_same_poses(walking_scene, monkeypatch):
+def test_the_refiner_screens_side_by_side_with_the_same_poses(oracle_refiner_inputs, monkeypatch):
     from keypose_flow.engine.hashing import digest_artefact
     from keypose_flow.engine.stage import Context
-    from keypose_flow.motion_model import load_shipped
-    from keypose_flow.refine.oracle import registration_from_groundtruth, track_from_groundtruth
-    from keypose_flow_plugins.appearance.part_histograms import PartHistograms
-    from keypose_flow_plugins.background.homography_mosaic import HomographyMosaicBackground
-    from keypose_flow_plugins.initializer.interpolate import InterpolateInitializer
     from keypose_flow_plugins.refiner.nelder_mead import NelderMeadRefiner
 
-    model = load_shipped("walking")
-    mm = model.to_artefact()
-    gt = walking_scene["groundtruth"]
-    reg = registration_from_groundtruth(gt, static=False)
-    track = track_from_groundtruth(gt, model.key_names, model.train_coeffs, rng=0, position_noise=0.05,
-                                   heading_noise=0.1, alpha_noise=0.3, eigenvalues=model.eigenvalues)
-    init = InterpolateInitializer().run({"track": track, "motion_model": mm, "registration": reg},
-                                        InterpolateInitializer.Params(), Context("i"))["poses"]
-    bg = HomographyMosaicBackground().run({"scene": walking_scene, "registration": reg},
-                                          HomographyMosaicBackground.Params(), Context("b"))["background"]
-    app = PartHistograms().run({"scene": walking_scene, "registration": reg, "poses": init, "track": track},
-                               PartHistograms.Params(), Context("a"))["appearance"]
-    inputs = dict(scene=walking_scene, registration=reg, track=track, motion_model=mm, poses=init,
-                  background=bg, appearance=app)
+    inputs = oracle_refiner_inputs
     prm = NelderMeadRefiner.Params(maxfev=60)
     calls = []
     fork_map = sp.fork_map
