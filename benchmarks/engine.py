@@ -166,7 +166,6 @@ def load_speed(mb: int, repeats: int) -> None:
 
     from keypose_flow.engine.cache import Cache
     from keypose_flow.engine.hashing import digest_artefact, normalize_artefact
-    from keypose_flow.engine.runner import _digest_in_thread
 
     n = mb * 2**20
     art = normalize_artefact({"x": np.random.default_rng(0).standard_normal(n // 16),
@@ -215,29 +214,18 @@ def load_speed(mb: int, repeats: int) -> None:
                 os.close(fd)
             q.unlink()
 
-        def store(threaded: bool):
+        def store():
             n_store[0] += 1
             k2 = f"{n_store[0]:064x}"
-            # the runner's way (threaded): the digest in a thread while Cache.write writes the datasets;
-            # before #18's item 2 (sequential): the digest, then the write
-            dg = _digest_in_thread(art) if threaded else digest_artefact(art)
-            cache.write("bench/store", k2, {"out": art}, {"out": dg}, {"key_inputs": {}}, {})
+            cache.write("bench/store", k2, {"out": art}, {"out": digest_artefact(art)}, {"key_inputs": {}}, {})
             shutil.rmtree(cache.entry_dir("bench/store", k2))
 
-        # alternated rounds (a loaded machine): the best of each over all rounds
-        t_raw_w = t_raw_ws = t_seq = t_thr = float("inf")
-        for _ in range(3):
-            t_raw_w = min(t_raw_w, best(lambda: raw_store(False)))
-            t_raw_ws = min(t_raw_ws, best(lambda: raw_store(True)))
-            t_seq = min(t_seq, best(lambda: store(False)))
-            t_thr = min(t_thr, best(lambda: store(True)))
-    print(f"== storing an artefact of {size:.0f} MiB (best of {repeats} x 3 alternated rounds) ==")
+        t_raw_w, t_raw_ws, t_store = best(lambda: raw_store(False)), best(lambda: raw_store(True)), best(store)
+    print(f"== storing an artefact of {size:.0f} MiB (best of {repeats}) ==")
     print(f"{'baseline: plain h5py write':<48} {t_raw_w * 1e3:7.1f} ms")
     print(f"{'baseline: plain h5py write + fsync':<48} {t_raw_ws * 1e3:7.1f} ms")
-    for name, t in (("digest, then Cache.write (before: sequential)", t_seq),
-                    ("digest in a thread beside Cache.write (runner)", t_thr)):
-        print(f"{name:<48} {t * 1e3:7.1f} ms  "
-              f"({t / t_raw_w:.2f}x h5py, {t / t_raw_ws:.2f}x h5py + fsync; target <= 1.5x)")
+    print(f"{'digest_artefact + Cache.write (fsync, atomic)':<48} {t_store * 1e3:7.1f} ms  "
+          f"({t_store / t_raw_w:.2f}x h5py, {t_store / t_raw_ws:.2f}x h5py + fsync; target <= 1.5x)")
     print()
     print(f"== loading a cached artefact of {size:.0f} MiB (best of {repeats}) ==")
     print(f"{'baseline: plain h5py read of the file':<48} {t_raw * 1e3:7.1f} ms")

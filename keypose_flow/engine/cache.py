@@ -564,9 +564,6 @@ class Cache:
         ----------
         artefacts : {output: normalised artefact}
         digests : {output: content digest}
-            A digest may also be a :class:`concurrent.futures.Future` of it (the runner computes it in a
-            thread while the datasets are written): it is awaited once that output's data is written,
-            before its file is closed (the digest is one of the file's attributes).
         manifest : dict
             Extra manifest fields (plugin, key inputs, diagnostics, seconds ...).
         provenance : dict of str
@@ -585,13 +582,10 @@ class Cache:
         outputs = {}
         for out, art in artefacts.items():
             fname = f"{out}.h5"
-            dg = digests[out]
-            done = dg.result if hasattr(dg, "result") else None    # a Future: awaited after the data
-            prov = dict(provenance, output=out, digest=done if done is not None else dg)
+            prov = dict(provenance, output=out, digest=digests[out])
             h5store.write_artefact(str(tmp / fname), art, prov, adopt=(adopt or {}).get(out))
             st = _stamp(tmp / fname)
-            digest = done() if done is not None else dg
-            outputs[out] = {"file": fname, "digest": digest, "size": st[0], "stat": st}
+            outputs[out] = {"file": fname, "digest": digests[out], "size": st[0], "stat": st}
         m = dict(manifest, schema=ENTRY_SCHEMA, key=key, plugin=plugin_id, outputs=outputs,
                  written=datetime.now(timezone.utc).isoformat(timespec="seconds"))
         atomic_write_text(tmp / MANIFEST, json.dumps(m, indent=1, sort_keys=True, default=str))

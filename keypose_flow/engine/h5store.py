@@ -122,9 +122,7 @@ def write_artefact(path: str, art: Mapping[str, Any], provenance: Mapping[str, s
     art : dict
         Output of :func:`keypose_flow.engine.hashing.normalize_artefact`.
     provenance : dict of str
-        Stored as root attributes ``kf:<name>`` (strings, JSON where structured). A value may be a
-        callable returning the string: it is called once the data is written (the content digest,
-        computed in a thread while the datasets are written: :meth:`keypose_flow.engine.cache.Cache.write`).
+        Stored as root attributes ``kf:<name>`` (strings, JSON where structured).
     adopt : str, optional
         A stage's scratch spool file holding every lazy leaf of ``art`` (:func:`can_adopt`): the
         file itself becomes the artefact (its datasets are moved into place, the unused ones deleted,
@@ -140,7 +138,8 @@ def write_artefact(path: str, art: Mapping[str, Any], provenance: Mapping[str, s
                 if "/" + name not in moves.values():
                     del f[name]
             _write_adopting(f, art, "", moves)
-            _write_provenance(f, provenance)
+            for k, v in provenance.items():
+                f.attrs.create(PROVENANCE_PREFIX + k, str(v), dtype=h5py.string_dtype("utf-8"))
         os.replace(adopt, path)
         fd = os.open(path, os.O_RDONLY)
         try:
@@ -150,19 +149,13 @@ def write_artefact(path: str, art: Mapping[str, Any], provenance: Mapping[str, s
         return
     with h5py.File(path, "w", track_order=False) as f:
         _write_group(f, art)
-        _write_provenance(f, provenance)
+        for k, v in provenance.items():
+            f.attrs.create(PROVENANCE_PREFIX + k, str(v), dtype=h5py.string_dtype("utf-8"))
     fd = os.open(path, os.O_RDONLY)
     try:
         os.fsync(fd)
     finally:
         os.close(fd)
-
-
-def _write_provenance(f: Any, provenance: Mapping[str, Any]) -> None:
-    """Root attributes ``kf:<name>``; a callable value is called now (after the data is written)."""
-    h5py = _h5py()
-    for k, v in provenance.items():
-        f.attrs.create(PROVENANCE_PREFIX + k, str(v() if callable(v) else v), dtype=h5py.string_dtype("utf-8"))
 
 
 def _read_attr(v: Any) -> Any:

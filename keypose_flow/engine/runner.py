@@ -16,7 +16,6 @@ import sys
 import threading
 import time
 import traceback
-from concurrent.futures import Future
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -479,13 +478,7 @@ class Runner:
             raise TypeError(f"{st.plugin_id}.run returned outputs {sorted(outputs)}; it declares "
                             f"{sorted(st.cls.outputs)} (missing {sorted(missing)}, extra {sorted(extra)})")
         norm = {o: normalize_artefact(outputs[o], f"{sid}.{o}") for o in st.cls.outputs}
-        # speed (#18): a large in-memory output's content digest is computed in a thread while its file is
-        # written (hashlib releases the GIL on large buffers), so the store costs about the longer of the
-        # two, not their sum; an output with lazy arrays is digested first (its spool file may be adopted:
-        # moved and rewritten while the file is written)
-        digests: dict[str, Any] = {
-            o: _digest_in_thread(a) if not _has_lazy(a) and _array_bytes(a) >= _DIGEST_THREAD_BYTES
-            else digest_artefact(a) for o, a in norm.items()}
+        digests = {o: digest_artefact(a) for o, a in norm.items()}
         diags = [{"code": d.code, "message": d.message, "details": dict(d.details)} for d in ctx.diagnostics]
         manifest = {"stage_id": sid, "key_inputs": ki, "diagnostics": diags, "seconds": seconds,
                     "key": key}
@@ -496,7 +489,6 @@ class Runner:
                 adopt[users[0]] = ctx.spool_path
         entry = self.cache.write(st.plugin_id, key, norm, digests, manifest, provenance_for(manifest),
                                  adopt=adopt)
-        digests = {o: d.result() if isinstance(d, Future) else d for o, d in digests.items()}
         del outputs
         if self._pending_consumers.get(sid, 0) > 0:
             for o in list(norm):
@@ -779,36 +771,6 @@ def _has_lazy_in(art: dict, path: str) -> bool:
         elif is_lazy(v) and getattr(v, "path", None) == os.path.abspath(path):
             return True
     return False
-
-
-#: in-memory outputs of at least this many array bytes are digested in a thread beside their write
-_DIGEST_THREAD_BYTES = 4 << 20
-
-
-def _digest_in_thread(art: dict) -> Future:
-    """:func:`digest_artefact` of a normalised artefact, computed in a new thread."""
-    fut: Future = Future()
-
-    def work() -> None:
-        if fut.set_running_or_notify_cancel():
-            try:
-                fut.set_result(digest_artefact(art))
-            except BaseException as e:  # noqa: BLE001 - handed to whoever awaits the digest
-                fut.set_exception(e)
-
-    threading.Thread(target=work, name="kpf-digest", daemon=True).start()
-    return fut
-
-
-def _has_lazy(art: dict) -> bool:
-    """Whether an artefact holds a lazy array (any file)."""
-    return any(_has_lazy(v) if isinstance(v, dict) else is_lazy(v) for v in art.values())
-
-
-def _array_bytes(art: dict) -> int:
-    """Bytes of an artefact's in-memory arrays."""
-    return sum(_array_bytes(v) if isinstance(v, dict) else int(getattr(v, "nbytes", 0) or 0)
-               for v in art.values())
 
 
 def _has_big(art: dict) -> bool:

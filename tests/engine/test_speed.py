@@ -121,35 +121,6 @@ def test_runner_runs_independent_stages_at_once_by_default(run, toys, tmp_path, 
     assert r1.records["b"].status == "ran" and r1.records["join"].status == "skipped"
 
 
-def test_a_digest_computed_beside_the_write_is_stored_as_the_sequential_one(tmp_path):
-    """Cache.write awaits a digest Future once the data is written: the same manifest digest and file
-    attribute as the digest computed first; a failing digest fails the write and leaves no entry."""
-    from concurrent.futures import Future
-
-    import numpy as np
-
-    from keypose_flow.engine.cache import Cache
-    from keypose_flow.engine.h5store import read_provenance
-    from keypose_flow.engine.hashing import digest_artefact, normalize_artefact
-    from keypose_flow.engine.runner import _DIGEST_THREAD_BYTES, _digest_in_thread
-
-    art = normalize_artefact({"frames": np.arange(_DIGEST_THREAD_BYTES + 7, dtype=np.uint8).reshape(-1, 1),
-                              "meta": {"x": np.linspace(0, 1, 5)}, "name": "clip"})
-    want = digest_artefact(art)
-    cache = Cache(tmp_path / "c")
-    fut = _digest_in_thread(art)
-    e = cache.write("bench/store", "ab" * 32, {"out": art}, {"out": fut}, {"key_inputs": {}}, {})
-    assert fut.result() == want and e.digest("out") == want
-    assert read_provenance(str(e.path("out")))["digest"] == want
-    assert cache.lookup("bench/store", "ab" * 32).digest("out") == want
-
-    bad: Future = Future()
-    bad.set_exception(RuntimeError("digest failed"))
-    with pytest.raises(RuntimeError, match="digest failed"):
-        cache.write("bench/store", "cd" * 32, {"out": art}, {"out": bad}, {"key_inputs": {}}, {})
-    assert cache.lookup("bench/store", "cd" * 32) is None
-
-
 @pytest.mark.parametrize("user_value, want", [(None, False), ("1", True)])
 def test_the_command_line_turns_numpy_huge_pages_off_unless_the_user_set_it(user_value, want):
     """keypose-flow sets NUMPY_MADVISE_HUGEPAGE=0 before numpy loads (no compaction stalls on large
