@@ -160,6 +160,36 @@ LONG_STAGES = {
 }
 
 
+#: the long walking pipeline: ``pipelines/walking.yaml``'s stages up to ``appearance`` on a cheap scene (the
+#: long clip's static camera without effects, so ``registration/static`` stands for the homography chain);
+#: the refiner and the exports are left out (minutes of CPU per 1,000 frames; not whole-clip holders of
+#: this work). Every stage that reads or writes whole frame stacks is in it: the scene, the person
+#: tracker, the detector, the mosaic background, the ground contact (person masks and the person-free
+#: background) and the appearance histograms.
+WALKING_LONG_SCENE = dict(LONG_STAGES["scene"]["params"])
+WALKING_LONG_UNTIL = "appearance"
+
+
+def walking_long_pipeline(folder: Path, until: str = WALKING_LONG_UNTIL) -> Path:
+    """Write the long walking pipeline YAML into ``folder``: walking.yaml's stages up to ``until`` (and
+    what they need), the scene and the registration swapped for the cheap ones."""
+    import yaml
+    spec = yaml.safe_load(PIPELINE.read_text())["stages"]
+    spec["scene"] = {"uses": "source/synthetic", "params": dict(WALKING_LONG_SCENE)}
+    spec["registration"] = {"uses": "registration/static", "inputs": {"scene": "scene"}}
+    need, todo = set(), [until]
+    while todo:
+        sid = todo.pop()
+        if sid not in need:
+            need.add(sid)
+            todo += list((spec[sid].get("inputs") or {}).values())
+    stages = {sid: st for sid, st in spec.items() if sid in need}
+    folder.mkdir(parents=True, exist_ok=True)
+    p = folder / "walking_long.yaml"
+    p.write_text(yaml.safe_dump({"name": "walking_long", "stages": stages}, sort_keys=False))
+    return p
+
+
 def long_pipeline(folder: Path) -> Path:
     """Write the long-clip pipeline YAML into ``folder`` (no plugin paths: bundled stages only)."""
     import yaml
@@ -195,6 +225,8 @@ def run_worker(n_frames: int, cache: Path, from_: str | None = None, sets=(), en
         if line.startswith("KPF_BENCH "):
             out = json.loads(line[len("KPF_BENCH "):])
             out["load"] = (load0 + os.getloadavg()[0]) / 2
+            if not out["ok"]:
+                raise RuntimeError(f"{' '.join(cmd)}: a stage failed:\n{p.stderr[-4000:]}")
             return out
     raise RuntimeError(f"worker failed ({p.returncode}):\n{p.stdout[-2000:]}\n{p.stderr[-4000:]}")
 
@@ -315,6 +347,11 @@ def main(argv=None) -> int:
                          "this many frames")
     ap.add_argument("--skip-walking", action="store_true",
                     help="only the long-clip runs (no cold/cached/--from refine/trend of walking.yaml)")
+    ap.add_argument("--walking-long", type=int, nargs="*", default=[], metavar="N",
+                    help="frame counts of the long walking pipeline (walking.yaml up to appearance on a cheap "
+                         "scene, one stage at a time), beside --baseline-python's installation, e.g. 200 800 1600")
+    ap.add_argument("--walking-long-until", default=WALKING_LONG_UNTIL, metavar="STAGE",
+                    help="the long walking pipeline's last stage (default appearance; refine adds the refiner)")
     args = ap.parse_args(argv)
     if args.worker:
         return worker(args)
@@ -323,7 +360,10 @@ def main(argv=None) -> int:
         print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} (2 cores shared); "
               f"{os.cpu_count()} CPUs; nice {os.nice(0)}")
         try:
-            long_runs(args, root)
+            if args.long:
+                long_runs(args, root)
+            if args.walking_long:
+                walking_long_runs(args, root)
         finally:
             if not args.keep and not args.cache:
                 shutil.rmtree(root, ignore_errors=True)
@@ -408,6 +448,8 @@ def main(argv=None) -> int:
                       f"{ra['peak_mb'] + mbf * (15000 - ma):.0f} MB (goal 4096 MB)")
         if args.long:
             long_runs(args, root)
+        if args.walking_long:
+            walking_long_runs(args, root)
     finally:
         if not args.keep and not args.cache:
             shutil.rmtree(root, ignore_errors=True)
@@ -454,6 +496,51 @@ def long_runs(args, root: Path) -> None:
         slope = (rb["peak_mb"] - ra["peak_mb"]) / (mb - ma)
         print(f"baseline installation: {slope:.2f} MB per frame of peak ({ma} -> {mb} frames): 15,000 frames would need "
               f"about {ra['peak_mb'] + slope * (15000 - ma):.0f} MB")
+
+
+def walking_long_runs(args, root: Path) -> None:
+    """The long walking pipeline at each ``--walking-long`` frame count, this code beside the baseline
+    installation (``--baseline-python``), one stage at a time: per-stage peak memory, its growth per
+    frame, the stage digests compared."""
+    pl = walking_long_pipeline(root / "walking_long", args.walking_long_until)
+    import yaml
+    names = list(yaml.safe_load(pl.read_text())["stages"])
+    print(f"\n== long walking pipeline ({', '.join(names)}; scene {WALKING_LONG_SCENE['camera']} camera, no "
+          f"effects; registration/static), one stage at a time, fresh caches ==")
+    rows = []
+    for m in args.walking_long:
+        runs = []
+        for name, py in [("this code", None)] + ([("baseline installation", args.baseline_python)]
+                                                  if args.baseline_python else []):
+            cache = root / f"wlong{m}{'base' if py else ''}"
+            runs.append((name, run_worker(m, cache, env=SEQUENTIAL, pipeline=pl, python=py)))
+            shutil.rmtree(cache, ignore_errors=True)
+        print(f"\n{m} frames:")
+        for line in fmt_stage_table(runs):
+            print(line)
+        for name, r in runs[1:]:
+            print(f"stage digests, this code vs {name}: {_same_digests(runs[0][1], r)}")
+        rows.append((m, runs))
+    print("\n| frames | run | wall s | CPU s | peak MB (largest stage) | load |")
+    print("|---|---|---|---|---|---|")
+    for m, runs in rows:
+        for name, r in runs:
+            print(f"| {m} | {name} | {r['wall']:.1f} | {r['cpu'] + r.get('cpu_children', 0.0):.1f} | "
+                  f"{r['peak_mb']:.0f} | {r['load']:.1f} |")
+    if len(rows) >= 2:
+        (ma, ra), (mb, rb) = rows[0], rows[-1]
+        print(f"\nper stage: peak MB at {', '.join(str(m) for m, _ in rows)} frames; MB per frame {ma} -> {mb} "
+              "(15,000 frames: an extrapolation, not a run)")
+        print("| stage | " + " | ".join(name for name, _ in ra) + " |")
+        print("|---|" + "---|" * len(ra))
+        for sid in names:
+            cells = []
+            for k, (name, _) in enumerate(ra):
+                pk = [runs[k][1]["stages"].get(sid, {}).get("peak_mb", float("nan")) for _, runs in rows]
+                slope = (pk[-1] - pk[0]) / (mb - ma)
+                cells.append(" / ".join(f"{x:.0f}" for x in pk) + f"; {slope:.3f} MB/frame -> ~"
+                             f"{pk[0] + slope * (15000 - ma):.0f} MB at 15,000")
+            print(f"| {sid} | " + " | ".join(cells) + " |")
 
 
 if __name__ == "__main__":

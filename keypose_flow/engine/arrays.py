@@ -425,6 +425,8 @@ class ArraySpool:
                 self._dirty = True
 
     def __getitem__(self, idx: Any) -> Any:
+        if self._done is not None:      # finished: its buffer is gone, the file holds every row
+            return self._done[idx]
         first, rest = _axis0(idx)
         rows = self._rows(first)
         with self._lock:

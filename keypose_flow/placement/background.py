@@ -51,56 +51,80 @@ class CleanBackgroundSettings:
                              "height on every side", low=0)
 
 
+#: frames of the backgrounds, masks and outputs read and written at a time (bounded memory on a long clip)
+_BLOCK = 64
+
+
+def _rows(a, s: int, e: int, dtype=None) -> np.ndarray:
+    """Rows ``s:e`` of an ndarray or a lazy array (LazyArray, ArraySpool) as an ndarray."""
+    return np.asarray(a[s:e], dtype)
+
+
 def person_regions(masks: np.ndarray, pad: float) -> np.ndarray:
     """Boxes (T, 4) int ``x0, y0, x1, y1`` (exclusive ends) around each frame's person mask, widened by
-    ``pad`` × the box height; ``-1`` rows where the mask is empty."""
+    ``pad`` × the box height; ``-1`` rows where the mask is empty.
+
+    ``masks`` (T, H, W) bool may be lazy (read :data:`_BLOCK` frames at a time)."""
     T, H, W = masks.shape
     out = np.full((T, 4), -1, int)
-    for t in range(T):
-        ys, xs = np.nonzero(masks[t])
-        if not len(ys):
-            continue
-        m = int(np.ceil(pad * (ys.max() - ys.min() + 1)))
-        out[t] = (max(xs.min() - m, 0), max(ys.min() - m, 0), min(xs.max() + m + 1, W),
-                  min(ys.max() + m + 1, H))
+    for s in range(0, T, _BLOCK):
+        blk = _rows(masks, s, min(s + _BLOCK, T), bool)
+        for i, m in enumerate(blk):
+            ys, xs = np.nonzero(m)
+            if not len(ys):
+                continue
+            mg = int(np.ceil(pad * (ys.max() - ys.min() + 1)))
+            out[s + i] = (max(xs.min() - mg, 0), max(ys.min() - mg, 0), min(xs.max() + mg + 1, W),
+                          min(ys.max() + mg + 1, H))
     return out
 
 
 def person_free_background(frames: np.ndarray, backgrounds: np.ndarray, H_ground: np.ndarray,
                            masks: np.ndarray, frames_to_clean: np.ndarray | None = None,
-                           settings: CleanBackgroundSettings = CleanBackgroundSettings()
-                           ) -> tuple[np.ndarray, np.ndarray]:
+                           settings: CleanBackgroundSettings = CleanBackgroundSettings(),
+                           allocate=None) -> tuple[np.ndarray, np.ndarray]:
     """Backgrounds (T, H, W, 3) uint8 whose region around the person is rebuilt without her (module doc).
+
+    Only the candidate frames (at most ``clean_candidates``) are held in memory; the backgrounds, masks
+    and outputs are read and written :data:`_BLOCK` frames at a time, in order, so every array may be
+    lazy (an HDF5 ``LazyArray``, an ``ArraySpool``).
 
     Parameters
     ----------
-    frames, backgrounds : ndarray of shape (T, H, W, 3), uint8 BGR
+    frames, backgrounds : array of shape (T, H, W, 3), uint8 BGR
         The video and the background model's frames (kept outside the rebuilt regions).
     H_ground : ndarray of shape (T, 3, 3)
         Ground plane (metres, z = 0) → pixels of each frame.
-    masks : ndarray of shape (T, H, W) bool
+    masks : array of shape (T, H, W) bool
         Where the person may be in each frame (:func:`keypose_flow.refine.labels.person_masks`); an
         empty mask (no pose known) leaves that frame's samples all usable and its region not rebuilt.
     frames_to_clean : ndarray of shape (T,) bool, optional
         Frames whose region is rebuilt (default: every frame with a non-empty mask).
     settings : CleanBackgroundSettings
+    allocate : callable, optional
+        ``allocate(shape, dtype)`` returning an array to fill in order along axis 0 (a stage's
+        :meth:`keypose_flow.engine.stage.Context.allocate`: a long clip's outputs go to its scratch
+        file). Default: ndarrays.
 
     Returns
     -------
-    backgrounds : ndarray of shape (T, H, W, 3), uint8
+    backgrounds : array of shape (T, H, W, 3), uint8
         A copy of ``backgrounds`` with each rebuilt region replaced.
-    trusted : ndarray of shape (T, H, W), bool
+    trusted : array of shape (T, H, W), bool
         False inside a rebuilt region where too few person-free samples were found (those pixels keep
         the given background, which may hold the person); True elsewhere.
     """
-    frames = np.asarray(frames)
+    frames, backgrounds, masks = (a if hasattr(a, "shape") else np.asarray(a) for a in (frames, backgrounds, masks))
     T, H, W = frames.shape[:3]
-    masks = np.asarray(masks, bool)
-    if masks.shape != (T, H, W):
+    if tuple(masks.shape) != (T, H, W):
         raise ValueError(f"person_free_background: masks must be (T, H, W) = {(T, H, W)} like the frames, "
-                         f"got {masks.shape}")
-    out = np.array(backgrounds, np.uint8, copy=True)
-    trusted = np.ones((T, H, W), bool)
+                         f"got {tuple(masks.shape)}")
+    if tuple(backgrounds.shape[:3]) != (T, H, W):
+        raise ValueError(f"person_free_background: backgrounds must be (T, H, W, 3) = {(T, H, W, 3)} like "
+                         f"the frames, got {tuple(backgrounds.shape)}")
+    alloc = allocate if allocate is not None else (lambda shape, dtype: np.empty(shape, dtype))
+    out = alloc((T, H, W, 3), np.uint8)
+    trusted = alloc((T, H, W), bool)
     Hg = np.asarray(H_ground, float)
     ok_h = np.array([np.isfinite(h).all() and abs(np.linalg.det(h)) > 1e-12 for h in Hg])
     Hinv = np.stack([np.linalg.inv(h) if ok else np.eye(3) for h, ok in zip(Hg, ok_h)])
@@ -109,57 +133,75 @@ def person_free_background(frames: np.ndarray, backgrounds: np.ndarray, H_ground
     if frames_to_clean is not None:
         todo &= np.asarray(frames_to_clean, bool)
     stride = max(1, int(np.ceil(T / settings.clean_candidates)))
-    masks8 = masks.view(np.uint8)
     pool = np.arange(0, T, stride)
-    for t in np.flatnonzero(todo):
-        x0, y0, x1, y1 = boxes[t]
-        w, h = x1 - x0, y1 - y0
-        cand = pool[(pool != t) & ok_h[pool]]
-        cand = cand[np.argsort(np.abs(cand - t), kind="stable")]
-        if len(cand) < settings.clean_min_samples:
-            trusted[t, y0:y1, x0:x1] = False
-            continue
-        # frame j's pixels -> frame t's crop: translate(-x0, -y0) H_t H_j^-1
-        S = np.array([[1.0, 0, -x0], [0, 1.0, -y0], [0, 0, 1]])
-        own = ~masks[t, y0:y1, x0:x1]
-        k = settings.clean_samples
-        # per pixel the first clean_samples free samples in candidate order (cand is sorted by |j - t|),
-        # gathered into a short stack (the median of those, not a sort of every candidate); candidates
-        # are warped a chunk at a time until every pixel has its clean_samples (the rest could not
-        # change them: the output is that of warping every candidate)
-        short = np.zeros((k, h, w, 3), np.uint8)
-        taken = np.zeros((h, w), np.int64)
-        for c0 in range(0, len(cand), _CHUNK):
-            for j in cand[c0:c0 + _CHUNK]:
-                M = S @ Hg[t] @ Hinv[j]
-                # her pixels in frame j, and whatever frame j does not see (the border), are not free
-                free = cv2.warpPerspective(masks8[j], M, (w, h), flags=cv2.INTER_NEAREST,
-                                           borderMode=cv2.BORDER_CONSTANT, borderValue=1) == 0
-                free &= taken < k
-                if not free.any():
-                    continue
-                img = cv2.warpPerspective(frames[j], M, (w, h), flags=cv2.INTER_LINEAR,
-                                          borderMode=cv2.BORDER_CONSTANT)
-                ys, xs = np.nonzero(free)
-                short[taken[ys, xs], ys, xs] = img[ys, xs]
-                taken[ys, xs] += 1
-            if (taken >= k).all():
-                break
-        have = np.arange(k)[:, None, None] < taken[None]
-        med, count = masked_median(short, have)
-        good = count >= settings.clean_min_samples
-        trusted[t, y0:y1, x0:x1] = good
-        if not good.any():
-            continue
-        # the frame's own exposure: per channel, the median ratio frame / rebuilt over pixels free in both
-        both = good & own
-        region = out[t, y0:y1, x0:x1].astype(np.float32)
-        new = np.where(good[..., None], med, region)
-        if both.sum() >= 20:
-            f = frames[t, y0:y1, x0:x1].astype(np.float32)
-            gain = np.median((f[both] + 1.0) / (new[both] + 1.0), axis=0)
-            new = np.where(good[..., None], new * np.clip(gain, 0.8, 1.25), new)
-        rebuilt = np.clip(np.rint(new), 0, 255)
-        keep = np.abs(rebuilt - region).max(axis=2) <= settings.clean_keep
-        out[t, y0:y1, x0:x1] = np.where(keep[..., None], region, rebuilt).astype(np.uint8)
+    # the only frames warped: the candidates (at most clean_candidates of them), held once
+    need = pool[ok_h[pool]] if todo.any() else pool[:0]
+    pool_frames = {int(j): np.asarray(frames[int(j)]) for j in need}
+    pool_masks8 = {int(j): np.ascontiguousarray(np.asarray(masks[int(j)], bool)).view(np.uint8) for j in need}
+    for s in range(0, T, _BLOCK):
+        e = min(s + _BLOCK, T)
+        out_b = np.array(_rows(backgrounds, s, e), np.uint8, copy=True)
+        tr_b = np.ones((e - s, H, W), bool)
+        rows = np.flatnonzero(todo[s:e])
+        masks_b = _rows(masks, s, e, bool) if len(rows) else None
+        for i in rows:
+            _rebuild(int(s + i), out_b[i], tr_b[i], masks_b[i], frames, boxes, pool, ok_h, Hg, Hinv,
+                     pool_frames, pool_masks8, settings)
+        out[s:e] = out_b
+        trusted[s:e] = tr_b
     return out, trusted
+
+
+def _rebuild(t: int, out_t: np.ndarray, trusted_t: np.ndarray, mask_t: np.ndarray, frames, boxes, pool, ok_h,
+             Hg, Hinv, pool_frames: dict, pool_masks8: dict, settings: CleanBackgroundSettings) -> None:
+    """Rebuild frame ``t``'s region in place: ``out_t`` (H, W, 3) uint8 and ``trusted_t`` (H, W) bool."""
+    x0, y0, x1, y1 = boxes[t]
+    w, h = x1 - x0, y1 - y0
+    cand = pool[(pool != t) & ok_h[pool]]
+    cand = cand[np.argsort(np.abs(cand - t), kind="stable")]
+    if len(cand) < settings.clean_min_samples:
+        trusted_t[y0:y1, x0:x1] = False
+        return
+    # frame j's pixels -> frame t's crop: translate(-x0, -y0) H_t H_j^-1
+    S = np.array([[1.0, 0, -x0], [0, 1.0, -y0], [0, 0, 1]])
+    own = ~mask_t[y0:y1, x0:x1]
+    k = settings.clean_samples
+    # per pixel the first clean_samples free samples in candidate order (cand is sorted by |j - t|),
+    # gathered into a short stack (the median of those, not a sort of every candidate); candidates
+    # are warped a chunk at a time until every pixel has its clean_samples (the rest could not
+    # change them: the output is that of warping every candidate)
+    short = np.zeros((k, h, w, 3), np.uint8)
+    taken = np.zeros((h, w), np.int64)
+    for c0 in range(0, len(cand), _CHUNK):
+        for j in cand[c0:c0 + _CHUNK]:
+            M = S @ Hg[t] @ Hinv[j]
+            # her pixels in frame j, and whatever frame j does not see (the border), are not free
+            free = cv2.warpPerspective(pool_masks8[int(j)], M, (w, h), flags=cv2.INTER_NEAREST,
+                                       borderMode=cv2.BORDER_CONSTANT, borderValue=1) == 0
+            free &= taken < k
+            if not free.any():
+                continue
+            img = cv2.warpPerspective(pool_frames[int(j)], M, (w, h), flags=cv2.INTER_LINEAR,
+                                      borderMode=cv2.BORDER_CONSTANT)
+            ys, xs = np.nonzero(free)
+            short[taken[ys, xs], ys, xs] = img[ys, xs]
+            taken[ys, xs] += 1
+        if (taken >= k).all():
+            break
+    have = np.arange(k)[:, None, None] < taken[None]
+    med, count = masked_median(short, have)
+    good = count >= settings.clean_min_samples
+    trusted_t[y0:y1, x0:x1] = good
+    if not good.any():
+        return
+    # the frame's own exposure: per channel, the median ratio frame / rebuilt over pixels free in both
+    both = good & own
+    region = out_t[y0:y1, x0:x1].astype(np.float32)
+    new = np.where(good[..., None], med, region)
+    if both.sum() >= 20:
+        f = np.asarray(frames[t])[y0:y1, x0:x1].astype(np.float32)
+        gain = np.median((f[both] + 1.0) / (new[both] + 1.0), axis=0)
+        new = np.where(good[..., None], new * np.clip(gain, 0.8, 1.25), new)
+    rebuilt = np.clip(np.rint(new), 0, 255)
+    keep = np.abs(rebuilt - region).max(axis=2) <= settings.clean_keep
+    out_t[y0:y1, x0:x1] = np.where(keep[..., None], region, rebuilt).astype(np.uint8)

@@ -20,7 +20,8 @@ import numpy as np
 from ..params import param
 
 __all__ = ["SPACES", "AppearanceSettings", "convert_colour", "channel_ranges", "quantise", "part_histograms",
-           "histogram_from_pixels", "learn_appearance", "gaussian_smooth"]
+           "histogram_from_pixels", "histogram_from_counts", "part_counts", "histograms_from_part_counts",
+           "learn_appearance", "gaussian_smooth"]
 
 SPACES = ("hsv", "bgr")
 
@@ -149,11 +150,20 @@ def histogram_from_pixels(q: np.ndarray, bins: int, space: str = AppearanceSetti
     hist : ndarray of shape (b, b, b) float64
         Probabilities summing to 1 (uniform when ``q`` is empty).
     """
+    b = int(bins)
+    return histogram_from_counts(np.bincount(np.asarray(q, np.int64).ravel(), minlength=b ** 3), bins, space,
+                                 smooth, floor)
+
+
+def histogram_from_counts(counts: np.ndarray, bins: int, space: str = AppearanceSettings.space,
+                          smooth: float = AppearanceSettings.smooth,
+                          floor: float = AppearanceSettings.floor) -> np.ndarray:
+    """:func:`histogram_from_pixels` of the pixels whose bin counts are ``counts`` (b**3,) int (the same
+    floats: counts added up over chunks of frames are exact integers)."""
     if not 0.0 < floor < 1.0:
         raise ValueError(f"histogram_from_pixels: floor must lie in (0, 1), got {floor}")
     b = int(bins)
-    counts = np.bincount(np.asarray(q, np.int64).ravel(), minlength=b ** 3).astype(float)
-    h = counts.reshape(b, b, b)
+    h = np.asarray(counts).astype(float).reshape(b, b, b)
     if h.sum() == 0:
         return np.full((b, b, b), 1.0 / b ** 3)
     if smooth > 0:
@@ -232,7 +242,6 @@ def learn_appearance(frames: np.ndarray, joints: np.ndarray, valid: np.ndarray, 
     ValueError
         When no frame around a detection has a valid pose.
     """
-    from .labels import label_frames
     s = settings if settings is not None else AppearanceSettings()
     T, H, W = frames.shape[:3]
     det = np.unique(np.asarray(detection_frames, np.int64))
@@ -242,12 +251,70 @@ def learn_appearance(frames: np.ndarray, joints: np.ndarray, valid: np.ndarray, 
         raise ValueError("appearance/part_histograms: no detection frame has a valid initial pose; "
                          "connect the initializer's poses for this track")
     cams = cameras_of(use)
-    J = np.asarray(joints)[use]
-    labels = label_frames(J, body, cams, (H, W), s.shrink)
-    # pixels near the body are neither part nor background (label 255 is ignored)
-    near = label_frames(J, body, cams, (H, W), 1.0 / s.shrink) > 0
-    labels[(labels == 0) & near] = 255
-    q = quantise(frames[use], s.bins, s.space)
-    hist, bh = part_histograms(q, labels, body.n_parts, s.bins, s.space, s.smooth, s.floor)
+    counts = part_counts(frames, np.asarray(joints), use, cams, body, s)
+    hist, bh = histograms_from_part_counts(counts, body.n_parts, s.bins, s.space, s.smooth, s.floor)
     return {"hist": hist, "bins": int(s.bins), "space": s.space, "background_hist": bh,
             "part_names": np.array(body.part_names), "frames": use}
+
+
+#: frames labelled and quantised at a time by :func:`part_counts` (~1 MB of working buffers per frame
+#: at 320x240: bounded however long the clip)
+APPEARANCE_CHUNK = 32
+
+
+def part_counts(frames, joints: np.ndarray, use: np.ndarray, cameras: list, body,
+                settings: AppearanceSettings) -> np.ndarray:
+    """Colour bin counts of each part, of all body pixels and of the background, over frames ``use``.
+
+    The frames are read, labelled and quantised :data:`APPEARANCE_CHUNK` at a time (``frames`` may be
+    lazy: only those frames are read).
+
+    Parameters
+    ----------
+    frames : array of shape (T, H, W, 3) uint8 BGR
+    joints : ndarray of shape (T, B, 3)
+        World joints, metres.
+    use : ndarray of shape (n,) int
+        Frames learned from, increasing.
+    cameras : list of Camera, length n
+        The cameras of those frames.
+    body : BodyModel
+    settings : AppearanceSettings
+
+    Returns
+    -------
+    ndarray of shape (P + 2, b**3) int64
+        Rows 0..P-1 the parts (label p + 1), row P every body pixel (label 1..P), row P + 1 the
+        background (label 0; pixels near the body, label 255, count for neither).
+    """
+    from .labels import label_frames
+    s = settings
+    H, W = frames.shape[1:3]
+    P, nb = body.n_parts, int(s.bins) ** 3
+    counts = np.zeros((P + 2, nb), np.int64)
+    for a in range(0, len(use), APPEARANCE_CHUNK):
+        idx = use[a:a + APPEARANCE_CHUNK]
+        cams = cameras[a:a + APPEARANCE_CHUNK]
+        J = joints[idx]
+        labels = label_frames(J, body, cams, (H, W), s.shrink)
+        # pixels near the body are neither part nor background (label 255 is ignored)
+        near = label_frames(J, body, cams, (H, W), 1.0 / s.shrink) > 0
+        labels[(labels == 0) & near] = 255
+        q = quantise(frames[idx], s.bins, s.space)
+        lab, qq = labels.ravel(), q.ravel()
+        counts[P] += np.bincount(qq[lab > 0], minlength=nb)
+        for p in range(P):
+            counts[p] += np.bincount(qq[lab == p + 1], minlength=nb)
+        counts[P + 1] += np.bincount(qq[lab == 0], minlength=nb)
+    return counts
+
+
+def histograms_from_part_counts(counts: np.ndarray, n_parts: int, bins: int,
+                                space: str = AppearanceSettings.space, smooth: float = AppearanceSettings.smooth,
+                                floor: float = AppearanceSettings.floor) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`part_histograms` from :func:`part_counts`' rows (the same floats, bit for bit)."""
+    body_all = histogram_from_counts(counts[n_parts], bins, space, smooth, floor)
+    hist = np.empty((n_parts,) + (int(bins),) * 3)
+    for p in range(n_parts):
+        hist[p] = histogram_from_counts(counts[p], bins, space, smooth, floor) if counts[p].sum() else body_all
+    return hist, histogram_from_counts(counts[n_parts + 1], bins, space, smooth, floor)

@@ -11,7 +11,7 @@ from ..params import param
 from ..render.parts import capsule_outlines, project_parts_many, render_labels_many
 from .cameras import stack_projections
 
-__all__ = ["PersonMaskSettings", "label_frames", "person_masks"]
+__all__ = ["PersonMaskSettings", "MASK_CHUNK", "label_frames", "person_masks"]
 
 
 @dataclass
@@ -38,25 +38,61 @@ def label_frames(joints: np.ndarray, body, cameras, shape: tuple[int, int],
     return out
 
 
+#: frames labelled and dilated at a time by :func:`person_masks` (its working buffers: ~0.2 MB per frame
+#: at 320x240, so ~13 MB per chunk however long the clip)
+MASK_CHUNK = 64
+
+
 def person_masks(joints: np.ndarray, valid: np.ndarray, body, cameras, shape: tuple[int, int],
                  radius_scale: float = PersonMaskSettings.mask_scale,
-                 margin_px: int = PersonMaskSettings.mask_margin) -> np.ndarray:
+                 margin_px: int = PersonMaskSettings.mask_margin, allocate=None) -> np.ndarray:
     """Where the person may be: the body of the poses with enlarged radii, dilated by ``margin_px``.
 
-    Frames with ``valid = False`` (no pose known) are masked nowhere: their samples all count.
+    Frames with ``valid = False`` (no pose known) are masked nowhere: their samples all count. The
+    masks are computed :data:`MASK_CHUNK` frames at a time and written in order into the output.
+
+    Parameters
+    ----------
+    joints : ndarray of shape (T, B, 3)
+        World joints, metres.
+    valid : ndarray of shape (T,) bool
+    body : BodyModel
+    cameras : sequence of Camera, length T
+    shape : (H, W)
+        Image size, pixels.
+    radius_scale : float
+        Multiplier of the body's radii.
+    margin_px : int
+        Dilation, pixels (0: none).
+    allocate : callable, optional
+        ``allocate(shape, dtype)`` returning the array to fill in order along axis 0, e.g. a stage's
+        :meth:`keypose_flow.engine.stage.Context.allocate` (a long clip's masks then go to its scratch
+        file, not memory). Default: an ndarray of zeros.
 
     Returns
     -------
-    ndarray of shape (T, H, W) bool
+    ndarray of shape (T, H, W) bool, or what ``allocate`` returned, filled
     """
     valid = np.asarray(valid, bool)
-    out = np.zeros((len(valid),) + tuple(shape), bool)
-    idx = np.flatnonzero(valid)
-    if len(idx) == 0:
-        return out
-    lab = label_frames(np.asarray(joints)[idx], body, [cameras[i] for i in idx], shape, radius_scale) > 0
-    if margin_px > 0:
-        k = np.ones((2 * margin_px + 1, 2 * margin_px + 1), np.uint8)
-        lab = np.stack([cv2.dilate(m.astype(np.uint8), k) > 0 for m in lab])
-    out[idx] = lab
+    T = len(valid)
+    size = (T,) + tuple(int(x) for x in shape)
+    out = np.zeros(size, bool) if allocate is None else allocate(size, bool)
+    k = np.ones((2 * margin_px + 1, 2 * margin_px + 1), np.uint8) if margin_px > 0 else None
+    J = np.asarray(joints)
+    for a in range(0, T, MASK_CHUNK):
+        b = min(a + MASK_CHUNK, T)
+        idx = a + np.flatnonzero(valid[a:b])
+        if len(idx) == 0:
+            if allocate is not None:
+                out[a:b] = np.zeros((b - a,) + size[1:], bool)
+            continue
+        lab = label_frames(J[idx], body, [cameras[i] for i in idx], shape, radius_scale) > 0
+        if k is not None:
+            lab = np.stack([cv2.dilate(m.astype(np.uint8), k) > 0 for m in lab])
+        if allocate is None:
+            out[idx] = lab
+        else:
+            block = np.zeros((b - a,) + size[1:], bool)
+            block[idx - a] = lab
+            out[a:b] = block
     return out

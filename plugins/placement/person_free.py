@@ -13,7 +13,7 @@ from keypose_flow.body import standard_body
 from keypose_flow.engine.stage import Context, Port, Stage
 from keypose_flow.placement.background import CleanBackgroundSettings, person_free_background
 from keypose_flow.refine.cameras import cameras_from_registration
-from keypose_flow.refine.labels import PersonMaskSettings, person_masks
+from keypose_flow.refine.labels import MASK_CHUNK, PersonMaskSettings, person_masks
 
 
 @dataclass
@@ -46,11 +46,18 @@ class PersonFreeBackground(Stage):
         reg = self.input_view(inputs, "registration")
         cams = cameras_from_registration(scene.K, reg.H_ground, W, H)
         masks = person_masks(poses.joints, poses.valid, standard_body(poses.body_scale), cams, (H, W),
-                             params.mask_scale, params.mask_margin)
-        out, trusted = person_free_background(frames, np.asarray(bg["frames"]), reg.H_ground, masks,
-                                              frames_to_clean=poses.valid, settings=params)
+                             params.mask_scale, params.mask_margin, allocate=ctx.allocate)
+        # frames, the backgrounds and the outputs stay lazy on a long clip (read and written in blocks)
+        out, trusted = person_free_background(frames, bg["frames"], reg.H_ground, masks,
+                                              frames_to_clean=poses.valid, settings=params,
+                                              allocate=ctx.allocate)
+        n_person = n_kept = 0
+        for s in range(0, T, MASK_CHUNK):
+            m = np.asarray(masks[s:s + MASK_CHUNK], bool)
+            n_person += int(m.sum())
+            n_kept += int(np.asarray(trusted[s:s + MASK_CHUNK], bool)[m].sum())
         ctx.log.info("%s: %.0f %% of the person's pixels rebuilt person-free", self.plugin_id(),
-                     100.0 * float(trusted[masks].mean()) if masks.any() else 0.0)
+                     100.0 * n_kept / n_person if n_person else 0.0)
         res = {k: v for k, v in bg.items() if k not in ("frames", "trusted")}
         res.update({"frames": out, "enabled": True, "trusted": trusted})
         return {"background": res}
