@@ -81,20 +81,36 @@ def resize_policy(boxes: np.ndarray, fit_px: float, keep: tuple[float, float] | 
     return float(np.clip(fit_px / med, min_scale, max_scale))
 
 
-def rescale_scene(scene: dict[str, Any], s: float) -> dict[str, Any]:
+#: frames read and resized at a time by :func:`rescale_scene` (bounded memory on a long clip)
+RESCALE_BLOCK = 64
+
+
+def rescale_scene(scene: dict[str, Any], s: float, allocate=None) -> dict[str, Any]:
     """A scene artefact resized by s: frames, K, H_ground_ref and the ground truth's K, H_ground,
     background, person_mask and person_box follow (the same rules as ``read_bundle(scale=s)``);
-    ``scale`` multiplies."""
+    ``scale`` multiplies.
+
+    The frames (T, H, W, 3), an ndarray or lazy (``LazyArray``, ``ArraySpool``), are read and
+    resized :data:`RESCALE_BLOCK` at a time into an ndarray or, with ``allocate`` (``allocate(shape,
+    dtype)``, e.g. a stage's ``Context.allocate``), into the array it returns, filled in order (a long
+    clip's resized frames then go to the stage's spool file)."""
     if s <= 0:
         raise ValueError(f"rescale_scene: scale must be positive, got {s}")
     if s == 1.0:
         return scene
     out = dict(scene)
-    frames = np.asarray(scene["frames"])
-    H0, W0 = frames.shape[1:3]
+    frames = scene["frames"]
+    if not hasattr(frames, "shape"):
+        frames = np.asarray(frames)
+    T, H0, W0 = frames.shape[:3]
     w, h = int(round(W0 * s)), int(round(H0 * s))
     interp = cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR
-    out["frames"] = np.ascontiguousarray(np.stack([cv2.resize(f, (w, h), interpolation=interp) for f in frames]))
+    shape, dt = (T, h, w) + tuple(frames.shape[3:]), np.dtype(frames.dtype)
+    dst = np.empty(shape, dt) if allocate is None else allocate(shape, dt)
+    for a in range(0, T, RESCALE_BLOCK):
+        blk = np.asarray(frames[a:a + RESCALE_BLOCK])
+        dst[a:a + len(blk)] = np.stack([cv2.resize(f, (w, h), interpolation=interp) for f in blk])
+    out["frames"] = dst
     S = scale_matrix(s)
     out["K"] = S @ np.asarray(scene["K"], float)
     out["H_ground_ref"] = normalize_homography(S @ np.asarray(scene["H_ground_ref"], float))

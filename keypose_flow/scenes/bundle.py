@@ -525,7 +525,7 @@ def count_frames(path: str | Path) -> int | None:
     return n if n > 0 else None
 
 
-def read_video(path: str | Path, start: int = 0, stop: int | None = None, step: int = 1
+def read_video(path: str | Path, start: int = 0, stop: int | None = None, step: int = 1, allocate=None
                ) -> tuple[np.ndarray, float | None]:
     """Frames of a video file or a frames folder.
 
@@ -536,6 +536,12 @@ def read_video(path: str | Path, start: int = 0, stop: int | None = None, step: 
         (:func:`frame_files`: numbered names must not have gaps).
     start, stop, step : int
         Frame selection (``stop`` exclusive, None for the end).
+    allocate : callable, optional
+        ``allocate(shape, dtype)`` returning the (T, H, W, 3) array the frames are written into in order,
+        e.g. a stage's ``Context.allocate`` (a long clip's frames then go to its spool file, never all in
+        memory). T is the folder's count or the container's frame count; when the container's count
+        was wrong the frames are copied once into an array of the decoded count (block by block). A
+        container without a count gathers the frames in memory, as without ``allocate``.
 
     Returns
     -------
@@ -562,7 +568,7 @@ def read_video(path: str | Path, start: int = 0, stop: int | None = None, step: 
         if not sel:
             raise BundleError(f"{p}: frame selection start={start} stop={stop} step={step} is empty "
                               f"({len(files)} frames)")
-        out = _Frames(len(sel))
+        out = _Frames(len(sel), allocate)
         for f in sel:
             if not f.is_file():
                 raise BundleError(f"{f}: not a regular file")
@@ -597,7 +603,7 @@ def read_video(path: str | Path, start: int = 0, stop: int | None = None, step: 
         fps = cap.get(cv2.CAP_PROP_FPS)
         total = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)     # the container's count: a hint only
         end = total if stop is None else min(stop, total)
-        out = _Frames(len(range(start, end, step)) if total > 0 else 0)
+        out = _Frames(len(range(start, end, step)) if total > 0 else 0, allocate)
         i = 0
         while stop is None or i < stop:
             ok, img = cap.read()
@@ -619,11 +625,13 @@ def read_video(path: str | Path, start: int = 0, stop: int | None = None, step: 
 class _Frames:
     """Decoded frames gathered into one array allocated for the expected count (one copy of the clip in
     memory, not a list of frames and then their stack); frames beyond the count, or of another size, go
-    to a list joined at the end (as ``np.stack`` of all of them would; the same array either way)."""
+    to a list joined at the end (as ``np.stack`` of all of them would; the same array either way). With
+    ``allocate`` the array is the one it returns (e.g. a spool on disk)."""
 
-    def __init__(self, expected: int):
+    def __init__(self, expected: int, allocate=None):
         self.expected = max(int(expected), 0)
-        self.buf: np.ndarray | None = None
+        self.allocate = allocate
+        self.buf: Any = None
         self.more: list[np.ndarray] = []
         self.n = 0
         self.shape: tuple | None = None
@@ -633,7 +641,8 @@ class _Frames:
             self.shape = img.shape
             if self.expected:
                 try:  # the container's count is a hint: a variable-frame-rate clip may over-report it
-                    self.buf = np.empty((self.expected,) + img.shape, img.dtype)
+                    shape = (self.expected,) + img.shape
+                    self.buf = np.empty(shape, img.dtype) if self.allocate is None else self.allocate(shape, img.dtype)
                 except (MemoryError, ValueError):
                     self.buf = None  # an absurd count: gather the frames in the list instead
         if self.buf is not None and not self.more and self.n < len(self.buf) and img.shape == self.buf.shape[1:] \
@@ -643,13 +652,28 @@ class _Frames:
             self.more.append(img)
         self.n += 1
 
-    def array(self) -> np.ndarray:
+    def array(self) -> Any:
         k = self.n - len(self.more)                     # frames in the buffer
         if self.buf is None or k == 0:
-            return np.stack(self.more)
-        if not self.more:
-            return self.buf if k == len(self.buf) else self.buf[:k].copy()
-        return np.stack(list(self.buf[:k]) + self.more)
+            if self.allocate is None or not self.more:
+                return np.stack(self.more)
+            out = self.allocate((len(self.more),) + self.more[0].shape, self.more[0].dtype)
+            for i, img in enumerate(self.more):
+                out[i] = img
+            return out
+        if not self.more and k == len(self.buf):
+            return self.buf
+        if self.allocate is None:
+            return self.buf[:k].copy() if not self.more else np.stack(list(self.buf[:k]) + self.more)
+        # the container's count was wrong: one copy into an array of the decoded count, a block at a time
+        if any(img.shape != self.buf.shape[1:] for img in self.more):
+            return np.stack(list(self.buf[:k]) + self.more)     # frames of another size: np.stack's error
+        out = self.allocate((self.n,) + tuple(self.buf.shape[1:]), self.buf.dtype)
+        for a in range(0, k, 64):
+            out[a:min(a + 64, k)] = np.asarray(self.buf[a:min(a + 64, k)])
+        for i, img in enumerate(self.more):
+            out[k + i] = img
+        return out
 
 
 def write_frames(folder: str | Path, frames: np.ndarray) -> None:
