@@ -20,6 +20,14 @@ Usage::
         [--json OUT.json] [--baseline BASE.json] [--set leg_switch_margin=0.1 ...]
 
 Runs one scene at a time on one core (``KEYPOSE_FLOW_FRAME_JOBS=1`` is set); 15-60 s a scene.
+
+``--margins`` runs nothing: it reads every stored run's chain choice (the ``refine`` artefact's ``chain``,
+``chain_margin``, ``chain_margin_z``, ``chain_cues_disagree``), judges it with the stress harness's
+``--rescore`` (right, wrong, lost), and prints the margins of the right and the wrong chains side by side and
+what each ``ambiguity_margin`` × ``ambiguity_z`` × ``cue_agreement`` would warn (wrong chains warned and silent,
+false alarms); ``--plot P.png`` draws margin against z (docs/figures/refine_chain_margins.png)::
+
+    python benchmarks/chain_choice.py --cache /work/stress-cache --code fb5a8726afb8 --margins --plot m.png
 """
 from __future__ import annotations
 
@@ -132,6 +140,98 @@ def counts(rows: list[dict]) -> str:
             f"false alarms {fa}; {q}")
 
 
+def stored_choice(man_path: Path) -> dict:
+    """The chain choice of one stored run as its ``refine`` artefact records it (chain, margin, its z, whether
+    the cues disagree, whether ``left_right_ambiguous`` fired), judged by the stress harness's ``--rescore``
+    (``chain_ok``, ``mirror``, ``lost``, ``warned_lr``): nothing runs."""
+    import stress
+
+    folder = man_path.parent
+    code = man_path.stem.split("-", 1)[1]
+    spec = stress.SceneSpec(**json.loads((folder / "spec.json").read_text()))
+    row = stress.measure_scene(spec, folder.parents[2], str(stress.DEFAULT_MOCAP), ROOT / "pipelines" / "walking.yaml",
+                               code, rescore=True)
+    ref = stress._stage_artefact(json.loads(man_path.read_text()), "refine") or {}
+    if "chain" in ref:
+        row.update(chain_choice=str(ref["chain"]), chain_margin=float(ref["chain_margin"]),
+                   chain_margin_z=float(ref.get("chain_margin_z", np.nan)),
+                   chain_cues_disagree=bool(ref.get("chain_cues_disagree", False)),
+                   chain_ambiguous=bool(ref.get("chain_ambiguous", False)))
+    return row
+
+
+def verdict(r: dict) -> str:
+    """``lost``, ``right`` or ``wrong`` (the output's leg in front, as the stress harness judges it)."""
+    return "lost" if r.get("lost") else "right" if r.get("chain_ok") else "wrong"
+
+
+def would_warn(r: dict, margin: float, z: float, cues: bool) -> bool:
+    """Whether ``left_right_ambiguous`` fires on a stored choice under these thresholds (``ChainChoice.ambiguous``
+    with ``rival_warns`` off): the margin below ``margin``, its z below ``z`` (NaN counts), or the cues
+    disagreeing (with ``cues``)."""
+    m, zz = r.get("chain_margin", np.nan), r.get("chain_margin_z", np.nan)
+    return bool(m < margin or not (zz >= z) or (cues and r.get("chain_cues_disagree", False)))
+
+
+def margin_table(rows: list[dict], margins=(0.0, 0.05, 0.07, 0.1, 0.12, 0.15, 0.2), zs=(0.0, 1.0, 2.0)) -> str:
+    """The margins of the right and the wrong chains side by side, and what each warning rule would warn."""
+    ok = [r for r in rows if "chain_margin" in r]
+    out = ["| scene | split | verdict | chain | margin | z | cues disagree | warned |", "|---|---|---|---|---|---|---|---|"]
+    for r in sorted(ok, key=lambda r: r["chain_margin"]):
+        out.append(f"| {r['name']} | {r['split']} | {verdict(r)} | {r['chain_choice']} | {r['chain_margin']:+.3f} | "
+                   f"{r['chain_margin_z']:.2f} | {'yes' if r['chain_cues_disagree'] else ''} | "
+                   f"{'yes' if r.get('warned_lr') else ''} |")
+    out += ["", "| ambiguity_margin | ambiguity_z | cue_agreement | test: wrong warned | wrong silent | false alarms "
+            "| train: wrong warned | wrong silent | false alarms |", "|---|---|---|---|---|---|---|---|---|"]
+    for cues in (True, False):
+        for z in zs:
+            for m in margins:
+                cells = []
+                for split in ("test", "train"):
+                    rs = [r for r in ok if r.get("split") == split and verdict(r) != "lost"]
+                    w = [r["name"][:3] for r in rs if verdict(r) == "wrong" and would_warn(r, m, z, cues)]
+                    s = [r["name"][:3] for r in rs if verdict(r) == "wrong" and not would_warn(r, m, z, cues)]
+                    f = [r["name"][:3] for r in rs if verdict(r) == "right" and would_warn(r, m, z, cues)]
+                    cells += [" ".join([str(len(x))] + x) for x in (w, s, f)]
+                out.append(f"| {m:g} | {z:g} | {'on' if cues else 'off'} | " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
+def margin_plot(rows: list[dict], path: str, margin: float = 0.15, z: float = 1.0) -> None:
+    """The chain margin (nats per frame) against its z for every stored choice, right and wrong chains apart,
+    the cues' disagreement marked, and the warning thresholds drawn."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ok = [r for r in rows if "chain_margin" in r and verdict(r) != "lost"]
+    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    style = {"right": dict(c="tab:blue", marker="o"), "wrong": dict(c="tab:red", marker="X", s=90)}
+    for v in ("right", "wrong"):
+        for cues in (False, True):
+            rs = [r for r in ok if verdict(r) == v and bool(r["chain_cues_disagree"]) == cues]
+            if not rs:
+                continue
+            x = np.array([r["chain_margin"] for r in rs])
+            y = np.clip(np.nan_to_num(np.array([r["chain_margin_z"] for r in rs]), nan=-2.0), -2.0, 12.0)
+            kw = dict(style[v])
+            if cues:
+                kw.update(facecolors="none", edgecolors=kw.pop("c"), linewidths=1.5)
+            ax.scatter(x, y, label=f"{v} chain{', cues disagree' if cues else ''} ({len(rs)})", **kw)
+            for r, xi, yi in zip(rs, x, y):
+                if xi < 0.4:
+                    ax.annotate(r["name"][:3], (xi, yi), fontsize=7, xytext=(3, 3), textcoords="offset points")
+    ax.axvline(margin, color="grey", ls="--", lw=1)
+    ax.axhline(z, color="grey", ls=":", lw=1)
+    ax.set_xlabel("margin: runner-up minus winner, nats per frame (the winner's mirror)")
+    ax.set_ylabel("margin in standard errors (z, clipped to [-2, 12])")
+    ax.set_title(f"chain choice of {len(ok)} walking stress scenes (lost tracks left out)")
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--cache", required=True, help="cache root whose stress/scenes hold the stored runs")
@@ -140,6 +240,9 @@ def main(argv=None) -> int:
     ap.add_argument("--set", nargs="*", default=[], help="refiner parameters, key=value (JSON values)")
     ap.add_argument("--json", default="", help="write the rows here")
     ap.add_argument("--baseline", default="", help="a stress.py / chain_choice.py --json file: then -> now")
+    ap.add_argument("--margins", action="store_true", help="run nothing: the stored runs' chain margins, right and "
+                    "wrong chains side by side, and what each warning threshold would warn (a Markdown table)")
+    ap.add_argument("--plot", default="", help="with --margins: also draw margin against z to this PNG")
     a = ap.parse_args(argv)
     overrides = {k: _value(v) for k, v in (s.split("=", 1) for s in a.set)}
     paths = sorted(Path(p) for p in glob.glob(f"{a.cache}/stress/scenes/w*/manifest-{a.code}.json"))
@@ -148,6 +251,15 @@ def main(argv=None) -> int:
     if not paths:
         print(f"chain_choice: no stored run of code {a.code} under {a.cache}/stress/scenes", file=sys.stderr)
         return 2
+    if a.margins:
+        rows = [stored_choice(p) for p in paths]
+        print(margin_table(rows))
+        if a.plot:
+            margin_plot(rows, a.plot)
+        if a.json:
+            Path(a.json).write_text(json.dumps(rows, indent=1, default=lambda o: o.item() if hasattr(o, "item")
+                                               else str(o)))
+        return 0
     base = {}
     if a.baseline:
         b = json.loads(Path(a.baseline).read_text())
