@@ -29,6 +29,13 @@ docs/refine.md for the measurements. ``state_weight = 0`` gives the paper's obje
 visible contours — silhouette and internal occluding contours — to the image's edges, in [0, 1]),
 weighted by ``w_e`` (``edge_weight``; 0: off).
 
+**Image frames.** With ``image_every`` k > 1 the two image terms are rendered and scored on the frames
+:func:`image_frames` picks (every k-th frame of the window and its last one) and their sums are scaled
+by n / (frames picked), so that they keep their weight against the other terms; the motion model, the
+prior, heading, state and foot terms stay on every frame. The motion model ties neighbouring frames
+together (a smooth PCA motion over the window), so the frames in between follow; rendering and the
+gathers are ~2/3 of an evaluation's work (docs/notes/2026-12-18f-objective.md). k = 1 is the full sum.
+
 **Populations.** :meth:`Objective.values` evaluates N parameter vectors in one call: decoding and
 the image-free terms per member (cheap), then the motion model and forward kinematics for all
 N x n frames at once (:func:`~.batch_fk.model_joints_many`), one projection, one packed rendering of
@@ -49,7 +56,7 @@ from .edges import EdgeMaps, body_seams, edge_costs, pair_table
 from .likelihood import PixelLikelihood
 from .poses import body_joints, scale_about_ground
 
-__all__ = ["Objective", "ImageTerms", "model_joints"]
+__all__ = ["Objective", "ImageTerms", "model_joints", "image_frames"]
 
 TERMS = ("prior", "likelihood", "heading", "state", "feet", "edge")
 
@@ -59,6 +66,29 @@ def model_joints(model, phase: np.ndarray, alpha: np.ndarray, root_xy: np.ndarra
     """World joints (n, B, 3) of the motion model (``MotionModel.joints``) at ``body_scale`` times the
     standard body's size (:func:`keypose_flow.refine.poses.body_joints`)."""
     return body_joints(model, phase, alpha, root_xy, heading, body_scale)
+
+
+def image_frames(n: int, every: int) -> np.ndarray:
+    """The frames (m,) of an n-frame window whose image terms are scored: ``0, k, 2k, ...`` and ``n - 1``.
+
+    Parameters
+    ----------
+    n : int
+        Frames of the window (>= 1).
+    every : int
+        k >= 1; 1: every frame.
+
+    Returns
+    -------
+    ndarray of int, shape (m,)
+        Increasing frame indices into the window, the first and the last always among them.
+    """
+    if int(every) != every or every < 1:
+        raise ValueError(f"image_frames: every must be an integer >= 1 (1: every frame), got {every!r}")
+    if n < 1:
+        raise ValueError(f"image_frames: a window needs at least one frame, got n = {n}")
+    idx = np.arange(0, int(n), int(every))
+    return idx if idx[-1] == n - 1 else np.append(idx, n - 1)
 
 
 def _joints_many(model, phase, alpha, root_xy, heading, body_scale: float = 1.0) -> np.ndarray:
@@ -202,6 +232,9 @@ class Objective:
         ``w_e``, nats per frame (0: the edge term is neither computed nor added; ``edge`` is 0).
     seam_radius : float
         See :class:`~.edges.EdgeSettings`.
+    image_every : int
+        The image terms on every k-th frame of the window and its last (:func:`image_frames`), their sums
+        scaled by n / (frames scored); 1: every frame.
 
     The body's size is the parametrisation's ``body_scale`` (1.0 when it has none): joints scaled about
     the ground reference point and radii times the factor (:mod:`.poses`).
@@ -210,7 +243,8 @@ class Objective:
     def __init__(self, model, body, parametrisation, cameras, likelihood: PixelLikelihood,
                  alpha_prior: np.ndarray | None = None, lam: float = 0.0, prior_weight: float = 1.0,
                  n_arc: int = 5, state_weight: float = 1.0, state_sigma: dict | None = None,
-                 feet=None, edges: EdgeMaps | None = None, edge_weight: float = 0.0, seam_radius: float = 2.0):
+                 feet=None, edges: EdgeMaps | None = None, edge_weight: float = 0.0, seam_radius: float = 2.0,
+                 image_every: int = 1):
         n = parametrisation.n
         if len(cameras) != n or likelihood.n_frames != n:
             raise ValueError(f"Objective: the window has {n} frames but {len(cameras)} cameras and "
@@ -242,6 +276,10 @@ class Objective:
         self.eigenvalues = np.maximum(np.asarray(model.eigenvalues, float), 1e-12)
         self.alpha_prior = (parametrisation.alpha_of(parametrisation.x0) if alpha_prior is None
                             else np.asarray(alpha_prior, float))
+        #: frames (m,) of the window whose image terms are scored (:func:`image_frames`) and their weight n / m
+        self.image_frames = image_frames(n, image_every)
+        self.image_every = int(image_every)
+        self._image_scale = n / len(self.image_frames)
         self.n_evals = 0
         areas = self.image.body_areas(self.joints(parametrisation.x0), np.arange(n))
         #: mean body pixels per frame at the initialisation (full-resolution pixels)
@@ -315,12 +353,16 @@ class Objective:
         cat = lambda k: np.concatenate([getattr(m, k) for m in mos])  # noqa: E731
         joints = _joints_many(self.model, cat("phase"), cat("alpha"), cat("root_xy"), cat("heading"),
                               self.body_scale)
-        gains, edge = self.image(joints, np.tile(np.arange(n), N))
-        out = {k: np.zeros(N) for k in TERMS}
-        out["likelihood"] = -gains.reshape(N, n).sum(axis=1) / self.body_pixels
-        if edge is not None:
-            out["edge"] = self.edge_weight * edge.reshape(N, n).sum(axis=1)
         J = joints.reshape(N, n, -1, 3)
+        sub = self.image_frames
+        m = len(sub)
+        seen = joints if m == n else J[:, sub].reshape(N * m, -1, 3)
+        gains, edge = self.image(seen, np.tile(sub, N))
+        out = {k: np.zeros(N) for k in TERMS}
+        scale = 1.0 if m == n else self._image_scale
+        out["likelihood"] = -gains.reshape(N, m).sum(axis=1) * scale / self.body_pixels
+        if edge is not None:
+            out["edge"] = self.edge_weight * edge.reshape(N, m).sum(axis=1) * scale
         for i, (x, mo) in enumerate(zip(X, mos)):
             for k, v in self.prior_terms(x, mo).items():
                 out[k][i] = v
