@@ -104,10 +104,18 @@ def make_scene(seed: int, n_frames: int):
     return data, InitialMotion(init["phase"], init["alpha"], root_xy, head, init["valid"], None), wins
 
 
-def window_objective(built, window, stride: int, edge_weight: float = 0.0):
-    """The Objective of one window ``(ta, tb)`` of :func:`make_scene`'s scene."""
+def window_objective(built, window, stride: int, edge_weight: float = 0.0, image_every: int | None = None):
+    """The Objective of one window ``(ta, tb)`` of :func:`make_scene`'s scene (``image_every``: that
+    setting of ``RefineSettings``, None: its default; a code version without it has no such objective)."""
     data, init, _ = built
-    return build_objective(data, init, window, RefineSettings(stride=stride, edge_weight=edge_weight))
+    extra = {} if image_every is None else {"image_every": int(image_every)}
+    return build_objective(data, init, window, RefineSettings(stride=stride, edge_weight=edge_weight, **extra))
+
+
+def has_image_every() -> bool:
+    """Whether this code version's ``RefineSettings`` has ``image_every`` (the image terms on every k-th
+    frame of a window, :func:`keypose_flow.refine.objective.image_frames`)."""
+    return "image_every" in getattr(RefineSettings, "__dataclass_fields__", {})
 
 
 def make_window(seed: int, n_frames: int, stride: int, window_len: int, edge_weight: float = 0.0):
@@ -255,8 +263,12 @@ def worker(a) -> dict:
     ta, tb = min(built[2], key=lambda w: abs((w[1] - w[0] + 1) - a.window))
     out["window"] = [int(ta), int(tb)]
     rng = np.random.default_rng(a.seed)
-    for label, ew in (("plain", 0.0), ("edges", a.edge_weight)):
-        obj = window_objective(built, (ta, tb), a.stride, ew)
+    variants = [("plain", 0.0, None), ("edges", a.edge_weight, None)]
+    if has_image_every():     # the same objectives with the image terms on every k-th frame, side by side
+        variants += [(f"plain_k{k}", 0.0, k) for k in a.image_every] + \
+                    [(f"edges_k{k}", a.edge_weight, k) for k in a.image_every]
+    for label, ew, every in variants:
+        obj = window_objective(built, (ta, tb), a.stride, ew, every)
         x0 = obj.param.x0
         step = obj.param.scale(obj.model.eigenvalues) * 0.3
         X = x0 + np.random.default_rng(a.seed + 1).normal(size=(a.evals, len(x0))) * step
@@ -333,11 +345,18 @@ def best_of(runs: list[dict]) -> dict:
     """The first run's record with every rate replaced by the best over ``runs`` (the load of all)."""
     out = json.loads(json.dumps(runs[0]))
     out["load"] = [r["load"][0] for r in runs] + [runs[-1]["load"][-1]]
-    for label in ("plain", "edges"):
+    for label in [k for k in out if k.startswith(("plain", "edges"))]:
         for k in out[label]:
             if k == "one" or k.startswith("pop"):
                 out[label][k] = [max(r[label][k][0] for r in runs), max(r[label][k][1] for r in runs)]
     return out
+
+
+def variant_title(label: str, edge_weight: float) -> str:
+    """The table's name of a worker's objective variant (``plain``, ``edges``, ``plain_k2``, ...)."""
+    base, _, k = label.partition("_k")
+    title = "today's objective" if base == "plain" else f"with the edge term (w {edge_weight:g})"
+    return title + (f", image terms every {k} frames" if k else "")
 
 
 def compare(a, argv) -> None:
@@ -358,17 +377,25 @@ def compare(a, argv) -> None:
               "(1-min average at each worker's start, and at the last one's end)")
     print(f"  window {now['window'][0]}..{now['window'][1]}, stride {a.stride}, evaluations per CPU second "
           f"(wall), best of {a.repeats}:")
-    print(f"  {'objective':34s} {'baseline ' + a.baseline:>22s} {'now':>22s}   x CPU")
-    for label, title in (("plain", "today's objective"), ("edges", f"with the edge term (w {a.edge_weight:g})")):
+    print(f"  {'objective':62s} {'baseline ' + a.baseline:>22s} {'now':>22s}   x CPU")
+    labels = [k for k in now if k.startswith(("plain", "edges"))]
+    for label in labels:
+        title = variant_title(label, a.edge_weight)
+        # a variant the baseline's code has not: beside the baseline's objective with every frame
+        ref = base.get(label) or base[label.partition("_k")[0]]
         for k in [k for k in now[label] if k == "one" or k.startswith("pop")]:
-            (cb, wb), (cn, wn) = base[label][k], now[label][k]
+            (cb, wb), (cn, wn) = ref[k], now[label][k]
             what = "one point" if k == "one" else f"population of {k[3:]}"
-            print(f"  {title + ', ' + what:34s} {cb:12.1f} ({wb:7.1f}) {cn:12.1f} ({wn:7.1f})   x{cn / cb:.2f}")
-    for label in ("plain", "edges"):
-        vb, vn = np.array(base[label]["values"]), np.array(now[label]["values"])
+            print(f"  {title + ', ' + what:62s} {cb:12.1f} ({wb:7.1f}) {cn:12.1f} ({wn:7.1f})   x{cn / cb:.2f}")
+    for label in labels:
+        ref = base.get(label) or base[label.partition("_k")[0]]
+        vb, vn = np.array(ref["values"]), np.array(now[label]["values"])
         on = np.array(now[label]["values_one"])
-        print(f"  values at {len(vn)} points, {label}: max |now - baseline| {np.abs(vn - vb).max():.2e} "
-              f"(values {vb.min():.3f}..{vb.max():.3f}); population vs one point now {np.abs(vn - on).max():.2e}")
+        rank = np.corrcoef(np.argsort(np.argsort(vb)), np.argsort(np.argsort(vn)))[0, 1]
+        print(f"  values at {len(vn)} points, {label}: max |now - baseline{'' if label in base else ' (every frame)'}| "
+              f"{np.abs(vn - vb).max():.2e} (values {vb.min():.3f}..{vb.max():.3f}; rank correlation {rank:.4f}, "
+              f"same best point {int(np.argmin(vb)) == int(np.argmin(vn))}); population vs one point now "
+              f"{np.abs(vn - on).max():.2e}")
     if a.optimise:
         print("  optimisers on every window (baseline -> now): fun, nfev, traces equal, CPU s")
         for rb, rn in zip(base["optimise"], now["optimise"]):
@@ -393,6 +420,8 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=3, help="timed runs (best is printed)")
     ap.add_argument("--population", type=int, default=32, help="members per population call")
     ap.add_argument("--edge-weight", type=float, default=4.0, help="edge_weight of the edge-term objective")
+    ap.add_argument("--image-every", type=int, nargs="*", default=[2], help="also the objectives with the image "
+                    "terms on every k-th frame (RefineSettings.image_every), where the code has the setting")
     ap.add_argument("--optimise", action="store_true", help="also run both optimisers on every window, before "
                     "(scipy's Nelder-Mead, per-point particles on the old path) and after")
     ap.add_argument("--baseline", default=BASELINE_REF, help="git ref of the baseline run beside this tree "

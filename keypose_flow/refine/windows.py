@@ -68,6 +68,9 @@ class RefineSettings(EdgeSettings):
                                           "holds that end, whose path and heading otherwise turn together at no "
                                           "cost; 0: off (docs/refine.md, 'Heading')", low=0)
     stride: int = param(2, "keep one pixel in stride x stride in the likelihood (labels rendered at 1/stride)")
+    image_every: int = param(1, "the refiner's objective renders and scores the image terms on every k-th frame "
+                                "of a window (and its last), their sums scaled to the window; 1: every frame "
+                                "(keypose_flow.refine.objective.image_frames)", low=1)
     sigma: float = param(12.0, "background Gaussian standard deviation, levels (<= 0: estimated robustly "
                                "from the window)")
     outlier: float = param(0.05, "weight of the uniform outlier density in the background model")
@@ -260,7 +263,8 @@ def build_objective(data: TrackData, init: InitialMotion, window: tuple[int, int
              if settings.edge_weight > 0 else None)
     return Objective(data.model, data.body, par, data.cameras[sl], lik, lam=settings.lam if periodic else 0.0,
                      prior_weight=settings.prior_weight, state_weight=sw, state_sigma=sigma, feet=feet, edges=edges,
-                     edge_weight=settings.edge_weight, seam_radius=settings.seam_radius)
+                     edge_weight=settings.edge_weight, seam_radius=settings.seam_radius,
+                     image_every=getattr(settings, "image_every", 1))
 
 
 def _head_on(cameras, root_xy: np.ndarray, heading: np.ndarray, window: tuple[int, int]) -> float:
