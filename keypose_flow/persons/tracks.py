@@ -36,7 +36,8 @@ from ..person_config import PersonConfig
 from .hog import WIN_H, detect_people
 
 __all__ = ["PersonConfig", "PersonTrack", "camera_motion", "pair_homographies", "track_person", "box_iou", "hidden_runs",
-           "resize_for_person", "articulation", "others_near", "join_continuations"]
+           "resize_for_person", "articulation", "others_near", "join_continuations", "JOIN_MAX_GAP_S",
+           "JOIN_MAX_COLOUR"]
 
 
 @dataclass
@@ -438,7 +439,22 @@ def _link(dets: list[tuple[np.ndarray, np.ndarray]], frames_idx: np.ndarray, max
     return tracks
 
 
-def join_continuations(cand: list[dict], target: int, cfg: PersonConfig) -> tuple[list[dict], int, int]:
+#: longest gap, seconds, between the target's first (last) whole-frame sighting and a track continuing her
+#: (stress world continuations: 0.4-2 s; a person standing where she passed 20 s later is not her)
+JOIN_MAX_GAP_S = 3.0
+#: seconds of her sightings next to the gap that give her velocity across it
+JOIN_VELOCITY_S = 2.0
+#: growth of the place tolerance with the gap, box heights per second: her velocity, fitted to a few
+#: jittering boxes, is uncertain, and the prediction's error grows with the time it is carried over
+#: (stress w26: her continuation 2 s before lay 0.30 from the prediction, other people 0.47-0.90 at 0.4-2 s)
+JOIN_SLACK_PER_S = 0.1
+#: largest Bhattacharyya distance (0-1) of a continuation's clothing from hers (mean :func:`person_histogram`
+#: of its sightings against hers near the gap; stress world: her own tracks 0.12-0.30, other people 0.50-0.72)
+JOIN_MAX_COLOUR = 0.4
+
+
+def join_continuations(cand: list[dict], target: int, cfg: PersonConfig, frames: np.ndarray,
+                       bg: np.ndarray | None = None, fps: float = 25.0) -> tuple[list[dict], int, int]:
     """Join to the target the candidate tracks that continue her before her first or after her last
     whole-frame sighting.
 
@@ -446,13 +462,31 @@ def join_continuations(cand: list[dict], target: int, cfg: PersonConfig) -> tupl
     walker is missed by the whole-frame searches for a second or two, and her sightings then form two
     tracks, of which the target is one (stress w26: her sightings at frames 0 and 10 a track of their
     own, the target's from 60, so no box before frame 30 and no key posture found there). A candidate
-    track entirely before the target's first sighting (or after her last) is her when its sighting
-    nearest in time lies within ``join_max_offset`` of the larger person box's height of hers (centre
-    distance; on the stress world continuations lay 0.06–0.22 apart, other people 0.43–0.90) and the two
-    heights agree as the linking requires (ratio at most 4/3, three steps of HOG's pyramid). *Why the
-    height gate:* joined without it (ratios 0.62–1.61: HOG's window on her legs or her upper body), the
-    joined boxes set a wrong template scale and every scene so joined got worse end to end (test w01,
-    w21, w27: +48, +131, +17 mm; train w38: +24 mm). The nearest such track is joined first, repeatedly, in both directions.
+    track entirely before the target's first sighting (or after her last) is her when all of these hold:
+
+    1. **gap**: its sighting nearest in time is at most :data:`JOIN_MAX_GAP_S` seconds (``fps``) from hers;
+    2. **place**: that sighting's centre lies within ``join_max_offset`` + :data:`JOIN_SLACK_PER_S` × the
+       gap in seconds of the larger person box's height of where she would be then: her end sighting
+       carried across the gap at her own velocity (a line fitted to her centres within
+       :data:`JOIN_VELOCITY_S` of the end), both in the **background's frame** (image position less
+       ``bg``, the camera's accumulated image motion), so that a person standing where she passed is not
+       her, whether the camera follows her or stands still (stress world, every walking scene with a
+       candidate before or after the target: her continuations 0.06-0.30 from the prediction at gaps of
+       0.4-2 s, other people 0.47-0.90);
+    3. **height**: the two heights agree as the linking requires (ratio at most 4/3, three steps of HOG's
+       pyramid). Joined without it (ratios 0.62-1.61: HOG's window on her legs or her upper body), the
+       joined boxes set a wrong template scale and every scene so joined got worse end to end (test w01,
+       w21, w27: +48, +131, +17 mm; train w38: +24 mm);
+    4. **articulation**: one of its sightings articulates (:func:`articulation` at least
+       ``articulation_min``, the test the target's choice and the follow step use; stress world: the
+       continuations joined 0.31-0.56 at their most articulated sighting, w37's toward walker 0.18 (refused;
+       joined last session, 109.6 -> 110.3 mm), golfer g17's later sightings 0.09, other people 0.05-0.38)
+       — only when ``prefer_articulating`` and ``prefer_moving`` (the tracker follows a walker);
+    5. **clothing**: the Bhattacharyya distance of its sightings' mean hue-saturation histogram
+       (:func:`person_histogram`) from hers (her sightings within :data:`JOIN_VELOCITY_S` of the end) is at
+       most :data:`JOIN_MAX_COLOUR` (stress world: her own tracks 0.12-0.30, other people 0.50-0.72).
+
+    The nearest such track (by 2.) is joined first, repeatedly, in both directions.
 
     Parameters
     ----------
@@ -461,6 +495,13 @@ def join_continuations(cand: list[dict], target: int, cfg: PersonConfig) -> tupl
     target : int
         Index of the target in ``cand``.
     cfg : PersonConfig
+    frames : ndarray of shape (T, H, W, 3) uint8 BGR
+        The frames the tracks were found in (articulation and clothing).
+    bg : ndarray of shape (T, 2), optional
+        The background's position in the image, pixels: the cumulative sum of :func:`camera_motion`
+        (None or zeros: a static camera).
+    fps : float
+        Frame rate of ``frames`` (the gap bound and the velocity window are in seconds).
 
     Returns
     -------
@@ -468,26 +509,83 @@ def join_continuations(cand: list[dict], target: int, cfg: PersonConfig) -> tupl
         The candidates with the joined ones merged into the target (and removed), the target's new index
         and how many were joined.
     """
+    if not fps or not np.isfinite(fps) or fps <= 0:
+        raise ValueError(f"join_continuations: fps must be a positive frame rate, got {fps!r}")
+    T = len(frames)
+    bgp = np.zeros((T, 2)) if bg is None else np.asarray(bg, float)
+    if bgp.shape != (T, 2):
+        raise ValueError(f"join_continuations: bg must be (T, 2) = ({T}, 2) background positions, got {bgp.shape}")
+    max_gap = JOIN_MAX_GAP_S * fps
+    vel_win = JOIN_VELOCITY_S * fps
+    check_art = cfg.prefer_articulating and cfg.prefer_moving
+    pbox = lambda b: _shrink(b, cfg.height_factor, cfg.width_factor, cfg.centre_offset)  # noqa: E731
+    centre = lambda b: (b[..., :2] + b[..., 2:]) / 2  # noqa: E731
+
+    def end_of(tr: dict, last: bool) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Her end frame, person box there, her background-frame centre there and velocity (px/frame),
+        and the indices of her sightings within the velocity window."""
+        f = np.asarray(tr["frames"], float)
+        i_end = int(np.argmax(f) if last else np.argmin(f))
+        near = np.flatnonzero(np.abs(f - f[i_end]) <= vel_win)
+        c = centre(pbox(np.asarray(tr["boxes"], float)[near])) - bgp[f[near].astype(int)]
+        vel = np.zeros(2)
+        if len(near) >= 2 and np.ptp(f[near]) > 0:
+            vel = np.polyfit(f[near], c, 1)[0]
+        c_end = centre(pbox(np.asarray(tr["boxes"][i_end], float))) - bgp[int(f[i_end])]
+        return int(f[i_end]), pbox(np.asarray(tr["boxes"][i_end], float)), c_end, vel, near
+
+    def mean_hist(tr: dict, idx) -> np.ndarray:
+        h = [person_histogram(frames[int(tr["frames"][i])], np.asarray(tr["boxes"][i], float), cfg) for i in idx]
+        return np.mean(h, axis=0).astype(np.float32)
+
     tgt = dict(cand[target])
     others = [c for i, c in enumerate(cand) if i != target]
     joined_ids: set[int] = set()
-    pbox = lambda b: _shrink(b, cfg.height_factor, cfg.width_factor, cfg.centre_offset)  # noqa: E731
+    refused: set[int] = set()         # failed the image checks: not looked at again
     n_joined = 0
     while others:
-        best, best_d = -1, np.inf
-        f_first, f_last = int(tgt["frames"].min()), int(tgt["frames"].max())
+        ends = {True: end_of(tgt, True), False: end_of(tgt, False)}
+        f_first, f_last = ends[False][0], ends[True][0]
+        geo = []
         for j, c in enumerate(others):
+            if id(c) in refused:
+                continue
             if c["frames"].max() < f_first:
-                a, b = pbox(c["boxes"][int(np.argmax(c["frames"]))]), pbox(tgt["boxes"][int(np.argmin(tgt["frames"]))])
+                after = False
+                k = int(np.argmax(c["frames"]))
             elif c["frames"].min() > f_last:
-                a, b = pbox(c["boxes"][int(np.argmin(c["frames"]))]), pbox(tgt["boxes"][int(np.argmax(tgt["frames"]))])
+                after = True
+                k = int(np.argmin(c["frames"]))
             else:
                 continue
-            h = max(a[3] - a[1], b[3] - b[1], 1e-9)
-            ratio = h / max(min(a[3] - a[1], b[3] - b[1]), 1e-9)
-            d = float(np.linalg.norm((a[:2] + a[2:]) / 2 - (b[:2] + b[2:]) / 2) / h)
-            if d <= cfg.join_max_offset and ratio <= _MAX_LINK_RATIO and d < best_d:
-                best, best_d = j, d
+            f_end, b_end, c_end, vel, _ = ends[after]
+            fc = int(c["frames"][k])
+            if abs(fc - f_end) > max_gap:
+                continue
+            a = pbox(np.asarray(c["boxes"][k], float))
+            ha, hb = a[3] - a[1], b_end[3] - b_end[1]
+            h = max(ha, hb, 1e-9)
+            if h / max(min(ha, hb), 1e-9) > _MAX_LINK_RATIO:
+                continue
+            pred = c_end + vel * (fc - f_end)
+            d = float(np.linalg.norm(centre(a) - bgp[fc] - pred) / h)
+            if d <= cfg.join_max_offset + JOIN_SLACK_PER_S * abs(fc - f_end) / fps:
+                geo.append((d, j, after))
+        best = -1
+        for d, j, after in sorted(geo):
+            c = others[j]
+            ok = True
+            if check_art:
+                arts = [articulation(frames, int(f), pbox(np.asarray(bb, float)), cfg.articulation_gap)
+                        for f, bb in zip(c["frames"], c["boxes"])]
+                ok = bool(np.any(np.nan_to_num(arts, nan=0.0) >= cfg.articulation_min))
+            if ok:
+                near = ends[after][4]
+                ok = _bhattacharyya(mean_hist(c, range(len(c["frames"]))), mean_hist(tgt, near)) <= JOIN_MAX_COLOUR
+            if ok:
+                best = j
+                break
+            refused.add(id(c))
         if best < 0:
             break
         c = others.pop(best)
@@ -580,7 +678,8 @@ def resize_for_person(boxes: np.ndarray, target_px: float, lo: float = 0.2, hi: 
 
 def track_person(frames: np.ndarray, config: PersonConfig | None = None,
                  hint: tuple[int, Sequence[float]] | None = None,
-                 progress: Callable[[Iterable], Iterable] | None = None) -> PersonTrack:
+                 progress: Callable[[Iterable], Iterable] | None = None,
+                 fps: float | None = None) -> PersonTrack:
     """The target person's box in every frame (see the module docstring for the steps).
 
     Parameters
@@ -591,6 +690,9 @@ def track_person(frames: np.ndarray, config: PersonConfig | None = None,
         The person to follow: the track whose box is nearest this box around this frame.
     progress : callable, optional
         Wraps an iterable (progress reporting).
+    fps : float, optional
+        Frame rate of ``frames`` (the join's gap bound is in seconds); None: 25 (the stress world's and
+        the paper's).
 
     Returns
     -------
@@ -598,6 +700,9 @@ def track_person(frames: np.ndarray, config: PersonConfig | None = None,
         ``success`` False (all-NaN boxes) when no person was found.
     """
     cfg = config or PersonConfig()
+    fps = 25.0 if fps is None else float(fps)
+    if not np.isfinite(fps) or fps <= 0:
+        raise ValueError(f"track_person: fps must be a positive frame rate, got {fps!r}")
     if not hasattr(frames, "iter_chunks"):  # a lazy array of a long clip stays lazy: frames are read one by one
         frames = np.asarray(frames)
     if frames.ndim != 4 or frames.shape[-1] != 3:
@@ -689,8 +794,9 @@ def track_person(frames: np.ndarray, config: PersonConfig | None = None,
         else:
             target = int(max(range(N), key=rank))
     n_joined = 0
-    if cfg.join_max_offset > 0:
-        cand, target, n_joined = join_continuations(cand, target, cfg)
+    if cfg.join_max_offset > 0 and not cfg.hold:   # a golfer stays in place: her box is held anyway
+        cand, target, n_joined = join_continuations(cand, target, cfg, frames,
+                                                    None if static else np.cumsum(shift, axis=0), fps)
         if n_joined:
             N = len(cand)
             track_arr = np.full((N, T, 4), np.nan)

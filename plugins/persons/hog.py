@@ -56,8 +56,10 @@ class HogPersons(Stage):
             elif isinstance(scene.get("person_hint"), dict):
                 h = scene["person_hint"]
                 hint = (int(h["frame"]), boxes_to_scene(np.asarray(h["box"], float)[None], s)[0])
+            fps = scene.get("fps")
             tr = track_person(scene["frames"], params, hint=hint,
-                              progress=lambda it: ctx.progress(it, desc="persons"))
+                              progress=lambda it: ctx.progress(it, desc="persons"),
+                              fps=float(fps) if fps else None)
             out = persons_artefact(tr, s)
         if not out["success"]:
             ctx.warn("no_person", "no person found in the video: the HOG pedestrian detector fired on no "
