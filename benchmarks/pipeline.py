@@ -352,9 +352,29 @@ def main(argv=None) -> int:
                          "scene, one stage at a time), beside --baseline-python's installation, e.g. 200 800 1600")
     ap.add_argument("--walking-long-until", default=WALKING_LONG_UNTIL, metavar="STAGE",
                     help="the long walking pipeline's last stage (default appearance; refine adds the refiner)")
+    ap.add_argument("--cached-only", action="store_true",
+                    help="one cold default run of walking.yaml (--frames) to warm a cache, then only the fully "
+                         "cached reruns (and the baseline installation's, with --baseline-python)")
     args = ap.parse_args(argv)
     if args.worker:
         return worker(args)
+    if args.cached_only:
+        root = Path(args.cache) if args.cache else Path(tempfile.mkdtemp(prefix="kpf_pipeline_bench_"))
+        print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} (2 cores shared); "
+              f"{os.cpu_count()} CPUs; nice {os.nice(0)}")
+        try:
+            rel = str(PIPELINE.relative_to(ROOT))
+            warm = run_worker(args.frames, root / "par")
+            print(f"\nwarm-up: cold default run of {rel}, {args.frames} frames: {_total(warm)}, load {warm['load']:.1f}")
+            if args.baseline_python:
+                b = run_worker(args.frames, root / "base", python=args.baseline_python)
+                print(f"baseline installation's warm-up: {_total(b)}; stage digests {_same_digests(warm, b)}")
+            cached_runs(args, root, args.frames, rel)
+        finally:
+            if not args.keep and not args.cache:
+                shutil.rmtree(root, ignore_errors=True)
+        print(f"\nload average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+        return 0
     if args.skip_walking:
         root = Path(args.cache) if args.cache else Path(tempfile.mkdtemp(prefix="kpf_pipeline_bench_"))
         print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} (2 cores shared); "
@@ -394,24 +414,7 @@ def main(argv=None) -> int:
         if base is not None:
             print(f"stage digests, default vs baseline installation: {_same_digests(par, base)}")
 
-        print(f"\n== fully cached `keypose-flow run` (whole command, median of {args.repeats}) ==")
-        cli = ["run", rel, "--set", f"scene.n_frames={n}", "--cache", str(root / "par")]
-        print("| code | bytecode files | wall s | CPU s | load |")
-        print("|---|---|---|---|---|")
-        # a normal install has bytecode files (pip writes them; an editable checkout gets them at its first
-        # import): time_cli's unmeasured first run writes them, PYTHONDONTWRITEBYTECODE dropped
-        rows = [("this", "written (normal install)", {}, None, ("PYTHONDONTWRITEBYTECODE",))]
-        if args.baseline_python:
-            bcli = ["run", "pipelines/walking.yaml", "--set", f"scene.n_frames={n}", "--cache", str(root / "base")]
-            rows += [("baseline", "written (normal install)", {}, args.baseline_python, ("PYTHONDONTWRITEBYTECODE",))]
-        for code, bc, env, py, drop in rows:
-            w, c, _ = time_cli(bcli if py else cli, args.repeats, env=env, python=py, drop_env=drop)
-            print(f"| {code} | {bc} | {w:.2f} | {c:.2f} | {os.getloadavg()[0]:.1f} |")
-        total, best = heaviest_imports(cli)
-        print(f"this code's imports (-X importtime, top level): {total:.2f} s; heaviest third-party imports of "
-              "first-party modules (module:import:cumulative s):")
-        for parent, name, c in best:
-            print(f"    {parent}:{name}:{c:.3f}")
+        cached_runs(args, root, n, rel)
 
         print("\n== --from refine (refine and everything downstream recomputed) ==")
         fr_par = run_worker(n, root / "par", from_="refine")
@@ -457,6 +460,30 @@ def main(argv=None) -> int:
             print(f"caches kept under {root}")
     print(f"\nload average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     return 0
+
+
+def cached_runs(args, root: Path, n: int, rel: str) -> None:
+    """The fully cached ``keypose-flow run`` of ``rel`` on the warm cache ``root/par`` (and the baseline
+    installation's on ``root/base``): median wall and CPU of ``--repeats`` reruns with the load, and the
+    heaviest imports."""
+    print(f"\n== fully cached `keypose-flow run` (whole command, median of {args.repeats}) ==")
+    cli = ["run", rel, "--set", f"scene.n_frames={n}", "--cache", str(root / "par")]
+    print("| code | bytecode files | wall s | CPU s | load |")
+    print("|---|---|---|---|---|")
+    # a normal install has bytecode files (pip writes them; an editable checkout gets them at its first
+    # import): time_cli's unmeasured first run writes them, PYTHONDONTWRITEBYTECODE dropped
+    rows = [("this", "written (normal install)", {}, None, ("PYTHONDONTWRITEBYTECODE",))]
+    if args.baseline_python:
+        bcli = ["run", "pipelines/walking.yaml", "--set", f"scene.n_frames={n}", "--cache", str(root / "base")]
+        rows += [("baseline", "written (normal install)", {}, args.baseline_python, ("PYTHONDONTWRITEBYTECODE",))]
+    for code, bc, env, py, drop in rows:
+        w, c, _ = time_cli(bcli if py else cli, args.repeats, env=env, python=py, drop_env=drop)
+        print(f"| {code} | {bc} | {w:.2f} | {c:.2f} | {os.getloadavg()[0]:.1f} |")
+    total, best = heaviest_imports(cli)
+    print(f"this code's imports (-X importtime, top level): {total:.2f} s; heaviest third-party imports of "
+          "first-party modules (module:import:cumulative s):")
+    for parent, name, c in best:
+        print(f"    {parent}:{name}:{c:.3f}")
 
 
 def long_runs(args, root: Path) -> None:
