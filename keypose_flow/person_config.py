@@ -49,11 +49,13 @@ class PersonConfig:
                                         "49 -> 514 mm (docs/notes/2026-12-18d-track.md)", low=0)
     join_max_offset: float = param(0.3, "a candidate track entirely before the target's first whole-frame "
                                          "sighting (or after her last) continues her when its nearest sighting's "
-                                         "centre lies within this fraction of the larger person box's height of "
-                                         "hers and their heights agree within 4/3 (the linking's gate; the "
-                                         "whole-frame searches miss a rendered walker for seconds and her track "
-                                         "breaks: on the stress world continuations lay 0.06-0.22 apart, other "
-                                         "people 0.43-0.90); 0: never joined", low=0)
+                                         "centre lies within this fraction of the larger person box's height "
+                                         "(plus 0.1 per second of gap) of where her own walk puts her then "
+                                         "(background frame), the gap is at most 3 s, the heights agree within "
+                                         "4/3, one of its sightings articulates and the clothing agrees "
+                                         "(persons.tracks.join_continuations; stress world: her continuations "
+                                         "0.06-0.30 from the prediction, other people 0.47-0.90); 0: never "
+                                         "joined", low=0)
     max_gap: int = param(12, "frames without a detection bridged by interpolation; longer gaps are hidden")
     median_window: int = param(5, "temporal median filter of the detected boxes, detections")
     height_factor: float = param(0.8, "person height / HOG window height")
