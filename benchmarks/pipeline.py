@@ -486,6 +486,26 @@ def cached_runs(args, root: Path, n: int, rel: str) -> None:
         print(f"    {parent}:{name}:{c:.3f}")
 
 
+def _print_runs(m: int, runs: list[tuple[str, dict]], first: str) -> None:
+    """The per-stage table of the runs at ``m`` frames and the first run's digests against the others'."""
+    print(f"\n{m} frames:")
+    for line in fmt_stage_table(runs):
+        print(line)
+    for name, r in runs[1:]:
+        print(f"stage digests, {first} vs {name}: {_same_digests(runs[0][1], r)}")
+
+
+def _print_totals(rows: list[tuple[int, list[tuple[str, dict]]]]) -> None:
+    """One row per frame count and run: wall, CPU (with worker processes), per frame, peak, cache, load."""
+    print("\n| frames | run | wall s | CPU s | ms CPU per frame | peak MB (largest stage) | cache MB on disk | load |")
+    print("|---|---|---|---|---|---|---|---|")
+    for m, runs in rows:
+        for name, r in runs:
+            c = r["cpu"] + r.get("cpu_children", 0.0)
+            print(f"| {m} | {name} | {r['wall']:.1f} | {c:.1f} | {c / m * 1000:.1f} | {r['peak_mb']:.0f} | "
+                  f"{r.get('cache_mb', 0):.0f} | {r['load']:.1f} |")
+
+
 def long_runs(args, root: Path) -> None:
     """The long-clip runs: streamed beside today's path (in memory) and the baseline installation."""
     pl = long_pipeline(root / "long")
@@ -504,19 +524,9 @@ def long_runs(args, root: Path) -> None:
             runs.append(("baseline installation", run_worker(m, root / f"long{m}base", env=SEQUENTIAL,
                                                               pipeline=pl, python=args.baseline_python)))
             shutil.rmtree(root / f"long{m}base", ignore_errors=True)
-        print(f"\n{m} frames:")
-        for line in fmt_stage_table(runs):
-            print(line)
-        for name, r in runs[1:]:
-            print(f"stage digests, streamed vs {name}: {_same_digests(runs[0][1], r)}")
+        _print_runs(m, runs, "streamed")
         rows.append((m, runs))
-    print("\n| frames | run | wall s | CPU s | ms CPU per frame | peak MB | cache MB on disk | load |")
-    print("|---|---|---|---|---|---|---|---|")
-    for m, runs in rows:
-        for name, r in runs:
-            c = r["cpu"] + r.get("cpu_children", 0.0)
-            print(f"| {m} | {name} | {r['wall']:.1f} | {c:.1f} | {c / m * 1000:.1f} | {r['peak_mb']:.0f} | "
-                  f"{r.get('cache_mb', 0):.0f} | {r['load']:.1f} |")
+    _print_totals(rows)
     mem = [(m, dict(runs)["baseline installation"]) for m, runs in rows if "baseline installation" in dict(runs)]
     if len(mem) >= 2:
         (ma, ra), (mb, rb) = mem[0], mem[-1]
@@ -542,18 +552,9 @@ def walking_long_runs(args, root: Path) -> None:
             cache = root / f"wlong{m}{'base' if py else ''}"
             runs.append((name, run_worker(m, cache, env=SEQUENTIAL, pipeline=pl, python=py)))
             shutil.rmtree(cache, ignore_errors=True)
-        print(f"\n{m} frames:")
-        for line in fmt_stage_table(runs):
-            print(line)
-        for name, r in runs[1:]:
-            print(f"stage digests, this code vs {name}: {_same_digests(runs[0][1], r)}")
+        _print_runs(m, runs, "this code")
         rows.append((m, runs))
-    print("\n| frames | run | wall s | CPU s | peak MB (largest stage) | load |")
-    print("|---|---|---|---|---|---|")
-    for m, runs in rows:
-        for name, r in runs:
-            print(f"| {m} | {name} | {r['wall']:.1f} | {r['cpu'] + r.get('cpu_children', 0.0):.1f} | "
-                  f"{r['peak_mb']:.0f} | {r['load']:.1f} |")
+    _print_totals(rows)
     if len(rows) >= 2:
         (ma, ra), (mb, rb) = rows[0], rows[-1]
         print(f"\nper stage: peak MB at {', '.join(str(m) for m, _ in rows)} frames; MB per frame {ma} -> {mb} "
