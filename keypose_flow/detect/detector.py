@@ -94,6 +94,9 @@ class DetectorConfig:
     track_height_lo, track_height_hi : float
         With a person track: templates whose silhouette height (pixels) is within these multiples of the
         box height are matched (the nearest scale when none is).
+    track_height_hi_front : float
+        With a person track and > 0: the upper multiple for the front and back views' templates (view
+        within 22.5° of 0° or 180°) instead of ``track_height_hi``.
     track_hold : int
         With a person track: a frame without a box is searched around the nearest box at most this many
         frames away; farther frames are not searched.
@@ -149,6 +152,12 @@ class DetectorConfig:
                                    low=0, low_open=True)
     track_height_hi: float = param(1.45, "person track: largest template silhouette height / box height",
                                    low=0, low_open=True)
+    track_height_hi_front: float = param(0.0, "person track: largest template silhouette height / box height "
+                                              "for the front and back views (within 22.5 deg of facing the camera "
+                                              "or away; HOG's box is 1.04-1.11 of a toward / away walker's height "
+                                              "against 0.70-0.95 seen from the side, so a front template of "
+                                              "track_height_hi x her box is 1.5x her height: stress w29); 0: "
+                                              "track_height_hi for every view", low=0)
     track_hold: int = param(10, "person track: frames a box is held into a run without one", low=0)
     anchor_refine: str = param("off", "refine each hypothesis's scale and ground anchor continuously "
                                "(detect/anchor.py): 'on', 'off', or 'activity' (walking banks on, golf off); "
@@ -322,6 +331,9 @@ def search_regions(boxes: np.ndarray, bank: TemplateBank, cfg: DetectorConfig, i
     sil = (bank.bbox[:, 3] - bank.bbox[:, 1]).astype(float)
     scales = np.unique(bank.scale)
     sil_scale = np.array([np.median(sil[bank.scale == k]) for k in scales])
+    scale_index = np.searchsorted(scales, bank.scale)
+    # front or back view: within half a bin of eight (22.5 deg) of facing the camera or away from it
+    frontal = np.abs(np.cos(np.asarray(bank.view_angle, float))) >= np.cos(np.radians(22.5)) - 1e-9
     windows = np.zeros((T, 4), np.int64)
     templates: list[np.ndarray] = []
     st = int(cfg.stride)
@@ -345,7 +357,14 @@ def search_regions(boxes: np.ndarray, bank: TemplateBank, cfg: DetectorConfig, i
             gap = np.maximum(np.log(cfg.track_height_lo / r), np.log(r / cfg.track_height_hi))
             ok = gap == gap.min()
         windows[t] = (x0, y0, x1, y1)
-        templates.append(np.flatnonzero(np.isin(bank.scale, scales[ok])))
+        use = np.isin(bank.scale, scales[ok])
+        if cfg.track_height_hi_front > 0:
+            # a front / back template taller than track_height_hi_front x the box: not her (HOG's box
+            # already spans a toward walker's whole height); the scale's own median decides the others
+            tall = frontal & (sil_scale[scale_index] / h > cfg.track_height_hi_front)
+            if (use & ~tall).any():
+                use &= ~tall
+        templates.append(np.flatnonzero(use))
     return windows, templates
 
 
