@@ -127,3 +127,44 @@ def test_appearance_learned_in_chunks_from_a_lazy_clip_is_the_one_shot_one(scene
         got = learn_appearance(fr, J1, valid, cams_of, det, body, s)
         assert np.array_equal(got["frames"], use)
         assert np.array_equal(got["hist"], want_h) and np.array_equal(got["background_hist"], want_bg)
+
+
+def test_the_person_free_background_stage_writes_spools_with_the_in_memory_values(tmp_path, monkeypatch):
+    """``placement/person_free_background`` run with every image stack spooled ($KEYPOSE_FLOW_LAZY_MB = 0:
+    lazy scene frames and backgrounds in, spools out) gives the arrays of the run held in memory, and those
+    are the function's on the stage's masks."""
+    from keypose_flow.artefacts import Scene
+    from keypose_flow.engine.stage import Context
+    from keypose_flow.refine.poses import poses_artefact
+    from keypose_flow_plugins.placement.person_free import Params, PersonFreeBackground
+    model, phase, alpha, xy, heading, cams, frames, medians, bg, J1 = toward_scene(n=30)
+    n, H, W = frames.shape[:3]
+    valid = np.ones(n, bool)
+    valid[[4, 5]] = False
+    scene = Scene.of_frames(frames).to_artefact()
+    scene["K"] = cams[0].K
+    Hg = _ground_h(cams)
+    reg = {"H_ground": Hg, "H_pair": np.repeat(np.eye(3)[None], n, 0), "inliers": np.zeros(n, int),
+           "valid": np.ones(n, bool), "static": True}
+    poses = poses_artefact(model, phase, alpha, xy, heading, valid)
+    params = Params(clean_candidates=12)
+
+    def run(lazy: bool):
+        ctx = Context("clean", scratch_dir=str(tmp_path / ("lazy" if lazy else "mem")))
+        sc = dict(scene, frames=_lazy(tmp_path, "frames", frames)) if lazy else scene
+        back = {"frames": _lazy(tmp_path, "bg", medians) if lazy else medians, "enabled": True}
+        return PersonFreeBackground().run({"scene": sc, "registration": reg, "poses": poses, "background": back},
+                                          params, ctx)["background"]
+
+    mem = run(False)
+    assert isinstance(mem["frames"], np.ndarray) and isinstance(mem["trusted"], np.ndarray)
+    monkeypatch.setenv("KEYPOSE_FLOW_LAZY_MB", "0")
+    lazy = run(True)
+    assert isinstance(lazy["frames"], ArraySpool) and isinstance(lazy["trusted"], ArraySpool)
+    assert np.array_equal(np.asarray(lazy["frames"].finish()), mem["frames"])
+    assert np.array_equal(np.asarray(lazy["trusted"].finish()), mem["trusted"])
+    masks = person_masks(poses["joints"], valid, standard_body(1.0), cams, (H, W), params.mask_scale,
+                         params.mask_margin)
+    want, want_tr = person_free_background(frames, medians, Hg, masks, valid, params)
+    assert np.array_equal(mem["frames"], want) and np.array_equal(mem["trusted"], want_tr)
+    assert not np.array_equal(want, medians)          # something was rebuilt
