@@ -101,10 +101,12 @@ class GroundContactPlacement(Stage):
         chains on the kept chain's detections (``mirror``; :data:`keypose_flow.chain_groups.SAME_DETECTIONS`)
         take the kept chain's shift, and the chains on other detections (``shifted``, ``shifted_mirror``)
         the shift of their own group's first chain, measured by its own ground contact at the clip's
-        scale (the kept chain's shift put them 10-70 cm off: their detections are not the kept ones)."""
+        scale (the kept chain's shift put them 10-70 cm off: their detections are not the kept ones).
+        Each placed chain carries the uncertainty of its shift, ``placement_sigma`` (T,) metres: the kept
+        chain's for the chains on its detections, its group's own where its own contact placed the frame."""
         from keypose_flow.chain_groups import SAME_DETECTIONS
         group = {name: base for base, names in SAME_DETECTIONS.items() for name in names}
-        shifts = {"kept": (np.asarray(res.shift, float), None)}
+        shifts = {"kept": (np.asarray(res.shift, float), None, np.asarray(res.sigma, float))}
         placed = {}
         for name, c in cands.items():
             base = group.get(name, name)
@@ -113,7 +115,8 @@ class GroundContactPlacement(Stage):
                 shifts[base] = self._own_shift(model, src, res, cams, frames, backgrounds, trusted, measure,
                                                params, fps)
             placed[name] = self._moved(model, c, res.body_scale, shifts[base][0], cams)
-        own = [f"{b} {n} frames" for b, (_, n) in shifts.items() if n is not None]
+            placed[name]["placement_sigma"] = shifts[base][2]
+        own = [f"{b} {n} frames" for b, (_, n, _) in shifts.items() if n is not None]
         if own:
             ctx.log.info("%s: candidate chains on other detections placed by their own ground contact: %s "
                          "(the others take the kept chain's shift)", self.plugin_id(), ", ".join(own))
@@ -121,10 +124,11 @@ class GroundContactPlacement(Stage):
 
     @staticmethod
     def _own_shift(model, cand: dict, res, cams, frames, backgrounds, trusted, measure, params: Params,
-                   fps: float) -> tuple[np.ndarray, int]:
+                   fps: float) -> tuple[np.ndarray, int, np.ndarray]:
         """A candidate chain's shift (T,) along each frame's line of sight: its own ground contact at the
-        clip's scale where that places the frame, the kept chain's (``res.shift``) elsewhere; and the
-        number of frames placed by its own."""
+        clip's scale where that places the frame, the kept chain's (``res.shift``) elsewhere; the number
+        of frames placed by its own; and the shift's uncertainty (T,) metres, its own or the kept
+        chain's (``res.sigma``) likewise."""
         view = Poses.from_artefact(cand)
         head = np.unwrap(view.heading)
         s_in = float(view.body_scale)
@@ -133,9 +137,9 @@ class GroundContactPlacement(Stage):
         own = place_poses(J1, xy, view.valid, cams, frames, backgrounds, standard_body, bool(model.periodic),
                           params, measure=measure, trusted=trusted, fps=fps, body_scale=res.body_scale)
         if not own.success:
-            return np.asarray(res.shift, float), 0
+            return np.asarray(res.shift, float), 0, np.asarray(res.sigma, float)
         mine = np.isfinite(own.sigma)
-        return np.where(mine, own.shift, res.shift), int(mine.sum())
+        return np.where(mine, own.shift, res.shift), int(mine.sum()), np.where(mine, own.sigma, res.sigma)
 
     @staticmethod
     def _moved(model, cand: dict, body_scale: float, shift: np.ndarray, cams) -> dict:

@@ -86,3 +86,8 @@ def test_candidate_chains_are_placed_by_their_own_ground_contact(walking):
     assert _depth_error(cand, scene) < 0.35 * _depth_error(near, scene)
     assert _depth_error(cand, scene) < _depth_error(out, scene) + 0.04    # as well placed as the kept chain
     np.testing.assert_allclose(out["candidates"]["mirror"]["root_pos"], out["root_pos"], atol=1e-9)
+    # each chain carries its shift's uncertainty: mirror the kept chain's, shifted its own where it placed
+    np.testing.assert_array_equal(out["candidates"]["mirror"]["placement_sigma"], out["placement_sigma"])
+    sig = np.asarray(cand["placement_sigma"])
+    assert sig.shape == np.shape(out["placement_sigma"]) and np.isfinite(sig).any()
+    assert not np.array_equal(sig, out["placement_sigma"])
