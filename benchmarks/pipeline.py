@@ -343,8 +343,8 @@ def main(argv=None) -> int:
     ap.add_argument("--long", type=int, nargs="*", default=[], metavar="N",
                     help="frame counts of the long-clip runs (LONG_STAGES), e.g. 200 800 15000")
     ap.add_argument("--long-baseline-max", type=int, default=800, metavar="N",
-                    help="today's path (in memory, and the baseline installation) runs the long clip up to "
-                         "this many frames")
+                    help="today's path (in memory, and the baseline installation) runs the long clip (and "
+                         "the baseline the long walking pipeline) up to this many frames")
     ap.add_argument("--skip-walking", action="store_true",
                     help="only the long-clip runs (no cold/cached/--from refine/trend of walking.yaml)")
     ap.add_argument("--walking-long", type=int, nargs="*", default=[], metavar="N",
@@ -547,29 +547,34 @@ def walking_long_runs(args, root: Path) -> None:
     rows = []
     for m in args.walking_long:
         runs = []
-        for name, py in [("this code", None)] + ([("baseline installation", args.baseline_python)]
-                                                  if args.baseline_python else []):
+        base = args.baseline_python if args.baseline_python and m <= args.long_baseline_max else None
+        for name, py in [("this code", None)] + ([("baseline installation", base)] if base else []):
             cache = root / f"wlong{m}{'base' if py else ''}"
             runs.append((name, run_worker(m, cache, env=SEQUENTIAL, pipeline=pl, python=py)))
             shutil.rmtree(cache, ignore_errors=True)
         _print_runs(m, runs, "this code")
         rows.append((m, runs))
     _print_totals(rows)
+    names_run = [name for name, _ in rows[0][1]]
     if len(rows) >= 2:
-        (ma, ra), (mb, rb) = rows[0], rows[-1]
-        print(f"\nper stage: peak MB at {', '.join(str(m) for m, _ in rows)} frames; MB per frame {ma} -> {mb} "
-              "(15,000 frames: an extrapolation, not a run)")
-        print("| stage | " + " | ".join(name for name, _ in ra) + " |")
-        print("|---|" + "---|" * len(ra))
+        print("\nper stage: peak MB at each frame count the run made, and MB per frame from the first to the last "
+              "(at 15,000 frames: an extrapolation, not a run)")
+        series = {name: [(m, dict(runs)[name]) for m, runs in rows if name in dict(runs)] for name in names_run}
+        print("| stage | " + " | ".join(f"{name} ({' / '.join(str(m) for m, _ in series[name])})"
+                                       for name in names_run) + " |")
+        print("|---|" + "---|" * len(names_run))
         for sid in names:
             cells = []
-            for k, (name, _) in enumerate(ra):
-                pk = [runs[k][1]["stages"].get(sid, {}).get("peak_mb", float("nan")) for _, runs in rows]
-                slope = (pk[-1] - pk[0]) / (mb - ma)
+            for name in names_run:
+                ser = series[name]
+                pk = [r["stages"].get(sid, {}).get("peak_mb", float("nan")) for _, r in ser]
+                if len(ser) < 2:
+                    cells.append(" / ".join(f"{x:.0f}" for x in pk))
+                    continue
+                slope = (pk[-1] - pk[0]) / (ser[-1][0] - ser[0][0])
                 cells.append(" / ".join(f"{x:.0f}" for x in pk) + f"; {slope:.3f} MB/frame -> ~"
-                             f"{pk[0] + slope * (15000 - ma):.0f} MB at 15,000")
+                             f"{pk[0] + slope * (15000 - ser[0][0]):.0f} MB at 15,000")
             print(f"| {sid} | " + " | ".join(cells) + " |")
-
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -66,15 +66,18 @@ class GroundContactPlacement(Stage):
         J1 = scale_about_ground(poses.joints, root_xy, 1.0 / s_in)
         measure = None if model.periodic else self._address_frames(model, poses.phase, params.address_margin)
         backgrounds, trusted = bg["frames"], bg.get("trusted")
-        if trusted is not None:
-            trusted = np.asarray(trusted, bool)       # placement/person_free_background did it
+        if trusted is not None:           # placement/person_free_background did it
+            if getattr(trusted, "dtype", None) != bool:
+                trusted = np.asarray(trusted, bool)   # (a long clip's bool one stays lazy: read per frame)
         elif params.clean_background:
             # the background model's median holds a walker seen front-on or from behind: rebuild it
             # around her from frames where she stands elsewhere
-            masks = person_masks(poses.joints, poses.valid, standard_body(s_in), cams, (H, W))
+            masks = person_masks(poses.joints, poses.valid, standard_body(s_in), cams, (H, W),
+                                 allocate=ctx.allocate)
             backgrounds, trusted = person_free_background(
                 frames, backgrounds, self.input_view(inputs, "registration").H_ground, masks,
-                frames_to_clean=poses.valid if measure is None else (measure & poses.valid), settings=params)
+                frames_to_clean=poses.valid if measure is None else (measure & poses.valid), settings=params,
+                allocate=ctx.allocate)     # a long clip's masks and backgrounds go to the stage's spool file
         res = place_poses(J1, root_xy, poses.valid, cams, frames, backgrounds, standard_body,
                           bool(model.periodic), params, measure=measure, trusted=trusted, fps=float(scene.fps))
         ctx.log.info("%s: %s", self.plugin_id(), res.message)
