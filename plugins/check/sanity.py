@@ -1,7 +1,16 @@
 """``check/sanity``: absolute sanity checks of the refined poses against the person track
 (:mod:`keypose_flow.persons.sanity`): ``person_hidden`` (those frames become not valid),
-``detections_far_from_person``, ``low_image_support``, ``stature_mismatch``, ``ground_position_mismatch``,
-``near_frontal_walk``. The exports read this stage's poses."""
+``detections_far_from_person``, ``detections_on_other_person``, ``pose_on_other_person``,
+``pose_far_from_person``, ``low_image_support``, ``stature_mismatch``, ``ground_position_mismatch``,
+``near_frontal_walk``; and here, so that no way of landing on a tree or a passer-by stays silent:
+
+| code | what |
+|---|---|
+| ``image_support_lost`` | a run of valid frames where the body stands out from the background by less than the absolute floor (``low_image_support`` judges the median only, ``weak_image_support`` judges relative to the clip and only where the background was seen) |
+| ``person_track_jump`` | the person track's box moves by more than ``jump_box_heights`` of its height from one sighting to the next beyond the camera's motion, or changes size by more than ``jump_size`` in log: the track may have switched to someone or something else |
+| ``other_person_near`` | another person's track comes within ``near_other`` of her height of the target: a switch there cannot be told from the boxes |
+
+The exports read this stage's poses."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -12,7 +21,8 @@ from keypose_flow.camera import apply_homography
 from keypose_flow.engine.stage import Context, Stage, param
 from keypose_flow.export.poses2d import project_markers
 from keypose_flow.export.skeleton import camera_from_ground_homography
-from keypose_flow.persons.sanity import SanityConfig, check_poses, frame_runs, hold_ends, scene_tracks
+from keypose_flow.persons import others_near
+from keypose_flow.persons.sanity import Finding, SanityConfig, check_poses, frame_runs, hold_ends, scene_tracks
 
 
 @dataclass
@@ -23,12 +33,111 @@ class Params(SanityConfig):
                           choices=("walking", "golf"))
     hold_ends: bool = param(False, "golf: frames before the first / after the last valid pose where the golfer "
                                    "is seen hold that pose (address before the takeaway, the held finish)")
+    support_min_run: int = param(8, "image_support_lost: at least this many consecutive valid frames under "
+                                    "support_floor", low=1)
+    jump_box_heights: float = param(0.35, "person_track_jump: the box centre moves more than this (box heights) "
+                                          "between consecutive sightings, beyond the camera's motion (+ 0.05 a "
+                                          "frame of gap)", low=0)
+    jump_size: float = param(0.25, "person_track_jump: or its height changes by more than this in log", low=0)
+    near_other: float = param(0.6, "other_person_near: another track's centre within this (target box heights) "
+                                   "of the target's", low=0)
+
+
+def support_lost(valid: np.ndarray, support: np.ndarray | None, floor: float, min_run: int) -> list[Finding]:
+    """``image_support_lost``: runs of at least ``min_run`` valid frames with ``support`` under ``floor``.
+
+    Parameters
+    ----------
+    valid : ndarray of shape (T,) bool
+    support : ndarray of shape (T,), optional
+        The refiner's image support (body vs its ring, 0-1); NaN where not measured.
+    floor : float
+    min_run : int
+
+    Returns
+    -------
+    list of Finding
+    """
+    if support is None:
+        return []
+    s = np.asarray(support, float)
+    low = np.asarray(valid, bool) & np.isfinite(s) & (s < floor)
+    runs = [r for r in frame_runs(low) if r[1] - r[0] + 1 >= min_run]
+    if not runs:
+        return []
+    n = int(sum(b - a + 1 for a, b in runs))
+    where = ", ".join(f"{a}-{b}" for a, b in runs)
+    med = float(np.median(np.concatenate([s[a:b + 1] for a, b in runs])))
+    return [Finding("image_support_lost", f"in frames {where} the recovered body stands out from the background by "
+                    f"{med:.0%} (under the absolute floor {floor:.0%} for {min_run} frames or more): the poses "
+                    "there do not rest on the person — a tree, a passer-by or the background, or she is hidden; "
+                    "check the overlay", {"runs": [list(r) for r in runs], "n_frames": n, "support": med})]
+
+
+def track_jumps(boxes: np.ndarray, shift: np.ndarray | None, box_heights: float, size: float) -> list[Finding]:
+    """``person_track_jump``: sightings of the person track that are not where the previous one was.
+
+    Parameters
+    ----------
+    boxes : ndarray of shape (T, 4)
+        The target's boxes, pixels; NaN where she is not found.
+    shift : ndarray of shape (T, 2), optional
+        Image shift of the background from frame t-1 to t, the same pixels (``persons``' ``shift_px``;
+        None: a static camera).
+    box_heights, size : float
+        The centre may move ``box_heights`` (+ 0.05 a frame of gap) of the box height beyond the
+        camera's shift, the height change by ``size`` in log.
+
+    Returns
+    -------
+    list of Finding
+    """
+    b = np.asarray(boxes, float)
+    ok = np.flatnonzero(np.isfinite(b).all(axis=1) & (b[:, 3] > b[:, 1]))
+    if len(ok) < 2:
+        return []
+    sh = np.zeros((len(b), 2)) if shift is None else np.nan_to_num(np.asarray(shift, float))
+    cum = np.cumsum(sh, axis=0)
+    c = (b[ok, :2] + b[ok, 2:]) / 2 - cum[ok]
+    h = b[ok, 3] - b[ok, 1]
+    gap = np.diff(ok)
+    d = np.linalg.norm(np.diff(c, axis=0), axis=1) / np.minimum(h[1:], h[:-1])
+    dh = np.abs(np.diff(np.log(h)))
+    jump = (d > box_heights + 0.05 * (gap - 1)) | (dh > size)
+    if not jump.any():
+        return []
+    frames = ok[1:][jump]
+    return [Finding("person_track_jump", f"the person track jumps at frames {', '.join(str(int(f)) for f in frames[:8])}"
+                    f"{' …' if len(frames) > 8 else ''} (its box moves by up to {float(d[jump].max()):.2f} of her "
+                    f"height beyond the camera's motion, or changes size by up to {float(np.exp(dh[jump].max())):.2f}x, "
+                    "from one sighting to the next): the track, and the poses on it, may have switched to someone "
+                    "or something else there; check the overlay, or give the target with camera.yaml's person: "
+                    "{frame, box}", {"frames": frames.tolist(), "max_move": float(d[jump].max()),
+                                     "max_size": float(np.exp(dh[jump].max()))})]
+
+
+def others_nearby(boxes: np.ndarray, tracks: np.ndarray | None, target: int, near: float,
+                  valid: np.ndarray) -> list[Finding]:
+    """``other_person_near``: frames with a valid pose where another person's track comes near the target
+    (:func:`keypose_flow.persons.others_near`)."""
+    if tracks is None:
+        return []
+    fr = others_near(boxes, tracks, target, near=near)
+    fr = fr[np.asarray(valid, bool)[fr]] if len(fr) else fr
+    if not len(fr):
+        return []
+    runs = frame_runs(np.isin(np.arange(len(boxes)), fr))
+    where = ", ".join(f"{a}-{b}" if b > a else f"{a}" for a, b in runs[:8]) + (" …" if len(runs) > 8 else "")
+    return [Finding("other_person_near", f"in frames {where} another person comes within {near:.1f} of her height of "
+                    "the person followed: a switch of the track to them cannot be told from the boxes there; check "
+                    "the overlay at those frames, or give the target with camera.yaml's person: {frame, box}",
+                    {"frames": fr.tolist(), "runs": [list(r) for r in runs]})]
 
 
 class SanityCheck(Stage):
     """Named warnings about the poses in absolute terms; hidden frames marked not valid."""
 
-    kind, name, version = "check", "sanity", "1"
+    kind, name, version = "check", "sanity", "2"
     Params = Params
     inputs = {"scene": "scene (K, H_ground_ref, fps, static_camera)", "poses": "refined poses",
               "persons": "persons/* output (boxes_scene)", "registration": "ground homographies per frame",
@@ -70,6 +179,16 @@ class SanityCheck(Stage):
                                       image_support=poses.get("image_support"), det_frame=det_f, det_uv=det_uv,
                                       walking=walking, cfg=params, tracks=scene_tracks(per, scene),
                                       target=int(per.get("target", -1)))
+        findings += support_lost(valid, poses.get("image_support"), params.support_floor, params.support_min_run)
+        shift = per.get("shift_px")
+        if shift is not None and not bool(scene.get("static_camera", True)):
+            shift = np.asarray(shift, float) * float(per.get("scale", scene.get("scale", 1.0)))
+        else:
+            shift = None
+        if not params.hold_ends:       # a golfer's held box is one box: nothing to jump
+            findings += track_jumps(boxes, shift, params.jump_box_heights, params.jump_size)
+        findings += others_nearby(boxes, scene_tracks(per, scene), int(per.get("target", -1)), params.near_other,
+                                  valid)
         for f in findings:
             ctx.warn(f.code, f.message, **f.details)
         out = dict(poses)
