@@ -572,8 +572,11 @@ def walking_long_runs(args, root: Path) -> None:
                     cells.append(" / ".join(f"{x:.0f}" for x in pk))
                     continue
                 slope = (pk[-1] - pk[0]) / (ser[-1][0] - ser[0][0])
-                cells.append(" / ".join(f"{x:.0f}" for x in pk) + f"; {slope:.3f} MB/frame -> ~"
-                             f"{pk[0] + slope * (15000 - ser[0][0]):.0f} MB at 15,000")
+                # a stage's peak includes what earlier stages left resident, so it moves by tens of MB
+                # either way: no growth from the first count to the last reads as flat
+                grow = f"{slope:.3f} MB/frame -> ~{pk[0] + slope * (15000 - ser[0][0]):.0f} MB at 15,000" \
+                    if slope > 0 else f"no growth (<= {max(pk):.0f} MB)"
+                cells.append(" / ".join(f"{x:.0f}" for x in pk) + "; " + grow)
             print(f"| {sid} | " + " | ".join(cells) + " |")
 
 if __name__ == "__main__":
