@@ -32,7 +32,8 @@ stages:
   link:
     uses: linker/golf_pair
     # templates: each linked key's view between the bank's 45° views from the neighbouring views' chamfer
-    # costs (keypose_flow/detect/golf_view.py), then one frame heading per swing (one_stance)
+    # costs (keypose_flow/detect/golf_view.py), then one frame heading per swing (one_stance); address_feet
+    # (the address anchor's row from its template's feet) stays off: not a gain on the train swings
     inputs: {hypotheses: detect, registration: registration, scene: scene, motion_model: motion_model,
              templates: templates}
   init:
@@ -41,9 +42,12 @@ stages:
   size:
     uses: placement/golf_size
     # the golfer's size from the linked keys' template heights at the camera's depth
-    # (keypose_flow/placement/golf.py; docs/detect.md)
+    # (keypose_flow/placement/golf.py; docs/detect.md); stature_sigma: the heights, under a stature prior
+    # (σ 4.6 %), a second measurement of the distance beside the feet's row, combined by their σ (the row's
+    # σ 0.25 px / tan(elevation): counts at 5-15°, where a pixel of the feet is 15-25 cm)
     inputs: {scene: scene, registration: registration, track: link, hypotheses: detect, poses: init,
              motion_model: motion_model}
+    params: {stature_sigma: 0.046}
   background:
     uses: background/static_median
     inputs: {scene: scene}

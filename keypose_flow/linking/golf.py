@@ -98,6 +98,12 @@ class GolfParams:
         ``u``, ``v``, ``height_px``; without them: within ``max_distance`` on the ground.
     finish_from_image : bool
         Static camera: the finish moves to the hands' stop after the impact (:func:`time_finish`).
+    address_feet : {"off", "key", "swing"}
+        Static camera, templates connected: the address key's ground anchor row re-measured from its
+        template's feet on the clip's median image (:func:`keypose_flow.placement.golf.feet_row`); "swing":
+        the swing's keys all take that ground point, "key": the address key alone.
+    feet_band, feet_search : float, int
+        :func:`keypose_flow.placement.golf.feet_row`'s ``band`` and ``search``.
     finish_window : float
         Seconds: farther from the linked finish than this, the image's finish is not taken.
     """
@@ -167,6 +173,18 @@ class GolfParams:
     one_stance: bool = param(True, "the keys of a swing share one frame heading, the circular mean of "
                                    "theirs (the feet stay planted from address to finish; each key's view "
                                    "is 45° quantised); false: each key keeps its own")
+    address_feet: str = param("off", "static camera, with the templates input: the address key's ground "
+                                       "anchor row from its template's feet on the clip's median image "
+                                       "(keypose_flow.placement.golf.feet_row); 'swing': every key of the "
+                                       "swing stands there, 'key': the address key alone moves (the swing "
+                                       "stands at the keys' mean), 'off' (default: on the 12 stress train "
+                                       "swings 'key' with the stature prior was no gain over the prior "
+                                       "alone, docs/notes/2026-12-18f-golf.md)",
+                              choices=("off", "key", "swing"))
+    feet_band: float = param(0.12, "address_feet: the template's points within this fraction of its height "
+                                   "above its lowest point are its feet", low=0, low_open=True, high=1)
+    feet_search: int = param(8, "address_feet: vertical offsets searched, ± pixels (an optimum on the edge "
+                                "moves nothing)", low=1)
 
     @property
     def max_heading_change(self) -> float:

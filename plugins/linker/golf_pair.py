@@ -18,7 +18,7 @@ from .ports import INPUTS, TRACK_DOC, finish, prepare
 class GolfPairLinker(Stage):
     """Golf: one chain of address, top, finish per swing; the root stays put and turns."""
 
-    kind, name, version = "linker", "golf_pair", "9"
+    kind, name, version = "linker", "golf_pair", "10"
     Params = GolfParams
     inputs = {**INPUTS, "templates": Port(TemplateBank, "optional: the bank the hypotheses were matched "
                                                         "with (view_interpolation)")}
@@ -73,6 +73,11 @@ class GolfPairLinker(Stage):
                                             params.view_resize)
         if params.one_stance and track.success and params.order[0] in names:
             track = stance_heading(track, names.index(params.order[0]))
+        if (params.address_feet != "off" and track.success and inputs.get("templates") is not None
+                and scene.static_camera and scene.n_frames > 0 and params.order[0] in names):
+            track = self._address_feet(scene, self.input_view(inputs, "registration").H_ground, hyp,
+                                       self.input_view(inputs, "templates"), track, names.index(params.order[0]),
+                                       params, ctx, params.view_resize)
         out = finish(track.to_artefact(golf_trajectory(track)), hyp)
         if motion is not None:
             out["motion"] = motion
@@ -119,6 +124,52 @@ class GolfPairLinker(Stage):
             offs.append(round(float(np.degrees(off)), 1))
         ctx.log.info("view interpolation: the keys' headings moved by %s degrees", offs)
         return replace(track, heading=heading, message=track.message + f"; views interpolated by {offs} deg")
+
+    @staticmethod
+    def _address_feet(scene: Scene, H_ground: np.ndarray, hyp: dict, bank: TemplateBank, track, first_key: int,
+                      params: GolfParams, ctx: Context, resize: float = 1.0):
+        """The track with each swing's address anchor row from its template's feet on the clip's median
+        image (:func:`keypose_flow.placement.golf.feet_row`; the detector's default edges and distances
+        of the frames resized by ``resize``): the address key's ground point ("key") or every key's of
+        its swing ("swing") moves there along the image column."""
+        import cv2
+
+        from keypose_flow.camera import apply_homography
+        from keypose_flow.detect.detector import DetectorConfig, frame_distances
+        from keypose_flow.placement.golf import feet_row
+
+        key = np.asarray(track.key, int)
+        tid = np.asarray(hyp["template"], int)
+        sel = np.asarray(track.hypothesis, int)
+        if len(tid) and tid.max() >= len(bank.key):
+            raise ValueError(f"linker/golf_pair: hypothesis template {int(tid.max())} is not in the {len(bank.key)}"
+                             "-template bank connected as 'templates'; connect the bank the detector matched")
+        cfg = DetectorConfig(resize=resize)
+        med = np.median(np.asarray(scene.frames), axis=0).astype(np.uint8)
+        if resize != 1.0:
+            med = cv2.resize(med, None, fx=resize, fy=resize, interpolation=cv2.INTER_AREA)
+        D1 = frame_distances(med, bank.n_bins, cfg)
+        D = np.concatenate([D1] * (int(bank.points.channel.max()) // bank.n_bins + 1))
+        xy = np.asarray(track.ground_xy, float).copy()
+        swing = np.cumsum((key == first_key) & np.r_[True, key[:-1] != first_key])
+        moved = []
+        p = bank.points
+        for k in np.flatnonzero(key == first_key):
+            i, t = int(sel[k]), int(tid[sel[k]])
+            a, b = p.start[t], p.start[t + 1]
+            x, y = ((float(hyp[c][i]) + 0.5) * resize - 0.5 for c in ("u", "v"))
+            y2, ok = feet_row(D, p.dx[a:b], p.dy[a:b], p.channel[a:b], x, y, float(bank.height_px[t]),
+                              params.feet_band, params.feet_search, cfg.tau)
+            if not ok:
+                moved.append(None)
+                continue
+            uv = np.array([[[float(hyp["u"][i]), (y2 + 0.5) / resize - 0.5]]])
+            g = apply_homography(np.linalg.inv(np.asarray(H_ground, float)[int(hyp["frame"][i])]), uv)[0, 0]
+            rows = (swing == swing[k]) if params.address_feet == "swing" else (np.arange(len(key)) == k)
+            xy[rows] = g
+            moved.append(round((y2 - y) / resize, 2))
+        ctx.log.info("address feet: the address anchor's row moved by %s px (%s)", moved, params.address_feet)
+        return replace(track, ground_xy=xy, message=track.message + f"; address feet moved its row by {moved} px")
 
     @staticmethod
     def _time_top(scene: Scene, hyp: dict, xy, hd, fps: float, track, names, params: GolfParams, ctx: Context,

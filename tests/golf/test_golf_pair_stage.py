@@ -91,3 +91,44 @@ def test_the_swing_keeps_one_frame_heading():
     np.testing.assert_allclose(one, one[0], atol=1e-12)
     np.testing.assert_allclose(one[0] - own[1], np.angle(np.exp(0.6j) + 2) , atol=1e-9)
     np.testing.assert_allclose(np.angle(np.exp(1j * (out[True][1] - one))), [0.0, -0.7, 1.6], atol=1e-9)
+
+
+def test_address_feet_moves_the_address_anchor_to_its_template_s_feet():
+    """address_feet: the frames show the address template's own contour (dark points, still), its
+    hypothesis 3 px below them; 'key' moves the address's ground point to the drawn row along its image
+    column and leaves the other keys, 'off' moves nothing."""
+    import cv2
+
+    from keypose_flow.body import standard_body
+    from keypose_flow.detect.templates import BankConfig, build_bank
+    from keypose_flow.motion_model import load_shipped
+
+    bank = build_bank(load_shipped("golf"), standard_body(),
+                      BankConfig(keys=["address", "top", "finish"], n_scales=1, n_samples=1, n_variations=0,
+                                 n_clutter=0, views="eight", weights="uniform"), 0)
+    t = int(np.flatnonzero((bank.key == 0) & (bank.view == 3))[0])
+    scene, Hg = _scene()
+    hyp = _hyps(Hg)
+    x0, y0 = (int(round(c)) for c in (hyp["u"][0], hyp["v"][0]))
+    img = np.full(scene["frames"].shape[1:], 200, np.uint8)
+    p = bank.points
+    a, b = p.start[t], p.start[t + 1]
+    img[y0 + p.dy[a:b], x0 + p.dx[a:b]] = 30
+    img = cv2.dilate(255 - img, np.ones((2, 2), np.uint8))
+    scene["frames"] = np.repeat((255 - img)[None], len(scene["frames"]), 0)
+    hyp["template"] = np.full(len(hyp["frame"]), t, np.int64)
+    hyp["v"] = hyp["v"] + 3.0                              # every key's match 3 px below the drawn feet
+    hyp["score"] = np.where(np.arange(len(hyp["frame"])) < 3, 0.6, 0.2)     # the swing at the origin
+    reg = Registration.static_camera(60, Hg).to_artefact()
+    out = {}
+    for mode in ("off", "key"):
+        prm = GolfPairLinker.Params(timing_sigma=0.0, hold_weight=0.0, top_from_image=False, mover_radius=0.0,
+                                    view_interpolation=False, address_feet=mode)
+        inputs = {"hypotheses": hyp, "scene": scene, "registration": reg, "templates": bank.to_artefact()}
+        tr = GolfPairLinker().run(inputs, prm, Context("link"))["track"]
+        np.testing.assert_array_equal(tr["hypothesis"], [0, 1, 2])
+        out[mode] = np.asarray(tr["ground_xy"], float)
+    np.testing.assert_allclose(out["key"][1:], out["off"][1:], atol=1e-12)
+    uv = apply_homography(Hg, out["key"][:1, None])[0, 0]
+    assert abs(uv[0] - hyp["u"][0]) < 1e-6               # along the image column
+    assert abs(uv[1] - y0) <= 1.0 and abs(uv[1] - (y0 + 3.0)) >= 2.0
