@@ -166,7 +166,8 @@ class VideoSource(Stage):
             if hint is not None:
                 scene["person_hint"] = {"frame": hint[0], "box": hint[1]}
         else:
-            frames, vfps = read_video(video, params.start, stop, params.step)
+            # a long clip's frames go into the stage's spool file, not memory (ctx.allocate, #18)
+            frames, vfps = read_video(video, params.start, stop, params.step, allocate=ctx.allocate)
             fps = params.fps if params.fps > 0 else vfps
             if not fps:
                 raise ValueError(f"source/video: {video} has no frame rate; set fps (e.g. --set scene.fps=25)")
@@ -182,7 +183,9 @@ class VideoSource(Stage):
         if bundle is None or params.fit_person_px > 0:
             cfg = PersonConfig(hold=params.person_hold, width_factor=params.person_width_factor,
                                prefer_moving=not params.person_hold)
-            track = track_person(frames, cfg, hint=hint, progress=lambda it: ctx.progress(it, desc="persons"))
+            # the join's gap bound is in seconds (persons.tracks.join_continuations)
+            track = track_person(frames, cfg, hint=hint, progress=lambda it: ctx.progress(it, desc="persons"),
+                                 fps=float(scene["fps"]))
             ctx.log.info("persons: %s", track.message)
             if not track.success:
                 ctx.warn("no_person", "no person found in the video (HOG fired on no frame): the scale and "
@@ -200,7 +203,7 @@ class VideoSource(Stage):
                          f"({params.max_scale}x) she is {h * s:.0f} px, under the templates' range",
                          height_px=float(h), scale=float(s))
             if abs(s - 1.0) > 0.02:
-                scene = rescale_scene(scene, s)
+                scene = rescale_scene(scene, s, allocate=ctx.allocate)
                 ctx.log.info("resized by %.3f: person %.0f px -> %.0f px", s, h, h * s)
             else:
                 ctx.log.info("not resized: the person's box (%.0f px) is within the templates' range %s",
