@@ -196,15 +196,19 @@ def camera_motion(frames: np.ndarray, width: int = 320, gap: int = 10) -> np.nda
     return out
 
 
-def pair_homographies(frames: np.ndarray, boxes: np.ndarray | None = None, width: int = 320) -> np.ndarray:
+def pair_homographies(frames: np.ndarray, boxes: np.ndarray | None = None, width: int = 320,
+                      seed: int = 0) -> np.ndarray:
     """Background homographies between consecutive frames, pixels of frame t−1 -> frame t, (T, 3, 3)
     (identity at t = 0 and where too few corners are followed).
 
     Corners (``goodFeaturesToTrack`` on grey copies ``width`` pixels wide, outside the person's box
     when ``boxes`` is given) followed by pyramidal Lucas–Kanade; ``cv2.findHomography`` with RANSAC.
     For a panning camera every scene point moves by the same homography; for a travelling one this is
-    the dominant plane's.
+    the dominant plane's. OpenCV's RANSAC draws from the thread's ``cv::theRNG()``, which carries the
+    state of whatever ran before in the thread: it is seeded with ``seed`` first (same inputs, same
+    result, whatever the stage order).
     """
+    cv2.setRNGSeed(int(seed))
     T, H, W = frames.shape[:3]
     s = min(1.0, width / W)
     size = (max(int(W * s), 16), max(int(H * s), 16))

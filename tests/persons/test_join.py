@@ -276,3 +276,4 @@ def test_a_golfer_held_in_place_is_not_joined(monkeypatch):
     cfg = PersonConfig(hold=True, prefer_moving=False, foreground=False, static="yes", max_skip=1)
     tr = track_person(frames, cfg)
     assert tr.success and len(tr.tracks) == 2 and "joined" not in tr.message, tr.message
+
