@@ -2,6 +2,8 @@
 
     python benchmarks/refine_stage.py --cache CACHE              # the newest walking run in CACHE/runs
     python benchmarks/refine_stage.py --cache CACHE --set edge_weight=2 --baseline ''   # this tree only
+    python benchmarks/refine_stage.py --cache CACHE --baseline '' --variant image_every=1   # this tree, and
+                                                                  # this tree with a parameter overridden
 
 Reads a run manifest of ``keypose-flow run`` (the newest one under ``CACHE/runs`` with a ``refine`` stage,
 or ``--manifest``), finds the artefacts that fed its refine stage (every input's content digest matched
@@ -134,6 +136,9 @@ def main(argv=None):
                     "files (benchmarks/objective.py OBJECTIVE_FILES) at --baseline: the other changes since then left in")
     ap.add_argument("--sequential", action="store_true", help="also this tree with KEYPOSE_FLOW_FRAME_JOBS=1 "
                     "(the chain choice's screening refinements one after the other in the stage's process)")
+    ap.add_argument("--variant", action="append", default=[], metavar="NAME=VALUE",
+                    help="also this tree with this parameter overridden (JSON value), in its own worker before "
+                    "the plain run (repeat for more variants)")
     ap.add_argument("--worker", default="", help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     manifest = Path(a.manifest) if a.manifest else newest_manifest(Path(a.cache))
@@ -157,9 +162,12 @@ def main(argv=None):
             shutil.rmtree(tree, ignore_errors=True)
     if a.sequential:
         rows.append(("this tree, 1 process", run_worker(args, None, {"KEYPOSE_FLOW_FRAME_JOBS": "1"})))
+    for v in a.variant:
+        json.loads(v.split("=", 1)[1]) if "=" in v else ap.error(f"--variant {v!r}: write NAME=VALUE")
+        rows.append((f"this tree, {v}", run_worker(args + ["--set", v], None)))
     rows.append(("this tree", run_worker(args, None)))
     for name, r in rows:
-        print(f"  {name:24s} CPU {r['cpu']:7.1f} s (+ {r.get('child_cpu', 0.0):4.1f} s in worker processes)  wall "
+        print(f"  {name:28s} CPU {r['cpu']:7.1f} s (+ {r.get('child_cpu', 0.0):4.1f} s in worker processes)  wall "
               f"{r['wall']:7.1f} s  peak RSS {r.get('peak_mb', float('nan')):.0f} MB (largest child "
               f"{r.get('child_peak_mb', float('nan')):.0f} MB)  evaluations {r['n_evals']} "
               f"(+{r['screen_evals']} screening), chain {r['chain']!r}, "
