@@ -3,12 +3,11 @@ import numpy as np
 import pytest
 
 from keypose_flow.body import standard_body
-from keypose_flow.refine.appearance import part_histograms, quantise
 from keypose_flow.refine.edges import EdgeMaps, EdgeSettings
 from keypose_flow.refine.likelihood import PixelLikelihood
 from keypose_flow.refine.objective import Objective, image_frames
 from keypose_flow.refine.parametrisation import WalkingParametrisation
-from tests.refine.toy_scene import toy_scene
+from tests.refine.test_objective_population import toy  # noqa: F401  (the 16-frame toy scene's fixture)
 
 
 def test_image_frames_take_every_kth_frame_and_the_last():
@@ -24,14 +23,6 @@ def test_image_frames_take_every_kth_frame_and_the_last():
 def test_image_frames_reject_bad_arguments(every, n):
     with pytest.raises(ValueError, match="image_frames"):
         image_frames(n, every)
-
-
-@pytest.fixture(scope="module")
-def toy():
-    model, frames, bgs, cams, truth, labels = toy_scene(n=16)
-    q = quantise(frames[[0, 15]], 8, "hsv")
-    hist, bh = part_histograms(q, labels[[0, 15]], 13, 8, "hsv")
-    return model, frames, bgs, cams, truth, hist, bh
 
 
 def objective(toy, every, edge_weight=3.0, feet=None):
