@@ -69,8 +69,10 @@ class RefineSettings(EdgeSettings):
                                           "cost; 0: off (docs/refine.md, 'Heading')", low=0)
     stride: int = param(2, "keep one pixel in stride x stride in the likelihood (labels rendered at 1/stride)")
     image_every: int = param(1, "the refiner's objective renders and scores the image terms on every k-th frame "
-                                "of a window (and its last), their sums scaled to the window; 1: every frame "
-                                "(keypose_flow.refine.objective.image_frames)", low=1)
+                                "of a window (and its last), their sums scaled to the window; 1: every frame. "
+                                "The chain choice's screenings keep every frame (their margins are calibrated "
+                                "so): k speeds the kept chain's refinement (keypose_flow.refine.objective."
+                                "image_frames; off by default: docs/notes/2026-12-18f-objective.md)", low=1)
     sigma: float = param(12.0, "background Gaussian standard deviation, levels (<= 0: estimated robustly "
                                "from the window)")
     outlier: float = param(0.05, "weight of the uniform outlier density in the background model")

@@ -98,9 +98,10 @@ class RefinerBase(Stage):
                     c.appearance = learn(c)
                 return self._data_of(data, c)
             # the screenings without the heading term: it tells no leg from the other, and the margins were
-            # calibrated without it (docs/refine.md, 'Heading')
-            screen = (dataclasses.replace(params, heading_sigma=0.0) if getattr(params, "heading_sigma", 0) > 0
-                      else params)
+            # calibrated without it (docs/refine.md, 'Heading'); and with the image terms on every frame
+            # (image_every 1): the margins were calibrated so, image_every only speeds the final refinement
+            # (docs/notes/2026-12-18f-objective.md)
+            screen = dataclasses.replace(params, heading_sigma=0.0, image_every=1)
             choice = choose_chain(data_of, cands, screen, params, params)
             ctx.log.info("chains screened in %.1f s (%d evaluations): %s", time.perf_counter() - t0,
                          choice.n_evals, ", ".join(f"{n} {e:.3f}" for n, e in zip(choice.names, choice.evidence)))

@@ -8,6 +8,7 @@ from keypose_flow.refine.likelihood import PixelLikelihood
 from keypose_flow.refine.objective import Objective, image_frames
 from keypose_flow.refine.parametrisation import WalkingParametrisation
 from tests.refine.test_objective_population import toy  # noqa: F401  (the 16-frame toy scene's fixture)
+from tests.refine.test_refiner_chains import mirrored  # noqa: F401  (the walking scene with the wrong chain)
 
 
 def test_image_frames_take_every_kth_frame_and_the_last():
@@ -110,3 +111,19 @@ def test_the_refine_setting_reaches_the_window_objective(toy):
     x = third.param.x0
     assert third.terms(x)["prior"] == every.terms(x)["prior"]
     assert third.terms(x)["likelihood"] != every.terms(x)["likelihood"]
+
+
+@pytest.mark.slow  # the walking scene and two refinements with its chain choice: 20-40 s
+def test_image_every_speeds_the_final_refinement_and_leaves_the_chain_choice(mirrored):
+    # the chain screenings keep every frame (their margins are calibrated so): the chain evidence, margin
+    # and choice are today's bit for bit; the kept chain's refinement scores every other frame
+    from tests.refine.test_refiner_chains import _refine
+    inputs, _ = mirrored
+    # the screenings spend the whole budget (80 per window): past Nelder-Mead's first simplex, where k shows
+    every, _ = _refine(inputs, image_every=1, screen_budget=1.0)
+    half, _ = _refine(inputs, image_every=2, screen_budget=1.0)
+    for k in ("chain", "chain_margin", "chain_evidence", "chain_likelihood", "chain_edge", "chain_screen_evals"):
+        np.testing.assert_array_equal(np.asarray(half[k]), np.asarray(every[k]), err_msg=k)
+    assert int(half["n_evals"]) == int(every["n_evals"])
+    assert not np.array_equal(np.asarray(half["alpha"]), np.asarray(every["alpha"]))
+    assert np.nanmax(np.abs(np.asarray(half["joints"]) - np.asarray(every["joints"]))) < 0.3     # metres
