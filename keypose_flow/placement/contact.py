@@ -98,9 +98,29 @@ class PlacementSettings(CleanBackgroundSettings):
                                 "(fill_drift); false: they keep the detections' depth, unanchored")
     fill_drift: float = param(0.25, "growth of a filled frame's depth uncertainty with its distance in time from "
                               "the nearest placed frame, metres per second", low=0, low_open=True)
+    smoother: str = param("median", "walking: how the per-frame ground-contact shifts become each frame's shift: "
+                          "median (a running median over smooth_frames, fill_unplaced beyond) or robust (a "
+                          "Huber fit of a smooth shift curve, :func:`robust_shift`: a clip-wide offset of "
+                          "prior shift_prior plus a drift of prior shift_drift correlated over shift_time, "
+                          "each frame's measurement weighed by its agreement with the curve)",
+                          choices=("median", "robust"))
+    shift_prior: float = param(0.3, "robust: prior spread of the clip-wide shift (the detections' common depth "
+                               "error), metres", low=0, low_open=True)
+    shift_drift: float = param(0.3, "robust: prior spread of the shift's deviation from the clip-wide one (each "
+                               "retained detection's own error), metres", low=0, low_open=True)
+    shift_time: float = param(1.2, "robust: time over which that deviation stays correlated (about the time "
+                              "between retained detections), seconds", low=0, low_open=True)
+    noise_frames: float = param(5.0, "robust: consecutive frames whose measurements count as one (their errors "
+                                "are correlated: the same feet, the same background)", low=1)
+    huber: float = param(1.5, "robust: measurements beyond this many noise spreads from the curve are "
+                         "down-weighted (Huber)", low=0, low_open=True)
     stand_on_ground: bool = param(True, "predict each frame's silhouette with the body's lowest point on z = 0 "
                                   "(the planted foot, as the person's is), whatever height the motion model's "
                                   "root puts the body at (it sinks it 1-5 cm into the ground)")
+    max_beside: float = param(1.0, "a top with more than this fraction of foreground on both sides of the head "
+                              "at its height is not the person's (clutter the background model does not hold, "
+                              ":func:`beside_fraction`): the frame gives a depth from its bottom at the clip's "
+                              "scale, no scale; 1: no test", low=0, high=1)
     min_trusted: float = param(0.9, "an extreme (top or bottom) is measured only where at least this fraction "
                                "of its search window has a person-free background "
                                "(:mod:`keypose_flow.placement.background`)", low=0, high=1)
@@ -292,12 +312,57 @@ def measure_extremes(mask: np.ndarray, pred: dict, search: float = 0.25, diff: n
     return out[0], out[1]
 
 
+def beside_fraction(mask: np.ndarray, v: float, cols: tuple[float, float]) -> float:
+    """How much foreground stands beside a head whose top edge is at row ``v``: the smaller of the
+    foreground fractions of two strips, one head width wide, from 0.75 to 1.75 head widths left and right
+    of the top's column, from row ``v`` down half a head width.
+
+    At the height of a walker's crown nothing of her is beside her head (the shoulders are lower, the
+    arms hang), so foreground on both sides there is something the background model does not hold — an
+    upright object seen with parallax in a ground-plane mosaic, a tree — and the top found is its top,
+    not hers. The top's column: the middle one of the head's columns ``cols`` (u0, u1) whose foreground
+    reaches from row ``v`` down a quarter head width (NaN when none does). A strip off the mask counts as
+    full (it cannot be checked): the other side alone decides.
+
+    Parameters
+    ----------
+    mask : ndarray of shape (H, W) bool
+    v : float
+        Row of the top edge, pixels (the mask's).
+    cols : (float, float)
+        The head's columns, pixels.
+
+    Returns
+    -------
+    float
+        In [0, 1].
+    """
+    H, W = mask.shape
+    u0, u1 = max(int(np.floor(cols[0])), 0), min(int(np.ceil(cols[1])), W - 1)
+    if u1 < u0:
+        return float("nan")
+    w = max(u1 - u0 + 1, 2)
+    r0 = min(max(int(np.ceil(v)), 0), H - 1)
+    r = min(max(int(round(v + 0.25 * w)), 0), H - 1)
+    hit = np.flatnonzero(mask[r0:r + 1, u0:u1 + 1].any(axis=0) & mask[r, u0:u1 + 1]) + u0
+    if not len(hit):
+        return float("nan")
+    c = int(hit[len(hit) // 2])
+    r1 = min(int(np.ceil(v + 0.5 * w)) + 1, H)
+    fr = []
+    for a, b in ((c - int(1.75 * w), c - int(0.75 * w)), (c + int(0.75 * w) + 1, c + int(1.75 * w) + 1)):
+        a, b = max(a, 0), min(b, W)
+        fr.append(float(mask[r0:r1, a:b].mean()) if b > a and r1 > r0 else 1.0)
+    return min(fr)
+
+
 def _search_box(pred: dict, search: float, shape: tuple[int, int], margin: int) -> tuple[int, int, int, int]:
     """The box (x0, y0, x1, y1; ends exclusive) of the windows :func:`measure_extremes` searches for the
     prediction ``pred``, widened by ``margin`` pixels and clipped to the image ``shape`` (H, W)."""
     H, W = shape
     h = max(pred["height"], 1.0)
-    cols = (pred["top_cols"][0], pred["top_cols"][1], pred["bottom_cols"][0], pred["bottom_cols"][1])
+    w = 2 * (pred["top_cols"][1] - pred["top_cols"][0]) + 2   # the strips beside the head (beside_fraction)
+    cols = (pred["top_cols"][0] - w, pred["top_cols"][1] + w, pred["bottom_cols"][0], pred["bottom_cols"][1])
     u0 = int(np.floor(max(min(cols[0], cols[2]), 0))) - margin
     u1 = int(np.ceil(min(max(cols[1], cols[3]), W - 1))) + margin + 1
     v0 = int(np.floor(max(pred["top"] - search * h, 0))) - margin
@@ -452,6 +517,77 @@ def _fill_unplaced(shift: np.ndarray, sigma: np.ndarray, valid: np.ndarray,
     return shift, sigma, int(len(t))
 
 
+def robust_shift(depth: np.ndarray, valid: np.ndarray, fps: float, prior: float = 0.3, drift: float = 0.3,
+                 time: float = 1.2, noise_frames: float = 5.0, huber: float = 1.5, min_sigma: float = 0.03,
+                 iterations: int = 10) -> tuple[np.ndarray, np.ndarray, float]:
+    """A smooth shift curve through the per-frame ground-contact shifts, robust to bad measurements.
+
+    The depth error the shift corrects is that of the track's retained detections (their ground points)
+    carried by the initializer's spline between them: a part common to the clip (the detections' bias:
+    the template's size against the person's) and a part that changes from one detection to the next.
+    So the shift is modelled as a Gaussian process over time, ``x_t = m + z_t``: ``m`` of spread
+    ``prior``, ``z`` of spread ``drift`` with the correlation ``exp(-|t - t'| / (time · fps))``. Each
+    measured frame's shift is ``x_t`` plus noise of spread ``σ_n`` (1.4826 MAD of the residuals, at least
+    ``min_sigma``); ``noise_frames`` consecutive measurements count as one (``σ_n² · noise_frames`` per
+    frame: the same feet and background make their errors correlated), and a measurement more than
+    ``huber`` noise spreads from the curve is down-weighted (Huber weights, iterated). A frame far from
+    any measurement takes the clip-wide part; a single measurement cannot hold a gap: it moves the curve
+    only as much as its weight against the prior.
+
+    Parameters
+    ----------
+    depth : ndarray of shape (T,)
+        Each frame's measured shift along the line of sight, metres; NaN where not measured.
+    valid : ndarray of shape (T,) bool
+        Frames to give a shift (the others get 0 and inf).
+    fps : float
+        Frames per second (``time`` is in seconds).
+    prior, drift, time, noise_frames, huber, min_sigma : float
+        See :class:`PlacementSettings` (``shift_prior``, ``shift_drift``, ``shift_time``, ...).
+    iterations : int
+        Reweighting passes (Huber).
+
+    Returns
+    -------
+    (shift (T,) metres, sigma (T,) metres — the posterior spread, inf on invalid frames, noise spread σ_n)
+    """
+    d = np.asarray(depth, float)
+    valid = np.asarray(valid, bool)
+    T = len(d)
+    if d.shape != (T,) or valid.shape != (T,):
+        raise ValueError(f"robust_shift: depth and valid must both be (T,), got {d.shape} and {valid.shape}")
+    m = np.flatnonzero(np.isfinite(d) & valid)
+    shift, sigma = np.zeros(T), np.full(T, np.inf)
+    if not len(m):
+        return shift, sigma, float("nan")
+    t = np.arange(T, dtype=float)
+    ell = max(float(time) * float(fps), 1e-6)
+    K = prior ** 2 + drift ** 2 * np.exp(-np.abs(t[:, None] - t[None, m]) / ell)     # (T, n)
+    Kmm = K[m]
+    y = d[m]
+    w = np.ones(len(m))
+    sn = max(1.4826 * float(np.median(np.abs(y - np.median(y)))), min_sigma)
+    for _ in range(iterations):
+        R = sn ** 2 * noise_frames / w
+        A = Kmm + np.diag(R)
+        alpha = np.linalg.solve(A, y)
+        fit = Kmm @ alpha
+        r = y - fit
+        sn = max(1.4826 * float(np.median(np.abs(r))), min_sigma)
+        a = np.abs(r) / sn
+        w_new = np.where(a <= huber, 1.0, huber / np.maximum(a, 1e-12))
+        if np.allclose(w_new, w, atol=1e-4):
+            w = w_new
+            break
+        w = w_new
+    A = Kmm + np.diag(sn ** 2 * noise_frames / w)
+    x = K @ np.linalg.solve(A, y)
+    var = prior ** 2 + drift ** 2 - np.einsum("tn,nt->t", K, np.linalg.solve(A, K.T))
+    shift = np.where(valid, x, 0.0)
+    sigma = np.where(valid, np.maximum(np.sqrt(np.maximum(var, 0.0)), min_sigma), np.inf)
+    return shift, sigma, sn
+
+
 def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, cameras: list, frames: np.ndarray,
                 backgrounds: np.ndarray, body_at, periodic: bool, settings: PlacementSettings = PlacementSettings(),
                 measure: np.ndarray | None = None, trusted: np.ndarray | None = None,
@@ -495,7 +631,10 @@ def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, came
         could be measured. ``details["why"]`` (T,) str: why a frame gave no depth of its own ("" where
         it did): "not searched" (not valid, or not a frame to measure), "small", "no bottom" (not found,
         or its window not person-free), "no solution", "far" (beyond ``max_shift``), "scale" (its
-        silhouette's height disagrees with the clip's scale); ``details["n_filled"]``.
+        silhouette's height disagrees with the clip's scale); ``details["n_filled"]``; ``details["depth"]``
+        (T,) metres: each frame's own ground-contact shift at the clip's scale (NaN where it gave none);
+        ``details["observed"]``, ``details["predicted"]`` (T, 2) pixels: the top and bottom seen and those
+        of the body at the detections' depth (scale 1, or the fixed scale), NaN where not measured.
     """
     J = np.asarray(joints, float)
     root_xy = np.asarray(root_xy, float)
@@ -509,12 +648,15 @@ def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, came
     fs = np.full(T, np.nan)
     fd = np.full(T, np.nan)
     obs = np.full((T, 2), np.nan)
+    predicted = np.full((T, 2), np.nan)  # the body's top and bottom at scale s0 where the detections put it
     bottom_only = np.zeros(T, bool)
+    beside = np.full(T, np.nan)          # foreground beside the head at its top (beside_fraction)
     loose_top = np.full(T, np.nan)       # the top measured where the background may hold the person
     why = np.where(use, "", "not searched").astype(object)   # why a frame gave no depth ("": it did)
     for t in np.flatnonzero(use):
         cam = cameras[t]
         pred = frame_extremes(body_at(s0), _placed(J[t], root_xy[t], _los(cam, root_xy[t]), s0, 0.0), cam)
+        predicted[t] = pred["top"], pred["bottom"]
         if not pred["ok"] or pred["height"] < settings.min_height_px:
             why[t] = "small"
             continue
@@ -529,16 +671,23 @@ def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, came
         tr = None if trusted is None else trusted[t][y0:y1, x0:x1]
         top, bottom = measure_extremes(mask, loc, settings.search, diff=diff, trusted=tr,
                                        min_trusted=settings.min_trusted)
-        top, bottom = top + y0, bottom + y0
+        if np.isfinite(top):
+            beside[t] = beside_fraction(mask, top, loc["top_cols"])
+        cluttered = bool(beside[t] > settings.max_beside)      # not her top: clutter as high as her head
+        top, bottom = (np.nan if cluttered else top + y0), bottom + y0
         obs[t] = top, bottom
         if np.isnan(bottom):
             why[t] = "no bottom"
             continue
         if not fixed and np.isnan(top):
-            # the top not measurable (the background holds the head): the bottom alone, at the clip's scale
-            if trusted is not None:
+            # the top not measurable (the background holds the head, or clutter stands as high beside it):
+            # the bottom alone, at the clip's scale
+            if trusted is not None or cluttered:
                 bottom_only[t] = True
-                loose_top[t] = measure_extremes(mask, loc, settings.search, diff=diff)[0] + y0
+                if not cluttered:
+                    lt = measure_extremes(mask, loc, settings.search, diff=diff)[0]
+                    if np.isfinite(lt) and not beside_fraction(mask, lt, loc["top_cols"]) > settings.max_beside:
+                        loose_top[t] = lt + y0
             continue
         s, d, ok = solve_frame(body_at, J[t], root_xy[t], cam, top, bottom, hold_scale=s0 if fixed else None)
         if ok and abs(d) <= settings.max_shift:     # the silhouette seen is where the body is believed to be
@@ -580,8 +729,8 @@ def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, came
     shift = np.zeros(T)
     sigma = np.full(T, np.inf)
     n_filled = 0
+    dd = np.full(T, np.nan)
     if settings.depth:
-        dd = np.full(T, np.nan)
         # a frame's ground contact counts when its silhouette's height agrees with the clip's scale
         # (otherwise its top or its bottom is not the body's: clutter, a cut-off foot, the club)
         agree = ~np.isfinite(fs) | (np.abs(np.log(np.where(np.isfinite(fs), fs, 1.0) / s_hat)) <= settings.scale_tol)
@@ -598,7 +747,12 @@ def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, came
                 why[t] = "far" if ok else "no solution"
         okd = np.isfinite(dd)
         if okd.sum() >= settings.min_frames:
-            if periodic:
+            if periodic and settings.smoother == "robust":
+                shift, sigma, _ = robust_shift(dd, valid, fps, settings.shift_prior, settings.shift_drift,
+                                               settings.shift_time, settings.noise_frames, settings.huber,
+                                               settings.min_sigma)
+                n_filled = int((valid & ~okd).sum())
+            elif periodic:
                 sm, spread, count = _running_stats(dd, okd, settings.smooth_frames)
                 near = count >= 3
                 shift = np.where(valid & near, sm, 0.0)
@@ -611,7 +765,7 @@ def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, came
             big = np.abs(np.nan_to_num(shift)) > settings.max_shift   # beyond what the detections are off by
             shift = np.where(big, 0.0, np.nan_to_num(shift))
             sigma = np.where(big, np.inf, sigma)
-            if periodic and settings.fill_unplaced:
+            if periodic and settings.fill_unplaced and settings.smoother == "median":
                 shift, sigma, n_filled = _fill_unplaced(shift, sigma, valid, settings.fill_drift / float(fps))
     new_xy = root_xy.copy()
     for t in range(T):
@@ -628,4 +782,6 @@ def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, came
                               "background holds the person there)", "prior": "; the scale not measured, held at "
                               f"{s_hat:.3f}"}[scale_source],
                            details={"n_measured": n, "scale_source": scale_source, "why": why, "n_filled": n_filled,
-                                    "n_bottom_only": int(bottom_only.sum())})
+                                    "n_bottom_only": int(bottom_only.sum()), "depth": dd,
+                                    "observed": obs, "predicted": predicted,
+                                    "beside": beside, "n_cluttered_top": int((beside > settings.max_beside).sum())})

@@ -250,3 +250,90 @@ def test_unmeasurable_frames_of_a_placed_clip_are_filled_and_anchored():
     assert (np.diff(res.sigma[last:]) > 0).all()   # growing with the distance to the last placed frame
     assert np.abs(res.root_xy[gap, 1] - xy[gap, 1]).max() < 0.08
     assert np.array_equal(res.shift[~gap], off.shift[~gap])
+
+
+def _with_clutter_above_the_head(frames, cams, J, body, frames_idx, rise=14, half_width=40):
+    """Paint a box (an upright object the background does not hold) from ``rise`` pixels above the head's
+    top down to the shoulders, ``half_width`` pixels either side of the head, behind the person."""
+    out = frames.copy()
+    for k in frames_idx:
+        pred = frame_extremes(body, J[k], cams[k])
+        u = int(round(0.5 * (pred["top_cols"][0] + pred["top_cols"][1])))
+        v0 = int(round(pred["top"])) - rise
+        person = np.any(out[k] != frames[k], -1) | np.all(out[k] == (30, 140, 220), -1)
+        box = np.zeros(out[k].shape[:2], bool)
+        box[max(v0, 0):int(round(pred["top"] + 0.2 * pred["height"])), max(u - half_width, 0):u + half_width] = True
+        out[k][box & ~person] = (200, 40, 40)
+    return out
+
+
+def test_a_top_with_clutter_beside_the_head_gives_no_scale():
+    """Clutter standing higher than the head and wider than it (an upright box the ground-plane mosaic
+    smears) on most frames: its top taken as hers makes her 15-20 % too tall; with ``max_beside`` those
+    tops are left out and the scale comes from the clean frames, the cluttered ones still give a depth."""
+    from keypose_flow.placement.contact import beside_fraction
+    s_true = 1.1
+    model, phase, alpha, xy, heading, cams, frames, bgs, J1 = scene(s_true, n=30)
+    n = len(phase)
+    J = scale_about_ground(J1, xy, s_true)
+    J = J - lowest_point(crown_body(s_true), J)[:, None, None] * np.array([0.0, 0.0, 1.0])
+    cluttered = np.arange(n) % 3 != 0                           # 20 of 30 frames
+    frames_c = _with_clutter_above_the_head(frames, cams, J, crown_body(s_true), np.flatnonzero(cluttered))
+    plain = place_poses(J1, xy, np.ones(n, bool), cams, frames_c, bgs, standard_body, True)
+    assert plain.body_scale > s_true + 0.08                     # the box's top taken for hers
+    res = place_poses(J1, xy, np.ones(n, bool), cams, frames_c, bgs, standard_body, True,
+                      PlacementSettings(max_beside=0.1))
+    assert res.success and res.body_scale == pytest.approx(s_true, abs=0.03)
+    assert res.details["n_cluttered_top"] == cluttered.sum()
+    assert np.nanmax(res.details["beside"][~cluttered]) <= 0.1 < np.nanmin(res.details["beside"][cluttered])
+    assert np.isfinite(res.details["depth"][cluttered]).all()  # the cluttered frames still give a depth
+    assert np.median(np.abs(res.root_xy[:, 1] - xy[:, 1])) < 0.05
+    # the measure itself: nothing beside a lone head, full beside a wide box, one side only is no clutter
+    m = np.zeros((60, 80), bool)
+    m[20:60, 35:45] = True                                      # the head and the body below it
+    assert beside_fraction(m, 20.0, (35.0, 44.0)) == 0.0
+    box = m.copy()
+    box[10:40, 10:70] = True
+    assert beside_fraction(box, 10.0, (35.0, 44.0)) == 1.0
+    one = m.copy()
+    one[10:40, 10:35] = True
+    assert beside_fraction(one, 20.0, (35.0, 44.0)) == 0.0
+    assert np.isnan(beside_fraction(np.zeros((60, 80), bool), 20.0, (35.0, 44.0)))
+
+
+def test_robust_shift_follows_the_measurements_and_leaves_a_gap_to_the_clip():
+    from keypose_flow.placement.contact import robust_shift
+    rng = np.random.default_rng(4)
+    T = 100
+    valid = np.ones(T, bool)
+    d = np.full(T, np.nan)
+    d[:40] = 0.3 + 0.01 * rng.standard_normal(40)               # measured frames
+    d[20] = 2.0                                                  # one bad contact among them
+    s, sg, sn = robust_shift(d, valid, 25.0)
+    good = np.r_[0:20, 21:40]
+    assert s[good] == pytest.approx(np.full(39, 0.3), abs=0.03)
+    assert abs(s[20] - 0.3) < 0.05                               # the bad one (1.7 m off) is outweighed (Huber)
+    assert sg[:40].max() < 0.1 and sn < 0.05
+    # far from every measurement: the clip-wide part (shrunk towards 0 by its prior), loosely held
+    assert 0.0 < s[-1] < s[39] and sg[-1] > 2 * sg[39]
+    assert (np.diff(sg[40:]) > 0).all()                          # ever looser away from the measurements
+    # an invalid frame gets nothing; no measurement at all gives nothing
+    v2 = valid.copy()
+    v2[50] = False
+    s2, sg2, _ = robust_shift(d, v2, 25.0)
+    assert s2[50] == 0.0 and np.isinf(sg2[50])
+    s3, sg3, sn3 = robust_shift(np.full(T, np.nan), valid, 25.0)
+    assert not s3.any() and np.isinf(sg3).all() and np.isnan(sn3)
+    with pytest.raises(ValueError, match="robust_shift"):
+        robust_shift(d[:10], valid, 25.0)
+
+
+def test_robust_smoother_places_a_clip_like_the_median():
+    model, phase, alpha, xy, heading, cams, frames, bgs, J1 = scene(1.1, n=30)
+    n = len(phase)
+    far = xy + np.array([0.0, 0.3])
+    J_far = model.joints(phase, alpha, far, heading)
+    res = place_poses(J_far, far, np.ones(n, bool), cams, frames, bgs, standard_body, True,
+                      PlacementSettings(smoother="robust"))
+    assert res.success and np.isfinite(res.sigma).all()
+    assert np.median(np.abs(res.root_xy[:, 1] - xy[:, 1])) < 0.045
