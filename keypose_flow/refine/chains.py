@@ -97,14 +97,18 @@ class ChainSettings:
                                        "the kept detections only when its screened image evidence is better "
                                        "by at least this many nats per frame (the linker's choice is the "
                                        "prior)", low=0)
-    leg_switch_margin: float = param(0.1, "the same detections with the other leg in front (mirror) replace a "
-                                          "chain when their screened image evidence is better by at least "
-                                          "this many nats per frame (chosen on the stress world's train-trial "
-                                          "scenes, docs/notes/2026-12-18b-mirrors.md)", low=0)
-    ambiguity_margin: float = param(0.15, "warn left_right_ambiguous, and refine and export the runner-up "
+    leg_switch_margin: float = param(0.0, "the same detections with the other leg in front (mirror) replace a "
+                                          "chain when their image evidence (leg_evidence) is better by at least "
+                                          "this many nats per frame: a prior for the linker's leg order (0 since "
+                                          "2026-12-18f: the linker cannot tell the legs, and on the stress "
+                                          "world's train-trial scenes every value 0-0.1 chose the same; "
+                                          "docs/notes/2026-12-18f-refine.md)", low=0)
+    ambiguity_margin: float = param(0.1, "warn left_right_ambiguous, and refine and export the runner-up "
                                          "too, when the runner-up (the winner's detections with the other leg "
                                          "in front) scores within this many nats per frame of the winner (or "
-                                         "better, when the winner stays for want of leg_switch_margin)", low=0)
+                                         "better, when the winner stays for want of leg_switch_margin); 0.1 "
+                                         "since 2026-12-18f, on the paired evidence's scale (was 0.15 on the "
+                                         "screened one; docs/notes/2026-12-18f-refine.md)", low=0)
     ambiguity_z: float = param(1.0, "also warn left_right_ambiguous when the margin is less than this many "
                                     "standard errors of the per-frame evidence differences (a margin found on "
                                     "few or noisy frames; chosen on the stress world's train-trial scenes: at 2 "
@@ -136,14 +140,14 @@ class ChainSettings:
                                              "limb occludes which, prefers the right ones; chosen on the stress "
                                              "world's train-trial scenes (docs/notes/2026-12-18d-mirrors.md)",
                                         low=0.0, high=100.0)
-    leg_evidence: str = param("screened", "how the leg in front is decided between a chain and its mirror: "
+    leg_evidence: str = param("paired", "how the leg in front is decided between a chain and its mirror: "
                                           "'screened' (the two screened motions' evidence compared as they are) "
                                           "or 'paired' (each screened motion scored again with the other leg in "
                                           "front, phase + 1/2 at the same root, alpha, heading and appearance, "
                                           "the statistic half the sum of the two swaps' differences, so that "
                                           "where each screening put the body and what it fitted to its own "
-                                          "legs cancel; it also gives the margin, its z and the cues; measured, "
-                                          "not the default: docs/notes/2026-12-18e-refine.md)",
+                                          "legs cancel; it also gives the margin, its z and the cues; the "
+                                          "default since 2026-12-18f: docs/notes/2026-12-18f-refine.md)",
                               choices=("screened", "paired"))
     evidence_stride: int = param(2, "score the image evidence on every n-th frame of the common span (the "
                                     "edge maps dominate the cost; neighbouring frames tell the same)", low=1)
@@ -566,9 +570,10 @@ def choose_chain(data_of, candidates: list[ChainCandidate], settings, options, c
         return float(np.nanmean(per_frame[i])) if np.isfinite(per_frame[i]).any() else float("nan")
 
     def better(a: int, b: int, by: float) -> bool:
-        """Candidate b's evidence beats a's by ``by`` or more (a NaN never wins)."""
+        """Candidate b's evidence beats a's by ``by`` or more, and strictly (a tie keeps a, also with ``by``
+        0; a NaN never wins)."""
         ea, eb = screen(a), screen(b)
-        return bool(np.isfinite(eb) and (not np.isfinite(ea) or ea - eb >= by))
+        return bool(np.isfinite(eb) and (not np.isfinite(ea) or (ea - eb >= by and ea > eb)))
 
     paired_legs = getattr(chain, "leg_evidence", "screened") == "paired"
     swap = np.full((3, C, n), np.nan)                 # per frame: evidence, likelihood, edge of the swaps
@@ -626,7 +631,7 @@ def choose_chain(data_of, candidates: list[ChainCandidate], settings, options, c
         if j < 0 or not np.isfinite(screen(i)) or not np.isfinite(screen(j)):
             return i if np.isfinite(screen(i)) or j < 0 or not np.isfinite(screen(j)) else j
         m = leg_margin(i, j)
-        return j if np.isfinite(m) and -m >= chain.leg_switch_margin else i
+        return j if np.isfinite(m) and -m >= chain.leg_switch_margin and m < 0 else i   # a tie keeps i
 
     def paired_phases(i: int) -> int:
         """leg_evidence 'paired': the leg order of candidate i's detections decided by the paired evidence

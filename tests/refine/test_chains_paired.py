@@ -66,6 +66,22 @@ def test_the_paired_margin_keeps_the_kept_chain_below_leg_switch_margin(monkeypa
     assert choice.ambiguous(0.1)                          # the winner stayed against better leg evidence
 
 
+def test_by_default_the_paired_evidence_decides_the_legs_without_a_prior_and_warns_below_0_1(monkeypatch):
+    # stress w30 (test, 2026-12-18f): the linker kept the wrong legs; the mirror's legs explain the images better
+    # by 0.046 nats per frame (paired), which the former prior (leg_switch_margin 0.1, screened) did not let win
+    defaults = ChainSettings()
+    assert (defaults.leg_evidence, defaults.leg_switch_margin, defaults.ambiguity_margin) == ("paired", 0.0, 0.1)
+    placed, legs, fit = {"kept": 0.0, "mirror": 0.1}, 0.046, 0.3
+    choice = _decide(monkeypatch, placed, legs, fit, phase_candidates=False)
+    assert choice.winner_name == "mirror" and choice.margin == pytest.approx(legs)
+    assert choice.ambiguous(defaults.ambiguity_margin)          # a small margin still warns
+    choice = _decide(monkeypatch, placed, 0.16, fit, phase_candidates=False)
+    assert choice.winner_name == "mirror" and not choice.ambiguous(defaults.ambiguity_margin)
+    # no leg evidence either way: the linker's chain stays (a tie goes to the kept chain), and warns
+    choice = _decide(monkeypatch, placed, 0.0, fit, phase_candidates=False)
+    assert choice.winner_name == "kept" and choice.ambiguous(defaults.ambiguity_margin)
+
+
 def test_swapped_legs_without_a_model_moves_the_phase_only():
     phase, heading = swapped_legs(None, np.array([0.1, 0.7]), np.zeros((2, 3)), np.array([0.2, 0.3]))
     np.testing.assert_allclose(phase, [0.6, 1.2])

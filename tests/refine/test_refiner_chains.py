@@ -221,9 +221,13 @@ def test_choose_chain_needs_the_kept_chain_first():
 # ------------------------------------------------------------------ the decision, on given evidence
 def _decide(monkeypatch, evidence, phases=None, n=20, **settings):
     """choose_chain on candidates whose screened evidence is given per frame: {name: (likelihood, edge)}
-    (arrays of n frames or scalars); phases {name: phase offset of its motion, cycles}."""
+    (arrays of n frames or scalars); phases {name: phase offset of its motion, cycles}. The rule decided on
+    the screened evidence as it is (``leg_evidence: screened``, ``leg_switch_margin`` 0.1: the defaults
+    until 2026-12-18f; the paired rule, today's default, is tested in test_chains_paired.py)."""
     import keypose_flow.refine.chains as chains
     import keypose_flow.refine.windows as windows
+
+    settings = {"leg_evidence": "screened", "leg_switch_margin": 0.1, **settings}
 
     T = n + 20
     phases = phases or {}
