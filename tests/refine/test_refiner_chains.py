@@ -105,9 +105,9 @@ def test_mirror_candidate_with_better_evidence_wins(mirrored, walking_scene, mon
     assert ev["mirror"] < ev["kept"]
     # the runner-up is the kept chain, half a cycle from the winner: the other leg in front
     assert dict(zip(names, np.asarray(poses["chain_phase_offset"], float)))["kept"] > 0.35
-    # the margin is stored, and it is the evidence gap
-    assert poses["chain_margin"] == pytest.approx(ev["kept"] - ev["mirror"])
-    assert poses["chain_margin"] > 0
+    # the margin is stored: with the paired leg evidence (the default) it is the paired statistic, the
+    # mirror's legs better than the kept chain's as the screened evidence also says (0.28 vs 0.21 here)
+    assert poses["chain_margin"] > 0 and poses["chain_margin"] != pytest.approx(ev["kept"] - ev["mirror"])
     # the refined motion follows the mirror: the legs are right at the true key postures
     assert _phase_error(poses, kf, kp) < 0.15
     codes = [d.code for d in ctx.diagnostics]
