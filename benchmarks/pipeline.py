@@ -108,7 +108,7 @@ def worker(args) -> int:
             print("KPF_STAGE " + json.dumps({"stage": sid, **stages[sid], "load": os.getloadavg()[0],
                                              "time": time.strftime("%H:%M:%S")}), flush=True)
 
-    sets = [f"scene.n_frames={args.n_frames}"] + list(args.set or [])
+    sets = ([f"scene.n_frames={args.n_frames}"] if args.n_frames > 0 else []) + list(args.set or [])
     w0, c0 = time.perf_counter(), time.process_time()
     pipeline = Path(args.pipeline) if args.pipeline else PIPELINE
     res = run_pipeline(str(pipeline), sets=sets, cache_dir=args.cache, from_=args.from_,
@@ -350,6 +350,9 @@ def main(argv=None) -> int:
     ap.add_argument("--walking-long", type=int, nargs="*", default=[], metavar="N",
                     help="frame counts of the long walking pipeline (walking.yaml up to appearance on a cheap "
                          "scene, one stage at a time), beside --baseline-python's installation, e.g. 200 800 1600")
+    ap.add_argument("--video-long", type=int, nargs="*", default=[], metavar="N",
+                    help="frame counts of source/video alone on the long clip written as a video (read_video, "
+                         "the person track, the resize), beside --baseline-python's installation")
     ap.add_argument("--walking-long-until", default=WALKING_LONG_UNTIL, metavar="STAGE",
                     help="the long walking pipeline's last stage (default appearance; refine adds the refiner)")
     ap.add_argument("--cached-only", action="store_true",
@@ -384,6 +387,8 @@ def main(argv=None) -> int:
                 long_runs(args, root)
             if args.walking_long:
                 walking_long_runs(args, root)
+            if args.video_long:
+                video_long_runs(args, root)
         finally:
             if not args.keep and not args.cache:
                 shutil.rmtree(root, ignore_errors=True)
@@ -533,6 +538,58 @@ def long_runs(args, root: Path) -> None:
         slope = (rb["peak_mb"] - ra["peak_mb"]) / (mb - ma)
         print(f"baseline installation: {slope:.2f} MB per frame of peak ({ma} -> {mb} frames): 15,000 frames would need "
               f"about {ra['peak_mb'] + slope * (15000 - ma):.0f} MB")
+
+
+def write_clip(n_frames: int, path: Path, cache: Path) -> tuple[int, int]:
+    """Render the long clip's scene (``LONG_STAGES``' source, ``n_frames``) with this code and write its
+    frames as an MJPG video at 25 fps, one frame at a time; returns (height, width)."""
+    import cv2
+    import numpy as np
+    from keypose_flow.engine.runner import run_pipeline
+    pl = long_pipeline(cache)
+    res = run_pipeline(str(pl), sets=[f"scene.n_frames={n_frames}"], cache_dir=str(cache), until="scene")
+    if not res.ok:
+        raise RuntimeError(f"rendering the {n_frames}-frame clip failed: {res.records['scene'].error}")
+    frames = res.artefact("scene")["frames"]
+    h, w = int(frames.shape[1]), int(frames.shape[2])
+    vw = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 25.0, (w, h))
+    for s in range(0, len(frames), 64):
+        for f in np.asarray(frames[s:s + 64]):
+            vw.write(f)
+    vw.release()
+    return h, w
+
+
+#: ``source/video`` on the long clip written as a video: the person tracked, the clip resized to bring her
+#: box to 100 px (keep_px empty: always resized), so both ``read_video`` and ``rescale_scene`` run
+VIDEO_LONG_PARAMS = {"fit_person_px": 100.0, "keep_px": []}
+
+
+def video_long_runs(args, root: Path) -> None:
+    """``source/video`` alone on the long clip as an MJPG video at each ``--video-long`` count, this code
+    beside the baseline installation: the stage's peak memory (the read, the person track, the resize)."""
+    import yaml
+    print("\n== source/video on the long clip written as an MJPG video (fit_person_px 100, keep_px []: resized), "
+          "fresh caches ==")
+    rows = []
+    for m in args.video_long:
+        vid = root / f"clip{m}.avi"
+        h, w = write_clip(m, vid, root / f"render{m}")
+        shutil.rmtree(root / f"render{m}", ignore_errors=True)
+        pl = root / f"video_long{m}.yaml"
+        pl.write_text(yaml.safe_dump({"name": "video_long", "stages": {"scene": {
+            "uses": "source/video", "params": {"video": str(vid), **VIDEO_LONG_PARAMS}}}}, sort_keys=False))
+        runs = []
+        base = args.baseline_python if args.baseline_python and m <= args.long_baseline_max else None
+        for name, py in [("this code", None)] + ([("baseline installation", base)] if base else []):
+            cache = root / f"vlong{m}{'base' if py else ''}"
+            runs.append((name, run_worker(0, cache, env=SEQUENTIAL, pipeline=pl, python=py)))
+            shutil.rmtree(cache, ignore_errors=True)
+        print(f"({m} frames of {w}x{h}: {m * w * h * 3 / 2 ** 20:.0f} MB decoded)")
+        _print_runs(m, runs, "this code")
+        rows.append((m, runs))
+        vid.unlink()
+    _print_totals(rows)
 
 
 def walking_long_runs(args, root: Path) -> None:
