@@ -197,7 +197,7 @@ def margin_table(rows: list[dict], margins=(0.0, 0.05, 0.07, 0.1, 0.12, 0.15, 0.
     return "\n".join(out)
 
 
-def margin_plot(rows: list[dict], path: str, margin: float = 0.15, z: float = 1.0) -> None:
+def margin_plot(rows: list[dict], path: str, margin: float = 0.15, z: float = 1.0, title: str = "") -> None:
     """The chain margin (nats per frame) against its z for every stored choice, right and wrong chains apart,
     the cues' disagreement marked, and the warning thresholds drawn."""
     import matplotlib
@@ -219,13 +219,13 @@ def margin_plot(rows: list[dict], path: str, margin: float = 0.15, z: float = 1.
                 kw.update(facecolors="none", edgecolors=kw.pop("c"), linewidths=1.5)
             ax.scatter(x, y, label=f"{v} chain{', cues disagree' if cues else ''} ({len(rs)})", **kw)
             for r, xi, yi in zip(rs, x, y):
-                if xi < 0.4:
+                if xi < 0.4 or v == "wrong":
                     ax.annotate(r["name"][:3], (xi, yi), fontsize=7, xytext=(3, 3), textcoords="offset points")
-    ax.axvline(margin, color="grey", ls="--", lw=1)
-    ax.axhline(z, color="grey", ls=":", lw=1)
+    ax.axvline(margin, color="grey", ls="--", lw=1, label=f"ambiguity_margin {margin:g}")
+    ax.axhline(z, color="grey", ls=":", lw=1, label=f"ambiguity_z {z:g}")
     ax.set_xlabel("margin: runner-up minus winner, nats per frame (the winner's mirror)")
     ax.set_ylabel("margin in standard errors (z, clipped to [-2, 12])")
-    ax.set_title(f"chain choice of {len(ok)} walking stress scenes (lost tracks left out)")
+    ax.set_title(f"chain choice of {len(ok)} walking stress scenes (lost tracks left out){title}", fontsize=10)
     ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -243,6 +243,9 @@ def main(argv=None) -> int:
     ap.add_argument("--margins", action="store_true", help="run nothing: the stored runs' chain margins, right and "
                     "wrong chains side by side, and what each warning threshold would warn (a Markdown table)")
     ap.add_argument("--plot", default="", help="with --margins: also draw margin against z to this PNG")
+    ap.add_argument("--plot-margin", type=float, default=0.15, help="the ambiguity_margin the plot draws (the "
+                    "stored runs' setting)")
+    ap.add_argument("--plot-z", type=float, default=1.0, help="the ambiguity_z the plot draws")
     a = ap.parse_args(argv)
     overrides = {k: _value(v) for k, v in (s.split("=", 1) for s in a.set)}
     paths = sorted(Path(p) for p in glob.glob(f"{a.cache}/stress/scenes/w*/manifest-{a.code}.json"))
@@ -255,7 +258,7 @@ def main(argv=None) -> int:
         rows = [stored_choice(p) for p in paths]
         print(margin_table(rows))
         if a.plot:
-            margin_plot(rows, a.plot)
+            margin_plot(rows, a.plot, margin=a.plot_margin, z=a.plot_z, title=f": stored runs of code {a.code}")
         if a.json:
             Path(a.json).write_text(json.dumps(rows, indent=1, default=lambda o: o.item() if hasattr(o, "item")
                                                else str(o)))
