@@ -92,6 +92,9 @@ class PlacementSettings(CleanBackgroundSettings):
     min_frames: int = param(5, "fewer measured frames: the poses are returned unchanged", low=1)
     min_height_px: float = param(24.0, "frames where the body is smaller than this (pixels) are not measured",
                                  low=0)
+    min_near: int = param(3, "walking (median): a frame takes the running median of its own window only when "
+                          "at least this many measured frames are in it; the others are filled (fill_unplaced) "
+                          "from the frames that are", low=1)
     fill_unplaced: bool = param(True, "walking: frames with no ground contact measured near them take the shift "
                                 "of the placed frames around them (linear in time between two, the nearest "
                                 "one's beyond the first or the last), their uncertainty growing with the gap "
@@ -754,7 +757,7 @@ def place_poses(joints: np.ndarray, root_xy: np.ndarray, valid: np.ndarray, came
                 n_filled = int((valid & ~okd).sum())
             elif periodic:
                 sm, spread, count = _running_stats(dd, okd, settings.smooth_frames)
-                near = count >= 3
+                near = count >= settings.min_near
                 shift = np.where(valid & near, sm, 0.0)
                 sigma = np.where(valid & near, np.maximum(1.4826 * spread, settings.min_sigma), np.inf)
             else:

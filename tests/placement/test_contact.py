@@ -337,3 +337,27 @@ def test_robust_smoother_places_a_clip_like_the_median():
                       PlacementSettings(smoother="robust"))
     assert res.success and np.isfinite(res.sigma).all()
     assert np.median(np.abs(res.root_xy[:, 1] - xy[:, 1])) < 0.045
+
+
+def test_min_near_fills_the_frames_whose_window_holds_few_measurements():
+    """A frame whose running-median window holds fewer than ``min_near`` measured frames (the gap's edge)
+    is filled from the frames that hold enough, instead of taking the median of the few at the edge."""
+    model, phase, alpha, xy, heading, cams, frames, bgs, J1 = scene(1.1, n=40)
+    n = len(phase)
+    far = xy + np.array([0.0, 0.3])
+    J_far = model.joints(phase, alpha, far, heading)
+    frames = frames.copy()
+    frames[-15:] = bgs[-15:]                       # the person not visible in the last 15 frames
+    three = place_poses(J_far, far, np.ones(n, bool), cams, frames, bgs, standard_body, True)
+    ten = place_poses(J_far, far, np.ones(n, bool), cams, frames, bgs, standard_body, True,
+                      PlacementSettings(min_near=10))
+    measured = np.isfinite(three.details["depth"])
+    assert measured[:25].sum() >= 20 and not measured[25:].any()
+    # smooth_frames 25: frame t's window is t-12 .. t+12
+    count = np.array([measured[max(t - 12, 0):t + 13].sum() for t in range(n)])
+    assert three.details["n_filled"] == (count < 3).sum() and (count[-5:] < 3).all()
+    assert ten.details["n_filled"] == (count < 10).sum() > three.details["n_filled"]
+    own = np.flatnonzero(count >= 10)
+    edge = own[-1]                                 # the last frame placed from its own window
+    assert ten.shift[edge + 1:] == pytest.approx(np.full(n - edge - 1, ten.shift[edge]))
+    assert np.array_equal(ten.shift[own], three.shift[own])
