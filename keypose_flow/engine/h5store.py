@@ -102,13 +102,27 @@ def _write_adopting(g: Any, art: Mapping[str, Any], prefix: str, moves: dict[str
             _write_group(g, {k: v})
 
 
+#: a spool file whose datasets the artefact does not use hold more than this fraction of its bytes is
+#: copied, not adopted (HDF5 does not give a deleted dataset's space back: the entry would keep it)
+ADOPT_MAX_UNUSED = 0.25
+
+
 def can_adopt(art: Mapping[str, Any], spool_file: str) -> bool:
     """Whether :func:`write_artefact` may move the lazy leaves of ``art`` out of ``spool_file`` (each
-    one a distinct dataset of that file) instead of copying them."""
+    one a distinct dataset of that file) instead of copying them: not when the file's other datasets
+    (e.g. a stage's intermediate spools: a video's frames before its resize) are more than
+    :data:`ADOPT_MAX_UNUSED` of its size."""
     leaves = _lazy_leaves(art)
     names = [getattr(v, "name", None) for _, v in leaves]
-    return bool(leaves) and all(isinstance(v, LazyArray) and v.path == os.path.abspath(spool_file)
-                                for _, v in leaves) and len(set(names)) == len(names)
+    if not (bool(leaves) and all(isinstance(v, LazyArray) and v.path == os.path.abspath(spool_file)
+                                 for _, v in leaves) and len(set(names)) == len(names)):
+        return False
+    try:
+        size = os.path.getsize(spool_file)
+    except OSError:
+        return False
+    used = sum(int(v.nbytes) for _, v in leaves)
+    return size - used <= ADOPT_MAX_UNUSED * size
 
 
 def write_artefact(path: str, art: Mapping[str, Any], provenance: Mapping[str, str],

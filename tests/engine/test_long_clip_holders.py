@@ -168,3 +168,33 @@ def test_the_person_free_background_stage_writes_spools_with_the_in_memory_value
     want, want_tr = person_free_background(frames, medians, Hg, masks, valid, params)
     assert np.array_equal(mem["frames"], want) and np.array_equal(mem["trusted"], want_tr)
     assert not np.array_equal(want, medians)          # something was rebuilt
+
+
+def test_a_spool_file_mostly_of_intermediate_spools_is_copied_not_adopted(tmp_path):
+    """A stage's scratch file becomes the cache entry (no copy) unless most of it is spools the artefact
+    does not use (HDF5 keeps a deleted dataset's bytes: the entry would carry a dead copy of the clip)."""
+    from keypose_flow.engine import h5store
+    from keypose_flow.engine.hashing import digest_artefact, normalize_artefact
+    spools = Spools(tmp_path)
+    frames = np.random.default_rng(2).integers(0, 256, (40, 30, 40, 3), dtype=np.uint8)
+    raw, small = spools(frames.shape, np.uint8), spools((40, 15, 20, 3), np.uint8)
+    for t in range(40):
+        raw[t] = frames[t]
+        small[t] = frames[t, ::2, ::2]
+    out = small.finish()
+    raw.finish()
+    spools.file.close()
+    art = normalize_artefact({"frames": out, "n": 40})
+    assert not h5store.can_adopt(art, spools.path)            # 4/5 of the file is the unused raw clip
+    want = digest_artefact(art)
+    h5store.write_artefact(str(tmp_path / "entry.h5"), art, {"plugin": "x"}, adopt=spools.path)
+    back = h5store.read_artefact(str(tmp_path / "entry.h5"))
+    assert digest_artefact(normalize_artefact(back)) == want
+    assert (tmp_path / "entry.h5").stat().st_size < 0.5 * frames.nbytes
+    only = Spools(tmp_path / "x") if (tmp_path / "x").mkdir() is None else None
+    sp = only((40, 15, 20, 3), np.uint8)
+    for t in range(40):
+        sp[t] = frames[t, ::2, ::2]
+    la = sp.finish()
+    only.file.close()
+    assert h5store.can_adopt(normalize_artefact({"frames": la}), only.path)     # nothing unused: adopted
