@@ -29,7 +29,8 @@ Usage::
 ``CACHE/calibration/tracks/NAME.npz``; delete it after a tracker change) and ``source/video``'s own
 camera estimate with its fallbacks, against the truth, per scene and as a distribution (median, 90th
 percentile, worst; within the #16 targets). ``--chain pairs`` / ``--no-silhouettes`` give the
-measurements of before 2026-12-18c (frame-to-frame homographies; boxes only) for a then -> now.
+measurements of before 2026-12-18c (frame-to-frame homographies; boxes only), ``--gait`` the camera with the
+gait prior (``source/video``'s ``calibration_gait``, off by default), for a then -> now.
 
 Run under ``nice``, one process; ~2 pipeline runs a scene (the true-camera one is an engine-cache hit
 when the stress harness ran the scene with the same code and cache).
@@ -54,10 +55,12 @@ if str(ROOT) not in sys.path:
 DEFAULT_SCENES = ("w06", "w30", "w04", "w07")
 
 
-def run(bundle: Path, cache: Path, manifest: Path, estimated: bool) -> tuple[int, str, float]:
+def run(bundle: Path, cache: Path, manifest: Path, estimated: bool, gait: bool = False) -> tuple[int, str, float]:
     """One pipeline run until ``refine`` (one core); returns (exit code, output tail, wall s)."""
     scene = ["--set", f"scene.video={json.dumps(str(bundle / 'video.avi'))}"] if estimated else \
         ["--set", f"scene.bundle={json.dumps(str(bundle))}"]
+    if estimated and gait:
+        scene += ["--set", "scene.calibration_gait=true"]
     args = [sys.executable, "-m", "keypose_flow.cli", "run", str(ROOT / "pipelines" / "walking.yaml"),
             "--swap", "scene=source/video", *scene, "--set", "scene.groundtruth=false", "--until", "refine",
             "--cache", str(cache), "--manifest", str(manifest)]
@@ -123,7 +126,7 @@ def camera_errors(est: dict, truth: dict, ref: int, width: int) -> dict:
             "focal_assumed": "ASSUMED" in str(est.get("message", "")) or "assumed" in str(est.get("message", ""))}
 
 
-def measure(folder: Path, cache: Path) -> dict:
+def measure(folder: Path, cache: Path, gait: bool = False) -> dict:
     """Both runs of one scene, scored."""
     from keypose_flow.evaluation import mpjpe
     from keypose_flow.scenes.bundle import read_groundtruth
@@ -134,8 +137,8 @@ def measure(folder: Path, cache: Path) -> dict:
     work = cache / "calibration"
     work.mkdir(parents=True, exist_ok=True)
     for tag, est in (("true", False), ("estimated", True)):
-        man = work / f"{name}-{tag}.json"
-        rc, text, wall = run(folder / "bundle", cache, man, est)
+        man = work / f"{name}-{tag}{'-gait' if gait and est else ''}.json"
+        rc, text, wall = run(folder / "bundle", cache, man, est, gait)
         out[f"{tag}_wall_s"] = round(wall, 1)
         poses = artefact(man, "refine") if rc == 0 and man.is_file() else None
         if poses is None:
@@ -170,7 +173,7 @@ class _Ctx:
         self.warnings.append(code)
 
 
-def camera_only(folder: Path, cache: Path, chain: str, silhouettes: bool) -> dict:
+def camera_only(folder: Path, cache: Path, chain: str, silhouettes: bool, gait: bool = False) -> dict:
     """The automatic camera of one rendered scene (no pipeline), scored against the truth."""
     from keypose_flow.persons import PersonConfig, track_person
     from keypose_flow.scenes.bundle import read_groundtruth, read_video
@@ -178,7 +181,7 @@ def camera_only(folder: Path, cache: Path, chain: str, silhouettes: bool) -> dic
     from plugins.source.video import Params, VideoSource
 
     name = folder.name.rsplit("-", 1)[0]
-    frames, _ = read_video(folder / "bundle" / "video.avi", 0, None, 1)
+    frames, fps = read_video(folder / "bundle" / "video.avi", 0, None, 1)
     truth = read_groundtruth(folder / "truth.h5")
     store = cache / "calibration" / "tracks"
     store.mkdir(parents=True, exist_ok=True)
@@ -195,12 +198,13 @@ def camera_only(folder: Path, cache: Path, chain: str, silhouettes: bool) -> dic
         pass
     trk = _Track()
     trk.boxes, trk.static, trk.success = boxes, static, bool(np.isfinite(boxes).all(axis=1).any())
-    scene = {"frames": frames, "name": name}
+    scene = {"frames": frames, "name": name, "fps": float(fps)}
     ctx = _Ctx()
     out = {"name": name, "static": static}
     try:
         VideoSource._estimate_camera(scene, trk, Params(video="x", calibration_chain=chain,
-                                                        calibration_silhouettes=silhouettes), ctx)
+                                                        calibration_silhouettes=silhouettes,
+                                                        calibration_gait=gait), ctx)
     except ValueError as exc:
         out["error"] = str(exc)[:300]
         return out
@@ -211,15 +215,16 @@ def camera_only(folder: Path, cache: Path, chain: str, silhouettes: bool) -> dic
     return out
 
 
-def camera_only_main(dirs: list[Path], cache: Path, chain: str, silhouettes: bool, json_out: str) -> int:
+def camera_only_main(dirs: list[Path], cache: Path, chain: str, silhouettes: bool, json_out: str,
+                     gait: bool = False) -> int:
     print(f"load average {' '.join(f'{x:.1f}' for x in os.getloadavg())} on {os.cpu_count()} cores; "
-          f"chain {chain}, silhouettes {silhouettes}")
+          f"chain {chain}, silhouettes {silhouettes}, gait {gait}")
     print("| scene | camera | focal est / true px (err %) | horizon est / true px (err) | "
           "camera height est / true m (err %) | warnings |")
     print("|---|---|---|---|---|---|")
     rows = []
     for d in dirs:
-        r = camera_only(d, cache, chain, silhouettes)
+        r = camera_only(d, cache, chain, silhouettes, gait)
         rows.append(r)
         if "error" in r:
             print(f"| {r['name']} | {'static' if r['static'] else 'moving'} | — | — | — | {r['error'][:120]} |",
@@ -257,6 +262,8 @@ def main(argv=None) -> int:
     ap.add_argument("--chain", default="keyframes", choices=("keyframes", "pairs"),
                     help="--camera-only: the moving camera's homographies (pairs: before 2026-12-18c)")
     ap.add_argument("--no-silhouettes", action="store_true", help="--camera-only: static cameras from boxes only")
+    ap.add_argument("--gait", action="store_true",
+                    help="the estimated camera with the gait prior (source/video's calibration_gait, off by default)")
     a = ap.parse_args(argv)
     cache = Path(a.cache)
     dirs = sorted(d for d in (cache / "stress" / "scenes").glob("*") if (d / "truth.h5").is_file()
@@ -265,14 +272,14 @@ def main(argv=None) -> int:
         print(f"no rendered scenes {a.only} under {cache}/stress/scenes", file=sys.stderr)
         return 2
     if a.camera_only:
-        return camera_only_main(dirs, cache, a.chain, not a.no_silhouettes, a.json)
+        return camera_only_main(dirs, cache, a.chain, not a.no_silhouettes, a.json, a.gait)
     print(f"load average {' '.join(f'{x:.1f}' for x in os.getloadavg())} on {os.cpu_count()} cores")
     rows = []
     print("| scene | MPJPE true camera (raw / ground-aligned) mm | estimated camera (ground-aligned) mm | ratio | "
           "focal est / true px (err %) | horizon est / true px (err) | camera height est / true m (err %) |")
     print("|---|---|---|---|---|---|---|")
     for d in dirs:
-        r = measure(d, cache)
+        r = measure(d, cache, a.gait)
         rows.append(r)
         g = r.get
 

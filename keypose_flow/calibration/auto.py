@@ -16,14 +16,14 @@ before her boxes, and last a camera at eye height (``camera_assumed``).
 """
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from .estimate import CameraEstimate, EstimateConfig, estimate_camera
+from .gait import GaitMeasure
 
-__all__ = ["person_measurements", "auto_camera", "AutoCamera", "CHAINS"]
+__all__ = ["person_measurements", "gait_measure", "auto_camera", "AutoCamera", "CHAINS"]
 
 CHAINS = ("keyframes", "pairs")
 
@@ -69,6 +69,30 @@ def person_measurements(frames: np.ndarray, boxes: np.ndarray, static: bool, *, 
     return H_pair, axes
 
 
+def gait_measure(frames: np.ndarray, boxes: np.ndarray, fps: float | None, *, hold: bool = False
+                 ) -> GaitMeasure | None:
+    """Her step period for :func:`auto_camera`'s gait prior
+    (:func:`keypose_flow.calibration.gait.step_period`); None for a person who stays in place (``hold``:
+    a golfer has no gait) or without a frame rate.
+
+    Parameters
+    ----------
+    frames : ndarray of shape (T, H, W, 3)
+    boxes : ndarray of shape (T, 4)
+        Her boxes, pixels of ``frames``; NaN rows where she is not found.
+    fps : float or None
+    hold : bool
+
+    Returns
+    -------
+    GaitMeasure or None
+    """
+    if hold or not fps or not np.isfinite(np.asarray(boxes, float)).all(axis=1).any():
+        return None
+    from .gait import step_period
+    return step_period(frames, boxes, float(fps))
+
+
 @dataclass
 class AutoCamera:
     """What :func:`auto_camera` chose.
@@ -101,6 +125,20 @@ EYE_HEIGHT = 0.94
 PRIOR_MAX_SIGMAS = 2.5
 
 
+def _gait_finding(out: AutoCamera) -> AutoCamera:
+    """Add ``camera_from_gait`` when the estimate's focal length rests on the gait prior."""
+    g = out.estimate.gait
+    if g.get("focal_from_gait"):
+        e = out.estimate
+        out.warnings.append((
+            "camera_from_gait", f"the focal length f = {e.f_px:.0f} +- {e.sigma.get('focal_px', float('nan')):.0f} px "
+            f"comes from the person's gait (a step every {g['period']:.1f} frames; steps assumed 0.49 x stature "
+            f"x/÷ 1.12, CMU walking trials; hers {g['step_per_stature']:.2f} x on the fitted ground), not from the "
+            "geometry: positions and distances scale with it; give focal_px in camera.yaml to replace it",
+            {"f_px": float(e.f_px), "sigma_f_px": float(e.sigma.get("focal_px", float("nan"))), **g}))
+    return out
+
+
 def _loose(cfg: EstimateConfig) -> EstimateConfig:
     return replace(cfg, max_sigma_pitch_deg=3 * cfg.max_sigma_pitch_deg,
                    max_rel_sigma_height=3 * cfg.max_rel_sigma_height)
@@ -109,7 +147,8 @@ def _loose(cfg: EstimateConfig) -> EstimateConfig:
 def auto_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: float, static: bool,
                 H_pair: np.ndarray | None = None, axes: np.ndarray | None = None,
                 focal_guess: float | None = None, partial: dict | None = None,
-                config: EstimateConfig | None = None, height_prior_sigma: float = 0.3) -> AutoCamera:
+                config: EstimateConfig | None = None, height_prior_sigma: float = 0.3,
+                gait: GaitMeasure | None = None) -> AutoCamera:
     """The camera of a clip without camera.yaml, with its fallbacks in a fixed order.
 
     The fits of steps 1-3 are refused when their roll lies beyond 2.5 sigma of the roll prior (5 deg; a
@@ -159,12 +198,19 @@ def auto_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: float,
         The strict tolerances (the loose ones are 3x its horizon and height tolerances).
     height_prior_sigma : float
         Standard deviation of the camera-height prior of step 3, in log (0.3: x/÷ 1.35).
+    gait : GaitMeasure, optional
+        Her step period (:func:`keypose_flow.calibration.gait.step_period`). When measured, every step
+        fits with the gait prior (``EstimateConfig.gait_period``: her steps 0.494 x stature x/÷ 1.12, a
+        focal-length prior x/÷ 1.65 around ``focal_guess``); a focal length the gait rather than the
+        geometry fixes is reported (``camera_from_gait``). None or unsuccessful: no gait prior.
 
     Returns
     -------
     AutoCamera
     """
     cfg = config or EstimateConfig()
+    if gait is not None and gait.success:
+        cfg = replace(cfg, gait_period=float(gait.period))
     given = {k: float(v) for k, v in (partial or {}).items() if v is not None}
     f_guess = float(focal_guess) if focal_guess else float(max(width, height))
     boxes = np.asarray(boxes, float)
@@ -205,6 +251,7 @@ def auto_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: float,
                     {"sigma": dict(e.sigma), "assumed": assumed, "measurements": kind}))
             elif note:
                 e.message += note
+            _gait_finding(out)
             if assumed:
                 out.warnings.append((
                     "camera_assumed", f"the clip does not determine {', '.join(assumed)}; assumed "
@@ -230,7 +277,7 @@ def auto_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: float,
                 # the horizon 437 px off), and the clip is the suspect
                 continue
             assumed = sorted({"camera_height_m"} | {str(k) for k in e.assumed})
-            return AutoCamera(e, [(
+            return _gait_finding(AutoCamera(e, [(
                 "camera_assumed", f"the person's motion determines the camera only loosely ({first}); the "
                 f"camera height is a prior ({h0:.2f} m, a camera at eye height, x/÷ "
                 f"{np.exp(height_prior_sigma):.2f}) combined with the clip: camera height "
@@ -241,7 +288,7 @@ def auto_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: float,
                 "camera.yaml to replace them",
                 {"assumed": assumed, "f_px": float(e.f_px), "horizon_v": float(e.horizon_v),
                  "camera_height_m": float(e.camera_height_m), "sigma": dict(e.sigma),
-                 "measurements": kind})], kind, "prior")
+                 "measurements": kind})], kind, "prior"))
     # the clip does not determine the horizon: a hand-held or tripod camera at eye height sees the horizon
     # through the person's eyes (~6 % of her height below the top of the head)
     eye = float(np.median(boxes[ok, 1] + 0.06 * (boxes[ok, 3] - boxes[ok, 1])))
@@ -251,21 +298,17 @@ def auto_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: float,
         guess = {k: v for k, v in guess.items() if k not in given}
         if not guess:
             continue
+        # the guesses are held like given values and reported as assumed (the message is built so)
         e = estimate_camera(boxes, width, height, stature_m=stature_m, static=static, H_pair=H_pair,
-                            partial={**given, **guess}, assume_focal_px=f_guess, axes=ax0, config=cfg)
+                            partial={**given, **guess}, assume_focal_px=f_guess, axes=ax0, config=cfg,
+                            assumed_keys=tuple(guess))
         if e.success:
-            e.given = tuple(k for k in e.given if k in given)
             assumed = sorted(set(guess) | set(e.assumed))
-            # the fit held the guesses as if given: its message says which were assumed
-            m = re.search(r"estimated from the person \(([^)]*)\)", e.message)
-            if m:
-                said = [f"assumed: {', '.join(assumed)}"] + ([f"given: {', '.join(sorted(e.given))}"] if e.given else [])
-                e.message = f"{e.message[:m.start()]}estimated from the person ({'; '.join(said)}){e.message[m.end():]}"
-            return AutoCamera(e, [(
+            return _gait_finding(AutoCamera(e, [(
                 "camera_assumed", f"the person's motion does not determine the camera ({first}); "
                 f"assumed {', '.join(assumed)} (a camera at eye height: horizon through her "
                 f"eyes at v = {eye:.0f} px): positions and stature scale with these guesses; "
                 "give focal_px / horizon / camera height in camera.yaml to replace them",
-                {"assumed": assumed, "horizon_v": eye, "f_px": float(e.f_px)})], sources[0][0], "eye")
+                {"assumed": assumed, "horizon_v": eye, "f_px": float(e.f_px)})], sources[0][0], "eye"))
         est = e
     return AutoCamera(est, [], sources[0][0], "failed")

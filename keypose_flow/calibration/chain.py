@@ -43,7 +43,7 @@ def _box_mask(shape: tuple[int, int], boxes: list[np.ndarray], s: float, grow: f
 
 def keyframe_chain(frames: np.ndarray, boxes: np.ndarray | None = None, *, width: int = 320, hop: int = 15,
                    ransac_px: float = 1.0, max_corners: int = 600, min_inliers: int = 12,
-                   person_grow: float = 0.15) -> np.ndarray:
+                   person_grow: float = 0.15, seed: int = 0) -> np.ndarray:
     """Background homographies between consecutive frames, measured over keyframe hops.
 
     Parameters
@@ -67,6 +67,9 @@ def keyframe_chain(frames: np.ndarray, boxes: np.ndarray | None = None, *, width
         Fewer inliers: the frame's homography is taken as its prediction (the previous frame's motion
         continued), or the identity at a keyframe.
     person_grow : float
+    seed : int
+        OpenCV's RNG is seeded with it before every RANSAC fit (``cv2.setRNGSeed``): its state is per
+        thread and carries over from earlier calls, so without it the chain depended on what ran before.
 
     Returns
     -------
@@ -132,6 +135,7 @@ def keyframe_chain(frames: np.ndarray, boxes: np.ndarray | None = None, *, width
                 uv = np.clip(np.round(nxt).astype(int), 0, [size[0] - 1, size[1] - 1])
                 ok &= inside[uv[:, 1], uv[:, 0]] > 0
             if ok.sum() >= min_inliers:
+                cv2.setRNGSeed(int(seed))       # RANSAC: the same inputs give the same chain
                 Hk, inl = cv2.findHomography(kf_pts[ok].astype(np.float64), nxt[ok].astype(np.float64),
                                              cv2.RANSAC, ransac_px, maxIters=2000, confidence=0.999)
                 if Hk is not None and inl is not None and inl.sum() >= min_inliers and np.isfinite(Hk).all():

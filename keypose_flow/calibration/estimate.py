@@ -131,6 +131,21 @@ class EstimateConfig:
         tolerances (the prior determines them); their posterior sigmas are reported.
     height_prior_sigma : float
         Standard deviation of the prior on ``log(camera height)``.
+    gait_period : float
+        Frames per step of her walk (:func:`keypose_flow.calibration.gait.step_period`; NaN: no gait
+        prior, the default). With it the fit has two more residuals: her step on the ground,
+        ``log(step / (gait_step_per_stature x stature)) / gait_log_sigma``
+        (:func:`keypose_flow.calibration.gait.step_length`, every frame with a box), and a weak prior on
+        the focal length, ``log(f / f0) / gait_focal_log_sigma`` with ``f0`` the ``assume_focal_px`` (else
+        max(width, height)); the focal length is then accepted with a relative sigma up to
+        ``max_rel_sigma_focal_gait``.
+    gait_step_per_stature, gait_log_sigma : float
+        Step length / stature and the standard deviation of its log (CMU train walking trials:
+        0.494, 0.115; :mod:`keypose_flow.calibration.gait`).
+    gait_focal_log_sigma : float
+        Standard deviation of the log of the focal-length prior that accompanies the gait residual.
+    max_rel_sigma_focal_gait : float
+        Largest accepted relative standard deviation of the focal length when the gait residual is on.
     """
 
     min_frames: int = 10
@@ -150,6 +165,11 @@ class EstimateConfig:
     pan_sigma_deg: float = 0.05
     height_prior_m: float = float("nan")
     height_prior_sigma: float = 0.3
+    gait_period: float = float("nan")
+    gait_step_per_stature: float = 0.494
+    gait_log_sigma: float = 0.115
+    gait_focal_log_sigma: float = 0.5
+    max_rel_sigma_focal_gait: float = 0.15
 
 
 @dataclass
@@ -203,6 +223,11 @@ class CameraEstimate:
     H_ground : ndarray of shape (T, 3, 3)
         Ground -> pixels of every frame (the chain applied to ``H_ground_ref``; one matrix repeated for a
         static camera). NaN where unknown.
+    gait : dict
+        With the gait residual (``EstimateConfig.gait_period``): ``period`` (frames per step), ``step_m``
+        (her step on the fitted ground, metres), ``step_per_stature`` and ``focal_from_gait`` (the focal
+        length was accepted only within ``max_rel_sigma_focal_gait``: the gait, not the geometry, fixes
+        it). Empty without.
     """
 
     success: bool
@@ -229,6 +254,7 @@ class CameraEstimate:
     rms_px: float = float("nan")
     n_valid: int = 0
     H_ground: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 3)))
+    gait: dict = field(default_factory=dict)
 
     def summary(self) -> dict[str, Any]:
         """Scalars of the estimate as plain Python values (for reports and YAML comments)."""
@@ -363,6 +389,39 @@ class _Model:
         self.turning = False                # a camera that only turns: no roll in any frame
         self.pan_sigma = np.radians(0.05)
         self.h_prior: tuple[float, float] | None = None     # (log median, sigma) of the camera height
+        # the gait prior (set_gait): her foot in every frame with a box, those frames' chain, the period
+        self.gait: dict | None = None
+
+    def set_gait(self, foot: np.ndarray, chain: np.ndarray | None, period: float, target_m: float,
+                 log_sigma: float, f0: float, f_log_sigma: float) -> None:
+        """Residuals of her step length (log, / ``log_sigma``) against ``target_m`` and of the focal
+        length against ``f0`` (log, / ``f_log_sigma``); ``foot`` (T, 2) pixels with NaN rows, ``chain``
+        (T, 3, 3) pixels of the reference frame -> frame t (None: a static camera)."""
+        self.gait = {"foot": np.asarray(foot, float), "chain": chain, "period": float(period),
+                     "target": float(np.log(target_m)), "sigma": float(log_sigma),
+                     "f0": float(np.log(f0)), "f_sigma": float(f_log_sigma)}
+
+    def step_m(self, f: float, pitch: float, roll: float, h: float) -> float:
+        """Her step length on the ground of these camera parameters, metres (NaN: not measurable)."""
+        from .gait import ground_points, step_from_ground
+
+        g = self.gait
+        H = level_camera(f, pitch, roll, h, self.W, self.Hh)[3]
+        with np.errstate(all="ignore"):
+            Ht = H if g["chain"] is None else g["chain"] @ H
+            return step_from_ground(ground_points(Ht, g["foot"]), g["period"])
+
+    def gait_residuals(self, f: float, pitch: float, roll: float, h: float) -> np.ndarray:
+        """The gait's residuals (step, then focal length when free); empty without the gait prior."""
+        if self.gait is None:
+            return np.zeros(0)
+        g = self.gait
+        L = self.step_m(f, pitch, roll, h)
+        # not measurable at these parameters (her feet beyond the horizon): no information, not a penalty
+        r = [(np.log(L) - g["target"]) / g["sigma"] if np.isfinite(L) and L > 0 else 0.0]
+        if "logf" in self.free:
+            r.append((np.log(f) - g["f0"]) / g["f_sigma"])
+        return np.array(r, float)
 
     def _fixed_params(self) -> set[str]:
         s = set()
@@ -476,13 +535,14 @@ class _Model:
         prior = np.array([q[2] / self.roll_sigma]) if "roll" in self.free else np.zeros(0)
         if self.h_prior is not None and "logh" in self.free:
             prior = np.append(prior, (np.log(q[3]) - self.h_prior[0]) / self.h_prior[1])
-        return np.concatenate([r[:, 0], r[ax, 1], self.chain_residuals(*q), prior])
+        return np.concatenate([r[:, 0], r[ax, 1], self.chain_residuals(*q), prior, self.gait_residuals(*q)])
 
     def prior_cost(self, f: float, pitch: float, roll: float, h: float) -> float:
-        """Squared residual of the camera-height prior (0 without one)."""
+        """Squared residuals of the camera-height prior and the gait (0 without them)."""
+        c = float(np.sum(self.gait_residuals(f, pitch, roll, h) ** 2))
         if self.h_prior is None or "logh" not in self.free:
-            return 0.0
-        return float(((np.log(h) - self.h_prior[0]) / self.h_prior[1]) ** 2)
+            return c
+        return c + float(((np.log(h) - self.h_prior[0]) / self.h_prior[1]) ** 2)
 
     def frame_errors(self, p: np.ndarray) -> np.ndarray:
         """Per-frame residual size in units where the median is about one sigma."""
@@ -543,7 +603,7 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
                     static: bool = True, H_pair: np.ndarray | None = None,
                     partial: dict | None = None, ref_frame: int | None = None,
                     assume_focal_px: float | None = None, config: EstimateConfig | None = None,
-                    axes: np.ndarray | None = None) -> CameraEstimate:
+                    axes: np.ndarray | None = None, assumed_keys: tuple = ()) -> CameraEstimate:
     """Estimate focal length, horizon and camera height from a person's boxes.
 
     Parameters
@@ -581,6 +641,9 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
         NaN elsewhere. With at least ``config.min_axis_frames`` finite rows, only those frames are fitted,
         with 2-D head-minus-foot residuals (the lean shows the vertical vanishing point); the boxes of
         the other frames are not used. Fewer: ignored (the boxes are fitted).
+    assumed_keys : tuple of str
+        Keys of ``partial`` that are the caller's guesses, not the user's knowledge: held like the
+        others, but reported as ``assumed`` (and in the message as "assumed: ..."), not as ``given``.
 
     Returns
     -------
@@ -608,6 +671,11 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
     if bad:
         raise ValueError(f"estimate_camera: unknown partial key(s) {bad}; allowed: {list(PARTIAL_KEYS)}")
     fixed = {k: float(v) for k, v in partial.items() if v is not None}
+    guessed = tuple(sorted({str(k) for k in assumed_keys}))
+    if set(guessed) - set(fixed):
+        raise ValueError(f"estimate_camera: assumed_keys {sorted(set(guessed) - set(fixed))} are not in partial "
+                         f"{sorted(fixed)}: an assumed value must be given in partial too")
+    known = tuple(k for k in sorted(fixed) if k not in guessed)
     for k in ("focal_px", "camera_height_m"):
         if k in fixed and not (np.isfinite(fixed[k]) and fixed[k] > 0):
             raise ValueError(f"estimate_camera: partial {k} must be positive, got {fixed[k]}")
@@ -660,7 +728,7 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
             camera_height_m=float(kw.get("h", np.nan)), K=nan3, R=nan3, t=np.full(3, np.nan),
             H_ground_ref=nan3, ref_frame=ref_frame, pitch_rad=float(kw.get("pitch", np.nan)),
             roll_rad=float(kw.get("roll", np.nan)), stature_m=float(stature_m), width=width, height=height,
-            static=bool(static), sigma=kw.get("sigma", {}), given=tuple(sorted(fixed)),
+            static=bool(static), sigma=kw.get("sigma", {}), given=known, assumed=guessed,
             unobserved=tuple(unobserved), inliers=kw.get("inliers", np.zeros(T, bool)),
             rms_px=float(kw.get("rms", np.nan)), n_valid=int(valid.sum()), H_ground=np.full((T, 3, 3), np.nan))
 
@@ -684,6 +752,20 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
         if not cfg.height_prior_sigma > 0:
             raise ValueError(f"estimate_camera: height_prior_sigma must be positive, got {cfg.height_prior_sigma}")
         model.h_prior = (float(np.log(cfg.height_prior_m)), float(cfg.height_prior_sigma))
+    gait_on = bool(np.isfinite(cfg.gait_period) and cfg.gait_period > 0)
+    if gait_on:
+        if not (cfg.gait_log_sigma > 0 and cfg.gait_focal_log_sigma > 0 and cfg.gait_step_per_stature > 0):
+            raise ValueError("estimate_camera: gait_step_per_stature, gait_log_sigma and gait_focal_log_sigma "
+                             f"must be positive, got {cfg.gait_step_per_stature}, {cfg.gait_log_sigma}, "
+                             f"{cfg.gait_focal_log_sigma}")
+        # every frame with a box (not only the axis frames): the step needs a continuous track
+        gfoot = np.where((good_box & (np.isfinite(chain).all(axis=(1, 2)) if chain is not None else good_box))[:, None],
+                         box_points(boxes)[1], np.nan)
+        # two strides with a foot point at least (a clip with her seen for less says nothing about her steps)
+        gait_on = int(np.isfinite(gfoot).all(axis=1).sum()) >= 4 * cfg.gait_period
+        if gait_on:
+            model.set_gait(gfoot, chain, cfg.gait_period, cfg.gait_step_per_stature * float(stature_m),
+                           cfg.gait_log_sigma, float(assume_focal_px or max(width, height)), cfg.gait_focal_log_sigma)
 
     # --- coarse consensus search (truncated quadratic cost) on at most 60 frames ---
     sub = np.unique(np.linspace(0, len(vi) - 1, min(len(vi), 60)).round().astype(int))
@@ -782,6 +864,8 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
                     "ground points in camera.yaml", missing_all, **common)
 
     # --- uncertainty of the derived quantities ---
+    sd_geo = np.full(3, np.inf)
+    f_rel_tol = max(cfg.max_rel_sigma_focal, cfg.max_rel_sigma_focal_gait) if gait_on else cfg.max_rel_sigma_focal
     sigma = {k: 0.0 for k in PARTIAL_KEYS}
     if len(p):
         eps = 1e-6
@@ -799,9 +883,14 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
         s2 = float(base @ base) / dof
         s2 = max(s2, 0.25)       # boxes are quantised to pixels: never trust a sub-half-pixel fit
         tau = _autocorr_time(rin)
+        # the gait's rows (last) are in units of their own sigma: the pixel residuals' noise scale
+        # s2 tau must not inflate them (it would make a x/÷ 1.12 step prior a x/÷ 1.6 one)
+        ng = len(model.gait_residuals(*model.unpack(p)))
+        if ng:
+            J[-ng:] /= np.sqrt(s2 * tau)
 
-        def derived_sd(cols: list[int]) -> np.ndarray:
-            Jc, Gc = J[:, cols], G[:, cols]
+        def derived_sd(cols: list[int], rows: slice = slice(None)) -> np.ndarray:
+            Jc, Gc = J[rows][:, cols], G[:, cols]
             JTJ = Jc.T @ Jc
             d = np.sqrt(np.maximum(np.diag(JTJ), 1e-300))
             lam, V = np.linalg.eigh(JTJ / np.outer(d, d))
@@ -811,10 +900,12 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
             return np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", Gc, cov, Gc), 0.0))
 
         sd = derived_sd(list(range(len(p))))
+        # the focal length's sigma without the gait's rows: does the geometry alone determine it?
+        sd_geo = derived_sd(list(range(len(p))), slice(0, len(J) - ng)) if ng else sd
         for k, v in zip(PARTIAL_KEYS, sd):
             if k not in fixed:
                 sigma[k] = float(v)
-        if "logf" in model.free and not sigma["focal_px"] <= cfg.max_rel_sigma_focal * f:
+        if "logf" in model.free and not sigma["focal_px"] <= f_rel_tol * f:
             # focal length not determined: judge horizon and height as they would be with it given
             sdc = derived_sd([j for j, k in enumerate(model.free) if k != "logf"])
             for k, v in zip(PARTIAL_KEYS[1:], sdc[1:]):
@@ -822,7 +913,7 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
                     sigma[k] = float(v)
     common["sigma"] = sigma
     unobs = []
-    if "focal_px" not in fixed and not sigma["focal_px"] <= cfg.max_rel_sigma_focal * f:
+    if "focal_px" not in fixed and not sigma["focal_px"] <= f_rel_tol * f:
         unobs.append("focal_px")
     # the horizon's tolerance is an angle; with the focal length undetermined, at a typical focal length
     f_tol = float(assume_focal_px or L) if unobs[:1] == ["focal_px"] else f
@@ -850,20 +941,23 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
             f"{n} frames fit, RMS {rms:.1f} px{chain_note}"
             + (f"; camera height prior {cfg.height_prior_m:.2f} m x/÷ {np.exp(cfg.height_prior_sigma):.2f}"
                if prior_on and "camera_height_m" not in fixed else ""))
+    gait = {}
+    step = float(model.step_m(f, pitch, roll, h)) if gait_on else float("nan")
+    if np.isfinite(step):
+        gait = {"period": float(cfg.gait_period), "step_m": step, "step_per_stature": step / float(stature_m),
+                "focal_from_gait": bool("logf" in model.free and not sd_geo[0] <= cfg.max_rel_sigma_focal * f)}
+        desc += (f"; her steps {step:.2f} m = {step / stature_m:.2f} x stature every {cfg.gait_period:.1f} frames "
+                 f"(gait prior {cfg.gait_step_per_stature:.3f} x/÷ {np.exp(cfg.gait_log_sigma):.2f}"
+                 + (", which fixes the focal length" if gait["focal_from_gait"] else "") + ")")
     if "focal_px" in unobs and assume_focal_px is not None:
         # the rest is judged again with the focal length held (thresholds depend on it)
         if not assume_focal_px > 0:
             raise ValueError(f"estimate_camera: assume_focal_px must be positive, got {assume_focal_px}")
+        # held like a given value, reported as assumed (the message says so, built once)
         est = estimate_camera(boxes, width, height, stature_m=stature_m, static=static, H_pair=H_pair,
                               partial={**fixed, "focal_px": float(assume_focal_px)}, ref_frame=ref_frame,
-                              config=cfg, axes=axes)
-        est.given = tuple(k for k in est.given if k != "focal_px")
-        # the inner fit held the assumed focal length as if given: say it was assumed
-        inner = f" (given: {', '.join(sorted({*fixed, 'focal_px'}))})"
-        outer = " (focal_px assumed" + (f"; given: {', '.join(sorted(fixed))})" if fixed else ")")
-        est.message = est.message.replace(inner, outer, 1)
+                              config=cfg, axes=axes, assumed_keys=(*guessed, "focal_px"))
         if est.success:
-            est.assumed = ("focal_px",)
             est.message = (f"the person's motion does not determine the focal length (+-{sigma['focal_px']:.0f} px); "
                            f"ASSUMED focal_px = {assume_focal_px:.0f} (give focal_px in camera.yaml to replace it). "
                            + est.message)
@@ -883,10 +977,11 @@ def estimate_camera(boxes: np.ndarray, width: int, height: int, *, stature_m: fl
     else:
         with np.errstate(all="ignore"):
             Hall = normalize_homography(chain @ H)
-    given = f" (given: {', '.join(sorted(fixed))})" if fixed else ""
+    said = ([f"assumed: {', '.join(guessed)}"] if guessed else []) + ([f"given: {', '.join(known)}"] if known else [])
+    given = f" ({'; '.join(said)})" if said else ""
     return CameraEstimate(
         success=True, message=f"estimated from the person{given}: {desc}", f_px=float(f), horizon_v=float(hv),
         camera_height_m=float(h), K=K, R=R, t=t, H_ground_ref=H, ref_frame=ref_frame, pitch_rad=float(pitch),
         roll_rad=float(roll), stature_m=float(stature_m), width=width, height=height, static=bool(static),
-        sigma=sigma, given=tuple(sorted(fixed)), unobserved=(), inliers=inliers, rms_px=rms,
-        n_valid=int(valid.sum()), H_ground=Hall)
+        sigma=sigma, given=known, assumed=guessed, unobserved=(), inliers=inliers, rms_px=rms,
+        n_valid=int(valid.sum()), H_ground=Hall, gait=gait)

@@ -94,7 +94,7 @@ def calibrate_clip(clip: str | Path, *, stature_m: float = 1.70, partial: dict |
     fps = fps or vfps
     T, H, W = frames.shape[:3]
     cfg = PersonConfig(static=static, hold=hold, width_factor=width_factor, prefer_moving=not hold)
-    track = track_person(frames, cfg, hint=hint)
+    track = track_person(frames, cfg, hint=hint, fps=float(fps) if fps else None)
     log.info("persons: %s", track.message)
     is_static = bool(track.static)
     H_pair, axes = person_measurements(frames, track.boxes, is_static, hold=hold)

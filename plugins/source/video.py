@@ -73,6 +73,10 @@ class Params:
                                    choices=("keyframes", "pairs"))
     calibration_silhouettes: bool = param(True, "no camera.yaml, static camera: head and foot from her "
                                                 "silhouette at the leg crossings (false: her boxes)")
+    calibration_gait: bool = param(False, "no camera.yaml, walking: her steps (0.49 x stature, the cadence from "
+                                          "her legs' self-similarity) constrain the metric scale and the focal "
+                                          "length the geometry leaves open (off by default: measured on 8 of "
+                                          "48 stress scenes only, docs/video.md)")
 
 
 def keep_range(params: Params) -> tuple[float, float] | None:
@@ -234,10 +238,15 @@ class VideoSource(Stage):
                                            chain=params.calibration_chain, silhouettes=params.calibration_silhouettes)
         if axes is not None:
             ctx.log.info("calibration: silhouette axes at %d leg crossings", int(np.isfinite(axes).all(axis=1).sum()))
-        from keypose_flow.calibration.auto import auto_camera
+        from keypose_flow.calibration.auto import auto_camera, gait_measure
 
+        gait = None
+        if params.calibration_gait and params.activity == "walking":
+            gait = gait_measure(frames, boxes, scene.get("fps"), hold=params.person_hold)
+            if gait is not None:
+                ctx.log.info("calibration: gait: %s", gait.message)
         auto = auto_camera(boxes, W, H, stature_m=params.stature_m, static=static, H_pair=H_pair, axes=axes,
-                           focal_guess=float(max(W, H)))
+                           focal_guess=float(max(W, H)), gait=gait)
         est = auto.estimate
         if auto.measurements == "boxes" and axes is not None:
             ctx.log.info("calibration: the silhouette axes did not determine the camera; her boxes did (%s)",
@@ -256,5 +265,6 @@ class VideoSource(Stage):
                                           # strings (the benchmarks read every other value as a number)
                                           "assumed": ",".join(sorted({str(k) for w in auto.warnings
                                                                       for k in w[2].get("assumed", [])})),
-                                          "method": f"{auto.measurements}, {auto.tier}"}})
+                                          "method": f"{auto.measurements}, {auto.tier}"
+                                                    + (", gait" if est.gait.get("focal_from_gait") else "")}})
         ctx.log.info("camera estimated: %s", est.message)

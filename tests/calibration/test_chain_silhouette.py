@@ -163,3 +163,21 @@ def test_estimate_with_axes_on_a_static_scene():
     assert abs(est.camera_height_m / tr["camera_height"] - 1) < 0.03
     with pytest.raises(ValueError, match="axes"):
         estimate_camera(sc["person_box"].astype(float), sc["width"], sc["height"], axes=axes[:5])
+
+
+
+def test_keyframe_chain_seeds_ransac_before_every_fit(monkeypatch):
+    """RANSAC is seeded per fit (lead's review, 2026-12-18f): OpenCV's RNG is per thread and carries its
+    state over from earlier calls, so an unseeded chain depended on what ran before it in the thread."""
+    frames, _ = _panning_clip(T=12)
+    calls = []
+    seed, fit = cv2.setRNGSeed, cv2.findHomography
+    import keypose_flow.calibration.chain as chain_mod
+    # chain.py's cv2 is keypose_flow.lazy's stand-in, which keeps the functions it has handed out
+    monkeypatch.setattr(chain_mod.cv2, "setRNGSeed", lambda s: (calls.append(("seed", int(s))), seed(s))[1])
+    monkeypatch.setattr(chain_mod.cv2, "findHomography", lambda *a, **k: (calls.append(("fit",)), fit(*a, **k))[1])
+    a = keyframe_chain(frames, seed=5)
+    fits = [i for i, c in enumerate(calls) if c[0] == "fit"]
+    assert fits and all(i > 0 and calls[i - 1] == ("seed", 5) for i in fits)
+    cv2.setRNGSeed(987654)
+    assert np.array_equal(keyframe_chain(frames, seed=5), a)
