@@ -10,13 +10,29 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 
 
+def _load():
+    """benchmarks/chain_choice.py as a module. It puts benchmarks/ on sys.path when imported (for its
+    ``import stress``); the path is put back afterwards, or ``refine`` would name benchmarks/refine.py for the
+    rest of the session (and joblib's workers could no longer unpickle tests/refine's functions)."""
+    saved = list(sys.path)
+    try:
+        spec = importlib.util.spec_from_file_location("chain_choice_bench", ROOT / "benchmarks" / "chain_choice.py")
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+    finally:
+        sys.path[:] = saved
+    return mod
+
+
 @pytest.fixture(scope="module")
 def cc():
-    sys.path.insert(0, str(ROOT / "benchmarks"))
-    spec = importlib.util.spec_from_file_location("chain_choice_bench", ROOT / "benchmarks" / "chain_choice.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return _load()
+
+
+def test_loading_the_benchmark_leaves_sys_path_as_it_was():
+    before = list(sys.path)
+    _load()
+    assert sys.path == before
 
 
 def _row(name, split, margin, z, cues, ok=True, lost=False):
