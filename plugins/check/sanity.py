@@ -38,7 +38,9 @@ class Params(SanityConfig):
     jump_box_heights: float = param(0.35, "person_track_jump: the box centre moves more than this (box heights) "
                                           "between consecutive sightings, beyond the camera's motion (+ 0.05 a "
                                           "frame of gap)", low=0)
-    jump_size: float = param(0.25, "person_track_jump: or its height changes by more than this in log", low=0)
+    jump_size: float = param(0.35, "person_track_jump: or its height changes by more than this in log between two "
+                                   "HOG sightings (above log(4/3), the three pyramid steps persons/hog links "
+                                   "as one person; 0.25 fired on good tracks)", low=0)
     near_other: float = param(0.6, "other_person_near: another track's centre within this (target box heights) "
                                    "of the target's", low=0)
 
@@ -74,7 +76,8 @@ def support_lost(valid: np.ndarray, support: np.ndarray | None, floor: float, mi
                     "check the overlay", {"runs": [list(r) for r in runs], "n_frames": n, "support": med})]
 
 
-def track_jumps(boxes: np.ndarray, shift: np.ndarray | None, box_heights: float, size: float) -> list[Finding]:
+def track_jumps(boxes: np.ndarray, shift: np.ndarray | None, box_heights: float, size: float,
+                source: np.ndarray | None = None) -> list[Finding]:
     """``person_track_jump``: sightings of the person track that are not where the previous one was.
 
     Parameters
@@ -87,6 +90,11 @@ def track_jumps(boxes: np.ndarray, shift: np.ndarray | None, box_heights: float,
     box_heights, size : float
         The centre may move ``box_heights`` (+ 0.05 a frame of gap) of the box height beyond the
         camera's shift, the height change by ``size`` in log.
+    source : ndarray of shape (T,) int, optional
+        Where each box came from (``persons``' ``source``: 1 a HOG detection, 2 a foreground blob, 0 none).
+        Given, the size rule compares two HOG sightings only: a foreground blob's box is not drawn to
+        HOG's proportions (it holds her shadow, or misses her feet), so a HOG box next to a blob box
+        differs in size on a good track. None: every pair of sightings (the move rule always does).
 
     Returns
     -------
@@ -103,6 +111,9 @@ def track_jumps(boxes: np.ndarray, shift: np.ndarray | None, box_heights: float,
     gap = np.diff(ok)
     d = np.linalg.norm(np.diff(c, axis=0), axis=1) / np.minimum(h[1:], h[:-1])
     dh = np.abs(np.diff(np.log(h)))
+    if source is not None:
+        hog = np.asarray(source)[ok] == 1
+        dh = np.where(hog[1:] & hog[:-1], dh, 0.0)
     jump = (d > box_heights + 0.05 * (gap - 1)) | (dh > size)
     if not jump.any():
         return []
@@ -186,7 +197,9 @@ class SanityCheck(Stage):
         else:
             shift = None
         if not params.hold_ends:       # a golfer's held box is one box: nothing to jump
-            findings += track_jumps(boxes, shift, params.jump_box_heights, params.jump_size)
+            src = per.get("source")
+            src = np.asarray(src) if src is not None and len(np.asarray(src)) == T else None
+            findings += track_jumps(boxes, shift, params.jump_box_heights, params.jump_size, src)
         findings += others_nearby(boxes, scene_tracks(per, scene), int(per.get("target", -1)), params.near_other,
                                   valid)
         for f in findings:

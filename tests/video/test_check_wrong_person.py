@@ -102,3 +102,73 @@ def test_another_person_next_to_her():
 def test_no_support_measured_is_no_finding(bad):
     v = np.ones(T, bool)
     assert support_lost(v, None if bad is None else np.full(T, bad), 0.08, 8) == []
+
+
+def _grow(b, frames, k):
+    """Boxes ``b`` with the rows ``frames`` made ``k`` times as tall about their feet."""
+    b = b.copy()
+    h = b[frames, 3] - b[frames, 1]
+    b[frames, 1] = b[frames, 3] - k * h
+    return b
+
+
+def test_a_pyramid_step_of_hog_is_not_a_jump():
+    """HOG flipping between neighbouring pyramid levels on her (x1.33, as on stress w05) is her, not a switch;
+    persons/hog links such boxes as one person (up to 4/3), so the default must not call them a jump."""
+    scene, poses, persons = _clip()
+    b = _grow(persons["boxes_scene"], np.arange(31, T, 2), 4 / 3)      # every other frame a level up
+    persons["boxes_scene"] = b
+    persons["source"] = np.ones(T, int)
+    assert "person_track_jump" not in _codes(scene, poses, persons)
+    # ... while a x1.6 change between two HOG sightings still is (a child, a trunk's box)
+    persons["boxes_scene"] = _grow(_clip()[2]["boxes_scene"], np.arange(30, T), 1.6)
+    assert _codes(scene, poses, persons)["person_track_jump"].details["frames"] == [30]
+
+
+def test_size_is_judged_between_hog_sightings_only():
+    """A foreground blob's box (source 2) beside HOG boxes differs in size on a good track: with ``source``
+    the size rule skips those pairs; without it (None) every pair is judged, as before."""
+    b = _grow(_clip()[2]["boxes_scene"], np.arange(20, 30), 1.6)          # frames 20-29 a blob's taller box
+    src = np.ones(T, int)
+    src[20:30] = 2
+    assert track_jumps(b, None, 0.35, 0.35, src) == []
+    assert track_jumps(b, None, 0.35, 0.35)[0].details["frames"] == [20, 30]
+    src[20:30] = 1                                                          # the same boxes from HOG: a jump
+    assert track_jumps(b, None, 0.35, 0.35, src)[0].details["frames"] == [20, 30]
+    # the move rule does not depend on the source
+    moved = _clip()[2]["boxes_scene"] + np.where(np.arange(T)[:, None] >= 40, [90.0, 0, 90.0, 0], 0)
+    src[:] = 2
+    assert track_jumps(moved, None, 0.35, 0.35, src)[0].details["frames"] == [40]
+
+
+def test_a_long_gap_allows_a_longer_move():
+    """Across a gap of missed sightings she walks on: the move allowance grows 0.05 box heights a frame."""
+    b = _clip()[2]["boxes_scene"].copy()
+    h = float(np.median(b[:, 3] - b[:, 1]))
+    b[21:40] = np.nan                                  # not seen for 19 frames
+    b[40:] += [0.5 * h, 0, 0.5 * h, 0]                 # 0.5 box heights beyond her walk (0.56 over the gap)
+    assert track_jumps(b, None, 0.35, 0.35) == []      # allowance 0.35 + 0.05 * 19 = 1.3 (+ her own walk)
+    c = _clip()[2]["boxes_scene"].copy()
+    c[40:] += [0.5 * h, 0, 0.5 * h, 0]                 # the same move from one frame to the next is a jump
+    assert track_jumps(c, None, 0.35, 0.35)[0].details["frames"] == [40]
+
+
+def test_another_person_near_only_where_her_pose_is_not_valid_is_silent():
+    scene, poses, persons = _clip()
+    other = np.full((T, 4), np.nan)
+    h = persons["boxes"][:, 3] - persons["boxes"][:, 1]
+    other[25:35:5] = persons["boxes"][25:35:5] + np.c_[0.4 * h, 0 * h, 0.4 * h, 0 * h][25:35:5]
+    persons["tracks"] = np.concatenate([persons["tracks"], other[None]], axis=0)
+    poses["valid"] = np.ones(T, bool)
+    poses["valid"][22:38] = False                      # she is hidden there: no pose to switch
+    assert "other_person_near" not in _codes(scene, poses, persons)
+
+
+def test_the_stage_passes_the_tracks_sources():
+    """Through the stage: a blob's taller boxes (source 2) on frames 20-29 raise nothing; as HOG's they do."""
+    scene, poses, persons = _clip()
+    persons["boxes_scene"] = _grow(persons["boxes_scene"], np.arange(20, 30), 1.6)
+    persons["source"] = np.where((np.arange(T) >= 20) & (np.arange(T) < 30), 2, 1)
+    assert "person_track_jump" not in _codes(scene, poses, persons)
+    persons["source"] = np.ones(T, int)
+    assert _codes(scene, poses, persons)["person_track_jump"].details["frames"] == [20, 30]
