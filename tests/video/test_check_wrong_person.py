@@ -81,21 +81,24 @@ def test_track_jump_onto_something_else():
     assert track_jumps(b2, None, 0.35, 0.25)[0].details["frames"] == [30]
 
 
-def test_another_person_next_to_her():
+def _with_other(beside):
+    """(scene, poses, persons) with a second person's track ``beside`` her box heights to her side on
+    frames 25 and 30."""
     scene, poses, persons = _clip()
     other = np.full((T, 4), np.nan)
     h = persons["boxes"][:, 3] - persons["boxes"][:, 1]
-    other[25:35:5] = persons["boxes"][25:35:5] + np.c_[0.4 * h, 0 * h, 0.4 * h, 0 * h][25:35:5]
+    other[25:35:5] = persons["boxes"][25:35:5] + np.c_[beside * h, 0 * h, beside * h, 0 * h][25:35:5]
     persons["tracks"] = np.concatenate([persons["tracks"], other[None]], axis=0)
+    return scene, poses, persons
+
+
+def test_another_person_next_to_her():
+    scene, poses, persons = _with_other(0.4)
     codes = _codes(scene, poses, persons)
     d = codes["other_person_near"]
     assert d.details["frames"] == [25, 30]
     # far away (3 box heights) it is not near
-    scene, poses, persons = _clip()
-    other = np.full((T, 4), np.nan)
-    other[25:35:5] = persons["boxes"][25:35:5] + np.c_[3 * h, 0 * h, 3 * h, 0 * h][25:35:5]
-    persons["tracks"] = np.concatenate([persons["tracks"], other[None]], axis=0)
-    assert "other_person_near" not in _codes(scene, poses, persons)
+    assert "other_person_near" not in _codes(*_with_other(3.0))
 
 
 @pytest.mark.parametrize("bad", [np.nan, None])
@@ -154,11 +157,7 @@ def test_a_long_gap_allows_a_longer_move():
 
 
 def test_another_person_near_only_where_her_pose_is_not_valid_is_silent():
-    scene, poses, persons = _clip()
-    other = np.full((T, 4), np.nan)
-    h = persons["boxes"][:, 3] - persons["boxes"][:, 1]
-    other[25:35:5] = persons["boxes"][25:35:5] + np.c_[0.4 * h, 0 * h, 0.4 * h, 0 * h][25:35:5]
-    persons["tracks"] = np.concatenate([persons["tracks"], other[None]], axis=0)
+    scene, poses, persons = _with_other(0.4)
     poses["valid"] = np.ones(T, bool)
     poses["valid"][22:38] = False                      # she is hidden there: no pose to switch
     assert "other_person_near" not in _codes(scene, poses, persons)
