@@ -168,8 +168,11 @@ def verdict(r: dict) -> str:
 def would_warn(r: dict, margin: float, z: float, cues: bool) -> bool:
     """Whether ``left_right_ambiguous`` fires on a stored choice under these thresholds (``ChainChoice.ambiguous``
     with ``rival_warns`` off): the margin below ``margin``, its z below ``z`` (NaN counts), or the cues
-    disagreeing (with ``cues``)."""
+    disagreeing (with ``cues``). A choice with no runner-up (its margin NaN) never warns, as in
+    ``ChainChoice.ambiguous``."""
     m, zz = r.get("chain_margin", np.nan), r.get("chain_margin_z", np.nan)
+    if not np.isfinite(m):
+        return False
     return bool(m < margin or not (zz >= z) or (cues and r.get("chain_cues_disagree", False)))
 
 

@@ -49,6 +49,8 @@ def test_a_choice_warns_on_each_of_its_three_rules_alone(cc):
     assert not cc.would_warn(_row("w00", "test", 0.50, 5.0, True), margin=0.15, z=1.0, cues=False)
     # a winner kept against better evidence (negative margin) warns at any margin threshold >= 0
     assert cc.would_warn(_row("w00", "test", -0.06, -0.9, False), margin=0.0, z=0.0, cues=False)
+    # no runner-up (margin and z NaN): ChainChoice.ambiguous is False, so the replay must not count a warning
+    assert not cc.would_warn(_row("w00", "test", float("nan"), float("nan"), True), margin=0.15, z=1.0, cues=True)
 
 
 def test_the_margin_table_counts_wrong_chains_warned_and_silent_and_false_alarms(cc):
